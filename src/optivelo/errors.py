@@ -1,0 +1,75 @@
+"""Exceptions raised by optivelo.
+
+Every error says what is wrong, where, and what would be valid, so that a rider
+reading the command line and a script catching the exception both know what to
+change.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "InfeasibleError",
+    "InputError",
+    "NotAdmissibleError",
+    "OptiveloError",
+    "VerificationError",
+]
+
+
+class OptiveloError(Exception):
+    """Base class of all errors raised on purpose by optivelo."""
+
+
+class InputError(OptiveloError, ValueError):
+    """A scenario, file or argument value is missing, malformed or non-physical.
+
+    Parameters
+    ----------
+    field : str
+        The key or argument at fault, e.g. ``"rider.mass_kg"``.
+    message : str
+        What is wrong and what would be valid.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+class InfeasibleError(OptiveloError):
+    """The target cannot be met by any admissible ride.
+
+    Parameters
+    ----------
+    message : str
+        Which target, and the limit it must respect.
+    limit : float or None
+        The limit itself in SI units (e.g. the shortest possible time [s]).
+    """
+
+    def __init__(self, message: str, limit: float | None = None) -> None:
+        self.limit = limit
+        super().__init__(message)
+
+
+class NotAdmissibleError(OptiveloError):
+    """The paper's construction does not apply to this case.
+
+    Raised for instance where holding the cruise speed would need a power
+    setting outside [0, 1] (a steep climb or descent).
+
+    Parameters
+    ----------
+    message : str
+        What fails and where.
+    distance_m : float or None
+        Where along the course it fails [m].
+    """
+
+    def __init__(self, message: str, distance_m: float | None = None) -> None:
+        self.distance_m = distance_m
+        super().__init__(message)
+
+
+class VerificationError(OptiveloError):
+    """A plan's re-simulation disagrees with what the solver claims."""

@@ -1,0 +1,192 @@
+"""The result of a solve: the optimal ride, its phases and its profile along the course.
+
+The JSON form is the public contract of ``../INTERFACE.md``: ``time_s``,
+``energy_j``, ``lagrange_multiplier``, ``phases``, ``profile`` (arrays on one
+distance grid including both ends) and ``solver``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .problem import Problem
+from .simulate import PowerProgram
+from .units import format_duration, format_energy, format_speed
+
+__all__ = ["PROFILE_KEYS", "Phase", "Plan"]
+
+FloatArray = NDArray[np.float64]
+PhaseKind = Literal["max-power", "cruise", "coast", "brake", "limit"]
+
+PROFILE_KEYS = (
+    "distance_m",
+    "speed_mps",
+    "time_s",
+    "power_w",
+    "power_setting",
+    "elevation_m",
+    "grade",
+    "energy_j",
+    "drag_work_j",
+    "rolling_work_j",
+    "potential_energy_j",
+    "kinetic_energy_j",
+    "drag_coefficient_kg_per_m",
+    "rolling_force_n",
+    "wind_tail_mps",
+    "wind_cross_mps",
+)
+"""Arrays of a plan's profile, all on one distance grid [SI units in the names].
+
+``energy_j`` is the rider's external work so far (eq. 10); it equals
+``drag_work_j + rolling_work_j + potential_energy_j + kinetic_energy_j``
+(the work against drag and rolling resistance, ``m g (h - h_A)`` and
+``m (v^2 - v_A^2) / 2``): the split of eq. (12).
+"""
+
+
+@dataclass(frozen=True)
+class Phase:
+    """A stretch of the course under one kind of control.
+
+    Attributes
+    ----------
+    kind : {"max-power", "cruise", "coast", "brake", "limit"}
+        Full power (``eta = 1``), the singular arc, coasting (``eta = 0``),
+        braking, or riding at a speed limit.
+    start_m, end_m : float
+        Extent [m]; the switching points of the control.
+    """
+
+    kind: PhaseKind
+    start_m: float
+    end_m: float
+
+
+@dataclass(frozen=True)
+class Plan:
+    """An optimal ride, verified by re-simulation.
+
+    Attributes
+    ----------
+    problem : Problem
+        What was solved.
+    time_s : float
+        Time from A to B [s].
+    energy_j : float
+        The rider's external work from A to B [J] (eq. 10).
+    lagrange_multiplier : float
+        Problem 1: ``lambda`` of eq. (19) [W], the energy the rider would save
+        per second of extra time. Problem 2: ``lambda_2`` of eq. (26) [s/J],
+        its reciprocal.
+    phases : tuple of Phase
+        The arcs of the ride from A to B.
+    profile : dict of str to ndarray
+        The arrays of :data:`PROFILE_KEYS`.
+    program : PowerProgram
+        The power-setting program ``eta(x)`` that rides the plan.
+    solver : dict
+        Which engine ran, how long it took [s], and what it reports.
+    verification : dict
+        The largest differences between the plan and its re-simulation.
+    """
+
+    problem: Problem
+    time_s: float
+    energy_j: float
+    lagrange_multiplier: float
+    phases: tuple[Phase, ...]
+    profile: dict[str, FloatArray]
+    program: PowerProgram
+    solver: dict[str, Any] = field(default_factory=dict)
+    verification: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def average_speed_mps(self) -> float:
+        """Course length over time [m/s]."""
+        return self.problem.course.length_m / self.time_s
+
+    @property
+    def average_power_w(self) -> float:
+        """External work over time [W]."""
+        return self.energy_j / self.time_s
+
+    def phase(self, kind: PhaseKind) -> list[Phase]:
+        """The phases of one kind, in order."""
+        return [p for p in self.phases if p.kind == kind]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The plan as plain JSON-ready data (the contract of INTERFACE.md)."""
+        return {
+            "time_s": self.time_s,
+            "energy_j": self.energy_j,
+            "lagrange_multiplier": self.lagrange_multiplier,
+            "objective": {"kind": self.problem.objective.kind, "target": self.problem.objective.target},
+            "average_speed_mps": self.average_speed_mps,
+            "average_power_w": self.average_power_w,
+            "phases": [{"kind": p.kind, "start_m": p.start_m, "end_m": p.end_m} for p in self.phases],
+            "profile": {key: np.asarray(self.profile[key], dtype=float).tolist() for key in PROFILE_KEYS},
+            "solver": dict(self.solver),
+            "verification": dict(self.verification),
+        }
+
+    def to_json(self, path: str | os.PathLike[str] | None = None) -> str:
+        """The plan as JSON text; also written atomically to ``path`` if given."""
+        text = json.dumps(self.to_dict(), indent=1)
+        if path is not None:
+            write_atomically(Path(path), text)
+        return text
+
+    def summary(self) -> str:
+        """A few lines for a rider: time, energy, speeds, phases (km/h, h:mm:ss, kJ)."""
+        objective = self.problem.objective
+        multiplier = (
+            f"lambda = {self.lagrange_multiplier:.4g} W"
+            if objective.kind == "min-energy"
+            else f"lambda_2 = {self.lagrange_multiplier:.4g} s/J"
+        )
+        lines = [
+            f"{self.problem.course.name}: {self.problem.course.length_m / 1000.0:.3f} km, "
+            f"{'least energy for the time' if objective.kind == 'min-energy' else 'least time for the energy'}",
+            f"  time       {format_duration(self.time_s)}   average {format_speed(self.average_speed_mps)}",
+            f"  energy     {format_energy(self.energy_j)}   average power {self.average_power_w:.1f} W",
+            f"  multiplier {multiplier}",
+            "  phases:",
+        ]
+        speed = self.profile["speed_mps"]
+        distance = self.profile["distance_m"]
+        power = self.profile["power_w"]
+        for p in self.phases:
+            inside = (distance >= p.start_m) & (distance <= p.end_m)
+            lines.append(
+                f"    {p.kind:<9} {p.start_m / 1000.0:9.3f} - {p.end_m / 1000.0:9.3f} km"
+                f"  ({p.end_m - p.start_m:9.1f} m)  speed {speed[inside].min() * 3.6:5.1f}-{speed[inside].max() * 3.6:5.1f} km/h"
+                f"  power {power[inside].min():4.0f}-{power[inside].max():4.0f} W"
+            )
+        lines.append(
+            f"  solver     {self.solver.get('method')} in {self.solver.get('seconds', float('nan')) * 1000.0:.1f} ms; "
+            f"re-simulated: time off by {self.verification.get('time_error_s', float('nan')):.1e} s, "
+            f"energy by {self.verification.get('energy_error_j', float('nan')):.1e} J"
+        )
+        return "\n".join(lines)
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file, so that no half-written file is left."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,244 @@
+"""A problem to solve: course, rider, resistance, wind, boundary conditions, objective.
+
+:class:`Problem` is the paper's data set; :meth:`Problem.solve` turns it into a
+:class:`~optivelo.plan.Plan`. It also evaluates the model on arrays (the forces of
+eqs. 5-8 along the course), which every engine and the verification share.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import dynamics
+from .course import Course
+from .errors import InputError
+from .fields import Field
+from .resistance import Resistance
+from .rider import Rider
+from .wind import Wind
+
+if TYPE_CHECKING:
+    from .plan import Plan
+
+__all__ = ["DEFAULT_MIN_SPEED_MPS", "Boundary", "CourseInputs", "Objective", "Problem"]
+
+FloatArray = NDArray[np.float64]
+ObjectiveKind = Literal["min-energy", "min-time"]
+
+DEFAULT_MIN_SPEED_MPS = 5.0 / 3.6
+"""The paper's floor of the admissible domain, 5 km/h [m/s]."""
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """Speeds at the start and the finish (eq. 9) and the floor of the admissible domain.
+
+    Parameters
+    ----------
+    start_speed_mps : float
+        ``v_A`` [m/s], positive.
+    end_speed_mps : float
+        ``v_B`` [m/s], positive.
+    min_speed_mps : float, optional
+        Floor ``v_min`` [m/s]; by default the paper's 5 km/h, or the lower of
+        ``v_A`` and ``v_B`` if that is lower.
+    """
+
+    start_speed_mps: float
+    end_speed_mps: float
+    min_speed_mps: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("start_speed_mps", "end_speed_mps"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0.0:
+                raise InputError(f"boundary.{name}", f"must be a positive speed in m/s, got {value!r}")
+        lowest = min(self.start_speed_mps, self.end_speed_mps)
+        if self.min_speed_mps is None:
+            object.__setattr__(self, "min_speed_mps", min(DEFAULT_MIN_SPEED_MPS, lowest))
+        elif not np.isfinite(self.min_speed_mps) or not 0.0 < self.min_speed_mps <= lowest:
+            raise InputError(
+                "boundary.min_speed_mps",
+                f"must be positive and at most the start and end speeds ({lowest:g} m/s), got {self.min_speed_mps!r}",
+            )
+
+    @property
+    def floor_mps(self) -> float:
+        """The floor ``v_min`` [m/s] (always set after construction)."""
+        assert self.min_speed_mps is not None
+        return self.min_speed_mps
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What to optimise: Problem 1 (``min-energy`` for ``time_s``) or Problem 2 (``min-time`` for ``energy_j``).
+
+    Parameters
+    ----------
+    kind : {"min-energy", "min-time"}
+        Which of the paper's problems.
+    time_s : float, optional
+        The given time ``t_B`` [s] (Problem 1).
+    energy_j : float, optional
+        The given external energy ``E_B`` [J] (Problem 2).
+    """
+
+    kind: ObjectiveKind
+    time_s: float | None = None
+    energy_j: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind == "min-energy":
+            _positive("objective.time_s", self.time_s, "s", "with kind = \"min-energy\"")
+            if self.energy_j is not None:
+                raise InputError("objective.energy_j", "goes with kind = \"min-time\", not \"min-energy\"")
+        elif self.kind == "min-time":
+            _positive("objective.energy_j", self.energy_j, "J", "with kind = \"min-time\"")
+            if self.time_s is not None:
+                raise InputError("objective.time_s", "goes with kind = \"min-energy\", not \"min-time\"")
+        else:
+            raise InputError("objective.kind", f"must be \"min-energy\" or \"min-time\", got {self.kind!r}")
+
+    @classmethod
+    def min_energy(cls, time_s: float) -> Objective:
+        """Problem 1: least external energy to cover the course in ``time_s`` [s]."""
+        return cls("min-energy", time_s=time_s)
+
+    @classmethod
+    def min_time(cls, energy_j: float) -> Objective:
+        """Problem 2: least time for the external energy ``energy_j`` [J]."""
+        return cls("min-time", energy_j=energy_j)
+
+    @property
+    def target(self) -> float:
+        """The given time [s] or energy [J]."""
+        value = self.time_s if self.kind == "min-energy" else self.energy_j
+        assert value is not None
+        return value
+
+
+def _positive(name: str, value: float | None, unit: str, context: str) -> None:
+    if value is None:
+        raise InputError(name, f"is required {context}")
+    if not np.isfinite(value) or value <= 0.0:
+        raise InputError(name, f"must be a positive number in {unit}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class CourseInputs:
+    """The model's inputs at a set of distances, all arrays of one shape [SI units]."""
+
+    distance_m: FloatArray
+    elevation_m: FloatArray
+    grade: FloatArray
+    drag_coefficient_kg_per_m: FloatArray
+    rolling_force_n: FloatArray
+    wind_tail_mps: FloatArray
+    wind_cross_mps: FloatArray
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The paper's data set: everything needed to plan a ride.
+
+    Parameters
+    ----------
+    course : Course
+        Route, profile and heading.
+    rider : Rider
+        Mass and maximal power ``N(v)``.
+    resistance : Resistance
+        ``d(x)`` and ``F(x)``.
+    boundary : Boundary
+        ``v_A``, ``v_B`` and the floor.
+    objective : Objective
+        Problem 1 or Problem 2 and its target.
+    wind : Wind
+        The wind; still air by default.
+    gravity_mps2 : float
+        ``g`` [m/s^2].
+    """
+
+    course: Course
+    rider: Rider
+    resistance: Resistance
+    boundary: Boundary
+    objective: Objective
+    wind: Wind = field(default_factory=Wind.still)
+    gravity_mps2: float = 9.81
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.gravity_mps2) or not 9.7 <= self.gravity_mps2 <= 9.9:
+            raise InputError("resistance.gravity_mps2", f"must lie between 9.7 and 9.9 m/s^2, got {self.gravity_mps2!r}")
+
+    @cached_property
+    def wind_fields(self) -> tuple[Field, Field]:
+        """Tail and cross wind components along the course [m/s]."""
+        return self.wind.components(self.course.heading_deg)
+
+    @cached_property
+    def is_uniform(self) -> bool:
+        """Whether ``d``, ``F`` and the wind are the same everywhere (corollary 2 applies)."""
+        tail, cross = self.wind_fields
+        fields = (self.resistance.drag_coefficient_kg_per_m, self.resistance.rolling_force_n, tail, cross)
+        return all(f.is_constant for f in fields)
+
+    def inputs(self, distance_m: ArrayLike) -> CourseInputs:
+        """The model's inputs at the given distances [m]."""
+        x = np.asarray(distance_m, dtype=float)
+        tail, cross = self.wind_fields
+        return CourseInputs(
+            distance_m=x,
+            elevation_m=self.course.elevation_m(x),
+            grade=self.course.grade(x),
+            drag_coefficient_kg_per_m=self.resistance.drag_coefficient_kg_per_m(x),
+            rolling_force_n=self.resistance.rolling_force_n(x),
+            wind_tail_mps=tail(x),
+            wind_cross_mps=cross(x),
+        )
+
+    def forces(self, inputs: CourseInputs, speed_mps: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Drag, rolling resistance and the along-track weight component [N] (eq. 13 term by term)."""
+        drag = dynamics.drag_force_n(
+            inputs.drag_coefficient_kg_per_m, speed_mps, inputs.wind_tail_mps, inputs.wind_cross_mps
+        )
+        weight = self.rider.mass_kg * self.gravity_mps2 * inputs.grade
+        return drag, inputs.rolling_force_n * np.ones_like(drag), weight
+
+    def resistance_n(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
+        """``R(x, v) = D + F + m g h'`` [N] (eq. 13)."""
+        drag, rolling, weight = self.forces(inputs, speed_mps)
+        return drag + rolling + weight
+
+    def resistance_speed_derivative(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
+        r""":math:`\partial R / \partial v` [N s/m]: drag only, as ``F`` depends on ``x`` alone."""
+        return dynamics.drag_force_speed_derivative(
+            inputs.drag_coefficient_kg_per_m, speed_mps, inputs.wind_tail_mps, inputs.wind_cross_mps
+        )
+
+    def solve(self, method: str = "exact") -> Plan:
+        """Solve the problem into a verified plan.
+
+        Parameters
+        ----------
+        method : {"exact"}
+            ``"exact"``: Miele's construction as in the paper (boundary arcs at
+            full power or coasting, and the singular cruise arc).
+
+        Raises
+        ------
+        InputError
+            For an unknown method.
+        InfeasibleError, NotAdmissibleError
+            When the target cannot be met, or the construction does not apply.
+        """
+        if method == "exact":
+            from .exact import solve_exact
+
+            return solve_exact(self)
+        raise InputError("method", f"must be \"exact\", got {method!r}")

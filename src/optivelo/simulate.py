@@ -1,0 +1,258 @@
+"""Forward simulation: integrate the state equation (8) for a given power program.
+
+The state along the course is ``(v, t, E, W_D, W_F)``: speed, elapsed time
+(eq. 11), the rider's external work (eq. 10), and the work done against drag and
+against rolling resistance. Every engine's plan is re-simulated with
+:func:`simulate` before it is returned (see :mod:`optivelo.verify`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import OdeSolution, solve_ivp
+from scipy.interpolate import PchipInterpolator
+
+from .errors import InputError
+from .problem import Problem
+
+__all__ = ["PowerProgram", "ProgramSegment", "Trajectory", "integrate_state", "simulate"]
+
+FloatArray = NDArray[np.float64]
+PowerLaw = Callable[[float, float], float]
+"""``(x [m], v [m/s]) -> propulsive power [W]``."""
+
+RELATIVE_TOLERANCE = 1e-11
+ABSOLUTE_TOLERANCE = np.array([1e-11, 1e-9, 1e-6, 1e-6, 1e-6])
+"""Integration tolerances for ``(v [m/s], t [s], E [J], W_D [J], W_F [J])``."""
+
+
+def state_rate(problem: Problem, x: float, state: FloatArray, power_w: float) -> FloatArray:
+    """Derivative of ``(v, t, E, W_D, W_F)`` with respect to distance at one point."""
+    v = state[0]
+    inputs = problem.inputs(np.array([x]))
+    drag, rolling, weight = problem.forces(inputs, np.array([v]))
+    resistance = float(drag[0] + rolling[0] + weight[0])
+    return np.array(
+        [
+            (power_w / v - resistance) / (problem.rider.mass_kg * v),
+            1.0 / v,
+            power_w / v,
+            float(drag[0]),
+            float(rolling[0]),
+        ]
+    )
+
+
+def integrate_state(
+    problem: Problem,
+    start_m: float,
+    end_m: float,
+    initial_state: ArrayLike,
+    power: PowerLaw,
+    *,
+    floor_mps: float = 0.0,
+    cap_mps: float = np.inf,
+    t_eval: FloatArray | None = None,
+) -> tuple[OdeSolution, float, str, FloatArray, FloatArray]:
+    """Integrate the state from ``start_m`` to ``end_m`` [m] (either direction) under a power law.
+
+    Parameters
+    ----------
+    problem : Problem
+        The model.
+    start_m, end_m : float
+        Interval of integration [m]; ``end_m < start_m`` integrates backwards.
+    initial_state : array_like
+        ``(v, t, E, W_D, W_F)`` at ``start_m``.
+    power : callable
+        ``(x, v) -> P`` [W].
+    floor_mps, cap_mps : float
+        Stop where the speed falls to ``floor_mps`` or rises to ``cap_mps`` [m/s].
+    t_eval : ndarray, optional
+        Distances at which to report the state.
+
+    Returns
+    -------
+    solution : OdeSolution
+        Dense output between ``start_m`` and the stop.
+    stop_m : float
+        Where the integration stopped [m].
+    reason : {"end", "floor", "cap"}
+        Why it stopped.
+    steps_m : ndarray
+        The integrator's own step points [m].
+    states : ndarray
+        The state at ``t_eval`` (shape ``(5, n)``), empty without ``t_eval``.
+    """
+
+    def rate(x: float, state: FloatArray) -> FloatArray:
+        return state_rate(problem, x, state, power(x, state[0]))
+
+    def below_floor(x: float, state: FloatArray) -> float:
+        return float(state[0] - floor_mps)
+
+    def above_cap(x: float, state: FloatArray) -> float:
+        return float(state[0] - cap_mps)
+
+    below_floor.terminal = True  # type: ignore[attr-defined]
+    above_cap.terminal = True  # type: ignore[attr-defined]
+    result = solve_ivp(
+        rate,
+        (start_m, end_m),
+        np.asarray(initial_state, dtype=float),
+        method="DOP853",
+        dense_output=True,
+        events=(below_floor, above_cap),
+        t_eval=t_eval,
+        rtol=RELATIVE_TOLERANCE,
+        atol=ABSOLUTE_TOLERANCE,
+    )
+    if result.status < 0:
+        raise RuntimeError(f"integration of the state equation failed: {result.message}")
+    reason = "end"
+    if result.status == 1:
+        reason = "floor" if result.t_events[0].size else "cap"
+    states = result.y if t_eval is not None else np.empty((5, 0))
+    return result.sol, float(result.t[-1]), reason, np.asarray(result.t, dtype=float), states
+
+
+@dataclass(frozen=True)
+class ProgramSegment:
+    """One piece of a power program, between two points where the control may jump.
+
+    Parameters
+    ----------
+    start_m, end_m : float
+        Extent [m].
+    distance_m : ndarray
+        Nodes from ``start_m`` to ``end_m`` inclusive [m].
+    power_setting : ndarray
+        ``eta`` at the nodes [-], interpolated monotonically (PCHIP) in between,
+        so that it never leaves the range of the samples.
+    """
+
+    start_m: float
+    end_m: float
+    distance_m: FloatArray
+    power_setting: FloatArray
+
+    def __post_init__(self) -> None:
+        x = np.asarray(self.distance_m, dtype=float)
+        eta = np.asarray(self.power_setting, dtype=float)
+        if x.ndim != 1 or x.size < 2 or x.shape != eta.shape or np.any(np.diff(x) <= 0.0):
+            raise InputError("power_setting", "needs at least two samples on strictly increasing distances")
+        if not np.all(np.isfinite(eta)) or eta.min() < 0.0 or eta.max() > 1.0:
+            raise InputError("power_setting", f"must lie in [0, 1], got values from {eta.min():g} to {eta.max():g}")
+
+    def setting(self) -> Callable[[float], float]:
+        """``eta(x)`` on the segment."""
+        eta = np.asarray(self.power_setting, dtype=float)
+        if np.all(eta == eta[0]):
+            value = float(eta[0])
+            return lambda x: value
+        interpolant = PchipInterpolator(self.distance_m, eta)
+        return lambda x: float(interpolant(x))
+
+
+@dataclass(frozen=True)
+class PowerProgram:
+    """A power-setting program ``eta(x)`` along the course, piece by piece.
+
+    Parameters
+    ----------
+    segments : sequence of ProgramSegment
+        Contiguous pieces from A to B.
+    """
+
+    segments: tuple[ProgramSegment, ...]
+
+    @classmethod
+    def from_samples(
+        cls, distance_m: ArrayLike, power_setting: ArrayLike, breaks_m: Sequence[float] = ()
+    ) -> PowerProgram:
+        """A program from samples of ``eta`` [-], with optional jumps at ``breaks_m`` [m].
+
+        A break must be a sample distance; the sample there belongs to both sides.
+        """
+        x = np.asarray(distance_m, dtype=float)
+        eta = np.asarray(power_setting, dtype=float)
+        cuts = [0, *[int(np.searchsorted(x, b)) for b in breaks_m], x.size - 1]
+        segments = tuple(
+            ProgramSegment(float(x[i]), float(x[j]), x[i : j + 1], eta[i : j + 1]) for i, j in zip(cuts, cuts[1:], strict=False)
+            if j > i
+        )
+        return cls(segments)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The state along the course from a forward simulation, at the program's nodes.
+
+    Attributes
+    ----------
+    distance_m, speed_mps, time_s, energy_j, drag_work_j, rolling_work_j : ndarray
+        Distance [m], speed [m/s], elapsed time [s], the rider's external work [J]
+        and the work against drag and rolling resistance [J].
+    stalled_at_m : float or None
+        Where the rider came to a stop [m], if the program cannot carry them to B.
+    """
+
+    distance_m: FloatArray
+    speed_mps: FloatArray
+    time_s: FloatArray
+    energy_j: FloatArray
+    drag_work_j: FloatArray
+    rolling_work_j: FloatArray
+    stalled_at_m: float | None = None
+
+
+STALL_SPEED_MPS = 0.05
+"""Below this speed [m/s] a simulated rider counts as stopped."""
+
+
+def simulate(problem: Problem, program: PowerProgram, start_speed_mps: float | None = None) -> Trajectory:
+    """Ride a power-setting program through the state equation (8).
+
+    Parameters
+    ----------
+    problem : Problem
+        Course, rider, resistance and wind.
+    program : PowerProgram
+        ``eta(x)`` from A to B.
+    start_speed_mps : float, optional
+        ``v_A`` [m/s]; the problem's by default.
+
+    Returns
+    -------
+    Trajectory
+        The state at every node of the program (a stop ends it early).
+    """
+    speed = problem.boundary.start_speed_mps if start_speed_mps is None else start_speed_mps
+    state = np.array([speed, 0.0, 0.0, 0.0, 0.0])
+    pieces: list[FloatArray] = []
+    nodes: list[FloatArray] = []
+    for k, segment in enumerate(program.segments):
+        eta = segment.setting()
+
+        def power(x: float, v: float, eta: Callable[[float], float] = eta) -> float:
+            return eta(x) * float(problem.rider.max_power(np.array(v)))
+
+        x_eval = segment.distance_m if k == 0 else segment.distance_m[1:]
+        _, stop, reason, _, states = integrate_state(
+            problem, segment.start_m, segment.end_m, state, power, floor_mps=STALL_SPEED_MPS, t_eval=x_eval
+        )
+        pieces.append(states)
+        nodes.append(x_eval[: states.shape[1]])
+        if reason != "end":
+            return _trajectory(nodes, pieces, stalled_at_m=stop)
+        state = states[:, -1]
+    return _trajectory(nodes, pieces, stalled_at_m=None)
+
+
+def _trajectory(nodes: list[FloatArray], pieces: list[FloatArray], stalled_at_m: float | None) -> Trajectory:
+    y = np.concatenate(pieces, axis=1)
+    return Trajectory(np.concatenate(nodes), *y, stalled_at_m=stalled_at_m)
