@@ -6,8 +6,6 @@ first and last arcs of the optimal ride.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import OdeSolution
@@ -23,37 +21,101 @@ SPEED_CAP_MPS = 50.0
 """Arcs stop at this speed [m/s] (180 km/h): above it the domain is of no interest."""
 
 
-@dataclass(frozen=True)
 class BoundaryArc:
     """The state along an arc at a constant power setting, from A forward or from B backward.
+
+    The arc is integrated lazily, in pieces of doubling length, as far as it is
+    asked for (:meth:`reach`); :meth:`complete` integrates it to its end.
+
+    Parameters
+    ----------
+    problem : Problem
+        The model and the boundary speeds.
+    forward : bool
+        From A at ``v_A`` towards B, or from B at ``v_B`` towards A.
+    power_setting : float
+        ``eta`` [-]: 1 (full power) or 0 (coasting).
 
     Attributes
     ----------
     origin_m : float
         Where the arc starts: A (forward) or B (backward) [m].
-    power_setting : float
-        ``eta``: 1 (full power) or 0 (coasting).
-    forward : bool
-        Integrated from A towards B (``True``) or from B towards A.
     stop_m : float
-        Where the arc ends [m]: the other end of the course, or where it met
-        the floor or the speed cap.
-    stop_reason : {"end", "floor", "cap"}
-        Why it ends there.
-    steps_m : ndarray
-        The integrator's step points [m], ordered from the origin.
+        How far it has been integrated [m].
+    stop_reason : {"open", "end", "floor", "cap"}
+        ``"open"`` while it can be integrated further; else why it ends: the other
+        end of the course, the floor ``v_min``, or :data:`SPEED_CAP_MPS`.
     """
 
-    origin_m: float
-    power_setting: float
-    forward: bool
-    stop_m: float
-    stop_reason: str
-    steps_m: FloatArray
-    solution: OdeSolution
+    FIRST_PIECE_M = 256.0
+    """Length of the first piece of integration [m]."""
+
+    def __init__(self, problem: Problem, forward: bool, power_setting: float) -> None:
+        course = problem.course
+        self.problem = problem
+        self.forward = forward
+        self.power_setting = power_setting
+        self.origin_m, self._far_m = (course.start_m, course.end_m) if forward else (course.end_m, course.start_m)
+        speed = problem.boundary.start_speed_mps if forward else problem.boundary.end_speed_mps
+        self.stop_m = self.origin_m
+        self.stop_reason = "open"
+        self._state = np.array([speed, 0.0, 0.0, 0.0, 0.0])
+        self._pieces: list[tuple[float, float, OdeSolution]] = []
+        self._steps: list[FloatArray] = []
+        self._piece_m = self.FIRST_PIECE_M
+
+    @property
+    def steps_m(self) -> FloatArray:
+        """The integrator's step points so far [m], ordered from the origin."""
+        return np.concatenate(self._steps) if self._steps else np.array([self.origin_m])
+
+    def _extend(self) -> None:
+        direction = 1.0 if self.forward else -1.0
+        target = self.stop_m + direction * self._piece_m
+        target = min(target, self._far_m) if self.forward else max(target, self._far_m)
+        problem, setting = self.problem, self.power_setting
+
+        def power(x: float, v: float) -> float:
+            return setting * problem.rider.max_power_at(v)
+
+        # The floor itself is admissible: stop just below it so that an arc starting on it is kept.
+        floor = problem.boundary.floor_mps * (1.0 - 1e-9)
+        solution, stop, reason, steps, _ = integrate_state(
+            problem, self.stop_m, target, self._state, power, floor_mps=floor, cap_mps=SPEED_CAP_MPS
+        )
+        lo, hi = sorted((self.stop_m, stop))
+        self._pieces.append((lo, hi, solution))
+        self._steps.append(steps)
+        self._state = np.asarray(solution(stop), dtype=float)
+        self.stop_m = stop
+        self._piece_m *= 2.0
+        if reason != "end":
+            self.stop_reason = reason
+        elif stop == self._far_m:
+            self.stop_reason = "end"
+
+    def reach(self, distance_m: float) -> None:
+        """Integrate at least as far as ``distance_m`` [m], unless the arc ends before."""
+        while self.stop_reason == "open" and (
+            (self.forward and self.stop_m < distance_m) or (not self.forward and self.stop_m > distance_m)
+        ):
+            self._extend()
+
+    def extend(self) -> bool:
+        """Integrate one more piece; ``False`` if the arc has already ended."""
+        if self.stop_reason != "open":
+            return False
+        self._extend()
+        return True
+
+    def complete(self) -> BoundaryArc:
+        """Integrate to the end of the arc; returns the arc."""
+        while self.extend():
+            pass
+        return self
 
     def covers(self, distance_m: ArrayLike) -> NDArray[np.bool_]:
-        """Whether the arc reaches each distance [m]."""
+        """Whether the arc has been integrated to each distance [m]."""
         x = np.asarray(distance_m, dtype=float)
         lo, hi = sorted((self.origin_m, self.stop_m))
         return (x >= lo) & (x <= hi)
@@ -66,7 +128,15 @@ class BoundaryArc:
         """
         x = np.atleast_1d(np.asarray(distance_m, dtype=float))
         lo, hi = sorted((self.origin_m, self.stop_m))
-        return np.asarray(self.solution(np.clip(x, lo, hi)), dtype=float).reshape(5, x.size)
+        x = np.clip(x, lo, hi)
+        result = np.empty((5, x.size))
+        for a, b, solution in self._pieces:
+            inside = (x >= a) & (x <= b)
+            if np.any(inside):
+                result[:, inside] = np.asarray(solution(x[inside]), dtype=float).reshape(5, -1)
+        if not self._pieces:
+            result[:] = self._state[:, None]
+        return result
 
     def speed(self, distance_m: ArrayLike) -> FloatArray:
         """Speed [m/s] at distances within the arc; NaN outside it."""
@@ -75,7 +145,7 @@ class BoundaryArc:
 
 
 def boundary_arc(problem: Problem, forward: bool, power_setting: float) -> BoundaryArc:
-    """Integrate the state equation (8) from A forward or from B backward at constant ``eta``.
+    """The whole arc of the state equation (8) from A forward or from B backward at constant ``eta``.
 
     Parameters
     ----------
@@ -88,16 +158,4 @@ def boundary_arc(problem: Problem, forward: bool, power_setting: float) -> Bound
 
     The arc stops at the floor ``v_min`` or at :data:`SPEED_CAP_MPS`.
     """
-    course = problem.course
-    origin, other = (course.start_m, course.end_m) if forward else (course.end_m, course.start_m)
-    speed = problem.boundary.start_speed_mps if forward else problem.boundary.end_speed_mps
-
-    def power(x: float, v: float) -> float:
-        return power_setting * float(problem.rider.max_power(np.array(v)))
-
-    # The floor itself is admissible: stop just below it so that an arc starting on it is kept.
-    floor = problem.boundary.floor_mps * (1.0 - 1e-9)
-    solution, stop, reason, steps, _ = integrate_state(
-        problem, origin, other, [speed, 0.0, 0.0, 0.0, 0.0], power, floor_mps=floor, cap_mps=SPEED_CAP_MPS
-    )
-    return BoundaryArc(origin, power_setting, forward, stop, reason, steps, solution)
+    return BoundaryArc(problem, forward, power_setting).complete()

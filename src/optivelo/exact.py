@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -24,7 +25,7 @@ from numpy.typing import NDArray
 from scipy.integrate import cumulative_simpson, simpson
 from scipy.optimize import brentq
 
-from .arcs import SPEED_CAP_MPS, BoundaryArc, boundary_arc
+from .arcs import SPEED_CAP_MPS, BoundaryArc
 from .cruise import cruise_speed, cruise_speed_slope
 from .domain import admissible_domain
 from .errors import InfeasibleError, NotAdmissibleError
@@ -84,27 +85,45 @@ class _Miele:
         self.problem = problem
         self.grid = problem.course.distance_m
         self.inputs = problem.inputs(self.grid)
-        self._arcs: dict[tuple[bool, float], tuple[BoundaryArc, FloatArray]] = {}
+        self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
+        self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
+        self._cruise_points: dict[tuple[float, float], float] = {}
         self.evaluations = 0
 
     # -- boundary arcs ------------------------------------------------------------------
-    def arc(self, forward: bool, setting: float) -> tuple[BoundaryArc, FloatArray]:
-        """The boundary arc from A (forward) or B at ``eta = setting``, and its speed on the grid."""
+    def arc(self, forward: bool, setting: float) -> BoundaryArc:
+        """The boundary arc from A (forward) or B at ``eta = setting``, integrated lazily."""
         key = (forward, setting)
         if key not in self._arcs:
-            arc = boundary_arc(self.problem, forward, setting)
-            self._arcs[key] = (arc, arc.speed(self.grid))
+            self._arcs[key] = BoundaryArc(self.problem, forward, setting)
         return self._arcs[key]
+
+    def arc_on_grid(self, arc: BoundaryArc) -> FloatArray:
+        """The arc's speed at the grid nodes it has reached [m/s]; NaN at the others."""
+        key = (arc.forward, arc.power_setting)
+        cached = self._grid_speeds.get(key)
+        if cached is None or cached[0] != arc.stop_m:
+            covered = arc.covers(self.grid)
+            speed = np.full(self.grid.shape, np.nan)
+            speed[covered] = arc.state(self.grid[covered])[0]
+            cached = (arc.stop_m, speed)
+            self._grid_speeds[key] = cached
+        return cached[1]
 
     # -- the cruise arc -----------------------------------------------------------------
     def cruise_on_grid(self, multiplier: float) -> FloatArray:
+        """The cruise speed at the grid nodes [m/s] (one root if d and the wind are uniform)."""
         if self.problem.is_uniform:
-            first = self.problem.inputs(self.grid[:1])
-            return np.full(self.grid.shape, cruise_speed(self.problem, first, multiplier)[0])
+            return np.full(self.grid.shape, self.cruise_at(float(self.grid[0]), multiplier))
         return cruise_speed(self.problem, self.inputs, multiplier)
 
     def cruise_at(self, distance_m: float, multiplier: float) -> float:
-        return float(cruise_speed(self.problem, self.problem.inputs(np.array([distance_m])), multiplier)[0])
+        """The cruise speed at one distance [m/s]."""
+        key = (self.grid[0] if self.problem.is_uniform else distance_m, multiplier)
+        if key not in self._cruise_points:
+            inputs = self.problem.inputs(np.array([key[0]]))
+            self._cruise_points[key] = float(cruise_speed(self.problem, inputs, multiplier)[0])
+        return self._cruise_points[key]
 
     def setting_on_cruise(self, x: FloatArray, v: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray]:
         """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta)."""
@@ -126,17 +145,19 @@ class _Miele:
         setting = 1.0 if speed < cruise[index] else 0.0
         if not forward:
             setting = 1.0 - setting
-        arc, on_grid = self.arc(forward, setting)
-        gap = on_grid - cruise
-        sign = np.sign(gap[index])
-        changed = ~np.isnan(gap) & (np.sign(gap) != sign)
-        if not forward:
-            changed = changed[::-1]
-        if not np.any(changed):
-            side: Side = "fast" if (setting == 1.0) == forward else "slow"
-            where = "from the start" if forward else "into the finish"
-            kind = "full power" if setting == 1.0 else "coasting"
-            raise _OutOfRange(side, f"{kind} {where} never meets the cruise speed {format_speed(float(cruise[index]))}")
+        arc = self.arc(forward, setting)
+        while True:
+            gap = self.arc_on_grid(arc) - cruise
+            changed = ~np.isnan(gap) & (np.sign(gap) != np.sign(gap[index]))
+            if not forward:
+                changed = changed[::-1]
+            if np.any(changed):
+                break
+            if not arc.extend():
+                side: Side = "fast" if (setting == 1.0) == forward else "slow"
+                where = "from the start" if forward else "into the finish"
+                kind = "full power" if setting == 1.0 else "coasting"
+                raise _OutOfRange(side, f"{kind} {where} never meets the cruise speed {format_speed(float(cruise[index]))}")
         i = int(np.argmax(changed))
         i = i if forward else self.grid.size - 1 - i
         a, b = (float(self.grid[i - 1]), float(self.grid[i])) if forward else (float(self.grid[i]), float(self.grid[i + 1]))
@@ -233,28 +254,64 @@ class _Miele:
             """Whether the root lies at a larger multiplier (faster cruise)."""
             return value(path) > target if by_time else value(path) < target
 
-        lo, hi = np.log(self.multiplier_bounds())
-        low_path: _Path | None = None
-        high_path: _Path | None = None
-        slow_limit: _OutOfRange | None = None
-        fast_limit: _OutOfRange | None = None
-        while hi - lo > 1e-13 * max(1.0, abs(hi)):
-            middle = 0.5 * (lo + hi)
+        lowest, highest = np.log(self.multiplier_bounds())
+        outcome: dict[str, _Path | _OutOfRange | None] = {"low": None, "high": None, "slow": None, "fast": None}
+
+        def above(log_multiplier: float) -> bool:
+            """Classify a multiplier: True if the root lies above it; records what was found."""
             try:
-                path = self.path(float(np.exp(middle)))
+                path = self.path(float(np.exp(log_multiplier)))
             except _OutOfRange as out:
-                if out.side == "slow":
-                    lo, slow_limit = middle, out
-                else:
-                    hi, fast_limit = middle, out
-                continue
-            if needs_more(path):
-                lo, low_path = middle, path
+                outcome[out.side] = out
+                return out.side == "slow"
+            outcome["low" if needs_more(path) else "high"] = path
+            return needs_more(path)
+
+        lo, hi = self._bracket(above, lowest, highest)
+        while hi - lo > 1e-13 * max(1.0, abs(hi)):
+            low, high = outcome["low"], outcome["high"]
+            if isinstance(low, _Path) and isinstance(high, _Path) and low.multiplier_w <= high.multiplier_w:
+                return self._root(low, high, value, target)
+            middle = 0.5 * (lo + hi)
+            if above(middle):
+                lo = middle
             else:
-                hi, high_path = middle, path
-            if low_path is not None and high_path is not None:
-                return self._root(low_path, high_path, value, target)
-        raise self._no_root(low_path, high_path, slow_limit, fast_limit, by_time)
+                hi = middle
+        raise self._no_root(outcome, by_time)
+
+    def _bracket(self, above: Callable[[float], bool], lowest: float, highest: float) -> tuple[float, float]:
+        """Log-multipliers ``lo < hi`` with the root between, expanding from a first guess."""
+        guess = float(np.clip(np.log(self.multiplier_guess()), lowest, highest))
+        step = np.log(1.25)
+        if above(guess):
+            lo, hi = guess, min(guess + step, highest)
+            while hi < highest and above(hi):
+                lo, step = hi, 2.0 * step
+                hi = min(hi + step, highest)
+        else:
+            lo, hi = max(guess - step, lowest), guess
+            while lo > lowest and not above(lo):
+                hi, step = lo, 2.0 * step
+                lo = max(lo - step, lowest)
+        return lo, hi
+
+    def multiplier_guess(self) -> float:
+        """A first multiplier [W]: the cruise condition at the speed the target suggests."""
+        problem = self.problem
+        objective = problem.objective
+        length = problem.course.length_m
+        if objective.kind == "min-energy":
+            speed = length / objective.target
+        else:
+            climb = problem.rider.mass_kg * problem.gravity_mps2 * (
+                self.inputs.elevation_m[-1] - self.inputs.elevation_m[0]
+            )
+            drag_per_metre = max(objective.target - climb, 1.0) / length - float(self.inputs.rolling_force_n.mean())
+            d = float(self.inputs.drag_coefficient_kg_per_m.mean())
+            speed = float(np.sqrt(max(drag_per_metre, 1e-3) / d)) + float(self.inputs.wind_tail_mps.mean())
+        speed = max(speed, 1.01 * problem.boundary.floor_mps)
+        v = np.full(self.grid.shape, speed)
+        return float(np.median(v**2 * problem.resistance_speed_derivative(self.inputs, v)))
 
     def _root(self, low: _Path, high: _Path, value: object, target: float) -> _Path:
         paths: dict[float, _Path] = {low.multiplier_w: low, high.multiplier_w: high}
@@ -270,8 +327,13 @@ class _Miele:
         multiplier = float(np.exp(root))
         return paths.get(multiplier) or self.path(multiplier)
 
-    def _no_root(self, low: _Path | None, high: _Path | None, slow: _OutOfRange | None,
-                 fast: _OutOfRange | None, by_time: bool) -> Exception:
+    def _no_root(self, outcome: dict[str, _Path | _OutOfRange | None], by_time: bool) -> Exception:
+        low, high = outcome["low"], outcome["high"]
+        slow, fast = outcome["slow"], outcome["fast"]
+        assert low is None or isinstance(low, _Path)
+        assert high is None or isinstance(high, _Path)
+        assert slow is None or isinstance(slow, _OutOfRange)
+        assert fast is None or isinstance(fast, _OutOfRange)
         objective = self.problem.objective
         name = "objective.time_s" if by_time else "objective.energy_j"
         shown = format_duration(objective.target) if by_time else format_energy(objective.target)

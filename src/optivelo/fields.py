@@ -12,6 +12,7 @@ it is continuous, and it does not overshoot the samples (no spurious hills).
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,7 +23,6 @@ from scipy.interpolate import PchipInterpolator
 __all__ = ["Field", "as_field"]
 
 FloatArray = NDArray[np.float64]
-FieldLike = "float | Field | Callable[[FloatArray], ArrayLike]"
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,8 @@ class Field:
     function: Callable[[FloatArray], FloatArray]
     derivative_function: Callable[[FloatArray], FloatArray]
     constant_value: float | None = None
+    scalar_function: Callable[[float], float] | None = None
+    scalar_derivative: Callable[[float], float] | None = None
 
     @classmethod
     def constant(cls, value: float) -> Field:
@@ -76,6 +78,24 @@ class Field:
         interpolant = PchipInterpolator(x, y, extrapolate=False)
         slope = interpolant.derivative()
         lo, hi = float(x[0]), float(x[-1])
+        knots = x.tolist()
+        coefficients = interpolant.c.T.tolist()
+        last = len(knots) - 2
+
+        def scalar(s: float) -> float:
+            s = min(max(s, lo), hi)
+            i = min(max(bisect_right(knots, s) - 1, 0), last)
+            c0, c1, c2, c3 = coefficients[i]
+            t = s - knots[i]
+            return ((c0 * t + c1) * t + c2) * t + c3
+
+        def scalar_slope(s: float) -> float:
+            if s < lo or s > hi:
+                return 0.0
+            i = min(max(bisect_right(knots, s) - 1, 0), last)
+            c0, c1, c2, _ = coefficients[i]
+            t = s - knots[i]
+            return (3.0 * c0 * t + 2.0 * c1) * t + c2
 
         def function(s: FloatArray) -> FloatArray:
             return np.asarray(interpolant(np.clip(s, lo, hi)), dtype=float)
@@ -85,7 +105,8 @@ class Field:
             inside = (s >= lo) & (s <= hi)
             return np.where(inside, slope(np.clip(s, lo, hi)), 0.0)
 
-        return cls(function=function, derivative_function=derivative)
+        return cls(function=function, derivative_function=derivative,
+                   scalar_function=scalar, scalar_derivative=scalar_slope)
 
     @classmethod
     def from_function(
@@ -108,23 +129,47 @@ class Field:
         """
 
         def value(x: FloatArray) -> FloatArray:
-            return np.broadcast_to(np.asarray(function(np.asarray(x, dtype=float)), dtype=float),
-                                   np.shape(x)).copy()
+            return np.broadcast_to(np.asarray(function(x), dtype=float), np.shape(x)).copy()
 
-        if derivative is not None:
+        def scalar(x: float) -> float:
+            return float(function(np.float64(x)))  # type: ignore[arg-type]
+
+        if derivative is None:
+            def scalar_slope(x: float) -> float:
+                return (scalar(x + step_m) - scalar(x - step_m)) / (2.0 * step_m)
+
             def slope(x: FloatArray) -> FloatArray:
-                x = np.asarray(x, dtype=float)
-                return np.broadcast_to(np.asarray(derivative(x), dtype=float), np.shape(x)).copy()
-        else:
-            def slope(x: FloatArray) -> FloatArray:
-                x = np.asarray(x, dtype=float)
                 return (value(x + step_m) - value(x - step_m)) / (2.0 * step_m)
+        else:
+            given = derivative
 
-        return cls(function=value, derivative_function=slope)
+            def scalar_slope(x: float) -> float:
+                return float(given(np.float64(x)))  # type: ignore[arg-type]
+
+            def slope(x: FloatArray) -> FloatArray:
+                return np.broadcast_to(np.asarray(given(x), dtype=float), np.shape(x)).copy()
+
+        return cls(function=value, derivative_function=slope, scalar_function=scalar, scalar_derivative=scalar_slope)
 
     def __call__(self, distance_m: ArrayLike) -> FloatArray:
         """The value at ``distance_m`` [m]."""
         return self.function(np.asarray(distance_m, dtype=float))
+
+    def at(self, distance_m: float) -> float:
+        """The value at one distance [m], without array overhead."""
+        if self.constant_value is not None:
+            return self.constant_value
+        if self.scalar_function is not None:
+            return self.scalar_function(distance_m)
+        return float(self.function(np.array(distance_m)))
+
+    def derivative_at(self, distance_m: float) -> float:
+        """The first derivative at one distance [unit / m], without array overhead."""
+        if self.constant_value is not None:
+            return 0.0
+        if self.scalar_derivative is not None:
+            return self.scalar_derivative(distance_m)
+        return float(self.derivative_function(np.array(distance_m)))
 
     def derivative(self, distance_m: ArrayLike) -> FloatArray:
         """The first derivative with respect to distance at ``distance_m`` [unit / m]."""

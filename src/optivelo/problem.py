@@ -210,6 +210,15 @@ class Problem:
         weight = self.rider.mass_kg * self.gravity_mps2 * inputs.grade
         return drag, inputs.rolling_force_n * np.ones_like(drag), weight
 
+    def point_forces(self, distance_m: float, speed_mps: float) -> tuple[float, float, float]:
+        """Drag, rolling resistance and along-track weight [N] at one point, for the integrators."""
+        tail, cross = self.wind_fields
+        drag = dynamics.drag_force_n(
+            self.resistance.drag_coefficient_kg_per_m.at(distance_m), speed_mps, tail.at(distance_m), cross.at(distance_m)
+        )
+        weight = self.rider.mass_kg * self.gravity_mps2 * self.course.elevation_m.derivative_at(distance_m)
+        return float(drag), self.resistance.rolling_force_n.at(distance_m), weight
+
     def resistance_n(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
         """``R(x, v) = D + F + m g h'`` [N] (eq. 13)."""
         drag, rolling, weight = self.forces(inputs, speed_mps)

@@ -50,6 +50,12 @@ class Rider:
             raise InputError("rider.weight_n", f"must be a positive weight in N, got {weight_n!r}")
         return cls(mass_kg=weight_n / gravity_mps2, max_power_w=max_power_w)
 
+    def max_power_at(self, speed_mps: float) -> float:
+        """Maximal power ``N(v)`` at one speed [W], without array overhead."""
+        if callable(self.max_power_w):
+            return float(np.asarray(self.max_power_w(np.array(speed_mps)), dtype=float))
+        return float(self.max_power_w)
+
     def max_power(self, speed_mps: ArrayLike) -> FloatArray:
         """Maximal power ``N(v)`` at the given speeds [W]."""
         v = np.asarray(speed_mps, dtype=float)

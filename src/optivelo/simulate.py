@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import OdeSolution, solve_ivp
-from scipy.interpolate import PchipInterpolator
 
 from .errors import InputError
+from .fields import Field
 from .problem import Problem
 
 __all__ = ["PowerProgram", "ProgramSegment", "Trajectory", "integrate_state", "simulate"]
@@ -30,21 +30,17 @@ ABSOLUTE_TOLERANCE = np.array([1e-11, 1e-9, 1e-6, 1e-6, 1e-6])
 """Integration tolerances for ``(v [m/s], t [s], E [J], W_D [J], W_F [J])``."""
 
 
-def state_rate(problem: Problem, x: float, state: FloatArray, power_w: float) -> FloatArray:
-    """Derivative of ``(v, t, E, W_D, W_F)`` with respect to distance at one point."""
-    v = state[0]
-    inputs = problem.inputs(np.array([x]))
-    drag, rolling, weight = problem.forces(inputs, np.array([v]))
-    resistance = float(drag[0] + rolling[0] + weight[0])
-    return np.array(
-        [
-            (power_w / v - resistance) / (problem.rider.mass_kg * v),
-            1.0 / v,
-            power_w / v,
-            float(drag[0]),
-            float(rolling[0]),
-        ]
-    )
+def state_rate(problem: Problem, x: float, state: FloatArray, power_w: float) -> list[float]:
+    """Derivative of ``(v, t, E, W_D, W_F)`` with respect to distance at one point (eqs. 8, 10, 11)."""
+    v = float(state[0])
+    drag, rolling, weight = problem.point_forces(x, v)
+    return [
+        (power_w / v - drag - rolling - weight) / (problem.rider.mass_kg * v),
+        1.0 / v,
+        power_w / v,
+        drag,
+        rolling,
+    ]
 
 
 def integrate_state(
@@ -57,6 +53,7 @@ def integrate_state(
     floor_mps: float = 0.0,
     cap_mps: float = np.inf,
     t_eval: FloatArray | None = None,
+    rtol: float = RELATIVE_TOLERANCE,
 ) -> tuple[OdeSolution, float, str, FloatArray, FloatArray]:
     """Integrate the state from ``start_m`` to ``end_m`` [m] (either direction) under a power law.
 
@@ -74,6 +71,8 @@ def integrate_state(
         Stop where the speed falls to ``floor_mps`` or rises to ``cap_mps`` [m/s].
     t_eval : ndarray, optional
         Distances at which to report the state.
+    rtol : float
+        Relative tolerance of the integrator [-].
 
     Returns
     -------
@@ -89,7 +88,7 @@ def integrate_state(
         The state at ``t_eval`` (shape ``(5, n)``), empty without ``t_eval``.
     """
 
-    def rate(x: float, state: FloatArray) -> FloatArray:
+    def rate(x: float, state: FloatArray) -> list[float]:
         return state_rate(problem, x, state, power(x, state[0]))
 
     def below_floor(x: float, state: FloatArray) -> float:
@@ -108,8 +107,8 @@ def integrate_state(
         dense_output=True,
         events=(below_floor, above_cap),
         t_eval=t_eval,
-        rtol=RELATIVE_TOLERANCE,
-        atol=ABSOLUTE_TOLERANCE,
+        rtol=rtol,
+        atol=ABSOLUTE_TOLERANCE * (rtol / RELATIVE_TOLERANCE),
     )
     if result.status < 0:
         raise RuntimeError(f"integration of the state equation failed: {result.message}")
@@ -154,8 +153,7 @@ class ProgramSegment:
         if np.all(eta == eta[0]):
             value = float(eta[0])
             return lambda x: value
-        interpolant = PchipInterpolator(self.distance_m, eta)
-        return lambda x: float(interpolant(x))
+        return Field.from_samples(self.distance_m, eta).at
 
 
 @dataclass(frozen=True)
@@ -214,7 +212,9 @@ STALL_SPEED_MPS = 0.05
 """Below this speed [m/s] a simulated rider counts as stopped."""
 
 
-def simulate(problem: Problem, program: PowerProgram, start_speed_mps: float | None = None) -> Trajectory:
+def simulate(
+    problem: Problem, program: PowerProgram, start_speed_mps: float | None = None, rtol: float = RELATIVE_TOLERANCE
+) -> Trajectory:
     """Ride a power-setting program through the state equation (8).
 
     Parameters
@@ -225,6 +225,8 @@ def simulate(problem: Problem, program: PowerProgram, start_speed_mps: float | N
         ``eta(x)`` from A to B.
     start_speed_mps : float, optional
         ``v_A`` [m/s]; the problem's by default.
+    rtol : float
+        Relative tolerance of the integrator [-].
 
     Returns
     -------
@@ -239,11 +241,11 @@ def simulate(problem: Problem, program: PowerProgram, start_speed_mps: float | N
         eta = segment.setting()
 
         def power(x: float, v: float, eta: Callable[[float], float] = eta) -> float:
-            return eta(x) * float(problem.rider.max_power(np.array(v)))
+            return eta(x) * problem.rider.max_power_at(v)
 
         x_eval = segment.distance_m if k == 0 else segment.distance_m[1:]
         _, stop, reason, _, states = integrate_state(
-            problem, segment.start_m, segment.end_m, state, power, floor_mps=STALL_SPEED_MPS, t_eval=x_eval
+            problem, segment.start_m, segment.end_m, state, power, floor_mps=STALL_SPEED_MPS, t_eval=x_eval, rtol=rtol
         )
         pieces.append(states)
         nodes.append(x_eval[: states.shape[1]])

@@ -21,6 +21,8 @@ ENERGY_RTOL = 1e-6
 """Largest relative difference in energy [-]."""
 SPEED_TOLERANCE_MPS = 1e-3
 """Largest difference in speed at any node [m/s]."""
+INTEGRATION_RTOL = 1e-9
+"""Relative tolerance of the re-simulation's integrator [-], well below the checks'."""
 
 
 def verify_plan(
@@ -55,7 +57,7 @@ def verify_plan(
         the plan misses ``v_B`` or its target.
     """
     problem = plan.problem
-    ride = simulate(problem, plan.program)
+    ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
     if ride.stalled_at_m is not None:
         raise VerificationError(f"the re-simulated rider stops at {ride.stalled_at_m:.1f} m")
     profile = plan.profile
