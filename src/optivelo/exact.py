@@ -338,6 +338,7 @@ class _Miele:
         name = "objective.time_s" if by_time else "objective.energy_j"
         shown = format_duration(objective.target) if by_time else format_energy(objective.target)
         if low is None and high is None:
+            admissible_domain(self.problem).fastest_time_s()  # raises if v_B cannot be reached at all
             reasons = "; ".join(o.reason for o in (slow, fast) if o is not None)
             return NotAdmissibleError(f"no cruise speed is admissible on this course: {reasons}",
                                       (fast or slow).distance_m if (fast or slow) else None)

@@ -112,11 +112,13 @@ def integrate_state(
     )
     if result.status < 0:
         raise RuntimeError(f"integration of the state equation failed: {result.message}")
-    reason = "end"
+    reason, stop = "end", float(end_m)
     if result.status == 1:
         reason = "floor" if result.t_events[0].size else "cap"
+        stop = float(result.t_events[0 if reason == "floor" else 1][0])
     states = result.y if t_eval is not None else np.empty((5, 0))
-    return result.sol, float(result.t[-1]), reason, np.asarray(result.t, dtype=float), states
+    steps = result.sol.ts if result.sol is not None else np.asarray(result.t, dtype=float)
+    return result.sol, stop, reason, np.asarray(steps, dtype=float), states
 
 
 @dataclass(frozen=True)
