@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER_DRAG_KG_PER_M, PAPER_END_MPS, PAPER_MAX_POWER_W, PAPER_ROLLING_N, PAPER_START_MPS, paper_problem
+from conftest import (
+    PAPER_DRAG_KG_PER_M,
+    PAPER_END_MPS,
+    PAPER_MAX_POWER_W,
+    PAPER_ROLLING_N,
+    PAPER_START_MPS,
+    paper_problem,
+)
 from numpy.testing import assert_allclose
 from scipy.integrate import quad, simpson
 from scipy.optimize import brentq
@@ -23,10 +30,16 @@ def cruise_phase_mask(plan: ov.Plan, margin_m: float = 0.0) -> np.ndarray:
 
 # -- corollary 2: constant wind and d give a constant cruise speed, whatever h, m and F ----------------
 
+
 @pytest.mark.parametrize(
     ("hill_height_m", "mass_kg", "rolling_n", "along_mps"),
-    [(400.0, MASS_KG, 5.0, 0.0), (0.0, MASS_KG, 5.0, 0.0), (200.0, 60.0, 2.0, 0.0),
-     (200.0, 100.0, 10.0, 2.0), (300.0, 80.0, 4.0, -1.5)],
+    [
+        (400.0, MASS_KG, 5.0, 0.0),
+        (0.0, MASS_KG, 5.0, 0.0),
+        (200.0, 60.0, 2.0, 0.0),
+        (200.0, 100.0, 10.0, 2.0),
+        (300.0, 80.0, 4.0, -1.5),
+    ],
 )
 def test_corollary_2_cruise_speed_constant_whatever_profile_mass_and_rolling(
     hill_height_m: float, mass_kg: float, rolling_n: float, along_mps: float
@@ -57,8 +70,9 @@ def test_varying_wind_cruise_follows_eq_19_point_by_point() -> None:
     def tail(x: np.ndarray) -> np.ndarray:
         return 3.0 * np.sin(2.0 * np.pi * x / 10_000.0)
 
-    plan = paper_problem(course=ov.maronski1994_fig2(hill_height_m=200.0),
-                         wind=ov.Wind.along(ov.Field.from_function(tail))).solve()
+    plan = paper_problem(
+        course=ov.maronski1994_fig2(hill_height_m=200.0), wind=ov.Wind.along(ov.Field.from_function(tail))
+    ).solve()
     inside = cruise_phase_mask(plan)
     x = plan.profile["distance_m"][inside]
     v = plan.profile["speed_mps"][inside]
@@ -81,6 +95,7 @@ def test_varying_drag_coefficient_cruise_follows_eq_19() -> None:
 
 # -- corollary 1: Problems 1 and 2 have the same solution for matching data ------------------------------
 
+
 def test_corollary_1_problem_2_returns_problem_1(fig3_plan: ov.Plan) -> None:
     second = paper_problem(objective=ov.Objective.min_time(fig3_plan.energy_j)).solve()
     assert second.time_s == pytest.approx(fig3_plan.time_s, rel=1e-9)
@@ -95,12 +110,14 @@ def test_corollary_1_problem_2_returns_problem_1(fig3_plan: ov.Plan) -> None:
 
 # -- analytic: flat course, constant wind: the whole solution by quadrature ------------------------------
 
+
 def drag(v: float, wind: float) -> float:
     return PAPER_DRAG_KG_PER_M * abs(v - wind) * (v - wind)
 
 
 def full_power_arc(v0: float, v1: float, wind: float) -> tuple[float, float]:
     """Distance [m] and time [s] to go from v0 to v1 at full power on the flat: m v dv/dx = N/v - R."""
+
     def excess(v: float) -> float:
         return PAPER_MAX_POWER_W - v * (drag(v, wind) + PAPER_ROLLING_N)
 
@@ -112,9 +129,12 @@ def full_power_arc(v0: float, v1: float, wind: float) -> tuple[float, float]:
 @pytest.mark.parametrize("wind", [0.0, -3.0, 2.0])
 def test_flat_course_matches_quadrature_solution(wind: float) -> None:
     length, target, end_speed = 20_000.0, 1800.0, 13.0
-    plan = paper_problem(course=ov.maronski1994_fig2(length_m=length, hill_height_m=0.0),
-                         objective=ov.Objective.min_energy(target), wind=ov.Wind.along(wind),
-                         boundary=ov.Boundary(PAPER_START_MPS, end_speed)).solve()
+    plan = paper_problem(
+        course=ov.maronski1994_fig2(length_m=length, hill_height_m=0.0),
+        objective=ov.Objective.min_energy(target),
+        wind=ov.Wind.along(wind),
+        boundary=ov.Boundary(PAPER_START_MPS, end_speed),
+    ).solve()
 
     def time_for(cruise: float) -> float:
         start, start_time = full_power_arc(PAPER_START_MPS, cruise, wind)
@@ -129,23 +149,40 @@ def test_flat_course_matches_quadrature_solution(wind: float) -> None:
     assert plan.phases[0].end_m == pytest.approx(start, abs=1e-5)
     assert plan.phases[-1].start_m == pytest.approx(length - finish, abs=1e-5)
     assert plan.lagrange_multiplier == pytest.approx(2.0 * PAPER_DRAG_KG_PER_M * cruise**2 * (cruise - wind), rel=1e-9)
+
     # energy: the work against drag and rolling plus the kinetic energy gained, the arcs by quadrature
     def arc_work(v0: float, v1: float) -> float:
-        return quad(lambda v: MASS_KG * v**2 * (drag(v, wind) + PAPER_ROLLING_N) / (
-            PAPER_MAX_POWER_W - v * (drag(v, wind) + PAPER_ROLLING_N)), v0, v1, epsabs=0, epsrel=1e-13)[0]
+        return quad(
+            lambda v: (
+                MASS_KG
+                * v**2
+                * (drag(v, wind) + PAPER_ROLLING_N)
+                / (PAPER_MAX_POWER_W - v * (drag(v, wind) + PAPER_ROLLING_N))
+            ),
+            v0,
+            v1,
+            epsabs=0,
+            epsrel=1e-13,
+        )[0]
 
-    energy = (arc_work(PAPER_START_MPS, cruise) + arc_work(cruise, end_speed)
-              + (length - start - finish) * (drag(cruise, wind) + PAPER_ROLLING_N)
-              + 0.5 * MASS_KG * (end_speed**2 - PAPER_START_MPS**2))
+    energy = (
+        arc_work(PAPER_START_MPS, cruise)
+        + arc_work(cruise, end_speed)
+        + (length - start - finish) * (drag(cruise, wind) + PAPER_ROLLING_N)
+        + 0.5 * MASS_KG * (end_speed**2 - PAPER_START_MPS**2)
+    )
     assert plan.energy_j == pytest.approx(energy, rel=1e-9)
 
 
 def test_rowing_case_constant_cruise_speed() -> None:
     """Discussion: h = F = V_w = 0 (Sanderson and Martindale's rower) gives a constant cruise speed."""
     resistance = ov.Resistance.constant(PAPER_DRAG_KG_PER_M, 0.0)
-    plan = paper_problem(course=ov.maronski1994_fig2(length_m=2000.0, hill_height_m=0.0), resistance=resistance,
-                         objective=ov.Objective.min_energy(400.0),
-                         boundary=ov.Boundary(PAPER_START_MPS, 4.0)).solve()
+    plan = paper_problem(
+        course=ov.maronski1994_fig2(length_m=2000.0, hill_height_m=0.0),
+        resistance=resistance,
+        objective=ov.Objective.min_energy(400.0),
+        boundary=ov.Boundary(PAPER_START_MPS, 4.0),
+    ).solve()
     speed = plan.profile["speed_mps"][cruise_phase_mask(plan)]
     assert speed.max() - speed.min() <= 1e-10 * speed.mean()
     assert [p.kind for p in plan.phases] == ["max-power", "cruise", "coast"]
@@ -154,6 +191,7 @@ def test_rowing_case_constant_cruise_speed() -> None:
 
 # -- energy balance (eq. 12) ---------------------------------------------------------------------------
 
+
 def test_energy_balance(fig3_plan: ov.Plan) -> None:
     """E = integral of (D + F + m g h') dx + m (v_B^2 - v_A^2) / 2, from the profile alone."""
     x = fig3_plan.profile["distance_m"]
@@ -161,11 +199,18 @@ def test_energy_balance(fig3_plan: ov.Plan) -> None:
     h = 200.0 * (np.cos(2.0 * np.pi * x / 40_000.0) - 1.0)
     resistance = PAPER_DRAG_KG_PER_M * v**2 + PAPER_ROLLING_N
     pieces = [(x >= p.start_m) & (x <= p.end_m) for p in fig3_plan.phases]  # the speed has kinks between
-    energy = (sum(simpson(resistance[inside], x=x[inside]) for inside in pieces) + 750.0 * (h[-1] - h[0])
-              + 0.5 * MASS_KG * (PAPER_END_MPS**2 - PAPER_START_MPS**2))
+    energy = (
+        sum(simpson(resistance[inside], x=x[inside]) for inside in pieces)
+        + 750.0 * (h[-1] - h[0])
+        + 0.5 * MASS_KG * (PAPER_END_MPS**2 - PAPER_START_MPS**2)
+    )
     assert fig3_plan.energy_j == pytest.approx(energy, rel=1e-7)
-    split = (fig3_plan.profile["drag_work_j"] + fig3_plan.profile["rolling_work_j"]
-             + fig3_plan.profile["potential_energy_j"] + fig3_plan.profile["kinetic_energy_j"])
+    split = (
+        fig3_plan.profile["drag_work_j"]
+        + fig3_plan.profile["rolling_work_j"]
+        + fig3_plan.profile["potential_energy_j"]
+        + fig3_plan.profile["kinetic_energy_j"]
+    )
     assert_allclose(split, fig3_plan.profile["energy_j"], rtol=1e-9, atol=1e-3)
 
 
@@ -177,6 +222,7 @@ def test_power_is_eta_times_max_power_and_eta_in_unit_interval(fig3_plan: ov.Pla
 
 
 # -- optimality: admissible perturbations that keep the time cost more energy ------------------------
+
 
 def ride_energy(x: np.ndarray, v: np.ndarray) -> float | None:
     """Energy of a speed profile on the Fig. 2 route, or None if it needs eta outside [0, 1]."""
@@ -194,8 +240,13 @@ def bump(x: np.ndarray, centre: float, width: float) -> np.ndarray:
 
 @pytest.mark.parametrize(
     ("first", "second", "width", "size"),
-    [(5_000.0, 15_000.0, 2_000.0, 0.3), (10_000.0, 30_000.0, 4_000.0, -0.5), (20_000.0, 21_000.0, 300.0, 0.2),
-     (1_000.0, 39_000.0, 500.0, -0.2), (8_000.0, 12_000.0, 1_000.0, 1.0)],
+    [
+        (5_000.0, 15_000.0, 2_000.0, 0.3),
+        (10_000.0, 30_000.0, 4_000.0, -0.5),
+        (20_000.0, 21_000.0, 300.0, 0.2),
+        (1_000.0, 39_000.0, 500.0, -0.2),
+        (8_000.0, 12_000.0, 1_000.0, 1.0),
+    ],
 )
 def test_time_preserving_perturbations_cost_more_energy(
     fig3_plan: ov.Plan, first: float, second: float, width: float, size: float
@@ -217,6 +268,7 @@ def test_time_preserving_perturbations_cost_more_energy(
 
 # -- the admissible domain ----------------------------------------------------------------------------
 
+
 def test_optimal_path_lies_in_the_admissible_domain(fig3_plan: ov.Plan) -> None:
     domain = ov.admissible_domain(fig3_plan.problem)
     x = domain.distance_m
@@ -231,14 +283,18 @@ def test_fastest_time_on_the_flat_by_quadrature() -> None:
     """Full power from A until the coast into B: both arcs by quadrature on a flat course in still air."""
     length = 600.0
     end_speed = 10.0
-    problem = paper_problem(course=ov.maronski1994_fig2(length_m=length, hill_height_m=0.0),
-                            boundary=ov.Boundary(PAPER_START_MPS, end_speed))
+    problem = paper_problem(
+        course=ov.maronski1994_fig2(length_m=length, hill_height_m=0.0),
+        boundary=ov.Boundary(PAPER_START_MPS, end_speed),
+    )
     fastest = ov.admissible_domain(problem).fastest_time_s()
 
     def coast(v0: float, v1: float) -> tuple[float, float]:
         resist = lambda v: drag(v, 0.0) + PAPER_ROLLING_N  # noqa: E731
-        return (quad(lambda v: MASS_KG * v / resist(v), v1, v0, epsrel=1e-13)[0],
-                quad(lambda v: MASS_KG / resist(v), v1, v0, epsrel=1e-13)[0])
+        return (
+            quad(lambda v: MASS_KG * v / resist(v), v1, v0, epsrel=1e-13)[0],
+            quad(lambda v: MASS_KG / resist(v), v1, v0, epsrel=1e-13)[0],
+        )
 
     def gap(top: float) -> float:
         return full_power_arc(PAPER_START_MPS, top, 0.0)[0] + coast(top, end_speed)[0] - length
@@ -250,6 +306,7 @@ def test_fastest_time_on_the_flat_by_quadrature() -> None:
 
 
 # -- simulation ----------------------------------------------------------------------------------------
+
 
 def test_simulation_holds_the_terminal_speed_on_the_flat() -> None:
     problem = paper_problem(course=ov.maronski1994_fig2(length_m=5_000.0, hill_height_m=0.0))
@@ -282,6 +339,7 @@ def test_tampered_plan_fails_verification(fig3_plan: ov.Plan) -> None:
 
 # -- errors -------------------------------------------------------------------------------------------
 
+
 def test_time_shorter_than_fastest_possible_names_the_limit() -> None:
     problem = paper_problem(objective=ov.Objective.min_energy(1800.0))
     fastest = ov.admissible_domain(problem).fastest_time_s()
@@ -305,7 +363,7 @@ def test_energy_too_small() -> None:
 
 def test_steep_course_is_not_admissible_for_the_paper_construction() -> None:
     steep = ov.maronski1994_fig2(length_m=10_000.0, hill_height_m=600.0)  # slopes up to 19 %
-    with pytest.raises(ov.NotAdmissibleError, match="eta = .* > 1"):
+    with pytest.raises(ov.NotAdmissibleError, match=r"eta = .* > 1"):
         paper_problem(course=steep, objective=ov.Objective.min_energy(1500.0)).solve()
 
 

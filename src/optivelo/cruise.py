@@ -69,8 +69,9 @@ def cruise_speed(problem: Problem, inputs: CourseInputs, multiplier_w: float) ->
         lo = np.where(value < 0.0, speed, lo)
         hi = np.where(value > 0.0, speed, hi)
         h = _SPEED_STEP * speed
-        slope = (_condition(problem, inputs, speed + h, multiplier_w)
-                 - _condition(problem, inputs, speed - h, multiplier_w)) / (2.0 * h)
+        slope = (
+            _condition(problem, inputs, speed + h, multiplier_w) - _condition(problem, inputs, speed - h, multiplier_w)
+        ) / (2.0 * h)
         newton = speed - value / np.where(slope > 0.0, slope, np.inf)
         inside = (newton > lo) & (newton < hi)
         update = np.where(inside, newton, 0.5 * (lo + hi))
@@ -81,7 +82,9 @@ def cruise_speed(problem: Problem, inputs: CourseInputs, multiplier_w: float) ->
     return speed
 
 
-def cruise_speed_slope(problem: Problem, distance_m: FloatArray, speed_mps: FloatArray, multiplier_w: float) -> FloatArray:
+def cruise_speed_slope(
+    problem: Problem, distance_m: FloatArray, speed_mps: FloatArray, multiplier_w: float
+) -> FloatArray:
     r"""Slope ``dv/dx`` of the cruise arc [1/s] by implicit differentiation of the cruise condition.
 
     .. math:: \frac{dv}{dx} = -\frac{\partial G/\partial x}{\partial G/\partial v},

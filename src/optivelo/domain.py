@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import pairwise
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,17 +54,20 @@ class AdmissibleDomain:
     @cached_property
     def upper_mps(self) -> FloatArray:
         """Upper border on the grid [m/s]."""
-        return np.minimum(_or(self.forward_full_power, self.distance_m, np.inf),
-                          _or(self.backward_coast, self.distance_m, np.inf))
+        return np.minimum(
+            _or(self.forward_full_power, self.distance_m, np.inf), _or(self.backward_coast, self.distance_m, np.inf)
+        )
 
     @cached_property
     def lower_mps(self) -> FloatArray:
         """Lower border on the grid [m/s]."""
-        return np.maximum.reduce([
-            _or(self.forward_coast, self.distance_m, self.min_speed_mps),
-            _or(self.backward_full_power, self.distance_m, self.min_speed_mps),
-            np.full(self.distance_m.shape, self.min_speed_mps),
-        ])
+        return np.maximum.reduce(
+            [
+                _or(self.forward_coast, self.distance_m, self.min_speed_mps),
+                _or(self.backward_full_power, self.distance_m, self.min_speed_mps),
+                np.full(self.distance_m.shape, self.min_speed_mps),
+            ]
+        )
 
     def fastest_time_s(self) -> float:
         """Time along the upper border [s]: the shortest time in which the course can be ridden.
@@ -92,7 +96,7 @@ class AdmissibleDomain:
         crossings = [_root(full, coast, x[i], x[i + 1]) for i in np.flatnonzero(np.sign(gap[:-1]) != np.sign(gap[1:]))]
         marks = [float(x[0]), *crossings, end]
         total = 0.0
-        for a, b in zip(marks, marks[1:], strict=False):
+        for a, b in pairwise(marks):
             middle = 0.5 * (a + b)
             slower_coast = coast.covers(middle) and coast.speed(middle)[0] < full.speed(middle)[0]
             times = (coast if slower_coast else full).state([a, b])[1]

@@ -16,8 +16,8 @@ does not apply and the engine says so rather than return a plan.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -46,7 +46,7 @@ _NODE_GAP_M = 1e-6
 """Grid nodes closer than this to a switching point are dropped [m]."""
 
 
-class _OutOfRange(Exception):
+class _OutOfRangeError(Exception):
     """The cruise arc for this multiplier is not admissible, on the fast or the slow side."""
 
     def __init__(self, side: Side, reason: str, distance_m: float | None = None) -> None:
@@ -157,35 +157,37 @@ class _Miele:
                 side: Side = "fast" if (setting == 1.0) == forward else "slow"
                 where = "from the start" if forward else "into the finish"
                 kind = "full power" if setting == 1.0 else "coasting"
-                raise _OutOfRange(side, f"{kind} {where} never meets the cruise speed {format_speed(float(cruise[index]))}")
+                cruise_text = format_speed(float(cruise[index]))
+                raise _OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
         i = int(np.argmax(changed))
         i = i if forward else self.grid.size - 1 - i
-        a, b = (float(self.grid[i - 1]), float(self.grid[i])) if forward else (float(self.grid[i]), float(self.grid[i + 1]))
+        a, b = (self.grid[i - 1], self.grid[i]) if forward else (self.grid[i], self.grid[i + 1])
 
         def difference(s: float) -> float:
             return float(arc.speed(s)[0]) - self.cruise_at(s, multiplier)
 
-        return arc, float(brentq(difference, a, b, xtol=1e-10, rtol=4 * np.finfo(float).eps))
+        return arc, float(brentq(difference, float(a), float(b), xtol=1e-10, rtol=4 * np.finfo(float).eps))
 
     # -- one candidate path -----------------------------------------------------------------
     def path(self, multiplier: float) -> _Path:
-        """The ride of Miele's family for this multiplier, or :class:`_OutOfRange`."""
+        """The ride of Miele's family for this multiplier, or :class:`_OutOfRangeError`."""
         self.evaluations += 1
         problem = self.problem
         cruise = self.cruise_on_grid(multiplier)
         floor = problem.boundary.floor_mps
         if np.any(cruise < floor):
             i = int(np.argmax(cruise < floor))
-            raise _OutOfRange("slow", f"the cruise speed falls below the floor {format_speed(floor)}", float(self.grid[i]))
+            floor_text = format_speed(floor)
+            raise _OutOfRangeError("slow", f"the cruise speed falls below the floor {floor_text}", float(self.grid[i]))
         start_arc, entry = self.switch(True, cruise, multiplier)
         end_arc, exit_ = self.switch(False, cruise, multiplier)
         if entry >= exit_:
             side: Side = "fast" if start_arc is not None and start_arc.power_setting == 1.0 else "slow"
-            raise _OutOfRange(side, "the arcs out of the start and into the finish meet before any cruise")
+            raise _OutOfRangeError(side, "the arcs out of the start and into the finish meet before any cruise")
         inner = (self.grid > entry + _NODE_GAP_M) & (self.grid < exit_ - _NODE_GAP_M)
         x = np.concatenate(([entry], self.grid[inner], [exit_]))
         v = np.concatenate(([self.cruise_at(entry, multiplier)], cruise[inner], [self.cruise_at(exit_, multiplier)]))
-        power, setting = self.setting_on_cruise(x, v, multiplier)
+        _, setting = self.setting_on_cruise(x, v, multiplier)
         self._check_setting(x, setting)
         time_s, energy_j = self._totals(start_arc, end_arc, x, v)
         return _Path(multiplier, start_arc, end_arc, x, v, np.clip(setting, 0.0, 1.0), time_s, energy_j)
@@ -194,7 +196,7 @@ class _Miele:
         grade = self.problem.course.grade(x)
         if setting.max() > 1.0 + _SETTING_SLACK:
             i = int(np.argmax(setting))
-            raise _OutOfRange(
+            raise _OutOfRangeError(
                 "fast",
                 f"holding the cruise speed at {x[i]:.0f} m (grade {100 * grade[i]:.1f} %) needs "
                 f"eta = {setting[i]:.3f} > 1, more than the rider's maximal power",
@@ -202,15 +204,16 @@ class _Miele:
             )
         if setting.min() < -_SETTING_SLACK:
             i = int(np.argmin(setting))
-            raise _OutOfRange(
+            raise _OutOfRangeError(
                 "slow",
                 f"holding the cruise speed at {x[i]:.0f} m (grade {100 * grade[i]:.1f} %) needs "
                 f"eta = {setting[i]:.3f} < 0, i.e. braking",
                 float(x[i]),
             )
 
-    def _totals(self, start_arc: BoundaryArc | None, end_arc: BoundaryArc | None,
-                x: FloatArray, v: FloatArray) -> tuple[float, float]:
+    def _totals(
+        self, start_arc: BoundaryArc | None, end_arc: BoundaryArc | None, x: FloatArray, v: FloatArray
+    ) -> tuple[float, float]:
         problem = self.problem
         inputs = problem.inputs(x)
         drag, rolling, _ = problem.forces(inputs, v)
@@ -255,13 +258,13 @@ class _Miele:
             return value(path) > target if by_time else value(path) < target
 
         lowest, highest = np.log(self.multiplier_bounds())
-        outcome: dict[str, _Path | _OutOfRange | None] = {"low": None, "high": None, "slow": None, "fast": None}
+        outcome: dict[str, _Path | _OutOfRangeError | None] = {"low": None, "high": None, "slow": None, "fast": None}
 
         def above(log_multiplier: float) -> bool:
             """Classify a multiplier: True if the root lies above it; records what was found."""
             try:
                 path = self.path(float(np.exp(log_multiplier)))
-            except _OutOfRange as out:
+            except _OutOfRangeError as out:
                 outcome[out.side] = out
                 return out.side == "slow"
             outcome["low" if needs_more(path) else "high"] = path
@@ -303,8 +306,10 @@ class _Miele:
         if objective.kind == "min-energy":
             speed = length / objective.target
         else:
-            climb = problem.rider.mass_kg * problem.gravity_mps2 * (
-                self.inputs.elevation_m[-1] - self.inputs.elevation_m[0]
+            climb = (
+                problem.rider.mass_kg
+                * problem.gravity_mps2
+                * (self.inputs.elevation_m[-1] - self.inputs.elevation_m[0])
             )
             drag_per_metre = max(objective.target - climb, 1.0) / length - float(self.inputs.rolling_force_n.mean())
             d = float(self.inputs.drag_coefficient_kg_per_m.mean())
@@ -313,35 +318,39 @@ class _Miele:
         v = np.full(self.grid.shape, speed)
         return float(np.median(v**2 * problem.resistance_speed_derivative(self.inputs, v)))
 
-    def _root(self, low: _Path, high: _Path, value: object, target: float) -> _Path:
+    def _root(self, low: _Path, high: _Path, value: Callable[[_Path], float], target: float) -> _Path:
         paths: dict[float, _Path] = {low.multiplier_w: low, high.multiplier_w: high}
 
         def residual(log_multiplier: float) -> float:
             multiplier = float(np.exp(log_multiplier))
             if multiplier not in paths:
                 paths[multiplier] = self.path(multiplier)
-            return value(paths[multiplier]) - target  # type: ignore[operator, no-any-return]
+            return value(paths[multiplier]) - target
 
-        root = brentq(residual, np.log(low.multiplier_w), np.log(high.multiplier_w),
-                      xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        root = brentq(
+            residual, np.log(low.multiplier_w), np.log(high.multiplier_w), xtol=1e-15, rtol=4 * np.finfo(float).eps
+        )
         multiplier = float(np.exp(root))
         return paths.get(multiplier) or self.path(multiplier)
 
-    def _no_root(self, outcome: dict[str, _Path | _OutOfRange | None], by_time: bool) -> Exception:
+    def _no_root(self, outcome: dict[str, _Path | _OutOfRangeError | None], by_time: bool) -> Exception:
         low, high = outcome["low"], outcome["high"]
         slow, fast = outcome["slow"], outcome["fast"]
         assert low is None or isinstance(low, _Path)
         assert high is None or isinstance(high, _Path)
-        assert slow is None or isinstance(slow, _OutOfRange)
-        assert fast is None or isinstance(fast, _OutOfRange)
+        assert slow is None or isinstance(slow, _OutOfRangeError)
+        assert fast is None or isinstance(fast, _OutOfRangeError)
         objective = self.problem.objective
         name = "objective.time_s" if by_time else "objective.energy_j"
         shown = format_duration(objective.target) if by_time else format_energy(objective.target)
         if low is None and high is None:
             admissible_domain(self.problem).fastest_time_s()  # raises if v_B cannot be reached at all
             reasons = "; ".join(o.reason for o in (slow, fast) if o is not None)
-            return NotAdmissibleError(f"no cruise speed is admissible on this course: {reasons}",
-                                      (fast or slow).distance_m if (fast or slow) else None)
+            failure = fast or slow
+            return NotAdmissibleError(
+                f"no cruise speed is admissible on this course: {reasons}",
+                failure.distance_m if failure is not None else None,
+            )
         if high is None:  # the root lies beyond the fastest admissible cruise
             assert low is not None
             if by_time:
@@ -435,18 +444,22 @@ def _plan(problem: Problem, engine: _Miele, path: _Path, seconds: float) -> Plan
         nodes = _arc_nodes(path.start_arc, engine.grid, course.start_m, path.entry_m)
         columns.append(_arc_columns(problem, path.start_arc, nodes, origin_state=None)[:, :-1])
         phases.append(Phase(_arc_kind(path.start_arc), course.start_m, path.entry_m))
-        segments.append(ProgramSegment(course.start_m, path.entry_m, nodes,
-                                       np.full(nodes.shape, path.start_arc.power_setting)))
+        segments.append(
+            ProgramSegment(course.start_m, path.entry_m, nodes, np.full(nodes.shape, path.start_arc.power_setting))
+        )
     x, v = path.cruise_distance_m, path.cruise_speed_mps
     inputs = problem.inputs(x)
     drag, rolling, _ = problem.forces(inputs, v)
-    state0 = (np.array([v[0], 0.0, 0.0, 0.0, 0.0]) if path.start_arc is None
-              else path.start_arc.state(x[0])[:, 0])
+    state0 = np.array([v[0], 0.0, 0.0, 0.0, 0.0]) if path.start_arc is None else path.start_arc.state(x[0])[:, 0]
     drag_work = state0[3] + cumulative_simpson(drag, x=x, initial=0.0)
     rolling_work = state0[4] + cumulative_simpson(rolling, x=x, initial=0.0)
-    energy = (state0[2] + (drag_work - state0[3]) + (rolling_work - state0[4])
-              + m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
-              + 0.5 * m * (v**2 - v[0] ** 2))
+    energy = (
+        state0[2]
+        + (drag_work - state0[3])
+        + (rolling_work - state0[4])
+        + m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
+        + 0.5 * m * (v**2 - v[0] ** 2)
+    )
     elapsed = state0[1] + cumulative_simpson(1.0 / v, x=x, initial=0.0)
     power = path.cruise_setting * problem.rider.max_power(v)
     columns.append(np.vstack([x, v, elapsed, energy, drag_work, rolling_work, power, path.cruise_setting]))
@@ -458,8 +471,9 @@ def _plan(problem: Problem, engine: _Miele, path: _Path, seconds: float) -> Plan
         exit_state = columns[-1][1:6, -1]
         columns.append(_arc_columns(problem, path.end_arc, nodes, origin_state=exit_state)[:, 1:])
         phases.append(Phase(_arc_kind(path.end_arc), path.exit_m, course.end_m))
-        segments.append(ProgramSegment(path.exit_m, course.end_m, nodes,
-                                       np.full(nodes.shape, path.end_arc.power_setting)))
+        segments.append(
+            ProgramSegment(path.exit_m, course.end_m, nodes, np.full(nodes.shape, path.end_arc.power_setting))
+        )
 
     table = np.concatenate(columns, axis=1)
     profile = _profile(problem, table)
@@ -471,8 +485,16 @@ def _plan(problem: Problem, engine: _Miele, path: _Path, seconds: float) -> Plan
         "lagrange_multiplier_w": path.multiplier_w,
         "grid_points": int(engine.grid.size),
     }
-    return Plan(problem, float(profile["time_s"][-1]), float(profile["energy_j"][-1]), multiplier,
-                tuple(phases), profile, PowerProgram(tuple(segments)), solver)
+    return Plan(
+        problem,
+        float(profile["time_s"][-1]),
+        float(profile["energy_j"][-1]),
+        multiplier,
+        tuple(phases),
+        profile,
+        PowerProgram(tuple(segments)),
+        solver,
+    )
 
 
 def _arc_kind(arc: BoundaryArc) -> Literal["max-power", "coast"]:

@@ -105,8 +105,9 @@ class Field:
             inside = (s >= lo) & (s <= hi)
             return np.where(inside, slope(np.clip(s, lo, hi)), 0.0)
 
-        return cls(function=function, derivative_function=derivative,
-                   scalar_function=scalar, scalar_derivative=scalar_slope)
+        return cls(
+            function=function, derivative_function=derivative, scalar_function=scalar, scalar_derivative=scalar_slope
+        )
 
     @classmethod
     def from_function(
@@ -135,6 +136,7 @@ class Field:
             return float(function(np.float64(x)))  # type: ignore[arg-type]
 
         if derivative is None:
+
             def scalar_slope(x: float) -> float:
                 return (scalar(x + step_m) - scalar(x - step_m)) / (2.0 * step_m)
 

@@ -165,10 +165,13 @@ class Plan:
         distance = self.profile["distance_m"]
         power = self.profile["power_w"]
         for p in self.phases:
-            inside = (distance >= p.start_m) & (distance <= p.end_m)
+            inside = (distance > p.start_m) & (distance < p.end_m)
+            if not np.any(inside):
+                inside = (distance >= p.start_m) & (distance <= p.end_m)
+            low, high = speed[inside].min() * 3.6, speed[inside].max() * 3.6
             lines.append(
                 f"    {p.kind:<9} {p.start_m / 1000.0:9.3f} - {p.end_m / 1000.0:9.3f} km"
-                f"  ({p.end_m - p.start_m:9.1f} m)  speed {speed[inside].min() * 3.6:5.1f}-{speed[inside].max() * 3.6:5.1f} km/h"
+                f"  ({p.end_m - p.start_m:9.1f} m)  speed {low:5.1f}-{high:5.1f} km/h"
                 f"  power {power[inside].min():4.0f}-{power[inside].max():4.0f} W"
             )
         lines.append(
@@ -186,6 +189,9 @@ def write_atomically(path: Path, text: str) -> None:
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
             stream.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)

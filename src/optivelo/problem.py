@@ -25,13 +25,30 @@ from .wind import Wind
 if TYPE_CHECKING:
     from .plan import Plan
 
-__all__ = ["DEFAULT_MIN_SPEED_MPS", "Boundary", "CourseInputs", "Objective", "Problem"]
+__all__ = [
+    "DEFAULT_MIN_SPEED_MPS",
+    "STANDARD_GRAVITY_MPS2",
+    "Boundary",
+    "CourseInputs",
+    "Objective",
+    "Problem",
+    "check_gravity",
+]
 
 FloatArray = NDArray[np.float64]
 ObjectiveKind = Literal["min-energy", "min-time"]
 
 DEFAULT_MIN_SPEED_MPS = 5.0 / 3.6
 """The paper's floor of the admissible domain, 5 km/h [m/s]."""
+
+STANDARD_GRAVITY_MPS2 = 9.81
+"""Gravitational acceleration ``g`` unless given [m/s^2]."""
+
+
+def check_gravity(gravity_mps2: float) -> None:
+    """Raise :class:`~optivelo.errors.InputError` unless ``g`` [m/s^2] lies between 9.7 and 9.9 (anywhere on Earth)."""
+    if not np.isfinite(gravity_mps2) or not 9.7 <= gravity_mps2 <= 9.9:
+        raise InputError("resistance.gravity_mps2", f"must lie between 9.7 and 9.9 m/s^2, got {gravity_mps2!r}")
 
 
 @dataclass(frozen=True)
@@ -94,15 +111,15 @@ class Objective:
 
     def __post_init__(self) -> None:
         if self.kind == "min-energy":
-            _positive("objective.time_s", self.time_s, "s", "with kind = \"min-energy\"")
+            _positive("objective.time_s", self.time_s, "s", 'with kind = "min-energy"')
             if self.energy_j is not None:
-                raise InputError("objective.energy_j", "goes with kind = \"min-time\", not \"min-energy\"")
+                raise InputError("objective.energy_j", 'goes with kind = "min-time", not "min-energy"')
         elif self.kind == "min-time":
-            _positive("objective.energy_j", self.energy_j, "J", "with kind = \"min-time\"")
+            _positive("objective.energy_j", self.energy_j, "J", 'with kind = "min-time"')
             if self.time_s is not None:
-                raise InputError("objective.time_s", "goes with kind = \"min-energy\", not \"min-time\"")
+                raise InputError("objective.time_s", 'goes with kind = "min-energy", not "min-time"')
         else:
-            raise InputError("objective.kind", f"must be \"min-energy\" or \"min-time\", got {self.kind!r}")
+            raise InputError("objective.kind", f'must be "min-energy" or "min-time", got {self.kind!r}')
 
     @classmethod
     def min_energy(cls, time_s: float) -> Objective:
@@ -170,11 +187,10 @@ class Problem:
     boundary: Boundary
     objective: Objective
     wind: Wind = field(default_factory=Wind.still)
-    gravity_mps2: float = 9.81
+    gravity_mps2: float = STANDARD_GRAVITY_MPS2
 
     def __post_init__(self) -> None:
-        if not np.isfinite(self.gravity_mps2) or not 9.7 <= self.gravity_mps2 <= 9.9:
-            raise InputError("resistance.gravity_mps2", f"must lie between 9.7 and 9.9 m/s^2, got {self.gravity_mps2!r}")
+        check_gravity(self.gravity_mps2)
 
     @cached_property
     def wind_fields(self) -> tuple[Field, Field]:
@@ -214,7 +230,10 @@ class Problem:
         """Drag, rolling resistance and along-track weight [N] at one point, for the integrators."""
         tail, cross = self.wind_fields
         drag = dynamics.drag_force_n(
-            self.resistance.drag_coefficient_kg_per_m.at(distance_m), speed_mps, tail.at(distance_m), cross.at(distance_m)
+            self.resistance.drag_coefficient_kg_per_m.at(distance_m),
+            speed_mps,
+            tail.at(distance_m),
+            cross.at(distance_m),
         )
         weight = self.rider.mass_kg * self.gravity_mps2 * self.course.elevation_m.derivative_at(distance_m)
         return float(drag), self.resistance.rolling_force_n.at(distance_m), weight
@@ -250,4 +269,4 @@ class Problem:
             from .exact import solve_exact
 
             return solve_exact(self)
-        raise InputError("method", f"must be \"exact\", got {method!r}")
+        raise InputError("method", f'must be "exact", got {method!r}')

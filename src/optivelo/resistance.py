@@ -9,7 +9,7 @@ import numpy as np
 from .errors import InputError
 from .fields import Field
 
-__all__ = ["Resistance", "STANDARD_AIR_DENSITY_KG_PER_M3"]
+__all__ = ["STANDARD_AIR_DENSITY_KG_PER_M3", "Resistance"]
 
 STANDARD_AIR_DENSITY_KG_PER_M3 = 1.225
 """ISA sea-level air density [kg/m^3], the default with ``cda_m2``."""
@@ -43,10 +43,14 @@ class Resistance:
         return cls(Field.constant(drag_coefficient_kg_per_m), Field.constant(rolling_force_n))
 
     @staticmethod
-    def drag_coefficient_from_cda(cda_m2: float, air_density_kg_per_m3: float = STANDARD_AIR_DENSITY_KG_PER_M3) -> float:
+    def drag_coefficient_from_cda(
+        cda_m2: float, air_density_kg_per_m3: float = STANDARD_AIR_DENSITY_KG_PER_M3
+    ) -> float:
         """``d = rho C_D S / 2`` [kg/m] from the drag area ``C_D S`` [m^2] and the air density [kg/m^3]."""
         if not np.isfinite(cda_m2) or cda_m2 <= 0.0:
-            raise InputError("resistance.cda_m2", f"must be a positive area in m^2 (about 0.25 on a road bike), got {cda_m2!r}")
+            raise InputError(
+                "resistance.cda_m2", f"must be a positive area in m^2 (about 0.25 on a road bike), got {cda_m2!r}"
+            )
         if not np.isfinite(air_density_kg_per_m3) or not 0.5 <= air_density_kg_per_m3 <= 1.5:
             raise InputError(
                 "resistance.air_density_kg_per_m3",

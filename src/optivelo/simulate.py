@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -182,8 +183,7 @@ class PowerProgram:
         eta = np.asarray(power_setting, dtype=float)
         cuts = [0, *[int(np.searchsorted(x, b)) for b in breaks_m], x.size - 1]
         segments = tuple(
-            ProgramSegment(float(x[i]), float(x[j]), x[i : j + 1], eta[i : j + 1]) for i, j in zip(cuts, cuts[1:], strict=False)
-            if j > i
+            ProgramSegment(float(x[i]), float(x[j]), x[i : j + 1], eta[i : j + 1]) for i, j in pairwise(cuts) if j > i
         )
         return cls(segments)
 
@@ -258,5 +258,5 @@ def simulate(
 
 
 def _trajectory(nodes: list[FloatArray], pieces: list[FloatArray], stalled_at_m: float | None) -> Trajectory:
-    y = np.concatenate(pieces, axis=1)
-    return Trajectory(np.concatenate(nodes), *y, stalled_at_m=stalled_at_m)
+    speed, elapsed, energy, drag_work, rolling_work = np.concatenate(pieces, axis=1)
+    return Trajectory(np.concatenate(nodes), speed, elapsed, energy, drag_work, rolling_work, stalled_at_m)

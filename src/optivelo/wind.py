@@ -44,7 +44,7 @@ def wind_components_mps(speed_mps: float, from_deg: float, heading_deg: FloatArr
     --------
     >>> tail, cross = wind_components_mps(5.0, 270.0, np.array([90.0, 0.0]))
     >>> np.round(tail, 12).tolist(), np.round(cross, 12).tolist()
-    ([5.0, 0.0], [0.0, 5.0])
+    ([5.0, 0.0], [-0.0, 5.0])
     """
     towards = np.radians(from_deg + 180.0 - np.asarray(heading_deg, dtype=float))
     return speed_mps * np.cos(towards), speed_mps * np.sin(towards)

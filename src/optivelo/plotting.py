@@ -1,0 +1,253 @@
+"""Figures of the paper: the admissible domain (Fig. 3), a plan, and cruise speeds on a track (Fig. 5).
+
+Every function returns a :class:`matplotlib.figure.Figure` drawn on the Agg
+canvas, never through :mod:`matplotlib.pyplot`: no window opens, no global
+figure is registered, and nothing needs closing. Given a ``path``, the figure is
+also written there as a PNG (parent directories are created). Axes show people's
+units: distance in km, speed in km/h, power in W.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from numpy.typing import NDArray
+
+from .arcs import BoundaryArc
+from .domain import AdmissibleDomain
+from .plan import Plan
+from .units import format_duration, format_energy, format_speed
+
+__all__ = ["CruiseCurve", "plot_cruise_speeds", "plot_domain", "plot_plan"]
+
+FloatArray = NDArray[np.float64]
+
+KMH_PER_MPS = 3.6
+"""Kilometres per hour in one metre per second."""
+
+PHASE_COLOURS = {
+    "max-power": "tab:red",
+    "cruise": "tab:green",
+    "coast": "tab:blue",
+    "brake": "tab:purple",
+    "limit": "tab:gray",
+}
+"""Shade of each kind of phase in :func:`plot_plan`."""
+
+_ARCS = (
+    ("forward_full_power", "from A, full power (η = 1)", "tab:red", "-"),
+    ("forward_coast", "from A, coasting (η = 0)", "tab:blue", "-"),
+    ("backward_full_power", "from B, full power (η = 1)", "tab:red", "--"),
+    ("backward_coast", "from B, coasting (η = 0)", "tab:blue", "--"),
+)
+"""Attribute of :class:`~optivelo.domain.AdmissibleDomain`, legend label, colour and line style of each border arc."""
+
+
+class CruiseCurve(Protocol):
+    """Cruise speeds around a track for one wind speed: what :func:`plot_cruise_speeds` draws."""
+
+    @property
+    def wind_speed_mps(self) -> float:
+        """Wind speed [m/s]."""
+        ...
+
+    @property
+    def delta_deg(self) -> FloatArray:
+        """Angular position on the track ``delta`` [deg]."""
+        ...
+
+    @property
+    def cruise_speed_mps(self) -> FloatArray:
+        """Optimal cruise speed at each ``delta`` [m/s]."""
+        ...
+
+
+def plot_domain(
+    domain: AdmissibleDomain,
+    plan: Plan | None = None,
+    ax: Axes | None = None,
+    path: str | os.PathLike[str] | None = None,
+) -> Figure:
+    """Draw the admissible domain in the (x, v) plane with the optimal path: the paper's Fig. 3.
+
+    The area between the lower and the upper border is shaded; the four border
+    arcs (from A and from B at ``eta = 1`` and ``eta = 0``) and the floor
+    ``v_min`` are drawn; the optimal path is drawn bold with its switching
+    points marked.
+
+    Parameters
+    ----------
+    domain : AdmissibleDomain
+        The domain of the problem.
+    plan : Plan, optional
+        The optimal ride to draw in it.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on; a new figure when omitted.
+    path : str or path-like, optional
+        Where to write the figure as a PNG.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure holding the axes.
+    """
+    if ax is None:
+        figure = _new_figure((9.0, 5.5))
+        ax = figure.add_subplot()
+    else:
+        root = ax.get_figure(root=True)
+        assert root is not None, "axes always belong to a figure"
+        figure = root
+    x_km = domain.distance_m / 1000.0
+    upper = domain.upper_mps * KMH_PER_MPS
+    lower = domain.lower_mps * KMH_PER_MPS
+    ax.fill_between(x_km, lower, upper, where=upper >= lower, color="0.9", label="admissible domain")
+    for attribute, label, colour, style in _ARCS:
+        arc: BoundaryArc = getattr(domain, attribute)
+        x = _arc_points(arc, domain.distance_m)
+        ax.plot(x / 1000.0, arc.speed(x) * KMH_PER_MPS, color=colour, linestyle=style, linewidth=1.0, label=label)
+    floor = domain.min_speed_mps * KMH_PER_MPS
+    ax.axhline(floor, color="0.4", linestyle=":", linewidth=1.0, label=f"floor v_min = {floor:.0f} km/h")
+    start_speed = float(domain.forward_full_power.speed(domain.forward_full_power.origin_m)[0]) * KMH_PER_MPS
+    end_speed = float(domain.backward_full_power.speed(domain.backward_full_power.origin_m)[0]) * KMH_PER_MPS
+    highest = [start_speed, end_speed, *upper[np.isfinite(upper)]]
+    if plan is not None:
+        distance = plan.profile["distance_m"]
+        speed = plan.profile["speed_mps"]
+        ax.plot(distance / 1000.0, speed * KMH_PER_MPS, color="black", linewidth=2.5, label="optimal path")
+        switches = np.array([p.start_m for p in plan.phases[1:]])
+        if switches.size:
+            ax.plot(switches / 1000.0, np.interp(switches, distance, speed) * KMH_PER_MPS, "o", color="black",
+                    markerfacecolor="white", markersize=6, zorder=5, label="switching points")
+        highest.append(float(speed.max()) * KMH_PER_MPS)
+    ax.annotate("A", (x_km[0], start_speed), xytext=(6, 0), textcoords="offset points", va="center", weight="bold")
+    ax.annotate("B", (x_km[-1], end_speed), xytext=(-14, 0), textcoords="offset points", va="center", weight="bold")
+    ax.set_xlim(x_km[0], x_km[-1])
+    ax.set_ylim(0.0, 1.15 * max(highest))
+    ax.set_xlabel("distance x [km]")
+    ax.set_ylabel("speed v [km/h]")
+    ax.set_title("Admissible domain and optimal path")
+    ax.legend(loc="lower center", fontsize="small", ncol=3)
+    _save(figure, path)
+    return figure
+
+
+def plot_plan(plan: Plan, path: str | os.PathLike[str] | None = None, domain: AdmissibleDomain | None = None) -> Figure:
+    """Draw elevation, speed and power of a plan against distance, phases shaded; the admissible domain below if given.
+
+    Parameters
+    ----------
+    plan : Plan
+        The ride to draw.
+    path : str or path-like, optional
+        Where to write the figure as a PNG.
+    domain : AdmissibleDomain, optional
+        The problem's admissible domain, drawn in a fourth panel by :func:`plot_domain`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure: elevation [m], speed [km/h] and power [W] against distance [km].
+    """
+    panels = 3 if domain is None else 4
+    figure = _new_figure((9.0, 2.6 * panels + 0.6))
+    axes = figure.subplots(panels, 1, sharex=True, squeeze=False)[:, 0]
+    profile = plan.profile
+    x_km = profile["distance_m"] / 1000.0
+    speed = profile["speed_mps"]
+    elevation_ax, speed_ax, power_ax = axes[:3]
+    elevation_ax.plot(x_km, profile["elevation_m"], color="tab:brown")
+    elevation_ax.set_ylabel("elevation h [m]")
+    speed_ax.plot(x_km, speed * KMH_PER_MPS, color="black", linewidth=1.5)
+    speed_ax.set_ylabel("speed v [km/h]")
+    power_ax.plot(x_km, profile["power_w"], color="black", linewidth=1.0, label="power η N(v)")
+    power_ax.plot(x_km, plan.problem.rider.max_power(speed), color="tab:red", linestyle="--", linewidth=1.0,
+                  label="maximal power N(v)")
+    power_ax.set_ylabel("power [W]")
+    power_ax.legend(loc="upper right", fontsize="small")
+    for ax in axes[:3]:
+        _shade_phases(ax, plan)
+    span = plan.problem.course.length_m
+    for p in plan.phases:
+        if p.end_m - p.start_m > 0.1 * span:
+            speed_ax.text((p.start_m + p.end_m) / 2000.0, 0.03, p.kind, transform=speed_ax.get_xaxis_transform(),
+                          ha="center", va="bottom", fontsize="small")
+    kinds = list(dict.fromkeys(p.kind for p in plan.phases))
+    elevation_ax.legend(handles=[Patch(color=PHASE_COLOURS[k], alpha=0.2, label=k) for k in kinds],
+                        loc="upper right", fontsize="small", title="phases", title_fontsize="small")
+    if domain is not None:
+        plot_domain(domain, plan, ax=axes[3])
+        axes[3].set_title("")
+    for ax in axes[:-1]:
+        ax.set_xlabel("")
+    axes[-1].set_xlabel("distance x [km]")
+    axes[-1].set_xlim(x_km[0], x_km[-1])
+    figure.suptitle(
+        f"{plan.problem.course.name}: {format_duration(plan.time_s)}, {format_energy(plan.energy_j)}, "
+        f"average {format_speed(plan.average_speed_mps)}"
+    )
+    _save(figure, path)
+    return figure
+
+
+def plot_cruise_speeds(results: Sequence[CruiseCurve], path: str | os.PathLike[str] | None = None) -> Figure:
+    """Draw the optimal cruise speed against the angular position on a track, one line per wind speed (Fig. 5).
+
+    Parameters
+    ----------
+    results : sequence of CruiseCurve
+        For each wind speed [m/s], the angular positions ``delta`` [deg] and
+        the cruise speeds there [m/s].
+    path : str or path-like, optional
+        Where to write the figure as a PNG.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure: cruise speed [km/h] against ``delta`` [deg], with a legend of wind speeds.
+    """
+    figure = _new_figure((8.0, 5.0))
+    ax = figure.add_subplot()
+    for result in results:
+        ax.plot(result.delta_deg, result.cruise_speed_mps * KMH_PER_MPS, label=f"V_w = {result.wind_speed_mps:g} m/s")
+    ax.set_xlim(0.0, 360.0)
+    ax.set_xticks(np.arange(0.0, 361.0, 45.0))
+    ax.set_xlabel("angular position δ [deg]")
+    ax.set_ylabel("optimal cruise speed v [km/h]")
+    ax.set_title("Optimal cruise speed on a circular track")
+    ax.grid(True, linewidth=0.5, alpha=0.5)
+    if results:
+        ax.legend(title="wind speed", fontsize="small")
+    _save(figure, path)
+    return figure
+
+
+def _new_figure(size_in: tuple[float, float]) -> Figure:
+    figure = Figure(figsize=size_in, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _save(figure: Figure, path: str | os.PathLike[str] | None) -> None:
+    if path is not None:
+        target = Path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        figure.savefig(target, dpi=150)
+
+
+def _arc_points(arc: BoundaryArc, grid_m: FloatArray) -> FloatArray:
+    """Return the grid points an arc covers plus its two ends [m], in increasing order."""
+    return np.unique(np.concatenate([grid_m[arc.covers(grid_m)], [arc.origin_m, arc.stop_m]]))
+
+
+def _shade_phases(ax: Axes, plan: Plan) -> None:
+    for p in plan.phases:
+        ax.axvspan(p.start_m / 1000.0, p.end_m / 1000.0, color=PHASE_COLOURS[p.kind], alpha=0.12, linewidth=0)
