@@ -8,6 +8,7 @@ from .plan import Phase, Plan
 from .problem import Boundary, Objective, Problem
 from .resistance import Resistance
 from .rider import Rider
+from .scenario import load_scenario, solve_scenario
 from .simulate import PowerProgram, Trajectory, simulate
 from .wind import Wind
 
@@ -32,7 +33,9 @@ __all__ = [
     "Wind",
     "admissible_domain",
     "circular_track",
+    "load_scenario",
     "maronski1994_fig2",
     "simulate",
+    "solve_scenario",
 ]
 __version__ = "0.1.0"

@@ -1,0 +1,401 @@
+"""Scenario files: a whole problem in one TOML file (or dict), SI units in the key names.
+
+The sections and keys are the public contract of ``INTERFACE.md``: ``[course]``,
+``[rider]``, ``[resistance]``, ``[wind]`` (optional), ``[boundary]`` and
+``[objective]``. Unknown sections or keys, missing required keys, values of the
+wrong type and non-physical values raise :class:`~optivelo.errors.InputError`
+naming the dotted key (``"rider.mass_kg"``), the value given and what is valid.
+
+Examples
+--------
+>>> problem = load_scenario({
+...     "course": {"builtin": "maronski1994-fig2"},
+...     "rider": {"weight_n": 750, "max_power_w": 906},
+...     "resistance": {"drag_coefficient_kg_per_m": 0.189, "rolling_force_n": 5},
+...     "boundary": {"start_speed_mps": 5 / 3.6, "end_speed_mps": 55 / 3.6},
+...     "objective": {"kind": "min-energy", "time_s": 3600},
+... })
+>>> problem.course.length_m, round(problem.rider.mass_kg, 2)
+(40000.0, 76.45)
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
+
+from .course import Course, circular_track, maronski1994_fig2
+from .errors import InputError
+from .fields import Field
+from .io.csv import read_course_csv
+from .problem import STANDARD_GRAVITY_MPS2, Boundary, Objective, ObjectiveKind, Problem, check_gravity
+from .resistance import STANDARD_AIR_DENSITY_KG_PER_M3, Resistance
+from .rider import Rider
+from .wind import Wind
+
+if TYPE_CHECKING:
+    from .plan import Plan
+
+__all__ = ["BUILTIN_COURSES", "DEFAULT_RESOLUTION_M", "SCHEMA", "load_scenario", "solve_scenario"]
+
+ScenarioSource = str | os.PathLike[str] | Mapping[str, Any]
+
+DEFAULT_RESOLUTION_M = 10.0
+"""Grid step of a built-in course unless ``course.resolution_m`` is given [m]."""
+
+MAX_WIND_SPEED_MPS = 40.0
+"""Largest wind speed a scenario may give [m/s] (a hurricane)."""
+
+SCHEMA: dict[str, dict[str, str]] = {
+    "course": {
+        "builtin": 'the name of a built-in course, "maronski1994-fig2" or "maronski1994-fig4"',
+        "file": "the path of a CSV course file, relative to the scenario file",
+        "resolution_m": "the step of the course grid in m",
+        "length_m": "the length of a built-in course (of a lap for maronski1994-fig4) in m",
+        "hill_height_m": "the depth of the valley of maronski1994-fig2 in m",
+        "start_heading_deg": "the compass bearing at the start of maronski1994-fig4 in degrees",
+    },
+    "rider": {
+        "mass_kg": "the mass of rider plus bicycle in kg",
+        "weight_n": "the weight of rider plus bicycle in N",
+        "max_power_w": "the rider's maximal power in W",
+    },
+    "resistance": {
+        "drag_coefficient_kg_per_m": "the drag coefficient d = rho C_D S / 2 in kg/m (the paper uses 0.189)",
+        "cda_m2": "the drag area C_D S in m^2",
+        "air_density_kg_per_m3": "the air density in kg/m^3, used with cda_m2",
+        "rolling_force_n": "the rolling and bearing resistance in N (the paper uses 5)",
+        "crr": "the rolling resistance coefficient (times the weight)",
+        "gravity_mps2": "the gravitational acceleration in m/s^2",
+    },
+    "wind": {
+        "along_mps": "a constant wind along the route in m/s, positive when assisting",
+        "speed_mps": "the speed of a constant wind vector in m/s",
+        "from_deg": "the compass bearing the wind blows from in degrees",
+    },
+    "boundary": {
+        "start_speed_mps": "the speed at the start in m/s",
+        "end_speed_mps": "the speed at the finish in m/s",
+        "min_speed_mps": "the floor of the admissible speeds in m/s",
+    },
+    "objective": {
+        "kind": '"min-energy" (with time_s) or "min-time" (with energy_j)',
+        "time_s": "the time to ride the course in s",
+        "energy_j": "the external energy to spend in J",
+    },
+}
+"""The sections of a scenario, and of each its keys with what they mean."""
+
+REQUIRED_SECTIONS = ("course", "rider", "boundary", "objective")
+
+BUILTIN_COURSES: dict[str, tuple[Callable[..., Course], dict[str, str]]] = {
+    "maronski1994-fig2": (maronski1994_fig2, {"length_m": "length_m", "hill_height_m": "hill_height_m"}),
+    "maronski1994-fig4": (circular_track, {"length_m": "lap_length_m", "start_heading_deg": "start_heading_deg"}),
+}
+"""Per built-in course: its function and, per scenario key, the function's parameter."""
+
+COURSE_PARAMETERS = ("length_m", "hill_height_m", "start_heading_deg")
+UNSUPPORTED_COURSE_FORMATS = (".gpx", ".fit", ".tcx")
+
+
+def load_scenario(source: ScenarioSource) -> Problem:
+    """Read a scenario into a :class:`~optivelo.problem.Problem`.
+
+    Parameters
+    ----------
+    source : str, path-like or mapping
+        A TOML file, or its content as a dict of sections. A relative course
+        file is taken from the scenario file's directory (from the current
+        directory for a dict).
+
+    Raises
+    ------
+    InputError
+        Naming the dotted key at fault, the value given and what is valid.
+    """
+    data, base = _read_source(source)
+    sections = _sections(data)
+    resistance = sections["resistance"]
+    gravity_mps2 = resistance.number("gravity_mps2")
+    gravity_mps2 = STANDARD_GRAVITY_MPS2 if gravity_mps2 is None else gravity_mps2
+    check_gravity(gravity_mps2)
+    course = _course(sections["course"], base)
+    rider = _rider(sections["rider"], gravity_mps2)
+    problem = Problem(
+        course=course,
+        rider=rider,
+        resistance=Resistance(_drag(resistance, course), _rolling(resistance, course, rider.mass_kg, gravity_mps2)),
+        boundary=_boundary(sections["boundary"]),
+        objective=_objective(sections["objective"]),
+        wind=_wind(sections["wind"]),
+        gravity_mps2=gravity_mps2,
+    )
+    _ = problem.wind_fields  # a wind vector on a course without a heading fails here, not in the solver
+    return problem
+
+
+def solve_scenario(source: ScenarioSource, method: str = "exact") -> Plan:
+    """Read a scenario and solve it into a verified plan.
+
+    Parameters
+    ----------
+    source : str, path-like or mapping
+        As for :func:`load_scenario`.
+    method : {"exact"}
+        The engine (see :meth:`~optivelo.problem.Problem.solve`).
+
+    Raises
+    ------
+    InputError
+        For a bad scenario or method.
+    InfeasibleError, NotAdmissibleError, VerificationError
+        When the solve fails.
+    """
+    return load_scenario(source).solve(method)
+
+
+@dataclass(frozen=True)
+class _Section:
+    """One table of a scenario, with typed access to its keys."""
+
+    name: str
+    values: Mapping[str, Any]
+
+    def key(self, key: str) -> str:
+        """Give the dotted key, e.g. ``"rider.mass_kg"``."""
+        return f"{self.name}.{key}"
+
+    def has(self, key: str) -> bool:
+        """Tell whether the key is given."""
+        return key in self.values
+
+    def meaning(self, key: str) -> str:
+        """Say what the key means, with its unit."""
+        return SCHEMA[self.name][key]
+
+    def number(self, key: str, above: float | None = None, at_least: float | None = None) -> float | None:
+        """Read a finite number (not a boolean), ``None`` when absent; optionally above or at least a bound."""
+        if key not in self.values:
+            return None
+        value = self.values[key]
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+            raise InputError(self.key(key), f"must be a finite number, {self.meaning(key)}; got {value!r}")
+        if (above is not None and value <= above) or (at_least is not None and value < at_least):
+            bound = f"above {above:g}" if above is not None else f"at least {at_least:g}"
+            raise InputError(self.key(key), f"must be {bound}, {self.meaning(key)}; got {value!r}")
+        return float(value)
+
+    def required_number(self, key: str, above: float | None = None, at_least: float | None = None) -> float:
+        """Read a finite number that must be given; optionally above or at least a bound."""
+        value = self.number(key, above, at_least)
+        if value is None:
+            raise InputError(self.key(key), f"is required: {self.meaning(key)}")
+        return value
+
+    def string(self, key: str) -> str | None:
+        """Read a string, ``None`` when absent."""
+        value = self.values.get(key)
+        if value is not None and not isinstance(value, str):
+            raise InputError(self.key(key), f"must be a string, {self.meaning(key)}; got {value!r}")
+        return value
+
+    def path(self, key: str) -> Path | None:
+        """Read a file path (a string, or a path-like in a dict), ``None`` when absent."""
+        value = self.values.get(key)
+        if value is not None and not isinstance(value, str | os.PathLike):
+            raise InputError(self.key(key), f"must be a string, {self.meaning(key)}; got {value!r}")
+        return None if value is None else Path(value)
+
+
+def _read_source(source: ScenarioSource) -> tuple[Mapping[str, Any], Path]:
+    """Read the scenario's sections and the directory that relative course files are taken from."""
+    if isinstance(source, Mapping):
+        return source, Path.cwd()
+    path = Path(source)
+    try:
+        with path.open("rb") as stream:
+            data = tomllib.load(stream)
+    except FileNotFoundError:
+        raise InputError(str(path), "no such scenario file; give the path of a TOML scenario") from None
+    except tomllib.TOMLDecodeError as error:
+        raise InputError(str(path), f"is not valid TOML: {error}") from None
+    except OSError as error:
+        raise InputError(str(path), f"cannot be read: {error}") from None
+    return data, path.parent
+
+
+def _sections(data: Mapping[str, Any]) -> dict[str, _Section]:
+    """Check the names of sections and keys and the required sections; give every section, empty when absent."""
+    for name, table in data.items():
+        if name not in SCHEMA:
+            raise InputError(str(name), f"unknown section [{name}]; valid sections: {', '.join(SCHEMA)}")
+        if not isinstance(table, Mapping):
+            raise InputError(name, f"must be a table of keys ([{name}]), got {table!r}")
+        for key, value in table.items():
+            if key not in SCHEMA[name]:
+                raise InputError(
+                    f"{name}.{key}", f"unknown key (= {value!r}); valid keys of [{name}]: {', '.join(SCHEMA[name])}"
+                )
+    for name in REQUIRED_SECTIONS:
+        if name not in data:
+            raise InputError(name, f"the section [{name}] is required, with keys among {', '.join(SCHEMA[name])}")
+    return {name: _Section(name, data.get(name, {})) for name in SCHEMA}
+
+
+def _course(section: _Section, base: Path) -> Course:
+    """Build a built-in course or read one from a file."""
+    builtin = section.string("builtin")
+    file = section.path("file")
+    if builtin is not None and file is not None:
+        raise InputError("course.file", f"{str(file)!r} given together with course.builtin = {builtin!r}; give one")
+    resolution_m = section.number("resolution_m", above=0.0)
+    if builtin is not None:
+        return _builtin_course(section, builtin, DEFAULT_RESOLUTION_M if resolution_m is None else resolution_m)
+    if file is None:
+        raise InputError("course", f"needs builtin = one of {_builtin_names()}, or file = a CSV path")
+    return _file_course(section, base, file, resolution_m)
+
+
+def _builtin_course(section: _Section, builtin: str, resolution_m: float) -> Course:
+    """Build a course of :data:`BUILTIN_COURSES` with the parameters given."""
+    if builtin not in BUILTIN_COURSES:
+        raise InputError("course.builtin", f"unknown course {builtin!r}; valid: {_builtin_names()}")
+    function, parameters = BUILTIN_COURSES[builtin]
+    for key in COURSE_PARAMETERS:
+        if section.has(key) and key not in parameters:
+            raise InputError(
+                section.key(key),
+                f"{section.values[key]!r} given, but builtin {builtin!r} takes only {', '.join(parameters)}",
+            )
+    arguments = {name: section.number(key) for key, name in parameters.items() if section.has(key)}
+    return function(resolution_m=resolution_m, **arguments)
+
+
+def _file_course(section: _Section, base: Path, file: Path, resolution_m: float | None) -> Course:
+    """Read a course from a CSV file, ``file`` taken relative to the directory ``base``."""
+    for key in COURSE_PARAMETERS:
+        if section.has(key):
+            raise InputError(section.key(key), f"{section.values[key]!r} given, but it goes with course.builtin only")
+    suffix = file.suffix.lower()
+    if suffix in UNSUPPORTED_COURSE_FORMATS:
+        raise InputError("course.file", f"{str(file)!r}: {suffix} files are not supported yet; give a .csv course")
+    if suffix != ".csv":
+        raise InputError("course.file", f"{str(file)!r} must be a .csv file (columns distance_m, elevation_m, ...)")
+    path = base / file
+    if not path.is_file():
+        raise InputError("course.file", f"{str(file)!r}: no such file {str(path)!r}")
+    return read_course_csv(path, resolution_m=resolution_m)
+
+
+def _rider(section: _Section, gravity_mps2: float) -> Rider:
+    """Build the rider from exactly one of mass and weight."""
+    mass_kg = section.number("mass_kg")
+    weight_n = section.number("weight_n")
+    max_power_w = section.required_number("max_power_w")
+    if mass_kg is not None and weight_n is not None:
+        raise InputError("rider.weight_n", f"{weight_n!r} given together with rider.mass_kg = {mass_kg!r}; give one")
+    if weight_n is not None:
+        return Rider.from_weight(weight_n, max_power_w, gravity_mps2)
+    if mass_kg is None:
+        raise InputError("rider.mass_kg", f"is required: {section.meaning('mass_kg')}; or give rider.weight_n in N")
+    return Rider(mass_kg, max_power_w)
+
+
+def _source(section: _Section, keys: tuple[str, str], course: Course) -> str:
+    """Find which of two alternative keys, or the course file's column named like the first, gives a quantity.
+
+    Returns the key, or ``"column"``.
+    """
+    given = [key for key in keys if section.has(key)]
+    column = keys[0] in course.columns
+    if len(given) + column > 1:
+        others = [f"{section.key(key)} = {section.values[key]!r}" for key in given[1:]]
+        others += [f"the {keys[0]} column of the course file"] if column else []
+        raise InputError(
+            section.key(given[0]),
+            f"{section.values[given[0]]!r} given together with {' and '.join(others)}; give only one",
+        )
+    if not given and not column:
+        raise InputError(
+            section.key(keys[0]),
+            f"is required: {section.meaning(keys[0])}; or give {section.key(keys[1])} "
+            f"({section.meaning(keys[1])}), or a {keys[0]} column in a course file",
+        )
+    return "column" if column else given[0]
+
+
+def _drag(section: _Section, course: Course) -> Field:
+    """Build ``d(x)`` [kg/m]: given, from the drag area and air density, or per point from the course file."""
+    source = _source(section, ("drag_coefficient_kg_per_m", "cda_m2"), course)
+    density = section.number("air_density_kg_per_m3")
+    if density is not None and source != "cda_m2":
+        raise InputError(
+            "resistance.air_density_kg_per_m3", f"{density!r} given, but it is used only with resistance.cda_m2"
+        )
+    if source == "column":
+        return Field.from_samples(course.columns["distance_m"], course.columns["drag_coefficient_kg_per_m"])
+    if source == "cda_m2":
+        cda_m2 = section.required_number("cda_m2")
+        density = STANDARD_AIR_DENSITY_KG_PER_M3 if density is None else density
+        return Field.constant(Resistance.drag_coefficient_from_cda(cda_m2, density))
+    return Field.constant(section.required_number("drag_coefficient_kg_per_m", above=0.0))
+
+
+def _rolling(section: _Section, course: Course, mass_kg: float, gravity_mps2: float) -> Field:
+    """Build ``F(x)`` [N]: given, from the rolling coefficient, or per point from the course file."""
+    source = _source(section, ("rolling_force_n", "crr"), course)
+    if source == "column":
+        return Field.from_samples(course.columns["distance_m"], course.columns["rolling_force_n"])
+    if source == "crr":
+        return Field.constant(Resistance.rolling_force_from_crr(section.required_number("crr"), mass_kg, gravity_mps2))
+    return Field.constant(section.required_number("rolling_force_n", at_least=0.0))
+
+
+def _wind(section: _Section) -> Wind:
+    """Build still air, a wind along the route, or a wind vector."""
+    along_mps = section.number("along_mps")
+    vector = [key for key in ("speed_mps", "from_deg") if section.has(key)]
+    if along_mps is not None:
+        if vector:
+            raise InputError(
+                "wind.along_mps",
+                f"{along_mps!r} given together with wind.{vector[0]}; give along_mps, or speed_mps and from_deg",
+            )
+        if abs(along_mps) > MAX_WIND_SPEED_MPS:
+            limit = f"{MAX_WIND_SPEED_MPS:g}"
+            raise InputError("wind.along_mps", f"must lie in [-{limit}, {limit}] m/s, got {along_mps!r}")
+        return Wind.along(along_mps)
+    if not vector:
+        return Wind.still()
+    if len(vector) == 1:
+        missing = "from_deg" if vector[0] == "speed_mps" else "speed_mps"
+        raise InputError(section.key(missing), f"is required with wind.{vector[0]}: {section.meaning(missing)}")
+    return Wind.vector(section.required_number("speed_mps"), section.required_number("from_deg"))
+
+
+def _boundary(section: _Section) -> Boundary:
+    """Build the start and finish speeds and the floor."""
+    return Boundary(
+        section.required_number("start_speed_mps"),
+        section.required_number("end_speed_mps"),
+        section.number("min_speed_mps"),
+    )
+
+
+def _objective(section: _Section) -> Objective:
+    """Build Problem 1 or 2 with its target."""
+    kind = section.string("kind")
+    if kind is None:
+        raise InputError("objective.kind", f"is required: {section.meaning('kind')}")
+    return Objective(cast(ObjectiveKind, kind), section.number("time_s"), section.number("energy_j"))
+
+
+def _builtin_names() -> str:
+    """List the names of the built-in courses."""
+    return ", ".join(map(repr, BUILTIN_COURSES))
