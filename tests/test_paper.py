@@ -361,12 +361,6 @@ def test_energy_too_small() -> None:
     assert caught.value.limit > 1e4
 
 
-def test_steep_course_is_not_admissible_for_the_paper_construction() -> None:
-    steep = ov.maronski1994_fig2(length_m=10_000.0, hill_height_m=600.0)  # slopes up to 19 %
-    with pytest.raises(ov.NotAdmissibleError, match=r"eta = .* > 1"):
-        paper_problem(course=steep, objective=ov.Objective.min_energy(1500.0)).solve()
-
-
 def test_unreachable_end_speed() -> None:
     problem = paper_problem(boundary=ov.Boundary(PAPER_START_MPS, 25.0))
     with pytest.raises(ov.InfeasibleError, match="end_speed_mps"):

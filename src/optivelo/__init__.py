@@ -2,7 +2,7 @@
 
 from .course import Course, circular_track, maronski1994_fig2
 from .domain import AdmissibleDomain, admissible_domain
-from .errors import InfeasibleError, InputError, NotAdmissibleError, OptiveloError, VerificationError
+from .errors import InfeasibleError, InputError, NotAdmissibleError, OptiveloError, SolverError, VerificationError
 from .fields import Field
 from .plan import Phase, Plan
 from .problem import Boundary, Objective, Problem
@@ -28,6 +28,7 @@ __all__ = [
     "Problem",
     "Resistance",
     "Rider",
+    "SolverError",
     "Trajectory",
     "VerificationError",
     "Wind",

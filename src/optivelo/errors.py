@@ -12,6 +12,7 @@ __all__ = [
     "InputError",
     "NotAdmissibleError",
     "OptiveloError",
+    "SolverError",
     "VerificationError",
 ]
 
@@ -73,3 +74,19 @@ class NotAdmissibleError(OptiveloError):
 
 class VerificationError(OptiveloError):
     """A plan's re-simulation disagrees with what the solver claims."""
+
+
+class SolverError(OptiveloError):
+    """A numerical back end stopped without a solution.
+
+    Parameters
+    ----------
+    message : str
+        What happened and what to change.
+    status : str
+        The back end's return status, e.g. IPOPT's ``"Maximum_Iterations_Exceeded"``.
+    """
+
+    def __init__(self, message: str, status: str) -> None:
+        self.status = status
+        super().__init__(message)

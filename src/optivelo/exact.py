@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import cumulative_simpson, simpson
 from scipy.optimize import brentq
 
@@ -29,9 +29,10 @@ from .arcs import SPEED_CAP_MPS, BoundaryArc
 from .cruise import cruise_speed, cruise_speed_slope
 from .domain import admissible_domain
 from .errors import InfeasibleError, NotAdmissibleError
-from .plan import Phase, Plan
+from .plan import Phase, PhaseKind, Plan, profile_from_table
 from .problem import Problem
 from .simulate import PowerProgram, ProgramSegment
+from .steep import Arc, Excursion, MissedError, Section, shoot
 from .units import format_duration, format_energy, format_speed
 from .verify import verify_plan
 
@@ -42,6 +43,10 @@ Side = Literal["fast", "slow"]
 
 _SETTING_SLACK = 1e-9
 """Power settings within this of [0, 1] count as admissible and are clipped [-]."""
+_MULTIPLIER_RESOLUTION = 1e-9
+"""Bisection on the logarithm of the multiplier stops at this width when no root is bracketed [-]."""
+_GUESS_RADIUS_M = 500.0
+"""An excursion's entry at the last multiplier seeds the search for sections this close [m]."""
 _NODE_GAP_M = 1e-6
 """Grid nodes closer than this to a switching point are dropped [m]."""
 
@@ -57,25 +62,45 @@ class _OutOfRangeError(Exception):
 
 
 @dataclass(frozen=True)
+class _Piece:
+    """One phase of a candidate ride: nodes, the state along them and the power setting.
+
+    ``state`` rows are ``(v, t, E, W_D, W_F)``; ``t``, ``E``, ``W_D``, ``W_F`` count
+    from the start of the piece.
+    """
+
+    kind: PhaseKind
+    distance_m: FloatArray
+    state: FloatArray
+    power_setting: FloatArray
+
+    @property
+    def start_m(self) -> float:
+        return float(self.distance_m[0])
+
+    @property
+    def end_m(self) -> float:
+        return float(self.distance_m[-1])
+
+
+@dataclass(frozen=True)
 class _Path:
-    """The candidate ride for one multiplier."""
+    """The candidate ride for one multiplier: its pieces from A to B."""
 
     multiplier_w: float
-    start_arc: BoundaryArc | None
-    end_arc: BoundaryArc | None
-    cruise_distance_m: FloatArray
-    cruise_speed_mps: FloatArray
-    cruise_setting: FloatArray
-    time_s: float
-    energy_j: float
+    pieces: tuple[_Piece, ...]
 
     @property
-    def entry_m(self) -> float:
-        return float(self.cruise_distance_m[0])
+    def time_s(self) -> float:
+        return float(sum(piece.state[1, -1] for piece in self.pieces))
 
     @property
-    def exit_m(self) -> float:
-        return float(self.cruise_distance_m[-1])
+    def energy_j(self) -> float:
+        return float(sum(piece.state[2, -1] for piece in self.pieces))
+
+    @property
+    def top_cruise_speed_mps(self) -> float:
+        return max(float(p.state[0].max()) for p in self.pieces if p.kind == "cruise")
 
 
 class _Miele:
@@ -88,6 +113,7 @@ class _Miele:
         self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._cruise_points: dict[tuple[float, float], float] = {}
+        self.entry_guesses: dict[tuple[float, int], float] = {}
         self.evaluations = 0
 
     # -- boundary arcs ------------------------------------------------------------------
@@ -152,6 +178,12 @@ class _Miele:
             if not forward:
                 changed = changed[::-1]
             if np.any(changed):
+                i = int(np.argmax(changed))
+                i = i if forward else self.grid.size - 1 - i
+                a, b = (self.grid[i - 1], self.grid[i]) if forward else (self.grid[i], self.grid[i + 1])
+                break
+            if arc.stop_reason not in ("open", "end") and self._meets_before_stop(arc, multiplier, gap[index]):
+                a, b = sorted((self._last_node(arc), arc.stop_m))
                 break
             if not arc.extend():
                 side: Side = "fast" if (setting == 1.0) == forward else "slow"
@@ -159,14 +191,21 @@ class _Miele:
                 kind = "full power" if setting == 1.0 else "coasting"
                 cruise_text = format_speed(float(cruise[index]))
                 raise _OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
-        i = int(np.argmax(changed))
-        i = i if forward else self.grid.size - 1 - i
-        a, b = (self.grid[i - 1], self.grid[i]) if forward else (self.grid[i], self.grid[i + 1])
 
         def difference(s: float) -> float:
             return float(arc.speed(s)[0]) - self.cruise_at(s, multiplier)
 
         return arc, float(brentq(difference, float(a), float(b), xtol=1e-10, rtol=4 * np.finfo(float).eps))
+
+    def _last_node(self, arc: BoundaryArc) -> float:
+        """The last grid node an arc that stopped between nodes has reached [m]."""
+        covered = self.grid[arc.covers(self.grid)]
+        return float(covered[-1] if arc.forward else covered[0])
+
+    def _meets_before_stop(self, arc: BoundaryArc, multiplier: float, gap_at_origin: float) -> bool:
+        """Whether an arc that stopped (floor or cap) between grid nodes crossed the cruise after the last node."""
+        stop = arc.stop_m
+        return bool(np.sign(float(arc.speed(stop)[0]) - self.cruise_at(stop, multiplier)) != np.sign(gap_at_origin))
 
     # -- one candidate path -----------------------------------------------------------------
     def path(self, multiplier: float) -> _Path:
@@ -180,17 +219,139 @@ class _Miele:
             floor_text = format_speed(floor)
             raise _OutOfRangeError("slow", f"the cruise speed falls below the floor {floor_text}", float(self.grid[i]))
         start_arc, entry = self.switch(True, cruise, multiplier)
-        end_arc, exit_ = self.switch(False, cruise, multiplier)
+        end_arc, exit_, open_end = self.end_switch(cruise, multiplier)
         if entry >= exit_:
             side: Side = "fast" if start_arc is not None and start_arc.power_setting == 1.0 else "slow"
             raise _OutOfRangeError(side, "the arcs out of the start and into the finish meet before any cruise")
-        inner = (self.grid > entry + _NODE_GAP_M) & (self.grid < exit_ - _NODE_GAP_M)
-        x = np.concatenate(([entry], self.grid[inner], [exit_]))
-        v = np.concatenate(([self.cruise_at(entry, multiplier)], cruise[inner], [self.cruise_at(exit_, multiplier)]))
+        sections = self.sections(cruise, multiplier, entry, exit_)
+        try:
+            excursions = _Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
+        except MissedError as missed:
+            raise _OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
+        return _Path(multiplier, tuple(self.pieces(multiplier, start_arc, entry, end_arc, exit_, excursions)))
+
+    def end_switch(self, cruise: FloatArray, multiplier: float) -> tuple[BoundaryArc | None, float, bool]:
+        """The arc into B and where it meets the cruise; ``open_end`` when it cannot.
+
+        Full power backwards from B that falls to the floor before it meets the cruise
+        crosses a steep climb: the ride then reaches B from an excursion at full power
+        around that climb, whose entry point is fixed by ``v(B) = v_B``.
+        """
+        try:
+            end_arc, exit_ = self.switch(False, cruise, multiplier)
+        except _OutOfRangeError:
+            arc = self.arc(False, 1.0)
+            if self.problem.boundary.end_speed_mps <= cruise[-1] or arc.stop_reason != "floor":
+                raise
+            return arc, self.problem.course.end_m, True
+        return end_arc, exit_, False
+
+    def sections(self, cruise: FloatArray, multiplier: float, entry: float, exit_: float) -> list[Section]:
+        """Runs of grid nodes on the cruise span where holding the cruise needs ``eta`` outside [0, 1]."""
+        inside = (self.grid > entry) & (self.grid < exit_)
+        _, setting = self.setting_on_cruise(self.grid, cruise, multiplier)
+        kind = np.where(setting > 1.0 + _SETTING_SLACK, 1, np.where(setting < -_SETTING_SLACK, -1, 0)) * inside
+        sections: list[Section] = []
+        i = 0
+        while i < kind.size:
+            if kind[i] == 0:
+                i += 1
+                continue
+            j = i
+            while j + 1 < kind.size and kind[j + 1] == kind[i]:
+                j += 1
+            sections.append(Section(float(self.grid[i]), float(self.grid[j]), 1.0 if kind[i] > 0 else 0.0))
+            i = j + 1
+        return sections
+
+    def pieces(
+        self,
+        multiplier: float,
+        start_arc: BoundaryArc | None,
+        entry: float,
+        end_arc: BoundaryArc | None,
+        exit_: float,
+        excursions: _Excursions,
+    ) -> list[_Piece]:
+        """The pieces of the path from A to B in order."""
+        course = self.problem.course
+        pieces: list[_Piece] = []
+        position = course.start_m
+        if start_arc is not None and not excursions.from_start:
+            pieces.append(self.arc_piece(start_arc, course.start_m, entry))
+            position = entry
+        for excursion in excursions.found:
+            if excursion.entry_m > position:
+                pieces.append(self.cruise_piece(multiplier, position, excursion.entry_m))
+            pieces.extend(self.excursion_pieces(excursion))
+            position = excursion.exit_m
+        if not excursions.to_finish:
+            pieces.append(self.cruise_piece(multiplier, position, exit_))
+            if end_arc is not None:
+                pieces.append(self.arc_piece(end_arc, exit_, course.end_m))
+        return pieces
+
+    def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
+        """Grid nodes and integrator steps strictly between ``a`` and ``b``, with both ends [m]."""
+        candidates = np.concatenate((self.grid, steps))
+        inner = candidates[(candidates > a + _NODE_GAP_M) & (candidates < b - _NODE_GAP_M)]
+        nodes = np.unique(np.concatenate(([a], inner, [b])))
+        return nodes[np.concatenate(([True], np.diff(nodes) > _NODE_GAP_M))]
+
+    def arc_piece(self, arc: BoundaryArc, a: float, b: float) -> _Piece:
+        """A boundary arc between ``a`` and ``b`` [m] as a piece."""
+        x = self.nodes(a, b, arc.steps_m)
+        state = arc.state(x)
+        state[1:] -= state[1:, :1]
+        return _Piece(_arc_kind(arc.power_setting), x, state, np.full(x.shape, arc.power_setting))
+
+    def excursion_pieces(self, excursion: Excursion) -> list[_Piece]:
+        """The bang arcs of an excursion as pieces, one per run of the same power setting."""
+        pieces = []
+        runs: list[list[Arc]] = []
+        for arc in excursion.arcs:
+            if runs and runs[-1][-1].power_setting == arc.power_setting:
+                runs[-1].append(arc)
+            else:
+                runs.append([arc])
+        for run in runs:
+            a, b = run[0].start_m, run[-1].end_m
+            if b - a <= _NODE_GAP_M:
+                continue
+            x = self.nodes(a, b, np.concatenate([arc.steps_m for arc in run]))
+            state = excursion.state(x)[:5]
+            state[1:] -= state[1:, :1]
+            setting = run[0].power_setting
+            pieces.append(_Piece(_arc_kind(setting), x, state, np.full(x.shape, setting)))
+        return pieces
+
+    def cruise_piece(self, multiplier: float, a: float, b: float) -> _Piece:
+        """The cruise arc between ``a`` and ``b`` [m] as a piece (eqs. 12-14 on the singular arc)."""
+        problem = self.problem
+        x = self.nodes(a, b, np.empty(0))
+        v = self._cruise_nodes(x, multiplier)
         _, setting = self.setting_on_cruise(x, v, multiplier)
         self._check_setting(x, setting)
-        time_s, energy_j = self._totals(start_arc, end_arc, x, v)
-        return _Path(multiplier, start_arc, end_arc, x, v, np.clip(setting, 0.0, 1.0), time_s, energy_j)
+        inputs = problem.inputs(x)
+        drag, rolling, _ = problem.forces(inputs, v)
+        m = problem.rider.mass_kg
+        drag_work = cumulative_simpson(drag, x=x, initial=0.0)
+        rolling_work = cumulative_simpson(rolling, x=x, initial=0.0)
+        energy = (
+            drag_work
+            + rolling_work
+            + m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
+            + 0.5 * m * (v**2 - v[0] ** 2)
+        )
+        elapsed = cumulative_simpson(1.0 / v, x=x, initial=0.0)
+        state = np.vstack([v, elapsed, energy, drag_work, rolling_work])
+        return _Piece("cruise", x, state, np.clip(setting, 0.0, 1.0))
+
+    def _cruise_nodes(self, x: FloatArray, multiplier: float) -> FloatArray:
+        """The cruise speed at any nodes [m/s]."""
+        if self.problem.is_uniform:
+            return np.full(x.shape, self.cruise_at(float(x[0]), multiplier))
+        return cruise_speed(self.problem, self.problem.inputs(x), multiplier)
 
     def _check_setting(self, x: FloatArray, setting: FloatArray) -> None:
         grade = self.problem.course.grade(x)
@@ -210,29 +371,6 @@ class _Miele:
                 f"eta = {setting[i]:.3f} < 0, i.e. braking",
                 float(x[i]),
             )
-
-    def _totals(
-        self, start_arc: BoundaryArc | None, end_arc: BoundaryArc | None, x: FloatArray, v: FloatArray
-    ) -> tuple[float, float]:
-        problem = self.problem
-        inputs = problem.inputs(x)
-        drag, rolling, _ = problem.forces(inputs, v)
-        m = problem.rider.mass_kg
-        time_s = float(simpson(1.0 / v, x=x))
-        energy_j = float(
-            simpson(drag + rolling, x=x)
-            + m * problem.gravity_mps2 * (inputs.elevation_m[-1] - inputs.elevation_m[0])
-            + 0.5 * m * (v[-1] ** 2 - v[0] ** 2)
-        )
-        if start_arc is not None:
-            state = start_arc.state(x[0])[:, 0]
-            time_s += state[1]
-            energy_j += state[2]
-        if end_arc is not None:
-            state = end_arc.state(x[-1])[:, 0]
-            time_s -= state[1]
-            energy_j -= state[2]
-        return time_s, energy_j
 
     # -- the multiplier ------------------------------------------------------------------
     def multiplier_bounds(self) -> tuple[float, float]:
@@ -257,6 +395,7 @@ class _Miele:
             """Whether the root lies at a larger multiplier (faster cruise)."""
             return value(path) > target if by_time else value(path) < target
 
+        self.check_bounds()
         lowest, highest = np.log(self.multiplier_bounds())
         outcome: dict[str, _Path | _OutOfRangeError | None] = {"low": None, "high": None, "slow": None, "fast": None}
 
@@ -265,13 +404,15 @@ class _Miele:
             try:
                 path = self.path(float(np.exp(log_multiplier)))
             except _OutOfRangeError as out:
+                if out.side == "fast" and outcome["fast"] is None and by_time:
+                    self.check_fastest()
                 outcome[out.side] = out
                 return out.side == "slow"
             outcome["low" if needs_more(path) else "high"] = path
             return needs_more(path)
 
         lo, hi = self._bracket(above, lowest, highest)
-        while hi - lo > 1e-13 * max(1.0, abs(hi)):
+        while hi - lo > _MULTIPLIER_RESOLUTION:
             low, high = outcome["low"], outcome["high"]
             if isinstance(low, _Path) and isinstance(high, _Path) and low.multiplier_w <= high.multiplier_w:
                 return self._root(low, high, value, target)
@@ -281,6 +422,54 @@ class _Miele:
             else:
                 hi = middle
         raise self._no_root(outcome, by_time)
+
+    def check_bounds(self) -> None:
+        """Raise at once for targets beyond bounds that hold for every admissible ride.
+
+        No ride faster than the floor everywhere takes longer than ``L / v_min``; and
+        since the drag grows with the speed, no ride without brakes spends less than
+        the work against drag and rolling resistance at the floor speed plus the
+        climb and the kinetic energy gained (eq. 12).
+        """
+        problem = self.problem
+        objective = problem.objective
+        floor = problem.boundary.floor_mps
+        if objective.kind == "min-energy":
+            slowest = problem.course.length_m / floor
+            if objective.target > slowest:
+                raise InfeasibleError(
+                    f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is longer than "
+                    f"the slowest admissible ride, {slowest:.1f} s ({format_duration(slowest)}) at the floor "
+                    f"boundary.min_speed_mps = {floor:g} m/s all the way",
+                    limit=slowest,
+                )
+            return
+        speed = np.full(self.grid.shape, floor)
+        drag, rolling, _ = problem.forces(self.inputs, speed)
+        m = problem.rider.mass_kg
+        least = float(
+            simpson(drag + rolling, x=self.grid)
+            + m * problem.gravity_mps2 * (self.inputs.elevation_m[-1] - self.inputs.elevation_m[0])
+            + 0.5 * m * (problem.boundary.end_speed_mps**2 - problem.boundary.start_speed_mps**2)
+        )
+        if objective.target < least:
+            raise InfeasibleError(
+                f"objective.energy_j = {objective.target:g} J ({format_energy(objective.target)}) is less than the "
+                f"least energy needed to finish: at least {least:.1f} J ({format_energy(least)}), the work against "
+                f"drag and rolling resistance at the floor speed plus the climb and the kinetic energy gained",
+                limit=least,
+            )
+
+    def check_fastest(self) -> None:
+        """Raise at once if the target time is shorter than the fastest possible ride (the upper border)."""
+        objective = self.problem.objective
+        fastest = admissible_domain(self.problem).fastest_time_s()
+        if objective.target < fastest:
+            raise InfeasibleError(
+                f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is shorter than "
+                f"the fastest possible ride of this course, {fastest:.3f} s ({format_duration(fastest)})",
+                limit=fastest,
+            )
 
     def _bracket(self, above: Callable[[float], bool], lowest: float, highest: float) -> tuple[float, float]:
         """Log-multipliers ``lo < hi`` with the root between, expanding from a first guess."""
@@ -327,9 +516,7 @@ class _Miele:
                 paths[multiplier] = self.path(multiplier)
             return value(paths[multiplier]) - target
 
-        root = brentq(
-            residual, np.log(low.multiplier_w), np.log(high.multiplier_w), xtol=1e-15, rtol=4 * np.finfo(float).eps
-        )
+        root = brentq(residual, np.log(low.multiplier_w), np.log(high.multiplier_w), xtol=1e-12, rtol=1e-12)
         multiplier = float(np.exp(root))
         return paths.get(multiplier) or self.path(multiplier)
 
@@ -354,24 +541,16 @@ class _Miele:
         if high is None:  # the root lies beyond the fastest admissible cruise
             assert low is not None
             if by_time:
-                fastest = admissible_domain(self.problem).fastest_time_s()
-                if objective.target < fastest:
-                    return InfeasibleError(
-                        f"{name} = {objective.target:g} s ({shown}) is shorter than the fastest possible ride "
-                        f"of this course, {fastest:.3f} s ({format_duration(fastest)})",
-                        limit=fastest,
-                    )
                 return NotAdmissibleError(
-                    f"{name} = {objective.target:g} s ({shown}) needs a cruise the paper's construction cannot hold: "
-                    f"{fast.reason if fast else 'no reason recorded'}. The fastest ride this engine plans takes "
-                    f"{low.time_s:.3f} s ({format_duration(low.time_s)}); steep sections need the exact treatment "
-                    "of full power and coasting around them",
+                    f"{name} = {objective.target:g} s ({shown}) needs a ride the exact construction does not "
+                    f"cover: {fast.reason if fast else 'no reason recorded'}. The fastest ride this engine plans "
+                    f"takes {low.time_s:.3f} s ({format_duration(low.time_s)})",
                     fast.distance_m if fast else None,
                 )
             return InfeasibleError(
                 f"{name} = {objective.target:g} J ({shown}) is more than the fastest admissible ride can spend: "
                 f"{low.energy_j:.1f} J ({format_energy(low.energy_j)}) at a cruise of "
-                f"{format_speed(float(low.cruise_speed_mps.max()))}; {fast.reason if fast else ''}",
+                f"{format_speed(low.top_cruise_speed_mps)}; {fast.reason if fast else ''}",
                 limit=low.energy_j,
             )
         # the root lies below the slowest admissible cruise
@@ -387,6 +566,220 @@ class _Miele:
             f"{high.energy_j:.1f} J ({format_energy(high.energy_j)}) (slower: {reason})",
             limit=high.energy_j,
         )
+
+
+class _Excursions:
+    """The excursions around the steep sections of one candidate path.
+
+    Sections are taken in order; an excursion whose entry would lie before the
+    end of the previous one is merged with it (the control then switches inside,
+    power straight into coasting), and one that would start before the start arc
+    meets the cruise begins at A when the start arc has the same power setting.
+    Likewise at the finish.
+
+    Attributes
+    ----------
+    found : list of Excursion
+        In order along the course.
+    from_start, to_finish : bool
+        Whether the first starts at A, and whether the last ends at B.
+    """
+
+    _SEARCH_STEP_M = 4.0
+    """First step of the search for the entry point [m]; the steps double."""
+
+    def __init__(
+        self,
+        engine: _Miele,
+        multiplier: float,
+        start_arc: BoundaryArc | None,
+        entry: float,
+        end_arc: BoundaryArc | None,
+        exit_: float,
+        open_end: bool = False,
+    ) -> None:
+        self.engine = engine
+        self.open_end = open_end
+        self.multiplier = multiplier
+        self.start_arc, self.entry = start_arc, entry
+        self.end_arc, self.exit = end_arc, exit_
+        self.found: list[Excursion] = []
+        self.groups: list[list[Section]] = []
+        self.from_start = False
+        self.to_finish = False
+        self._shots: dict[tuple[float, float, float, bool], Excursion | MissedError] = {}
+
+    def cruise(self, distance_m: float) -> float:
+        """``V(x)`` [m/s] for this multiplier."""
+        return self.engine.cruise_at(distance_m, self.multiplier)
+
+    def solve(self, sections: list[Section]) -> _Excursions:
+        """Find the excursions around ``sections`` (in order); returns itself."""
+        pending = list(sections)
+        while pending:
+            group = [pending.pop(0)]
+            while True:
+                excursion = self.free(group, self.found[-1].exit_m if self.found else self.entry, last=not pending)
+                if excursion is None and self.found:
+                    self.found.pop()
+                    group = self.groups.pop() + group
+                    continue
+                if excursion is None:
+                    excursion = self.from_a(group)
+                if pending and not self.to_finish and pending[0].start_m <= excursion.exit_m:
+                    group.append(pending.pop(0))
+                    self.to_finish = False
+                    continue
+                break
+            self.found.append(excursion)
+            self.groups.append(group)
+        if self.open_end and not self.to_finish:
+            raise MissedError("slow", "full power into the finish falls to the floor before it meets the cruise")
+        return self
+
+    def final_switch(self, group: list[Section]) -> bool:
+        """Whether the control must switch once more between the last section and B."""
+        return self.end_arc is not None and self.end_arc.power_setting != group[-1].power_setting
+
+    def free(self, group: list[Section], earliest_m: float, last: bool) -> Excursion | None:
+        """The excursion around ``group`` with its entry between ``earliest_m`` and the first section.
+
+        ``None`` when no entry in that range zeroes the residual (the excursion
+        would begin before ``earliest_m``).
+        """
+        first = group[0].start_m
+        self.to_finish = self.open_end and last
+        if not self.to_finish:
+            try:
+                probe = self.shoot(group, first)
+                self.to_finish = probe.exit_m > self.exit and self.end_arc is not None
+            except MissedError as missed:
+                if not (missed.reached_finish and self.end_arc is not None):
+                    raise
+                self.to_finish = True
+        residuals: list[tuple[float, float]] = []
+        for a in self.candidates(group, earliest_m):
+            try:
+                residual = self.shoot(group, a).residual
+            except MissedError:
+                continue
+            residuals.append((a, residual))
+            residuals.sort()
+            k = residuals.index((a, residual))
+            for left, right in ((k - 1, k), (k, k + 1)):
+                if 0 <= left and right < len(residuals) and np.sign(residuals[left][1]) != np.sign(residuals[right][1]):
+                    lo, hi = residuals[left][0], residuals[right][0]
+                    root = float(brentq(lambda s: self.shoot(group, s).residual, lo, hi, xtol=1e-5, rtol=1e-12))
+                    self.engine.entry_guesses[(group[0].power_setting, round(first))] = root
+                    return self.shoot(group, root)
+        return None
+
+    def candidates(self, group: list[Section], earliest_m: float) -> list[float]:
+        """Entry points to try, nearest the last multiplier's entry first, else backwards from the section."""
+        first = group[0].start_m
+        guesses = [
+            entry
+            for (setting, start), entry in self.engine.entry_guesses.items()
+            if setting == group[0].power_setting and abs(start - first) < _GUESS_RADIUS_M and earliest_m <= entry < first
+        ]
+        points: list[float] = []
+        step = self._SEARCH_STEP_M
+        if guesses:
+            centre = guesses[0]
+            points.append(centre)
+            while centre - step > earliest_m or centre + step < first:
+                points.extend(p for p in (centre - step, centre + step) if earliest_m <= p <= first)
+                step *= 2.0
+            return [*points, earliest_m, first]
+        points.append(first)
+        while points[-1] > earliest_m:
+            points.append(max(first - step, earliest_m))
+            step *= 2.0
+        return points
+
+    def shoot(self, group: list[Section], entry_m: float) -> Excursion:
+        """The excursion from ``entry_m`` on the cruise arc (to B when it runs into the end arc); memoised."""
+        key = (group[0].start_m, group[-1].end_m, entry_m, self.to_finish)
+        if key not in self._shots:
+            try:
+                self._shots[key] = shoot(
+                    self.engine.problem,
+                    self.multiplier,
+                    self.cruise,
+                    group,
+                    entry_m,
+                    to_finish=self.to_finish,
+                    final_switch=self.to_finish and self.final_switch(group),
+                )
+            except MissedError as missed:
+                self._shots[key] = missed
+        shot = self._shots[key]
+        if isinstance(shot, MissedError):
+            raise shot
+        return shot
+
+    def from_a(self, group: list[Section]) -> Excursion:
+        """The excursion when the start arc runs into it before meeting the cruise.
+
+        With the same power setting the start arc simply continues (its adjoint at A
+        is free). With the other setting the control switches on the start arc, at
+        the point where ``sigma = 0`` (``p = -m v``), found by root-finding on the
+        residual where the excursion rejoins the cruise.
+        """
+        arc = self.start_arc
+        problem = self.engine.problem
+        if arc is None or len(group) > 1 or self.to_finish:
+            raise self.too_close(group)
+        self.from_start = True
+        start = problem.course.start_m
+        if arc.power_setting == group[0].power_setting:
+            return shoot(problem, self.multiplier, self.cruise, group, start, arc.state(start)[:, 0])
+
+        def residual(s: float) -> float:
+            return self.from_switch(group, s).residual
+
+        candidates = np.linspace(start, self.entry, 17)[1:]
+        previous: tuple[float, float] | None = None
+        for s in candidates:
+            try:
+                value = residual(float(s))
+            except MissedError:
+                previous = None
+                continue
+            if previous is not None and np.sign(value) != np.sign(previous[1]):
+                root = brentq(residual, previous[0], float(s), xtol=1e-6, rtol=1e-12)
+                return self.from_switch(group, float(root))
+            previous = (float(s), value)
+        raise self.too_close(group)
+
+    def from_switch(self, group: list[Section], switch_m: float) -> Excursion:
+        """The excursion that leaves the start arc at ``switch_m`` [m], with the arc before it."""
+        arc = self.start_arc
+        assert arc is not None
+        problem = self.engine.problem
+        excursion = shoot(problem, self.multiplier, self.cruise, group, switch_m, arc.state(switch_m)[:, 0])
+        lead = Arc(problem.course.start_m, switch_m, arc.power_setting, _Shifted(arc), arc.steps_m)
+        return Excursion((lead, *excursion.arcs), excursion.residual)
+
+    def too_close(self, group: list[Section]) -> NotAdmissibleError:
+        """The error for a steep stretch the construction cannot join to the start arc."""
+        where = f"{group[0].start_m:.0f}-{group[-1].end_m:.0f} m"
+        return NotAdmissibleError(
+            f"the steep section(s) at {where} lie too close to the start for the exact construction "
+            "to join them to the start arc",
+            group[0].start_m,
+        )
+
+
+class _Shifted:
+    """A boundary arc's dense output with a zero adjoint row appended, to sit in an excursion."""
+
+    def __init__(self, arc: BoundaryArc) -> None:
+        self.arc = arc
+
+    def __call__(self, distance_m: ArrayLike) -> FloatArray:
+        state = self.arc.state(distance_m)
+        return np.vstack([state, np.zeros((1, state.shape[1]))])
 
 
 def solve_exact(problem: Problem) -> Plan:
@@ -423,60 +816,24 @@ def solve_exact(problem: Problem) -> Plan:
     return plan
 
 
-def _arc_nodes(arc: BoundaryArc, grid: FloatArray, a: float, b: float) -> FloatArray:
-    """Nodes for a boundary arc between ``a`` and ``b`` [m]: the grid and the integrator's steps."""
-    candidates = np.concatenate((grid, arc.steps_m))
-    inner = candidates[(candidates > a + _NODE_GAP_M) & (candidates < b - _NODE_GAP_M)]
-    nodes = np.unique(np.concatenate(([a], inner, [b])))
-    keep = np.concatenate(([True], np.diff(nodes) > _NODE_GAP_M))
-    return nodes[keep]
+def _arc_kind(power_setting: float) -> PhaseKind:
+    return "max-power" if power_setting == 1.0 else "coast"
 
 
 def _plan(problem: Problem, engine: _Miele, path: _Path, seconds: float) -> Plan:
     """Assemble the profile, phases and program of a path."""
-    course = problem.course
-    m = problem.rider.mass_kg
-    segments: list[ProgramSegment] = []
-    phases: list[Phase] = []
-    columns: list[FloatArray] = []  # rows: x, v, t, E, W_D, W_F, P, eta
-
-    if path.start_arc is not None:
-        nodes = _arc_nodes(path.start_arc, engine.grid, course.start_m, path.entry_m)
-        columns.append(_arc_columns(problem, path.start_arc, nodes, origin_state=None)[:, :-1])
-        phases.append(Phase(_arc_kind(path.start_arc), course.start_m, path.entry_m))
-        segments.append(
-            ProgramSegment(course.start_m, path.entry_m, nodes, np.full(nodes.shape, path.start_arc.power_setting))
-        )
-    x, v = path.cruise_distance_m, path.cruise_speed_mps
-    inputs = problem.inputs(x)
-    drag, rolling, _ = problem.forces(inputs, v)
-    state0 = np.array([v[0], 0.0, 0.0, 0.0, 0.0]) if path.start_arc is None else path.start_arc.state(x[0])[:, 0]
-    drag_work = state0[3] + cumulative_simpson(drag, x=x, initial=0.0)
-    rolling_work = state0[4] + cumulative_simpson(rolling, x=x, initial=0.0)
-    energy = (
-        state0[2]
-        + (drag_work - state0[3])
-        + (rolling_work - state0[4])
-        + m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
-        + 0.5 * m * (v**2 - v[0] ** 2)
-    )
-    elapsed = state0[1] + cumulative_simpson(1.0 / v, x=x, initial=0.0)
-    power = path.cruise_setting * problem.rider.max_power(v)
-    columns.append(np.vstack([x, v, elapsed, energy, drag_work, rolling_work, power, path.cruise_setting]))
-    phases.append(Phase("cruise", path.entry_m, path.exit_m))
-    segments.append(ProgramSegment(path.entry_m, path.exit_m, x, path.cruise_setting))
-
-    if path.end_arc is not None:
-        nodes = _arc_nodes(path.end_arc, engine.grid, path.exit_m, course.end_m)
-        exit_state = columns[-1][1:6, -1]
-        columns.append(_arc_columns(problem, path.end_arc, nodes, origin_state=exit_state)[:, 1:])
-        phases.append(Phase(_arc_kind(path.end_arc), path.exit_m, course.end_m))
-        segments.append(
-            ProgramSegment(path.exit_m, course.end_m, nodes, np.full(nodes.shape, path.end_arc.power_setting))
-        )
-
+    columns = []
+    offset = np.zeros(5)
+    for k, piece in enumerate(path.pieces):
+        state = piece.state + np.append(0.0, offset[1:])[:, None]
+        first = 0 if k == 0 else 1
+        power = piece.power_setting * problem.rider.max_power(state[0])
+        columns.append(np.vstack([piece.distance_m, state, power, piece.power_setting])[:, first:])
+        offset = state[:, -1]
     table = np.concatenate(columns, axis=1)
-    profile = _profile(problem, table)
+    phases = tuple(Phase(p.kind, p.start_m, p.end_m) for p in path.pieces)
+    segments = tuple(ProgramSegment(p.start_m, p.end_m, p.distance_m, p.power_setting) for p in path.pieces)
+    profile = profile_from_table(problem, table)
     multiplier = path.multiplier_w if problem.objective.kind == "min-energy" else 1.0 / path.multiplier_w
     solver = {
         "method": "exact",
@@ -490,49 +847,8 @@ def _plan(problem: Problem, engine: _Miele, path: _Path, seconds: float) -> Plan
         float(profile["time_s"][-1]),
         float(profile["energy_j"][-1]),
         multiplier,
-        tuple(phases),
+        phases,
         profile,
-        PowerProgram(tuple(segments)),
+        PowerProgram(segments),
         solver,
     )
-
-
-def _arc_kind(arc: BoundaryArc) -> Literal["max-power", "coast"]:
-    return "max-power" if arc.power_setting == 1.0 else "coast"
-
-
-def _arc_columns(problem: Problem, arc: BoundaryArc, nodes: FloatArray, origin_state: FloatArray | None) -> FloatArray:
-    """Rows ``x, v, t, E, W_D, W_F, P, eta`` along a boundary arc.
-
-    From A the integrals count from zero; into B they are shifted to continue
-    ``origin_state`` (the state at the arc's first node).
-    """
-    state = arc.state(nodes)
-    if origin_state is not None:
-        state[1:] += (origin_state[1:] - state[1:, 0])[:, None]
-    power = arc.power_setting * problem.rider.max_power(state[0])
-    return np.vstack([nodes, state, power, np.full(nodes.shape, arc.power_setting)])
-
-
-def _profile(problem: Problem, table: FloatArray) -> dict[str, FloatArray]:
-    x, v, t, energy, drag_work, rolling_work, power, setting = table
-    inputs = problem.inputs(x)
-    m = problem.rider.mass_kg
-    return {
-        "distance_m": x,
-        "speed_mps": v,
-        "time_s": t,
-        "power_w": power,
-        "power_setting": setting,
-        "elevation_m": inputs.elevation_m,
-        "grade": inputs.grade,
-        "energy_j": energy,
-        "drag_work_j": drag_work,
-        "rolling_work_j": rolling_work,
-        "potential_energy_j": m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0]),
-        "kinetic_energy_j": 0.5 * m * (v**2 - v[0] ** 2),
-        "drag_coefficient_kg_per_m": inputs.drag_coefficient_kg_per_m,
-        "rolling_force_n": inputs.rolling_force_n,
-        "wind_tail_mps": inputs.wind_tail_mps,
-        "wind_cross_mps": inputs.wind_cross_mps,
-    }

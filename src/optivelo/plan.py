@@ -8,6 +8,7 @@ distance grid including both ends) and ``solver``.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from .problem import Problem
 from .simulate import PowerProgram
 from .units import format_duration, format_energy, format_speed
 
-__all__ = ["PROFILE_KEYS", "Phase", "Plan"]
+__all__ = ["OPTIONAL_PROFILE_KEYS", "PROFILE_KEYS", "Phase", "Plan", "profile_from_table"]
 
 FloatArray = NDArray[np.float64]
 PhaseKind = Literal["max-power", "cruise", "coast", "brake", "limit"]
@@ -50,6 +51,12 @@ PROFILE_KEYS = (
 ``drag_work_j + rolling_work_j + potential_energy_j + kinetic_energy_j``
 (the work against drag and rolling resistance, ``m g (h - h_A)`` and
 ``m (v^2 - v_A^2) / 2``): the split of eq. (12).
+"""
+
+OPTIONAL_PROFILE_KEYS = ("w_prime_balance_j",)
+"""Arrays a plan's profile has only for some problems, on the same grid [SI units in the names].
+
+``w_prime_balance_j``: the critical-power rider's balance of W' (Skiba et al. 2015).
 """
 
 
@@ -90,7 +97,7 @@ class Plan:
     phases : tuple of Phase
         The arcs of the ride from A to B.
     profile : dict of str to ndarray
-        The arrays of :data:`PROFILE_KEYS`.
+        The arrays of :data:`PROFILE_KEYS`, and those of :data:`OPTIONAL_PROFILE_KEYS` the problem has.
     program : PowerProgram
         The power-setting program ``eta(x)`` that rides the plan.
     solver : dict
@@ -124,16 +131,18 @@ class Plan:
         return [p for p in self.phases if p.kind == kind]
 
     def to_dict(self) -> dict[str, Any]:
-        """The plan as plain JSON-ready data (the contract of INTERFACE.md)."""
+        """The plan as plain JSON-ready data (the contract of INTERFACE.md); no target is ``None``."""
+        target = self.problem.objective.target
+        keys = (*PROFILE_KEYS, *[key for key in OPTIONAL_PROFILE_KEYS if key in self.profile])
         return {
             "time_s": self.time_s,
             "energy_j": self.energy_j,
             "lagrange_multiplier": self.lagrange_multiplier,
-            "objective": {"kind": self.problem.objective.kind, "target": self.problem.objective.target},
+            "objective": {"kind": self.problem.objective.kind, "target": target if math.isfinite(target) else None},
             "average_speed_mps": self.average_speed_mps,
             "average_power_w": self.average_power_w,
             "phases": [{"kind": p.kind, "start_m": p.start_m, "end_m": p.end_m} for p in self.phases],
-            "profile": {key: np.asarray(self.profile[key], dtype=float).tolist() for key in PROFILE_KEYS},
+            "profile": {key: np.asarray(self.profile[key], dtype=float).tolist() for key in keys},
             "solver": dict(self.solver),
             "verification": dict(self.verification),
         }
@@ -180,6 +189,40 @@ class Plan:
             f"energy by {self.verification.get('energy_error_j', float('nan')):.1e} J"
         )
         return "\n".join(lines)
+
+
+def profile_from_table(problem: Problem, table: FloatArray) -> dict[str, FloatArray]:
+    """A plan's profile (:data:`PROFILE_KEYS`) from the engine's rows and the problem's inputs.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem solved.
+    table : ndarray
+        Rows ``x [m], v [m/s], t [s], E [J], W_D [J], W_F [J], P [W], eta [-]`` on
+        the plan's distance grid.
+    """
+    x, v, t, energy, drag_work, rolling_work, power, setting = table
+    inputs = problem.inputs(x)
+    m = problem.rider.mass_kg
+    return {
+        "distance_m": x,
+        "speed_mps": v,
+        "time_s": t,
+        "power_w": power,
+        "power_setting": setting,
+        "elevation_m": inputs.elevation_m,
+        "grade": inputs.grade,
+        "energy_j": energy,
+        "drag_work_j": drag_work,
+        "rolling_work_j": rolling_work,
+        "potential_energy_j": m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0]),
+        "kinetic_energy_j": 0.5 * m * (v**2 - v[0] ** 2),
+        "drag_coefficient_kg_per_m": inputs.drag_coefficient_kg_per_m,
+        "rolling_force_n": inputs.rolling_force_n,
+        "wind_tail_mps": inputs.wind_tail_mps,
+        "wind_cross_mps": inputs.wind_cross_mps,
+    }
 
 
 def write_atomically(path: Path, text: str) -> None:

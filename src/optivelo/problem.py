@@ -7,6 +7,7 @@ eqs. 5-8 along the course), which every engine and the verification share.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Literal
@@ -16,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import dynamics
 from .course import Course
-from .errors import InputError
+from .errors import InputError, NotAdmissibleError
 from .fields import Field
 from .resistance import Resistance
 from .rider import Rider
@@ -95,6 +96,10 @@ class Boundary:
 class Objective:
     """What to optimise: Problem 1 (``min-energy`` for ``time_s``) or Problem 2 (``min-time`` for ``energy_j``).
 
+    For a critical-power rider (``Rider.critical_power_w``, ``Rider.w_prime_j``)
+    the balance of W' must also stay non-negative, and ``min-time`` needs no
+    ``energy_j``: the fastest ride for that fitness.
+
     Parameters
     ----------
     kind : {"min-energy", "min-time"}
@@ -102,12 +107,18 @@ class Objective:
     time_s : float, optional
         The given time ``t_B`` [s] (Problem 1).
     energy_j : float, optional
-        The given external energy ``E_B`` [J] (Problem 2).
+        The given external energy ``E_B`` [J] (Problem 2). Left out with
+        ``kind = "min-time"``, there is no energy budget: only the rider's W'
+        limits the ride, so the rider must have one (checked when solving).
+    free_end_speed : bool
+        Leave the finishing speed free, as in a time trial: ``Boundary.end_speed_mps``
+        is then not imposed (only the collocation engine solves such problems).
     """
 
     kind: ObjectiveKind
     time_s: float | None = None
     energy_j: float | None = None
+    free_end_speed: bool = False
 
     def __post_init__(self) -> None:
         if self.kind == "min-energy":
@@ -115,28 +126,39 @@ class Objective:
             if self.energy_j is not None:
                 raise InputError("objective.energy_j", 'goes with kind = "min-time", not "min-energy"')
         elif self.kind == "min-time":
-            _positive("objective.energy_j", self.energy_j, "J", 'with kind = "min-time"')
+            if self.energy_j is not None:
+                _positive("objective.energy_j", self.energy_j, "J", 'with kind = "min-time"')
             if self.time_s is not None:
                 raise InputError("objective.time_s", 'goes with kind = "min-energy", not "min-time"')
         else:
             raise InputError("objective.kind", f'must be "min-energy" or "min-time", got {self.kind!r}')
 
     @classmethod
-    def min_energy(cls, time_s: float) -> Objective:
+    def min_energy(cls, time_s: float, *, free_end_speed: bool = False) -> Objective:
         """Problem 1: least external energy to cover the course in ``time_s`` [s]."""
-        return cls("min-energy", time_s=time_s)
+        return cls("min-energy", time_s=time_s, free_end_speed=free_end_speed)
 
     @classmethod
-    def min_time(cls, energy_j: float) -> Objective:
-        """Problem 2: least time for the external energy ``energy_j`` [J]."""
-        return cls("min-time", energy_j=energy_j)
+    def min_time(cls, energy_j: float | None = None, *, free_end_speed: bool = False) -> Objective:
+        """Problem 2: least time for the external energy ``energy_j`` [J], or for the rider's W' alone."""
+        return cls("min-time", energy_j=energy_j, free_end_speed=free_end_speed)
 
     @property
     def target(self) -> float:
-        """The given time [s] or energy [J]."""
-        value = self.time_s if self.kind == "min-energy" else self.energy_j
-        assert value is not None
-        return value
+        """The given time [s] or energy [J]; ``inf`` for ``min-time`` without an energy budget."""
+        if self.kind == "min-energy":
+            assert self.time_s is not None
+            return self.time_s
+        return math.inf if self.energy_j is None else self.energy_j
+
+    def check_rider(self, rider: Rider) -> None:
+        """Raise :class:`~optivelo.errors.InputError` for ``min-time`` without ``energy_j`` and a rider without W'."""
+        if self.kind == "min-time" and self.energy_j is None and not rider.has_w_prime:
+            raise InputError(
+                "objective.energy_j",
+                'is required with kind = "min-time" unless the rider has a W\' budget '
+                "(rider.critical_power_w and rider.w_prime_j)",
+            )
 
 
 def _positive(name: str, value: float | None, unit: str, context: str) -> None:
@@ -227,16 +249,24 @@ class Problem:
         return drag, inputs.rolling_force_n * np.ones_like(drag), weight
 
     def point_forces(self, distance_m: float, speed_mps: float) -> tuple[float, float, float]:
-        """Drag, rolling resistance and along-track weight [N] at one point, for the integrators."""
+        """Drag, rolling resistance and along-track weight [N] at one point, for the integrators.
+
+        The same formulas as :func:`~optivelo.dynamics.drag_force_n`, on plain floats.
+        """
         tail, cross = self.wind_fields
-        drag = dynamics.drag_force_n(
-            self.resistance.drag_coefficient_kg_per_m.at(distance_m),
-            speed_mps,
-            tail.at(distance_m),
-            cross.at(distance_m),
-        )
+        relative = speed_mps - tail.at(distance_m)
+        drag = self.resistance.drag_coefficient_kg_per_m.at(distance_m) * math.hypot(relative, cross.at(distance_m))
         weight = self.rider.mass_kg * self.gravity_mps2 * self.course.elevation_m.derivative_at(distance_m)
-        return float(drag), self.resistance.rolling_force_n.at(distance_m), weight
+        return drag * relative, self.resistance.rolling_force_n.at(distance_m), weight
+
+    def point_resistance_speed_derivative(self, distance_m: float, speed_mps: float) -> float:
+        r""":math:`\partial R / \partial v` [N s/m] at one point (the formula of ``drag_force_speed_derivative``)."""
+        tail, cross = self.wind_fields
+        relative = speed_mps - tail.at(distance_m)
+        air = math.hypot(relative, cross.at(distance_m))
+        if air == 0.0:
+            return 0.0
+        return self.resistance.drag_coefficient_kg_per_m.at(distance_m) * (air + relative**2 / air)
 
     def resistance_n(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
         """``R(x, v) = D + F + m g h'`` [N] (eq. 13)."""
@@ -254,19 +284,67 @@ class Problem:
 
         Parameters
         ----------
-        method : {"exact"}
+        method : {"exact", "collocation", "auto"}
             ``"exact"``: Miele's construction as in the paper (boundary arcs at
             full power or coasting, and the singular cruise arc).
+            ``"collocation"``: direct transcription on a graded mesh, solved by
+            IPOPT through CasADi (needs the ``collocation`` extra); it also solves
+            the critical-power rider and a free finishing speed.
+            ``"auto"``: the exact engine where its construction applies, the
+            collocation engine otherwise (a critical-power rider, a free finishing
+            speed, or a case where the exact engine raises
+            :class:`~optivelo.errors.NotAdmissibleError`). An infeasible target is
+            an answer, not retried. ``solver["method"]`` names the engine that ran
+            and ``solver["auto_reason"]`` says why.
 
         Raises
         ------
         InputError
-            For an unknown method.
+            For an unknown method, or ``min-time`` with neither an energy nor a W' budget.
         InfeasibleError, NotAdmissibleError
-            When the target cannot be met, or the construction does not apply.
+            When the target cannot be met, or the construction does not apply
+            (``"exact"`` on a problem only the collocation engine solves, too).
+        SolverError
+            When IPOPT stops without a solution (``"collocation"``, ``"auto"``).
         """
-        if method == "exact":
-            from .exact import solve_exact
+        if method not in ("exact", "collocation", "auto"):
+            raise InputError("method", f'must be "exact", "collocation" or "auto", got {method!r}')
+        self.objective.check_rider(self.rider)
+        from .exact import solve_exact
 
+        if method == "collocation":
+            from .collocation import solve_collocation
+
+            return solve_collocation(self)
+        beyond = [
+            reason
+            for applies, reason in (
+                (self.rider.has_w_prime, "does not model the critical-power rider (rider.critical_power_w, w_prime_j)"),
+                (self.objective.free_end_speed, "needs the finishing speed boundary.end_speed_mps"),
+            )
+            if applies
+        ]
+        if method == "exact":
+            if beyond:
+                raise NotAdmissibleError(
+                    f"the exact engine {' and '.join(beyond)}: use method = \"collocation\" (or \"auto\")"
+                )
             return solve_exact(self)
-        raise InputError("method", f'must be "exact", got {method!r}')
+        if beyond:
+            reason = f"The collocation engine ran: the exact engine {' and '.join(beyond)}."
+        else:
+            try:
+                plan = solve_exact(self)
+            except NotAdmissibleError as error:
+                reason = f"The collocation engine ran: the exact construction does not apply ({error})."
+            else:
+                plan.solver["auto_reason"] = (
+                    "The exact engine ran: the paper's construction (boundary arcs and an admissible cruise arc) "
+                    "applies, and it is the more precise and the faster engine."
+                )
+                return plan
+        from .collocation import solve_collocation
+
+        plan = solve_collocation(self)
+        plan.solver["auto_reason"] = reason
+        return plan

@@ -1,7 +1,13 @@
-"""The rider: mass and maximal power ``N(v)`` (paper, assumption 3)."""
+"""The rider: mass, maximal power ``N(v)`` (paper, assumption 3) and, optionally, critical power and W'.
+
+The critical-power rider can hold power up to the critical power ``CP``
+indefinitely; above it they draw on a finite store of work ``W'``, which
+recovers below ``CP`` (Skiba et al. 2015, see :meth:`Rider.w_prime_balance`).
+"""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -26,6 +32,11 @@ class Rider:
     max_power_w : float or callable
         Maximal power output ``N(v)`` [W]: a constant, or a function of the
         speed [m/s] on arrays (measured on an ergometer, as in the paper).
+    critical_power_w : float, optional
+        Critical power ``CP`` [W], below a constant ``max_power_w``; given together
+        with ``w_prime_j``.
+    w_prime_j : float, optional
+        The work ``W'_0`` the rider can do above ``CP`` when fresh [J].
 
     Examples
     --------
@@ -36,12 +47,38 @@ class Rider:
 
     mass_kg: float
     max_power_w: float | Callable[[FloatArray], ArrayLike]
+    critical_power_w: float | None = None
+    w_prime_j: float | None = None
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.mass_kg) or self.mass_kg <= 0.0:
             raise InputError("rider.mass_kg", f"must be a positive mass in kg, got {self.mass_kg!r}")
         if not callable(self.max_power_w) and not (np.isfinite(self.max_power_w) and self.max_power_w > 0.0):
             raise InputError("rider.max_power_w", f"must be a positive power in W, got {self.max_power_w!r}")
+        self._check_critical_power()
+
+    def _check_critical_power(self) -> None:
+        """Check that ``CP`` and ``W'`` come together, are positive, and that ``CP`` is below ``N``."""
+        cp, w0 = self.critical_power_w, self.w_prime_j
+        if cp is None and w0 is None:
+            return
+        if cp is None or w0 is None:
+            missing, given = ("critical_power_w", "w_prime_j") if cp is None else ("w_prime_j", "critical_power_w")
+            raise InputError(
+                f"rider.{missing}", f"is required with rider.{given} = {getattr(self, given)!r} (a critical-power rider)"
+            )
+        for name, value, unit in (("critical_power_w", cp, "power in W"), ("w_prime_j", w0, "work in J")):
+            if isinstance(value, bool) or not np.isfinite(value) or value <= 0.0:
+                raise InputError(f"rider.{name}", f"must be a positive {unit}, got {value!r}")
+        if not callable(self.max_power_w) and cp >= self.max_power_w:
+            raise InputError(
+                "rider.critical_power_w", f"must be below rider.max_power_w = {self.max_power_w:g} W, got {cp!r}"
+            )
+
+    @property
+    def has_w_prime(self) -> bool:
+        """Whether the rider has a critical power and a W' budget."""
+        return self.critical_power_w is not None and self.w_prime_j is not None
 
     @classmethod
     def from_weight(cls, weight_n: float, max_power_w: float, gravity_mps2: float = 9.81) -> Rider:
@@ -56,9 +93,70 @@ class Rider:
             return float(np.asarray(self.max_power_w(np.array(speed_mps)), dtype=float))
         return float(self.max_power_w)
 
+    def max_power_slope_at(self, speed_mps: float, step_mps: float = 1e-4) -> float:
+        """``dN/dv`` at one speed [W s/m]: zero for a constant, a central difference otherwise."""
+        if not callable(self.max_power_w):
+            return 0.0
+        return (self.max_power_at(speed_mps + step_mps) - self.max_power_at(speed_mps - step_mps)) / (2.0 * step_mps)
+
     def max_power(self, speed_mps: ArrayLike) -> FloatArray:
         """Maximal power ``N(v)`` at the given speeds [W]."""
         v = np.asarray(speed_mps, dtype=float)
         if callable(self.max_power_w):
             return np.broadcast_to(np.asarray(self.max_power_w(v), dtype=float), v.shape).copy()
         return np.full(v.shape, float(self.max_power_w))
+
+    def w_prime_balance(self, time_s: ArrayLike, power_w: ArrayLike) -> FloatArray:
+        r"""The balance of W' along a ride [J] (Skiba et al. 2015, differential form).
+
+        .. math::
+
+           \frac{dW'_{bal}}{dt} = \begin{cases} -(P - CP) & P \ge CP \\
+               (W'_0 - W'_{bal}) (CP - P) / W'_0 & P < CP \end{cases},
+           \qquad W'_{bal}(t_0) = W'_0
+
+        integrated exactly for a power linear in time between the samples: the
+        part above ``CP`` by the trapezoidal rule, the part below by the
+        exponential solution :math:`W'_0 - W'_{bal} \propto \exp(-\int (CP - P) dt / W'_0)`.
+
+        Parameters
+        ----------
+        time_s : array_like
+            Times of the samples [s], increasing.
+        power_w : array_like
+            Power at those times [W].
+
+        Returns
+        -------
+        ndarray
+            ``W'_bal`` at the samples [J]; it starts at ``W'_0``.
+
+        Raises
+        ------
+        InputError
+            If the rider has no critical power and W'.
+
+        Examples
+        --------
+        >>> rider = Rider(75.0, 900.0, critical_power_w=300.0, w_prime_j=20_000.0)
+        >>> rider.w_prime_balance([0.0, 100.0, 200.0], [400.0, 400.0, 300.0]).round(1).tolist()
+        [20000.0, 10000.0, 5000.0]
+        """
+        if self.critical_power_w is None or self.w_prime_j is None:
+            raise InputError("rider.critical_power_w", "is required for a W' balance, with rider.w_prime_j")
+        w0 = self.w_prime_j
+        t = np.asarray(time_s, dtype=float)
+        above = (np.asarray(power_w, dtype=float) - self.critical_power_w).tolist()
+        balance = [w0]
+        parts: tuple[float, ...]
+        for u0, u1, dt in zip(above[:-1], above[1:], np.diff(t).tolist(), strict=True):
+            if u0 * u1 < 0.0:  # P crosses CP at the fraction u0 / (u0 - u1) of the step
+                share = u0 / (u0 - u1)
+                parts = (0.5 * u0 * share * dt, 0.5 * u1 * (1.0 - share) * dt)
+            else:
+                parts = (0.5 * (u0 + u1) * dt,)
+            value = balance[-1]
+            for excess in parts:  # the integral of P - CP over a part where it keeps its sign [J]
+                value = value - excess if excess >= 0.0 else w0 - (w0 - value) * math.exp(excess / w0)
+            balance.append(value)
+        return np.array(balance)
