@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 from scipy.integrate import cumulative_simpson, simpson
 from scipy.optimize import brentq
 
@@ -32,7 +32,7 @@ from .errors import InfeasibleError, NotAdmissibleError
 from .plan import Phase, PhaseKind, Plan, profile_from_table
 from .problem import Problem
 from .simulate import PowerProgram, ProgramSegment
-from .steep import Arc, Excursion, MissedError, Section, shoot
+from .steep import Arc, Excursion, Excursions, MissedError, Section
 from .units import format_duration, format_energy, format_speed
 from .verify import verify_plan
 
@@ -45,8 +45,6 @@ _SETTING_SLACK = 1e-9
 """Power settings within this of [0, 1] count as admissible and are clipped [-]."""
 _MULTIPLIER_RESOLUTION = 1e-9
 """Bisection on the logarithm of the multiplier stops at this width when no root is bracketed [-]."""
-_GUESS_RADIUS_M = 500.0
-"""An excursion's entry at the last multiplier seeds the search for sections this close [m]."""
 _NODE_GAP_M = 1e-6
 """Grid nodes closer than this to a switching point are dropped [m]."""
 
@@ -225,7 +223,7 @@ class _Miele:
             raise _OutOfRangeError(side, "the arcs out of the start and into the finish meet before any cruise")
         sections = self.sections(cruise, multiplier, entry, exit_)
         try:
-            excursions = _Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
+            excursions = Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
         except MissedError as missed:
             raise _OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
         return _Path(multiplier, tuple(self.pieces(multiplier, start_arc, entry, end_arc, exit_, excursions)))
@@ -271,7 +269,7 @@ class _Miele:
         entry: float,
         end_arc: BoundaryArc | None,
         exit_: float,
-        excursions: _Excursions,
+        excursions: Excursions,
     ) -> list[_Piece]:
         """The pieces of the path from A to B in order."""
         course = self.problem.course
@@ -566,220 +564,6 @@ class _Miele:
             f"{high.energy_j:.1f} J ({format_energy(high.energy_j)}) (slower: {reason})",
             limit=high.energy_j,
         )
-
-
-class _Excursions:
-    """The excursions around the steep sections of one candidate path.
-
-    Sections are taken in order; an excursion whose entry would lie before the
-    end of the previous one is merged with it (the control then switches inside,
-    power straight into coasting), and one that would start before the start arc
-    meets the cruise begins at A when the start arc has the same power setting.
-    Likewise at the finish.
-
-    Attributes
-    ----------
-    found : list of Excursion
-        In order along the course.
-    from_start, to_finish : bool
-        Whether the first starts at A, and whether the last ends at B.
-    """
-
-    _SEARCH_STEP_M = 4.0
-    """First step of the search for the entry point [m]; the steps double."""
-
-    def __init__(
-        self,
-        engine: _Miele,
-        multiplier: float,
-        start_arc: BoundaryArc | None,
-        entry: float,
-        end_arc: BoundaryArc | None,
-        exit_: float,
-        open_end: bool = False,
-    ) -> None:
-        self.engine = engine
-        self.open_end = open_end
-        self.multiplier = multiplier
-        self.start_arc, self.entry = start_arc, entry
-        self.end_arc, self.exit = end_arc, exit_
-        self.found: list[Excursion] = []
-        self.groups: list[list[Section]] = []
-        self.from_start = False
-        self.to_finish = False
-        self._shots: dict[tuple[float, float, float, bool], Excursion | MissedError] = {}
-
-    def cruise(self, distance_m: float) -> float:
-        """``V(x)`` [m/s] for this multiplier."""
-        return self.engine.cruise_at(distance_m, self.multiplier)
-
-    def solve(self, sections: list[Section]) -> _Excursions:
-        """Find the excursions around ``sections`` (in order); returns itself."""
-        pending = list(sections)
-        while pending:
-            group = [pending.pop(0)]
-            while True:
-                excursion = self.free(group, self.found[-1].exit_m if self.found else self.entry, last=not pending)
-                if excursion is None and self.found:
-                    self.found.pop()
-                    group = self.groups.pop() + group
-                    continue
-                if excursion is None:
-                    excursion = self.from_a(group)
-                if pending and not self.to_finish and pending[0].start_m <= excursion.exit_m:
-                    group.append(pending.pop(0))
-                    self.to_finish = False
-                    continue
-                break
-            self.found.append(excursion)
-            self.groups.append(group)
-        if self.open_end and not self.to_finish:
-            raise MissedError("slow", "full power into the finish falls to the floor before it meets the cruise")
-        return self
-
-    def final_switch(self, group: list[Section]) -> bool:
-        """Whether the control must switch once more between the last section and B."""
-        return self.end_arc is not None and self.end_arc.power_setting != group[-1].power_setting
-
-    def free(self, group: list[Section], earliest_m: float, last: bool) -> Excursion | None:
-        """The excursion around ``group`` with its entry between ``earliest_m`` and the first section.
-
-        ``None`` when no entry in that range zeroes the residual (the excursion
-        would begin before ``earliest_m``).
-        """
-        first = group[0].start_m
-        self.to_finish = self.open_end and last
-        if not self.to_finish:
-            try:
-                probe = self.shoot(group, first)
-                self.to_finish = probe.exit_m > self.exit and self.end_arc is not None
-            except MissedError as missed:
-                if not (missed.reached_finish and self.end_arc is not None):
-                    raise
-                self.to_finish = True
-        residuals: list[tuple[float, float]] = []
-        for a in self.candidates(group, earliest_m):
-            try:
-                residual = self.shoot(group, a).residual
-            except MissedError:
-                continue
-            residuals.append((a, residual))
-            residuals.sort()
-            k = residuals.index((a, residual))
-            for left, right in ((k - 1, k), (k, k + 1)):
-                if 0 <= left and right < len(residuals) and np.sign(residuals[left][1]) != np.sign(residuals[right][1]):
-                    lo, hi = residuals[left][0], residuals[right][0]
-                    root = float(brentq(lambda s: self.shoot(group, s).residual, lo, hi, xtol=1e-5, rtol=1e-12))
-                    self.engine.entry_guesses[(group[0].power_setting, round(first))] = root
-                    return self.shoot(group, root)
-        return None
-
-    def candidates(self, group: list[Section], earliest_m: float) -> list[float]:
-        """Entry points to try, nearest the last multiplier's entry first, else backwards from the section."""
-        first = group[0].start_m
-        guesses = [
-            entry
-            for (setting, start), entry in self.engine.entry_guesses.items()
-            if setting == group[0].power_setting and abs(start - first) < _GUESS_RADIUS_M and earliest_m <= entry < first
-        ]
-        points: list[float] = []
-        step = self._SEARCH_STEP_M
-        if guesses:
-            centre = guesses[0]
-            points.append(centre)
-            while centre - step > earliest_m or centre + step < first:
-                points.extend(p for p in (centre - step, centre + step) if earliest_m <= p <= first)
-                step *= 2.0
-            return [*points, earliest_m, first]
-        points.append(first)
-        while points[-1] > earliest_m:
-            points.append(max(first - step, earliest_m))
-            step *= 2.0
-        return points
-
-    def shoot(self, group: list[Section], entry_m: float) -> Excursion:
-        """The excursion from ``entry_m`` on the cruise arc (to B when it runs into the end arc); memoised."""
-        key = (group[0].start_m, group[-1].end_m, entry_m, self.to_finish)
-        if key not in self._shots:
-            try:
-                self._shots[key] = shoot(
-                    self.engine.problem,
-                    self.multiplier,
-                    self.cruise,
-                    group,
-                    entry_m,
-                    to_finish=self.to_finish,
-                    final_switch=self.to_finish and self.final_switch(group),
-                )
-            except MissedError as missed:
-                self._shots[key] = missed
-        shot = self._shots[key]
-        if isinstance(shot, MissedError):
-            raise shot
-        return shot
-
-    def from_a(self, group: list[Section]) -> Excursion:
-        """The excursion when the start arc runs into it before meeting the cruise.
-
-        With the same power setting the start arc simply continues (its adjoint at A
-        is free). With the other setting the control switches on the start arc, at
-        the point where ``sigma = 0`` (``p = -m v``), found by root-finding on the
-        residual where the excursion rejoins the cruise.
-        """
-        arc = self.start_arc
-        problem = self.engine.problem
-        if arc is None or len(group) > 1 or self.to_finish:
-            raise self.too_close(group)
-        self.from_start = True
-        start = problem.course.start_m
-        if arc.power_setting == group[0].power_setting:
-            return shoot(problem, self.multiplier, self.cruise, group, start, arc.state(start)[:, 0])
-
-        def residual(s: float) -> float:
-            return self.from_switch(group, s).residual
-
-        candidates = np.linspace(start, self.entry, 17)[1:]
-        previous: tuple[float, float] | None = None
-        for s in candidates:
-            try:
-                value = residual(float(s))
-            except MissedError:
-                previous = None
-                continue
-            if previous is not None and np.sign(value) != np.sign(previous[1]):
-                root = brentq(residual, previous[0], float(s), xtol=1e-6, rtol=1e-12)
-                return self.from_switch(group, float(root))
-            previous = (float(s), value)
-        raise self.too_close(group)
-
-    def from_switch(self, group: list[Section], switch_m: float) -> Excursion:
-        """The excursion that leaves the start arc at ``switch_m`` [m], with the arc before it."""
-        arc = self.start_arc
-        assert arc is not None
-        problem = self.engine.problem
-        excursion = shoot(problem, self.multiplier, self.cruise, group, switch_m, arc.state(switch_m)[:, 0])
-        lead = Arc(problem.course.start_m, switch_m, arc.power_setting, _Shifted(arc), arc.steps_m)
-        return Excursion((lead, *excursion.arcs), excursion.residual)
-
-    def too_close(self, group: list[Section]) -> NotAdmissibleError:
-        """The error for a steep stretch the construction cannot join to the start arc."""
-        where = f"{group[0].start_m:.0f}-{group[-1].end_m:.0f} m"
-        return NotAdmissibleError(
-            f"the steep section(s) at {where} lie too close to the start for the exact construction "
-            "to join them to the start arc",
-            group[0].start_m,
-        )
-
-
-class _Shifted:
-    """A boundary arc's dense output with a zero adjoint row appended, to sit in an excursion."""
-
-    def __init__(self, arc: BoundaryArc) -> None:
-        self.arc = arc
-
-    def __call__(self, distance_m: ArrayLike) -> FloatArray:
-        state = self.arc.state(distance_m)
-        return np.vstack([state, np.zeros((1, state.shape[1]))])
 
 
 def solve_exact(problem: Problem) -> Plan:
