@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
@@ -48,7 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import __version__
 from .errors import InputError
-from .plan import PROFILE_KEYS, Plan
+from .plan import PROFILE_KEYS, Plan, write_atomically
 from .segments import DEFAULT_POWER_TOLERANCE_W, DEFAULT_SPEED_TOLERANCE_MPS, segments_frame
 from .units import format_duration
 
@@ -63,7 +62,6 @@ __all__ = [
     "geojson_dict",
     "gpx_text",
     "route_track",
-    "write_bytes_atomically",
     "write_csv",
     "write_fit",
     "write_geojson",
@@ -516,41 +514,19 @@ def _encode_course(encoder: Encoder, plan: Plan, track: Track, start: datetime) 
                         "event_type": "stop_disable_all", "event_group": 0})
 
 
-def write_bytes_atomically(path: PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and :func:`os.replace`; give the path.
-
-    Parent folders are created; on any error the temporary file is removed and
-    ``path`` is left as it was.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return target
-
-
 def write_csv(plan: Plan, path: PathLike) -> Path:
     """Write the profile CSV of :func:`csv_text` to ``path``, atomically."""
-    return write_bytes_atomically(path, csv_text(plan).encode("utf-8"))
+    return write_atomically(path, csv_text(plan).encode("utf-8"))
 
 
 def write_json(plan: Plan, path: PathLike) -> Path:
     """Write the plan's JSON (:meth:`~optivelo.plan.Plan.to_json`, the contract of INTERFACE.md), atomically."""
-    return write_bytes_atomically(path, plan.to_json().encode("utf-8"))
+    return write_atomically(path, plan.to_json().encode("utf-8"))
 
 
 def write_geojson(plan: Plan, path: PathLike, segments: pd.DataFrame | None = None, track: Track | None = None) -> Path:
     """Write the GeoJSON of :func:`geojson_dict` to ``path``, atomically."""
-    return write_bytes_atomically(path, _geojson_bytes(plan, segments, track))
+    return write_atomically(path, _geojson_bytes(plan, segments, track))
 
 
 def _geojson_bytes(plan: Plan, segments: pd.DataFrame | None, track: Track | None) -> bytes:
@@ -559,7 +535,7 @@ def _geojson_bytes(plan: Plan, segments: pd.DataFrame | None, track: Track | Non
 
 def write_gpx(plan: Plan, path: PathLike, track: Track | None = None, start_time: datetime | None = None) -> Path:
     """Write the GPX of :func:`gpx_text` to ``path``, atomically."""
-    return write_bytes_atomically(path, gpx_text(plan, track, start_time).encode("utf-8"))
+    return write_atomically(path, gpx_text(plan, track, start_time).encode("utf-8"))
 
 
 def write_fit(
@@ -571,7 +547,7 @@ def write_fit(
     start_time: datetime | None = None,
 ) -> Path:
     """Write the FIT file of :func:`fit_bytes` to ``path``, atomically."""
-    return write_bytes_atomically(path, fit_bytes(plan, kind, segments, track, start_time))
+    return write_atomically(path, fit_bytes(plan, kind, segments, track, start_time))
 
 
 def write_outputs(
@@ -625,4 +601,4 @@ def write_outputs(
         (json, lambda: plan.to_json().encode("utf-8")),
     )
     rendered = [(path, render()) for path, render in renderers if path is not None]
-    return [write_bytes_atomically(path, data) for path, data in rendered]
+    return [write_atomically(path, data) for path, data in rendered]

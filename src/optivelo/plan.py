@@ -22,7 +22,7 @@ from .problem import Problem
 from .simulate import PowerProgram
 from .units import format_duration, format_energy, format_speed
 
-__all__ = ["OPTIONAL_PROFILE_KEYS", "PROFILE_KEYS", "Phase", "Plan", "profile_from_table"]
+__all__ = ["OPTIONAL_PROFILE_KEYS", "PROFILE_KEYS", "Phase", "Plan", "profile_from_table", "write_atomically"]
 
 FloatArray = NDArray[np.float64]
 PhaseKind = Literal["max-power", "cruise", "coast", "brake", "limit"]
@@ -225,17 +225,25 @@ def profile_from_table(problem: Problem, table: FloatArray) -> dict[str, FloatAr
     }
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file, so that no half-written file is left."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+def write_atomically(path: str | os.PathLike[str], data: str | bytes) -> Path:
+    """Write text (UTF-8) or bytes to ``path`` through a temporary file and :func:`os.replace`.
+
+    Parent folders are created; the file gets the permissions the umask allows; on
+    any error the temporary file is removed and ``path`` is left as it was, so no
+    half-written file is ever left behind. Returns the path.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    payload = data.encode("utf-8") if isinstance(data, str) else data
+    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(payload)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, path)
+        os.replace(temporary, target)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+    return target

@@ -21,9 +21,8 @@ from matplotlib.figure import Figure
 from . import __version__
 from .domain import AdmissibleDomain, admissible_domain
 from .errors import OptiveloError
-from .exports import write_bytes_atomically
 from .fields import Field
-from .plan import Plan
+from .plan import Plan, write_atomically
 from .plotting import W_PRIME_BALANCE_KEY, plot_conditions, plot_plan
 from .segments import format_segments, headline, segments_frame
 from .units import format_duration, format_energy, format_speed
@@ -116,7 +115,7 @@ def write_report(
     plan: Plan, path: str | os.PathLike[str], segments: pd.DataFrame | None = None, include_domain: bool = True
 ) -> Path:
     """Write the report of :func:`report_html` to ``path``, atomically; give the path."""
-    return write_bytes_atomically(path, report_html(plan, segments, include_domain).encode("utf-8"))
+    return write_atomically(path, report_html(plan, segments, include_domain).encode("utf-8"))
 
 
 def _domain(plan: Plan) -> AdmissibleDomain | None:
