@@ -28,10 +28,9 @@ from optivelo.exports import (
     fit_bytes,
     geojson_dict,
     route_track,
-    write_bytes_atomically,
     write_outputs,
 )
-from optivelo.plan import PROFILE_KEYS
+from optivelo.plan import PROFILE_KEYS, write_atomically
 from optivelo.segments import segments_frame
 
 START = datetime(2024, 5, 1, 8, 0, tzinfo=UTC)
@@ -119,7 +118,7 @@ def test_fit_workout_carries_the_power_targets(plan, steady, written):
 
 
 def test_fit_course_rides_the_plan(plan, tmp_path):
-    path = write_bytes_atomically(tmp_path / "course.fit", fit_bytes(plan, "course", start_time=START))
+    path = write_atomically(tmp_path / "course.fit", fit_bytes(plan, "course", start_time=START))
     messages = _messages(path)
     records = [m for m in messages if m.name == "record"]
     assert [m.name for m in messages[:4]] == ["file_id", "course", "lap", "event"]
@@ -258,13 +257,13 @@ def test_atomic_write_keeps_the_old_file(tmp_path, monkeypatch):
 
     monkeypatch.setattr(os, "replace", broken_replace)
     with pytest.raises(OSError, match="disk full"):
-        write_bytes_atomically(target, b"new")
+        write_atomically(target, b"new")
     assert target.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["plan.fit"]
 
 
 def test_atomic_write_makes_folders_and_honours_the_umask(tmp_path):
-    target = write_bytes_atomically(tmp_path / "a" / "b" / "plan.gpx", b"<gpx/>")
+    target = write_atomically(tmp_path / "a" / "b" / "plan.gpx", b"<gpx/>")
     assert target.read_bytes() == b"<gpx/>"
     umask = os.umask(0)
     os.umask(umask)
