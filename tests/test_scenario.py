@@ -300,8 +300,8 @@ def test_scenario_file_errors(tmp_path: Path) -> None:
         ({"course.length_m": -5}, "course.length_m", "-5"),
         ({"course.builtin": "maronski1994-fig4", "course.hill_height_m": 100}, "course.hill_height_m", "100"),
         ({"course.start_heading_deg": 90}, "course.start_heading_deg", "90"),
-        ({"course": {"file": "route.gpx"}}, "course.file", "not supported yet"),
-        ({"course": {"file": "route.fit"}}, "course.file", "not supported yet"),
+        ({"course": {"file": "route.gpx"}}, "course.file", "no such file"),
+        ({"course": {"file": "route.fit"}}, "course.file", "no such file"),
         ({"course": {"file": "route.txt"}}, "course.file", ".csv"),
         ({"course": {"file": "missing.csv"}}, "course.file", "no such file"),
         ({"course": {"file": "missing.csv", "length_m": 100}}, "course.length_m", "100"),
@@ -367,3 +367,19 @@ def test_bad_input_names_the_key(
     message = str(caught.value)
     assert key in message
     assert shown in message
+
+
+def test_gpx_course_file_is_read(tmp_path: Path) -> None:
+    """A scenario may name a GPX course: a straight, gently rising 2 km track."""
+    points = "".join(
+        f'<trkpt lat="{46.0 + i * 1e-4:.6f}" lon="14.5"><ele>{300.0 + 0.01 * i * 11.1:.3f}</ele></trkpt>'
+        for i in range(181)
+    )
+    (tmp_path / "route.gpx").write_text(
+        '<?xml version="1.0"?><gpx version="1.1" creator="test" xmlns="http://www.topografix.com/GPX/1/1">'
+        f"<trk><trkseg>{points}</trkseg></trk></gpx>"
+    )
+    route = str(tmp_path / "route.gpx")
+    problem = load_scenario(paper({"course": {"file": route, "resolution_m": 20.0}, "objective.time_s": 240.0}))
+    assert problem.course.length_m == pytest.approx(2001.0, rel=0.01)
+    assert problem.course.heading_deg is not None

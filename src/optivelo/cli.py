@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 from . import __version__
 from .errors import InputError, OptiveloError
+from .commands import plan as plan_command
 from .scenario import solve_scenario
 
 __all__ = ["main"]
@@ -76,6 +77,8 @@ def _parser() -> argparse.ArgumentParser:
     example.add_argument("--list", action="store_true", help="list the examples and exit")
     _add_outputs(example, "the result")
     example.set_defaults(command=_example)
+    for command in (plan_command,):
+        command.add_parser(commands)
     return parser
 
 

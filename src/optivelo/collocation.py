@@ -38,13 +38,45 @@ No regularisation is needed: with a control constant on each interval, every
 ``eta_k`` is fixed by the speeds at the two ends of its interval, so on the
 singular (cruise) arc the control is as well determined as the speed, which the
 strictly convex drag fixes; it does not chatter.
+
+The critical-power rider
+------------------------
+With ``Rider.critical_power_w`` (``CP``) and ``Rider.w_prime_j`` (``W'_0``) the
+program has a fourth state, the balance ``b = W'_bal / W'_0`` at the nodes, and
+the power of each interval is split into its parts above and below ``CP``,
+
+.. math::
+
+   \eta_k \bar N_k - CP = CP\,(a_k - c_k), \qquad a_k, c_k \ge 0,
+
+so that Skiba's equation (Skiba et al. 2015; MODEL.md section 5), in distance form,
+is smooth in the variables:
+
+.. math::
+
+   \frac{b_{k+1} - b_k}{\Delta x_k} = \frac{CP}{W'_0}\,
+       \overline{\left(\frac{-a_k + (1 - b)\,c_k}{v}\right)}_k,
+   \qquad 0 \le b \le 1, \quad b(A) = 1.
+
+Neither a smoothed ``max(P - CP, 0)`` nor a complementarity constraint
+``a_k c_k = 0`` is needed. For a given power an overlap ``o = min(a_k, c_k) > 0``
+only changes the rate by ``-b o CP / (W'_0 v) <= 0``, and a higher balance never
+hurts later (solutions of the scalar equation do not cross), so the optimum has no
+overlap wherever the balance constrains the ride, and the lifting is exact there.
+Where the balance is slack up to B an overlap costs nothing and may remain, which
+would understate the balance; the plan's ``w_prime_balance_j`` is therefore
+Skiba's equation integrated exactly for the plan's power
+(:meth:`~optivelo.rider.Rider.w_prime_balance`), not ``b``. ``min-time`` then
+minimises ``t(B)`` subject to ``b >= 0`` (and ``W(B) <= E_B`` if an energy is given,
+as a budget); ``min-energy`` minimises ``W(B)`` for ``t(B) = t_B`` and ``b >= 0``.
+With ``Objective.free_end_speed`` the speed at B is free, as in a time trial.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import pairwise
 from typing import Any
 
@@ -56,17 +88,18 @@ from scipy.optimize import brentq
 
 from .arcs import SPEED_CAP_MPS
 from .domain import admissible_domain
-from .errors import InfeasibleError, InputError, SolverError
+from .errors import InfeasibleError, InputError, OptiveloError, SolverError, VerificationError
 from .plan import Phase, PhaseKind, Plan, profile_from_table
-from .problem import Problem
-from .simulate import PowerProgram, ProgramSegment
+from .problem import Boundary, Objective, Problem
+from .simulate import PowerProgram, ProgramSegment, simulate
 from .units import format_duration, format_energy, format_speed
-from .verify import verify_plan
+from .verify import INTEGRATION_RTOL, verify_plan
 
 __all__ = [
     "ENERGY_RTOL",
     "SPEED_TOLERANCE_MPS",
     "TIME_RTOL",
+    "W_PRIME_RTOL",
     "CollocationOptions",
     "SolverError",
     "graded_mesh",
@@ -74,8 +107,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-Guess = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
-"""``(e [m^2/s^2], t [s], W [J])`` at the nodes and ``eta [-]`` on the intervals."""
 
 TIME_RTOL = 1e-4
 """Relative tolerance on the time between a plan and its re-simulation [-].
@@ -93,6 +124,8 @@ ENERGY_RTOL = 1e-4
 """Relative tolerance on the energy between a plan and its re-simulation [-] (see :data:`TIME_RTOL`)."""
 SPEED_TOLERANCE_MPS = 1e-2
 """Tolerance on the speed at every node between a plan and its re-simulation [m/s] (measured: at most 1.3e-3)."""
+W_PRIME_RTOL = 1e-3
+"""How far below zero the re-simulated balance of W' may go, as a fraction of ``W'_0`` [-]."""
 
 _BOUND_TOLERANCE = 1e-3
 """Power settings within this of 0 or 1 count as coasting or full power, and are set to it [-].
@@ -111,6 +144,8 @@ _WARM_BARRIER = 1e-6
 (about 20 iterations instead of 35)."""
 _AIRSPEED_FLOOR_MPS = 1e-6
 """Added in quadrature to the airspeed [m/s], so that its derivative exists where the rider moves with the air."""
+_EXCESS_TOLERANCE_W = 0.1
+"""A critical-power rider's power within this of ``CP`` counts as at ``CP`` [W] (see :func:`_interval_labels`)."""
 _POWER_CURVE_SAMPLES = 256
 """Samples of a speed-dependent ``N(v)`` from the floor to the speed cap, for its cubic B-spline [-]."""
 _INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "Restoration_Failed"})
@@ -200,8 +235,25 @@ def graded_mesh(
 
 
 @dataclass(frozen=True)
+class _Guess:
+    """A start of IPOPT: states at the nodes, controls on the intervals, in SI units.
+
+    ``balance_j`` (W'_bal [J], nodes), ``above_w`` and ``below_w`` (the power above
+    and below ``CP`` [W], intervals) are ``None`` without a critical-power rider.
+    """
+
+    kinetic: FloatArray
+    time_s: FloatArray
+    energy_j: FloatArray
+    power_setting: FloatArray
+    balance_j: FloatArray | None = None
+    above_w: FloatArray | None = None
+    below_w: FloatArray | None = None
+
+
+@dataclass(frozen=True)
 class _Solution:
-    """One solve on one mesh, in SI units."""
+    """One solve on one mesh, in SI units (the W' fields as in :class:`_Guess`)."""
 
     distance_m: FloatArray
     speed_mps: FloatArray
@@ -211,17 +263,23 @@ class _Solution:
     multiplier: float
     iterations: int
     status: str
+    balance_j: FloatArray | None = None
+    above_w: FloatArray | None = None
+    below_w: FloatArray | None = None
 
-    def on(self, mesh: FloatArray) -> Guess:
+    def on(self, mesh: FloatArray) -> _Guess:
         """The solution interpolated onto another mesh [m]: the start of the next solve."""
         x = self.distance_m
         middles = 0.5 * (mesh[1:] + mesh[:-1])
         inside = np.clip(np.searchsorted(x, middles) - 1, 0, self.power_setting.size - 1)
-        return (
+        return _Guess(
             np.interp(mesh, x, 0.5 * self.speed_mps**2),
             np.interp(mesh, x, self.time_s),
             np.interp(mesh, x, self.energy_j),
             self.power_setting[inside],
+            None if self.balance_j is None else np.interp(mesh, x, self.balance_j),
+            None if self.above_w is None else self.above_w[inside],
+            None if self.below_w is None else self.below_w[inside],
         )
 
 
@@ -229,13 +287,15 @@ class _Transcription:
     """The nonlinear program of one problem, built for any mesh.
 
     The states are scaled by a time and an energy of the ride (the given target
-    and a rough estimate of the other), and the defects by the forces and rates
-    they imply, so that all are of order one.
+    and a rough estimate of the other), the balance of W' by ``W'_0``, the power
+    above and below ``CP`` by ``CP``, and the defects by the forces and rates they
+    imply, so that all are of order one.
     """
 
     def __init__(self, problem: Problem, options: CollocationOptions) -> None:
         self.problem = problem
         self.options = options
+        self.w_prime = problem.rider.has_w_prime
         self.guess_speed_mps = _guess_speed(problem)
         objective = problem.objective
         length = problem.course.length_m
@@ -246,11 +306,11 @@ class _Transcription:
             self.energy_scale_j = float(np.mean(still_air)) * length
         else:
             self.time_scale_s = length / self.guess_speed_mps
-            self.energy_scale_j = objective.target
+            self.energy_scale_j = min(objective.target, _sustainable_energy_j(problem, self.time_scale_s))
         self.interval = self._interval_function()
 
     def _interval_function(self) -> ca.Function:
-        """The three scaled defects of one interval: the trapezoidal rule for eqs. (8), (11) and (10)."""
+        """The scaled defects of one interval: the trapezoidal rule for eqs. (8), (11), (10) and Skiba's."""
         problem = self.problem
         m = problem.rider.mass_kg
         length = problem.course.length_m
@@ -263,14 +323,23 @@ class _Transcription:
         drag = d * ca.sqrt(relative**2 + cross**2 + _AIRSPEED_FLOOR_MPS**2) * relative
         max_power = _max_power_function(problem)
         push = 0.5 * (max_power(v[0]) / v[0] + max_power(v[1]) / v[1])
-        defects = ca.vertcat(
+        defects = [
             (m * (e[1] - e[0]) / step - eta * push + 0.5 * (drag[0] + drag[1]) + other) * length / self.energy_scale_j,
             ((t[1] - t[0]) / step - 0.5 * (1.0 / v[0] + 1.0 / v[1]) / self.time_scale_s) * length,
             ((w[1] - w[0]) / step - eta * push / self.energy_scale_j) * length,
-        )
-        return ca.Function("interval", [e, t, w, eta, ca.vertcat(step, d, tail, cross, other)], [defects])
+        ]
+        nodal, controls = [e, t, w], [eta]
+        if self.w_prime:
+            cp, w0 = _critical_power(problem)
+            b, above, below = ca.SX.sym("b", 2), ca.SX.sym("a"), ca.SX.sym("u")
+            power = 0.5 * (max_power(v[0]) + max_power(v[1]))
+            rate = 0.5 * sum((-above + (1.0 - b[i]) * below) / v[i] for i in range(2)) * cp / w0
+            defects += [(eta * power - cp) / cp - (above - below), ((b[1] - b[0]) / step - rate) * length]
+            nodal, controls = [*nodal, b], [*controls, above, below]
+        parameters = ca.vertcat(step, d, tail, cross, other)
+        return ca.Function("interval", [*nodal, *controls, parameters], [ca.vertcat(*defects)])
 
-    def solve(self, mesh: FloatArray, guess: Guess | None) -> _Solution:
+    def solve(self, mesh: FloatArray, guess: _Guess | None) -> _Solution:
         """Solve the program on ``mesh`` [m] from ``guess``, or from a constant speed.
 
         Raises
@@ -279,7 +348,7 @@ class _Transcription:
             If IPOPT stops without a solution (see :func:`_failure`).
         """
         problem = self.problem
-        boundary = problem.boundary
+        objective = problem.objective
         n = mesh.size - 1
         inputs = problem.inputs(mesh)
         step = np.diff(mesh)
@@ -288,17 +357,27 @@ class _Transcription:
         )
         nodal = (inputs.drag_coefficient_kg_per_m, inputs.wind_tail_mps, inputs.wind_cross_mps)
         parameters = np.vstack([step, *[row for a in nodal for row in (a[:-1], a[1:])], other])
-
-        e, t, w, eta = ca.MX.sym("e", n + 1), ca.MX.sym("t", n + 1), ca.MX.sym("w", n + 1), ca.MX.sym("eta", n)
+        start = guess if guess is not None else self._constant_speed_guess(mesh)
+        blocks = self._blocks(n, start)
+        variables = [ca.MX.sym(name, size) for name, size, *_ in blocks]
+        nodes, controls = variables[: 4 if self.w_prime else 3], variables[4 if self.w_prime else 3 :]
 
         def ends(z: ca.MX) -> ca.MX:
             return ca.horzcat(z[:-1], z[1:]).T
 
-        defects = self.interval.map(n)(ends(e), ends(t), ends(w), eta.T, parameters)
-        if problem.objective.kind == "min-energy":
-            cost, final, final_bounds = w[-1], t[-1], (1.0, 1.0)
-        else:
-            cost, final, final_bounds = t[-1], w[-1], (-np.inf, 1.0)
+        defects = self.interval.map(n)(*[ends(z) for z in nodes], *[z.T for z in controls], parameters)
+        t, w = variables[1], variables[2]
+        cost = w[-1] if objective.kind == "min-energy" else t[-1]
+        constraints = [ca.vec(defects)]
+        lower_g, upper_g = [np.zeros(defects.numel())], [np.zeros(defects.numel())]
+        if objective.kind == "min-energy":  # t(B) = t_B
+            constraints.append(t[-1])
+            lower_g.append(np.ones(1))
+            upper_g.append(np.ones(1))
+        elif np.isfinite(objective.target):  # W(B) <= E_B
+            constraints.append(w[-1])
+            lower_g.append(np.full(1, -np.inf))
+            upper_g.append(np.ones(1))
         settings: dict[str, Any] = {
             "print_time": False,
             "ipopt.print_level": 0,
@@ -312,59 +391,112 @@ class _Transcription:
         solver = ca.nlpsol(
             "collocation",
             "ipopt",
-            {"x": ca.vertcat(e, t, w, eta), "f": _COST_SCALE * cost, "g": ca.vertcat(ca.vec(defects), final)},
+            {"x": ca.vertcat(*variables), "f": _COST_SCALE * cost, "g": ca.vertcat(*constraints)},
             settings,
         )
-        lower_e = np.full(n + 1, 0.5 * boundary.floor_mps**2)
-        upper_e = np.full(n + 1, 0.5 * SPEED_CAP_MPS**2)
-        lower_e[0] = upper_e[0] = 0.5 * boundary.start_speed_mps**2
-        lower_e[-1] = upper_e[-1] = 0.5 * boundary.end_speed_mps**2
-        free = np.full(n + 1, np.inf)
-        free[0] = 0.0  # t(A) = W(A) = 0
-        lower = np.concatenate([lower_e, -free, -free, np.zeros(n)])
-        upper = np.concatenate([upper_e, free, free, np.ones(n)])
-        kinetic, elapsed, energy, setting = guess if guess is not None else self._constant_speed_guess(mesh)
-        start = np.concatenate([kinetic, elapsed / self.time_scale_s, energy / self.energy_scale_j, setting])
+        lower, upper, x0 = (np.concatenate([block[k] for block in blocks]) for k in (2, 3, 4))
         result = solver(
-            x0=np.clip(start, lower, upper),
-            lbx=lower,
-            ubx=upper,
-            lbg=np.concatenate([np.zeros(3 * n), [final_bounds[0]]]),
-            ubg=np.concatenate([np.zeros(3 * n), [final_bounds[1]]]),
+            x0=np.clip(x0, lower, upper), lbx=lower, ubx=upper, lbg=np.concatenate(lower_g), ubg=np.concatenate(upper_g)
         )
         stats = solver.stats()
         status = str(stats["return_status"])
         if not stats["success"]:
-            raise _failure(problem, status)
+            raise _failure(problem, status, self.options)
         z = np.asarray(result["x"], dtype=float).ravel()
+        values = np.split(z, np.cumsum([size for _, size, *_ in blocks])[:-1])
         # d(cost)/d(target) = -lam_g: lambda [W] (eq. 19), or lambda_2 = 1 / lambda [s/J] (eq. 26).
-        multiplier = float(result["lam_g"][-1]) / _COST_SCALE
-        if problem.objective.kind == "min-energy":
+        multiplier = float(result["lam_g"][-1]) / _COST_SCALE if len(constraints) > 1 else 0.0
+        if objective.kind == "min-energy":
             multiplier *= self.energy_scale_j / self.time_scale_s
         else:
             multiplier *= self.time_scale_s / self.energy_scale_j
-        return _Solution(
+        solution = _Solution(
             distance_m=mesh,
-            speed_mps=np.sqrt(2.0 * z[: n + 1]),
-            time_s=z[n + 1 : 2 * n + 2] * self.time_scale_s,
-            energy_j=z[2 * n + 2 : 3 * n + 3] * self.energy_scale_j,
-            power_setting=np.clip(z[3 * n + 3 :], 0.0, 1.0),
+            speed_mps=np.sqrt(2.0 * values[0]),
+            time_s=values[1] * self.time_scale_s,
+            energy_j=values[2] * self.energy_scale_j,
+            power_setting=np.clip(values[4 if self.w_prime else 3], 0.0, 1.0),
             multiplier=multiplier,
             iterations=int(stats["iter_count"]),
             status=status,
         )
+        if not self.w_prime:
+            return solution
+        cp, w0 = _critical_power(problem)
+        return replace(solution, balance_j=values[3] * w0, above_w=values[5] * cp, below_w=values[6] * cp)
 
-    def _constant_speed_guess(self, mesh: FloatArray) -> Guess:
+    def _blocks(self, n: int, start: _Guess) -> list[tuple[str, int, FloatArray, FloatArray, FloatArray]]:
+        """The program's variables in order: name, size, lower and upper bounds, and start (all scaled)."""
+        problem = self.problem
+        boundary = problem.boundary
+        lower_e = np.full(n + 1, 0.5 * boundary.floor_mps**2)
+        upper_e = np.full(n + 1, 0.5 * SPEED_CAP_MPS**2)
+        lower_e[0] = upper_e[0] = 0.5 * boundary.start_speed_mps**2
+        if not problem.objective.free_end_speed:
+            lower_e[-1] = upper_e[-1] = 0.5 * boundary.end_speed_mps**2
+        free = np.full(n + 1, np.inf)
+        free[0] = 0.0  # t(A) = W(A) = 0
+        blocks = [
+            ("e", n + 1, lower_e, upper_e, start.kinetic),
+            ("t", n + 1, -free, free, start.time_s / self.time_scale_s),
+            ("w", n + 1, -free, free, start.energy_j / self.energy_scale_j),
+        ]
+        setting = ("eta", n, np.zeros(n), np.ones(n), start.power_setting)
+        if not self.w_prime:
+            return [*blocks, setting]
+        assert start.balance_j is not None
+        assert start.above_w is not None
+        assert start.below_w is not None
+        cp, w0 = _critical_power(problem)
+        lower_b = np.zeros(n + 1)
+        lower_b[0] = 1.0  # b(A) = 1: the rider starts fresh
+        top = float(np.max(problem.rider.max_power(np.linspace(boundary.floor_mps, SPEED_CAP_MPS, 64))))
+        return [
+            *blocks,
+            ("b", n + 1, lower_b, np.ones(n + 1), start.balance_j / w0),
+            setting,
+            ("a", n, np.zeros(n), np.full(n, max(top - cp, 0.0) / cp), start.above_w / cp),
+            ("u", n, np.zeros(n), np.ones(n), start.below_w / cp),
+        ]
+
+    def _constant_speed_guess(self, mesh: FloatArray) -> _Guess:
         """The guess speed everywhere between A and B, and the power setting that would hold it."""
         problem = self.problem
+        boundary = problem.boundary
         v = self.guess_speed_mps
         kinetic = np.full(mesh.shape, 0.5 * v**2)
-        kinetic[[0, -1]] = 0.5 * problem.boundary.start_speed_mps**2, 0.5 * problem.boundary.end_speed_mps**2
+        kinetic[0] = 0.5 * boundary.start_speed_mps**2
+        if not problem.objective.free_end_speed:
+            kinetic[-1] = 0.5 * boundary.end_speed_mps**2
         middles = problem.inputs(0.5 * (mesh[1:] + mesh[:-1]))
         speed = np.full(middles.distance_m.shape, v)
-        setting = np.clip(v * problem.resistance_n(middles, speed) / problem.rider.max_power(speed), 0.0, 1.0)
+        max_power = problem.rider.max_power(speed)
+        setting = np.clip(v * problem.resistance_n(middles, speed) / max_power, 0.0, 1.0)
         fraction = (mesh - mesh[0]) / (mesh[-1] - mesh[0])
-        return kinetic, fraction * self.time_scale_s, fraction * self.energy_scale_j, setting
+        guess = _Guess(kinetic, fraction * self.time_scale_s, fraction * self.energy_scale_j, setting)
+        if not self.w_prime:
+            return guess
+        cp, w0 = _critical_power(problem)
+        excess = setting * max_power - cp
+        power = np.concatenate([excess[:1], 0.5 * (excess[1:] + excess[:-1]), excess[-1:]]) + cp
+        balance = np.clip(problem.rider.w_prime_balance(guess.time_s, power), 0.0, w0)
+        return replace(guess, balance_j=balance, above_w=np.maximum(excess, 0.0), below_w=np.maximum(-excess, 0.0))
+
+
+def _critical_power(problem: Problem) -> tuple[float, float]:
+    """``CP`` [W] and ``W'_0`` [J] of the problem's rider."""
+    rider = problem.rider
+    assert rider.critical_power_w is not None
+    assert rider.w_prime_j is not None
+    return rider.critical_power_w, rider.w_prime_j
+
+
+def _sustainable_energy_j(problem: Problem, time_s: float) -> float:
+    """The most work a critical-power rider can do in ``time_s`` [s], ``CP t + W'_0`` [J]; ``inf`` for another."""
+    if not problem.rider.has_w_prime:
+        return np.inf
+    cp, w0 = _critical_power(problem)
+    return cp * time_s + w0
 
 
 def _max_power_function(problem: Problem) -> Callable[[ca.SX], Any]:
@@ -378,7 +510,11 @@ def _max_power_function(problem: Problem) -> Callable[[ca.SX], Any]:
 
 
 def _guess_speed(problem: Problem) -> float:
-    """A constant speed [m/s] that roughly meets the target: the start of the first solve."""
+    """A constant speed [m/s] that roughly meets the target: the start of the first solve.
+
+    For ``min-time`` the speed at which the work against the resistances matches the
+    energy budget, or what the critical-power rider can sustain (``CP t + W'_0``), if less.
+    """
     course = problem.course
     objective = problem.objective
     floor = problem.boundary.floor_mps
@@ -388,13 +524,15 @@ def _guess_speed(problem: Problem) -> float:
     inputs = problem.inputs(grid)
     m = problem.rider.mass_kg
     boundary = problem.boundary
+    end_speed = boundary.start_speed_mps if objective.free_end_speed else boundary.end_speed_mps
     fixed = m * problem.gravity_mps2 * (inputs.elevation_m[-1] - inputs.elevation_m[0]) + 0.5 * m * (
-        boundary.end_speed_mps**2 - boundary.start_speed_mps**2
+        end_speed**2 - boundary.start_speed_mps**2
     )
 
     def surplus(v: float) -> float:
         drag, rolling, _ = problem.forces(inputs, np.full(grid.shape, v))
-        return float(trapezoid(drag + rolling, grid)) + fixed - objective.target
+        budget = min(objective.target, _sustainable_energy_j(problem, course.length_m / v))
+        return float(trapezoid(drag + rolling, grid)) + fixed - budget
 
     if surplus(floor) >= 0.0:
         return floor
@@ -419,11 +557,27 @@ def _check_time(problem: Problem) -> None:
         )
 
 
-def _failure(problem: Problem, status: str) -> InfeasibleError | SolverError:
+def _fastest_time_s(problem: Problem) -> float:
+    """The fastest possible ride [s], at full power throughout (into ``v_B``, if imposed), ignoring W'.
+
+    Raises
+    ------
+    InfeasibleError
+        If ``v_B`` cannot be reached.
+    """
+    if not problem.objective.free_end_speed:
+        return admissible_domain(problem).fastest_time_s()
+    course = problem.course
+    full_power = PowerProgram((ProgramSegment(course.start_m, course.end_m, course.distance_m[[0, -1]],
+                                              np.ones(2)),))
+    return float(simulate(problem, full_power, rtol=INTEGRATION_RTOL).time_s[-1])
+
+
+def _failure(problem: Problem, status: str, options: CollocationOptions) -> InfeasibleError | SolverError:
     """The error for an IPOPT run that ended without a solution: an infeasible target, or a solver failure."""
     objective = problem.objective
     try:
-        fastest = admissible_domain(problem).fastest_time_s()
+        fastest = _fastest_time_s(problem)
     except InfeasibleError as error:  # v_B cannot be reached at all
         return error
     if objective.kind == "min-energy" and objective.target < fastest:
@@ -433,6 +587,8 @@ def _failure(problem: Problem, status: str) -> InfeasibleError | SolverError:
             limit=fastest,
         )
     if status in _INFEASIBLE_STATUSES:
+        if objective.kind == "min-energy" and problem.rider.has_w_prime:
+            return _fitness_failure(problem, status, options)
         if objective.kind == "min-energy":
             hint = (
                 f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is probably longer "
@@ -451,6 +607,30 @@ def _failure(problem: Problem, status: str) -> InfeasibleError | SolverError:
     )
 
 
+def _fitness_failure(problem: Problem, status: str, options: CollocationOptions) -> InfeasibleError | SolverError:
+    """The error for a time a critical-power rider finds no ride for: compared with their fastest ride."""
+    objective = problem.objective
+    cp, w0 = _critical_power(problem)
+    rider = f"rider.critical_power_w = {cp:g} W and rider.w_prime_j = {w0:g} J"
+    asked = f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)})"
+    fastest_problem = replace(problem, objective=Objective.min_time(free_end_speed=objective.free_end_speed))
+    try:
+        fastest = solve_collocation(fastest_problem, options).time_s
+    except OptiveloError as error:
+        return InfeasibleError(f"IPOPT finds no ride of {asked} for {rider} ({status}); nor the fastest ({error})")
+    if objective.target < fastest:
+        return InfeasibleError(
+            f"{asked} is too short for {rider}: their fastest ride of this course keeping W'_bal >= 0 takes "
+            f"{fastest:.1f} s ({format_duration(fastest)}) (IPOPT: {status})",
+            limit=fastest,
+        )
+    return SolverError(
+        f"IPOPT stopped without a solution ({status}) of {asked}, though {rider} can ride the course in "
+        f"{fastest:.1f} s: try more intervals or a looser tolerance in CollocationOptions",
+        status,
+    )
+
+
 def _interval_kinds(setting: FloatArray) -> list[PhaseKind]:
     """The kind of control on each interval, from its power setting [-]."""
     return [
@@ -459,15 +639,30 @@ def _interval_kinds(setting: FloatArray) -> list[PhaseKind]:
     ]
 
 
-def _runs(kinds: list[PhaseKind]) -> list[tuple[PhaseKind, int, int]]:
-    """Maximal runs of intervals of one kind: ``(kind, first interval, one past the last)``."""
-    cuts = [0, *[k for k in range(1, len(kinds)) if kinds[k] != kinds[k - 1]], len(kinds)]
-    return [(kinds[i], i, j) for i, j in pairwise(cuts)]
+def _interval_labels(solution: _Solution) -> list[tuple[PhaseKind, int]]:
+    """The kind of control on each interval and, for a critical-power rider, the side of ``CP`` it is on.
+
+    The side is 1 above ``CP``, -1 below and 0 at ``CP`` (within :data:`_EXCESS_TOLERANCE_W`).
+    The optimal power may jump where it crosses ``CP`` or where W' runs out, as the
+    rate of Skiba's equation has a kink at ``CP``; the program must not smooth it there.
+    """
+    kinds = _interval_kinds(solution.power_setting)
+    if solution.above_w is None or solution.below_w is None:
+        return [(kind, 0) for kind in kinds]
+    excess = solution.above_w - solution.below_w
+    sides = np.where(excess > _EXCESS_TOLERANCE_W, 1, np.where(excess < -_EXCESS_TOLERANCE_W, -1, 0))
+    return list(zip(kinds, sides.tolist(), strict=True))
+
+
+def _runs(labels: list[tuple[PhaseKind, int]]) -> list[tuple[PhaseKind, int, int]]:
+    """Maximal runs of intervals of one label: ``(kind, first interval, one past the last)``."""
+    cuts = [0, *[k for k in range(1, len(labels)) if labels[k] != labels[k - 1]], len(labels)]
+    return [(labels[i][0], i, j) for i, j in pairwise(cuts)]
 
 
 def _switching_points(solution: _Solution) -> FloatArray:
-    """Nodes where the kind of control changes [m]."""
-    runs = _runs(_interval_kinds(solution.power_setting))
+    """Nodes where the kind of control changes [m] (not the side of ``CP``: the speed is smooth there)."""
+    runs = _runs([(kind, 0) for kind in _interval_kinds(solution.power_setting)])
     return solution.distance_m[[i for _, i, _ in runs[1:]]]
 
 
@@ -479,18 +674,38 @@ def _program(solution: _Solution) -> tuple[tuple[Phase, ...], PowerProgram]:
     at each inner node, and the settings of the first and last interval at its
     ends: a second-order approximation of the piecewise-constant control, like
     the trapezoidal rule itself.
+
+    For a critical-power rider a cruise is cut into pieces on one side of ``CP``
+    each (the phase stays one), and the first and last interval of each piece
+    keep their own setting: the control may jump between such arcs, inside the
+    interval where one ends, and smoothing that interval's setting into its
+    neighbour's would move the speed by some 0.05 m/s. The mesh is not graded
+    towards these points (some 40 on a hilly 20 km), so between them the
+    settings at the ends are extrapolated linearly from the last two intervals:
+    the end value of the first or last interval would shift its mean by a
+    quarter of the change from one interval to the next.
     """
     x, eta = solution.distance_m, solution.power_setting
     phases: list[Phase] = []
     segments: list[ProgramSegment] = []
-    for kind, i, j in _runs(_interval_kinds(eta)):
-        phases.append(Phase(kind, float(x[i]), float(x[j])))
-        if kind == "cruise":
-            inner = eta[i:j]
-            samples = np.concatenate([inner[:1], 0.5 * (inner[1:] + inner[:-1]), inner[-1:]])
+    isolate = solution.above_w is not None
+    for kind, i, j in _runs(_interval_labels(solution)):
+        if phases and phases[-1].kind == kind:
+            phases[-1] = Phase(kind, phases[-1].start_m, float(x[j]))
         else:
-            samples = np.full(j - i + 1, 1.0 if kind == "max-power" else 0.0)
-        segments.append(ProgramSegment(float(x[i]), float(x[j]), x[i : j + 1], samples))
+            phases.append(Phase(kind, float(x[i]), float(x[j])))
+        if kind != "cruise":
+            segments.append(ProgramSegment(float(x[i]), float(x[j]), x[i : j + 1],
+                                           np.full(j - i + 1, 1.0 if kind == "max-power" else 0.0)))
+            continue
+        pieces = [(i, i + 1), (i + 1, j - 1), (j - 1, j)] if isolate and j - i >= 3 else [(i, j)]
+        for a, b in pieces:
+            inner = eta[a:b]
+            first, last = inner[:1], inner[-1:]
+            if isolate and inner.size >= 2:
+                first, last = 1.5 * first - 0.5 * inner[1:2], 1.5 * last - 0.5 * inner[-2:-1]
+            samples = np.clip(np.concatenate([first, 0.5 * (inner[1:] + inner[:-1]), last]), 0.0, 1.0)
+            segments.append(ProgramSegment(float(x[a]), float(x[b]), x[a : b + 1], samples))
     return tuple(phases), PowerProgram(tuple(segments))
 
 
@@ -507,7 +722,7 @@ def _plan(problem: Problem, solution: _Solution, solves: list[dict[str, Any]], s
     power = setting * problem.rider.max_power(v)
     table = np.vstack([x, v, solution.time_s, solution.energy_j, drag_work, rolling_work, power, setting])
     by_time = problem.objective.kind == "min-energy"
-    solver = {
+    solver: dict[str, Any] = {
         "method": "collocation",
         "seconds": seconds,
         "scheme": "trapezoidal",
@@ -516,10 +731,78 @@ def _plan(problem: Problem, solution: _Solution, solves: list[dict[str, Any]], s
         "largest_step_m": float(step.max()),
         "ipopt_status": solution.status,
         "solves": solves,
-        "lagrange_multiplier_w": solution.multiplier if by_time else 1.0 / solution.multiplier,
     }
+    if by_time or (np.isfinite(problem.objective.target) and solution.multiplier > 0.0):
+        solver["lagrange_multiplier_w"] = solution.multiplier if by_time else 1.0 / solution.multiplier
+    profile = profile_from_table(problem, table)
+    if solution.balance_j is not None and solution.above_w is not None and solution.below_w is not None:
+        profile["w_prime_balance_j"] = _program_balance(problem, program, solution.time_s, v)
+        solver["w_prime"] = {
+            "formulation": "power split above and below CP, both non-negative; no smoothing",
+            "program_balance_error_j": float(np.max(np.abs(solution.balance_j - profile["w_prime_balance_j"]))),
+            "largest_split_overlap_w": float(np.max(np.minimum(solution.above_w, solution.below_w))),
+        }
     return Plan(problem, float(solution.time_s[-1]), float(solution.energy_j[-1]), solution.multiplier,
-                phases, profile_from_table(problem, table), program, solver)
+                phases, profile, program, solver)
+
+
+def _program_balance(problem: Problem, program: PowerProgram, time_s: FloatArray, speed_mps: FloatArray) -> FloatArray:
+    """The balance of W' [J] at the program's nodes, for a ride of the given times [s] and speeds [m/s] there.
+
+    Skiba's equation is integrated segment by segment, with the power
+    ``eta N(v)`` linear in time between nodes (:meth:`~optivelo.rider.Rider.w_prime_balance`),
+    so that the power may jump where one segment meets the next.
+    """
+    rider = problem.rider
+    balance = np.empty(time_s.shape)
+    balance[0] = rider.w_prime_j
+    first = 0
+    for segment in program.segments:
+        last = first + segment.distance_m.size
+        power = segment.power_setting * rider.max_power(speed_mps[first:last])
+        balance[first:last] = rider.w_prime_balance(time_s[first:last], power, start_j=float(balance[first]))
+        first = last - 1
+    return balance
+
+
+def _verify(plan: Plan) -> dict[str, float]:
+    """Re-simulate the plan and check it (:func:`~optivelo.verify.verify_plan`, then the balance of W').
+
+    A free finishing speed is checked as the plan's own, and ``min-time`` for a
+    critical-power rider against the energy the plan spends (a budget, not a
+    target): ``verify_plan`` checks both against the problem.
+
+    Raises
+    ------
+    VerificationError
+        If the re-simulation disagrees, or its balance of W' falls below
+        ``-W_PRIME_RTOL W'_0``.
+    """
+    problem = plan.problem
+    checked = problem
+    if problem.objective.free_end_speed:
+        boundary = problem.boundary
+        checked = replace(checked, boundary=Boundary(boundary.start_speed_mps, float(plan.profile["speed_mps"][-1]),
+                                                     boundary.floor_mps))
+    if problem.objective.kind == "min-time" and problem.rider.has_w_prime:
+        checked = replace(checked, objective=Objective.min_time(plan.energy_j))
+    report = verify_plan(replace(plan, problem=checked), time_rtol=TIME_RTOL, energy_rtol=ENERGY_RTOL,
+                         speed_tolerance_mps=SPEED_TOLERANCE_MPS)
+    if not problem.rider.has_w_prime:
+        return report
+    _, w0 = _critical_power(problem)
+    ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
+    balance = _program_balance(problem, plan.program, ride.time_s, ride.speed_mps)
+    lowest = float(balance.min())
+    if lowest < -W_PRIME_RTOL * w0:
+        where = float(ride.distance_m[int(np.argmin(balance))])
+        raise VerificationError(
+            f"the re-simulated balance of W' falls to {lowest:.1f} J at {where:.0f} m "
+            f"(tolerance {-W_PRIME_RTOL * w0:.1f} J, {W_PRIME_RTOL:g} of W'_0 = {w0:g} J)"
+        )
+    report["w_prime_balance_min_j"] = lowest
+    report["w_prime_balance_error_j"] = float(np.max(np.abs(balance - plan.profile["w_prime_balance_j"])))
+    return report
 
 
 def solve_collocation(problem: Problem, options: CollocationOptions | None = None) -> Plan:
@@ -528,7 +811,8 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
     Parameters
     ----------
     problem : Problem
-        Course, rider, resistance, wind, boundary speeds and objective.
+        Course, rider, resistance, wind, boundary speeds and objective; with a
+        critical-power rider, also the balance of W' (see the module).
     options : CollocationOptions, optional
         Mesh and solver settings; the defaults by default.
 
@@ -537,14 +821,19 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
     Plan
         Phases, profile and multiplier on the final mesh; re-simulated and checked
         by :func:`~optivelo.verify.verify_plan` with :data:`TIME_RTOL`,
-        :data:`ENERGY_RTOL` and :data:`SPEED_TOLERANCE_MPS` before it is returned.
+        :data:`ENERGY_RTOL` and :data:`SPEED_TOLERANCE_MPS` before it is returned,
+        and, for a critical-power rider, the re-simulated balance of W' checked to
+        stay above ``-W_PRIME_RTOL W'_0`` (the profile's ``w_prime_balance_j``).
 
     Raises
     ------
+    InputError
+        ``min-time`` with neither an energy nor a W' budget.
     InfeasibleError
         The target cannot be met: the time is shorter than the fastest possible
-        ride or longer than the floor allows, the energy is more than the fastest
-        ride spends or too little to finish, or ``v_B`` cannot be reached.
+        ride (or than the critical-power rider's fastest) or longer than the floor
+        allows, the energy is more than the fastest ride spends or too little to
+        finish, or ``v_B`` cannot be reached.
     SolverError
         IPOPT stops without a solution for another reason; it carries IPOPT's
         return status.
@@ -553,6 +842,7 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
     """
     started = time.perf_counter()
     options = options or CollocationOptions()
+    problem.objective.check_rider(problem.rider)
     _check_time(problem)
     course = problem.course
     ends = np.array([course.start_m, course.end_m])
@@ -567,15 +857,14 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
         solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status})
     assert solution is not None
     objective = problem.objective
-    if objective.kind == "min-time" and solution.energy_j[-1] < objective.target * (1.0 - ENERGY_RTOL):
-        spent = float(solution.energy_j[-1])
+    spent = float(solution.energy_j[-1])
+    if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
         raise InfeasibleError(
             f"objective.energy_j = {objective.target:g} J ({format_energy(objective.target)}) is more than the "
             f"fastest ride spends, {spent:.1f} J ({format_energy(spent)})",
             limit=spent,
         )
     plan = _plan(problem, solution, solves, time.perf_counter() - started)
-    report = verify_plan(plan, time_rtol=TIME_RTOL, energy_rtol=ENERGY_RTOL, speed_tolerance_mps=SPEED_TOLERANCE_MPS)
-    object.__setattr__(plan, "verification", report)
+    object.__setattr__(plan, "verification", _verify(plan))
     plan.solver["seconds"] = time.perf_counter() - started
     return plan

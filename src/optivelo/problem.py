@@ -126,6 +126,12 @@ class Objective:
             if self.energy_j is not None:
                 raise InputError("objective.energy_j", 'goes with kind = "min-time", not "min-energy"')
         elif self.kind == "min-time":
+            if self.time_s is not None and self.energy_j is None:
+                raise InputError(
+                    "objective.energy_j",
+                    'is required with kind = "min-time" in place of objective.time_s, which goes with "min-energy" '
+                    "(for a critical-power rider, give neither)",
+                )
             if self.energy_j is not None:
                 _positive("objective.energy_j", self.energy_j, "J", 'with kind = "min-time"')
             if self.time_s is not None:

@@ -65,6 +65,8 @@ SCHEMA: dict[str, dict[str, str]] = {
         "mass_kg": "the mass of rider plus bicycle in kg",
         "weight_n": "the weight of rider plus bicycle in N",
         "max_power_w": "the rider's maximal power in W",
+        "critical_power_w": "the rider's critical power CP in W, with w_prime_j",
+        "w_prime_j": "the work W' the rider can do above the critical power in J, with critical_power_w",
     },
     "resistance": {
         "drag_coefficient_kg_per_m": "the drag coefficient d = rho C_D S / 2 in kg/m (the paper uses 0.189)",
@@ -81,11 +83,11 @@ SCHEMA: dict[str, dict[str, str]] = {
     },
     "boundary": {
         "start_speed_mps": "the speed at the start in m/s",
-        "end_speed_mps": "the speed at the finish in m/s",
+        "end_speed_mps": "the speed at the finish in m/s (for a critical-power rider optional: left out, it is free)",
         "min_speed_mps": "the floor of the admissible speeds in m/s",
     },
     "objective": {
-        "kind": '"min-energy" (with time_s) or "min-time" (with energy_j)',
+        "kind": '"min-energy" (with time_s) or "min-time" (with energy_j, or without for a critical-power rider)',
         "time_s": "the time to ride the course in s",
         "energy_j": "the external energy to spend in J",
     },
@@ -101,7 +103,7 @@ BUILTIN_COURSES: dict[str, tuple[Callable[..., Course], dict[str, str]]] = {
 """Per built-in course: its function and, per scenario key, the function's parameter."""
 
 COURSE_PARAMETERS = ("length_m", "hill_height_m", "start_heading_deg")
-UNSUPPORTED_COURSE_FORMATS = (".gpx", ".fit", ".tcx")
+COURSE_FORMATS = (".csv", ".gpx", ".fit", ".tcx")
 
 
 def load_scenario(source: ScenarioSource) -> Problem:
@@ -127,12 +129,15 @@ def load_scenario(source: ScenarioSource) -> Problem:
     check_gravity(gravity_mps2)
     course = _course(sections["course"], base)
     rider = _rider(sections["rider"], gravity_mps2)
+    boundary, free_end_speed = _boundary(sections["boundary"], rider)
+    objective = _objective(sections["objective"], free_end_speed)
+    objective.check_rider(rider)
     problem = Problem(
         course=course,
         rider=rider,
         resistance=Resistance(_drag(resistance, course), _rolling(resistance, course, rider.mass_kg, gravity_mps2)),
-        boundary=_boundary(sections["boundary"]),
-        objective=_objective(sections["objective"]),
+        boundary=boundary,
+        objective=objective,
         wind=_wind(sections["wind"]),
         gravity_mps2=gravity_mps2,
     )
@@ -147,7 +152,7 @@ def solve_scenario(source: ScenarioSource, method: str = "exact") -> Plan:
     ----------
     source : str, path-like or mapping
         As for :func:`load_scenario`.
-    method : {"exact"}
+    method : {"exact", "collocation", "auto"}
         The engine (see :meth:`~optivelo.problem.Problem.solve`).
 
     Raises
@@ -283,28 +288,30 @@ def _file_course(section: _Section, base: Path, file: Path, resolution_m: float 
         if section.has(key):
             raise InputError(section.key(key), f"{section.values[key]!r} given, but it goes with course.builtin only")
     suffix = file.suffix.lower()
-    if suffix in UNSUPPORTED_COURSE_FORMATS:
-        raise InputError("course.file", f"{str(file)!r}: {suffix} files are not supported yet; give a .csv course")
-    if suffix != ".csv":
-        raise InputError("course.file", f"{str(file)!r} must be a .csv file (columns distance_m, elevation_m, ...)")
+    if suffix not in COURSE_FORMATS:
+        raise InputError("course.file", f"{str(file)!r} must be a {', '.join(COURSE_FORMATS)} file")
     path = base / file
     if not path.is_file():
         raise InputError("course.file", f"{str(file)!r}: no such file {str(path)!r}")
-    return read_course_csv(path, resolution_m=resolution_m)
+    if suffix == ".csv":
+        return read_course_csv(path, resolution_m=resolution_m)
+    from .io import read_course
+
+    return read_course(path, resolution_m=resolution_m)
 
 
 def _rider(section: _Section, gravity_mps2: float) -> Rider:
-    """Build the rider from exactly one of mass and weight."""
+    """Build the rider from exactly one of mass and weight, with the critical power and W' if given."""
     mass_kg = section.number("mass_kg")
     weight_n = section.number("weight_n")
     max_power_w = section.required_number("max_power_w")
     if mass_kg is not None and weight_n is not None:
         raise InputError("rider.weight_n", f"{weight_n!r} given together with rider.mass_kg = {mass_kg!r}; give one")
     if weight_n is not None:
-        return Rider.from_weight(weight_n, max_power_w, gravity_mps2)
+        mass_kg = Rider.from_weight(weight_n, max_power_w, gravity_mps2).mass_kg
     if mass_kg is None:
         raise InputError("rider.mass_kg", f"is required: {section.meaning('mass_kg')}; or give rider.weight_n in N")
-    return Rider(mass_kg, max_power_w)
+    return Rider(mass_kg, max_power_w, section.number("critical_power_w"), section.number("w_prime_j"))
 
 
 def _source(section: _Section, keys: tuple[str, str], course: Course) -> str:
@@ -379,21 +386,33 @@ def _wind(section: _Section) -> Wind:
     return Wind.vector(section.required_number("speed_mps"), section.required_number("from_deg"))
 
 
-def _boundary(section: _Section) -> Boundary:
-    """Build the start and finish speeds and the floor."""
-    return Boundary(
-        section.required_number("start_speed_mps"),
-        section.required_number("end_speed_mps"),
-        section.number("min_speed_mps"),
-    )
+def _boundary(section: _Section, rider: Rider) -> tuple[Boundary, bool]:
+    """Build the start and finish speeds and the floor, and tell whether the finishing speed is free.
+
+    A critical-power rider may leave ``end_speed_mps`` out; it is then free, and the
+    boundary's end speed (not imposed) is set to the start speed.
+    """
+    start_speed_mps = section.required_number("start_speed_mps")
+    end_speed_mps = section.number("end_speed_mps")
+    if end_speed_mps is None and not rider.has_w_prime:
+        raise InputError(
+            "boundary.end_speed_mps",
+            f"is required: {section.meaning('end_speed_mps')}; it may be left out only with "
+            "rider.critical_power_w and rider.w_prime_j",
+        )
+    free = end_speed_mps is None
+    end_speed_mps = start_speed_mps if end_speed_mps is None else end_speed_mps
+    return Boundary(start_speed_mps, end_speed_mps, section.number("min_speed_mps")), free
 
 
-def _objective(section: _Section) -> Objective:
-    """Build Problem 1 or 2 with its target."""
+def _objective(section: _Section, free_end_speed: bool) -> Objective:
+    """Build Problem 1 or 2 with its target, and whether the finishing speed is free."""
     kind = section.string("kind")
     if kind is None:
         raise InputError("objective.kind", f"is required: {section.meaning('kind')}")
-    return Objective(cast(ObjectiveKind, kind), section.number("time_s"), section.number("energy_j"))
+    return Objective(
+        cast(ObjectiveKind, kind), section.number("time_s"), section.number("energy_j"), free_end_speed=free_end_speed
+    )
 
 
 def _builtin_names() -> str:

@@ -1,0 +1,385 @@
+"""Courses from GPS files: GPX, FIT, TCX (and CSV), resampled, cleaned, with headings and laps.
+
+:func:`read_course` turns a file into a :class:`~optivelo.course.Course` on a
+uniform distance grid:
+
+* the file's pieces are joined into one track (:func:`~optivelo.io.track.assemble_track`):
+  distances on the WGS84 ellipsoid or the file's own, duplicates dropped;
+* for ``laps = N >= 2`` the track, a loop, is ridden N times, each lap closed
+  by the line from its last point back to its first;
+* the elevation is cleaned (:func:`~optivelo.elevation.clean_elevation`) onto
+  the grid; a file without elevations is an error unless a flat course is asked for;
+* the heading is the geodesic forward azimuth along the route, taken between
+  consecutive grid points and smoothed by a quadratic Savitzky-Golay filter
+  over ``heading_smoothing_m`` (which keeps a steady turn, as on a circular
+  track, exactly), so that a wind vector can be split into tail and cross
+  components (:class:`~optivelo.wind.Wind`);
+* latitude and longitude on the grid are kept in :attr:`Course.columns`
+  (``latitude_deg``, ``longitude_deg``) for writing plans back onto a map.
+
+CSV files go to :func:`~optivelo.io.csv.read_course_csv` as they are: a CSV
+course is a prepared profile, not a recording, and is not cleaned.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import savgol_filter
+
+from ..course import Course, uniform_grid
+from ..elevation import CleanedElevation, ElevationCleaning, ElevationReport, clean_elevation
+from ..errors import InputError
+from ..fields import Field
+from .csv import read_course_csv
+from .fit import read_fit_pieces
+from .gpx import read_gpx_pieces
+from .tcx import read_tcx_pieces
+from .track import DEFAULT_MAX_GAP_M, DistanceSource, Track, assemble_track, geodesic_steps
+
+__all__ = [
+    "COURSE_SUFFIXES",
+    "DEFAULT_CLEANING",
+    "DEFAULT_HEADING_SMOOTHING_M",
+    "DEFAULT_RESOLUTION_M",
+    "ImportedCourse",
+    "course_from_track",
+    "import_course",
+    "read_course",
+    "read_track",
+    "route_heading_deg",
+]
+
+FloatArray = NDArray[np.float64]
+
+TRACK_READERS = {".gpx": read_gpx_pieces, ".fit": read_fit_pieces, ".tcx": read_tcx_pieces}
+"""The reader of each kind of GPS file, by suffix."""
+
+COURSE_SUFFIXES = (*TRACK_READERS, ".csv")
+"""The suffixes of the course files :func:`read_course` reads."""
+
+DEFAULT_RESOLUTION_M = 10.0
+"""Step of the course grid of a GPS file unless given [m]."""
+
+DEFAULT_HEADING_SMOOTHING_M = 50.0
+"""Width of the window that smooths the heading [m]."""
+
+DEFAULT_CLEANING = ElevationCleaning()
+"""The elevation cleaning applied to GPS files unless told otherwise."""
+
+_STILL_M = 1e-3
+"""Grid steps whose positions are closer than this give no heading [m] (the track stood still)."""
+
+
+@dataclass(frozen=True)
+class ImportedCourse:
+    """A course read from a file, with what was done to it.
+
+    Attributes
+    ----------
+    course : Course
+        The course.
+    track : Track or None
+        The points it was made from (one lap); ``None`` for a CSV file.
+    elevation : ElevationReport or None
+        What cleaning did (ascent before and after); ``None`` when not cleaned.
+    laps : int
+        How many times the track is ridden.
+    """
+
+    course: Course
+    track: Track | None
+    elevation: ElevationReport | None
+    laps: int = 1
+
+    def summary(self) -> str:
+        """Two lines for a rider: the course, its points, and what cleaning did (km, m, %)."""
+        course = self.course
+        step = course.distance_m[1] - course.distance_m[0]
+        first = f"{course.name}: {course.length_m / 1000.0:.3f} km on a {step:.3g} m grid"
+        if self.track is not None:
+            laps = f" x {self.laps} laps" if self.laps > 1 else ""
+            first += (
+                f" ({self.track.distance_m.size} points{laps}, distances {self.track.distance_source}, "
+                f"{self.track.dropped_points} points dropped)"
+            )
+        if self.elevation is None:
+            return first
+        return f"{first}\n  {self.elevation.summary()}"
+
+
+def read_track(
+    path: str | os.PathLike[str],
+    part: int | None = None,
+    max_gap_m: float = DEFAULT_MAX_GAP_M,
+    distance_source: DistanceSource = "auto",
+) -> Track:
+    """Read the points of a GPX, FIT or TCX file as one track.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file; its suffix (``.gpx``, ``.fit``, ``.tcx``, any case) says its format.
+    part : int, optional
+        Which part of a file with several, counted from 1 (see
+        :func:`~optivelo.io.track.assemble_track`).
+    max_gap_m : float
+        Largest gap between pieces bridged by a straight line [m].
+    distance_source : {"auto", "file", "geodesic"}
+        The file's own distances, geodesics, or the file's where every point has one.
+
+    Raises
+    ------
+    InputError
+        Naming the file and what is wrong with it.
+    """
+    file = Path(path)
+    reader = TRACK_READERS.get(file.suffix.lower())
+    if reader is None:
+        raise InputError(
+            str(file), f"unknown kind of course file {file.suffix!r}; give one of {', '.join(COURSE_SUFFIXES)}"
+        )
+    return assemble_track(str(file), reader(file), part, max_gap_m, distance_source)
+
+
+def import_course(
+    path: str | os.PathLike[str],
+    resolution_m: float | None = None,
+    *,
+    laps: int = 1,
+    part: int | None = None,
+    max_gap_m: float = DEFAULT_MAX_GAP_M,
+    distance_source: DistanceSource = "auto",
+    flat_if_missing: bool = False,
+    cleaning: ElevationCleaning | None = DEFAULT_CLEANING,
+    heading_smoothing_m: float = DEFAULT_HEADING_SMOOTHING_M,
+    name: str | None = None,
+) -> ImportedCourse:
+    """Read a course file into a course on a uniform grid, and say what was done to it.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.gpx``, ``.fit``, ``.tcx`` or ``.csv`` file.
+    resolution_m : float, optional
+        Step of the grid [m]: :data:`DEFAULT_RESOLUTION_M` for a GPS file, the
+        file's own rows for a CSV file when omitted.
+    laps : int
+        How many times to ride a loop (GPS files).
+    part : int, optional
+        Which part of a file holding several far apart, counted from 1.
+    max_gap_m : float
+        Largest gap bridged between pieces, and between the end and the start
+        of a loop ridden in laps [m].
+    distance_source : {"auto", "file", "geodesic"}
+        Where the distances come from (see :func:`read_track`).
+    flat_if_missing : bool
+        Make a flat course (elevation 0 m) of a file without elevations (none,
+        or all 0) rather than refuse it.
+    cleaning : ElevationCleaning or None
+        How to clean the elevation; ``None`` takes the raw points as they are
+        (interpolated, PCHIP).
+    heading_smoothing_m : float
+        Width of the window smoothing the heading [m]; 0 for none.
+    name : str, optional
+        Label of the course; the file name (and part) by default.
+
+    Raises
+    ------
+    InputError
+        Naming the file and what is wrong: see :func:`read_track`; also no
+        elevations, a loop that is not closed, bad options.
+    """
+    file = Path(path)
+    if file.suffix.lower() == ".csv":
+        if laps != 1 or part is not None:
+            raise InputError(str(file), "laps and part apply to GPX, FIT and TCX files, not to a CSV course")
+        return ImportedCourse(read_course_csv(file, resolution_m=resolution_m, name=name), None, None)
+    track = read_track(file, part, max_gap_m, distance_source)
+    return course_from_track(
+        track,
+        resolution_m,
+        laps=laps,
+        max_gap_m=max_gap_m,
+        flat_if_missing=flat_if_missing,
+        cleaning=cleaning,
+        heading_smoothing_m=heading_smoothing_m,
+        name=name,
+    )
+
+
+def course_from_track(
+    track: Track,
+    resolution_m: float | None = None,
+    *,
+    laps: int = 1,
+    max_gap_m: float = DEFAULT_MAX_GAP_M,
+    flat_if_missing: bool = False,
+    cleaning: ElevationCleaning | None = DEFAULT_CLEANING,
+    heading_smoothing_m: float = DEFAULT_HEADING_SMOOTHING_M,
+    name: str | None = None,
+) -> ImportedCourse:
+    """Make a course of a track already read (see :func:`import_course` for the parameters).
+
+    Examples
+    --------
+    >>> from optivelo.io import bundled_course_path
+    >>> track = read_track(bundled_course_path("korita-zbevnica.gpx"), part=1)
+    >>> imported = course_from_track(track, 20.0, laps=2)
+    >>> imported.course.name, round(imported.course.length_m)
+    ('korita-zbevnica part 1 x 2', 17306)
+    """
+    if isinstance(laps, bool) or not isinstance(laps, int) or laps < 1:
+        raise InputError("laps", f"must be a whole number of laps, at least 1, got {laps!r}")
+    if not np.isfinite(heading_smoothing_m) or heading_smoothing_m < 0.0:
+        raise InputError("heading_smoothing_m", f"must be a width of at least 0 m, got {heading_smoothing_m!r}")
+    distance, latitude, longitude, elevation = _ridden(track, _elevations(track, flat_if_missing), laps, max_gap_m)
+    grid = uniform_grid(0.0, float(distance[-1]), DEFAULT_RESOLUTION_M if resolution_m is None else resolution_m)
+    cleaned = None if cleaning is None else clean_elevation(distance, elevation, grid, cleaning)
+    heading = None
+    columns: dict[str, FloatArray] = {"distance_m": grid}
+    if track.has_positions:
+        heading = Field.from_samples(grid, route_heading_deg(distance, latitude, longitude, grid, heading_smoothing_m))
+        known = np.isfinite(latitude) & np.isfinite(longitude)
+        columns["latitude_deg"] = np.interp(grid, distance[known], latitude[known])
+        columns["longitude_deg"] = np.interp(grid, distance[known], np.unwrap(longitude[known], period=360.0))
+    label = name if name is not None else track.name if laps == 1 else f"{track.name} x {laps}"
+    course = Course(grid, _profile(distance, elevation, cleaned), heading, label, columns=columns)
+    return ImportedCourse(course, track, None if cleaned is None else cleaned.report, laps)
+
+
+def read_course(
+    path: str | os.PathLike[str],
+    resolution_m: float | None = None,
+    *,
+    laps: int = 1,
+    part: int | None = None,
+    max_gap_m: float = DEFAULT_MAX_GAP_M,
+    distance_source: DistanceSource = "auto",
+    flat_if_missing: bool = False,
+    cleaning: ElevationCleaning | None = DEFAULT_CLEANING,
+    heading_smoothing_m: float = DEFAULT_HEADING_SMOOTHING_M,
+    name: str | None = None,
+) -> Course:
+    """Read a GPX, FIT, TCX or CSV course file into a course; the parameters are those of :func:`import_course`.
+
+    Examples
+    --------
+    >>> from optivelo.io import bundled_course_path
+    >>> course = read_course(bundled_course_path("korita-zbevnica.gpx"), part=2)
+    >>> course.name, round(course.length_m)
+    ('korita-zbevnica part 2', 6291)
+    """
+    return import_course(
+        path,
+        resolution_m,
+        laps=laps,
+        part=part,
+        max_gap_m=max_gap_m,
+        distance_source=distance_source,
+        flat_if_missing=flat_if_missing,
+        cleaning=cleaning,
+        heading_smoothing_m=heading_smoothing_m,
+        name=name,
+    ).course
+
+
+def route_heading_deg(
+    distance_m: FloatArray,
+    latitude_deg: FloatArray,
+    longitude_deg: FloatArray,
+    grid_m: FloatArray,
+    smoothing_m: float = DEFAULT_HEADING_SMOOTHING_M,
+) -> FloatArray:
+    """Compass bearing of travel at the grid points [deg], unwrapped (it may pass 360).
+
+    The positions are interpolated onto the grid; the forward azimuth of the
+    geodesic between consecutive grid points is taken as the heading half way
+    between them, interpolated back onto the grid points (extrapolated
+    linearly to the two ends, half a step beyond) and smoothed by a
+    quadratic Savitzky-Golay filter whose window covers ``smoothing_m``.
+
+    Parameters
+    ----------
+    distance_m : ndarray
+        Distances of the points [m], strictly increasing.
+    latitude_deg, longitude_deg : ndarray
+        Their positions [deg]; NaN where unknown.
+    grid_m : ndarray
+        The uniform course grid [m].
+    smoothing_m : float
+        Width of the smoothing window [m]; no smoothing below three grid steps.
+    """
+    known = np.isfinite(latitude_deg) & np.isfinite(longitude_deg)
+    latitude = np.interp(grid_m, distance_m[known], latitude_deg[known])
+    longitude = np.interp(grid_m, distance_m[known], np.unwrap(longitude_deg[known], period=360.0))
+    length, azimuth = geodesic_steps(latitude, longitude)
+    moving = length > _STILL_M
+    if not np.any(moving):
+        raise InputError("course.heading_deg", "the track's positions do not move; no heading can be taken")
+    middle = 0.5 * (grid_m[:-1] + grid_m[1:])
+    heading = _interpolate_linearly(grid_m, middle[moving], np.unwrap(azimuth[moving], period=360.0))
+    window = int(smoothing_m / (grid_m[1] - grid_m[0])) // 2 * 2 + 1
+    window = min(window, (grid_m.size - 1) // 2 * 2 + 1)
+    if window < 3:
+        return heading
+    return np.asarray(savgol_filter(heading, window, polyorder=2, mode="interp"), dtype=float)
+
+
+def _interpolate_linearly(x: FloatArray, known_x: FloatArray, known: FloatArray) -> FloatArray:
+    """Interpolate linearly, and extrapolate linearly beyond the first and last known points (constant for one)."""
+    values = np.interp(x, known_x, known)
+    if known_x.size < 2:
+        return values
+    before, after = x < known_x[0], x > known_x[-1]
+    values[before] = known[0] + (x[before] - known_x[0]) * (known[1] - known[0]) / (known_x[1] - known_x[0])
+    values[after] = known[-1] + (x[after] - known_x[-1]) * (known[-1] - known[-2]) / (known_x[-1] - known_x[-2])
+    return values
+
+
+def _elevations(track: Track, flat_if_missing: bool) -> FloatArray:
+    """The track's elevations, gaps interpolated in distance; zeros for a flat course when asked and none are known."""
+    h = track.elevation_m
+    known = np.isfinite(h)
+    if not np.any(known) or np.all(h[known] == 0.0):
+        if flat_if_missing:
+            return np.zeros(h.shape)
+        what = "no elevations" if not np.any(known) else "only elevations of 0 m (none recorded?)"
+        raise InputError(
+            track.file,
+            f"has {what}; give a file with elevations, or ask for a flat course "
+            "(flat_if_missing=True, optivelo plan --flat)",
+        )
+    return np.interp(track.distance_m, track.distance_m[known], h[known])
+
+
+def _ridden(
+    track: Track, elevation_m: FloatArray, laps: int, max_gap_m: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Distances, latitudes, longitudes and elevations of the points as ridden: ``laps`` times round a loop."""
+    arrays = (track.distance_m, track.latitude_deg, track.longitude_deg, elevation_m)
+    if laps == 1:
+        return arrays
+    gap = track.closing_gap_m()
+    if gap > max_gap_m:
+        raise InputError(
+            track.file,
+            f"is not a loop: its end is {gap:.0f} m from its start (more than max_gap_m = {max_gap_m:g} m); "
+            "only a loop can be ridden in laps",
+        )
+    lap_m = track.length_m + gap
+    distance = np.concatenate([track.distance_m + k * lap_m for k in range(laps)] + [np.array([laps * lap_m])])
+    others = [np.concatenate([values] * laps + [values[:1]]) for values in arrays[1:]]
+    ahead = np.concatenate(([True], np.diff(distance) > 0.0))  # a loop closed exactly repeats its first point
+    return distance[ahead], others[0][ahead], others[1][ahead], others[2][ahead]
+
+
+def _profile(distance_m: FloatArray, elevation_m: FloatArray, cleaned: CleanedElevation | None) -> Field:
+    """The elevation field: the cleaned profile on the grid, or the raw points."""
+    if cleaned is None:
+        return Field.from_samples(distance_m, elevation_m)
+    return Field.from_samples(cleaned.distance_m, cleaned.elevation_m)

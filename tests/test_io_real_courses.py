@@ -1,0 +1,124 @@
+"""The bundled real recordings: plausible cleaned profiles, and plans on them.
+
+Measured (10 m grid, default cleaning): ``korita-zbevnica.gpx`` part 1 (8.6 km loop)
+ascent 552 m raw -> 332 m cleaned, part 2 (6.3 km out and back) 361 m -> 257 m; gpxpy's
+own smoothed count for the whole file is 704 m against 902 m raw and 589 m cleaned.
+``4078723797.fit`` (barometric): 1340 m raw -> 1229 m cleaned, the Garmin Edge 1000
+itself reports 1254 m (its session message); steepest cleaned grade 11.7 %.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import optivelo as ov
+from optivelo.atmosphere import air_density_at_altitude, drag_coefficient_field
+from optivelo.io import Track, bundled_course_path, course_from_track, read_track
+from optivelo.io.courses import ImportedCourse
+
+DEVICE_ASCENT_M = 1254.0
+"""Total ascent the Garmin Edge 1000 reports in the FIT file's session message [m]."""
+
+
+@pytest.fixture(scope="module")
+def fit_track() -> Track:
+    return read_track(bundled_course_path("4078723797.fit"))
+
+
+@pytest.fixture(scope="module")
+def korita() -> list[ImportedCourse]:
+    path = bundled_course_path("korita-zbevnica.gpx")
+    return [course_from_track(read_track(path, part=part)) for part in (1, 2)]
+
+
+def test_whole_korita_file_asks_for_a_part() -> None:
+    with pytest.raises(ov.InputError, match="holds 2 parts more than 500 m apart"):
+        read_track(bundled_course_path("korita-zbevnica.gpx"))
+
+
+def test_korita_profiles_are_plausible(korita: list[ImportedCourse]) -> None:
+    (loop, out_and_back) = korita
+    assert loop.course.length_m == pytest.approx(8644.0, abs=5.0)
+    assert out_and_back.course.length_m == pytest.approx(6291.0, abs=5.0)
+    for imported, (low, high) in zip(korita, [(290.0, 380.0), (230.0, 290.0)], strict=True):
+        report = imported.elevation
+        assert report is not None
+        assert report.raw_max_grade > 0.5  # raw GPS: tens of percent between grid points
+        assert report.max_grade <= 0.25 + 1e-9  # the plausibility limit
+        assert low < report.ascent_m < high
+        assert report.ascent_m < 0.8 * report.raw_ascent_m
+        x = imported.course.distance_m
+        elevation = imported.course.elevation_m(x)
+        assert elevation.min() > 715.0  # SOURCES.md: 722-1051 m
+        assert elevation.max() < 1055.0
+
+
+def test_fit_profile_matches_the_device(fit_track: Track) -> None:
+    imported = course_from_track(fit_track)
+    report = imported.elevation
+    assert report is not None
+    assert report.ascent_m == pytest.approx(DEVICE_ASCENT_M, rel=0.05)
+    assert report.descent_m == pytest.approx(report.ascent_m, rel=0.02)  # it ends 12 m above its start
+    assert report.max_grade < 0.2
+    assert report.limited_m == 0.0
+
+
+def test_fit_headings_follow_the_roads(fit_track: Track) -> None:
+    course = course_from_track(fit_track).course
+    assert course.heading_deg is not None
+    heading = course.heading_deg(course.distance_m)
+    turn = np.abs(np.diff(heading)) / np.diff(course.distance_m)
+    assert np.percentile(turn, 90) < 1.0  # deg per m: smooth, bar the sharpest bends
+
+
+def test_real_korita_profile_is_too_steep_for_the_paper_engine(korita: list[ImportedCourse]) -> None:
+    coarse = course_from_track(korita[1].track, 50.0)  # type: ignore[arg-type]
+    course = coarse.course
+    problem = ov.Problem(
+        course,
+        ov.Rider(80.0, 900.0),
+        ov.Resistance(drag_coefficient_field(0.3, course), ov.Field.constant(0.004 * 80.0 * 9.81)),
+        ov.Boundary(5.0 / 3.6, 15.0 / 3.6),
+        ov.Objective.min_energy(course.length_m / (15.0 / 3.6)),
+    )
+    with pytest.raises(ov.NotAdmissibleError, match="steep section"):
+        problem.solve("exact")
+
+
+def gentle_variant(imported: ImportedCourse, speed_mps: float) -> ov.Problem:
+    """The real route flattened at its mean altitude, the air density of its real altitudes: what the engine can ride.
+
+    The drag coefficient varies along the course with the real profile (about 4 %
+    on the FIT ride), so the cruise speed varies too; still air.
+    """
+    course = imported.course
+    x = course.distance_m
+    flat = dataclasses.replace(course, elevation_m=ov.Field.constant(float(np.mean(course.elevation_m(x)))))
+    return ov.Problem(
+        flat,
+        ov.Rider(80.0, 900.0),
+        ov.Resistance(drag_coefficient_field(0.3, course), ov.Field.constant(0.004 * 80.0 * 9.81)),
+        ov.Boundary(5.0 / 3.6, speed_mps),
+        ov.Objective.min_energy(course.length_m / speed_mps),
+    )
+
+
+def test_gentle_korita_plan_solves_and_resimulates(korita: list[ImportedCourse]) -> None:
+    plan = gentle_variant(korita[1], 30.0 / 3.6).solve("exact")
+    assert plan.time_s == pytest.approx(korita[1].course.length_m / (30.0 / 3.6), rel=1e-6)
+    assert plan.verification["time_error_s"] < 1e-6 * plan.time_s
+    assert [p.kind for p in plan.phases][:2] == ["max-power", "cruise"]
+    drag = plan.profile["drag_coefficient_kg_per_m"]
+    low, high = air_density_at_altitude([1051.0, 722.0])  # the extremes of the file's elevations
+    assert 1.0 < drag.max() / drag.min() < high / low
+
+
+def test_gentle_fit_plan_solves_and_resimulates(fit_track: Track) -> None:
+    imported = course_from_track(fit_track)
+    plan = gentle_variant(imported, 30.0 / 3.6).solve("exact")
+    assert plan.verification["energy_error_j"] < 1e-6 * plan.energy_j
+    cruise = plan.phase("cruise")[0]
+    assert cruise.end_m - cruise.start_m > 0.99 * imported.course.length_m

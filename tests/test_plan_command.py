@@ -1,0 +1,151 @@
+"""``optivelo plan COURSE_FILE --rider RIDER.toml ...`` through its own parser (``optivelo.commands.plan``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pyproj import Geod
+
+import optivelo as ov
+from optivelo.commands import plan as plan_command
+from optivelo.io import bundled_course_path
+
+PAPER_RIDER = """
+[rider]
+weight_n = 750
+max_power_w = 906
+
+[resistance]
+drag_coefficient_kg_per_m = 0.189
+rolling_force_n = 5
+"""
+
+CDA_RIDER = """
+[rider]
+mass_kg = 80
+max_power_w = 900
+
+[resistance]
+cda_m2 = 0.3
+crr = 0.004
+
+[atmosphere]
+temperature_c = 25
+relative_humidity = 0.6
+
+[[surface]]
+start_m = 1000
+end_m = 1500
+crr = 0.008
+"""
+
+
+def run(*argv: str) -> None:
+    parser = argparse.ArgumentParser(prog="optivelo")
+    plan_command.add_parser(parser.add_subparsers())
+    args = parser.parse_args(["plan", *argv])
+    args.command(args)
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def circle(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A flat 4 km circle at 200 m altitude, clockwise from due west of its centre (the paper's Fig. 4)."""
+    n = 401
+    azimuth = 270.0 + 360.0 * np.arange(n) / (n - 1)
+    lon, lat, _ = Geod(ellps="WGS84").fwd(np.full(n, 21.0), np.full(n, 52.2), azimuth, np.full(n, 4000 / 2 / np.pi))
+    points = "".join(
+        f'<trkpt lat="{a:.9f}" lon="{o:.9f}"><ele>200</ele></trkpt>' for a, o in np.column_stack([lat, lon])
+    )
+    return write(tmp_path_factory.mktemp("plan") / "track.gpx", f"<gpx><trk><trkseg>{points}</trkseg></trk></gpx>")
+
+
+def test_time_with_wind_writes_the_plan(circle: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rider = write(tmp_path / "rider.toml", PAPER_RIDER)
+    out = tmp_path / "out" / "plan.json"
+    csv = tmp_path / "out" / "plan.csv"
+    run(str(circle), "--rider", str(rider), "--time", "6:00", "--wind", "5@0", "--json", str(out), "--csv", str(csv))
+    printed = capsys.readouterr().out
+    assert "track: 4.000 km on a 10 m grid" in printed
+    assert "ascent 0 m" in printed
+    assert f"wrote {out}" in printed
+    data = json.loads(out.read_text())
+    assert data["time_s"] == pytest.approx(360.0, rel=1e-6)
+    assert data["profile"]["speed_mps"][0] == pytest.approx(5.0 / 3.6)  # the default start: 5 km/h
+    assert data["profile"]["speed_mps"][-1] == pytest.approx(4000.0 / 360.0, rel=1e-4)  # the default finish: average
+    tail = np.array(data["profile"]["wind_tail_mps"])
+    assert tail.min() == pytest.approx(-5.0, abs=0.01)
+    assert tail.max() == pytest.approx(5.0, abs=0.01)
+    assert csv.read_text().startswith("distance_m")
+
+
+def test_energy_with_weather_and_surface(circle: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rider = write(tmp_path / "rider.toml", CDA_RIDER)
+    out = tmp_path / "plan.json"
+    run(str(circle), "--rider", str(rider), "--energy", "50kJ", "--resolution", "10", "--json", str(out))
+    data = json.loads(out.read_text())
+    assert data["energy_j"] == pytest.approx(50e3, rel=1e-6)
+    assert data["objective"]["kind"] == "min-time"
+    rolling = np.array(data["profile"]["rolling_force_n"])
+    assert rolling.max() == pytest.approx(0.008 * 80 * 9.81, rel=1e-6)
+    assert rolling.min() == pytest.approx(0.004 * 80 * 9.81, rel=1e-6)
+    drag = np.array(data["profile"]["drag_coefficient_kg_per_m"])
+    expected = 0.5 * 0.3 * ov.atmosphere.air_density_at_altitude(200.0, 25.0, 0.6)
+    assert drag == pytest.approx(np.full(drag.shape, float(expected)), rel=1e-6)
+    assert "least time for the energy" in capsys.readouterr().out
+
+
+def test_fastest_says_the_limit(circle: Path, tmp_path: Path) -> None:
+    rider = write(tmp_path / "rider.toml", PAPER_RIDER)
+    with pytest.raises(ov.InputError, match=r"--fastest: is not supported yet .* takes 0:0\d:\d\d\.\d"):
+        run(str(circle), "--rider", str(rider), "--fastest")
+
+
+def test_steep_real_course_fails_clearly_and_writes_nothing(tmp_path: Path) -> None:
+    rider = write(tmp_path / "rider.toml", CDA_RIDER.split("[atmosphere]")[0])
+    out = tmp_path / "plan.json"
+    course = str(bundled_course_path("korita-zbevnica.gpx"))
+    with pytest.raises(ov.NotAdmissibleError, match="steep section"):
+        run(course, "--part", "2", "--rider", str(rider), "--time", "0:25:10", "--resolution", "50", "--json", str(out))
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [("[rider]\nmass_kg = 80\nmax_power_w = 900\n", "resistance: the rider file"),
+     (PAPER_RIDER + "\n[objective]\nkind = 'min-time'\n", "unknown section \\[objective\\]"),
+     (PAPER_RIDER + "\n[atmosphere]\ntemperature_c = 20\n", "atmosphere: applies with resistance.cda_m2 only"),
+     (CDA_RIDER.replace("temperature_c", "temperature_k"), "atmosphere.temperature_k: unknown key"),
+     (PAPER_RIDER.replace("weight_n", "weight_kg"), "rider.weight_kg: unknown key"),
+     (PAPER_RIDER + "\n[[surface]]\nstart_m = 0\nend_m = 10\ncrr = 0.01\n", "surface: needs resistance.crr")],
+)  # fmt: skip
+def test_bad_rider_files(circle: Path, tmp_path: Path, text: str, match: str) -> None:
+    rider = write(tmp_path / "rider.toml", text)
+    with pytest.raises(ov.InputError, match=match):
+        run(str(circle), "--rider", str(rider), "--time", "6:00")
+
+
+def test_bad_options(circle: Path, tmp_path: Path) -> None:
+    rider = write(tmp_path / "rider.toml", PAPER_RIDER)
+    with pytest.raises(ov.InputError, match="--wind: must be SPEED@FROM_DEG"):
+        run(str(circle), "--rider", str(rider), "--time", "6:00", "--wind", "west")
+    with pytest.raises(ov.InputError, match=r"--energy: 1\.0 kJ does not cover"):
+        run(str(circle), "--rider", str(rider), "--energy", "1kJ")
+    with pytest.raises(ov.InputError, match="no such rider file"):
+        run(str(circle), "--rider", str(tmp_path / "nobody.toml"), "--time", "6:00")
+    with pytest.raises(SystemExit):
+        run(str(circle), "--rider", str(rider), "--time", "6:00", "--energy", "50kJ")
+
+
+def test_parse_wind() -> None:
+    assert plan_command.parse_wind("5@270") == (5.0, 270.0)
+    assert plan_command.parse_wind("36 km/h @ 90") == (10.0, 90.0)
+    assert plan_command.parse_wind("4.5m/s@-45") == (4.5, -45.0)
