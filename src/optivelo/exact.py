@@ -71,6 +71,7 @@ class _Piece:
     distance_m: FloatArray
     state: FloatArray
     power_setting: FloatArray
+    setting_function: Callable[[float], float] | None = None
 
     @property
     def start_m(self) -> float:
@@ -343,7 +344,26 @@ class _Miele:
         )
         elapsed = cumulative_simpson(1.0 / v, x=x, initial=0.0)
         state = np.vstack([v, elapsed, energy, drag_work, rolling_work])
-        return _Piece("cruise", x, state, np.clip(setting, 0.0, 1.0))
+        return _Piece("cruise", x, state, np.clip(setting, 0.0, 1.0), self.cruise_setting_function(multiplier))
+
+    def cruise_setting_function(self, multiplier: float) -> Callable[[float], float]:
+        """The control law that holds the cruise arc, ``x -> eta`` (eq. 8 solved for ``eta``)."""
+        problem = self.problem
+        if problem.is_uniform:  # V constant: eta = V R(x, V) / N(V)
+            speed = self.cruise_at(problem.course.start_m, multiplier)
+            most = problem.rider.max_power_at(speed)
+
+            def uniform(x: float) -> float:
+                return min(max(speed * sum(problem.point_forces(x, speed)) / most, 0.0), 1.0)
+
+            return uniform
+
+        def varying(x: float) -> float:
+            at = np.array([x])
+            speed = cruise_speed(problem, problem.inputs(at), multiplier)
+            return float(np.clip(self.setting_on_cruise(at, speed, multiplier)[1][0], 0.0, 1.0))
+
+        return varying
 
     def _cruise_nodes(self, x: FloatArray, multiplier: float) -> FloatArray:
         """The cruise speed at any nodes [m/s]."""
@@ -616,7 +636,9 @@ def _plan(problem: Problem, engine: _Miele, path: _Path, seconds: float) -> Plan
         offset = state[:, -1]
     table = np.concatenate(columns, axis=1)
     phases = tuple(Phase(p.kind, p.start_m, p.end_m) for p in path.pieces)
-    segments = tuple(ProgramSegment(p.start_m, p.end_m, p.distance_m, p.power_setting) for p in path.pieces)
+    segments = tuple(
+        ProgramSegment(p.start_m, p.end_m, p.distance_m, p.power_setting, p.setting_function) for p in path.pieces
+    )
     profile = profile_from_table(problem, table)
     multiplier = path.multiplier_w if problem.objective.kind == "min-energy" else 1.0 / path.multiplier_w
     solver = {

@@ -9,7 +9,7 @@ against rolling resistance. Every engine's plan is re-simulated with
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import pairwise
 
 import numpy as np
@@ -55,6 +55,7 @@ def integrate_state(
     cap_mps: float = np.inf,
     t_eval: FloatArray | None = None,
     rtol: float = RELATIVE_TOLERANCE,
+    max_step_m: float = np.inf,
 ) -> tuple[OdeSolution, float, str, FloatArray, FloatArray]:
     """Integrate the state from ``start_m`` to ``end_m`` [m] (either direction) under a power law.
 
@@ -74,6 +75,9 @@ def integrate_state(
         Distances at which to report the state.
     rtol : float
         Relative tolerance of the integrator [-].
+    max_step_m : float
+        Longest step [m]; bounded where the state is reported between steps, so
+        that the dense output is as accurate as the steps.
 
     Returns
     -------
@@ -109,7 +113,8 @@ def integrate_state(
         events=(below_floor, above_cap),
         t_eval=t_eval,
         rtol=rtol,
-        atol=ABSOLUTE_TOLERANCE * (rtol / RELATIVE_TOLERANCE),
+        atol=ABSOLUTE_TOLERANCE,
+        max_step=max_step_m,
     )
     if result.status < 0:
         raise RuntimeError(f"integration of the state equation failed: {result.message}")
@@ -135,12 +140,17 @@ class ProgramSegment:
     power_setting : ndarray
         ``eta`` at the nodes [-], interpolated monotonically (PCHIP) in between,
         so that it never leaves the range of the samples.
+    setting_function : callable, optional
+        The engine's own control law ``x [m] -> eta`` on the segment, when it has
+        one (the exact engine's cruise arc); the samples are then its values at the
+        nodes, and the simulation follows the law itself.
     """
 
     start_m: float
     end_m: float
     distance_m: FloatArray
     power_setting: FloatArray
+    setting_function: Callable[[float], float] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         x = np.asarray(self.distance_m, dtype=float)
@@ -152,6 +162,8 @@ class ProgramSegment:
 
     def setting(self) -> Callable[[float], float]:
         """``eta(x)`` on the segment."""
+        if self.setting_function is not None:
+            return self.setting_function
         eta = np.asarray(self.power_setting, dtype=float)
         if np.all(eta == eta[0]):
             value = float(eta[0])
@@ -210,6 +222,8 @@ class Trajectory:
     stalled_at_m: float | None = None
 
 
+REPORT_STEP_M = 200.0
+"""Longest integration step of a simulation that reports the state at a program's nodes [m]."""
 STALL_SPEED_MPS = 0.05
 """Below this speed [m/s] a simulated rider counts as stopped."""
 
@@ -229,6 +243,9 @@ def simulate(
         ``v_A`` [m/s]; the problem's by default.
     rtol : float
         Relative tolerance of the integrator [-].
+    max_step_m : float
+        Longest step [m]; bounded where the state is reported between steps, so
+        that the dense output is as accurate as the steps.
 
     Returns
     -------
@@ -247,7 +264,15 @@ def simulate(
 
         x_eval = segment.distance_m if k == 0 else segment.distance_m[1:]
         _, stop, reason, _, states = integrate_state(
-            problem, segment.start_m, segment.end_m, state, power, floor_mps=STALL_SPEED_MPS, t_eval=x_eval, rtol=rtol
+            problem,
+            segment.start_m,
+            segment.end_m,
+            state,
+            power,
+            floor_mps=STALL_SPEED_MPS,
+            t_eval=x_eval,
+            rtol=rtol,
+            max_step_m=REPORT_STEP_M,
         )
         pieces.append(states)
         nodes.append(x_eval[: states.shape[1]])

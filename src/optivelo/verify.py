@@ -21,7 +21,7 @@ ENERGY_RTOL = 1e-6
 """Largest relative difference in energy [-]."""
 SPEED_TOLERANCE_MPS = 1e-3
 """Largest difference in speed at any node [m/s]."""
-INTEGRATION_RTOL = 1e-9
+INTEGRATION_RTOL = 1e-10
 """Relative tolerance of the re-simulation's integrator [-], well below the checks'."""
 
 
