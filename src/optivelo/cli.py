@@ -14,8 +14,9 @@ import textwrap
 from collections.abc import Sequence
 
 from . import __version__
-from .errors import InputError, OptiveloError
+from .commands import calibrate as calibrate_command
 from .commands import plan as plan_command
+from .errors import InputError, OptiveloError
 from .scenario import solve_scenario
 
 __all__ = ["main"]
@@ -77,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
     example.add_argument("--list", action="store_true", help="list the examples and exit")
     _add_outputs(example, "the result")
     example.set_defaults(command=_example)
-    for command in (plan_command,):
+    for command in (plan_command, calibrate_command):
         command.add_parser(commands)
     return parser
 
