@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from . import __version__
 from .commands import calibrate as calibrate_command
 from .commands import plan as plan_command
+from .commands import sweep as sweep_command
 from .errors import InputError, OptiveloError
 from .scenario import solve_scenario
 
@@ -78,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     example.add_argument("--list", action="store_true", help="list the examples and exit")
     _add_outputs(example, "the result")
     example.set_defaults(command=_example)
-    for command in (plan_command, calibrate_command):
+    for command in (plan_command, calibrate_command, sweep_command):
         command.add_parser(commands)
     return parser
 

@@ -43,7 +43,7 @@ Side = Literal["fast", "slow"]
 
 _SETTING_SLACK = 1e-9
 """Power settings within this of [0, 1] count as admissible and are clipped [-]."""
-_MULTIPLIER_RESOLUTION = 1e-9
+_MULTIPLIER_RESOLUTION = 1e-7
 """Bisection on the logarithm of the multiplier stops at this width when no root is bracketed [-]."""
 _NODE_GAP_M = 1e-6
 """Grid nodes closer than this to a switching point are dropped [m]."""

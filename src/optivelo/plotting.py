@@ -12,21 +12,36 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
+from matplotlib.projections.polar import PolarAxes
+from matplotlib.ticker import FuncFormatter
 from numpy.typing import NDArray
 
 from .arcs import BoundaryArc
 from .domain import AdmissibleDomain
+from .errors import InputError
 from .plan import Plan
 from .units import format_duration, format_energy, format_speed
 
-__all__ = ["CruiseCurve", "plot_cruise_speeds", "plot_domain", "plot_plan"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = [
+    "SWEEP_OUTPUT_UNITS",
+    "CruiseCurve",
+    "plot_conditions",
+    "plot_cruise_speeds",
+    "plot_domain",
+    "plot_plan",
+    "plot_sweep",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -253,7 +268,6 @@ def _shade_phases(ax: Axes, plan: Plan) -> None:
         ax.axvspan(p.start_m / 1000.0, p.end_m / 1000.0, color=PHASE_COLOURS[p.kind], alpha=0.12, linewidth=0)
 
 
-__all__ += ["plot_conditions"]
 
 W_PRIME_BALANCE_KEY = "w_prime_balance_j"
 """Profile array of the W' balance [J], drawn by :func:`plot_conditions` when a plan has it."""
@@ -304,20 +318,6 @@ def plot_conditions(plan: Plan, path: str | os.PathLike[str] | None = None) -> F
     _save(figure, path)
     return figure
 
-
-# The imports of plot_sweep, added at the end with it; they belong at the top of the module.
-from typing import TYPE_CHECKING  # noqa: E402
-
-from matplotlib import colormaps  # noqa: E402
-from matplotlib.projections.polar import PolarAxes  # noqa: E402
-from matplotlib.ticker import FuncFormatter  # noqa: E402
-
-from .errors import InputError  # noqa: E402
-
-if TYPE_CHECKING:
-    import pandas as pd
-
-__all__ += ["SWEEP_OUTPUT_UNITS", "plot_sweep"]
 
 SWEEP_OUTPUT_UNITS: dict[str, tuple[str, float]] = {
     "time_s": ("time [h:mm:ss]", 1.0),
