@@ -99,6 +99,7 @@ __all__ = [
     "ENERGY_RTOL",
     "SPEED_TOLERANCE_MPS",
     "TIME_RTOL",
+    "W_PRIME_MAX_STEP_M",
     "W_PRIME_RTOL",
     "CollocationOptions",
     "SolverError",
@@ -126,6 +127,15 @@ SPEED_TOLERANCE_MPS = 1e-2
 """Tolerance on the speed at every node between a plan and its re-simulation [m/s] (measured: at most 1.3e-3)."""
 W_PRIME_RTOL = 1e-3
 """How far below zero the re-simulated balance of W' may go, as a fraction of ``W'_0`` [-]."""
+W_PRIME_MAX_STEP_M = 20.0
+"""Largest step of the mesh for a critical-power rider unless given [m].
+
+Such a plan holds ``CP`` over much of a hilly course, so that its speed follows every
+grade (on 7 % grades, by 0.6 m/s in 25 m), and the trapezoidal rule's error in the
+speed grows with the square of the step. Measured on cosine hills with grades up
+to 6.9 %: 0.019 m/s at 50 m steps and 0.005 m/s at 25 m over 40 km, 0.0096 m/s at
+25 m over 20 km (shorter hills), against :data:`SPEED_TOLERANCE_MPS`.
+"""
 
 _BOUND_TOLERANCE = 1e-3
 """Power settings within this of 0 or 1 count as coasting or full power, and are set to it [-].
@@ -160,7 +170,7 @@ class CollocationOptions:
     ----------
     intervals : int
         Intervals of a uniform mesh of the course; its step is the largest step of
-        the graded mesh [-].
+        the graded mesh [-], unless ``max_step_m`` is smaller.
     first_step_m : float
         Step at A, at B and at every switching point [m].
     growth : float
@@ -172,6 +182,9 @@ class CollocationOptions:
         IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-].
     max_iterations : int
         IPOPT's iteration limit per solve [-].
+    max_step_m : float, optional
+        Largest step of the mesh [m], if smaller than the course over ``intervals``;
+        by default :data:`W_PRIME_MAX_STEP_M` for a critical-power rider, none otherwise.
     """
 
     intervals: int = 800
@@ -180,6 +193,7 @@ class CollocationOptions:
     refinements: int = 2
     tolerance: float = 1e-10
     max_iterations: int = 500
+    max_step_m: float | None = None
 
     def __post_init__(self) -> None:
         checks = [
@@ -189,6 +203,8 @@ class CollocationOptions:
             ("refinements", self.refinements >= 0, "a non-negative integer"),
             ("tolerance", np.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0, "between 0 and 1"),
             ("max_iterations", self.max_iterations >= 1, "a positive integer"),
+            ("max_step_m", self.max_step_m is None or (np.isfinite(self.max_step_m) and self.max_step_m > 0.0),
+             "a positive step in m"),
         ]
         for name, valid, expected in checks:
             if not valid:
@@ -737,10 +753,15 @@ def _plan(problem: Problem, solution: _Solution, solves: list[dict[str, Any]], s
     profile = profile_from_table(problem, table)
     if solution.balance_j is not None and solution.above_w is not None and solution.below_w is not None:
         profile["w_prime_balance_j"] = _program_balance(problem, program, solution.time_s, v)
+        _, w0 = _critical_power(problem)
+        charged = np.minimum(solution.balance_j[1:], solution.balance_j[:-1]) > W_PRIME_RTOL * w0
+        overlap = np.minimum(solution.above_w, solution.below_w)[charged]
         solver["w_prime"] = {
             "formulation": "power split above and below CP, both non-negative; no smoothing",
+            # The program's b against Skiba's equation integrated exactly for the plan's power [J].
             "program_balance_error_j": float(np.max(np.abs(solution.balance_j - profile["w_prime_balance_j"]))),
-            "largest_split_overlap_w": float(np.max(np.minimum(solution.above_w, solution.below_w))),
+            # Power both above and below CP on one interval where W' is left [W]: zero where the lifting is exact.
+            "largest_overlap_w": float(overlap.max()) if overlap.size else 0.0,
         }
     return Plan(problem, float(solution.time_s[-1]), float(solution.energy_j[-1]), solution.multiplier,
                 phases, profile, program, solver)
@@ -847,6 +868,8 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
     course = problem.course
     ends = np.array([course.start_m, course.end_m])
     max_step = course.length_m / options.intervals
+    if options.max_step_m is not None or problem.rider.has_w_prime:
+        max_step = min(max_step, W_PRIME_MAX_STEP_M if options.max_step_m is None else options.max_step_m)
     transcription = _Transcription(problem, options)
     solution: _Solution | None = None
     solves: list[dict[str, Any]] = []

@@ -113,6 +113,7 @@ class _Miele:
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._cruise_points: dict[tuple[float, float], float] = {}
         self.entry_guesses: dict[tuple[float, int], float] = {}
+        self.shots = 0
         self.evaluations = 0
 
     # -- boundary arcs ------------------------------------------------------------------

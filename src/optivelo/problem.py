@@ -345,8 +345,8 @@ class Problem:
                 reason = f"The collocation engine ran: the exact construction does not apply ({error})."
             else:
                 plan.solver["auto_reason"] = (
-                    "The exact engine ran: the paper's construction (boundary arcs and an admissible cruise arc) "
-                    "applies, and it is the more precise and the faster engine."
+                    "The exact engine ran: Miele's construction as in the paper applies (boundary arcs, the cruise "
+                    "arc, full power or coasting through steep sections); it is exact to the integrator's tolerance."
                 )
                 return plan
         from .collocation import solve_collocation

@@ -64,9 +64,8 @@ class Rider:
             return
         if cp is None or w0 is None:
             missing, given = ("critical_power_w", "w_prime_j") if cp is None else ("w_prime_j", "critical_power_w")
-            raise InputError(
-                f"rider.{missing}", f"is required with rider.{given} = {getattr(self, given)!r} (a critical-power rider)"
-            )
+            value = getattr(self, given)
+            raise InputError(f"rider.{missing}", f"is required with rider.{given} = {value!r} (a critical-power rider)")
         for name, value, unit in (("critical_power_w", cp, "power in W"), ("w_prime_j", w0, "work in J")):
             if isinstance(value, bool) or not np.isfinite(value) or value <= 0.0:
                 raise InputError(f"rider.{name}", f"must be a positive {unit}, got {value!r}")
@@ -106,14 +105,14 @@ class Rider:
             return np.broadcast_to(np.asarray(self.max_power_w(v), dtype=float), v.shape).copy()
         return np.full(v.shape, float(self.max_power_w))
 
-    def w_prime_balance(self, time_s: ArrayLike, power_w: ArrayLike) -> FloatArray:
+    def w_prime_balance(self, time_s: ArrayLike, power_w: ArrayLike, start_j: float | None = None) -> FloatArray:
         r"""The balance of W' along a ride [J] (Skiba et al. 2015, differential form).
 
         .. math::
 
            \frac{dW'_{bal}}{dt} = \begin{cases} -(P - CP) & P \ge CP \\
                (W'_0 - W'_{bal}) (CP - P) / W'_0 & P < CP \end{cases},
-           \qquad W'_{bal}(t_0) = W'_0
+           \qquad W'_{bal}(t_0) = W'_0 \text{ (or as given)}
 
         integrated exactly for a power linear in time between the samples: the
         part above ``CP`` by the trapezoidal rule, the part below by the
@@ -125,11 +124,13 @@ class Rider:
             Times of the samples [s], increasing.
         power_w : array_like
             Power at those times [W].
+        start_j : float, optional
+            ``W'_bal`` at the first sample [J]; ``W'_0`` (fresh) by default.
 
         Returns
         -------
         ndarray
-            ``W'_bal`` at the samples [J]; it starts at ``W'_0``.
+            ``W'_bal`` at the samples [J].
 
         Raises
         ------
@@ -147,7 +148,7 @@ class Rider:
         w0 = self.w_prime_j
         t = np.asarray(time_s, dtype=float)
         above = (np.asarray(power_w, dtype=float) - self.critical_power_w).tolist()
-        balance = [w0]
+        balance = [w0 if start_j is None else start_j]
         parts: tuple[float, ...]
         for u0, u1, dt in zip(above[:-1], above[1:], np.diff(t).tolist(), strict=True):
             if u0 * u1 < 0.0:  # P crosses CP at the fraction u0 / (u0 - u1) of the step

@@ -45,6 +45,10 @@ CruiseSpeed = Callable[[float], float]
 
 _GUESS_RADIUS_M = 500.0
 """An excursion's entry at the last multiplier seeds the search for sections this close [m]."""
+_RECOVERY_M = 3000.0
+"""An excursion must rejoin the cruise within this distance after its sections, plus their length [m]."""
+_EVALUATION_BUDGET = 500_000
+"""Most evaluations of state and adjoint rates one solve may spend on excursions before it gives up [-]."""
 _SEARCH_STEP_M = 4.0
 """First step of the search for an excursion's entry point [m]; the steps double."""
 _RTOL = 1e-9
@@ -82,9 +86,10 @@ class MissedError(Exception):
         Whether the excursion went on to B (rather than stalling).
     """
 
-    def __init__(self, side: str, reason: str, reached_finish: bool = False) -> None:
+    def __init__(self, side: str, reason: str, reached_finish: bool = False, evaluations: int = 0) -> None:
         self.side = side
         self.reached_finish = reached_finish
+        self.evaluations = evaluations
         super().__init__(reason)
 
 
@@ -97,6 +102,7 @@ class Arc:
     power_setting: float
     solution: OdeSolution
     steps_m: FloatArray
+    evaluations: int = 0
 
 
 @dataclass(frozen=True)
@@ -114,6 +120,11 @@ class Excursion:
 
     arcs: tuple[Arc, ...]
     residual: float
+
+    @property
+    def evaluations(self) -> int:
+        """Evaluations of the rates the integration took [-]."""
+        return sum(arc.evaluations for arc in self.arcs)
 
     @property
     def entry_m(self) -> float:
@@ -210,6 +221,8 @@ def shoot(
     arcs: list[Arc] = []
     x = entry_m
     end = problem.course.end_m
+    if not to_finish:  # an excursion that has not rejoined the cruise by then will not
+        end = min(end, sections[-1].end_m + _RECOVERY_M + (sections[-1].end_m - sections[0].start_m))
     stops = [sections[0].end_m, sections[-1].start_m, sections[-1].end_m, end]
     for k, stop in enumerate(stops):
         if stop <= x and k < len(stops) - 1:
@@ -227,16 +240,23 @@ def shoot(
         if event == "exit":
             return Excursion(tuple(arcs), switching_function(problem, y))
         if k == 3 and final_switch and eta == sections[-1].power_setting:
-            raise MissedError("slow", "the control never switches into the arc into the finish", reached_finish=True)
+            raise MissedError(
+                "slow",
+                "the control never switches into the arc into the finish",
+                reached_finish=True,
+                evaluations=sum(arc.evaluations for arc in arcs),
+            )
         if event == "stall":
-            raise MissedError("fast" if eta == 1.0 else "slow", f"the rider stalls at {x:.0f} m")
+            used = sum(arc.evaluations for arc in arcs)
+            raise MissedError("fast" if eta == 1.0 else "slow", f"the rider stalls at {x:.0f} m", evaluations=used)
     if to_finish:
         return Excursion(tuple(arcs), float(y[0]) - problem.boundary.end_speed_mps)
     raise MissedError(
         "fast" if eta == 1.0 else "slow",
         f"{'full power' if eta == 1.0 else 'coasting'} after the steep section at "
         f"{sections[-1].start_m:.0f}-{sections[-1].end_m:.0f} m never meets the cruise speed again",
-        reached_finish=True,
+        reached_finish=end == problem.course.end_m,
+        evaluations=sum(arc.evaluations for arc in arcs),
     )
 
 
@@ -294,7 +314,7 @@ def _integrate(
     state = np.asarray(result.sol(stop), dtype=float)
     if event == "exit":  # land exactly on the cruise arc
         state[0] = cruise(stop)
-    arc = Arc(start_m, stop, eta, result.sol, np.asarray(result.sol.ts, dtype=float))
+    arc = Arc(start_m, stop, eta, result.sol, np.asarray(result.sol.ts, dtype=float), int(result.nfev))
     return arc, state, event
 
 
@@ -303,6 +323,7 @@ class CruiseEngine(Protocol):
 
     problem: Problem
     entry_guesses: dict[tuple[float, int], float]
+    shots: int
 
     def cruise_at(self, distance_m: float, multiplier: float) -> float:
         """``V(x)`` [m/s] for a multiplier [W]."""
@@ -441,6 +462,11 @@ class Excursions:
         """The excursion from ``entry_m`` on the cruise arc (to B when it runs into the end arc); memoised."""
         key = (group[0].start_m, group[-1].end_m, entry_m, self.to_finish)
         if key not in self._shots:
+            if self.engine.shots > _EVALUATION_BUDGET:
+                raise NotAdmissibleError(
+                    f"the steep sections need more than {_EVALUATION_BUDGET} rate evaluations of trial excursions: "
+                    'the exact construction gives up (method "collocation" or "auto" plans such courses)'
+                )
             try:
                 self._shots[key] = shoot(
                     self.engine.problem,
@@ -453,6 +479,8 @@ class Excursions:
                 )
             except MissedError as missed:
                 self._shots[key] = missed
+            spent = self._shots[key]
+            self.engine.shots += spent.evaluations
         shot = self._shots[key]
         if isinstance(shot, MissedError):
             raise shot
