@@ -11,6 +11,7 @@ from optivelo import (
     Course,
     InfeasibleError,
     InputError,
+    NotAdmissibleError,
     Objective,
     Plan,
     Problem,
@@ -72,3 +73,20 @@ def test_auto_does_not_retry_an_infeasible_target(monkeypatch: pytest.MonkeyPatc
 def test_unknown_method_names_the_choices() -> None:
     with pytest.raises(InputError, match='"exact", "collocation" or "auto"'):
         maronski1994_fig3_problem().solve("fastest")
+
+
+def test_the_exact_engine_itself_refuses_what_it_does_not_model() -> None:
+    from optivelo.exact import solve_exact
+    from optivelo.scenario import load_scenario
+
+    problem = load_scenario(
+        {
+            "course": {"builtin": "maronski1994-fig2", "length_m": 2000.0, "hill_height_m": 20.0},
+            "rider": {"mass_kg": 76.45, "max_power_w": 906.0, "critical_power_w": 250.0, "w_prime_j": 15_000.0},
+            "resistance": {"drag_coefficient_kg_per_m": 0.189, "rolling_force_n": 5.0},
+            "boundary": {"start_speed_mps": 5.0 / 3.6},
+            "objective": {"kind": "min-time"},
+        }
+    )
+    with pytest.raises(NotAdmissibleError, match="critical-power rider"):
+        solve_exact(problem)

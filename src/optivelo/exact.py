@@ -36,7 +36,7 @@ from .steep import Arc, Excursion, Excursions, MissedError, Section
 from .units import format_duration, format_energy, format_speed
 from .verify import verify_plan
 
-__all__ = ["solve_exact"]
+__all__ = ["beyond_exact", "solve_exact"]
 
 FloatArray = NDArray[np.float64]
 Side = Literal["fast", "slow"]
@@ -587,6 +587,18 @@ class _Miele:
         )
 
 
+def beyond_exact(problem: Problem) -> list[str]:
+    """What in a problem the exact engine does not model (empty when it applies)."""
+    return [
+        reason
+        for applies, reason in (
+            (problem.rider.has_w_prime, "does not model the critical-power rider (rider.critical_power_w, w_prime_j)"),
+            (problem.objective.free_end_speed, "needs the finishing speed boundary.end_speed_mps"),
+        )
+        if applies
+    ]
+
+
 def solve_exact(problem: Problem) -> Plan:
     """Solve Problem 1 or 2 by Miele's method and return the verified plan.
 
@@ -608,9 +620,12 @@ def solve_exact(problem: Problem) -> Plan:
         less than the least needed, or ``v_B`` cannot be reached; the message
         gives the limit.
     NotAdmissibleError
-        The cruise arc would need a power setting outside [0, 1] (a steep
-        section), or a speed limit is exceeded.
+        The construction does not cover the case (see :func:`beyond_exact`, and
+        steep stretches it cannot join to the start or finish arcs).
     """
+    beyond = beyond_exact(problem)
+    if beyond:
+        raise NotAdmissibleError(f'the exact engine {" and ".join(beyond)}: use method = "collocation" (or "auto")')
     started = time.perf_counter()
     engine = _Miele(problem)
     path = engine.solve()

@@ -316,25 +316,14 @@ class Problem:
         if method not in ("exact", "collocation", "auto"):
             raise InputError("method", f'must be "exact", "collocation" or "auto", got {method!r}')
         self.objective.check_rider(self.rider)
-        from .exact import solve_exact
+        from .exact import beyond_exact, solve_exact
 
         if method == "collocation":
             from .collocation import solve_collocation
 
             return solve_collocation(self)
-        beyond = [
-            reason
-            for applies, reason in (
-                (self.rider.has_w_prime, "does not model the critical-power rider (rider.critical_power_w, w_prime_j)"),
-                (self.objective.free_end_speed, "needs the finishing speed boundary.end_speed_mps"),
-            )
-            if applies
-        ]
+        beyond = beyond_exact(self)
         if method == "exact":
-            if beyond:
-                raise NotAdmissibleError(
-                    f"the exact engine {' and '.join(beyond)}: use method = \"collocation\" (or \"auto\")"
-                )
             return solve_exact(self)
         if beyond:
             reason = f"The collocation engine ran: the exact engine {' and '.join(beyond)}."
