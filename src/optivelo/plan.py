@@ -18,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .problem import Problem
+from .problem import CourseInputs, Problem
 from .simulate import PowerProgram
 from .units import format_duration, format_energy, format_speed
 
@@ -53,10 +53,22 @@ PROFILE_KEYS = (
 ``m (v^2 - v_A^2) / 2``): the split of eq. (12).
 """
 
-OPTIONAL_PROFILE_KEYS = ("w_prime_balance_j",)
+OPTIONAL_PROFILE_KEYS = (
+    "w_prime_balance_j",
+    "brake_force_n",
+    "brake_work_j",
+    "speed_limit_mps",
+    "rolling_force_speed_slope_n_s_per_m",
+)
 """Arrays a plan's profile has only for some problems, on the same grid [SI units in the names].
 
 ``w_prime_balance_j``: the critical-power rider's balance of W' (Skiba et al. 2015).
+``brake_force_n`` and ``brake_work_j``: for a rider with brakes, the brake force
+and the work the brakes have taken so far; the split of eq. (12) then reads
+``energy_j = drag_work_j + rolling_work_j + potential_energy_j + kinetic_energy_j + brake_work_j``.
+``speed_limit_mps``: the course's speed limit ``v_max(x)`` (eq. 29), where it has one.
+``rolling_force_speed_slope_n_s_per_m``: ``F_1`` where the rolling force grows
+with the speed (eq. 28); ``rolling_force_n`` is then ``F_0``.
 """
 
 
@@ -191,7 +203,9 @@ class Plan:
         return "\n".join(lines)
 
 
-def profile_from_table(problem: Problem, table: FloatArray) -> dict[str, FloatArray]:
+def profile_from_table(
+    problem: Problem, table: FloatArray, brake_force_n: FloatArray | None = None
+) -> dict[str, FloatArray]:
     """A plan's profile (:data:`PROFILE_KEYS`) from the engine's rows and the problem's inputs.
 
     Parameters
@@ -201,9 +215,27 @@ def profile_from_table(problem: Problem, table: FloatArray) -> dict[str, FloatAr
     table : ndarray
         Rows ``x [m], v [m/s], t [s], E [J], W_D [J], W_F [J], P [W], eta [-]`` on
         the plan's distance grid.
+    brake_force_n : ndarray, optional
+        The brake force at the nodes [N], for a rider with brakes (zeros by default);
+        the brakes' work is what eq. (12) leaves over.
     """
-    x, v, t, energy, drag_work, rolling_work, power, setting = table
+    x, energy = table[0], table[3]
     inputs = problem.inputs(x)
+    profile = _core_profile(problem, inputs, table)
+    if problem.rider.has_brakes:
+        profile["brake_force_n"] = np.zeros_like(x) if brake_force_n is None else np.asarray(brake_force_n, float)
+        split = ("drag_work_j", "rolling_work_j", "potential_energy_j", "kinetic_energy_j")
+        profile["brake_work_j"] = energy - sum(profile[key] for key in split)
+    if problem.course.speed_limit_mps is not None:
+        profile["speed_limit_mps"] = problem.course.speed_limit_mps(x)
+    if problem.resistance.has_speed_dependent_rolling:
+        profile["rolling_force_speed_slope_n_s_per_m"] = problem.resistance.rolling_force_speed_slope_n_s_per_m(x)
+    return profile
+
+
+def _core_profile(problem: Problem, inputs: CourseInputs, table: FloatArray) -> dict[str, FloatArray]:
+    """The arrays of :data:`PROFILE_KEYS` from the engine's rows (see :func:`profile_from_table`)."""
+    x, v, t, energy, drag_work, rolling_work, power, setting = table
     m = problem.rider.mass_kg
     return {
         "distance_m": x,

@@ -185,6 +185,8 @@ class CourseInputs:
     rolling_force_n: FloatArray
     wind_tail_mps: FloatArray
     wind_cross_mps: FloatArray
+    rolling_force_speed_slope_n_s_per_m: FloatArray | float = 0.0
+    """``F_1 = dF/dv`` [N s/m] (eq. 28); the rolling force is ``rolling_force_n + F_1 v``."""
 
 
 @dataclass(frozen=True)
@@ -229,7 +231,14 @@ class Problem:
     def is_uniform(self) -> bool:
         """Whether ``d``, ``F`` and the wind are the same everywhere (corollary 2 applies)."""
         tail, cross = self.wind_fields
-        fields = (self.resistance.drag_coefficient_kg_per_m, self.resistance.rolling_force_n, tail, cross)
+        resistance = self.resistance
+        fields = (
+            resistance.drag_coefficient_kg_per_m,
+            resistance.rolling_force_n,
+            resistance.rolling_force_speed_slope_n_s_per_m,
+            tail,
+            cross,
+        )
         return all(f.is_constant for f in fields)
 
     def inputs(self, distance_m: ArrayLike) -> CourseInputs:
@@ -244,15 +253,21 @@ class Problem:
             rolling_force_n=self.resistance.rolling_force_n(x),
             wind_tail_mps=tail(x),
             wind_cross_mps=cross(x),
+            rolling_force_speed_slope_n_s_per_m=(
+                self.resistance.rolling_force_speed_slope_n_s_per_m(x)
+                if self.resistance.has_speed_dependent_rolling
+                else 0.0
+            ),
         )
 
     def forces(self, inputs: CourseInputs, speed_mps: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Drag, rolling resistance and the along-track weight component [N] (eq. 13 term by term)."""
+        """Drag, rolling resistance ``F_0 + F_1 v`` and the along-track weight component [N] (eq. 13 term by term)."""
         drag = dynamics.drag_force_n(
             inputs.drag_coefficient_kg_per_m, speed_mps, inputs.wind_tail_mps, inputs.wind_cross_mps
         )
         weight = self.rider.mass_kg * self.gravity_mps2 * inputs.grade
-        return drag, inputs.rolling_force_n * np.ones_like(drag), weight
+        rolling = inputs.rolling_force_n + inputs.rolling_force_speed_slope_n_s_per_m * np.asarray(speed_mps)
+        return drag, rolling * np.ones_like(drag), weight
 
     def point_forces(self, distance_m: float, speed_mps: float) -> tuple[float, float, float]:
         """Drag, rolling resistance and along-track weight [N] at one point, for the integrators.
@@ -263,16 +278,24 @@ class Problem:
         relative = speed_mps - tail.at(distance_m)
         drag = self.resistance.drag_coefficient_kg_per_m.at(distance_m) * math.hypot(relative, cross.at(distance_m))
         weight = self.rider.mass_kg * self.gravity_mps2 * self.course.elevation_m.derivative_at(distance_m)
-        return drag * relative, self.resistance.rolling_force_n.at(distance_m), weight
+        rolling = self.resistance.rolling_force_n.at(distance_m)
+        if self.resistance.has_speed_dependent_rolling:
+            rolling += self.resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m) * speed_mps
+        return drag * relative, rolling, weight
 
     def point_resistance_speed_derivative(self, distance_m: float, speed_mps: float) -> float:
         r""":math:`\partial R / \partial v` [N s/m] at one point (the formula of ``drag_force_speed_derivative``)."""
         tail, cross = self.wind_fields
         relative = speed_mps - tail.at(distance_m)
         air = math.hypot(relative, cross.at(distance_m))
+        rolling = (
+            self.resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m)
+            if self.resistance.has_speed_dependent_rolling
+            else 0.0
+        )
         if air == 0.0:
-            return 0.0
-        return self.resistance.drag_coefficient_kg_per_m.at(distance_m) * (air + relative**2 / air)
+            return rolling
+        return self.resistance.drag_coefficient_kg_per_m.at(distance_m) * (air + relative**2 / air) + rolling
 
     def resistance_n(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
         """``R(x, v) = D + F + m g h'`` [N] (eq. 13)."""
@@ -280,10 +303,11 @@ class Problem:
         return drag + rolling + weight
 
     def resistance_speed_derivative(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
-        r""":math:`\partial R / \partial v` [N s/m]: drag only, as ``F`` depends on ``x`` alone."""
-        return dynamics.drag_force_speed_derivative(
+        r""":math:`\partial R / \partial v` [N s/m]: the drag's plus ``F_1`` (eq. 28); gravity has none."""
+        drag = dynamics.drag_force_speed_derivative(
             inputs.drag_coefficient_kg_per_m, speed_mps, inputs.wind_tail_mps, inputs.wind_cross_mps
         )
+        return drag + inputs.rolling_force_speed_slope_n_s_per_m
 
     def solve(self, method: str = "exact") -> Plan:
         """Solve the problem into a verified plan.

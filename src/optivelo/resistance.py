@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -17,18 +18,30 @@ STANDARD_AIR_DENSITY_KG_PER_M3 = 1.225
 
 @dataclass(frozen=True)
 class Resistance:
-    """Drag coefficient ``d(x)`` and rolling plus bearing resistance ``F(x)``.
+    """Drag coefficient ``d(x)`` and rolling plus bearing resistance ``F(x, v)``.
+
+    The paper's ``F(x)`` (assumption 5) may grow with the speed, as bearing and
+    tyre losses do (the paper's Discussion, eq. 28): ``F(x, v) = F_0(x) + F_1(x) v``.
 
     Parameters
     ----------
     drag_coefficient_kg_per_m : Field
         ``d = rho C_D S / 2`` along the course [kg/m] (eq. 5b).
     rolling_force_n : Field
-        ``F(x)`` [N] (paper, assumption 5).
+        ``F_0(x)`` [N], the speed-independent part (the paper's ``F``).
+    rolling_force_speed_slope_n_s_per_m : Field
+        ``F_1(x) = dF/dv`` [N s/m], at least 0; zero (the paper's model) by default.
     """
 
     drag_coefficient_kg_per_m: Field
     rolling_force_n: Field
+    rolling_force_speed_slope_n_s_per_m: Field = field(default_factory=lambda: Field.constant(0.0))
+
+    @cached_property
+    def has_speed_dependent_rolling(self) -> bool:
+        """Whether ``F`` depends on the speed (``F_1`` not identically zero)."""
+        slope = self.rolling_force_speed_slope_n_s_per_m
+        return not (slope.is_constant and slope.at(0.0) == 0.0)
 
     @classmethod
     def constant(cls, drag_coefficient_kg_per_m: float, rolling_force_n: float) -> Resistance:

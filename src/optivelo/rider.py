@@ -10,15 +10,67 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import PchipInterpolator
 
 from .errors import InputError
 
-__all__ = ["Rider"]
+__all__ = ["PowerTable", "Rider"]
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class PowerTable:
+    """Maximal power ``N(v)`` measured at a few speeds (e.g. on an ergometer, as in the paper).
+
+    Interpolated monotonically (PCHIP) between the speeds, so it never
+    overshoots the measurements, and held at the end values beyond them.
+
+    Parameters
+    ----------
+    speed_mps : ndarray
+        Speeds [m/s], at least two, strictly increasing, at least 0.
+    power_w : ndarray
+        ``N`` at those speeds [W], positive.
+
+    Examples
+    --------
+    >>> table = PowerTable.from_samples([5.0, 10.0, 15.0], [700.0, 900.0, 800.0])
+    >>> table(np.array([0.0, 10.0, 20.0])).tolist()
+    [700.0, 900.0, 800.0]
+    """
+
+    speed_mps: FloatArray
+    power_w: FloatArray
+
+    @classmethod
+    def from_samples(cls, speed_mps: ArrayLike, power_w: ArrayLike, key: str = "rider.max_power_w") -> PowerTable:
+        """Check and build a table; :class:`~optivelo.errors.InputError` names ``key`` for bad samples."""
+        try:
+            v = np.asarray(speed_mps, dtype=float)
+            p = np.asarray(power_w, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(key, f"needs numbers, got speeds {speed_mps!r} and powers {power_w!r}") from None
+        if v.ndim != 1 or v.shape != p.shape or v.size < 2:
+            raise InputError(key, f"needs as many powers as speeds, at least two; got {v.size} speeds, {p.size} powers")
+        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(p))) or v[0] < 0.0 or np.any(np.diff(v) <= 0.0):
+            raise InputError(key, f"needs finite speeds from 0 m/s up, strictly increasing; got {v.tolist()}")
+        if np.any(p <= 0.0):
+            raise InputError(key, f"needs positive powers in W, got {p.tolist()}")
+        return cls(v, p)
+
+    @cached_property
+    def _interpolant(self) -> PchipInterpolator:
+        return PchipInterpolator(self.speed_mps, self.power_w)
+
+    def __call__(self, speed_mps: FloatArray) -> FloatArray:
+        """``N(v)`` [W] at the speeds [m/s]."""
+        v = np.clip(np.asarray(speed_mps, dtype=float), self.speed_mps[0], self.speed_mps[-1])
+        return np.asarray(self._interpolant(v), dtype=float)
 
 
 @dataclass(frozen=True)
@@ -37,6 +89,10 @@ class Rider:
         with ``w_prime_j``.
     w_prime_j : float, optional
         The work ``W'_0`` the rider can do above ``CP`` when fresh [J].
+    brake_deceleration_mps2 : float, optional
+        The hardest braking the rider uses [m/s^2], the brake force being at
+        most ``m`` times it; ``None`` (the paper's model) for a ride without
+        brakes. About 3 m/s^2 is firm braking on a dry road.
 
     Examples
     --------
@@ -49,6 +105,7 @@ class Rider:
     max_power_w: float | Callable[[FloatArray], ArrayLike]
     critical_power_w: float | None = None
     w_prime_j: float | None = None
+    brake_deceleration_mps2: float | None = None
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.mass_kg) or self.mass_kg <= 0.0:
@@ -56,6 +113,22 @@ class Rider:
         if not callable(self.max_power_w) and not (np.isfinite(self.max_power_w) and self.max_power_w > 0.0):
             raise InputError("rider.max_power_w", f"must be a positive power in W, got {self.max_power_w!r}")
         self._check_critical_power()
+        braking = self.brake_deceleration_mps2
+        if braking is not None and (isinstance(braking, bool) or not np.isfinite(braking) or not 0.0 < braking <= 10.0):
+            raise InputError(
+                "rider.brake_deceleration_mps2",
+                f"must be a deceleration above 0 and at most 10 m/s^2 (firm braking is about 3), got {braking!r}",
+            )
+
+    @property
+    def has_brakes(self) -> bool:
+        """Whether the rider may brake (``brake_deceleration_mps2`` given)."""
+        return self.brake_deceleration_mps2 is not None
+
+    @property
+    def max_brake_force_n(self) -> float:
+        """The greatest brake force ``m a_brake`` [N]; 0 without brakes."""
+        return self.mass_kg * (self.brake_deceleration_mps2 or 0.0)
 
     def _check_critical_power(self) -> None:
         """Check that ``CP`` and ``W'`` come together, are positive, and that ``CP`` is below ``N``."""

@@ -36,7 +36,7 @@ from .fields import Field
 from .io.csv import read_course_csv
 from .problem import STANDARD_GRAVITY_MPS2, Boundary, Objective, ObjectiveKind, Problem, check_gravity
 from .resistance import STANDARD_AIR_DENSITY_KG_PER_M3, Resistance
-from .rider import Rider
+from .rider import PowerTable, Rider
 from .wind import Wind
 
 if TYPE_CHECKING:
@@ -64,9 +64,11 @@ SCHEMA: dict[str, dict[str, str]] = {
     "rider": {
         "mass_kg": "the mass of rider plus bicycle in kg",
         "weight_n": "the weight of rider plus bicycle in N",
-        "max_power_w": "the rider's maximal power in W",
+        "max_power_w": "the rider's maximal power N(v) in W: a number, or a table "
+        "{speed_mps = [...], power_w = [...]} (or [[speed_mps, power_w], ...]) of at least two speeds",
         "critical_power_w": "the rider's critical power CP in W, with w_prime_j",
         "w_prime_j": "the work W' the rider can do above the critical power in J, with critical_power_w",
+        "brake_deceleration_mps2": "the hardest braking in m/s^2 (about 3); left out, the rider does not brake",
     },
     "resistance": {
         "drag_coefficient_kg_per_m": "the drag coefficient d = rho C_D S / 2 in kg/m (the paper uses 0.189)",
@@ -74,6 +76,8 @@ SCHEMA: dict[str, dict[str, str]] = {
         "air_density_kg_per_m3": "the air density in kg/m^3, used with cda_m2",
         "rolling_force_n": "the rolling and bearing resistance in N (the paper uses 5)",
         "crr": "the rolling resistance coefficient (times the weight)",
+        "rolling_force_speed_slope_n_s_per_m": "the growth of the rolling and bearing resistance with the speed "
+        "dF/dv in N s/m, at least 0 (eq. 28)",
         "gravity_mps2": "the gravitational acceleration in m/s^2",
     },
     "wind": {
@@ -135,7 +139,11 @@ def load_scenario(source: ScenarioSource) -> Problem:
     problem = Problem(
         course=course,
         rider=rider,
-        resistance=Resistance(_drag(resistance, course), _rolling(resistance, course, rider.mass_kg, gravity_mps2)),
+        resistance=Resistance(
+            _drag(resistance, course),
+            _rolling(resistance, course, rider.mass_kg, gravity_mps2),
+            _rolling_slope(resistance),
+        ),
         boundary=boundary,
         objective=objective,
         wind=_wind(sections["wind"]),
@@ -304,14 +312,40 @@ def _rider(section: _Section, gravity_mps2: float) -> Rider:
     """Build the rider from exactly one of mass and weight, with the critical power and W' if given."""
     mass_kg = section.number("mass_kg")
     weight_n = section.number("weight_n")
-    max_power_w = section.required_number("max_power_w")
+    max_power_w = _max_power(section)
     if mass_kg is not None and weight_n is not None:
         raise InputError("rider.weight_n", f"{weight_n!r} given together with rider.mass_kg = {mass_kg!r}; give one")
     if weight_n is not None:
-        mass_kg = Rider.from_weight(weight_n, max_power_w, gravity_mps2).mass_kg
+        mass_kg = weight_n / gravity_mps2
     if mass_kg is None:
         raise InputError("rider.mass_kg", f"is required: {section.meaning('mass_kg')}; or give rider.weight_n in N")
-    return Rider(mass_kg, max_power_w, section.number("critical_power_w"), section.number("w_prime_j"))
+    if weight_n is not None and weight_n <= 0.0:
+        raise InputError("rider.weight_n", f"must be a positive weight in N, got {weight_n!r}")
+    return Rider(
+        mass_kg,
+        max_power_w,
+        section.number("critical_power_w"),
+        section.number("w_prime_j"),
+        section.number("brake_deceleration_mps2"),
+    )
+
+
+def _max_power(section: _Section) -> float | PowerTable:
+    """``N(v)``: a number, or a table of speeds and powers (:class:`~optivelo.rider.PowerTable`)."""
+    value = section.values.get("max_power_w")
+    if isinstance(value, Mapping | list):
+        key = section.key("max_power_w")
+        if isinstance(value, Mapping):
+            unknown = sorted(set(value) - {"speed_mps", "power_w"})
+            if unknown or not {"speed_mps", "power_w"} <= set(value):
+                raise InputError(key, f"as a table needs exactly the keys speed_mps and power_w, got {sorted(value)}")
+            speeds, powers = value["speed_mps"], value["power_w"]
+        else:
+            if not all(isinstance(row, list) and len(row) == 2 for row in value):
+                raise InputError(key, f"as rows must be [speed_mps, power_w] pairs, got {value!r}")
+            speeds, powers = [row[0] for row in value], [row[1] for row in value]
+        return PowerTable.from_samples(speeds, powers, key)
+    return section.required_number("max_power_w", above=0.0)
 
 
 def _source(section: _Section, keys: tuple[str, str], course: Course) -> str:
@@ -362,6 +396,11 @@ def _rolling(section: _Section, course: Course, mass_kg: float, gravity_mps2: fl
     if source == "crr":
         return Field.constant(Resistance.rolling_force_from_crr(section.required_number("crr"), mass_kg, gravity_mps2))
     return Field.constant(section.required_number("rolling_force_n", at_least=0.0))
+
+
+def _rolling_slope(section: _Section) -> Field:
+    """``F_1 = dF/dv`` [N s/m] (eq. 28); zero unless given."""
+    return Field.constant(section.number("rolling_force_speed_slope_n_s_per_m", at_least=0.0) or 0.0)
 
 
 def _wind(section: _Section) -> Wind:

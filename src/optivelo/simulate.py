@@ -25,18 +25,24 @@ __all__ = ["PowerProgram", "ProgramSegment", "Trajectory", "integrate_state", "s
 FloatArray = NDArray[np.float64]
 PowerLaw = Callable[[float, float], float]
 """``(x [m], v [m/s]) -> propulsive power [W]``."""
+BrakeLaw = Callable[[float, float], float]
+"""``(x [m], v [m/s]) -> brake force [N]``, at least 0."""
 
 RELATIVE_TOLERANCE = 1e-11
 ABSOLUTE_TOLERANCE = np.array([1e-11, 1e-9, 1e-6, 1e-6, 1e-6])
 """Integration tolerances for ``(v [m/s], t [s], E [J], W_D [J], W_F [J])``."""
 
 
-def state_rate(problem: Problem, x: float, state: FloatArray, power_w: float) -> list[float]:
-    """Derivative of ``(v, t, E, W_D, W_F)`` with respect to distance at one point (eqs. 8, 10, 11)."""
+def state_rate(problem: Problem, x: float, state: FloatArray, power_w: float, brake_n: float = 0.0) -> list[float]:
+    """Derivative of ``(v, t, E, W_D, W_F)`` with respect to distance at one point (eqs. 8, 10, 11).
+
+    ``brake_n`` is a brake force [N] (at least 0) on top of the resistance; the
+    brakes' work is not the rider's, so it leaves ``E`` alone.
+    """
     v = float(state[0])
     drag, rolling, weight = problem.point_forces(x, v)
     return [
-        (power_w / v - drag - rolling - weight) / (problem.rider.mass_kg * v),
+        (power_w / v - drag - rolling - weight - brake_n) / (problem.rider.mass_kg * v),
         1.0 / v,
         power_w / v,
         drag,
@@ -56,6 +62,7 @@ def integrate_state(
     t_eval: FloatArray | None = None,
     rtol: float = RELATIVE_TOLERANCE,
     max_step_m: float = np.inf,
+    brake: BrakeLaw | None = None,
 ) -> tuple[OdeSolution, float, str, FloatArray, FloatArray]:
     """Integrate the state from ``start_m`` to ``end_m`` [m] (either direction) under a power law.
 
@@ -78,6 +85,8 @@ def integrate_state(
     max_step_m : float
         Longest step [m]; bounded where the state is reported between steps, so
         that the dense output is as accurate as the steps.
+    brake : callable, optional
+        ``(x, v) -> B`` [N], a brake force; none by default.
 
     Returns
     -------
@@ -96,6 +105,10 @@ def integrate_state(
     def rate(x: float, state: FloatArray) -> list[float]:
         return state_rate(problem, x, state, power(x, state[0]))
 
+    def braked_rate(x: float, state: FloatArray) -> list[float]:
+        assert brake is not None
+        return state_rate(problem, x, state, power(x, state[0]), brake(x, state[0]))
+
     def below_floor(x: float, state: FloatArray) -> float:
         return float(state[0] - floor_mps)
 
@@ -105,7 +118,7 @@ def integrate_state(
     below_floor.terminal = True  # type: ignore[attr-defined]
     above_cap.terminal = True  # type: ignore[attr-defined]
     result = solve_ivp(
-        rate,
+        rate if brake is None else braked_rate,
         (start_m, end_m),
         np.asarray(initial_state, dtype=float),
         method="DOP853",
@@ -144,6 +157,12 @@ class ProgramSegment:
         The engine's own control law ``x [m] -> eta`` on the segment, when it has
         one (the exact engine's cruise arc); the samples are then its values at the
         nodes, and the simulation follows the law itself.
+    brake_force_n : ndarray, optional
+        The brake force at the nodes [N], at least 0, interpolated like the
+        setting; no braking when left out.
+    brake_function : callable, optional
+        The engine's own brake law ``x [m] -> B [N]`` (e.g. holding a speed limit
+        on a descent), followed instead of the samples.
     """
 
     start_m: float
@@ -151,6 +170,8 @@ class ProgramSegment:
     distance_m: FloatArray
     power_setting: FloatArray
     setting_function: Callable[[float], float] | None = field(default=None, compare=False, repr=False)
+    brake_force_n: FloatArray | None = None
+    brake_function: Callable[[float], float] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         x = np.asarray(self.distance_m, dtype=float)
@@ -159,16 +180,33 @@ class ProgramSegment:
             raise InputError("power_setting", "needs at least two samples on strictly increasing distances")
         if not np.all(np.isfinite(eta)) or eta.min() < 0.0 or eta.max() > 1.0:
             raise InputError("power_setting", f"must lie in [0, 1], got values from {eta.min():g} to {eta.max():g}")
+        if self.brake_force_n is not None:
+            brake = np.asarray(self.brake_force_n, dtype=float)
+            if brake.shape != x.shape or not np.all(np.isfinite(brake)) or brake.min() < 0.0:
+                raise InputError("brake_force_n", "must be finite forces of at least 0 N, one at each node")
 
     def setting(self) -> Callable[[float], float]:
         """``eta(x)`` on the segment."""
         if self.setting_function is not None:
             return self.setting_function
-        eta = np.asarray(self.power_setting, dtype=float)
-        if np.all(eta == eta[0]):
-            value = float(eta[0])
-            return lambda x: value
-        return Field.from_samples(self.distance_m, eta).at
+        return _interpolated(self.distance_m, self.power_setting)
+
+    def brake(self) -> Callable[[float], float] | None:
+        """``B(x)`` [N] on the segment, or ``None`` where it does not brake."""
+        if self.brake_function is not None:
+            return self.brake_function
+        if self.brake_force_n is None or not np.any(np.asarray(self.brake_force_n) > 0.0):
+            return None
+        return _interpolated(self.distance_m, self.brake_force_n)
+
+
+def _interpolated(distance_m: FloatArray, samples: FloatArray) -> Callable[[float], float]:
+    """Samples on nodes as a function of distance: constant, or monotone cubic (PCHIP) between nodes."""
+    values = np.asarray(samples, dtype=float)
+    if np.all(values == values[0]):
+        value = float(values[0])
+        return lambda x: value
+    return Field.from_samples(distance_m, values).at
 
 
 @dataclass(frozen=True)
@@ -243,9 +281,6 @@ def simulate(
         ``v_A`` [m/s]; the problem's by default.
     rtol : float
         Relative tolerance of the integrator [-].
-    max_step_m : float
-        Longest step [m]; bounded where the state is reported between steps, so
-        that the dense output is as accurate as the steps.
 
     Returns
     -------
@@ -258,9 +293,14 @@ def simulate(
     nodes: list[FloatArray] = []
     for k, segment in enumerate(program.segments):
         eta = segment.setting()
+        brake_law = segment.brake()
 
         def power(x: float, v: float, eta: Callable[[float], float] = eta) -> float:
             return eta(x) * problem.rider.max_power_at(v)
+
+        def brake(x: float, v: float, law: Callable[[float], float] | None = brake_law) -> float:
+            assert law is not None
+            return law(x)
 
         x_eval = segment.distance_m if k == 0 else segment.distance_m[1:]
         _, stop, reason, _, states = integrate_state(
@@ -273,6 +313,7 @@ def simulate(
             t_eval=x_eval,
             rtol=rtol,
             max_step_m=REPORT_STEP_M,
+            brake=None if brake_law is None else brake,
         )
         pieces.append(states)
         nodes.append(x_eval[: states.shape[1]])
