@@ -17,7 +17,14 @@ length / resolution)``), so both resolve the course equally; its mesh also grade
 to 2 cm at A, B and the switching points, hence a few hundred intervals more. A
 collocation mesh of more than ``--collocation-limit`` intervals is not tried.
 
-The second table times the exact engine on the Fig. 3 problem for 1k to 64k grid points.
+The second table solves non-uniform problems, where ``d`` or the wind vary along the
+course and the exact engine follows its cruise law ``V(x)`` (``optivelo.cruise_law``):
+
+* the paper's Fig. 5 circular track (``maronski1994_fig5_problem``) with a 4 m/s wind vector;
+* the bundled FIT ride (57 km) flattened at its mean altitude, with the air density of its
+  real altitudes in ``d(x)`` (as ``tests/test_io_real_courses.py`` rides it), 30 km/h.
+
+The third table times the exact engine on the Fig. 3 problem for 1k to 64k grid points.
 
 Each time is the median of ``--repeats`` solves (collocation: of one solve above
 50 000 intervals); ratios are collocation over exact, and each row's time over the
@@ -37,11 +44,14 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
+import optivelo as ov
 from optivelo import Course, Field, Plan, Problem
+from optivelo.atmosphere import drag_coefficient_field
 from optivelo.collocation import CollocationOptions, solve_collocation
 from optivelo.course import maronski1994_fig2, uniform_grid
 from optivelo.exact import solve_exact
-from optivelo.examples import maronski1994_fig3_problem
+from optivelo.examples import maronski1994_fig3_problem, maronski1994_fig5_problem
+from optivelo.io import bundled_course_path, course_from_track, read_track
 
 FloatArray = NDArray[np.float64]
 
@@ -75,6 +85,23 @@ def fig3(resolution_m: float) -> Problem:
 def hilly(resolution_m: float) -> Problem:
     base = maronski1994_fig3_problem()
     return replace(base, course=hilly_course(resolution_m), objective=replace(base.objective, time_s=HILLY_TIME_S))
+
+
+def fig5_wind() -> Problem:
+    return maronski1994_fig5_problem(4.0)
+
+
+def fit_altitude_density(speed_mps: float = 30.0 / 3.6) -> Problem:
+    """The bundled FIT ride flattened at its mean altitude, ``d(x)`` from the air density at its real altitudes."""
+    course = course_from_track(read_track(bundled_course_path("4078723797.fit"))).course
+    flat = replace(course, elevation_m=Field.constant(float(np.mean(course.elevation_m(course.distance_m)))))
+    return Problem(
+        flat,
+        ov.Rider(80.0, 900.0),
+        ov.Resistance(drag_coefficient_field(0.3, course), Field.constant(0.004 * 80.0 * 9.81)),
+        ov.Boundary(5.0 / 3.6, speed_mps),
+        ov.Objective.min_energy(course.length_m / speed_mps),
+    )
 
 
 def median_seconds(solve: Callable[[], Plan], repeats: int) -> tuple[float, Plan]:
@@ -121,6 +148,27 @@ def engines_table(resolutions: tuple[float, ...], repeats: int, limit: int) -> N
             print("| " + " | ".join(cells) + " |", flush=True)
 
 
+def nonuniform_table(repeats: int, limit: int) -> None:
+    print("| problem | exact points | exact median [s] | collocation intervals | collocation median [s] | "
+          "collocation / exact | energy difference |")
+    print("|---|---|---|---|---|---|---|")
+    for name, build in (("Fig. 5 circle, wind 4 m/s", fig5_wind), ("FIT ride 57 km, altitude air density",
+                                                                   fit_altitude_density)):
+        problem = build()
+        exact_s, exact = median_seconds(lambda problem=problem: solve_exact(problem), repeats)
+        cells = [name, f"{exact.solver['grid_points']:,}", f"{exact_s:.3f}"]
+        intervals = problem.course.distance_m.size - 1
+        if intervals > limit:
+            cells += [f"{intervals:,} (not tried: above --collocation-limit)", "-", "-", "-"]
+        else:
+            options = CollocationOptions(intervals=intervals)
+            colloc_s, colloc = median_seconds(lambda p=problem, o=options: solve_collocation(p, o), 1)
+            difference = (colloc.energy_j - exact.energy_j) / exact.energy_j
+            cells += [f"{colloc.solver['intervals']:,}", f"{colloc_s:.2f}", f"{colloc_s / exact_s:.0f}x",
+                      f"{difference:+.1e}"]
+        print("| " + " | ".join(cells) + " |", flush=True)
+
+
 def growth_table(repeats: int) -> None:
     print("| grid points | exact median [s] | per point [us] | time / time at 1k points |")
     print("|---|---|---|---|")
@@ -143,6 +191,8 @@ def main() -> None:
     repeats = 1 if arguments.quick else arguments.repeats
     print(f"Machine: {machine()}\n")
     engines_table((10.0,) if arguments.quick else (10.0, 1.0), repeats, arguments.collocation_limit)
+    print()
+    nonuniform_table(repeats, arguments.collocation_limit)
     if not arguments.quick:
         print()
         growth_table(repeats)

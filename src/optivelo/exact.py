@@ -22,11 +22,13 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import cumulative_simpson, simpson
+from scipy.integrate import simpson
 from scipy.optimize import brentq
 
 from .arcs import SPEED_CAP_MPS, BoundaryArc
-from .cruise import cruise_speed, cruise_speed_slope
+from .brakes import BrakedFinish, braked_finish
+from .cruise import cruise_speed
+from .cruise_law import CruiseLaw
 from .domain import admissible_domain
 from .errors import InfeasibleError, NotAdmissibleError
 from .plan import Phase, PhaseKind, Plan, profile_from_table
@@ -47,6 +49,11 @@ _MULTIPLIER_RESOLUTION = 1e-7
 """Bisection on the logarithm of the multiplier stops at this width when no root is bracketed [-]."""
 _NODE_GAP_M = 1e-6
 """Grid nodes closer than this to a switching point are dropped [m]."""
+_GAUSS_POINTS = 0.5 + 0.5 * np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])
+_GAUSS_WEIGHTS = np.array([5.0, 8.0, 5.0]) / 18.0
+"""Three-point Gauss-Legendre quadrature on [0, 1]: points and weights [-]."""
+_LIMIT_SLACK_MPS = 1e-9
+"""A ride this much above the speed limit still keeps it [m/s]."""
 
 
 class _OutOfRangeError(Exception):
@@ -72,6 +79,7 @@ class _Piece:
     state: FloatArray
     power_setting: FloatArray
     setting_function: Callable[[float], float] | None = None
+    brake_force_n: float = 0.0
 
     @property
     def start_m(self) -> float:
@@ -111,8 +119,10 @@ class _Miele:
         self.inputs = problem.inputs(self.grid)
         self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
-        self._cruise_points: dict[tuple[float, float], float] = {}
+        self._uniform_cruise: dict[float, float] = {}
+        self._law: CruiseLaw | None = None
         self.entry_guesses: dict[tuple[float, int], float] = {}
+        self.finish_guess: float | None = None
         self.shots = 0
         self.evaluations = 0
 
@@ -137,25 +147,33 @@ class _Miele:
         return cached[1]
 
     # -- the cruise arc -----------------------------------------------------------------
+    def cruise_law(self, multiplier: float) -> CruiseLaw:
+        """``V(x)`` for a multiplier on a non-uniform course, built on the grid (the last one is kept)."""
+        if self._law is None or self._law.multiplier_w != multiplier:
+            grid_speed = cruise_speed(self.problem, self.inputs, multiplier)
+            self._law = CruiseLaw(self.problem, multiplier, self.grid, grid_speed)
+        return self._law
+
     def cruise_on_grid(self, multiplier: float) -> FloatArray:
         """The cruise speed at the grid nodes [m/s] (one root if d and the wind are uniform)."""
         if self.problem.is_uniform:
             return np.full(self.grid.shape, self.cruise_at(float(self.grid[0]), multiplier))
-        return cruise_speed(self.problem, self.inputs, multiplier)
+        return self.cruise_law(multiplier).grid_speed_mps
 
     def cruise_at(self, distance_m: float, multiplier: float) -> float:
         """The cruise speed at one distance [m/s]."""
-        key = (self.grid[0] if self.problem.is_uniform else distance_m, multiplier)
-        if key not in self._cruise_points:
-            inputs = self.problem.inputs(np.array([key[0]]))
-            self._cruise_points[key] = float(cruise_speed(self.problem, inputs, multiplier)[0])
-        return self._cruise_points[key]
+        if not self.problem.is_uniform:
+            return self.cruise_law(multiplier).speed_at(distance_m)
+        if multiplier not in self._uniform_cruise:
+            inputs = self.problem.inputs(self.grid[:1])
+            self._uniform_cruise[multiplier] = float(cruise_speed(self.problem, inputs, multiplier)[0])
+        return self._uniform_cruise[multiplier]
 
     def setting_on_cruise(self, x: FloatArray, v: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray]:
         """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta)."""
         problem = self.problem
         inputs = problem.inputs(x)
-        slope = cruise_speed_slope(problem, x, v, multiplier)
+        slope = np.zeros_like(x) if problem.is_uniform else self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
         return power, power / problem.rider.max_power(v)
 
@@ -219,7 +237,7 @@ class _Miele:
             floor_text = format_speed(floor)
             raise _OutOfRangeError("slow", f"the cruise speed falls below the floor {floor_text}", float(self.grid[i]))
         start_arc, entry = self.switch(True, cruise, multiplier)
-        end_arc, exit_, open_end = self.end_switch(cruise, multiplier)
+        end_arc, exit_, open_end, finish = self.end_switch(cruise, multiplier, entry)
         if entry >= exit_:
             side: Side = "fast" if start_arc is not None and start_arc.power_setting == 1.0 else "slow"
             raise _OutOfRangeError(side, "the arcs out of the start and into the finish meet before any cruise")
@@ -228,23 +246,39 @@ class _Miele:
             excursions = Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
         except MissedError as missed:
             raise _OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
-        return _Path(multiplier, tuple(self.pieces(multiplier, start_arc, entry, end_arc, exit_, excursions)))
+        pieces = self.pieces(multiplier, start_arc, entry, end_arc, exit_, excursions, finish)
+        return _Path(multiplier, tuple(pieces))
 
-    def end_switch(self, cruise: FloatArray, multiplier: float) -> tuple[BoundaryArc | None, float, bool]:
-        """The arc into B and where it meets the cruise; ``open_end`` when it cannot.
+    def end_switch(
+        self, cruise: FloatArray, multiplier: float, entry: float
+    ) -> tuple[BoundaryArc | None, float, bool, BrakedFinish | None]:
+        """The arc into B and where it meets the cruise; ``open_end`` when it cannot; or a braked finish.
 
         Full power backwards from B that falls to the floor before it meets the cruise
         crosses a steep climb: the ride then reaches B from an excursion at full power
-        around that climb, whose entry point is fixed by ``v(B) = v_B``.
+        around that climb, whose entry point is fixed by ``v(B) = v_B``. Coasting
+        backwards from B that falls to the floor descends into B: a rider with brakes
+        then coasts and brakes into B (:func:`~optivelo.brakes.braked_finish`).
         """
+        problem = self.problem
         try:
             end_arc, exit_ = self.switch(False, cruise, multiplier)
         except _OutOfRangeError:
+            slower = problem.boundary.end_speed_mps < cruise[-1]
+            if slower and problem.rider.has_brakes and self.arc(False, 0.0).stop_reason == "floor":
+                try:
+                    finish = braked_finish(
+                        problem, multiplier, lambda x: self.cruise_at(x, multiplier), entry, self.finish_guess
+                    )
+                except MissedError as missed:
+                    raise _OutOfRangeError("fast", str(missed)) from None
+                self.finish_guess = finish.exit_m
+                return None, finish.exit_m, False, finish
             arc = self.arc(False, 1.0)
-            if self.problem.boundary.end_speed_mps <= cruise[-1] or arc.stop_reason != "floor":
+            if slower or arc.stop_reason != "floor":
                 raise
-            return arc, self.problem.course.end_m, True
-        return end_arc, exit_, False
+            return arc, problem.course.end_m, True, None
+        return end_arc, exit_, False, None
 
     def sections(self, cruise: FloatArray, multiplier: float, entry: float, exit_: float) -> list[Section]:
         """Runs of grid nodes on the cruise span where holding the cruise needs ``eta`` outside [0, 1]."""
@@ -272,6 +306,7 @@ class _Miele:
         end_arc: BoundaryArc | None,
         exit_: float,
         excursions: Excursions,
+        finish: BrakedFinish | None = None,
     ) -> list[_Piece]:
         """The pieces of the path from A to B in order."""
         course = self.problem.course
@@ -289,6 +324,21 @@ class _Miele:
             pieces.append(self.cruise_piece(multiplier, position, exit_))
             if end_arc is not None:
                 pieces.append(self.arc_piece(end_arc, exit_, course.end_m))
+            if finish is not None:
+                pieces.extend(self.finish_pieces(finish))
+        return pieces
+
+    def finish_pieces(self, finish: BrakedFinish) -> list[_Piece]:
+        """The coasting and braking arcs into B as pieces."""
+        pieces = []
+        for arc in finish.arcs:
+            if arc.end_m - arc.start_m <= _NODE_GAP_M:
+                continue
+            x = self.nodes(arc.start_m, arc.end_m, arc.steps_m)
+            state = finish.state(x)
+            state[1:] -= state[1:, :1]
+            kind: PhaseKind = "brake" if arc.brake_force_n > 0.0 else "coast"
+            pieces.append(_Piece(kind, x, state, np.zeros(x.shape), brake_force_n=arc.brake_force_n))
         return pieces
 
     def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
@@ -326,26 +376,37 @@ class _Miele:
         return pieces
 
     def cruise_piece(self, multiplier: float, a: float, b: float) -> _Piece:
-        """The cruise arc between ``a`` and ``b`` [m] as a piece (eqs. 12-14 on the singular arc)."""
+        """The cruise arc between ``a`` and ``b`` [m] as a piece (eqs. 12-14 on the singular arc).
+
+        Time and the work against drag and rolling resistance are integrated by
+        three-point Gauss-Legendre quadrature between consecutive nodes, where ``V``
+        and the inputs are smooth (the grid's nodes and the law's knots are nodes).
+        """
         problem = self.problem
-        x = self.nodes(a, b, np.empty(0))
+        knots = np.empty(0) if problem.is_uniform else self.cruise_law(multiplier).knots_between(a, b)
+        x = self.nodes(a, b, knots)  # the law's knots resolve V where it changes faster than the grid
         v = self._cruise_nodes(x, multiplier)
         _, setting = self.setting_on_cruise(x, v, multiplier)
         self._check_setting(x, setting)
-        inputs = problem.inputs(x)
-        drag, rolling, _ = problem.forces(inputs, v)
+        elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
         m = problem.rider.mass_kg
-        drag_work = cumulative_simpson(drag, x=x, initial=0.0)
-        rolling_work = cumulative_simpson(rolling, x=x, initial=0.0)
-        energy = (
-            drag_work
-            + rolling_work
-            + m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
-            + 0.5 * m * (v**2 - v[0] ** 2)
-        )
-        elapsed = cumulative_simpson(1.0 / v, x=x, initial=0.0)
+        elevation = problem.course.elevation_m(x)
+        climb = m * problem.gravity_mps2 * (elevation - elevation[0])
+        energy = drag_work + rolling_work + climb + 0.5 * m * (v**2 - v[0] ** 2)
         state = np.vstack([v, elapsed, energy, drag_work, rolling_work])
         return _Piece("cruise", x, state, np.clip(setting, 0.0, 1.0), self.cruise_setting_function(multiplier))
+
+    def _cruise_integrals(self, x: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Time [s], work against drag [J] and against rolling resistance [J] along the cruise from ``x[0]``."""
+        h = np.diff(x)
+        points = (x[:-1, None] + h[:, None] * _GAUSS_POINTS[None, :]).ravel()
+        v = self._cruise_nodes(points, multiplier)
+        drag, rolling, _ = self.problem.forces(self.problem.inputs(points), v)
+        totals = []
+        for integrand in (1.0 / v, drag, rolling):
+            per_interval = h * (integrand.reshape(h.size, _GAUSS_POINTS.size) @ _GAUSS_WEIGHTS)
+            totals.append(np.concatenate(([0.0], np.cumsum(per_interval))))
+        return totals[0], totals[1], totals[2]
 
     def cruise_setting_function(self, multiplier: float) -> Callable[[float], float]:
         """The control law that holds the cruise arc, ``x -> eta`` (eq. 8 solved for ``eta``)."""
@@ -358,11 +419,13 @@ class _Miele:
                 return min(max(speed * sum(problem.point_forces(x, speed)) / most, 0.0), 1.0)
 
             return uniform
+        law = self.cruise_law(multiplier)
+        mass = problem.rider.mass_kg
 
-        def varying(x: float) -> float:
-            at = np.array([x])
-            speed = cruise_speed(problem, problem.inputs(at), multiplier)
-            return float(np.clip(self.setting_on_cruise(at, speed, multiplier)[1][0], 0.0, 1.0))
+        def varying(x: float) -> float:  # eta = V (R(x, V) + m V V') / N(V) on the law's own V and V'
+            speed, slope = law.speed_and_slope_at(x)
+            power = speed * (sum(problem.point_forces(x, speed)) + mass * speed * slope)
+            return min(max(power / problem.rider.max_power_at(speed), 0.0), 1.0)
 
         return varying
 
@@ -370,7 +433,7 @@ class _Miele:
         """The cruise speed at any nodes [m/s]."""
         if self.problem.is_uniform:
             return np.full(x.shape, self.cruise_at(float(x[0]), multiplier))
-        return cruise_speed(self.problem, self.problem.inputs(x), multiplier)
+        return self.cruise_law(multiplier).speed(x)
 
     def _check_setting(self, x: FloatArray, setting: FloatArray) -> None:
         grade = self.problem.course.grade(x)
@@ -629,11 +692,42 @@ def solve_exact(problem: Problem) -> Plan:
     started = time.perf_counter()
     engine = _Miele(problem)
     path = engine.solve()
+    _check_speed_limit(problem, path)
     plan = _plan(problem, engine, path, time.perf_counter() - started)
     report = verify_plan(plan)
     object.__setattr__(plan, "verification", report)
     plan.solver["seconds"] = time.perf_counter() - started
     return plan
+
+
+def _segment(piece: _Piece) -> ProgramSegment:
+    """The program of one piece: its power setting (the cruise's own control law), and its brake force."""
+    brake = np.full(piece.distance_m.shape, piece.brake_force_n) if piece.brake_force_n > 0.0 else None
+    return ProgramSegment(
+        piece.start_m, piece.end_m, piece.distance_m, piece.power_setting, piece.setting_function, brake
+    )
+
+
+def _check_speed_limit(problem: Problem, path: _Path) -> None:
+    """Raise :class:`NotAdmissibleError` where the ride found exceeds the course's speed limit (eq. 29).
+
+    The construction has no limit phases: it plans a course with a speed limit
+    only where the limit does not bind.
+    """
+    limit = problem.course.speed_limit_mps
+    if limit is None:
+        return
+    for piece in path.pieces:
+        excess = piece.state[0] - limit(piece.distance_m)
+        if excess.max() > _LIMIT_SLACK_MPS:
+            i = int(np.argmax(excess))
+            x = float(piece.distance_m[i])
+            raise NotAdmissibleError(
+                f"the optimal ride without the speed limit reaches {format_speed(float(piece.state[0, i]))} at "
+                f"{x:.0f} m, above the limit course.speed_limit_mps = {format_speed(float(limit.at(x)))}; the exact "
+                'construction has no limit phases (method "collocation" or "auto" plans such courses)',
+                x,
+            )
 
 
 def _arc_kind(power_setting: float) -> PhaseKind:
@@ -648,14 +742,13 @@ def _plan(problem: Problem, engine: _Miele, path: _Path, seconds: float) -> Plan
         state = piece.state + np.append(0.0, offset[1:])[:, None]
         first = 0 if k == 0 else 1
         power = piece.power_setting * problem.rider.max_power(state[0])
-        columns.append(np.vstack([piece.distance_m, state, power, piece.power_setting])[:, first:])
+        brake = np.full(piece.distance_m.shape, piece.brake_force_n)
+        columns.append(np.vstack([piece.distance_m, state, power, piece.power_setting, brake])[:, first:])
         offset = state[:, -1]
     table = np.concatenate(columns, axis=1)
     phases = tuple(Phase(p.kind, p.start_m, p.end_m) for p in path.pieces)
-    segments = tuple(
-        ProgramSegment(p.start_m, p.end_m, p.distance_m, p.power_setting, p.setting_function) for p in path.pieces
-    )
-    profile = profile_from_table(problem, table)
+    segments = tuple(_segment(p) for p in path.pieces)
+    profile = profile_from_table(problem, table[:-1], table[-1])
     multiplier = path.multiplier_w if problem.objective.kind == "min-energy" else 1.0 / path.multiplier_w
     solver = {
         "method": "exact",

@@ -79,20 +79,23 @@ class Field:
         slope = interpolant.derivative()
         lo, hi = float(x[0]), float(x[-1])
         knots = x.tolist()
+        inner = knots[1:-1]  # bisecting these gives the interval, the ends clamped
         coefficients = interpolant.c.T.tolist()
-        last = len(knots) - 2
 
         def scalar(s: float) -> float:
-            s = min(max(s, lo), hi)
-            i = min(max(bisect_right(knots, s) - 1, 0), last)
+            i = bisect_right(inner, s)
             c0, c1, c2, c3 = coefficients[i]
             t = s - knots[i]
+            if t < 0.0:
+                t = 0.0
+            elif s > hi:
+                t = hi - knots[i]
             return ((c0 * t + c1) * t + c2) * t + c3
 
         def scalar_slope(s: float) -> float:
             if s < lo or s > hi:
                 return 0.0
-            i = min(max(bisect_right(knots, s) - 1, 0), last)
+            i = bisect_right(inner, s)
             c0, c1, c2, _ = coefficients[i]
             t = s - knots[i]
             return (3.0 * c0 * t + 2.0 * c1) * t + c2
@@ -115,6 +118,8 @@ class Field:
         function: Callable[[FloatArray], ArrayLike],
         derivative: Callable[[FloatArray], ArrayLike] | None = None,
         step_m: float = 1e-2,
+        scalar_function: Callable[[float], float] | None = None,
+        scalar_derivative: Callable[[float], float] | None = None,
     ) -> Field:
         """Wrap a function of distance; its derivative by central differences if not given.
 
@@ -127,6 +132,10 @@ class Field:
             ``step_m`` is used.
         step_m : float
             Step of the central difference [m].
+        scalar_function, scalar_derivative : callable, optional
+            The same on plain floats, for :meth:`at` and :meth:`derivative_at`
+            (the integrators' single points); by default ``function`` and
+            ``derivative`` on one-point arrays.
         """
 
         def value(x: FloatArray) -> FloatArray:
@@ -151,10 +160,17 @@ class Field:
             def slope(x: FloatArray) -> FloatArray:
                 return np.broadcast_to(np.asarray(given(x), dtype=float), np.shape(x)).copy()
 
-        return cls(function=value, derivative_function=slope, scalar_function=scalar, scalar_derivative=scalar_slope)
+        return cls(
+            function=value,
+            derivative_function=slope,
+            scalar_function=scalar_function or scalar,
+            scalar_derivative=scalar_derivative or scalar_slope,
+        )
 
     def __call__(self, distance_m: ArrayLike) -> FloatArray:
-        """The value at ``distance_m`` [m]."""
+        """The value at ``distance_m`` [m]; a single distance takes the scalar path (a 0-d array)."""
+        if isinstance(distance_m, float) and self.scalar_function is not None:
+            return np.array(self.scalar_function(distance_m))
         return self.function(np.asarray(distance_m, dtype=float))
 
     def at(self, distance_m: float) -> float:
@@ -174,7 +190,9 @@ class Field:
         return float(self.derivative_function(np.array(distance_m)))
 
     def derivative(self, distance_m: ArrayLike) -> FloatArray:
-        """The first derivative with respect to distance at ``distance_m`` [unit / m]."""
+        """The first derivative at ``distance_m`` [unit / m]; a single distance as in :meth:`__call__`."""
+        if isinstance(distance_m, float) and self.scalar_derivative is not None:
+            return np.array(self.scalar_derivative(distance_m))
         return self.derivative_function(np.asarray(distance_m, dtype=float))
 
     @property

@@ -9,6 +9,7 @@ on the paper's Fig. 5).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -125,4 +126,15 @@ class Wind:
             turn = np.radians(heading_deg.derivative(x))
             return cross * turn if which == 0 else -tail * turn
 
-        return Field.from_function(function, derivative)
+        def scalar(x: float) -> float:  # the same on plain floats, for the integrators
+            towards = math.radians(self.from_deg + 180.0 - heading_deg.at(x))
+            return self.speed_mps * (math.cos(towards) if which == 0 else math.sin(towards))
+
+        def scalar_derivative(x: float) -> float:
+            towards = math.radians(self.from_deg + 180.0 - heading_deg.at(x))
+            turn = math.radians(heading_deg.derivative_at(x))
+            if which == 0:
+                return self.speed_mps * math.sin(towards) * turn
+            return -self.speed_mps * math.cos(towards) * turn
+
+        return Field.from_function(function, derivative, scalar_function=scalar, scalar_derivative=scalar_derivative)
