@@ -221,6 +221,25 @@ class Problem:
 
     def __post_init__(self) -> None:
         check_gravity(self.gravity_mps2)
+        self._check_speed_limit()
+
+    def _check_speed_limit(self) -> None:
+        """Raise :class:`~optivelo.errors.InputError` for a speed limit below the floor, ``v_A`` or ``v_B``."""
+        limit_field = self.course.speed_limit_mps
+        if limit_field is None:
+            return
+        limit = limit_field(self.course.distance_m)
+        boundary = self.boundary
+        for what, lowest, where in (
+            ("the floor boundary.min_speed_mps", boundary.floor_mps, limit.min()),
+            ("the start speed boundary.start_speed_mps", boundary.start_speed_mps, limit[0]),
+            ("the finish speed boundary.end_speed_mps", boundary.end_speed_mps, limit[-1]),
+        ):
+            if not np.all(np.isfinite(limit)) or where < lowest:
+                raise InputError(
+                    "course.speed_limit_mps",
+                    f"must be finite and at least {what} = {lowest:g} m/s, got {where:g} m/s",
+                )
 
     @cached_property
     def wind_fields(self) -> tuple[Field, Field]:
