@@ -12,7 +12,7 @@ from pyproj import Geod
 
 import optivelo as ov
 from optivelo.commands import plan as plan_command
-from optivelo.io import bundled_course_path
+from optivelo.io import bundled_course_path, read_course
 
 PAPER_RIDER = """
 [rider]
@@ -103,10 +103,71 @@ def test_energy_with_weather_and_surface(circle: Path, tmp_path: Path, capsys: p
     assert "least time for the energy" in capsys.readouterr().out
 
 
-def test_fastest_says_the_limit(circle: Path, tmp_path: Path) -> None:
+def test_fastest_is_full_power_to_a_free_finish(
+    circle: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     rider = write(tmp_path / "rider.toml", PAPER_RIDER)
-    with pytest.raises(ov.InputError, match=r"--fastest: is not supported yet .* takes 0:0\d:\d\d\.\d"):
-        run(str(circle), "--rider", str(rider), "--fastest")
+    out = tmp_path / "fastest.json"
+    run(str(circle), "--rider", str(rider), "--fastest", "--json", str(out))
+    printed = capsys.readouterr().out
+    assert "track: 4.000 km, the fastest ride, full power all the way" in printed
+    assert "multiplier" not in printed
+    data = json.loads(out.read_text())
+    assert [phase["kind"] for phase in data["phases"]] == ["max-power"]
+    assert data["lagrange_multiplier"] == 0.0
+    assert data["objective"] == {"kind": "min-time", "target": None}
+    assert data["profile"]["power_w"] == [906.0] * len(data["profile"]["power_w"])
+    # the upper border of the admissible domain of the paper's rider on that course, into the speed reached
+    arrival = data["profile"]["speed_mps"][-1]
+    problem = ov.Problem(
+        read_course(circle), ov.Rider.from_weight(750.0, 906.0), ov.Resistance.constant(0.189, 5.0),
+        ov.Boundary(5.0 / 3.6, arrival), ov.Objective.min_energy(3600.0),
+    )  # fmt: skip
+    assert data["time_s"] == pytest.approx(ov.admissible_domain(problem).fastest_time_s(), rel=1e-9)
+
+
+def test_fastest_on_a_climb_full_power_cannot_ride(tmp_path: Path) -> None:
+    rider = write(tmp_path / "rider.toml", PAPER_RIDER.replace("906", "150"))
+    course = str(bundled_course_path("korita-zbevnica.gpx"))
+    with pytest.raises(
+        ov.InfeasibleError, match=r"falls to the floor boundary\.min_speed_mps = .* at \d+ m, on a grade"
+    ):
+        run(course, "--part", "2", "--rider", str(rider), "--fastest", "--resolution", "50")
+
+
+def test_a_real_course_is_ridden_with_brakes(circle: Path, tmp_path: Path) -> None:
+    imported = ov.io.import_course(circle)
+    objective = ov.Objective.min_energy(360.0)
+    problem = plan_command.build_problem(
+        imported,
+        {"rider": {"weight_n": 750, "max_power_w": 906}, "resistance": {"cda_m2": 0.3, "crr": 0.004}},
+        objective,
+    )
+    assert problem.rider.brake_deceleration_mps2 == plan_command.DEFAULT_BRAKE_DECELERATION_MPS2 == 3.0
+    given = {
+        "rider": {"weight_n": 750, "max_power_w": 906, "brake_deceleration_mps2": 2.0},
+        "resistance": {"cda_m2": 0.3, "crr": 0.004},
+    }
+    assert plan_command.build_problem(imported, given, objective).rider.brake_deceleration_mps2 == 2.0
+    scenario = {
+        "course": {"builtin": "maronski1994-fig2"},
+        "rider": {"weight_n": 750, "max_power_w": 906},
+        "resistance": {"cda_m2": 0.3, "crr": 0.004},
+        "boundary": {"start_speed_mps": 1.4, "end_speed_mps": 15},
+        "objective": {"kind": "min-energy", "time_s": 3600},
+    }
+    assert not ov.load_scenario(scenario).rider.has_brakes  # a scenario keeps the paper's rider, without brakes
+
+
+def test_method_auto(circle: Path, tmp_path: Path) -> None:
+    rider = write(tmp_path / "rider.toml", PAPER_RIDER)
+    out = tmp_path / "plan.json"
+    run(str(circle), "--rider", str(rider), "--time", "6:00", "--method", "auto", "--json", str(out))
+    solver = json.loads(out.read_text())["solver"]
+    assert solver["method"] == "exact"
+    assert solver["auto_reason"].startswith("The exact engine ran")
+    with pytest.raises(SystemExit):
+        run(str(circle), "--rider", str(rider), "--time", "6:00", "--method", "fastest")
 
 
 def test_steep_real_course_fails_clearly_and_writes_nothing(tmp_path: Path) -> None:
@@ -149,3 +210,24 @@ def test_parse_wind() -> None:
     assert plan_command.parse_wind("5@270") == (5.0, 270.0)
     assert plan_command.parse_wind("36 km/h @ 90") == (10.0, 90.0)
     assert plan_command.parse_wind("4.5m/s@-45") == (4.5, -45.0)
+
+
+def test_a_critical_power_rider_s_fastest_ride_is_solved_by_collocation(
+    circle: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rider = write(
+        tmp_path / "rider.toml",
+        PAPER_RIDER.replace("[resistance]", "critical_power_w = 250\nw_prime_j = 15000\n\n[resistance]"),
+    )
+    with pytest.raises(ov.NotAdmissibleError, match="critical-power rider"):
+        run(str(circle), "--rider", str(rider), "--fastest", "--method", "exact")
+    asked = []
+
+    def solve(problem: ov.Problem, method: str = "exact") -> ov.Plan:
+        asked.append((problem.objective, method))
+        raise ov.SolverError("stop here", "test")
+
+    monkeypatch.setattr(ov.Problem, "solve", solve)
+    with pytest.raises(ov.SolverError, match="stop here"):
+        run(str(circle), "--rider", str(rider), "--fastest")
+    assert asked == [(ov.Objective.min_time(free_end_speed=True), "auto")]

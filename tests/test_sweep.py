@@ -7,6 +7,7 @@ import contextlib
 import io
 import logging
 import math
+import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -18,8 +19,9 @@ from matplotlib.figure import Figure
 from matplotlib.projections.polar import PolarAxes
 
 import optivelo.sweep as sweep_module
-from optivelo import InputError
+from optivelo import InputError, Objective, load_scenario
 from optivelo.commands import sweep as command
+from optivelo.io import bundled_course_path, read_course
 from optivelo.plotting import plot_sweep
 from optivelo.sweep import OUTPUT_COLUMNS, TIMING_COLUMNS, default_batch_size, sweep, variants
 
@@ -363,4 +365,92 @@ def test_cli_rows_crossed_with_vary(scenario_file: Path, tmp_path: Path) -> None
 def test_cli_bad_arguments_fail_before_solving(scenario_file: Path, arguments: tuple[str, ...], field: str) -> None:
     with pytest.raises(InputError) as raised:
         run_cli(str(scenario_file), *arguments)
+    assert raised.value.field == field
+
+
+# --- a real course: time against the wind direction ---------------------------------------------------------------
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "korita-time-trial.toml"
+"""Least time for 300 kJ on part 2 of the bundled korita-zbevnica.gpx, 4 m/s of wind, brakes: collocation's case."""
+
+DIRECTIONS = {"wind.from_deg": [0, 90, 180, 270]}
+
+
+@pytest.fixture(scope="module")
+def real_course_sequential() -> pd.DataFrame:
+    """The example's time against four wind directions, solved in this process (by collocation, as auto would)."""
+    return sweep(EXAMPLE, DIRECTIONS, n_jobs=1, method="collocation")
+
+
+def test_the_example_scenario_rides_part_2_of_the_bundled_gpx() -> None:
+    problem = load_scenario(EXAMPLE)
+    bundled = read_course(bundled_course_path("korita-zbevnica.gpx"), 100.0, part=2)
+    assert problem.course.name == "korita-zbevnica part 2"
+    assert problem.course.distance_m.tolist() == bundled.distance_m.tolist()
+    assert problem.rider.brake_deceleration_mps2 == 3.0
+    assert problem.objective == Objective.min_time(300e3)
+    assert sweep_module._anchored_scenario(tomllib.loads(EXAMPLE.read_text()), EXAMPLE.parent)["course"]["file"] == str(
+        bundled_course_path("korita-zbevnica.gpx")
+    )
+
+
+@pytest.mark.slow
+def test_real_course_time_against_the_wind_direction(real_course_sequential: pd.DataFrame) -> None:
+    frame = real_course_sequential
+    assert list(frame["wind.from_deg"]) == DIRECTIONS["wind.from_deg"]
+    assert list(frame["status"]) == ["ok"] * 4, list(frame["error"])
+    assert set(frame["engine"]) == {"collocation"}
+    assert frame["energy_j"].to_numpy() == pytest.approx(300e3, rel=1e-6)
+    assert frame["time_s"].max() - frame["time_s"].min() > 1.0  # the wind's direction matters
+    figure = plot_sweep(frame, "time_s", ("wind.from_deg",))
+    assert isinstance(figure.axes[0], PolarAxes)
+
+
+@pytest.mark.slow
+def test_real_course_joblib_gives_the_same_table(real_course_sequential: pd.DataFrame) -> None:
+    assert_same_table(sweep(EXAMPLE, DIRECTIONS, n_jobs=2, method="collocation"), real_course_sequential)
+
+
+@pytest.mark.slow
+def test_real_course_cli_writes_the_polar_plot(real_course_sequential: pd.DataFrame, tmp_path: Path) -> None:
+    """The example's command, with collocation named: auto tries the exact engine first, which costs time here."""
+    out = tmp_path / "wind.csv"
+    plot = tmp_path / "wind.png"
+    stdout = run_cli(str(EXAMPLE), "--vary", "wind.from_deg=0:360:90", "--method", "collocation", "--jobs", "2",
+                     "--csv", str(out), "--plot", str(plot))  # fmt: skip
+    assert "4 variants: 4 solved, 0 failed" in stdout
+    frame = pd.read_csv(out, keep_default_na=False, na_values=[""])
+    assert list(frame["wind.from_deg"]) == DIRECTIONS["wind.from_deg"]
+    assert frame["time_s"].to_numpy() == pytest.approx(real_course_sequential["time_s"].to_numpy(), rel=1e-9)
+    assert plot.read_bytes().startswith(b"\x89PNG")
+
+
+def test_a_course_file_next_to_the_scenario_comes_before_the_bundled_one(tmp_path: Path) -> None:
+    (tmp_path / "korita-zbevnica.gpx").write_text(
+        '<gpx><trk><trkseg><trkpt lat="46.0" lon="14.0"><ele>300</ele></trkpt>'
+        '<trkpt lat="46.01" lon="14.0"><ele>310</ele></trkpt></trkseg></trk></gpx>',
+        encoding="utf-8",
+    )
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(EXAMPLE.read_text(encoding="utf-8").replace("part = 2", ""), encoding="utf-8")
+    assert load_scenario(scenario).course.length_m == pytest.approx(1112.0, abs=2.0)  # 0.01 deg of latitude
+
+
+@pytest.mark.parametrize(
+    ("course", "field"),
+    [({"file": "korita-zbevnica.gpx", "part": 1.5}, "course.part"),
+     ({"file": "korita-zbevnica.gpx", "laps": 0}, "course.laps"),
+     ({"file": "korita-zbevnica.gpx", "part": 3}, str(bundled_course_path("korita-zbevnica.gpx"))),  # says its parts
+     ({"file": "route.csv", "part": 2}, "course.part"),
+     ({"builtin": "maronski1994-fig2", "part": 2}, "course.part"),
+     ({"file": "elsewhere/korita-zbevnica.gpx"}, "course.file")],
+)  # fmt: skip
+def test_bad_course_part_laps_and_files(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, course: dict[str, Any], field: str
+) -> None:
+    (tmp_path / "route.csv").write_text("distance_m,elevation_m\n0,0\n1000,0\n", encoding="utf-8")
+    monkeypatch.chdir(tmp_path)  # where the files of a scenario given as a dict are taken from
+    scenario = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
+    with pytest.raises(InputError) as raised:
+        load_scenario({**scenario, "course": course})
     assert raised.value.field == field

@@ -230,11 +230,13 @@ class Problem:
             return
         limit = limit_field(self.course.distance_m)
         boundary = self.boundary
-        for what, lowest, where in (
+        bounds = [
             ("the floor boundary.min_speed_mps", boundary.floor_mps, limit.min()),
             ("the start speed boundary.start_speed_mps", boundary.start_speed_mps, limit[0]),
-            ("the finish speed boundary.end_speed_mps", boundary.end_speed_mps, limit[-1]),
-        ):
+        ]
+        if not self.objective.free_end_speed:
+            bounds.append(("the finish speed boundary.end_speed_mps", boundary.end_speed_mps, limit[-1]))
+        for what, lowest, where in bounds:
             if not np.all(np.isfinite(limit)) or where < lowest:
                 raise InputError(
                     "course.speed_limit_mps",

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any, cast
 from .course import Course, circular_track, maronski1994_fig2
 from .errors import InputError
 from .fields import Field
+from .io.bundled import BUNDLED_COURSES, bundled_course_path
 from .io.csv import read_course_csv
 from .problem import STANDARD_GRAVITY_MPS2, Boundary, Objective, ObjectiveKind, Problem, check_gravity
 from .resistance import STANDARD_AIR_DENSITY_KG_PER_M3, Resistance
@@ -55,7 +56,10 @@ MAX_WIND_SPEED_MPS = 40.0
 SCHEMA: dict[str, dict[str, str]] = {
     "course": {
         "builtin": 'the name of a built-in course, "maronski1994-fig2" or "maronski1994-fig4"',
-        "file": "the path of a CSV course file, relative to the scenario file",
+        "file": "the path of a course file (.csv, .gpx, .fit, .tcx), relative to the scenario file; "
+        "where there is none, the name of a file bundled with optivelo (korita-zbevnica.gpx, 4078723797.fit)",
+        "part": "which part of a GPX, FIT or TCX file holding several far apart, counted from 1",
+        "laps": "how many times to ride the loop of a GPX, FIT or TCX file, at least 1",
         "resolution_m": "the step of the course grid in m",
         "length_m": "the length of a built-in course (of a lap for maronski1994-fig4) in m",
         "hill_height_m": "the depth of the valley of maronski1994-fig2 in m",
@@ -107,6 +111,8 @@ BUILTIN_COURSES: dict[str, tuple[Callable[..., Course], dict[str, str]]] = {
 """Per built-in course: its function and, per scenario key, the function's parameter."""
 
 COURSE_PARAMETERS = ("length_m", "hill_height_m", "start_heading_deg")
+TRACK_PARAMETERS = ("part", "laps")
+"""Keys of ``[course]`` for a GPX, FIT or TCX file only."""
 COURSE_FORMATS = (".csv", ".gpx", ".fit", ".tcx")
 
 
@@ -280,7 +286,7 @@ def _builtin_course(section: _Section, builtin: str, resolution_m: float) -> Cou
     if builtin not in BUILTIN_COURSES:
         raise InputError("course.builtin", f"unknown course {builtin!r}; valid: {_builtin_names()}")
     function, parameters = BUILTIN_COURSES[builtin]
-    for key in COURSE_PARAMETERS:
+    for key in (*COURSE_PARAMETERS, *TRACK_PARAMETERS):
         if section.has(key) and key not in parameters:
             raise InputError(
                 section.key(key),
@@ -291,21 +297,50 @@ def _builtin_course(section: _Section, builtin: str, resolution_m: float) -> Cou
 
 
 def _file_course(section: _Section, base: Path, file: Path, resolution_m: float | None) -> Course:
-    """Read a course from a CSV file, ``file`` taken relative to the directory ``base``."""
+    """Read a course from a file, ``file`` taken relative to the directory ``base`` (see :func:`_course_path`)."""
     for key in COURSE_PARAMETERS:
         if section.has(key):
             raise InputError(section.key(key), f"{section.values[key]!r} given, but it goes with course.builtin only")
     suffix = file.suffix.lower()
     if suffix not in COURSE_FORMATS:
         raise InputError("course.file", f"{str(file)!r} must be a {', '.join(COURSE_FORMATS)} file")
-    path = base / file
+    path = _course_path(base, file)
     if not path.is_file():
-        raise InputError("course.file", f"{str(file)!r}: no such file {str(path)!r}")
+        raise InputError(
+            "course.file",
+            f"{str(file)!r}: no such file {str(path)!r} (bundled, by name alone: {', '.join(BUNDLED_COURSES)})",
+        )
+    part, laps = (_whole_number(section, key, suffix) for key in TRACK_PARAMETERS)
     if suffix == ".csv":
         return read_course_csv(path, resolution_m=resolution_m)
     from .io import read_course
 
-    return read_course(path, resolution_m=resolution_m)
+    return read_course(path, resolution_m=resolution_m, part=part, laps=1 if laps is None else laps)
+
+
+def _whole_number(section: _Section, key: str, suffix: str) -> int | None:
+    """Read ``part`` or ``laps`` of a GPS file: a whole number of at least 1, ``None`` when absent."""
+    value = section.number(key, at_least=1.0)
+    if value is None:
+        return None
+    if suffix == ".csv":
+        raise InputError(section.key(key), f"{value:g} given, but it goes with a GPX, FIT or TCX file, not CSV")
+    if not value.is_integer():
+        raise InputError(section.key(key), f"must be a whole number, {section.meaning(key)}; got {value!r}")
+    return int(value)
+
+
+def _course_path(base: Path, file: Path) -> Path:
+    """Give the path of a course file: ``file`` relative to the directory ``base``, else the bundled file of that name.
+
+    A bare name (no folder) of :data:`~optivelo.io.BUNDLED_COURSES` with no such
+    file in ``base`` gives the file bundled with optivelo; any other path is
+    ``base / file``, whether it exists or not.
+    """
+    path = base / file
+    if path.is_file() or file.parent != Path():
+        return path
+    return bundled_course_path(file.name) if file.name in BUNDLED_COURSES else path
 
 
 def _rider(section: _Section, gravity_mps2: float) -> Rider:

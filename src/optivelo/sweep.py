@@ -54,7 +54,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.text import Text
 
 from .errors import InputError, OptiveloError
-from .scenario import SCHEMA, ScenarioSource, _read_source, solve_scenario
+from .scenario import SCHEMA, ScenarioSource, _course_path, _read_source, solve_scenario
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -131,8 +131,9 @@ def sweep(
     scenario : str, path-like or mapping
         The scenario, as for :func:`~optivelo.scenario.load_scenario`. A course
         file is found relative to the scenario file (or the current directory for
-        a dict) and handed to the workers by its absolute path: on a cluster, the
-        workers must see it there.
+        a dict), or else is the file bundled with optivelo of that name; it is
+        handed to the workers by its absolute path: on a cluster, the workers
+        must see it there.
     variations : mapping, DataFrame or sequence of mappings
         A mapping of dotted keys to sequences of values: the Cartesian grid, the
         last key varying fastest. Or a table of variants, one row each, its
@@ -341,8 +342,11 @@ def _anchored_row(row: Row, directory: Path) -> Row:
 
 
 def _absolute(file: Any, directory: Path) -> Any:
-    """Make a course file's path absolute, so that a worker anywhere finds it; leave other values to load_scenario."""
-    return str(directory.resolve() / file) if isinstance(file, str | os.PathLike) else file
+    """Make a course file's path absolute (a bundled file's where it is installed), so that a worker anywhere finds it.
+
+    Other values are left to load_scenario.
+    """
+    return str(_course_path(directory.resolve(), Path(file))) if isinstance(file, str | os.PathLike) else file
 
 
 def _read_variations(variations: Variations) -> tuple[list[str], list[Row]]:

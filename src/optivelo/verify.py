@@ -2,7 +2,7 @@
 
 A plan is returned only if riding its power-setting program ``eta(x)`` through
 the state equation (8) from ``v_A`` reproduces the plan's speeds, its time and
-its energy, ends at ``v_B`` and meets the target.
+its energy, ends at ``v_B`` (unless the finishing speed is free) and meets the target.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ def verify_plan(
     time_rtol: float = TIME_RTOL,
     energy_rtol: float = ENERGY_RTOL,
     speed_tolerance_mps: float = SPEED_TOLERANCE_MPS,
+    free_end_speed: bool | None = None,
 ) -> dict[str, float]:
     """Re-simulate a plan's power program and check it against the plan.
 
@@ -42,6 +43,9 @@ def verify_plan(
         discretisation is coarser than the exact engine's states its own.
     speed_tolerance_mps : float
         Tolerance on the speed at every node [m/s].
+    free_end_speed : bool, optional
+        Leave the finishing speed unchecked (it is free, as in a time trial);
+        by default the objective's ``free_end_speed``.
 
     Returns
     -------
@@ -57,6 +61,8 @@ def verify_plan(
         the plan misses ``v_B`` or its target.
     """
     problem = plan.problem
+    if free_end_speed is None:
+        free_end_speed = problem.objective.free_end_speed
     ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
     if ride.stalled_at_m is not None:
         raise VerificationError(f"the re-simulated rider stops at {ride.stalled_at_m:.1f} m")
@@ -72,10 +78,12 @@ def verify_plan(
         ("time", report["time_error_s"], time_rtol * plan.time_s, "s"),
         ("energy", report["energy_error_j"], energy_rtol * max(plan.energy_j, 1.0), "J"),
         ("speed", report["speed_error_mps"], speed_tolerance_mps, "m/s"),
-        ("end speed", abs(profile["speed_mps"][-1] - problem.boundary.end_speed_mps), speed_tolerance_mps, "m/s"),
         ("profile time", abs(profile["time_s"][-1] - plan.time_s), time_rtol * plan.time_s, "s"),
         ("profile energy", abs(profile["energy_j"][-1] - plan.energy_j), energy_rtol * max(plan.energy_j, 1.0), "J"),
     ]
+    if not free_end_speed:
+        end_error = abs(profile["speed_mps"][-1] - problem.boundary.end_speed_mps)
+        checks.append(("end speed", end_error, speed_tolerance_mps, "m/s"))
     target = plan.time_s if problem.objective.kind == "min-energy" else plan.energy_j
     tolerance = (time_rtol if problem.objective.kind == "min-energy" else energy_rtol) * problem.objective.target
     checks.append(("target", abs(target - problem.objective.target), tolerance, "s or J"))

@@ -17,6 +17,10 @@ and ``[boundary]``, and two sections of its own:
     (gravel, cobbles) than ``resistance.crr``, which it then needs
     (:func:`~optivelo.atmosphere.rolling_force_field`).
 
+A real course is ridden with brakes: without ``rider.brake_deceleration_mps2`` the
+rider brakes at up to :data:`DEFAULT_BRAKE_DECELERATION_MPS2` (scenarios of
+``optivelo solve`` keep the paper's rider, who does not brake).
+
 Defaults of ``[boundary]`` where the rider file gives none (a time trial):
 ``start_speed_mps`` is the paper's 5 km/h (a standing start), and
 ``end_speed_mps`` the average speed -- the paper's engine needs a finishing
@@ -25,10 +29,18 @@ speed, and the average is where an optimal ride on a long course arrives
 ``--time``; for ``--energy`` the steady speed in still air that spends that energy,
 :math:`E = (\bar d v^2 + \bar F) L + m g (h_B - h_A) + \tfrac12 m (v^2 - v_A^2)`.
 
-``--fastest`` is not supported yet: the shortest time is the ride at full power
-all the way (the upper border of the admissible domain), which the paper's
-engine reaches only as a limit. The command says how long that ride takes, so
-that the rider can give ``--time`` a little above it.
+``--fastest`` plans the shortest time, the finishing speed free
+(:func:`~optivelo.fastest.solve_fastest`): full power all the way from the
+start (the upper border of the admissible domain), integrated exactly, with
+``lagrange_multiplier = 0`` (no time or energy is prescribed); it fails, saying
+where, if full power stalls on a climb, and is refused on a course with a speed
+limit that full power would pass. For a critical-power rider it is Problem 2
+with no energy budget, the balance of W' kept non-negative, solved by
+collocation.
+
+``--method`` is ``exact``, ``collocation`` or ``auto`` (the exact engine where
+it applies, the collocation engine otherwise); by default ``exact``, and ``auto``
+for a critical-power rider, whom only the collocation engine models.
 
 Outputs (``--json``, ``--report``, ``--fit``, ``--gpx``, ``--csv``) are written
 only after a successful, verified solve.
@@ -47,17 +59,17 @@ from typing import Any
 
 import numpy as np
 
-from ..arcs import boundary_arc
 from ..atmosphere import SEA_LEVEL_PRESSURE_PA, Surface, drag_coefficient_field, rolling_force_field
 from ..course import Course
 from ..errors import InputError
+from ..fastest import METHODS, fastest_summary, solve_fastest
 from ..io.courses import DEFAULT_RESOLUTION_M, ImportedCourse, import_course
 from ..problem import DEFAULT_MIN_SPEED_MPS, Boundary, Objective, Problem
 from ..resistance import Resistance
 from ..scenario import load_scenario
-from ..units import format_duration, format_speed, parse_duration, parse_energy
+from ..units import parse_duration, parse_energy
 
-__all__ = ["RIDER_SECTIONS", "add_parser", "parse_wind", "run"]
+__all__ = ["DEFAULT_BRAKE_DECELERATION_MPS2", "RIDER_SECTIONS", "add_parser", "build_problem", "parse_wind", "run"]
 
 RIDER_SECTIONS = ("rider", "resistance", "wind", "boundary", "atmosphere", "surface")
 """The sections a rider file may hold."""
@@ -68,6 +80,10 @@ ATMOSPHERE_KEYS = {
     "sea_level_pressure_pa": "the air pressure reduced to sea level (QNH) in Pa",
 }
 SURFACE_KEYS = ("start_m", "end_m", "crr")
+
+DEFAULT_BRAKE_DECELERATION_MPS2 = 3.0
+"""The hardest braking of a rider on a real course unless ``rider.brake_deceleration_mps2`` says [m/s^2]:
+firm braking on a dry road."""
 
 _PLACEHOLDER_COURSE = {"builtin": "maronski1994-fig2", "resolution_m": 40_000.0}
 """A two-point built-in course that carries a rider file through the scenario loader; replaced by the real course."""
@@ -101,12 +117,22 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     target = parser.add_mutually_exclusive_group(required=True)
     target.add_argument("--time", metavar="H:MM:SS", help="least energy to ride the course in this time")
     target.add_argument("--energy", metavar="ENERGY", help="least time for this energy, e.g. 900kJ")
-    target.add_argument("--fastest", action="store_true", help="the shortest time (not supported yet: says the limit)")
+    target.add_argument(
+        "--fastest",
+        action="store_true",
+        help="the shortest time, finishing at any speed: full power all the way (critical-power rider: by collocation)",
+    )
     parser.add_argument("--wind", metavar="SPEED@FROM_DEG", help="wind in m/s (or km/h) from a bearing, e.g. 5@270")
     parser.add_argument(
         "--resolution", type=float, metavar="M", help=f"grid step in m (default {DEFAULT_RESOLUTION_M:g}; CSV: rows)"
     )
-    parser.add_argument("--method", default="exact", help="the engine (default: %(default)s)")
+    parser.add_argument(
+        "--method",
+        choices=METHODS,
+        metavar="{exact,collocation,auto}",
+        help="the engine; auto: exact where it applies, collocation otherwise "
+        "(default: exact; auto for a critical-power rider)",
+    )
     parser.add_argument("--laps", type=int, default=1, metavar="N", help="ride a loop N times")
     parser.add_argument("--part", type=int, metavar="N", help="which part of a file holding several, from 1")
     parser.add_argument("--flat", action="store_true", help="a flat course if the file has no elevations")
@@ -123,7 +149,7 @@ def run(args: argparse.Namespace) -> None:
     Raises
     ------
     InputError
-        For a bad course file, rider file or option, and for ``--fastest``.
+        For a bad course file, rider file or option.
     InfeasibleError, NotAdmissibleError, VerificationError
         When the solve fails.
     """
@@ -134,10 +160,13 @@ def run(args: argparse.Namespace) -> None:
         rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}
     print(imported.summary())
     problem = build_problem(imported, rider_file, _objective(args))
+    method = args.method or ("auto" if problem.rider.has_w_prime else "exact")
     if args.fastest:
-        raise InputError("--fastest", _fastest_message(problem))
-    plan = problem.solve(args.method)
-    print(plan.summary())
+        plan = solve_fastest(problem, method)
+        print(fastest_summary(plan))
+    else:
+        plan = problem.solve(method)
+        print(plan.summary())
     outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "gpx", "csv")}
     if any(path is not None for path in outputs.values()):
         from ..exports import write_outputs
@@ -182,6 +211,8 @@ def build_problem(imported: ImportedCourse, rider_file: Mapping[str, Any], objec
         Naming the key at fault.
     """
     sections = {name: table for name, table in rider_file.items() if name not in ("atmosphere", "surface")}
+    if isinstance(sections["rider"], Mapping):  # otherwise the scenario loader names the bad section
+        sections["rider"] = {"brake_deceleration_mps2": DEFAULT_BRAKE_DECELERATION_MPS2, **sections["rider"]}
     given_boundary = dict(sections.pop("boundary", {}))
     start = given_boundary.get("start_speed_mps", DEFAULT_MIN_SPEED_MPS)
     scenario = {
@@ -266,7 +297,7 @@ def _resistance(problem: Problem, rider_file: Mapping[str, Any], course: Course)
         rolling = rolling_force_field(
             float(given["crr"]), problem.rider.mass_kg, problem.gravity_mps2, _surfaces(surfaces)
         )
-    return Resistance(drag, rolling)
+    return Resistance(drag, rolling, problem.resistance.rolling_force_speed_slope_n_s_per_m)
 
 
 def _table(data: Mapping[str, Any], name: str, keys: tuple[str, ...]) -> dict[str, Any]:
@@ -325,17 +356,3 @@ def _average_speed_mps(problem: Problem, objective: Objective | None) -> float:
             f"at any speed ({(objective.target - spare) / 1000.0:.1f} kJ before the air resistance)",
         )
     return math.sqrt(spare / (float(np.mean(inputs.drag_coefficient_kg_per_m)) * course.length_m + 0.5 * mass))
-
-
-def _fastest_message(problem: Problem) -> str:
-    """Why ``--fastest`` is refused, with the shortest possible time when full power reaches the finish."""
-    arc = boundary_arc(problem, forward=True, power_setting=1.0)
-    unsupported = "is not supported yet (the paper's engine reaches the shortest time only as a limit)"
-    if arc.stop_reason != "end":
-        return f"{unsupported}; full power from the start stops at {arc.stop_m:.0f} m ({arc.stop_reason})"
-    time_s = float(arc.state([problem.course.end_m])[1][0])
-    speed = problem.course.length_m / time_s
-    return (
-        f"{unsupported}: at full power all the way the course takes {format_duration(time_s)} "
-        f"(average {format_speed(speed)}), the shortest possible time; plan with --time a little above it"
-    )

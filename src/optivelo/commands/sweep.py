@@ -15,6 +15,16 @@ draws the objective's result against the one or two inputs that vary (a polar
 plot for a direction in degrees). Outputs are written atomically, after the
 sweep.
 
+The scenario's course may be a real one: ``[course] file`` a GPX, FIT or TCX
+file (with ``part`` and ``laps``), or the name of a file bundled with optivelo.
+The time of a time trial against the wind's direction, on a compass, is then
+one command (``examples/korita-time-trial.toml``)::
+
+    optivelo sweep examples/korita-time-trial.toml --vary wind.from_deg=0:360:30 --method auto --plot wind.png
+
+``--method auto`` runs the exact engine where its construction applies and the
+collocation engine otherwise (real courses' steep sections often need it).
+
 Examples
 --------
 >>> parse_vary("wind.from_deg=0:360:90")
@@ -42,6 +52,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ..errors import InputError
+from ..fastest import METHODS
 from ..plan import write_atomically
 from ..sweep import OUTPUT_COLUMNS, Row, sweep, variants
 from ..units import format_duration, format_energy, format_speed
@@ -85,13 +96,18 @@ def add_parser(subparsers: SubParsers) -> argparse.ArgumentParser:
         help="a dotted key and its values: START:STOP:STEP (half-open, as range) or A,B,C; repeat for a grid",
     )
     parser.add_argument("--rows", metavar="VARIANTS.csv", help="a table of variants, one column per dotted key")
-    parser.add_argument("--method", default="exact", help="the engine (default: %(default)s)")
+    parser.add_argument(
+        "--method", default="exact", choices=METHODS, metavar="{exact,collocation,auto}",
+        help="the engine; auto: exact where it applies, collocation otherwise (default: %(default)s)",
+    )
     parser.add_argument("--jobs", type=int, metavar="N", help="processes (default: all cores; 1: this one only)")
     parser.add_argument("--scheduler", metavar="tcp://ADDRESS", help="solve on the Dask cluster of this scheduler")
     parser.add_argument("--batch-size", type=int, metavar="N", help="variants per task (default: chosen)")
     parser.add_argument("--csv", metavar="OUT", help="write the table of results as CSV to OUT")
     parser.add_argument("--parquet", metavar="OUT", help="write the table of results as Parquet to OUT")
-    parser.add_argument("--plot", metavar="PNG", help="draw a result against the varied inputs into PNG")
+    parser.add_argument(
+        "--plot", metavar="PNG", help="draw a result against the varied inputs into PNG (polar for a direction)"
+    )
     parser.add_argument(
         "--plot-output", choices=PLOT_OUTPUTS, metavar="NAME",
         help="the result to draw: one of %(choices)s (default: what the objective minimises)",
