@@ -122,3 +122,54 @@ def test_gentle_fit_plan_solves_and_resimulates(fit_track: Track) -> None:
     assert plan.verification["energy_error_j"] < 1e-6 * plan.energy_j
     cruise = plan.phase("cruise")[0]
     assert cruise.end_m - cruise.start_m > 0.99 * imported.course.length_m
+
+
+def braked_plan_problem(imported: ImportedCourse, time_s: float, brakes: bool = True) -> ov.Problem:
+    """The rider of ``optivelo plan`` on a real course: 80 kg, 900 W, 3 m/s^2 brakes; from 5 km/h to the average."""
+    course = imported.course
+    return ov.Problem(
+        course,
+        ov.Rider(80.0, 900.0, brake_deceleration_mps2=3.0 if brakes else None),
+        ov.Resistance(drag_coefficient_field(0.3, course), ov.Field.constant(0.004 * 80.0 * 9.81)),
+        ov.Boundary(5.0 / 3.6, course.length_m / time_s),
+        ov.Objective.min_energy(time_s),
+    )
+
+
+def check_braked_plan(plan: ov.Plan, time_s: float) -> None:
+    """A verified plan in the time that never pushes and brakes at once, whose brakes only take work."""
+    assert plan.time_s == pytest.approx(time_s, rel=1e-4)
+    profile = plan.profile
+    assert np.all(profile["power_setting"] * profile["brake_force_n"] == 0.0)
+    assert np.all(profile["brake_force_n"] <= 80.0 * 3.0)
+    assert profile["brake_work_j"][-1] > -1.0  # the split of eq. (12) closes to the trapezoidal rule's error
+    assert np.all(profile["speed_mps"] >= plan.problem.boundary.floor_mps - 1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("part", "time_s"), [(1, 25 * 60.0), (2, 20 * 60.0)])
+def test_korita_plans_with_brakes_by_collocation(korita: list[ImportedCourse], part: int, time_s: float) -> None:
+    """Both parts end down a descent at the average speed: out of reach without brakes, braked into with them."""
+    from optivelo.collocation import solve_collocation
+
+    coarse = course_from_track(korita[part - 1].track, 50.0)  # type: ignore[arg-type]
+    with pytest.raises(ov.InfeasibleError, match=r"boundary\.end_speed_mps.*rider\.brake_deceleration_mps2"):
+        solve_collocation(braked_plan_problem(coarse, time_s, brakes=False))
+    plan = solve_collocation(braked_plan_problem(coarse, time_s))
+    check_braked_plan(plan, time_s)
+    assert plan.phases[0].kind == "max-power"  # out of the standing start
+    assert plan.phases[-1].kind == "brake"
+    assert plan.profile["brake_work_j"][-1] > 100.0
+
+
+@pytest.mark.slow
+def test_fit_course_plans_with_brakes_by_collocation(fit_track: Track) -> None:
+    """57.6 km with 1229 m of climbing: the grade changes faster than the mesh's steps, which the repair resolves."""
+    from optivelo.collocation import CollocationOptions, solve_collocation
+
+    time_s = 2 * 3600.0 + 36 * 60.0
+    coarse = course_from_track(fit_track, 100.0)
+    plan = solve_collocation(braked_plan_problem(coarse, time_s), CollocationOptions(refinements=1))  # to be brief
+    check_braked_plan(plan, time_s)
+    assert len(plan.phase("coast")) > 5  # coasting down the descents, cruising up and along
+    assert plan.verification["speed_error_mps"] < 1e-2
