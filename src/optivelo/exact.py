@@ -31,6 +31,7 @@ from .cruise import cruise_speed
 from .cruise_law import CruiseLaw
 from .domain import admissible_domain
 from .errors import InfeasibleError, NotAdmissibleError
+from .limits import LimitRide, LimitZones, Zone, hold_controls, hold_controls_at
 from .plan import Phase, PhaseKind, Plan, profile_from_table
 from .problem import Problem
 from .simulate import PowerProgram, ProgramSegment
@@ -52,7 +53,7 @@ _NODE_GAP_M = 1e-6
 _GAUSS_POINTS = 0.5 + 0.5 * np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])
 _GAUSS_WEIGHTS = np.array([5.0, 8.0, 5.0]) / 18.0
 """Three-point Gauss-Legendre quadrature on [0, 1]: points and weights [-]."""
-_LIMIT_SLACK_MPS = 1e-9
+_LIMIT_SLACK_MPS = 1e-6
 """A ride this much above the speed limit still keeps it [m/s]."""
 
 
@@ -68,10 +69,13 @@ class _OutOfRangeError(Exception):
 
 @dataclass(frozen=True)
 class _Piece:
-    """One phase of a candidate ride: nodes, the state along them and the power setting.
+    """One phase of a candidate ride: nodes, the state along them, the power setting and the brake force.
 
     ``state`` rows are ``(v, t, E, W_D, W_F)``; ``t``, ``E``, ``W_D``, ``W_F`` count
-    from the start of the piece.
+    from the start of the piece. ``brake_force_n`` holds the brake force at the
+    nodes [N] (``None``: no braking); ``setting_function`` and ``brake_function``
+    are the piece's own control laws ``x [m] -> eta [-]`` and ``x [m] -> B [N]``,
+    where it has them (the cruise arc, the limit phase).
     """
 
     kind: PhaseKind
@@ -79,7 +83,8 @@ class _Piece:
     state: FloatArray
     power_setting: FloatArray
     setting_function: Callable[[float], float] | None = None
-    brake_force_n: float = 0.0
+    brake_force_n: FloatArray | None = None
+    brake_function: Callable[[float], float] | None = None
 
     @property
     def start_m(self) -> float:
@@ -125,6 +130,7 @@ class _Miele:
         self.finish_guess: float | None = None
         self.shots = 0
         self.evaluations = 0
+        self.limits = LimitZones(self)
 
     # -- boundary arcs ------------------------------------------------------------------
     def arc(self, forward: bool, setting: float) -> BoundaryArc:
@@ -243,11 +249,43 @@ class _Miele:
             raise _OutOfRangeError(side, "the arcs out of the start and into the finish meet before any cruise")
         sections = self.sections(cruise, multiplier, entry, exit_)
         try:
+            zones = [self.limits.zone(*span) for span in self.limits.spans(cruise, multiplier)]
+            sections = _off_limits(sections, zones)
             excursions = Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
+            rides = self.limit_rides(multiplier, zones, entry, exit_, excursions)
         except MissedError as missed:
             raise _OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
-        pieces = self.pieces(multiplier, start_arc, entry, end_arc, exit_, excursions, finish)
+        pieces = self.pieces(multiplier, start_arc, entry, end_arc, exit_, excursions, finish, rides)
         return _Path(multiplier, tuple(pieces))
+
+    def limit_rides(
+        self, multiplier: float, zones: list[Zone], entry: float, exit_: float, excursions: Excursions
+    ) -> list[LimitRide]:
+        """The rides around the speed limit zones (:mod:`optivelo.limits`), on the cruise between the other arcs.
+
+        Raises
+        ------
+        MissedError
+            If a zone's ride would reach into the start or finish arcs, an
+            excursion around a steep section, or the ride around the next zone.
+        """
+        taken = [(e.entry_m, e.exit_m) for e in excursions.found]
+        rides: list[LimitRide] = []
+        earliest = entry
+        for k, zone in enumerate(zones):
+            earliest = max([earliest, *(b for a, b in taken if a <= zone.cross_in_m)])
+            following = [a for a, _ in taken if a >= zone.cross_out_m]
+            following.append(zones[k + 1].cross_in_m if k + 1 < len(zones) else exit_)
+            ride = self.limits.ride(multiplier, zone, earliest, min([exit_, *following]))
+            clash = [(a, b) for a, b in taken if a < ride.end_m and b > ride.start_m]
+            if clash or ride.end_m >= exit_:
+                where = f"{ride.start_m:.0f}-{ride.end_m:.0f} m"
+                raise MissedError(
+                    "fast", f"the ride around the speed limit at {where} runs into a steep section or the finish"
+                )
+            rides.append(ride)
+            earliest = ride.end_m
+        return rides
 
     def end_switch(
         self, cruise: FloatArray, multiplier: float, entry: float
@@ -307,19 +345,22 @@ class _Miele:
         exit_: float,
         excursions: Excursions,
         finish: BrakedFinish | None = None,
+        rides: list[LimitRide] | None = None,
     ) -> list[_Piece]:
-        """The pieces of the path from A to B in order."""
+        """The pieces of the path from A to B in order: cruise between the excursions and the limit zones."""
         course = self.problem.course
         pieces: list[_Piece] = []
         position = course.start_m
         if start_arc is not None and not excursions.from_start:
             pieces.append(self.arc_piece(start_arc, course.start_m, entry))
             position = entry
-        for excursion in excursions.found:
-            if excursion.entry_m > position:
-                pieces.append(self.cruise_piece(multiplier, position, excursion.entry_m))
-            pieces.extend(self.excursion_pieces(excursion))
-            position = excursion.exit_m
+        detours = [(e.entry_m, e.exit_m, self.excursion_pieces(e)) for e in excursions.found]
+        detours += [(r.start_m, r.end_m, self.limit_pieces(r)) for r in rides or []]
+        for start, end, detour in sorted(detours, key=lambda d: d[0]):
+            if start > position:
+                pieces.append(self.cruise_piece(multiplier, position, start))
+            pieces.extend(detour)
+            position = end
         if not excursions.to_finish:
             pieces.append(self.cruise_piece(multiplier, position, exit_))
             if end_arc is not None:
@@ -337,8 +378,32 @@ class _Miele:
             x = self.nodes(arc.start_m, arc.end_m, arc.steps_m)
             state = finish.state(x)
             state[1:] -= state[1:, :1]
-            kind: PhaseKind = "brake" if arc.brake_force_n > 0.0 else "coast"
-            pieces.append(_Piece(kind, x, state, np.zeros(x.shape), brake_force_n=arc.brake_force_n))
+            braking = arc.brake_force_n > 0.0
+            brake = np.full(x.shape, arc.brake_force_n) if braking else None
+            pieces.append(_Piece("brake" if braking else "coast", x, state, np.zeros(x.shape), brake_force_n=brake))
+        return pieces
+
+    def limit_pieces(self, ride: LimitRide) -> list[_Piece]:
+        """The approach, the limit phase (held by eq. 8's power setting or brake force) and full power back."""
+        problem = self.problem
+        pieces = [] if ride.approach is None else self.finish_pieces(ride.approach)
+        zone = ride.zone
+        x = self.nodes(zone.entry_m, zone.exit_m, ride.limit_steps_m)
+        _, setting, brake = hold_controls(problem, x)
+        braking = bool(brake.max() > 0.0)
+
+        def held_setting(s: float) -> float:
+            return min(hold_controls_at(problem, s)[0], 1.0)
+
+        def held_brake(s: float) -> float:
+            return hold_controls_at(problem, s)[1]
+
+        state = ride.limit_state(problem, x)
+        brakes = (brake, held_brake) if braking else (None, None)
+        pieces.append(_Piece("limit", x, state, np.minimum(setting, 1.0), held_setting, *brakes))
+        if ride.recovery is not None:
+            x = self.nodes(zone.exit_m, ride.end_m, ride.recovery_steps_m)
+            pieces.append(_Piece("max-power", x, ride.recovery_state(x), np.ones(x.shape)))
         return pieces
 
     def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
@@ -701,18 +766,24 @@ def solve_exact(problem: Problem) -> Plan:
 
 
 def _segment(piece: _Piece) -> ProgramSegment:
-    """The program of one piece: its power setting (the cruise's own control law), and its brake force."""
-    brake = np.full(piece.distance_m.shape, piece.brake_force_n) if piece.brake_force_n > 0.0 else None
+    """The program of one piece: its power setting and brake force (the piece's own control laws where it has them)."""
     return ProgramSegment(
-        piece.start_m, piece.end_m, piece.distance_m, piece.power_setting, piece.setting_function, brake
+        piece.start_m,
+        piece.end_m,
+        piece.distance_m,
+        piece.power_setting,
+        piece.setting_function,
+        piece.brake_force_n,
+        piece.brake_function,
     )
 
 
 def _check_speed_limit(problem: Problem, path: _Path) -> None:
     """Raise :class:`NotAdmissibleError` where the ride found exceeds the course's speed limit (eq. 29).
 
-    The construction has no limit phases: it plans a course with a speed limit
-    only where the limit does not bind.
+    The final guard: the limit phases (:mod:`optivelo.limits`) hold the limit where
+    the cruise would exceed it, but the start and finish arcs and the excursions
+    around steep sections know nothing of it.
     """
     limit = problem.course.speed_limit_mps
     if limit is None:
@@ -723,11 +794,27 @@ def _check_speed_limit(problem: Problem, path: _Path) -> None:
             i = int(np.argmax(excess))
             x = float(piece.distance_m[i])
             raise NotAdmissibleError(
-                f"the optimal ride without the speed limit reaches {format_speed(float(piece.state[0, i]))} at "
+                f"the exact ride reaches {format_speed(float(piece.state[0, i]))} at "
                 f"{x:.0f} m, above the limit course.speed_limit_mps = {format_speed(float(limit.at(x)))}; the exact "
-                'construction has no limit phases (method "collocation" or "auto" plans such courses)',
+                "construction holds limits on the cruise only, away from the start and finish arcs and steep "
+                'sections (method "collocation" or "auto" plans such courses)',
                 x,
             )
+
+
+def _off_limits(sections: list[Section], zones: list[Zone]) -> list[Section]:
+    """The steep sections outside the limit zones, where the cruise is ridden; a section across a zone's end misses."""
+    outside = []
+    for section in sections:
+        if any(z.cross_in_m <= section.start_m and section.end_m <= z.cross_out_m for z in zones):
+            continue
+        if any(section.start_m < z.cross_out_m and section.end_m > z.cross_in_m for z in zones):
+            raise MissedError(
+                "fast" if section.power_setting == 1.0 else "slow",
+                f"the steep section at {section.start_m:.0f}-{section.end_m:.0f} m reaches into a speed limit zone",
+            )
+        outside.append(section)
+    return outside
 
 
 def _arc_kind(power_setting: float) -> PhaseKind:
@@ -742,7 +829,7 @@ def _plan(problem: Problem, engine: _Miele, path: _Path, seconds: float) -> Plan
         state = piece.state + np.append(0.0, offset[1:])[:, None]
         first = 0 if k == 0 else 1
         power = piece.power_setting * problem.rider.max_power(state[0])
-        brake = np.full(piece.distance_m.shape, piece.brake_force_n)
+        brake = np.zeros(piece.distance_m.shape) if piece.brake_force_n is None else piece.brake_force_n
         columns.append(np.vstack([piece.distance_m, state, power, piece.power_setting, brake])[:, first:])
         offset = state[:, -1]
     table = np.concatenate(columns, axis=1)

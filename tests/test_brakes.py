@@ -1,0 +1,87 @@
+"""Braking into the finish in the exact engine: a descent to B with a low finishing speed.
+
+Coasting backwards from B falls to the floor on the descent, so without brakes
+no ride reaches B at ``v_B``; with brakes the exact ride leaves the cruise
+coasting, brakes at full force from where the adjoint turns positive, and
+agrees with the collocation engine, which knows nothing of that structure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import optivelo as ov
+
+LENGTH_M = 3000.0
+DESCENT_START_M = 2000.0
+BRAKING_MPS2 = 3.0
+
+
+def descent_course(grade: float) -> ov.Course:
+    """Flat, then a smooth descent of ``grade`` over the last kilometre."""
+    x = np.linspace(0.0, LENGTH_M, 61)
+    slope = grade * 0.5 * (1.0 + np.tanh((x - DESCENT_START_M) / 150.0))
+    h = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * np.diff(x))])
+    return ov.Course.from_samples(x, h)
+
+
+def descent_problem(grade: float, brakes: bool) -> ov.Problem:
+    return ov.Problem(
+        descent_course(grade),
+        ov.Rider(80.0, 900.0, brake_deceleration_mps2=BRAKING_MPS2 if brakes else None),
+        ov.Resistance.constant(0.18, 3.2),
+        ov.Boundary(5.0 / 3.6, 18.0 / 3.6),
+        ov.Objective.min_energy(LENGTH_M / (32.0 / 3.6)),
+    )
+
+
+@pytest.fixture(scope="module")
+def braked() -> ov.Plan:
+    return descent_problem(-0.03, brakes=True).solve("exact")
+
+
+def test_without_brakes_the_finish_cannot_be_reached_slowly_enough() -> None:
+    with pytest.raises((ov.NotAdmissibleError, ov.InfeasibleError)):
+        descent_problem(-0.03, brakes=False).solve("exact")
+
+
+def test_braked_finish_coasts_then_brakes_at_full_force(braked: ov.Plan) -> None:
+    kinds = [phase.kind for phase in braked.phases]
+    assert kinds[-3:] == ["cruise", "coast", "brake"]
+    brake = braked.phase("brake")[0]
+    assert brake.end_m == LENGTH_M
+    x = braked.profile["distance_m"]
+    force = braked.profile["brake_force_n"]
+    on = (x > brake.start_m) & (x <= brake.end_m)
+    assert np.all(force[on] == pytest.approx(80.0 * BRAKING_MPS2))
+    assert np.all(force[x < brake.start_m] == 0.0)  # only where the finish forces it
+    assert braked.profile["speed_mps"][-1] == pytest.approx(18.0 / 3.6, abs=1e-3)
+    assert braked.time_s == pytest.approx(LENGTH_M / (32.0 / 3.6), abs=1e-3)
+
+
+def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan) -> None:
+    """Over the brake phase the brakes take what neither the rider nor drag and rolling account for."""
+    p = braked.profile
+    brake = braked.phase("brake")[0]
+    x = p["distance_m"]
+    i, j = int(np.searchsorted(x, brake.start_m)), x.size - 1
+    m = 80.0
+    given_up = (
+        0.5 * m * (p["speed_mps"][i] ** 2 - p["speed_mps"][j] ** 2)
+        + m * 9.81 * (p["elevation_m"][i] - p["elevation_m"][j])
+        - (p["drag_work_j"][j] - p["drag_work_j"][i])
+        - (p["rolling_work_j"][j] - p["rolling_work_j"][i])
+    )
+    assert p["brake_work_j"][j] - p["brake_work_j"][i] == pytest.approx(given_up, rel=1e-6)
+    assert p["brake_work_j"][j] == pytest.approx(80.0 * BRAKING_MPS2 * (brake.end_m - brake.start_m), rel=1e-6)
+
+
+def test_braked_finish_agrees_with_collocation(braked: ov.Plan) -> None:
+    pytest.importorskip("casadi")
+    collocated = descent_problem(-0.03, brakes=True).solve("collocation")
+    assert collocated.energy_j == pytest.approx(braked.energy_j, rel=1e-4)
+    assert braked.energy_j <= collocated.energy_j * (1.0 + 1e-6)
+    assert collocated.phase("brake"), "collocation brakes too"
+    onset = next(phase.start_m for phase in collocated.phases if phase.kind == "brake")
+    assert onset == pytest.approx(braked.phase("brake")[0].start_m, abs=15.0)
