@@ -170,13 +170,18 @@ def test_method_auto(circle: Path, tmp_path: Path) -> None:
         run(str(circle), "--rider", str(rider), "--time", "6:00", "--method", "fastest")
 
 
-def test_steep_real_course_fails_clearly_and_writes_nothing(tmp_path: Path) -> None:
+def test_steep_real_course_exact_fails_clearly_and_auto_plans_it(tmp_path: Path) -> None:
     rider = write(tmp_path / "rider.toml", CDA_RIDER.split("[atmosphere]")[0])
     out = tmp_path / "plan.json"
     course = str(bundled_course_path("korita-zbevnica.gpx"))
+    options = ("--part", "2", "--rider", str(rider), "--time", "0:25:10", "--resolution", "50", "--json", str(out))
     with pytest.raises(ov.NotAdmissibleError, match="steep section"):
-        run(course, "--part", "2", "--rider", str(rider), "--time", "0:25:10", "--resolution", "50", "--json", str(out))
+        run(course, *options, "--method", "exact")
     assert not out.exists()
+    run(course, *options)  # the default, auto
+    solver = json.loads(out.read_text())["solver"]
+    assert solver["method"] == "collocation"
+    assert "exact construction does not apply" in solver["auto_reason"]
 
 
 @pytest.mark.parametrize(

@@ -49,6 +49,8 @@ _RECOVERY_M = 3000.0
 """An excursion must rejoin the cruise within this distance after its sections, plus their length [m]."""
 _EVALUATION_BUDGET = 500_000
 """Most evaluations of state and adjoint rates one solve may spend on excursions before it gives up [-]."""
+_MOST_SWITCHES = 40
+"""Most switches of the control one excursion may make; more is chattering on a singular stretch [-]."""
 _SEARCH_STEP_M = 4.0
 """First step of the search for an excursion's entry point [m]; the steps double."""
 _RTOL = 1e-9
@@ -233,6 +235,13 @@ def shoot(
             arc, y, event = _integrate(problem, multiplier, cruise, x, stop, y, eta, switching, exiting)
             arcs.append(arc)
             x = arc.end_m
+            if event == "switch" and len(arcs) > _MOST_SWITCHES:
+                raise MissedError(
+                    "fast" if eta == 1.0 else "slow",
+                    f"the control switches more than {_MOST_SWITCHES} times in the excursion from {entry_m:.0f} m "
+                    f"(it chatters at {x:.0f} m): a singular stretch inside the steep sections",
+                    evaluations=sum(arc.evaluations for arc in arcs),
+                )
             if event == "switch":
                 eta = 1.0 - eta
                 continue

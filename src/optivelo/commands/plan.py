@@ -39,8 +39,10 @@ with no energy budget, the balance of W' kept non-negative, solved by
 collocation.
 
 ``--method`` is ``exact``, ``collocation`` or ``auto`` (the exact engine where
-it applies, the collocation engine otherwise); by default ``exact``, and ``auto``
-for a critical-power rider, whom only the collocation engine models.
+it applies, the collocation engine otherwise); by default ``auto``: real courses
+have stretches (steep sections against the start or the finish, chattering
+between power and coasting, descents inside speed limits) that the exact
+construction refuses, and a critical-power rider is modelled by collocation only.
 
 Outputs (``--json``, ``--report``, ``--fit``, ``--gpx``, ``--csv``) are written
 only after a successful, verified solve.
@@ -131,7 +133,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         choices=METHODS,
         metavar="{exact,collocation,auto}",
         help="the engine; auto: exact where it applies, collocation otherwise "
-        "(default: exact; auto for a critical-power rider)",
+        "(default: auto)",
     )
     parser.add_argument("--laps", type=int, default=1, metavar="N", help="ride a loop N times")
     parser.add_argument("--part", type=int, metavar="N", help="which part of a file holding several, from 1")
@@ -160,7 +162,7 @@ def run(args: argparse.Namespace) -> None:
         rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}
     print(imported.summary())
     problem = build_problem(imported, rider_file, _objective(args))
-    method = args.method or ("auto" if problem.rider.has_w_prime else "exact")
+    method = args.method or "auto"
     if args.fastest:
         plan = solve_fastest(problem, method)
         print(fastest_summary(plan))
