@@ -160,6 +160,28 @@ def test_korita_plans_with_brakes_by_collocation(korita: list[ImportedCourse], p
     assert plan.phases[0].kind == "max-power"  # out of the standing start
     assert plan.phases[-1].kind == "brake"
     assert plan.profile["brake_work_j"][-1] > 100.0
+    # better than riding the whole course at one power in the same time (the paper's corollary 1 turns
+    # this into: faster for the same energy; no constant power spends as little as the plan here)
+    assert plan.energy_j < 0.95 * constant_power_energy_j(plan.problem, plan.time_s)
+
+
+def constant_power_energy_j(problem: ov.Problem, time_s: float) -> float:
+    """The energy [J] of the ride at the one constant power that takes ``time_s`` from A to B (any finishing speed)."""
+    from scipy.optimize import brentq
+
+    from optivelo.simulate import PowerProgram, ProgramSegment, simulate
+
+    x = problem.course.distance_m
+    top = float(problem.rider.max_power(np.array(10.0)))
+
+    def ride(power_w: float) -> tuple[float, float]:
+        setting = np.full(x.shape, power_w / top)
+        trajectory = simulate(problem, PowerProgram((ProgramSegment(x[0], x[-1], x, setting),)))
+        assert trajectory.stalled_at_m is None, f"{power_w:.0f} W stalls at {trajectory.stalled_at_m:.0f} m"
+        return float(trajectory.time_s[-1]), float(trajectory.energy_j[-1])
+
+    power = brentq(lambda p: ride(p)[0] - time_s, 30.0, top, xtol=1e-3)
+    return ride(power)[1]
 
 
 @pytest.mark.slow
