@@ -29,7 +29,7 @@ from scipy.optimize import brentq
 from .problem import Problem
 from .steep import _ATOL, _RTOL, MissedError, _rates
 
-__all__ = ["BrakedFinish", "braked_finish"]
+__all__ = ["BrakeArc", "BrakedFinish", "brake_arc", "braked_finish", "braked_rates"]
 
 FloatArray = NDArray[np.float64]
 
@@ -124,7 +124,7 @@ def shoot_finish(problem: Problem, multiplier: float, cruise: Callable[[float], 
     while x < end:
         if len(arcs) == _MOST_ARCS:
             raise MissedError("slow", f"the brakes switch more than {_MOST_ARCS} times into the finish")
-        arc, y, event = _arc(problem, multiplier, x, end, y, problem.rider.max_brake_force_n if braking else 0.0)
+        arc, y, event = brake_arc(problem, multiplier, x, end, y, problem.rider.max_brake_force_n if braking else 0.0)
         arcs.append(arc)
         x = arc.end_m
         if event == "stall":
@@ -133,10 +133,22 @@ def shoot_finish(problem: Problem, multiplier: float, cruise: Callable[[float], 
     return BrakedFinish(tuple(arcs), float(y[0]) - problem.boundary.end_speed_mps)
 
 
-def _arc(
-    problem: Problem, multiplier: float, start_m: float, end_m: float, y: FloatArray, brake_n: float
+def brake_arc(
+    problem: Problem,
+    multiplier: float,
+    start_m: float,
+    end_m: float,
+    y: FloatArray,
+    brake_n: float,
+    switching: bool = True,
+    where: str = "into the finish",
 ) -> tuple[BrakeArc, FloatArray, str]:
-    """One arc at a fixed brake force until B, a stall, or the adjoint crossing 0 (the brakes switching)."""
+    """One arc of state and adjoint at a fixed brake force [N] until ``end_m`` [m] or the first event.
+
+    The events: a stall, and (``switching``, for a rider with brakes) the adjoint
+    crossing 0, where the brakes switch. Returns the arc, the state where it stops
+    and ``"end"``, ``"stall"`` or ``"switch"``; ``where`` names the arc in errors.
+    """
     floor = _STALL_FRACTION * problem.boundary.floor_mps
 
     def stall(x: float, s: FloatArray) -> float:
@@ -148,20 +160,21 @@ def _arc(
     stall.terminal = True  # type: ignore[attr-defined]
     switch.terminal = True  # type: ignore[attr-defined]
     switch.direction = -1.0 if brake_n > 0.0 else 1.0  # type: ignore[attr-defined]
+    events = [stall, switch] if switching and problem.rider.has_brakes else [stall]
     result = solve_ivp(
         lambda x, s: braked_rates(problem, multiplier, x, s, brake_n),
         (start_m, end_m),
         y,
         method="DOP853",
         dense_output=True,
-        events=[stall, switch],
+        events=events,
         rtol=_RTOL,
         atol=_ATOL,
     )
     if result.status < 0:
-        raise RuntimeError(f"integration of state and adjoint into the finish failed: {result.message}")
+        raise RuntimeError(f"integration of state and adjoint {where} failed: {result.message}")
     stop, event = float(end_m), "end"
-    for name, hits in zip(("stall", "switch"), result.t_events, strict=True):
+    for name, hits in zip(("stall", "switch"), result.t_events, strict=False):
         if hits.size and float(hits[0]) > start_m:
             stop, event = float(hits[0]), name
     state = np.asarray(result.sol(stop), dtype=float)

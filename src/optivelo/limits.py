@@ -85,12 +85,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import OdeSolution, solve_ivp
 from scipy.optimize import brentq
 
-from .brakes import BrakeArc, BrakedFinish, braked_rates
+from .brakes import BrakeArc, BrakedFinish, brake_arc
 from .errors import NotAdmissibleError
 from .fields import Field
 from .problem import Problem
 from .simulate import ABSOLUTE_TOLERANCE, RELATIVE_TOLERANCE, state_rate
-from .steep import _ATOL, _RTOL, MissedError
+from .steep import MissedError
 from .units import format_speed
 
 __all__ = ["LimitRide", "LimitZones", "Zone", "hold_controls", "hold_controls_at"]
@@ -111,8 +111,8 @@ _MOST_ARCS = 6
 """Most coast and brake arcs one approach may alternate through [-]."""
 _SWITCH_STEP_M = 1e-4
 """First step either side of the last switch in the search that lands the approach on the limit [m]; it doubles."""
-_STALL_FRACTION = 0.5
-"""An approach stalls where the speed falls to this fraction of the floor [-]."""
+_WHERE = "before the speed limit"
+"""How errors of the approach arcs name them."""
 
 
 def _limit(problem: Problem) -> Field:
@@ -443,8 +443,8 @@ class LimitZones:
 
         def final(switch_m: float) -> tuple[BrakeArc, FloatArray]:
             start = np.asarray(previous.solution(switch_m), dtype=float)
-            arc, y, _ = _approach_arc(
-                self.problem, multiplier, switch_m, zone.entry_m, start, last.brake_force_n, switching=False
+            arc, y, _ = brake_arc(
+                self.problem, multiplier, switch_m, zone.entry_m, start, last.brake_force_n, False, _WHERE
             )
             return arc, y
 
@@ -498,7 +498,7 @@ class LimitZones:
             if len(arcs) == _MOST_ARCS:
                 raise MissedError("slow", f"the brakes switch more than {_MOST_ARCS} times before the speed limit")
             brake = problem.rider.max_brake_force_n if braking else 0.0
-            arc, y, event = _approach_arc(problem, multiplier, x, zone.entry_m, y, brake)
+            arc, y, event = brake_arc(problem, multiplier, x, zone.entry_m, y, brake, where=_WHERE)
             arcs.append(arc)
             x = arc.end_m
             if event == "stall":
@@ -581,45 +581,3 @@ class _StalledError(Exception):
     def __init__(self, distance_m: float) -> None:
         self.distance_m = distance_m
         super().__init__(f"the rider stalls at {distance_m:.0f} m before the speed limit")
-
-
-def _approach_arc(
-    problem: Problem,
-    multiplier: float,
-    start_m: float,
-    end_m: float,
-    y: FloatArray,
-    brake_n: float,
-    switching: bool = True,
-) -> tuple[BrakeArc, FloatArray, str]:
-    """One approach arc at a fixed brake force until ``end_m``, a stall, or (``switching``, brakes) ``p`` crossing 0."""
-    floor = _STALL_FRACTION * problem.boundary.floor_mps
-
-    def stall(x: float, s: FloatArray) -> float:
-        return float(s[0]) - floor
-
-    def switch(x: float, s: FloatArray) -> float:
-        return float(s[5])
-
-    stall.terminal = True  # type: ignore[attr-defined]
-    switch.terminal = True  # type: ignore[attr-defined]
-    switch.direction = -1.0 if brake_n > 0.0 else 1.0  # type: ignore[attr-defined]
-    events = [stall, switch] if switching and problem.rider.has_brakes else [stall]
-    result = solve_ivp(
-        lambda x, s: braked_rates(problem, multiplier, x, s, brake_n),
-        (start_m, end_m),
-        y,
-        method="DOP853",
-        dense_output=True,
-        events=events,
-        rtol=_RTOL,
-        atol=_ATOL,
-    )
-    if result.status < 0:
-        raise RuntimeError(f"integration of state and adjoint before the speed limit failed: {result.message}")
-    stop, event = float(end_m), "end"
-    for name, hits in zip(("stall", "switch"), result.t_events, strict=False):
-        if hits.size and float(hits[0]) > start_m:
-            stop, event = float(hits[0]), name
-    state = np.asarray(result.sol(stop), dtype=float)
-    return BrakeArc(start_m, stop, brake_n, result.sol, np.asarray(result.sol.ts, dtype=float)), state, event
