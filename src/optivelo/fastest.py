@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from .arcs import SPEED_CAP_MPS
 from .errors import InfeasibleError, InputError, NotAdmissibleError
 from .plan import Phase, Plan, profile_from_table
-from .problem import Objective, Problem
+from .problem import METHODS, Objective, Problem
 from .simulate import REPORT_STEP_M, PowerProgram, ProgramSegment, integrate_state
 from .units import format_speed
 from .verify import verify_plan
@@ -46,9 +46,6 @@ FloatArray = NDArray[np.float64]
 
 FASTEST_OBJECTIVE = Objective.min_time(free_end_speed=True)
 """The objective of a fastest ride: least time, no energy budget, the finishing speed free."""
-
-METHODS = ("exact", "collocation", "auto")
-"""The engines :func:`solve_fastest` accepts (see :meth:`~optivelo.problem.Problem.solve`)."""
 
 
 def fastest_problem(problem: Problem) -> Problem:

@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_MIN_SPEED_MPS",
+    "METHODS",
     "STANDARD_GRAVITY_MPS2",
     "Boundary",
     "CourseInputs",
@@ -44,6 +45,9 @@ DEFAULT_MIN_SPEED_MPS = 5.0 / 3.6
 
 STANDARD_GRAVITY_MPS2 = 9.81
 """Gravitational acceleration ``g`` unless given [m/s^2]."""
+
+METHODS = ("exact", "collocation", "auto")
+"""The engines :meth:`Problem.solve` runs."""
 
 
 def check_gravity(gravity_mps2: float) -> None:
@@ -358,7 +362,7 @@ class Problem:
         SolverError
             When IPOPT stops without a solution (``"collocation"``, ``"auto"``).
         """
-        if method not in ("exact", "collocation", "auto"):
+        if method not in METHODS:
             raise InputError("method", f'must be "exact", "collocation" or "auto", got {method!r}')
         self.objective.check_rider(self.rider)
         from .exact import beyond_exact, solve_exact

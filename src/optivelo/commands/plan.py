@@ -64,9 +64,9 @@ import numpy as np
 from ..atmosphere import SEA_LEVEL_PRESSURE_PA, Surface, drag_coefficient_field, rolling_force_field
 from ..course import Course
 from ..errors import InputError
-from ..fastest import METHODS, fastest_summary, solve_fastest
+from ..fastest import fastest_summary, solve_fastest
 from ..io.courses import DEFAULT_RESOLUTION_M, ImportedCourse, import_course
-from ..problem import DEFAULT_MIN_SPEED_MPS, Boundary, Objective, Problem
+from ..problem import DEFAULT_MIN_SPEED_MPS, METHODS, Boundary, Objective, Problem
 from ..resistance import Resistance
 from ..scenario import load_scenario
 from ..units import parse_duration, parse_energy

@@ -52,8 +52,8 @@ from rich.console import Console
 from rich.table import Table
 
 from ..errors import InputError
-from ..fastest import METHODS
 from ..plan import write_atomically
+from ..problem import METHODS
 from ..sweep import OUTPUT_COLUMNS, Row, sweep, variants
 from ..units import format_duration, format_energy, format_speed
 
