@@ -299,28 +299,32 @@ class Problem:
 
         The same formulas as :func:`~optivelo.dynamics.drag_force_n`, on plain floats.
         """
-        tail, cross = self.wind_fields
-        relative = speed_mps - tail.at(distance_m)
-        drag = self.resistance.drag_coefficient_kg_per_m.at(distance_m) * math.hypot(relative, cross.at(distance_m))
-        weight = self.rider.mass_kg * self.gravity_mps2 * self.course.elevation_m.derivative_at(distance_m)
-        rolling = self.resistance.rolling_force_n.at(distance_m)
-        if self.resistance.has_speed_dependent_rolling:
-            rolling += self.resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m) * speed_mps
-        return drag * relative, rolling, weight
+        drag, rolling, weight, _ = self.point_resistance(distance_m, speed_mps)
+        return drag, rolling, weight
 
     def point_resistance_speed_derivative(self, distance_m: float, speed_mps: float) -> float:
         r""":math:`\partial R / \partial v` [N s/m] at one point (the formula of ``drag_force_speed_derivative``)."""
+        return self.point_resistance(distance_m, speed_mps)[3]
+
+    def point_resistance(self, distance_m: float, speed_mps: float) -> tuple[float, float, float, float]:
+        r"""Drag, rolling resistance, along-track weight [N] and :math:`\partial R / \partial v` [N s/m] at one point.
+
+        Each field is looked up once: what the adjoint's rates need (eq. 13 and its
+        speed derivative, with ``F_1`` of eq. 28).
+        """
         tail, cross = self.wind_fields
+        resistance = self.resistance
         relative = speed_mps - tail.at(distance_m)
         air = math.hypot(relative, cross.at(distance_m))
-        rolling = (
-            self.resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m)
-            if self.resistance.has_speed_dependent_rolling
-            else 0.0
-        )
-        if air == 0.0:
-            return rolling
-        return self.resistance.drag_coefficient_kg_per_m.at(distance_m) * (air + relative**2 / air) + rolling
+        d = resistance.drag_coefficient_kg_per_m.at(distance_m)
+        weight = self.rider.mass_kg * self.gravity_mps2 * self.course.elevation_m.derivative_at(distance_m)
+        rolling = resistance.rolling_force_n.at(distance_m)
+        slope = 0.0
+        if resistance.has_speed_dependent_rolling:
+            slope = resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m)
+            rolling += slope * speed_mps
+        drag_slope = d * (air + relative**2 / air) if air > 0.0 else 0.0
+        return d * air * relative, rolling, weight, drag_slope + slope
 
     def resistance_n(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
         """``R(x, v) = D + F + m g h'`` [N] (eq. 13)."""

@@ -153,9 +153,8 @@ def _rates(problem: Problem, multiplier: float, x: float, y: FloatArray, eta: fl
     """Derivatives of ``(v, t, E, W_D, W_F, p)`` on a bang arc (state equation (8) and its adjoint)."""
     v, p = float(y[0]), float(y[5])
     m = problem.rider.mass_kg
-    drag, rolling, weight = problem.point_forces(x, v)
+    drag, rolling, weight, resistance_slope = problem.point_resistance(x, v)
     resistance = drag + rolling + weight
-    resistance_slope = problem.point_resistance_speed_derivative(x, v)
     power = problem.rider.max_power_at(v)
     q = power / v
     q_slope = (problem.rider.max_power_slope_at(v) * v - power) / v**2
