@@ -47,7 +47,7 @@ _GUESS_RADIUS_M = 500.0
 """An excursion's entry at the last multiplier seeds the search for sections this close [m]."""
 _RECOVERY_M = 3000.0
 """An excursion must rejoin the cruise within this distance after its sections, plus their length [m]."""
-_EVALUATION_BUDGET = 500_000
+_EVALUATION_BUDGET = 250_000
 """Most evaluations of state and adjoint rates one solve may spend on excursions before it gives up [-]."""
 _MOST_SWITCHES = 40
 """Most switches of the control one excursion may make; more is chattering on a singular stretch [-]."""
