@@ -138,7 +138,10 @@ def test_a_limit_below_the_cruise_is_ridden_at_the_limit(unlimited_plan: ov.Plan
     assert before in ("coast", "brake")  # slowing into the limit costs no power
     profile = plan.profile
     assert np.all(profile["speed_mps"] <= profile["speed_limit_mps"] + 1e-6)
-    inside = (profile["distance_m"] > at_limit.start_m) & (profile["distance_m"] < at_limit.end_m)
+    x = profile["distance_m"]
+    # where the limit is 7 m/s: the phase also holds the foot of the ramp out of it, a few cm that full power
+    # would climb faster than the ramp (its PCHIP starts flat), where the mesh is graded towards the ramp
+    inside = (x > max(at_limit.start_m, LIMITED_FROM_M)) & (x < min(at_limit.end_m, LIMITED_TO_M))
     assert profile["speed_mps"][inside] == pytest.approx(LIMIT_MPS, abs=1e-3)
     assert plan.time_s == pytest.approx(unlimited_plan.time_s, rel=1e-9)
     assert plan.energy_j > unlimited_plan.energy_j * 1.01  # the lost time is made up faster elsewhere
@@ -254,3 +257,70 @@ def test_power_table_rider_agrees_with_the_exact_engine() -> None:
     x = collocation.profile["distance_m"]
     inside = x < start.end_m
     assert collocation.profile["power_w"][inside] == pytest.approx(table(collocation.profile["speed_mps"][inside]))
+
+
+# (f) The Fig. 3 course with a step speed limit: 9 m/s from 10 to 20 km, down the long descent into the valley.
+
+STEP_FROM_M, STEP_TO_M, STEP_LIMIT_MPS = 10_000.0, 20_000.0, 9.0
+
+
+def fig3_step_limit(brakes: float | None) -> ov.Problem:
+    """Fig. 3 on a 20 m grid, the limit 30 m/s but 9 m/s in the zone: a step, a PCHIP ramp over one grid interval.
+
+    The descent from 10 km steepens to 3.1 %, where coasting at 9 m/s speeds up, and eases to 2.7 % at
+    13.3 km, where holding 9 m/s needs a push again: the brakes hold the limit, then the power.
+    """
+    paper = maronski1994_fig3_problem()
+    x = np.linspace(paper.course.start_m, paper.course.end_m, 2001)
+    limit = np.where((x >= STEP_FROM_M) & (x <= STEP_TO_M), STEP_LIMIT_MPS, 30.0)
+    course = dataclasses.replace(paper.course, distance_m=x, speed_limit_mps=ov.Field.from_samples(x, limit))
+    return dataclasses.replace(paper, course=course,
+                               rider=dataclasses.replace(paper.rider, brake_deceleration_mps2=brakes))
+
+
+@pytest.fixture(scope="module")
+def fig3_step_limit_plans() -> tuple[ov.Plan, ov.Plan]:
+    problem_braked = fig3_step_limit(BRAKING_MPS2)
+    return problem_braked.solve("exact"), solve_collocation(problem_braked)
+
+
+def test_a_step_limit_on_the_fig3_descent_agrees_with_the_exact_engine(
+    fig3_step_limit_plans: tuple[ov.Plan, ov.Plan],
+) -> None:
+    """Coast and brake at B_max onto the foot of the ramp, hold 9 m/s by the brakes and then the power."""
+    exact, plan = fig3_step_limit_plans
+    assert plan.verification["speed_error_mps"] < 5e-3
+    assert plan.energy_j == pytest.approx(exact.energy_j, rel=1e-4)
+    assert kinds(plan) == kinds(exact) == ["max-power", "cruise", "coast", "brake", "limit", "max-power", "cruise",
+                                           "max-power"]
+    for ours, theirs in zip(plan.phases[1:], exact.phases[1:], strict=True):
+        assert ours.start_m == pytest.approx(theirs.start_m, abs=3.0)
+    (at_limit,) = plan.phase("limit")
+    assert STEP_FROM_M - 2.0 < at_limit.start_m < STEP_FROM_M  # braked onto the foot of the ramp
+    assert at_limit.end_m == pytest.approx(STEP_TO_M, abs=1.0)
+    profile = plan.profile
+    assert np.all(profile["speed_mps"] <= profile["speed_limit_mps"] + 1e-6)
+    assert never_pushes_and_brakes(plan)
+    x = profile["distance_m"]
+    held = (x >= STEP_FROM_M) & (x <= STEP_TO_M)
+    assert profile["speed_mps"][held] == pytest.approx(STEP_LIMIT_MPS, abs=1e-4)
+    # both hold the limit: the brakes down the steep part, the power where the descent eases
+    assert np.any(profile["brake_force_n"][held] > 1.0)
+    assert np.any(profile["power_setting"][held] > 0.05)
+
+
+def test_a_step_limit_is_planned_without_repairing_the_mesh(fig3_step_limit_plans: tuple[ov.Plan, ov.Plan]) -> None:
+    """The mesh is graded towards the ramp's ends from the first solve, so the first plan already verifies.
+
+    Before, the junction of braking and the limit moved by metres from solve to solve, always where the mesh was
+    coarse, and the law at the limit only pushed where the brake setting faded under the tolerance, past 13.3 km:
+    0.018 m/s off, and still 0.015 m/s after six repairs.
+    """
+    _, plan = fig3_step_limit_plans
+    assert not any("repair" in solve for solve in plan.solver["solves"])
+
+
+def test_a_step_limit_on_the_fig3_descent_needs_brakes() -> None:
+    """Even coasting from the floor at the top, the 3.1 % descent carries a rider past 9 m/s within 350 m."""
+    with pytest.raises(ov.InfeasibleError, match=r"course\.speed_limit_mps.*rider\.brake_deceleration_mps2"):
+        solve_collocation(fig3_step_limit(None))

@@ -62,7 +62,13 @@ so that the mean speed of an interval keeps below the limit at its middle.
 The plan's phases gain "brake" (coasting with the brakes on) and "limit" (at the
 limit, held by the power or the brakes); the program brakes at ``B_max`` where
 the solution does, and elsewhere follows the law that holds the plan's speed
-(:func:`_program`), so that it never pushes and brakes at once.
+(:func:`_program`), so that it never pushes and brakes at once. At the limit that
+law pushes or brakes, whichever the holding force needs: where a descent eases
+under the limit the brake setting of the solution fades below the tolerance that
+labels an interval braking, and a law that could only push would let the rider
+run away (0.2 N over 85 m is 0.01 m/s). The mesh is graded from the first solve
+towards the ends of the limit's steep ramps (:func:`_limit_ramp_ends`), where
+the rider brakes onto it.
 
 Mesh repair
 -----------
@@ -216,6 +222,9 @@ _REPAIR_SHARE = 0.25
 """The share of each tolerance that the intervals left alone by a mesh repair may carry [-]."""
 _BRAKING_SIDE = 2
 """The side of an interval's label where the brakes hold the speed limit (see :func:`_interval_labels`)."""
+_STEEP_LIMIT_MPS2 = 1.0
+"""A speed limit whose ``v_max^2 / 2`` changes faster than this along the course ramps steeply [m/s^2]
+(see :func:`_limit_ramp_ends`): faster than a rider brakes gently or speeds up at full power."""
 _INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "Restoration_Failed"})
 """IPOPT's return statuses that mean it found no point satisfying the constraints."""
 
@@ -636,6 +645,32 @@ def _limit_bound_mps(problem: Problem, mesh: FloatArray) -> FloatArray | None:
     return bound
 
 
+def _limit_ramp_ends(problem: Problem) -> FloatArray:
+    """The ends of the stretches of the course grid where the speed limit ramps steeply [m]; none without a limit.
+
+    A step in the limit is a ramp over one interval of the course grid, which a
+    rider cannot follow: they brake onto the lower limit at its foot, a fraction of
+    a metre before it flattens, or leave it at its top. Graded towards only the
+    switching points of the previous solve, the mesh resolves that junction late:
+    on the first, uniform mesh a ramp of 10 m lies inside one interval, its bound
+    (the limit at the middles, :func:`_limit_bound_mps`) brakes the rider tens of
+    metres early, and the junction moves by metres from one solve to the next,
+    always where the mesh is coarse; the program's law that holds the limit
+    (:func:`_run_segments`) then smooths the kink of the speed there over a step
+    of half a metre, which needs more than ``B_max`` and misses the speed by
+    0.014 m/s (Fig. 3 with 9 m/s from 10 to 20 km). The mesh is therefore graded
+    towards the ends of every stretch where ``v_max^2 / 2`` changes faster than
+    :data:`_STEEP_LIMIT_MPS2` from the first solve on.
+    """
+    limit = problem.course.speed_limit_mps
+    if limit is None:
+        return np.empty(0)
+    x = problem.course.distance_m
+    steep = np.abs(np.diff(0.5 * limit(x) ** 2) / np.diff(x)) > _STEEP_LIMIT_MPS2
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], steep.astype(int), [0]])))
+    return x[edges]
+
+
 def _critical_power(problem: Problem) -> tuple[float, float]:
     """``CP`` [W] and ``W'_0`` [J] of the problem's rider."""
     rider = problem.rider
@@ -1053,11 +1088,11 @@ def _run_segments(
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
                                brake_force_n=np.full(nodes.size, max_brake))]
     force = _holding_force(problem, nodes, solution.speed_mps[i : j + 1])
-    if kind == "brake" or label == ("limit", _BRAKING_SIDE):
 
-        def brake(s: float) -> float:
-            return min(max(-force(s), 0.0), max_brake)
+    def brake(s: float) -> float:
+        return min(max(-force(s), 0.0), max_brake)
 
+    if kind == "brake" or (label == ("limit", _BRAKING_SIDE) and solution.above_w is not None):
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
                                brake_force_n=np.array([brake(s) for s in nodes.tolist()]), brake_function=brake)]
     if solution.above_w is not None:
@@ -1069,8 +1104,11 @@ def _run_segments(
         v = speed.at(s)
         return min(max(force(s) * v / rider.max_power_at(v), 0.0), 1.0)
 
-    return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.array([setting(s) for s in nodes.tolist()]),
-                           setting_function=setting)]
+    samples = np.array([setting(s) for s in nodes.tolist()])
+    if kind == "limit" and max_brake > 0.0:  # held from both sides: push where the force is positive, else brake
+        return [ProgramSegment(float(x[i]), float(x[j]), nodes, samples, setting_function=setting,
+                               brake_force_n=np.array([brake(s) for s in nodes.tolist()]), brake_function=brake)]
+    return [ProgramSegment(float(x[i]), float(x[j]), nodes, samples, setting_function=setting)]
 
 
 def _program(problem: Problem, solution: _Solution) -> tuple[tuple[Phase, ...], PowerProgram]:
@@ -1081,10 +1119,15 @@ def _program(problem: Problem, solution: _Solution) -> tuple[tuple[Phase, ...], 
     below ``B_max`` -- the program is the control law that holds the plan's speed,
     interpolated (PCHIP) between the nodes (:func:`_holding_force`): the setting
     ``eta = (R + m v v') v / N(v)``, or the brake force ``-(R + m v v')``, clipped
-    to their bounds. The piecewise-constant settings of the intervals follow the
-    grade only on average, and on a real course the grade changes within a few
-    metres: a setting interpolated between intervals misses the power that a
-    steep pitch needs, by some ``m g`` times the change of grade over the step.
+    to their bounds; at a speed limit, for a rider with brakes, both: the setting
+    where the holding force is positive and the brake force where it is negative,
+    on either side of the label, so that the speed is held wherever the sign of the
+    force changes (on a descent that eases or steepens under the limit), not only
+    where the solution's brake setting exceeds :data:`_BOUND_TOLERANCE`. The
+    piecewise-constant settings of the intervals follow the grade only on average,
+    and on a real course the grade changes within a few metres: a setting
+    interpolated between intervals misses the power that a steep pitch needs, by
+    some ``m g`` times the change of grade over the step.
 
     A label's side (:func:`_interval_labels`) starts a segment of its own, as the
     control may jump where it crosses ``CP`` or starts to brake at a limit. For a
@@ -1264,7 +1307,7 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
     _check_speed_limit(problem)
     _check_unbraked_finish(problem)
     course = problem.course
-    ends = np.array([course.start_m, course.end_m])
+    ends = np.concatenate([[course.start_m, course.end_m], _limit_ramp_ends(problem)])
     max_step = course.length_m / options.intervals
     if options.max_step_m is not None or problem.rider.has_w_prime:
         max_step = min(max_step, W_PRIME_MAX_STEP_M if options.max_step_m is None else options.max_step_m)
