@@ -29,7 +29,7 @@ from scipy.optimize import brentq
 from .problem import Problem
 from .steep import _ATOL, _RTOL, MissedError, _rates
 
-__all__ = ["BrakeArc", "BrakedFinish", "brake_arc", "braked_finish", "braked_rates"]
+__all__ = ["BrakeArc", "BrakedFinish", "StalledError", "brake_arc", "braked_finish", "braked_rates", "coast_and_brake"]
 
 FloatArray = NDArray[np.float64]
 
@@ -46,11 +46,11 @@ _STALL_BRACKET_M = 1e-3
 
 
 class StalledError(MissedError):
-    """The rider stalls at ``distance_m`` [m] coasting or braking into the finish."""
+    """The rider stalls at ``distance_m`` [m] coasting or braking (into the finish, or before a speed limit)."""
 
-    def __init__(self, distance_m: float) -> None:
+    def __init__(self, distance_m: float, where: str = "into the finish") -> None:
         self.distance_m = distance_m
-        super().__init__("slow", f"the rider stalls at {distance_m:.0f} m coasting and braking into the finish")
+        super().__init__("slow", f"the rider stalls at {distance_m:.0f} m coasting and braking {where}")
 
 
 @dataclass(frozen=True)
@@ -106,7 +106,7 @@ def braked_rates(problem: Problem, multiplier: float, x: float, y: FloatArray, b
 
 
 def shoot_finish(problem: Problem, multiplier: float, cruise: Callable[[float], float], exit_m: float) -> BrakedFinish:
-    """Coast from the cruise arc at ``exit_m`` [m], braking wherever ``p > 0``, to B.
+    """Coast from the cruise arc at ``exit_m`` [m], braking wherever ``p > 0``, to B; the residual is ``v(B) - v_B``.
 
     Raises
     ------
@@ -115,22 +115,48 @@ def shoot_finish(problem: Problem, multiplier: float, cruise: Callable[[float], 
     MissedError
         If the brakes switch more often than a finish can.
     """
+    return coast_and_brake(
+        problem, multiplier, cruise, exit_m, problem.course.end_m, problem.boundary.end_speed_mps
+    )
+
+
+def coast_and_brake(
+    problem: Problem,
+    multiplier: float,
+    cruise: Callable[[float], float],
+    exit_m: float,
+    end_m: float,
+    target_mps: float,
+    where: str = "into the finish",
+) -> BrakedFinish:
+    """Coast from the cruise arc at ``exit_m`` [m], braking wherever ``p > 0``, to ``end_m`` [m].
+
+    The residual of the result is the speed at ``end_m`` less ``target_mps`` [m/s];
+    ``where`` names the arcs in errors.
+
+    Raises
+    ------
+    StalledError
+        If the rider stalls.
+    MissedError
+        If the brakes switch more often than :data:`_MOST_ARCS` allows.
+    """
     m = problem.rider.mass_kg
     v0 = cruise(exit_m)
     y = np.array([v0, 0.0, 0.0, 0.0, 0.0, -m * v0])
-    end = problem.course.end_m
     arcs: list[BrakeArc] = []
     x, braking = exit_m, False
-    while x < end:
+    while x < end_m:
         if len(arcs) == _MOST_ARCS:
-            raise MissedError("slow", f"the brakes switch more than {_MOST_ARCS} times into the finish")
-        arc, y, event = brake_arc(problem, multiplier, x, end, y, problem.rider.max_brake_force_n if braking else 0.0)
+            raise MissedError("slow", f"the brakes switch more than {_MOST_ARCS} times {where}")
+        brake = problem.rider.max_brake_force_n if braking else 0.0
+        arc, y, event = brake_arc(problem, multiplier, x, end_m, y, brake, where=where)
         arcs.append(arc)
         x = arc.end_m
         if event == "stall":
-            raise StalledError(x)
+            raise StalledError(x, where)
         braking = not braking
-    return BrakedFinish(tuple(arcs), float(y[0]) - problem.boundary.end_speed_mps)
+    return BrakedFinish(tuple(arcs), float(y[0]) - target_mps)
 
 
 def brake_arc(

@@ -85,7 +85,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import OdeSolution, solve_ivp
 from scipy.optimize import brentq
 
-from .brakes import BrakeArc, BrakedFinish, brake_arc
+from .brakes import BrakeArc, BrakedFinish, StalledError, brake_arc, coast_and_brake
 from .errors import NotAdmissibleError
 from .fields import Field
 from .problem import Problem
@@ -107,8 +107,6 @@ _FIRST_STEP_M = 4.0
 """First step back from the zone in the search for the point that leaves the cruise [m]; the steps double."""
 _GUESS_STEP_M = 0.5
 """First step either side of the last multiplier's point [m]; the steps double."""
-_MOST_ARCS = 6
-"""Most coast and brake arcs one approach may alternate through [-]."""
 _SWITCH_STEP_M = 1e-4
 """First step either side of the last switch in the search that lands the approach on the limit [m]; it doubles."""
 _WHERE = "before the speed limit"
@@ -483,28 +481,16 @@ class LimitZones:
         """``v(z) - v_max(z)`` [m/s] of the approach from ``exit_m`` [m]; a stall scores lower the earlier it is."""
         try:
             return self._shoot(multiplier, zone, exit_m).residual_mps
-        except _StalledError as stalled:
+        except StalledError as stalled:
             return -_limit(self.problem).at(zone.entry_m) - (zone.entry_m - stalled.distance_m) / 1.0
 
     def _shoot(self, multiplier: float, zone: Zone, exit_m: float) -> BrakedFinish:
         """Coast from the cruise arc at ``exit_m`` [m], braking where ``p > 0`` (with brakes), to ``z``."""
-        problem = self.problem
-        m = problem.rider.mass_kg
-        v0 = self.engine.cruise_at(exit_m, multiplier)
-        y = np.array([v0, 0.0, 0.0, 0.0, 0.0, -m * v0])
-        arcs: list[BrakeArc] = []
-        x, braking = exit_m, False
-        while x < zone.entry_m:
-            if len(arcs) == _MOST_ARCS:
-                raise MissedError("slow", f"the brakes switch more than {_MOST_ARCS} times before the speed limit")
-            brake = problem.rider.max_brake_force_n if braking else 0.0
-            arc, y, event = brake_arc(problem, multiplier, x, zone.entry_m, y, brake, where=_WHERE)
-            arcs.append(arc)
-            x = arc.end_m
-            if event == "stall":
-                raise _StalledError(x)
-            braking = not braking
-        return BrakedFinish(tuple(arcs), float(y[0]) - _limit(problem).at(zone.entry_m))
+        target = _limit(self.problem).at(zone.entry_m)
+        cruise = self.engine.cruise_at
+        return coast_and_brake(
+            self.problem, multiplier, lambda x: cruise(x, multiplier), exit_m, zone.entry_m, target, _WHERE
+        )
 
     def _on_limit(self, zone: Zone) -> tuple[OdeSolution, FloatArray]:
         """``(t, E, W_D, W_F)`` along the limit from ``z`` to ``w`` (eqs. 10, 11), by quadrature of the held state."""
@@ -573,11 +559,3 @@ class LimitZones:
                 "fast", f"full power after the speed limit at {zone.exit_m:.0f} m never regains the cruise"
             )
         return result.sol, np.asarray(result.sol.ts, dtype=float), float(hits_meet[0])
-
-
-class _StalledError(Exception):
-    """The approach stalls at ``distance_m`` [m]."""
-
-    def __init__(self, distance_m: float) -> None:
-        self.distance_m = distance_m
-        super().__init__(f"the rider stalls at {distance_m:.0f} m before the speed limit")
