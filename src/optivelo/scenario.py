@@ -43,7 +43,16 @@ from .wind import Wind
 if TYPE_CHECKING:
     from .plan import Plan
 
-__all__ = ["BUILTIN_COURSES", "DEFAULT_RESOLUTION_M", "SCHEMA", "load_scenario", "solve_scenario"]
+__all__ = [
+    "BUILTIN_COURSES",
+    "DEFAULT_RESOLUTION_M",
+    "SCHEMA",
+    "course_path",
+    "load_scenario",
+    "read_source",
+    "read_toml",
+    "solve_scenario",
+]
 
 ScenarioSource = str | os.PathLike[str] | Mapping[str, Any]
 
@@ -131,7 +140,7 @@ def load_scenario(source: ScenarioSource) -> Problem:
     InputError
         Naming the dotted key at fault, the value given and what is valid.
     """
-    data, base = _read_source(source)
+    data, base = read_source(source)
     sections = _sections(data)
     resistance = sections["resistance"]
     gravity_mps2 = resistance.number("gravity_mps2")
@@ -232,21 +241,25 @@ class _Section:
         return None if value is None else Path(value)
 
 
-def _read_source(source: ScenarioSource) -> tuple[Mapping[str, Any], Path]:
+def read_source(source: ScenarioSource) -> tuple[Mapping[str, Any], Path]:
     """Read the scenario's sections and the directory that relative course files are taken from."""
     if isinstance(source, Mapping):
         return source, Path.cwd()
     path = Path(source)
+    return read_toml(path, "no such scenario file; give the path of a TOML scenario"), path.parent
+
+
+def read_toml(path: Path, missing: str) -> dict[str, Any]:
+    """Read a TOML file; :class:`~optivelo.errors.InputError` naming the path, with ``missing`` where there is none."""
     try:
         with path.open("rb") as stream:
-            data = tomllib.load(stream)
+            return tomllib.load(stream)
     except FileNotFoundError:
-        raise InputError(str(path), "no such scenario file; give the path of a TOML scenario") from None
+        raise InputError(str(path), missing) from None
     except tomllib.TOMLDecodeError as error:
         raise InputError(str(path), f"is not valid TOML: {error}") from None
     except OSError as error:
         raise InputError(str(path), f"cannot be read: {error}") from None
-    return data, path.parent
 
 
 def _sections(data: Mapping[str, Any]) -> dict[str, _Section]:
@@ -297,14 +310,14 @@ def _builtin_course(section: _Section, builtin: str, resolution_m: float) -> Cou
 
 
 def _file_course(section: _Section, base: Path, file: Path, resolution_m: float | None) -> Course:
-    """Read a course from a file, ``file`` taken relative to the directory ``base`` (see :func:`_course_path`)."""
+    """Read a course from a file, ``file`` taken relative to the directory ``base`` (see :func:`course_path`)."""
     for key in COURSE_PARAMETERS:
         if section.has(key):
             raise InputError(section.key(key), f"{section.values[key]!r} given, but it goes with course.builtin only")
     suffix = file.suffix.lower()
     if suffix not in COURSE_FORMATS:
         raise InputError("course.file", f"{str(file)!r} must be a {', '.join(COURSE_FORMATS)} file")
-    path = _course_path(base, file)
+    path = course_path(base, file)
     if not path.is_file():
         raise InputError(
             "course.file",
@@ -330,7 +343,7 @@ def _whole_number(section: _Section, key: str, suffix: str) -> int | None:
     return int(value)
 
 
-def _course_path(base: Path, file: Path) -> Path:
+def course_path(base: Path, file: Path) -> Path:
     """Give the path of a course file: ``file`` relative to the directory ``base``, else the bundled file of that name.
 
     A bare name (no folder) of :data:`~optivelo.io.BUNDLED_COURSES` with no such

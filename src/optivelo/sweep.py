@@ -54,7 +54,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.text import Text
 
 from .errors import InputError, OptiveloError
-from .scenario import SCHEMA, ScenarioSource, _course_path, _read_source, solve_scenario
+from .scenario import SCHEMA, ScenarioSource, course_path, read_source, solve_scenario
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -174,7 +174,7 @@ def sweep(
     result is the table's first row.
     """
     _check_options(n_jobs, client, batch_size)
-    data, directory = _read_source(scenario)
+    data, directory = read_source(scenario)
     base = _anchored_scenario(data, directory)
     inputs, rows = _read_variations(variations)
     if not rows:
@@ -346,7 +346,7 @@ def _absolute(file: Any, directory: Path) -> Any:
 
     Other values are left to load_scenario.
     """
-    return str(_course_path(directory.resolve(), Path(file))) if isinstance(file, str | os.PathLike) else file
+    return str(course_path(directory.resolve(), Path(file))) if isinstance(file, str | os.PathLike) else file
 
 
 def _read_variations(variations: Variations) -> tuple[list[str], list[Row]]:

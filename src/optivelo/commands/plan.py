@@ -54,7 +54,6 @@ import argparse
 import dataclasses
 import math
 import re
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -68,7 +67,7 @@ from ..fastest import fastest_summary, solve_fastest
 from ..io.courses import DEFAULT_RESOLUTION_M, ImportedCourse, import_course
 from ..problem import DEFAULT_MIN_SPEED_MPS, METHODS, Boundary, Objective, Problem
 from ..resistance import Resistance
-from ..scenario import load_scenario
+from ..scenario import load_scenario, read_toml
 from ..units import parse_duration, parse_energy
 
 __all__ = ["DEFAULT_BRAKE_DECELERATION_MPS2", "RIDER_SECTIONS", "add_parser", "build_problem", "parse_wind", "run"]
@@ -237,15 +236,7 @@ def build_problem(imported: ImportedCourse, rider_file: Mapping[str, Any], objec
 
 def _read_rider_file(path: Path) -> dict[str, Any]:
     """The sections of a rider file, checked for their names."""
-    try:
-        with path.open("rb") as stream:
-            data = tomllib.load(stream)
-    except FileNotFoundError:
-        raise InputError(str(path), "no such rider file; give a TOML file with [rider] and [resistance]") from None
-    except tomllib.TOMLDecodeError as error:
-        raise InputError(str(path), f"is not valid TOML: {error}") from None
-    except OSError as error:
-        raise InputError(str(path), f"cannot be read: {error}") from None
+    data = read_toml(path, "no such rider file; give a TOML file with [rider] and [resistance]")
     for name in data:
         if name not in RIDER_SECTIONS:
             raise InputError(str(name), f"unknown section [{name}] of a rider file; valid: {', '.join(RIDER_SECTIONS)}")
