@@ -61,7 +61,12 @@ def test_braked_finish_coasts_then_brakes_at_full_force(braked: ov.Plan) -> None
 
 
 def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan) -> None:
-    """Over the brake phase the brakes take what neither the rider nor drag and rolling account for."""
+    """Over the brake phase the kinetic and potential energy given up, less drag and rolling, is the brakes' work.
+
+    That work is the full brake force over the phase's length; the rider's energy
+    does not change there. (``brake_work_j`` is eq. 12's remainder, so it is
+    checked against the brake force, not against the split it comes from.)
+    """
     p = braked.profile
     brake = braked.phase("brake")[0]
     x = p["distance_m"]
@@ -73,8 +78,10 @@ def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan
         - (p["drag_work_j"][j] - p["drag_work_j"][i])
         - (p["rolling_work_j"][j] - p["rolling_work_j"][i])
     )
-    assert p["brake_work_j"][j] - p["brake_work_j"][i] == pytest.approx(given_up, rel=1e-6)
-    assert p["brake_work_j"][j] == pytest.approx(80.0 * BRAKING_MPS2 * (brake.end_m - brake.start_m), rel=1e-6)
+    full_force_work = 80.0 * BRAKING_MPS2 * (brake.end_m - brake.start_m)
+    assert given_up == pytest.approx(full_force_work, rel=1e-6)
+    assert p["energy_j"][j] == p["energy_j"][i]
+    assert p["brake_work_j"][j] == pytest.approx(full_force_work, rel=1e-6)
 
 
 def test_braked_finish_agrees_with_collocation(braked: ov.Plan) -> None:
