@@ -129,7 +129,7 @@ from scipy.integrate import trapezoid
 from scipy.optimize import brentq
 
 from .arcs import SPEED_CAP_MPS, boundary_arc
-from .domain import admissible_domain
+from .domain import admissible_domain, check_slowest_time
 from .errors import InfeasibleError, InputError, OptiveloError, SolverError, VerificationError
 from .fields import Field
 from .plan import Phase, PhaseKind, Plan, profile_from_table
@@ -729,69 +729,31 @@ def _guess_speed(problem: Problem) -> float:
     return float(brentq(surplus, floor, SPEED_CAP_MPS, xtol=1e-6))
 
 
-def _check_time(problem: Problem) -> None:
-    """Refuse a time longer than riding the whole course at the floor speed takes (IPOPT would only wander)."""
-    objective = problem.objective
-    if objective.kind != "min-energy":
-        return
-    floor = problem.boundary.floor_mps
-    slowest = problem.course.length_m / floor
-    if objective.target > slowest:
-        raise InfeasibleError(
-            f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is longer than "
-            f"riding the whole course at the floor {format_speed(floor)} takes, {slowest:.1f} s "
-            f"({format_duration(slowest)}): shorten it or lower boundary.min_speed_mps",
-            limit=slowest,
-        )
-
-
 def _check_speed_limit(problem: Problem) -> None:
-    """Refuse a speed limit below the floor, ``v_A`` or ``v_B``, and one a rider without brakes cannot keep to.
+    """Refuse a speed limit a rider without brakes cannot keep to.
+
+    (A limit below the floor, ``v_A`` or ``v_B`` is refused when the problem is
+    built, :meth:`~optivelo.problem.Problem._check_speed_limit`.)
 
     Raises
     ------
-    InputError
-        Naming ``course.speed_limit_mps``, for a limit below the floor anywhere or
-        below the speeds at A or B.
     InfeasibleError
         For a rider without brakes on a descent where even coasting from the floor
         at its top exceeds the limit (:func:`_unbraked_excess`).
     """
     limit = problem.course.speed_limit_mps
-    if limit is None:
+    if limit is None or problem.rider.has_brakes:
         return
-    course, boundary = problem.course, problem.boundary
-    x = course.distance_m
-    values = limit(x)
-    lowest = int(np.argmin(values))
-    if values[lowest] < boundary.floor_mps:
-        raise InputError(
-            "course.speed_limit_mps",
-            f"must be at least the floor boundary.min_speed_mps = {boundary.floor_mps:g} m/s everywhere, "
-            f"got {values[lowest]:g} m/s at {x[lowest]:.0f} m",
+    excess = _unbraked_excess(problem)
+    if excess is not None:
+        where_m, speed = excess
+        raise InfeasibleError(
+            f"without brakes the rider cannot keep to course.speed_limit_mps: even coasting from the floor "
+            f"{format_speed(problem.boundary.floor_mps)} at the top of the descent, they reach {format_speed(speed)} "
+            f"at {where_m:.0f} m, above the limit {format_speed(float(limit(where_m)))} there; give "
+            "rider.brake_deceleration_mps2 (about 3 m/s^2 is firm braking) or raise the limit",
+            limit=speed,
         )
-    ends = [("start", "start_speed_mps", 0)]
-    if not problem.objective.free_end_speed:
-        ends.append(("finish", "end_speed_mps", -1))
-    for where, key, index in ends:
-        speed = getattr(boundary, key)
-        if values[index] < speed:
-            raise InputError(
-                "course.speed_limit_mps",
-                f"is {values[index]:g} m/s at the {where}, below boundary.{key} = {speed:g} m/s: "
-                f"the ride must start and finish within the limit",
-            )
-    if not problem.rider.has_brakes:
-        excess = _unbraked_excess(problem)
-        if excess is not None:
-            where_m, speed = excess
-            raise InfeasibleError(
-                f"without brakes the rider cannot keep to course.speed_limit_mps: even coasting from the floor "
-                f"{format_speed(boundary.floor_mps)} at the top of the descent, they reach {format_speed(speed)} at "
-                f"{where_m:.0f} m, above the limit {format_speed(float(limit(where_m)))} there; give "
-                "rider.brake_deceleration_mps2 (about 3 m/s^2 is firm braking) or raise the limit",
-                limit=speed,
-            )
 
 
 def _check_unbraked_finish(problem: Problem) -> None:
@@ -1303,7 +1265,7 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
     started = time.perf_counter()
     options = options or CollocationOptions()
     problem.objective.check_rider(problem.rider)
-    _check_time(problem)
+    check_slowest_time(problem)
     _check_speed_limit(problem)
     _check_unbraked_finish(problem)
     course = problem.course

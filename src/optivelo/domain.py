@@ -23,9 +23,9 @@ from scipy.optimize import brentq
 from .arcs import BoundaryArc, boundary_arc
 from .errors import InfeasibleError
 from .problem import Problem
-from .units import format_speed
+from .units import format_duration, format_speed
 
-__all__ = ["AdmissibleDomain", "admissible_domain"]
+__all__ = ["AdmissibleDomain", "admissible_domain", "check_slowest_time"]
 
 FloatArray = NDArray[np.float64]
 
@@ -130,3 +130,27 @@ def admissible_domain(problem: Problem) -> AdmissibleDomain:
         min_speed_mps=problem.boundary.floor_mps,
         distance_m=problem.course.distance_m,
     )
+
+
+def check_slowest_time(problem: Problem) -> None:
+    """Refuse a target time [s] longer than riding the whole course at the floor ``v_min`` takes (Problem 1).
+
+    No ride faster than the floor everywhere takes longer than ``L / v_min``.
+
+    Raises
+    ------
+    InfeasibleError
+        With that time as the limit.
+    """
+    objective = problem.objective
+    if objective.kind != "min-energy":
+        return
+    floor = problem.boundary.floor_mps
+    slowest = problem.course.length_m / floor
+    if objective.target > slowest:
+        raise InfeasibleError(
+            f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is longer than "
+            f"the slowest admissible ride, {slowest:.1f} s ({format_duration(slowest)}) at the floor "
+            f"boundary.min_speed_mps = {floor:g} m/s all the way: shorten it or lower boundary.min_speed_mps",
+            limit=slowest,
+        )

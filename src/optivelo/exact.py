@@ -29,7 +29,7 @@ from .arcs import SPEED_CAP_MPS, BoundaryArc
 from .brakes import BrakedFinish, braked_finish
 from .cruise import cruise_speed
 from .cruise_law import CruiseLaw
-from .domain import admissible_domain
+from .domain import admissible_domain, check_slowest_time
 from .errors import InfeasibleError, NotAdmissibleError
 from .limits import LimitRide, LimitZones, Zone, hold_controls, hold_controls_at
 from .plan import Phase, PhaseKind, Plan, profile_from_table
@@ -582,14 +582,7 @@ class _Miele:
         objective = problem.objective
         floor = problem.boundary.floor_mps
         if objective.kind == "min-energy":
-            slowest = problem.course.length_m / floor
-            if objective.target > slowest:
-                raise InfeasibleError(
-                    f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is longer than "
-                    f"the slowest admissible ride, {slowest:.1f} s ({format_duration(slowest)}) at the floor "
-                    f"boundary.min_speed_mps = {floor:g} m/s all the way",
-                    limit=slowest,
-                )
+            check_slowest_time(problem)
             return
         speed = np.full(self.grid.shape, floor)
         drag, rolling, _ = problem.forces(self.inputs, speed)

@@ -232,19 +232,21 @@ class Problem:
         limit_field = self.course.speed_limit_mps
         if limit_field is None:
             return
-        limit = limit_field(self.course.distance_m)
+        x = self.course.distance_m
+        limit = limit_field(x)
         boundary = self.boundary
+        lowest = int(np.argmin(limit))
         bounds = [
-            ("the floor boundary.min_speed_mps", boundary.floor_mps, limit.min()),
-            ("the start speed boundary.start_speed_mps", boundary.start_speed_mps, limit[0]),
+            ("the floor boundary.min_speed_mps", boundary.floor_mps, lowest),
+            ("the start speed boundary.start_speed_mps", boundary.start_speed_mps, 0),
         ]
         if not self.objective.free_end_speed:
-            bounds.append(("the finish speed boundary.end_speed_mps", boundary.end_speed_mps, limit[-1]))
-        for what, lowest, where in bounds:
-            if not np.all(np.isfinite(limit)) or where < lowest:
+            bounds.append(("the finish speed boundary.end_speed_mps", boundary.end_speed_mps, x.size - 1))
+        for what, least, i in bounds:
+            if not np.all(np.isfinite(limit)) or limit[i] < least:
                 raise InputError(
                     "course.speed_limit_mps",
-                    f"must be finite and at least {what} = {lowest:g} m/s, got {where:g} m/s",
+                    f"must be finite and at least {what} = {least:g} m/s, got {limit[i]:g} m/s at {x[i]:.0f} m",
                 )
 
     @cached_property
