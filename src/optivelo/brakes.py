@@ -23,11 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import OdeSolution, solve_ivp
+from scipy.integrate import OdeSolution
 from scipy.optimize import brentq
 
 from .problem import Problem
-from .steep import _ATOL, _RTOL, MissedError, _rates
+from .steep import MissedError, _rates, integrate_until
 
 __all__ = ["BrakeArc", "BrakedFinish", "StalledError", "brake_arc", "braked_finish", "braked_rates", "coast_and_brake"]
 
@@ -183,29 +183,13 @@ def brake_arc(
     def switch(x: float, s: FloatArray) -> float:
         return float(s[5])
 
-    stall.terminal = True  # type: ignore[attr-defined]
-    switch.terminal = True  # type: ignore[attr-defined]
     switch.direction = -1.0 if brake_n > 0.0 else 1.0  # type: ignore[attr-defined]
-    events = [stall, switch] if switching and problem.rider.has_brakes else [stall]
-    result = solve_ivp(
-        lambda x, s: braked_rates(problem, multiplier, x, s, brake_n),
-        (start_m, end_m),
-        y,
-        method="DOP853",
-        dense_output=True,
-        events=events,
-        rtol=_RTOL,
-        atol=_ATOL,
+    events = {"stall": stall, "switch": switch} if switching and problem.rider.has_brakes else {"stall": stall}
+    solution, stop, event, steps, _ = integrate_until(
+        lambda x, s: braked_rates(problem, multiplier, x, s, brake_n), start_m, end_m, y, events, where, True
     )
-    if result.status < 0:
-        raise RuntimeError(f"integration of state and adjoint {where} failed: {result.message}")
-    stop, event = float(end_m), "end"
-    for name, hits in zip(("stall", "switch"), result.t_events, strict=False):
-        if hits.size and float(hits[0]) > start_m:
-            stop, event = float(hits[0]), name
-    state = np.asarray(result.sol(stop), dtype=float)
-    arc = BrakeArc(start_m, stop, brake_n, result.sol, np.asarray(result.sol.ts, dtype=float))
-    return arc, state, event
+    state = np.asarray(solution(stop), dtype=float)
+    return BrakeArc(start_m, stop, brake_n, solution, steps), state, event
 
 
 def braked_finish(

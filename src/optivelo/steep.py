@@ -23,7 +23,7 @@ control switches where ``sigma`` changes sign (power straight into coasting).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -291,39 +291,66 @@ def _integrate(
     def exit_(x: float, s: FloatArray) -> float:
         return float(s[0]) - cruise(x)
 
-    stall.terminal = True  # type: ignore[attr-defined]
-    switch.terminal = True  # type: ignore[attr-defined]
-    exit_.terminal = True  # type: ignore[attr-defined]
     exit_.direction = 1.0 if eta == 1.0 else -1.0  # type: ignore[attr-defined]
-    events: list[Callable[[float, FloatArray], float]] = [stall]
-    names = ["stall"]
+    events: dict[str, Callable[[float, FloatArray], float]] = {"stall": stall}
     if switching:
-        events.append(switch)
-        names.append("switch")
+        events["switch"] = switch
     if exiting:
-        events.append(exit_)
-        names.append("exit")
-    result = solve_ivp(
-        lambda x, s: _rates(problem, multiplier, x, s, eta),
-        (start_m, end_m),
-        y,
-        method="DOP853",
-        dense_output=True,
-        events=events,
-        rtol=_RTOL,
-        atol=_ATOL,
+        events["exit"] = exit_
+    solution, stop, event, steps, evaluations = integrate_until(
+        lambda x, s: _rates(problem, multiplier, x, s, eta), start_m, end_m, y, events
     )
-    if result.status < 0:
-        raise RuntimeError(f"integration of state and adjoint failed: {result.message}")
-    stop, event = float(end_m), "end"
-    for name, hits in zip(names, result.t_events, strict=True):
-        if hits.size:
-            stop, event = float(hits[0]), name
-    state = np.asarray(result.sol(stop), dtype=float)
+    state = np.asarray(solution(stop), dtype=float)
     if event == "exit":  # land exactly on the cruise arc
         state[0] = cruise(stop)
-    arc = Arc(start_m, stop, eta, result.sol, np.asarray(result.sol.ts, dtype=float), int(result.nfev))
-    return arc, state, event
+    return Arc(start_m, stop, eta, solution, steps, evaluations), state, event
+
+
+def integrate_until(
+    rates: Callable[[float, FloatArray], list[float]],
+    start_m: float,
+    end_m: float,
+    y: FloatArray,
+    events: Mapping[str, Callable[[float, FloatArray], float]],
+    where: str = "",
+    after_start: bool = False,
+) -> tuple[OdeSolution, float, str, FloatArray, int]:
+    """Integrate state and adjoint from ``start_m`` to ``end_m`` [m] until the first of the named events.
+
+    Parameters
+    ----------
+    rates : callable
+        ``(x, y) -> dy/dx`` of ``(v, t, E, W_D, W_F, p)``.
+    start_m, end_m : float
+        The interval [m].
+    y : ndarray
+        The state and adjoint at ``start_m``.
+    events : mapping of str to callable
+        Event functions by name, all terminal (a ``direction`` attribute is kept).
+    where : str
+        Names the arc in the error of a failed integration.
+    after_start : bool
+        Ignore events exactly at ``start_m``.
+
+    Returns
+    -------
+    solution, stop_m, event, steps_m, evaluations
+        Dense output, where it stopped [m], the event's name (``"end"`` without
+        one), the integrator's steps [m] and its evaluations of ``rates``.
+    """
+    for function in events.values():
+        function.terminal = True  # type: ignore[attr-defined]
+    result = solve_ivp(
+        rates, (start_m, end_m), y, method="DOP853", dense_output=True, events=list(events.values()),
+        rtol=_RTOL, atol=_ATOL,
+    )  # fmt: skip
+    if result.status < 0:
+        raise RuntimeError(f"integration of state and adjoint{where and ' ' + where} failed: {result.message}")
+    stop, event = float(end_m), "end"
+    for name, hits in zip(events, result.t_events, strict=True):
+        if hits.size and (not after_start or float(hits[0]) > start_m):
+            stop, event = float(hits[0]), name
+    return result.sol, stop, event, np.asarray(result.sol.ts, dtype=float), int(result.nfev)
 
 
 class CruiseEngine(Protocol):
