@@ -6,7 +6,7 @@
 
 The first table solves two problems at 10 m and 1 m resolution with both engines:
 
-* the paper's Fig. 3 problem (``optivelo.examples.maronski1994_fig3_problem``: 40 km,
+* the paper's Fig. 3 problem (``optivelo.studies.examples.maronski1994_fig3_problem``: 40 km,
   least energy in 1 h);
 * a hilly 200 km course (three cosine waves, grades up to 2.6 %, gentle enough that the
   exact engine's cruise stays admissible), least energy in 20 000 s (36 km/h).
@@ -18,7 +18,7 @@ to 2 cm at A, B and the switching points, hence a few hundred intervals more. A
 collocation mesh of more than ``--collocation-limit`` intervals is not tried.
 
 The second table solves non-uniform problems, where ``d`` or the wind vary along the
-course and the exact engine follows its cruise law ``V(x)`` (``optivelo.cruise_law``):
+course and the exact engine follows its cruise law ``V(x)`` (``optivelo.engines.exact.cruise_law``):
 
 * the paper's Fig. 5 circular track (``maronski1994_fig5_problem``) with a 4 m/s wind vector;
 * the bundled FIT ride (57 km) flattened at its mean altitude, with the air density of its
@@ -46,12 +46,12 @@ from numpy.typing import NDArray
 
 import optivelo as ov
 from optivelo import Course, Field, Plan, Problem
-from optivelo.atmosphere import drag_coefficient_field
-from optivelo.collocation import CollocationOptions, solve_collocation
-from optivelo.course import maronski1994_fig2, uniform_grid
-from optivelo.exact import solve_exact
-from optivelo.examples import maronski1994_fig3_problem, maronski1994_fig5_problem
+from optivelo.engines.collocation.transcription import CollocationOptions, solve_collocation
+from optivelo.engines.exact.construction import solve_exact
 from optivelo.io import bundled_course_path, course_from_track, read_track
+from optivelo.model.atmosphere import drag_coefficient_field
+from optivelo.model.course import maronski1994_fig2, uniform_grid
+from optivelo.studies.examples import maronski1994_fig3_problem, maronski1994_fig5_problem
 
 FloatArray = NDArray[np.float64]
 

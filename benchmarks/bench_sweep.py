@@ -11,7 +11,7 @@ timed apart, with a warm-up sweep, so that the rates are those of a running pool
 The second table sweeps variants that fail at once (a negative mass: no solve),
 so that what it measures is the cost of dispatching the variants: per task and
 per variant, for batch sizes 1 to 64. It is the measurement behind
-``optivelo.sweep.MAX_BATCH_SIZE``.
+``optivelo.studies.sweep.MAX_BATCH_SIZE``.
 
 Not a test: timings depend on the machine and on what else runs on it.
 """
@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 from dask.distributed import Client, LocalCluster
 
-from optivelo.sweep import TIMING_COLUMNS, sweep
+from optivelo.studies.sweep import TIMING_COLUMNS, sweep
 
 FIG3_SCENARIO: dict[str, dict[str, Any]] = {
     "course": {"builtin": "maronski1994-fig2"},

@@ -36,4 +36,4 @@ def paper_problem(
 @pytest.fixture(scope="session")
 def fig3_plan() -> ov.Plan:
     """The paper's Fig. 3 solution by the exact engine."""
-    return paper_problem().solve("exact")
+    return ov.solve(paper_problem(), "exact")

@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 
 import optivelo as ov
 from optivelo import InputError
-from optivelo.atmosphere import (
+from optivelo.model.atmosphere import (
     Surface,
     air_density_at_altitude,
     air_density_kg_per_m3,

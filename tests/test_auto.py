@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import optivelo.collocation
+import optivelo
+import optivelo.engines.collocation.transcription
 from optivelo import (
     Boundary,
     Course,
@@ -19,11 +20,11 @@ from optivelo import (
     Rider,
     solve_scenario,
 )
-from optivelo.examples import maronski1994_fig3_problem
+from optivelo.studies.examples import maronski1994_fig3_problem
 
 
 def test_auto_runs_the_exact_engine_on_the_paper_case_and_says_so() -> None:
-    plan = maronski1994_fig3_problem().solve("auto")
+    plan = optivelo.solve(maronski1994_fig3_problem(), "auto")
     assert plan.solver["method"] == "exact"
     assert plan.solver["auto_reason"].startswith("The exact engine ran: Miele's construction as in the paper applies")
     assert [p.kind for p in plan.phases] == ["max-power", "cruise", "max-power"]
@@ -52,7 +53,7 @@ def test_auto_falls_back_to_collocation_where_the_exact_construction_fails() -> 
     course = Course.from_samples(x, np.array([0.0, 0.0, 15.0, 0.0, 15.0, 15.0]), resolution_m=10.0)
     problem = Problem(course, Rider(76.45, 906.0), Resistance.constant(0.189, 5.0),
                       Boundary(5.0 / 3.6, 30.0 / 3.6), Objective.min_energy(200.0))
-    plan = problem.solve("auto")
+    plan = optivelo.solve(problem, "auto")
     assert plan.solver["method"] == "collocation"
     assert plan.solver["auto_reason"].startswith("The collocation engine ran: the exact construction does not apply")
     assert "steep section" in plan.solver["auto_reason"]
@@ -63,21 +64,21 @@ def test_auto_does_not_retry_an_infeasible_target(monkeypatch: pytest.MonkeyPatc
     def must_not_run(problem: Problem, options: object = None) -> Plan:
         raise AssertionError("collocation must not run for an infeasible target")
 
-    monkeypatch.setattr(optivelo.collocation, "solve_collocation", must_not_run)
+    monkeypatch.setattr(optivelo.engines.collocation.transcription, "solve_collocation", must_not_run)
     problem = maronski1994_fig3_problem()
     problem = Problem(problem.course, problem.rider, problem.resistance, problem.boundary, Objective.min_energy(60.0))
     with pytest.raises(InfeasibleError, match="shorter than"):
-        problem.solve("auto")
+        optivelo.solve(problem, "auto")
 
 
 def test_unknown_method_names_the_choices() -> None:
     with pytest.raises(InputError, match='"exact", "collocation" or "auto"'):
-        maronski1994_fig3_problem().solve("fastest")
+        optivelo.solve(maronski1994_fig3_problem(), "fastest")
 
 
 def test_the_exact_engine_itself_refuses_what_it_does_not_model() -> None:
-    from optivelo.exact import solve_exact
-    from optivelo.scenario import load_scenario
+    from optivelo.engines.exact.construction import solve_exact
+    from optivelo.scenario.loader import load_scenario
 
     problem = load_scenario(
         {

@@ -38,12 +38,12 @@ def descent_problem(grade: float, brakes: bool) -> ov.Problem:
 
 @pytest.fixture(scope="module")
 def braked() -> ov.Plan:
-    return descent_problem(-0.03, brakes=True).solve("exact")
+    return ov.solve(descent_problem(-0.03, brakes=True), "exact")
 
 
 def test_without_brakes_the_finish_cannot_be_reached_slowly_enough() -> None:
     with pytest.raises((ov.NotAdmissibleError, ov.InfeasibleError)):
-        descent_problem(-0.03, brakes=False).solve("exact")
+        ov.solve(descent_problem(-0.03, brakes=False), "exact")
 
 
 def test_braked_finish_coasts_then_brakes_at_full_force(braked: ov.Plan) -> None:
@@ -86,7 +86,7 @@ def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan
 
 def test_braked_finish_agrees_with_collocation(braked: ov.Plan) -> None:
     pytest.importorskip("casadi")
-    collocated = descent_problem(-0.03, brakes=True).solve("collocation")
+    collocated = ov.solve(descent_problem(-0.03, brakes=True), "collocation")
     assert collocated.energy_j == pytest.approx(braked.energy_j, rel=1e-4)
     assert braked.energy_j <= collocated.energy_j * (1.0 + 1e-6)
     assert collocated.phase("brake"), "collocation brakes too"

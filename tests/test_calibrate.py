@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from optivelo import calibrate as cal
 from optivelo.commands import calibrate as calibrate_command
 from optivelo.errors import InfeasibleError, InputError
-from optivelo.scenario import load_scenario
+from optivelo.scenario.loader import load_scenario
+from optivelo.studies import calibrate as cal
 
 TRUE_CDA_M2 = 0.30
 TRUE_CRR = 0.005

@@ -127,7 +127,7 @@ def test_unknown_method_exits_two(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 
 def test_solve_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    pytest.importorskip("optivelo.plotting")
+    pytest.importorskip("optivelo.outputs.plotting")
     scenario = write_scenario(tmp_path / "short.toml")
     png = tmp_path / "plan.png"
     assert cli.main(["solve", str(scenario), "--plot", str(png)]) == 0
@@ -183,7 +183,7 @@ class StubExample:
 
 
 def test_example_list(capsys: pytest.CaptureFixture[str]) -> None:
-    examples = pytest.importorskip("optivelo.examples")
+    examples = pytest.importorskip("optivelo.studies.examples")
     assert cli.main(["example", "--list"]) == 0
     out = capsys.readouterr().out
     for name in examples.EXAMPLES:
@@ -192,7 +192,7 @@ def test_example_list(capsys: pytest.CaptureFixture[str]) -> None:
 
 @pytest.mark.parametrize("argv", [["example", "no-such-example"], ["example"]])
 def test_example_unknown_or_missing_name(capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
-    examples = pytest.importorskip("optivelo.examples")
+    examples = pytest.importorskip("optivelo.studies.examples")
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ")
@@ -203,7 +203,7 @@ def test_example_unknown_or_missing_name(capsys: pytest.CaptureFixture[str], arg
 def test_example_runs_then_writes(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    examples = pytest.importorskip("optivelo.examples")
+    examples = pytest.importorskip("optivelo.studies.examples")
     stub = StubExample()
     monkeypatch.setitem(examples.EXAMPLES, "stub", stub)
     out, png = str(tmp_path / "stub.json"), str(tmp_path / "stub.png")
@@ -215,7 +215,7 @@ def test_example_runs_then_writes(
 def test_failed_example_writes_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    examples = pytest.importorskip("optivelo.examples")
+    examples = pytest.importorskip("optivelo.studies.examples")
     stub = StubExample(InfeasibleError("too fast"))
     monkeypatch.setitem(examples.EXAMPLES, "stub", stub)
     assert cli.main(["example", "stub", "--json", str(tmp_path / "stub.json")]) == 1

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 
 import optivelo as ov
-from optivelo.collocation import solve_collocation
-from optivelo.examples import maronski1994_fig3_problem
-from optivelo.rider import PowerTable
-from optivelo.simulate import simulate
-from optivelo.verify import INTEGRATION_RTOL
+from optivelo.engines.collocation.transcription import solve_collocation
+from optivelo.model.rider import PowerTable
+from optivelo.ride.simulate import simulate
+from optivelo.ride.verify import INTEGRATION_RTOL
+from optivelo.studies.examples import maronski1994_fig3_problem
 
 MASS_KG = 80.0
 BRAKING_MPS2 = 3.0
@@ -234,10 +234,10 @@ def test_rolling_force_growing_with_speed_agrees_with_the_exact_engine() -> None
     resistance = ov.Resistance(paper.resistance.drag_coefficient_kg_per_m, paper.resistance.rolling_force_n,
                                ov.Field.constant(0.5))
     problem_f1 = dataclasses.replace(paper, resistance=resistance)
-    exact, collocation = problem_f1.solve("exact"), solve_collocation(problem_f1)
+    exact, collocation = ov.solve(problem_f1, "exact"), solve_collocation(problem_f1)
     assert collocation.energy_j == pytest.approx(exact.energy_j, rel=1e-4)
     # F_1 v over 40 km at about 11 m/s is some 220 kJ: the term is there, in both engines
-    assert exact.energy_j - paper.solve("exact").energy_j > 150e3
+    assert exact.energy_j - ov.solve(paper, "exact").energy_j > 150e3
     profile = collocation.profile
     speed = profile["speed_mps"]
     assert profile["rolling_work_j"][-1] == pytest.approx(
@@ -250,7 +250,7 @@ def test_power_table_rider_agrees_with_the_exact_engine() -> None:
     paper = maronski1994_fig3_problem()
     table = PowerTable.from_samples([0.0, 5.0, 10.0, 15.0, 20.0], [700.0, 850.0, 906.0, 880.0, 800.0])
     problem_table = dataclasses.replace(paper, rider=ov.Rider(paper.rider.mass_kg, table))
-    exact, collocation = problem_table.solve("exact"), solve_collocation(problem_table)
+    exact, collocation = ov.solve(problem_table, "exact"), solve_collocation(problem_table)
     assert collocation.energy_j == pytest.approx(exact.energy_j, rel=1e-4)
     start = collocation.phases[0]
     assert start.kind == "max-power"
@@ -281,7 +281,7 @@ def fig3_step_limit(brakes: float | None) -> ov.Problem:
 @pytest.fixture(scope="module")
 def fig3_step_limit_plans() -> tuple[ov.Plan, ov.Plan]:
     problem_braked = fig3_step_limit(BRAKING_MPS2)
-    return problem_braked.solve("exact"), solve_collocation(problem_braked)
+    return ov.solve(problem_braked, "exact"), solve_collocation(problem_braked)
 
 
 def test_a_step_limit_on_the_fig3_descent_agrees_with_the_exact_engine(

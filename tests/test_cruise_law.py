@@ -12,10 +12,10 @@ from conftest import paper_problem
 from scipy.optimize import brentq
 
 import optivelo as ov
-from optivelo.course import uniform_grid
-from optivelo.cruise import cruise_speed, cruise_speed_slope
-from optivelo.cruise_law import RELATIVE_TOLERANCE, CruiseLaw
-from optivelo.examples import maronski1994_fig5_problem
+from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_slope
+from optivelo.engines.exact.cruise_law import RELATIVE_TOLERANCE, CruiseLaw
+from optivelo.model.course import uniform_grid
+from optivelo.studies.examples import maronski1994_fig5_problem
 
 LENGTH_M = 3000.0
 MULTIPLIER_W = 400.0
@@ -175,7 +175,7 @@ def test_plan_cruise_follows_eq_19_on_a_winding_course() -> None:
         objective=ov.Objective.min_energy(LENGTH_M / 11.0),
         boundary=ov.Boundary(11.0, 11.0),
     )
-    plan = problem.solve("exact")
+    plan = ov.solve(problem, "exact")
     cruise = plan.phase("cruise")[0]
     x = plan.profile["distance_m"]
     inside = (x > cruise.start_m + 1.0) & (x < cruise.end_m - 1.0)

@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from optivelo import InputError
-from optivelo.elevation import (
+from optivelo.io.elevation import (
     ElevationCleaning,
     clean_elevation,
     hampel_filter,

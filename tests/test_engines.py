@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+import optivelo
 from optivelo import (
     Boundary,
     InfeasibleError,
@@ -21,7 +22,7 @@ from optivelo import (
     circular_track,
     maronski1994_fig2,
 )
-from optivelo.collocation import (
+from optivelo.engines.collocation.transcription import (
     ENERGY_RTOL,
     SPEED_TOLERANCE_MPS,
     TIME_RTOL,
@@ -67,7 +68,7 @@ class Pair:
 @pytest.fixture(scope="module", params=list(CASES), ids=list(CASES))
 def pair(request: pytest.FixtureRequest) -> Pair:
     problem = CASES[request.param]
-    return Pair(problem.solve("exact"), problem.solve("collocation"))
+    return Pair(optivelo.solve(problem, "exact"), optivelo.solve(problem, "collocation"))
 
 
 def relative(a: float, b: float) -> float:

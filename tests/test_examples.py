@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from optivelo.examples import (
+from optivelo.studies.examples import (
     EXAMPLES,
     FIG5_LAP_LENGTH_M,
     FIG5_WIND_SPEEDS_MPS,

@@ -17,8 +17,7 @@ from numpy.testing import assert_allclose
 
 import optivelo as ov
 from optivelo import InputError
-from optivelo.examples import maronski1994_fig5_problem
-from optivelo.exports import (
+from optivelo.outputs.exports import (
     DEFAULT_ORIGIN_DEG,
     EARTH_RADIUS_M,
     POWER_NAMESPACE,
@@ -30,8 +29,9 @@ from optivelo.exports import (
     route_track,
     write_outputs,
 )
-from optivelo.plan import PROFILE_KEYS, write_atomically
-from optivelo.segments import segments_frame
+from optivelo.outputs.segments import segments_frame
+from optivelo.ride.plan import PROFILE_KEYS, write_atomically
+from optivelo.studies.examples import maronski1994_fig5_problem
 
 START = datetime(2024, 5, 1, 8, 0, tzinfo=UTC)
 
@@ -40,7 +40,7 @@ START = datetime(2024, 5, 1, 8, 0, tzinfo=UTC)
 def plan():
     """A short hilly course in the paper's setting, on few points to keep the parsers quick."""
     course = ov.maronski1994_fig2(length_m=5000.0, hill_height_m=20.0, resolution_m=50.0)
-    return paper_problem(course=course, objective=ov.Objective.min_energy(450.0)).solve("exact")
+    return ov.solve(paper_problem(course=course, objective=ov.Objective.min_energy(450.0)), "exact")
 
 
 @pytest.fixture(scope="module")
@@ -228,7 +228,7 @@ def test_dead_reckoning_east_and_around_a_track():
     latitude, longitude = dead_reckoning([0.0, 500.0, 1000.0], [90.0, 90.0, 90.0], (45.0, 7.0))
     assert _great_circle_m(latitude[0], longitude[0], latitude[-1], longitude[-1]) == pytest.approx(1000.0, rel=1e-6)
     # The circular track of Fig. 4: a lap ends where it starts, on a circle of circumference 4 km.
-    plan = maronski1994_fig5_problem(2.0).solve("exact")
+    plan = ov.solve(maronski1994_fig5_problem(2.0), "exact")
     track = route_track(plan, origin_deg=(0.0, 0.0))
     start_to_end = _great_circle_m(track.latitude_deg[0], track.longitude_deg[0],
                                    track.latitude_deg[-1], track.longitude_deg[-1])

@@ -1,4 +1,4 @@
-"""The fastest ride (``optivelo.fastest``): full power all the way, the finishing speed free."""
+"""The fastest ride (``optivelo.engines.fastest``): full power all the way, the finishing speed free."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 import optivelo as ov
-from optivelo.fastest import FASTEST_OBJECTIVE, fastest_summary, solve_fastest
-from optivelo.fields import Field
-from optivelo.verify import verify_plan
+from optivelo.engines.fastest import FASTEST_OBJECTIVE, fastest_summary, solve_fastest
+from optivelo.model.fields import Field
+from optivelo.ride.verify import verify_plan
 
 MASS_KG = 750.0 / 9.81
 MAX_POWER_W = 906.0

@@ -10,9 +10,14 @@ from numpy.testing import assert_allclose
 from pyproj import Geod
 
 import optivelo as ov
-from optivelo.cruise import cruise_speed
-from optivelo.examples import FIG5_AVERAGE_SPEED_MPS, FIG5_LAP_LENGTH_M, FIG5_WIND_FROM_DEG, maronski1994_fig5_problem
+from optivelo.engines.exact.cruise import cruise_speed
 from optivelo.io import read_course
+from optivelo.studies.examples import (
+    FIG5_AVERAGE_SPEED_MPS,
+    FIG5_LAP_LENGTH_M,
+    FIG5_WIND_FROM_DEG,
+    maronski1994_fig5_problem,
+)
 
 CENTRE_DEG = (52.2297, 21.0122)  # latitude, longitude: Warsaw
 POINTS_PER_LAP = 400
@@ -67,7 +72,7 @@ def test_fig5_cruise_speeds_from_a_gpx_loop(circle_course: ov.Course, wind_speed
     delta = np.linspace(0.0, 360.0, 73)
     speeds = []
     for problem in (builtin, from_file):
-        plan = problem.solve("exact")
+        plan = ov.solve(problem, "exact")
         x = delta / 360.0 * problem.course.length_m
         speeds.append(cruise_speed(problem, problem.inputs(x), plan.lagrange_multiplier))
     assert_allclose(speeds[1], speeds[0], rtol=1e-3)

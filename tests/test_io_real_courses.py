@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import optivelo as ov
-from optivelo.atmosphere import air_density_at_altitude, drag_coefficient_field
 from optivelo.io import Track, bundled_course_path, course_from_track, read_track
 from optivelo.io.courses import ImportedCourse
+from optivelo.model.atmosphere import air_density_at_altitude, drag_coefficient_field
 
 DEVICE_ASCENT_M = 1254.0
 """Total ascent the Garmin Edge 1000 reports in the FIT file's session message [m]."""
@@ -85,7 +85,7 @@ def test_real_korita_profile_is_too_steep_for_the_paper_engine(korita: list[Impo
         ov.Objective.min_energy(course.length_m / (15.0 / 3.6)),
     )
     with pytest.raises(ov.NotAdmissibleError, match="steep section"):
-        problem.solve("exact")
+        ov.solve(problem, "exact")
 
 
 def gentle_variant(imported: ImportedCourse, speed_mps: float) -> ov.Problem:
@@ -107,7 +107,7 @@ def gentle_variant(imported: ImportedCourse, speed_mps: float) -> ov.Problem:
 
 
 def test_gentle_korita_plan_solves_and_resimulates(korita: list[ImportedCourse]) -> None:
-    plan = gentle_variant(korita[1], 30.0 / 3.6).solve("exact")
+    plan = ov.solve(gentle_variant(korita[1], 30.0 / 3.6), "exact")
     assert plan.time_s == pytest.approx(korita[1].course.length_m / (30.0 / 3.6), rel=1e-6)
     assert plan.verification["time_error_s"] < 1e-6 * plan.time_s
     assert [p.kind for p in plan.phases][:2] == ["max-power", "cruise"]
@@ -118,7 +118,7 @@ def test_gentle_korita_plan_solves_and_resimulates(korita: list[ImportedCourse])
 
 def test_gentle_fit_plan_solves_and_resimulates(fit_track: Track) -> None:
     imported = course_from_track(fit_track)
-    plan = gentle_variant(imported, 30.0 / 3.6).solve("exact")
+    plan = ov.solve(gentle_variant(imported, 30.0 / 3.6), "exact")
     assert plan.verification["energy_error_j"] < 1e-6 * plan.energy_j
     cruise = plan.phase("cruise")[0]
     assert cruise.end_m - cruise.start_m > 0.99 * imported.course.length_m
@@ -150,7 +150,7 @@ def check_braked_plan(plan: ov.Plan, time_s: float) -> None:
 @pytest.mark.parametrize(("part", "time_s"), [(1, 25 * 60.0), (2, 20 * 60.0)])
 def test_korita_plans_with_brakes_by_collocation(korita: list[ImportedCourse], part: int, time_s: float) -> None:
     """Both parts end down a descent at the average speed: out of reach without brakes, braked into with them."""
-    from optivelo.collocation import solve_collocation
+    from optivelo.engines.collocation.transcription import solve_collocation
 
     coarse = course_from_track(korita[part - 1].track, 50.0)  # type: ignore[arg-type]
     with pytest.raises(ov.InfeasibleError, match=r"boundary\.end_speed_mps.*rider\.brake_deceleration_mps2"):
@@ -169,7 +169,7 @@ def constant_power_energy_j(problem: ov.Problem, time_s: float) -> float:
     """The energy [J] of the ride at the one constant power that takes ``time_s`` from A to B (any finishing speed)."""
     from scipy.optimize import brentq
 
-    from optivelo.simulate import PowerProgram, ProgramSegment, simulate
+    from optivelo.ride.simulate import PowerProgram, ProgramSegment, simulate
 
     x = problem.course.distance_m
     top = float(problem.rider.max_power(np.array(10.0)))
@@ -187,7 +187,7 @@ def constant_power_energy_j(problem: ov.Problem, time_s: float) -> float:
 @pytest.mark.slow
 def test_fit_course_plans_with_brakes_by_collocation(fit_track: Track) -> None:
     """57.6 km with 1229 m of climbing: the grade changes faster than the mesh's steps, which the repair resolves."""
-    from optivelo.collocation import CollocationOptions, solve_collocation
+    from optivelo.engines.collocation.transcription import CollocationOptions, solve_collocation
 
     time_s = 2 * 3600.0 + 36 * 60.0
     coarse = course_from_track(fit_track, 100.0)

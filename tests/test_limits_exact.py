@@ -16,7 +16,7 @@ import pytest
 from scipy.integrate import quad
 
 import optivelo as ov
-from optivelo.examples import maronski1994_fig3_problem
+from optivelo.studies.examples import maronski1994_fig3_problem
 
 MASS_KG = 750.0 / 9.81
 POWER_W = 906.0
@@ -84,7 +84,7 @@ def paper() -> ov.Problem:
 def fig3_limited(paper: ov.Problem) -> ov.Plan:
     """9 m/s over 10-20 km, on the descent: holding it there needs brakes (the coasting speed is about 9.9 m/s)."""
     braking = dataclasses.replace(paper, rider=dataclasses.replace(paper.rider, brake_deceleration_mps2=BRAKING_MPS2))
-    return with_limit(braking, step_limit(paper.course.distance_m, [(10_000.0, 20_000.0)])).solve("exact")
+    return ov.solve(with_limit(braking, step_limit(paper.course.distance_m, [(10_000.0, 20_000.0)])), "exact")
 
 
 def test_fig3_rides_at_the_limit_through_the_zone(paper: ov.Problem, fig3_limited: ov.Plan) -> None:
@@ -100,7 +100,7 @@ def test_fig3_rides_at_the_limit_through_the_zone(paper: ov.Problem, fig3_limite
     held = on(plan, limit_phase)
     assert profile["speed_mps"][held] == pytest.approx(profile["speed_limit_mps"][held], abs=1e-7)
     assert plan.time_s == pytest.approx(3600.0, rel=1e-9)
-    assert plan.energy_j > paper.solve("exact").energy_j + 10e3  # 10 km at 9 m/s: faster elsewhere
+    assert plan.energy_j > ov.solve(paper, "exact").energy_j + 10e3  # 10 km at 9 m/s: faster elsewhere
     assert plan.verification["speed_error_mps"] < 1e-3
 
 
@@ -118,14 +118,14 @@ def test_fig3_limit_phase_brakes_where_the_descent_is_steeper_than_the_resistanc
 def test_fig3_without_brakes_the_zone_is_refused(paper: ov.Problem) -> None:
     problem = with_limit(paper, step_limit(paper.course.distance_m, [(10_000.0, 20_000.0)]))
     with pytest.raises(ov.NotAdmissibleError, match=r"course\.speed_limit_mps.*brake force"):
-        problem.solve("exact")
+        ov.solve(problem, "exact")
 
 
 def test_a_limit_above_the_ride_changes_nothing(paper: ov.Problem) -> None:
-    free = paper.solve("exact")
+    free = ov.solve(paper, "exact")
     x = paper.course.distance_m
     smooth = 30.0 - 18.5 * np.exp(-(((x - 15_000.0) / 3_000.0) ** 2))  # down to 11.5 m/s, above the cruise
-    kept = with_limit(paper, smooth).solve("exact")
+    kept = ov.solve(with_limit(paper, smooth), "exact")
     assert kept.energy_j == pytest.approx(free.energy_j, rel=1e-12)
     assert kinds(kept) == kinds(free)
 
@@ -133,7 +133,7 @@ def test_a_limit_above_the_ride_changes_nothing(paper: ov.Problem) -> None:
 # -- a flat course: closed forms ------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def flat() -> ov.Plan:
-    return flat_problem([(2000.0, 4000.0)]).solve("exact")
+    return ov.solve(flat_problem([(2000.0, 4000.0)]), "exact")
 
 
 def test_flat_step_limit_phases(flat: ov.Plan) -> None:
@@ -179,7 +179,7 @@ def test_flat_full_power_arc_has_the_length_of_the_quadrature(flat: ov.Plan) -> 
 
 def test_flat_agrees_with_collocation(flat: ov.Plan) -> None:
     pytest.importorskip("casadi")
-    other = flat.problem.solve("collocation")
+    other = ov.solve(flat.problem, "collocation")
     assert other.energy_j == pytest.approx(flat.energy_j, rel=1e-4)
     assert flat.energy_j <= other.energy_j * (1.0 + 1e-7)
     assert kinds(other)[:5] == kinds(flat)[:5]
@@ -191,7 +191,7 @@ def test_flat_agrees_with_collocation(flat: ov.Plan) -> None:
 @pytest.fixture(scope="module")
 def descent() -> ov.Plan:
     """The zone begins on the descent: coast, brake into it, hold the limit with the brakes, then with power."""
-    return flat_problem([(2000.0, 4000.0)], grade=-0.035, brakes=True).solve("exact")
+    return ov.solve(flat_problem([(2000.0, 4000.0)], grade=-0.035, brakes=True), "exact")
 
 
 def test_a_limit_on_a_descent_is_held_by_the_brakes(descent: ov.Plan) -> None:
@@ -213,7 +213,7 @@ def test_a_limit_on_a_descent_is_held_by_the_brakes(descent: ov.Plan) -> None:
 
 def test_a_limit_on_a_descent_agrees_with_collocation(descent: ov.Plan) -> None:
     pytest.importorskip("casadi")
-    other = descent.problem.solve("collocation")
+    other = ov.solve(descent.problem, "collocation")
     assert other.energy_j == pytest.approx(descent.energy_j, rel=1e-4)
     limit_phase, theirs = descent.phase("limit")[0], other.phase("limit")[0]
     assert limit_phase.start_m == pytest.approx(theirs.start_m, abs=20.0)
@@ -225,15 +225,15 @@ def test_brakes_after_power_on_the_limit_are_left_to_collocation() -> None:
     """A descent that begins inside the zone: the optimum coasts below the limit before it (not constructed)."""
     problem = flat_problem([(2000.0, 4000.0)], grade=-0.035, brakes=True, onset_m=2100.0)
     with pytest.raises(ov.NotAdmissibleError, match="brakes after holding it with power"):
-        problem.solve("exact")
+        ov.solve(problem, "exact")
     pytest.importorskip("casadi")
-    plan = problem.solve("auto")
+    plan = ov.solve(problem, "auto")
     assert plan.solver["method"] == "collocation"
     assert kinds(plan)[2:6] == ["coast", "limit", "coast", "limit"]
 
 
 def test_two_zones_each_have_their_limit_phase() -> None:
-    plan = flat_problem([(1500.0, 2500.0), (3500.0, 4500.0)]).solve("exact")
+    plan = ov.solve(flat_problem([(1500.0, 2500.0), (3500.0, 4500.0)]), "exact")
     assert kinds(plan) == ["max-power", "cruise"] + ["coast", "limit", "max-power", "cruise"] * 2 + ["coast"]
     starts = [p.start_m for p in plan.phase("limit")]
     assert 1499.0 < starts[0] <= 1500.0
@@ -245,7 +245,7 @@ def test_a_smooth_limit_is_followed_where_it_is_below_the_cruise() -> None:
     problem = flat_problem([])
     x = problem.course.distance_m
     smooth = 30.0 - (30.0 - LIMIT_MPS) * 0.5 * (np.tanh((x - 2000.0) / 60.0) - np.tanh((x - 4000.0) / 60.0))
-    plan = with_limit(problem, smooth).solve("exact")
+    plan = ov.solve(with_limit(problem, smooth), "exact")
     assert kinds(plan) == ["max-power", "cruise", "coast", "limit", "max-power", "cruise", "coast"]
     profile = plan.profile
     assert np.all(profile["speed_mps"] <= profile["speed_limit_mps"] + 1e-6)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import optivelo as ov
-from optivelo.cruise import cruise_speed
-from optivelo.plan import profile_from_table
-from optivelo.rider import PowerTable
-from optivelo.simulate import PowerProgram, ProgramSegment, simulate
+from optivelo.engines.exact.cruise import cruise_speed
+from optivelo.model.rider import PowerTable
+from optivelo.ride.plan import profile_from_table
+from optivelo.ride.simulate import PowerProgram, ProgramSegment, simulate
 
 PAPER = {
     "course": {"builtin": "maronski1994-fig2", "resolution_m": 1000},

@@ -44,12 +44,12 @@ def cruise_phase_mask(plan: ov.Plan, margin_m: float = 0.0) -> np.ndarray:
 def test_corollary_2_cruise_speed_constant_whatever_profile_mass_and_rolling(
     hill_height_m: float, mass_kg: float, rolling_n: float, along_mps: float
 ) -> None:
-    plan = paper_problem(
+    plan = ov.solve(paper_problem(
         course=ov.maronski1994_fig2(hill_height_m=hill_height_m),
         rider=ov.Rider(mass_kg, PAPER_MAX_POWER_W),
         resistance=ov.Resistance.constant(PAPER_DRAG_KG_PER_M, rolling_n),
         wind=ov.Wind.along(along_mps),
-    ).solve()
+    ))
     speed = plan.profile["speed_mps"][cruise_phase_mask(plan)]
     assert speed.max() - speed.min() <= 1e-9 * speed.mean()
     # ... while the power on the cruise follows the slope
@@ -59,7 +59,7 @@ def test_corollary_2_cruise_speed_constant_whatever_profile_mass_and_rolling(
 
 
 def test_corollary_2_cruise_speed_same_for_different_profiles_with_the_same_multiplier() -> None:
-    plans = [paper_problem(course=ov.maronski1994_fig2(hill_height_m=h)).solve() for h in (0.0, 400.0)]
+    plans = [ov.solve(paper_problem(course=ov.maronski1994_fig2(hill_height_m=h))) for h in (0.0, 400.0)]
     # the multipliers differ a little (the end arcs differ); the cruise condition (19) holds in both
     for plan in plans:
         v = plan.profile["speed_mps"][cruise_phase_mask(plan)]
@@ -70,9 +70,9 @@ def test_varying_wind_cruise_follows_eq_19_point_by_point() -> None:
     def tail(x: np.ndarray) -> np.ndarray:
         return 3.0 * np.sin(2.0 * np.pi * x / 10_000.0)
 
-    plan = paper_problem(
+    plan = ov.solve(paper_problem(
         course=ov.maronski1994_fig2(hill_height_m=200.0), wind=ov.Wind.along(ov.Field.from_function(tail))
-    ).solve()
+    ))
     inside = cruise_phase_mask(plan)
     x = plan.profile["distance_m"][inside]
     v = plan.profile["speed_mps"][inside]
@@ -86,7 +86,7 @@ def test_varying_drag_coefficient_cruise_follows_eq_19() -> None:
         return PAPER_DRAG_KG_PER_M * (1.0 + 0.2 * (x > 20_000.0) * np.sin(np.pi * (x - 20_000.0) / 20_000.0) ** 2)
 
     resistance = ov.Resistance(ov.Field.from_function(d), ov.Field.constant(PAPER_ROLLING_N))
-    plan = paper_problem(resistance=resistance).solve()
+    plan = ov.solve(paper_problem(resistance=resistance))
     inside = cruise_phase_mask(plan)
     x, v = plan.profile["distance_m"][inside], plan.profile["speed_mps"][inside]
     assert_allclose(2.0 * d(x) * v**3, plan.lagrange_multiplier, rtol=1e-9)
@@ -97,7 +97,7 @@ def test_varying_drag_coefficient_cruise_follows_eq_19() -> None:
 
 
 def test_corollary_1_problem_2_returns_problem_1(fig3_plan: ov.Plan) -> None:
-    second = paper_problem(objective=ov.Objective.min_time(fig3_plan.energy_j)).solve()
+    second = ov.solve(paper_problem(objective=ov.Objective.min_time(fig3_plan.energy_j)))
     assert second.time_s == pytest.approx(fig3_plan.time_s, rel=1e-9)
     assert second.lagrange_multiplier == pytest.approx(1.0 / fig3_plan.lagrange_multiplier, rel=1e-8)
     assert [p.kind for p in second.phases] == [p.kind for p in fig3_plan.phases]
@@ -129,12 +129,12 @@ def full_power_arc(v0: float, v1: float, wind: float) -> tuple[float, float]:
 @pytest.mark.parametrize("wind", [0.0, -3.0, 2.0])
 def test_flat_course_matches_quadrature_solution(wind: float) -> None:
     length, target, end_speed = 20_000.0, 1800.0, 13.0
-    plan = paper_problem(
+    plan = ov.solve(paper_problem(
         course=ov.maronski1994_fig2(length_m=length, hill_height_m=0.0),
         objective=ov.Objective.min_energy(target),
         wind=ov.Wind.along(wind),
         boundary=ov.Boundary(PAPER_START_MPS, end_speed),
-    ).solve()
+    ))
 
     def time_for(cruise: float) -> float:
         start, start_time = full_power_arc(PAPER_START_MPS, cruise, wind)
@@ -177,12 +177,12 @@ def test_flat_course_matches_quadrature_solution(wind: float) -> None:
 def test_rowing_case_constant_cruise_speed() -> None:
     """Discussion: h = F = V_w = 0 (Sanderson and Martindale's rower) gives a constant cruise speed."""
     resistance = ov.Resistance.constant(PAPER_DRAG_KG_PER_M, 0.0)
-    plan = paper_problem(
+    plan = ov.solve(paper_problem(
         course=ov.maronski1994_fig2(length_m=2000.0, hill_height_m=0.0),
         resistance=resistance,
         objective=ov.Objective.min_energy(400.0),
         boundary=ov.Boundary(PAPER_START_MPS, 4.0),
-    ).solve()
+    ))
     speed = plan.profile["speed_mps"][cruise_phase_mask(plan)]
     assert speed.max() - speed.min() <= 1e-10 * speed.mean()
     assert [p.kind for p in plan.phases] == ["max-power", "cruise", "coast"]
@@ -328,7 +328,7 @@ def test_simulation_reports_a_stall_on_a_climb_without_power() -> None:
 def test_tampered_plan_fails_verification(fig3_plan: ov.Plan) -> None:
     from dataclasses import replace
 
-    from optivelo.verify import verify_plan
+    from optivelo.ride.verify import verify_plan
 
     with pytest.raises(ov.VerificationError, match="energy"):
         verify_plan(replace(fig3_plan, energy_j=fig3_plan.energy_j * 1.001))
@@ -344,19 +344,19 @@ def test_time_shorter_than_fastest_possible_names_the_limit() -> None:
     problem = paper_problem(objective=ov.Objective.min_energy(1800.0))
     fastest = ov.admissible_domain(problem).fastest_time_s()
     with pytest.raises(ov.InfeasibleError, match="shorter than the fastest possible") as caught:
-        problem.solve()
+        ov.solve(problem)
     assert caught.value.limit == pytest.approx(fastest)
     assert "objective.time_s" in str(caught.value)
 
 
 def test_time_too_long_for_the_floor() -> None:
     with pytest.raises(ov.InfeasibleError, match="longer than the slowest admissible"):
-        paper_problem(objective=ov.Objective.min_energy(10 * 3600.0)).solve()
+        ov.solve(paper_problem(objective=ov.Objective.min_energy(10 * 3600.0)))
 
 
 def test_energy_too_small() -> None:
     with pytest.raises(ov.InfeasibleError, match="less than the least energy") as caught:
-        paper_problem(objective=ov.Objective.min_time(1e4)).solve()
+        ov.solve(paper_problem(objective=ov.Objective.min_time(1e4)))
     assert caught.value.limit is not None
     assert caught.value.limit > 1e4
 
@@ -381,7 +381,7 @@ def test_unreachable_end_speed() -> None:
         (lambda: ov.Resistance.constant(0.0, 5.0), "resistance.drag_coefficient_kg_per_m"),
         (lambda: ov.Resistance.constant(0.2, -1.0), "resistance.rolling_force_n"),
         (lambda: ov.Wind.vector(-2.0, 90.0), "wind.speed_mps"),
-        (lambda: paper_problem().solve("magic"), "method"),
+        (lambda: ov.solve(paper_problem(), "magic"), "method"),
     ],
 )
 def test_bad_input_names_the_field(build: object, field: str) -> None:

@@ -13,6 +13,7 @@ from pyproj import Geod
 import optivelo as ov
 from optivelo.commands import plan as plan_command
 from optivelo.io import bundled_course_path, read_course
+from optivelo.scenario import planning
 
 PAPER_RIDER = """
 [rider]
@@ -98,7 +99,7 @@ def test_energy_with_weather_and_surface(circle: Path, tmp_path: Path, capsys: p
     assert rolling.max() == pytest.approx(0.008 * 80 * 9.81, rel=1e-6)
     assert rolling.min() == pytest.approx(0.004 * 80 * 9.81, rel=1e-6)
     drag = np.array(data["profile"]["drag_coefficient_kg_per_m"])
-    expected = 0.5 * 0.3 * ov.atmosphere.air_density_at_altitude(200.0, 25.0, 0.6)
+    expected = 0.5 * 0.3 * ov.model.atmosphere.air_density_at_altitude(200.0, 25.0, 0.6)
     assert drag == pytest.approx(np.full(drag.shape, float(expected)), rel=1e-6)
     assert "least time for the energy" in capsys.readouterr().out
 
@@ -138,17 +139,17 @@ def test_fastest_on_a_climb_full_power_cannot_ride(tmp_path: Path) -> None:
 def test_a_real_course_is_ridden_with_brakes(circle: Path, tmp_path: Path) -> None:
     imported = ov.io.import_course(circle)
     objective = ov.Objective.min_energy(360.0)
-    problem = plan_command.build_problem(
+    problem = planning.build_problem(
         imported,
         {"rider": {"weight_n": 750, "max_power_w": 906}, "resistance": {"cda_m2": 0.3, "crr": 0.004}},
         objective,
     )
-    assert problem.rider.brake_deceleration_mps2 == plan_command.DEFAULT_BRAKE_DECELERATION_MPS2 == 3.0
+    assert problem.rider.brake_deceleration_mps2 == planning.DEFAULT_BRAKE_DECELERATION_MPS2 == 3.0
     given = {
         "rider": {"weight_n": 750, "max_power_w": 906, "brake_deceleration_mps2": 2.0},
         "resistance": {"cda_m2": 0.3, "crr": 0.004},
     }
-    assert plan_command.build_problem(imported, given, objective).rider.brake_deceleration_mps2 == 2.0
+    assert planning.build_problem(imported, given, objective).rider.brake_deceleration_mps2 == 2.0
     scenario = {
         "course": {"builtin": "maronski1994-fig2"},
         "rider": {"weight_n": 750, "max_power_w": 906},
@@ -212,9 +213,9 @@ def test_bad_options(circle: Path, tmp_path: Path) -> None:
 
 
 def test_parse_wind() -> None:
-    assert plan_command.parse_wind("5@270") == (5.0, 270.0)
-    assert plan_command.parse_wind("36 km/h @ 90") == (10.0, 90.0)
-    assert plan_command.parse_wind("4.5m/s@-45") == (4.5, -45.0)
+    assert planning.parse_wind("5@270") == (5.0, 270.0)
+    assert planning.parse_wind("36 km/h @ 90") == (10.0, 90.0)
+    assert planning.parse_wind("4.5m/s@-45") == (4.5, -45.0)
 
 
 def test_a_critical_power_rider_s_fastest_ride_is_solved_by_collocation(
@@ -232,7 +233,7 @@ def test_a_critical_power_rider_s_fastest_ride_is_solved_by_collocation(
         asked.append((problem.objective, method))
         raise ov.SolverError("stop here", "test")
 
-    monkeypatch.setattr(ov.Problem, "solve", solve)
+    monkeypatch.setattr(ov.engines.fastest, "solve", solve)
     with pytest.raises(ov.SolverError, match="stop here"):
         run(str(circle), "--rider", str(rider), "--fastest")
     assert asked == [(ov.Objective.min_time(free_end_speed=True), "auto")]

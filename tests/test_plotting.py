@@ -8,8 +8,9 @@ import pytest
 from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 
+import optivelo
 from optivelo import Boundary, Objective, Problem, Resistance, Rider, admissible_domain, maronski1994_fig2
-from optivelo.plotting import plot_cruise_speeds, plot_domain, plot_plan
+from optivelo.outputs.plotting import plot_cruise_speeds, plot_domain, plot_plan
 
 BORDER_LINES = 5  # four border arcs and the floor
 
@@ -24,7 +25,7 @@ def solved():
         Boundary(5.0 / 3.6, 55.0 / 3.6),
         Objective.min_energy(5000.0 / (40.0 / 3.6)),
     )
-    return problem.solve("exact"), admissible_domain(problem)
+    return optivelo.solve(problem, "exact"), admissible_domain(problem)
 
 
 @dataclass(frozen=True)

@@ -16,9 +16,9 @@ from conftest import paper_problem
 from matplotlib.figure import Figure
 
 import optivelo as ov
-from optivelo.plotting import plot_conditions
-from optivelo.report import input_rows, report_html, write_report
-from optivelo.segments import segments_frame
+from optivelo.outputs.plotting import plot_conditions
+from optivelo.outputs.report import input_rows, report_html, write_report
+from optivelo.outputs.segments import segments_frame
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -27,7 +27,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 def windy_plan():
     """A short hilly course in the paper's setting with a tail wind of 2 m/s."""
     course = ov.maronski1994_fig2(length_m=5000.0, hill_height_m=20.0, resolution_m=50.0)
-    return paper_problem(course=course, objective=ov.Objective.min_energy(450.0), wind=ov.Wind.along(2.0)).solve()
+    return ov.solve(paper_problem(course=course, objective=ov.Objective.min_energy(450.0), wind=ov.Wind.along(2.0)))
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 from rich.console import Console
 
 from optivelo import InputError
-from optivelo.segments import (
+from optivelo.outputs.segments import (
     DEFAULT_MIN_DURATION_S,
     DEFAULT_POWER_TOLERANCE_W,
     SEGMENT_COLUMNS,

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import optivelo as ov
-from optivelo.examples import maronski1994_fig3_problem
+from optivelo.studies.examples import maronski1994_fig3_problem
 
 
 def limited(problem: ov.Problem, limit_mps: float, start_m: float, end_m: float) -> ov.Problem:
@@ -28,8 +28,8 @@ def paper() -> ov.Problem:
 
 
 def test_a_limit_above_the_ride_changes_nothing(paper: ov.Problem) -> None:
-    free = paper.solve("exact")
-    kept = limited(paper, 12.0, 10_000.0, 20_000.0).solve("exact")  # cruise 11.1 m/s
+    free = ov.solve(paper, "exact")
+    kept = ov.solve(limited(paper, 12.0, 10_000.0, 20_000.0), "exact")  # cruise 11.1 m/s
     assert kept.energy_j == pytest.approx(free.energy_j, rel=1e-12)
     assert [p.kind for p in kept.phases] == [p.kind for p in free.phases]
     assert np.all(kept.profile["speed_mps"] <= kept.profile["speed_limit_mps"])
@@ -38,7 +38,7 @@ def test_a_limit_above_the_ride_changes_nothing(paper: ov.Problem) -> None:
 def test_a_binding_limit_on_a_descent_without_brakes_is_refused_by_the_exact_engine(paper: ov.Problem) -> None:
     """Holding 9 m/s on the Fig. 3 descent (10-13.4 km) needs brakes, which the paper's rider has not."""
     with pytest.raises(ov.NotAdmissibleError, match=r"course\.speed_limit_mps.*brake force"):
-        limited(paper, 9.0, 10_000.0, 20_000.0).solve("exact")
+        ov.solve(limited(paper, 9.0, 10_000.0, 20_000.0), "exact")
 
 
 @pytest.mark.parametrize(
@@ -55,9 +55,9 @@ def test_a_limit_below_the_boundary_speeds_names_the_key(
 def test_auto_plans_a_binding_limit_with_the_exact_engine(paper: ov.Problem) -> None:
     problem = limited(dataclasses.replace(paper, rider=dataclasses.replace(paper.rider, brake_deceleration_mps2=3.0)),
                       9.0, 10_000.0, 20_000.0)  # fmt: skip
-    plan = problem.solve("auto")
+    plan = ov.solve(problem, "auto")
     assert plan.solver["method"] == "exact"
     assert np.all(plan.profile["speed_mps"] <= plan.profile["speed_limit_mps"] + 1e-6)
     assert plan.phase("limit")
-    free = paper.solve("exact")
+    free = ov.solve(paper, "exact")
     assert plan.energy_j > free.energy_j  # the limit costs energy for the same time

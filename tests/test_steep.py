@@ -7,7 +7,7 @@ import pytest
 from conftest import PAPER_DRAG_KG_PER_M, PAPER_MAX_POWER_W, PAPER_ROLLING_N, PAPER_START_MPS, paper_problem
 
 import optivelo as ov
-from optivelo.course import uniform_grid
+from optivelo.model.course import uniform_grid
 
 MASS_KG = 750.0 / 9.81
 
@@ -45,7 +45,7 @@ def problem_for(name: str) -> ov.Problem:
 @pytest.fixture(scope="module", params=sorted(CASES))
 def both(request: pytest.FixtureRequest) -> tuple[ov.Plan, ov.Plan]:
     problem = problem_for(request.param)
-    return problem.solve("exact"), problem.solve("collocation")
+    return ov.solve(problem, "exact"), ov.solve(problem, "collocation")
 
 
 def test_the_courses_are_steep(both: tuple[ov.Plan, ov.Plan]) -> None:
@@ -104,12 +104,12 @@ def naive_ride(plan: ov.Plan) -> ov.Trajectory:
 
 @pytest.mark.parametrize("name", ["12-percent-climb", "two-close-hills"])
 def test_naive_clipped_cruise_costs_more_for_the_same_time_and_end_speed(name: str) -> None:
-    plan = problem_for(name).solve("exact")
+    plan = ov.solve(problem_for(name), "exact")
     naive = naive_ride(plan)
     assert naive.stalled_at_m is None
-    same = paper_problem(
+    same = ov.solve(paper_problem(
         course=plan.problem.course,
         objective=ov.Objective.min_energy(float(naive.time_s[-1])),
         boundary=ov.Boundary(PAPER_START_MPS, float(naive.speed_mps[-1])),
-    ).solve("exact")
+    ), "exact")
     assert same.energy_j < float(naive.energy_j[-1]) - 100.0

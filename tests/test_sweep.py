@@ -18,12 +18,12 @@ import pytest
 from matplotlib.figure import Figure
 from matplotlib.projections.polar import PolarAxes
 
-import optivelo.sweep as sweep_module
+import optivelo.studies.sweep as sweep_module
 from optivelo import InputError, Objective, load_scenario
 from optivelo.commands import sweep as command
 from optivelo.io import bundled_course_path, read_course
-from optivelo.plotting import plot_sweep
-from optivelo.sweep import OUTPUT_COLUMNS, TIMING_COLUMNS, default_batch_size, sweep, variants
+from optivelo.outputs.plotting import plot_sweep
+from optivelo.studies.sweep import OUTPUT_COLUMNS, TIMING_COLUMNS, default_batch_size, sweep, variants
 
 # The paper's rider on a 4 km version of the Fig. 2 route (valley 40 m deep) at 40 km/h: a solve in well under 1 s.
 SCENARIO: dict[str, dict[str, Any]] = {

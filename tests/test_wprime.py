@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+import optivelo
 from optivelo import (
     Boundary,
     Course,
@@ -25,9 +26,9 @@ from optivelo import (
     Rider,
     load_scenario,
 )
-from optivelo.collocation import W_PRIME_RTOL, CollocationOptions, solve_collocation
-from optivelo.course import uniform_grid
-from optivelo.simulate import PowerProgram, simulate
+from optivelo.engines.collocation.transcription import W_PRIME_RTOL, CollocationOptions, solve_collocation
+from optivelo.model.course import uniform_grid
+from optivelo.ride.simulate import PowerProgram, simulate
 
 FloatArray = NDArray[np.float64]
 
@@ -197,14 +198,14 @@ def test_too_short_a_time_for_the_rider_is_infeasible() -> None:
 def test_exact_engine_refuses_the_critical_power_rider() -> None:
     problem = time_trial(flat(), objective=Objective.min_energy(400.0))
     with pytest.raises(NotAdmissibleError, match=r'critical-power rider.*use method = "collocation"'):
-        problem.solve("exact")
+        optivelo.solve(problem, "exact")
 
 
 def test_min_time_needs_an_energy_or_a_w_prime_budget() -> None:
     problem = time_trial(flat(), Rider(76.45, MAX_POWER_W), Objective.min_time())
     for method in ("exact", "collocation", "auto"):
         with pytest.raises(InputError, match=r"objective\.energy_j"):
-            problem.solve(method)
+            optivelo.solve(problem, method)
 
 
 SCENARIO = {

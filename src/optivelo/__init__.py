@@ -1,16 +1,24 @@
 """optivelo: the optimal way to ride a course (Maroński 1994, and beyond)."""
 
-from .course import Course, circular_track, maronski1994_fig2
-from .domain import AdmissibleDomain, admissible_domain
-from .errors import InfeasibleError, InputError, NotAdmissibleError, OptiveloError, SolverError, VerificationError
-from .fields import Field
-from .plan import Phase, Plan
-from .problem import Boundary, Objective, Problem
-from .resistance import Resistance
-from .rider import Rider
-from .scenario import load_scenario, solve_scenario
-from .simulate import PowerProgram, Trajectory, simulate
-from .wind import Wind
+from optivelo.engines import solve
+from optivelo.errors import (
+    InfeasibleError,
+    InputError,
+    NotAdmissibleError,
+    OptiveloError,
+    SolverError,
+    VerificationError,
+)
+from optivelo.model.course import Course, circular_track, maronski1994_fig2
+from optivelo.model.fields import Field
+from optivelo.model.problem import Boundary, Objective, Problem
+from optivelo.model.resistance import Resistance
+from optivelo.model.rider import Rider
+from optivelo.model.wind import Wind
+from optivelo.ride.domain import AdmissibleDomain, admissible_domain
+from optivelo.ride.plan import Phase, Plan
+from optivelo.ride.simulate import PowerProgram, Trajectory, simulate
+from optivelo.scenario.loader import load_scenario, solve_scenario
 
 __all__ = [
     "AdmissibleDomain",
@@ -37,6 +45,7 @@ __all__ = [
     "load_scenario",
     "maronski1994_fig2",
     "simulate",
+    "solve",
     "solve_scenario",
 ]
 __version__ = "0.1.0"

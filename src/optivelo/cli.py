@@ -13,12 +13,12 @@ import sys
 import textwrap
 from collections.abc import Sequence
 
-from . import __version__
-from .commands import calibrate as calibrate_command
-from .commands import plan as plan_command
-from .commands import sweep as sweep_command
-from .errors import InputError, OptiveloError
-from .scenario import solve_scenario
+from optivelo import __version__
+from optivelo.commands import calibrate as calibrate_command
+from optivelo.commands import plan as plan_command
+from optivelo.commands import sweep as sweep_command
+from optivelo.errors import InputError, OptiveloError
+from optivelo.scenario.loader import solve_scenario
 
 __all__ = ["main"]
 
@@ -98,7 +98,7 @@ def _solve(args: argparse.Namespace) -> None:
         plan.to_json(args.json)
         print(f"wrote {args.json}")
     if args.plot is not None:
-        from .plotting import plot_plan
+        from optivelo.outputs.plotting import plot_plan
 
         plot_plan(plan, args.plot)
         print(f"wrote {args.plot}")
@@ -106,7 +106,7 @@ def _solve(args: argparse.Namespace) -> None:
 
 def _example(args: argparse.Namespace) -> None:
     """``optivelo example``: list the examples, or run one, print its summary, then write the outputs."""
-    from .examples import EXAMPLES
+    from optivelo.studies.examples import EXAMPLES
 
     if args.list:
         for name, example in EXAMPLES.items():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import re
 
-from .errors import InputError
+from optivelo.errors import InputError
 
 __all__ = ["format_duration", "format_energy", "format_speed", "parse_duration", "parse_energy"]
 

@@ -1,7 +1,7 @@
 """``optivelo calibrate RIDE_FILE --mass KG``: drag area and rolling coefficient from a recorded ride.
 
 The ride is a FIT, TCX or CSV file with power, speed and elevation (see
-:func:`optivelo.calibrate.read_ride`). The drag area ``CdA``, the rolling
+:func:`optivelo.studies.calibrate.read_ride`). The drag area ``CdA``, the rolling
 coefficient ``Crr`` and their 95 % intervals are printed; ``--json`` writes them
 (INTERFACE.md), ``--rider-toml`` writes a rider file for ``optivelo plan``,
 ``--plot`` draws the virtual elevation. Without ``--wind`` a steady wind is
@@ -16,7 +16,8 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..calibrate import (
+from optivelo.scenario.planning import parse_wind
+from optivelo.studies.calibrate import (
     DEFAULT_DRIVETRAIN_EFFICIENCY,
     Calibration,
     WindOption,
@@ -25,7 +26,6 @@ from ..calibrate import (
     read_ride,
     write_rider_toml,
 )
-from .plan import parse_wind
 
 if TYPE_CHECKING:
     SubParsers = argparse._SubParsersAction[argparse.ArgumentParser]
@@ -107,7 +107,7 @@ def summary(calibration: Calibration) -> str:
     Parameters
     ----------
     calibration : Calibration
-        What :func:`optivelo.calibrate.calibrate` returned.
+        What :func:`optivelo.studies.calibrate.calibrate` returned.
     """
     c = calibration
     wind = "fitted" if c.wind_fitted else "given"

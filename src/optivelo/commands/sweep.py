@@ -51,11 +51,11 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-from ..errors import InputError
-from ..plan import write_atomically
-from ..problem import METHODS
-from ..sweep import OUTPUT_COLUMNS, Row, sweep, variants
-from ..units import format_duration, format_energy, format_speed
+from optivelo.engines.dispatch import METHODS
+from optivelo.errors import InputError
+from optivelo.ride.plan import write_atomically
+from optivelo.studies.sweep import OUTPUT_COLUMNS, Row, sweep, variants
+from optivelo.units import format_duration, format_energy, format_speed
 
 if TYPE_CHECKING:
     SubParsers = argparse._SubParsersAction[argparse.ArgumentParser]
@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> None:
         write_atomically(args.parquet, frame.to_parquet(None, engine="pyarrow", index=False))
         print(f"wrote {args.parquet}")
     if args.plot is not None:
-        from ..plotting import plot_sweep
+        from optivelo.outputs.plotting import plot_sweep
 
         plot_sweep(frame, args.plot_output or _objective_output(Path(args.scenario)), plot_inputs, args.plot)
         print(f"wrote {args.plot}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
-from ..errors import InputError
+from optivelo.errors import InputError
 
 __all__ = ["BUNDLED_COURSES", "bundled_course_path"]
 

@@ -1,19 +1,19 @@
 """Courses from GPS files: GPX, FIT, TCX (and CSV), resampled, cleaned, with headings and laps.
 
-:func:`read_course` turns a file into a :class:`~optivelo.course.Course` on a
+:func:`read_course` turns a file into a :class:`~optivelo.model.course.Course` on a
 uniform distance grid:
 
 * the file's pieces are joined into one track (:func:`~optivelo.io.track.assemble_track`):
   distances on the WGS84 ellipsoid or the file's own, duplicates dropped;
 * for ``laps = N >= 2`` the track, a loop, is ridden N times, each lap closed
   by the line from its last point back to its first;
-* the elevation is cleaned (:func:`~optivelo.elevation.clean_elevation`) onto
+* the elevation is cleaned (:func:`~optivelo.io.elevation.clean_elevation`) onto
   the grid; a file without elevations is an error unless a flat course is asked for;
 * the heading is the geodesic forward azimuth along the route, taken between
   consecutive grid points and smoothed by a quadratic Savitzky-Golay filter
   over ``heading_smoothing_m`` (which keeps a steady turn, as on a circular
   track, exactly), so that a wind vector can be split into tail and cross
-  components (:class:`~optivelo.wind.Wind`);
+  components (:class:`~optivelo.model.wind.Wind`);
 * latitude and longitude on the grid are kept in :attr:`Course.columns`
   (``latitude_deg``, ``longitude_deg``) for writing plans back onto a map.
 
@@ -28,18 +28,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.signal import savgol_filter
 
-from ..course import Course, uniform_grid
-from ..elevation import CleanedElevation, ElevationCleaning, ElevationReport, clean_elevation
-from ..errors import InputError
-from ..fields import Field
-from .csv import read_course_csv
-from .fit import read_fit_pieces
-from .gpx import read_gpx_pieces
-from .tcx import read_tcx_pieces
-from .track import DEFAULT_MAX_GAP_M, DistanceSource, Track, assemble_track, geodesic_steps
+from optivelo.arrays import FloatArray
+from optivelo.errors import InputError
+from optivelo.io.csv import read_course_csv
+from optivelo.io.elevation import CleanedElevation, ElevationCleaning, ElevationReport, clean_elevation
+from optivelo.io.fit import read_fit_pieces
+from optivelo.io.gpx import read_gpx_pieces
+from optivelo.io.tcx import read_tcx_pieces
+from optivelo.io.track import DEFAULT_MAX_GAP_M, DistanceSource, Track, assemble_track, geodesic_steps
+from optivelo.model.course import Course, uniform_grid
+from optivelo.model.fields import Field
 
 __all__ = [
     "COURSE_SUFFIXES",
@@ -54,7 +54,6 @@ __all__ = [
     "route_heading_deg",
 ]
 
-FloatArray = NDArray[np.float64]
 
 TRACK_READERS = {".gpx": read_gpx_pieces, ".fit": read_fit_pieces, ".tcx": read_tcx_pieces}
 """The reader of each kind of GPS file, by suffix."""

@@ -23,15 +23,14 @@ import os
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
-from ..course import Course
-from ..errors import InputError
-from ..fields import Field
+from optivelo.arrays import FloatArray
+from optivelo.errors import InputError
+from optivelo.model.course import Course
+from optivelo.model.fields import Field
 
 __all__ = ["COURSE_COLUMNS", "read_course_csv"]
 
-FloatArray = NDArray[np.float64]
 
 REQUIRED_COLUMNS = ("distance_m", "elevation_m")
 OPTIONAL_COLUMNS = ("heading_deg", "speed_limit_mps", "drag_coefficient_kg_per_m", "rolling_force_n")

@@ -13,8 +13,8 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..errors import InputError
-from .track import Piece, read_bytes
+from optivelo.errors import InputError
+from optivelo.io.track import Piece, read_bytes
 
 if TYPE_CHECKING:
     from fitdecode import FitDataMessage

@@ -12,8 +12,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..errors import InputError
-from .track import Piece, label, read_bytes
+from optivelo.errors import InputError
+from optivelo.io.track import Piece, label, read_bytes
 
 if TYPE_CHECKING:
     from gpxpy.gpx import GPXRoutePoint, GPXTrackPoint

@@ -13,8 +13,8 @@ import math
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
-from ..errors import InputError
-from .track import Piece, label, read_bytes
+from optivelo.errors import InputError
+from optivelo.io.track import Piece, label, read_bytes
 
 __all__ = ["read_tcx_pieces"]
 

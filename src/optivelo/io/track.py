@@ -27,7 +27,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
+from optivelo.arrays import FloatArray
+from optivelo.errors import InputError
 
 __all__ = [
     "DEFAULT_MAX_GAP_M",
@@ -40,7 +41,6 @@ __all__ = [
     "read_bytes",
 ]
 
-FloatArray = NDArray[np.float64]
 DistanceSource = Literal["auto", "file", "geodesic"]
 
 DEFAULT_MAX_GAP_M = 500.0

@@ -1,0 +1,96 @@
+"""Solve a :class:`~optivelo.model.problem.Problem` into a verified :class:`~optivelo.ride.plan.Plan`.
+
+Each engine says what it handles: the exact engine lists what a problem asks
+beyond Miele's construction (:func:`~optivelo.engines.exact.construction.beyond_exact`)
+and refuses with :class:`~optivelo.errors.NotAdmissibleError` where its construction
+does not reach; the collocation engine handles every problem the model states.
+:func:`solve` dispatches on ``method``; no engine imports this module, and the
+problem never imports an engine.
+"""
+
+from __future__ import annotations
+
+from optivelo.engines.exact.construction import beyond_exact, solve_exact
+from optivelo.errors import InputError, NotAdmissibleError
+from optivelo.model.problem import Problem
+from optivelo.ride.plan import Plan
+
+__all__ = ["METHODS", "solve"]
+
+METHODS = ("exact", "collocation", "auto")
+"""The engines :func:`solve` runs."""
+
+_EXACT_REASON = (
+    "The exact engine ran: Miele's construction as in the paper applies (boundary arcs, the cruise "
+    "arc, full power or coasting through steep sections); it is exact to the integrator's tolerance."
+)
+
+
+def solve(problem: Problem, method: str = "exact") -> Plan:
+    """Solve the problem into a verified plan.
+
+    Parameters
+    ----------
+    problem : Problem
+        The paper's data set: course, rider, resistance, wind, boundary, objective.
+    method : {"exact", "collocation", "auto"}
+        ``"exact"``: Miele's construction as in the paper (boundary arcs at
+        full power or coasting, and the singular cruise arc).
+        ``"collocation"``: direct transcription on a graded mesh, solved by
+        IPOPT through CasADi; it also solves the critical-power rider and a
+        free finishing speed.
+        ``"auto"``: the exact engine where its construction applies, the
+        collocation engine otherwise (a critical-power rider, a free finishing
+        speed, or a case where the exact engine raises
+        :class:`~optivelo.errors.NotAdmissibleError`). An infeasible target is
+        an answer, not retried. ``solver["method"]`` names the engine that ran
+        and ``solver["auto_reason"]`` says why.
+
+    Returns
+    -------
+    Plan
+        A plan re-simulated through the state equation (eq. 8) and checked.
+
+    Raises
+    ------
+    InputError
+        For an unknown method, or ``min-time`` with neither an energy nor a W' budget.
+    InfeasibleError, NotAdmissibleError
+        When the target cannot be met, or the construction does not apply
+        (``"exact"`` on a problem only the collocation engine solves, too).
+    SolverError
+        When IPOPT stops without a solution (``"collocation"``, ``"auto"``).
+    """
+    if method not in METHODS:
+        raise InputError("method", f'must be "exact", "collocation" or "auto", got {method!r}')
+    problem.objective.check_rider(problem.rider)
+    if method == "collocation":
+        return _collocation(problem)
+    if method == "exact":
+        return solve_exact(problem)
+    return _auto(problem)
+
+
+def _auto(problem: Problem) -> Plan:
+    """The exact engine where its construction applies, collocation otherwise (``method="auto"``)."""
+    beyond = beyond_exact(problem)
+    if beyond:
+        reason = f"The collocation engine ran: the exact engine {' and '.join(beyond)}."
+    else:
+        try:
+            plan = solve_exact(problem)
+        except NotAdmissibleError as error:
+            reason = f"The collocation engine ran: the exact construction does not apply ({error})."
+        else:
+            plan.solver["auto_reason"] = _EXACT_REASON
+            return plan
+    plan = _collocation(problem)
+    plan.solver["auto_reason"] = reason
+    return plan
+
+
+def _collocation(problem: Problem) -> Plan:
+    """Run the collocation engine (CasADi imported only here)."""
+    from optivelo.engines.collocation.transcription import solve_collocation
+
+    return solve_collocation(problem)

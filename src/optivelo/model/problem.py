@@ -1,0 +1,333 @@
+"""A problem to solve: course, rider, resistance, wind, boundary conditions, objective.
+
+:class:`Problem` is the paper's data set; :func:`optivelo.solve` turns it into a
+:class:`~optivelo.ride.plan.Plan`. It also evaluates the model on arrays (the forces of
+eqs. 5-8 along the course), which every engine and the verification share.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from optivelo.arrays import FloatArray
+from optivelo.errors import InputError
+from optivelo.model import dynamics
+from optivelo.model.course import Course
+from optivelo.model.fields import Field
+from optivelo.model.resistance import Resistance
+from optivelo.model.rider import Rider
+from optivelo.model.wind import Wind
+
+__all__ = [
+    "DEFAULT_MIN_SPEED_MPS",
+    "STANDARD_GRAVITY_MPS2",
+    "Boundary",
+    "CourseInputs",
+    "Objective",
+    "Problem",
+    "check_gravity",
+]
+
+ObjectiveKind = Literal["min-energy", "min-time"]
+
+DEFAULT_MIN_SPEED_MPS = 5.0 / 3.6
+"""The paper's floor of the admissible domain, 5 km/h [m/s]."""
+
+STANDARD_GRAVITY_MPS2 = 9.81
+"""Gravitational acceleration ``g`` unless given [m/s^2]."""
+
+def check_gravity(gravity_mps2: float) -> None:
+    """Raise :class:`~optivelo.errors.InputError` unless ``g`` [m/s^2] lies between 9.7 and 9.9 (anywhere on Earth)."""
+    if not np.isfinite(gravity_mps2) or not 9.7 <= gravity_mps2 <= 9.9:
+        raise InputError("resistance.gravity_mps2", f"must lie between 9.7 and 9.9 m/s^2, got {gravity_mps2!r}")
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """Speeds at the start and the finish (eq. 9) and the floor of the admissible domain.
+
+    Parameters
+    ----------
+    start_speed_mps : float
+        ``v_A`` [m/s], positive.
+    end_speed_mps : float
+        ``v_B`` [m/s], positive.
+    min_speed_mps : float, optional
+        Floor ``v_min`` [m/s]; by default the paper's 5 km/h, or the lower of
+        ``v_A`` and ``v_B`` if that is lower.
+    """
+
+    start_speed_mps: float
+    end_speed_mps: float
+    min_speed_mps: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("start_speed_mps", "end_speed_mps"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0.0:
+                raise InputError(f"boundary.{name}", f"must be a positive speed in m/s, got {value!r}")
+        lowest = min(self.start_speed_mps, self.end_speed_mps)
+        if self.min_speed_mps is None:
+            object.__setattr__(self, "min_speed_mps", min(DEFAULT_MIN_SPEED_MPS, lowest))
+        elif not np.isfinite(self.min_speed_mps) or not 0.0 < self.min_speed_mps <= lowest:
+            raise InputError(
+                "boundary.min_speed_mps",
+                f"must be positive and at most the start and end speeds ({lowest:g} m/s), got {self.min_speed_mps!r}",
+            )
+
+    @property
+    def floor_mps(self) -> float:
+        """The floor ``v_min`` [m/s] (always set after construction)."""
+        assert self.min_speed_mps is not None
+        return self.min_speed_mps
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What to optimise: Problem 1 (``min-energy`` for ``time_s``) or Problem 2 (``min-time`` for ``energy_j``).
+
+    For a critical-power rider (``Rider.critical_power_w``, ``Rider.w_prime_j``)
+    the balance of W' must also stay non-negative, and ``min-time`` needs no
+    ``energy_j``: the fastest ride for that fitness.
+
+    Parameters
+    ----------
+    kind : {"min-energy", "min-time"}
+        Which of the paper's problems.
+    time_s : float, optional
+        The given time ``t_B`` [s] (Problem 1).
+    energy_j : float, optional
+        The given external energy ``E_B`` [J] (Problem 2). Left out with
+        ``kind = "min-time"``, there is no energy budget: only the rider's W'
+        limits the ride, so the rider must have one (checked when solving).
+    free_end_speed : bool
+        Leave the finishing speed free, as in a time trial: ``Boundary.end_speed_mps``
+        is then not imposed (only the collocation engine solves such problems).
+    """
+
+    kind: ObjectiveKind
+    time_s: float | None = None
+    energy_j: float | None = None
+    free_end_speed: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kind == "min-energy":
+            _positive("objective.time_s", self.time_s, "s", 'with kind = "min-energy"')
+            if self.energy_j is not None:
+                raise InputError("objective.energy_j", 'goes with kind = "min-time", not "min-energy"')
+        elif self.kind == "min-time":
+            if self.time_s is not None and self.energy_j is None:
+                raise InputError(
+                    "objective.energy_j",
+                    'is required with kind = "min-time" in place of objective.time_s, which goes with "min-energy" '
+                    "(for a critical-power rider, give neither)",
+                )
+            if self.energy_j is not None:
+                _positive("objective.energy_j", self.energy_j, "J", 'with kind = "min-time"')
+            if self.time_s is not None:
+                raise InputError("objective.time_s", 'goes with kind = "min-energy", not "min-time"')
+        else:
+            raise InputError("objective.kind", f'must be "min-energy" or "min-time", got {self.kind!r}')
+
+    @classmethod
+    def min_energy(cls, time_s: float, *, free_end_speed: bool = False) -> Objective:
+        """Problem 1: least external energy to cover the course in ``time_s`` [s]."""
+        return cls("min-energy", time_s=time_s, free_end_speed=free_end_speed)
+
+    @classmethod
+    def min_time(cls, energy_j: float | None = None, *, free_end_speed: bool = False) -> Objective:
+        """Problem 2: least time for the external energy ``energy_j`` [J], or for the rider's W' alone."""
+        return cls("min-time", energy_j=energy_j, free_end_speed=free_end_speed)
+
+    @property
+    def target(self) -> float:
+        """The given time [s] or energy [J]; ``inf`` for ``min-time`` without an energy budget."""
+        if self.kind == "min-energy":
+            assert self.time_s is not None
+            return self.time_s
+        return math.inf if self.energy_j is None else self.energy_j
+
+    def check_rider(self, rider: Rider) -> None:
+        """Raise :class:`~optivelo.errors.InputError` for ``min-time`` without ``energy_j`` and a rider without W'."""
+        if self.kind == "min-time" and self.energy_j is None and not rider.has_w_prime:
+            raise InputError(
+                "objective.energy_j",
+                'is required with kind = "min-time" unless the rider has a W\' budget '
+                "(rider.critical_power_w and rider.w_prime_j)",
+            )
+
+
+def _positive(name: str, value: float | None, unit: str, context: str) -> None:
+    if value is None:
+        raise InputError(name, f"is required {context}")
+    if not np.isfinite(value) or value <= 0.0:
+        raise InputError(name, f"must be a positive number in {unit}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class CourseInputs:
+    """The model's inputs at a set of distances, all arrays of one shape [SI units]."""
+
+    distance_m: FloatArray
+    elevation_m: FloatArray
+    grade: FloatArray
+    drag_coefficient_kg_per_m: FloatArray
+    rolling_force_n: FloatArray
+    wind_tail_mps: FloatArray
+    wind_cross_mps: FloatArray
+    rolling_force_speed_slope_n_s_per_m: FloatArray | float = 0.0
+    """``F_1 = dF/dv`` [N s/m] (eq. 28); the rolling force is ``rolling_force_n + F_1 v``."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The paper's data set: everything needed to plan a ride.
+
+    Parameters
+    ----------
+    course : Course
+        Route, profile and heading.
+    rider : Rider
+        Mass and maximal power ``N(v)``.
+    resistance : Resistance
+        ``d(x)`` and ``F(x)``.
+    boundary : Boundary
+        ``v_A``, ``v_B`` and the floor.
+    objective : Objective
+        Problem 1 or Problem 2 and its target.
+    wind : Wind
+        The wind; still air by default.
+    gravity_mps2 : float
+        ``g`` [m/s^2].
+    """
+
+    course: Course
+    rider: Rider
+    resistance: Resistance
+    boundary: Boundary
+    objective: Objective
+    wind: Wind = field(default_factory=Wind.still)
+    gravity_mps2: float = STANDARD_GRAVITY_MPS2
+
+    def __post_init__(self) -> None:
+        check_gravity(self.gravity_mps2)
+        self._check_speed_limit()
+
+    def _check_speed_limit(self) -> None:
+        """Raise :class:`~optivelo.errors.InputError` for a speed limit below the floor, ``v_A`` or ``v_B``."""
+        limit_field = self.course.speed_limit_mps
+        if limit_field is None:
+            return
+        x = self.course.distance_m
+        limit = limit_field(x)
+        boundary = self.boundary
+        lowest = int(np.argmin(limit))
+        bounds = [
+            ("the floor boundary.min_speed_mps", boundary.floor_mps, lowest),
+            ("the start speed boundary.start_speed_mps", boundary.start_speed_mps, 0),
+        ]
+        if not self.objective.free_end_speed:
+            bounds.append(("the finish speed boundary.end_speed_mps", boundary.end_speed_mps, x.size - 1))
+        for what, least, i in bounds:
+            if not np.all(np.isfinite(limit)) or limit[i] < least:
+                raise InputError(
+                    "course.speed_limit_mps",
+                    f"must be finite and at least {what} = {least:g} m/s, got {limit[i]:g} m/s at {x[i]:.0f} m",
+                )
+
+    @cached_property
+    def wind_fields(self) -> tuple[Field, Field]:
+        """Tail and cross wind components along the course [m/s]."""
+        return self.wind.components(self.course.heading_deg)
+
+    @cached_property
+    def is_uniform(self) -> bool:
+        """Whether ``d``, ``F`` and the wind are the same everywhere (corollary 2 applies)."""
+        tail, cross = self.wind_fields
+        resistance = self.resistance
+        fields = (
+            resistance.drag_coefficient_kg_per_m,
+            resistance.rolling_force_n,
+            resistance.rolling_force_speed_slope_n_s_per_m,
+            tail,
+            cross,
+        )
+        return all(f.is_constant for f in fields)
+
+    def inputs(self, distance_m: ArrayLike) -> CourseInputs:
+        """The model's inputs at the given distances [m]."""
+        x = np.asarray(distance_m, dtype=float)
+        tail, cross = self.wind_fields
+        return CourseInputs(
+            distance_m=x,
+            elevation_m=self.course.elevation_m(x),
+            grade=self.course.grade(x),
+            drag_coefficient_kg_per_m=self.resistance.drag_coefficient_kg_per_m(x),
+            rolling_force_n=self.resistance.rolling_force_n(x),
+            wind_tail_mps=tail(x),
+            wind_cross_mps=cross(x),
+            rolling_force_speed_slope_n_s_per_m=(
+                self.resistance.rolling_force_speed_slope_n_s_per_m(x)
+                if self.resistance.has_speed_dependent_rolling
+                else 0.0
+            ),
+        )
+
+    def forces(self, inputs: CourseInputs, speed_mps: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Drag, rolling resistance ``F_0 + F_1 v`` and the along-track weight component [N] (eq. 13 term by term)."""
+        drag = dynamics.drag_force_n(
+            inputs.drag_coefficient_kg_per_m, speed_mps, inputs.wind_tail_mps, inputs.wind_cross_mps
+        )
+        weight = self.rider.mass_kg * self.gravity_mps2 * inputs.grade
+        rolling = inputs.rolling_force_n + inputs.rolling_force_speed_slope_n_s_per_m * np.asarray(speed_mps)
+        return drag, rolling * np.ones_like(drag), weight
+
+    def point_forces(self, distance_m: float, speed_mps: float) -> tuple[float, float, float]:
+        """Drag, rolling resistance and along-track weight [N] at one point, for the integrators.
+
+        The same formulas as :func:`~optivelo.model.dynamics.drag_force_n`, on plain floats.
+        """
+        drag, rolling, weight, _ = self.point_resistance(distance_m, speed_mps)
+        return drag, rolling, weight
+
+    def point_resistance_speed_derivative(self, distance_m: float, speed_mps: float) -> float:
+        r""":math:`\partial R / \partial v` [N s/m] at one point (the formula of ``drag_force_speed_derivative``)."""
+        return self.point_resistance(distance_m, speed_mps)[3]
+
+    def point_resistance(self, distance_m: float, speed_mps: float) -> tuple[float, float, float, float]:
+        r"""Drag, rolling resistance, along-track weight [N] and :math:`\partial R / \partial v` [N s/m] at one point.
+
+        Each field is looked up once: what the adjoint's rates need (eq. 13 and its
+        speed derivative, with ``F_1`` of eq. 28).
+        """
+        tail, cross = self.wind_fields
+        resistance = self.resistance
+        relative = speed_mps - tail.at(distance_m)
+        air = math.hypot(relative, cross.at(distance_m))
+        d = resistance.drag_coefficient_kg_per_m.at(distance_m)
+        weight = self.rider.mass_kg * self.gravity_mps2 * self.course.elevation_m.derivative_at(distance_m)
+        rolling = resistance.rolling_force_n.at(distance_m)
+        slope = 0.0
+        if resistance.has_speed_dependent_rolling:
+            slope = resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m)
+            rolling += slope * speed_mps
+        drag_slope = d * (air + relative**2 / air) if air > 0.0 else 0.0
+        return d * air * relative, rolling, weight, drag_slope + slope
+
+    def resistance_n(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
+        """``R(x, v) = D + F + m g h'`` [N] (eq. 13)."""
+        drag, rolling, weight = self.forces(inputs, speed_mps)
+        return drag + rolling + weight
+
+    def resistance_speed_derivative(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
+        r""":math:`\partial R / \partial v` [N s/m]: the drag's plus ``F_1`` (eq. 28); gravity has none."""
+        drag = dynamics.drag_force_speed_derivative(
+            inputs.drag_coefficient_kg_per_m, speed_mps, inputs.wind_tail_mps, inputs.wind_cross_mps
+        )
+        return drag + inputs.rolling_force_speed_slope_n_s_per_m

@@ -1,0 +1,328 @@
+"""Forward simulation: integrate the state equation (8) for a given power program.
+
+The state along the course is ``(v, t, E, W_D, W_F)``: speed, elapsed time
+(eq. 11), the rider's external work (eq. 10), and the work done against drag and
+against rolling resistance. Every engine's plan is re-simulated with
+:func:`simulate` before it is returned (see :mod:`optivelo.ride.verify`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from itertools import pairwise
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.integrate import OdeSolution, solve_ivp
+
+from optivelo.arrays import FloatArray
+from optivelo.errors import InputError
+from optivelo.model.fields import Field
+from optivelo.model.problem import Problem
+
+__all__ = ["PowerProgram", "ProgramSegment", "Trajectory", "integrate_state", "simulate"]
+
+PowerLaw = Callable[[float, float], float]
+"""``(x [m], v [m/s]) -> propulsive power [W]``."""
+BrakeLaw = Callable[[float, float], float]
+"""``(x [m], v [m/s]) -> brake force [N]``, at least 0."""
+
+RELATIVE_TOLERANCE = 1e-11
+ABSOLUTE_TOLERANCE = np.array([1e-11, 1e-9, 1e-6, 1e-6, 1e-6])
+"""Integration tolerances for ``(v [m/s], t [s], E [J], W_D [J], W_F [J])``."""
+
+
+def state_rate(problem: Problem, x: float, state: FloatArray, power_w: float, brake_n: float = 0.0) -> list[float]:
+    """Derivative of ``(v, t, E, W_D, W_F)`` with respect to distance at one point (eqs. 8, 10, 11).
+
+    ``brake_n`` is a brake force [N] (at least 0) on top of the resistance; the
+    brakes' work is not the rider's, so it leaves ``E`` alone.
+    """
+    v = float(state[0])
+    drag, rolling, weight = problem.point_forces(x, v)
+    return [
+        (power_w / v - drag - rolling - weight - brake_n) / (problem.rider.mass_kg * v),
+        1.0 / v,
+        power_w / v,
+        drag,
+        rolling,
+    ]
+
+
+def integrate_state(
+    problem: Problem,
+    start_m: float,
+    end_m: float,
+    initial_state: ArrayLike,
+    power: PowerLaw,
+    *,
+    floor_mps: float = 0.0,
+    cap_mps: float = np.inf,
+    t_eval: FloatArray | None = None,
+    rtol: float = RELATIVE_TOLERANCE,
+    max_step_m: float = np.inf,
+    brake: BrakeLaw | None = None,
+) -> tuple[OdeSolution, float, str, FloatArray, FloatArray]:
+    """Integrate the state from ``start_m`` to ``end_m`` [m] (either direction) under a power law.
+
+    Parameters
+    ----------
+    problem : Problem
+        The model.
+    start_m, end_m : float
+        Interval of integration [m]; ``end_m < start_m`` integrates backwards.
+    initial_state : array_like
+        ``(v, t, E, W_D, W_F)`` at ``start_m``.
+    power : callable
+        ``(x, v) -> P`` [W].
+    floor_mps, cap_mps : float
+        Stop where the speed falls to ``floor_mps`` or rises to ``cap_mps`` [m/s].
+    t_eval : ndarray, optional
+        Distances at which to report the state.
+    rtol : float
+        Relative tolerance of the integrator [-].
+    max_step_m : float
+        Longest step [m]; bounded where the state is reported between steps, so
+        that the dense output is as accurate as the steps.
+    brake : callable, optional
+        ``(x, v) -> B`` [N], a brake force; none by default.
+
+    Returns
+    -------
+    solution : OdeSolution
+        Dense output between ``start_m`` and the stop.
+    stop_m : float
+        Where the integration stopped [m].
+    reason : {"end", "floor", "cap"}
+        Why it stopped.
+    steps_m : ndarray
+        The integrator's own step points [m].
+    states : ndarray
+        The state at ``t_eval`` (shape ``(5, n)``), empty without ``t_eval``.
+    """
+
+    def rate(x: float, state: FloatArray) -> list[float]:
+        return state_rate(problem, x, state, power(x, state[0]))
+
+    def braked_rate(x: float, state: FloatArray) -> list[float]:
+        assert brake is not None
+        return state_rate(problem, x, state, power(x, state[0]), brake(x, state[0]))
+
+    def below_floor(x: float, state: FloatArray) -> float:
+        return float(state[0] - floor_mps)
+
+    def above_cap(x: float, state: FloatArray) -> float:
+        return float(state[0] - cap_mps)
+
+    below_floor.terminal = True  # type: ignore[attr-defined]
+    above_cap.terminal = True  # type: ignore[attr-defined]
+    result = solve_ivp(
+        rate if brake is None else braked_rate,
+        (start_m, end_m),
+        np.asarray(initial_state, dtype=float),
+        method="DOP853",
+        dense_output=True,
+        events=(below_floor, above_cap),
+        t_eval=t_eval,
+        rtol=rtol,
+        atol=ABSOLUTE_TOLERANCE,
+        max_step=max_step_m,
+    )
+    if result.status < 0:
+        raise RuntimeError(f"integration of the state equation failed: {result.message}")
+    reason, stop = "end", float(end_m)
+    if result.status == 1:
+        reason = "floor" if result.t_events[0].size else "cap"
+        stop = float(result.t_events[0 if reason == "floor" else 1][0])
+    states = result.y if t_eval is not None else np.empty((5, 0))
+    steps = result.sol.ts if result.sol is not None else np.asarray(result.t, dtype=float)
+    return result.sol, stop, reason, np.asarray(steps, dtype=float), states
+
+
+@dataclass(frozen=True)
+class ProgramSegment:
+    """One piece of a power program, between two points where the control may jump.
+
+    Parameters
+    ----------
+    start_m, end_m : float
+        Extent [m].
+    distance_m : ndarray
+        Nodes from ``start_m`` to ``end_m`` inclusive [m].
+    power_setting : ndarray
+        ``eta`` at the nodes [-], interpolated monotonically (PCHIP) in between,
+        so that it never leaves the range of the samples.
+    setting_function : callable, optional
+        The engine's own control law ``x [m] -> eta`` on the segment, when it has
+        one (the exact engine's cruise arc); the samples are then its values at the
+        nodes, and the simulation follows the law itself.
+    brake_force_n : ndarray, optional
+        The brake force at the nodes [N], at least 0, interpolated like the
+        setting; no braking when left out.
+    brake_function : callable, optional
+        The engine's own brake law ``x [m] -> B [N]`` (e.g. holding a speed limit
+        on a descent), followed instead of the samples.
+    """
+
+    start_m: float
+    end_m: float
+    distance_m: FloatArray
+    power_setting: FloatArray
+    setting_function: Callable[[float], float] | None = field(default=None, compare=False, repr=False)
+    brake_force_n: FloatArray | None = None
+    brake_function: Callable[[float], float] | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        x = np.asarray(self.distance_m, dtype=float)
+        eta = np.asarray(self.power_setting, dtype=float)
+        if x.ndim != 1 or x.size < 2 or x.shape != eta.shape or np.any(np.diff(x) <= 0.0):
+            raise InputError("power_setting", "needs at least two samples on strictly increasing distances")
+        if not np.all(np.isfinite(eta)) or eta.min() < 0.0 or eta.max() > 1.0:
+            raise InputError("power_setting", f"must lie in [0, 1], got values from {eta.min():g} to {eta.max():g}")
+        if self.brake_force_n is not None:
+            brake = np.asarray(self.brake_force_n, dtype=float)
+            if brake.shape != x.shape or not np.all(np.isfinite(brake)) or brake.min() < 0.0:
+                raise InputError("brake_force_n", "must be finite forces of at least 0 N, one at each node")
+
+    def setting(self) -> Callable[[float], float]:
+        """``eta(x)`` on the segment."""
+        if self.setting_function is not None:
+            return self.setting_function
+        return _interpolated(self.distance_m, self.power_setting)
+
+    def brake(self) -> Callable[[float], float] | None:
+        """``B(x)`` [N] on the segment, or ``None`` where it does not brake."""
+        if self.brake_function is not None:
+            return self.brake_function
+        if self.brake_force_n is None or not np.any(np.asarray(self.brake_force_n) > 0.0):
+            return None
+        return _interpolated(self.distance_m, self.brake_force_n)
+
+
+def _interpolated(distance_m: FloatArray, samples: FloatArray) -> Callable[[float], float]:
+    """Samples on nodes as a function of distance: constant, or monotone cubic (PCHIP) between nodes."""
+    values = np.asarray(samples, dtype=float)
+    if np.all(values == values[0]):
+        value = float(values[0])
+        return lambda x: value
+    return Field.from_samples(distance_m, values).at
+
+
+@dataclass(frozen=True)
+class PowerProgram:
+    """A power-setting program ``eta(x)`` along the course, piece by piece.
+
+    Parameters
+    ----------
+    segments : sequence of ProgramSegment
+        Contiguous pieces from A to B.
+    """
+
+    segments: tuple[ProgramSegment, ...]
+
+    @classmethod
+    def from_samples(
+        cls, distance_m: ArrayLike, power_setting: ArrayLike, breaks_m: Sequence[float] = ()
+    ) -> PowerProgram:
+        """A program from samples of ``eta`` [-], with optional jumps at ``breaks_m`` [m].
+
+        A break must be a sample distance; the sample there belongs to both sides.
+        """
+        x = np.asarray(distance_m, dtype=float)
+        eta = np.asarray(power_setting, dtype=float)
+        cuts = [0, *[int(np.searchsorted(x, b)) for b in breaks_m], x.size - 1]
+        segments = tuple(
+            ProgramSegment(float(x[i]), float(x[j]), x[i : j + 1], eta[i : j + 1]) for i, j in pairwise(cuts) if j > i
+        )
+        return cls(segments)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The state along the course from a forward simulation, at the program's nodes.
+
+    Attributes
+    ----------
+    distance_m, speed_mps, time_s, energy_j, drag_work_j, rolling_work_j : ndarray
+        Distance [m], speed [m/s], elapsed time [s], the rider's external work [J]
+        and the work against drag and rolling resistance [J].
+    stalled_at_m : float or None
+        Where the rider came to a stop [m], if the program cannot carry them to B.
+    """
+
+    distance_m: FloatArray
+    speed_mps: FloatArray
+    time_s: FloatArray
+    energy_j: FloatArray
+    drag_work_j: FloatArray
+    rolling_work_j: FloatArray
+    stalled_at_m: float | None = None
+
+
+REPORT_STEP_M = 200.0
+"""Longest integration step of a simulation that reports the state at a program's nodes [m]."""
+STALL_SPEED_MPS = 0.05
+"""Below this speed [m/s] a simulated rider counts as stopped."""
+
+
+def simulate(
+    problem: Problem, program: PowerProgram, start_speed_mps: float | None = None, rtol: float = RELATIVE_TOLERANCE
+) -> Trajectory:
+    """Ride a power-setting program through the state equation (8).
+
+    Parameters
+    ----------
+    problem : Problem
+        Course, rider, resistance and wind.
+    program : PowerProgram
+        ``eta(x)`` from A to B.
+    start_speed_mps : float, optional
+        ``v_A`` [m/s]; the problem's by default.
+    rtol : float
+        Relative tolerance of the integrator [-].
+
+    Returns
+    -------
+    Trajectory
+        The state at every node of the program (a stop ends it early).
+    """
+    speed = problem.boundary.start_speed_mps if start_speed_mps is None else start_speed_mps
+    state = np.array([speed, 0.0, 0.0, 0.0, 0.0])
+    pieces: list[FloatArray] = []
+    nodes: list[FloatArray] = []
+    for k, segment in enumerate(program.segments):
+        eta = segment.setting()
+        brake_law = segment.brake()
+
+        def power(x: float, v: float, eta: Callable[[float], float] = eta) -> float:
+            return eta(x) * problem.rider.max_power_at(v)
+
+        def brake(x: float, v: float, law: Callable[[float], float] | None = brake_law) -> float:
+            assert law is not None
+            return law(x)
+
+        x_eval = segment.distance_m if k == 0 else segment.distance_m[1:]
+        _, stop, reason, _, states = integrate_state(
+            problem,
+            segment.start_m,
+            segment.end_m,
+            state,
+            power,
+            floor_mps=STALL_SPEED_MPS,
+            t_eval=x_eval,
+            rtol=rtol,
+            max_step_m=REPORT_STEP_M,
+            brake=None if brake_law is None else brake,
+        )
+        pieces.append(states)
+        nodes.append(x_eval[: states.shape[1]])
+        if reason != "end":
+            return _trajectory(nodes, pieces, stalled_at_m=stop)
+        state = states[:, -1]
+    return _trajectory(nodes, pieces, stalled_at_m=None)
+
+
+def _trajectory(nodes: list[FloatArray], pieces: list[FloatArray], stalled_at_m: float | None) -> Trajectory:
+    speed, elapsed, energy, drag_work, rolling_work = np.concatenate(pieces, axis=1)
+    return Trajectory(np.concatenate(nodes), speed, elapsed, energy, drag_work, rolling_work, stalled_at_m)

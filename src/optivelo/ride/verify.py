@@ -1,0 +1,96 @@
+"""Verification of every plan: re-simulate its power program and compare.
+
+A plan is returned only if riding its power-setting program ``eta(x)`` through
+the state equation (8) from ``v_A`` reproduces the plan's speeds, its time and
+its energy, ends at ``v_B`` (unless the finishing speed is free) and meets the target.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from optivelo.errors import VerificationError
+from optivelo.ride.plan import Plan
+from optivelo.ride.simulate import simulate
+
+__all__ = ["ENERGY_RTOL", "SPEED_TOLERANCE_MPS", "TIME_RTOL", "verify_plan"]
+
+TIME_RTOL = 1e-6
+"""Largest relative difference in time between a plan and its re-simulation [-]."""
+ENERGY_RTOL = 1e-6
+"""Largest relative difference in energy [-]."""
+SPEED_TOLERANCE_MPS = 1e-3
+"""Largest difference in speed at any node [m/s]."""
+INTEGRATION_RTOL = 1e-10
+"""Relative tolerance of the re-simulation's integrator [-], well below the checks'."""
+
+
+def verify_plan(
+    plan: Plan,
+    time_rtol: float = TIME_RTOL,
+    energy_rtol: float = ENERGY_RTOL,
+    speed_tolerance_mps: float = SPEED_TOLERANCE_MPS,
+    free_end_speed: bool | None = None,
+) -> dict[str, float]:
+    """Re-simulate a plan's power program and check it against the plan.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan to check.
+    time_rtol, energy_rtol : float
+        Relative tolerances on time and energy [-]; an engine whose
+        discretisation is coarser than the exact engine's states its own.
+    speed_tolerance_mps : float
+        Tolerance on the speed at every node [m/s].
+    free_end_speed : bool, optional
+        Leave the finishing speed unchecked (it is free, as in a time trial);
+        by default the objective's ``free_end_speed``.
+
+    Returns
+    -------
+    dict
+        ``time_error_s``, ``energy_error_j``, ``speed_error_mps``: the largest
+        differences found.
+
+    Raises
+    ------
+    VerificationError
+        If the re-simulation stalls, or any difference exceeds its tolerance
+        (:data:`TIME_RTOL`, :data:`ENERGY_RTOL`, :data:`SPEED_TOLERANCE_MPS`), or
+        the plan misses ``v_B`` or its target.
+    """
+    problem = plan.problem
+    if free_end_speed is None:
+        free_end_speed = problem.objective.free_end_speed
+    ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
+    if ride.stalled_at_m is not None:
+        raise VerificationError(f"the re-simulated rider stops at {ride.stalled_at_m:.1f} m")
+    profile = plan.profile
+    if ride.distance_m.shape != profile["distance_m"].shape or np.any(ride.distance_m != profile["distance_m"]):
+        raise VerificationError("the power program and the profile are not on the same distance grid")
+    report = {
+        "time_error_s": abs(float(ride.time_s[-1]) - plan.time_s),
+        "energy_error_j": abs(float(ride.energy_j[-1]) - plan.energy_j),
+        "speed_error_mps": float(np.max(np.abs(ride.speed_mps - profile["speed_mps"]))),
+    }
+    checks = [
+        ("time", report["time_error_s"], time_rtol * plan.time_s, "s"),
+        ("energy", report["energy_error_j"], energy_rtol * max(plan.energy_j, 1.0), "J"),
+        ("speed", report["speed_error_mps"], speed_tolerance_mps, "m/s"),
+        ("profile time", abs(profile["time_s"][-1] - plan.time_s), time_rtol * plan.time_s, "s"),
+        ("profile energy", abs(profile["energy_j"][-1] - plan.energy_j), energy_rtol * max(plan.energy_j, 1.0), "J"),
+    ]
+    if not free_end_speed:
+        end_error = abs(profile["speed_mps"][-1] - problem.boundary.end_speed_mps)
+        checks.append(("end speed", end_error, speed_tolerance_mps, "m/s"))
+    target = plan.time_s if problem.objective.kind == "min-energy" else plan.energy_j
+    tolerance = (time_rtol if problem.objective.kind == "min-energy" else energy_rtol) * problem.objective.target
+    checks.append(("target", abs(target - problem.objective.target), tolerance, "s or J"))
+    for name, error, tolerance_value, unit in checks:
+        if not error <= tolerance_value:
+            raise VerificationError(
+                f"the plan's {name} disagrees with its re-simulation by {error:.3g} {unit} "
+                f"(tolerance {tolerance_value:.3g} {unit})"
+            )
+    return report

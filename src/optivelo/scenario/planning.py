@@ -1,0 +1,334 @@
+r"""A course file and a rider file into a :class:`~optivelo.model.problem.Problem` (what ``optivelo plan`` solves).
+
+The rider file holds the ``[rider]`` and ``[resistance]`` sections of a
+scenario, and may hold ``[wind]`` and ``[boundary]``, and two sections of its own:
+
+``[atmosphere]``
+    ``temperature_c``, ``relative_humidity`` (0 to 1), ``sea_level_pressure_pa``:
+    the day's weather. With ``resistance.cda_m2`` given without
+    ``air_density_kg_per_m3``, the drag coefficient follows the air density
+    along the course's elevation (:func:`~optivelo.model.atmosphere.drag_coefficient_field`),
+    by the standard atmosphere for what the section does not give.
+``[[surface]]``
+    ``start_m``, ``end_m``, ``crr``: stretches of another rolling resistance
+    (gravel, cobbles) than ``resistance.crr``, which it then needs
+    (:func:`~optivelo.model.atmosphere.rolling_force_field`).
+
+A real course is ridden with brakes: without ``rider.brake_deceleration_mps2`` the
+rider brakes at up to :data:`DEFAULT_BRAKE_DECELERATION_MPS2` (scenarios of
+``optivelo solve`` keep the paper's rider, who does not brake).
+
+Defaults of ``[boundary]`` where the rider file gives none (a time trial):
+``start_speed_mps`` is the paper's 5 km/h (a standing start), and
+``end_speed_mps`` the average speed -- the paper's engine needs a finishing
+speed, and the average is where an optimal ride on a long course arrives
+(riding on at the cruise speed, without a final arc): ``length / time`` for
+a time; for an energy the steady speed in still air that spends that energy,
+:math:`E = (\bar d v^2 + \bar F) L + m g (h_B - h_A) + \tfrac12 m (v^2 - v_A^2)`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from optivelo.engines.dispatch import solve
+from optivelo.engines.fastest import solve_fastest
+from optivelo.errors import InputError
+from optivelo.io.courses import ImportedCourse, import_course
+from optivelo.model.atmosphere import SEA_LEVEL_PRESSURE_PA, Surface, drag_coefficient_field, rolling_force_field
+from optivelo.model.course import Course
+from optivelo.model.problem import DEFAULT_MIN_SPEED_MPS, Boundary, Objective, Problem
+from optivelo.model.resistance import Resistance
+from optivelo.ride.plan import Plan
+from optivelo.scenario.loader import load_scenario, read_toml
+from optivelo.units import parse_duration, parse_energy
+
+__all__ = [
+    "DEFAULT_BRAKE_DECELERATION_MPS2",
+    "RIDER_SECTIONS",
+    "build_problem",
+    "energy_objective",
+    "parse_target",
+    "parse_wind",
+    "plan_course",
+    "read_rider_file",
+    "time_objective",
+]
+
+RIDER_SECTIONS = ("rider", "resistance", "wind", "boundary", "atmosphere", "surface")
+"""The sections a rider file may hold."""
+
+ATMOSPHERE_KEYS = {
+    "temperature_c": "the air temperature along the course in degC",
+    "relative_humidity": "the relative humidity, from 0 (dry) to 1 (saturated)",
+    "sea_level_pressure_pa": "the air pressure reduced to sea level (QNH) in Pa",
+}
+SURFACE_KEYS = ("start_m", "end_m", "crr")
+
+DEFAULT_BRAKE_DECELERATION_MPS2 = 3.0
+"""The hardest braking of a rider on a real course unless ``rider.brake_deceleration_mps2`` says [m/s^2]:
+firm braking on a dry road."""
+
+_PLACEHOLDER_COURSE = {"builtin": "maronski1994-fig2", "resolution_m": 40_000.0}
+"""A two-point built-in course that carries a rider file through the scenario loader; replaced by the real course."""
+
+_WIND = re.compile(r"\s*([0-9]*\.?[0-9]+)\s*(m/s|km/h)?\s*@\s*(-?[0-9]*\.?[0-9]+)\s*", re.IGNORECASE)
+
+
+def parse_wind(text: str) -> tuple[float, float]:
+    """``"5@270"`` (m/s), ``"18km/h@270"`` or ``"5 m/s @ 270"`` to (speed [m/s], bearing it blows from [deg]).
+
+    Examples
+    --------
+    >>> parse_wind("5@270")
+    (5.0, 270.0)
+    >>> parse_wind("18km/h@90")
+    (5.0, 90.0)
+    """
+    match = _WIND.fullmatch(text)
+    if match is None:
+        raise InputError("--wind", f"must be SPEED@FROM_DEG, e.g. 5@270 (m/s) or 18km/h@270, got {text!r}")
+    speed, unit, bearing = match.groups()
+    scale = 1.0 / 3.6 if (unit or "").lower() == "km/h" else 1.0
+    return float(speed) * scale, float(bearing)
+
+
+def build_problem(imported: ImportedCourse, rider_file: Mapping[str, Any], objective: Objective | None) -> Problem:
+    """The problem of a course and a rider file (see the module for the defaults).
+
+    Parameters
+    ----------
+    imported : ImportedCourse
+        The course.
+    rider_file : mapping
+        The rider file's sections.
+    objective : Objective or None
+        What to optimise; ``None`` for the fastest ride (the boundary then as for a time trial).
+
+    Raises
+    ------
+    InputError
+        Naming the key at fault.
+    """
+    sections = {name: table for name, table in rider_file.items() if name not in ("atmosphere", "surface")}
+    if isinstance(sections["rider"], Mapping):  # otherwise the scenario loader names the bad section
+        sections["rider"] = {"brake_deceleration_mps2": DEFAULT_BRAKE_DECELERATION_MPS2, **sections["rider"]}
+    given_boundary = dict(sections.pop("boundary", {}))
+    start = given_boundary.get("start_speed_mps", DEFAULT_MIN_SPEED_MPS)
+    scenario = {
+        **sections,
+        "course": _PLACEHOLDER_COURSE,
+        "boundary": {"start_speed_mps": start, "end_speed_mps": start, **given_boundary},
+        "objective": {"kind": "min-energy", "time_s": 1.0} if objective is None else _objective_table(objective),
+    }
+    loaded = load_scenario(scenario)
+    course = imported.course
+    resistance = _resistance(loaded, rider_file, course)
+    problem = dataclasses.replace(loaded, course=course, resistance=resistance)
+    if "end_speed_mps" not in given_boundary:
+        end = _average_speed_mps(problem, objective)
+        boundary = Boundary(problem.boundary.start_speed_mps, end, given_boundary.get("min_speed_mps"))
+        problem = dataclasses.replace(problem, boundary=boundary)
+    _ = problem.wind_fields  # a wind vector on a course without a heading fails here, naming the key
+    return problem
+
+
+def read_rider_file(path: str | Path) -> dict[str, Any]:
+    """The sections of a rider file, checked for their names.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file with ``[rider]`` and ``[resistance]`` (and optionally ``[wind]``,
+        ``[boundary]``, ``[atmosphere]``, ``[[surface]]``).
+
+    Raises
+    ------
+    InputError
+        For a missing file, bad TOML, an unknown or a missing section.
+    """
+    path = Path(path)
+    data = read_toml(path, "no such rider file; give a TOML file with [rider] and [resistance]")
+    for name in data:
+        if name not in RIDER_SECTIONS:
+            raise InputError(str(name), f"unknown section [{name}] of a rider file; valid: {', '.join(RIDER_SECTIONS)}")
+    for name in ("rider", "resistance"):
+        if name not in data:
+            raise InputError(name, f"the rider file {str(path)!r} needs a [{name}] section")
+    return data
+
+
+def parse_target(text: str) -> Objective | None:
+    """A target as riders write it: ``"1:05:00"`` (a time), ``"900kJ"`` (an energy) or ``"fastest"``.
+
+    Returns
+    -------
+    Objective or None
+        Problem 1 for a time, Problem 2 for an energy, ``None`` for the fastest ride.
+
+    Examples
+    --------
+    >>> parse_target("1:05:00").target
+    3900.0
+    >>> parse_target("900kJ").kind
+    'min-time'
+    >>> parse_target("fastest") is None
+    True
+    """
+    stripped = text.strip()
+    if stripped.lower() == "fastest":
+        return None
+    if ":" in stripped:
+        return time_objective(stripped, "target")
+    return energy_objective(stripped, "target")
+
+
+def time_objective(text: str, key: str) -> Objective:
+    """Problem 1 for a duration ``H:MM:SS`` given under ``key``."""
+    time_s = parse_duration(text, key)
+    if time_s <= 0.0:
+        raise InputError(key, f"must be a positive duration, got {text!r}")
+    return Objective.min_energy(time_s)
+
+
+def energy_objective(text: str, key: str) -> Objective:
+    """Problem 2 for an energy such as ``900kJ`` given under ``key``."""
+    energy_j = parse_energy(text, key)
+    if energy_j <= 0.0:
+        raise InputError(key, f"must be a positive energy, got {text!r}")
+    return Objective.min_time(energy_j)
+
+
+def plan_course(
+    course: ImportedCourse | str | Path,
+    rider_file: Mapping[str, Any] | str | Path,
+    objective: Objective | None,
+    *,
+    method: str = "auto",
+    wind: tuple[float, float] | None = None,
+) -> Plan:
+    """Plan a course for a rider: the verified plan ``optivelo plan`` prints.
+
+    Parameters
+    ----------
+    course : ImportedCourse, str or Path
+        The course, or a GPX/FIT/TCX/CSV file read at the default resolution.
+    rider_file : mapping, str or Path
+        The rider file's sections, or the path of the file.
+    objective : Objective or None
+        What to optimise; ``None`` for the fastest ride (:func:`~optivelo.engines.fastest.solve_fastest`).
+    method : {"auto", "exact", "collocation"}
+        The engine.
+    wind : (float, float), optional
+        A wind of this speed [m/s] from this bearing [deg], in place of the file's ``[wind]``.
+
+    Returns
+    -------
+    Plan
+        The verified plan.
+    """
+    imported = course if isinstance(course, ImportedCourse) else import_course(course)
+    sections = dict(read_rider_file(rider_file) if isinstance(rider_file, str | Path) else rider_file)
+    if wind is not None:
+        sections["wind"] = {"speed_mps": wind[0], "from_deg": wind[1]}
+    problem = build_problem(imported, sections, objective)
+    if objective is None:
+        return solve_fastest(problem, method)
+    return solve(problem, method)
+
+
+def _objective_table(objective: Objective) -> dict[str, Any]:
+    """The ``[objective]`` section of a scenario for an objective."""
+    key = "time_s" if objective.kind == "min-energy" else "energy_j"
+    return {"kind": objective.kind, key: objective.target}
+
+
+def _resistance(problem: Problem, rider_file: Mapping[str, Any], course: Course) -> Resistance:
+    """``d(x)`` from the weather along the course when the rider gives a drag area; ``F(x)`` with surfaces."""
+    given = rider_file["resistance"]
+    drag = problem.resistance.drag_coefficient_kg_per_m
+    atmosphere = _table(rider_file, "atmosphere", tuple(ATMOSPHERE_KEYS))
+    if "cda_m2" in given and "air_density_kg_per_m3" not in given:
+        drag = drag_coefficient_field(
+            float(given["cda_m2"]),
+            course,
+            _number(atmosphere, "temperature_c"),
+            _number(atmosphere, "relative_humidity") or 0.0,
+            _number(atmosphere, "sea_level_pressure_pa") or SEA_LEVEL_PRESSURE_PA,
+        )
+    elif atmosphere:
+        raise InputError("atmosphere", "applies with resistance.cda_m2 only (without resistance.air_density_kg_per_m3)")
+    rolling = problem.resistance.rolling_force_n
+    surfaces = rider_file.get("surface", [])
+    if surfaces:
+        if "crr" not in given:
+            raise InputError("surface", "needs resistance.crr, the rolling resistance coefficient off the surfaces")
+        rolling = rolling_force_field(
+            float(given["crr"]), problem.rider.mass_kg, problem.gravity_mps2, _surfaces(surfaces)
+        )
+    return Resistance(drag, rolling, problem.resistance.rolling_force_speed_slope_n_s_per_m)
+
+
+def _table(data: Mapping[str, Any], name: str, keys: tuple[str, ...]) -> dict[str, Any]:
+    """A section of the rider file (empty when absent), its keys checked."""
+    table = data.get(name, {})
+    if not isinstance(table, Mapping):
+        raise InputError(name, f"must be a table of keys ([{name}]), got {table!r}")
+    for key in table:
+        if key not in keys:
+            raise InputError(f"{name}.{key}", f"unknown key; valid keys of [{name}]: {', '.join(keys)}")
+    return dict(table)
+
+
+def _number(table: Mapping[str, Any], key: str, section: str = "atmosphere") -> float | None:
+    """A finite number of a section, ``None`` when absent."""
+    if key not in table:
+        return None
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise InputError(f"{section}.{key}", f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _surfaces(tables: Any) -> list[Surface]:
+    """The ``[[surface]]`` tables as surfaces."""
+    if not isinstance(tables, list):
+        raise InputError("surface", f"must be an array of tables ([[surface]]), got {tables!r}")
+    surfaces = []
+    for table in tables:
+        checked = _table({"surface": table}, "surface", SURFACE_KEYS)
+        values = [_number(checked, key, "surface") for key in SURFACE_KEYS]
+        if any(value is None for value in values):
+            raise InputError("surface", f"each [[surface]] needs {', '.join(SURFACE_KEYS)}; got {table!r}")
+        start_m, end_m, crr = (float(value) for value in values if value is not None)
+        surfaces.append(Surface(start_m, end_m, crr))
+    return surfaces
+
+
+def _average_speed_mps(problem: Problem, objective: Objective | None) -> float:
+    """The default finishing speed: the average speed of the ride asked for [m/s] (see the module)."""
+    course = problem.course
+    if objective is None:
+        return problem.boundary.start_speed_mps
+    if objective.kind == "min-energy":
+        return course.length_m / objective.target
+    x = course.distance_m
+    inputs = problem.inputs(x)
+    mass = problem.rider.mass_kg
+    start = problem.boundary.start_speed_mps
+    climb = mass * problem.gravity_mps2 * float(inputs.elevation_m[-1] - inputs.elevation_m[0])
+    spare = objective.target - float(np.mean(inputs.rolling_force_n)) * course.length_m - climb + 0.5 * mass * start**2
+    if spare <= 0.0:
+        raise InputError(
+            "--energy",
+            f"{objective.target / 1000.0:.1f} kJ does not cover the rolling resistance and the climb of this course "
+            f"at any speed ({(objective.target - spare) / 1000.0:.1f} kJ before the air resistance)",
+        )
+    return math.sqrt(spare / (float(np.mean(inputs.drag_coefficient_kg_per_m)) * course.length_m + 0.5 * mass))
