@@ -13,6 +13,7 @@ import pytest
 
 from optivelo.commands import calibrate as calibrate_command
 from optivelo.errors import InfeasibleError, InputError
+from optivelo.io import rides
 from optivelo.scenario.loader import load_scenario
 from optivelo.studies import calibrate as cal
 
@@ -49,7 +50,7 @@ def simulate_ride(
     flat: bool = False,
     steady_power: bool = False,
     wind_speed_mps: float = WIND_SPEED_MPS,
-) -> cal.Ride:
+) -> rides.Ride:
     """A 1 Hz recording of the Martin et al. model ridden with a power program, a stop, braking and dropouts.
 
     The rider's true wheel power comes from a varying program (harder on climbs);
@@ -114,7 +115,7 @@ def simulate_ride(
     barometric = np.round((elevation + drift + rng.normal(0.0, 0.15, n)) / 0.2) * 0.2 + 300.0
     latitude = START_LATITUDE_DEG + (north + rng.normal(0.0, 1.0, n)) / METRES_PER_DEG
     longitude = 14.0 + (east + rng.normal(0.0, 1.0, n)) / (METRES_PER_DEG * math.cos(math.radians(START_LATITUDE_DEG)))
-    return cal.Ride.from_arrays(
+    return rides.Ride.from_arrays(
         time,
         distance,
         np.maximum(speed + rng.normal(0.0, 0.1, n), 0.0),
@@ -127,12 +128,12 @@ def simulate_ride(
 
 
 @pytest.fixture(scope="module")
-def synthetic() -> cal.Ride:
+def synthetic() -> rides.Ride:
     return simulate_ride()
 
 
 @pytest.fixture(scope="module")
-def synthetic_fit(synthetic: cal.Ride) -> cal.Calibration:
+def synthetic_fit(synthetic: rides.Ride) -> cal.Calibration:
     return cal.calibrate(synthetic, MASS_KG, DENSITY_KG_PER_M3, drivetrain_efficiency=EFFICIENCY)
 
 
@@ -149,7 +150,9 @@ def test_synthetic_ride_recovers_cda_crr_and_wind(synthetic_fit: cal.Calibration
     assert fit.air_density_kg_per_m3 == DENSITY_KG_PER_M3
 
 
-def test_synthetic_ride_excludes_stop_braking_and_dropouts(synthetic: cal.Ride, synthetic_fit: cal.Calibration) -> None:
+def test_synthetic_ride_excludes_stop_braking_and_dropouts(
+    synthetic: rides.Ride, synthetic_fit: cal.Calibration
+) -> None:
     fit = synthetic_fit
     ride = synthetic
     assert fit.excluded["stopped"] > 20
@@ -164,7 +167,7 @@ def test_synthetic_ride_excludes_stop_braking_and_dropouts(synthetic: cal.Ride, 
     assert np.nanmax(np.abs(difference - np.nanmean(difference))) < 10.0
 
 
-def test_ignoring_the_wind_biases_the_fit(synthetic: cal.Ride, synthetic_fit: cal.Calibration) -> None:
+def test_ignoring_the_wind_biases_the_fit(synthetic: rides.Ride, synthetic_fit: cal.Calibration) -> None:
     still = cal.calibrate(synthetic, MASS_KG, DENSITY_KG_PER_M3, wind="still", drivetrain_efficiency=EFFICIENCY)
     assert abs(still.cda_m2 - TRUE_CDA_M2) > abs(synthetic_fit.cda_m2 - TRUE_CDA_M2)
     assert still.residual_rms_w > synthetic_fit.residual_rms_w
@@ -172,7 +175,7 @@ def test_ignoring_the_wind_biases_the_fit(synthetic: cal.Ride, synthetic_fit: ca
 
 def test_known_wind_and_no_positions_in_still_air() -> None:
     ride = simulate_ride(seed=2, wind_speed_mps=0.0)
-    bare = cal.Ride.from_arrays(ride.time_s, ride.distance_m, ride.speed_mps, ride.power_w, ride.elevation_m)
+    bare = rides.Ride.from_arrays(ride.time_s, ride.distance_m, ride.speed_mps, ride.power_w, ride.elevation_m)
     fit = cal.calibrate(bare, MASS_KG, DENSITY_KG_PER_M3, drivetrain_efficiency=EFFICIENCY, bootstrap_resamples=50)
     assert not fit.wind_fitted
     assert fit.cda_m2 == pytest.approx(TRUE_CDA_M2, rel=0.03)
@@ -182,16 +185,16 @@ def test_known_wind_and_no_positions_in_still_air() -> None:
         cal.calibrate(bare, MASS_KG, wind="fit")
 
 
-def test_default_density_from_elevation_and_temperature(synthetic: cal.Ride) -> None:
+def test_default_density_from_elevation_and_temperature(synthetic: rides.Ride) -> None:
     fit = cal.calibrate(synthetic, MASS_KG, bootstrap_resamples=20)
     # standard atmosphere at about 300 m: 1.19 kg/m^3, close to the simulated 1.2
     assert fit.air_density_kg_per_m3 == pytest.approx(1.19, abs=0.01)
     assert fit.cda_m2 * fit.air_density_kg_per_m3 == pytest.approx(TRUE_CDA_M2 * DENSITY_KG_PER_M3, rel=0.05)
 
 
-def test_ride_without_power_is_an_input_error(synthetic: cal.Ride) -> None:
+def test_ride_without_power_is_an_input_error(synthetic: rides.Ride) -> None:
     ride = synthetic
-    powerless = cal.Ride.from_arrays(ride.time_s, ride.distance_m, ride.speed_mps, np.full(len(ride), np.nan),
+    powerless = rides.Ride.from_arrays(ride.time_s, ride.distance_m, ride.speed_mps, np.full(len(ride), np.nan),
                                      ride.elevation_m)  # fmt: skip
     with pytest.raises(InputError, match="no power"):
         cal.calibrate(powerless, MASS_KG)
@@ -209,22 +212,22 @@ def test_steady_speed_cannot_separate_cda_from_crr() -> None:
         cal.calibrate(ride, MASS_KG, wind="still")
 
 
-def test_wrong_mass_gives_a_non_physical_fit(synthetic: cal.Ride) -> None:
+def test_wrong_mass_gives_a_non_physical_fit(synthetic: rides.Ride) -> None:
     with pytest.raises(InfeasibleError, match=r"not physical.*mass"):
         cal.calibrate(synthetic, 1.5 * MASS_KG, DENSITY_KG_PER_M3)
 
 
-def test_bad_arguments_name_the_argument(synthetic: cal.Ride) -> None:
+def test_bad_arguments_name_the_argument(synthetic: rides.Ride) -> None:
     with pytest.raises(InputError, match="mass_kg"):
         cal.calibrate(synthetic, -1.0)
     with pytest.raises(InputError, match="wind"):
         cal.calibrate(synthetic, MASS_KG, wind="gusty")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="time_s"):
-        cal.Ride.from_arrays([0, 0], [0, 1], [1, 1], [1, 1], [0, 0])
+        rides.Ride.from_arrays([0, 0], [0, 1], [1, 1], [1, 1], [0, 0])
 
 
-def write_csv(ride: cal.Ride, path: Path, positions: bool = True) -> Path:
-    names = list(cal.RIDE_COLUMNS) + (["latitude_deg", "longitude_deg"] if positions else [])
+def write_csv(ride: rides.Ride, path: Path, positions: bool = True) -> Path:
+    names = list(rides.RIDE_COLUMNS) + (["latitude_deg", "longitude_deg"] if positions else [])
     columns = [getattr(ride, name) for name in names]
     lines = [",".join(names)]
     lines += [
@@ -234,9 +237,9 @@ def write_csv(ride: cal.Ride, path: Path, positions: bool = True) -> Path:
     return path
 
 
-def test_csv_and_tcx_read_back(synthetic: cal.Ride, tmp_path: Path) -> None:
+def test_csv_and_tcx_read_back(synthetic: rides.Ride, tmp_path: Path) -> None:
     ride = synthetic
-    read = cal.read_ride(write_csv(ride, tmp_path / "ride.csv"))
+    read = rides.read_ride(write_csv(ride, tmp_path / "ride.csv"))
     np.testing.assert_allclose(read.power_w, ride.power_w)
     np.testing.assert_allclose(read.latitude_deg, ride.latitude_deg)
     assert np.all(np.isnan(read.temperature_c))
@@ -264,7 +267,7 @@ def test_csv_and_tcx_read_back(synthetic: cal.Ride, tmp_path: Path) -> None:
         f"{points}</Track></Lap></Activity></Activities></TrainingCenterDatabase>",
         encoding="utf-8",
     )
-    read = cal.read_ride(tcx)
+    read = rides.read_ride(tcx)
     assert len(read) == 600
     np.testing.assert_allclose(read.speed_mps, ride.speed_mps[:600])
     np.testing.assert_allclose(read.power_w, np.round(np.nan_to_num(ride.power_w[:600])))
@@ -273,13 +276,13 @@ def test_csv_and_tcx_read_back(synthetic: cal.Ride, tmp_path: Path) -> None:
 
 def test_unreadable_ride_files(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="unknown kind"):
-        cal.read_ride(tmp_path / "ride.gpx")
+        rides.read_ride(tmp_path / "ride.gpx")
     with pytest.raises(InputError, match="no such file"):
-        cal.read_ride(tmp_path / "missing.fit")
+        rides.read_ride(tmp_path / "missing.fit")
     bad = tmp_path / "bad.csv"
     bad.write_text("time_s,speed_mps\n0,1\n", encoding="utf-8")
     with pytest.raises(InputError, match="lacks the columns distance_m, power_w, elevation_m"):
-        cal.read_ride(bad)
+        rides.read_ride(bad)
 
 
 def test_rider_toml_loads_as_a_scenario(synthetic_fit: cal.Calibration, tmp_path: Path) -> None:
@@ -307,7 +310,7 @@ def test_plot_virtual_elevation(synthetic_fit: cal.Calibration, tmp_path: Path) 
     assert (tmp_path / "ve.png").stat().st_size > 10_000
 
 
-def test_command_writes_json_rider_and_plot(synthetic: cal.Ride, tmp_path: Path) -> None:
+def test_command_writes_json_rider_and_plot(synthetic: rides.Ride, tmp_path: Path) -> None:
     parser = argparse.ArgumentParser()
     calibrate_command.add_parser(parser.add_subparsers())
     csv = write_csv(synthetic, tmp_path / "ride.csv")
@@ -327,7 +330,7 @@ def test_command_writes_json_rider_and_plot(synthetic: cal.Ride, tmp_path: Path)
     assert (out / "ve.png").exists()
 
 
-def test_command_with_a_known_wind(synthetic: cal.Ride, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_command_with_a_known_wind(synthetic: rides.Ride, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     csv = write_csv(synthetic, tmp_path / "ride.csv")
     args = argparse.Namespace(
         ride=str(csv), mass=MASS_KG, air_density=1.2, wind=f"{WIND_SPEED_MPS}@{WIND_FROM_DEG}", json=None,
@@ -341,7 +344,7 @@ def test_command_with_a_known_wind(synthetic: cal.Ride, tmp_path: Path, capsys: 
 
 @pytest.mark.skipif(not REAL_RIDE.exists(), reason="the bundled ride optivelo/data/4078723797.fit is not installed")
 def test_real_ride_gives_plausible_values() -> None:
-    ride = cal.read_ride(REAL_RIDE)
+    ride = rides.read_ride(REAL_RIDE)
     assert len(ride) > 8000
     assert ride.has_position
     fit = cal.calibrate(ride, REAL_RIDE_MASS_KG, bootstrap_resamples=100)

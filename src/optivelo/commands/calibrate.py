@@ -1,7 +1,7 @@
 """``optivelo calibrate RIDE_FILE --mass KG``: drag area and rolling coefficient from a recorded ride.
 
 The ride is a FIT, TCX or CSV file with power, speed and elevation (see
-:func:`optivelo.studies.calibrate.read_ride`). The drag area ``CdA``, the rolling
+:func:`optivelo.io.rides.read_ride`). The drag area ``CdA``, the rolling
 coefficient ``Crr`` and their 95 % intervals are printed; ``--json`` writes them
 (INTERFACE.md), ``--rider-toml`` writes a rider file for ``optivelo plan``,
 ``--plot`` draws the virtual elevation. Without ``--wind`` a steady wind is
@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from optivelo.io.rides import read_ride
 from optivelo.scenario.planning import parse_wind
 from optivelo.studies.calibrate import (
     DEFAULT_DRIVETRAIN_EFFICIENCY,
@@ -23,7 +24,6 @@ from optivelo.studies.calibrate import (
     WindOption,
     calibrate,
     plot_virtual_elevation,
-    read_ride,
     write_rider_toml,
 )
 
