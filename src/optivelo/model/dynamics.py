@@ -1,7 +1,10 @@
-"""The paper's equations of motion as pure functions on arrays (Maroński 1994, eqs. 1-19).
+"""The paper's equations of motion, each in one place (Maroński 1994, eqs. 5-8, 13, 19, 28).
 
 Distance ``x`` is the independent variable. All inputs are SI and broadcast
-against each other; nothing here knows about courses, files or units.
+against each other; nothing here knows about courses, files or units. Each
+function is written with plain arithmetic operators only, so the same code
+evaluates floats (the integrators), NumPy arrays (profiles, verification) and
+CasADi symbols (the collocation engine's transcription).
 
 References
 ----------
@@ -11,10 +14,7 @@ References
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import ArrayLike
-
-from optivelo.arrays import FloatArray
+from typing import Any
 
 __all__ = [
     "airspeed_mps",
@@ -22,35 +22,45 @@ __all__ = [
     "drag_force_n",
     "drag_force_speed_derivative",
     "resistance_n",
+    "rolling_resistance_n",
     "speed_slope",
+    "weight_component_n",
 ]
 
+Number = Any
+"""A float, a NumPy array or a CasADi symbol: whatever supports ``+ - * / **``."""
+
+_TINY_SQUARED_MPS2 = 1e-300
+"""Added under the square root of the airspeed [m^2/s^2]: no change in double precision
+wherever the rider moves through the air, and a zero drag slope (not 0/0) where he moves with it."""
 
 
-def airspeed_mps(speed_mps: ArrayLike, wind_tail_mps: ArrayLike, wind_cross_mps: ArrayLike = 0.0) -> FloatArray:
+
+def airspeed_mps(speed_mps: Number, wind_tail_mps: Number, wind_cross_mps: Number = 0.0) -> Number:
     r"""Speed of the rider relative to the air [m/s].
 
     .. math:: |u| = \sqrt{(v - w_t)^2 + w_n^2}
 
     Parameters
     ----------
-    speed_mps : array_like
+    speed_mps : float, array or symbol
         Ground speed along the route ``v`` [m/s].
-    wind_tail_mps : array_like
+    wind_tail_mps : float, array or symbol
         Wind component along the direction of travel ``w_t`` [m/s], positive
         when it assists (the paper's ``V_w``).
-    wind_cross_mps : array_like
+    wind_cross_mps : float, array or symbol
         Wind component across the route ``w_n`` [m/s].
     """
-    return np.hypot(np.subtract(speed_mps, wind_tail_mps), wind_cross_mps)
+    relative = speed_mps - wind_tail_mps
+    return (relative * relative + wind_cross_mps * wind_cross_mps + _TINY_SQUARED_MPS2) ** 0.5
 
 
 def drag_force_n(
-    drag_coefficient_kg_per_m: ArrayLike,
-    speed_mps: ArrayLike,
-    wind_tail_mps: ArrayLike,
-    wind_cross_mps: ArrayLike = 0.0,
-) -> FloatArray:
+    drag_coefficient_kg_per_m: Number,
+    speed_mps: Number,
+    wind_tail_mps: Number,
+    wind_cross_mps: Number = 0.0,
+) -> Number:
     r"""Aerodynamic drag projected onto the direction of travel [N] (eq. 5a).
 
     The drag vector lies along the relative air velocity; its tangential
@@ -65,99 +75,127 @@ def drag_force_n(
 
     Parameters
     ----------
-    drag_coefficient_kg_per_m : array_like
+    drag_coefficient_kg_per_m : float, array or symbol
         ``d = rho C_D S / 2`` [kg/m] (eq. 5b).
-    speed_mps, wind_tail_mps, wind_cross_mps : array_like
+    speed_mps, wind_tail_mps, wind_cross_mps : float, array or symbol
         See :func:`airspeed_mps` [m/s].
     """
-    relative = np.subtract(speed_mps, wind_tail_mps)
-    return np.multiply(drag_coefficient_kg_per_m, np.hypot(relative, wind_cross_mps) * relative)
+    return drag_coefficient_kg_per_m * airspeed_mps(speed_mps, wind_tail_mps, wind_cross_mps) * (
+        speed_mps - wind_tail_mps
+    )
 
 
 def drag_force_speed_derivative(
-    drag_coefficient_kg_per_m: ArrayLike,
-    speed_mps: ArrayLike,
-    wind_tail_mps: ArrayLike,
-    wind_cross_mps: ArrayLike = 0.0,
-) -> FloatArray:
+    drag_coefficient_kg_per_m: Number,
+    speed_mps: Number,
+    wind_tail_mps: Number,
+    wind_cross_mps: Number = 0.0,
+) -> Number:
     r"""Derivative of the tangential drag with respect to the speed [N s/m].
 
     .. math:: \partial D / \partial v = d \left(|u| + (v - w_t)^2 / |u|\right)
+              = d\,\frac{2 (v - w_t)^2 + w_n^2}{|u|}
 
     (``2 d |v - w_t|`` without cross wind). Zero where the rider moves with the air.
     """
-    relative = np.subtract(speed_mps, wind_tail_mps)
-    air = np.hypot(relative, wind_cross_mps)
-    safe = np.where(air > 0.0, air, 1.0)
-    return np.multiply(drag_coefficient_kg_per_m, np.where(air > 0.0, air + relative**2 / safe, 0.0))
+    relative = speed_mps - wind_tail_mps
+    air = airspeed_mps(speed_mps, wind_tail_mps, wind_cross_mps)
+    return drag_coefficient_kg_per_m * (2.0 * relative * relative + wind_cross_mps * wind_cross_mps) / air
+
+
+def rolling_resistance_n(
+    rolling_force_n: Number, rolling_force_speed_slope_n_s_per_m: Number, speed_mps: Number
+) -> Number:
+    r"""Rolling and bearing resistance [N]: :math:`F(x, v) = F_0(x) + F_1(x)\,v` (eq. 28).
+
+    The paper's ``F(x)`` for ``F_1 = 0``.
+
+    Parameters
+    ----------
+    rolling_force_n : float, array or symbol
+        ``F_0`` [N].
+    rolling_force_speed_slope_n_s_per_m : float, array or symbol
+        ``F_1`` [N s/m].
+    speed_mps : float, array or symbol
+        ``v`` [m/s].
+    """
+    return rolling_force_n + rolling_force_speed_slope_n_s_per_m * speed_mps
+
+
+def weight_component_n(mass_kg: Number, gravity_mps2: Number, grade: Number) -> Number:
+    r"""The weight's component along the route [N]: :math:`m g h'(x)` (eq. 2a).
+
+    ``x`` is the distance along the road, so ``h'(x)`` is the sine of the road's
+    angle to the horizontal.
+    """
+    return mass_kg * gravity_mps2 * grade
 
 
 def resistance_n(
-    speed_mps: ArrayLike,
-    drag_coefficient_kg_per_m: ArrayLike,
-    wind_tail_mps: ArrayLike,
-    wind_cross_mps: ArrayLike,
-    rolling_force_n: ArrayLike,
-    grade: ArrayLike,
-    mass_kg: float,
-    gravity_mps2: float,
-) -> FloatArray:
+    speed_mps: Number,
+    drag_coefficient_kg_per_m: Number,
+    wind_tail_mps: Number,
+    wind_cross_mps: Number,
+    rolling_force_n: Number,
+    grade: Number,
+    mass_kg: Number,
+    gravity_mps2: Number,
+    rolling_force_speed_slope_n_s_per_m: Number = 0.0,
+) -> Number:
     r"""All resisting forces along the route [N]: the paper's :math:`\varphi(x, v)` (eq. 13).
 
     .. math:: R = D + F + m g h'(x)
 
     Parameters
     ----------
-    speed_mps : array_like
+    speed_mps : float, array or symbol
         Ground speed ``v`` [m/s].
-    drag_coefficient_kg_per_m : array_like
+    drag_coefficient_kg_per_m : float, array or symbol
         ``d(x)`` [kg/m].
-    wind_tail_mps, wind_cross_mps : array_like
+    wind_tail_mps, wind_cross_mps : float, array or symbol
         Wind components along and across the route [m/s].
-    rolling_force_n : array_like
-        Rolling and bearing resistance ``F(x)`` [N].
-    grade : array_like
-        Slope of the profile ``h'(x)`` [-] (small-slope form of eq. 2a).
+    rolling_force_n : float, array or symbol
+        Rolling and bearing resistance ``F_0(x)`` [N].
+    grade : float, array or symbol
+        Slope of the profile ``h'(x)`` [-] along the road (eq. 2a).
     mass_kg : float
         Mass of rider and bicycle ``m`` [kg].
     gravity_mps2 : float
         Gravitational acceleration ``g`` [m/s^2].
+    rolling_force_speed_slope_n_s_per_m : float, array or symbol
+        ``F_1`` of eq. 28 [N s/m].
     """
     drag = drag_force_n(drag_coefficient_kg_per_m, speed_mps, wind_tail_mps, wind_cross_mps)
-    return drag + np.asarray(rolling_force_n) + mass_kg * gravity_mps2 * np.asarray(grade)
+    rolling = rolling_resistance_n(rolling_force_n, rolling_force_speed_slope_n_s_per_m, speed_mps)
+    return drag + rolling + weight_component_n(mass_kg, gravity_mps2, grade)
 
 
-def speed_slope(
-    speed_mps: ArrayLike,
-    power_w: ArrayLike,
-    resistance_force_n: ArrayLike,
-    mass_kg: float,
-) -> FloatArray:
+
+def speed_slope(speed_mps: Number, power_w: Number, resistance_force_n: Number, mass_kg: Number) -> Number:
     r"""Rate of change of the speed with distance [1/s]: the state equation (8).
 
     .. math:: \frac{dv}{dx} = \frac{P / v - R(x, v)}{m v}, \qquad P = \eta N(v)
 
     Parameters
     ----------
-    speed_mps : array_like
+    speed_mps : float, array or symbol
         Speed ``v`` [m/s], positive.
-    power_w : array_like
+    power_w : float, array or symbol
         Propulsive power ``P = eta N(v)`` [W] (eq. 4 times ``v``).
-    resistance_force_n : array_like
-        ``R(x, v)`` from :func:`resistance_n` [N].
+    resistance_force_n : float, array or symbol
+        ``R(x, v)`` from :func:`resistance_n` [N] (plus any brake force).
     mass_kg : float
         Mass ``m`` [kg].
     """
-    v = np.asarray(speed_mps, dtype=float)
-    return (np.asarray(power_w) / v - np.asarray(resistance_force_n)) / (mass_kg * v)
+    return (power_w / speed_mps - resistance_force_n) / (mass_kg * speed_mps)
 
 
 def cruise_function(
-    speed_mps: ArrayLike,
-    drag_speed_derivative: ArrayLike,
-    rolling_speed_derivative: ArrayLike,
-    lagrange_multiplier_w: float,
-) -> FloatArray:
+    speed_mps: Number,
+    drag_speed_derivative: Number,
+    rolling_speed_derivative: Number,
+    lagrange_multiplier_w: Number,
+) -> Number:
     r"""The augmented fundamental function whose zero is the singular (cruise) arc.
 
     .. math:: \omega^*(x, v, \lambda) = v^2 \frac{\partial R}{\partial v} - \lambda
@@ -168,15 +206,14 @@ def cruise_function(
 
     Parameters
     ----------
-    speed_mps : array_like
+    speed_mps : float, array or symbol
         Speed ``v`` [m/s].
-    drag_speed_derivative : array_like
+    drag_speed_derivative : float, array or symbol
         :math:`\partial D / \partial v` [N s/m], see :func:`drag_force_speed_derivative`.
-    rolling_speed_derivative : array_like
+    rolling_speed_derivative : float, array or symbol
         :math:`\partial F / \partial v` [N s/m] (zero in the paper).
     lagrange_multiplier_w : float
         :math:`\lambda` [W]: the energy the optimal ride would spend to arrive one
         second earlier.
     """
-    v = np.asarray(speed_mps, dtype=float)
-    return v**2 * (np.asarray(drag_speed_derivative) + np.asarray(rolling_speed_derivative)) - lagrange_multiplier_w
+    return speed_mps * speed_mps * (drag_speed_derivative + rolling_speed_derivative) - lagrange_multiplier_w

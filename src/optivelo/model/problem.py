@@ -281,11 +281,13 @@ class Problem:
 
     def forces(self, inputs: CourseInputs, speed_mps: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Drag, rolling resistance ``F_0 + F_1 v`` and the along-track weight component [N] (eq. 13 term by term)."""
-        drag = dynamics.drag_force_n(
-            inputs.drag_coefficient_kg_per_m, speed_mps, inputs.wind_tail_mps, inputs.wind_cross_mps
+        v = np.asarray(speed_mps, dtype=float)
+        drag = np.asarray(
+            dynamics.drag_force_n(inputs.drag_coefficient_kg_per_m, v, inputs.wind_tail_mps, inputs.wind_cross_mps),
+            dtype=float,
         )
-        weight = self.rider.mass_kg * self.gravity_mps2 * inputs.grade
-        rolling = inputs.rolling_force_n + inputs.rolling_force_speed_slope_n_s_per_m * np.asarray(speed_mps)
+        weight = dynamics.weight_component_n(self.rider.mass_kg, self.gravity_mps2, inputs.grade)
+        rolling = dynamics.rolling_resistance_n(inputs.rolling_force_n, inputs.rolling_force_speed_slope_n_s_per_m, v)
         return drag, rolling * np.ones_like(drag), weight
 
     def point_forces(self, distance_m: float, speed_mps: float) -> tuple[float, float, float]:
@@ -304,21 +306,22 @@ class Problem:
         r"""Drag, rolling resistance, along-track weight [N] and :math:`\partial R / \partial v` [N s/m] at one point.
 
         Each field is looked up once: what the adjoint's rates need (eq. 13 and its
-        speed derivative, with ``F_1`` of eq. 28).
+        speed derivative, with ``F_1`` of eq. 28), by the formulas of :mod:`~optivelo.model.dynamics`.
         """
         tail, cross = self.wind_fields
         resistance = self.resistance
-        relative = speed_mps - tail.at(distance_m)
-        air = math.hypot(relative, cross.at(distance_m))
+        wind_tail, wind_cross = tail.at(distance_m), cross.at(distance_m)
         d = resistance.drag_coefficient_kg_per_m.at(distance_m)
-        weight = self.rider.mass_kg * self.gravity_mps2 * self.course.elevation_m.derivative_at(distance_m)
-        rolling = resistance.rolling_force_n.at(distance_m)
+        grade = self.course.elevation_m.derivative_at(distance_m)
         slope = 0.0
         if resistance.has_speed_dependent_rolling:
             slope = resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m)
-            rolling += slope * speed_mps
-        drag_slope = d * (air + relative**2 / air) if air > 0.0 else 0.0
-        return d * air * relative, rolling, weight, drag_slope + slope
+        return (
+            dynamics.drag_force_n(d, speed_mps, wind_tail, wind_cross),
+            dynamics.rolling_resistance_n(resistance.rolling_force_n.at(distance_m), slope, speed_mps),
+            dynamics.weight_component_n(self.rider.mass_kg, self.gravity_mps2, grade),
+            dynamics.drag_force_speed_derivative(d, speed_mps, wind_tail, wind_cross) + slope,
+        )
 
     def resistance_n(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
         """``R(x, v) = D + F + m g h'`` [N] (eq. 13)."""
@@ -327,7 +330,8 @@ class Problem:
 
     def resistance_speed_derivative(self, inputs: CourseInputs, speed_mps: ArrayLike) -> FloatArray:
         r""":math:`\partial R / \partial v` [N s/m]: the drag's plus ``F_1`` (eq. 28); gravity has none."""
+        v = np.asarray(speed_mps, dtype=float)
         drag = dynamics.drag_force_speed_derivative(
-            inputs.drag_coefficient_kg_per_m, speed_mps, inputs.wind_tail_mps, inputs.wind_cross_mps
+            inputs.drag_coefficient_kg_per_m, v, inputs.wind_tail_mps, inputs.wind_cross_mps
         )
-        return drag + inputs.rolling_force_speed_slope_n_s_per_m
+        return np.asarray(drag + inputs.rolling_force_speed_slope_n_s_per_m, dtype=float)
