@@ -97,7 +97,7 @@ def solve_fastest(problem: Problem, method: str = "auto") -> Plan:
         return solve(fastest, method)
     started = time.perf_counter()
     table = _full_power_table(fastest)
-    _check_speed_limit(fastest, table)
+    _refuse_full_power_over_limit(fastest, table)
     x = table[0]
     plan = Plan(
         problem=fastest,
@@ -170,7 +170,7 @@ def _full_power_table(problem: Problem) -> FloatArray:
     return np.vstack([x, states, rider.max_power(speed), np.ones_like(x)])
 
 
-def _check_speed_limit(problem: Problem, table: FloatArray) -> None:
+def _refuse_full_power_over_limit(problem: Problem, table: FloatArray) -> None:
     """Raise :class:`~optivelo.errors.NotAdmissibleError` where full power passes the course's speed limit."""
     limit_field = problem.course.speed_limit_mps
     if limit_field is None:

@@ -217,9 +217,9 @@ class Problem:
 
     def __post_init__(self) -> None:
         check_gravity(self.gravity_mps2)
-        self._check_speed_limit()
+        self._check_limit_above_boundary_speeds()
 
-    def _check_speed_limit(self) -> None:
+    def _check_limit_above_boundary_speeds(self) -> None:
         """Raise :class:`~optivelo.errors.InputError` for a speed limit below the floor, ``v_A`` or ``v_B``."""
         limit_field = self.course.speed_limit_mps
         if limit_field is None:

@@ -733,7 +733,7 @@ def _check_speed_limit(problem: Problem) -> None:
     """Refuse a speed limit a rider without brakes cannot keep to.
 
     (A limit below the floor, ``v_A`` or ``v_B`` is refused when the problem is
-    built, :meth:`~optivelo.model.problem.Problem._check_speed_limit`.)
+    built, :meth:`~optivelo.model.problem.Problem._check_limit_above_boundary_speeds`.)
 
     Raises
     ------
