@@ -22,7 +22,7 @@ course and the exact engine follows its cruise law ``V(x)`` (``optivelo.engines.
 
 * the paper's Fig. 5 circular track (``maronski1994_fig5_problem``) with a 4 m/s wind vector;
 * the bundled FIT ride (57 km) flattened at its mean altitude, with the air density of its
-  real altitudes in ``d(x)`` (as ``tests/test_io_real_courses.py`` rides it), 30 km/h.
+  real altitudes in ``d(x)`` (as ``tests/io/test_real_courses.py`` rides it), 30 km/h.
 
 The third table times the exact engine on the Fig. 3 problem for 1k to 64k grid points.
 

@@ -76,7 +76,7 @@ def timed(run: Callable[[], pd.DataFrame]) -> tuple[pd.DataFrame, float]:
 
 
 def same_table(a: pd.DataFrame, b: pd.DataFrame) -> bool:
-    """The same but for the timing, and for round-off in the last digits (see tests/test_sweep.py)."""
+    """The same but for the timing, and for round-off in the last digits (see tests/studies/test_sweep.py)."""
     timing = list(TIMING_COLUMNS)
     try:
         pd.testing.assert_frame_equal(a.drop(columns=timing), b.drop(columns=timing), check_exact=False, rtol=1e-9)

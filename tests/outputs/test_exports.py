@@ -12,7 +12,6 @@ import gpxpy
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import paper_problem
 from numpy.testing import assert_allclose
 
 import optivelo as ov
@@ -32,6 +31,7 @@ from optivelo.outputs.exports import (
 from optivelo.outputs.segments import segments_frame
 from optivelo.ride.plan import PROFILE_KEYS, write_atomically
 from optivelo.studies.examples import maronski1994_fig5_problem
+from tests.helpers import paper_problem
 
 START = datetime(2024, 5, 1, 8, 0, tzinfo=UTC)
 

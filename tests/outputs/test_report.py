@@ -12,13 +12,13 @@ import subprocess
 import matplotlib.image
 import numpy as np
 import pytest
-from conftest import paper_problem
 from matplotlib.figure import Figure
 
 import optivelo as ov
 from optivelo.outputs.plotting import plot_conditions
 from optivelo.outputs.report import input_rows, report_html, write_report
 from optivelo.outputs.segments import segments_frame
+from tests.helpers import paper_problem
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import paper_problem
 from scipy.optimize import brentq
 
 import optivelo as ov
@@ -16,6 +15,7 @@ from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_slope
 from optivelo.engines.exact.cruise_law import RELATIVE_TOLERANCE, CruiseLaw
 from optivelo.model.course import uniform_grid
 from optivelo.studies.examples import maronski1994_fig5_problem
+from tests.helpers import paper_problem
 
 LENGTH_M = 3000.0
 MULTIPLIER_W = 400.0

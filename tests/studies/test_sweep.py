@@ -370,7 +370,7 @@ def test_cli_bad_arguments_fail_before_solving(scenario_file: Path, arguments: t
 
 # --- a real course: time against the wind direction ---------------------------------------------------------------
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "korita-time-trial.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "korita-time-trial.toml"
 """Least time for 300 kJ on part 2 of the bundled korita-zbevnica.gpx, 4 m/s of wind, brakes: collocation's case."""
 
 DIRECTIONS = {"wind.from_deg": [0, 90, 180, 270]}

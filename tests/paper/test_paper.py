@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import (
+from numpy.testing import assert_allclose
+from scipy.integrate import quad, simpson
+from scipy.optimize import brentq
+
+import optivelo as ov
+from tests.helpers import (
     PAPER_DRAG_KG_PER_M,
     PAPER_END_MPS,
     PAPER_MAX_POWER_W,
@@ -12,11 +17,6 @@ from conftest import (
     PAPER_START_MPS,
     paper_problem,
 )
-from numpy.testing import assert_allclose
-from scipy.integrate import quad, simpson
-from scipy.optimize import brentq
-
-import optivelo as ov
 
 G = 9.81
 MASS_KG = 750.0 / G

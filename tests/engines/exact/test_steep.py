@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER_DRAG_KG_PER_M, PAPER_MAX_POWER_W, PAPER_ROLLING_N, PAPER_START_MPS, paper_problem
 
 import optivelo as ov
 from optivelo.model.course import uniform_grid
+from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_MAX_POWER_W, PAPER_ROLLING_N, PAPER_START_MPS, paper_problem
 
 MASS_KG = 750.0 / 9.81
 
