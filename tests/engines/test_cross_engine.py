@@ -30,6 +30,7 @@ from optivelo.engines.collocation.transcription import (
     solve_collocation,
 )
 from optivelo.errors import SolverError
+from tests.engines.agreement import Agreement, assert_agree, measure
 
 RIDER = Rider.from_weight(750.0, 906.0)
 RESISTANCE = Resistance.constant(0.189, 5.0)
@@ -59,29 +60,52 @@ CASES = {
 }
 
 
+MEASURED = {
+    # Collocation (default options) against exact: relative energy, time and multiplier, cruise speed [km/h] and
+    # switching points [m] (``tests.engines.agreement.measure``), measured on 2026-12-17 by running these cases.
+    "fig3-problem1": Agreement(2.5e-7, 4e-16, 1.8e-6, 2.3e-5, 0.82),
+    "fig3-problem2": Agreement(1.0e-8, 1.4e-7, 1.3e-6, 1.8e-5, 0.94),
+    "head-wind": Agreement(3.2e-7, 4.2e-13, 1.4e-6, 2.0e-5, 0.86),
+    "track-wind-vector": Agreement(1.2e-7, 1e-14, 2.0e-7, 1.5e-4, 0.29),
+    "speed-dependent-power": Agreement(2.8e-6, 8e-15, 4.6e-6, 5.8e-5, 0.30),
+}
+TOLERANCE = {
+    # Ten times the measure; the time of Problem 1 is its target, met by both to round-off (1e-9); switching
+    # points within 3 m, as this suite checked them before.
+    name: measured.times(time_rtol=1e-9).capped(switch_m=3.0)
+    for name, measured in MEASURED.items()
+}
+
+
 @dataclass(frozen=True)
 class Pair:
+    name: str
     exact: Plan
     collocation: Plan
+
+    @property
+    def tolerance(self) -> Agreement:
+        return TOLERANCE[self.name]
 
 
 @pytest.fixture(scope="module", params=list(CASES), ids=list(CASES))
 def pair(request: pytest.FixtureRequest) -> Pair:
     problem = CASES[request.param]
-    return Pair(optivelo.solve(problem, "exact"), optivelo.solve(problem, "collocation"))
+    return Pair(request.param, optivelo.solve(problem, "exact"), optivelo.solve(problem, "collocation"))
 
 
-def relative(a: float, b: float) -> float:
-    return abs(a - b) / abs(b)
+def test_engines_agree_within_ten_times_the_measured_agreement(pair: Pair) -> None:
+    assert_agree(pair.exact, pair.collocation, pair.tolerance)
 
 
 def test_energy_and_time_agree(pair: Pair) -> None:
-    assert relative(pair.collocation.energy_j, pair.exact.energy_j) < 1e-3
-    assert relative(pair.collocation.time_s, pair.exact.time_s) < 1e-3
+    found = measure(pair.exact, pair.collocation)
+    assert found.energy_rtol <= pair.tolerance.energy_rtol
+    assert found.time_rtol <= pair.tolerance.time_rtol
 
 
 def test_multiplier_agrees(pair: Pair) -> None:
-    assert relative(pair.collocation.lagrange_multiplier, pair.exact.lagrange_multiplier) < 1e-3
+    assert measure(pair.exact, pair.collocation).multiplier_rtol <= pair.tolerance.multiplier_rtol
 
 
 def test_cruise_speed_agrees_away_from_the_switches(pair: Pair) -> None:
@@ -90,14 +114,31 @@ def test_cruise_speed_agrees_away_from_the_switches(pair: Pair) -> None:
     far = np.min(np.abs(x[:, None] - switches[None, :]), axis=1) > 300.0
     exact_speed = np.interp(x, pair.exact.profile["distance_m"], pair.exact.profile["speed_mps"])
     assert far.sum() > 0.5 * x.size
-    assert np.max(np.abs(pair.collocation.profile["speed_mps"] - exact_speed)[far]) * 3.6 < 0.2
+    assert pair.tolerance.cruise_kmh is not None
+    assert np.max(np.abs(pair.collocation.profile["speed_mps"] - exact_speed)[far]) * 3.6 <= pair.tolerance.cruise_kmh
 
 
 def test_same_phases(pair: Pair) -> None:
     assert [p.kind for p in pair.collocation.phases] == [p.kind for p in pair.exact.phases]
+    allowed = pair.tolerance.switch_m
     for mine, theirs in zip(pair.collocation.phases, pair.exact.phases, strict=True):
-        assert mine.start_m == pytest.approx(theirs.start_m, abs=3.0)
-        assert mine.end_m == pytest.approx(theirs.end_m, abs=3.0)
+        assert mine.start_m == pytest.approx(theirs.start_m, abs=allowed)
+        assert mine.end_m == pytest.approx(theirs.end_m, abs=allowed)
+
+
+DEGRADED = CollocationOptions(intervals=150, refinements=0)
+"""A mesh cut to 150 intervals and no refinement (measured: 7.8e-6 in energy on the circular track, 64 times the
+default mesh's 1.2e-7)."""
+
+
+@pytest.mark.slow
+def test_a_degraded_mesh_fails_the_check() -> None:
+    """The check has teeth: the same problem on a coarse mesh without refinement is caught."""
+    problem = CASES["track-wind-vector"]
+    exact = optivelo.solve(problem, "exact")
+    degraded = solve_collocation(problem, DEGRADED)
+    with pytest.raises(AssertionError, match="energy_rtol"):
+        assert_agree(exact, degraded, TOLERANCE["track-wind-vector"])
 
 
 def test_plan_is_verified_and_meets_the_target(pair: Pair) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -124,13 +125,47 @@ def test_tcx_uses_its_own_distances(tmp_path: Path) -> None:
     assert_allclose(course.heading_deg(course.distance_m), 180.0, atol=1e-3)
 
 
+def _fit_file_summary(path: Path) -> dict[str, float]:
+    """What the device wrote, decoded with fitdecode directly: the session's total distance, the records' distances
+    and altitudes (the reference the reader is checked against, not the reader's own output).
+    """
+    import fitdecode
+
+    distance: list[float] = []
+    altitude: list[float] = []
+    total = math.nan
+    with fitdecode.FitReader(str(path)) as reader:
+        for frame in reader:
+            if not isinstance(frame, fitdecode.FitDataMessage):
+                continue
+            if frame.name == "session":
+                total = float(frame.get_value("total_distance"))
+            elif frame.name == "record":
+                distance.append(float(frame.get_value("distance", fallback=math.nan)))
+                value = frame.get_value("enhanced_altitude", fallback=None)
+                altitude.append(math.nan if value is None else float(value))
+    d = np.asarray(distance)
+    return {
+        "total_distance_m": total,
+        "first_distance_m": float(d[0]),
+        "repeated": int(np.sum(np.diff(d) <= 0.0)),
+        "min_altitude_m": float(np.nanmin(altitude)),
+        "max_altitude_m": float(np.nanmax(altitude)),
+    }
+
+
 def test_fit_bundled_ride() -> None:
-    track = read_track(bundled_course_path("4078723797.fit"))
+    """The bundled ride against the file's own fields: the device's session total_distance (57567.24 m) less the
+    first record's distance (0.01 m), the records that add no distance (stopped), the records' altitude extremes.
+    """
+    path = bundled_course_path("4078723797.fit")
+    device = _fit_file_summary(path)
+    track = read_track(path)
     assert track.distance_source == "file"
-    assert track.length_m == pytest.approx(57567.24 - 0.01, abs=1e-6)  # the device's total_distance
-    assert track.dropped_points == 153  # records while stopped add no distance
-    assert np.nanmin(track.elevation_m) == pytest.approx(229.0, abs=1.0)
-    assert np.nanmax(track.elevation_m) == pytest.approx(568.0, abs=1.0)
+    assert track.length_m == pytest.approx(device["total_distance_m"] - device["first_distance_m"], abs=1e-6)
+    assert track.dropped_points == device["repeated"]  # records while stopped add no distance
+    assert np.nanmin(track.elevation_m) == pytest.approx(device["min_altitude_m"], abs=1e-6)
+    assert np.nanmax(track.elevation_m) == pytest.approx(device["max_altitude_m"], abs=1e-6)
     assert track.has_positions
 
 

@@ -65,7 +65,11 @@ def test_report_contents(fig3_plan, page):
     assert "maronski1994-fig2: pacing plan" in page
     assert "1:00:00.0" in page  # the time
     assert "normalised power" in page
-    assert "1143.5 kJ" in page
+    assert f"{fig3_plan.energy_j / 1e3:.1f} kJ" in page  # the plan's energy, in kJ to 0.1
+    # Regression pin, not a validation (the paper gives no energy): the exact engine's Fig. 3 energy, measured with
+    # `optivelo example maronski1994-fig3` on 2026-12-17 (1143.451 kJ); the collocation engine agrees to 2.5e-7
+    # (tests/engines/test_cross_engine.py).
+    assert fig3_plan.energy_j == pytest.approx(1143.451e3, abs=1.0)
     assert "0.1890 kg/m" in page  # the paper's drag coefficient
     assert "76.45 kg" in page  # m g = 750 N
     assert "906 W" in page

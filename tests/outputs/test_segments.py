@@ -58,8 +58,12 @@ def test_per_kilometre(fig3_plan, per_km):
     _covers_the_course_in_time(fig3_plan, per_km)
     assert len(per_km) == 40
     assert_allclose(per_km["length_m"], 1000.0, rtol=1e-12)
-    # On the cruise arc of Fig. 3 the speed is the cruise speed, 40 km/h (the paper's ~39.99 km/h).
-    assert_allclose(per_km["speed_mps"].iloc[1:-1] * 3.6, 39.99, atol=0.01)
+    # Kilometres 2-39 lie on the cruise arc: their speed is the cruise speed of eq. 19 in still air,
+    # 2 d v^3 = lambda, from the plan's own multiplier; the paper (text after Fig. 3) says that it is
+    # close to distance over time, 40 km/h, for long courses.
+    cruise_mps = (fig3_plan.lagrange_multiplier / (2.0 * 0.189)) ** (1.0 / 3.0)
+    assert_allclose(per_km["speed_mps"].iloc[1:-1], cruise_mps, rtol=1e-9)
+    assert cruise_mps * 3.6 == pytest.approx(40.0, abs=0.05)
     # The route of Fig. 2 falls for 20 km, then climbs: the gradient changes sign halfway.
     assert np.all(per_km["grade"].iloc[:20] < 0.0)
     assert np.all(per_km["grade"].iloc[20:] > 0.0)
