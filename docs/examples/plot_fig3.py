@@ -12,7 +12,7 @@ The problem is built from optivelo's containers and solved by the exact engine
 """
 
 import optivelo
-from optivelo.plotting import plot_domain
+from optivelo.outputs.plotting import plot_domain
 
 problem = optivelo.Problem(
     course=optivelo.maronski1994_fig2(resolution_m=20.0),
@@ -21,7 +21,7 @@ problem = optivelo.Problem(
     boundary=optivelo.Boundary(5 / 3.6, 55 / 3.6),
     objective=optivelo.Objective.min_energy(3600.0),
 )
-plan = problem.solve("exact")
+plan = optivelo.solve(problem, method="exact")
 print(plan.summary())
 
 # %%

@@ -12,12 +12,13 @@ The drag acts along the relative air velocity and is projected onto the track, s
 cross wind costs energy too.
 """
 
-from optivelo.examples import EXAMPLES, maronski1994_fig5_problem
+import optivelo
+from optivelo.studies.examples import EXAMPLES, maronski1994_fig5_problem
 
 # %%
 # One lap in a 3 m/s wind blowing from the heading at the start (a head wind at
 # ``δ = 0``, a tail wind at ``δ = 180°``), solved exactly:
-plan = maronski1994_fig5_problem(3.0).solve("exact")
+plan = optivelo.solve(maronski1994_fig5_problem(3.0), method="exact")
 print(plan.summary())
 
 # %%

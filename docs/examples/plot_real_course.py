@@ -14,7 +14,7 @@ lie too close to the start), so the collocation engine solves it.
 """
 
 import optivelo
-from optivelo.plotting import plot_plan
+from optivelo.outputs.plotting import plot_plan
 
 scenario = {
     "course": {"file": "korita-zbevnica.gpx", "part": 2, "resolution_m": 100},

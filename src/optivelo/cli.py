@@ -18,7 +18,6 @@ from optivelo.commands import calibrate as calibrate_command
 from optivelo.commands import plan as plan_command
 from optivelo.commands import sweep as sweep_command
 from optivelo.errors import InputError, OptiveloError
-from optivelo.scenario.loader import solve_scenario
 
 __all__ = ["main"]
 
@@ -69,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(title="commands", required=True, metavar="COMMAND")
 
     solve = commands.add_parser("solve", help="solve a scenario file and print the plan")
-    solve.add_argument("scenario", metavar="SCENARIO.toml", help="the scenario (see INTERFACE.md)")
+    solve.add_argument("scenario", metavar="SCENARIO.toml", help="the scenario (docs/reference/scenario.rst)")
     solve.add_argument("--method", default="exact", help="the engine (default: %(default)s)")
     _add_outputs(solve, "the plan")
     solve.set_defaults(command=_solve)
@@ -92,6 +91,8 @@ def _add_outputs(parser: argparse.ArgumentParser, what: str) -> None:
 
 def _solve(args: argparse.Namespace) -> None:
     """``optivelo solve``: solve, print the summary, then write the outputs."""
+    from optivelo.scenario.loader import solve_scenario  # here, not at the top: --help starts without the engines
+
     plan = solve_scenario(args.scenario, method=args.method)
     print(plan.summary())
     if args.json is not None:

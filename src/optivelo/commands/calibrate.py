@@ -16,18 +16,11 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from optivelo.io.rides import read_ride
-from optivelo.scenario.planning import parse_wind
-from optivelo.studies.calibrate import (
-    DEFAULT_DRIVETRAIN_EFFICIENCY,
-    Calibration,
-    WindOption,
-    calibrate,
-    plot_virtual_elevation,
-    write_rider_toml,
-)
+from optivelo.defaults import DEFAULT_DRIVETRAIN_EFFICIENCY
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the calibration is imported where used: --help starts without NumPy and SciPy
+    from optivelo.studies.calibrate import Calibration, WindOption
+
     SubParsers = argparse._SubParsersAction[argparse.ArgumentParser]
 
 __all__ = ["add_parser", "run", "summary"]
@@ -50,7 +43,7 @@ def add_parser(subparsers: SubParsers) -> argparse.ArgumentParser:
         "calibrate",
         help="fit CdA and Crr (and the wind) to a ride recorded with a power meter",
         description="Fit the drag area CdA and the rolling coefficient Crr to a recorded ride (FIT, TCX, CSV) "
-        "by the virtual-elevation method, with 95 %% intervals from a moving-block bootstrap.",
+        "by the virtual-elevation method, with 95 % intervals from a moving-block bootstrap.",
     )
     parser.add_argument("ride", metavar="RIDE_FILE", help="FIT, TCX or CSV ride with power, speed and elevation")
     parser.add_argument("--mass", required=True, type=float, metavar="KG", help="mass of rider and bicycle [kg]")
@@ -79,6 +72,10 @@ def run(args: argparse.Namespace) -> None:
     InfeasibleError
         When the ride cannot identify the parameters (too short, too steady).
     """
+    from optivelo.io.rides import read_ride
+    from optivelo.scenario.planning import parse_wind
+    from optivelo.studies.calibrate import calibrate, plot_virtual_elevation, write_rider_toml
+
     wind: WindOption = "auto" if args.wind is None else parse_wind(args.wind)
     calibration = calibrate(
         read_ride(args.ride),

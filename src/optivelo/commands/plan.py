@@ -27,18 +27,12 @@ only after a successful, verified solve.
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
-from optivelo.engines.dispatch import METHODS, solve
-from optivelo.engines.fastest import fastest_summary, solve_fastest
-from optivelo.io.courses import DEFAULT_RESOLUTION_M, import_course
-from optivelo.model.problem import Objective
-from optivelo.scenario.planning import (
-    build_problem,
-    energy_objective,
-    parse_wind,
-    read_rider_file,
-    time_objective,
-)
+from optivelo.defaults import DEFAULT_RESOLUTION_M, METHODS
+
+if TYPE_CHECKING:
+    from optivelo.model.problem import Objective
 
 __all__ = ["add_parser", "run"]
 
@@ -64,7 +58,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument("course", metavar="COURSE_FILE", help="the course: a .gpx, .fit, .tcx or .csv file")
     parser.add_argument(
-        "--rider", required=True, metavar="RIDER.toml", help="[rider] and [resistance] (see INTERFACE.md)"
+        "--rider",
+        required=True,
+        metavar="RIDER.toml",
+        help="the rider file: [rider] and [resistance] (docs/reference/rider-file.rst)",
     )
     target = parser.add_mutually_exclusive_group(required=True)
     target.add_argument("--time", metavar="H:MM:SS", help="least energy to ride the course in this time")
@@ -105,6 +102,11 @@ def run(args: argparse.Namespace) -> None:
     InfeasibleError, NotAdmissibleError, VerificationError
         When the solve fails.
     """
+    from optivelo.engines.dispatch import solve  # here, not at the top: --help starts without the engines
+    from optivelo.engines.fastest import fastest_summary, solve_fastest
+    from optivelo.io.courses import import_course
+    from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
+
     imported = import_course(args.course, args.resolution, laps=args.laps, part=args.part, flat_if_missing=args.flat)
     rider_file = read_rider_file(args.rider)
     if args.wind is not None:
@@ -129,6 +131,8 @@ def run(args: argparse.Namespace) -> None:
 
 def _objective(args: argparse.Namespace) -> Objective | None:
     """Problem 1 for ``--time``, Problem 2 for ``--energy``, ``None`` for ``--fastest``."""
+    from optivelo.scenario.planning import energy_objective, time_objective
+
     if args.time is not None:
         return time_objective(args.time, "--time")
     if args.energy is not None:

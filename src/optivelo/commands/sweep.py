@@ -40,24 +40,20 @@ import contextlib
 import importlib.util
 import math
 import time
-import tomllib
 from collections.abc import Mapping, Sequence
-from decimal import Decimal, InvalidOperation
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import pandas as pd
-from rich import box
-from rich.console import Console
-from rich.table import Table
-
-from optivelo.engines.dispatch import METHODS
+from optivelo.defaults import METHODS
 from optivelo.errors import InputError
-from optivelo.ride.plan import write_atomically
-from optivelo.studies.sweep import OUTPUT_COLUMNS, Row, sweep, variants
 from optivelo.units import format_duration, format_energy, format_speed
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # pandas, rich and the sweep are imported where used: --help starts without them
+    import pandas as pd
+    from rich.console import Console
+
+    from optivelo.studies.sweep import Row
+
     SubParsers = argparse._SubParsersAction[argparse.ArgumentParser]
 
 __all__ = ["MAX_PRINTED_ROWS", "PLOT_OUTPUTS", "add_parser", "parse_values", "parse_vary", "run"]
@@ -90,7 +86,7 @@ def add_parser(subparsers: SubParsers) -> argparse.ArgumentParser:
         help="solve a scenario for a grid or a table of variants, on all cores or a Dask cluster",
         description="Solve a scenario for many variants of its inputs; one row of results per variant.",
     )
-    parser.add_argument("scenario", metavar="SCENARIO.toml", help="the scenario (see INTERFACE.md)")
+    parser.add_argument("scenario", metavar="SCENARIO.toml", help="the scenario (docs/reference/scenario.rst)")
     parser.add_argument(
         "--vary", action="append", default=[], metavar="KEY=VALUES",
         help="a dotted key and its values: START:STOP:STEP (half-open, as range) or A,B,C; repeat for a grid",
@@ -130,6 +126,11 @@ def run(args: argparse.Namespace) -> None:
         For bad ``--vary`` or ``--rows``, options that need a package not
         installed, or a bad scenario.
     """
+    from rich.console import Console
+
+    from optivelo.ride.plan import write_atomically
+    from optivelo.studies.sweep import sweep, variants
+
     _check_arguments(args)
     table = _variants(args.vary, args.rows)
     plot_inputs = _plot_inputs(variants(table)) if args.plot is not None else ()
@@ -216,6 +217,8 @@ def parse_values(spec: str, text: str | None = None) -> list[Any]:
 
 def _range(spec: str, given: str) -> list[int | float]:
     """Give the values of a half-open range ``START:STOP:STEP``."""
+    from decimal import Decimal, InvalidOperation
+
     parts = spec.split(":")
     malformed = InputError("--vary", f"{given}: a range must be START:STOP:STEP, three numbers")
     if len(parts) != 3:
@@ -245,6 +248,10 @@ def _value(text: str) -> int | float | str:
 
 def _variants(vary: Sequence[str], rows_path: str | None) -> pd.DataFrame:
     """Build the table of variants: the grid of ``--vary``, or each row of ``--rows`` at every point of it."""
+    import pandas as pd
+
+    from optivelo.studies.sweep import variants
+
     grid: dict[str, list[Any]] = {}
     for text in vary:
         key, values = parse_vary(text)
@@ -265,6 +272,8 @@ def _variants(vary: Sequence[str], rows_path: str | None) -> pd.DataFrame:
 
 def _read_rows(path: Path) -> pd.DataFrame:
     """Read a table of variants from a CSV file, one column per dotted key."""
+    import pandas as pd
+
     try:
         table = pd.read_csv(path, skipinitialspace=True)
     except FileNotFoundError:
@@ -299,6 +308,8 @@ def _plot_inputs(rows: Sequence[Row]) -> tuple[str, ...]:
 
 def _objective_output(path: Path) -> str:
     """Give the result the scenario's objective minimises: ``energy_j``, or ``time_s`` for ``min-time``."""
+    import tomllib
+
     with path.open("rb") as stream:
         objective = tomllib.load(stream).get("objective", {})
     return "time_s" if isinstance(objective, Mapping) and objective.get("kind") == "min-time" else "energy_j"
@@ -306,6 +317,11 @@ def _objective_output(path: Path) -> str:
 
 def _print_table(console: Console, frame: pd.DataFrame) -> None:
     """Print the first :data:`MAX_PRINTED_ROWS` results in people's units, then why those that failed did."""
+    from rich import box
+    from rich.table import Table
+
+    from optivelo.studies.sweep import OUTPUT_COLUMNS
+
     inputs = [str(column) for column in frame.columns[: len(frame.columns) - len(OUTPUT_COLUMNS)]]
     table = Table(box=box.SIMPLE_HEAD, pad_edge=False)
     table.add_column("#", justify="right")

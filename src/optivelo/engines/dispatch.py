@@ -10,15 +10,13 @@ problem never imports an engine.
 
 from __future__ import annotations
 
+from optivelo.defaults import METHODS
 from optivelo.engines.exact.construction import beyond_exact, solve_exact
 from optivelo.errors import InputError, NotAdmissibleError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
 __all__ = ["METHODS", "solve"]
-
-METHODS = ("exact", "collocation", "auto")
-"""The engines :func:`solve` runs."""
 
 _EXACT_REASON = (
     "The exact engine ran: Miele's construction as in the paper applies (boundary arcs, the cruise "

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from optivelo.arrays import FloatArray
+from optivelo.defaults import DEFAULT_RESOLUTION_M
 from optivelo.errors import InputError
 from optivelo.io.csv import read_course_csv
 from optivelo.io.elevation import CleanedElevation, ElevationCleaning, ElevationReport, clean_elevation
@@ -60,9 +61,6 @@ TRACK_READERS = {".gpx": read_gpx_pieces, ".fit": read_fit_pieces, ".tcx": read_
 
 COURSE_SUFFIXES = (*TRACK_READERS, ".csv")
 """The suffixes of the course files :func:`read_course` reads."""
-
-DEFAULT_RESOLUTION_M = 10.0
-"""Step of the course grid of a GPS file unless given [m]."""
 
 DEFAULT_HEADING_SMOOTHING_M = 50.0
 """Width of the window that smooths the heading [m]."""

@@ -68,6 +68,7 @@ from scipy.optimize import least_squares
 from scipy.stats import t as student_t
 
 from optivelo.arrays import FloatArray
+from optivelo.defaults import DEFAULT_DRIVETRAIN_EFFICIENCY
 from optivelo.errors import InfeasibleError, InputError
 from optivelo.io.rides import Ride
 from optivelo.model.atmosphere import air_density_kg_per_m3, standard_pressure_pa, standard_temperature_c
@@ -84,9 +85,6 @@ __all__ = [
 
 BoolArray = NDArray[np.bool_]
 WindOption = Literal["auto", "fit", "still"] | tuple[float, float]
-
-DEFAULT_DRIVETRAIN_EFFICIENCY = 0.976
-"""Efficiency of chain and gears between a crank power meter and the wheel [-] (Martin et al. 1998)."""
 
 _EARTH_RADIUS_M = 6_371_008.8
 _MAD_TO_SIGMA = 1.4826

@@ -1,0 +1,80 @@
+"""Start-up: ``import optivelo``, ``optivelo --version`` and ``--help`` import no heavy module.
+
+A test of structure, not of time (the time is measured by ``benchmarks/bench_startup.py``):
+each check runs in a fresh interpreter and reads its ``sys.modules``.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+import optivelo
+
+HEAVY_MODULES = (
+    "numpy",
+    "scipy",
+    "casadi",
+    "matplotlib",
+    "pandas",
+    "rich",
+    "pyproj",
+    "fitdecode",
+    "garmin_fit_sdk",
+    "gpxpy",
+    "joblib",
+    "dask",
+    "optivelo.engines",
+    "optivelo.model",
+)
+"""Modules that must wait until a command runs: NumPy alone takes 0.1-0.4 s to import."""
+
+COMMANDS = ("solve", "example", "plan", "calibrate", "sweep")
+
+
+def heavy_modules_after(code: str) -> list[str]:
+    """Run ``code`` in a fresh interpreter; give the heavy modules it imported."""
+    probe = (
+        "import contextlib, io, json, sys\n"
+        f"{code}\n"
+        f"heavy = {HEAVY_MODULES!r}\n"
+        "print(json.dumps(sorted(n for n in sys.modules if n in heavy or n.startswith(tuple(h + '.' for h in heavy)))))"
+    )
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, timeout=120)
+    return sorted({name.split(".")[0] if not name.startswith("optivelo.") else ".".join(name.split(".")[:2])
+                   for name in json.loads(result.stdout.splitlines()[-1])})  # fmt: skip
+
+
+def test_import_optivelo_is_light() -> None:
+    assert heavy_modules_after("import optivelo") == []
+
+
+def test_import_cli_is_light() -> None:
+    assert heavy_modules_after("import optivelo.cli") == []
+
+
+@pytest.mark.parametrize("arguments", [["--version"], ["--help"], *([command, "--help"] for command in COMMANDS)])
+def test_version_and_help_are_light(arguments: list[str]) -> None:
+    code = (
+        "from optivelo.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        f"    assert main({arguments!r}) == 0\n"
+    )
+    assert heavy_modules_after(code) == []
+
+
+def test_public_names_resolve_on_first_use() -> None:
+    from optivelo.model.problem import Problem
+
+    assert optivelo.Problem is Problem
+    for name in optivelo.__all__:
+        assert getattr(optivelo, name).__name__ == name
+        assert name in dir(optivelo)
+
+
+def test_unknown_name_is_an_attribute_error() -> None:
+    with pytest.raises(AttributeError, match="no attribute 'Problme'"):
+        _ = optivelo.Problme  # type: ignore[attr-defined]
