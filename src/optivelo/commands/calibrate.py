@@ -3,7 +3,7 @@
 The ride is a FIT, TCX or CSV file with power, speed and elevation (see
 :func:`optivelo.io.rides.read_ride`). The drag area ``CdA``, the rolling
 coefficient ``Crr`` and their 95 % intervals are printed; ``--json`` writes them
-(INTERFACE.md), ``--rider-toml`` writes a rider file for ``optivelo plan``,
+(``docs/guide/calibrate.rst``), ``--rider-toml`` writes a rider file for ``optivelo plan``,
 ``--plot`` draws the virtual elevation. Without ``--wind`` a steady wind is
 fitted when the ride has positions; ``--air-density`` fixes the density, which
 otherwise follows the elevation and temperature along the ride.
@@ -12,8 +12,6 @@ otherwise follows the elevation and temperature along the ride.
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from optivelo.defaults import DEFAULT_DRIVETRAIN_EFFICIENCY
@@ -72,6 +70,9 @@ def run(args: argparse.Namespace) -> None:
     InfeasibleError
         When the ride cannot identify the parameters (too short, too steady).
     """
+    import json
+    from pathlib import Path
+
     from optivelo.io.rides import read_ride
     from optivelo.scenario.planning import parse_wind
     from optivelo.studies.calibrate import calibrate, plot_virtual_elevation, write_rider_toml

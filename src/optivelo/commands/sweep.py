@@ -37,11 +37,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib.util
 import math
 import time
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from optivelo.defaults import METHODS
@@ -49,6 +47,8 @@ from optivelo.errors import InputError
 from optivelo.units import format_duration, format_energy, format_speed
 
 if TYPE_CHECKING:  # pandas, rich and the sweep are imported where used: --help starts without them
+    from pathlib import Path
+
     import pandas as pd
     from rich.console import Console
 
@@ -126,6 +126,8 @@ def run(args: argparse.Namespace) -> None:
         For bad ``--vary`` or ``--rows``, options that need a package not
         installed, or a bad scenario.
     """
+    from pathlib import Path
+
     from rich.console import Console
 
     from optivelo.ride.plan import write_atomically
@@ -248,6 +250,8 @@ def _value(text: str) -> int | float | str:
 
 def _variants(vary: Sequence[str], rows_path: str | None) -> pd.DataFrame:
     """Build the table of variants: the grid of ``--vary``, or each row of ``--rows`` at every point of it."""
+    from pathlib import Path
+
     import pandas as pd
 
     from optivelo.studies.sweep import variants
@@ -287,6 +291,8 @@ def _read_rows(path: Path) -> pd.DataFrame:
 
 def _check_arguments(args: argparse.Namespace) -> None:
     """Check, before a sweep, the options that go together, and that the packages they need are installed."""
+    import importlib.util
+
     if args.jobs is not None and args.scheduler is not None:
         raise InputError("--jobs", f"{args.jobs} given together with --scheduler {args.scheduler}; give one")
     if args.scheduler is not None and importlib.util.find_spec("distributed") is None:

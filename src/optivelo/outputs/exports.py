@@ -520,7 +520,7 @@ def write_csv(plan: Plan, path: PathLike) -> Path:
 
 
 def write_json(plan: Plan, path: PathLike) -> Path:
-    """Write the plan's JSON (:meth:`~optivelo.ride.plan.Plan.to_json`, the contract of INTERFACE.md), atomically."""
+    """Write the plan's JSON (:meth:`~optivelo.ride.plan.Plan.to_json`, docs/reference/plan-json.rst), atomically."""
     return write_atomically(path, plan.to_json().encode("utf-8"))
 
 

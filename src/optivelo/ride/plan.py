@@ -1,6 +1,6 @@
 """The result of a solve: the optimal ride, its phases and its profile along the course.
 
-The JSON form is the public contract of ``../INTERFACE.md``: ``time_s``,
+The JSON form is the public contract of ``docs/reference/plan-json.rst``: ``time_s``,
 ``energy_j``, ``lagrange_multiplier``, ``phases``, ``profile`` (arrays on one
 distance grid including both ends) and ``solver``.
 """
@@ -142,7 +142,7 @@ class Plan:
         return [p for p in self.phases if p.kind == kind]
 
     def to_dict(self) -> dict[str, Any]:
-        """The plan as plain JSON-ready data (the contract of INTERFACE.md); no target is ``None``."""
+        """The plan as plain JSON-ready data (the contract of docs/reference/plan-json.rst); no target is ``None``."""
         target = self.problem.objective.target
         keys = (*PROFILE_KEYS, *[key for key in OPTIONAL_PROFILE_KEYS if key in self.profile])
         return {

@@ -1,6 +1,6 @@
 """Scenario files: a whole problem in one TOML file (or dict), SI units in the key names.
 
-The sections and keys are the public contract of ``INTERFACE.md``: ``[course]``,
+The sections and keys are the public contract (``docs/reference/scenario.rst``): ``[course]``,
 ``[rider]``, ``[resistance]``, ``[wind]`` (optional), ``[boundary]`` and
 ``[objective]``. Unknown sections or keys, missing required keys, values of the
 wrong type and non-physical values raise :class:`~optivelo.errors.InputError`

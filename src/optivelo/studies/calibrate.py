@@ -196,7 +196,7 @@ class Calibration:
     block_s: float = 300.0
 
     def to_dict(self, series: bool = True) -> dict[str, Any]:
-        """The calibration as JSON-ready data (INTERFACE.md: at least ``cda_m2``, ``crr`` and intervals).
+        """The calibration as JSON-ready data (at least ``cda_m2``, ``crr`` and their intervals).
 
         Parameters
         ----------

@@ -199,7 +199,7 @@ class Fig3Result:
         return "\n".join(lines)
 
     def to_json(self, path: str | os.PathLike[str]) -> None:
-        """Write the plan as JSON (the contract of INTERFACE.md), atomically."""
+        """Write the plan as JSON (the contract of docs/reference/plan-json.rst), atomically."""
         self.plan.to_json(path)
 
     def plot(self, path: str | os.PathLike[str] | None = None) -> Figure:

@@ -1,6 +1,6 @@
 """Sweeps: one scenario solved for many variants of its inputs, on all cores or on a Dask cluster.
 
-A sweep takes a scenario (a TOML file or its dict, see ``INTERFACE.md``) and
+A sweep takes a scenario (a TOML file or its dict, see ``docs/reference/scenario.rst``) and
 variations of its keys, named by their dotted key (``"wind.from_deg"``): a
 Cartesian grid ``{"rider.mass_kg": [70, 75, 80], ...}``, or a table of variants
 (a :class:`pandas.DataFrame` or a list of dicts, one row per variant). Each
