@@ -189,8 +189,10 @@ def test_truncated_xml(tmp_path: Path) -> None:
 def test_truncated_fit(tmp_path: Path) -> None:
     path = tmp_path / "cut.fit"
     path.write_bytes(bundled_course_path("4078723797.fit").read_bytes()[:5000])
-    with pytest.raises(InputError, match=r"cut\.fit: is not a readable FIT file"):
-        read_course(path)
+    whole = read_track(bundled_course_path("4078723797.fit"))
+    track = read_track(path)  # read up to the break, saying where
+    assert 2 <= track.distance_m.size < whole.distance_m.size
+    assert any("cut short at byte 5000 of 5000" in note for note in track.notes)
     (tmp_path / "text.fit").write_text("not a FIT file")
     with pytest.raises(InputError, match=r"text\.fit: is not a readable FIT file"):
         read_course(tmp_path / "text.fit")

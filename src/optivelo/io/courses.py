@@ -8,7 +8,8 @@ uniform distance grid:
 * for ``laps = N >= 2`` the track, a loop, is ridden N times, each lap closed
   by the line from its last point back to its first;
 * the elevation is cleaned (:func:`~optivelo.io.elevation.clean_elevation`) onto
-  the grid; a file without elevations is an error unless a flat course is asked for;
+  the grid; a file without elevations is an error unless a flat course is asked for,
+  at ``altitude_m`` (sea level unless given: the altitude sets the air density);
 * the heading is the geodesic forward azimuth along the route, taken between
   consecutive grid points and smoothed by a quadratic Savitzky-Golay filter
   over ``heading_smoothing_m`` (which keeps a steady turn, as on a circular
@@ -31,6 +32,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from optivelo.arrays import FloatArray
+from optivelo.bounds import ELEVATION_M
 from optivelo.errors import InputError
 from optivelo.io.csv import read_course_csv
 from optivelo.io.elevation import CleanedElevation, ElevationCleaning, ElevationReport, clean_elevation
@@ -88,15 +90,19 @@ class ImportedCourse:
         What cleaning did (ascent before and after); ``None`` when not cleaned.
     laps : int
         How many times the track is ridden.
+    notes : tuple of str
+        What was done to the file beyond the usual (read up to a break, a flat course
+        made of a file without elevations...): the track's notes and the course's.
     """
 
     course: Course
     track: Track | None
     elevation: ElevationReport | None
     laps: int = 1
+    notes: tuple[str, ...] = ()
 
     def summary(self) -> str:
-        """Two lines for a rider: the course, its points, and what cleaning did (km, m, %)."""
+        """Lines for a rider: the course, its points, what cleaning did (km, m, %), then a line per note."""
         course = self.course
         step = course.distance_m[1] - course.distance_m[0]
         first = f"{course.name}: {course.length_m / 1000.0:.3f} km on a {step:.3g} m grid"
@@ -106,9 +112,8 @@ class ImportedCourse:
                 f" ({self.track.distance_m.size} points{laps}, distances {self.track.distance_source}, "
                 f"{self.track.dropped_points} points dropped)"
             )
-        if self.elevation is None:
-            return first
-        return f"{first}\n  {self.elevation.summary()}"
+        lines = [first] if self.elevation is None else [first, f"  {self.elevation.summary()}"]
+        return "\n".join([*lines, *(f"  note: {note}" for note in self.notes)])
 
 
 def read_track(
@@ -116,6 +121,8 @@ def read_track(
     part: int | None = None,
     max_gap_m: float = DEFAULT_MAX_GAP_M,
     distance_source: DistanceSource = "auto",
+    *,
+    ignore_crc: bool = False,
 ) -> Track:
     """Read the points of a GPX, FIT or TCX file as one track.
 
@@ -130,6 +137,8 @@ def read_track(
         Largest gap between pieces bridged by a straight line [m].
     distance_source : {"auto", "file", "geodesic"}
         The file's own distances, geodesics, or the file's where every point has one.
+    ignore_crc : bool
+        Read a FIT file failing its checksum anyway (see :func:`~optivelo.io.fit.read_fit_pieces`).
 
     Raises
     ------
@@ -142,7 +151,8 @@ def read_track(
         raise InputError(
             str(file), f"unknown kind of course file {file.suffix!r}; give one of {', '.join(COURSE_SUFFIXES)}"
         )
-    return assemble_track(str(file), reader(file), part, max_gap_m, distance_source)
+    pieces = read_fit_pieces(file, ignore_crc) if reader is read_fit_pieces else reader(file)
+    return assemble_track(str(file), pieces, part, max_gap_m, distance_source)
 
 
 def import_course(
@@ -154,9 +164,11 @@ def import_course(
     max_gap_m: float = DEFAULT_MAX_GAP_M,
     distance_source: DistanceSource = "auto",
     flat_if_missing: bool = False,
+    altitude_m: float | None = None,
     cleaning: ElevationCleaning | None = DEFAULT_CLEANING,
     heading_smoothing_m: float = DEFAULT_HEADING_SMOOTHING_M,
     name: str | None = None,
+    ignore_crc: bool = False,
 ) -> ImportedCourse:
     """Read a course file into a course on a uniform grid, and say what was done to it.
 
@@ -177,8 +189,10 @@ def import_course(
     distance_source : {"auto", "file", "geodesic"}
         Where the distances come from (see :func:`read_track`).
     flat_if_missing : bool
-        Make a flat course (elevation 0 m) of a file without elevations (none,
-        or all 0) rather than refuse it.
+        Make a flat course of a file without elevations (none, or all 0) rather
+        than refuse it.
+    altitude_m : float, optional
+        The elevation of that flat course [m] (it sets the air density); sea level when omitted.
     cleaning : ElevationCleaning or None
         How to clean the elevation; ``None`` takes the raw points as they are
         (interpolated, PCHIP).
@@ -186,6 +200,8 @@ def import_course(
         Width of the window smoothing the heading [m]; 0 for none.
     name : str, optional
         Label of the course; the file name (and part) by default.
+    ignore_crc : bool
+        Read a FIT file failing its checksum anyway.
 
     Raises
     ------
@@ -198,13 +214,14 @@ def import_course(
         if laps != 1 or part is not None:
             raise InputError(str(file), "laps and part apply to GPX, FIT and TCX files, not to a CSV course")
         return ImportedCourse(read_course_csv(file, resolution_m=resolution_m, name=name), None, None)
-    track = read_track(file, part, max_gap_m, distance_source)
+    track = read_track(file, part, max_gap_m, distance_source, ignore_crc=ignore_crc)
     return course_from_track(
         track,
         resolution_m,
         laps=laps,
         max_gap_m=max_gap_m,
         flat_if_missing=flat_if_missing,
+        altitude_m=altitude_m,
         cleaning=cleaning,
         heading_smoothing_m=heading_smoothing_m,
         name=name,
@@ -218,6 +235,7 @@ def course_from_track(
     laps: int = 1,
     max_gap_m: float = DEFAULT_MAX_GAP_M,
     flat_if_missing: bool = False,
+    altitude_m: float | None = None,
     cleaning: ElevationCleaning | None = DEFAULT_CLEANING,
     heading_smoothing_m: float = DEFAULT_HEADING_SMOOTHING_M,
     name: str | None = None,
@@ -236,7 +254,9 @@ def course_from_track(
         raise InputError("laps", f"must be a whole number of laps, at least 1, got {laps!r}")
     if not np.isfinite(heading_smoothing_m) or heading_smoothing_m < 0.0:
         raise InputError("heading_smoothing_m", f"must be a width of at least 0 m, got {heading_smoothing_m!r}")
-    distance, latitude, longitude, elevation = _ridden(track, _elevations(track, flat_if_missing), laps, max_gap_m)
+    notes = list(track.notes)
+    elevation_m = _elevations(track, flat_if_missing, altitude_m, notes)
+    distance, latitude, longitude, elevation = _ridden(track, elevation_m, laps, max_gap_m)
     grid = uniform_grid(0.0, float(distance[-1]), DEFAULT_RESOLUTION_M if resolution_m is None else resolution_m)
     cleaned = None if cleaning is None else clean_elevation(distance, elevation, grid, cleaning)
     heading = None
@@ -248,7 +268,9 @@ def course_from_track(
         columns["longitude_deg"] = np.interp(grid, distance[known], np.unwrap(longitude[known], period=360.0))
     label = name if name is not None else track.name if laps == 1 else f"{track.name} x {laps}"
     course = Course(grid, _profile(distance, elevation, cleaned), heading, label, columns=columns)
-    return ImportedCourse(course, track, None if cleaned is None else cleaned.report, laps)
+    if not track.has_positions:
+        notes.append("the file has no positions: the course has no heading, so a wind can only be along the route")
+    return ImportedCourse(course, track, None if cleaned is None else cleaned.report, laps, tuple(notes))
 
 
 def read_course(
@@ -260,9 +282,11 @@ def read_course(
     max_gap_m: float = DEFAULT_MAX_GAP_M,
     distance_source: DistanceSource = "auto",
     flat_if_missing: bool = False,
+    altitude_m: float | None = None,
     cleaning: ElevationCleaning | None = DEFAULT_CLEANING,
     heading_smoothing_m: float = DEFAULT_HEADING_SMOOTHING_M,
     name: str | None = None,
+    ignore_crc: bool = False,
 ) -> Course:
     """Read a GPX, FIT, TCX or CSV course file into a course; the parameters are those of :func:`import_course`.
 
@@ -281,9 +305,11 @@ def read_course(
         max_gap_m=max_gap_m,
         distance_source=distance_source,
         flat_if_missing=flat_if_missing,
+        altitude_m=altitude_m,
         cleaning=cleaning,
         heading_smoothing_m=heading_smoothing_m,
         name=name,
+        ignore_crc=ignore_crc,
     ).course
 
 
@@ -340,18 +366,27 @@ def _interpolate_linearly(x: FloatArray, known_x: FloatArray, known: FloatArray)
     return values
 
 
-def _elevations(track: Track, flat_if_missing: bool) -> FloatArray:
-    """The track's elevations, gaps interpolated in distance; zeros for a flat course when asked and none are known."""
+def _elevations(track: Track, flat_if_missing: bool, altitude_m: float | None, notes: list[str]) -> FloatArray:
+    """The track's elevations, gaps interpolated in distance.
+
+    A flat course at ``altitude_m`` (0 m unless given) when asked and the file has
+    none; a note for the rider is then added to ``notes``.
+    """
+    if altitude_m is not None:
+        ELEVATION_M.check("altitude_m", altitude_m)
     h = track.elevation_m
     known = np.isfinite(h)
     if not np.any(known) or np.all(h[known] == 0.0):
-        if flat_if_missing:
-            return np.zeros(h.shape)
         what = "no elevations" if not np.any(known) else "only elevations of 0 m (none recorded?)"
+        if flat_if_missing:
+            level = 0.0 if altitude_m is None else altitude_m
+            hint = "" if altitude_m is not None else " (give the altitude for the air density: altitude_m, --altitude)"
+            notes.append(f"the file has {what}: a flat course at {level:g} m{hint}")
+            return np.full(h.shape, level)
         raise InputError(
             track.file,
             f"has {what}; give a file with elevations, or ask for a flat course "
-            "(flat_if_missing=True, optivelo plan --flat)",
+            "(flat_if_missing=True, optivelo plan --flat, with --altitude M for its altitude)",
         )
     return np.interp(track.distance_m, track.distance_m[known], h[known])
 

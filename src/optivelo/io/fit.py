@@ -4,14 +4,31 @@ The ``record`` messages of an activity are one piece (see
 :mod:`optivelo.io.track`): ``position_lat`` and ``position_long`` (semicircles,
 ``2^31`` to 180 degrees), ``enhanced_altitude`` or ``altitude``, and the device's
 own ``distance`` (from a wheel sensor or its GPS), each optional per record.
+
+Damaged and unusual files:
+
+* a file cut short (the battery died in the middle of a record) is read up to the
+  break, with a note saying at which byte and after which record;
+* a file failing its checksum (CRC) is refused, unless ``ignore_crc``: then it is
+  read as far as it can be, with a note;
+* a multisport file (a triathlon: several ``session`` messages of different
+  sports) gives the records of its cycling sessions, with a note listing the
+  sessions; without a cycling session it is refused, naming the sessions it holds.
+
+Any failure of fitdecode (its own ``FitError``, and the ``TypeError``,
+``AssertionError`` or ``struct.error`` it lets out on corrupt bytes) becomes an
+:class:`~optivelo.errors.InputError` naming the file and the byte.
 """
 
 from __future__ import annotations
 
 import io
 import math
+import warnings
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from optivelo.errors import InputError
 from optivelo.io.track import Piece, read_bytes
@@ -19,50 +36,177 @@ from optivelo.io.track import Piece, read_bytes
 if TYPE_CHECKING:
     from fitdecode import FitDataMessage
 
-__all__ = ["SEMICIRCLE_DEG", "read_fit_pieces"]
+__all__ = ["CYCLING_SPORTS", "SEMICIRCLE_DEG", "read_fit_pieces"]
 
 SEMICIRCLE_DEG = 180.0 / 2**31
 """One semicircle, FIT's unit of latitude and longitude [deg]."""
 
+CYCLING_SPORTS = ("cycling", "e_biking")
+"""The FIT sports whose sessions are rides."""
 
-def read_fit_pieces(path: Path) -> list[Piece]:
-    """Read the records of a FIT file as one piece.
+Row = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class _Session:
+    """A ``session`` message: the sport and the times it covers."""
+
+    sport: str
+    start: datetime | None
+    end: datetime | None
+
+    def holds(self, moment: datetime | None) -> bool:
+        """Whether a record at ``moment`` belongs to this session."""
+        if moment is None or self.start is None or self.end is None:
+            return False
+        return self.start <= moment <= self.end
+
+
+@dataclass
+class _Content:
+    """What a FIT file holds for a course: its records, sessions, and what went wrong reading it."""
+
+    rows: list[Row] = field(default_factory=list)
+    times: list[datetime | None] = field(default_factory=list)
+    sessions: list[_Session] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def read_fit_pieces(path: Path, ignore_crc: bool = False) -> list[Piece]:
+    """Read the records of a FIT file as pieces: one, or one per cycling session of a multisport file.
 
     Parameters
     ----------
     path : Path
         The FIT file.
+    ignore_crc : bool
+        Read a file failing its checksum anyway, as far as it can be read (with a note).
 
     Raises
     ------
     InputError
-        Naming the file: missing, truncated, not a FIT file, or failing its checksum.
+        Naming the file: missing, not a FIT file, corrupt (where), failing its
+        checksum, without records, or a multisport file without a cycling session.
     """
+    content = _read(path, ignore_crc)
+    if not content.rows:
+        why = f" ({content.notes[-1]})" if content.notes else ""
+        raise InputError(str(path), f"holds no records (an activity's points); it is not a recorded ride{why}")
+    notes = tuple(content.notes)
+    sports = {session.sport for session in content.sessions}
+    if len(content.sessions) < 2 or len(sports) < 2:
+        return [Piece.from_rows("records", content.rows, notes)]
+    return _cycling_pieces(path, content, notes)
+
+
+def _read(path: Path, ignore_crc: bool) -> _Content:
+    """Read the records and sessions, up to a break or (with ``ignore_crc``) a corruption."""
     import fitdecode
 
-    rows = []
+    check = fitdecode.CrcCheck.DISABLED if ignore_crc else fitdecode.CrcCheck.RAISE
+    content = _Content()
+    stream = io.BytesIO(read_bytes(path))
+    size = len(stream.getbuffer())
     try:
-        with fitdecode.FitReader(io.BytesIO(read_bytes(path))) as reader:
-            for frame in reader:
-                if isinstance(frame, fitdecode.FitDataMessage) and frame.name == "record":
-                    rows.append(_row(frame))
-    except fitdecode.FitError as error:
-        raise InputError(str(path), f"is not a readable FIT file (truncated or corrupt?): {error}") from None
-    return [Piece.from_rows("records", rows)]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with fitdecode.FitReader(stream, check_crc=check) as reader:
+                for frame in reader:
+                    _take(frame, content)
+    except fitdecode.FitEOFError:
+        content.notes.append(_break_note("the file is cut short", stream.tell(), size, content))
+    except fitdecode.FitCRCError as error:
+        raise InputError(
+            str(path),
+            f"fails its checksum (CRC), it is corrupt: {error}; to read it anyway use ignore_crc=True "
+            "(optivelo plan --ignore-crc)",
+        ) from None
+    except (fitdecode.FitError, TypeError, AssertionError, ValueError, KeyError, IndexError, OverflowError) as error:
+        where = f"is corrupt near byte {stream.tell()} of {size} ({type(error).__name__}: {error})"
+        if not (ignore_crc and content.rows):
+            hint = "" if ignore_crc else "; to read the records before it, use ignore_crc=True (plan --ignore-crc)"
+            raise InputError(str(path), f"is not a readable FIT file: it {where}{hint}") from None
+        content.notes.append(_break_note(f"the file {where}", stream.tell(), size, content))
+    except Exception as error:  # struct.error, MemoryError...: the file is not what fitdecode expects
+        what = f"{type(error).__name__}: {error}"
+        raise InputError(str(path), f"is not a readable FIT file (corrupt near byte {stream.tell()}): {what}") from None
+    if ignore_crc:
+        content.notes.append("read without checking its checksum (--ignore-crc): the file may be corrupt")
+    content.notes.extend(f"fitdecode: {text}" for text in sorted({str(w.message) for w in caught})[:3])
+    return content
 
 
-def _row(record: FitDataMessage) -> tuple[float, float, float, float]:
+def _take(frame: Any, content: _Content) -> None:
+    """Keep a frame's record or session."""
+    import fitdecode
+
+    if not isinstance(frame, fitdecode.FitDataMessage):
+        return
+    if frame.name == "record":
+        content.rows.append(_row(frame))
+        content.times.append(_moment(frame.get_value("timestamp", fallback=None)))
+    elif frame.name == "session":
+        start = _moment(frame.get_value("start_time", fallback=None))
+        end = _moment(frame.get_value("timestamp", fallback=None))
+        elapsed = frame.get_value("total_elapsed_time", fallback=None)
+        if start is not None and isinstance(elapsed, int | float) and math.isfinite(elapsed):
+            end = max(end or start, start + timedelta(seconds=float(elapsed)))
+        content.sessions.append(_Session(str(frame.get_value("sport", fallback="generic")), start, end))
+
+
+def _moment(value: Any) -> datetime | None:
+    """A timestamp of fitdecode, or ``None`` when absent or not a time."""
+    return value if isinstance(value, datetime) else None
+
+
+def _break_note(what: str, offset: int, size: int, content: _Content) -> str:
+    """Say where the reading stopped: the byte, and the last record read."""
+    last = f"after record {len(content.rows)}"
+    moment = next((t for t in reversed(content.times) if t is not None), None)
+    if moment is not None:
+        last += f" of {moment:%Y-%m-%d %H:%M:%S}"
+    distance = content.rows[-1][3] if content.rows else math.nan
+    if math.isfinite(distance):
+        last += f", at {distance / 1000.0:.3f} km"
+    return f"{what} at byte {offset} of {size}: read up to the break, {last}"
+
+
+def _cycling_pieces(path: Path, content: _Content, notes: tuple[str, ...]) -> list[Piece]:
+    """The records of each cycling session of a multisport file, one piece each."""
+    listing = ", ".join(f"session {i} {session.sport}" for i, session in enumerate(content.sessions, start=1))
+    cycling = [(i, s) for i, s in enumerate(content.sessions, start=1) if s.sport in CYCLING_SPORTS]
+    if not cycling:
+        raise InputError(
+            str(path), f"is a multisport file without a cycling session: it holds {listing}; give a ride's file"
+        )
+    pieces = []
+    for number, session in cycling:
+        rows = [row for row, moment in zip(content.rows, content.times, strict=True) if session.holds(moment)]
+        pieces.append(Piece.from_rows(f"session {number} ({session.sport})", rows))
+    if not any(piece.size for piece in pieces):
+        raise InputError(str(path), f"is a multisport file ({listing}) whose cycling sessions hold no records")
+    legs = ", ".join(piece.label for piece in pieces)
+    note = f"a multisport file holding {listing}: the course is the cycling leg ({legs})"
+    first = pieces[0]
+    pieces[0] = Piece(
+        first.label, first.latitude_deg, first.longitude_deg, first.elevation_m, first.distance_m, (*notes, note)
+    )
+    return pieces
+
+
+def _row(record: FitDataMessage) -> Row:
     """Latitude [deg], longitude [deg], elevation [m] and distance [m] of a record; NaN where missing."""
     value = record.get_value
-    latitude = value("position_lat", fallback=None)
-    longitude = value("position_long", fallback=None)
-    altitude = value("enhanced_altitude", fallback=None)
-    if altitude is None:
-        altitude = value("altitude", fallback=None)
-    distance = value("distance", fallback=None)
-    return (
-        math.nan if latitude is None else latitude * SEMICIRCLE_DEG,
-        math.nan if longitude is None else longitude * SEMICIRCLE_DEG,
-        math.nan if altitude is None else float(altitude),
-        math.nan if distance is None else float(distance),
-    )
+    latitude = _number(value("position_lat", fallback=None))
+    longitude = _number(value("position_long", fallback=None))
+    altitude = _number(value("enhanced_altitude", fallback=None))
+    if math.isnan(altitude):
+        altitude = _number(value("altitude", fallback=None))
+    return (latitude * SEMICIRCLE_DEG, longitude * SEMICIRCLE_DEG, altitude, _number(value("distance", fallback=None)))
+
+
+def _number(value: Any) -> float:
+    """A field's value as a float; NaN when absent or not a number (a corrupt field)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return math.nan
+    return float(value)

@@ -39,6 +39,8 @@ def read_tcx_pieces(path: Path) -> list[Piece]:
         root = ElementTree.fromstring(read_bytes(path))
     except ElementTree.ParseError as error:
         raise InputError(str(path), f"is not well-formed XML (truncated, or not a TCX file): {error}") from None
+    except (ValueError, RecursionError, MemoryError) as error:
+        raise InputError(str(path), f"is not a readable TCX file ({type(error).__name__}: {error})") from None
     pieces = []
     for number, track in enumerate(root.iterfind(".//{*}Track"), start=1):
         rows = [

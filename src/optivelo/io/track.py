@@ -6,6 +6,11 @@ distance of the file's own. :func:`assemble_track` joins pieces whose ends lie
 within ``max_gap_m`` of each other into one *part* (the straight line across a
 small gap -- a lost fix, a tunnel -- counts as ridden); a file whose pieces fall
 into several parts far apart (two rides in one file) must say which part to take.
+A step between consecutive points longer than :data:`~optivelo.bounds.TELEPORT_STEP_M`
+(a GPS glitch, two recordings glued together) splits a piece there, as a gap does.
+Positions and elevations outside :mod:`optivelo.bounds` are refused, naming the point;
+what is done to a file beyond joining its pieces (a split, distances shifted to start
+at 0, a file read only up to a break) is said in :attr:`Track.notes`.
 Distances are geodesics on the WGS84 ellipsoid [1]_ (horizontal, as on a map) or
 the file's own (a wheel sensor's, a device's). Points that add no distance
 (a stop, a repeated point) are dropped.
@@ -18,6 +23,7 @@ References
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
@@ -28,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
+from optivelo.bounds import ELEVATION_M, LATITUDE_DEG, LONGITUDE_DEG, MAX_GAP_M, TELEPORT_STEP_M, Bound
 from optivelo.errors import InputError
 
 __all__ = [
@@ -61,6 +68,8 @@ class Piece:
         Elevation [m].
     distance_m : ndarray
         The file's own distance from its start [m].
+    notes : tuple of str
+        What the reader did to the file beyond reading it (e.g. read it up to a break).
     """
 
     label: str
@@ -68,12 +77,28 @@ class Piece:
     longitude_deg: FloatArray
     elevation_m: FloatArray
     distance_m: FloatArray
+    notes: tuple[str, ...] = ()
 
     @classmethod
-    def from_rows(cls, label: str, rows: Sequence[Sequence[float]]) -> Piece:
+    def from_rows(cls, label: str, rows: Sequence[Sequence[float]], notes: tuple[str, ...] = ()) -> Piece:
         """A piece from rows of (latitude [deg], longitude [deg], elevation [m], distance [m]), NaN where missing."""
         values = np.asarray(rows, dtype=float).reshape(-1, 4)
-        return cls(label, values[:, 0], values[:, 1], values[:, 2], values[:, 3])
+        return cls(label, values[:, 0], values[:, 1], values[:, 2], values[:, 3], notes)
+
+    def split(self, at: Sequence[int]) -> list[Piece]:
+        """The piece cut before each of the points ``at`` (indices, increasing), labelled by their points."""
+        edges = [0, *at, self.size]
+        return [
+            Piece(
+                f"{self.label} (points {start + 1}-{end})",
+                self.latitude_deg[start:end],
+                self.longitude_deg[start:end],
+                self.elevation_m[start:end],
+                self.distance_m[start:end],
+                self.notes if start == 0 else (),
+            )
+            for start, end in pairwise(edges)
+        ]
 
     @property
     def size(self) -> int:
@@ -107,6 +132,8 @@ class Track:
         position nor a distance of the file's own.
     distance_source : {"file", "geodesic"}
         Where the distances come from.
+    notes : tuple of str
+        What was done to the file to make this track (see the module), for the rider to read.
     """
 
     file: str
@@ -117,6 +144,7 @@ class Track:
     elevation_m: FloatArray
     dropped_points: int
     distance_source: Literal["file", "geodesic"]
+    notes: tuple[str, ...] = ()
 
     @property
     def length_m(self) -> float:
@@ -213,17 +241,25 @@ def assemble_track(
         Naming the file: no points, several parts and no choice, distances
         that go backwards, every point at the same place, and so on.
     """
-    if not np.isfinite(max_gap_m) or max_gap_m < 0.0:
-        raise InputError("max_gap_m", f"must be a distance of at least 0 m, got {max_gap_m!r}")
+    MAX_GAP_M.check("max_gap_m", max_gap_m)
     filled = [piece for piece in pieces if piece.size > 0]
     if not filled:
         what = f"{len(pieces)} empty segments" if pieces else "no segments"
         raise InputError(file, f"has no track points ({what}); a course needs at least two points")
-    parts = _parts(filled, max_gap_m)
+    for piece in filled:
+        _check_ranges(file, piece)
+    split = [cut for piece in filled for cut in _split_at_teleports(piece, max_gap_m)]
+    parts = _parts(split, max_gap_m)
     chosen = _choose(file, parts, part, max_gap_m)
     points = _concatenate(chosen)
     source = _distance_source(file, points, distance_source)
     distance = _distances(file, points, source)
+    notes = [note for piece in filled for note in piece.notes]
+    if len(split) > len(filled):
+        notes.append(
+            f"{len(split) - len(filled)} steps longer than {TELEPORT_STEP_M / 1000.0:g} km between consecutive "
+            f"points (GPS glitches?) split the track: {', '.join(piece.label for piece in split)}"
+        )
     keep = _keep(distance)
     if np.count_nonzero(keep) < 2:
         raise InputError(
@@ -233,6 +269,9 @@ def assemble_track(
         )
     stem = Path(file).stem
     name = stem if len(parts) == 1 else f"{stem} part {parts.index(chosen) + 1}"
+    first = float(distance[keep][0])
+    if source == "file" and first != 0.0:
+        notes.append(f"the file's distances start at {first:g} m; shifted to start at 0 m")
     return Track(
         file=file,
         name=name,
@@ -242,7 +281,45 @@ def assemble_track(
         elevation_m=points.elevation_m[keep],
         dropped_points=points.size - int(np.count_nonzero(keep)),
         distance_source=source,
+        notes=tuple(notes),
     )
+
+
+_POINT_BOUNDS: tuple[tuple[str, str, Bound], ...] = (
+    ("latitude_deg", "latitude", LATITUDE_DEG),
+    ("longitude_deg", "longitude", LONGITUDE_DEG),
+    ("elevation_m", "elevation", ELEVATION_M),
+)
+"""Per column of a piece: its name in messages and its bound; NaN (missing) is allowed."""
+
+
+def _check_ranges(file: str, piece: Piece) -> None:
+    """Refuse a piece with a position or elevation outside its bound, naming the first such point."""
+    for column, name, bound in _POINT_BOUNDS:
+        values = getattr(piece, column)
+        bad = ~np.isnan(values) & ~((values >= bound.low) & (values <= bound.high))
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            bound.check(file, float(values[i]), f"point {i + 1} ({piece.label}): {name} ")
+    steps = np.diff(piece.distance_m)
+    if np.any(np.isinf(piece.distance_m)) or np.any(steps > TELEPORT_STEP_M):
+        i = int(np.argmax(np.isinf(piece.distance_m[1:]) | (steps > TELEPORT_STEP_M))) + 1
+        raise InputError(
+            file,
+            f"point {i + 1} ({piece.label}): the file's distance jumps from {piece.distance_m[i - 1]:g} m to "
+            f"{piece.distance_m[i]:g} m, more than {TELEPORT_STEP_M:g} m in one step; the file is corrupt there "
+            "(or use distance_source='geodesic')",
+        )
+
+
+def _split_at_teleports(piece: Piece, max_gap_m: float) -> list[Piece]:
+    """The piece cut at every step between consecutive positioned points longer than the teleport step and the gap."""
+    where = np.flatnonzero(piece.positioned)
+    if where.size < 2:
+        return [piece]
+    length = geodesic_steps(piece.latitude_deg[where], piece.longitude_deg[where])[0]
+    jumps = where[1:][length > max(TELEPORT_STEP_M, max_gap_m)]
+    return piece.split(jumps.tolist()) if jumps.size else [piece]
 
 
 def _gap_m(before: Piece, after: Piece) -> float:
@@ -280,8 +357,9 @@ def _choose(file: str, parts: list[list[Piece]], part: int | None, max_gap_m: fl
     raise InputError(
         file,
         f"holds {len(parts)} parts more than {max_gap_m:g} m apart (gaps of {', '.join(f'{g:.0f}' for g in gaps)} m): "
-        f"{listing}. Choose one with part=N (optivelo plan --part N), or join them by a straight line with "
-        f"max_gap_m above {max(gaps):.0f} m",
+        f"{listing}. Choose one with part=N (optivelo plan --part N, scenario course.part), or join them by "
+        f"straight lines with max_gap_m above {max(gaps):.0f} m (optivelo plan --max-gap {math.ceil(max(gaps))}, "
+        "scenario course.max_gap_m)",
     )
 
 

@@ -6,13 +6,13 @@ the flat circular track of Fig. 4.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from optivelo.arrays import FloatArray
+from optivelo.bounds import RESOLUTION_M, check_grid_points
 from optivelo.errors import InputError
 from optivelo.model.fields import Field
 
@@ -132,11 +132,16 @@ class Course:
 
 
 def uniform_grid(start_m: float, end_m: float, resolution_m: float) -> FloatArray:
-    """A uniform grid from ``start_m`` to ``end_m`` [m] with steps of at most ``resolution_m`` [m]."""
-    if not np.isfinite(resolution_m) or resolution_m <= 0.0:
-        raise InputError("course.resolution_m", f"must be a positive step in m, got {resolution_m!r}")
-    count = max(2, math.ceil((end_m - start_m) / resolution_m - 1e-9) + 1)
-    return np.linspace(start_m, end_m, count)
+    """A uniform grid from ``start_m`` to ``end_m`` [m] with steps of at most ``resolution_m`` [m].
+
+    Raises
+    ------
+    InputError
+        For a step outside :data:`~optivelo.bounds.RESOLUTION_M`, or a grid of more than
+        :data:`~optivelo.bounds.MAX_GRID_POINTS` points (checked before allocating it).
+    """
+    RESOLUTION_M.check("course.resolution_m", resolution_m)
+    return np.linspace(start_m, end_m, check_grid_points(end_m - start_m, resolution_m))
 
 
 def maronski1994_fig2(length_m: float = 40_000.0, hill_height_m: float = 400.0, resolution_m: float = 10.0) -> Course:
