@@ -90,7 +90,7 @@ def test_missing_file(tmp_path: Path) -> None:
         pytest.param("distance_m,elevation_m\n", ["at least two", "has 0"], id="header-only"),
         pytest.param(
             "distance_m,elevation_m,drag_coefficient_kg_per_m\n0,0,0.2\n10,0,-0.1\n",
-            ["row 3", "drag_coefficient_kg_per_m", "-0.1", "positive"],
+            ["row 3", "drag_coefficient_kg_per_m", "-0.1", "above 0"],
             id="negative-drag",
         ),
         pytest.param(

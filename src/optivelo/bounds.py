@@ -32,6 +32,7 @@ __all__ = [
     "ELEVATION_M",
     "ENERGY_J",
     "LATITUDE_DEG",
+    "LENGTH_M",
     "LONGITUDE_DEG",
     "MASS_KG",
     "MAX_GAP_M",
@@ -39,6 +40,7 @@ __all__ = [
     "POWER_W",
     "RESOLUTION_M",
     "ROLLING_FORCE_N",
+    "SPEED_LIMIT_MPS",
     "SPEED_MPS",
     "TELEPORT_STEP_M",
     "TIME_S",
@@ -107,6 +109,7 @@ LATITUDE_DEG = Bound(-90.0, 90.0, "deg", "a latitude on WGS84")
 LONGITUDE_DEG = Bound(-180.0, 180.0, "deg", "a longitude on WGS84")
 ELEVATION_M = Bound(-450.0, 9000.0, "m", "an elevation on Earth")
 SPEED_MPS = Bound(0.0, 40.0, "m/s", "a speed on a bicycle, at most 144 km/h")
+SPEED_LIMIT_MPS = Bound(0.0, 40.0, "m/s", "a speed limit on a bicycle", low_open=True)
 MASS_KG = Bound(0.0, 500.0, "kg", "the mass of rider plus bicycle", low_open=True)
 WEIGHT_N = Bound(0.0, 5000.0, "N", "the weight of rider plus bicycle", low_open=True)
 POWER_W = Bound(0.0, 5000.0, "W", "a rider's power", low_open=True)
@@ -117,6 +120,7 @@ ROLLING_FORCE_N = Bound(0.0, 1000.0, "N", "a rolling resistance, the paper uses 
 CRR = Bound(0.0, 0.1, "", "a rolling resistance coefficient, about 0.004 on a road tyre")
 TIME_S = Bound(0.0, 1e6, "s", "the time of a ride, at most 11.5 days", low_open=True)
 ENERGY_J = Bound(0.0, 1e9, "J", "the energy of a ride, at most 1,000,000 kJ", low_open=True)
+LENGTH_M = Bound(0.0, 1e7, "m", "the length of a course, at most 10,000 km", low_open=True)
 RESOLUTION_M = Bound(0.01, 1e6, "m", "a grid step")
 MAX_GAP_M = Bound(0.0, 1e6, "m", "the largest gap bridged between the pieces of a file")
 BOUNDS = {
@@ -124,6 +128,7 @@ BOUNDS = {
     "longitude_deg": LONGITUDE_DEG,
     "elevation_m": ELEVATION_M,
     "speed_mps": SPEED_MPS,
+    "speed_limit_mps": SPEED_LIMIT_MPS,
     "mass_kg": MASS_KG,
     "weight_n": WEIGHT_N,
     "power_w": POWER_W,
@@ -134,6 +139,7 @@ BOUNDS = {
     "crr": CRR,
     "time_s": TIME_S,
     "energy_j": ENERGY_J,
+    "length_m": LENGTH_M,
     "resolution_m": RESOLUTION_M,
     "max_gap_m": MAX_GAP_M,
 }
@@ -169,8 +175,7 @@ def check_grid_points(length_m: float, resolution_m: float, key: str = "course.r
     >>> check_grid_points(40_000.0, 10.0)
     4001
     """
-    if not math.isfinite(length_m) or length_m < 0.0:
-        raise InputError("course.length_m", f"must be a finite length in m, got {length_m!r}")
+    LENGTH_M.check("course.length_m", length_m)
     count = max(2, math.ceil(length_m / resolution_m - 1e-9) + 1)
     if count > MAX_GRID_POINTS:
         coarsest = length_m / (MAX_GRID_POINTS - 1)

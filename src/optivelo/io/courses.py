@@ -34,7 +34,7 @@ from scipy.signal import savgol_filter
 from optivelo.arrays import FloatArray
 from optivelo.bounds import ELEVATION_M
 from optivelo.errors import InputError
-from optivelo.io.csv import read_course_csv
+from optivelo.io.csv import csv_course
 from optivelo.io.elevation import CleanedElevation, ElevationCleaning, ElevationReport, clean_elevation
 from optivelo.io.fit import read_fit_pieces
 from optivelo.io.gpx import read_gpx_pieces
@@ -213,7 +213,8 @@ def import_course(
     if file.suffix.lower() == ".csv":
         if laps != 1 or part is not None:
             raise InputError(str(file), "laps and part apply to GPX, FIT and TCX files, not to a CSV course")
-        return ImportedCourse(read_course_csv(file, resolution_m=resolution_m, name=name), None, None)
+        course, notes = csv_course(file, resolution_m, name)
+        return ImportedCourse(course, None, None, notes=notes)
     track = read_track(file, part, max_gap_m, distance_source, ignore_crc=ignore_crc)
     return course_from_track(
         track,

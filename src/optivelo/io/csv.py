@@ -25,11 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from optivelo.arrays import FloatArray
+from optivelo.bounds import DRAG_COEFFICIENT_KG_PER_M, ELEVATION_M, ROLLING_FORCE_N, SPEED_LIMIT_MPS, Bound
 from optivelo.errors import InputError
 from optivelo.model.course import Course
 from optivelo.model.fields import Field
 
-__all__ = ["COURSE_COLUMNS", "read_course_csv"]
+__all__ = ["COURSE_COLUMNS", "csv_course", "read_course_csv"]
 
 
 REQUIRED_COLUMNS = ("distance_m", "elevation_m")
@@ -37,12 +38,13 @@ OPTIONAL_COLUMNS = ("heading_deg", "speed_limit_mps", "drag_coefficient_kg_per_m
 COURSE_COLUMNS = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
 """The columns a course CSV file may have; the first two are required."""
 
-_LOWER_BOUNDS = {
-    "speed_limit_mps": (0.0, False, "a positive speed in m/s"),
-    "drag_coefficient_kg_per_m": (0.0, False, "a positive drag coefficient in kg/m (the paper uses 0.189)"),
-    "rolling_force_n": (0.0, True, "a force of at least 0 N"),
+_BOUNDS: dict[str, Bound] = {
+    "elevation_m": ELEVATION_M,
+    "speed_limit_mps": SPEED_LIMIT_MPS,
+    "drag_coefficient_kg_per_m": DRAG_COEFFICIENT_KG_PER_M,
+    "rolling_force_n": ROLLING_FORCE_N,
 }
-"""Per column: the lower bound, whether it is admissible itself, and what is valid."""
+"""The range of each column that has one (:mod:`optivelo.bounds`)."""
 
 
 def read_course_csv(path: str | os.PathLike[str], resolution_m: float | None = None, name: str | None = None) -> Course:
@@ -71,9 +73,23 @@ def read_course_csv(path: str | os.PathLike[str], resolution_m: float | None = N
     InputError
         Naming the file, and the row and column at fault.
     """
+    return csv_course(path, resolution_m, name)[0]
+
+
+def csv_course(
+    path: str | os.PathLike[str], resolution_m: float | None = None, name: str | None = None
+) -> tuple[Course, tuple[str, ...]]:
+    """Read a course from a CSV file (see :func:`read_course_csv`), with notes on what was done to it.
+
+    Distances that do not start at 0 m are shifted to start there, and a note says so.
+    """
     file = Path(path)
     header, rows = _read_rows(file)
     columns = _parse_columns(file, header, rows)
+    notes = []
+    if columns["distance_m"][0] != 0.0:
+        notes.append(f"the file's distances start at {columns['distance_m'][0]:g} m; shifted to start at 0 m")
+        columns["distance_m"] = columns["distance_m"] - columns["distance_m"][0]
     x = columns["distance_m"]
     extra = {key: values for key, values in columns.items() if key in OPTIONAL_COLUMNS}
     course = Course.from_samples(
@@ -86,7 +102,7 @@ def read_course_csv(path: str | os.PathLike[str], resolution_m: float | None = N
     )
     if "speed_limit_mps" in columns:
         course = dataclasses.replace(course, speed_limit_mps=Field.from_samples(x, columns["speed_limit_mps"]))
-    return course
+    return course, tuple(notes)
 
 
 def _read_rows(file: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
@@ -118,9 +134,9 @@ def _parse_columns(file: Path, header: list[str], rows: list[tuple[int, list[str
     columns = {column: values[:, j] for j, column in enumerate(header)}
     numbers = [number for number, _ in rows]
     _check_distances(file, numbers, columns["distance_m"])
-    for column, (bound, inclusive, valid) in _LOWER_BOUNDS.items():
+    for column, bound in _BOUNDS.items():
         if column in columns:
-            _check_lower_bound(file, numbers, column, columns[column], bound, inclusive, valid)
+            _check_bound(file, numbers, column, columns[column], bound)
     return columns
 
 
@@ -164,11 +180,10 @@ def _check_distances(file: Path, rows: list[int], distance_m: FloatArray) -> Non
         )
 
 
-def _check_lower_bound(
-    file: Path, rows: list[int], column: str, values: FloatArray, bound: float, inclusive: bool, valid: str
-) -> None:
-    """Check that a column's values are at least (``inclusive``) or above ``bound``."""
-    bad = values < bound if inclusive else values <= bound
+def _check_bound(file: Path, rows: list[int], column: str, values: FloatArray, bound: Bound) -> None:
+    """Check that a column's values lie within its bound, naming the first row outside."""
+    low = values > bound.low if bound.low_open else values >= bound.low
+    bad = ~(low & (values <= bound.high))
     if np.any(bad):
         i = int(np.argmax(bad))
-        raise InputError(str(file), f"row {rows[i]}, column {column}: {values[i]:g} is not {valid}")
+        bound.check(str(file), float(values[i]), f"row {rows[i]}, column {column}: ")

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from optivelo.arrays import FloatArray
-from optivelo.bounds import RESOLUTION_M, check_grid_points
+from optivelo.bounds import LENGTH_M, MAX_GRID_POINTS, RESOLUTION_M, check_grid_points
 from optivelo.errors import InputError
 from optivelo.model.fields import Field
 
@@ -54,6 +54,13 @@ class Course:
         x = np.asarray(self.distance_m, dtype=float)
         if x.ndim != 1 or x.size < 2 or not np.all(np.isfinite(x)) or np.any(np.diff(x) <= 0.0):
             raise InputError("course.distance_m", "must be at least two finite, strictly increasing distances in m")
+        if x.size > MAX_GRID_POINTS:
+            raise InputError(
+                "course.distance_m",
+                f"has {x.size:,} grid points, more than the {MAX_GRID_POINTS:,} allowed; resample it onto a coarser "
+                "grid (course.resolution_m, optivelo plan --resolution)",
+            )
+        LENGTH_M.check("course.length_m", float(x[-1] - x[0]))
         object.__setattr__(self, "distance_m", x)
 
     @property
