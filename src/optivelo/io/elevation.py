@@ -98,6 +98,15 @@ MAD_TO_STANDARD_DEVIATION = 1.4826
 """Ratio of the standard deviation to the median absolute deviation of normal noise [-]."""
 
 _MIN_SPLINE_POINTS = 5
+"""Fewest points the smoothing spline is fitted to; fewer are interpolated linearly."""
+
+HAMPEL_MAX_HALF_WIDTH = 50
+"""Most points on either side of a point in the Hampel filter's window: a record denser than
+``outlier_window_m / 100`` points per metre is filtered over 101 points, so that the filter
+takes O(n) time and memory."""
+
+_HAMPEL_CHUNK_VALUES = 1 << 20
+"""Most window values the Hampel filter holds at once (8 MiB)."""
 """Fewer points than this are not smoothed (a spline of so few points is a straight line anyway)."""
 
 _TREND_TOLERANCE_M2 = 1e-6
@@ -258,8 +267,9 @@ def hampel_filter(
 
     The window holds the same number of points on either side of each point:
     as many as fit into half of ``window_m`` at the median spacing of the
-    points. Near the ends the record is continued by odd reflection, which a
-    steady climb follows.
+    points, at most :data:`HAMPEL_MAX_HALF_WIDTH`. Near the ends the record is
+    continued by odd reflection, which a steady climb follows. The windows are
+    taken a chunk of points at a time: time and memory grow linearly with the points.
 
     Parameters
     ----------
@@ -288,10 +298,15 @@ def hampel_filter(
     half = int(0.5 * window_m / spacing) if spacing > 0.0 else 0
     if half < 1 or h.size < 3:
         return h.copy(), np.zeros(h.shape, dtype=bool)
-    half = min(half, h.size - 1)
+    half = min(half, h.size - 1, HAMPEL_MAX_HALF_WIDTH)
     windows = sliding_window_view(np.pad(h, half, mode="reflect", reflect_type="odd"), 2 * half + 1)
-    median = np.median(windows, axis=1)
-    scale = MAD_TO_STANDARD_DEVIATION * np.median(np.abs(windows - median[:, None]), axis=1)
+    median, scale = np.empty(h.size), np.empty(h.size)
+    rows = max(1, _HAMPEL_CHUNK_VALUES // (2 * half + 1))
+    for start in range(0, h.size, rows):
+        chunk = windows[start : start + rows]
+        median[start : start + rows] = np.median(chunk, axis=1)
+        spread = np.abs(chunk - median[start : start + rows, None])
+        scale[start : start + rows] = MAD_TO_STANDARD_DEVIATION * np.median(spread, axis=1)
     deviation = np.abs(h - median)
     outliers = (deviation > threshold * scale) & (deviation >= min_deviation_m)
     return np.where(outliers, median, h), outliers
@@ -375,6 +390,8 @@ def trend_filter(distance_m: ArrayLike, elevation_m: ArrayLike, penalty_m3: floa
     if y.size < 3 or penalty_m3 == 0.0:
         return y.copy()
     step = (x[-1] - x[0]) / (x.size - 1)
+    if not (np.all(np.isfinite(y)) and math.isfinite(step) and step > 0.0 and penalty_m3 > 0.0):
+        raise InputError("elevation", "the trend filter needs finite elevations on an increasing grid")
     z = _trend_dual(_second_difference(y), penalty_m3 / step**2)
     return y - _second_difference_transposed(z)
 
@@ -404,6 +421,8 @@ def _trend_dual(dy: FloatArray, bound: float) -> FloatArray:
     The algorithm and its constants are those of Kim et al. (2009), section 6
     (their ``l1tf``): barrier parameter raised by ``MU = 2`` after good steps,
     backtracking with ``ALPHA = 0.01``, ``BETA = 0.5`` on the residual norm.
+    Should a Newton system lose its positive definiteness to rounding (an extreme
+    record), the last iterate -- feasible, ``|z| < bound`` -- is kept.
     """
     m = dy.size
     gram = np.zeros((3, m))  # D D^T in upper banded storage: 1, -4, 6
@@ -426,7 +445,10 @@ def _trend_dual(dy: FloatArray, bound: float) -> FloatArray:
         f1, f2 = z - bound, -z - bound
         system = gram.copy()
         system[2] -= mu1 / f1 + mu2 / f2
-        dz = solveh_banded(system, dy - ddtz + (1.0 / t) / f1 - (1.0 / t) / f2)
+        try:
+            dz = solveh_banded(system, dy - ddtz + (1.0 / t) / f1 - (1.0 / t) / f2)
+        except (np.linalg.LinAlgError, ValueError):
+            break
         dmu1 = -(mu1 + (1.0 / t + dz * mu1) / f1)
         dmu2 = -(mu2 + (1.0 / t - dz * mu2) / f2)
         step = min(1.0, _fraction_to_boundary(mu1, dmu1), _fraction_to_boundary(mu2, dmu2))
