@@ -14,7 +14,7 @@ Examples
 >>> ELEVATION_M.check("course.elevation_m", 8.848e6)
 Traceback (most recent call last):
 ...
-optivelo.errors.InputError: course.elevation_m: 8.848e+06 m is outside -450 to 9000 m (an elevation on Earth)
+optivelo.errors.InputError: course.elevation_m: 8.848e+06 m is not within -450 to 9000 m (an elevation on Earth)
 """
 
 from __future__ import annotations
@@ -40,7 +40,6 @@ __all__ = [
     "POWER_W",
     "RESOLUTION_M",
     "ROLLING_FORCE_N",
-    "SPEED_LIMIT_MPS",
     "SPEED_MPS",
     "TELEPORT_STEP_M",
     "TIME_S",
@@ -79,11 +78,11 @@ class Bound:
         return math.isfinite(value) and above and value <= self.high
 
     def describe(self) -> str:
-        """The range for messages, e.g. ``"-450 to 9000 m"`` or ``"above 0 and at most 500 kg"``."""
+        """The range for messages, e.g. ``"within -450 to 9000 m"`` or ``"above 0 and at most 500 kg"``."""
         unit = f" {self.unit}" if self.unit else ""
         if self.low_open:
             return f"above {self.low:g} and at most {self.high:g}{unit}"
-        return f"{self.low:g} to {self.high:g}{unit}"
+        return f"within {self.low:g} to {self.high:g}{unit}"
 
     def check(self, key: str, value: float, where: str = "") -> float:
         """Give ``value`` as a float, or raise :class:`~optivelo.errors.InputError` naming ``key`` (and ``where``).
@@ -101,15 +100,14 @@ class Bound:
         if not self.contains(number):
             unit = f" {self.unit}" if self.unit else ""
             shown = f"{number:g}{unit}" if math.isfinite(number) else f"{number!r} (not a finite number)"
-            raise InputError(key, f"{where}{shown} is outside {self.describe()} ({self.what})")
+            raise InputError(key, f"{where}{shown} is not {self.describe()} ({self.what})")
         return number
 
 
 LATITUDE_DEG = Bound(-90.0, 90.0, "deg", "a latitude on WGS84")
 LONGITUDE_DEG = Bound(-180.0, 180.0, "deg", "a longitude on WGS84")
 ELEVATION_M = Bound(-450.0, 9000.0, "m", "an elevation on Earth")
-SPEED_MPS = Bound(0.0, 40.0, "m/s", "a speed on a bicycle, at most 144 km/h")
-SPEED_LIMIT_MPS = Bound(0.0, 40.0, "m/s", "a speed limit on a bicycle", low_open=True)
+SPEED_MPS = Bound(0.0, 40.0, "m/s", "a speed on a bicycle, at most 144 km/h", low_open=True)
 MASS_KG = Bound(0.0, 500.0, "kg", "the mass of rider plus bicycle", low_open=True)
 WEIGHT_N = Bound(0.0, 5000.0, "N", "the weight of rider plus bicycle", low_open=True)
 POWER_W = Bound(0.0, 5000.0, "W", "a rider's power", low_open=True)
@@ -128,7 +126,6 @@ BOUNDS = {
     "longitude_deg": LONGITUDE_DEG,
     "elevation_m": ELEVATION_M,
     "speed_mps": SPEED_MPS,
-    "speed_limit_mps": SPEED_LIMIT_MPS,
     "mass_kg": MASS_KG,
     "weight_n": WEIGHT_N,
     "power_w": POWER_W,

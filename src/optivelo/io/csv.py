@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from optivelo.arrays import FloatArray
-from optivelo.bounds import DRAG_COEFFICIENT_KG_PER_M, ELEVATION_M, ROLLING_FORCE_N, SPEED_LIMIT_MPS, Bound
+from optivelo.bounds import DRAG_COEFFICIENT_KG_PER_M, ELEVATION_M, ROLLING_FORCE_N, SPEED_MPS, Bound
 from optivelo.errors import InputError
 from optivelo.model.course import Course
 from optivelo.model.fields import Field
@@ -40,7 +40,7 @@ COURSE_COLUMNS = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
 
 _BOUNDS: dict[str, Bound] = {
     "elevation_m": ELEVATION_M,
-    "speed_limit_mps": SPEED_LIMIT_MPS,
+    "speed_limit_mps": SPEED_MPS,
     "drag_coefficient_kg_per_m": DRAG_COEFFICIENT_KG_PER_M,
     "rolling_force_n": ROLLING_FORCE_N,
 }

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from optivelo.arrays import FloatArray
+from optivelo.bounds import ENERGY_J, SPEED_MPS, TIME_S, Bound
 from optivelo.errors import InputError
 from optivelo.model import dynamics
 from optivelo.model.course import Course
@@ -69,9 +70,7 @@ class Boundary:
 
     def __post_init__(self) -> None:
         for name in ("start_speed_mps", "end_speed_mps"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0.0:
-                raise InputError(f"boundary.{name}", f"must be a positive speed in m/s, got {value!r}")
+            SPEED_MPS.check(f"boundary.{name}", getattr(self, name))
         lowest = min(self.start_speed_mps, self.end_speed_mps)
         if self.min_speed_mps is None:
             object.__setattr__(self, "min_speed_mps", min(DEFAULT_MIN_SPEED_MPS, lowest))
@@ -118,7 +117,7 @@ class Objective:
 
     def __post_init__(self) -> None:
         if self.kind == "min-energy":
-            _positive("objective.time_s", self.time_s, "s", 'with kind = "min-energy"')
+            _positive("objective.time_s", self.time_s, TIME_S, 'with kind = "min-energy"')
             if self.energy_j is not None:
                 raise InputError("objective.energy_j", 'goes with kind = "min-time", not "min-energy"')
         elif self.kind == "min-time":
@@ -129,7 +128,7 @@ class Objective:
                     "(for a critical-power rider, give neither)",
                 )
             if self.energy_j is not None:
-                _positive("objective.energy_j", self.energy_j, "J", 'with kind = "min-time"')
+                _positive("objective.energy_j", self.energy_j, ENERGY_J, 'with kind = "min-time"')
             if self.time_s is not None:
                 raise InputError("objective.time_s", 'goes with kind = "min-energy", not "min-time"')
         else:
@@ -163,11 +162,10 @@ class Objective:
             )
 
 
-def _positive(name: str, value: float | None, unit: str, context: str) -> None:
+def _positive(name: str, value: float | None, bound: Bound, context: str) -> None:
     if value is None:
         raise InputError(name, f"is required {context}")
-    if not np.isfinite(value) or value <= 0.0:
-        raise InputError(name, f"must be a positive number in {unit}, got {value!r}")
+    bound.check(name, value)
 
 
 @dataclass(frozen=True)

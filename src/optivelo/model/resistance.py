@@ -7,6 +7,7 @@ from functools import cached_property
 
 import numpy as np
 
+from optivelo.bounds import CRR, DRAG_AREA_M2, DRAG_COEFFICIENT_KG_PER_M, ROLLING_FORCE_N
 from optivelo.errors import InputError
 from optivelo.model.fields import Field
 
@@ -46,13 +47,8 @@ class Resistance:
     @classmethod
     def constant(cls, drag_coefficient_kg_per_m: float, rolling_force_n: float) -> Resistance:
         """Constant ``d`` [kg/m] and ``F`` [N], as in the paper's examples."""
-        if not np.isfinite(drag_coefficient_kg_per_m) or drag_coefficient_kg_per_m <= 0.0:
-            raise InputError(
-                "resistance.drag_coefficient_kg_per_m",
-                f"must be positive (the paper uses 0.189 kg/m), got {drag_coefficient_kg_per_m!r}",
-            )
-        if not np.isfinite(rolling_force_n) or rolling_force_n < 0.0:
-            raise InputError("resistance.rolling_force_n", f"must be >= 0 N, got {rolling_force_n!r}")
+        DRAG_COEFFICIENT_KG_PER_M.check("resistance.drag_coefficient_kg_per_m", drag_coefficient_kg_per_m)
+        ROLLING_FORCE_N.check("resistance.rolling_force_n", rolling_force_n)
         return cls(Field.constant(drag_coefficient_kg_per_m), Field.constant(rolling_force_n))
 
     @staticmethod
@@ -60,10 +56,7 @@ class Resistance:
         cda_m2: float, air_density_kg_per_m3: float = STANDARD_AIR_DENSITY_KG_PER_M3
     ) -> float:
         """``d = rho C_D S / 2`` [kg/m] from the drag area ``C_D S`` [m^2] and the air density [kg/m^3]."""
-        if not np.isfinite(cda_m2) or cda_m2 <= 0.0:
-            raise InputError(
-                "resistance.cda_m2", f"must be a positive area in m^2 (about 0.25 on a road bike), got {cda_m2!r}"
-            )
+        DRAG_AREA_M2.check("resistance.cda_m2", cda_m2)
         if not np.isfinite(air_density_kg_per_m3) or not 0.5 <= air_density_kg_per_m3 <= 1.5:
             raise InputError(
                 "resistance.air_density_kg_per_m3",
@@ -74,6 +67,5 @@ class Resistance:
     @staticmethod
     def rolling_force_from_crr(crr: float, mass_kg: float, gravity_mps2: float) -> float:
         """Rolling resistance ``F = C_rr m g`` [N] from the coefficient [-]."""
-        if not np.isfinite(crr) or not 0.0 <= crr < 0.1:
-            raise InputError("resistance.crr", f"must lie in [0, 0.1) (about 0.004 on a road tyre), got {crr!r}")
+        CRR.check("resistance.crr", crr)
         return crr * mass_kg * gravity_mps2

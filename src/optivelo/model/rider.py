@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 from scipy.interpolate import PchipInterpolator
 
 from optivelo.arrays import FloatArray
+from optivelo.bounds import MASS_KG, POWER_W, SPEED_MPS, WEIGHT_N, WORK_J
 from optivelo.errors import InputError
 
 __all__ = ["PowerTable", "Rider"]
@@ -59,8 +60,12 @@ class PowerTable:
             raise InputError(key, f"needs as many powers as speeds, at least two; got {v.size} speeds, {p.size} powers")
         if not (np.all(np.isfinite(v)) and np.all(np.isfinite(p))) or v[0] < 0.0 or np.any(np.diff(v) <= 0.0):
             raise InputError(key, f"needs finite speeds from 0 m/s up, strictly increasing; got {v.tolist()}")
-        if np.any(p <= 0.0):
-            raise InputError(key, f"needs positive powers in W, got {p.tolist()}")
+        if v[-1] > SPEED_MPS.high or np.any(p <= 0.0) or np.any(p > POWER_W.high):
+            raise InputError(
+                key,
+                f"needs positive powers, at most {POWER_W.high:g} W, at speeds up to {SPEED_MPS.high:g} m/s; "
+                f"got speeds {v.tolist()} and powers {p.tolist()}",
+            )
         return cls(v, p)
 
     @cached_property
@@ -108,10 +113,9 @@ class Rider:
     brake_deceleration_mps2: float | None = None
 
     def __post_init__(self) -> None:
-        if not np.isfinite(self.mass_kg) or self.mass_kg <= 0.0:
-            raise InputError("rider.mass_kg", f"must be a positive mass in kg, got {self.mass_kg!r}")
-        if not callable(self.max_power_w) and not (np.isfinite(self.max_power_w) and self.max_power_w > 0.0):
-            raise InputError("rider.max_power_w", f"must be a positive power in W, got {self.max_power_w!r}")
+        MASS_KG.check("rider.mass_kg", self.mass_kg)
+        if not callable(self.max_power_w):
+            POWER_W.check("rider.max_power_w", self.max_power_w)
         self._check_critical_power()
         braking = self.brake_deceleration_mps2
         if braking is not None and (isinstance(braking, bool) or not np.isfinite(braking) or not 0.0 < braking <= 10.0):
@@ -139,9 +143,10 @@ class Rider:
             missing, given = ("critical_power_w", "w_prime_j") if cp is None else ("w_prime_j", "critical_power_w")
             value = getattr(self, given)
             raise InputError(f"rider.{missing}", f"is required with rider.{given} = {value!r} (a critical-power rider)")
-        for name, value, unit in (("critical_power_w", cp, "power in W"), ("w_prime_j", w0, "work in J")):
-            if isinstance(value, bool) or not np.isfinite(value) or value <= 0.0:
-                raise InputError(f"rider.{name}", f"must be a positive {unit}, got {value!r}")
+        for name, value, bound in (("critical_power_w", cp, POWER_W), ("w_prime_j", w0, WORK_J)):
+            if isinstance(value, bool):
+                raise InputError(f"rider.{name}", f"must be a number, got {value!r}")
+            bound.check(f"rider.{name}", value)
         if not callable(self.max_power_w) and cp >= self.max_power_w:
             raise InputError(
                 "rider.critical_power_w", f"must be below rider.max_power_w = {self.max_power_w:g} W, got {cp!r}"
@@ -155,8 +160,7 @@ class Rider:
     @classmethod
     def from_weight(cls, weight_n: float, max_power_w: float, gravity_mps2: float = 9.81) -> Rider:
         """A rider given the weight ``m g`` [N] (the paper gives ``mg = 750 N``)."""
-        if not np.isfinite(weight_n) or weight_n <= 0.0:
-            raise InputError("rider.weight_n", f"must be a positive weight in N, got {weight_n!r}")
+        WEIGHT_N.check("rider.weight_n", weight_n)
         return cls(mass_kg=weight_n / gravity_mps2, max_power_w=max_power_w)
 
     def max_power_at(self, speed_mps: float) -> float:

@@ -3,8 +3,11 @@
 The sections and keys are the public contract of ``INTERFACE.md``: ``[course]``,
 ``[rider]``, ``[resistance]``, ``[wind]`` (optional), ``[boundary]`` and
 ``[objective]``. Unknown sections or keys, missing required keys, values of the
-wrong type and non-physical values raise :class:`~optivelo.errors.InputError`
-naming the dotted key (``"rider.mass_kg"``), the value given and what is valid.
+wrong type and non-physical values (outside :mod:`optivelo.bounds`) raise
+:class:`~optivelo.errors.InputError` naming the dotted key (``"rider.mass_kg"``),
+the value given and what is valid. Every unknown section and key of a file is
+reported at once, each with the nearest valid name ("did you mean ..."), before
+any course is read.
 
 Examples
 --------
@@ -21,6 +24,7 @@ Examples
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
 import os
@@ -30,6 +34,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
+from optivelo.bounds import (
+    DRAG_COEFFICIENT_KG_PER_M,
+    ELEVATION_M,
+    LENGTH_M,
+    MAX_GAP_M,
+    RESOLUTION_M,
+    ROLLING_FORCE_N,
+    WEIGHT_N,
+    Bound,
+)
 from optivelo.engines.dispatch import solve
 from optivelo.errors import InputError
 from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
@@ -48,6 +62,7 @@ __all__ = [
     "BUILTIN_COURSES",
     "DEFAULT_RESOLUTION_M",
     "SCHEMA",
+    "check_keys",
     "course_path",
     "load_scenario",
     "read_source",
@@ -70,6 +85,8 @@ SCHEMA: dict[str, dict[str, str]] = {
         "where there is none, the name of a file bundled with optivelo (korita-zbevnica.gpx, 4078723797.fit)",
         "part": "which part of a GPX, FIT or TCX file holding several far apart, counted from 1",
         "laps": "how many times to ride the loop of a GPX, FIT or TCX file, at least 1",
+        "max_gap_m": "the largest gap in m between the pieces of a GPX, FIT or TCX file (a paused recording) "
+        "bridged by a straight line (500 m unless given)",
         "resolution_m": "the step of the course grid in m",
         "length_m": "the length of a built-in course (of a lap for maronski1994-fig4) in m",
         "hill_height_m": "the depth of the valley of maronski1994-fig2 in m",
@@ -121,7 +138,7 @@ BUILTIN_COURSES: dict[str, tuple[Callable[..., Course], dict[str, str]]] = {
 """Per built-in course: its function and, per scenario key, the function's parameter."""
 
 COURSE_PARAMETERS = ("length_m", "hill_height_m", "start_heading_deg")
-TRACK_PARAMETERS = ("part", "laps")
+TRACK_PARAMETERS = ("part", "laps", "max_gap_m")
 """Keys of ``[course]`` for a GPX, FIT or TCX file only."""
 COURSE_FORMATS = (".csv", ".gpx", ".fit", ".tcx")
 
@@ -208,21 +225,25 @@ class _Section:
         """Say what the key means, with its unit."""
         return SCHEMA[self.name][key]
 
-    def number(self, key: str, above: float | None = None, at_least: float | None = None) -> float | None:
-        """Read a finite number (not a boolean), ``None`` when absent; optionally above or at least a bound."""
+    def number(
+        self, key: str, above: float | None = None, at_least: float | None = None, bound: Bound | None = None
+    ) -> float | None:
+        """Read a finite number (not a boolean), ``None`` when absent; optionally above, at least, or within a bound."""
         if key not in self.values:
             return None
         value = self.values[key]
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
             raise InputError(self.key(key), f"must be a finite number, {self.meaning(key)}; got {value!r}")
         if (above is not None and value <= above) or (at_least is not None and value < at_least):
-            bound = f"above {above:g}" if above is not None else f"at least {at_least:g}"
-            raise InputError(self.key(key), f"must be {bound}, {self.meaning(key)}; got {value!r}")
-        return float(value)
+            limit = f"above {above:g}" if above is not None else f"at least {at_least:g}"
+            raise InputError(self.key(key), f"must be {limit}, {self.meaning(key)}; got {value!r}")
+        return float(value) if bound is None else bound.check(self.key(key), float(value))
 
-    def required_number(self, key: str, above: float | None = None, at_least: float | None = None) -> float:
-        """Read a finite number that must be given; optionally above or at least a bound."""
-        value = self.number(key, above, at_least)
+    def required_number(
+        self, key: str, above: float | None = None, at_least: float | None = None, bound: Bound | None = None
+    ) -> float:
+        """Read a finite number that must be given; optionally above, at least, or within a bound."""
+        value = self.number(key, above, at_least, bound)
         if value is None:
             raise InputError(self.key(key), f"is required: {self.meaning(key)}")
         return value
@@ -259,26 +280,93 @@ def read_toml(path: Path, missing: str) -> dict[str, Any]:
         raise InputError(str(path), missing) from None
     except tomllib.TOMLDecodeError as error:
         raise InputError(str(path), f"is not valid TOML: {error}") from None
+    except UnicodeDecodeError as error:
+        byte = error.object[error.start : error.start + 1]
+        raise InputError(
+            str(path), f"is not UTF-8 text, as TOML must be: byte {error.start} is {byte!r} (a binary file, or UTF-16?)"
+        ) from None
+    except IsADirectoryError:
+        raise InputError(str(path), "is a directory, not a TOML file") from None
     except OSError as error:
         raise InputError(str(path), f"cannot be read: {error}") from None
+    except (ValueError, RecursionError, MemoryError) as error:
+        raise InputError(str(path), f"is not valid TOML ({type(error).__name__}: {error})") from None
 
 
 def _sections(data: Mapping[str, Any]) -> dict[str, _Section]:
     """Check the names of sections and keys and the required sections; give every section, empty when absent."""
-    for name, table in data.items():
-        if name not in SCHEMA:
-            raise InputError(str(name), f"unknown section [{name}]; valid sections: {', '.join(SCHEMA)}")
-        if not isinstance(table, Mapping):
-            raise InputError(name, f"must be a table of keys ([{name}]), got {table!r}")
-        for key, value in table.items():
-            if key not in SCHEMA[name]:
-                raise InputError(
-                    f"{name}.{key}", f"unknown key (= {value!r}); valid keys of [{name}]: {', '.join(SCHEMA[name])}"
-                )
+    check_keys(data, {name: tuple(keys) for name, keys in SCHEMA.items()})
     for name in REQUIRED_SECTIONS:
         if name not in data:
             raise InputError(name, f"the section [{name}] is required, with keys among {', '.join(SCHEMA[name])}")
     return {name: _Section(name, data.get(name, {})) for name in SCHEMA}
+
+
+def check_keys(data: Mapping[str, Any], schema: Mapping[str, tuple[str, ...]], what: str = "a scenario") -> None:
+    """Check every section and key name at once against ``schema``, suggesting the nearest valid name.
+
+    Parameters
+    ----------
+    data : mapping
+        The file's sections.
+    schema : mapping of str to tuple of str
+        The valid sections, and for each its valid keys (empty: any keys, e.g. an array of tables).
+    what : str
+        What the file is, for the message.
+
+    Raises
+    ------
+    InputError
+        Naming every unknown section or key (the field lists them all), each with "did you mean" when
+        a valid name is close, or a section that is not a table.
+
+    Examples
+    --------
+    >>> try:
+    ...     check_keys({"rider": {"mas_kg": 80, "max_pwer_w": 900}}, {"rider": ("mass_kg", "max_power_w")})
+    ... except InputError as error:
+    ...     print(error.field)
+    ...     print(str(error).split(": ", 2)[2].split("; ")[0])
+    rider.mas_kg, rider.max_pwer_w
+    rider.mas_kg = 80 (did you mean rider.mass_kg?)
+    """
+    unknown: list[tuple[str, str]] = []
+    sections_seen: set[str] = set()
+    for name, table in data.items():
+        if name not in schema:
+            unknown.append((f"[{name}]", _did_you_mean(str(name), list(schema), "[{}]")))
+            continue
+        if not isinstance(table, Mapping):
+            if schema[name]:
+                raise InputError(str(name), f"must be a table of keys ([{name}]), got {table!r}")
+            continue
+        for key in table:
+            if schema[name] and key not in schema[name]:
+                sections_seen.add(name)
+                hint = f" = {_short(table[key])}{_did_you_mean(str(key), list(schema[name]), f'{name}.{{}}')}"
+                unknown.append((f"{name}.{key}", hint))
+    if not unknown:
+        return
+    valid = [f"valid keys of [{name}]: {', '.join(schema[name])}" for name in sorted(sections_seen)]
+    if any(field.startswith("[") for field, _ in unknown):
+        valid.append(f"valid sections: {', '.join(schema)}")
+    count = f"{len(unknown)} unknown {'name' if len(unknown) == 1 else 'names'}"
+    if all(not field.startswith("[") for field, _ in unknown):
+        count = f"{len(unknown)} unknown {'key' if len(unknown) == 1 else 'keys'}"
+    listing = "; ".join(f"{field}{hint}" for field, hint in unknown)
+    raise InputError(", ".join(field for field, _ in unknown), f"{count} in {what}: {listing}; {'; '.join(valid)}")
+
+
+def _short(value: Any) -> str:
+    """A value for a message, cut to 40 characters."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _did_you_mean(name: str, valid: list[str], pattern: str) -> str:
+    """``" (did you mean rider.mass_kg?)"`` for the closest valid name, or nothing when none is close."""
+    close = difflib.get_close_matches(name, valid, n=1, cutoff=0.6)
+    return f" (did you mean {pattern.format(close[0])}?)" if close else ""
 
 
 def _course(section: _Section, base: Path) -> Course:
@@ -287,7 +375,7 @@ def _course(section: _Section, base: Path) -> Course:
     file = section.path("file")
     if builtin is not None and file is not None:
         raise InputError("course.file", f"{str(file)!r} given together with course.builtin = {builtin!r}; give one")
-    resolution_m = section.number("resolution_m", above=0.0)
+    resolution_m = section.number("resolution_m", bound=RESOLUTION_M)
     if builtin is not None:
         return _builtin_course(section, builtin, DEFAULT_RESOLUTION_M if resolution_m is None else resolution_m)
     if file is None:
@@ -306,7 +394,10 @@ def _builtin_course(section: _Section, builtin: str, resolution_m: float) -> Cou
                 section.key(key),
                 f"{section.values[key]!r} given, but builtin {builtin!r} takes only {', '.join(parameters)}",
             )
-    arguments = {name: section.number(key) for key, name in parameters.items() if section.has(key)}
+    bounds = {"length_m": LENGTH_M, "hill_height_m": ELEVATION_M}
+    arguments = {
+        name: section.number(key, bound=bounds.get(key)) for key, name in parameters.items() if section.has(key)
+    }
     return function(resolution_m=resolution_m, **arguments)
 
 
@@ -324,12 +415,22 @@ def _file_course(section: _Section, base: Path, file: Path, resolution_m: float 
             "course.file",
             f"{str(file)!r}: no such file {str(path)!r} (bundled, by name alone: {', '.join(BUNDLED_COURSES)})",
         )
-    part, laps = (_whole_number(section, key, suffix) for key in TRACK_PARAMETERS)
+    part, laps = (_whole_number(section, key, suffix) for key in ("part", "laps"))
+    max_gap_m = section.number("max_gap_m", bound=MAX_GAP_M)
     if suffix == ".csv":
+        if max_gap_m is not None:
+            raise InputError("course.max_gap_m", f"{max_gap_m:g} given, but it goes with a GPX, FIT or TCX file")
         return read_course_csv(path, resolution_m=resolution_m)
     from optivelo.io import read_course
+    from optivelo.io.track import DEFAULT_MAX_GAP_M
 
-    return read_course(path, resolution_m=resolution_m, part=part, laps=1 if laps is None else laps)
+    return read_course(
+        path,
+        resolution_m=resolution_m,
+        part=part,
+        laps=1 if laps is None else laps,
+        max_gap_m=DEFAULT_MAX_GAP_M if max_gap_m is None else max_gap_m,
+    )
 
 
 def _whole_number(section: _Section, key: str, suffix: str) -> int | None:
@@ -360,7 +461,7 @@ def course_path(base: Path, file: Path) -> Path:
 def _rider(section: _Section, gravity_mps2: float) -> Rider:
     """Build the rider from exactly one of mass and weight, with the critical power and W' if given."""
     mass_kg = section.number("mass_kg")
-    weight_n = section.number("weight_n")
+    weight_n = section.number("weight_n", bound=WEIGHT_N)
     max_power_w = _max_power(section)
     if mass_kg is not None and weight_n is not None:
         raise InputError("rider.weight_n", f"{weight_n!r} given together with rider.mass_kg = {mass_kg!r}; give one")
@@ -434,7 +535,7 @@ def _drag(section: _Section, course: Course) -> Field:
         cda_m2 = section.required_number("cda_m2")
         density = STANDARD_AIR_DENSITY_KG_PER_M3 if density is None else density
         return Field.constant(Resistance.drag_coefficient_from_cda(cda_m2, density))
-    return Field.constant(section.required_number("drag_coefficient_kg_per_m", above=0.0))
+    return Field.constant(section.required_number("drag_coefficient_kg_per_m", bound=DRAG_COEFFICIENT_KG_PER_M))
 
 
 def _rolling(section: _Section, course: Course, mass_kg: float, gravity_mps2: float) -> Field:
@@ -444,7 +545,7 @@ def _rolling(section: _Section, course: Course, mass_kg: float, gravity_mps2: fl
         return Field.from_samples(course.columns["distance_m"], course.columns["rolling_force_n"])
     if source == "crr":
         return Field.constant(Resistance.rolling_force_from_crr(section.required_number("crr"), mass_kg, gravity_mps2))
-    return Field.constant(section.required_number("rolling_force_n", at_least=0.0))
+    return Field.constant(section.required_number("rolling_force_n", bound=ROLLING_FORCE_N))
 
 
 def _rolling_slope(section: _Section) -> Field:
