@@ -2,18 +2,24 @@
 
 Exit codes: 0 on success, 2 for bad input (:class:`~optivelo.errors.InputError`
 or bad arguments), 1 when the solve fails (infeasible, not admissible, not
-verified) or an output cannot be written. Outputs are written only after a
-successful solve, so a failed run leaves no JSON and no plot behind.
+verified, over its time budget ``--max-seconds``), an output cannot be written or
+memory runs out, 3 for an internal error -- a bug: the message asks for a report
+with the input files, and no traceback is printed (``OPTIVELO_TRACEBACK=1`` shows it).
+Outputs are written only after a successful solve, so a failed run leaves no JSON
+and no plot behind.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import textwrap
+import traceback
 from collections.abc import Sequence
 
 from optivelo import __version__
+from optivelo.budget import add_max_seconds, time_budget
 from optivelo.commands import calibrate as calibrate_command
 from optivelo.commands import plan as plan_command
 from optivelo.commands import sweep as sweep_command
@@ -25,6 +31,10 @@ __all__ = ["main"]
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+
+ISSUES_URL = "https://github.com/optivelo/optivelo/issues"
+"""Where bugs are reported."""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -38,20 +48,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code: 0 on success, 1 for a failed solve or an unwritable
-        output, 2 for bad input.
+        The exit code: 0 on success, 1 for a failed solve, an unwritable
+        output or too little memory, 2 for bad input, 3 for an internal error.
     """
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exit_:  # --help, --version and argument errors
         return exit_.code if isinstance(exit_.code, int) else EXIT_BAD_INPUT
     try:
-        args.command(args)
+        with time_budget(getattr(args, "max_seconds", None), "the command"):
+            args.command(args)
     except InputError as error:
         return _fail(error, EXIT_BAD_INPUT)
     except (OptiveloError, OSError) as error:
         return _fail(error, EXIT_FAILED)
+    except MemoryError:
+        return _fail(MemoryError("out of memory: the input is too large; coarsen resolution_m (--resolution)"), 1)
+    except Exception as error:  # the last resort: a bug, reported without a traceback
+        return _internal_error(error, args)
     return EXIT_OK
+
+
+def _internal_error(error: Exception, args: argparse.Namespace) -> int:
+    """Report a bug: what failed, and the input files to send with the report."""
+    inputs = [str(getattr(args, key)) for key in ("scenario", "course", "rider", "ride") if getattr(args, key, None)]
+    given = f" with the input at {', '.join(inputs)}" if inputs else " with the command line"
+    print(
+        f"internal error: {type(error).__name__}: {error}\n"
+        f"This is a bug in optivelo {__version__}; please report it at {ISSUES_URL}{given}.",
+        file=sys.stderr,
+    )
+    if os.environ.get("OPTIVELO_TRACEBACK"):
+        traceback.print_exception(error, file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 def _fail(error: Exception, code: int) -> int:
@@ -72,6 +101,7 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("scenario", metavar="SCENARIO.toml", help="the scenario (see INTERFACE.md)")
     solve.add_argument("--method", default="exact", help="the engine (default: %(default)s)")
     _add_outputs(solve, "the plan")
+    add_max_seconds(solve)
     solve.set_defaults(command=_solve)
 
     example = commands.add_parser("example", help="run one of the paper's worked examples")

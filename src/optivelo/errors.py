@@ -8,6 +8,7 @@ change.
 from __future__ import annotations
 
 __all__ = [
+    "BudgetExceededError",
     "InfeasibleError",
     "InputError",
     "NotAdmissibleError",
@@ -90,3 +91,19 @@ class SolverError(OptiveloError):
     def __init__(self, message: str, status: str) -> None:
         self.status = status
         super().__init__(message)
+
+
+class BudgetExceededError(SolverError):
+    """The work ran longer than its time budget (``--max-seconds``, :func:`~optivelo.budget.time_budget`).
+
+    Parameters
+    ----------
+    message : str
+        What ran out of time, and what to change.
+    max_seconds : float
+        The budget [s].
+    """
+
+    def __init__(self, message: str, max_seconds: float) -> None:
+        self.max_seconds = max_seconds
+        super().__init__(message, "max_seconds")

@@ -20,6 +20,14 @@ have stretches (steep sections against the start or the finish, chattering
 between power and coasting, descents inside speed limits) that the exact
 construction refuses, and a critical-power rider is modelled by collocation only.
 
+Damaged and unusual course files: ``--max-gap M`` joins the pieces of a paused
+recording across gaps of up to M metres; ``--ignore-crc`` reads a FIT file failing its
+checksum (with a note); ``--flat`` makes a file without elevations a flat course, at
+``--altitude M`` (sea level unless given; the altitude sets the air density). What
+was done to the file is printed as notes under the course. The rider file's names are
+checked first, all of them at once, before the course is read. The whole command runs
+under ``--max-seconds`` (:data:`~optivelo.budget.DEFAULT_MAX_SECONDS` unless given).
+
 Outputs (``--json``, ``--report``, ``--fit``, ``--gpx``, ``--csv``) are written
 only after a successful, verified solve.
 """
@@ -28,9 +36,11 @@ from __future__ import annotations
 
 import argparse
 
+from optivelo.budget import add_max_seconds
 from optivelo.engines.dispatch import METHODS, solve
 from optivelo.engines.fastest import fastest_summary, solve_fastest
 from optivelo.io.courses import DEFAULT_RESOLUTION_M, import_course
+from optivelo.io.track import DEFAULT_MAX_GAP_M
 from optivelo.model.problem import Objective
 from optivelo.scenario.planning import (
     build_problem,
@@ -88,6 +98,18 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--laps", type=int, default=1, metavar="N", help="ride a loop N times")
     parser.add_argument("--part", type=int, metavar="N", help="which part of a file holding several, from 1")
     parser.add_argument("--flat", action="store_true", help="a flat course if the file has no elevations")
+    parser.add_argument(
+        "--altitude", type=float, metavar="M", help="altitude in m of a --flat course, for the air density (default 0)"
+    )
+    parser.add_argument(
+        "--max-gap",
+        type=float,
+        default=DEFAULT_MAX_GAP_M,
+        metavar="M",
+        help="join the pieces of a file (a paused recording) across gaps up to M metres (default %(default)g)",
+    )
+    parser.add_argument("--ignore-crc", action="store_true", help="read a FIT file failing its checksum anyway")
+    add_max_seconds(parser)
     for option, what in (("json", "the plan as JSON"), ("report", "an HTML report"), ("fit", "a FIT workout"),
                          ("gpx", "a GPX track"), ("csv", "the profile as CSV")):  # fmt: skip
         parser.add_argument(f"--{option}", metavar="OUT", help=f"write {what} to OUT")
@@ -105,8 +127,17 @@ def run(args: argparse.Namespace) -> None:
     InfeasibleError, NotAdmissibleError, VerificationError
         When the solve fails.
     """
-    imported = import_course(args.course, args.resolution, laps=args.laps, part=args.part, flat_if_missing=args.flat)
-    rider_file = read_rider_file(args.rider)
+    rider_file = read_rider_file(args.rider)  # its names checked before the course is read
+    imported = import_course(
+        args.course,
+        args.resolution,
+        laps=args.laps,
+        part=args.part,
+        max_gap_m=args.max_gap,
+        flat_if_missing=args.flat,
+        altitude_m=args.altitude,
+        ignore_crc=args.ignore_crc,
+    )
     if args.wind is not None:
         speed_mps, from_deg = parse_wind(args.wind)
         rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}

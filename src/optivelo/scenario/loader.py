@@ -44,6 +44,7 @@ from optivelo.bounds import (
     WEIGHT_N,
     Bound,
 )
+from optivelo.budget import time_budget
 from optivelo.engines.dispatch import solve
 from optivelo.errors import InputError
 from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
@@ -186,7 +187,7 @@ def load_scenario(source: ScenarioSource) -> Problem:
     return problem
 
 
-def solve_scenario(source: ScenarioSource, method: str = "exact") -> Plan:
+def solve_scenario(source: ScenarioSource, method: str = "exact", max_seconds: float | None = None) -> Plan:
     """Read a scenario and solve it into a verified plan.
 
     Parameters
@@ -195,6 +196,8 @@ def solve_scenario(source: ScenarioSource, method: str = "exact") -> Plan:
         As for :func:`load_scenario`.
     method : {"exact", "collocation", "auto"}
         The engine (see :meth:`~optivelo.model.problem.Problem.solve`).
+    max_seconds : float, optional
+        A time budget [s] for reading and solving (:func:`~optivelo.budget.time_budget`); none by default.
 
     Raises
     ------
@@ -202,8 +205,11 @@ def solve_scenario(source: ScenarioSource, method: str = "exact") -> Plan:
         For a bad scenario or method.
     InfeasibleError, NotAdmissibleError, VerificationError
         When the solve fails.
+    BudgetExceededError
+        When it takes longer than ``max_seconds``.
     """
-    return solve(load_scenario(source), method)
+    with time_budget(max_seconds, "the scenario"):
+        return solve(load_scenario(source), method)
 
 
 @dataclass(frozen=True)
@@ -310,7 +316,7 @@ def check_keys(data: Mapping[str, Any], schema: Mapping[str, tuple[str, ...]], w
     data : mapping
         The file's sections.
     schema : mapping of str to tuple of str
-        The valid sections, and for each its valid keys (empty: any keys, e.g. an array of tables).
+        The valid sections, and for each its valid keys; a section may be an array of such tables.
     what : str
         What the file is, for the message.
 
@@ -328,33 +334,32 @@ def check_keys(data: Mapping[str, Any], schema: Mapping[str, tuple[str, ...]], w
     ...     print(error.field)
     ...     print(str(error).split(": ", 2)[2].split("; ")[0])
     rider.mas_kg, rider.max_pwer_w
-    rider.mas_kg = 80 (did you mean rider.mass_kg?)
+    unknown key rider.mas_kg = 80 (did you mean rider.mass_kg?)
     """
-    unknown: list[tuple[str, str]] = []
+    unknown: list[tuple[str, str]] = []  # (field, what is wrong with it)
     sections_seen: set[str] = set()
     for name, table in data.items():
         if name not in schema:
-            unknown.append((f"[{name}]", _did_you_mean(str(name), list(schema), "[{}]")))
+            unknown.append((f"[{name}]", f"unknown section [{name}]{_did_you_mean(str(name), list(schema), '[{}]')}"))
             continue
-        if not isinstance(table, Mapping):
-            if schema[name]:
-                raise InputError(str(name), f"must be a table of keys ([{name}]), got {table!r}")
-            continue
-        for key in table:
-            if schema[name] and key not in schema[name]:
-                sections_seen.add(name)
-                hint = f" = {_short(table[key])}{_did_you_mean(str(key), list(schema[name]), f'{name}.{{}}')}"
-                unknown.append((f"{name}.{key}", hint))
+        tables = table if isinstance(table, list) and all(isinstance(t, Mapping) for t in table) else [table]
+        for number, entry in enumerate(tables, start=1):
+            if not isinstance(entry, Mapping):
+                raise InputError(str(name), f"must be a table of keys ([{name}]), got {_short(entry)}")
+            where = name if tables is not table else f"{name}[{number}]"
+            for key in entry:
+                if key not in schema[name]:
+                    sections_seen.add(name)
+                    hint = _did_you_mean(str(key), list(schema[name]), f"{where}.{{}}")
+                    unknown.append((f"{where}.{key}", f"unknown key {where}.{key} = {_short(entry[key])}{hint}"))
     if not unknown:
         return
     valid = [f"valid keys of [{name}]: {', '.join(schema[name])}" for name in sorted(sections_seen)]
     if any(field.startswith("[") for field, _ in unknown):
         valid.append(f"valid sections: {', '.join(schema)}")
-    count = f"{len(unknown)} unknown {'name' if len(unknown) == 1 else 'names'}"
-    if all(not field.startswith("[") for field, _ in unknown):
-        count = f"{len(unknown)} unknown {'key' if len(unknown) == 1 else 'keys'}"
-    listing = "; ".join(f"{field}{hint}" for field, hint in unknown)
-    raise InputError(", ".join(field for field, _ in unknown), f"{count} in {what}: {listing}; {'; '.join(valid)}")
+    listing = "; ".join(problem for _, problem in unknown)
+    heading = "" if len(unknown) == 1 else f"{len(unknown)} unknown names in {what}: "
+    raise InputError(", ".join(field for field, _ in unknown), f"{heading}{listing}; {'; '.join(valid)}")
 
 
 def _short(value: Any) -> str:

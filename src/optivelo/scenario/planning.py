@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from optivelo.budget import time_budget
 from optivelo.engines.dispatch import solve
 from optivelo.engines.fastest import solve_fastest
 from optivelo.errors import InputError
@@ -47,11 +48,12 @@ from optivelo.model.course import Course
 from optivelo.model.problem import DEFAULT_MIN_SPEED_MPS, Boundary, Objective, Problem
 from optivelo.model.resistance import Resistance
 from optivelo.ride.plan import Plan
-from optivelo.scenario.loader import load_scenario, read_toml
+from optivelo.scenario.loader import SCHEMA, check_keys, load_scenario, read_toml
 from optivelo.units import parse_duration, parse_energy
 
 __all__ = [
     "DEFAULT_BRAKE_DECELERATION_MPS2",
+    "RIDER_SCHEMA",
     "RIDER_SECTIONS",
     "build_problem",
     "energy_objective",
@@ -71,6 +73,12 @@ ATMOSPHERE_KEYS = {
     "sea_level_pressure_pa": "the air pressure reduced to sea level (QNH) in Pa",
 }
 SURFACE_KEYS = ("start_m", "end_m", "crr")
+RIDER_SCHEMA: dict[str, tuple[str, ...]] = {
+    **{name: tuple(SCHEMA[name]) for name in ("rider", "resistance", "wind", "boundary")},
+    "atmosphere": tuple(ATMOSPHERE_KEYS),
+    "surface": SURFACE_KEYS,
+}
+"""The sections of a rider file and their keys."""
 
 DEFAULT_BRAKE_DECELERATION_MPS2 = 3.0
 """The hardest braking of a rider on a real course unless ``rider.brake_deceleration_mps2`` says [m/s^2]:
@@ -152,13 +160,12 @@ def read_rider_file(path: str | Path) -> dict[str, Any]:
     Raises
     ------
     InputError
-        For a missing file, bad TOML, an unknown or a missing section.
+        For a missing file, bad TOML, a missing section, or unknown sections or keys (all of them at
+        once, with the nearest valid names).
     """
     path = Path(path)
     data = read_toml(path, "no such rider file; give a TOML file with [rider] and [resistance]")
-    for name in data:
-        if name not in RIDER_SECTIONS:
-            raise InputError(str(name), f"unknown section [{name}] of a rider file; valid: {', '.join(RIDER_SECTIONS)}")
+    check_keys(data, RIDER_SCHEMA, f"the rider file {str(path)!r}")
     for name in ("rider", "resistance"):
         if name not in data:
             raise InputError(name, f"the rider file {str(path)!r} needs a [{name}] section")
@@ -213,6 +220,7 @@ def plan_course(
     *,
     method: str = "auto",
     wind: tuple[float, float] | None = None,
+    max_seconds: float | None = None,
 ) -> Plan:
     """Plan a course for a rider: the verified plan ``optivelo plan`` prints.
 
@@ -228,20 +236,23 @@ def plan_course(
         The engine.
     wind : (float, float), optional
         A wind of this speed [m/s] from this bearing [deg], in place of the file's ``[wind]``.
+    max_seconds : float, optional
+        A time budget [s] for reading and solving (:func:`~optivelo.budget.time_budget`); none by default.
 
     Returns
     -------
     Plan
         The verified plan.
     """
-    imported = course if isinstance(course, ImportedCourse) else import_course(course)
-    sections = dict(read_rider_file(rider_file) if isinstance(rider_file, str | Path) else rider_file)
-    if wind is not None:
-        sections["wind"] = {"speed_mps": wind[0], "from_deg": wind[1]}
-    problem = build_problem(imported, sections, objective)
-    if objective is None:
-        return solve_fastest(problem, method)
-    return solve(problem, method)
+    with time_budget(max_seconds, "the plan"):
+        sections = dict(read_rider_file(rider_file) if isinstance(rider_file, str | Path) else rider_file)
+        imported = course if isinstance(course, ImportedCourse) else import_course(course)
+        if wind is not None:
+            sections["wind"] = {"speed_mps": wind[0], "from_deg": wind[1]}
+        problem = build_problem(imported, sections, objective)
+        if objective is None:
+            return solve_fastest(problem, method)
+        return solve(problem, method)
 
 
 def _objective_table(objective: Objective) -> dict[str, Any]:

@@ -129,6 +129,7 @@ from scipy.integrate import trapezoid
 from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
+from optivelo.budget import remaining_s
 from optivelo.errors import InfeasibleError, InputError, OptiveloError, SolverError, VerificationError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Boundary, Objective, Problem
@@ -516,6 +517,9 @@ class _Transcription:
             "ipopt.tol": self.options.tolerance,
             "ipopt.max_iter": self.options.max_iterations,
         }
+        left_s = remaining_s()
+        if left_s is not None:  # a time budget in force (optivelo.budget): IPOPT runs in C, out of the timer's reach
+            settings["ipopt.max_wall_time"] = max(left_s, 0.1)
         if guess is not None:  # start near the previous solution, and near the end of the barrier's path
             settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
                              "ipopt.bound_frac": _WARM_BARRIER})
