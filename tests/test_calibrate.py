@@ -153,7 +153,7 @@ def test_synthetic_ride_excludes_stop_braking_and_dropouts(synthetic: cal.Ride, 
     fit = synthetic_fit
     ride = synthetic
     assert fit.excluded["stopped"] > 20
-    assert fit.excluded["missing values"] > 10
+    assert fit.excluded["missing speed"] + fit.excluded["missing power"] + fit.excluded["missing elevation"] > 10
     assert fit.excluded["coasting, braking or power dropout"] >= 60
     braking = (ride.time_s >= 1490.0) & (ride.time_s < 1540.0) | (ride.time_s >= 2400.0) & (ride.time_s < 2420.0)
     assert not np.any(fit.used[braking])

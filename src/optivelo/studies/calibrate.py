@@ -56,6 +56,7 @@ from __future__ import annotations
 import io
 import math
 import os
+import struct
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -462,6 +463,12 @@ def calibrate(
     _check_arguments(mass_kg, air_density_kg_per_m3, drivetrain_efficiency, window_s, block_s, bootstrap_resamples)
     if not np.any(np.isfinite(ride.power_w) & (ride.power_w > 0.0)):
         raise InputError(f"{ride.source}: power_w", "the ride has no power; calibration needs a power meter")
+    if not np.any(np.isfinite(ride.elevation_m)):
+        raise InputError(
+            f"{ride.source}: elevation_m",
+            f"none of the ride's {len(ride)} samples has an altitude (FIT enhanced_altitude or altitude, TCX "
+            "AltitudeMeters, CSV elevation_m); calibration needs the road's elevation",
+        )
     limits = sample_filter or SampleFilter()
     fit_wind, wind_vector = _wind_option(wind, ride)
     usable, excluded = _usable_samples(ride, limits)
@@ -724,7 +731,9 @@ def _usable_samples(ride: Ride, limits: SampleFilter) -> tuple[BoolArray, dict[s
     grade = _grade(ride)
     with np.errstate(invalid="ignore"):
         reasons = {
-            "missing values": ~(np.isfinite(v) & np.isfinite(power) & np.isfinite(ride.elevation_m)),
+            "missing speed": ~np.isfinite(v),
+            "missing power": ~np.isfinite(power),
+            "missing elevation": ~np.isfinite(ride.elevation_m),
             "stopped": v < limits.min_speed_mps,
             "coasting, braking or power dropout": power < limits.min_power_w,
             "power spike": power > limits.max_power_w,
@@ -866,8 +875,9 @@ def _read_fit(file: Path) -> dict[str, FloatArray]:
     }
     semicircle_deg = 180.0 / 2**31
     rows: dict[str, list[float]] = {name: [] for name in ("time_s", *names)}
+    stream = io.BytesIO(read_bytes(file))
     try:
-        with fitdecode.FitReader(io.BytesIO(read_bytes(file))) as reader:
+        with fitdecode.FitReader(stream, check_crc=fitdecode.CrcCheck.RAISE) as reader:
             for frame in reader:
                 if not (isinstance(frame, fitdecode.FitDataMessage) and frame.name == "record"):
                     continue
@@ -879,9 +889,15 @@ def _read_fit(file: Path) -> dict[str, FloatArray]:
                     found = (frame.get_value(name, fallback=None) for name in fields)
                     value = next((v for v in found if v is not None), None)
                     scale = semicircle_deg if column in ("latitude_deg", "longitude_deg") else 1.0
-                    rows[column].append(math.nan if value is None else float(value) * scale)
+                    number = isinstance(value, int | float) and not isinstance(value, bool)
+                    rows[column].append(float(value) * scale if number else math.nan)
+    except fitdecode.FitCRCError as error:
+        raise InputError(str(file), f"fails its checksum (CRC), it is corrupt: {error}") from None
     except fitdecode.FitError as error:
         raise InputError(str(file), f"is not a readable FIT file (truncated or corrupt?): {error}") from None
+    except (TypeError, AssertionError, ValueError, LookupError, ArithmeticError, struct.error) as error:
+        what = f"{type(error).__name__}: {error}"
+        raise InputError(str(file), f"is not a readable FIT file: corrupt near byte {stream.tell()} ({what})") from None
     columns = {name: np.asarray(values, dtype=float) for name, values in rows.items()}
     if columns["time_s"].size:
         columns["time_s"] -= columns["time_s"][0]
@@ -894,6 +910,8 @@ def _read_tcx(file: Path) -> dict[str, FloatArray]:
         root = ElementTree.fromstring(read_bytes(file))
     except ElementTree.ParseError as error:
         raise InputError(str(file), f"is not well-formed XML (truncated, or not a TCX file): {error}") from None
+    except (ValueError, RecursionError) as error:
+        raise InputError(str(file), f"is not a readable TCX file ({type(error).__name__}: {error})") from None
     paths = {
         "distance_m": "{*}DistanceMeters",
         "speed_mps": "{*}Extensions//{*}Speed",
@@ -927,7 +945,7 @@ def _read_csv(file: Path) -> dict[str, FloatArray]:
 
     try:
         frame = pd.read_csv(io.BytesIO(read_bytes(file)))
-    except (ValueError, pd.errors.ParserError) as error:
+    except (ValueError, pd.errors.ParserError, UnicodeDecodeError, OverflowError) as error:
         raise InputError(str(file), f"is not a readable CSV file: {error}") from None
     missing = [name for name in RIDE_COLUMNS if name not in frame.columns]
     if missing:
