@@ -890,7 +890,7 @@ def _read_fit(file: Path) -> dict[str, FloatArray]:
                     value = next((v for v in found if v is not None), None)
                     scale = semicircle_deg if column in ("latitude_deg", "longitude_deg") else 1.0
                     number = isinstance(value, int | float) and not isinstance(value, bool)
-                    rows[column].append(float(value) * scale if number else math.nan)
+                    rows[column].append(float(value) * scale if number and value is not None else math.nan)
     except fitdecode.FitCRCError as error:
         raise InputError(str(file), f"fails its checksum (CRC), it is corrupt: {error}") from None
     except fitdecode.FitError as error:
