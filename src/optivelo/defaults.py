@@ -8,10 +8,13 @@ them from here.
 
 from __future__ import annotations
 
-__all__ = ["DEFAULT_DRIVETRAIN_EFFICIENCY", "DEFAULT_RESOLUTION_M", "METHODS"]
+__all__ = ["DEFAULT_DRIVETRAIN_EFFICIENCY", "DEFAULT_MAX_GAP_M", "DEFAULT_RESOLUTION_M", "METHODS"]
 
 METHODS = ("exact", "collocation", "auto")
 """The engines :func:`optivelo.solve` runs."""
+
+DEFAULT_MAX_GAP_M = 500.0
+"""The longest gap between the parts of a GPS file joined by a straight line unless given [m]."""
 
 DEFAULT_RESOLUTION_M = 10.0
 """Step of the course grid of a GPS file unless given [m]."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import math
 import os
+import struct
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from datetime import datetime
@@ -187,8 +188,9 @@ def _read_fit(file: Path) -> dict[str, FloatArray]:
     }
     semicircle_deg = 180.0 / 2**31
     rows: dict[str, list[float]] = {name: [] for name in ("time_s", *names)}
+    stream = io.BytesIO(read_bytes(file))
     try:
-        with fitdecode.FitReader(io.BytesIO(read_bytes(file))) as reader:
+        with fitdecode.FitReader(stream, check_crc=fitdecode.CrcCheck.RAISE) as reader:
             for frame in reader:
                 if not (isinstance(frame, fitdecode.FitDataMessage) and frame.name == "record"):
                     continue
@@ -200,9 +202,15 @@ def _read_fit(file: Path) -> dict[str, FloatArray]:
                     found = (frame.get_value(name, fallback=None) for name in fields)
                     value = next((v for v in found if v is not None), None)
                     scale = semicircle_deg if column in ("latitude_deg", "longitude_deg") else 1.0
-                    rows[column].append(math.nan if value is None else float(value) * scale)
+                    number = isinstance(value, int | float) and not isinstance(value, bool)
+                    rows[column].append(float(value) * scale if number and value is not None else math.nan)
+    except fitdecode.FitCRCError as error:
+        raise InputError(str(file), f"fails its checksum (CRC), it is corrupt: {error}") from None
     except fitdecode.FitError as error:
         raise InputError(str(file), f"is not a readable FIT file (truncated or corrupt?): {error}") from None
+    except (TypeError, AssertionError, ValueError, LookupError, ArithmeticError, struct.error) as error:
+        what = f"{type(error).__name__}: {error}"
+        raise InputError(str(file), f"is not a readable FIT file: corrupt near byte {stream.tell()} ({what})") from None
     columns = {name: np.asarray(values, dtype=float) for name, values in rows.items()}
     if columns["time_s"].size:
         columns["time_s"] -= columns["time_s"][0]
@@ -215,6 +223,8 @@ def _read_tcx(file: Path) -> dict[str, FloatArray]:
         root = ElementTree.fromstring(read_bytes(file))
     except ElementTree.ParseError as error:
         raise InputError(str(file), f"is not well-formed XML (truncated, or not a TCX file): {error}") from None
+    except (ValueError, RecursionError) as error:
+        raise InputError(str(file), f"is not a readable TCX file ({type(error).__name__}: {error})") from None
     paths = {
         "distance_m": "{*}DistanceMeters",
         "speed_mps": "{*}Extensions//{*}Speed",
@@ -248,7 +258,7 @@ def _read_csv(file: Path) -> dict[str, FloatArray]:
 
     try:
         frame = pd.read_csv(io.BytesIO(read_bytes(file)))
-    except (ValueError, pd.errors.ParserError) as error:
+    except (ValueError, pd.errors.ParserError, UnicodeDecodeError, OverflowError) as error:
         raise InputError(str(file), f"is not a readable CSV file: {error}") from None
     missing = [name for name in RIDE_COLUMNS if name not in frame.columns]
     if missing:

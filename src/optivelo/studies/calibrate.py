@@ -307,6 +307,12 @@ def calibrate(
     _check_arguments(mass_kg, air_density_kg_per_m3, drivetrain_efficiency, window_s, block_s, bootstrap_resamples)
     if not np.any(np.isfinite(ride.power_w) & (ride.power_w > 0.0)):
         raise InputError(f"{ride.source}: power_w", "the ride has no power; calibration needs a power meter")
+    if not np.any(np.isfinite(ride.elevation_m)):
+        raise InputError(
+            f"{ride.source}: elevation_m",
+            f"none of the ride's {len(ride)} samples has an altitude (FIT enhanced_altitude or altitude, TCX "
+            "AltitudeMeters, CSV elevation_m); calibration needs the road's elevation",
+        )
     limits = sample_filter or SampleFilter()
     fit_wind, wind_vector = _wind_option(wind, ride)
     usable, excluded = _usable_samples(ride, limits)
@@ -569,7 +575,9 @@ def _usable_samples(ride: Ride, limits: SampleFilter) -> tuple[BoolArray, dict[s
     grade = _grade(ride)
     with np.errstate(invalid="ignore"):
         reasons = {
-            "missing values": ~(np.isfinite(v) & np.isfinite(power) & np.isfinite(ride.elevation_m)),
+            "missing speed": ~np.isfinite(v),
+            "missing power": ~np.isfinite(power),
+            "missing elevation": ~np.isfinite(ride.elevation_m),
             "stopped": v < limits.min_speed_mps,
             "coasting, braking or power dropout": power < limits.min_power_w,
             "power spike": power > limits.max_power_w,
