@@ -1,0 +1,386 @@
+"""The web application of ``optivelo serve``: the page and ``POST /api/plan`` (Starlette).
+
+``POST /api/plan`` takes a multipart form:
+
+``course``
+    the course file (GPX, FIT, TCX or CSV), at most ``max_upload_bytes``;
+``rider``
+    the rider file's TOML text (or the file itself);
+``target``
+    ``"1:05:00"`` (least energy for this time), ``"900kJ"`` (least time for this energy) or ``"fastest"``;
+``wind`` (optional)
+    ``"5@270"``: m/s (or ``18km/h@270``) from a bearing [deg];
+``format`` (optional)
+    ``json`` (default: the plan JSON of ``optivelo plan --json``), ``fit`` (the FIT
+    workout), ``fit-course``, ``gpx``, ``csv``, ``html`` (the report), or ``view``
+    (what the page draws, see :func:`~optivelo.web.service.view_dict`);
+``resolution``, ``part``, ``laps``, ``flat``, ``method`` (optional)
+    as the options of ``optivelo plan``;
+``downloads`` (optional, with ``format=view``)
+    ``1`` renders every file of the plan too, kept on the server for download
+    under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans).
+
+Answers: 200 with the plan or the file; 400 ``{"error", "key"}`` for bad input;
+413 for an upload over the limit; 422 ``{"error", "limit"}`` for a goal no ride
+meets (``limit`` in SI units: the shortest time [s] or least energy [J]) or a
+plan the engines cannot make; 504 for a solve cut off after ``max_seconds``;
+500 ``{"error"}`` for anything else, its traceback in the server's log only.
+
+Each request's files live in a temporary directory of its own, removed when it
+is answered. The parsed courses (by the hash of the file and the reading
+options) and the rendered downloads are kept in small bounded caches; nothing
+else is shared between requests.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import re
+import tempfile
+import threading
+import uuid
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from importlib.resources import files
+from pathlib import Path
+from typing import Any, NoReturn
+
+from starlette.applications import Starlette
+from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import FormData, UploadFile
+from starlette.exceptions import HTTPException
+from starlette.requests import Request
+from starlette.responses import HTMLResponse, JSONResponse, Response
+from starlette.routing import Route
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from .. import __version__
+from ..errors import InputError
+from ..io.bundled import BUNDLED_COURSES, bundled_course_path
+from ..io.courses import ImportedCourse
+from . import service
+from .worker import DEFAULT_MAX_SECONDS, Answer, SolveRunner
+
+__all__ = ["KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
+
+MAX_UPLOAD_BYTES = 20 * 1024 * 1024
+"""Largest course file accepted [bytes]."""
+FORM_ALLOWANCE_BYTES = 1024 * 1024
+"""What a request may carry besides the course file: the rider file and the other fields [bytes]."""
+KEPT_COURSES = 8
+"""How many parsed courses are kept, so that moving the target-time slider does not read the file again."""
+KEPT_PLANS = 16
+"""How many plans' downloads are kept."""
+
+LOG = logging.getLogger("optivelo.web")
+_SAFE_NAME = re.compile(r"[^A-Za-z0-9._ -]")
+
+
+class BoundedCache:
+    """A thread-safe mapping that keeps its ``size`` most recently used entries."""
+
+    def __init__(self, size: int) -> None:
+        self._size = size
+        self._entries: OrderedDict[Any, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: Any) -> Any | None:
+        """The entry of ``key``, or ``None``."""
+        with self._lock:
+            if key not in self._entries:
+                return None
+            self._entries.move_to_end(key)
+            return self._entries[key]
+
+    def put(self, key: Any, value: Any) -> None:
+        """Keep ``value`` under ``key``, dropping the least recently used entry beyond the size."""
+        with self._lock:
+            self._entries[key] = value
+            self._entries.move_to_end(key)
+            while len(self._entries) > self._size:
+                self._entries.popitem(last=False)
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """The fields of a ``POST /api/plan``, checked."""
+
+    course_name: str
+    course_bytes: bytes
+    rider_toml: str
+    target: str
+    wind: str | None
+    file_format: str
+    method: str
+    options: service.CourseOptions
+    downloads: bool
+
+
+@dataclass
+class _Server:
+    """What the requests share: the solver's processes and the two bounded caches."""
+
+    runner: SolveRunner
+    courses: BoundedCache
+    plans: BoundedCache
+    max_upload_bytes: int
+
+
+def create_app(
+    max_seconds: float = DEFAULT_MAX_SECONDS, max_upload_bytes: int = MAX_UPLOAD_BYTES, max_workers: int | None = None
+) -> Starlette:
+    """The application: ``GET /``, ``POST /api/plan``, ``GET /api/files/TOKEN/NAME``, ``GET /api/examples/NAME``.
+
+    Parameters
+    ----------
+    max_seconds : float
+        The time budget of one solve [s]; a longer one is cut off (504).
+    max_upload_bytes : int
+        Largest course file [bytes] (413 beyond).
+    max_workers : int, optional
+        How many solves run at once; the number of CPUs by default.
+    """
+    server = _Server(SolveRunner(max_seconds, max_workers), BoundedCache(KEPT_COURSES), BoundedCache(KEPT_PLANS),
+                     max_upload_bytes)  # fmt: skip
+    routes = [
+        Route("/", _page, methods=["GET"]),
+        Route("/api/health", _health, methods=["GET"]),
+        Route("/api/plan", partial(_plan, server), methods=["POST"]),
+        Route("/api/files/{token}/{name}", partial(_file, server), methods=["GET"]),
+        Route("/api/examples/{name}", _example, methods=["GET"]),
+    ]
+    app = Starlette(routes=routes, exception_handlers={HTTPException: _http_error, Exception: _server_error})
+    app.add_middleware(BodyLimit, max_upload_bytes=max_upload_bytes)
+    return app
+
+
+class BodyLimit:
+    """Refuse (413) a request larger than a course file of ``max_upload_bytes`` and the form's other fields.
+
+    The size is taken from the Content-Length, or counted as the body arrives.
+    """
+
+    def __init__(self, app: ASGIApp, max_upload_bytes: int) -> None:
+        self.app = app
+        self.max_upload_bytes = max_upload_bytes
+        self.max_bytes = max_upload_bytes + FORM_ALLOWANCE_BYTES
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Pass the request on, its body counted."""
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        length = dict(scope["headers"]).get(b"content-length", b"")
+        if length.isdigit() and int(length) > self.max_bytes:
+            await JSONResponse(_too_large(self.max_upload_bytes), status_code=413)(scope, receive, send)
+            return
+        received = 0
+
+        async def counted() -> Message:
+            nonlocal received
+            message = await receive()
+            received += len(message.get("body", b""))
+            if received > self.max_bytes:
+                raise HTTPException(413, _too_large(self.max_upload_bytes)["error"])
+            return message
+
+        await self.app(scope, counted, send)
+
+
+def _too_large(max_bytes: int) -> dict[str, str]:
+    return {"error": f"the course file may be at most {max_bytes / 1024 / 1024:.3g} MB; give a smaller one"}
+
+
+async def _page(request: Request) -> HTMLResponse:
+    """The page: one self-contained HTML file."""
+    return HTMLResponse(files("optivelo.web").joinpath("static", "index.html").read_text(encoding="utf-8"))
+
+
+async def _example(request: Request) -> Response:
+    """``GET /api/examples/NAME``: a course file bundled with optivelo, for the page's example button."""
+    name = request.path_params["name"]
+    if name not in BUNDLED_COURSES:
+        raise HTTPException(404, f"no bundled course {name!r}; bundled: {', '.join(BUNDLED_COURSES)}")
+    return Response(bundled_course_path(name).read_bytes(), media_type="application/octet-stream")
+
+
+async def _health(request: Request) -> JSONResponse:
+    return JSONResponse({"ok": True, "version": __version__})
+
+
+async def _http_error(request: Request, error: Exception) -> JSONResponse:
+    """Errors of the framework (404, 405, a malformed form, 413) as JSON."""
+    assert isinstance(error, HTTPException)
+    return JSONResponse({"error": error.detail}, status_code=error.status_code)
+
+
+async def _server_error(request: Request, error: Exception) -> JSONResponse:
+    """Anything unforeseen: logged with its traceback, answered without it."""
+    LOG.exception("unexpected error on %s %s", request.method, request.url.path, exc_info=error)
+    return JSONResponse({"error": "internal error; the server's log has the details"}, status_code=500)
+
+
+async def _plan(server: _Server, request: Request) -> Response:
+    """``POST /api/plan`` (see the module)."""
+    try:
+        async with request.form(max_files=2, max_fields=20) as form:
+            fields = await _read_form(form, server.max_upload_bytes)
+    except InputError as error:
+        return _input_error(error.field, str(error))
+    return await run_in_threadpool(_answer, server, fields)
+
+
+async def _file(server: _Server, request: Request) -> Response:
+    """``GET /api/files/TOKEN/NAME``: a download of a plan made with ``downloads=1``."""
+    kept = server.plans.get(request.path_params["token"])
+    name = request.path_params["name"]
+    formats = {file_format.filename: key for key, file_format in service.FORMATS.items()}
+    if kept is None or name not in formats:
+        raise HTTPException(404, "no such file: the plan is no longer kept on the server; plan it again")
+    return _file_response(formats[name], kept[formats[name]])
+
+
+async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
+    """The checked fields of the form."""
+    course = form.get("course")
+    if not isinstance(course, UploadFile):
+        raise InputError("course", "give the course file (GPX, FIT, TCX or CSV) as the multipart field 'course'")
+    content = await course.read(max_upload_bytes + 1)
+    if len(content) > max_upload_bytes:
+        raise HTTPException(413, _too_large(max_upload_bytes)["error"])
+    file_format = _text(form, "format") or "json"
+    if file_format not in (*service.FORMATS, "view"):
+        raise InputError("format", f"must be one of {', '.join((*service.FORMATS, 'view'))}, got {file_format!r}")
+    return PlanRequest(
+        course_name=_SAFE_NAME.sub("_", Path(course.filename or "course").name)[:100],
+        course_bytes=content,
+        rider_toml=await _rider_text(form),
+        target=_text(form, "target") or _missing("target", "give the goal: H:MM:SS, an energy (900kJ) or fastest"),
+        wind=_text(form, "wind"),
+        file_format=file_format,
+        method=_text(form, "method") or "auto",
+        options=service.CourseOptions(
+            resolution_m=_number(form, "resolution", float, 1.0),
+            part=_number(form, "part", int, 1),
+            laps=_number(form, "laps", int, 1) or 1,
+            flat=(_text(form, "flat") or "").lower() in ("1", "true", "yes", "on"),
+        ),
+        downloads=(_text(form, "downloads") or "") == "1" and file_format == "view",
+    )
+
+
+def _text(form: FormData, key: str) -> str | None:
+    """A text field, stripped; ``None`` when absent or empty."""
+    value = form.get(key)
+    if value is None:
+        return None
+    if not isinstance(value, str):
+        raise InputError(key, "must be a text field, not a file")
+    return value.strip() or None
+
+
+def _missing(key: str, message: str) -> NoReturn:
+    raise InputError(key, message)
+
+
+async def _rider_text(form: FormData) -> str:
+    """The rider file's text, given as a field or as a file."""
+    value = form.get("rider")
+    if isinstance(value, UploadFile):
+        value = (await value.read(FORM_ALLOWANCE_BYTES)).decode("utf-8", errors="replace")
+    if not value or not value.strip():
+        raise InputError("rider", "give the rider file's TOML text, with [rider] and [resistance]")
+    return value
+
+
+def _number(form: FormData, key: str, kind: Callable[[str], Any], least: float) -> Any:
+    """A number field of at least ``least``, or ``None`` when absent."""
+    text = _text(form, key)
+    if text is None:
+        return None
+    try:
+        value = kind(text)
+    except ValueError:
+        raise InputError(key, f"must be a {kind.__name__} number, got {text!r}") from None
+    if not value >= least:
+        raise InputError(key, f"must be at least {least:g}, got {text!r}")
+    return value
+
+
+def _answer(server: _Server, fields: PlanRequest) -> Response:
+    """Read the course (or take it from the cache), plan it in a worker process, and answer."""
+    with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
+        path = Path(folder) / f"course{Path(fields.course_name).suffix.lower()}"
+        path.write_bytes(fields.course_bytes)
+        key = (hashlib.sha256(fields.course_bytes).hexdigest(), path.suffix, fields.options)
+        imported = server.courses.get(key)
+        if imported is None:
+            try:
+                imported = service.import_upload(path, fields.options)
+            except InputError as error:
+                return _input_error(_key(error.field, path), _named(str(error), path, fields))
+            server.courses.put(key, imported)
+        answer = server.runner.run(partial(_task, imported, fields, Path(folder)))
+        return _response(server, fields, answer, path)
+
+
+def _task(imported: ImportedCourse, fields: PlanRequest, folder: Path) -> tuple[bytes, dict[str, bytes]]:
+    """In the worker process: the plan, rendered as asked, and every file of it for ``downloads``."""
+    plan = service.plan_course(imported, fields.rider_toml, fields.target, fields.wind, fields.method)
+    if fields.file_format != "view":
+        return service.render(plan, fields.file_format, folder), {}
+    view = json.dumps(service.view_dict(plan, imported)).encode("utf-8")
+    downloads = {name: service.render(plan, name, folder) for name in service.FORMATS} if fields.downloads else {}
+    return view, downloads
+
+
+def _response(server: _Server, fields: PlanRequest, answer: Answer, path: Path) -> Response:
+    """The HTTP answer to what the worker sent (see :mod:`~optivelo.web.worker`)."""
+    kind = answer[0]
+    if kind == "ok":
+        content, downloads = answer[1]
+        if fields.file_format != "view":
+            return _file_response(fields.file_format, content)
+        if downloads:
+            token = uuid.uuid4().hex
+            server.plans.put(token, downloads)
+            links = {name: f"/api/files/{token}/{service.FORMATS[name].filename}" for name in downloads}
+            content = content[:-1] + b', "downloads": ' + json.dumps(links).encode("utf-8") + b"}"
+        return Response(content, media_type="application/json")
+    if kind == "input":
+        return _input_error(_key(answer[1], path), _named(answer[2], path, fields))
+    if kind == "infeasible":
+        return JSONResponse({"error": answer[1], "limit": answer[2], "kind": "infeasible"}, status_code=422)
+    if kind == "failed":
+        return JSONResponse({"error": answer[2], "kind": answer[1]}, status_code=422)
+    if kind == "timeout":
+        message = (f"the plan took longer than {answer[1]:g} s and was stopped; try a coarser grid (resolution), "
+                   "a shorter course, or start the server with a larger --max-seconds")  # fmt: skip
+        return JSONResponse({"error": message}, status_code=504)
+    LOG.error("the worker failed on %s:\n%s", fields.course_name, answer[1])
+    return JSONResponse({"error": "internal error; the server's log has the details"}, status_code=500)
+
+
+def _named(text: str, path: Path, fields: PlanRequest) -> str:
+    """A reader's message with the temporary path replaced by the name of the uploaded file."""
+    return text.replace(str(path), fields.course_name)
+
+
+def _key(field: str, path: Path) -> str:
+    """The key of an error: ``course`` for the uploaded file, which the readers name by its path."""
+    return "course" if field == str(path) else field
+
+
+def _input_error(key: str, message: str) -> JSONResponse:
+    return JSONResponse({"error": message, "key": key}, status_code=400)
+
+
+def _file_response(file_format: str, content: bytes) -> Response:
+    """A file of the plan, to be saved under its name."""
+    spec = service.FORMATS[file_format]
+    headers = {"Content-Disposition": f'attachment; filename="{spec.filename}"'}
+    return Response(content, media_type=spec.media_type, headers=headers)

@@ -1,0 +1,246 @@
+"""What the web page and the HTTP API do, without the web: read a course, plan it, render the files.
+
+The planning is the command line's (``optivelo plan``): the course is read by
+:func:`~optivelo.io.import_course`, the rider file checked and turned into a
+:class:`~optivelo.problem.Problem` by the same builder, solved by the same
+engines, and the files written by :func:`~optivelo.exports.write_outputs`.
+Only the target is given as one text (``"1:05:00"``, ``"900kJ"`` or
+``"fastest"``) instead of three options.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..commands.plan import build_problem, check_rider_file, parse_wind
+from ..errors import InputError
+from ..exports import route_track, write_outputs
+from ..fastest import solve_fastest
+from ..io.courses import COURSE_SUFFIXES, ImportedCourse, import_course
+from ..plan import Plan
+from ..problem import METHODS, Objective
+from ..segments import format_segments, headline, segments_frame
+from ..units import parse_duration, parse_energy
+
+__all__ = [
+    "FORMATS",
+    "MAX_VIEW_POINTS",
+    "CourseOptions",
+    "FileFormat",
+    "import_upload",
+    "parse_target",
+    "plan_course",
+    "render",
+    "view_dict",
+]
+
+MAX_VIEW_POINTS = 1500
+"""Most points of the profile and the route the page is sent (every point of a coarser plan)."""
+
+
+@dataclass(frozen=True)
+class FileFormat:
+    """A file the API answers with.
+
+    Attributes
+    ----------
+    media_type : str
+        Its MIME type.
+    filename : str
+        The name it is downloaded under.
+    """
+
+    media_type: str
+    filename: str
+
+
+FORMATS = {
+    "json": FileFormat("application/json", "plan.json"),
+    "fit": FileFormat("application/vnd.ant.fit", "workout.fit"),
+    "fit-course": FileFormat("application/vnd.ant.fit", "course.fit"),
+    "gpx": FileFormat("application/gpx+xml", "plan.gpx"),
+    "csv": FileFormat("text/csv; charset=utf-8", "plan.csv"),
+    "html": FileFormat("text/html; charset=utf-8", "report.html"),
+}
+"""The files of a plan by the API's ``format`` name: the ``optivelo plan`` outputs, and the FIT course."""
+
+
+@dataclass(frozen=True)
+class CourseOptions:
+    """How to read a course file, as ``optivelo plan`` takes it.
+
+    Attributes
+    ----------
+    resolution_m : float or None
+        Grid step [m]; the reader's default when ``None``.
+    part : int or None
+        Which part of a file holding several, from 1.
+    laps : int
+        How many times a loop is ridden.
+    flat : bool
+        A flat course if the file has no elevations.
+    """
+
+    resolution_m: float | None = None
+    part: int | None = None
+    laps: int = 1
+    flat: bool = False
+
+
+def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:
+    """Read an uploaded course file as ``optivelo plan COURSE_FILE`` does.
+
+    Raises
+    ------
+    InputError
+        For a file of another kind than GPX, FIT, TCX or CSV, or one its reader refuses.
+    """
+    if path.suffix.lower() not in COURSE_SUFFIXES:
+        raise InputError("course", f"must be a {', '.join(COURSE_SUFFIXES)} file, got {path.name!r}")
+    return import_course(path, options.resolution_m, laps=options.laps, part=options.part, flat_if_missing=options.flat)
+
+
+def parse_target(text: str) -> Objective | None:
+    """The goal: ``"1:05:00"`` (least energy for this time), ``"900kJ"`` (least time for this energy), ``"fastest"``.
+
+    ``None`` stands for the fastest ride.
+
+    Examples
+    --------
+    >>> parse_target("1:05:00")
+    Objective(kind='min-energy', target=3900.0)
+    >>> parse_target("900kJ").target, parse_target(" Fastest ") is None
+    (900000.0, True)
+    """
+    cleaned = text.strip()
+    if cleaned.lower() == "fastest":
+        return None
+    if cleaned.lower().endswith("j"):
+        energy_j = parse_energy(cleaned, "target")
+        if energy_j <= 0.0:
+            raise InputError("target", f"must be a positive energy, got {text!r}")
+        return Objective.min_time(energy_j)
+    time_s = parse_duration(cleaned, "target")
+    if time_s <= 0.0:
+        raise InputError("target", f"must be a positive duration (H:MM:SS), an energy (900kJ) or fastest, got {text!r}")
+    return Objective.min_energy(time_s)
+
+
+def plan_course(
+    imported: ImportedCourse, rider_toml: str, target: str, wind: str | None = None, method: str = "auto"
+) -> Plan:
+    """The verified plan of a course for a rider file's text and a goal, as ``optivelo plan`` makes it.
+
+    Parameters
+    ----------
+    imported : ImportedCourse
+        The course (:func:`import_upload`).
+    rider_toml : str
+        The rider file: ``[rider]``, ``[resistance]`` and optional sections (see ``optivelo plan``).
+    target : str
+        The goal (:func:`parse_target`).
+    wind : str, optional
+        ``"SPEED@FROM_DEG"``, e.g. ``"5@270"`` (m/s) or ``"18km/h@270"``.
+    method : {"auto", "exact", "collocation"}
+        The engine.
+
+    Raises
+    ------
+    InputError
+        Naming the key at fault (``rider`` for text that is not TOML).
+    InfeasibleError, NotAdmissibleError, VerificationError, SolverError
+        When the solve fails.
+    """
+    if method not in METHODS:
+        raise InputError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    try:
+        tables = tomllib.loads(rider_toml)
+    except tomllib.TOMLDecodeError as error:
+        raise InputError("rider", f"is not valid TOML: {error}") from None
+    rider_file = check_rider_file(tables, "rider")
+    if wind:
+        try:
+            speed_mps, from_deg = parse_wind(wind)
+        except InputError as error:
+            raise InputError("wind", f"must be SPEED@FROM_DEG, e.g. 5@270 (m/s) or 18km/h@270, got {wind!r}") from error
+        rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}
+    objective = parse_target(target)
+    problem = build_problem(imported, rider_file, objective)
+    if objective is None:
+        return solve_fastest(problem, method)
+    return problem.solve(method)
+
+
+def render(plan: Plan, file_format: str, folder: Path) -> bytes:
+    """The content of one of the plan's :data:`FORMATS`, written by ``optivelo plan``'s writer into ``folder``.
+
+    Raises
+    ------
+    InputError
+        For an unknown format.
+    """
+    if file_format not in FORMATS:
+        raise InputError("format", f"must be one of {', '.join(FORMATS)}, got {file_format!r}")
+    path = folder / FORMATS[file_format].filename
+    written = write_outputs(
+        plan,
+        report=path if file_format == "html" else None,
+        fit=path if file_format.startswith("fit") else None,
+        gpx=path if file_format == "gpx" else None,
+        csv=path if file_format == "csv" else None,
+        json=path if file_format == "json" else None,
+        fit_kind="course" if file_format == "fit-course" else "workout",
+    )
+    return written[0].read_bytes()
+
+
+def view_dict(plan: Plan, imported: ImportedCourse) -> dict[str, Any]:
+    """What the page draws: the plan's figures, its profile and route thinned to :data:`MAX_VIEW_POINTS`, the pace card.
+
+    Returns
+    -------
+    dict
+        ``plan`` (the plan JSON without its profile), ``course`` (name, length [m],
+        what reading it did), ``headline`` (label and value pairs in people's units),
+        ``profile`` (``distance_m``, ``elevation_m``, ``speed_mps``, ``power_w``,
+        ``time_s`` and ``w_prime_balance_j`` when the rider has W'), ``route``
+        (``latitude_deg``, ``longitude_deg``, ``power_w`` and whether the positions are
+        made up) and ``segments`` (``columns`` and ``rows`` of the pace card's text).
+    """
+    summary = json.loads(plan.to_json())
+    summary.pop("profile")
+    profile = plan.profile
+    keep = _thinned(profile["distance_m"].size)
+    names = ("distance_m", "elevation_m", "speed_mps", "power_w", "time_s", "w_prime_balance_j")
+    track = route_track(plan)
+    table = format_segments(segments_frame(plan, by="steady"))
+    return {
+        "plan": summary,
+        "course": {"name": plan.problem.course.name, "length_m": plan.problem.course.length_m,
+                   "summary": imported.summary()},
+        "headline": headline(plan).items(),
+        "profile": {name: _rounded(profile[name][keep]) for name in names if name in profile},
+        "route": {
+            "latitude_deg": _rounded(track.latitude_deg[keep], 6),
+            "longitude_deg": _rounded(track.longitude_deg[keep], 6),
+            "power_w": _rounded(profile["power_w"][keep]),
+            "synthetic": track.synthetic,
+        },
+        "segments": {"columns": list(table.columns), "rows": table.to_numpy().tolist()},
+    }
+
+
+def _thinned(size: int) -> np.ndarray:
+    """Indices of at most :data:`MAX_VIEW_POINTS` points spread evenly over ``size``, the ends kept."""
+    return np.unique(np.linspace(0, size - 1, min(size, MAX_VIEW_POINTS)).round().astype(int))
+
+
+def _rounded(values: np.ndarray, digits: int = 3) -> list[float]:
+    """Values as a JSON list, rounded to keep the answer small."""
+    return [round(float(value), digits) for value in values]

@@ -1,0 +1,105 @@
+"""Run each solve in a process of its own, cut off after a time limit.
+
+A solve cannot be interrupted from inside (IPOPT, the exact engine's shooting
+run in native code), so each runs in a forked child process: it inherits the
+parsed course (no pickling), sends back what it made through a pipe, and is
+killed when it runs past the budget. At most ``max_workers`` children run at
+once; further requests wait for a free slot before their clock starts.
+
+The child sends one of:
+
+``("ok", value)``
+    what the task returned;
+``("input", key, message)``
+    an :class:`~optivelo.errors.InputError`;
+``("infeasible", message, limit)``
+    an :class:`~optivelo.errors.InfeasibleError`, with its limit in SI units;
+``("failed", kind, message)``
+    another :class:`~optivelo.errors.OptiveloError` (not admissible, not verified, the solver stopped);
+``("error", traceback)``
+    anything else, for the server's log only.
+
+and :meth:`SolveRunner.run` adds ``("timeout", max_seconds)`` for a child that
+did not answer in time, and ``("error", ...)`` for one that died.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import threading
+import traceback
+from collections.abc import Callable
+from multiprocessing.connection import Connection
+from typing import Any
+
+from ..errors import InfeasibleError, InputError, OptiveloError
+
+__all__ = ["DEFAULT_MAX_SECONDS", "Answer", "SolveRunner"]
+
+DEFAULT_MAX_SECONDS = 120.0
+"""Longest a solve may run before it is cut off [s]."""
+
+Answer = tuple[Any, ...]
+"""What a child sent, tagged by its first item (see the module)."""
+
+
+class SolveRunner:
+    """Runs tasks in forked processes, at most ``max_workers`` at once, each for at most ``max_seconds``.
+
+    Parameters
+    ----------
+    max_seconds : float
+        The time budget of one task [s].
+    max_workers : int, optional
+        How many tasks run at once; the number of CPUs by default.
+    """
+
+    def __init__(self, max_seconds: float = DEFAULT_MAX_SECONDS, max_workers: int | None = None) -> None:
+        if not max_seconds > 0.0:
+            raise InputError("max_seconds", f"must be a positive number of seconds, got {max_seconds!r}")
+        self.max_seconds = float(max_seconds)
+        self._slots = threading.BoundedSemaphore(max_workers or os.cpu_count() or 1)
+        self._context = multiprocessing.get_context("fork")
+
+    def run(self, task: Callable[[], Any]) -> Answer:
+        """Run ``task`` in a child process and give its answer (see the module); never raises for the task's errors."""
+        with self._slots:
+            receiver, sender = self._context.Pipe(duplex=False)
+            child = self._context.Process(target=_child, args=(sender, task), daemon=True)
+            child.start()
+            sender.close()
+            try:
+                return self._answer(receiver, child)
+            finally:
+                receiver.close()
+                if child.is_alive():
+                    child.kill()
+                child.join()
+
+    def _answer(self, receiver: Connection, child: multiprocessing.process.BaseProcess) -> Answer:
+        """What the child sends within the budget, or why there is nothing."""
+        if not receiver.poll(self.max_seconds):
+            return ("timeout", self.max_seconds)
+        try:
+            answer: Answer = receiver.recv()
+        except EOFError:
+            child.join()
+            return ("error", f"the worker process ended with exit code {child.exitcode} before answering")
+        return answer
+
+
+def _child(sender: Connection, task: Callable[[], Any]) -> None:
+    """Run the task in the child and send its result or its error (see the module)."""
+    try:
+        answer: Answer = ("ok", task())
+    except InputError as error:
+        answer = ("input", error.field, str(error))
+    except InfeasibleError as error:
+        answer = ("infeasible", str(error), error.limit)
+    except OptiveloError as error:
+        answer = ("failed", type(error).__name__, str(error))
+    except Exception:
+        answer = ("error", traceback.format_exc())
+    sender.send(answer)
+    sender.close()

@@ -1,0 +1,215 @@
+"""``POST /api/plan`` through the framework's test client: the CLI's plan, each error's status, hostile uploads."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+from conftest import PAPER_RIDER
+from starlette.testclient import TestClient
+
+from optivelo.commands import plan as plan_command
+from optivelo.io import bundled_course_path
+from optivelo.web import service
+from optivelo.web.app import create_app
+
+BOMB = """<?xml version="1.0"?>
+<!DOCTYPE lolz [
+ <!ENTITY lol "lol">
+ <!ENTITY lol1 "&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;">
+ <!ENTITY lol2 "&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;">
+ <!ENTITY lol3 "&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;">
+ <!ENTITY lol4 "&lol3;&lol3;&lol3;&lol3;&lol3;&lol3;&lol3;&lol3;&lol3;&lol3;">
+ <!ENTITY lol5 "&lol4;&lol4;&lol4;&lol4;&lol4;&lol4;&lol4;&lol4;&lol4;&lol4;">
+ <!ENTITY lol6 "&lol5;&lol5;&lol5;&lol5;&lol5;&lol5;&lol5;&lol5;&lol5;&lol5;">
+ <!ENTITY lol7 "&lol6;&lol6;&lol6;&lol6;&lol6;&lol6;&lol6;&lol6;&lol6;&lol6;">
+ <!ENTITY lol8 "&lol7;&lol7;&lol7;&lol7;&lol7;&lol7;&lol7;&lol7;&lol7;&lol7;">
+ <!ENTITY lol9 "&lol8;&lol8;&lol8;&lol8;&lol8;&lol8;&lol8;&lol8;&lol8;&lol8;">
+]>
+<{root}><trk><name>&lol9;</name><trkseg><trkpt lat="52" lon="21"><ele>1</ele></trkpt></trkseg></trk></{root}>
+"""
+"""A 'billion laughs' file: ten levels of entities that would expand to 10^9 strings."""
+
+
+def post(client: TestClient, course: Path | tuple[str, bytes], target: str = "6:00", rider: str = PAPER_RIDER,
+         **fields: str) -> object:  # fmt: skip
+    name, content = (course.name, course.read_bytes()) if isinstance(course, Path) else course
+    return client.post("/api/plan", files={"course": (name, content)}, data={"rider": rider, "target": target, **fields})
+
+
+def cli_plan(tmp_path: Path, course: Path, *options: str) -> dict[str, object]:
+    """The plan JSON of ``optivelo plan`` on the same inputs."""
+    rider = tmp_path / "rider.toml"
+    rider.write_text(PAPER_RIDER if "--rider" not in options else "", encoding="utf-8")
+    out = tmp_path / "cli.json"
+    parser = argparse.ArgumentParser(prog="optivelo")
+    plan_command.add_parser(parser.add_subparsers())
+    args = parser.parse_args(["plan", str(course), "--rider", str(rider), *options, "--json", str(out)])
+    args.command(args)
+    return json.loads(out.read_text())
+
+
+def test_the_circle_is_planned_as_by_the_cli(client: TestClient, circle: Path, tmp_path: Path) -> None:
+    answer = post(client, circle, "6:00", wind="5@0")
+    assert answer.status_code == 200
+    assert answer.headers["content-type"] == "application/json"
+    web = answer.json()
+    cli = cli_plan(tmp_path, circle, "--time", "6:00", "--wind", "5@0")
+    assert web["time_s"] == pytest.approx(360.0, abs=1e-6)
+    assert web["time_s"] == pytest.approx(cli["time_s"], rel=1e-12)
+    assert web["energy_j"] == pytest.approx(cli["energy_j"], rel=1e-9)
+    assert web["phases"] == cli["phases"]
+    assert web["profile"]["speed_mps"] == pytest.approx(cli["profile"]["speed_mps"], rel=1e-9)
+
+
+@pytest.mark.slow
+def test_the_bundled_course_is_planned_as_by_the_cli(client: TestClient, tmp_path: Path) -> None:
+    course = bundled_course_path("korita-zbevnica.gpx")
+    answer = post(client, course, "0:25:10", part="2", resolution="100")
+    assert answer.status_code == 200, answer.text
+    web = answer.json()
+    cli = cli_plan(tmp_path, course, "--time", "0:25:10", "--part", "2", "--resolution", "100")
+    assert web["time_s"] == pytest.approx(1510.0, rel=1e-6)
+    assert web["energy_j"] == pytest.approx(cli["energy_j"], rel=1e-9)
+    assert web["solver"]["method"] == cli["solver"]["method"]
+
+
+@pytest.mark.parametrize(
+    ("rider", "key", "words"),
+    [("[rider]\nmass_kg = 80\nmax_power_w = 900\n", "resistance", "needs a [resistance] section"),
+     (PAPER_RIDER.replace("weight_n", "weight_kg"), "rider.weight_kg", "unknown key"),
+     ("[rider\nmass_kg = 80", "rider", "is not valid TOML"),
+     (PAPER_RIDER + "[pedals]\nx = 1\n", "pedals", "unknown section")],
+)  # fmt: skip
+def test_a_bad_rider_file_is_a_400_naming_the_key(
+    client: TestClient, circle: Path, rider: str, key: str, words: str
+) -> None:
+    answer = post(client, circle, rider=rider)
+    assert answer.status_code == 400
+    assert answer.json()["key"] == key
+    assert words in answer.json()["error"]
+
+
+@pytest.mark.parametrize(
+    ("fields", "key"),
+    [({"target": "soon"}, "target"), ({"target": "-300"}, "target"), ({"target": "0kJ"}, "target"),
+     ({"wind": "west"}, "wind"), ({"format": "pdf"}, "format"), ({"resolution": "0.001"}, "resolution"),
+     ({"part": "two"}, "part"), ({"method": "guess"}, "method"), ({"target": ""}, "target")],
+)  # fmt: skip
+def test_a_bad_field_is_a_400_naming_it(client: TestClient, circle: Path, fields: dict[str, str], key: str) -> None:
+    answer = post(client, circle, **{"target": "6:00", **fields})
+    assert answer.status_code == 400, answer.text
+    assert answer.json()["key"] == key
+
+
+def test_a_missing_course_is_a_400(client: TestClient) -> None:
+    answer = client.post("/api/plan", data={"rider": PAPER_RIDER, "target": "6:00"})
+    assert answer.status_code == 400
+    assert answer.json()["key"] == "course"
+
+
+def test_an_infeasible_time_is_a_422_with_the_limit(client: TestClient, circle: Path) -> None:
+    # 30 s for 4 km: the default finishing speed (the average, 133 m/s) is beyond what full power reaches
+    answer = post(client, circle, "0:30")
+    assert answer.status_code == 422
+    body = answer.json()
+    assert body["kind"] == "infeasible"
+    assert "cannot be reached" in body["error"]
+    fastest = post(client, circle, "fastest").json()  # full power all the way: its finishing speed is that limit
+    assert body["limit"] == pytest.approx(fastest["profile"]["speed_mps"][-1], rel=1e-6)
+
+
+def test_an_upload_over_the_limit_is_a_413(client: TestClient) -> None:
+    answer = post(client, ("big.gpx", b" " * (21 * 1024 * 1024)))
+    assert answer.status_code == 413
+    assert "20 MB" in answer.json()["error"]
+
+
+def test_the_file_limit_holds_inside_the_form_allowance_and_without_content_length() -> None:
+    with TestClient(create_app(max_upload_bytes=1000)) as small:
+        answer = small.post("/api/plan", files={"course": ("c.gpx", b"x" * 5000)}, data={"target": "6:00"})
+        assert answer.status_code == 413
+        chunks = iter([b"--x\r\n" + b"x" * 600_000] * 3)  # streamed: no Content-Length, counted as it arrives
+        streamed = small.post("/api/plan", content=chunks, headers={"content-type": "multipart/form-data; boundary=x"})
+        assert streamed.status_code == 413
+
+
+@pytest.mark.parametrize(("name", "root"), [("bomb.gpx", "gpx"), ("bomb.tcx", "TrainingCenterDatabase")])
+def test_entity_expansion_is_refused(client: TestClient, name: str, root: str) -> None:
+    answer = post(client, (name, BOMB.replace("{root}", root).encode()))
+    assert answer.status_code == 400
+    assert answer.json()["key"] == "course"
+    assert "amplification" in answer.json()["error"]
+    assert "/tmp" not in answer.json()["error"]  # the message names the upload, not the server's files
+
+
+@pytest.mark.parametrize(("name", "content"), [("junk.fit", bytes(range(256)) * 40), ("junk.csv", b"\xff\xfe\x00a,b"),
+                                               ("course.exe", b"MZ"), ("empty.gpx", b"")])  # fmt: skip
+def test_junk_is_refused_with_a_400(client: TestClient, name: str, content: bytes) -> None:
+    answer = post(client, (name, content))
+    assert answer.status_code == 400, answer.text
+    assert answer.json()["key"] == "course"
+
+
+@pytest.mark.parametrize(
+    ("file_format", "media_type", "opening"),
+    [("json", "application/json", b"{"), ("fit", "application/vnd.ant.fit", b".FIT"),
+     ("fit-course", "application/vnd.ant.fit", b".FIT"), ("gpx", "application/gpx+xml", b"<?xml"),
+     ("csv", "text/csv; charset=utf-8", b"distance_m"), ("html", "text/html; charset=utf-8", b"<!DOCTYPE html>")],
+)  # fmt: skip
+def test_each_format_has_its_content_type(
+    client: TestClient, circle: Path, file_format: str, media_type: str, opening: bytes
+) -> None:
+    answer = post(client, circle, format=file_format)
+    assert answer.status_code == 200, answer.text
+    assert answer.headers["content-type"] == media_type
+    head = answer.content[8:12] if file_format.startswith("fit") else answer.content[: len(opening)]
+    assert head == opening
+    assert service.FORMATS[file_format].filename in answer.headers["content-disposition"]
+
+
+def test_the_view_has_the_route_and_downloads(client: TestClient, circle: Path) -> None:
+    answer = post(client, circle, "6:00", format="view", downloads="1")
+    assert answer.status_code == 200
+    view = answer.json()
+    assert view["plan"]["time_s"] == pytest.approx(360.0)
+    route = view["route"]
+    assert not route["synthetic"]
+    assert min(route["latitude_deg"]) > 52.19 and max(route["latitude_deg"]) < 52.22
+    assert view["segments"]["rows"] and view["headline"][0][0] == "distance"
+    for file_format, link in view["downloads"].items():
+        download = client.get(link)
+        assert download.status_code == 200
+        assert download.headers["content-type"] == service.FORMATS[file_format].media_type
+    assert client.get(link.replace(link.split("/")[3], "0" * 32)).status_code == 404
+
+
+def test_a_solve_over_the_budget_is_cut_off_with_a_504(circle: Path) -> None:
+    with TestClient(create_app(max_seconds=0.001)) as hurried:
+        answer = post(hurried, circle)
+    assert answer.status_code == 504
+    assert "0.001 s" in answer.json()["error"]
+
+
+def test_an_unforeseen_error_is_a_500_without_traceback(
+    client: TestClient, circle: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def broken(*args: object) -> None:
+        raise RuntimeError("secret internals")
+
+    monkeypatch.setattr(service, "plan_course", broken)
+    answer = post(client, circle)
+    assert answer.status_code == 500
+    assert answer.json() == {"error": "internal error; the server's log has the details"}
+
+
+def test_the_page_is_self_contained(client: TestClient) -> None:
+    page = client.get("/")
+    assert page.status_code == 200
+    assert page.headers["content-type"].startswith("text/html")
+    assert 'id="course-file"' in page.text and 'id="plan-button"' in page.text
+    assert "<script src" not in page.text and "http://" not in page.text and "https://" not in page.text
+    assert client.get("/api/examples/korita-zbevnica.gpx").content.startswith(b"<?xml")
+    assert client.get("/api/examples/nothing.gpx").status_code == 404
