@@ -36,7 +36,8 @@ BOMB = """<?xml version="1.0"?>
 def post(client: TestClient, course: Path | tuple[str, bytes], target: str = "6:00", rider: str = PAPER_RIDER,
          **fields: str) -> object:  # fmt: skip
     name, content = (course.name, course.read_bytes()) if isinstance(course, Path) else course
-    return client.post("/api/plan", files={"course": (name, content)}, data={"rider": rider, "target": target, **fields})
+    form = {"rider": rider, "target": target, **fields}
+    return client.post("/api/plan", files={"course": (name, content)}, data=form)
 
 
 def cli_plan(tmp_path: Path, course: Path, *options: str) -> dict[str, object]:
@@ -177,8 +178,10 @@ def test_the_view_has_the_route_and_downloads(client: TestClient, circle: Path) 
     assert view["plan"]["time_s"] == pytest.approx(360.0)
     route = view["route"]
     assert not route["synthetic"]
-    assert min(route["latitude_deg"]) > 52.19 and max(route["latitude_deg"]) < 52.22
-    assert view["segments"]["rows"] and view["headline"][0][0] == "distance"
+    assert min(route["latitude_deg"]) > 52.19
+    assert max(route["latitude_deg"]) < 52.22
+    assert view["segments"]["rows"]
+    assert view["headline"][0][0] == "distance"
     for file_format, link in view["downloads"].items():
         download = client.get(link)
         assert download.status_code == 200
@@ -209,7 +212,10 @@ def test_the_page_is_self_contained(client: TestClient) -> None:
     page = client.get("/")
     assert page.status_code == 200
     assert page.headers["content-type"].startswith("text/html")
-    assert 'id="course-file"' in page.text and 'id="plan-button"' in page.text
-    assert "<script src" not in page.text and "http://" not in page.text and "https://" not in page.text
+    assert 'id="course-file"' in page.text
+    assert 'id="plan-button"' in page.text
+    assert "<script src" not in page.text
+    assert "http://" not in page.text
+    assert "https://" not in page.text
     assert client.get("/api/examples/korita-zbevnica.gpx").content.startswith(b"<?xml")
     assert client.get("/api/examples/nothing.gpx").status_code == 404

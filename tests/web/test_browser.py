@@ -1,0 +1,142 @@
+"""The page in a real browser: headless Chromium (Debian's ``chromium`` and ``chromium-driver``) by Selenium.
+
+``optivelo serve`` runs in a subprocess on a free port; the browser uploads the
+circle course, asks for a time, and must see the route, the plots, the figures
+and the pace card, and download the FIT workout. A screenshot is checked not to
+be blank and kept in the test's folder.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+webdriver = pytest.importorskip("selenium.webdriver", reason="the browser test needs selenium (the test extra)")
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMEDRIVER = shutil.which("chromedriver")
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        CHROMIUM is None or CHROMEDRIVER is None,
+        reason="Chromium or its driver not found: apt-get install -y chromium chromium-driver",
+    ),
+]
+SRC = Path(__file__).resolve().parents[2] / "src"
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[str]:
+    """``optivelo serve`` on a free port, stopped after the tests."""
+    port = free_port()
+    environment = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "optivelo", "serve", "--port", str(port), "--max-seconds", "60"],
+        env=environment, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"{url}/api/health", timeout=1.0).status_code == 200:
+                    break
+            except httpx.TransportError:
+                time.sleep(0.2)
+        else:
+            pytest.fail(f"optivelo serve did not start: {process.stdout.read1().decode() if process.stdout else ''}")
+        yield url
+    finally:
+        process.terminate()
+        process.wait(timeout=20)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=1400,1500",
+                 "--disable-dev-shm-usage"):  # fmt: skip
+        options.add_argument(flag)
+    driver = webdriver.Chrome(options=options, service=webdriver.ChromeService(executable_path=str(CHROMEDRIVER)))
+    driver.set_script_timeout(60)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+
+
+def test_a_dropped_course_becomes_a_plan_on_the_map(server: str, browser: object, circle: Path, tmp_path: Path) -> None:
+    from PIL import Image
+
+    driver = browser
+    driver.get(server + "/")
+    driver.find_element(By.ID, "course-file").send_keys(str(circle))
+    driver.execute_script("document.getElementById('mass_kg').value = 76.45;")  # the paper's 750 N
+    for key, value in (("cda_m2", "0.3145"), ("crr", "0.00667"), ("max_power_w", "906")):
+        field = driver.find_element(By.ID, key)
+        field.clear()
+        field.send_keys(value)
+    target = driver.find_element(By.ID, "target-time")
+    target.clear()
+    target.send_keys("0:06:30")
+    driver.find_element(By.ID, "plan-button").click()
+    wait = WebDriverWait(driver, 90)
+    wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#downloads a[data-format=fit]"))
+
+    cards = {card.find_element(By.TAG_NAME, "small").text: card.find_element(By.TAG_NAME, "b").text
+             for card in driver.find_elements(By.CSS_SELECTOR, "#headline .card")}  # fmt: skip
+    assert cards["distance"] == "4.00 km"
+    assert cards["time"].startswith("0:06:30")
+    points = driver.find_element(By.ID, "route-line").get_attribute("points").split()
+    assert len(points) > 100
+    assert len(driver.find_elements(By.CSS_SELECTOR, "#plots-svg polyline.curve")) == 3  # elevation, speed, power
+    assert driver.find_elements(By.CSS_SELECTOR, "#segments-table tbody tr")
+    assert "Planned" in driver.find_element(By.ID, "message").text
+
+    link = driver.find_element(By.CSS_SELECTOR, "#downloads a[data-format=fit]").get_attribute("href")
+    fetched = driver.execute_async_script(
+        "const done = arguments[1]; fetch(arguments[0]).then(r => r.arrayBuffer().then(b => done([r.status, "
+        "r.headers.get('content-type'), Array.from(new Uint8Array(b.slice(8, 12)))])));",
+        link,
+    )
+    assert fetched[0] == 200
+    assert fetched[1] == "application/vnd.ant.fit"
+    assert bytes(fetched[2]) == b".FIT"
+
+    png = driver.get_screenshot_as_png()
+    (Path(os.environ.get("OPTIVELO_SCREENSHOT_DIR", tmp_path)) / "page.png").write_bytes(png)
+    grey = np.asarray(Image.open(io.BytesIO(png)).convert("L"))
+    assert np.mean(grey < 200) > 0.02  # the map, the plots and the figures: not a blank page
+
+
+def test_an_infeasible_goal_is_explained_on_the_page(server: str, browser: object, circle: Path) -> None:
+    driver = browser
+    driver.get(server + "/")
+    driver.find_element(By.ID, "course-file").send_keys(str(circle))
+    target = driver.find_element(By.ID, "target-time")
+    target.clear()
+    target.send_keys("0:00:30")
+    driver.find_element(By.ID, "plan-button").click()
+    WebDriverWait(driver, 60).until(lambda d: "cannot" in d.find_element(By.ID, "message").text)
+    assert "warn" in driver.find_element(By.ID, "message").get_attribute("class")
