@@ -144,6 +144,7 @@ def create_app(
     max_workers : int, optional
         How many solves run at once; the number of CPUs by default.
     """
+    service.warm_up()
     server = _Server(SolveRunner(max_seconds, max_workers), BoundedCache(KEPT_COURSES), BoundedCache(KEPT_PLANS),
                      max_upload_bytes)  # fmt: skip
     routes = [

@@ -10,6 +10,7 @@ Only the target is given as one text (``"1:05:00"``, ``"900kJ"`` or
 
 from __future__ import annotations
 
+import importlib
 import json
 import tomllib
 from dataclasses import dataclass
@@ -31,6 +32,7 @@ from ..units import parse_duration, parse_energy
 __all__ = [
     "FORMATS",
     "MAX_VIEW_POINTS",
+    "WARM_MODULES",
     "CourseOptions",
     "FileFormat",
     "import_upload",
@@ -38,7 +40,12 @@ __all__ = [
     "plan_course",
     "render",
     "view_dict",
+    "warm_up",
 ]
+
+WARM_MODULES = ("optivelo.report", "optivelo.plotting", "optivelo.collocation")
+"""Modules the solves and the renderers import when first used: imported once by the server (:func:`warm_up`),
+so that each forked worker inherits them instead of importing them again (seconds each time)."""
 
 MAX_VIEW_POINTS = 1500
 """Most points of the profile and the route the page is sent (every point of a coarser plan)."""
@@ -91,6 +98,15 @@ class CourseOptions:
     part: int | None = None
     laps: int = 1
     flat: bool = False
+
+
+def warm_up() -> None:
+    """Import :data:`WARM_MODULES` (those whose optional dependency is missing are left out)."""
+    for name in WARM_MODULES:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            continue
 
 
 def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:
