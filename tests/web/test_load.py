@@ -40,10 +40,11 @@ def url() -> Iterator[str]:
 
 
 @pytest.mark.slow
-def test_twenty_concurrent_requests_all_answer_correctly(url: str, circle: Path) -> None:
+def test_twenty_concurrent_requests_all_answer_correctly(url: str, circle: Path, tmp_path: Path) -> None:
     course = circle.read_bytes()
     imported = service.import_upload(circle, service.CourseOptions())
-    expected = {target: service.plan_course(imported, PAPER_RIDER, target) for target in TARGETS}
+    expected = {target: service.plan_course(imported, PAPER_RIDER, target, None, "auto", tmp_path)
+                for target in TARGETS}  # fmt: skip
 
     def ask(index: int) -> tuple[str, httpx.Response]:
         target = TARGETS[index % len(TARGETS)]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import InputError
+from optivelo.errors import InputError
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "add_parser", "run"]
 
@@ -32,7 +32,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     argparse.ArgumentParser
         The command's parser, with ``command = run`` as its default.
     """
-    from ..web.worker import DEFAULT_MAX_SECONDS
+    from optivelo.web.worker import DEFAULT_MAX_SECONDS
 
     parser = subparsers.add_parser(
         "serve",
@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> None:
     try:
         import uvicorn
 
-        from ..web.app import create_app
+        from optivelo.web.app import create_app
     except ImportError as error:
         raise InputError("serve", f"needs the web extra ({error.name} is missing): {INSTALL_HINT}") from None
     print(f"optivelo web page at http://{args.host}:{args.port}/ (Ctrl+C stops it)", flush=True)

@@ -58,12 +58,12 @@ from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from .. import __version__
-from ..errors import InputError
-from ..io.bundled import BUNDLED_COURSES, bundled_course_path
-from ..io.courses import ImportedCourse
-from . import service
-from .worker import DEFAULT_MAX_SECONDS, Answer, SolveRunner
+from optivelo import __version__
+from optivelo.errors import InputError
+from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
+from optivelo.io.courses import ImportedCourse
+from optivelo.web import service
+from optivelo.web.worker import DEFAULT_MAX_SECONDS, Answer, SolveRunner
 
 __all__ = ["KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
 
@@ -331,7 +331,7 @@ def _answer(server: _Server, fields: PlanRequest) -> Response:
 
 def _task(imported: ImportedCourse, fields: PlanRequest, folder: Path) -> tuple[bytes, dict[str, bytes]]:
     """In the worker process: the plan, rendered as asked, and every file of it for ``downloads``."""
-    plan = service.plan_course(imported, fields.rider_toml, fields.target, fields.wind, fields.method)
+    plan = service.plan_course(imported, fields.rider_toml, fields.target, fields.wind, fields.method, folder)
     if fields.file_format != "view":
         return service.render(plan, fields.file_format, folder), {}
     view = json.dumps(service.view_dict(plan, imported)).encode("utf-8")

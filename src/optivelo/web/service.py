@@ -12,22 +12,19 @@ from __future__ import annotations
 
 import importlib
 import json
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..commands.plan import build_problem, check_rider_file, parse_wind
-from ..errors import InputError
-from ..exports import route_track, write_outputs
-from ..fastest import solve_fastest
-from ..io.courses import COURSE_SUFFIXES, ImportedCourse, import_course
-from ..plan import Plan
-from ..problem import METHODS, Objective
-from ..segments import format_segments, headline, segments_frame
-from ..units import parse_duration, parse_energy
+from optivelo.engines.dispatch import METHODS
+from optivelo.errors import InputError
+from optivelo.io.courses import COURSE_SUFFIXES, ImportedCourse, import_course
+from optivelo.outputs.exports import route_track, write_outputs
+from optivelo.outputs.segments import format_segments, headline, segments_frame
+from optivelo.ride.plan import Plan
+from optivelo.scenario import planning
 
 __all__ = [
     "FORMATS",
@@ -36,14 +33,13 @@ __all__ = [
     "CourseOptions",
     "FileFormat",
     "import_upload",
-    "parse_target",
     "plan_course",
     "render",
     "view_dict",
     "warm_up",
 ]
 
-WARM_MODULES = ("optivelo.report", "optivelo.plotting", "optivelo.collocation")
+WARM_MODULES = ("optivelo.outputs.report", "optivelo.outputs.plotting", "optivelo.engines.collocation")
 """Modules the solves and the renderers import when first used: imported once by the server (:func:`warm_up`),
 so that each forked worker inherits them instead of importing them again (seconds each time)."""
 
@@ -122,34 +118,8 @@ def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:
     return import_course(path, options.resolution_m, laps=options.laps, part=options.part, flat_if_missing=options.flat)
 
 
-def parse_target(text: str) -> Objective | None:
-    """The goal: ``"1:05:00"`` (least energy for this time), ``"900kJ"`` (least time for this energy), ``"fastest"``.
-
-    ``None`` stands for the fastest ride.
-
-    Examples
-    --------
-    >>> parse_target("1:05:00")
-    Objective(kind='min-energy', target=3900.0)
-    >>> parse_target("900kJ").target, parse_target(" Fastest ") is None
-    (900000.0, True)
-    """
-    cleaned = text.strip()
-    if cleaned.lower() == "fastest":
-        return None
-    if cleaned.lower().endswith("j"):
-        energy_j = parse_energy(cleaned, "target")
-        if energy_j <= 0.0:
-            raise InputError("target", f"must be a positive energy, got {text!r}")
-        return Objective.min_time(energy_j)
-    time_s = parse_duration(cleaned, "target")
-    if time_s <= 0.0:
-        raise InputError("target", f"must be a positive duration (H:MM:SS), an energy (900kJ) or fastest, got {text!r}")
-    return Objective.min_energy(time_s)
-
-
 def plan_course(
-    imported: ImportedCourse, rider_toml: str, target: str, wind: str | None = None, method: str = "auto"
+    imported: ImportedCourse, rider_toml: str, target: str, wind: str | None, method: str, folder: Path
 ) -> Plan:
     """The verified plan of a course for a rider file's text and a goal, as ``optivelo plan`` makes it.
 
@@ -160,37 +130,39 @@ def plan_course(
     rider_toml : str
         The rider file: ``[rider]``, ``[resistance]`` and optional sections (see ``optivelo plan``).
     target : str
-        The goal (:func:`parse_target`).
-    wind : str, optional
+        The goal: ``"1:05:00"``, ``"900kJ"`` or ``"fastest"``
+        (:func:`~optivelo.scenario.planning.parse_target`).
+    wind : str or None
         ``"SPEED@FROM_DEG"``, e.g. ``"5@270"`` (m/s) or ``"18km/h@270"``.
     method : {"auto", "exact", "collocation"}
         The engine.
+    folder : Path
+        The request's folder, where the rider file is written to be read as ``optivelo plan`` reads it.
 
     Raises
     ------
     InputError
-        Naming the key at fault (``rider`` for text that is not TOML).
+        Naming the key at fault (``rider`` for the rider file as a whole).
     InfeasibleError, NotAdmissibleError, VerificationError, SolverError
         When the solve fails.
     """
     if method not in METHODS:
         raise InputError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
-    try:
-        tables = tomllib.loads(rider_toml)
-    except tomllib.TOMLDecodeError as error:
-        raise InputError("rider", f"is not valid TOML: {error}") from None
-    rider_file = check_rider_file(tables, "rider")
+    objective = planning.parse_target(target)
+    wind_vector = None
     if wind:
         try:
-            speed_mps, from_deg = parse_wind(wind)
+            wind_vector = planning.parse_wind(wind)
         except InputError as error:
             raise InputError("wind", f"must be SPEED@FROM_DEG, e.g. 5@270 (m/s) or 18km/h@270, got {wind!r}") from error
-        rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}
-    objective = parse_target(target)
-    problem = build_problem(imported, rider_file, objective)
-    if objective is None:
-        return solve_fastest(problem, method)
-    return problem.solve(method)
+    rider_path = folder / "rider.toml"
+    rider_path.write_text(rider_toml, encoding="utf-8")
+    try:
+        rider_file = planning.read_rider_file(rider_path)
+    except InputError as error:
+        field = "rider" if error.field == str(rider_path) else error.field
+        raise InputError(field, str(error).replace(f"{rider_path}: ", "").replace(str(rider_path), "rider")) from None
+    return planning.plan_course(imported, rider_file, objective, method=method, wind=wind_vector)
 
 
 def render(plan: Plan, file_format: str, folder: Path) -> bytes:

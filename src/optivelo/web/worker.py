@@ -33,7 +33,7 @@ from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import Any
 
-from ..errors import InfeasibleError, InputError, OptiveloError
+from optivelo.errors import InfeasibleError, InputError, OptiveloError
 
 __all__ = ["DEFAULT_MAX_SECONDS", "Answer", "SolveRunner"]
 
