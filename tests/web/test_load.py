@@ -1,8 +1,12 @@
-"""Twenty plan requests at once against a uvicorn server on localhost: each gets its own, correct plan."""
+"""A uvicorn server on localhost: twenty plan requests at once each get their own, correct plan; a client that
+goes away has its solve stopped."""
 
 from __future__ import annotations
 
+import multiprocessing
 import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -14,6 +18,7 @@ import pytest
 import uvicorn
 from conftest import PAPER_RIDER
 
+from optivelo.io import bundled_course_path
 from optivelo.web import service
 from optivelo.web.app import create_app
 
@@ -59,3 +64,37 @@ def test_twenty_concurrent_requests_all_answer_correctly(url: str, circle: Path,
         plan = answer.json()
         assert plan["time_s"] == pytest.approx(expected[target].time_s, rel=1e-12)
         assert plan["energy_j"] == pytest.approx(expected[target].energy_j, rel=1e-9)
+
+
+CLIENT = """
+import socket, sys, time
+head, body = open(sys.argv[1], "rb").read().split(b"\\r\\n\\r\\n", 1)
+connection = socket.create_connection(("127.0.0.1", int(sys.argv[2])))
+connection.sendall(head + b"\\r\\n\\r\\n" + body)
+time.sleep(600)
+"""
+"""A client in a process of its own (a socket of this process would be inherited by the forked worker, and
+closing it here would not close the connection): sends the request and waits until killed."""
+
+
+@pytest.mark.slow
+def test_a_client_that_goes_away_has_its_solve_stopped(url: str, tmp_path: Path) -> None:
+    course = bundled_course_path("4078723797.fit").read_bytes()  # 57 km by collocation: tens of seconds
+    form = {"rider": PAPER_RIDER, "target": "2:00:00", "resolution": "100"}
+    request = httpx.Request("POST", f"{url}/api/plan", files={"course": ("ride.fit", course)}, data=form)
+    head = "".join(f"{name}: {value}\r\n" for name, value in request.headers.items())
+    message = tmp_path / "request.http"
+    message.write_bytes(f"POST /api/plan HTTP/1.1\r\n{head}\r\n".encode() + request.read())
+    client = subprocess.Popen([sys.executable, "-c", CLIENT, str(message), str(request.url.port)])
+    try:
+        deadline = time.monotonic() + 60.0
+        while not multiprocessing.active_children() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert multiprocessing.active_children(), "no solve was started"
+    finally:
+        client.kill()
+        client.wait()
+    deadline = time.monotonic() + 10.0  # the server looks every 0.5 s, the worker every 0.2 s
+    while multiprocessing.active_children() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not multiprocessing.active_children()

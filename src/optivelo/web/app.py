@@ -49,6 +49,7 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any, NoReturn
 
+import anyio
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import FormData, UploadFile
@@ -75,6 +76,9 @@ KEPT_COURSES = 8
 """How many parsed courses are kept, so that moving the target-time slider does not read the file again."""
 KEPT_PLANS = 16
 """How many plans' downloads are kept."""
+
+_DISCONNECT_POLL_S = 0.5
+"""How often a request in progress looks whether its client is still there [s]."""
 
 LOG = logging.getLogger("optivelo.web")
 _SAFE_NAME = re.compile(r"[^A-Za-z0-9._ -]")
@@ -232,7 +236,19 @@ async def _plan(server: _Server, request: Request) -> Response:
             fields = await _read_form(form, server.max_upload_bytes)
     except InputError as error:
         return _input_error(error.field, str(error))
-    return await run_in_threadpool(_answer, server, fields)
+    cancelled = threading.Event()
+    async with anyio.create_task_group() as group:
+        group.start_soon(_watch_disconnect, request, cancelled)
+        response = await run_in_threadpool(_answer, server, fields, cancelled)
+        group.cancel_scope.cancel()
+    return response
+
+
+async def _watch_disconnect(request: Request, cancelled: threading.Event) -> None:
+    """Set ``cancelled`` when the client goes away (the page's slider moved on), so that its solve is stopped."""
+    while not await request.is_disconnected():
+        await anyio.sleep(_DISCONNECT_POLL_S)
+    cancelled.set()
 
 
 async def _file(server: _Server, request: Request) -> Response:
@@ -312,7 +328,7 @@ def _number(form: FormData, key: str, kind: Callable[[str], Any], least: float) 
     return value
 
 
-def _answer(server: _Server, fields: PlanRequest) -> Response:
+def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) -> Response:
     """Read the course (or take it from the cache), plan it in a worker process, and answer."""
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
         path = Path(folder) / f"course{Path(fields.course_name).suffix.lower()}"
@@ -325,7 +341,7 @@ def _answer(server: _Server, fields: PlanRequest) -> Response:
             except InputError as error:
                 return _input_error(_key(error.field, path), _named(str(error), path, fields))
             server.courses.put(key, imported)
-        answer = server.runner.run(partial(_task, imported, fields, Path(folder)))
+        answer = server.runner.run(partial(_task, imported, fields, Path(folder)), cancelled)
         return _response(server, fields, answer, path)
 
 
@@ -362,6 +378,8 @@ def _response(server: _Server, fields: PlanRequest, answer: Answer, path: Path) 
         message = (f"the plan took longer than {answer[1]:g} s and was stopped; try a coarser grid (resolution), "
                    "a shorter course, or start the server with a larger --max-seconds")  # fmt: skip
         return JSONResponse({"error": message}, status_code=504)
+    if kind == "cancelled":
+        return JSONResponse({"error": "cancelled: the client went away"}, status_code=499)
     LOG.error("the worker failed on %s:\n%s", fields.course_name, answer[1])
     return JSONResponse({"error": "internal error; the server's log has the details"}, status_code=500)
 

@@ -20,7 +20,8 @@ The child sends one of:
     anything else, for the server's log only.
 
 and :meth:`SolveRunner.run` adds ``("timeout", max_seconds)`` for a child that
-did not answer in time, and ``("error", ...)`` for one that died.
+did not answer in time, ``("cancelled",)`` for one whose answer is no longer wanted,
+and ``("error", ...)`` for one that died.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import threading
+import time
 import traceback
 from collections.abc import Callable
 from multiprocessing.connection import Connection
@@ -39,6 +41,9 @@ __all__ = ["DEFAULT_MAX_SECONDS", "Answer", "SolveRunner"]
 
 DEFAULT_MAX_SECONDS = 120.0
 """Longest a solve may run before it is cut off [s]."""
+
+_POLL_S = 0.2
+"""How often a waiting request looks whether it was cancelled [s]."""
 
 Answer = tuple[Any, ...]
 """What a child sent, tagged by its first item (see the module)."""
@@ -62,25 +67,42 @@ class SolveRunner:
         self._slots = threading.BoundedSemaphore(max_workers or os.cpu_count() or 1)
         self._context = multiprocessing.get_context("fork")
 
-    def run(self, task: Callable[[], Any]) -> Answer:
-        """Run ``task`` in a child process and give its answer (see the module); never raises for the task's errors."""
+    def run(self, task: Callable[[], Any], cancelled: threading.Event | None = None) -> Answer:
+        """Run ``task`` in a child process and give its answer (see the module); never raises for the task's errors.
+
+        Parameters
+        ----------
+        task : callable
+            What the child runs; it returns something picklable.
+        cancelled : threading.Event, optional
+            Set by another thread when the answer is no longer wanted (the client went away):
+            the child is then killed, and the answer is ``("cancelled",)``.
+        """
         with self._slots:
+            if cancelled is not None and cancelled.is_set():
+                return ("cancelled",)
             receiver, sender = self._context.Pipe(duplex=False)
             child = self._context.Process(target=_child, args=(sender, task), daemon=True)
             child.start()
             sender.close()
             try:
-                return self._answer(receiver, child)
+                return self._answer(receiver, child, cancelled or threading.Event())
             finally:
                 receiver.close()
                 if child.is_alive():
                     child.kill()
                 child.join()
 
-    def _answer(self, receiver: Connection, child: multiprocessing.process.BaseProcess) -> Answer:
+    def _answer(
+        self, receiver: Connection, child: multiprocessing.process.BaseProcess, cancelled: threading.Event
+    ) -> Answer:
         """What the child sends within the budget, or why there is nothing."""
-        if not receiver.poll(self.max_seconds):
-            return ("timeout", self.max_seconds)
+        deadline = time.monotonic() + self.max_seconds
+        while not receiver.poll(min(_POLL_S, max(0.0, deadline - time.monotonic()))):
+            if cancelled.is_set():
+                return ("cancelled",)
+            if time.monotonic() >= deadline:
+                return ("timeout", self.max_seconds)
         try:
             answer: Answer = receiver.recv()
         except EOFError:
