@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 from optivelo import __version__
 from optivelo.commands import calibrate as calibrate_command
+from optivelo.commands import fitness as fitness_command
 from optivelo.commands import plan as plan_command
 from optivelo.commands import sweep as sweep_command
 from optivelo.errors import InputError, OptiveloError
@@ -79,7 +80,7 @@ def _parser() -> argparse.ArgumentParser:
     example.add_argument("--list", action="store_true", help="list the examples and exit")
     _add_outputs(example, "the result")
     example.set_defaults(command=_example)
-    for command in (plan_command, calibrate_command, sweep_command):
+    for command in (plan_command, calibrate_command, fitness_command, sweep_command):
         command.add_parser(commands)
     return parser
 
