@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from optivelo.atmosphere import air_density_kg_per_m3
 from optivelo.errors import InputError
 from optivelo.io.weather import (
     air_density_along,
@@ -18,13 +17,20 @@ from optivelo.io.weather import (
     read_forecast,
     wind_at_height_mps,
 )
+from optivelo.model.atmosphere import air_density_kg_per_m3
 
 DATA = Path(__file__).parent / "data"
 FORECAST = DATA / "open-meteo-westerly.json"
 
 
-def one_location(lat: float = 46.0, lon: float = 0.0, speed: float = 10.0, from_deg: float = 350.0,
-                 units: dict[str, str] | None = None, times: list[object] | None = None) -> dict[str, object]:  # fmt: skip
+def one_location(
+    lat: float = 46.0,
+    lon: float = 0.0,
+    speed: float = 10.0,
+    from_deg: float = 350.0,
+    units: dict[str, str] | None = None,
+    times: list[object] | None = None,
+) -> dict[str, object]:
     """One location of a forecast response, three hours, its wind in the units given (m/s by default)."""
     return {
         "latitude": lat, "longitude": lon, "elevation": 300.0, "utc_offset_seconds": 0,

@@ -20,6 +20,10 @@ have stretches (steep sections against the start or the finish, chattering
 between power and coasting, descents inside speed limits) that the exact
 construction refuses, and a critical-power rider is modelled by collocation only.
 
+``--weather FILE.json --start T`` plans in the wind and the air of an Open-Meteo
+forecast at each point's time of passage (:mod:`optivelo.scenario.weather`);
+``--weather forecast`` fetches the forecast for the route.
+
 Outputs (``--json``, ``--report``, ``--fit``, ``--gpx``, ``--csv``) are written
 only after a successful, verified solve.
 """
@@ -30,8 +34,10 @@ import argparse
 
 from optivelo.engines.dispatch import METHODS, solve
 from optivelo.engines.fastest import fastest_summary, solve_fastest
+from optivelo.errors import InputError
 from optivelo.io.courses import DEFAULT_RESOLUTION_M, import_course
-from optivelo.model.problem import Objective
+from optivelo.model.problem import Objective, Problem
+from optivelo.ride.plan import Plan
 from optivelo.scenario.planning import (
     build_problem,
     energy_objective,
@@ -39,6 +45,7 @@ from optivelo.scenario.planning import (
     read_rider_file,
     time_objective,
 )
+from optivelo.scenario.weather import plan_course_in_weather
 
 __all__ = ["add_parser", "run"]
 
@@ -82,8 +89,15 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--method",
         choices=METHODS,
         metavar="{exact,collocation,auto}",
-        help="the engine; auto: exact where it applies, collocation otherwise "
-        "(default: auto)",
+        help="the engine; auto: exact where it applies, collocation otherwise (default: auto)",
+    )
+    parser.add_argument(
+        "--weather",
+        metavar="FILE.json",
+        help="plan in the wind and air of an Open-Meteo forecast (a saved response), or 'forecast' to fetch one",
+    )
+    parser.add_argument(
+        "--start", metavar="YYYY-MM-DDTHH:MM", help="start of the ride for --weather (the forecast's local time)"
     )
     parser.add_argument("--laps", type=int, default=1, metavar="N", help="ride a loop N times")
     parser.add_argument("--part", type=int, metavar="N", help="which part of a file holding several, from 1")
@@ -111,14 +125,21 @@ def run(args: argparse.Namespace) -> None:
         speed_mps, from_deg = parse_wind(args.wind)
         rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}
     print(imported.summary())
-    problem = build_problem(imported, rider_file, _objective(args))
+    objective = _objective(args)
     method = args.method or "auto"
-    if args.fastest:
-        plan = solve_fastest(problem, method)
-        print(fastest_summary(plan))
+
+    def solve_problem(problem: Problem) -> Plan:
+        return solve_fastest(problem, method) if args.fastest else solve(problem, method)
+
+    if args.weather is not None:
+        result = plan_course_in_weather(imported, rider_file, objective, args.weather, args.start, solve_problem)
+        plan = result.plan
+        print(result.summary())
     else:
-        plan = solve(problem, method)
-        print(plan.summary())
+        if args.start is not None:
+            raise InputError("--start", "applies with --weather only")
+        plan = solve_problem(build_problem(imported, rider_file, objective))
+    print(fastest_summary(plan) if args.fastest else plan.summary())
     outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "gpx", "csv")}
     if any(path is not None for path in outputs.values()):
         from optivelo.outputs.exports import write_outputs

@@ -92,12 +92,18 @@ def add_parser(subparsers: SubParsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("scenario", metavar="SCENARIO.toml", help="the scenario (see INTERFACE.md)")
     parser.add_argument(
-        "--vary", action="append", default=[], metavar="KEY=VALUES",
+        "--vary",
+        action="append",
+        default=[],
+        metavar="KEY=VALUES",
         help="a dotted key and its values: START:STOP:STEP (half-open, as range) or A,B,C; repeat for a grid",
     )
     parser.add_argument("--rows", metavar="VARIANTS.csv", help="a table of variants, one column per dotted key")
     parser.add_argument(
-        "--method", default="exact", choices=METHODS, metavar="{exact,collocation,auto}",
+        "--method",
+        default="exact",
+        choices=METHODS,
+        metavar="{exact,collocation,auto}",
         help="the engine; auto: exact where it applies, collocation otherwise (default: %(default)s)",
     )
     parser.add_argument("--jobs", type=int, metavar="N", help="processes (default: all cores; 1: this one only)")
@@ -109,7 +115,9 @@ def add_parser(subparsers: SubParsers) -> argparse.ArgumentParser:
         "--plot", metavar="PNG", help="draw a result against the varied inputs into PNG (polar for a direction)"
     )
     parser.add_argument(
-        "--plot-output", choices=PLOT_OUTPUTS, metavar="NAME",
+        "--plot-output",
+        choices=PLOT_OUTPUTS,
+        metavar="NAME",
         help="the result to draw: one of %(choices)s (default: what the objective minimises)",
     )
     parser.set_defaults(command=run)
@@ -138,8 +146,13 @@ def run(args: argparse.Namespace) -> None:
         console.width = max(console.width, UNBOUNDED_WIDTH)
     start = time.perf_counter()
     frame = sweep(
-        args.scenario, table, n_jobs=args.jobs, client=args.scheduler, method=args.method,
-        batch_size=args.batch_size, progress=True,
+        args.scenario,
+        table,
+        n_jobs=args.jobs,
+        client=args.scheduler,
+        method=args.method,
+        batch_size=args.batch_size,
+        progress=True,
     )
     _print_table(console, frame)
     _print_summary(console, frame, time.perf_counter() - start)
@@ -316,10 +329,16 @@ def _print_table(console: Console, frame: pd.DataFrame) -> None:
     table.add_column("status", no_wrap=True)
     records = frame.head(MAX_PRINTED_ROWS).to_dict("records")
     for number, record in enumerate(records):
-        results = [
-            format_duration(record["time_s"]), format_energy(record["energy_j"]),
-            f"{record['average_power_w']:.0f} W", format_speed(record["average_speed_mps"]),
-        ] if record["status"] == "ok" else [""] * 4
+        results = (
+            [
+                format_duration(record["time_s"]),
+                format_energy(record["energy_j"]),
+                f"{record['average_power_w']:.0f} W",
+                format_speed(record["average_speed_mps"]),
+            ]
+            if record["status"] == "ok"
+            else [""] * 4
+        )
         table.add_row(str(number), *(_cell(record[key]) for key in inputs), *results, record["status"])
     if len(frame) > MAX_PRINTED_ROWS:
         table.caption = f"... and {len(frame) - MAX_PRINTED_ROWS} more rows (all of them in --csv or --parquet)"

@@ -29,7 +29,7 @@ adopted by the WMO [4]_): at 1 m the wind is 60 % of the forecast's. Rougher
 country (hedges, scattered buildings: 0.1 to 0.25 m) shelters more.
 
 The air density (:func:`air_density_along`) is CIPM-2007 moist air
-(:func:`~optivelo.atmosphere.air_density_kg_per_m3`) at the forecast's
+(:func:`~optivelo.model.atmosphere.air_density_kg_per_m3`) at the forecast's
 temperature and humidity, its pressure and temperature carried from the height
 of the grid cell to the road's by the standard atmosphere (the barometric
 formula's ratio and a lapse of 6.5 K per km).
@@ -59,10 +59,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from ..atmosphere import LAPSE_RATE_K_PER_M, air_density_kg_per_m3
-from ..errors import InputError
+from optivelo.arrays import FloatArray
+from optivelo.errors import InputError
+from optivelo.model.atmosphere import LAPSE_RATE_K_PER_M, air_density_kg_per_m3
 
 __all__ = [
     "DEFAULT_RIDING_HEIGHT_M",
@@ -79,8 +80,6 @@ __all__ = [
     "read_forecast",
     "wind_at_height_mps",
 ]
-
-FloatArray = NDArray[np.float64]
 
 HOURLY_VARIABLES = (
     "wind_speed_10m",
@@ -177,10 +176,13 @@ class Forecast:
         The locations.
     source : str
         Where it comes from, for messages.
+    utc_offset_s : float
+        Offset of the forecast's local time from UTC [s] (``utc_offset_seconds`` of its first location).
     """
 
     points: tuple[ForecastPoint, ...]
     source: str
+    utc_offset_s: float = 0.0
 
     @property
     def span_s(self) -> tuple[float, float]:
@@ -327,9 +329,9 @@ def parse_forecast(data: Any, source: str = "forecast") -> Forecast:
     objects = data if isinstance(data, list) else [data]
     if not objects or not all(isinstance(item, Mapping) for item in objects):
         raise InputError(source, "must be an Open-Meteo forecast: a JSON object, or a list of them, per location")
-    return Forecast(
-        tuple(_point(item, f"{source}[{k}]" if len(objects) > 1 else source) for k, item in enumerate(objects)), source
-    )
+    points = tuple(_point(item, f"{source}[{k}]" if len(objects) > 1 else source) for k, item in enumerate(objects))
+    offset = objects[0].get("utc_offset_seconds", 0)
+    return Forecast(points, source, float(offset) if isinstance(offset, int | float) else 0.0)
 
 
 def _point(data: Mapping[str, Any], source: str) -> ForecastPoint:
@@ -454,7 +456,7 @@ def fetch_forecast(
             body = response.read()
     except OSError as error:
         raise InputError("--weather", f"cannot fetch the forecast from {FORECAST_URL}: {error}") from None
-    from ..plan import write_atomically
+    from optivelo.ride.plan import write_atomically
 
     write_atomically(cache, body)
     return read_forecast(cache)

@@ -22,14 +22,16 @@ __all__ = ["Wind", "wind_components_mps"]
 
 
 
-def wind_components_mps(speed_mps: float, from_deg: float, heading_deg: FloatArray) -> tuple[FloatArray, FloatArray]:
+def wind_components_mps(
+    speed_mps: float | FloatArray, from_deg: float | FloatArray, heading_deg: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """Split a wind vector into components along and across the direction of travel.
 
     Parameters
     ----------
-    speed_mps : float
-        Wind speed [m/s].
-    from_deg : float
+    speed_mps : float or ndarray
+        Wind speed [m/s] (one, or one per heading).
+    from_deg : float or ndarray
         Compass bearing the wind blows *from* [deg] (meteorological; 270 = westerly).
     heading_deg : array_like
         Compass bearing of travel [deg] (0 = north, 90 = east).
@@ -52,9 +54,9 @@ def wind_components_mps(speed_mps: float, from_deg: float, heading_deg: FloatArr
 
 @dataclass(frozen=True)
 class Wind:
-    """The wind: still air, a component along the route, or a vector.
+    """The wind: still air, a component along the route, a vector, or both components by distance.
 
-    Use :meth:`still`, :meth:`along` or :meth:`vector`.
+    Use :meth:`still`, :meth:`along`, :meth:`vector` or :meth:`components_along`.
 
     Attributes
     ----------
@@ -62,11 +64,15 @@ class Wind:
         Tail component along the route [m/s] (positive = assisting), when given directly.
     speed_mps, from_deg : float
         The wind vector [m/s] and the bearing it blows from [deg], when given as a vector.
+    cross_mps : Field or None
+        Cross component along the route [m/s] (positive = towards the rider's right),
+        given with ``along_mps`` (a wind that varies along the route, e.g. a forecast's).
     """
 
     along_mps: Field | None = None
     speed_mps: float = 0.0
     from_deg: float = 0.0
+    cross_mps: Field | None = None
 
     @classmethod
     def still(cls) -> Wind:
@@ -77,6 +83,11 @@ class Wind:
     def along(cls, tail_mps: float | Field) -> Wind:
         """A wind along the route [m/s], positive when assisting (the paper's ``V_w``)."""
         return cls(along_mps=tail_mps if isinstance(tail_mps, Field) else Field.constant(tail_mps))
+
+    @classmethod
+    def components_along(cls, tail_mps: Field, cross_mps: Field) -> Wind:
+        """A wind given by its tail and cross components as fields of distance [m/s]."""
+        return cls(along_mps=tail_mps, cross_mps=cross_mps)
 
     @classmethod
     def vector(cls, speed_mps: float, from_deg: float) -> Wind:
@@ -101,7 +112,7 @@ class Wind:
             Heading of the route [deg] as a field of distance; needed for a wind vector.
         """
         if self.along_mps is not None:
-            return self.along_mps, Field.constant(0.0)
+            return self.along_mps, self.cross_mps or Field.constant(0.0)
         if self.speed_mps == 0.0:
             return Field.constant(0.0), Field.constant(0.0)
         if heading_deg is None:

@@ -44,8 +44,10 @@ from optivelo.errors import InputError
 from optivelo.io.courses import ImportedCourse, import_course
 from optivelo.model.atmosphere import SEA_LEVEL_PRESSURE_PA, Surface, drag_coefficient_field, rolling_force_field
 from optivelo.model.course import Course
+from optivelo.model.fields import Field
 from optivelo.model.problem import DEFAULT_MIN_SPEED_MPS, Boundary, Objective, Problem
 from optivelo.model.resistance import Resistance
+from optivelo.model.wind import Wind
 from optivelo.ride.plan import Plan
 from optivelo.scenario.loader import load_scenario, read_toml
 from optivelo.units import parse_duration, parse_energy
@@ -100,7 +102,13 @@ def parse_wind(text: str) -> tuple[float, float]:
     return float(speed) * scale, float(bearing)
 
 
-def build_problem(imported: ImportedCourse, rider_file: Mapping[str, Any], objective: Objective | None) -> Problem:
+def build_problem(
+    imported: ImportedCourse,
+    rider_file: Mapping[str, Any],
+    objective: Objective | None,
+    wind: Wind | None = None,
+    air_density_kg_per_m3: Field | None = None,
+) -> Problem:
     """The problem of a course and a rider file (see the module for the defaults).
 
     Parameters
@@ -111,6 +119,11 @@ def build_problem(imported: ImportedCourse, rider_file: Mapping[str, Any], objec
         The rider file's sections.
     objective : Objective or None
         What to optimise; ``None`` for the fastest ride (the boundary then as for a time trial).
+    wind : Wind, optional
+        The wind along the course (a forecast's); the rider file must then give none.
+    air_density_kg_per_m3 : Field, optional
+        The air density along the course (a forecast's), for a drag area
+        ``resistance.cda_m2``; a density the rider file fixes is kept.
 
     Raises
     ------
@@ -130,8 +143,14 @@ def build_problem(imported: ImportedCourse, rider_file: Mapping[str, Any], objec
     }
     loaded = load_scenario(scenario)
     course = imported.course
-    resistance = _resistance(loaded, rider_file, course)
+    resistance = _resistance(loaded, rider_file, course, air_density_kg_per_m3)
     problem = dataclasses.replace(loaded, course=course, resistance=resistance)
+    if wind is not None:
+        if "wind" in rider_file:
+            raise InputError(
+                "wind", "the forecast gives the wind: drop [wind] from the rider file (or --wind), or --weather"
+            )
+        problem = dataclasses.replace(problem, wind=wind)
     if "end_speed_mps" not in given_boundary:
         end = _average_speed_mps(problem, objective)
         boundary = Boundary(problem.boundary.start_speed_mps, end, given_boundary.get("min_speed_mps"))
@@ -250,12 +269,20 @@ def _objective_table(objective: Objective) -> dict[str, Any]:
     return {"kind": objective.kind, key: objective.target}
 
 
-def _resistance(problem: Problem, rider_file: Mapping[str, Any], course: Course) -> Resistance:
+def _resistance(
+    problem: Problem, rider_file: Mapping[str, Any], course: Course, air_density_kg_per_m3: Field | None
+) -> Resistance:
     """``d(x)`` from the weather along the course when the rider gives a drag area; ``F(x)`` with surfaces."""
     given = rider_file["resistance"]
     drag = problem.resistance.drag_coefficient_kg_per_m
     atmosphere = _table(rider_file, "atmosphere", tuple(ATMOSPHERE_KEYS))
-    if "cda_m2" in given and "air_density_kg_per_m3" not in given:
+    free_density = "cda_m2" in given and "air_density_kg_per_m3" not in given
+    if air_density_kg_per_m3 is not None and free_density:
+        if atmosphere:
+            raise InputError("atmosphere", "the forecast gives the air: drop [atmosphere] from the rider file")
+        x = course.distance_m
+        drag = Field.from_samples(x, 0.5 * float(given["cda_m2"]) * air_density_kg_per_m3(x))
+    elif free_density:
         drag = drag_coefficient_field(
             float(given["cda_m2"]),
             course,
