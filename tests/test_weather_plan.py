@@ -104,7 +104,7 @@ def test_iteration_converges_on_the_passage_times(out_and_back: Path) -> None:
 
     start = parse_start_time("2026-06-01T09:00", forecast.utc_offset_s)
     result = plan_in_weather(imported.course, forecast, start,
-                             lambda w: build_problem(imported, rider, Objective.min_energy(900.0),
+                             lambda w: build_problem(imported, rider, Objective.min_time(250e3),
                                                                   w.wind, w.air_density_kg_per_m3),
                              lambda p: solve(p, "auto"))  # fmt: skip
     assert result.converged
@@ -114,7 +114,7 @@ def test_iteration_converges_on_the_passage_times(out_and_back: Path) -> None:
     passed = start + np.interp(x, result.plan.profile["distance_m"], result.plan.profile["time_s"])
     again = course_weather(imported.course, forecast, passed)
     assert np.max(np.abs(again.air_density_kg_per_m3(x) - result.weather.air_density_kg_per_m3(x))) < 1e-5
-    assert result.plan.time_s == pytest.approx(900.0, rel=1e-6)
+    assert result.plan.energy_j == pytest.approx(250e3, rel=1e-6)
 
 
 def test_weather_needs_a_start_inside_the_forecast(out_and_back: Path, tmp_path: Path) -> None:

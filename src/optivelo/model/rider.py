@@ -22,7 +22,6 @@ from optivelo.errors import InputError
 __all__ = ["PowerTable", "Rider"]
 
 
-
 @dataclass(frozen=True, eq=False)
 class PowerTable:
     """Maximal power ``N(v)`` measured at a few speeds (e.g. on an ergometer, as in the paper).
@@ -93,6 +92,10 @@ class Rider:
         The hardest braking the rider uses [m/s^2], the brake force being at
         most ``m`` times it; ``None`` (the paper's model) for a ride without
         brakes. About 3 m/s^2 is firm braking on a dry road.
+    lateral_acceleration_mps2 : float, optional
+        The highest lateral acceleration ``v^2 / r`` the rider corners at [m/s^2];
+        with it, a course with positions gets speed limits in its corners
+        (:func:`optivelo.io.corners.with_corner_limits`). About 4 m/s^2 on a dry road.
 
     Examples
     --------
@@ -106,6 +109,7 @@ class Rider:
     critical_power_w: float | None = None
     w_prime_j: float | None = None
     brake_deceleration_mps2: float | None = None
+    lateral_acceleration_mps2: float | None = None
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.mass_kg) or self.mass_kg <= 0.0:
@@ -118,6 +122,13 @@ class Rider:
             raise InputError(
                 "rider.brake_deceleration_mps2",
                 f"must be a deceleration above 0 and at most 10 m/s^2 (firm braking is about 3), got {braking!r}",
+            )
+
+        grip = self.lateral_acceleration_mps2
+        if grip is not None and (isinstance(grip, bool) or not np.isfinite(grip) or not 0.0 < grip <= 15.0):
+            raise InputError(
+                "rider.lateral_acceleration_mps2",
+                f"must be an acceleration above 0 and at most 15 m/s^2 (a road rider corners at about 4), got {grip!r}",
             )
 
     @property

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any, cast
 from optivelo.engines.dispatch import solve
 from optivelo.errors import InputError
 from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
+from optivelo.io.corners import with_corner_limits
 from optivelo.io.csv import read_course_csv
 from optivelo.model.course import Course, circular_track, maronski1994_fig2
 from optivelo.model.fields import Field
@@ -83,6 +84,8 @@ SCHEMA: dict[str, dict[str, str]] = {
         "critical_power_w": "the rider's critical power CP in W, with w_prime_j",
         "w_prime_j": "the work W' the rider can do above the critical power in J, with critical_power_w",
         "brake_deceleration_mps2": "the hardest braking in m/s^2 (about 3); left out, the rider does not brake",
+        "lateral_acceleration_mps2": "the highest lateral acceleration v^2/r the rider corners at in m/s^2 "
+        "(about 4); gives a course with positions speed limits in its corners",
     },
     "resistance": {
         "drag_coefficient_kg_per_m": "the drag coefficient d = rho C_D S / 2 in kg/m (the paper uses 0.189)",
@@ -147,8 +150,10 @@ def load_scenario(source: ScenarioSource) -> Problem:
     gravity_mps2 = resistance.number("gravity_mps2")
     gravity_mps2 = STANDARD_GRAVITY_MPS2 if gravity_mps2 is None else gravity_mps2
     check_gravity(gravity_mps2)
-    course = _course(sections["course"], base)
     rider = _rider(sections["rider"], gravity_mps2)
+    course = _course(sections["course"], base)
+    if rider.lateral_acceleration_mps2 is not None:
+        course = with_corner_limits(course, rider.lateral_acceleration_mps2)
     boundary, free_end_speed = _boundary(sections["boundary"], rider)
     objective = _objective(sections["objective"], free_end_speed)
     objective.check_rider(rider)
@@ -376,6 +381,7 @@ def _rider(section: _Section, gravity_mps2: float) -> Rider:
         section.number("critical_power_w"),
         section.number("w_prime_j"),
         section.number("brake_deceleration_mps2"),
+        section.number("lateral_acceleration_mps2"),
     )
 
 

@@ -16,7 +16,10 @@ scenario, and may hold ``[wind]`` and ``[boundary]``, and two sections of its ow
 
 A real course is ridden with brakes: without ``rider.brake_deceleration_mps2`` the
 rider brakes at up to :data:`DEFAULT_BRAKE_DECELERATION_MPS2` (scenarios of
-``optivelo solve`` keep the paper's rider, who does not brake).
+``optivelo solve`` keep the paper's rider, who does not brake), and corners at
+up to ``rider.lateral_acceleration_mps2``, by default
+:data:`~optivelo.io.corners.DEFAULT_LATERAL_ACCELERATION_MPS2`: a course with
+positions gets speed limits in its corners (:func:`~optivelo.io.corners.with_corner_limits`).
 
 Defaults of ``[boundary]`` where the rider file gives none (a time trial):
 ``start_speed_mps`` is the paper's 5 km/h (a standing start), and
@@ -41,6 +44,7 @@ import numpy as np
 from optivelo.engines.dispatch import solve
 from optivelo.engines.fastest import solve_fastest
 from optivelo.errors import InputError
+from optivelo.io.corners import DEFAULT_LATERAL_ACCELERATION_MPS2, with_corner_limits
 from optivelo.io.courses import ImportedCourse, import_course
 from optivelo.model.atmosphere import SEA_LEVEL_PRESSURE_PA, Surface, drag_coefficient_field, rolling_force_field
 from optivelo.model.course import Course
@@ -132,7 +136,11 @@ def build_problem(
     """
     sections = {name: table for name, table in rider_file.items() if name not in ("atmosphere", "surface")}
     if isinstance(sections["rider"], Mapping):  # otherwise the scenario loader names the bad section
-        sections["rider"] = {"brake_deceleration_mps2": DEFAULT_BRAKE_DECELERATION_MPS2, **sections["rider"]}
+        sections["rider"] = {
+            "brake_deceleration_mps2": DEFAULT_BRAKE_DECELERATION_MPS2,
+            "lateral_acceleration_mps2": DEFAULT_LATERAL_ACCELERATION_MPS2,
+            **sections["rider"],
+        }
     given_boundary = dict(sections.pop("boundary", {}))
     start = given_boundary.get("start_speed_mps", DEFAULT_MIN_SPEED_MPS)
     scenario = {
@@ -143,6 +151,8 @@ def build_problem(
     }
     loaded = load_scenario(scenario)
     course = imported.course
+    if loaded.rider.lateral_acceleration_mps2 is not None:
+        course = with_corner_limits(course, loaded.rider.lateral_acceleration_mps2)
     resistance = _resistance(loaded, rider_file, course, air_density_kg_per_m3)
     problem = dataclasses.replace(loaded, course=course, resistance=resistance)
     if wind is not None:
@@ -153,6 +163,8 @@ def build_problem(
         problem = dataclasses.replace(problem, wind=wind)
     if "end_speed_mps" not in given_boundary:
         end = _average_speed_mps(problem, objective)
+        if course.speed_limit_mps is not None:  # a finish in a corner: arrive at its limit
+            end = min(end, course.speed_limit_mps.at(course.end_m))
         boundary = Boundary(problem.boundary.start_speed_mps, end, given_boundary.get("min_speed_mps"))
         problem = dataclasses.replace(problem, boundary=boundary)
     _ = problem.wind_fields  # a wind vector on a course without a heading fails here, naming the key
