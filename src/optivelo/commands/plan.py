@@ -24,13 +24,17 @@ construction refuses, and a critical-power rider is modelled by collocation only
 forecast at each point's time of passage (:mod:`optivelo.scenario.weather`);
 ``--weather forecast`` fetches the forecast for the route.
 
-Outputs (``--json``, ``--report``, ``--fit``, ``--gpx``, ``--csv``) are written
+The segments of the report, the FIT workout and the FIT course are those of the
+pace card (:func:`~optivelo.outputs.pacecard.pace_card`), printed after the plan.
+
+Outputs (``--json``, ``--report``, ``--fit``, ``--fit-course``, ``--gpx``, ``--csv``) are written
 only after a successful, verified solve.
 """
 
 from __future__ import annotations
 
 import argparse
+from datetime import UTC, datetime
 
 from optivelo.engines.dispatch import METHODS, solve
 from optivelo.engines.fastest import fastest_summary, solve_fastest
@@ -103,6 +107,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--part", type=int, metavar="N", help="which part of a file holding several, from 1")
     parser.add_argument("--flat", action="store_true", help="a flat course if the file has no elevations")
     for option, what in (("json", "the plan as JSON"), ("report", "an HTML report"), ("fit", "a FIT workout"),
+                         ("fit-course", "a FIT course (route, timed for the virtual partner, with course points)"),
                          ("gpx", "a GPX track"), ("csv", "the profile as CSV")):  # fmt: skip
         parser.add_argument(f"--{option}", metavar="OUT", help=f"write {what} to OUT")
     parser.set_defaults(command=run)
@@ -131,20 +136,27 @@ def run(args: argparse.Namespace) -> None:
     def solve_problem(problem: Problem) -> Plan:
         return solve_fastest(problem, method) if args.fastest else solve(problem, method)
 
+    start_time = None
     if args.weather is not None:
         result = plan_course_in_weather(imported, rider_file, objective, args.weather, args.start, solve_problem)
         plan = result.plan
+        start_time = datetime.fromtimestamp(float(result.weather.time_s[0]), UTC)
         print(result.summary())
     else:
         if args.start is not None:
             raise InputError("--start", "applies with --weather only")
         plan = solve_problem(build_problem(imported, rider_file, objective))
     print(fastest_summary(plan) if args.fastest else plan.summary())
-    outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "gpx", "csv")}
+    from optivelo.outputs.pacecard import format_pace_card, pace_card
+
+    card = pace_card(plan)
+    print("pace card:")
+    print(format_pace_card(card).to_string(index=False))
+    outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "fit_course", "gpx", "csv")}
     if any(path is not None for path in outputs.values()):
         from optivelo.outputs.exports import write_outputs
 
-        for path in write_outputs(plan, **outputs):
+        for path in write_outputs(plan, **outputs, segments=card, start_time=start_time):
             print(f"wrote {path}")
 
 

@@ -24,7 +24,10 @@ ended by distance, with a power target (the segment's average power plus or
 minus a band) and a secondary speed target. A workout is what Garmin and Wahoo
 head units follow with power alerts, and it needs no positions. A FIT *course*
 (``kind="course"``: the track with a time at every point, so that the head
-unit's virtual partner rides the plan) is the alternative. Files are encoded
+unit's virtual partner rides the plan, a course point at the start of each
+segment of the pace card named by its targets, and one lap) is the
+alternative; ``write_outputs(fit_course=...)`` writes one beside the workout.
+Both are built from the pace card (:mod:`optivelo.outputs.pacecard`). Files are encoded
 with Garmin's own FIT SDK (``garmin-fit-sdk``).
 """
 
@@ -48,7 +51,8 @@ from numpy.typing import ArrayLike
 from optivelo import __version__
 from optivelo.arrays import FloatArray
 from optivelo.errors import InputError
-from optivelo.outputs.segments import DEFAULT_POWER_TOLERANCE_W, DEFAULT_SPEED_TOLERANCE_MPS, segments_frame
+from optivelo.outputs.pacecard import pace_card
+from optivelo.outputs.segments import DEFAULT_POWER_TOLERANCE_W, DEFAULT_SPEED_TOLERANCE_MPS
 from optivelo.ride.plan import PROFILE_KEYS, Plan, write_atomically
 from optivelo.units import format_duration
 
@@ -246,9 +250,7 @@ def csv_text(plan: Plan) -> str:
     return frame.to_csv(index=False, lineterminator="\n")
 
 
-def geojson_dict(
-    plan: Plan, segments: pd.DataFrame | None = None, track: Track | None = None
-) -> dict[str, Any]:
+def geojson_dict(plan: Plan, segments: pd.DataFrame | None = None, track: Track | None = None) -> dict[str, Any]:
     """The route as a GeoJSON FeatureCollection (RFC 7946): the whole line, then one line per segment.
 
     Parameters
@@ -256,7 +258,7 @@ def geojson_dict(
     plan : Plan
         The ride.
     segments : pandas.DataFrame, optional
-        A table of :func:`~optivelo.outputs.segments.segments_frame`; steady segments when omitted.
+        A table of :func:`~optivelo.outputs.segments.segments_frame`; the pace card when omitted.
     track : Track, optional
         Positions of the plan's points; :func:`route_track` when omitted.
 
@@ -267,7 +269,7 @@ def geojson_dict(
         energy [J] and whether the positions are made up; each segment's hold its
         row of the table (SI units in the names) and a ``label`` in people's units.
     """
-    frame = segments_frame(plan, by="steady") if segments is None else segments
+    frame = pace_card(plan) if segments is None else segments
     where = route_track(plan) if track is None else track
     elevation = plan.profile["elevation_m"]
     route: dict[str, Any] = {
@@ -287,8 +289,9 @@ def geojson_dict(
     for row in frame.to_dict("records"):
         piece = _piece(where, elevation, row["start_m"], row["end_m"])
         properties = {"kind": "segment", **{key: _plain(value) for key, value in row.items()}, "label": _label(row)}
-        features.append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": piece},
-                         "properties": properties})
+        features.append(
+            {"type": "Feature", "geometry": {"type": "LineString", "coordinates": piece}, "properties": properties}
+        )
     return {"type": "FeatureCollection", "features": features}
 
 
@@ -353,8 +356,15 @@ def gpx_text(plan: Plan, track: Track | None = None, start_time: datetime | None
     _child(trk, "name", plan.problem.course.name)
     segment = _child(trk, "trkseg")
     profile = plan.profile
-    rows = zip(where.latitude_deg, where.longitude_deg, profile["elevation_m"], profile["time_s"],
-               profile["speed_mps"], profile["power_w"], strict=True)
+    rows = zip(
+        where.latitude_deg,
+        where.longitude_deg,
+        profile["elevation_m"],
+        profile["time_s"],
+        profile["speed_mps"],
+        profile["power_w"],
+        strict=True,
+    )
     for latitude, longitude, elevation, time, speed, power in rows:
         point = _child(segment, "trkpt", lat=f"{latitude:.7f}", lon=f"{longitude:.7f}")
         _child(point, "ele", f"{elevation:.2f}")
@@ -414,7 +424,7 @@ def fit_bytes(
         A workout (one step per segment) or a course (the track, timed).
     segments : pandas.DataFrame, optional
         The steps of a workout, a table of :func:`~optivelo.outputs.segments.segments_frame`;
-        steady segments when omitted.
+        the pace card (:func:`~optivelo.outputs.pacecard.pace_card`) when omitted.
     track : Track, optional
         Positions of a course's points; :func:`route_track` when omitted.
     start_time : datetime, optional
@@ -432,10 +442,11 @@ def fit_bytes(
     start = _start(start_time)
     encoder = Encoder()
     if kind == "workout":
-        frame = segments_frame(plan, by="steady") if segments is None else segments
+        frame = pace_card(plan) if segments is None else segments
         _encode_workout(encoder, plan, frame, start, power_band_w, speed_band_mps)
     elif kind == "course":
-        _encode_course(encoder, plan, route_track(plan) if track is None else track, start)
+        card = pace_card(plan) if segments is None else segments
+        _encode_course(encoder, plan, route_track(plan) if track is None else track, start, card)
     else:
         raise InputError("fit.kind", f'must be "workout" or "course", got {kind!r}')
     return bytes(encoder.close())
@@ -449,69 +460,148 @@ def _fit_time(moment: datetime) -> int:
 def _encode_workout(
     encoder: Encoder, plan: Plan, segments: pd.DataFrame, start: datetime, power_band_w: float, speed_band_mps: float
 ) -> None:
-    encoder.write_mesg({"mesg_num": _MESG_NUM["FILE_ID"], "type": "workout", "manufacturer": "development",
-                        "product": 0, "time_created": _fit_time(start)})
-    encoder.write_mesg({"mesg_num": _MESG_NUM["WORKOUT"], "wkt_name": plan.problem.course.name, "sport": "cycling",
-                        "num_valid_steps": len(segments), "capabilities": "power"})
+    encoder.write_mesg(
+        {
+            "mesg_num": _MESG_NUM["FILE_ID"],
+            "type": "workout",
+            "manufacturer": "development",
+            "product": 0,
+            "time_created": _fit_time(start),
+        }
+    )
+    encoder.write_mesg(
+        {
+            "mesg_num": _MESG_NUM["WORKOUT"],
+            "wkt_name": plan.problem.course.name,
+            "sport": "cycling",
+            "num_valid_steps": len(segments),
+            "capabilities": "power",
+        }
+    )
     for index, row in enumerate(segments.to_dict("records")):
-        low_w = max(1, round(row["power_w"] - power_band_w))
-        high_w = max(low_w, round(row["power_w"] + power_band_w))
-        low_mps = max(0.0, row["speed_mps"] - speed_band_mps)
-        encoder.write_mesg({
-            "mesg_num": _MESG_NUM["WORKOUT_STEP"],
-            "message_index": index,
-            "wkt_step_name": f"{row['start_m'] / 1000.0:.2f}-{row['end_m'] / 1000.0:.2f} km",
-            "notes": _label(row) + f" ({row['phase']})",
-            "intensity": "active",
-            # Sub-fields are written through their main fields: duration_distance [cm],
-            # custom_target_power_* [W + 1000], custom_target_speed_* [mm/s].
-            "duration_type": "distance",
-            "duration_value": round(row["length_m"] * 100.0),
-            "target_type": "power",
-            "target_value": 0,
-            "custom_target_value_low": low_w + _FIT_ABSOLUTE_WATTS,
-            "custom_target_value_high": high_w + _FIT_ABSOLUTE_WATTS,
-            "secondary_target_type": "speed",
-            "secondary_target_value": 0,
-            "secondary_custom_target_value_low": round(low_mps * 1000.0),
-            "secondary_custom_target_value_high": round((row["speed_mps"] + speed_band_mps) * 1000.0),
-        })
+        power_w = row.get("target_power_w", row["power_w"])
+        speed_mps = row.get("target_speed_kmh", row["speed_mps"] * 3.6) / 3.6
+        low_w = max(1, round(power_w - power_band_w))
+        high_w = max(low_w, round(power_w + power_band_w))
+        low_mps = max(0.0, speed_mps - speed_band_mps)
+        encoder.write_mesg(
+            {
+                "mesg_num": _MESG_NUM["WORKOUT_STEP"],
+                "message_index": index,
+                "wkt_step_name": f"{row['start_m'] / 1000.0:.2f}-{row['end_m'] / 1000.0:.2f} km",
+                "notes": _label(row) + f" ({row['phase']})",
+                "intensity": "active",
+                # Sub-fields are written through their main fields: duration_distance [cm],
+                # custom_target_power_* [W + 1000], custom_target_speed_* [mm/s].
+                "duration_type": "distance",
+                "duration_value": round(row["length_m"] * 100.0),
+                "target_type": "power",
+                "target_value": 0,
+                "custom_target_value_low": low_w + _FIT_ABSOLUTE_WATTS,
+                "custom_target_value_high": high_w + _FIT_ABSOLUTE_WATTS,
+                "secondary_target_type": "speed",
+                "secondary_target_value": 0,
+                "secondary_custom_target_value_low": round(low_mps * 1000.0),
+                "secondary_custom_target_value_high": round((speed_mps + speed_band_mps) * 1000.0),
+            }
+        )
 
 
 def _semicircles(degrees: float) -> int:
     return round(degrees * 2**31 / 180.0)
 
 
-def _encode_course(encoder: Encoder, plan: Plan, track: Track, start: datetime) -> None:
+def _encode_course(encoder: Encoder, plan: Plan, track: Track, start: datetime, card: pd.DataFrame) -> None:
     profile = plan.profile
     begin = _fit_time(start)
     end = begin + round(plan.time_s)
-    first = {"start_position_lat": _semicircles(track.latitude_deg[0]),
-             "start_position_long": _semicircles(track.longitude_deg[0])}
-    encoder.write_mesg({"mesg_num": _MESG_NUM["FILE_ID"], "type": "course", "manufacturer": "development",
-                        "product": 0, "time_created": begin})
+    first = {
+        "start_position_lat": _semicircles(track.latitude_deg[0]),
+        "start_position_long": _semicircles(track.longitude_deg[0]),
+    }
+    encoder.write_mesg(
+        {
+            "mesg_num": _MESG_NUM["FILE_ID"],
+            "type": "course",
+            "manufacturer": "development",
+            "product": 0,
+            "time_created": begin,
+        }
+    )
     encoder.write_mesg({"mesg_num": _MESG_NUM["COURSE"], "name": plan.problem.course.name, "sport": "cycling"})
-    encoder.write_mesg({
-        "mesg_num": _MESG_NUM["LAP"], "timestamp": end, "start_time": begin, **first,
-        "end_position_lat": _semicircles(track.latitude_deg[-1]),
-        "end_position_long": _semicircles(track.longitude_deg[-1]),
-        "total_elapsed_time": plan.time_s, "total_timer_time": plan.time_s,
-        "total_distance": plan.problem.course.length_m,
-    })
-    encoder.write_mesg({"mesg_num": _MESG_NUM["EVENT"], "timestamp": begin, "event": "timer", "event_type": "start",
-                        "event_group": 0})
-    rows = zip(track.latitude_deg, track.longitude_deg, profile["elevation_m"], profile["distance_m"],
-               profile["time_s"], profile["speed_mps"], profile["power_w"], strict=True)
+    encoder.write_mesg(
+        {
+            "mesg_num": _MESG_NUM["LAP"],
+            "timestamp": end,
+            "start_time": begin,
+            **first,
+            "end_position_lat": _semicircles(track.latitude_deg[-1]),
+            "end_position_long": _semicircles(track.longitude_deg[-1]),
+            "total_elapsed_time": plan.time_s,
+            "total_timer_time": plan.time_s,
+            "total_distance": plan.problem.course.length_m,
+        }
+    )
+    encoder.write_mesg(
+        {"mesg_num": _MESG_NUM["EVENT"], "timestamp": begin, "event": "timer", "event_type": "start", "event_group": 0}
+    )
+    rows = zip(
+        track.latitude_deg,
+        track.longitude_deg,
+        profile["elevation_m"],
+        profile["distance_m"],
+        profile["time_s"],
+        profile["speed_mps"],
+        profile["power_w"],
+        strict=True,
+    )
     origin = float(profile["distance_m"][0])
     for latitude, longitude, elevation, distance, time, speed, power in rows:
-        encoder.write_mesg({
-            "mesg_num": _MESG_NUM["RECORD"], "timestamp": begin + round(time),
-            "position_lat": _semicircles(latitude), "position_long": _semicircles(longitude),
-            "altitude": float(elevation), "distance": float(distance) - origin, "speed": float(speed),
-            "power": round(power),
-        })
-    encoder.write_mesg({"mesg_num": _MESG_NUM["EVENT"], "timestamp": end, "event": "timer",
-                        "event_type": "stop_disable_all", "event_group": 0})
+        encoder.write_mesg(
+            {
+                "mesg_num": _MESG_NUM["RECORD"],
+                "timestamp": begin + round(time),
+                "position_lat": _semicircles(latitude),
+                "position_long": _semicircles(longitude),
+                "altitude": float(elevation),
+                "distance": float(distance) - origin,
+                "speed": float(speed),
+                "power": round(power),
+            }
+        )
+    _encode_course_points(encoder, plan, track, begin, card)
+    encoder.write_mesg(
+        {
+            "mesg_num": _MESG_NUM["EVENT"],
+            "timestamp": end,
+            "event": "timer",
+            "event_type": "stop_disable_all",
+            "event_group": 0,
+        }
+    )
+
+
+def _encode_course_points(encoder: Encoder, plan: Plan, track: Track, begin: int, card: pd.DataFrame) -> None:
+    """A course point at the start of each segment of the card, named by its targets (at most 16 characters)."""
+    profile = plan.profile
+    origin = float(profile["distance_m"][0])
+    for index, row in enumerate(card.to_dict("records")):
+        at = float(row["start_m"])
+        kind = "segment_start" if index else "generic"
+        power = row.get("target_power_w", round(row["power_w"]))
+        speed = row.get("target_speed_kmh", round(row["speed_mps"] * 3.6, 1))
+        encoder.write_mesg(
+            {
+                "mesg_num": _MESG_NUM["COURSE_POINT"],
+                "message_index": index,
+                "timestamp": begin + round(float(np.interp(at, profile["distance_m"], profile["time_s"]))),
+                "position_lat": _semicircles(float(np.interp(at, track.distance_m, track.latitude_deg))),
+                "position_long": _semicircles(float(np.interp(at, track.distance_m, track.longitude_deg))),
+                "distance": at - origin,
+                "type": kind,
+                "name": f"{power:.0f}W {speed:.1f}kmh"[:16],
+            }
+        )
 
 
 def write_csv(plan: Plan, path: PathLike) -> Path:
@@ -558,6 +648,7 @@ def write_outputs(
     csv: PathLike | None = None,
     geojson: PathLike | None = None,
     json: PathLike | None = None,
+    fit_course: PathLike | None = None,
     *,
     segments: pd.DataFrame | None = None,
     positions: tuple[ArrayLike, ArrayLike] | None = None,
@@ -570,12 +661,13 @@ def write_outputs(
     ----------
     plan : Plan
         The ride.
-    report, fit, gpx, csv, geojson, json : str or path-like, optional
-        Where to write the HTML report, the FIT file, the GPX track, the profile
-        CSV, the route GeoJSON and the plan JSON; each omitted one is not written.
+    report, fit, gpx, csv, geojson, json, fit_course : str or path-like, optional
+        Where to write the HTML report, the FIT file (of ``fit_kind``), the GPX
+        track, the profile CSV, the route GeoJSON, the plan JSON and a FIT course;
+        each omitted one is not written.
     segments : pandas.DataFrame, optional
-        The segments of the report, the FIT workout and the GeoJSON; steady
-        segments (:func:`~optivelo.outputs.segments.segments_frame` with ``by="steady"``) when omitted.
+        The segments of the report, the FIT workout, the FIT course's course points
+        and the GeoJSON; the pace card (:func:`~optivelo.outputs.pacecard.pace_card`) when omitted.
     positions : (array_like, array_like), optional
         Latitudes and longitudes [deg] at the course's distances (see :func:`route_track`).
     start_time : datetime, optional
@@ -590,8 +682,8 @@ def write_outputs(
     """
     from optivelo.outputs.report import report_html
 
-    frame = segments_frame(plan, by="steady") if segments is None else segments
-    track = route_track(plan, positions) if (gpx or geojson or (fit and fit_kind == "course")) else None
+    frame = pace_card(plan) if segments is None else segments
+    track = route_track(plan, positions) if (gpx or geojson or fit_course or (fit and fit_kind == "course")) else None
     renderers: Sequence[tuple[PathLike | None, Callable[[], bytes]]] = (
         (report, lambda: report_html(plan, frame).encode("utf-8")),
         (fit, lambda: fit_bytes(plan, fit_kind, frame, track, start_time)),
@@ -599,6 +691,7 @@ def write_outputs(
         (csv, lambda: csv_text(plan).encode("utf-8")),
         (geojson, lambda: _geojson_bytes(plan, frame, track)),
         (json, lambda: plan.to_json().encode("utf-8")),
+        (fit_course, lambda: fit_bytes(plan, "course", frame, track, start_time)),
     )
     rendered = [(path, render()) for path, render in renderers if path is not None]
     return [write_atomically(path, data) for path, data in rendered]

@@ -139,8 +139,16 @@ def plot_domain(
         ax.plot(distance / 1000.0, speed * KMH_PER_MPS, color="black", linewidth=2.5, label="optimal path")
         switches = np.array([p.start_m for p in plan.phases[1:]])
         if switches.size:
-            ax.plot(switches / 1000.0, np.interp(switches, distance, speed) * KMH_PER_MPS, "o", color="black",
-                    markerfacecolor="white", markersize=6, zorder=5, label="switching points")
+            ax.plot(
+                switches / 1000.0,
+                np.interp(switches, distance, speed) * KMH_PER_MPS,
+                "o",
+                color="black",
+                markerfacecolor="white",
+                markersize=6,
+                zorder=5,
+                label="switching points",
+            )
         highest.append(float(speed.max()) * KMH_PER_MPS)
     ax.annotate("A", (x_km[0], start_speed), xytext=(6, 0), textcoords="offset points", va="center", weight="bold")
     ax.annotate("B", (x_km[-1], end_speed), xytext=(-14, 0), textcoords="offset points", va="center", weight="bold")
@@ -183,8 +191,14 @@ def plot_plan(plan: Plan, path: str | os.PathLike[str] | None = None, domain: Ad
     speed_ax.plot(x_km, speed * KMH_PER_MPS, color="black", linewidth=1.5)
     speed_ax.set_ylabel("speed v [km/h]")
     power_ax.plot(x_km, profile["power_w"], color="black", linewidth=1.0, label="power η N(v)")
-    power_ax.plot(x_km, plan.problem.rider.max_power(speed), color="tab:red", linestyle="--", linewidth=1.0,
-                  label="maximal power N(v)")
+    power_ax.plot(
+        x_km,
+        plan.problem.rider.max_power(speed),
+        color="tab:red",
+        linestyle="--",
+        linewidth=1.0,
+        label="maximal power N(v)",
+    )
     power_ax.set_ylabel("power [W]")
     power_ax.legend(loc="upper right", fontsize="small")
     for ax in axes[:3]:
@@ -192,11 +206,23 @@ def plot_plan(plan: Plan, path: str | os.PathLike[str] | None = None, domain: Ad
     span = plan.problem.course.length_m
     for p in plan.phases:
         if p.end_m - p.start_m > 0.1 * span:
-            speed_ax.text((p.start_m + p.end_m) / 2000.0, 0.03, p.kind, transform=speed_ax.get_xaxis_transform(),
-                          ha="center", va="bottom", fontsize="small")
+            speed_ax.text(
+                (p.start_m + p.end_m) / 2000.0,
+                0.03,
+                p.kind,
+                transform=speed_ax.get_xaxis_transform(),
+                ha="center",
+                va="bottom",
+                fontsize="small",
+            )
     kinds = list(dict.fromkeys(p.kind for p in plan.phases))
-    elevation_ax.legend(handles=[Patch(color=PHASE_COLOURS[k], alpha=0.2, label=k) for k in kinds],
-                        loc="upper right", fontsize="small", title="phases", title_fontsize="small")
+    elevation_ax.legend(
+        handles=[Patch(color=PHASE_COLOURS[k], alpha=0.2, label=k) for k in kinds],
+        loc="upper right",
+        fontsize="small",
+        title="phases",
+        title_fontsize="small",
+    )
     if domain is not None:
         plot_domain(domain, plan, ax=axes[3])
         axes[3].set_title("")
@@ -267,7 +293,6 @@ def _shade_phases(ax: Axes, plan: Plan) -> None:
         ax.axvspan(p.start_m / 1000.0, p.end_m / 1000.0, color=PHASE_COLOURS[p.kind], alpha=0.12, linewidth=0)
 
 
-
 W_PRIME_BALANCE_KEY = "w_prime_balance_j"
 """Profile array of the W' balance [J], drawn by :func:`plot_conditions` when a plan has it."""
 
@@ -298,8 +323,13 @@ def plot_conditions(plan: Plan, path: str | os.PathLike[str] | None = None) -> F
     wind_ax = axes[0]
     wind_ax.axhline(0.0, color="0.6", linewidth=0.8)
     wind_ax.plot(x_km, profile["wind_tail_mps"] * KMH_PER_MPS, color="tab:green", label="tail wind (+ assisting)")
-    wind_ax.plot(x_km, profile["wind_cross_mps"] * KMH_PER_MPS, color="tab:orange", linestyle="--",
-                 label="cross wind (+ from the left)")
+    wind_ax.plot(
+        x_km,
+        profile["wind_cross_mps"] * KMH_PER_MPS,
+        color="tab:orange",
+        linestyle="--",
+        label="cross wind (+ from the left)",
+    )
     wind_ax.set_ylabel("wind [km/h]")
     wind_ax.set_title("Wind along the route")
     wind_ax.legend(loc="upper right", fontsize="small")
@@ -385,8 +415,15 @@ def plot_sweep(
         x, y = ordered[first].to_numpy(), ordered[output].to_numpy(dtype=float) * factor
         if polar:
             x, y = _around_compass(x.astype(float), y)
-        ax.plot(x, y, marker="o", markersize=3, linewidth=1.2, color=colour,
-                label=None if value is None else _sweep_value(value))
+        ax.plot(
+            x,
+            y,
+            marker="o",
+            markersize=3,
+            linewidth=1.2,
+            color=colour,
+            label=None if value is None else _sweep_value(value),
+        )
     if output == "time_s":
         ax.yaxis.set_major_formatter(_duration_formatter(frame[output].to_numpy(dtype=float)))
     if isinstance(ax, PolarAxes):

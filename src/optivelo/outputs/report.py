@@ -94,7 +94,7 @@ def report_html(plan: Plan, segments: pd.DataFrame | None = None, include_domain
     if _has_conditions(plan):
         parts += ["<h2>Conditions</h2>", _image(plot_conditions(plan), "wind and W' balance along the course")]
     parts += [
-        f"<h2>Segments</h2><p class=\"note\">{len(frame)} segments; power is the average over each segment's "
+        f'<h2>Segments</h2><p class="note">{len(frame)} segments; power is the average over each segment\'s '
         "time, range its lowest and highest over the plan's steps.</p>",
         format_segments(frame).to_html(index=False, border=0, classes="segments"),
         "<h2>Phases</h2>",

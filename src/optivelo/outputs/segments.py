@@ -74,6 +74,7 @@ __all__ = [
     "print_segments",
     "segment_bounds",
     "segments_frame",
+    "segments_from_bounds",
     "steady_bounds",
     "step_means",
 ]
@@ -150,7 +151,7 @@ def segments_frame(
         For an unknown ``by`` or a non-positive length or tolerance.
     """
     bounds = segment_bounds(plan, by, length_m, power_tolerance_w, speed_tolerance_mps, min_duration_s)
-    return _frame(plan, bounds)
+    return segments_from_bounds(plan, bounds)
 
 
 def segment_bounds(
@@ -273,8 +274,8 @@ def step_means(distance_m: FloatArray, time_s: FloatArray, energy_j: FloatArray)
     return np.diff(energy_j) / duration, np.diff(distance_m) / duration
 
 
-def _frame(plan: Plan, bounds: FloatArray) -> pd.DataFrame:
-    """The segments between consecutive ``bounds`` [m] as a table of :data:`SEGMENT_COLUMNS`."""
+def segments_from_bounds(plan: Plan, bounds: FloatArray) -> pd.DataFrame:
+    """The segments between consecutive ``bounds`` [m], both ends included, as a table of :data:`SEGMENT_COLUMNS`."""
     profile = plan.profile
     x = profile["distance_m"]
     start, end = bounds[:-1], bounds[1:]
@@ -364,8 +365,8 @@ def format_segments(segments: pd.DataFrame) -> pd.DataFrame:
             "#": segments["segment"].astype(str),
             "from [km]": [f"{x / 1000.0:.2f}" for x in segments["start_m"]],
             "to [km]": [f"{x / 1000.0:.2f}" for x in segments["end_m"]],
-            "power [W]": [f"{p:.0f}" for p in segments["power_w"]],
-            "range [W]": [f"{low:.0f}-{high:.0f}" for low, high in zip(lows, highs, strict=True)],
+            "power [W]": [f"{round(p) + 0:.0f}" for p in segments["power_w"]],
+            "range [W]": [f"{round(low) + 0:.0f}-{round(high) + 0:.0f}" for low, high in zip(lows, highs, strict=True)],
             "speed [km/h]": [f"{v * 3.6:.1f}" for v in segments["speed_mps"]],
             "grade [%]": [f"{round(g * 100.0, 1) + 0.0:+.1f}" for g in segments["grade"]],
             "split": [format_clock(t) for t in segments["split_s"]],
