@@ -28,20 +28,31 @@ was done to the file is printed as notes under the course. The rider file's name
 checked first, all of them at once, before the course is read. The whole command runs
 under ``--max-seconds`` (:data:`~optivelo.budget.DEFAULT_MAX_SECONDS` unless given).
 
-Outputs (``--json``, ``--report``, ``--fit``, ``--gpx``, ``--csv``) are written
+
+``--weather FILE.json --start T`` plans in the wind and the air of an Open-Meteo
+forecast at each point's time of passage (:mod:`optivelo.scenario.weather`);
+``--weather forecast`` fetches the forecast for the route.
+
+The segments of the report, the FIT workout and the FIT course are those of the
+pace card (:func:`~optivelo.outputs.pacecard.pace_card`), printed after the plan.
+
+Outputs (``--json``, ``--report``, ``--fit``, ``--fit-course``, ``--gpx``, ``--csv``) are written
 only after a successful, verified solve.
 """
 
 from __future__ import annotations
 
 import argparse
+from datetime import UTC, datetime
 from typing import TYPE_CHECKING
 
 from optivelo.budget import add_max_seconds
 from optivelo.defaults import DEFAULT_MAX_GAP_M, DEFAULT_RESOLUTION_M, METHODS
+from optivelo.errors import InputError
 
 if TYPE_CHECKING:
-    from optivelo.model.problem import Objective
+    from optivelo.model.problem import Objective, Problem
+    from optivelo.ride.plan import Plan
 
 __all__ = ["add_parser", "run"]
 
@@ -88,8 +99,15 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--method",
         choices=METHODS,
         metavar="{exact,collocation,auto}",
-        help="the engine; auto: exact where it applies, collocation otherwise "
-        "(default: auto)",
+        help="the engine; auto: exact where it applies, collocation otherwise (default: auto)",
+    )
+    parser.add_argument(
+        "--weather",
+        metavar="FILE.json",
+        help="plan in the wind and air of an Open-Meteo forecast (a saved response), or 'forecast' to fetch one",
+    )
+    parser.add_argument(
+        "--start", metavar="YYYY-MM-DDTHH:MM", help="start of the ride for --weather (the forecast's local time)"
     )
     parser.add_argument("--laps", type=int, default=1, metavar="N", help="ride a loop N times")
     parser.add_argument("--part", type=int, metavar="N", help="which part of a file holding several, from 1")
@@ -107,6 +125,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--ignore-crc", action="store_true", help="read a FIT file failing its checksum anyway")
     add_max_seconds(parser)
     for option, what in (("json", "the plan as JSON"), ("report", "an HTML report"), ("fit", "a FIT workout"),
+                         ("fit-course", "a FIT course (route, timed for the virtual partner, with course points)"),
                          ("gpx", "a GPX track"), ("csv", "the profile as CSV")):  # fmt: skip
         parser.add_argument(f"--{option}", metavar="OUT", help=f"write {what} to OUT")
     parser.set_defaults(command=run)
@@ -127,6 +146,7 @@ def run(args: argparse.Namespace) -> None:
     from optivelo.engines.fastest import fastest_summary, solve_fastest
     from optivelo.io.courses import import_course
     from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
+    from optivelo.scenario.weather import plan_course_in_weather
 
     rider_file = read_rider_file(args.rider)  # its names checked before the course is read
     imported = import_course(
@@ -143,19 +163,33 @@ def run(args: argparse.Namespace) -> None:
         speed_mps, from_deg = parse_wind(args.wind)
         rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}
     print(imported.summary())
-    problem = build_problem(imported, rider_file, _objective(args))
+    objective = _objective(args)
     method = args.method or "auto"
-    if args.fastest:
-        plan = solve_fastest(problem, method)
-        print(fastest_summary(plan))
+
+    def solve_problem(problem: Problem) -> Plan:
+        return solve_fastest(problem, method) if args.fastest else solve(problem, method)
+
+    start_time = None
+    if args.weather is not None:
+        result = plan_course_in_weather(imported, rider_file, objective, args.weather, args.start, solve_problem)
+        plan = result.plan
+        start_time = datetime.fromtimestamp(float(result.weather.time_s[0]), UTC)
+        print(result.summary())
     else:
-        plan = solve(problem, method)
-        print(plan.summary())
-    outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "gpx", "csv")}
+        if args.start is not None:
+            raise InputError("--start", "applies with --weather only")
+        plan = solve_problem(build_problem(imported, rider_file, objective))
+    print(fastest_summary(plan) if args.fastest else plan.summary())
+    from optivelo.outputs.pacecard import format_pace_card, pace_card
+
+    card = pace_card(plan)
+    print("pace card:")
+    print(format_pace_card(card).to_string(index=False))
+    outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "fit_course", "gpx", "csv")}
     if any(path is not None for path in outputs.values()):
         from optivelo.outputs.exports import write_outputs
 
-        for path in write_outputs(plan, **outputs):
+        for path in write_outputs(plan, **outputs, segments=card, start_time=start_time):
             print(f"wrote {path}")
 
 
