@@ -17,6 +17,17 @@ PAPER_ROLLING_N = 5.0
 PAPER_START_MPS = 5.0 / 3.6
 PAPER_END_MPS = 55.0 / 3.6
 
+PAPER_RIDER = f"""
+[rider]
+weight_n = {PAPER_WEIGHT_N:g}
+max_power_w = {PAPER_MAX_POWER_W:g}
+
+[resistance]
+drag_coefficient_kg_per_m = {PAPER_DRAG_KG_PER_M:g}
+rolling_force_n = {PAPER_ROLLING_N:g}
+"""
+"""The paper's rider (Fig. 3) as a rider file of ``optivelo plan``."""
+
 
 def paper_problem(
     course: ov.Course | None = None,

@@ -19,15 +19,6 @@ with warnings.catch_warnings():  # Starlette 1.x would rather have httpx2; httpx
 
 from optivelo.web.app import create_app
 
-PAPER_RIDER = """
-[rider]
-weight_n = 750
-max_power_w = 906
-
-[resistance]
-drag_coefficient_kg_per_m = 0.189
-rolling_force_n = 5
-"""
 """The paper's rider and resistance, as a rider file."""
 
 

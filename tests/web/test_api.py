@@ -7,13 +7,13 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import PAPER_RIDER
 from starlette.testclient import TestClient
 
 from optivelo.commands import plan as plan_command
 from optivelo.io import bundled_course_path
 from optivelo.web import service
 from optivelo.web.app import create_app
+from tests.helpers import PAPER_RIDER
 
 BOMB = """<?xml version="1.0"?>
 <!DOCTYPE lolz [

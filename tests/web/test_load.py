@@ -16,11 +16,11 @@ from pathlib import Path
 import httpx
 import pytest
 import uvicorn
-from conftest import PAPER_RIDER
 
 from optivelo.io import bundled_course_path
 from optivelo.web import service
 from optivelo.web.app import create_app
+from tests.helpers import PAPER_RIDER
 
 TARGETS = ("0:06:00", "0:06:20", "0:06:40", "0:07:00", "fastest")
 

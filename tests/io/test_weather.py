@@ -19,7 +19,7 @@ from optivelo.io.weather import (
 )
 from optivelo.model.atmosphere import air_density_kg_per_m3
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 FORECAST = DATA / "open-meteo-westerly.json"
 
 

@@ -11,7 +11,6 @@ from pathlib import Path
 import fitdecode
 import numpy as np
 import pytest
-from test_corners import hairpin
 
 import optivelo as ov
 from optivelo.commands import plan as plan_command
@@ -24,6 +23,7 @@ from optivelo.outputs.pacecard import (
 )
 from optivelo.outputs.segments import segments_frame
 from optivelo.studies.examples import maronski1994_fig3_problem
+from tests.io.test_corners import hairpin
 
 
 @pytest.fixture(scope="module")

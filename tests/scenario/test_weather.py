@@ -19,7 +19,7 @@ from optivelo.io.weather import read_forecast
 from optivelo.scenario.planning import build_problem
 from optivelo.scenario.weather import course_weather
 
-FORECAST = Path(__file__).parent / "data" / "open-meteo-westerly.json"
+FORECAST = Path(__file__).parents[1] / "data" / "open-meteo-westerly.json"
 RIDER = """
 [rider]
 mass_kg = 80
