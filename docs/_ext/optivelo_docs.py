@@ -13,12 +13,10 @@
 from __future__ import annotations
 
 import contextlib
-import importlib
 import io
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 __all__ = ["figure_scraper", "setup"]
@@ -46,14 +44,6 @@ def figure_scraper(block: Any, block_vars: dict[str, Any], gallery_conf: dict[st
     return figure_rst(paths, gallery_conf["src_dir"])
 
 
-def _first_module(*names: str) -> ModuleType:
-    """Import the first of the modules that exists (the layout moved modules into folders)."""
-    for name in names:
-        with contextlib.suppress(ModuleNotFoundError):
-            return importlib.import_module(name)
-    raise ModuleNotFoundError(f"none of {', '.join(names)}")
-
-
 def _write_if_changed(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` unless it holds it already (so Sphinx does not rebuild for nothing)."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -76,9 +66,10 @@ def _escape(text: str) -> str:
 
 def scenario_keys_rst() -> str:
     """Per section of a scenario, its keys and their meanings, as :data:`SCHEMA` of the loader says."""
-    loader = _first_module("optivelo.scenario.loader", "optivelo.scenario")
+    from optivelo.scenario import loader
+
     schema: Mapping[str, Mapping[str, str]] = loader.SCHEMA
-    required = getattr(loader, "REQUIRED_SECTIONS", ())
+    required = loader.REQUIRED_SECTIONS
     parts = []
     for section, keys in schema.items():
         need = "required" if section in required else "optional"
@@ -88,7 +79,8 @@ def scenario_keys_rst() -> str:
 
 def rider_sections_rst() -> str:
     """The sections of a rider file and the keys of its own two sections."""
-    planning = _first_module("optivelo.scenario.planning", "optivelo.commands.plan")
+    from optivelo.scenario import planning
+
     sections = ", ".join(f"``[{name}]``" for name in planning.RIDER_SECTIONS)
     text = f"A rider file may hold the sections {sections}.\n\n"
     text += _key_table("``[atmosphere]``", planning.ATMOSPHERE_KEYS.items())
