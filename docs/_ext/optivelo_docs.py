@@ -139,6 +139,20 @@ def _generate(app: Any) -> None:
     _write_if_changed(folder / "cli.rst", cli_rst())
 
 
+def _check_plan_json_page(app: Any) -> None:
+    """Warn (an error under ``-W``) for an array of the plan profile that ``plan-json.rst`` leaves out."""
+    from sphinx.util import logging
+
+    from optivelo.ride.plan import OPTIONAL_PROFILE_KEYS, PROFILE_KEYS
+
+    page = (Path(app.srcdir) / "reference" / "plan-json.rst").read_text(encoding="utf-8")
+    for key in (*PROFILE_KEYS, *OPTIONAL_PROFILE_KEYS):
+        if f"``{key}``" not in page:
+            logging.getLogger(__name__).warning(
+                "the plan's profile has %s, which reference/plan-json.rst leaves out", key
+            )
+
+
 def _check_api_page(app: Any) -> None:
     """Warn (an error under ``-W``) for a public name of ``optivelo.__all__`` that ``api.rst`` leaves out."""
     from sphinx.util import logging
@@ -154,4 +168,5 @@ def setup(app: Any) -> dict[str, Any]:
     """Register the generation of the reference tables."""
     app.connect("builder-inited", _generate)
     app.connect("builder-inited", _check_api_page)
+    app.connect("builder-inited", _check_plan_json_page)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
