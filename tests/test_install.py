@@ -2,7 +2,7 @@
 
 The fast test reads every import of the package (module level and inside functions)
 and checks that each third-party module belongs to a core dependency of
-``pyproject.toml``, or to an extra for the few truly optional ones (Dask, Parquet).
+``pyproject.toml``, or to an extra for the few truly optional ones (Dask, Parquet, the web server).
 The slow test installs the project into a fresh virtual environment with a plain
 ``pip install`` and plans a hilly course through ``method = "auto"`` there.
 """
@@ -24,7 +24,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "src" / "optivelo"
 
-OPTIONAL_MODULES = {"dask": "dask", "distributed": "dask", "pyarrow": "parquet"}
+OPTIONAL_MODULES = {
+    "dask": "dask",
+    "distributed": "dask",
+    "pyarrow": "parquet",
+    "starlette": "web",
+    "uvicorn": "web",
+    "anyio": "web",
+}
 """Third-party modules a plain install may lack, and the extra that brings each."""
 
 

@@ -27,12 +27,14 @@ HEAVY_MODULES = (
     "gpxpy",
     "joblib",
     "dask",
+    "starlette",
+    "uvicorn",
     "optivelo.engines",
     "optivelo.model",
 )
 """Modules that must wait until a command runs: NumPy alone takes 0.1-0.4 s to import."""
 
-COMMANDS = ("solve", "example", "plan", "calibrate", "sweep")
+COMMANDS = ("solve", "example", "plan", "calibrate", "sweep", "serve")
 
 
 def heavy_modules_after(code: str) -> list[str]:
