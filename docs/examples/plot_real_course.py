@@ -30,7 +30,8 @@ print(plan.summary())
 # %%
 # The plan was re-simulated through the state equation before it was returned; the
 # largest differences found:
-print(plan.verification)
+for quantity, difference in plan.verification.items():
+    print(f"{quantity:<16} {difference:.1e}")
 
 # %%
 # Elevation, speed and power along the course, the phases shaded: full power up the
