@@ -15,7 +15,6 @@ import argparse
 import os
 import sys
 import textwrap
-import traceback
 from collections.abc import Sequence
 
 from optivelo import __version__
@@ -80,6 +79,8 @@ def _internal_error(error: Exception, args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     if os.environ.get("OPTIVELO_TRACEBACK"):
+        import traceback  # here: only a bug needs it
+
         traceback.print_exception(error, file=sys.stderr)
     return EXIT_INTERNAL
 

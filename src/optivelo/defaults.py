@@ -8,7 +8,13 @@ them from here.
 
 from __future__ import annotations
 
-__all__ = ["DEFAULT_DRIVETRAIN_EFFICIENCY", "DEFAULT_MAX_GAP_M", "DEFAULT_RESOLUTION_M", "METHODS"]
+__all__ = [
+    "DEFAULT_DRIVETRAIN_EFFICIENCY",
+    "DEFAULT_MAX_GAP_M",
+    "DEFAULT_RESOLUTION_M",
+    "DEFAULT_SERVE_MAX_SECONDS",
+    "METHODS",
+]
 
 METHODS = ("exact", "collocation", "auto")
 """The engines :func:`optivelo.solve` runs."""
@@ -21,3 +27,6 @@ DEFAULT_RESOLUTION_M = 10.0
 
 DEFAULT_DRIVETRAIN_EFFICIENCY = 0.976
 """Efficiency of chain and gears between a crank power meter and the wheel [-] (Martin et al. 1998)."""
+
+DEFAULT_SERVE_MAX_SECONDS = 120.0
+"""Longest a solve of ``optivelo serve`` may run before it is cut off [s]."""

@@ -29,8 +29,10 @@ HEAVY_MODULES = (
     "dask",
     "starlette",
     "uvicorn",
+    "multiprocessing",
     "optivelo.engines",
     "optivelo.model",
+    "optivelo.web",
 )
 """Modules that must wait until a command runs: NumPy alone takes 0.1-0.4 s to import."""
 

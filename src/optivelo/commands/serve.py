@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 
+from optivelo.defaults import DEFAULT_SERVE_MAX_SECONDS
 from optivelo.errors import InputError
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "add_parser", "run"]
@@ -32,8 +33,6 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     argparse.ArgumentParser
         The command's parser, with ``command = run`` as its default.
     """
-    from optivelo.web.worker import DEFAULT_MAX_SECONDS
-
     parser = subparsers.add_parser(
         "serve",
         help="start the web page: drop a course, set the goal, see and download the plan",
@@ -44,7 +43,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument(
         "--max-seconds",
         type=float,
-        default=DEFAULT_MAX_SECONDS,
+        default=DEFAULT_SERVE_MAX_SECONDS,
         metavar="S",
         help="cut off a solve after S seconds (default: %(default)g)",
     )

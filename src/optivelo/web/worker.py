@@ -35,12 +35,13 @@ from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import Any
 
+from optivelo.defaults import DEFAULT_SERVE_MAX_SECONDS
 from optivelo.errors import InfeasibleError, InputError, OptiveloError
 
 __all__ = ["DEFAULT_MAX_SECONDS", "Answer", "SolveRunner"]
 
-DEFAULT_MAX_SECONDS = 120.0
-"""Longest a solve may run before it is cut off [s]."""
+DEFAULT_MAX_SECONDS = DEFAULT_SERVE_MAX_SECONDS
+"""Longest a solve may run before it is cut off [s] (its home is :mod:`optivelo.defaults`)."""
 
 _POLL_S = 0.2
 """How often a waiting request looks whether it was cancelled [s]."""
