@@ -36,7 +36,7 @@ HEAVY_MODULES = (
 )
 """Modules that must wait until a command runs: NumPy alone takes 0.1-0.4 s to import."""
 
-COMMANDS = ("solve", "example", "plan", "calibrate", "sweep", "serve")
+COMMANDS = ("solve", "example", "plan", "calibrate", "fitness", "sweep", "serve")
 
 
 def heavy_modules_after(code: str) -> list[str]:

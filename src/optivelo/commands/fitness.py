@@ -41,7 +41,7 @@ def add_parser(subparsers: SubParsers) -> argparse.ArgumentParser:
         "fitness",
         help="fit the critical power CP and W' to the mean-maximal power of recorded rides",
         description="The mean-maximal power curve of the rides and the two-parameter model P = W'/t + CP "
-        "fitted to its maximal efforts between --min and --max duration, with 95 %% intervals.",
+        "fitted to its maximal efforts between --min and --max duration, with 95 % intervals.",
     )
     parser.add_argument("rides", nargs="+", metavar="RIDE", help="FIT, TCX or CSV rides with power")
     parser.add_argument("--min", dest="min_s", type=float, default=120.0, metavar="S",
