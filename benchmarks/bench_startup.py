@@ -5,9 +5,15 @@
 
 Each command runs as a subprocess (``python -m optivelo ...``, and the ``optivelo``
 script beside the interpreter where it is installed), and its wall time is taken
-from start to exit. For scale, the same for the bare interpreter (``python -c pass``)
+from start to exit, with the processor time it used (user + system, from
+``getrusage``): on a busy machine the wall time grows with the load, the processor
+time hardly; on an idle one the two agree. For scale, the same for the bare interpreter (``python -c pass``)
 and for ``import numpy``, which the command line must not pay before it runs a
 command. The target is 0.3 s for ``--version`` and ``--help``.
+
+The commands run with Python's bytecode cache, as an installed package has it (pip
+compiles it at install): ``PYTHONDONTWRITEBYTECODE`` is left out of their
+environment, so that the warm-up run writes the cache of a source checkout.
 
 Not a test: timings depend on the machine and on what else runs on it.
 """
@@ -17,6 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -27,15 +34,19 @@ TARGET_S = 0.3
 """The start-up the command line aims at [s]."""
 
 
-def wall_times(command: list[str], runs: int) -> list[float]:
-    """Wall times of ``runs`` fresh runs of ``command`` [s], after one warm-up run."""
-    subprocess.run(command, check=True, capture_output=True)
-    times = []
+def run_times(command: list[str], runs: int) -> tuple[list[float], list[float]]:
+    """Wall and processor times of ``runs`` fresh runs of ``command`` [s], after one warm-up run."""
+    environment = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run(command, check=True, capture_output=True, env=environment)
+    walls, cpus = [], []
     for _ in range(runs):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        subprocess.run(command, check=True, capture_output=True)
-        times.append(time.perf_counter() - start)
-    return times
+        subprocess.run(command, check=True, capture_output=True, env=environment)
+        walls.append(time.perf_counter() - start)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return walls, cpus
 
 
 def commands() -> dict[str, list[str]]:
@@ -62,12 +73,12 @@ def main() -> None:
     args = parser.parse_args()
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"load average {os.getloadavg()[0]:.1f}; {args.runs} runs each")  # fmt: skip
-    print(f"{'command':<44} {'median [s]':>10} {'fastest [s]':>11}")
+    print(f"{'command':<44} {'wall, median [s]':>16} {'fastest [s]':>11} {'processor, median [s]':>21}")
     for label, command in commands().items():
-        times = wall_times(command, args.runs)
-        median = statistics.median(times)
+        walls, cpus = run_times(command, args.runs)
+        median = statistics.median(walls)
         mark = "" if "optivelo" not in label else ("  ok" if median <= TARGET_S else f"  over {TARGET_S} s")
-        print(f"{label:<44} {median:>10.3f} {min(times):>11.3f}{mark}")
+        print(f"{label:<44} {median:>16.3f} {min(walls):>11.3f} {statistics.median(cpus):>21.3f}{mark}")
 
 
 if __name__ == "__main__":
