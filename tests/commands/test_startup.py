@@ -27,12 +27,16 @@ HEAVY_MODULES = (
     "gpxpy",
     "joblib",
     "dask",
+    "starlette",
+    "uvicorn",
+    "multiprocessing",
     "optivelo.engines",
     "optivelo.model",
+    "optivelo.web",
 )
 """Modules that must wait until a command runs: NumPy alone takes 0.1-0.4 s to import."""
 
-COMMANDS = ("solve", "example", "plan", "calibrate", "sweep")
+COMMANDS = ("solve", "example", "plan", "calibrate", "fitness", "sweep", "serve")
 
 
 def heavy_modules_after(code: str) -> list[str]:
