@@ -362,12 +362,12 @@ def _response(server: _Server, fields: PlanRequest, answer: Answer, path: Path) 
         content, downloads = answer[1]
         if fields.file_format != "view":
             return _file_response(fields.file_format, content)
-        if downloads:
-            token = uuid.uuid4().hex
-            server.plans.put(token, downloads)
-            links = {name: f"/api/files/{token}/{service.FORMATS[name].filename}" for name in downloads}
-            content = content[:-1] + b', "downloads": ' + json.dumps(links).encode("utf-8") + b"}"
-        return Response(content, media_type="application/json")
+        if not downloads:
+            return Response(content, media_type="application/json")
+        token = uuid.uuid4().hex
+        server.plans.put(token, downloads)
+        links = {name: f"/api/files/{token}/{service.FORMATS[name].filename}" for name in downloads}
+        return JSONResponse({**json.loads(content), "downloads": links})
     if kind == "input":
         return _input_error(_key(answer[1], path), _named(answer[2], path, fields))
     if kind == "infeasible":
