@@ -36,6 +36,18 @@ pytestmark = [
     ),
 ]
 SRC = Path(__file__).resolve().parents[2] / "src"
+RIDER = """# a rider file of optivelo plan
+[rider]
+mass_kg = 76.45
+max_power_w = 906
+
+[resistance]
+cda_m2 = 0.3145
+crr = 0.00667
+
+[atmosphere]
+temperature_c = 15
+"""
 
 
 def free_port() -> int:
@@ -92,11 +104,14 @@ def test_a_dropped_course_becomes_a_plan_on_the_map(server: str, browser: object
     driver = browser
     driver.get(server + "/")
     driver.find_element(By.ID, "course-file").send_keys(str(circle))
-    driver.execute_script("document.getElementById('mass_kg').value = 76.45;")  # the paper's 750 N
-    for key, value in (("cda_m2", "0.3145"), ("crr", "0.00667"), ("max_power_w", "906")):
-        field = driver.find_element(By.ID, key)
-        field.clear()
-        field.send_keys(value)
+    rider = tmp_path / "rider.toml"  # about the paper's rider (750 N), in CdA and Crr, with a section the form lacks
+    rider.write_text(RIDER, encoding="utf-8")
+    driver.find_element(By.ID, "rider-file").send_keys(str(rider))
+    WebDriverWait(driver, 10).until(lambda d: d.find_element(By.ID, "mass_kg").get_attribute("value") == "76.45")
+    assert driver.find_element(By.ID, "brake_deceleration_mps2").get_attribute("value") == ""
+    saved = driver.execute_script("return riderToml();")
+    assert "cda_m2 = 0.3145" in saved
+    assert "[atmosphere]\ntemperature_c = 15" in saved
     target = driver.find_element(By.ID, "target-time")
     target.clear()
     target.send_keys("0:06:30")

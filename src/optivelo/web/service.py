@@ -204,7 +204,7 @@ def view_dict(plan: Plan, imported: ImportedCourse) -> dict[str, Any]:
     summary = json.loads(plan.to_json())
     summary.pop("profile")
     profile = plan.profile
-    keep = _thinned(profile["distance_m"].size)
+    keep = _thinned(profile["distance_m"])
     names = ("distance_m", "elevation_m", "speed_mps", "power_w", "time_s", "w_prime_balance_j")
     track = route_track(plan)
     table = format_segments(segments_frame(plan, by="steady"))
@@ -224,9 +224,10 @@ def view_dict(plan: Plan, imported: ImportedCourse) -> dict[str, Any]:
     }
 
 
-def _thinned(size: int) -> np.ndarray:
-    """Indices of at most :data:`MAX_VIEW_POINTS` points spread evenly over ``size``, the ends kept."""
-    return np.unique(np.linspace(0, size - 1, min(size, MAX_VIEW_POINTS)).round().astype(int))
+def _thinned(distance_m: np.ndarray) -> np.ndarray:
+    """Indices of at most :data:`MAX_VIEW_POINTS` points spread evenly in distance, the ends kept."""
+    marks = np.linspace(distance_m[0], distance_m[-1], min(distance_m.size, MAX_VIEW_POINTS))
+    return np.unique(np.clip(np.searchsorted(distance_m, marks), 0, distance_m.size - 1))
 
 
 def _rounded(values: np.ndarray, digits: int = 3) -> list[float]:
