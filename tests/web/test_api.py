@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -219,3 +220,21 @@ def test_the_page_is_self_contained(client: TestClient) -> None:
     assert "https://" not in page.text
     assert client.get("/api/examples/korita-zbevnica.gpx").content.startswith(b"<?xml")
     assert client.get("/api/examples/nothing.gpx").status_code == 404
+
+
+def test_a_course_read_once_is_kept_for_the_next_request(circle: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    with TestClient(create_app()) as fresh:
+        assert post(fresh, circle).status_code == 200
+        courses = fresh.app.state.server.courses
+        deadline = time.monotonic() + 30.0  # read again by the server in the background
+        while not len(courses) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert len(courses) == 1
+
+        def unreadable(*args: object) -> None:
+            raise AssertionError("the course was read again")
+
+        monkeypatch.setattr(service, "import_upload", unreadable)  # the forked worker inherits it
+        again = post(fresh, circle, "6:10")
+        assert again.status_code == 200, again.text
+        assert again.json()["time_s"] == pytest.approx(370.0)

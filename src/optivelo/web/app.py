@@ -27,9 +27,12 @@ plan the engines cannot make; 504 for a solve cut off after ``max_seconds``;
 500 ``{"error"}`` for anything else, its traceback in the server's log only.
 
 Each request's files live in a temporary directory of its own, removed when it
-is answered. The parsed courses (by the hash of the file and the reading
-options) and the rendered downloads are kept in small bounded caches; nothing
-else is shared between requests.
+is answered. The course is read in the worker process, under the time limit, like
+the solve; one that read in less than :data:`CACHE_READ_SECONDS` is then read
+again by the server in the background and kept (by the hash of the file and the
+reading options), so that the next request with it (the slider) starts from the
+parsed course. The parsed courses and the rendered downloads are kept in small
+bounded caches; nothing else is shared between requests.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ import logging
 import re
 import tempfile
 import threading
+import time
 import uuid
 from collections import OrderedDict
 from collections.abc import Callable
@@ -74,6 +78,8 @@ FORM_ALLOWANCE_BYTES = 1024 * 1024
 """What a request may carry besides the course file: the rider file and the other fields [bytes]."""
 KEPT_COURSES = 8
 """How many parsed courses are kept, so that moving the target-time slider does not read the file again."""
+CACHE_READ_SECONDS = 10.0
+"""A course whose reading took less than this in the worker is read again by the server and kept [s]."""
 KEPT_PLANS = 16
 """How many plans' downloads are kept."""
 
@@ -99,6 +105,10 @@ class BoundedCache:
                 return None
             self._entries.move_to_end(key)
             return self._entries[key]
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._entries)
 
     def put(self, key: Any, value: Any) -> None:
         """Keep ``value`` under ``key``, dropping the least recently used entry beyond the size."""
@@ -160,6 +170,7 @@ def create_app(
     ]
     app = Starlette(routes=routes, exception_handlers={HTTPException: _http_error, Exception: _server_error})
     app.add_middleware(BodyLimit, max_upload_bytes=max_upload_bytes)
+    app.state.server = server
     return app
 
 
@@ -329,37 +340,55 @@ def _number(form: FormData, key: str, kind: Callable[[str], Any], least: float) 
 
 
 def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) -> Response:
-    """Read the course (or take it from the cache), plan it in a worker process, and answer."""
+    """Plan the course in a worker process (read there too unless cached) and answer; cache a course read fast."""
+    key = (hashlib.sha256(fields.course_bytes).hexdigest(), Path(fields.course_name).suffix.lower(), fields.options)
+    imported = server.courses.get(key)
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
-        path = Path(folder) / f"course{Path(fields.course_name).suffix.lower()}"
-        path.write_bytes(fields.course_bytes)
-        key = (hashlib.sha256(fields.course_bytes).hexdigest(), path.suffix, fields.options)
-        imported = server.courses.get(key)
-        if imported is None:
-            try:
-                imported = service.import_upload(path, fields.options)
-            except InputError as error:
-                return _input_error(_key(error.field, path), _named(str(error), path, fields))
-            server.courses.put(key, imported)
-        answer = server.runner.run(partial(_task, imported, fields, Path(folder)), cancelled)
-        return _response(server, fields, answer, path)
+        path = _course_file(Path(folder), fields)
+        answer = server.runner.run(partial(_task, imported, path, fields), cancelled)
+        response = _response(server, fields, answer, path)
+    if answer[0] == "ok" and imported is None and answer[1][2] < CACHE_READ_SECONDS:
+        threading.Thread(target=_cache_course, args=(server.courses, key, fields), daemon=True).start()
+    return response
 
 
-def _task(imported: ImportedCourse, fields: PlanRequest, folder: Path) -> tuple[bytes, dict[str, bytes]]:
-    """In the worker process: the plan, rendered as asked, and every file of it for ``downloads``."""
-    plan = service.plan_course(imported, fields.rider_toml, fields.target, fields.wind, fields.method, folder)
+def _course_file(folder: Path, fields: PlanRequest) -> Path:
+    """The uploaded course written into the request's folder, under a name of the server's choosing."""
+    path = folder / f"course{Path(fields.course_name).suffix.lower()}"
+    path.write_bytes(fields.course_bytes)
+    return path
+
+
+def _cache_course(courses: BoundedCache, key: Any, fields: PlanRequest) -> None:
+    """Read a course again in the server, now known to read quickly and well, and keep it for the next request."""
+    try:
+        with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
+            courses.put(key, service.import_upload(_course_file(Path(folder), fields), fields.options))
+    except Exception:
+        LOG.exception("reading %s again for the cache failed", fields.course_name)
+
+
+def _task(imported: ImportedCourse | None, path: Path, fields: PlanRequest) -> tuple[bytes, dict[str, bytes], float]:
+    """In the worker process: the plan, rendered as asked, every file of it for ``downloads``, the reading time [s].
+
+    The course is read here, under the time limit, unless the server has it already.
+    """
+    started = time.perf_counter()
+    course = service.import_upload(path, fields.options) if imported is None else imported
+    read_s = time.perf_counter() - started
+    plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent)
     if fields.file_format != "view":
-        return service.render(plan, fields.file_format, folder), {}
-    view = json.dumps(service.view_dict(plan, imported)).encode("utf-8")
-    downloads = {name: service.render(plan, name, folder) for name in service.FORMATS} if fields.downloads else {}
-    return view, downloads
+        return service.render(plan, fields.file_format, path.parent), {}, read_s
+    view = json.dumps(service.view_dict(plan, course)).encode("utf-8")
+    downloads = {name: service.render(plan, name, path.parent) for name in service.FORMATS} if fields.downloads else {}
+    return view, downloads, read_s
 
 
 def _response(server: _Server, fields: PlanRequest, answer: Answer, path: Path) -> Response:
     """The HTTP answer to what the worker sent (see :mod:`~optivelo.web.worker`)."""
     kind = answer[0]
     if kind == "ok":
-        content, downloads = answer[1]
+        content, downloads, _ = answer[1]
         if fields.file_format != "view":
             return _file_response(fields.file_format, content)
         if not downloads:
