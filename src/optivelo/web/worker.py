@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import threading
 import time
 import traceback
@@ -113,7 +114,12 @@ class SolveRunner:
 
 
 def _child(sender: Connection, task: Callable[[], Any]) -> None:
-    """Run the task in the child and send its result or its error (see the module)."""
+    """Run the task in the child and send its result or its error (see the module).
+
+    The server's handlers of SIGINT and SIGTERM are reset, so that Ctrl+C or a stop ends the child at once.
+    """
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, signal.SIG_DFL)
     try:
         answer: Answer = ("ok", task())
     except InputError as error:
