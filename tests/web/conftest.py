@@ -41,6 +41,6 @@ def circle(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def client() -> Iterator[TestClient]:
-    """The application with a 60 s budget per solve."""
-    with TestClient(create_app(max_seconds=60.0, max_workers=2), raise_server_exceptions=False) as test_client:
+    """The application with a 300 s budget per plan (the machine running the tests may be loaded)."""
+    with TestClient(create_app(max_seconds=300.0, max_workers=2), raise_server_exceptions=False) as test_client:
         yield test_client

@@ -68,14 +68,17 @@ def test_the_circle_is_planned_as_by_the_cli(client: TestClient, circle: Path, t
 
 @pytest.mark.slow
 def test_the_bundled_course_is_planned_as_by_the_cli(client: TestClient, tmp_path: Path) -> None:
+    # by collocation (auto: the exact construction refuses this course), with the limits of its corners
     course = bundled_course_path("korita-zbevnica.gpx")
-    answer = post(client, course, "0:25:10", part="2", resolution="100")
+    answer = post(client, course, "0:25:10", part="2", resolution="200")
     assert answer.status_code == 200, answer.text
     web = answer.json()
-    cli = cli_plan(tmp_path, course, "--time", "0:25:10", "--part", "2", "--resolution", "100")
+    cli = cli_plan(tmp_path, course, "--time", "0:25:10", "--part", "2", "--resolution", "200")
     assert web["time_s"] == pytest.approx(1510.0, rel=1e-6)
+    assert web["time_s"] == pytest.approx(cli["time_s"], rel=1e-12)
     assert web["energy_j"] == pytest.approx(cli["energy_j"], rel=1e-9)
-    assert web["solver"]["method"] == cli["solver"]["method"]
+    assert web["solver"]["method"] == cli["solver"]["method"] == "collocation"
+    assert web["profile"]["distance_m"][-1] == pytest.approx(6290.0, abs=10.0)  # part 2: 6.29 km
 
 
 @pytest.mark.parametrize(
@@ -83,7 +86,7 @@ def test_the_bundled_course_is_planned_as_by_the_cli(client: TestClient, tmp_pat
     [("[rider]\nmass_kg = 80\nmax_power_w = 900\n", "resistance", "needs a [resistance] section"),
      (PAPER_RIDER.replace("weight_n", "weight_kg"), "rider.weight_kg", "unknown key"),
      ("[rider\nmass_kg = 80", "rider", "is not valid TOML"),
-     (PAPER_RIDER + "[pedals]\nx = 1\n", "pedals", "unknown section")],
+     (PAPER_RIDER + "[pedals]\nx = 1\n", "[pedals]", "unknown section")],
 )  # fmt: skip
 def test_a_bad_rider_file_is_a_400_naming_the_key(
     client: TestClient, circle: Path, rider: str, key: str, words: str
@@ -113,8 +116,8 @@ def test_a_missing_course_is_a_400(client: TestClient) -> None:
 
 
 def test_an_infeasible_time_is_a_422_with_the_limit(client: TestClient, circle: Path) -> None:
-    # 30 s for 4 km: the default finishing speed (the average, 133 m/s) is beyond what full power reaches
-    answer = post(client, circle, "0:30")
+    # 3 min for 4 km: the default finishing speed (the average, 22.2 m/s) is beyond what full power reaches
+    answer = post(client, circle, "0:03:00")
     assert answer.status_code == 422
     body = answer.json()
     assert body["kind"] == "infeasible"

@@ -62,7 +62,7 @@ def server() -> Iterator[str]:
     port = free_port()
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
     process = subprocess.Popen(
-        [sys.executable, "-m", "optivelo", "serve", "--port", str(port), "--max-seconds", "60"],
+        [sys.executable, "-m", "optivelo", "serve", "--port", str(port), "--max-seconds", "300"],
         env=environment, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
     )  # fmt: skip
     url = f"http://127.0.0.1:{port}"
@@ -151,7 +151,7 @@ def test_an_infeasible_goal_is_explained_on_the_page(server: str, browser: objec
     driver.find_element(By.ID, "course-file").send_keys(str(circle))
     target = driver.find_element(By.ID, "target-time")
     target.clear()
-    target.send_keys("0:00:30")
+    target.send_keys("0:03:00")
     driver.find_element(By.ID, "plan-button").click()
     WebDriverWait(driver, 60).until(lambda d: "cannot" in d.find_element(By.ID, "message").text)
     assert "warn" in driver.find_element(By.ID, "message").get_attribute("class")

@@ -42,10 +42,11 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="the port (default: %(default)s)")
     parser.add_argument(
         "--max-seconds",
+        dest="solve_seconds",  # not max_seconds: that is the budget of a whole command, and the server runs on
         type=float,
         default=DEFAULT_SERVE_MAX_SECONDS,
         metavar="S",
-        help="cut off a solve after S seconds (default: %(default)g)",
+        help="cut off each plan (reading, solve, files) after S seconds (default: %(default)g)",
     )
     parser.add_argument("--workers", type=int, metavar="N", help="solves at once (default: the number of CPUs)")
     parser.set_defaults(command=run)
@@ -67,4 +68,4 @@ def run(args: argparse.Namespace) -> None:
     except ImportError as error:
         raise InputError("serve", f"needs the web extra ({error.name} is missing): {INSTALL_HINT}") from None
     print(f"optivelo web page at http://{args.host}:{args.port}/ (Ctrl+C stops it)", flush=True)
-    uvicorn.run(create_app(args.max_seconds, max_workers=args.workers), host=args.host, port=args.port)
+    uvicorn.run(create_app(args.solve_seconds, max_workers=args.workers), host=args.host, port=args.port)

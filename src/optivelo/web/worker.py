@@ -19,6 +19,9 @@ The child sends one of:
 ``("error", traceback)``
     anything else, for the server's log only.
 
+``("timeout", max_seconds)``
+    the time budget spent (:class:`~optivelo.errors.BudgetExceededError`);
+
 and :meth:`SolveRunner.run` adds ``("timeout", max_seconds)`` for a child that
 did not answer in time, ``("cancelled",)`` for one whose answer is no longer wanted,
 and ``("error", ...)`` for one that died.
@@ -36,14 +39,17 @@ from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import Any
 
+from optivelo.budget import time_budget
 from optivelo.defaults import DEFAULT_SERVE_MAX_SECONDS
-from optivelo.errors import InfeasibleError, InputError, OptiveloError
+from optivelo.errors import BudgetExceededError, InfeasibleError, InputError, OptiveloError
 
 __all__ = ["DEFAULT_MAX_SECONDS", "Answer", "SolveRunner"]
 
 DEFAULT_MAX_SECONDS = DEFAULT_SERVE_MAX_SECONDS
 """Longest a solve may run before it is cut off [s] (its home is :mod:`optivelo.defaults`)."""
 
+_GRACE_S = 2.0
+"""How long past the budget a child that did not stop itself is waited for before it is killed [s]."""
 _POLL_S = 0.2
 """How often a waiting request looks whether it was cancelled [s]."""
 
@@ -84,7 +90,7 @@ class SolveRunner:
             if cancelled is not None and cancelled.is_set():
                 return ("cancelled",)
             receiver, sender = self._context.Pipe(duplex=False)
-            child = self._context.Process(target=_child, args=(sender, task), daemon=True)
+            child = self._context.Process(target=_child, args=(sender, task, self.max_seconds), daemon=True)
             child.start()
             sender.close()
             try:
@@ -99,7 +105,7 @@ class SolveRunner:
         self, receiver: Connection, child: multiprocessing.process.BaseProcess, cancelled: threading.Event
     ) -> Answer:
         """What the child sends within the budget, or why there is nothing."""
-        deadline = time.monotonic() + self.max_seconds
+        deadline = time.monotonic() + self.max_seconds + _GRACE_S
         while not receiver.poll(min(_POLL_S, max(0.0, deadline - time.monotonic()))):
             if cancelled.is_set():
                 return ("cancelled",)
@@ -113,15 +119,20 @@ class SolveRunner:
         return answer
 
 
-def _child(sender: Connection, task: Callable[[], Any]) -> None:
-    """Run the task in the child and send its result or its error (see the module).
+def _child(sender: Connection, task: Callable[[], Any], max_seconds: float) -> None:
+    """Run the task in the child under the time budget and send its result or its error (see the module).
 
     The server's handlers of SIGINT and SIGTERM are reset, so that Ctrl+C or a stop ends the child at once.
+    The budget (:func:`~optivelo.budget.time_budget`) stops the work and tells IPOPT the time left; the
+    parent kills a child that has not answered :data:`_GRACE_S` after it.
     """
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, signal.SIG_DFL)
     try:
-        answer: Answer = ("ok", task())
+        with time_budget(max_seconds, "the plan"):
+            answer: Answer = ("ok", task())
+    except BudgetExceededError:
+        answer = ("timeout", max_seconds)
     except InputError as error:
         answer = ("input", error.field, str(error))
     except InfeasibleError as error:
