@@ -36,6 +36,18 @@ pytestmark = [
     ),
 ]
 SRC = Path(__file__).resolve().parents[2] / "src"
+RIDER = """# a rider file of optivelo plan
+[rider]
+mass_kg = 76.45
+max_power_w = 906
+
+[resistance]
+cda_m2 = 0.3145
+crr = 0.00667
+
+[atmosphere]
+temperature_c = 15
+"""
 
 
 def free_port() -> int:
@@ -50,7 +62,7 @@ def server() -> Iterator[str]:
     port = free_port()
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
     process = subprocess.Popen(
-        [sys.executable, "-m", "optivelo", "serve", "--port", str(port), "--max-seconds", "60"],
+        [sys.executable, "-m", "optivelo", "serve", "--port", str(port), "--max-seconds", "300"],
         env=environment, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
     )  # fmt: skip
     url = f"http://127.0.0.1:{port}"
@@ -92,11 +104,14 @@ def test_a_dropped_course_becomes_a_plan_on_the_map(server: str, browser: object
     driver = browser
     driver.get(server + "/")
     driver.find_element(By.ID, "course-file").send_keys(str(circle))
-    driver.execute_script("document.getElementById('mass_kg').value = 76.45;")  # the paper's 750 N
-    for key, value in (("cda_m2", "0.3145"), ("crr", "0.00667"), ("max_power_w", "906")):
-        field = driver.find_element(By.ID, key)
-        field.clear()
-        field.send_keys(value)
+    rider = tmp_path / "rider.toml"  # about the paper's rider (750 N), in CdA and Crr, with a section the form lacks
+    rider.write_text(RIDER, encoding="utf-8")
+    driver.find_element(By.ID, "rider-file").send_keys(str(rider))
+    WebDriverWait(driver, 10).until(lambda d: d.find_element(By.ID, "mass_kg").get_attribute("value") == "76.45")
+    assert driver.find_element(By.ID, "brake_deceleration_mps2").get_attribute("value") == ""
+    saved = driver.execute_script("return riderToml();")
+    assert "cda_m2 = 0.3145" in saved
+    assert "[atmosphere]\ntemperature_c = 15" in saved
     target = driver.find_element(By.ID, "target-time")
     target.clear()
     target.send_keys("0:06:30")
@@ -136,7 +151,7 @@ def test_an_infeasible_goal_is_explained_on_the_page(server: str, browser: objec
     driver.find_element(By.ID, "course-file").send_keys(str(circle))
     target = driver.find_element(By.ID, "target-time")
     target.clear()
-    target.send_keys("0:00:30")
+    target.send_keys("0:03:00")
     driver.find_element(By.ID, "plan-button").click()
     WebDriverWait(driver, 60).until(lambda d: "cannot" in d.find_element(By.ID, "message").text)
     assert "warn" in driver.find_element(By.ID, "message").get_attribute("class")
