@@ -1,0 +1,269 @@
+"""Miele's family of rides: for each multiplier, the boundary arcs, the cruise arc and where they meet.
+
+The optimal ride is a boundary arc out of A (full power when ``v_A`` is below
+the cruise speed, coasting when above), the singular cruise arc
+``v^2 dR/dv = lambda`` (eqs. 19, 26), and a boundary arc into B (Maroński 1994,
+Appendix). For each ``lambda`` the switching points are where the boundary arcs
+meet the cruise arc; steep sections are ridden round by excursions
+(:mod:`~optivelo.engines.exact.steep`) and speed limits by limit rides
+(:mod:`~optivelo.engines.exact.limits`). :meth:`MieleFamily.path` gives the
+candidate ride of one multiplier, or :class:`~optivelo.engines.exact.paths.OutOfRangeError`
+when its cruise arc is not admissible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+from optivelo.arrays import FloatArray
+from optivelo.engines.exact.brakes import BrakedFinish, braked_finish
+from optivelo.engines.exact.cruise import cruise_speed
+from optivelo.engines.exact.cruise_law import CruiseLaw
+from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
+from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
+from optivelo.engines.exact.steep import Excursions, MissedError, Section
+from optivelo.model.problem import Problem
+from optivelo.ride.arcs import BoundaryArc
+from optivelo.units import format_speed
+
+__all__ = ["MieleFamily"]
+
+
+class MieleFamily:
+    """Miele's construction for one problem: boundary arcs computed once, paths per multiplier."""
+
+    def __init__(self, problem: Problem) -> None:
+        self.problem = problem
+        self.grid = problem.course.distance_m
+        self.inputs = problem.inputs(self.grid)
+        self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
+        self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
+        self._uniform_cruise: dict[float, float] = {}
+        self._law: CruiseLaw | None = None
+        self.entry_guesses: dict[tuple[float, int], float] = {}
+        self.finish_guess: float | None = None
+        self.shots = 0
+        self.evaluations = 0
+        self.limits = LimitZones(self)
+        self.builder = PathBuilder(self)
+
+    # -- boundary arcs ------------------------------------------------------------------
+    def arc(self, forward: bool, setting: float) -> BoundaryArc:
+        """The boundary arc from A (forward) or B at ``eta = setting``, integrated lazily."""
+        key = (forward, setting)
+        if key not in self._arcs:
+            self._arcs[key] = BoundaryArc(self.problem, forward, setting)
+        return self._arcs[key]
+
+    def arc_on_grid(self, arc: BoundaryArc) -> FloatArray:
+        """The arc's speed at the grid nodes it has reached [m/s]; NaN at the others."""
+        key = (arc.forward, arc.power_setting)
+        cached = self._grid_speeds.get(key)
+        if cached is None or cached[0] != arc.stop_m:
+            covered = arc.covers(self.grid)
+            speed = np.full(self.grid.shape, np.nan)
+            speed[covered] = arc.state(self.grid[covered])[0]
+            cached = (arc.stop_m, speed)
+            self._grid_speeds[key] = cached
+        return cached[1]
+
+    # -- the cruise arc -----------------------------------------------------------------
+    def cruise_law(self, multiplier: float) -> CruiseLaw:
+        """``V(x)`` for a multiplier on a non-uniform course, built on the grid (the last one is kept)."""
+        if self._law is None or self._law.multiplier_w != multiplier:
+            grid_speed = cruise_speed(self.problem, self.inputs, multiplier)
+            self._law = CruiseLaw(self.problem, multiplier, self.grid, grid_speed)
+        return self._law
+
+    def cruise_on_grid(self, multiplier: float) -> FloatArray:
+        """The cruise speed at the grid nodes [m/s] (one root if d and the wind are uniform)."""
+        if self.problem.is_uniform:
+            return np.full(self.grid.shape, self.cruise_at(float(self.grid[0]), multiplier))
+        return self.cruise_law(multiplier).grid_speed_mps
+
+    def cruise_at(self, distance_m: float, multiplier: float) -> float:
+        """The cruise speed at one distance [m/s]."""
+        if not self.problem.is_uniform:
+            return self.cruise_law(multiplier).speed_at(distance_m)
+        if multiplier not in self._uniform_cruise:
+            inputs = self.problem.inputs(self.grid[:1])
+            self._uniform_cruise[multiplier] = float(cruise_speed(self.problem, inputs, multiplier)[0])
+        return self._uniform_cruise[multiplier]
+
+    def setting_on_cruise(self, x: FloatArray, v: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray]:
+        """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta)."""
+        problem = self.problem
+        inputs = problem.inputs(x)
+        slope = np.zeros_like(x) if problem.is_uniform else self.cruise_law(multiplier).slope(x)
+        power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
+        return power, power / problem.rider.max_power(v)
+
+    # -- switching points -----------------------------------------------------------------
+    def switch(self, forward: bool, cruise: FloatArray, multiplier: float) -> tuple[BoundaryArc | None, float]:
+        """The boundary arc from A (or into B) and where it meets the cruise arc [m]."""
+        boundary = self.problem.boundary
+        index = 0 if forward else -1
+        speed = boundary.start_speed_mps if forward else boundary.end_speed_mps
+        end = float(self.grid[index])
+        if abs(speed - cruise[index]) <= 1e-12 * speed:
+            return None, end
+        setting = 1.0 if speed < cruise[index] else 0.0
+        if not forward:
+            setting = 1.0 - setting
+        arc = self.arc(forward, setting)
+        while True:
+            gap = self.arc_on_grid(arc) - cruise
+            changed = ~np.isnan(gap) & (np.sign(gap) != np.sign(gap[index]))
+            if not forward:
+                changed = changed[::-1]
+            if np.any(changed):
+                i = int(np.argmax(changed))
+                i = i if forward else self.grid.size - 1 - i
+                a, b = (self.grid[i - 1], self.grid[i]) if forward else (self.grid[i], self.grid[i + 1])
+                break
+            if arc.stop_reason not in ("open", "end") and self._meets_before_stop(arc, multiplier, gap[index]):
+                a, b = sorted((self._last_node(arc), arc.stop_m))
+                break
+            if not arc.extend():
+                side: Side = "fast" if (setting == 1.0) == forward else "slow"
+                where = "from the start" if forward else "into the finish"
+                kind = "full power" if setting == 1.0 else "coasting"
+                cruise_text = format_speed(float(cruise[index]))
+                raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
+
+        def difference(s: float) -> float:
+            return float(arc.speed(s)[0]) - self.cruise_at(s, multiplier)
+
+        return arc, float(brentq(difference, float(a), float(b), xtol=1e-10, rtol=4 * np.finfo(float).eps))
+
+    def _last_node(self, arc: BoundaryArc) -> float:
+        """The last grid node an arc that stopped between nodes has reached [m]."""
+        covered = self.grid[arc.covers(self.grid)]
+        return float(covered[-1] if arc.forward else covered[0])
+
+    def _meets_before_stop(self, arc: BoundaryArc, multiplier: float, gap_at_origin: float) -> bool:
+        """Whether an arc that stopped (floor or cap) between grid nodes crossed the cruise after the last node."""
+        stop = arc.stop_m
+        return bool(np.sign(float(arc.speed(stop)[0]) - self.cruise_at(stop, multiplier)) != np.sign(gap_at_origin))
+
+    # -- one candidate path -----------------------------------------------------------------
+    def path(self, multiplier: float) -> CandidatePath:
+        """The ride of Miele's family for this multiplier, or :class:`OutOfRangeError`."""
+        self.evaluations += 1
+        problem = self.problem
+        cruise = self.cruise_on_grid(multiplier)
+        floor = problem.boundary.floor_mps
+        if np.any(cruise < floor):
+            i = int(np.argmax(cruise < floor))
+            floor_text = format_speed(floor)
+            raise OutOfRangeError("slow", f"the cruise speed falls below the floor {floor_text}", float(self.grid[i]))
+        start_arc, entry = self.switch(True, cruise, multiplier)
+        end_arc, exit_, open_end, finish = self.end_switch(cruise, multiplier, entry)
+        if entry >= exit_:
+            side: Side = "fast" if start_arc is not None and start_arc.power_setting == 1.0 else "slow"
+            raise OutOfRangeError(side, "the arcs out of the start and into the finish meet before any cruise")
+        sections = self.sections(cruise, multiplier, entry, exit_)
+        try:
+            zones = [self.limits.zone(*span) for span in self.limits.spans(cruise, multiplier)]
+            sections = _off_limits(sections, zones)
+            excursions = Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
+            rides = self.limit_rides(multiplier, zones, entry, exit_, excursions)
+        except MissedError as missed:
+            raise OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
+        pieces = self.builder.pieces(multiplier, start_arc, entry, end_arc, exit_, excursions, finish, rides)
+        return CandidatePath(multiplier, tuple(pieces))
+
+    def limit_rides(
+        self, multiplier: float, zones: list[Zone], entry: float, exit_: float, excursions: Excursions
+    ) -> list[LimitRide]:
+        """The rides around the speed limit zones (:mod:`~optivelo.engines.exact.limits`), on the cruise.
+
+        Raises
+        ------
+        MissedError
+            If a zone's ride would reach into the start or finish arcs, an
+            excursion around a steep section, or the ride around the next zone.
+        """
+        taken = [(e.entry_m, e.exit_m) for e in excursions.found]
+        rides: list[LimitRide] = []
+        earliest = entry
+        for k, zone in enumerate(zones):
+            earliest = max([earliest, *(b for a, b in taken if a <= zone.cross_in_m)])
+            following = [a for a, _ in taken if a >= zone.cross_out_m]
+            following.append(zones[k + 1].cross_in_m if k + 1 < len(zones) else exit_)
+            ride = self.limits.ride(multiplier, zone, earliest, min([exit_, *following]))
+            clash = [(a, b) for a, b in taken if a < ride.end_m and b > ride.start_m]
+            if clash or ride.end_m >= exit_:
+                where = f"{ride.start_m:.0f}-{ride.end_m:.0f} m"
+                raise MissedError(
+                    "fast", f"the ride around the speed limit at {where} runs into a steep section or the finish"
+                )
+            rides.append(ride)
+            earliest = ride.end_m
+        return rides
+
+    def end_switch(
+        self, cruise: FloatArray, multiplier: float, entry: float
+    ) -> tuple[BoundaryArc | None, float, bool, BrakedFinish | None]:
+        """The arc into B and where it meets the cruise; ``open_end`` when it cannot; or a braked finish.
+
+        Full power backwards from B that falls to the floor before it meets the cruise
+        crosses a steep climb: the ride then reaches B from an excursion at full power
+        around that climb, whose entry point is fixed by ``v(B) = v_B``. Coasting
+        backwards from B that falls to the floor descends into B: a rider with brakes
+        then coasts and brakes into B (:func:`~optivelo.engines.exact.brakes.braked_finish`).
+        """
+        problem = self.problem
+        try:
+            end_arc, exit_ = self.switch(False, cruise, multiplier)
+        except OutOfRangeError:
+            slower = problem.boundary.end_speed_mps < cruise[-1]
+            if slower and problem.rider.has_brakes and self.arc(False, 0.0).stop_reason == "floor":
+                try:
+                    finish = braked_finish(
+                        problem, multiplier, lambda x: self.cruise_at(x, multiplier), entry, self.finish_guess
+                    )
+                except MissedError as missed:
+                    raise OutOfRangeError("fast", str(missed)) from None
+                self.finish_guess = finish.exit_m
+                return None, finish.exit_m, False, finish
+            arc = self.arc(False, 1.0)
+            if slower or arc.stop_reason != "floor":
+                raise
+            return arc, problem.course.end_m, True, None
+        return end_arc, exit_, False, None
+
+    def sections(self, cruise: FloatArray, multiplier: float, entry: float, exit_: float) -> list[Section]:
+        """Runs of grid nodes on the cruise span where holding the cruise needs ``eta`` outside [0, 1]."""
+        inside = (self.grid > entry) & (self.grid < exit_)
+        _, setting = self.setting_on_cruise(self.grid, cruise, multiplier)
+        kind = np.where(setting > 1.0 + SETTING_SLACK, 1, np.where(setting < -SETTING_SLACK, -1, 0)) * inside
+        sections: list[Section] = []
+        i = 0
+        while i < kind.size:
+            if kind[i] == 0:
+                i += 1
+                continue
+            j = i
+            while j + 1 < kind.size and kind[j + 1] == kind[i]:
+                j += 1
+            sections.append(Section(float(self.grid[i]), float(self.grid[j]), 1.0 if kind[i] > 0 else 0.0))
+            i = j + 1
+        return sections
+
+
+def _off_limits(sections: list[Section], zones: list[Zone]) -> list[Section]:
+    """The steep sections outside the limit zones, where the cruise is ridden; a section across a zone's end misses."""
+    outside = []
+    for section in sections:
+        if any(z.cross_in_m <= section.start_m and section.end_m <= z.cross_out_m for z in zones):
+            continue
+        if any(section.start_m < z.cross_out_m and section.end_m > z.cross_in_m for z in zones):
+            raise MissedError(
+                "fast" if section.power_setting == 1.0 else "slow",
+                f"the steep section at {section.start_m:.0f}-{section.end_m:.0f} m reaches into a speed limit zone",
+            )
+        outside.append(section)
+    return outside
+

@@ -1,0 +1,319 @@
+"""The candidate ride of one multiplier, assembled piece by piece from A to B.
+
+Miele's family (:mod:`~optivelo.engines.exact.family`) finds, for a multiplier,
+where the boundary arcs meet the cruise arc, the excursions around steep sections
+and the rides around speed limit zones; :class:`PathBuilder` turns them into
+:class:`Piece` s, each with its nodes, its state ``(v, t, E, W_D, W_F)`` and its
+controls, and :class:`CandidatePath` sums them. The cruise arc's time and work
+are integrated here (eqs. 12-14 on the singular arc).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+
+from optivelo.arrays import FloatArray
+from optivelo.engines.exact.brakes import BrakedFinish
+from optivelo.engines.exact.cruise_law import CruiseLaw
+from optivelo.engines.exact.limits import LimitRide, hold_controls, hold_controls_at
+from optivelo.engines.exact.steep import Arc, Excursion, Excursions
+from optivelo.model.problem import Problem
+from optivelo.ride.arcs import BoundaryArc
+from optivelo.ride.plan import PhaseKind
+
+__all__ = ["SETTING_SLACK", "CandidatePath", "CruiseFamily", "OutOfRangeError", "PathBuilder", "Piece", "Side"]
+
+Side = Literal["fast", "slow"]
+
+SETTING_SLACK = 1e-9
+"""Power settings within this of [0, 1] count as admissible and are clipped [-]."""
+_NODE_GAP_M = 1e-6
+"""Grid nodes closer than this to a switching point are dropped [m]."""
+_GAUSS_POINTS = 0.5 + 0.5 * np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])
+_GAUSS_WEIGHTS = np.array([5.0, 8.0, 5.0]) / 18.0
+"""Three-point Gauss-Legendre quadrature on [0, 1]: points and weights [-]."""
+
+
+class OutOfRangeError(Exception):
+    """The cruise arc for this multiplier is not admissible, on the fast or the slow side."""
+
+    def __init__(self, side: Side, reason: str, distance_m: float | None = None) -> None:
+        self.side = side
+        self.reason = reason
+        self.distance_m = distance_m
+        super().__init__(reason)
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One phase of a candidate ride: nodes, the state along them, the power setting and the brake force.
+
+    ``state`` rows are ``(v, t, E, W_D, W_F)``; ``t``, ``E``, ``W_D``, ``W_F`` count
+    from the start of the piece. ``brake_force_n`` holds the brake force at the
+    nodes [N] (``None``: no braking); ``setting_function`` and ``brake_function``
+    are the piece's own control laws ``x [m] -> eta [-]`` and ``x [m] -> B [N]``,
+    where it has them (the cruise arc, the limit phase).
+    """
+
+    kind: PhaseKind
+    distance_m: FloatArray
+    state: FloatArray
+    power_setting: FloatArray
+    setting_function: Callable[[float], float] | None = None
+    brake_force_n: FloatArray | None = None
+    brake_function: Callable[[float], float] | None = None
+
+    @property
+    def start_m(self) -> float:
+        """Where the piece starts [m]."""
+        return float(self.distance_m[0])
+
+    @property
+    def end_m(self) -> float:
+        """Where the piece ends [m]."""
+        return float(self.distance_m[-1])
+
+
+@dataclass(frozen=True)
+class CandidatePath:
+    """The candidate ride for one multiplier: its pieces from A to B."""
+
+    multiplier_w: float
+    pieces: tuple[Piece, ...]
+
+    @property
+    def time_s(self) -> float:
+        """Time from A to B [s]."""
+        return float(sum(piece.state[1, -1] for piece in self.pieces))
+
+    @property
+    def energy_j(self) -> float:
+        """The rider's external work from A to B [J]."""
+        return float(sum(piece.state[2, -1] for piece in self.pieces))
+
+    @property
+    def top_cruise_speed_mps(self) -> float:
+        """The highest cruise speed of the path [m/s]."""
+        return max(float(p.state[0].max()) for p in self.pieces if p.kind == "cruise")
+
+
+
+class CruiseFamily(Protocol):
+    """What :class:`PathBuilder` needs of Miele's family: the problem, the grid and the cruise arc."""
+
+    problem: Problem
+    grid: FloatArray
+
+    def cruise_law(self, multiplier: float) -> CruiseLaw:
+        """``V(x)`` for a multiplier [W] on a non-uniform course."""
+        ...
+
+    def cruise_at(self, distance_m: float, multiplier: float) -> float:
+        """``V(x)`` [m/s] for a multiplier [W]."""
+        ...
+
+    def setting_on_cruise(self, x: FloatArray, v: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray]:
+        """Power [W] and power setting [-] that hold the cruise arc."""
+        ...
+
+
+class PathBuilder:
+    """The pieces of a candidate path, from the arcs Miele's family found for one multiplier."""
+
+    def __init__(self, family: CruiseFamily) -> None:
+        self.family = family
+        self.problem = family.problem
+        self.grid = family.grid
+
+    def pieces(
+        self,
+        multiplier: float,
+        start_arc: BoundaryArc | None,
+        entry: float,
+        end_arc: BoundaryArc | None,
+        exit_: float,
+        excursions: Excursions,
+        finish: BrakedFinish | None = None,
+        rides: list[LimitRide] | None = None,
+    ) -> list[Piece]:
+        """The pieces of the path from A to B in order: cruise between the excursions and the limit zones."""
+        course = self.problem.course
+        pieces: list[Piece] = []
+        position = course.start_m
+        if start_arc is not None and not excursions.from_start:
+            pieces.append(self.arc_piece(start_arc, course.start_m, entry))
+            position = entry
+        detours = [(e.entry_m, e.exit_m, self.excursion_pieces(e)) for e in excursions.found]
+        detours += [(r.start_m, r.end_m, self.limit_pieces(r)) for r in rides or []]
+        for start, end, detour in sorted(detours, key=lambda d: d[0]):
+            if start > position:
+                pieces.append(self.cruise_piece(multiplier, position, start))
+            pieces.extend(detour)
+            position = end
+        if not excursions.to_finish:
+            pieces.append(self.cruise_piece(multiplier, position, exit_))
+            if end_arc is not None:
+                pieces.append(self.arc_piece(end_arc, exit_, course.end_m))
+            if finish is not None:
+                pieces.extend(self.finish_pieces(finish))
+        return pieces
+
+    def finish_pieces(self, finish: BrakedFinish) -> list[Piece]:
+        """The coasting and braking arcs into B as pieces."""
+        pieces = []
+        for arc in finish.arcs:
+            if arc.end_m - arc.start_m <= _NODE_GAP_M:
+                continue
+            x = self.nodes(arc.start_m, arc.end_m, arc.steps_m)
+            state = finish.state(x)
+            state[1:] -= state[1:, :1]
+            braking = arc.brake_force_n > 0.0
+            brake = np.full(x.shape, arc.brake_force_n) if braking else None
+            pieces.append(Piece("brake" if braking else "coast", x, state, np.zeros(x.shape), brake_force_n=brake))
+        return pieces
+
+    def limit_pieces(self, ride: LimitRide) -> list[Piece]:
+        """The approach, the limit phase (held by eq. 8's power setting or brake force) and full power back."""
+        problem = self.problem
+        pieces = [] if ride.approach is None else self.finish_pieces(ride.approach)
+        zone = ride.zone
+        x = self.nodes(zone.entry_m, zone.exit_m, ride.limit_steps_m)
+        _, setting, brake = hold_controls(problem, x)
+        braking = bool(brake.max() > 0.0)
+
+        def held_setting(s: float) -> float:
+            return min(hold_controls_at(problem, s)[0], 1.0)
+
+        def held_brake(s: float) -> float:
+            return hold_controls_at(problem, s)[1]
+
+        state = ride.limit_state(problem, x)
+        brakes = (brake, held_brake) if braking else (None, None)
+        pieces.append(Piece("limit", x, state, np.minimum(setting, 1.0), held_setting, *brakes))
+        if ride.recovery is not None:
+            x = self.nodes(zone.exit_m, ride.end_m, ride.recovery_steps_m)
+            pieces.append(Piece("max-power", x, ride.recovery_state(x), np.ones(x.shape)))
+        return pieces
+
+    def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
+        """Grid nodes and integrator steps strictly between ``a`` and ``b``, with both ends [m]."""
+        candidates = np.concatenate((self.grid, steps))
+        inner = candidates[(candidates > a + _NODE_GAP_M) & (candidates < b - _NODE_GAP_M)]
+        nodes = np.unique(np.concatenate(([a], inner, [b])))
+        return nodes[np.concatenate(([True], np.diff(nodes) > _NODE_GAP_M))]
+
+    def arc_piece(self, arc: BoundaryArc, a: float, b: float) -> Piece:
+        """A boundary arc between ``a`` and ``b`` [m] as a piece."""
+        x = self.nodes(a, b, arc.steps_m)
+        state = arc.state(x)
+        state[1:] -= state[1:, :1]
+        return Piece(_arc_kind(arc.power_setting), x, state, np.full(x.shape, arc.power_setting))
+
+    def excursion_pieces(self, excursion: Excursion) -> list[Piece]:
+        """The bang arcs of an excursion as pieces, one per run of the same power setting."""
+        pieces = []
+        runs: list[list[Arc]] = []
+        for arc in excursion.arcs:
+            if runs and runs[-1][-1].power_setting == arc.power_setting:
+                runs[-1].append(arc)
+            else:
+                runs.append([arc])
+        for run in runs:
+            a, b = run[0].start_m, run[-1].end_m
+            if b - a <= _NODE_GAP_M:
+                continue
+            x = self.nodes(a, b, np.concatenate([arc.steps_m for arc in run]))
+            state = excursion.state(x)[:5]
+            state[1:] -= state[1:, :1]
+            setting = run[0].power_setting
+            pieces.append(Piece(_arc_kind(setting), x, state, np.full(x.shape, setting)))
+        return pieces
+
+    def cruise_piece(self, multiplier: float, a: float, b: float) -> Piece:
+        """The cruise arc between ``a`` and ``b`` [m] as a piece (eqs. 12-14 on the singular arc).
+
+        Time and the work against drag and rolling resistance are integrated by
+        three-point Gauss-Legendre quadrature between consecutive nodes, where ``V``
+        and the inputs are smooth (the grid's nodes and the law's knots are nodes).
+        """
+        problem = self.problem
+        knots = np.empty(0) if problem.is_uniform else self.family.cruise_law(multiplier).knots_between(a, b)
+        x = self.nodes(a, b, knots)  # the law's knots resolve V where it changes faster than the grid
+        v = self._cruise_nodes(x, multiplier)
+        _, setting = self.family.setting_on_cruise(x, v, multiplier)
+        self._check_setting(x, setting)
+        elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
+        m = problem.rider.mass_kg
+        elevation = problem.course.elevation_m(x)
+        climb = m * problem.gravity_mps2 * (elevation - elevation[0])
+        energy = drag_work + rolling_work + climb + 0.5 * m * (v**2 - v[0] ** 2)
+        state = np.vstack([v, elapsed, energy, drag_work, rolling_work])
+        return Piece("cruise", x, state, np.clip(setting, 0.0, 1.0), self.cruise_setting_function(multiplier))
+
+    def _cruise_integrals(self, x: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Time [s], work against drag [J] and against rolling resistance [J] along the cruise from ``x[0]``."""
+        h = np.diff(x)
+        points = (x[:-1, None] + h[:, None] * _GAUSS_POINTS[None, :]).ravel()
+        v = self._cruise_nodes(points, multiplier)
+        drag, rolling, _ = self.problem.forces(self.problem.inputs(points), v)
+        totals = []
+        for integrand in (1.0 / v, drag, rolling):
+            per_interval = h * (integrand.reshape(h.size, _GAUSS_POINTS.size) @ _GAUSS_WEIGHTS)
+            totals.append(np.concatenate(([0.0], np.cumsum(per_interval))))
+        return totals[0], totals[1], totals[2]
+
+    def cruise_setting_function(self, multiplier: float) -> Callable[[float], float]:
+        """The control law that holds the cruise arc, ``x -> eta`` (eq. 8 solved for ``eta``)."""
+        problem = self.problem
+        if problem.is_uniform:  # V constant: eta = V R(x, V) / N(V)
+            speed = self.family.cruise_at(problem.course.start_m, multiplier)
+            most = problem.rider.max_power_at(speed)
+
+            def uniform(x: float) -> float:
+                return min(max(speed * sum(problem.point_forces(x, speed)) / most, 0.0), 1.0)
+
+            return uniform
+        law = self.family.cruise_law(multiplier)
+        mass = problem.rider.mass_kg
+
+        def varying(x: float) -> float:  # eta = V (R(x, V) + m V V') / N(V) on the law's own V and V'
+            speed, slope = law.speed_and_slope_at(x)
+            power = speed * (sum(problem.point_forces(x, speed)) + mass * speed * slope)
+            return min(max(power / problem.rider.max_power_at(speed), 0.0), 1.0)
+
+        return varying
+
+    def _cruise_nodes(self, x: FloatArray, multiplier: float) -> FloatArray:
+        """The cruise speed at any nodes [m/s]."""
+        if self.problem.is_uniform:
+            return np.full(x.shape, self.family.cruise_at(float(x[0]), multiplier))
+        return self.family.cruise_law(multiplier).speed(x)
+
+    def _check_setting(self, x: FloatArray, setting: FloatArray) -> None:
+        grade = self.problem.course.grade(x)
+        if setting.max() > 1.0 + SETTING_SLACK:
+            i = int(np.argmax(setting))
+            raise OutOfRangeError(
+                "fast",
+                f"holding the cruise speed at {x[i]:.0f} m (grade {100 * grade[i]:.1f} %) needs "
+                f"eta = {setting[i]:.3f} > 1, more than the rider's maximal power",
+                float(x[i]),
+            )
+        if setting.min() < -SETTING_SLACK:
+            i = int(np.argmin(setting))
+            raise OutOfRangeError(
+                "slow",
+                f"holding the cruise speed at {x[i]:.0f} m (grade {100 * grade[i]:.1f} %) needs "
+                f"eta = {setting[i]:.3f} < 0, i.e. braking",
+                float(x[i]),
+            )
+
+
+
+def _arc_kind(power_setting: float) -> PhaseKind:
+    return "max-power" if power_setting == 1.0 else "coast"
+
