@@ -38,14 +38,16 @@ from optivelo.model.problem import Objective, Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
 from optivelo.ride.plan import Phase, Plan, profile_from_table
 from optivelo.ride.simulate import REPORT_STEP_M, PowerProgram, ProgramSegment, integrate_state
-from optivelo.ride.verify import verify_plan
+from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.units import format_speed
 
-__all__ = ["FASTEST_OBJECTIVE", "fastest_problem", "fastest_summary", "solve_fastest"]
+__all__ = ["FASTEST_OBJECTIVE", "TOLERANCES", "fastest_problem", "fastest_summary", "solve_fastest"]
 
 
 FASTEST_OBJECTIVE = Objective.min_time(free_end_speed=True)
 """The objective of a fastest ride: least time, no energy budget, the finishing speed free."""
+TOLERANCES = Tolerances(time_rtol=1e-6, energy_rtol=1e-6, speed_mps=1e-3)
+"""How closely the full-power ride must agree with its re-simulation: time and energy [-], speed [m/s]."""
 
 
 def fastest_problem(problem: Problem) -> Problem:
@@ -108,7 +110,7 @@ def solve_fastest(problem: Problem, method: str = "auto") -> Plan:
         profile=profile_from_table(fastest, table),
         program=PowerProgram((ProgramSegment(float(x[0]), float(x[-1]), x, np.ones_like(x)),)),
     )
-    report = verify_plan(plan, free_end_speed=True)
+    report = verify_plan(plan, free_end_speed=True, tolerances=TOLERANCES)
     solver = {
         "method": "exact",
         "seconds": time.perf_counter() - started,

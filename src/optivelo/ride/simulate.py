@@ -21,7 +21,7 @@ from optivelo.errors import InputError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
 
-__all__ = ["PowerProgram", "ProgramSegment", "Trajectory", "integrate_state", "simulate"]
+__all__ = ["ControlLaw", "PowerProgram", "ProgramSegment", "Trajectory", "evaluate_law", "integrate_state", "simulate"]
 
 PowerLaw = Callable[[float, float], float]
 """``(x [m], v [m/s]) -> propulsive power [W]``."""
@@ -138,6 +138,39 @@ def integrate_state(
     states = result.y if t_eval is not None else np.empty((5, 0))
     steps = result.sol.ts if result.sol is not None else np.asarray(result.t, dtype=float)
     return result.sol, stop, reason, np.asarray(steps, dtype=float), states
+
+
+@dataclass(frozen=True)
+class ControlLaw:
+    """A control law of distance, ``x [m] -> value``, on one point and on arrays.
+
+    An engine that gives its own law to a :class:`ProgramSegment` (the power
+    setting holding the cruise arc, the brake force holding a speed limit) gives it
+    in both forms, so that the verification evaluates it on all its points at once.
+
+    Parameters
+    ----------
+    point : callable
+        ``x [m] -> value`` on a float.
+    array : callable
+        The same on a one-dimensional array of distances, elementwise.
+    """
+
+    point: Callable[[float], float]
+    array: Callable[[FloatArray], FloatArray]
+
+    def __call__(self, distance_m: float) -> float:
+        """The value at one distance [m]."""
+        return self.point(distance_m)
+
+
+def evaluate_law(law: Callable[[float], float], distance_m: FloatArray) -> FloatArray:
+    """A control law at an array of distances [m]: at once for a :class:`ControlLaw`, else point by point."""
+    x = np.asarray(distance_m, dtype=float)
+    if isinstance(law, ControlLaw):
+        flat = x.ravel()
+        return np.broadcast_to(np.asarray(law.array(flat), dtype=float), flat.shape).reshape(x.shape)
+    return np.array([law(s) for s in x.ravel().tolist()], dtype=float).reshape(x.shape)
 
 
 @dataclass(frozen=True)

@@ -3,17 +3,22 @@
 A plan is returned only if riding its power-setting program ``eta(x)`` through
 the state equation (8) from ``v_A`` reproduces the plan's speeds, its time and
 its energy, ends at ``v_B`` (unless the finishing speed is free) and meets the target.
+The re-simulation is the verification's own (:func:`~optivelo.ride.resimulate.resimulate`:
+RK4 with step doubling, the inputs from the raw course), not any engine's integrator.
+Each engine states how closely its plans must agree in a :class:`Tolerances` record.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from optivelo.errors import VerificationError
 from optivelo.ride.plan import Plan
-from optivelo.ride.simulate import simulate
+from optivelo.ride.resimulate import resimulate
 
-__all__ = ["ENERGY_RTOL", "SPEED_TOLERANCE_MPS", "TIME_RTOL", "verify_plan"]
+__all__ = ["DEFAULT_TOLERANCES", "ENERGY_RTOL", "SPEED_TOLERANCE_MPS", "TIME_RTOL", "Tolerances", "verify_plan"]
 
 TIME_RTOL = 1e-6
 """Largest relative difference in time between a plan and its re-simulation [-]."""
@@ -22,15 +27,40 @@ ENERGY_RTOL = 1e-6
 SPEED_TOLERANCE_MPS = 1e-3
 """Largest difference in speed at any node [m/s]."""
 INTEGRATION_RTOL = 1e-10
-"""Relative tolerance of the re-simulation's integrator [-], well below the checks'."""
+"""Relative tolerance of :func:`~optivelo.ride.simulate.simulate` where an engine checks itself with it [-]."""
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """How closely a plan must agree with its re-simulation: one record per engine.
+
+    Parameters
+    ----------
+    time_rtol : float
+        Largest relative difference in time [-].
+    energy_rtol : float
+        Largest relative difference in energy [-].
+    speed_mps : float
+        Largest difference in speed at any node [m/s].
+    """
+
+    time_rtol: float = TIME_RTOL
+    energy_rtol: float = ENERGY_RTOL
+    speed_mps: float = SPEED_TOLERANCE_MPS
+
+
+DEFAULT_TOLERANCES = Tolerances()
+"""The exact engine's tolerances: :data:`TIME_RTOL`, :data:`ENERGY_RTOL`, :data:`SPEED_TOLERANCE_MPS`."""
 
 
 def verify_plan(
     plan: Plan,
-    time_rtol: float = TIME_RTOL,
-    energy_rtol: float = ENERGY_RTOL,
-    speed_tolerance_mps: float = SPEED_TOLERANCE_MPS,
+    time_rtol: float | None = None,
+    energy_rtol: float | None = None,
+    speed_tolerance_mps: float | None = None,
     free_end_speed: bool | None = None,
+    *,
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> dict[str, float]:
     """Re-simulate a plan's power program and check it against the plan.
 
@@ -38,14 +68,16 @@ def verify_plan(
     ----------
     plan : Plan
         The plan to check.
-    time_rtol, energy_rtol : float
-        Relative tolerances on time and energy [-]; an engine whose
-        discretisation is coarser than the exact engine's states its own.
-    speed_tolerance_mps : float
-        Tolerance on the speed at every node [m/s].
+    time_rtol, energy_rtol : float, optional
+        Relative tolerances on time and energy [-], in place of the record's.
+    speed_tolerance_mps : float, optional
+        Tolerance on the speed at every node [m/s], in place of the record's.
     free_end_speed : bool, optional
         Leave the finishing speed unchecked (it is free, as in a time trial);
         by default the objective's ``free_end_speed``.
+    tolerances : Tolerances
+        The engine's tolerances; an engine whose discretisation is coarser than
+        the exact engine's states its own.
 
     Returns
     -------
@@ -56,14 +88,16 @@ def verify_plan(
     Raises
     ------
     VerificationError
-        If the re-simulation stalls, or any difference exceeds its tolerance
-        (:data:`TIME_RTOL`, :data:`ENERGY_RTOL`, :data:`SPEED_TOLERANCE_MPS`), or
+        If the re-simulation stalls, or any difference exceeds its tolerance, or
         the plan misses ``v_B`` or its target.
     """
+    time_rtol = tolerances.time_rtol if time_rtol is None else time_rtol
+    energy_rtol = tolerances.energy_rtol if energy_rtol is None else energy_rtol
+    speed_tolerance_mps = tolerances.speed_mps if speed_tolerance_mps is None else speed_tolerance_mps
     problem = plan.problem
     if free_end_speed is None:
         free_end_speed = problem.objective.free_end_speed
-    ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
+    ride = resimulate(problem, plan.program)
     if ride.stalled_at_m is not None:
         raise VerificationError(f"the re-simulated rider stops at {ride.stalled_at_m:.1f} m")
     profile = plan.profile

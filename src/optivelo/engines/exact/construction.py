@@ -27,10 +27,13 @@ from optivelo.errors import NotAdmissibleError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Phase, Plan, profile_from_table
 from optivelo.ride.simulate import PowerProgram, ProgramSegment
-from optivelo.ride.verify import verify_plan
+from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.units import format_speed
 
-__all__ = ["beyond_exact", "solve_exact"]
+__all__ = ["TOLERANCES", "beyond_exact", "solve_exact"]
+
+TOLERANCES = Tolerances(time_rtol=1e-6, energy_rtol=1e-6, speed_mps=1e-3)
+"""How closely an exact plan must agree with its re-simulation: time and energy [-], speed [m/s]."""
 
 _LIMIT_SLACK_MPS = 1e-6
 """A ride this much above the speed limit still keeps it [m/s]."""
@@ -80,7 +83,7 @@ def solve_exact(problem: Problem) -> Plan:
     path = MultiplierSearch(family).solve()
     _check_speed_limit(problem, path)
     plan = _plan(problem, family, path, time.perf_counter() - started)
-    report = verify_plan(plan)
+    report = verify_plan(plan, tolerances=TOLERANCES)
     object.__setattr__(plan, "verification", report)
     plan.solver["seconds"] = time.perf_counter() - started
     return plan

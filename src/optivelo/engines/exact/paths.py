@@ -24,6 +24,7 @@ from optivelo.engines.exact.steep import Arc, Excursion, Excursions
 from optivelo.model.problem import Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.ride.plan import PhaseKind
+from optivelo.ride.simulate import ControlLaw
 
 __all__ = ["SETTING_SLACK", "CandidatePath", "CruiseFamily", "OutOfRangeError", "PathBuilder", "Piece", "Side"]
 
@@ -191,9 +192,16 @@ class PathBuilder:
         def held_brake(s: float) -> float:
             return hold_controls_at(problem, s)[1]
 
+        def held_settings(s: FloatArray) -> FloatArray:
+            return np.minimum(hold_controls(problem, s)[1], 1.0)
+
+        def held_brakes(s: FloatArray) -> FloatArray:
+            return hold_controls(problem, s)[2]
+
         state = ride.limit_state(problem, x)
-        brakes = (brake, held_brake) if braking else (None, None)
-        pieces.append(Piece("limit", x, state, np.minimum(setting, 1.0), held_setting, *brakes))
+        brakes = (brake, ControlLaw(held_brake, held_brakes)) if braking else (None, None)
+        held = ControlLaw(held_setting, held_settings)
+        pieces.append(Piece("limit", x, state, np.minimum(setting, 1.0), held, *brakes))
         if ride.recovery is not None:
             x = self.nodes(zone.exit_m, ride.end_m, ride.recovery_steps_m)
             pieces.append(Piece("max-power", x, ride.recovery_state(x), np.ones(x.shape)))
@@ -266,8 +274,8 @@ class PathBuilder:
             totals.append(np.concatenate(([0.0], np.cumsum(per_interval))))
         return totals[0], totals[1], totals[2]
 
-    def cruise_setting_function(self, multiplier: float) -> Callable[[float], float]:
-        """The control law that holds the cruise arc, ``x -> eta`` (eq. 8 solved for ``eta``)."""
+    def cruise_setting_function(self, multiplier: float) -> ControlLaw:
+        """The control law that holds the cruise arc, ``x -> eta`` (eq. 8 solved for ``eta``), on points and arrays."""
         problem = self.problem
         if problem.is_uniform:  # V constant: eta = V R(x, V) / N(V)
             speed = self.family.cruise_at(problem.course.start_m, multiplier)
@@ -276,7 +284,11 @@ class PathBuilder:
             def uniform(x: float) -> float:
                 return min(max(speed * sum(problem.point_forces(x, speed)) / most, 0.0), 1.0)
 
-            return uniform
+            def uniform_array(x: FloatArray) -> FloatArray:
+                resistance = problem.resistance_n(problem.inputs(x), np.full(x.shape, speed))
+                return np.clip(speed * resistance / most, 0.0, 1.0)
+
+            return ControlLaw(uniform, uniform_array)
         law = self.family.cruise_law(multiplier)
         mass = problem.rider.mass_kg
 
@@ -285,7 +297,12 @@ class PathBuilder:
             power = speed * (sum(problem.point_forces(x, speed)) + mass * speed * slope)
             return min(max(power / problem.rider.max_power_at(speed), 0.0), 1.0)
 
-        return varying
+        def varying_array(x: FloatArray) -> FloatArray:
+            speed, slope = law.speed(x), law.slope(x)
+            power = speed * (problem.resistance_n(problem.inputs(x), speed) + mass * speed * slope)
+            return np.clip(power / problem.rider.max_power(speed), 0.0, 1.0)
+
+        return ControlLaw(varying, varying_array)
 
     def _cruise_nodes(self, x: FloatArray, multiplier: float) -> FloatArray:
         """The cruise speed at any nodes [m/s]."""
