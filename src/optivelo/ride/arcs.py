@@ -1,7 +1,10 @@
 """Boundary arcs: the state equation integrated at full power or coasting from A or from B.
 
 These are the borders of the admissible domain (paper, Fig. 3 and Appendix) and the
-first and last arcs of the optimal ride.
+first and last arcs of the optimal ride. They are integrated by Dormand-Prince
+steps over cells of the course grid (:mod:`~optivelo.ride.dopri_kernel`, compiled),
+split until each step meets the tolerance; for a rider whose ``N(v)`` is a Python
+function, by scipy's DOP853 (:func:`~optivelo.ride.simulate.integrate_state`).
 """
 
 from __future__ import annotations
@@ -9,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import OdeSolution
+from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.model.problem import Problem
-from optivelo.ride.simulate import integrate_state
+from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, RELATIVE_TOLERANCE, integrate_state
 
 __all__ = ["SPEED_CAP_MPS", "BoundaryArc", "boundary_arc"]
 
@@ -50,7 +54,9 @@ class BoundaryArc:
     FIRST_PIECE_M = 256.0
     """Length of the first piece of integration [m]."""
 
-    def __init__(self, problem: Problem, forward: bool, power_setting: float) -> None:
+    def __init__(self, problem: Problem, forward: bool, power_setting: float, compiled: bool = True) -> None:
+        from optivelo.model.kernels import power_table
+
         course = problem.course
         self.problem = problem
         self.forward = forward
@@ -63,16 +69,23 @@ class BoundaryArc:
         self._pieces: list[tuple[float, float, OdeSolution]] = []
         self._steps: list[FloatArray] = []
         self._piece_m = self.FIRST_PIECE_M
+        self._table = power_table(problem.rider) if compiled else None
+        self._cells = _CellTable(self.origin_m, self._state) if self._table is not None else None
 
     @property
     def steps_m(self) -> FloatArray:
         """The integrator's step points so far [m], ordered from the origin."""
+        if self._cells is not None:
+            return self._cells.ends_m()
         return np.concatenate(self._steps) if self._steps else np.array([self.origin_m])
 
     def _extend(self) -> None:
         direction = 1.0 if self.forward else -1.0
         target = self.stop_m + direction * self._piece_m
         target = min(target, self._far_m) if self.forward else max(target, self._far_m)
+        if self._cells is not None:
+            self._extend_compiled(target)
+            return
         problem, setting = self.problem, self.power_setting
 
         def power(x: float, v: float) -> float:
@@ -89,6 +102,24 @@ class BoundaryArc:
         self._state = np.asarray(solution(stop), dtype=float)
         self.stop_m = stop
         self._piece_m *= 2.0
+        if reason != "end":
+            self.stop_reason = reason
+        elif stop == self._far_m:
+            self.stop_reason = "end"
+
+    def _extend_compiled(self, target: float) -> None:
+        """Integrate from the stop to ``target`` [m] by Dormand-Prince cells on the course grid."""
+        assert self._cells is not None
+        assert self._table is not None
+        grid = self.problem.course.distance_m
+        lo, hi = sorted((self.stop_m, target))
+        inner = grid[(grid > lo) & (grid < hi)]
+        nodes = np.concatenate(([self.stop_m], inner if self.forward else inner[::-1], [target]))
+        floor = self.problem.boundary.floor_mps * (1.0 - 1e-9)
+        cells = _integrate_cells(self.problem, self.power_setting, nodes, self._cells.last_state(), self._table, floor)
+        reason, stop = self._cells.append(cells, self.problem, self.power_setting, self._table, floor)
+        self._piece_m *= 2.0
+        self.stop_m = stop
         if reason != "end":
             self.stop_reason = reason
         elif stop == self._far_m:
@@ -129,6 +160,9 @@ class BoundaryArc:
         x = np.atleast_1d(np.asarray(distance_m, dtype=float))
         lo, hi = sorted((self.origin_m, self.stop_m))
         x = np.clip(x, lo, hi)
+        if self._cells is not None:
+            assert self._table is not None
+            return self._cells.state(x, self.problem, self.power_setting, self._table)
         result = np.empty((5, x.size))
         for a, b, solution in self._pieces:
             inside = (x >= a) & (x <= b)
@@ -142,6 +176,184 @@ class BoundaryArc:
         """Speed [m/s] at distances within the arc; NaN outside it."""
         x = np.atleast_1d(np.asarray(distance_m, dtype=float))
         return np.where(self.covers(x), self.state(x)[0], np.nan)
+
+
+_MAX_SPLIT = 64
+"""A cell is split into at most this many in one pass [-]."""
+_BAD_STAGE_SPLIT = 8
+"""Into how many a cell is split where a stage's speed is not positive [-]."""
+_SMALLEST_CELL_M = 1e-7
+"""Cells are not split below this width [m]."""
+_REASONS = {1: "floor", 2: "cap"}
+
+
+class _Cells:
+    """Cells of one integration: start, signed width, the state at the end of each, and where it stopped."""
+
+    def __init__(self, start_m: FloatArray, width_m: FloatArray, states: FloatArray, stop: int, reason: int) -> None:
+        self.start_m = start_m
+        self.width_m = width_m
+        self.states = states
+        self.stop = stop
+        self.reason = reason
+
+
+def _stage_inputs(problem: Problem, setting: float, start_m: FloatArray, width_m: FloatArray) -> FloatArray:
+    """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)``, by ``Problem.inputs``."""
+    from optivelo.ride.dopri_kernel import STAGES
+
+    x = (start_m[:, None] + width_m[:, None] * np.asarray(STAGES)[None, :]).ravel()
+    inputs = problem.inputs(x)
+    columns = np.zeros((x.size, 8))
+    columns[:, 0] = inputs.drag_coefficient_kg_per_m
+    columns[:, 1] = inputs.wind_tail_mps
+    columns[:, 2] = inputs.wind_cross_mps
+    columns[:, 3] = inputs.rolling_force_n
+    columns[:, 4] = inputs.rolling_force_speed_slope_n_s_per_m
+    columns[:, 5] = problem.rider.mass_kg * problem.gravity_mps2 * inputs.grade
+    columns[:, 6] = setting
+    return columns.reshape(start_m.size, len(STAGES), 8)
+
+
+def _integrate_cells(
+    problem: Problem,
+    setting: float,
+    nodes: FloatArray,
+    start: FloatArray,
+    table: tuple[FloatArray, FloatArray],
+    floor_mps: float,
+) -> _Cells:
+    """Ride cells between ``nodes`` (in the direction of travel) from ``start``, splitting them to the tolerance."""
+    from optivelo.ride.dopri_kernel import dopri_cells
+
+    start_m, width_m = nodes[:-1], np.diff(nodes)
+    inputs = _stage_inputs(problem, setting, start_m, width_m)
+    mass = problem.rider.mass_kg
+    while True:
+        states, errors, stop, reason = dopri_cells(
+            width_m, inputs, mass, start, *table, floor_mps, SPEED_CAP_MPS, RELATIVE_TOLERANCE, ABSOLUTE_TOLERANCE
+        )
+        end = width_m.size if stop < 0 else stop + (0 if reason == 3 else 1)
+        parts = np.ones(width_m.size, dtype=int)
+        coarse = np.flatnonzero(errors[:end] > 1.0)
+        parts[coarse] = np.clip(np.ceil(1.2 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
+        if reason == 3:
+            parts[stop] = _BAD_STAGE_SPLIT
+        parts[np.abs(width_m) < _SMALLEST_CELL_M] = 1
+        if np.all(parts == 1):
+            if reason == 3:  # too narrow to split: the speed collapses here, as below the floor
+                reason = 1
+            return _Cells(start_m, width_m, states, stop, reason)
+        start_m, width_m, inputs = _split(problem, setting, start_m, width_m, inputs, parts)
+
+
+def _split(
+    problem: Problem, setting: float, start_m: FloatArray, width_m: FloatArray, inputs: FloatArray, parts: NDArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Cells split into ``parts`` equal cells each; the inputs of the new cells evaluated, the others kept."""
+    owner = np.repeat(np.arange(width_m.size), parts)
+    offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
+    new_width = width_m[owner] / parts[owner]
+    new_start = start_m[owner] + offset * new_width
+    ends = np.where(offset == parts[owner] - 1, start_m[owner] + width_m[owner], new_start + new_width)
+    new_width = ends - new_start
+    new_inputs = np.empty((owner.size, *inputs.shape[1:]))
+    kept = parts[owner] == 1
+    new_inputs[kept] = inputs[owner[kept]]
+    fresh = np.flatnonzero(~kept)
+    new_inputs[fresh] = _stage_inputs(problem, setting, new_start[fresh], new_width[fresh])
+    return new_start, new_width, new_inputs
+
+
+class _CellTable:
+    """An arc's accepted cells from its origin: their ends and the state there, and the state in between."""
+
+    def __init__(self, origin_m: float, state: FloatArray) -> None:
+        self.starts_m = np.empty(0)
+        self.widths_m = np.empty(0)
+        self.start_states = np.empty((0, 5))
+        self.origin_m = origin_m
+        self.origin_state = np.asarray(state, dtype=float).copy()
+        self.end_states = np.empty((0, 5))
+
+    def last_state(self) -> FloatArray:
+        """The state at the far end of the last cell."""
+        return self.end_states[-1].copy() if self.end_states.size else self.origin_state.copy()
+
+    def ends_m(self) -> FloatArray:
+        """The origin and the cells' ends [m], from the origin."""
+        return np.concatenate(([self.origin_m], self.starts_m + self.widths_m))
+
+    def append(
+        self, cells: _Cells, problem: Problem, setting: float, table: tuple[FloatArray, FloatArray], floor_mps: float
+    ) -> tuple[str, float]:
+        """Take the cells up to their stop; ``(reason, stop [m])``: "end", or "floor"/"cap" where the speed crosses."""
+        count = cells.width_m.size if cells.stop < 0 else cells.stop
+        first = self.last_state()
+        ends = cells.states[:count]
+        starts = np.vstack([first[None, :], ends[:-1]]) if count else np.empty((0, 5))
+        self.starts_m = np.concatenate((self.starts_m, cells.start_m[:count]))
+        self.widths_m = np.concatenate((self.widths_m, cells.width_m[:count]))
+        self.start_states = np.vstack([self.start_states, starts])
+        self.end_states = np.vstack([self.end_states, ends])
+        if cells.stop < 0:
+            return "end", float(cells.start_m[-1] + cells.width_m[-1])
+        a, h = float(cells.start_m[cells.stop]), float(cells.width_m[cells.stop])
+        state = self.last_state()
+        level = floor_mps if cells.reason == 1 else SPEED_CAP_MPS
+
+        def excess(s: float) -> float:
+            return float(_steps(problem, setting, table, state[None, :], np.array([a]), np.array([s]))[0, 0]) - level
+
+        width = h if excess(h) * excess(0.0) < 0.0 else 0.0
+        if width != 0.0:
+            width = float(brentq(excess, 0.0, h, xtol=1e-13, rtol=4 * np.finfo(float).eps))
+        if width != 0.0:
+            end = _steps(problem, setting, table, state[None, :], np.array([a]), np.array([width]))[0]
+            self.starts_m = np.append(self.starts_m, a)
+            self.widths_m = np.append(self.widths_m, width)
+            self.start_states = np.vstack([self.start_states, state])
+            self.end_states = np.vstack([self.end_states, end])
+        return _REASONS[cells.reason], a + width
+
+    def state(
+        self, x: FloatArray, problem: Problem, setting: float, table: tuple[FloatArray, FloatArray]
+    ) -> FloatArray:
+        """``(v, t, E, W_D, W_F)`` at distances within the cells, shape ``(5, n)``: one step from each cell's start."""
+        result = np.empty((x.size, 5))
+        if not self.widths_m.size:
+            result[:] = self.origin_state
+            return result.T
+        forward = self.widths_m[0] > 0.0
+        ends = self.starts_m + self.widths_m
+        key = ends if forward else -ends
+        i = np.minimum(np.searchsorted(key, x if forward else -x), ends.size - 1)
+        at_end = ends[i] == x
+        result[at_end] = self.end_states[i[at_end]]
+        at_origin = x == self.origin_m
+        result[at_origin] = self.origin_state
+        inside = np.flatnonzero(~at_end & ~at_origin)
+        if inside.size:
+            cell = i[inside]
+            result[inside] = _steps(
+                problem, setting, table, self.start_states[cell], self.starts_m[cell], x[inside] - self.starts_m[cell]
+            )
+        return result.T
+
+
+def _steps(
+    problem: Problem,
+    setting: float,
+    table: tuple[FloatArray, FloatArray],
+    starts: FloatArray,
+    start_m: FloatArray,
+    width_m: FloatArray,
+) -> FloatArray:
+    """The states one Dormand-Prince step of ``width_m`` from ``starts`` at ``start_m`` reaches, shape ``(q, 5)``."""
+    from optivelo.ride.dopri_kernel import dopri_steps
+
+    inputs = _stage_inputs(problem, setting, start_m, width_m)
+    return np.asarray(dopri_steps(starts, width_m, inputs, problem.rider.mass_kg, *table))
 
 
 def boundary_arc(problem: Problem, forward: bool, power_setting: float) -> BoundaryArc:

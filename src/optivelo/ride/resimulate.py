@@ -16,13 +16,11 @@ from itertools import pairwise
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import PchipInterpolator
 
 from optivelo.arrays import FloatArray
 from optivelo.errors import VerificationError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
-from optivelo.model.rider import PowerTable
 from optivelo.ride.simulate import STALL_SPEED_MPS, PowerProgram, ProgramSegment, Trajectory, evaluate_law, simulate
 
 __all__ = ["RESIMULATION_RTOL", "resimulate"]
@@ -80,11 +78,12 @@ def resimulate(
     VerificationError
         If the cells cannot be refined to the tolerance.
     """
+    from optivelo.model.kernels import power_table
     from optivelo.ride import rk4_kernel
 
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
     speed = problem.boundary.start_speed_mps if start_speed_mps is None else start_speed_mps
-    table = _power_table(problem)
+    table = power_table(problem.rider)
     if table is None:  # N(v) is a Python function the kernel cannot call
         return simulate(problem, program, speed, rtol=rtol)
     knots, coefficients = table
@@ -109,21 +108,6 @@ def resimulate(
         new_inputs[fresh] = cells.inputs(problem, program, fresh)
         inputs = new_inputs
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
-
-
-def _power_table(problem: Problem) -> tuple[FloatArray, FloatArray] | None:
-    """``N(v)`` as knots [m/s] and cubic coefficients, highest power first (see ``rk4_kernel.max_power``).
-
-    ``None`` when ``N`` is a Python function of the speed rather than a number or a
-    :class:`~optivelo.model.rider.PowerTable`.
-    """
-    most = problem.rider.max_power_w
-    if isinstance(most, PowerTable):
-        interpolant = PchipInterpolator(most.speed_mps, most.power_w)
-        return np.asarray(most.speed_mps, dtype=float), np.ascontiguousarray(interpolant.c.T, dtype=float)
-    if callable(most):
-        return None
-    return np.array([0.0, 1.0]), np.array([[0.0, 0.0, 0.0, float(most)]])
 
 
 class _Cells:

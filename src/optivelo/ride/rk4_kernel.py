@@ -8,68 +8,27 @@ halves, the difference (divided by 15, Richardson) estimating the local error of
 the two half steps, which are kept. Only the speed couples the equations, so the
 four quadratures follow the speed's stages.
 
-The functions are compiled by numba (``@njit(cache=True)``: compiled once, then
-loaded from the cache) when numba is installed, and run as plain Python without it;
-:data:`python_ride_cells` is the plain loop, the reference the compiled one is
-tested against. Import this module only where it is used: numba takes a while to load.
+Compiled by numba as :mod:`optivelo.model.kernels` is; :data:`python_ride_cells`
+is the plain loop, the reference the compiled one is tested against. Import this
+module only where it is used: numba takes a while to load.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
-from typing import Any, TypeVar
 
 import numpy as np
 
 from optivelo.arrays import FloatArray
+from optivelo.model.kernels import compile_kernel, max_power, speed_rate
 
-__all__ = ["INPUT_COLUMNS", "POINTS", "python_ride_cells", "ride_cells"]
-
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def _compile(function: _F) -> _F:
-    """``numba.njit(cache=True)`` when numba is installed, else the function itself."""
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a core dependency
-        return function
-    compiled: _F = numba.njit(cache=True)(function)  # type: ignore[assignment]
-    return compiled
-
+__all__ = ["POINTS", "python_ride_cells", "ride_cells"]
 
 POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
-"""Where in a cell the inputs are evaluated, as fractions of its width [-]."""
-INPUT_COLUMNS = ("drag_kg_per_m", "tail_mps", "cross_mps", "rolling_n", "rolling_slope_n_s_per_m", "weight_n",
-                 "power_setting", "brake_n")
-"""The inputs at each point: ``d``, the wind's tail and cross components, ``F_0``, ``F_1``,
-``m g h'``, the power setting ``eta`` and the brake force ``B`` [SI units]."""
+"""Where in a cell the inputs (``model.kernels.INPUT_COLUMNS``) are evaluated, as fractions of its width [-]."""
 
 
-@_compile
-def max_power(speed_mps: float, knots: FloatArray, coefficients: FloatArray) -> float:
-    """``N(v)`` [W] from a piecewise cubic in ``v`` (PCHIP's coefficients, highest first), held beyond its ends."""
-    v = min(max(speed_mps, knots[0]), knots[-1])
-    i = 0
-    hi = knots.size - 2
-    while i < hi and v >= knots[i + 1]:  # tables are short: a linear scan
-        i += 1
-    t = v - knots[i]
-    c = coefficients[i]
-    return ((c[0] * t + c[1]) * t + c[2]) * t + c[3]
-
-
-@_compile
-def speed_rate(v: float, row: FloatArray, mass_kg: float, power_w: float) -> tuple[float, float, float]:
-    """``dv/dx`` [1/s] (eq. 8), with the drag [N] and the rolling resistance [N] at one point."""
-    relative = v - row[1]
-    drag = row[0] * math.sqrt(relative * relative + row[2] * row[2]) * relative
-    rolling = row[3] + row[4] * v
-    return (power_w / v - drag - rolling - row[5] - row[7]) / (mass_kg * v), drag, rolling
-
-
-@_compile
+@compile_kernel
 def rk4_step(
     v: float,
     h: float,
@@ -108,7 +67,7 @@ def rk4_step(
     return v + s * dv, s * dt, s * de, s * dd, s * df, False
 
 
-@_compile
+@compile_kernel
 def ride_cells(
     widths_m: FloatArray,
     inputs: FloatArray,

@@ -1,0 +1,77 @@
+"""The state equation (8) at one point, compiled: what the compiled integrators (engines, verification) share.
+
+Each integrator evaluates the model's inputs along the course beforehand (on arrays,
+one row of :data:`INPUT_COLUMNS` per point) and calls :func:`speed_rate` and
+:func:`max_power` at its stages. The functions are compiled by numba
+(``@njit(cache=True)``: compiled once, then loaded from the cache) when numba is
+installed, and run as plain Python without it. Import this module only where it
+is used: numba takes a while to load.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from optivelo.arrays import FloatArray
+from optivelo.model.rider import PowerTable, Rider
+
+__all__ = ["INPUT_COLUMNS", "compile_kernel", "max_power", "power_table", "speed_rate"]
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+INPUT_COLUMNS = ("drag_kg_per_m", "tail_mps", "cross_mps", "rolling_n", "rolling_slope_n_s_per_m", "weight_n",
+                 "power_setting", "brake_n")
+"""The inputs at each point: ``d``, the wind's tail and cross components, ``F_0``, ``F_1``,
+``m g h'``, the power setting ``eta`` and the brake force ``B`` [SI units]."""
+
+
+def compile_kernel(function: _F) -> _F:
+    """``numba.njit(cache=True)`` when numba is installed, else the function itself."""
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return function
+    compiled: _F = numba.njit(cache=True)(function)  # type: ignore[assignment]
+    return compiled
+
+
+def power_table(rider: Rider) -> tuple[FloatArray, FloatArray] | None:
+    """``N(v)`` as knots [m/s] and cubic coefficients, highest power first (see :func:`max_power`).
+
+    ``None`` when ``N`` is a Python function of the speed rather than a number or a
+    :class:`~optivelo.model.rider.PowerTable`: the kernels cannot call it.
+    """
+    most = rider.max_power_w
+    if isinstance(most, PowerTable):
+        interpolant = PchipInterpolator(most.speed_mps, most.power_w)
+        return np.asarray(most.speed_mps, dtype=float), np.ascontiguousarray(interpolant.c.T, dtype=float)
+    if callable(most):
+        return None
+    return np.array([0.0, 1.0]), np.array([[0.0, 0.0, 0.0, float(most)]])
+
+
+@compile_kernel
+def max_power(speed_mps: float, knots: FloatArray, coefficients: FloatArray) -> float:
+    """``N(v)`` [W] from a piecewise cubic in ``v`` (PCHIP's coefficients, highest first), held beyond its ends."""
+    v = min(max(speed_mps, knots[0]), knots[-1])
+    i = 0
+    hi = knots.size - 2
+    while i < hi and v >= knots[i + 1]:  # tables are short: a linear scan
+        i += 1
+    t = v - knots[i]
+    c = coefficients[i]
+    return ((c[0] * t + c[1]) * t + c[2]) * t + c[3]
+
+
+@compile_kernel
+def speed_rate(v: float, row: FloatArray, mass_kg: float, power_w: float) -> tuple[float, float, float]:
+    """``dv/dx`` [1/s] (eq. 8), with the drag [N] (eq. 5a, projected) and the rolling resistance [N] at one point."""
+    relative = v - row[1]
+    drag = row[0] * math.sqrt(relative * relative + row[2] * row[2]) * relative
+    rolling = row[3] + row[4] * v
+    return (power_w / v - drag - rolling - row[5] - row[7]) / (mass_kg * v), drag, rolling

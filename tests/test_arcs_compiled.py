@@ -1,0 +1,60 @@
+"""The boundary arcs by the compiled Dormand-Prince cells against scipy's DOP853 (the pure-Python path kept for a
+rider whose N(v) is a Python function), arc by arc and through whole exact plans."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import partial
+
+import numpy as np
+import pytest
+
+import optivelo as ov
+from optivelo.engines.exact import family
+from optivelo.engines.exact.construction import solve_exact
+from optivelo.model.course import maronski1994_fig2
+from optivelo.model.rider import PowerTable
+from optivelo.ride.arcs import BoundaryArc
+from optivelo.studies.examples import maronski1994_fig3_problem, maronski1994_fig5_problem
+
+
+def fig3(resolution_m: float = 100.0) -> ov.Problem:
+    return replace(maronski1994_fig3_problem(), course=maronski1994_fig2(resolution_m=resolution_m))
+
+
+@pytest.mark.parametrize(("forward", "setting"), [(True, 1.0), (True, 0.0), (False, 1.0), (False, 0.0)])
+def test_compiled_arcs_agree_with_dop853(forward: bool, setting: float) -> None:
+    problem = fig3()
+    ours = BoundaryArc(problem, forward, setting).complete()
+    scipy = BoundaryArc(problem, forward, setting, compiled=False).complete()
+    assert ours.stop_reason == scipy.stop_reason
+    assert ours.stop_m == pytest.approx(scipy.stop_m, abs=1e-7)
+    grid = problem.course.distance_m
+    x = grid[ours.covers(grid) & scipy.covers(grid)]
+    x = np.concatenate((x, 0.5 * (x[1:] + x[:-1])))  # nodes and points between them (one step from a cell's start)
+    a, b = ours.state(x), scipy.state(x)
+    np.testing.assert_allclose(a[0], b[0], rtol=1e-9)  # speed
+    np.testing.assert_allclose(a[1], b[1], rtol=1e-9, atol=1e-9)  # time
+    np.testing.assert_allclose(a[2], b[2], rtol=1e-9, atol=1e-5)  # energy
+
+
+@pytest.mark.parametrize(
+    "problem",
+    [
+        fig3(10.0),
+        replace(fig3(), rider=ov.Rider(76.45, PowerTable.from_samples([0.0, 10.0, 20.0], [950.0, 906.0, 800.0]))),
+        maronski1994_fig5_problem(4.0),
+    ],
+    ids=["fig3", "power-table", "fig5-wind"],
+)
+def test_compiled_and_scipy_arcs_give_the_same_plans(problem: ov.Problem, monkeypatch: pytest.MonkeyPatch) -> None:
+    compiled = solve_exact(problem)
+    monkeypatch.setattr(family, "BoundaryArc", partial(BoundaryArc, compiled=False))
+    scipy = solve_exact(problem)
+    assert compiled.time_s == pytest.approx(scipy.time_s, rel=1e-9)
+    assert compiled.energy_j == pytest.approx(scipy.energy_j, rel=1e-9)
+    assert compiled.lagrange_multiplier == pytest.approx(scipy.lagrange_multiplier, rel=1e-8)
+    for a, b in zip(compiled.phases, scipy.phases, strict=True):
+        assert a.kind == b.kind
+        assert a.start_m == pytest.approx(b.start_m, abs=1e-6)
+        assert a.end_m == pytest.approx(b.end_m, abs=1e-6)
