@@ -161,8 +161,7 @@ class BoundaryArc:
         lo, hi = sorted((self.origin_m, self.stop_m))
         x = np.clip(x, lo, hi)
         if self._cells is not None:
-            assert self._table is not None
-            return self._cells.state(x, self.problem, self.power_setting, self._table)
+            return self._cells.state(x)
         result = np.empty((5, x.size))
         for a, b, solution in self._pieces:
             inside = (x >= a) & (x <= b)
@@ -190,10 +189,13 @@ _REASONS = {1: "floor", 2: "cap"}
 class _Cells:
     """Cells of one integration: start, signed width, the state at the end of each, and where it stopped."""
 
-    def __init__(self, start_m: FloatArray, width_m: FloatArray, states: FloatArray, stop: int, reason: int) -> None:
+    def __init__(
+        self, start_m: FloatArray, width_m: FloatArray, states: FloatArray, rates: FloatArray, stop: int, reason: int
+    ) -> None:
         self.start_m = start_m
         self.width_m = width_m
         self.states = states
+        self.rates = rates
         self.stop = stop
         self.reason = reason
 
@@ -215,6 +217,31 @@ def _stage_inputs(problem: Problem, setting: float, start_m: FloatArray, width_m
     return columns.reshape(start_m.size, len(STAGES), 8)
 
 
+def _stage_inputs_at(problem: Problem, setting: float, start_m: float, width_m: float) -> FloatArray:
+    """:func:`_stage_inputs` of one cell, from the fields on floats (``Field.at``), shape ``(1, 6, 8)``."""
+    from optivelo.ride.dopri_kernel import STAGES
+
+    tail, cross = problem.wind_fields
+    resistance = problem.resistance
+    weight = problem.rider.mass_kg * problem.gravity_mps2
+    rows = []
+    for c in STAGES:
+        x = start_m + c * width_m
+        rows.append(
+            (
+                resistance.drag_coefficient_kg_per_m.at(x),
+                tail.at(x),
+                cross.at(x),
+                resistance.rolling_force_n.at(x),
+                resistance.rolling_force_speed_slope_n_s_per_m.at(x),
+                weight * problem.course.elevation_m.derivative_at(x),
+                setting,
+                0.0,
+            )
+        )
+    return np.array([rows])
+
+
 def _integrate_cells(
     problem: Problem,
     setting: float,
@@ -230,9 +257,9 @@ def _integrate_cells(
     inputs = _stage_inputs(problem, setting, start_m, width_m)
     mass = problem.rider.mass_kg
     while True:
-        states, errors, stop, reason = dopri_cells(
-            width_m, inputs, mass, start, *table, floor_mps, SPEED_CAP_MPS, RELATIVE_TOLERANCE, ABSOLUTE_TOLERANCE
-        )
+        rates = np.zeros((width_m.size, 7, 5))
+        limits = (floor_mps, SPEED_CAP_MPS, RELATIVE_TOLERANCE, ABSOLUTE_TOLERANCE)
+        states, errors, stop, reason = dopri_cells(width_m, inputs, mass, start, *table, *limits, rates)
         end = width_m.size if stop < 0 else stop + (0 if reason == 3 else 1)
         parts = np.ones(width_m.size, dtype=int)
         coarse = np.flatnonzero(errors[:end] > 1.0)
@@ -243,7 +270,7 @@ def _integrate_cells(
         if np.all(parts == 1):
             if reason == 3:  # too narrow to split: the speed collapses here, as below the floor
                 reason = 1
-            return _Cells(start_m, width_m, states, stop, reason)
+            return _Cells(start_m, width_m, states, rates, stop, reason)
         start_m, width_m, inputs = _split(problem, setting, start_m, width_m, inputs, parts)
 
 
@@ -266,15 +293,22 @@ def _split(
 
 
 class _CellTable:
-    """An arc's accepted cells from its origin: their ends and the state there, and the state in between."""
+    """An arc's accepted cells from its origin: the state at their ends, and in between by each step's dense output.
+
+    The last cell of an arc that stops at the floor or the cap ends where the speed
+    crosses it, inside the step that crossed; its dense output is that whole step's.
+    """
 
     def __init__(self, origin_m: float, state: FloatArray) -> None:
-        self.starts_m = np.empty(0)
-        self.widths_m = np.empty(0)
-        self.start_states = np.empty((0, 5))
         self.origin_m = origin_m
         self.origin_state = np.asarray(state, dtype=float).copy()
+        self.starts_m = np.empty(0)
+        self.ends = np.empty(0)
+        self.step_widths_m = np.empty(0)
+        self.start_states = np.empty((0, 5))
         self.end_states = np.empty((0, 5))
+        self.step_ends = np.empty((0, 5))
+        self.rates = np.empty((0, 7, 5))
 
     def last_state(self) -> FloatArray:
         """The state at the far end of the last cell."""
@@ -282,22 +316,29 @@ class _CellTable:
 
     def ends_m(self) -> FloatArray:
         """The origin and the cells' ends [m], from the origin."""
-        return np.concatenate(([self.origin_m], self.starts_m + self.widths_m))
+        return np.concatenate(([self.origin_m], self.ends))
+
+    def _take(self, start_m: FloatArray, end_m: FloatArray, width_m: FloatArray, states: FloatArray,
+              step_ends: FloatArray, rates: FloatArray) -> None:
+        first = self.last_state()
+        starts = np.vstack([first[None, :], states[:-1]]) if start_m.size else np.empty((0, 5))
+        self.starts_m = np.concatenate((self.starts_m, start_m))
+        self.ends = np.concatenate((self.ends, end_m))
+        self.step_widths_m = np.concatenate((self.step_widths_m, width_m))
+        self.start_states = np.vstack([self.start_states, starts])
+        self.end_states = np.vstack([self.end_states, states])
+        self.step_ends = np.vstack([self.step_ends, step_ends])
+        self.rates = np.concatenate((self.rates, rates))
 
     def append(
         self, cells: _Cells, problem: Problem, setting: float, table: tuple[FloatArray, FloatArray], floor_mps: float
     ) -> tuple[str, float]:
         """Take the cells up to their stop; ``(reason, stop [m])``: "end", or "floor"/"cap" where the speed crosses."""
         count = cells.width_m.size if cells.stop < 0 else cells.stop
-        first = self.last_state()
-        ends = cells.states[:count]
-        starts = np.vstack([first[None, :], ends[:-1]]) if count else np.empty((0, 5))
-        self.starts_m = np.concatenate((self.starts_m, cells.start_m[:count]))
-        self.widths_m = np.concatenate((self.widths_m, cells.width_m[:count]))
-        self.start_states = np.vstack([self.start_states, starts])
-        self.end_states = np.vstack([self.end_states, ends])
+        start_m, width_m, states = cells.start_m[:count], cells.width_m[:count], cells.states[:count]
+        self._take(start_m, start_m + width_m, width_m, states, states, cells.rates[:count])
         if cells.stop < 0:
-            return "end", float(cells.start_m[-1] + cells.width_m[-1])
+            return "end", float(self.ends[-1])
         a, h = float(cells.start_m[cells.stop]), float(cells.width_m[cells.stop])
         state = self.last_state()
         level = floor_mps if cells.reason == 1 else SPEED_CAP_MPS
@@ -308,36 +349,31 @@ class _CellTable:
         width = h if excess(h) * excess(0.0) < 0.0 else 0.0
         if width != 0.0:
             width = float(brentq(excess, 0.0, h, xtol=1e-13, rtol=4 * np.finfo(float).eps))
-        if width != 0.0:
-            end = _steps(problem, setting, table, state[None, :], np.array([a]), np.array([width]))[0]
-            self.starts_m = np.append(self.starts_m, a)
-            self.widths_m = np.append(self.widths_m, width)
-            self.start_states = np.vstack([self.start_states, state])
-            self.end_states = np.vstack([self.end_states, end])
+            end = _steps(problem, setting, table, state[None, :], np.array([a]), np.array([width]))
+            step = cells.states[cells.stop][None, :]
+            self._take(np.array([a]), np.array([a + width]), np.array([h]), end, step, cells.rates[cells.stop][None])
         return _REASONS[cells.reason], a + width
 
-    def state(
-        self, x: FloatArray, problem: Problem, setting: float, table: tuple[FloatArray, FloatArray]
-    ) -> FloatArray:
-        """``(v, t, E, W_D, W_F)`` at distances within the cells, shape ``(5, n)``: one step from each cell's start."""
+    def state(self, x: FloatArray) -> FloatArray:
+        """``(v, t, E, W_D, W_F)`` at distances within the cells, shape ``(5, n)``."""
+        from optivelo.ride.dopri_kernel import dense
+
         result = np.empty((x.size, 5))
-        if not self.widths_m.size:
+        if not self.ends.size:
             result[:] = self.origin_state
             return result.T
-        forward = self.widths_m[0] > 0.0
-        ends = self.starts_m + self.widths_m
-        key = ends if forward else -ends
-        i = np.minimum(np.searchsorted(key, x if forward else -x), ends.size - 1)
-        at_end = ends[i] == x
+        forward = self.ends[-1] > self.origin_m
+        i = np.minimum(np.searchsorted(self.ends if forward else -self.ends, x if forward else -x), self.ends.size - 1)
+        at_end = self.ends[i] == x
         result[at_end] = self.end_states[i[at_end]]
         at_origin = x == self.origin_m
         result[at_origin] = self.origin_state
         inside = np.flatnonzero(~at_end & ~at_origin)
         if inside.size:
             cell = i[inside]
-            result[inside] = _steps(
-                problem, setting, table, self.start_states[cell], self.starts_m[cell], x[inside] - self.starts_m[cell]
-            )
+            width = self.step_widths_m[cell]
+            fraction = (x[inside] - self.starts_m[cell]) / width
+            result[inside] = dense(self.start_states[cell], self.step_ends[cell], self.rates[cell], width, fraction)
         return result.T
 
 
@@ -352,7 +388,10 @@ def _steps(
     """The states one Dormand-Prince step of ``width_m`` from ``starts`` at ``start_m`` reaches, shape ``(q, 5)``."""
     from optivelo.ride.dopri_kernel import dopri_steps
 
-    inputs = _stage_inputs(problem, setting, start_m, width_m)
+    if width_m.size == 1:  # one point, as a root-finder asks: the fields on floats, without array overhead
+        inputs = _stage_inputs_at(problem, setting, float(start_m[0]), float(width_m[0]))
+    else:
+        inputs = _stage_inputs(problem, setting, start_m, width_m)
     return np.asarray(dopri_steps(starts, width_m, inputs, problem.rider.mass_kg, *table))
 
 

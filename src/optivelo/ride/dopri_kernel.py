@@ -18,7 +18,7 @@ import numpy as np
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel, max_power, speed_rate
 
-__all__ = ["STAGES", "dopri_cells", "dopri_steps"]
+__all__ = ["STAGES", "dense", "dopri_cells", "dopri_steps"]
 
 STAGES = (0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0)
 """The distinct stage points of a step, as fractions of its width [-] (the seventh is the end again)."""
@@ -36,15 +36,28 @@ _A = np.array(
 _B = np.array([35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0])
 _E = np.array([71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0])
 """Dormand and Prince's coefficients: stages, fifth-order weights, and fifth minus fourth order."""
+_D = np.array(
+    [
+        -12715105075.0 / 11282082432.0,
+        0.0,
+        87487479700.0 / 32700410799.0,
+        -10690763975.0 / 1880347072.0,
+        701980252875.0 / 199316789632.0,
+        -1453857185.0 / 822651844.0,
+        69997945.0 / 29380423.0,
+    ]
+)
+"""The coefficients of the fourth-order continuous extension (Hairer, Norsett and Wanner's DOPRI5 ``CONTD5``)."""
 
 
 @compile_kernel
 def dopri_step(
     v: float, h: float, rows: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
-) -> tuple[FloatArray, FloatArray, bool]:
+) -> tuple[FloatArray, FloatArray, bool, FloatArray]:
     """One step of width ``h`` [m] from speed ``v``: the increments of ``(v, t, E, W_D, W_F)`` and their errors.
 
-    ``False`` in the last place when a stage's speed is not positive (the cell is too wide).
+    ``False`` in the third place when a stage's speed is not positive (the cell is too wide);
+    last, the rates at the seven stages, shape ``(7, 5)``.
     """
     k = np.zeros((7, 5))
     for stage in range(7):
@@ -53,7 +66,7 @@ def dopri_step(
             coefficient = _A[stage, j] if stage < 6 else _B[j]
             speed += h * coefficient * k[j, 0]
         if not speed > 0.0:
-            return np.zeros(5), np.zeros(5), False
+            return np.zeros(5), np.zeros(5), False, k
         row = rows[stage if stage < 6 else 5]
         power = row[6] * max_power(speed, knots, coefficients)
         rate, drag, rolling = speed_rate(speed, row, mass_kg, power)
@@ -67,7 +80,7 @@ def dopri_step(
     for stage in range(7):
         increment += h * _B[stage] * k[stage]
         error += h * _E[stage] * k[stage]
-    return increment, error, True
+    return increment, error, True, k
 
 
 @compile_kernel
@@ -82,6 +95,7 @@ def dopri_cells(
     cap_mps: float,
     rtol: float,
     atol: FloatArray,
+    rates: FloatArray,
 ) -> tuple[FloatArray, FloatArray, int, int]:
     """Ride consecutive cells from the state ``start`` until the speed leaves ``[floor_mps, cap_mps]``.
 
@@ -103,6 +117,8 @@ def dopri_cells(
         Relative tolerance of each step [-].
     atol : ndarray
         Absolute tolerances of the five states.
+    rates : ndarray
+        Filled with the rates at the stages of each cell, shape ``(n, 7, 5)``, for :func:`dense`.
 
     Returns
     -------
@@ -120,9 +136,10 @@ def dopri_cells(
     errors = np.zeros(n)
     state = start.copy()
     for i in range(n):
-        increment, error, ok = dopri_step(state[0], widths_m[i], inputs[i], mass_kg, knots, coefficients)
+        increment, error, ok, k = dopri_step(state[0], widths_m[i], inputs[i], mass_kg, knots, coefficients)
         if not ok:
             return states, errors, i, 3
+        rates[i] = k
         new = state + increment
         worst = 0.0
         for c in range(5):
@@ -151,9 +168,34 @@ def dopri_steps(
     q = widths_m.size
     ends = np.empty((q, 5))
     for i in range(q):
-        increment, _, ok = dopri_step(starts[i, 0], widths_m[i], inputs[i], mass_kg, knots, coefficients)
+        increment, _, ok, _ = dopri_step(starts[i, 0], widths_m[i], inputs[i], mass_kg, knots, coefficients)
         if ok:
             ends[i] = starts[i] + increment
         else:
             ends[i] = np.nan
     return ends
+
+
+def dense(
+    start: FloatArray, end: FloatArray, rates: FloatArray, width_m: FloatArray, fraction: FloatArray
+) -> FloatArray:
+    """The state inside cells by the continuous extension of their steps, shape ``(q, 5)``.
+
+    Parameters
+    ----------
+    start, end : ndarray
+        The states at the cells' ends, shape ``(q, 5)``.
+    rates : ndarray
+        The rates at the cells' stages (from :func:`dopri_cells`), shape ``(q, 7, 5)``.
+    width_m : ndarray
+        The cells' signed widths [m], shape ``(q,)``.
+    fraction : ndarray
+        Where in each cell, ``theta = (x - a) / h`` in [0, 1], shape ``(q,)``.
+    """
+    h = width_m[:, None]
+    theta = fraction[:, None]
+    difference = end - start
+    first = h * rates[:, 0] - difference
+    second = difference - h * rates[:, 6] - first
+    third = h * np.einsum("s,qsc->qc", _D, rates)
+    return start + theta * (difference + (1.0 - theta) * (first + theta * (second + (1.0 - theta) * third)))

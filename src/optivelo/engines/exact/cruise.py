@@ -17,7 +17,7 @@ from optivelo.errors import NotAdmissibleError
 from optivelo.model.fields import Field
 from optivelo.model.problem import CourseInputs, Problem
 
-__all__ = ["cruise_speed", "cruise_speed_slope"]
+__all__ = ["cruise_speed", "cruise_speed_at", "cruise_speed_slope"]
 
 
 _MAX_ITERATIONS = 100
@@ -81,6 +81,30 @@ def cruise_speed(
         )
     lo, hi, start = _bracket(problem, inputs, multiplier_w, lo, guess_mps)
     return _newton(problem, inputs, multiplier_w, lo, hi, start)
+
+
+def cruise_speed_at(problem: Problem, distance_m: float, multiplier_w: float) -> float:
+    r"""The root of the cruise condition :math:`v^2 \partial R/\partial v = \lambda` at one point [m/s], on floats.
+
+    As :func:`cruise_speed` (the root above ``max(w_t, 0)``, where the left side grows
+    with ``v``), by Brent's method to rounding; for uniform problems, where one root
+    holds everywhere.
+    """
+    from scipy.optimize import brentq
+
+    def condition(v: float) -> float:
+        return v * v * problem.point_resistance_speed_derivative(distance_m, v) - multiplier_w
+
+    lo = max(problem.wind_fields[0].at(distance_m), 0.0)
+    if condition(lo) > 0.0:
+        inputs = problem.inputs(np.array([distance_m]))
+        return float(cruise_speed(problem, inputs, multiplier_w)[0])  # raises, naming the point
+    hi = lo + 1.0
+    for _ in range(_MAX_ITERATIONS):
+        if condition(hi) >= 0.0:
+            break
+        lo, hi = hi, 2.0 * hi
+    return float(brentq(condition, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200))
 
 
 def _bracket(

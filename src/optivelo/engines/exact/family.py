@@ -18,7 +18,7 @@ from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakedFinish, braked_finish
-from optivelo.engines.exact.cruise import cruise_speed
+from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_at
 from optivelo.engines.exact.cruise_law import CruiseLaw
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
@@ -87,8 +87,7 @@ class MieleFamily:
         if not self.problem.is_uniform:
             return self.cruise_law(multiplier).speed_at(distance_m)
         if multiplier not in self._uniform_cruise:
-            inputs = self.problem.inputs(self.grid[:1])
-            self._uniform_cruise[multiplier] = float(cruise_speed(self.problem, inputs, multiplier)[0])
+            self._uniform_cruise[multiplier] = cruise_speed_at(self.problem, float(self.grid[0]), multiplier)
         return self._uniform_cruise[multiplier]
 
     def setting_on_cruise(self, x: FloatArray, v: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray]:
@@ -239,18 +238,14 @@ class MieleFamily:
         inside = (self.grid > entry) & (self.grid < exit_)
         _, setting = self.setting_on_cruise(self.grid, cruise, multiplier)
         kind = np.where(setting > 1.0 + SETTING_SLACK, 1, np.where(setting < -SETTING_SLACK, -1, 0)) * inside
-        sections: list[Section] = []
-        i = 0
-        while i < kind.size:
-            if kind[i] == 0:
-                i += 1
-                continue
-            j = i
-            while j + 1 < kind.size and kind[j + 1] == kind[i]:
-                j += 1
-            sections.append(Section(float(self.grid[i]), float(self.grid[j]), 1.0 if kind[i] > 0 else 0.0))
-            i = j + 1
-        return sections
+        changes = np.flatnonzero(np.diff(kind)) + 1
+        starts = np.concatenate(([0], changes))
+        ends = np.concatenate((changes, [kind.size])) - 1
+        return [
+            Section(float(self.grid[i]), float(self.grid[j]), 1.0 if kind[i] > 0 else 0.0)
+            for i, j in zip(starts.tolist(), ends.tolist(), strict=True)
+            if kind[i] != 0
+        ]
 
 
 def _off_limits(sections: list[Section], zones: list[Zone]) -> list[Section]:
