@@ -1,0 +1,202 @@
+"""The exact engine's speed, side by side with a plain IPOPT transcription of the same grid, in one run.
+
+    python benchmarks/bench_exact.py            # everything (minutes on a loaded machine)
+    python benchmarks/bench_exact.py --quick    # Fig. 3 and the compile times only
+
+Tables:
+
+* first-call times: a fresh interpreter solving Fig. 3 with an empty numba cache (the
+  kernels compiled), and again with the cache filled (loaded from disk), beside the
+  steady time of a solve in a running process;
+* Fig. 3 at 4,000 points (``maronski1994_fig2(resolution_m=40000/3999)``): the exact
+  engine with its verification, against a plain CasADi/IPOPT trapezoidal transcription
+  of the same grid (:func:`ipopt_fig3`, written here: the state equation (8) between the
+  nodes by the trapezoidal rule, ``t_B`` as a constraint, the energy as the objective);
+* the exact engine's time from 1,000 to 1,000,000 grid points on Fig. 3;
+* a hilly 200 km course at 10 m (``bench_engines.hilly``);
+* a sweep of Fig. 3 variants (target times from 55 to 65 min) on two joblib workers.
+
+Each time is a median of ``--repeats`` solves, as wall time and as the process's CPU
+time (the closer measure of the work on a machine loaded by other jobs). Not a test:
+timings depend on the machine and on what else runs on it; the load average is
+printed with the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from optivelo import Plan, Problem
+from optivelo.engines.exact.construction import solve_exact
+from optivelo.model.course import maronski1994_fig2
+from optivelo.studies.examples import maronski1994_fig3_problem
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_engines import hilly, machine
+
+GROWTH_POINTS = (1_000, 4_000, 16_000, 64_000, 256_000, 1_000_000)
+SWEEP_VARIANTS = 400
+
+
+def fig3(points: int) -> Problem:
+    """The paper's Fig. 3 problem on a grid of ``points`` nodes."""
+    return replace(maronski1994_fig3_problem(), course=maronski1994_fig2(resolution_m=40_000.0 / (points - 1)))
+
+
+def median_seconds(solve: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """The median wall time [s] and the median CPU time of the process [s] of ``repeats`` calls.
+
+    On a machine loaded by other jobs the CPU time is the closer measure of the work done.
+    """
+    walls, cpus = [], []
+    for _ in range(repeats):
+        start, cpu = time.perf_counter(), time.process_time()
+        solve()
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu)
+    return statistics.median(walls), statistics.median(cpus)
+
+
+def ipopt_fig3(problem: Problem) -> float:
+    """Least energy [J] for ``t_B`` by a plain trapezoidal transcription on the course grid, solved by IPOPT."""
+    import casadi as ca
+
+    x = problem.course.distance_m
+    h = np.diff(x)
+    m, most = problem.rider.mass_kg, float(problem.rider.max_power_w)  # type: ignore[arg-type]
+    d = float(problem.resistance.drag_coefficient_kg_per_m.at(0.0))
+    rolling = float(problem.resistance.rolling_force_n.at(0.0))
+    weight = m * problem.gravity_mps2 * problem.course.grade(x)
+    opti = ca.Opti()
+    v, eta = opti.variable(x.size), opti.variable(x.size)
+    rate = (eta * most / v - d * v**2 - rolling - weight) / (m * v)  # eq. 8
+    opti.subject_to(v[1:] - v[:-1] == h / 2 * (rate[1:] + rate[:-1]))
+    opti.subject_to(ca.sum1(h / 2 * (1 / v[1:] + 1 / v[:-1])) == problem.objective.target)
+    opti.subject_to(opti.bounded(0, eta, 1))
+    opti.subject_to(v >= problem.boundary.floor_mps)
+    opti.subject_to(v[0] == problem.boundary.start_speed_mps)
+    opti.subject_to(v[-1] == problem.boundary.end_speed_mps)
+    power = eta * most / v
+    opti.minimize(ca.sum1(h / 2 * (power[1:] + power[:-1])))
+    opti.set_initial(v, problem.course.length_m / problem.objective.target)
+    opti.set_initial(eta, 0.5)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
+    return float(opti.solve().value(opti.f))
+
+
+def first_calls() -> None:
+    """A fresh interpreter's first Fig. 3 solve, with an empty and with a filled numba cache."""
+    script = (
+        "import time; t = time.perf_counter(); "
+        "from bench_exact import fig3; from optivelo.engines.exact.construction import solve_exact; "
+        "p = fig3(4000); i = time.perf_counter(); solve_exact(p); f = time.perf_counter(); solve_exact(p); "
+        "print(f'{i - t:.2f} {f - i:.2f} {1e3 * (time.perf_counter() - f):.1f}')"
+    )
+    print("| numba cache | import [s] | first solve [s] | second solve [ms] |")
+    print("|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for label in ("empty (compiles the kernels)", "filled (loads them from disk)"):
+            result = subprocess.run(
+                [sys.executable, "-c", script], env=env, cwd=Path(__file__).parent, capture_output=True, text=True
+            )
+            print(f"| {label} | " + " | ".join(result.stdout.split()) + " |", flush=True)
+
+
+def fig3_table(repeats: int) -> None:
+    problem = fig3(4_000)
+    plan: Plan = solve_exact(problem)
+    exact_wall, exact_cpu = median_seconds(lambda: solve_exact(problem), repeats)
+    energy = ipopt_fig3(problem)
+    ipopt_wall, ipopt_cpu = median_seconds(lambda: ipopt_fig3(problem), max(1, repeats // 3))
+    print("| Fig. 3, 4,000 points | wall median [ms] | CPU median [ms] | energy [J] |")
+    print("|---|---|---|---|")
+    print(f"| exact engine, with its verification | {1e3 * exact_wall:.1f} | {1e3 * exact_cpu:.1f} | "
+          f"{plan.energy_j:.1f} |")
+    print(f"| IPOPT, plain trapezoidal transcription of the same grid | {1e3 * ipopt_wall:.0f} | "
+          f"{1e3 * ipopt_cpu:.0f} | {energy:.1f} ({(energy - plan.energy_j) / plan.energy_j:+.1e}) |")
+    print(f"| IPOPT / exact | {ipopt_wall / exact_wall:.0f}x | {ipopt_cpu / exact_cpu:.0f}x | |", flush=True)
+
+
+def growth_table(repeats: int) -> None:
+    print("| grid points | wall median [ms] | CPU median [ms] | CPU per point [us] | CPU / CPU at 1k points |")
+    print("|---|---|---|---|---|")
+    first = None
+    for points in GROWTH_POINTS:
+        problem = fig3(points)
+        solve_exact(problem)
+        wall, cpu = median_seconds(lambda problem=problem: solve_exact(problem), 1 if points > 100_000 else repeats)
+        first = first or cpu
+        print(f"| {points:,} | {1e3 * wall:.1f} | {1e3 * cpu:.1f} | {1e6 * cpu / points:.2f} | {cpu / first:.0f} |",
+              flush=True)
+
+
+def hilly_table(repeats: int) -> None:
+    problem = hilly(10.0)
+    plan = solve_exact(problem)
+    wall, cpu = median_seconds(lambda: solve_exact(problem), repeats)
+    phases = "-".join(p.kind for p in plan.phases)
+    print("| problem | grid points | phases | wall median [ms] | CPU median [ms] |")
+    print("|---|---|---|---|---|")
+    size = problem.course.distance_m.size
+    print(f"| hilly 200 km at 10 m | {size:,} | {phases} | {1e3 * wall:.1f} | {1e3 * cpu:.1f} |", flush=True)
+
+
+def _solve_batch(times_s: list[float]) -> list[float]:
+    base = fig3(4_001)
+    return [solve_exact(replace(base, objective=replace(base.objective, time_s=t))).energy_j for t in times_s]
+
+
+def sweep_table() -> None:
+    from joblib import Parallel, delayed
+
+    times = np.linspace(3300.0, 3900.0, SWEEP_VARIANTS).tolist()
+    batches = [times[i::8] for i in range(8)]
+    with Parallel(n_jobs=2) as parallel:
+        parallel(delayed(_solve_batch)(b[:2]) for b in batches[:2])  # start the workers, load the kernels
+        start = time.perf_counter()
+        results = parallel(delayed(_solve_batch)(b) for b in batches)
+        seconds = time.perf_counter() - start
+    solved = sum(len(r) for r in results)
+    start = time.process_time()
+    _solve_batch(times[:40])
+    sequential = 40 / (time.process_time() - start)
+    print("| sweep | variants | wall [s] | variants per second (wall) | one process, per CPU second |")
+    print("|---|---|---|---|---|")
+    print(f"| Fig. 3, t_B from 55 to 65 min, 2 joblib workers | {solved} | {seconds:.2f} | {solved / seconds:.0f} | "
+          f"{sequential:.0f} |", flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5, help="solves per timing (median)")
+    parser.add_argument("--quick", action="store_true", help="Fig. 3 and the compile times only")
+    arguments = parser.parse_args()
+    print(f"Machine: {machine()}; load average {os.getloadavg()[0]:.1f} at the start (other jobs running)\n")
+    first_calls()
+    print()
+    fig3_table(arguments.repeats)
+    if arguments.quick:
+        return
+    print()
+    hilly_table(arguments.repeats)
+    print()
+    growth_table(arguments.repeats)
+    print()
+    sweep_table()
+    print(f"\nLoad average at the end: {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
