@@ -256,10 +256,13 @@ def _integrate_cells(
     start_m, width_m = nodes[:-1], np.diff(nodes)
     inputs = _stage_inputs(problem, setting, start_m, width_m)
     mass = problem.rider.mass_kg
+    knots, coefficients = table
     while True:
         rates = np.zeros((width_m.size, 7, 5))
-        limits = (floor_mps, SPEED_CAP_MPS, RELATIVE_TOLERANCE, ABSOLUTE_TOLERANCE)
-        states, errors, stop, reason = dopri_cells(width_m, inputs, mass, start, *table, *limits, rates)
+        states, errors, stop, reason = dopri_cells(
+            width_m, inputs, mass, start, knots, coefficients, floor_mps, SPEED_CAP_MPS, RELATIVE_TOLERANCE,
+            ABSOLUTE_TOLERANCE, rates
+        )
         end = width_m.size if stop < 0 else stop + (0 if reason == 3 else 1)
         parts = np.ones(width_m.size, dtype=int)
         coarse = np.flatnonzero(errors[:end] > 1.0)
