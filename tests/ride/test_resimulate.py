@@ -146,7 +146,8 @@ def test_the_inputs_come_from_the_raw_course_not_from_the_problems_evaluators(mo
     problem = hilly_windy()
     x = np.linspace(0.0, 6_000.0, 61)
     program = program_on(x, np.full(x.shape, 0.8))
-    expected = simulate(problem, program, rtol=1e-12)
+    expected = simulate(problem, program, rtol=1e-13)
+    before = resimulate(problem, program)
 
     def refuse(*args: object, **kwargs: object) -> None:
         raise AssertionError("the re-simulation must not use the engines' evaluators")
@@ -154,7 +155,8 @@ def test_the_inputs_come_from_the_raw_course_not_from_the_problems_evaluators(mo
     for name in ("inputs", "forces", "point_forces", "point_resistance", "resistance_n"):
         monkeypatch.setattr(Problem, name, refuse)
     ride = resimulate(problem, program)
-    assert ride.time_s[-1] == pytest.approx(expected.time_s[-1], rel=1e-9)
+    np.testing.assert_array_equal(ride.speed_mps, before.speed_mps)
+    assert ride.time_s[-1] == pytest.approx(expected.time_s[-1], rel=1e-8)  # DOP853 at kinks: see above
 
 
 def test_a_stall_on_a_climb_without_power_is_reported() -> None:
