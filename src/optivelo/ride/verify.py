@@ -50,7 +50,7 @@ class Tolerances:
 
 
 DEFAULT_TOLERANCES = Tolerances()
-"""The exact engine's tolerances: :data:`TIME_RTOL`, :data:`ENERGY_RTOL`, :data:`SPEED_TOLERANCE_MPS`."""
+"""The default record: :data:`TIME_RTOL`, :data:`ENERGY_RTOL`, :data:`SPEED_TOLERANCE_MPS` (the exact engine's)."""
 
 
 def verify_plan(
