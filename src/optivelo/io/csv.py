@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from optivelo.arrays import FloatArray
-from optivelo.bounds import DRAG_COEFFICIENT_KG_PER_M, ELEVATION_M, ROLLING_FORCE_N, SPEED_MPS, Bound
+from optivelo.bounds import DRAG_COEFFICIENT_KG_PER_M, ELEVATION_M, LENGTH_M, ROLLING_FORCE_N, SPEED_MPS, Bound
 from optivelo.errors import InputError
 from optivelo.model.course import Course
 from optivelo.model.fields import Field
@@ -169,7 +169,15 @@ def _number(file: Path, row: int, column: str, cell: str) -> float:
 
 
 def _check_distances(file: Path, rows: list[int], distance_m: FloatArray) -> None:
-    """Check that the distances increase strictly from row to row."""
+    """Check that the distances increase strictly from row to row, over at most :data:`~optivelo.bounds.LENGTH_M`."""
+    span = distance_m - distance_m[0]
+    if np.any(span > LENGTH_M.high):
+        i = int(np.argmax(span > LENGTH_M.high))
+        raise InputError(
+            str(file),
+            f"row {rows[i]}, column distance_m: {distance_m[i]:g} m makes the course {span[i]:g} m long, "
+            f"more than {LENGTH_M.describe()} ({LENGTH_M.what})",
+        )
     steps = np.diff(distance_m)
     if np.any(steps <= 0.0):
         i = int(np.argmax(steps <= 0.0))

@@ -116,6 +116,7 @@ class Course:
             raise InputError("course.distance_m", f"needs at least two points, got {x.size}")
         if not np.all(np.isfinite(x)):
             raise InputError("course.distance_m", "has values that are not finite numbers")
+        LENGTH_M.check("course.length_m", float(x[-1] - x[0]))
         steps = np.diff(x)
         if np.any(steps <= 0.0):
             i = int(np.argmax(steps <= 0.0))
