@@ -137,7 +137,8 @@ def test_absurd_scenario_values_name_the_key(name: str, key: str, shown: str) ->
 
 def test_a_grid_too_fine_is_refused_before_allocation_saying_how_to_coarsen() -> None:
     message = refused(lambda: uniform_grid(0.0, 1e6, 0.1), "10,000,001 grid points", f"{MAX_GRID_POINTS:,}")
-    assert "coarsen resolution_m" in message and "--resolution" in message
+    assert "coarsen resolution_m" in message
+    assert "--resolution" in message
 
 
 @pytest.mark.parametrize(
@@ -180,7 +181,8 @@ def test_a_fit_file_without_positions_says_so(tmp_path: Path) -> None:
     refused(lambda: read_track(BROKEN / "no-positions.fit"), "has 0 points with a position")  # nor distances all along
     blind = activity_fit(tmp_path / "blind.fit", [("cycling", 10.0, 0.5)], positions=False)
     imported = import_course(blind)
-    assert imported.track is not None and imported.track.distance_source == "file"
+    assert imported.track is not None
+    assert imported.track.distance_source == "file"
     assert "no positions: the course has no heading" in imported.summary()
 
 
@@ -199,7 +201,8 @@ def test_a_ride_without_altitude_names_the_field() -> None:
 
 def test_a_paused_recording_is_joined_by_max_gap() -> None:
     message = refused(lambda: read_course(BROKEN / "paused-recording.gpx"), "holds 3 parts", "gaps of 1225, 2525 m")
-    assert "--max-gap 2525" in message and "course.max_gap_m" in message
+    assert "--max-gap 2525" in message
+    assert "course.max_gap_m" in message
     course = read_course(BROKEN / "paused-recording.gpx", max_gap_m=2525.0)
     assert course.length_m == pytest.approx(299 * 25.0, rel=1e-6)
 
@@ -310,9 +313,11 @@ def test_no_broken_course_reaches_the_internal_error(
     rider = tmp_path / "rider.toml"
     rider.write_text(RIDER)
     code = main(["plan", str(BROKEN / name), "--rider", str(rider), "--time", "0:05:00", "--flat",
-                 "--resolution", "5", "--max-seconds", "60"])  # fmt: skip
+                 "--resolution", "5", "--max-seconds", "10"])  # fmt: skip
     err = capsys.readouterr().err
-    assert code != EXIT_INTERNAL and "internal error" not in err and "Traceback" not in err
+    assert code != EXIT_INTERNAL
+    assert "internal error" not in err
+    assert "Traceback" not in err
     assert code in (0, 1, 2)
 
 
@@ -322,7 +327,8 @@ def test_no_broken_course_reaches_the_internal_error(
 def test_no_broken_scenario_reaches_the_internal_error(name: str, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["solve", str(BROKEN / name), "--max-seconds", "60"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: ") and "internal error" not in err
+    assert err.startswith("error: ")
+    assert "internal error" not in err
 
 
 def test_an_internal_error_is_reported_without_a_traceback(
@@ -337,7 +343,9 @@ def test_an_internal_error_is_reported_without_a_traceback(
     assert main(["solve", str(BROKEN / "scenario-time-1e308.toml")]) == EXIT_INTERNAL
     err = capsys.readouterr().err
     assert err.startswith("internal error: ZeroDivisionError: a bug")
-    assert "please report it" in err and "scenario-time-1e308.toml" in err and "Traceback" not in err
+    assert "please report it" in err
+    assert "scenario-time-1e308.toml" in err
+    assert "Traceback" not in err
 
 
 def test_the_time_budget_ends_a_long_run_with_a_clear_answer(capsys: pytest.CaptureFixture[str]) -> None:
@@ -347,7 +355,8 @@ def test_the_time_budget_ends_a_long_run_with_a_clear_answer(capsys: pytest.Capt
     path.write_text(text)  # 800,001 grid points: the exact engine takes minutes
     assert main(["solve", str(path), "--max-seconds", "2"]) == 1
     err = capsys.readouterr().err
-    assert "exceeded --max-seconds=2" in err and "coarsen resolution_m" in err
+    assert "exceeded --max-seconds=2" in err
+    assert "coarsen resolution_m" in err
 
 
 def test_clean_elevation_of_a_dense_record_stays_finite() -> None:
