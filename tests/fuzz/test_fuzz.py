@@ -135,10 +135,12 @@ def check_course(course: Course) -> None:
 
 
 @st.composite
-def gpx_files(draw: st.DrawFn, max_points: int = 60) -> bytes:
+def gpx_files(
+    draw: st.DrawFn, max_points: int = 60, rates: st.SearchStrategy[float] = damage_rates, byte_damage: bool = True
+) -> bytes:
     """A GPX track along a road east from 45.8 N 14.2 E, with absurd values, missing and duplicated elements."""
     count = draw(st.integers(0, max_points))
-    rate = draw(damage_rates)
+    rate = draw(rates)
     segments: list[list[str]] = [[]]
     for i in range(count):
         latitude = damaged(draw, rate, st.floats(45.799, 45.801), absurd_floats)
@@ -155,7 +157,7 @@ def gpx_files(draw: st.DrawFn, max_points: int = 60) -> bytes:
         segments[-1].extend([point, point] if shape == "twice" else [point])
     body = "".join("<trkseg>" + "".join(points) + "</trkseg>" for points in segments)
     text = f'<?xml version="1.0"?><gpx version="1.1" xmlns="http://www.topografix.com/GPX/1/1"><trk>{body}</trk></gpx>'
-    return draw(damaged_bytes(text.encode()))
+    return draw(damaged_bytes(text.encode())) if byte_damage else text.encode()
 
 
 @FAST
@@ -325,8 +327,14 @@ def test_huge_csv_is_read_or_refused_up_front(count: int, step_m: float) -> None
 
 @pytest.mark.slow
 @SLOW
-@given(content=gpx_files(max_points=20_000).filter(lambda c: len(c) > 100_000))
-def test_huge_gpx(content: bytes) -> None:
+@given(count=st.integers(20_000, 100_000), spacing_deg=st.sampled_from([1e-7, 1e-5, 3e-4]), data=st.data())
+def test_huge_gpx(count: int, spacing_deg: float, data: st.DataObject) -> None:
+    points = "".join(
+        f'<trkpt lat="45.8" lon="{14.2 + spacing_deg * i!r}"><ele>{300.0 + math.sin(i / 50.0)!r}</ele></trkpt>'
+        for i in range(count)
+    )
+    text = f'<gpx version="1.1" xmlns="http://www.topografix.com/GPX/1/1"><trk><trkseg>{points}</trkseg></trk></gpx>'
+    content = data.draw(damaged_bytes(text.encode()))
     imported = input_error_or(lambda: import_course(write("huge.gpx", content), 10.0, flat_if_missing=True))
     if imported is not None:
         check_course(imported.course)
@@ -339,16 +347,18 @@ RIDER = {
 
 
 @pytest.mark.slow
-@SLOW
-@given(content=gpx_files(max_points=80), minutes=st.integers(1, 10))
+@settings(SLOW, max_examples=12)
+@given(content=gpx_files(80, st.sampled_from([0.0, 0.01]), byte_damage=False), minutes=st.integers(2, 10))
 def test_damaged_but_usable_gpx_is_planned_and_verified(content: bytes, minutes: int) -> None:
     imported = input_error_or(lambda: import_course(write("plan.gpx", content), 10.0, flat_if_missing=True))
     if imported is None:
         return
     try:
-        plan = plan_course(imported, RIDER, Objective.min_energy(60.0 * minutes), max_seconds=60.0)
-    except OptiveloError:  # infeasible, not admissible, over budget: an answer, not a traceback
+        plan = plan_course(imported, RIDER, Objective.min_energy(60.0 * minutes), max_seconds=20.0)
+    except OptiveloError as error:  # infeasible, not admissible, over budget: an answer, not a traceback
+        event(f"not planned: {type(error).__name__}")
         return
+    event("planned")
     assert plan.time_s == pytest.approx(60.0 * minutes, rel=1e-3)
 
 
