@@ -19,10 +19,11 @@ from optivelo.bounds import MAX_GRID_POINTS
 from optivelo.cli import EXIT_INTERNAL, main
 from optivelo.io import import_course, read_course, read_track
 from optivelo.io.elevation import clean_elevation, hampel_filter, trend_filter
+from optivelo.io.rides import read_ride
 from optivelo.model.course import uniform_grid
 from optivelo.scenario.loader import load_scenario
 from optivelo.scenario.planning import read_rider_file
-from optivelo.studies.calibrate import calibrate, read_ride
+from optivelo.studies.calibrate import calibrate
 
 BROKEN = Path(__file__).parent.parent / "data" / "broken"
 SEED_FIT = Path(__file__).parent.parent / "data" / "garmin-fenix-5-bike.fit"
@@ -334,12 +335,12 @@ def test_no_broken_scenario_reaches_the_internal_error(name: str, capsys: pytest
 def test_an_internal_error_is_reported_without_a_traceback(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import optivelo.cli as cli
+    import optivelo.scenario.loader as loader
 
     def broken(source: object, method: str) -> None:
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(cli, "solve_scenario", broken)
+    monkeypatch.setattr(loader, "solve_scenario", broken)
     assert main(["solve", str(BROKEN / "scenario-time-1e308.toml")]) == EXIT_INTERNAL
     err = capsys.readouterr().err
     assert err.startswith("internal error: ZeroDivisionError: a bug")
