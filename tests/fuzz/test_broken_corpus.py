@@ -365,3 +365,15 @@ def test_clean_elevation_of_a_dense_record_stays_finite() -> None:
     h = 300.0 + np.where(np.arange(x.size) % 2 == 0, 8000.0, -400.0)
     grid = uniform_grid(0.0, 100.0, 1.0)
     assert np.all(np.isfinite(clean_elevation(x, h, grid).elevation_m))
+
+
+def test_a_ride_whose_times_are_blank_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "blank-times.csv"  # found by the fuzz suite: an IndexError in np.gradient
+    path.write_text("time_s,distance_m,speed_mps,power_w,elevation_m\n,,,,\n,,,,\n")
+    refused(lambda: read_ride(path), "fewer than two timed samples")
+
+
+def test_a_ride_with_an_absurd_elevation_names_the_sample(tmp_path: Path) -> None:
+    path = tmp_path / "absurd.csv"
+    path.write_text("time_s,distance_m,speed_mps,power_w,elevation_m\n0,0,8,200,300\n1,8,8,200,1e308\n")
+    refused(lambda: read_ride(path), "elevation_m", "sample 2 (t = 1 s)", "1e+308 m")

@@ -26,10 +26,12 @@ from optivelo import InputError
 from optivelo.bounds import ELEVATION_M, MAX_GRID_POINTS
 from optivelo.errors import OptiveloError
 from optivelo.io import import_course, read_track
+from optivelo.io.rides import read_ride
 from optivelo.model.course import Course
 from optivelo.model.problem import Objective
 from optivelo.scenario.loader import load_scenario
 from optivelo.scenario.planning import plan_course
+from optivelo.studies.calibrate import calibrate
 
 SEED_FIT = (Path(__file__).parent.parent / "data" / "garmin-fenix-5-bike.fit").read_bytes()
 WORK = Path(tempfile.mkdtemp(prefix="optivelo-fuzz-"))
@@ -308,6 +310,49 @@ def test_scenario(content: bytes) -> None:
     if problem is not None:
         check_course(problem.course)
         assert 0.0 < problem.rider.mass_kg <= 500.0
+
+
+# Rides (calibrate)
+
+
+@st.composite
+def ride_csv_files(draw: st.DrawFn, max_rows: int = 300) -> bytes:
+    """A ride CSV: a steady ride at about 8 m/s and 200 W with absurd cells, blank cells and repeated rows."""
+    rate = draw(damage_rates)
+    lines = ["time_s,distance_m,speed_mps,power_w,elevation_m,latitude_deg,longitude_deg"]
+    for i in range(draw(st.integers(0, max_rows))):
+        speed = damaged(draw, rate, st.floats(6.0, 10.0), absurd_floats)
+        power = damaged(draw, rate, st.floats(100.0, 300.0), absurd_floats)
+        elevation = damaged(draw, rate, st.just(300.0 + 0.01 * i), absurd_floats)
+        latitude = damaged(draw, rate, st.just(45.8 + 8.0 * i / 111_132.0), absurd_floats)
+        cells = [float(i), 8.0 * i, speed, power, elevation, latitude, 14.2]
+        line = ",".join(damaged(draw, rate, st.just(repr(c)), st.sampled_from(["", "x"])) for c in cells)
+        lines.append(line)
+    return draw(damaged_bytes(("\n".join(lines) + "\n").encode()))
+
+
+@settings(FAST, max_examples=40)
+@given(content=ride_csv_files())
+def test_ride_csv(content: bytes) -> None:
+    ride = input_error_or(lambda: read_ride(write("ride.csv", content)))
+    if ride is None:
+        return
+    try:
+        fit = calibrate(ride, 80.0, wind="still", bootstrap_resamples=20, min_duration_s=60.0)
+    except OptiveloError as error:  # too little usable, parameters not told apart: an answer
+        event(f"not calibrated: {type(error).__name__}")
+        return
+    event("calibrated")
+    assert math.isfinite(fit.cda_m2)
+    assert math.isfinite(fit.crr)
+
+
+@FAST
+@given(content=fit_files())
+def test_ride_fit(content: bytes) -> None:
+    ride = input_error_or(lambda: read_ride(write("ride.fit", content)))
+    if ride is not None:
+        assert np.all(np.diff(ride.time_s) > 0.0)
 
 
 # Huge sizes, and plans of damaged but usable files (slow)

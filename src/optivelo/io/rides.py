@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from optivelo.arrays import FloatArray
+from optivelo.bounds import ELEVATION_M, LATITUDE_DEG, LONGITUDE_DEG
 from optivelo.errors import InputError
 from optivelo.io.track import read_bytes
 
@@ -114,6 +115,19 @@ class Ride:
             raise InputError(f"{source}: time_s", "must be finite and increase from sample to sample")
         distance, speed, power, elevation = columns
         latitude, longitude, temperature = optional
+        for name, values, bound in (
+            ("elevation_m", elevation, ELEVATION_M),
+            ("latitude_deg", latitude, LATITUDE_DEG),
+            ("longitude_deg", longitude, LONGITUDE_DEG),
+        ):
+            outside = ~np.isnan(values) & ~((values >= bound.low) & (values <= bound.high))
+            if np.any(outside):
+                i = int(np.argmax(outside))
+                bound.check(f"{source}: {name}", float(values[i]), f"sample {i + 1} (t = {time[i] - time[0]:g} s): ")
+        for name, values in (("distance_m", distance), ("speed_mps", speed), ("power_w", power)):
+            if np.any(np.isinf(values)):
+                i = int(np.argmax(np.isinf(values)))
+                raise InputError(f"{source}: {name}", f"sample {i + 1}: {values[i]!r} is not a finite number")
         return cls(time, distance, speed, power, elevation, latitude, longitude, temperature, source)
 
     def __len__(self) -> int:
@@ -158,12 +172,13 @@ def read_ride(path: str | os.PathLike[str]) -> Ride:
         columns = _read_csv(file)
     else:
         raise InputError(str(file), f"unknown kind of ride file {suffix!r}; give a .fit, .tcx or .csv file")
-    time = columns["time_s"]
-    if time.size < 2:
-        raise InputError(str(file), "holds fewer than two timed samples; a ride needs timestamps")
+    timed = np.isfinite(columns["time_s"])  # a sample without a time is not part of the ride
+    time = columns["time_s"][timed]
     order = np.argsort(time, kind="stable")
-    keep = np.concatenate([[True], np.diff(time[order]) > 0.0])
-    values = {name: column[order][keep] for name, column in columns.items()}
+    keep = np.concatenate([[True], np.diff(time[order]) > 0.0]) if time.size else np.zeros(0, dtype=bool)
+    if np.count_nonzero(keep) < 2:
+        raise InputError(str(file), "holds fewer than two timed samples; a ride needs timestamps")
+    values = {name: column[timed][order][keep] for name, column in columns.items()}
     speed = values["speed_mps"]
     if np.all(np.isnan(speed)):
         speed = np.gradient(values["distance_m"], values["time_s"])
