@@ -170,6 +170,52 @@ def test_gpx(content: bytes, flat: bool) -> None:
         check_course(imported.course)
 
 
+# TCX
+
+
+@st.composite
+def tcx_files(draw: st.DrawFn, max_points: int = 60) -> bytes:
+    """A TCX activity with the file's own distances, absurd values, missing and duplicated elements."""
+    rate = draw(damage_rates)
+    points = []
+    for i in range(draw(st.integers(0, max_points))):
+        values = {
+            "Position/LatitudeDegrees": damaged(draw, rate, st.just(45.8), absurd_floats),
+            "Position/LongitudeDegrees": damaged(draw, rate, st.just(14.2 + 0.0003 * i), absurd_floats),
+            "AltitudeMeters": damaged(draw, rate, st.floats(290.0, 310.0), absurd_floats),
+            "DistanceMeters": damaged(draw, rate, st.just(23.3 * i), absurd_floats),
+        }
+        cells = {
+            key: damaged(draw, rate, st.just(repr(value)), st.sampled_from(["", "x", None]))
+            for key, value in values.items()
+        }
+        position = "".join(
+            f"<{key.split('/')[1]}>{cell}</{key.split('/')[1]}>"
+            for key, cell in cells.items()
+            if "/" in key and cell is not None
+        )
+        rest = "".join(f"<{key}>{cell}</{key}>" for key, cell in cells.items() if "/" not in key and cell is not None)
+        point = f"<Trackpoint><Position>{position}</Position>{rest}</Trackpoint>"
+        points.extend([point, point] if damaged(draw, rate, st.just(False), st.just(True)) else [point])
+    text = (
+        '<?xml version="1.0"?><TrainingCenterDatabase xmlns="http://www.garmin.com/xmlschemas/'
+        'TrainingCenterDatabase/v2"><Activities><Activity Sport="Biking"><Lap><Track>'
+        + "".join(points)
+        + "</Track></Lap></Activity></Activities></TrainingCenterDatabase>"
+    )
+    return draw(damaged_bytes(text.encode()))
+
+
+@FAST
+@given(content=tcx_files(), source=st.sampled_from(["auto", "file", "geodesic"]))
+def test_tcx(content: bytes, source: str) -> None:
+    imported = input_error_or(
+        lambda: import_course(write("fuzz.tcx", content), 10.0, flat_if_missing=True, distance_source=source)
+    )
+    if imported is not None:
+        check_course(imported.course)
+
+
 # CSV
 
 
