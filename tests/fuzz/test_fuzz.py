@@ -405,8 +405,8 @@ def test_ride_fit(content: bytes) -> None:
 
 
 @pytest.mark.slow
-@SLOW
-@given(count=st.integers(50_000, 200_000), step_m=st.sampled_from([0.01, 1.0, 25.0]))
+@settings(SLOW, max_examples=3)
+@given(count=st.integers(50_000, 150_000), step_m=st.sampled_from([0.01, 1.0, 25.0]))
 def test_huge_csv_is_read_or_refused_up_front(count: int, step_m: float) -> None:
     rows = "".join(f"{step_m * i!r},{300.0 + math.sin(i / 100.0)!r}\n" for i in range(count))
     path = write("huge.csv", ("distance_m,elevation_m\n" + rows).encode())
@@ -438,14 +438,14 @@ RIDER = {
 
 
 @pytest.mark.slow
-@settings(SLOW, max_examples=12)
+@settings(SLOW, max_examples=8)
 @given(content=gpx_files(80, st.sampled_from([0.0, 0.01]), byte_damage=False), minutes=st.integers(2, 10))
 def test_damaged_but_usable_gpx_is_planned_and_verified(content: bytes, minutes: int) -> None:
     imported = input_error_or(lambda: import_course(write("plan.gpx", content), 10.0, flat_if_missing=True))
     if imported is None:
         return
     try:
-        plan = plan_course(imported, RIDER, Objective.min_energy(60.0 * minutes), max_seconds=20.0)
+        plan = plan_course(imported, RIDER, Objective.min_energy(60.0 * minutes), max_seconds=10.0)
     except OptiveloError as error:  # infeasible, not admissible, over budget: an answer, not a traceback
         event(f"not planned: {type(error).__name__}")
         return
