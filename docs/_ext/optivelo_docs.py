@@ -77,6 +77,23 @@ def scenario_keys_rst() -> str:
     return "".join(parts)
 
 
+def bounds_rst() -> str:
+    """The physical bounds of :mod:`optivelo.bounds`: per quantity, the valid range and what it is."""
+    from optivelo import bounds
+
+    lines = [".. list-table:: Physical bounds", "   :header-rows: 1", "   :widths: 30 35 35", "",
+             "   * - quantity", "     - valid", "     - what"]  # fmt: skip
+    for key, bound in bounds.BOUNDS.items():
+        lines += [f"   * - ``{key}``", f"     - {_escape(bound.describe())}", f"     - {_escape(bound.what)}"]
+    rules = (
+        f"A course has at most {bounds.MAX_GRID_POINTS:,} grid points, checked before they are allocated; the "
+        "message says how far to coarsen ``course.resolution_m``. A step of more than "
+        f"{bounds.TELEPORT_STEP_M / 1000.0:g} km between consecutive points of a GPS file splits its track into "
+        "parts, as a gap between its pieces does."
+    )
+    return "\n".join(lines) + "\n\n" + rules + "\n"
+
+
 def rider_sections_rst() -> str:
     """The sections of a rider file and the keys of its own two sections."""
     from optivelo.scenario import planning
@@ -136,6 +153,7 @@ def _generate(app: Any) -> None:
     folder = Path(app.srcdir) / "reference" / "_generated"
     _write_if_changed(folder / "scenario-keys.rst", scenario_keys_rst())
     _write_if_changed(folder / "rider-sections.rst", rider_sections_rst())
+    _write_if_changed(folder / "bounds.rst", bounds_rst())
     _write_if_changed(folder / "cli.rst", cli_rst())
 
 
