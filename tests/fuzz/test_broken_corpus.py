@@ -377,3 +377,28 @@ def test_a_ride_with_an_absurd_elevation_names_the_sample(tmp_path: Path) -> Non
     path = tmp_path / "absurd.csv"
     path.write_text("time_s,distance_m,speed_mps,power_w,elevation_m\n0,0,8,200,300\n1,8,8,200,1e308\n")
     refused(lambda: read_ride(path), "elevation_m", "sample 2 (t = 1 s)", "1e+308 m")
+
+
+def test_the_plan_says_a_file_was_read_without_its_checksum(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rider = tmp_path / "rider.toml"
+    rider.write_text(RIDER)
+    main(["plan", str(BROKEN / "header-crc.fit"), "--rider", str(rider), "--time", "0:02:00", "--ignore-crc",
+          "--resolution", "5", "--max-seconds", "30"])  # fmt: skip
+    assert "note: read without checking its checksum (--ignore-crc)" in capsys.readouterr().out
+
+
+def test_the_altitude_of_a_flat_course_sets_the_air_density(tmp_path: Path) -> None:
+    from optivelo.scenario.planning import build_problem
+
+    text = (BROKEN / "utf16-no-bom.gpx").read_bytes().decode("utf-16-le")
+    path = tmp_path / "no-elevations.gpx"
+    path.write_text(text.replace("UTF-16", "UTF-8").replace("<ele>", "<!--").replace("</ele>", "-->"))
+    rider = {"rider": {"mass_kg": 80.0, "max_power_w": 900.0}, "resistance": {"cda_m2": 0.3, "rolling_force_n": 5.0}}
+    drag = []
+    for altitude in (0.0, 1500.0):
+        imported = import_course(path, flat_if_missing=True, altitude_m=altitude)
+        problem = build_problem(imported, rider, None)
+        drag.append(float(problem.resistance.drag_coefficient_kg_per_m(np.array([100.0]))[0]))
+    assert drag[1] / drag[0] == pytest.approx(0.86, abs=0.02)  # the standard atmosphere: rho(1500 m) / rho(0)
