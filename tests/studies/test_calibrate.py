@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from importlib.resources import files
@@ -300,8 +301,43 @@ def test_rider_toml_loads_as_a_scenario(synthetic_fit: cal.Calibration, tmp_path
     }
     problem = load_scenario(scenario)
     assert problem.rider.mass_kg == MASS_KG
-    expected_d = 0.5 * synthetic_fit.air_density_kg_per_m3 * synthetic_fit.cda_m2
+    assert "air_density_kg_per_m3" not in rider["resistance"]  # the plan's day sets the density, not the ride's
+    expected_d = 0.5 * 1.225 * synthetic_fit.cda_m2  # a scenario's standard density with cda_m2
     assert float(problem.resistance.drag_coefficient_kg_per_m(0.0)) == pytest.approx(expected_d, rel=1e-4)
+
+
+def test_rider_toml_leaves_the_peak_power_out(synthetic_fit: cal.Calibration, tmp_path: Path) -> None:
+    import tomllib
+
+    path = tmp_path / "rider.toml"
+    cal.write_rider_toml(synthetic_fit, path)
+    text = path.read_text(encoding="utf-8")
+    rider = tomllib.loads(text)
+    assert "max_power_w" not in rider["rider"]
+    assert f"1 s peak was {synthetic_fit.peak_power_w:.0f} W" in text
+    assert set(rider["resistance"]) == {"cda_m2", "crr"}
+
+
+@pytest.mark.parametrize(
+    ("changes", "words"),
+    [
+        ({"crr": 0.0158}, ["Crr 0.0158 is high", "mass", "efficiency", "wind", "elevation"]),
+        ({"crr": 0.001}, ["Crr 0.0010 is low"]),
+        ({"cda_m2": 0.9}, ["CdA 0.900 m² is high", "wind", "air density"]),
+        ({"cda_m2": 0.1}, ["CdA 0.100 m² is low"]),
+    ],
+)
+def test_implausible_values_are_warned_with_causes(
+    synthetic_fit: cal.Calibration, changes: dict[str, float], words: list[str]
+) -> None:
+    assert cal.plausibility_warnings(synthetic_fit) == []  # the synthetic rider's 0.30 m² and 0.005
+    odd = dataclasses.replace(synthetic_fit, **changes)
+    warnings = cal.plausibility_warnings(odd)
+    assert len(warnings) == 1
+    for word in words:
+        assert word in warnings[0]
+    assert warnings == odd.to_dict(series=False)["warnings"]
+    assert f"warning: {warnings[0]}" in calibrate_command.summary(odd)
 
 
 def test_plot_virtual_elevation(synthetic_fit: cal.Calibration, tmp_path: Path) -> None:

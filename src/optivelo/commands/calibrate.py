@@ -54,7 +54,7 @@ def add_parser(subparsers: SubParsers) -> argparse.ArgumentParser:
     parser.add_argument("--json", metavar="OUT", help="write the calibration as JSON")
     parser.add_argument("--rider-toml", metavar="OUT", help="write a rider file ([rider], [resistance])")
     parser.add_argument("--max-power", type=float, metavar="W", help="max_power_w of the rider file "
-                        "(default: the ride's peak power)")  # fmt: skip
+                        "(default: left for you to give; a ride's 1 s peak is not the maximal power)")  # fmt: skip
     parser.add_argument("--plot", metavar="PNG", help="draw the virtual elevation")
     parser.set_defaults(command=run)
     return parser
@@ -107,6 +107,8 @@ def summary(calibration: Calibration) -> str:
     calibration : Calibration
         What :func:`optivelo.studies.calibrate.calibrate` returned.
     """
+    from optivelo.studies.calibrate import plausibility_warnings
+
     c = calibration
     wind = "fitted" if c.wind_fitted else "given"
     excluded = ", ".join(f"{reason} {count}" for reason, count in c.excluded.items() if count) or "none"
@@ -117,4 +119,5 @@ def summary(calibration: Calibration) -> str:
         f"wind {c.wind_speed_mps:.1f} m/s from {c.wind_from_deg:.0f}° ({wind})",
         f"used {c.samples_used} of {c.samples_total} samples ({c.duration_used_s / 60.0:.0f} min); "
         f"left out: {excluded}; residual {c.residual_rms_w:.0f} W rms",
+        *(f"warning: {text}" for text in plausibility_warnings(c)),
     ])  # fmt: skip

@@ -57,7 +57,6 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -73,12 +72,16 @@ from optivelo.errors import InfeasibleError, InputError
 from optivelo.io.rides import Ride
 from optivelo.model.atmosphere import air_density_kg_per_m3, standard_pressure_pa, standard_temperature_c
 from optivelo.model.problem import STANDARD_GRAVITY_MPS2
+from optivelo.ride.plan import write_atomically
 
 __all__ = [
     "DEFAULT_DRIVETRAIN_EFFICIENCY",
+    "PLAUSIBLE_CDA_M2",
+    "PLAUSIBLE_CRR",
     "Calibration",
     "SampleFilter",
     "calibrate",
+    "plausibility_warnings",
     "plot_virtual_elevation",
     "write_rider_toml",
 ]
@@ -231,6 +234,7 @@ class Calibration:
                 "residual_rms_w": self.residual_rms_w,
             },
             "peak_power_w": self.peak_power_w,
+            "warnings": plausibility_warnings(self),
         }
         if series:
             data["virtual_elevation"] = {
@@ -425,40 +429,92 @@ def plot_virtual_elevation(calibration: Calibration, path: str | os.PathLike[str
     return figure
 
 
+PLAUSIBLE_CRR = (0.002, 0.010)
+"""Rolling coefficients of bicycle tyres on roads, track tubulars to worn gravel tyres [-]."""
+PLAUSIBLE_CDA_M2 = (0.15, 0.6)
+"""Drag areas of riders, a time-trial position to sitting upright in loose clothes [m^2]."""
+
+
+def plausibility_warnings(calibration: Calibration) -> list[str]:
+    """Warnings for a drag area or rolling coefficient outside its physical range, with the likely causes.
+
+    The fit absorbs into ``CdA`` and ``Crr`` whatever the model misses: a rolling
+    coefficient out of range usually means a wrong mass (the rolling and the
+    climbing terms both scale with it), a power meter or drivetrain loss off
+    (``--efficiency``), a wind the fit could not see, or an elevation that is not
+    the road's (GPS or map elevations, an altimeter drifting); a drag area out of
+    range, a wind, the air density, or the power meter. The ranges are
+    :data:`PLAUSIBLE_CRR` and :data:`PLAUSIBLE_CDA_M2`.
+    """
+    warnings = []
+    low, high = PLAUSIBLE_CRR
+    if not low <= calibration.crr <= high:
+        side = "high" if calibration.crr > high else "low"
+        warnings.append(
+            f"Crr {calibration.crr:.4f} is {side}: bicycle tyres on roads are {low} to {high}. Likely causes: the "
+            f"mass {calibration.mass_kg:g} kg (rider, bicycle and kit; the fit scales with it), the drivetrain "
+            f"efficiency {calibration.drivetrain_efficiency:g} or the power meter's calibration, a wind the fit "
+            "could not separate (give --wind), or an elevation that is not the road's (GPS or map elevation, "
+            "altimeter drift); rough surfaces and rubbing brakes raise it too."
+        )
+    low, high = PLAUSIBLE_CDA_M2
+    if not low <= calibration.cda_m2 <= high:
+        side = "high" if calibration.cda_m2 > high else "low"
+        warnings.append(
+            f"CdA {calibration.cda_m2:.3f} m² is {side}: riders are {low} to {high} m². Likely causes: a wind "
+            f"the fit could not separate (give --wind), the air density {calibration.air_density_kg_per_m3:.3f} "
+            "kg/m³ (give --air-density), the power meter's calibration or the drivetrain efficiency, the mass, "
+            "or the elevation source."
+        )
+    return warnings
+
+
 def write_rider_toml(calibration: Calibration, path: str | os.PathLike[str], max_power_w: float | None = None) -> None:
     """Write a rider file (``[rider]`` and ``[resistance]`` of a scenario) from a calibration.
+
+    The file holds the mass, ``cda_m2`` and ``crr``: not the ride's air density
+    (a plan takes the density of its own day and course), nor its peak power (a
+    one-second peak is not the rider's maximal power ``N(v)``). Without
+    ``max_power_w`` the file says where to give it.
 
     Parameters
     ----------
     calibration : Calibration
         What :func:`calibrate` returned.
     path : str or path-like
-        The TOML file to write.
+        The TOML file to write (atomically).
     max_power_w : float, optional
-        The rider's maximal power ``N`` [W]; the ride's peak power when omitted.
+        The rider's maximal power ``N`` [W].
 
     Raises
     ------
     InputError
         For a maximal power that is not positive.
     """
-    power = calibration.peak_power_w if max_power_w is None else float(max_power_w)
-    if not power > 0.0:
-        raise InputError("max_power_w", f"must be a positive power in W, got {power!r}")
+    if max_power_w is not None and not float(max_power_w) > 0.0:
+        raise InputError("max_power_w", f"must be a positive power in W, got {max_power_w!r}")
     low, high = calibration.cda_interval_m2
     crr_low, crr_high = calibration.crr_interval
+    power = (
+        f"# max_power_w = ...   # give the rider's maximal power N in W (the ride's 1 s peak was "
+        f"{calibration.peak_power_w:.0f} W)\n"
+        if max_power_w is None
+        else f"max_power_w = {float(max_power_w)!r}\n"
+    )
+    warnings = "".join(f"# warning: {text}\n" for text in plausibility_warnings(calibration))
     text = (
         "# Calibrated by optivelo from a recorded ride\n"
         f"# CdA 95 % interval {low:.4f} to {high:.4f} m^2, Crr 95 % interval {crr_low:.5f} to {crr_high:.5f}\n"
+        f"# fitted at a mean air density of {calibration.air_density_kg_per_m3:.3f} kg/m^3\n"
+        f"{warnings}"
         "[rider]\n"
         f"mass_kg = {calibration.mass_kg!r}\n"
-        f"max_power_w = {power!r}\n"
+        f"{power}"
         "\n[resistance]\n"
         f"cda_m2 = {round(calibration.cda_m2, 5)!r}\n"
-        f"air_density_kg_per_m3 = {round(calibration.air_density_kg_per_m3, 5)!r}\n"
         f"crr = {round(calibration.crr, 6)!r}\n"
     )
-    Path(path).write_text(text, encoding="utf-8")
+    write_atomically(path, text)
 
 
 @dataclass(frozen=True)
