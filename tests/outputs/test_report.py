@@ -15,9 +15,10 @@ import pytest
 from matplotlib.figure import Figure
 
 import optivelo as ov
+from optivelo.model.course import Course
+from optivelo.outputs.pacecard import pace_card
 from optivelo.outputs.plotting import plot_conditions
 from optivelo.outputs.report import input_rows, report_html, write_report
-from optivelo.outputs.segments import segments_frame
 from tests.helpers import paper_problem
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -61,7 +62,7 @@ def test_report_is_self_contained(page):
 
 
 def test_report_contents(fig3_plan, page):
-    steady = segments_frame(fig3_plan, by="steady")
+    card = pace_card(fig3_plan)
     assert "maronski1994-fig2: pacing plan" in page
     assert "1:00:00.0" in page  # the time
     assert "normalised power" in page
@@ -77,11 +78,13 @@ def test_report_contents(fig3_plan, page):
     assert "55.0 km/h" in page
     assert "doi:10.1016/0021-9290(94)90210-0" in page
     assert "Conditions" not in page  # still air and no W' balance: no such figure
-    assert len(_images(page)) == 1
-    table = page[page.index('class="dataframe segments"'):]
+    assert "<h2>Map</h2>" not in page  # the paper's course has no positions
+    assert len(_images(page)) == 2  # the plan, and the admissible domain in the appendix
+    assert page.index("Appendix: the admissible domain") > page.index("<h2>Inputs</h2>")
+    table = page[page.index('class="dataframe segments"') :]
     table = table[: table.index("</table>")]
-    assert table.count("<tr") == len(steady) + 1  # the header and one row per segment
-    assert page.count("<td>max-power</td>") == len(fig3_plan.phase("max-power")) * 2  # segments and phases
+    assert table.count("<tr") == len(card) + 1  # the header and one row per segment of the pace card
+    assert page.count("<td>max-power</td>") == len(fig3_plan.phase("max-power"))  # in the phases
 
 
 def test_report_of_a_windy_ride_with_a_w_prime_balance(with_balance, tmp_path):
@@ -136,9 +139,18 @@ def test_chromium_renders_the_report(fig3_plan, page, tmp_path):
     html.write_text(page, encoding="utf-8")
     screenshot = tmp_path / "report.png"
     command = [
-        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={screenshot}", "--window-size=1200,2000",
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        f"--screenshot={screenshot}",
+        "--window-size=1200,2000",
         html.as_uri(),
     ]
     # Chromium's helper processes outlive it: hand them a file, not a pipe to wait on.
@@ -151,3 +163,85 @@ def test_chromium_renders_the_report(fig3_plan, page, tmp_path):
     assert colours.size > 50  # text and plots, not a blank page
     dark = np.mean(image[..., :3].mean(axis=2) < 0.5)
     assert 0.005 < dark < 0.5  # mostly white with dark text and lines
+
+
+def with_positions(plan: ov.Plan) -> ov.Plan:
+    """The plan on its course laid out as a quarter circle of positions around (46 N, 14 E)."""
+    course = plan.problem.course
+    x = course.distance_m
+    angle = 0.5 * np.pi * x / x[-1]
+    radius_m = 2.0 * x[-1] / np.pi
+    columns = {
+        "distance_m": x,
+        "latitude_deg": 46.0 + np.degrees(radius_m * np.sin(angle) / 6_371_008.8),
+        "longitude_deg": 14.0 + np.degrees(radius_m * (1 - np.cos(angle)) / (6_371_008.8 * np.cos(np.radians(46.0)))),
+    }
+    placed = Course(x, course.elevation_m, course.heading_deg, course.name, course.speed_limit_mps, columns)
+    return dataclasses.replace(plan, problem=dataclasses.replace(plan.problem, course=placed))
+
+
+def test_the_map_is_drawn_from_the_positions_coloured_by_the_card(windy_plan):
+    plan = with_positions(windy_plan)
+    page = report_html(plan, include_domain=False)
+    assert page.index("<h2>Map</h2>") < page.index("<h2>Pace card</h2>")
+    svg = page[page.index("<svg") : page.index("</svg>")]
+    colours = set(re.findall(r'stroke="(#[0-9a-f]{6})"', svg))
+    card = pace_card(plan)
+    assert len(colours) >= min(3, card["target_power_w"].nunique())
+    assert "target power [W]" in svg
+
+
+def test_a_critical_power_rider_s_fastest_ride_reads_as_such(windy_plan):
+    """No "energy of inf kJ": the fastest ride, CP and W', the W' left, and the free finish."""
+    problem = windy_plan.problem
+    rider = ov.Rider(problem.rider.mass_kg, 906.0, critical_power_w=300.0, w_prime_j=20_000.0)
+    fastest = dataclasses.replace(
+        problem, rider=rider, objective=ov.Objective.min_time(None, free_end_speed=True), wind=ov.Wind.still()
+    )
+    x = windy_plan.profile["distance_m"]
+    profile = {**windy_plan.profile, "w_prime_balance_j": np.linspace(20e3, 1.5e3, x.size), "wind_tail_mps": 0 * x}
+    plan = dataclasses.replace(windy_plan, problem=fastest, profile=profile)
+    page = report_html(plan, include_domain=False)
+    assert "inf" not in page.replace("information", "")
+    assert "the fastest ride, keeping the balance of W&#x27; at or above zero, finishing at any speed" in page
+    assert "critical power CP" in page
+    assert "W&#x27; left at the finish" in page
+    assert "1.5 kJ" in page
+    rows = {(group, quantity): value for group, quantity, value in input_rows(plan)}
+    assert rows[("boundary", "finish speed v_B")] == "free"
+    figure = plot_conditions(plan)
+    assert [ax.get_ylabel() for ax in figure.axes] == ["W\u2032 balance [kJ]"]  # still air: no wind panel
+
+
+def test_inputs_as_the_user_gave_them():
+    scenario = {
+        "course": {"builtin": "maronski1994-fig2", "length_m": 4000, "hill_height_m": 40},
+        "rider": {"mass_kg": 80.0, "max_power_w": 900.0},
+        "resistance": {"cda_m2": 0.3, "crr": 0.004, "air_density_kg_per_m3": 1.18},
+        "boundary": {"start_speed_mps": 1.389, "end_speed_mps": 10.0},
+        "objective": {"kind": "min-energy", "time_s": 400},
+    }
+    plan = ov.solve_scenario(scenario)
+    rows = {(group, quantity): value for group, quantity, value in input_rows(plan)}
+    assert rows[("resistance", "drag area CdA")] == "0.300 m²"
+    assert rows[("resistance", "rolling coefficient Crr")] == "0.0040"
+    assert rows[("resistance", "air density")] == "1.180 kg/m³"
+    assert ("resistance", "drag coefficient d") not in rows
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed")
+def test_chromium_shows_the_map(windy_plan, tmp_path):
+    html = tmp_path / "report.html"
+    html.write_text(report_html(with_positions(windy_plan), include_domain=False), encoding="utf-8")
+    screenshot = tmp_path / "report.png"
+    command = [
+        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={screenshot}", "--window-size=1200,1400",
+        html.as_uri(),
+    ]  # fmt: skip
+    with (tmp_path / "chromium.log").open("wb") as log:
+        subprocess.run(command, check=True, stdin=subprocess.DEVNULL, stdout=log, stderr=log, timeout=120)
+    rgb = np.round(matplotlib.image.imread(screenshot)[..., :3] * 255.0)
+    for colour in ((44, 123, 182), (215, 48, 39)):  # the easiest and the hardest colour of the route
+        assert np.count_nonzero(np.all(np.abs(rgb - colour) <= 6, axis=2)) > 200

@@ -32,11 +32,15 @@ class Resistance:
         ``F_0(x)`` [N], the speed-independent part (the paper's ``F``).
     rolling_force_speed_slope_n_s_per_m : Field
         ``F_1(x) = dF/dv`` [N s/m], at least 0; zero (the paper's model) by default.
+    given : dict of str to float
+        The numbers the user gave, by their keys of ``[resistance]`` (``cda_m2``,
+        ``crr``, ``air_density_kg_per_m3``, ...), for reports; the model uses the fields only.
     """
 
     drag_coefficient_kg_per_m: Field
     rolling_force_n: Field
     rolling_force_speed_slope_n_s_per_m: Field = field(default_factory=lambda: Field.constant(0.0))
+    given: dict[str, float] = field(default_factory=dict)
 
     @cached_property
     def has_speed_dependent_rolling(self) -> bool:

@@ -188,6 +188,10 @@ def plot_plan(plan: Plan, path: str | os.PathLike[str] | None = None, domain: Ad
     elevation_ax, speed_ax, power_ax = axes[:3]
     elevation_ax.plot(x_km, profile["elevation_m"], color="tab:brown")
     elevation_ax.set_ylabel("elevation h [m]")
+    elevation_ax.ticklabel_format(axis="y", useOffset=False)
+    if np.ptp(profile["elevation_m"]) < 2.0:  # a flat course: metres, not the rounding of its samples
+        middle = float(np.mean(profile["elevation_m"]))
+        elevation_ax.set_ylim(middle - 5.0, middle + 5.0)
     speed_ax.plot(x_km, speed * KMH_PER_MPS, color="black", linewidth=1.5)
     speed_ax.set_ylabel("speed v [km/h]")
     power_ax.plot(x_km, profile["power_w"], color="black", linewidth=1.0, label="power η N(v)")
@@ -311,30 +315,33 @@ def plot_conditions(plan: Plan, path: str | os.PathLike[str] | None = None) -> F
     Returns
     -------
     matplotlib.figure.Figure
-        The figure: tail and cross wind [km/h] against distance [km]; below it,
-        without a W' balance in the profile, nothing, else the balance [kJ].
+        The figure: tail and cross wind [km/h] against distance [km] when the
+        plan has any wind (or has no W' balance either), and the W' balance [kJ]
+        when the profile has it.
     """
-    has_balance = W_PRIME_BALANCE_KEY in plan.profile
-    panels = 2 if has_balance else 1
+    profile = plan.profile
+    has_balance = W_PRIME_BALANCE_KEY in profile
+    windy = bool(np.any(profile["wind_tail_mps"] != 0.0) or np.any(profile["wind_cross_mps"] != 0.0))
+    panels = int(windy) + int(has_balance) or 1
     figure = _new_figure((9.0, 2.8 * panels + 0.6))
     axes = figure.subplots(panels, 1, sharex=True, squeeze=False)[:, 0]
-    profile = plan.profile
     x_km = profile["distance_m"] / 1000.0
-    wind_ax = axes[0]
-    wind_ax.axhline(0.0, color="0.6", linewidth=0.8)
-    wind_ax.plot(x_km, profile["wind_tail_mps"] * KMH_PER_MPS, color="tab:green", label="tail wind (+ assisting)")
-    wind_ax.plot(
-        x_km,
-        profile["wind_cross_mps"] * KMH_PER_MPS,
-        color="tab:orange",
-        linestyle="--",
-        label="cross wind (+ from the left)",
-    )
-    wind_ax.set_ylabel("wind [km/h]")
-    wind_ax.set_title("Wind along the route")
-    wind_ax.legend(loc="upper right", fontsize="small")
+    if windy or not has_balance:
+        wind_ax = axes[0]
+        wind_ax.axhline(0.0, color="0.6", linewidth=0.8)
+        wind_ax.plot(x_km, profile["wind_tail_mps"] * KMH_PER_MPS, color="tab:green", label="tail wind (+ assisting)")
+        wind_ax.plot(
+            x_km,
+            profile["wind_cross_mps"] * KMH_PER_MPS,
+            color="tab:orange",
+            linestyle="--",
+            label="cross wind (+ from the left)",
+        )
+        wind_ax.set_ylabel("wind [km/h]")
+        wind_ax.set_title("Wind along the route")
+        wind_ax.legend(loc="upper right", fontsize="small")
     if has_balance:
-        balance_ax = axes[1]
+        balance_ax = axes[-1]
         balance_ax.plot(x_km, profile[W_PRIME_BALANCE_KEY] / 1000.0, color="tab:purple", label="W\u2032 balance")
         balance_ax.axhline(0.0, color="tab:red", linestyle=":", linewidth=1.0, label="exhausted")
         balance_ax.set_ylabel("W\u2032 balance [kJ]")

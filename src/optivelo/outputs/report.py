@@ -1,8 +1,17 @@
-"""A self-contained HTML report of a plan: headline figures, plots, segments, phases and inputs.
+"""A self-contained HTML report of a plan: headline figures, a map, the pace card, plots, phases and inputs.
 
-The page works offline: the style sheet is inline, the figures are embedded as
-base64 PNG images, and it loads no script, font or image from anywhere. The
-references are plain text.
+The page works offline: the style sheet is inline, the map is inline SVG
+(:mod:`optivelo.outputs.routemap`), the figures are embedded as base64 PNG
+images, and it loads no script, font or image from anywhere. The references are
+plain text.
+
+It is written for a rider or a coach: the headline figures are those of the
+problem solved (the time asked for, or the energy, or the fastest ride with a
+free finish; CP, W' and the W' left at the finish for a critical-power rider),
+the inputs are shown as the user gave them (CdA, Crr and the air density, or
+the paper's ``d`` and ``F``), a panel is drawn only when it carries information
+(no wind panel in still air), and the admissible domain of the paper's method
+is left to an appendix.
 """
 
 from __future__ import annotations
@@ -21,13 +30,15 @@ from matplotlib.figure import Figure
 from optivelo import __version__
 from optivelo.errors import OptiveloError
 from optivelo.model.fields import Field
-from optivelo.outputs.plotting import W_PRIME_BALANCE_KEY, plot_conditions, plot_plan
-from optivelo.outputs.segments import format_segments, headline, segments_frame
+from optivelo.outputs.pacecard import format_pace_card, pace_card
+from optivelo.outputs.plotting import W_PRIME_BALANCE_KEY, plot_conditions, plot_domain, plot_plan
+from optivelo.outputs.routemap import route_map_svg
+from optivelo.outputs.segments import format_segments, headline
 from optivelo.ride.domain import AdmissibleDomain, admissible_domain
 from optivelo.ride.plan import Plan, write_atomically
 from optivelo.units import format_duration, format_energy, format_speed
 
-__all__ = ["input_rows", "report_html", "write_report"]
+__all__ = ["input_rows", "is_windy", "report_html", "write_report"]
 
 Rows = list[tuple[str, str, str]]
 """Group, quantity and value (people's units) of each input."""
@@ -56,6 +67,7 @@ th, td { padding: 0.2rem 0.6rem; border-bottom: 1px solid #eee; text-align: righ
 th { background: #f4f4f4; } td:last-child, th:last-child { text-align: left; }
 table.inputs td, table.inputs th { text-align: left; }
 .note { color: #666; font-size: 0.85rem; }
+.map svg { max-width: 100%; height: auto; border: 1px solid #ddd; border-radius: 0.4rem; }
 """
 
 
@@ -67,9 +79,10 @@ def report_html(plan: Plan, segments: pd.DataFrame | None = None, include_domain
     plan : Plan
         The ride.
     segments : pandas.DataFrame, optional
-        A table of :func:`~optivelo.outputs.segments.segments_frame`; steady segments when omitted.
+        The pace card (:func:`~optivelo.outputs.pacecard.pace_card`, its default),
+        or a table of :func:`~optivelo.outputs.segments.segments_frame`.
     include_domain : bool
-        Whether to draw the admissible domain below the plan (as costly to
+        Whether to draw the admissible domain in an appendix (as costly to
         compute as a solve); it is left out where it cannot be built.
 
     Returns
@@ -77,9 +90,11 @@ def report_html(plan: Plan, segments: pd.DataFrame | None = None, include_domain
     str
         The page.
     """
-    frame = segments_frame(plan, by="steady") if segments is None else segments
+    frame = pace_card(plan) if segments is None else segments
     course = plan.problem.course
     domain = _domain(plan) if include_domain else None
+    is_card = "target_power_w" in frame.columns
+    table = format_pace_card(frame) if is_card else format_segments(frame)
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -87,28 +102,79 @@ def report_html(plan: Plan, segments: pd.DataFrame | None = None, include_domain
         f"<title>{_text(course.name)}: pacing plan</title><style>{_STYLE}</style></head><body>",
         f"<h1>{_text(course.name)}: pacing plan</h1>",
         f'<p class="subtitle">{_text(_objective_text(plan))}</p>',
-        _cards(headline(plan).items()),
+        _cards(headline(plan).items() + _rider_cards(plan)),
+        *_map(plan, frame),
+        f'<h2>{"Pace card" if is_card else "Segments"}</h2><p class="note">{len(frame)} segments; '
+        + (_CARD_NOTE if is_card else _SEGMENT_NOTE)
+        + "</p>",
+        table.to_html(index=False, border=0, classes="segments"),
         "<h2>The plan</h2>",
-        _image(plot_plan(plan, domain=domain), "elevation, speed and power along the course"),
+        _image(plot_plan(plan), "elevation, speed and power along the course"),
     ]
     if _has_conditions(plan):
         parts += ["<h2>Conditions</h2>", _image(plot_conditions(plan), "wind and W' balance along the course")]
     parts += [
-        f'<h2>Segments</h2><p class="note">{len(frame)} segments; power is the average over each segment\'s '
-        "time, range its lowest and highest over the plan's steps.</p>",
-        format_segments(frame).to_html(index=False, border=0, classes="segments"),
         "<h2>Phases</h2>",
         _table(["phase", "from [km]", "to [km]", "length [m]"], _phase_rows(plan)),
         "<h2>Inputs</h2>",
         _table(["group", "quantity", "value"], input_rows(plan), css_class="inputs"),
         "<h2>Solver</h2>",
         _table(["quantity", "value"], _solver_rows(plan), css_class="inputs"),
+        *_appendix(plan, domain),
         "<h2>References</h2><ol>",
         *(f"<li>{_text(reference)}</li>" for reference in REFERENCES),
         f'</ol><p class="note">Made by optivelo {_text(__version__)}.</p>',
         "</body></html>",
     ]
     return "\n".join(parts) + "\n"
+
+
+_CARD_NOTE = (
+    "no segment is shorter than 200 m or 20 s; power is the target (the segment's average over its time) "
+    "to 5 W, range its lowest and highest over the plan's steps, speed to 0.5 km/h."
+)
+_SEGMENT_NOTE = "power is the average over each segment's time, range its lowest and highest over the plan's steps."
+
+
+def _rider_cards(plan: Plan) -> list[tuple[str, str]]:
+    """CP, W' and the W' left at the finish for a critical-power rider; the free finish's speed."""
+    rider = plan.problem.rider
+    cards = []
+    if rider.critical_power_w is not None and rider.w_prime_j is not None:
+        cards += [("critical power CP", f"{rider.critical_power_w:.0f} W"), ("W'", format_energy(rider.w_prime_j))]
+        if W_PRIME_BALANCE_KEY in plan.profile:
+            cards.append(("W' left at the finish", format_energy(float(plan.profile[W_PRIME_BALANCE_KEY][-1]))))
+    if plan.problem.objective.free_end_speed:
+        cards.append(("finish (free)", format_speed(float(plan.profile["speed_mps"][-1]))))
+    return cards
+
+
+def _map(plan: Plan, segments: pd.DataFrame) -> list[str]:
+    """The map section: the route coloured by each segment's target power; nothing without positions."""
+    course = plan.problem.course
+    columns = course.columns
+    if "latitude_deg" not in columns or "longitude_deg" not in columns:
+        return []
+    x = plan.profile["distance_m"]
+    latitude = np.interp(x, columns["distance_m"], columns["latitude_deg"])
+    longitude = np.interp(x, columns["distance_m"], columns["longitude_deg"])
+    key = "target_power_w" if "target_power_w" in segments.columns else "power_w"
+    which = np.clip(np.searchsorted(segments["end_m"].to_numpy(), x, side="left"), 0, len(segments) - 1)
+    power = segments[key].to_numpy()[which]
+    svg = route_map_svg(latitude, longitude, power, "target power [W]")
+    return ["<h2>Map</h2>", f'<div class="map">{svg}</div>']
+
+
+def _appendix(plan: Plan, domain: AdmissibleDomain | None) -> list[str]:
+    """The admissible domain (the paper's Fig. 3) in an appendix, where it could be built."""
+    if domain is None:
+        return []
+    return [
+        "<h2>Appendix: the admissible domain</h2>",
+        '<p class="note">The speeds the rider can reach at each point from the start and still finish as asked '
+        "(between full power and coasting); the plan runs inside it (Maroński 1994, Fig. 3).</p>",
+        _image(plot_domain(domain, plan), "admissible domain and the plan"),
+    ]
 
 
 def write_report(
@@ -126,9 +192,13 @@ def _domain(plan: Plan) -> AdmissibleDomain | None:
 
 
 def _has_conditions(plan: Plan) -> bool:
+    return is_windy(plan) or W_PRIME_BALANCE_KEY in plan.profile
+
+
+def is_windy(plan: Plan) -> bool:
+    """Whether the plan rode in any wind (some tail or cross component not zero)."""
     profile = plan.profile
-    windy = bool(np.any(profile["wind_tail_mps"] != 0.0) or np.any(profile["wind_cross_mps"] != 0.0))
-    return windy or W_PRIME_BALANCE_KEY in profile
+    return bool(np.any(profile["wind_tail_mps"] != 0.0) or np.any(profile["wind_cross_mps"] != 0.0))
 
 
 def _text(value: object) -> str:
@@ -163,6 +233,10 @@ def _objective_text(plan: Plan) -> str:
     length = f"{plan.problem.course.length_m / 1000.0:.2f} km"
     if objective.kind == "min-energy":
         return f"{length}: the least energy to ride it in {format_duration(objective.target)}"
+    if objective.energy_j is None:
+        limit = "keeping the balance of W' at or above zero" if plan.problem.rider.has_w_prime else "at full power"
+        finish = ", finishing at any speed" if objective.free_end_speed else ""
+        return f"{length}: the fastest ride, {limit}{finish}"
     return f"{length}: the shortest time on an energy of {format_energy(objective.target)}"
 
 
@@ -199,21 +273,68 @@ def input_rows(plan: Plan) -> Rows:
         ("course", "heading", "unknown" if course.heading_deg is None else _heading_text(course.heading_deg)),
         ("rider", "mass (rider and bicycle)", f"{rider.mass_kg:.2f} kg"),
         ("rider", "maximal power N(v)", _along(max_power, "W", 0).replace("along the course", "at the plan's speeds")),
-        ("resistance", "drag coefficient d", _along(profile["drag_coefficient_kg_per_m"], "kg/m", 4)),
-        ("resistance", "rolling resistance F", _along(profile["rolling_force_n"], "N", 2)),
+        *_rider_rows(plan),
+        *_resistance_rows(plan),
         ("resistance", "gravity g", f"{problem.gravity_mps2:.3f} m/s²"),
         ("wind", "wind", _wind_text(plan)),
         ("boundary", "start speed v_A", format_speed(boundary.start_speed_mps)),
-        ("boundary", "finish speed v_B", format_speed(boundary.end_speed_mps)),
+        (
+            "boundary",
+            "finish speed v_B",
+            "free" if problem.objective.free_end_speed else format_speed(boundary.end_speed_mps),
+        ),
         ("boundary", "lowest speed v_min", format_speed(boundary.floor_mps)),
         _objective_row(plan),
     ]
+
+
+def _rider_rows(plan: Plan) -> Rows:
+    """The rider's critical power, W', brakes and grip, where given."""
+    rider = plan.problem.rider
+    rows: Rows = []
+    if rider.critical_power_w is not None and rider.w_prime_j is not None:
+        rows += [("rider", "critical power CP", f"{rider.critical_power_w:.0f} W"),
+                 ("rider", "W'", format_energy(rider.w_prime_j))]  # fmt: skip
+    if rider.brake_deceleration_mps2 is not None:
+        rows.append(("rider", "hardest braking", f"{rider.brake_deceleration_mps2:.1f} m/s²"))
+    if rider.lateral_acceleration_mps2 is not None:
+        rows.append(("rider", "cornering (lateral acceleration)", f"{rider.lateral_acceleration_mps2:.1f} m/s²"))
+    return rows
+
+
+def _resistance_rows(plan: Plan) -> Rows:
+    """CdA, Crr and the air density as the user gave them; the paper's d and F where those were given."""
+    given = plan.problem.resistance.given
+    profile = plan.profile
+    rows: Rows = []
+    if "cda_m2" in given:
+        rows.append(("resistance", "drag area CdA", f"{given['cda_m2']:.3f} m²"))
+        if "air_density_kg_per_m3" in given:
+            rows.append(("resistance", "air density", f"{given['air_density_kg_per_m3']:.3f} kg/m³"))
+        else:
+            density = 2.0 * profile["drag_coefficient_kg_per_m"] / given["cda_m2"]
+            rows.append(("resistance", "air density (weather, elevation)", _along(density, "kg/m³", 3)))
+    else:
+        rows.append(("resistance", "drag coefficient d", _along(profile["drag_coefficient_kg_per_m"], "kg/m", 4)))
+    if "crr" in given:
+        rows.append(("resistance", "rolling coefficient Crr", f"{given['crr']:.4f}"))
+        if not plan.problem.resistance.rolling_force_n.is_constant:
+            rows.append(("resistance", "rolling resistance F (surfaces)", _along(profile["rolling_force_n"], "N", 2)))
+    else:
+        rows.append(("resistance", "rolling resistance F", _along(profile["rolling_force_n"], "N", 2)))
+    return rows
 
 
 def _objective_row(plan: Plan) -> tuple[str, str, str]:
     objective = plan.problem.objective
     if objective.kind == "min-energy":
         return ("objective", "least energy for the time", format_duration(objective.target))
+    if objective.energy_j is None:
+        return (
+            "objective",
+            "shortest time",
+            "no energy budget" + (", W' balance >= 0" if plan.problem.rider.has_w_prime else ""),
+        )
     return ("objective", "shortest time for the energy", format_energy(objective.target))
 
 

@@ -182,6 +182,7 @@ def load_scenario(source: ScenarioSource) -> Problem:
             _drag(resistance, course),
             _rolling(resistance, course, rider.mass_kg, gravity_mps2),
             _rolling_slope(resistance),
+            _given(resistance),
         ),
         boundary=boundary,
         objective=objective,
@@ -557,6 +558,12 @@ def _rolling(section: _Section, course: Course, mass_kg: float, gravity_mps2: fl
     if source == "crr":
         return Field.constant(Resistance.rolling_force_from_crr(section.required_number("crr"), mass_kg, gravity_mps2))
     return Field.constant(section.required_number("rolling_force_n", bound=ROLLING_FORCE_N))
+
+
+def _given(section: _Section) -> dict[str, float]:
+    """The numbers of a section as the user gave them (checked by the readers that use them)."""
+    numbers = {key: value for key, value in section.values.items() if not isinstance(value, bool)}
+    return {key: float(value) for key, value in numbers.items() if isinstance(value, int | float)}
 
 
 def _rolling_slope(section: _Section) -> Field:

@@ -323,7 +323,7 @@ def _resistance(
         rolling = rolling_force_field(
             float(given["crr"]), problem.rider.mass_kg, problem.gravity_mps2, _surfaces(surfaces)
         )
-    return Resistance(drag, rolling, problem.resistance.rolling_force_speed_slope_n_s_per_m)
+    return Resistance(drag, rolling, problem.resistance.rolling_force_speed_slope_n_s_per_m, problem.resistance.given)
 
 
 def _table(data: Mapping[str, Any], name: str, keys: tuple[str, ...]) -> dict[str, Any]:
