@@ -22,7 +22,8 @@ from optivelo.engines.dispatch import METHODS
 from optivelo.errors import InputError
 from optivelo.io.courses import COURSE_SUFFIXES, ImportedCourse, import_course
 from optivelo.outputs.exports import route_track, write_outputs
-from optivelo.outputs.segments import format_segments, headline, segments_frame
+from optivelo.outputs.pacecard import format_pace_card, pace_card
+from optivelo.outputs.segments import headline
 from optivelo.ride.plan import Plan
 from optivelo.scenario import planning
 
@@ -207,7 +208,7 @@ def view_dict(plan: Plan, imported: ImportedCourse) -> dict[str, Any]:
     keep = _thinned(profile["distance_m"])
     names = ("distance_m", "elevation_m", "speed_mps", "power_w", "time_s", "w_prime_balance_j")
     track = route_track(plan)
-    table = format_segments(segments_frame(plan, by="steady"))
+    table = format_pace_card(pace_card(plan))
     return {
         "plan": summary,
         "course": {"name": plan.problem.course.name, "length_m": plan.problem.course.length_m,
