@@ -110,6 +110,8 @@ def test_iteration_converges_on_the_passage_times(out_and_back: Path) -> None:
     assert result.converged
     assert 2 <= result.iterations <= 8
     assert result.change_s <= 1.0
+    assert result.plan.solver["weather"]["converged"] is True
+    assert result.plan.solver["weather"]["plans"] == result.iterations
     x = imported.course.distance_m
     passed = start + np.interp(x, result.plan.profile["distance_m"], result.plan.profile["time_s"])
     again = course_weather(imported.course, forecast, passed)

@@ -16,6 +16,7 @@ last one, verified for the weather it was solved in.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Callable, Mapping
@@ -203,9 +204,22 @@ def plan_in_weather(
         passed = start_s + np.interp(x, plan.profile["distance_m"], plan.profile["time_s"])
         change = float(np.max(np.abs(passed - times)))
         if change <= tolerance_s:
-            return WeatherPlan(plan, weather, iteration, True, change)
+            return _noted(WeatherPlan(plan, weather, iteration, True, change), forecast, start_s)
         times = passed
-    return WeatherPlan(plan, weather, max_iterations, False, change)
+    return _noted(WeatherPlan(plan, weather, max_iterations, False, change), forecast, start_s)
+
+
+def _noted(result: WeatherPlan, forecast: Forecast, start_s: float) -> WeatherPlan:
+    """The result with the forecast and the iteration recorded in the plan's ``solver`` (its JSON's too)."""
+    note = {
+        "forecast": forecast.source,
+        "start_unix_s": start_s,
+        "plans": result.iterations,
+        "converged": result.converged,
+        "last_change_s": result.change_s,
+    }
+    plan = dataclasses.replace(result.plan, solver={**result.plan.solver, "weather": note})
+    return dataclasses.replace(result, plan=plan)
 
 
 def plan_course_in_weather(
