@@ -126,9 +126,9 @@ def _neighbour(pieces: list[list[float]], k: int) -> int:
     return min(pool, key=lambda i: abs(power(i) - power(k)))
 
 
-def _kind(grade: float, phase: str) -> str:
+def _kind(grade: float, phase: str, power_w: float) -> str:
     """What the segment is to a rider: climb, flat or descent, or the coast or braking it is ridden by."""
-    if phase in ("coast", "brake"):
+    if phase in ("coast", "brake") and power_w < POWER_STEP_W:
         return phase
     if grade > FLAT_GRADE:
         return "climb"
@@ -157,6 +157,8 @@ def format_pace_card(card: pd.DataFrame) -> pd.DataFrame:
             "grade [%]": [f"{g:+.1f}" if g != 0.0 else "0.0" for g in grade],
             "split": [format_clock(t) for t in card["split_s"]],
             "at": [format_clock(t) for t in card["elapsed_s"]],
-            "road": [_kind(g, p) for g, p in zip(card["grade"], card["phase"], strict=True)],
+            "road": [
+                _kind(g, p, w) for g, p, w in zip(card["grade"], card["phase"], card["target_power_w"], strict=True)
+            ],
         }
     )
