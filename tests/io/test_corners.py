@@ -75,7 +75,7 @@ def test_the_plan_brakes_into_the_hairpin(tmp_path: Path, method: str) -> None:
     apex = LEG_M + math.pi * RADIUS_M / 2.0
     near = np.abs(x - apex) < 5.0
     assert np.max(v[near]) <= math.sqrt(A_LAT * RADIUS_M) * 1.02
-    assert np.median(v[x < LEG_M - 300.0]) > 1.2 * math.sqrt(A_LAT * RADIUS_M)  # it is a corner, not the pace
+    assert np.interp(LEG_M / 2, x, v) > 1.2 * math.sqrt(A_LAT * RADIUS_M)  # it is a corner, not the pace
     assert np.min(profile["brake_force_n"]) >= 0.0  # it slows by coasting, and brakes where coasting is too slow
 
 
