@@ -202,7 +202,8 @@ def test_a_critical_power_rider_s_fastest_ride_reads_as_such(windy_plan):
     profile = {**windy_plan.profile, "w_prime_balance_j": np.linspace(20e3, 1.5e3, x.size), "wind_tail_mps": 0 * x}
     plan = dataclasses.replace(windy_plan, problem=fastest, profile=profile)
     page = report_html(plan, include_domain=False)
-    assert "inf" not in page.replace("information", "")
+    text = re.sub(r'src="data:image/png;base64,[^"]+"', "", page)  # the words, not the images' bytes
+    assert not re.search(r"\binf\b", text)
     assert "the fastest ride, keeping the balance of W&#x27; at or above zero, finishing at any speed" in page
     assert "critical power CP" in page
     assert "W&#x27; left at the finish" in page
