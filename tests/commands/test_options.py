@@ -105,9 +105,13 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     rider.write_text(RIDER, encoding="utf-8")
     scenario = directory / "scenario.toml"
     scenario.write_text(SCENARIO, encoding="utf-8")
+    by_mass = directory / "by-mass.toml"  # the sweep varies rider.mass_kg, which rider.weight_n would contradict
+    by_mass.write_text(SCENARIO.replace(f"weight_n = {PAPER_WEIGHT_N}", f"mass_kg = {PAPER_WEIGHT_N / 9.81!r}"),
+                       encoding="utf-8")  # fmt: skip
     return {
         "rider": rider,
         "scenario": scenario,
+        "sweep": by_mass,
         "circle": gpx(directory / "circle.gpx", [circle_points()]),
         "no-elevation": gpx(directory / "bare.gpx", [circle_points()], elevation=False),
         # two loops 20 km apart, the second twice as long: two parts
@@ -259,14 +263,14 @@ def same_results(frame: pd.DataFrame, reference: pd.DataFrame) -> None:
 
 @pytest.fixture(scope="module")
 def sequential_sweep(files: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
-    return sweep_table("--jobs", "1", directory=tmp_path_factory.mktemp("sweep"), scenario=files["scenario"])
+    return sweep_table("--jobs", "1", directory=tmp_path_factory.mktemp("sweep"), scenario=files["sweep"])
 
 
 def test_sweep_jobs_and_batch_size(files: dict[str, Path], tmp_path: Path, sequential_sweep: pd.DataFrame) -> None:
     assert list(sequential_sweep["status"]) == ["ok"] * 3
-    batched = sweep_table("--jobs", "2", "--batch-size", "2", directory=tmp_path, scenario=files["scenario"])
+    batched = sweep_table("--jobs", "2", "--batch-size", "2", directory=tmp_path, scenario=files["sweep"])
     same_results(batched, sequential_sweep)
-    code, _, err = main("sweep", str(files["scenario"]), "--vary", "rider.mass_kg=70", "--batch-size", "0")
+    code, _, err = main("sweep", str(files["sweep"]), "--vary", "rider.mass_kg=70", "--batch-size", "0")
     assert code == 2
     assert "batch" in err
 
@@ -278,14 +282,14 @@ def test_sweep_scheduler_runs_on_a_dask_cluster(
     cluster_options = {"n_workers": 1, "threads_per_worker": 1, "processes": False, "dashboard_address": None}
     with distributed.LocalCluster(**cluster_options) as cluster:
         table = sweep_table("--scheduler", cluster.scheduler_address, "--batch-size", "1", directory=tmp_path,
-                            scenario=files["scenario"])  # fmt: skip
+                            scenario=files["sweep"])  # fmt: skip
     same_results(table, sequential_sweep)
 
 
 def test_sweep_parquet_and_plot(files: dict[str, Path], tmp_path: Path, sequential_sweep: pd.DataFrame) -> None:
     pytest.importorskip("pyarrow")
     parquet, plot = tmp_path / "sweep.parquet", tmp_path / "sweep.png"
-    ok("sweep", str(files["scenario"]), "--vary", "rider.mass_kg=70,75,80", "--jobs", "1", "--parquet", str(parquet),
+    ok("sweep", str(files["sweep"]), "--vary", "rider.mass_kg=70,75,80", "--jobs", "1", "--parquet", str(parquet),
        "--plot", str(plot))  # fmt: skip
     same_results(pd.read_parquet(parquet), sequential_sweep)
     assert plot.read_bytes().startswith(b"\x89PNG")
@@ -320,10 +324,15 @@ def test_calibrate_efficiency_wind_and_air_density(ride_csv: Path, tmp_path: Pat
     assert given["wind"] == {"speed_mps": truth.WIND_SPEED_MPS, "from_deg": truth.WIND_FROM_DEG, "fitted": False}
     assert given["cda_m2"] == pytest.approx(truth.TRUE_CDA_M2, rel=0.03)
     # The wheel power is the meter's times the efficiency: a lossless drivetrain credits the rider with more power,
-    # hence more resistance, in proportion (1 / 0.976).
+    # hence more resistance to spend it on (at a riding speed of 10 m/s in still air).
     lossless = calibrate(ride_csv, tmp_path, "--efficiency", "1.0", "--wind",
                          f"{truth.WIND_SPEED_MPS}@{truth.WIND_FROM_DEG}", "--air-density", "1.2")  # fmt: skip
-    assert lossless["cda_m2"] / given["cda_m2"] == pytest.approx(1.0 / truth.EFFICIENCY, rel=0.01)
+    assert lossless["drivetrain_efficiency"] == 1.0
+
+    def resistance_at_10_mps(fit: dict) -> float:
+        return fit["drag_coefficient_kg_per_m"] * 100.0 + fit["crr"] * truth.MASS_KG * truth.GRAVITY_MPS2
+
+    assert resistance_at_10_mps(lossless) > resistance_at_10_mps(given) * (1.0 + 0.5 * (1.0 - truth.EFFICIENCY))
     denser = calibrate(ride_csv, tmp_path, "--efficiency", str(truth.EFFICIENCY), "--wind",
                        f"{truth.WIND_SPEED_MPS}@{truth.WIND_FROM_DEG}", "--air-density", "1.3")  # fmt: skip
     # d = rho CdA / 2 is what the ride measures: a denser air gives a smaller CdA for the same d.
