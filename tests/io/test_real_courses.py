@@ -39,10 +39,30 @@ def test_whole_korita_file_asks_for_a_part() -> None:
         read_track(bundled_course_path("korita-zbevnica.gpx"))
 
 
+def korita_file_lengths_m() -> tuple[float, float]:
+    """The two parts' lengths [m] from the file itself: its points parsed by gpxpy, geodesics on WGS84 (pyproj).
+
+    Part 1 is the file's second track segment (a loop); part 2 its third and fourth, 20 m apart, bridged by a
+    straight line; the first segment is empty.
+    """
+    import gpxpy
+    from pyproj import Geod
+
+    with bundled_course_path("korita-zbevnica.gpx").open(encoding="utf-8") as stream:
+        segments = [segment.points for track in gpxpy.parse(stream).tracks for segment in track.segments]
+    geod = Geod(ellps="WGS84")
+
+    def length(points: list) -> float:
+        return float(geod.line_length([p.longitude for p in points], [p.latitude for p in points]))
+
+    return length(segments[1]), length(segments[2] + segments[3])
+
+
 def test_korita_profiles_are_plausible(korita: list[ImportedCourse]) -> None:
     (loop, out_and_back) = korita
-    assert loop.course.length_m == pytest.approx(8644.0, abs=5.0)
-    assert out_and_back.course.length_m == pytest.approx(6291.0, abs=5.0)
+    loop_m, out_and_back_m = korita_file_lengths_m()  # 8643.7 m and 6291.1 m
+    assert loop.course.length_m == pytest.approx(loop_m, abs=1e-3)
+    assert out_and_back.course.length_m == pytest.approx(out_and_back_m, abs=1e-3)
     for imported, (low, high) in zip(korita, [(290.0, 380.0), (230.0, 290.0)], strict=True):
         report = imported.elevation
         assert report is not None

@@ -78,6 +78,7 @@ def test_drag_coefficient_follows_the_elevation() -> None:
     expected = 0.5 * 0.3 * air_density_at_altitude(course.elevation_m(x), 15.0)
     assert_allclose(field(x), expected, rtol=1e-12)
     assert field(2000.0) > field(0.0)  # the valley floor, 400 m lower: denser air
+    # the isothermal barometric formula: exp(400 m / H), H = R T / (M g) = 8.43 km at 15 degC, gives 1.0486
     assert float(field(2000.0) / field(0.0)) == pytest.approx(1.048, abs=2e-3)
 
 

@@ -235,7 +235,7 @@ def test_rolling_force_growing_with_speed_agrees_with_the_exact_engine() -> None
                                ov.Field.constant(0.5))
     problem_f1 = dataclasses.replace(paper, resistance=resistance)
     exact, collocation = ov.solve(problem_f1, "exact"), solve_collocation(problem_f1)
-    assert collocation.energy_j == pytest.approx(exact.energy_j, rel=1e-4)
+    assert collocation.energy_j == pytest.approx(exact.energy_j, rel=7.3e-6)  # ten times 7.3e-7, measured 2026-12-17
     # F_1 v over 40 km at about 11 m/s is some 220 kJ: the term is there, in both engines
     assert exact.energy_j - ov.solve(paper, "exact").energy_j > 150e3
     profile = collocation.profile
@@ -251,7 +251,7 @@ def test_power_table_rider_agrees_with_the_exact_engine() -> None:
     table = PowerTable.from_samples([0.0, 5.0, 10.0, 15.0, 20.0], [700.0, 850.0, 906.0, 880.0, 800.0])
     problem_table = dataclasses.replace(paper, rider=ov.Rider(paper.rider.mass_kg, table))
     exact, collocation = ov.solve(problem_table, "exact"), solve_collocation(problem_table)
-    assert collocation.energy_j == pytest.approx(exact.energy_j, rel=1e-4)
+    assert collocation.energy_j == pytest.approx(exact.energy_j, rel=2.3e-6)  # ten times 2.3e-7, measured 2026-12-17
     start = collocation.phases[0]
     assert start.kind == "max-power"
     x = collocation.profile["distance_m"]
@@ -290,7 +290,7 @@ def test_a_step_limit_on_the_fig3_descent_agrees_with_the_exact_engine(
     """Coast and brake at B_max onto the foot of the ramp, hold 9 m/s by the brakes and then the power."""
     exact, plan = fig3_step_limit_plans
     assert plan.verification["speed_error_mps"] < 5e-3
-    assert plan.energy_j == pytest.approx(exact.energy_j, rel=1e-4)
+    assert plan.energy_j == pytest.approx(exact.energy_j, rel=2.1e-6)  # ten times 2.1e-7, measured 2026-12-17
     assert kinds(plan) == kinds(exact) == ["max-power", "cruise", "coast", "brake", "limit", "max-power", "cruise",
                                            "max-power"]
     for ours, theirs in zip(plan.phases[1:], exact.phases[1:], strict=True):

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import optivelo as ov
+from tests.engines.agreement import Agreement, assert_agree
 
 LENGTH_M = 3000.0
 DESCENT_START_M = 2000.0
@@ -84,11 +85,14 @@ def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan
     assert p["brake_work_j"][j] == pytest.approx(full_force_work, rel=1e-6)
 
 
+MEASURED = Agreement(energy_rtol=5.8e-6, time_rtol=3.6e-8, multiplier_rtol=8.8e-6, switch_m=0.33, onset_m=5.1e-3)
+"""Collocation against exact on the braked finish, measured on 2026-12-17 (``tests.engines.agreement.measure``):
+the brake onset within 5 mm."""
+
+
 def test_braked_finish_agrees_with_collocation(braked: ov.Plan) -> None:
     pytest.importorskip("casadi")
     collocated = ov.solve(descent_problem(-0.03, brakes=True), "collocation")
-    assert collocated.energy_j == pytest.approx(braked.energy_j, rel=1e-4)
     assert braked.energy_j <= collocated.energy_j * (1.0 + 1e-6)
     assert collocated.phase("brake"), "collocation brakes too"
-    onset = next(phase.start_m for phase in collocated.phases if phase.kind == "brake")
-    assert onset == pytest.approx(braked.phase("brake")[0].start_m, abs=15.0)
+    assert_agree(braked, collocated, MEASURED.times(), onset_kind="brake")

@@ -17,6 +17,7 @@ from scipy.integrate import quad
 
 import optivelo as ov
 from optivelo.studies.examples import maronski1994_fig3_problem
+from tests.engines.agreement import Agreement, assert_agree
 
 MASS_KG = 750.0 / 9.81
 POWER_W = 906.0
@@ -177,14 +178,18 @@ def test_flat_full_power_arc_has_the_length_of_the_quadrature(flat: ov.Plan) -> 
     assert 4000.0 <= power.start_m < 4001.0
 
 
+# Collocation against exact, measured on 2026-12-17 (``tests.engines.agreement.measure``); the checks allow ten times.
+FLAT_MEASURED = Agreement(energy_rtol=7.3e-7, time_rtol=6e-16, multiplier_rtol=4.5e-6, switch_m=0.50, onset_m=0.020)
+DESCENT_MEASURED = Agreement(energy_rtol=1.7e-6, time_rtol=2.2e-10, multiplier_rtol=6.7e-6, switch_m=0.54,
+                             onset_m=0.016)  # fmt: skip
+
+
 def test_flat_agrees_with_collocation(flat: ov.Plan) -> None:
     pytest.importorskip("casadi")
     other = ov.solve(flat.problem, "collocation")
-    assert other.energy_j == pytest.approx(flat.energy_j, rel=1e-4)
     assert flat.energy_j <= other.energy_j * (1.0 + 1e-7)
-    assert kinds(other)[:5] == kinds(flat)[:5]
-    for mine, theirs in zip(flat.phases[:5], other.phases[:5], strict=True):
-        assert mine.start_m == pytest.approx(theirs.start_m, abs=20.0)  # two grid steps
+    assert kinds(other) == kinds(flat)
+    assert_agree(flat, other, FLAT_MEASURED.times(time_rtol=1e-9), onset_kind="limit")
 
 
 # -- a descent with brakes, several zones, a smooth limit ----------------------------------------------------------
@@ -212,13 +217,14 @@ def test_a_limit_on_a_descent_is_held_by_the_brakes(descent: ov.Plan) -> None:
 
 
 def test_a_limit_on_a_descent_agrees_with_collocation(descent: ov.Plan) -> None:
+    """Here collocation's energy is 1.7e-6 *below* the exact one: the discretisation's error, not a better ride."""
     pytest.importorskip("casadi")
     other = ov.solve(descent.problem, "collocation")
-    assert other.energy_j == pytest.approx(descent.energy_j, rel=1e-4)
+    tolerance = DESCENT_MEASURED.times(time_rtol=1e-9)
+    assert_agree(descent, other, tolerance, onset_kind="limit")
     limit_phase, theirs = descent.phase("limit")[0], other.phase("limit")[0]
-    assert limit_phase.start_m == pytest.approx(theirs.start_m, abs=20.0)
-    assert limit_phase.end_m == pytest.approx(theirs.end_m, abs=20.0)
-    assert descent.phase("coast")[0].start_m == pytest.approx(other.phase("coast")[0].start_m, abs=20.0)
+    assert limit_phase.end_m == pytest.approx(theirs.end_m, abs=tolerance.switch_m)
+    assert descent.phase("coast")[0].start_m == pytest.approx(other.phase("coast")[0].start_m, abs=tolerance.switch_m)
 
 
 def test_brakes_after_power_on_the_limit_are_left_to_collocation() -> None:

@@ -7,6 +7,7 @@ import pytest
 
 import optivelo as ov
 from optivelo.model.course import uniform_grid
+from tests.engines.agreement import Agreement, assert_agree
 from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_MAX_POWER_W, PAPER_ROLLING_N, PAPER_START_MPS, paper_problem
 
 MASS_KG = 750.0 / 9.81
@@ -42,10 +43,33 @@ def problem_for(name: str) -> ov.Problem:
     )
 
 
+MEASURED = {
+    # Collocation against exact: relative energy and multiplier, cruise speed [km/h] on the cruise arcs and the
+    # switching points [m] (``tests.engines.agreement.measure``), measured on 2026-12-17 by running these cases.
+    "descent-only": Agreement(2.1e-6, 6e-15, 5.1e-6, 6.3e-5, 0.64),
+    "two-close-hills": Agreement(2.0e-6, 1e-15, 3.0e-6, 3.7e-5, 0.85),
+    "12-percent-climb": Agreement(4.5e-6, 8e-15, 9.0e-6, 1.2e-4, 0.98),
+    "steep-climb-at-finish": Agreement(2.3e-6, 3.2e-13, 7.7e-6, 1.0e-4, 1.0),
+    "steep-climb-near-start": Agreement(5.6e-6, 6e-15, 1.1e-5, 1.5e-4, 1.0),
+    "paper-route-6-percent": Agreement(2.7e-7, 5e-15, 7.8e-6, 8.9e-5, 1.7),
+}
+TOLERANCE = {
+    # ten times, but no looser than this suite's checks before (2e-5 in energy, 5 m in the switching points);
+    # the time is the target of Problem 1, met by both to round-off
+    name: measured.times(time_rtol=1e-9).capped(energy_rtol=2e-5, switch_m=5.0)
+    for name, measured in MEASURED.items()
+}
+
+
 @pytest.fixture(scope="module", params=sorted(CASES))
 def both(request: pytest.FixtureRequest) -> tuple[ov.Plan, ov.Plan]:
     problem = problem_for(request.param)
     return ov.solve(problem, "exact"), ov.solve(problem, "collocation")
+
+
+def test_agreement_within_ten_times_the_measured(request: pytest.FixtureRequest, both: tuple[ov.Plan, ov.Plan]) -> None:
+    exact, collocation = both
+    assert_agree(exact, collocation, TOLERANCE[request.node.callspec.params["both"]])
 
 
 def test_the_courses_are_steep(both: tuple[ov.Plan, ov.Plan]) -> None:
