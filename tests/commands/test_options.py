@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import tomllib
 from pathlib import Path
 
@@ -161,7 +162,7 @@ def test_plan_laps_rides_the_loop_n_times(files: dict[str, Path], tmp_path: Path
                  "--json", str(three))  # fmt: skip
     lap = plan_json(one)["profile"]["distance_m"][-1]
     assert plan_json(three)["profile"]["distance_m"][-1] == pytest.approx(3 * lap, abs=30.0)  # + closing gaps
-    assert "6.0" in printed  # about 6 km
+    assert re.search(r"\b6\.0\d\d km", printed)  # the summary: three laps of 2 km
 
 
 def test_plan_part_picks_the_part(files: dict[str, Path], tmp_path: Path) -> None:
