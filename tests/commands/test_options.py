@@ -224,6 +224,7 @@ def test_plan_method(files: dict[str, Path], tmp_path: Path, method: str) -> Non
 # -- optivelo solve ------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # two collocation solves
 def test_solve_method_collocation_agrees_with_exact(files: dict[str, Path], tmp_path: Path) -> None:
     """``--method collocation`` runs that engine; its plan agrees with the exact one as the cross-checks do."""
     pytest.importorskip("casadi")
@@ -267,6 +268,7 @@ def sequential_sweep(files: dict[str, Path], tmp_path_factory: pytest.TempPathFa
     return sweep_table("--jobs", "1", directory=tmp_path_factory.mktemp("sweep"), scenario=files["sweep"])
 
 
+@pytest.mark.slow  # starts two worker processes
 def test_sweep_jobs_and_batch_size(files: dict[str, Path], tmp_path: Path, sequential_sweep: pd.DataFrame) -> None:
     assert list(sequential_sweep["status"]) == ["ok"] * 3
     batched = sweep_table("--jobs", "2", "--batch-size", "2", directory=tmp_path, scenario=files["sweep"])

@@ -171,6 +171,7 @@ def test_method_auto(circle: Path, tmp_path: Path) -> None:
         run(str(circle), "--rider", str(rider), "--time", "6:00", "--method", "fastest")
 
 
+@pytest.mark.slow  # collocation on a real course: about 50 s of CPU
 def test_steep_real_course_exact_fails_clearly_and_auto_plans_it(tmp_path: Path) -> None:
     rider = write(tmp_path / "rider.toml", CDA_RIDER.split("[atmosphere]")[0])
     out = tmp_path / "plan.json"

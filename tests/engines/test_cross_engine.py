@@ -94,20 +94,24 @@ def pair(request: pytest.FixtureRequest) -> Pair:
     return Pair(request.param, optivelo.solve(problem, "exact"), optivelo.solve(problem, "collocation"))
 
 
+@pytest.mark.slow  # the pair: an exact and a collocation solve per case, 5-10 s of CPU
 def test_engines_agree_within_ten_times_the_measured_agreement(pair: Pair) -> None:
     assert_agree(pair.exact, pair.collocation, pair.tolerance)
 
 
+@pytest.mark.slow  # the pair: an exact and a collocation solve per case, 5-10 s of CPU
 def test_energy_and_time_agree(pair: Pair) -> None:
     found = measure(pair.exact, pair.collocation)
     assert found.energy_rtol <= pair.tolerance.energy_rtol
     assert found.time_rtol <= pair.tolerance.time_rtol
 
 
+@pytest.mark.slow  # the pair: an exact and a collocation solve per case, 5-10 s of CPU
 def test_multiplier_agrees(pair: Pair) -> None:
     assert measure(pair.exact, pair.collocation).multiplier_rtol <= pair.tolerance.multiplier_rtol
 
 
+@pytest.mark.slow  # the pair: an exact and a collocation solve per case, 5-10 s of CPU
 def test_cruise_speed_agrees_away_from_the_switches(pair: Pair) -> None:
     x = pair.collocation.profile["distance_m"]
     switches = np.array([p.start_m for p in pair.exact.phases[1:]])
@@ -118,6 +122,7 @@ def test_cruise_speed_agrees_away_from_the_switches(pair: Pair) -> None:
     assert np.max(np.abs(pair.collocation.profile["speed_mps"] - exact_speed)[far]) * 3.6 <= pair.tolerance.cruise_kmh
 
 
+@pytest.mark.slow  # the pair: an exact and a collocation solve per case, 5-10 s of CPU
 def test_same_phases(pair: Pair) -> None:
     assert [p.kind for p in pair.collocation.phases] == [p.kind for p in pair.exact.phases]
     allowed = pair.tolerance.switch_m
@@ -141,6 +146,7 @@ def test_a_degraded_mesh_fails_the_check() -> None:
         assert_agree(exact, degraded, TOLERANCE["track-wind-vector"])
 
 
+@pytest.mark.slow  # the pair: an exact and a collocation solve per case, 5-10 s of CPU
 def test_plan_is_verified_and_meets_the_target(pair: Pair) -> None:
     plan = pair.collocation
     problem = plan.problem
@@ -156,6 +162,7 @@ def test_plan_is_verified_and_meets_the_target(pair: Pair) -> None:
     assert np.all(speed >= problem.boundary.floor_mps)
 
 
+@pytest.mark.slow  # the pair: an exact and a collocation solve per case, 5-10 s of CPU
 def test_profile_splits_the_energy(pair: Pair) -> None:
     profile = pair.collocation.profile
     parts = (profile["drag_work_j"] + profile["rolling_work_j"] + profile["potential_energy_j"]
@@ -163,6 +170,7 @@ def test_profile_splits_the_energy(pair: Pair) -> None:
     assert np.max(np.abs(profile["energy_j"] - parts)) < 1e-6 * pair.collocation.energy_j
 
 
+@pytest.mark.slow  # the pair: an exact and a collocation solve per case, 5-10 s of CPU
 def test_cruise_setting_does_not_chatter(pair: Pair) -> None:
     """Without regularisation the control varies along the cruise as much as the exact one, not more."""
     cruise = pair.exact.phase("cruise")[0]

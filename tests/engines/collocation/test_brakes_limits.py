@@ -83,6 +83,7 @@ def test_a_low_finish_down_a_descent_is_out_of_reach_without_brakes() -> None:
         solve_collocation(descent_finish(brakes=False))
 
 
+@pytest.mark.slow  # the braked finish by collocation: about 4 s of CPU
 def test_brakes_only_at_the_finish_and_as_hard_as_they_can(braked_finish: ov.Plan) -> None:
     """Braking costs the rider time and nothing else: coast down the descent, then brake at B_max into v_B."""
     plan = braked_finish
@@ -99,6 +100,7 @@ def test_brakes_only_at_the_finish_and_as_hard_as_they_can(braked_finish: ov.Pla
     assert never_pushes_and_brakes(plan)
 
 
+@pytest.mark.slow  # the braked finish by collocation: about 4 s of CPU
 def test_brake_work_closes_the_energy_split(braked_finish: ov.Plan) -> None:
     """The profile's brake work (what eq. 12 leaves over) is B_max over the braking, as in the re-simulated ride."""
     plan = braked_finish
@@ -126,6 +128,7 @@ def unlimited_plan() -> ov.Plan:
     return solve_collocation(limited(None))
 
 
+@pytest.mark.slow  # two collocation solves: 3-7 s of CPU
 def test_a_limit_below_the_cruise_is_ridden_at_the_limit(unlimited_plan: ov.Plan) -> None:
     plan = solve_collocation(limited(STRETCH))
     cruise = unlimited_plan.phase("cruise")[0]
@@ -148,6 +151,7 @@ def test_a_limit_below_the_cruise_is_ridden_at_the_limit(unlimited_plan: ov.Plan
     assert never_pushes_and_brakes(plan)
 
 
+@pytest.mark.slow  # two collocation solves: 3-7 s of CPU
 def test_a_limit_above_the_ride_changes_nothing(unlimited_plan: ov.Plan) -> None:
     top = float(unlimited_plan.profile["speed_mps"].max())
     plan = solve_collocation(limited(ov.Field.constant(top + 5.0)))
@@ -205,6 +209,7 @@ def limited_descent(brakes: bool) -> ov.Problem:
     return problem(course, brakes, end_mps=8.0, time_s=2500.0 / 8.5)
 
 
+@pytest.mark.slow  # collocation on Fig. 3 or a descent: about 4-6 s of CPU
 def test_a_limit_on_a_descent_needs_brakes() -> None:
     """Coasting down 10 % speeds the rider past 10 m/s whatever they do without brakes; with them they hold it."""
     with pytest.raises(ov.InfeasibleError, match=r"course\.speed_limit_mps.*rider\.brake_deceleration_mps2"):
@@ -229,6 +234,7 @@ def test_a_limit_on_a_descent_needs_brakes() -> None:
 # (d) A rolling force growing with the speed (eq. 28), (e) N(v) as a table: the exact engine agrees.
 
 
+@pytest.mark.slow  # collocation on Fig. 3 or a descent: about 4-6 s of CPU
 def test_rolling_force_growing_with_speed_agrees_with_the_exact_engine() -> None:
     paper = maronski1994_fig3_problem()
     resistance = ov.Resistance(paper.resistance.drag_coefficient_kg_per_m, paper.resistance.rolling_force_n,
@@ -246,6 +252,7 @@ def test_rolling_force_growing_with_speed_agrees_with_the_exact_engine() -> None
     )
 
 
+@pytest.mark.slow  # collocation on Fig. 3 or a descent: about 4-6 s of CPU
 def test_power_table_rider_agrees_with_the_exact_engine() -> None:
     paper = maronski1994_fig3_problem()
     table = PowerTable.from_samples([0.0, 5.0, 10.0, 15.0, 20.0], [700.0, 850.0, 906.0, 880.0, 800.0])
@@ -284,6 +291,7 @@ def fig3_step_limit_plans() -> tuple[ov.Plan, ov.Plan]:
     return ov.solve(problem_braked, "exact"), solve_collocation(problem_braked)
 
 
+@pytest.mark.slow  # both engines on Fig. 3 with a limit: about 10 s of CPU
 def test_a_step_limit_on_the_fig3_descent_agrees_with_the_exact_engine(
     fig3_step_limit_plans: tuple[ov.Plan, ov.Plan],
 ) -> None:
@@ -309,6 +317,7 @@ def test_a_step_limit_on_the_fig3_descent_agrees_with_the_exact_engine(
     assert np.any(profile["power_setting"][held] > 0.05)
 
 
+@pytest.mark.slow  # both engines on Fig. 3 with a limit: about 10 s of CPU
 def test_a_step_limit_is_planned_without_repairing_the_mesh(fig3_step_limit_plans: tuple[ov.Plan, ov.Plan]) -> None:
     """The mesh is graded towards the ramp's ends from the first solve, so the first plan already verifies.
 

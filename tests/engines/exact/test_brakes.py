@@ -47,6 +47,7 @@ def test_without_brakes_the_finish_cannot_be_reached_slowly_enough() -> None:
         ov.solve(descent_problem(-0.03, brakes=False), "exact")
 
 
+@pytest.mark.slow  # the braked finish: about 25 s of CPU
 def test_braked_finish_coasts_then_brakes_at_full_force(braked: ov.Plan) -> None:
     kinds = [phase.kind for phase in braked.phases]
     assert kinds[-3:] == ["cruise", "coast", "brake"]
@@ -61,6 +62,7 @@ def test_braked_finish_coasts_then_brakes_at_full_force(braked: ov.Plan) -> None
     assert braked.time_s == pytest.approx(LENGTH_M / (32.0 / 3.6), abs=1e-3)
 
 
+@pytest.mark.slow  # the braked finish: about 25 s of CPU
 def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan) -> None:
     """Over the brake phase the kinetic and potential energy given up, less drag and rolling, is the brakes' work.
 
@@ -90,6 +92,7 @@ MEASURED = Agreement(energy_rtol=5.8e-6, time_rtol=3.6e-8, multiplier_rtol=8.8e-
 the brake onset within 5 mm."""
 
 
+@pytest.mark.slow  # the braked finish: about 25 s of CPU
 def test_braked_finish_agrees_with_collocation(braked: ov.Plan) -> None:
     pytest.importorskip("casadi")
     collocated = ov.solve(descent_problem(-0.03, brakes=True), "collocation")

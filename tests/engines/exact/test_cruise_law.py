@@ -165,6 +165,7 @@ def test_bends_are_refined_and_straights_are_not() -> None:
     assert per_interval[turn >= 45.0].min() > 1
 
 
+@pytest.mark.slow  # about 4 s of CPU
 def test_plan_cruise_follows_eq_19_on_a_winding_course() -> None:
     """The plan's cruise speeds are the roots at its nodes, and its re-simulation follows them."""
     problem = winding_problem(2.0, turns_deg=(5.0,))  # bends the cruise can follow between the nodes

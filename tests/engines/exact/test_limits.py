@@ -184,6 +184,7 @@ DESCENT_MEASURED = Agreement(energy_rtol=1.7e-6, time_rtol=2.2e-10, multiplier_r
                              onset_m=0.016)  # fmt: skip
 
 
+@pytest.mark.slow  # a collocation solve: about 4 s of CPU
 def test_flat_agrees_with_collocation(flat: ov.Plan) -> None:
     pytest.importorskip("casadi")
     other = ov.solve(flat.problem, "collocation")
