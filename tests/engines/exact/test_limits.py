@@ -200,6 +200,7 @@ def descent() -> ov.Plan:
     return ov.solve(flat_problem([(2000.0, 4000.0)], grade=-0.035, brakes=True), "exact")
 
 
+@pytest.mark.slow  # the descent held by the brakes: about 20 s of CPU
 def test_a_limit_on_a_descent_is_held_by_the_brakes(descent: ov.Plan) -> None:
     assert kinds(descent)[1:6] == ["cruise", "coast", "brake", "limit", "max-power"]
     profile = descent.profile
@@ -217,6 +218,7 @@ def test_a_limit_on_a_descent_is_held_by_the_brakes(descent: ov.Plan) -> None:
     assert descent.verification["energy_error_j"] < 1e-6 * descent.energy_j
 
 
+@pytest.mark.slow  # the descent held by the brakes: about 20 s of CPU
 def test_a_limit_on_a_descent_agrees_with_collocation(descent: ov.Plan) -> None:
     """Here collocation's energy is 1.7e-6 *below* the exact one: the discretisation's error, not a better ride."""
     pytest.importorskip("casadi")
