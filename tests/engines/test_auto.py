@@ -30,6 +30,7 @@ def test_auto_runs_the_exact_engine_on_the_paper_case_and_says_so() -> None:
     assert [p.kind for p in plan.phases] == ["max-power", "cruise", "max-power"]
 
 
+@pytest.mark.slow  # a collocation solve: about 5 s of CPU
 def test_auto_runs_collocation_for_a_critical_power_rider() -> None:
     scenario = {
         "course": {"builtin": "maronski1994-fig2", "length_m": 2000.0, "hill_height_m": 20.0},

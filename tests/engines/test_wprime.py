@@ -134,6 +134,7 @@ def best_constant_power(problem: Problem) -> tuple[float, float]:
     return power_w, ride(power_w)[1]
 
 
+@pytest.mark.slow  # collocation on the 8 km W' course: about 5 s of CPU
 def test_resimulated_balance_stays_non_negative(fastest: Plan) -> None:
     distance, balance = resimulated_balance(fastest)
     assert distance[-1] == pytest.approx(8000.0)
@@ -146,6 +147,7 @@ def test_resimulated_balance_stays_non_negative(fastest: Plan) -> None:
     assert np.interp(fastest.profile["distance_m"], distance, balance) == pytest.approx(profile, abs=0.002 * W_PRIME_J)
 
 
+@pytest.mark.slow  # collocation on the 8 km W' course: about 5 s of CPU
 def test_hilly_plan_is_clearly_faster_than_the_best_constant_power(fastest: Plan) -> None:
     power_w, time_s = best_constant_power(fastest.problem)
     assert CRITICAL_POWER_W < power_w < 300.0
@@ -163,6 +165,7 @@ def test_flat_plan_is_never_slower_than_the_best_constant_power() -> None:
     assert plan.time_s <= time_s
 
 
+@pytest.mark.slow  # collocation on the 8 km W' course: about 5 s of CPU
 def test_plan_reports_the_balance_in_its_json(fastest: Plan) -> None:
     data = json.loads(fastest.to_json())
     assert len(data["profile"]["w_prime_balance_j"]) == len(data["profile"]["distance_m"])

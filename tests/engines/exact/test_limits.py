@@ -230,6 +230,7 @@ def test_a_limit_on_a_descent_agrees_with_collocation(descent: ov.Plan) -> None:
     assert descent.phase("coast")[0].start_m == pytest.approx(other.phase("coast")[0].start_m, abs=tolerance.switch_m)
 
 
+@pytest.mark.slow  # about 7 s of CPU
 def test_brakes_after_power_on_the_limit_are_left_to_collocation() -> None:
     """A descent that begins inside the zone: the optimum coasts below the limit before it (not constructed)."""
     problem = flat_problem([(2000.0, 4000.0)], grade=-0.035, brakes=True, onset_m=2100.0)

@@ -67,11 +67,13 @@ def both(request: pytest.FixtureRequest) -> tuple[ov.Plan, ov.Plan]:
     return ov.solve(problem, "exact"), ov.solve(problem, "collocation")
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_agreement_within_ten_times_the_measured(request: pytest.FixtureRequest, both: tuple[ov.Plan, ov.Plan]) -> None:
     exact, collocation = both
     assert_agree(exact, collocation, TOLERANCE[request.node.callspec.params["both"]])
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_the_courses_are_steep(both: tuple[ov.Plan, ov.Plan]) -> None:
     """Each case needs the treatment: its plan leaves the cruise for full power or coasting in the middle."""
     exact, _ = both
@@ -80,6 +82,7 @@ def test_the_courses_are_steep(both: tuple[ov.Plan, ov.Plan]) -> None:
     assert set(kinds) - {"cruise"}
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_exact_and_collocation_agree(both: tuple[ov.Plan, ov.Plan]) -> None:
     exact, collocation = both
     assert exact.energy_j == pytest.approx(collocation.energy_j, rel=2e-5)
@@ -90,12 +93,14 @@ def test_exact_and_collocation_agree(both: tuple[ov.Plan, ov.Plan]) -> None:
         assert a.start_m == pytest.approx(b.start_m, abs=5.0)
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_power_setting_stays_admissible(both: tuple[ov.Plan, ov.Plan]) -> None:
     eta = both[0].profile["power_setting"]
     assert eta.min() >= 0.0
     assert eta.max() <= 1.0
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_full_power_starts_before_the_climb_and_coasting_before_the_descent(both: tuple[ov.Plan, ov.Plan]) -> None:
     """Train-control structure: each excursion begins where the cruise could still be held."""
     exact, _ = both
