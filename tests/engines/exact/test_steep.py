@@ -131,6 +131,7 @@ def naive_ride(plan: ov.Plan) -> ov.Trajectory:
     return ov.simulate(plan.problem, ov.PowerProgram((*head, program.segments[1], *tail)))
 
 
+@pytest.mark.slow  # two exact solves on a steep course: 4-5 s of CPU
 @pytest.mark.parametrize("name", ["12-percent-climb", "two-close-hills"])
 def test_naive_clipped_cruise_costs_more_for_the_same_time_and_end_speed(name: str) -> None:
     plan = ov.solve(problem_for(name), "exact")
