@@ -74,6 +74,7 @@ def plan_json(course: Path, tmp_path: Path, *extra: str) -> dict[str, object]:
     return json.loads(out.read_text(encoding="utf-8"))
 
 
+@pytest.mark.slow  # plans in a forecast wind, iterated: about 5-6 s of CPU
 def test_tail_out_head_back_and_slower_than_still_air(
     out_and_back: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -93,6 +94,7 @@ def test_tail_out_head_back_and_slower_than_still_air(
     assert windy["time_s"] > still["time_s"] * 1.05  # type: ignore[operator]
 
 
+@pytest.mark.slow  # plans in a forecast wind, iterated: about 5-6 s of CPU
 def test_iteration_converges_on_the_passage_times(out_and_back: Path) -> None:
     """The weather used is the weather at the plan's own passage times (within the 1 s tolerance)."""
     forecast = read_forecast(FORECAST)
