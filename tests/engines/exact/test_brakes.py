@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import optivelo as ov
+from tests.engines.agreement import Agreement, assert_agree
 
 LENGTH_M = 3000.0
 DESCENT_START_M = 2000.0
@@ -46,6 +47,7 @@ def test_without_brakes_the_finish_cannot_be_reached_slowly_enough() -> None:
         ov.solve(descent_problem(-0.03, brakes=False), "exact")
 
 
+@pytest.mark.slow  # the braked finish: about 25 s of CPU
 def test_braked_finish_coasts_then_brakes_at_full_force(braked: ov.Plan) -> None:
     kinds = [phase.kind for phase in braked.phases]
     assert kinds[-3:] == ["cruise", "coast", "brake"]
@@ -60,6 +62,7 @@ def test_braked_finish_coasts_then_brakes_at_full_force(braked: ov.Plan) -> None
     assert braked.time_s == pytest.approx(LENGTH_M / (32.0 / 3.6), abs=1e-3)
 
 
+@pytest.mark.slow  # the braked finish: about 25 s of CPU
 def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan) -> None:
     """Over the brake phase the kinetic and potential energy given up, less drag and rolling, is the brakes' work.
 
@@ -84,11 +87,15 @@ def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan
     assert p["brake_work_j"][j] == pytest.approx(full_force_work, rel=1e-6)
 
 
+MEASURED = Agreement(energy_rtol=5.8e-6, time_rtol=3.6e-8, multiplier_rtol=8.8e-6, switch_m=0.33, onset_m=5.1e-3)
+"""Collocation against exact on the braked finish, measured on 2026-12-17 (``tests.engines.agreement.measure``):
+the brake onset within 5 mm."""
+
+
+@pytest.mark.slow  # the braked finish: about 25 s of CPU
 def test_braked_finish_agrees_with_collocation(braked: ov.Plan) -> None:
     pytest.importorskip("casadi")
     collocated = ov.solve(descent_problem(-0.03, brakes=True), "collocation")
-    assert collocated.energy_j == pytest.approx(braked.energy_j, rel=1e-4)
     assert braked.energy_j <= collocated.energy_j * (1.0 + 1e-6)
     assert collocated.phase("brake"), "collocation brakes too"
-    onset = next(phase.start_m for phase in collocated.phases if phase.kind == "brake")
-    assert onset == pytest.approx(braked.phase("brake")[0].start_m, abs=15.0)
+    assert_agree(braked, collocated, MEASURED.times(), onset_kind="brake")

@@ -7,6 +7,7 @@ import pytest
 
 import optivelo as ov
 from optivelo.model.course import uniform_grid
+from tests.engines.agreement import Agreement, assert_agree
 from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_MAX_POWER_W, PAPER_ROLLING_N, PAPER_START_MPS, paper_problem
 
 MASS_KG = 750.0 / 9.81
@@ -42,12 +43,37 @@ def problem_for(name: str) -> ov.Problem:
     )
 
 
+MEASURED = {
+    # Collocation against exact: relative energy and multiplier, cruise speed [km/h] on the cruise arcs and the
+    # switching points [m] (``tests.engines.agreement.measure``), measured on 2026-12-17 by running these cases.
+    "descent-only": Agreement(2.1e-6, 6e-15, 5.1e-6, 6.3e-5, 0.64),
+    "two-close-hills": Agreement(2.0e-6, 1e-15, 3.0e-6, 3.7e-5, 0.85),
+    "12-percent-climb": Agreement(4.5e-6, 8e-15, 9.0e-6, 1.2e-4, 0.98),
+    "steep-climb-at-finish": Agreement(2.3e-6, 3.2e-13, 7.7e-6, 1.0e-4, 1.0),
+    "steep-climb-near-start": Agreement(5.6e-6, 6e-15, 1.1e-5, 1.5e-4, 1.0),
+    "paper-route-6-percent": Agreement(2.7e-7, 5e-15, 7.8e-6, 8.9e-5, 1.7),
+}
+TOLERANCE = {
+    # ten times, but no looser than this suite's checks before (2e-5 in energy, 5 m in the switching points);
+    # the time is the target of Problem 1, met by both to round-off
+    name: measured.times(time_rtol=1e-9).capped(energy_rtol=2e-5, switch_m=5.0)
+    for name, measured in MEASURED.items()
+}
+
+
 @pytest.fixture(scope="module", params=sorted(CASES))
 def both(request: pytest.FixtureRequest) -> tuple[ov.Plan, ov.Plan]:
     problem = problem_for(request.param)
     return ov.solve(problem, "exact"), ov.solve(problem, "collocation")
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
+def test_agreement_within_ten_times_the_measured(request: pytest.FixtureRequest, both: tuple[ov.Plan, ov.Plan]) -> None:
+    exact, collocation = both
+    assert_agree(exact, collocation, TOLERANCE[request.node.callspec.params["both"]])
+
+
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_the_courses_are_steep(both: tuple[ov.Plan, ov.Plan]) -> None:
     """Each case needs the treatment: its plan leaves the cruise for full power or coasting in the middle."""
     exact, _ = both
@@ -56,6 +82,7 @@ def test_the_courses_are_steep(both: tuple[ov.Plan, ov.Plan]) -> None:
     assert set(kinds) - {"cruise"}
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_exact_and_collocation_agree(both: tuple[ov.Plan, ov.Plan]) -> None:
     exact, collocation = both
     assert exact.energy_j == pytest.approx(collocation.energy_j, rel=2e-5)
@@ -66,12 +93,14 @@ def test_exact_and_collocation_agree(both: tuple[ov.Plan, ov.Plan]) -> None:
         assert a.start_m == pytest.approx(b.start_m, abs=5.0)
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_power_setting_stays_admissible(both: tuple[ov.Plan, ov.Plan]) -> None:
     eta = both[0].profile["power_setting"]
     assert eta.min() >= 0.0
     assert eta.max() <= 1.0
 
 
+@pytest.mark.slow  # both engines on a steep course: 4-8 s of CPU per case
 def test_full_power_starts_before_the_climb_and_coasting_before_the_descent(both: tuple[ov.Plan, ov.Plan]) -> None:
     """Train-control structure: each excursion begins where the cruise could still be held."""
     exact, _ = both
@@ -102,6 +131,7 @@ def naive_ride(plan: ov.Plan) -> ov.Trajectory:
     return ov.simulate(plan.problem, ov.PowerProgram((*head, program.segments[1], *tail)))
 
 
+@pytest.mark.slow  # two exact solves on a steep course: 4-5 s of CPU
 @pytest.mark.parametrize("name", ["12-percent-climb", "two-close-hills"])
 def test_naive_clipped_cruise_costs_more_for_the_same_time_and_end_speed(name: str) -> None:
     plan = ov.solve(problem_for(name), "exact")
