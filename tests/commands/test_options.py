@@ -350,8 +350,11 @@ def test_calibrate_writes_rider_toml_and_plot(ride_csv: Path, tmp_path: Path) ->
     ok("calibrate", str(ride_csv), "--mass", str(MASS_KG), "--air-density", "1.2", "--bootstrap", "20",
        "--rider-toml", str(rider), "--plot", str(plot))  # fmt: skip
     assert plot.read_bytes().startswith(b"\x89PNG")
+    written = tomllib.loads(rider.read_text(encoding="utf-8"))
+    assert "max_power_w" not in written["rider"]  # the ride's peak is not the rider's maximal power (issue 16)
+    written["rider"]["max_power_w"] = 900.0
     problem = ov.load_scenario({
-        **tomllib.loads(rider.read_text(encoding="utf-8")),
+        **written,
         "course": {"builtin": "maronski1994-fig2", "length_m": 4000, "hill_height_m": 40},
         "boundary": {"start_speed_mps": 5 / 3.6, "end_speed_mps": 10.0},
         "objective": {"kind": "min-energy", "time_s": 400},
