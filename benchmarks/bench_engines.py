@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 
 import optivelo as ov
 from optivelo import Course, Field, Plan, Problem
-from optivelo.engines.collocation.transcription import CollocationOptions, solve_collocation
+from optivelo.engines.collocation import CollocationOptions, solve_collocation
 from optivelo.engines.exact.construction import solve_exact
 from optivelo.io import bundled_course_path, course_from_track, read_track
 from optivelo.model.atmosphere import drag_coefficient_field

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import optivelo
-import optivelo.engines.collocation.transcription
+import optivelo.engines.collocation.solve
 from optivelo import (
     Boundary,
     Course,
@@ -65,7 +65,7 @@ def test_auto_does_not_retry_an_infeasible_target(monkeypatch: pytest.MonkeyPatc
     def must_not_run(problem: Problem, options: object = None) -> Plan:
         raise AssertionError("collocation must not run for an infeasible target")
 
-    monkeypatch.setattr(optivelo.engines.collocation.transcription, "solve_collocation", must_not_run)
+    monkeypatch.setattr(optivelo.engines.collocation.solve, "solve_collocation", must_not_run)
     problem = maronski1994_fig3_problem()
     problem = Problem(problem.course, problem.rider, problem.resistance, problem.boundary, Objective.min_energy(60.0))
     with pytest.raises(InfeasibleError, match="shorter than"):

@@ -22,7 +22,7 @@ from optivelo import (
     circular_track,
     maronski1994_fig2,
 )
-from optivelo.engines.collocation.transcription import (
+from optivelo.engines.collocation import (
     ENERGY_RTOL,
     SPEED_TOLERANCE_MPS,
     TIME_RTOL,

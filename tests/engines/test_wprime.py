@@ -26,7 +26,7 @@ from optivelo import (
     Rider,
     load_scenario,
 )
-from optivelo.engines.collocation.transcription import W_PRIME_RTOL, CollocationOptions, solve_collocation
+from optivelo.engines.collocation import W_PRIME_RTOL, CollocationOptions, solve_collocation
 from optivelo.model.course import uniform_grid
 from optivelo.ride.simulate import PowerProgram, simulate
 

@@ -170,7 +170,7 @@ def check_braked_plan(plan: ov.Plan, time_s: float) -> None:
 @pytest.mark.parametrize(("part", "time_s"), [(1, 25 * 60.0), (2, 20 * 60.0)])
 def test_korita_plans_with_brakes_by_collocation(korita: list[ImportedCourse], part: int, time_s: float) -> None:
     """Both parts end down a descent at the average speed: out of reach without brakes, braked into with them."""
-    from optivelo.engines.collocation.transcription import solve_collocation
+    from optivelo.engines.collocation import solve_collocation
 
     coarse = course_from_track(korita[part - 1].track, 50.0)  # type: ignore[arg-type]
     with pytest.raises(ov.InfeasibleError, match=r"boundary\.end_speed_mps.*rider\.brake_deceleration_mps2"):
@@ -207,7 +207,7 @@ def constant_power_energy_j(problem: ov.Problem, time_s: float) -> float:
 @pytest.mark.slow
 def test_fit_course_plans_with_brakes_by_collocation(fit_track: Track) -> None:
     """57.6 km with 1229 m of climbing: the grade changes faster than the mesh's steps, which the repair resolves."""
-    from optivelo.engines.collocation.transcription import CollocationOptions, solve_collocation
+    from optivelo.engines.collocation import CollocationOptions, solve_collocation
 
     time_s = 2 * 3600.0 + 36 * 60.0
     coarse = course_from_track(fit_track, 100.0)

@@ -89,6 +89,6 @@ def _auto(problem: Problem) -> Plan:
 
 def _collocation(problem: Problem) -> Plan:
     """Run the collocation engine (CasADi imported only here)."""
-    from optivelo.engines.collocation.transcription import solve_collocation
+    from optivelo.engines.collocation.solve import solve_collocation
 
     return solve_collocation(problem)

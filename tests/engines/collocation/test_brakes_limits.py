@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import optivelo as ov
-from optivelo.engines.collocation.transcription import solve_collocation
+from optivelo.engines.collocation import solve_collocation
 from optivelo.model.rider import PowerTable
 from optivelo.ride.simulate import simulate
 from optivelo.ride.verify import INTEGRATION_RTOL

@@ -1,0 +1,97 @@
+"""The collocation engine's settings and the tolerances of its re-simulation check."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from optivelo.errors import InputError
+
+TIME_RTOL = 1e-4
+"""Relative tolerance on the time between a plan and its re-simulation [-].
+
+The trapezoidal rule is of second order, and so is the program on a cruise,
+the law that holds the PCHIP of the speeds (see :func:`build_program`). On the default
+mesh (steps from 0.02 m growing by 10 % to 1/800 of the course) the differences
+have two parts: some 1e-3 s and 1 J on the arc out of a slow start, where the
+propulsive force ``N / v`` falls steeply, and some 2e-6 of the totals along the
+cruise. Measured: at most 7e-7 of the time and 3e-6 of the energy on the test
+cases (40 km, 4 km, 5 km), 4e-6 and 1e-5 on a 1 km sprint from 5 km/h; on Fig. 3
+with ``F_1 = 0.5 N s/m`` 1e-7 and 8e-7. The tolerances leave an order of
+magnitude above the sprint. On a real course whose grade changes within a step
+the first plan may be far off (the bundled FIT ride, 57.6 km in 2:36 h on 72 m
+steps: 11.8 s with the settings interpolated between intervals, 0.4 s in time
+but 0.1 m/s in speed down the descents with the law); the mesh repairs then
+split the steps at the course's points (one repair there: 0.06 s, 2e-3 m/s).
+"""
+ENERGY_RTOL = 1e-4
+"""Relative tolerance on the energy between a plan and its re-simulation [-] (see :data:`TIME_RTOL`)."""
+SPEED_TOLERANCE_MPS = 1e-2
+"""Tolerance on the speed at every node between a plan and its re-simulation [m/s] (measured: at most 1.3e-3)."""
+W_PRIME_RTOL = 1e-3
+"""How far below zero the re-simulated balance of W' may go, as a fraction of ``W'_0`` [-]."""
+W_PRIME_MAX_STEP_M = 20.0
+"""Largest step of the mesh for a critical-power rider unless given [m].
+
+Such a plan holds ``CP`` over much of a hilly course, so that its speed follows every
+grade (on 7 % grades, by 0.6 m/s in 25 m), and the trapezoidal rule's error in the
+speed grows with the square of the step. Measured on cosine hills with grades up
+to 6.9 %: 0.019 m/s at 50 m steps and 0.005 m/s at 25 m over 40 km, 0.0096 m/s at
+25 m over 20 km (shorter hills), against :data:`SPEED_TOLERANCE_MPS`.
+"""
+MESH_REPAIRS = 6
+"""How many times a plan that fails its re-simulation is solved again on a mesh refined where it failed [-].
+
+Each repair splits the intervals that carry all but a quarter of the
+tolerances at the course's points inside them, or halves them (see :func:`repaired_mesh`).
+"""
+
+
+@dataclass(frozen=True)
+class CollocationOptions:
+    """Mesh and solver settings of the collocation engine.
+
+    Parameters
+    ----------
+    intervals : int
+        Intervals of a uniform mesh of the course; its step is the largest step of
+        the graded mesh [-], unless ``max_step_m`` is smaller.
+    first_step_m : float
+        Step at A, at B and at every switching point [m].
+    growth : float
+        Ratio of neighbouring steps away from those points [-], above 1.
+    refinements : int
+        Re-solves on a mesh graded also towards the switching points found by the
+        previous solve [-].
+    tolerance : float
+        IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-].
+    max_iterations : int
+        IPOPT's iteration limit per solve [-].
+    max_step_m : float, optional
+        Largest step of the mesh [m], if smaller than the course over ``intervals``;
+        by default :data:`W_PRIME_MAX_STEP_M` for a critical-power rider, none otherwise.
+    """
+
+    intervals: int = 800
+    first_step_m: float = 0.02
+    growth: float = 1.1
+    refinements: int = 2
+    tolerance: float = 1e-10
+    max_iterations: int = 500
+    max_step_m: float | None = None
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("intervals", self.intervals >= 2, "an integer of at least 2"),
+            ("first_step_m", np.isfinite(self.first_step_m) and self.first_step_m > 0.0, "a positive step in m"),
+            ("growth", np.isfinite(self.growth) and 1.0 < self.growth <= 2.0, "a ratio above 1 and at most 2"),
+            ("refinements", self.refinements >= 0, "a non-negative integer"),
+            ("tolerance", np.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0, "between 0 and 1"),
+            ("max_iterations", self.max_iterations >= 1, "a positive integer"),
+            ("max_step_m", self.max_step_m is None or (np.isfinite(self.max_step_m) and self.max_step_m > 0.0),
+             "a positive step in m"),
+        ]
+        for name, valid, expected in checks:
+            if not valid:
+                raise InputError(f"collocation.{name}", f"must be {expected}, got {getattr(self, name)!r}")

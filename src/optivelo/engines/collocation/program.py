@@ -1,0 +1,240 @@
+"""A collocation solution as phases and a power program: the control law re-simulated by the verification."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from itertools import pairwise
+
+import numpy as np
+
+from optivelo.arrays import FloatArray
+from optivelo.engines.collocation.transcription import Solution
+from optivelo.model.fields import Field
+from optivelo.model.problem import Problem
+from optivelo.ride.plan import Phase, PhaseKind
+from optivelo.ride.simulate import PowerProgram, ProgramSegment
+
+_BOUND_TOLERANCE = 1e-3
+"""Power settings within this of 0 or 1 count as coasting or full power, and are set to it [-].
+
+IPOPT's barrier leaves a control on its bound at about ``mu / z`` from it, where
+``z``, the multiplier of the bound, is the discrete switching function; ``z``
+vanishes at a switching point, so the last intervals of a full-power arc end a
+few 1e-4 below 1.
+"""
+_EXCESS_TOLERANCE_W = 0.1
+"""A critical-power rider's power within this of ``CP`` counts as at ``CP`` [W] (see :func:`_interval_labels`)."""
+_LIMIT_TOLERANCE_MPS = 1e-4
+"""An interval whose speed at both nodes is within this of the speed limit rides at the limit [m/s]."""
+_BRAKING_SIDE = 2
+"""The side of an interval's label where the brakes hold the speed limit (see :func:`_interval_labels`)."""
+
+
+def _interval_kinds(solution: Solution) -> list[PhaseKind]:
+    """The kind of control on each interval: at the speed limit, braking, or by its power setting [-].
+
+    An interval is at the limit when the speed is at both its nodes, or at one of
+    them while the brakes are on: they brake the rider onto the limit (the mesh
+    has no node where coasting reaches it) or release it.
+    """
+    braking = solution.braking()
+    at_limit = np.zeros(braking.shape, dtype=bool)
+    if solution.limit_mps is not None:
+        near = solution.speed_mps >= solution.limit_mps - _LIMIT_TOLERANCE_MPS
+        # at the limit throughout, or braking onto it or off it
+        at_limit = (near[1:] & near[:-1]) | ((near[1:] | near[:-1]) & (braking > _BOUND_TOLERANCE))
+    kinds: list[PhaseKind] = []
+    for eta, beta, limited in zip(solution.power_setting, braking, at_limit, strict=True):
+        if limited:
+            kinds.append("limit")
+        elif beta > _BOUND_TOLERANCE:
+            kinds.append("brake")
+        elif eta >= 1.0 - _BOUND_TOLERANCE:
+            kinds.append("max-power")
+        else:
+            kinds.append("coast" if eta <= _BOUND_TOLERANCE else "cruise")
+    return kinds
+
+
+def _interval_labels(solution: Solution) -> list[tuple[PhaseKind, int]]:
+    """The kind of control on each interval and a side that cuts the program where the control may jump.
+
+    For a critical-power rider the side is 1 above ``CP``, -1 below and 0 at
+    ``CP`` (within :data:`_EXCESS_TOLERANCE_W`): the optimal power may jump where
+    it crosses ``CP`` or where W' runs out, as the rate of Skiba's equation has a
+    kink at ``CP``; the program must not smooth it there. At a speed limit the
+    side is :data:`_BRAKING_SIDE` where the brakes hold the limit, so that the
+    program never pushes and brakes at once. Braking, it is 1 at ``B_max`` and 0
+    below, as where braking starts inside an interval.
+    """
+    kinds = _interval_kinds(solution)
+    sides = np.zeros(len(kinds), dtype=int)
+    if solution.above_w is not None and solution.below_w is not None:
+        excess = solution.above_w - solution.below_w
+        sides = np.where(excess > _EXCESS_TOLERANCE_W, 1, np.where(excess < -_EXCESS_TOLERANCE_W, -1, 0))
+    braking = solution.braking()
+    kind_of = np.array(kinds)
+    sides = np.where((kind_of == "limit") & (braking > _BOUND_TOLERANCE), _BRAKING_SIDE, sides)
+    sides = np.where(kind_of == "brake", (braking >= 1.0 - _BOUND_TOLERANCE).astype(int), sides)
+    return list(zip(kinds, sides.tolist(), strict=True))
+
+
+def _runs(labels: list[tuple[PhaseKind, int]]) -> list[tuple[tuple[PhaseKind, int], int, int]]:
+    """Maximal runs of intervals of one label: ``(label, first interval, one past the last)``."""
+    cuts = [0, *[k for k in range(1, len(labels)) if labels[k] != labels[k - 1]], len(labels)]
+    return [(labels[i], i, j) for i, j in pairwise(cuts)]
+
+
+def switching_points(solution: Solution) -> FloatArray:
+    """Nodes where the kind of control changes [m] (not the side of ``CP``: the speed is smooth there)."""
+    runs = _runs([(kind, 0) for kind in _interval_kinds(solution)])
+    return solution.distance_m[[i for _, i, _ in runs[1:]]]
+
+
+def _holding_force(problem: Problem, distance_m: FloatArray, speed_mps: FloatArray) -> Callable[[float], float]:
+    """The net force that holds the speed of the samples, PCHIP in between: ``x [m] -> R + m v dv/dx`` [N].
+
+    The state equation (8) solved for what the rider's push minus the brakes must
+    be for the speed to follow ``v(x)`` exactly.
+    """
+    speed = Field.from_samples(distance_m, speed_mps)
+    m = problem.rider.mass_kg
+
+    def force(x: float) -> float:
+        v = speed.at(x)
+        return sum(problem.point_forces(x, v)) + m * v * speed.derivative_at(x)
+
+    return force
+
+
+def _smoothed(solution: Solution, i: int, j: int) -> list[ProgramSegment]:
+    """A critical-power rider's program on intervals ``i`` to ``j`` of a cruise (or at a limit): PCHIP of settings.
+
+    The samples at the inner nodes are the means of the settings of the two
+    intervals, those at the ends the settings of the first and last interval: a
+    second-order approximation of the piecewise-constant control, like the
+    trapezoidal rule itself. The first and last interval are pieces of their own:
+    the control may jump between arcs on either side of ``CP``, inside the
+    interval where one ends, and smoothing that interval's setting into its
+    neighbour's would move the speed by some 0.05 m/s, and the balance of W',
+    integrated from the power at the nodes, with it. The mesh is not graded
+    towards these points (some 40 on a hilly 20 km), so between them the
+    settings at the ends are extrapolated linearly from the last two intervals:
+    the end value of the first or last interval would shift its mean by a
+    quarter of the change from one interval to the next.
+    """
+    x, values = solution.distance_m, solution.power_setting
+    pieces = [(i, i + 1), (i + 1, j - 1), (j - 1, j)] if j - i >= 3 else [(i, j)]
+    segments = []
+    for a, b in pieces:
+        inner = values[a:b]
+        first, last = inner[:1], inner[-1:]
+        if inner.size >= 2:
+            first, last = 1.5 * first - 0.5 * inner[1:2], 1.5 * last - 0.5 * inner[-2:-1]
+        samples = np.clip(np.concatenate([first, 0.5 * (inner[1:] + inner[:-1]), last]), 0.0, 1.0)
+        segments.append(ProgramSegment(float(x[a]), float(x[b]), x[a : b + 1], samples))
+    return segments
+
+
+def _run_segments(
+    problem: Problem, solution: Solution, label: tuple[PhaseKind, int], i: int, j: int
+) -> list[ProgramSegment]:
+    """The program on intervals ``i`` to ``j`` of one label (see :func:`build_program`)."""
+    x, kind = solution.distance_m, label[0]
+    nodes = x[i : j + 1]
+    if kind in ("max-power", "coast"):
+        constant = np.full(nodes.size, 1.0 if kind == "max-power" else 0.0)
+        return [ProgramSegment(float(x[i]), float(x[j]), nodes, constant)]
+    max_brake = solution.max_brake_force_n
+    if kind == "brake" and np.all(solution.braking()[i:j] >= 1.0 - _BOUND_TOLERANCE):
+        return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
+                               brake_force_n=np.full(nodes.size, max_brake))]
+    force = _holding_force(problem, nodes, solution.speed_mps[i : j + 1])
+
+    def brake(s: float) -> float:
+        return min(max(-force(s), 0.0), max_brake)
+
+    if kind == "brake" or (label == ("limit", _BRAKING_SIDE) and solution.above_w is not None):
+        return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
+                               brake_force_n=np.array([brake(s) for s in nodes.tolist()]), brake_function=brake)]
+    if solution.above_w is not None:
+        return _smoothed(solution, i, j)
+    rider = problem.rider
+    speed = Field.from_samples(nodes, solution.speed_mps[i : j + 1])
+
+    def setting(s: float) -> float:
+        v = speed.at(s)
+        return min(max(force(s) * v / rider.max_power_at(v), 0.0), 1.0)
+
+    samples = np.array([setting(s) for s in nodes.tolist()])
+    if kind == "limit" and max_brake > 0.0:  # held from both sides: push where the force is positive, else brake
+        return [ProgramSegment(float(x[i]), float(x[j]), nodes, samples, setting_function=setting,
+                               brake_force_n=np.array([brake(s) for s in nodes.tolist()]), brake_function=brake)]
+    return [ProgramSegment(float(x[i]), float(x[j]), nodes, samples, setting_function=setting)]
+
+
+def build_program(problem: Problem, solution: Solution) -> tuple[tuple[Phase, ...], PowerProgram]:
+    """The phases and the power program of a solution.
+
+    On full power, coasting and braking at ``B_max`` the setting is exactly 1 or 0
+    (and the brake force ``B_max``). Elsewhere -- a cruise, a speed limit, braking
+    below ``B_max`` -- the program is the control law that holds the plan's speed,
+    interpolated (PCHIP) between the nodes (:func:`_holding_force`): the setting
+    ``eta = (R + m v v') v / N(v)``, or the brake force ``-(R + m v v')``, clipped
+    to their bounds; at a speed limit, for a rider with brakes, both: the setting
+    where the holding force is positive and the brake force where it is negative,
+    on either side of the label, so that the speed is held wherever the sign of the
+    force changes (on a descent that eases or steepens under the limit), not only
+    where the solution's brake setting exceeds :data:`_BOUND_TOLERANCE`. The
+    piecewise-constant settings of the intervals follow the grade only on average,
+    and on a real course the grade changes within a few metres: a setting
+    interpolated between intervals misses the power that a steep pitch needs, by
+    some ``m g`` times the change of grade over the step.
+
+    A label's side (:func:`_interval_labels`) starts a segment of its own, as the
+    control may jump where it crosses ``CP`` or starts to brake at a limit. For a
+    critical-power rider the setting on a cruise is interpolated between the
+    intervals instead (:func:`_smoothed`): the balance of W' is integrated from the
+    power at the nodes, which must keep the jumps at ``CP`` that the law smooths.
+    """
+    x = solution.distance_m
+    phases: list[Phase] = []
+    segments: list[ProgramSegment] = []
+    for label, i, j in _runs(_interval_labels(solution)):
+        kind = label[0]
+        if phases and phases[-1].kind == kind:
+            phases[-1] = Phase(kind, phases[-1].start_m, float(x[j]))
+        else:
+            phases.append(Phase(kind, float(x[i]), float(x[j])))
+        segments.extend(_run_segments(problem, solution, label, i, j))
+    return tuple(phases), PowerProgram(tuple(segments))
+
+
+def nodal(segments: tuple[ProgramSegment, ...], values: Callable[[ProgramSegment], FloatArray]) -> FloatArray:
+    """Samples of the segments joined on the program's nodes (the first sample of each after the first dropped)."""
+    return np.concatenate([values(segments[0]), *[values(s)[1:] for s in segments[1:]]])
+
+
+def brake_samples(segment: ProgramSegment) -> FloatArray:
+    """The brake force at a segment's nodes [N]: zeros where it does not brake."""
+    brake = segment.brake_force_n
+    return np.zeros(segment.distance_m.shape) if brake is None else np.asarray(brake, dtype=float)
+
+
+def program_balance(problem: Problem, program: PowerProgram, time_s: FloatArray, speed_mps: FloatArray) -> FloatArray:
+    """The balance of W' [J] at the program's nodes, for a ride of the given times [s] and speeds [m/s] there.
+
+    Skiba's equation is integrated segment by segment, with the power
+    ``eta N(v)`` linear in time between nodes (:meth:`~optivelo.model.rider.Rider.w_prime_balance`),
+    so that the power may jump where one segment meets the next.
+    """
+    rider = problem.rider
+    balance = np.empty(time_s.shape)
+    balance[0] = rider.w_prime_j
+    first = 0
+    for segment in program.segments:
+        last = first + segment.distance_m.size
+        power = segment.power_setting * rider.max_power(speed_mps[first:last])
+        balance[first:last] = rider.w_prime_balance(time_s[first:last], power, start_j=float(balance[first]))
+        first = last - 1
+    return balance

@@ -1,0 +1,233 @@
+"""The collocation engine's entry: solve, assemble the plan, verify it, repair the mesh where it fails."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from optivelo.arrays import FloatArray
+from optivelo.engines.collocation.diagnosis import check_unbraked_finish, check_unbraked_limit, ipopt_failure
+from optivelo.engines.collocation.mesh import graded_mesh, limit_ramp_ends, repaired_mesh
+from optivelo.engines.collocation.options import (
+    ENERGY_RTOL,
+    MESH_REPAIRS,
+    SPEED_TOLERANCE_MPS,
+    TIME_RTOL,
+    W_PRIME_MAX_STEP_M,
+    W_PRIME_RTOL,
+    CollocationOptions,
+)
+from optivelo.engines.collocation.program import brake_samples, build_program, nodal, program_balance, switching_points
+from optivelo.engines.collocation.transcription import Guess, IpoptStopError, Solution, Transcription, critical_power
+from optivelo.errors import InfeasibleError, VerificationError
+from optivelo.model.problem import Boundary, Objective, Problem
+from optivelo.ride.domain import check_slowest_time
+from optivelo.ride.plan import Plan, profile_from_table
+from optivelo.ride.simulate import simulate
+from optivelo.ride.verify import INTEGRATION_RTOL, verify_plan
+from optivelo.units import format_energy
+
+
+def _plan(problem: Problem, solution: Solution, solves: list[dict[str, Any]], seconds: float) -> Plan:
+    """Assemble the profile, phases and program of the last solve."""
+    phases, program = build_program(problem, solution)
+    x, v = solution.distance_m, solution.speed_mps
+    segments = program.segments
+    setting = nodal(segments, lambda segment: segment.power_setting)
+    drag, rolling, _ = problem.forces(problem.inputs(x), v)
+    step = np.diff(x)
+    drag_work = np.concatenate([[0.0], np.cumsum(0.5 * step * (drag[1:] + drag[:-1]))])
+    rolling_work = np.concatenate([[0.0], np.cumsum(0.5 * step * (rolling[1:] + rolling[:-1]))])
+    power = setting * problem.rider.max_power(v)
+    table = np.vstack([x, v, solution.time_s, solution.energy_j, drag_work, rolling_work, power, setting])
+    by_time = problem.objective.kind == "min-energy"
+    solver: dict[str, Any] = {
+        "method": "collocation",
+        "seconds": seconds,
+        "scheme": "trapezoidal",
+        "intervals": int(step.size),
+        "smallest_step_m": float(step.min()),
+        "largest_step_m": float(step.max()),
+        "ipopt_status": solution.status,
+        "solves": solves,
+    }
+    if by_time or (np.isfinite(problem.objective.target) and solution.multiplier > 0.0):
+        solver["lagrange_multiplier_w"] = solution.multiplier if by_time else 1.0 / solution.multiplier
+    profile = profile_from_table(problem, table, nodal(segments, brake_samples))
+    if solution.balance_j is not None and solution.above_w is not None and solution.below_w is not None:
+        profile["w_prime_balance_j"] = program_balance(problem, program, solution.time_s, v)
+        _, w0 = critical_power(problem)
+        charged = np.minimum(solution.balance_j[1:], solution.balance_j[:-1]) > W_PRIME_RTOL * w0
+        overlap = np.minimum(solution.above_w, solution.below_w)[charged]
+        solver["w_prime"] = {
+            "formulation": "power split above and below CP, both non-negative; no smoothing",
+            # The program's b against Skiba's equation integrated exactly for the plan's power [J].
+            "program_balance_error_j": float(np.max(np.abs(solution.balance_j - profile["w_prime_balance_j"]))),
+            # Power both above and below CP on one interval where W' is left [W]: zero where the lifting is exact.
+            "largest_overlap_w": float(overlap.max()) if overlap.size else 0.0,
+        }
+    return Plan(problem, float(solution.time_s[-1]), float(solution.energy_j[-1]), solution.multiplier,
+                phases, profile, program, solver)
+
+
+def _verify(plan: Plan) -> dict[str, float]:
+    """Re-simulate the plan and check it (:func:`~optivelo.ride.verify.verify_plan`, then the balance of W').
+
+    A free finishing speed is checked as the plan's own, and ``min-time`` for a
+    critical-power rider against the energy the plan spends (a budget, not a
+    target): ``verify_plan`` checks both against the problem.
+
+    Raises
+    ------
+    VerificationError
+        If the re-simulation disagrees, or its balance of W' falls below
+        ``-W_PRIME_RTOL W'_0``.
+    """
+    problem = plan.problem
+    checked = problem
+    if problem.objective.free_end_speed:
+        boundary = problem.boundary
+        checked = replace(checked, boundary=Boundary(boundary.start_speed_mps, float(plan.profile["speed_mps"][-1]),
+                                                     boundary.floor_mps))
+    if problem.objective.kind == "min-time" and problem.rider.has_w_prime:
+        checked = replace(checked, objective=Objective.min_time(plan.energy_j))
+    report = verify_plan(replace(plan, problem=checked), time_rtol=TIME_RTOL, energy_rtol=ENERGY_RTOL,
+                         speed_tolerance_mps=SPEED_TOLERANCE_MPS)
+    if not problem.rider.has_w_prime:
+        return report
+    _, w0 = critical_power(problem)
+    ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
+    balance = program_balance(problem, plan.program, ride.time_s, ride.speed_mps)
+    lowest = float(balance.min())
+    if lowest < -W_PRIME_RTOL * w0:
+        where = float(ride.distance_m[int(np.argmin(balance))])
+        raise VerificationError(
+            f"the re-simulated balance of W' falls to {lowest:.1f} J at {where:.0f} m "
+            f"(tolerance {-W_PRIME_RTOL * w0:.1f} J, {W_PRIME_RTOL:g} of W'_0 = {w0:g} J)"
+        )
+    report["w_prime_balance_min_j"] = lowest
+    report["w_prime_balance_error_j"] = float(np.max(np.abs(balance - plan.profile["w_prime_balance_j"])))
+    return report
+
+
+def solve_collocation(problem: Problem, options: CollocationOptions | None = None) -> Plan:
+    """Solve Problem 1 or 2 by direct transcription and return the verified plan.
+
+    Parameters
+    ----------
+    problem : Problem
+        Course, rider, resistance, wind, boundary speeds and objective; with a
+        critical-power rider, also the balance of W' (see the module).
+    options : CollocationOptions, optional
+        Mesh and solver settings; the defaults by default.
+
+    Returns
+    -------
+    Plan
+        Phases, profile and multiplier on the final mesh (with ``brake_force_n``
+        and ``brake_work_j`` for a rider with brakes); re-simulated and checked
+        by :func:`~optivelo.ride.verify.verify_plan` with :data:`TIME_RTOL`,
+        :data:`ENERGY_RTOL` and :data:`SPEED_TOLERANCE_MPS` before it is returned,
+        and, for a critical-power rider, the re-simulated balance of W' checked to
+        stay above ``-W_PRIME_RTOL W'_0`` (the profile's ``w_prime_balance_j``).
+
+    Raises
+    ------
+    InputError
+        ``min-time`` with neither an energy nor a W' budget; a speed limit below
+        the floor, ``v_A`` or ``v_B`` (naming ``course.speed_limit_mps``).
+    InfeasibleError
+        The target cannot be met: the time is shorter than the fastest possible
+        ride (or than the critical-power rider's fastest, or the fastest within
+        the speed limit) or longer than the floor allows, the energy is more than
+        the fastest ride spends or too little to finish, or ``v_B`` cannot be
+        reached; a rider without brakes cannot slow to ``v_B`` at the foot of a
+        descent or keep to the speed limit down one.
+    SolverError
+        IPOPT stops without a solution for another reason; it carries IPOPT's
+        return status.
+    VerificationError
+        The re-simulated plan disagrees with the solution beyond the tolerances,
+        after up to :data:`MESH_REPAIRS` repairs of the mesh.
+    """
+    started = time.perf_counter()
+    options = options or CollocationOptions()
+    problem.objective.check_rider(problem.rider)
+    check_slowest_time(problem)
+    check_unbraked_limit(problem)
+    check_unbraked_finish(problem)
+    course = problem.course
+    ends = np.concatenate([[course.start_m, course.end_m], limit_ramp_ends(problem)])
+    max_step = course.length_m / options.intervals
+    if options.max_step_m is not None or problem.rider.has_w_prime:
+        max_step = min(max_step, W_PRIME_MAX_STEP_M if options.max_step_m is None else options.max_step_m)
+    transcription = Transcription(problem, options)
+    solution: Solution | None = None
+    solves: list[dict[str, Any]] = []
+    for _ in range(options.refinements + 1):
+        clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
+        mesh = graded_mesh(course.start_m, course.end_m, clusters, options.first_step_m, options.growth, max_step)
+        solution = _solve_on(transcription, mesh, None if solution is None else solution.on(mesh))
+        solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status})
+    assert solution is not None
+    objective = problem.objective
+    spent = float(solution.energy_j[-1])
+    if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
+        raise InfeasibleError(
+            f"objective.energy_j = {objective.target:g} J ({format_energy(objective.target)}) is more than the "
+            f"fastest ride spends, {spent:.1f} J ({format_energy(spent)})",
+            limit=spent,
+        )
+    plan = _verified_plan(transcription, solution, solves, started)
+    plan.solver["seconds"] = time.perf_counter() - started
+    return plan
+
+
+def _verified_plan(
+    transcription: Transcription, solution: Solution, solves: list[dict[str, Any]], started: float
+) -> Plan:
+    """The plan of a solution, verified; repaired (:func:`repaired_mesh`) and solved again while it fails.
+
+    Raises
+    ------
+    VerificationError
+        If the plan still fails after :data:`MESH_REPAIRS` repairs, or fails where
+        a repair cannot help (a stop, or a check that the repair does not make).
+    """
+    problem = transcription.problem
+    plan = _plan(problem, solution, solves, time.perf_counter() - started)
+    try:
+        object.__setattr__(plan, "verification", _verify(plan))
+    except VerificationError:
+        for repair in range(1, MESH_REPAIRS + 1):
+            mesh = repaired_mesh(plan)
+            if mesh is None:
+                break
+            solution = _solve_on(transcription, mesh, solution.on(mesh))
+            solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations,
+                           "status": solution.status, "repair": repair})
+            plan = _plan(problem, solution, solves, time.perf_counter() - started)
+        object.__setattr__(plan, "verification", _verify(plan))
+    return plan
+
+
+def _solve_on(transcription: Transcription, mesh: FloatArray, guess: Guess | None) -> Solution:
+    """One solve of the transcription on ``mesh`` [m]; an IPOPT stop explained (:func:`ipopt_failure`).
+
+    Raises
+    ------
+    InfeasibleError, SolverError
+        If IPOPT stops without a solution.
+    """
+    try:
+        return transcription.solve(mesh, guess)
+    except IpoptStopError as stop:
+        options = transcription.options
+
+        def fastest_s(problem: Problem) -> float:
+            return solve_collocation(problem, options).time_s
+
+        raise ipopt_failure(transcription.problem, stop.status, fastest_s) from None
