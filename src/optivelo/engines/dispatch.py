@@ -11,17 +11,14 @@ problem never imports an engine.
 from __future__ import annotations
 
 from optivelo.defaults import METHODS
-from optivelo.engines.exact.construction import beyond_exact, solve_exact
-from optivelo.errors import InputError, NotAdmissibleError
+from optivelo.engines.auto import solve_auto
+from optivelo.engines.bounds import check_proved_infeasible
+from optivelo.engines.exact.construction import solve_exact
+from optivelo.errors import InputError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
 __all__ = ["METHODS", "solve"]
-
-_EXACT_REASON = (
-    "The exact engine ran: Miele's construction as in the paper applies (boundary arcs, the cruise "
-    "arc, full power or coasting through steep sections); it is exact to the integrator's tolerance."
-)
 
 
 def solve(problem: Problem, method: str = "exact") -> Plan:
@@ -39,10 +36,12 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         free finishing speed.
         ``"auto"``: the exact engine where its construction applies, the
         collocation engine otherwise (a critical-power rider, a free finishing
-        speed, or a case where the exact engine raises
-        :class:`~optivelo.errors.NotAdmissibleError`). An infeasible target is
-        an answer, not retried. ``solver["method"]`` names the engine that ran
-        and ``solver["auto_reason"]`` says why.
+        speed, a recorded course with steep sections, or any refusal of the
+        exact engine that is not a proof, :mod:`optivelo.engines.auto`). Only a
+        proved infeasibility is an answer. ``solver["method"]`` names the engine
+        that ran and ``solver["auto_reason"]`` says why.
+        Every method first refuses a target that the full-power ride from A
+        proves infeasible (:func:`~optivelo.engines.bounds.check_proved_infeasible`).
 
     Returns
     -------
@@ -62,29 +61,12 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
     if method not in METHODS:
         raise InputError("method", f'must be "exact", "collocation" or "auto", got {method!r}')
     problem.objective.check_rider(problem.rider)
+    if method == "auto":
+        return solve_auto(problem, _collocation)
+    check_proved_infeasible(problem)
     if method == "collocation":
         return _collocation(problem)
-    if method == "exact":
-        return solve_exact(problem)
-    return _auto(problem)
-
-
-def _auto(problem: Problem) -> Plan:
-    """The exact engine where its construction applies, collocation otherwise (``method="auto"``)."""
-    beyond = beyond_exact(problem)
-    if beyond:
-        reason = f"The collocation engine ran: the exact engine {' and '.join(beyond)}."
-    else:
-        try:
-            plan = solve_exact(problem)
-        except NotAdmissibleError as error:
-            reason = f"The collocation engine ran: the exact construction does not apply ({error})."
-        else:
-            plan.solver["auto_reason"] = _EXACT_REASON
-            return plan
-    plan = _collocation(problem)
-    plan.solver["auto_reason"] = reason
-    return plan
+    return solve_exact(problem)
 
 
 def _collocation(problem: Problem) -> Plan:

@@ -7,6 +7,8 @@ from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.collocation.options import ENERGY_RTOL, SPEED_TOLERANCE_MPS, TIME_RTOL
+from optivelo.engines.collocation.transcription import Solution
+from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 from optivelo.ride.simulate import simulate
@@ -14,6 +16,10 @@ from optivelo.ride.verify import INTEGRATION_RTOL
 
 _REPAIR_SHARE = 0.25
 """The share of each tolerance that the intervals left alone by a mesh repair may carry [-]."""
+SWITCH_PARTS = 8
+"""Parts into which the intervals next to a switching point are split, and at most those of a missed interval [-]."""
+HELD_SETTING_SLACK = 0.005
+"""How far beyond [0, 1] the law that holds a cruise's speed may ask for inside an interval before it is split [-]."""
 _STEEP_LIMIT_MPS2 = 1.0
 """A speed limit whose ``v_max^2 / 2`` changes faster than this along the course ramps steeply [m/s^2]
 (see :func:`limit_ramp_ends`): faster than a rider brakes gently or speeds up at full power."""
@@ -58,19 +64,41 @@ def graded_mesh(
     return np.interp(np.linspace(0.0, count, max(1, round(count)) + 1), index, points)
 
 
-def limit_bound_mps(problem: Problem, mesh: FloatArray) -> FloatArray | None:
-    """The speed limit's bound at the nodes of ``mesh`` [m]: the least of the limit there and at the adjacent middles.
+def aligned_mesh(
+    grid_m: FloatArray, clusters_m: FloatArray, first_step_m: float, growth: float, max_step_m: float
+) -> FloatArray:
+    """The course grid [m], its intervals split evenly to at most ``max_step_m``, graded towards the cluster points.
 
-    ``None`` [m/s] for a course without a speed limit.
+    Every point of the course grid is a node, so that the course's data change
+    only at nodes (the trapezoidal rule then sees every pitch of a real course).
+    Near the cluster points (A, B, the ends of a speed limit's ramps) the nodes
+    of :func:`graded_mesh` whose step is below half the grid's are added, less
+    those closer than half their own step to a grid point (no slivers).
+
+    Examples
+    --------
+    >>> x = aligned_mesh(np.linspace(0.0, 100.0, 11), np.array([0.0, 100.0]), 1.0, 1.5, 10.0)
+    >>> round(float(x[1]), 2), bool(np.all(np.isin(np.linspace(0.0, 100.0, 11), x))), round(float(np.diff(x).max()), 2)
+    (0.97, True, 10.0)
     """
-    limit = problem.course.speed_limit_mps
-    if limit is None:
-        return None
-    middles = limit(0.5 * (mesh[1:] + mesh[:-1]))
-    bound = limit(mesh)
-    bound[:-1] = np.minimum(bound[:-1], middles)
-    bound[1:] = np.minimum(bound[1:], middles)
-    return bound
+    splits = np.maximum(np.ceil(np.diff(grid_m) / max_step_m - 1e-9), 1).astype(int)
+    base = _split_evenly(grid_m, splits)
+    graded = graded_mesh(float(grid_m[0]), float(grid_m[-1]), clusters_m, first_step_m, growth, max_step_m)
+    local = np.minimum(np.diff(graded, prepend=-np.inf), np.diff(graded, append=np.inf))
+    index = np.clip(np.searchsorted(base, graded), 1, base.size - 1)
+    base_step = base[index] - base[index - 1]
+    gap = np.minimum(np.abs(graded - base[index - 1]), np.abs(base[index] - graded))
+    near = graded[(local < 0.5 * base_step) & (gap > 0.5 * local)]
+    return np.unique(np.concatenate([base, near]))
+
+
+def _split_evenly(grid_m: FloatArray, splits: NDArray[np.int_]) -> FloatArray:
+    """``grid_m`` [m] with interval ``k`` split into ``splits[k]`` equal steps."""
+    steps = np.diff(grid_m)
+    owner = np.repeat(np.arange(steps.size), splits)
+    first = np.concatenate([[0], np.cumsum(splits)[:-1]])
+    fraction = (np.arange(owner.size) - first[owner]) / splits[owner]
+    return np.concatenate([grid_m[:-1][owner] + fraction * steps[owner], grid_m[-1:]])
 
 
 def limit_ramp_ends(problem: Problem) -> FloatArray:
@@ -97,6 +125,88 @@ def limit_ramp_ends(problem: Problem) -> FloatArray:
     steep = np.abs(np.diff(0.5 * limit(x) ** 2) / np.diff(x)) > _STEEP_LIMIT_MPS2
     edges = np.flatnonzero(np.diff(np.concatenate([[0], steep.astype(int), [0]])))
     return x[edges]
+
+
+def refined_mesh(
+    problem: Problem, solution: Solution, fixed: NDArray[np.bool_], switches_m: FloatArray
+) -> FloatArray | None:
+    """The solution's mesh split where the trapezoidal rule misses the ride of its own fixed controls, and at switches.
+
+    ``None`` where nothing needs splitting. The two intervals either side of
+    each switching point (``switches_m`` [m], where the kind of control
+    changes) are split into :data:`SWITCH_PARTS`, so that the switch is placed
+    to an eighth of a step.
+
+    On the intervals whose control the program rides as it is (``fixed``: full
+    power, coasting, braking at ``B_max``), the re-simulation integrates the
+    state equation (8) exactly where the program has only the trapezoidal rule,
+    whose error grows with the cube of the step and the speed's change (a
+    coasting descent of a real course: 0.075 m/s over 1 km of 10 m steps). Each
+    such interval is integrated from the solution's speed at its start by two
+    classical Runge-Kutta steps in ``e = v^2 / 2`` (all intervals at once, on
+    the course's inputs at the quarter points), and split into ``s`` equal parts
+    where its speed at the end or its time misses the solution's by more than its
+    share of the tolerances -- :data:`SPEED_TOLERANCE_MPS` over 1 km, and a quarter
+    of :data:`TIME_RTOL` spread over the course -- ``s`` the square root of the
+    excess (the error per length falls with the square of the step), 2 to 8.
+    """
+    x, v = solution.distance_m, solution.speed_mps
+    step = np.diff(x)
+    m = problem.rider.mass_kg
+    eta = solution.power_setting
+    brake = solution.braking() * solution.max_brake_force_n
+
+    def rate(offset: float, kinetic: FloatArray) -> FloatArray:
+        speed = np.sqrt(2.0 * np.maximum(kinetic, 1e-12))
+        inputs = problem.inputs(x[:-1] + offset * step)
+        drag, rolling, weight = problem.forces(inputs, speed)
+        return (eta * problem.rider.max_power(speed) / speed - drag - rolling - weight - brake) / m
+
+    kinetic = 0.5 * v[:-1] ** 2
+    states = [kinetic]
+    for first in (0.0, 0.5):
+        h = 0.5 * step
+        k1 = rate(first, kinetic)
+        k2 = rate(first + 0.25, kinetic + 0.5 * h * k1)
+        k3 = rate(first + 0.25, kinetic + 0.5 * h * k2)
+        kinetic = kinetic + h * (k1 + 2.0 * (k2 + k3) + rate(first + 0.5, kinetic + h * k3)) / 6.0
+        states.append(kinetic)
+    speeds = [np.sqrt(2.0 * np.maximum(state, 1e-12)) for state in states]
+    speed_miss = np.abs(speeds[2] - v[1:]) / (SPEED_TOLERANCE_MPS * step / 1000.0)
+    planned_s = 0.5 * step * (1.0 / v[:-1] + 1.0 / v[1:])
+    ridden_s = step * (1.0 / speeds[0] + 4.0 / speeds[1] + 1.0 / speeds[2]) / 6.0
+    time_share = 0.25 * TIME_RTOL * float(solution.time_s[-1]) * step / float(x[-1] - x[0])
+    miss = np.where(fixed, np.maximum(speed_miss, np.abs(ridden_s - planned_s) / time_share), 0.0)
+    miss = np.where(fixed, miss, _held_miss(problem, x, v))
+    parts = np.where(miss > 1.0, np.clip(np.ceil(np.sqrt(miss)), 2, SWITCH_PARTS), 1).astype(int)
+    near = np.searchsorted(x, switches_m)
+    for offset in (-2, -1, 0, 1):
+        parts[np.clip(near + offset, 0, parts.size - 1)] = SWITCH_PARTS
+    if switches_m.size == 0 and not np.any(parts > 1):
+        return None
+    return _split_evenly(x, parts)
+
+
+def _held_miss(problem: Problem, distance_m: FloatArray, speed_mps: FloatArray) -> FloatArray:
+    """How far the law that holds the speed leaves [0, 1] inside each interval, over :data:`HELD_SETTING_SLACK` [-].
+
+    The program rides a cruise by the setting that holds the PCHIP of the
+    plan's speeds, ``eta = (R + m v v') v / N(v)`` (:func:`~optivelo.engines.collocation.program.build_program`),
+    clipped to [0, 1]; where a pitch of the course inside an interval asks for
+    more (or for braking), the re-simulated rider leaves the plan's speed. The
+    setting is evaluated at the quarter points of every interval.
+    """
+    speed = Field.from_samples(distance_m, speed_mps)
+    step = np.diff(distance_m)
+    m = problem.rider.mass_kg
+    worst = np.zeros(step.size)
+    for quarter in (0.25, 0.5, 0.75):
+        s = distance_m[:-1] + quarter * step
+        v = speed(s)
+        force = problem.resistance_n(problem.inputs(s), v) + m * v * speed.derivative(s)
+        setting = force * v / problem.rider.max_power(v)
+        worst = np.maximum(worst, np.maximum(setting - 1.0, -setting))
+    return worst / HELD_SETTING_SLACK
 
 
 def repaired_mesh(plan: Plan) -> FloatArray | None:

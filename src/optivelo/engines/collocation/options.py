@@ -54,16 +54,19 @@ class CollocationOptions:
 
     Parameters
     ----------
-    intervals : int
+    intervals : int, optional
         Intervals of a uniform mesh of the course; its step is the largest step of
-        the graded mesh [-], unless ``max_step_m`` is smaller.
+        the graded mesh [-], unless ``max_step_m`` is smaller. By default the
+        course's own grid is the mesh (every grid point a node, graded towards A
+        and B, :func:`~optivelo.engines.collocation.mesh.aligned_mesh`), and so
+        it is whenever the step asked for is at most the grid's.
     first_step_m : float
         Step at A, at B and at every switching point [m].
     growth : float
         Ratio of neighbouring steps away from those points [-], above 1.
     refinements : int
         Re-solves on a mesh graded also towards the switching points found by the
-        previous solve [-].
+        previous solve [-]; none by default: one solve on the final mesh.
     tolerance : float
         IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-].
     max_iterations : int
@@ -73,17 +76,17 @@ class CollocationOptions:
         by default :data:`W_PRIME_MAX_STEP_M` for a critical-power rider, none otherwise.
     """
 
-    intervals: int = 800
+    intervals: int | None = None
     first_step_m: float = 0.02
     growth: float = 1.1
-    refinements: int = 2
+    refinements: int = 0
     tolerance: float = 1e-10
-    max_iterations: int = 500
+    max_iterations: int = 1000
     max_step_m: float | None = None
 
     def __post_init__(self) -> None:
         checks = [
-            ("intervals", self.intervals >= 2, "an integer of at least 2"),
+            ("intervals", self.intervals is None or self.intervals >= 2, "an integer of at least 2"),
             ("first_step_m", np.isfinite(self.first_step_m) and self.first_step_m > 0.0, "a positive step in m"),
             ("growth", np.isfinite(self.growth) and 1.0 < self.growth <= 2.0, "a ratio above 1 and at most 2"),
             ("refinements", self.refinements >= 0, "a non-negative integer"),

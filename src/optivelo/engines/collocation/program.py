@@ -6,6 +6,7 @@ from collections.abc import Callable
 from itertools import pairwise
 
 import numpy as np
+from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.collocation.transcription import Solution
@@ -54,6 +55,17 @@ def _interval_kinds(solution: Solution) -> list[PhaseKind]:
         else:
             kinds.append("coast" if eta <= _BOUND_TOLERANCE else "cruise")
     return kinds
+
+
+def fixed_intervals(solution: Solution) -> NDArray[np.bool_]:
+    """Which intervals the program rides at their own control: full power, coasting, braking at ``B_max`` [-].
+
+    Elsewhere (a cruise, a speed limit, gentler braking) the program is the law
+    that holds the plan's speed (:func:`build_program`).
+    """
+    kinds = np.array(_interval_kinds(solution))
+    full_brake = solution.braking() >= 1.0 - _BOUND_TOLERANCE
+    return (kinds == "max-power") | (kinds == "coast") | ((kinds == "brake") & full_brake)
 
 
 def _interval_labels(solution: Solution) -> list[tuple[PhaseKind, int]]:

@@ -10,7 +10,13 @@ import numpy as np
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.collocation.diagnosis import check_unbraked_finish, check_unbraked_limit, ipopt_failure
-from optivelo.engines.collocation.mesh import graded_mesh, limit_ramp_ends, repaired_mesh
+from optivelo.engines.collocation.mesh import (
+    aligned_mesh,
+    graded_mesh,
+    limit_ramp_ends,
+    refined_mesh,
+    repaired_mesh,
+)
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
     MESH_REPAIRS,
@@ -20,7 +26,14 @@ from optivelo.engines.collocation.options import (
     W_PRIME_RTOL,
     CollocationOptions,
 )
-from optivelo.engines.collocation.program import brake_samples, build_program, nodal, program_balance, switching_points
+from optivelo.engines.collocation.program import (
+    brake_samples,
+    build_program,
+    fixed_intervals,
+    nodal,
+    program_balance,
+    switching_points,
+)
 from optivelo.engines.collocation.transcription import Guess, IpoptStopError, Solution, Transcription, critical_power
 from optivelo.errors import InfeasibleError, VerificationError
 from optivelo.model.problem import Boundary, Objective, Problem
@@ -161,18 +174,20 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
     check_unbraked_finish(problem)
     course = problem.course
     ends = np.concatenate([[course.start_m, course.end_m], limit_ramp_ends(problem)])
-    max_step = course.length_m / options.intervals
-    if options.max_step_m is not None or problem.rider.has_w_prime:
-        max_step = min(max_step, W_PRIME_MAX_STEP_M if options.max_step_m is None else options.max_step_m)
     transcription = Transcription(problem, options)
     solution: Solution | None = None
     solves: list[dict[str, Any]] = []
     for _ in range(options.refinements + 1):
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
-        mesh = graded_mesh(course.start_m, course.end_m, clusters, options.first_step_m, options.growth, max_step)
+        mesh = _mesh(problem, options, clusters)
         solution = _solve_on(transcription, mesh, None if solution is None else solution.on(mesh))
         solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status})
     assert solution is not None
+    refined = refined_mesh(problem, solution, fixed_intervals(solution), switching_points(solution))
+    if refined is not None:
+        solution = _solve_on(transcription, refined, solution.on(refined))
+        solves.append({"intervals": int(refined.size - 1), "iterations": solution.iterations,
+                       "status": solution.status, "refined": True})
     objective = problem.objective
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
@@ -231,3 +246,21 @@ def _solve_on(transcription: Transcription, mesh: FloatArray, guess: Guess | Non
             return solve_collocation(problem, options).time_s
 
         raise ipopt_failure(transcription.problem, stop.status, fastest_s) from None
+
+
+def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray) -> FloatArray:
+    """The mesh of one solve [m]: the course grid (:func:`aligned_mesh`) unless a coarser step is asked for.
+
+    The largest step is the course over ``options.intervals``, or
+    ``options.max_step_m`` (:data:`W_PRIME_MAX_STEP_M` for a critical-power
+    rider), whichever is less; at most the grid's step, the grid is the mesh.
+    """
+    course = problem.course
+    grid = course.distance_m
+    grid_step = float(np.max(np.diff(grid)))
+    max_step = grid_step if options.intervals is None else course.length_m / options.intervals
+    if options.max_step_m is not None or problem.rider.has_w_prime:
+        max_step = min(max_step, W_PRIME_MAX_STEP_M if options.max_step_m is None else options.max_step_m)
+    if max_step <= grid_step * (1.0 + 1e-9):
+        return aligned_mesh(grid, clusters_m, options.first_step_m, options.growth, max_step)
+    return graded_mesh(course.start_m, course.end_m, clusters_m, options.first_step_m, options.growth, max_step)

@@ -13,7 +13,7 @@ from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.budget import remaining_s
-from optivelo.engines.collocation.mesh import limit_bound_mps
+from optivelo.engines.bounds import full_power_sweep
 from optivelo.engines.collocation.options import CollocationOptions
 from optivelo.model.problem import Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
@@ -132,7 +132,6 @@ class Transcription:
         else:
             self.time_scale_s = length / self.guess_speed_mps
             self.energy_scale_j = min(objective.target, sustainable_energy_j(problem, self.time_scale_s))
-        self.interval = self._interval_function()
 
     @property
     def node_names(self) -> tuple[str, ...]:
@@ -144,54 +143,56 @@ class Transcription:
         """The controls on the intervals, in the order of the program's variables (after the states)."""
         return ("eta", *(("brake",) if self.brakes else ()), *(("a", "u") if self.w_prime else ()))
 
-    def _interval_function(self) -> ca.Function:
-        """The scaled defects of one interval: the trapezoidal rule for eqs. (8), (11), (10) and Skiba's."""
+    def _defects(self, variables: dict[str, ca.MX], mesh: FloatArray) -> ca.MX:
+        """The scaled defects of all intervals, interval by interval: the trapezoidal rule for (8), (11), (10), Skiba's.
+
+        Built from whole vectors (one expression node per operation, not per
+        interval), so that building the program and its derivatives costs little
+        more on 10,000 intervals than on 100. The nodal terms (speed, drag, the
+        push ``N / v``) are formed once per node and averaged over each interval.
+        """
         problem = self.problem
         m = problem.rider.mass_kg
         length = problem.course.length_m
-        e, t, w = ca.SX.sym("e", 2), ca.SX.sym("t", 2), ca.SX.sym("w", 2)
-        eta, step = ca.SX.sym("eta"), ca.SX.sym("h")
-        d, tail, cross = ca.SX.sym("d", 2), ca.SX.sym("wt", 2), ca.SX.sym("wn", 2)
-        slope = ca.SX.sym("f1", 2)  # F_1 at the nodes [N s/m] (eq. 28)
-        other = ca.SX.sym("c")  # mean F_0 plus the mean weight component [N]
+        inputs = problem.inputs(mesh)
+        step = ca.DM(np.diff(mesh))
+        e, t, w, eta = variables["e"], variables["t"], variables["w"], variables["eta"]
         v = ca.sqrt(2.0 * e)
-        relative = v - tail
-        drag = d * ca.sqrt(relative**2 + cross**2 + _AIRSPEED_FLOOR_MPS**2) * relative
-        resisting = 0.5 * (drag[0] + drag[1] + slope[0] * v[0] + slope[1] * v[1]) + other
-        controls = [eta]
+        relative = v - ca.DM(np.broadcast_to(inputs.wind_tail_mps, mesh.shape))
+        cross = ca.DM(np.broadcast_to(inputs.wind_cross_mps, mesh.shape) ** 2 + _AIRSPEED_FLOOR_MPS**2)
+        drag = ca.DM(np.broadcast_to(inputs.drag_coefficient_kg_per_m, mesh.shape)) * ca.sqrt(relative**2 + cross)
+        slope = ca.DM(np.broadcast_to(inputs.rolling_force_speed_slope_n_s_per_m, mesh.shape))
+        nodal_force = drag * relative + slope * v
+        other = 0.5 * (inputs.rolling_force_n[1:] + inputs.rolling_force_n[:-1]) + (
+            m * problem.gravity_mps2 * np.diff(inputs.elevation_m) / np.diff(mesh)
+        )
+        resisting = 0.5 * (nodal_force[:-1] + nodal_force[1:]) + ca.DM(other)
         if self.brakes:
-            brake = ca.SX.sym("beta")
-            resisting += brake * self.max_brake_force_n
-            controls.append(brake)
-        max_power = _max_power_function(problem)
-        push = 0.5 * (max_power(v[0]) / v[0] + max_power(v[1]) / v[1])
+            resisting += variables["brake"] * self.max_brake_force_n
+        power_nodes = self._max_power(v)
+        push_nodes = power_nodes / v
+        push = 0.5 * (push_nodes[:-1] + push_nodes[1:])
         defects = [
-            (m * (e[1] - e[0]) / step - eta * push + resisting) * length / self.energy_scale_j,
-            ((t[1] - t[0]) / step - 0.5 * (1.0 / v[0] + 1.0 / v[1]) / self.time_scale_s) * length,
-            ((w[1] - w[0]) / step - eta * push / self.energy_scale_j) * length,
+            (m * (e[1:] - e[:-1]) / step - eta * push + resisting) * (length / self.energy_scale_j),
+            ((t[1:] - t[:-1]) / step - 0.5 * (1.0 / v[:-1] + 1.0 / v[1:]) / self.time_scale_s) * length,
+            ((w[1:] - w[:-1]) / step - eta * push / self.energy_scale_j) * length,
         ]
-        nodal = [e, t, w]
         if self.w_prime:
             cp, w0 = critical_power(problem)
-            b, above, below = ca.SX.sym("b", 2), ca.SX.sym("a"), ca.SX.sym("u")
-            power = 0.5 * (max_power(v[0]) + max_power(v[1]))
-            rate = 0.5 * sum((-above + (1.0 - b[i]) * below) / v[i] for i in range(2)) * cp / w0
-            defects += [(eta * power - cp) / cp - (above - below), ((b[1] - b[0]) / step - rate) * length]
-            nodal, controls = [*nodal, b], [*controls, above, below]
-        parameters = ca.vertcat(step, d, tail, cross, slope, other)
-        return ca.Function("interval", [*nodal, *controls, parameters], [ca.vertcat(*defects)])
+            b, above, below = variables["b"], variables["a"], variables["u"]
+            power = 0.5 * (power_nodes[:-1] + power_nodes[1:])
+            # Skiba's equation integrated exactly over the interval at its constant power (above or below CP)
+            drained = (t[1:] - t[:-1]) * (self.time_scale_s * cp / w0)
+            balance = 1.0 - (1.0 - b[:-1]) * ca.exp(-below * drained) - above * drained
+            defects += [(eta * power - cp) / cp - (above - below), (b[1:] - balance) / step * length]
+        return ca.vec(ca.horzcat(*defects).T)
 
-    def _parameters(self, mesh: FloatArray) -> FloatArray:
-        """The inputs of the intervals of ``mesh`` [m], one column each, in the order of :meth:`_interval_function`."""
-        problem = self.problem
-        inputs = problem.inputs(mesh)
-        step = np.diff(mesh)
-        other = 0.5 * (inputs.rolling_force_n[1:] + inputs.rolling_force_n[:-1]) + (
-            problem.rider.mass_kg * problem.gravity_mps2 * np.diff(inputs.elevation_m) / step
-        )
-        slope = np.broadcast_to(inputs.rolling_force_speed_slope_n_s_per_m, mesh.shape)
-        nodal = (inputs.drag_coefficient_kg_per_m, inputs.wind_tail_mps, inputs.wind_cross_mps, slope)
-        return np.vstack([step, *[row for a in nodal for row in (a[:-1], a[1:])], other])
+    def _max_power(self, speed: ca.MX) -> ca.MX:
+        """``N(v)`` [W] at the nodes: the constant, or a cubic B-spline through samples of the rider's curve."""
+        max_power = _max_power_function(self.problem)
+        if isinstance(max_power, ca.Function):
+            return max_power.map(speed.numel())(speed.T).T
+        return max_power(speed) * ca.DM.ones(speed.numel())
 
     def solve(self, mesh: FloatArray, guess: Guess | None) -> Solution:
         """Solve the program on ``mesh`` [m] from ``guess``, or from a constant speed.
@@ -209,14 +210,7 @@ class Transcription:
         blocks = self._blocks(n, start, limit)
         variables = {name: ca.MX.sym(name, size) for name, size, *_ in blocks}
 
-        def ends(z: ca.MX) -> ca.MX:
-            return ca.horzcat(z[:-1], z[1:]).T
-
-        defects = self.interval.map(n)(
-            *[ends(variables[name]) for name in self.node_names],
-            *[variables[name].T for name in self.control_names],
-            self._parameters(mesh),
-        )
+        defects = self._defects(variables, mesh)
         t, w = variables["t"], variables["w"]
         cost = w[-1] if objective.kind == "min-energy" else t[-1]
         if self.brakes:  # the brakes' work, scaled like W
@@ -329,23 +323,47 @@ class Transcription:
         ]
 
     def _constant_speed_guess(self, mesh: FloatArray) -> Guess:
-        """The guess speed everywhere between A and B (below the limit), and the power setting that would hold it."""
+        """A guess that nearly meets the state equation: the guess speed, within reach from A and into B.
+
+        The speed is the least of the guess speed, the speed limit, the
+        full-power ride from A (:func:`~optivelo.engines.bounds.full_power_sweep`)
+        and, into a fixed ``v_B`` below it, a gentle slowing (the resistance at the
+        guess speed over the mass); the power setting of each interval is the one
+        that rides that speed by the trapezoidal rule, clipped to [0, 1], and the
+        time and energy follow from it.
+        """
         problem = self.problem
         boundary = problem.boundary
         limit = limit_bound_mps(problem, mesh)
         speed_nodes = np.full(mesh.shape, self.guess_speed_mps) if limit is None else np.minimum(
             self.guess_speed_mps, limit
         )
+        sweep = full_power_sweep(problem)
+        reach = np.interp(mesh, sweep.distance_m, sweep.speed_mps, right=boundary.floor_mps)
+        speed_nodes = np.maximum(np.minimum(speed_nodes, reach), boundary.floor_mps)
+        inputs = problem.inputs(mesh)
+        m = problem.rider.mass_kg
+        if not problem.objective.free_end_speed:
+            slowing = max(float(np.mean(problem.resistance_n(inputs, speed_nodes))) / m, 0.05)
+            into_b = np.sqrt(boundary.end_speed_mps**2 + 2.0 * slowing * (mesh[-1] - mesh))
+            speed_nodes = np.minimum(speed_nodes, into_b)
         kinetic = 0.5 * speed_nodes**2
         kinetic[0] = 0.5 * boundary.start_speed_mps**2
         if not problem.objective.free_end_speed:
             kinetic[-1] = 0.5 * boundary.end_speed_mps**2
-        middles = problem.inputs(0.5 * (mesh[1:] + mesh[:-1]))
+        speed_nodes = np.sqrt(2.0 * kinetic)
+        step = np.diff(mesh)
+        drag, rolling, _ = problem.forces(inputs, speed_nodes)
+        resisting = 0.5 * ((drag + rolling)[1:] + (drag + rolling)[:-1])
+        resisting += m * problem.gravity_mps2 * np.diff(inputs.elevation_m) / step
+        push_nodes = problem.rider.max_power(speed_nodes) / speed_nodes
+        push = 0.5 * (push_nodes[1:] + push_nodes[:-1])
+        setting = np.clip((m * np.diff(kinetic) / step + resisting) / push, 0.0, 1.0)
         speed = 0.5 * (speed_nodes[1:] + speed_nodes[:-1])
         max_power = problem.rider.max_power(speed)
-        setting = np.clip(speed * problem.resistance_n(middles, speed) / max_power, 0.0, 1.0)
-        fraction = (mesh - mesh[0]) / (mesh[-1] - mesh[0])
-        guess = Guess(kinetic, fraction * self.time_scale_s, fraction * self.energy_scale_j, setting)
+        elapsed = np.concatenate([[0.0], np.cumsum(step * 0.5 * (1.0 / speed_nodes[1:] + 1.0 / speed_nodes[:-1]))])
+        work = np.concatenate([[0.0], np.cumsum(step * setting * push)])
+        guess = Guess(kinetic, elapsed, work, setting)
         if self.brakes:
             guess = replace(guess, brake_setting=np.zeros(setting.shape))
         if not self.w_prime:
@@ -373,7 +391,7 @@ def sustainable_energy_j(problem: Problem, time_s: float) -> float:
     return cp * time_s + w0
 
 
-def _max_power_function(problem: Problem) -> Callable[[ca.SX], Any]:
+def _max_power_function(problem: Problem) -> Callable[[ca.MX], Any]:
     """``N(v)`` [W] for CasADi: the constant, or a cubic B-spline through samples of the rider's curve."""
     rider = problem.rider
     if not callable(rider.max_power_w):
@@ -413,3 +431,18 @@ def _guess_speed(problem: Problem) -> float:
     if surplus(SPEED_CAP_MPS) <= 0.0:
         return SPEED_CAP_MPS
     return float(brentq(surplus, floor, SPEED_CAP_MPS, xtol=1e-6))
+
+
+def limit_bound_mps(problem: Problem, mesh: FloatArray) -> FloatArray | None:
+    """The speed limit's bound at the nodes of ``mesh`` [m]: the least of the limit there and at the adjacent middles.
+
+    ``None`` [m/s] for a course without a speed limit.
+    """
+    limit = problem.course.speed_limit_mps
+    if limit is None:
+        return None
+    middles = limit(0.5 * (mesh[1:] + mesh[:-1]))
+    bound = limit(mesh)
+    bound[:-1] = np.minimum(bound[:-1], middles)
+    bound[1:] = np.minimum(bound[1:], middles)
+    return bound

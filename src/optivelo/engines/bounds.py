@@ -1,0 +1,174 @@
+r"""What no ride can beat: the bounds that prove a target infeasible, by their own construction.
+
+The fastest ride from A is full power all the way (paper, Fig. 3: the upper
+border of the admissible domain); solutions of the state equation (8) do not
+cross, so no admissible ride is faster anywhere, arrives faster at B, or takes
+less time. A target time shorter than that ride, or a finishing speed above the
+speed it reaches at B, is infeasible whatever the engine -- a proof, not a
+limit of a construction. :func:`check_proved_infeasible` decides that before
+any engine runs, from a fast fixed-step integration of the full-power ride
+(:func:`full_power_sweep`), with a margin (:data:`PROOF_MARGIN`) that covers its
+error: within the margin the engines decide, as they compute the same bound
+to their integrator's tolerance.
+
+The sweep integrates ``u = v^3`` rather than ``v``:
+
+.. math:: \frac{du}{dx} = \frac{3}{m}\left(\eta N(v) - R(x, v)\, v\right),
+
+which is regular where the rider starts slowly (the state equation in ``v`` has
+``1 / v``), by the classical Runge-Kutta rule on the course grid, graded from
+A (:data:`FIRST_STEP_M`, growing by :data:`GROWTH`), the inputs evaluated at
+the nodes and the middles of the intervals in one vectorised call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from optivelo.arrays import FloatArray
+from optivelo.errors import InfeasibleError
+from optivelo.model.problem import Problem
+from optivelo.units import format_duration, format_speed
+
+__all__ = ["FIRST_STEP_M", "GROWTH", "PROOF_MARGIN", "FullPowerSweep", "check_proved_infeasible", "full_power_sweep"]
+
+PROOF_MARGIN = 2e-3
+"""Relative margin by which a target must miss the sweep's bound to count as proved infeasible [-].
+
+The sweep's error (Runge-Kutta of order 4 on steps of the course grid) is
+below 1e-5 of the time and speed on the paper's courses and on 10 m grids of
+GPS courses; the margin leaves two orders of magnitude.
+"""
+FIRST_STEP_M = 0.05
+"""Step of the sweep at A [m]."""
+GROWTH = 1.15
+"""Ratio of neighbouring steps of the sweep away from A [-]."""
+
+
+@dataclass(frozen=True)
+class FullPowerSweep:
+    """The ride at full power from A, integrated by :func:`full_power_sweep`.
+
+    Attributes
+    ----------
+    time_s : float
+        Its time to B [s] (``inf`` if it stops).
+    end_speed_mps : float
+        Its speed at B [m/s] (0 if it stops).
+    stopped_at_m : float or None
+        Where its speed falls to the floor ``boundary.min_speed_mps`` [m], if it does.
+    distance_m, speed_mps : ndarray
+        The sweep's nodes [m] and its speed there [m/s], up to where it stops.
+    """
+
+    time_s: float
+    end_speed_mps: float
+    stopped_at_m: float | None
+    distance_m: FloatArray
+    speed_mps: FloatArray
+
+
+def _sweep_mesh(problem: Problem) -> FloatArray:
+    """The course grid [m], with nodes graded from A up to the grid's step."""
+    x = problem.course.distance_m
+    step = float(np.min(np.diff(x)))
+    marks = [float(x[0])]
+    while marks[-1] - marks[0] < 20.0 * step and FIRST_STEP_M * GROWTH ** len(marks) < step:
+        marks.append(marks[-1] + FIRST_STEP_M * GROWTH ** (len(marks) - 1))
+    return np.unique(np.concatenate([np.array(marks), x]))
+
+
+def full_power_sweep(problem: Problem) -> FullPowerSweep:
+    """Integrate the full-power ride from ``v_A`` to B by a fixed-step Runge-Kutta rule in ``u = v^3``.
+
+    Parameters
+    ----------
+    problem : Problem
+        Course, rider, resistance, wind and ``v_A``; the objective is not used.
+
+    Returns
+    -------
+    FullPowerSweep
+        Its time and speed at B, or where it falls to the floor.
+    """
+    mesh = _sweep_mesh(problem)
+    points = np.empty(2 * mesh.size - 1)
+    points[0::2] = mesh
+    points[1::2] = 0.5 * (mesh[1:] + mesh[:-1])
+    inputs = problem.inputs(points)
+    mass = problem.rider.mass_kg
+    weight = (mass * problem.gravity_mps2 * inputs.grade).tolist()
+    drag = np.broadcast_to(inputs.drag_coefficient_kg_per_m, points.shape).tolist()
+    tail = np.broadcast_to(inputs.wind_tail_mps, points.shape).tolist()
+    cross2 = (np.broadcast_to(inputs.wind_cross_mps, points.shape) ** 2).tolist()
+    rolling = np.broadcast_to(inputs.rolling_force_n, points.shape).tolist()
+    slope = np.broadcast_to(inputs.rolling_force_speed_slope_n_s_per_m, points.shape).tolist()
+    power = problem.rider.max_power_at
+    floor = problem.boundary.floor_mps
+
+    def rate(k: int, u: float) -> float:
+        v = max(u, 0.0) ** (1.0 / 3.0)
+        relative = v - tail[k]
+        resistance = drag[k] * (relative * relative + cross2[k]) ** 0.5 * relative + rolling[k] + slope[k] * v
+        return 3.0 * (power(v) - (resistance + weight[k]) * v) / mass
+
+    speed = problem.boundary.start_speed_mps
+    u, elapsed = speed**3, 0.0
+    speeds = [speed]
+    steps = np.diff(mesh).tolist()
+    for i, h in enumerate(steps):
+        k = 2 * i
+        k1 = rate(k, u)
+        k2 = rate(k + 1, u + 0.5 * h * k1)
+        k3 = rate(k + 1, u + 0.5 * h * k2)
+        u_next = u + h * (k1 + 2.0 * (k2 + k3) + rate(k + 2, u + h * k3)) / 6.0
+        middle = max(u + h * (5.0 * k1 + 4.0 * k2 - k3 + rate(k + 2, u + h * k3)) / 24.0, 0.0) ** (1.0 / 3.0)
+        ahead = max(u_next, 0.0) ** (1.0 / 3.0)
+        if ahead <= floor:
+            return FullPowerSweep(np.inf, 0.0, float(mesh[i + 1]), mesh[: i + 1], np.array(speeds))
+        speeds.append(ahead)
+        behind = u ** (1.0 / 3.0)
+        # Simpson's rule for the time; from standing the first interval as v ~ x^(1/3) gives (3/2) h / v(h).
+        elapsed += 1.5 * h / ahead if behind <= 0.0 else h * (1.0 / behind + 4.0 / middle + 1.0 / ahead) / 6.0
+        u = u_next
+    return FullPowerSweep(elapsed, u ** (1.0 / 3.0), None, mesh, np.array(speeds))
+
+
+def check_proved_infeasible(problem: Problem) -> None:
+    """Refuse a target that no ride meets, by the full-power ride from A (:func:`full_power_sweep`).
+
+    Proved infeasible, with a margin of :data:`PROOF_MARGIN` over the sweep's bound:
+    a finishing speed ``v_B`` above the speed full power reaches at B, a time
+    shorter than the full-power ride, and any target where full power falls to
+    the floor before B. Nothing else is decided here.
+
+    Raises
+    ------
+    InfeasibleError
+        Naming the key, the value and the bound (its ``limit``).
+    """
+    sweep = full_power_sweep(problem)
+    objective = problem.objective
+    if sweep.stopped_at_m is not None:
+        floor = problem.boundary.floor_mps
+        raise InfeasibleError(
+            f"no ride reaches the finish: at full power from the start the speed falls to the floor "
+            f"boundary.min_speed_mps = {floor:g} m/s ({format_speed(floor)}) at {sweep.stopped_at_m:.0f} m",
+            limit=sweep.stopped_at_m,
+        )
+    end_speed = problem.boundary.end_speed_mps
+    if not objective.free_end_speed and end_speed > sweep.end_speed_mps * (1.0 + PROOF_MARGIN):
+        raise InfeasibleError(
+            f"boundary.end_speed_mps = {end_speed:g} m/s ({format_speed(end_speed)}) cannot be reached: full power "
+            f"from the start arrives at B at {sweep.end_speed_mps:.3f} m/s ({format_speed(sweep.end_speed_mps)})",
+            limit=sweep.end_speed_mps,
+        )
+    if objective.kind == "min-energy" and objective.target < sweep.time_s * (1.0 - PROOF_MARGIN):
+        raise InfeasibleError(
+            f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is shorter than the "
+            f"fastest possible ride of this course, full power all the way: {sweep.time_s:.1f} s "
+            f"({format_duration(sweep.time_s)})",
+            limit=sweep.time_s,
+        )
