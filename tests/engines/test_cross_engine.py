@@ -117,7 +117,7 @@ def test_cruise_speed_agrees_away_from_the_switches(pair: Pair) -> None:
     switches = np.array([p.start_m for p in pair.exact.phases[1:]])
     far = np.min(np.abs(x[:, None] - switches[None, :]), axis=1) > 300.0
     exact_speed = np.interp(x, pair.exact.profile["distance_m"], pair.exact.profile["speed_mps"])
-    assert far.sum() > 0.5 * x.size
+    assert np.diff(x)[far[1:]].sum() > 0.5 * (x[-1] - x[0])  # most of the course is far from the switches
     assert pair.tolerance.cruise_kmh is not None
     assert np.max(np.abs(pair.collocation.profile["speed_mps"] - exact_speed)[far]) * 3.6 <= pair.tolerance.cruise_kmh
 

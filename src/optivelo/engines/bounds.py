@@ -80,13 +80,15 @@ def _sweep_mesh(problem: Problem) -> FloatArray:
     return np.unique(np.concatenate([np.array(marks), x]))
 
 
-def full_power_sweep(problem: Problem) -> FullPowerSweep:
+def full_power_sweep(problem: Problem, power_w: float | None = None) -> FullPowerSweep:
     """Integrate the full-power ride from ``v_A`` to B by a fixed-step Runge-Kutta rule in ``u = v^3``.
 
     Parameters
     ----------
     problem : Problem
         Course, rider, resistance, wind and ``v_A``; the objective is not used.
+    power_w : float, optional
+        A constant power [W] to ride instead of ``N(v)`` (a pacing baseline).
 
     Returns
     -------
@@ -105,7 +107,7 @@ def full_power_sweep(problem: Problem) -> FullPowerSweep:
     cross2 = (np.broadcast_to(inputs.wind_cross_mps, points.shape) ** 2).tolist()
     rolling = np.broadcast_to(inputs.rolling_force_n, points.shape).tolist()
     slope = np.broadcast_to(inputs.rolling_force_speed_slope_n_s_per_m, points.shape).tolist()
-    power = problem.rider.max_power_at
+    power = problem.rider.max_power_at if power_w is None else (lambda speed: power_w)
     floor = problem.boundary.floor_mps
 
     def rate(k: int, u: float) -> float:

@@ -17,7 +17,7 @@ from optivelo.ride.verify import INTEGRATION_RTOL
 _REPAIR_SHARE = 0.25
 """The share of each tolerance that the intervals left alone by a mesh repair may carry [-]."""
 SWITCH_PARTS = 8
-"""Parts into which the intervals next to a switching point are split, and at most those of a missed interval [-]."""
+"""The most parts into which an interval is split where the ride of its control is missed [-]."""
 HELD_SETTING_SLACK = 0.005
 """How far beyond [0, 1] the law that holds a cruise's speed may ask for inside an interval before it is split [-]."""
 _STEEP_LIMIT_MPS2 = 1.0
@@ -128,14 +128,19 @@ def limit_ramp_ends(problem: Problem) -> FloatArray:
 
 
 def refined_mesh(
-    problem: Problem, solution: Solution, fixed: NDArray[np.bool_], switches_m: FloatArray
+    problem: Problem,
+    solution: Solution,
+    fixed: NDArray[np.bool_],
+    switches_m: FloatArray,
+    first_step_m: float,
+    growth: float,
 ) -> FloatArray | None:
     """The solution's mesh split where the trapezoidal rule misses the ride of its own fixed controls, and at switches.
 
-    ``None`` where nothing needs splitting. The two intervals either side of
-    each switching point (``switches_m`` [m], where the kind of control
-    changes) are split into :data:`SWITCH_PARTS`, so that the switch is placed
-    to an eighth of a step.
+    ``None`` where nothing needs splitting. Around each estimated switching
+    point (``switches_m`` [m], :func:`~optivelo.engines.collocation.program.switch_estimates`)
+    nodes are added from ``first_step_m`` growing by ``growth`` up to the
+    local step, so that the next solve places the switch to a few centimetres.
 
     On the intervals whose control the program rides as it is (``fixed``: full
     power, coasting, braking at ``B_max``), the re-simulation integrates the
@@ -179,12 +184,30 @@ def refined_mesh(
     miss = np.where(fixed, np.maximum(speed_miss, np.abs(ridden_s - planned_s) / time_share), 0.0)
     miss = np.where(fixed, miss, _held_miss(problem, x, v))
     parts = np.where(miss > 1.0, np.clip(np.ceil(np.sqrt(miss)), 2, SWITCH_PARTS), 1).astype(int)
-    near = np.searchsorted(x, switches_m)
-    for offset in (-2, -1, 0, 1):
-        parts[np.clip(near + offset, 0, parts.size - 1)] = SWITCH_PARTS
     if switches_m.size == 0 and not np.any(parts > 1):
         return None
-    return _split_evenly(x, parts)
+    split = _split_evenly(x, parts)
+    graded = [_graded_around(split, switch, first_step_m, growth) for switch in switches_m.tolist()]
+    return np.unique(np.concatenate([split, *graded]))
+
+
+def _graded_around(mesh: FloatArray, point_m: float, first_step_m: float, growth: float) -> FloatArray:
+    """Nodes at ``point_m`` [m] and either side of it, steps from ``first_step_m`` growing by ``growth``.
+
+    They stop where the step reaches the mesh's there, less those closer than
+    half their step to a node of ``mesh``.
+    """
+    index = int(np.clip(np.searchsorted(mesh, point_m), 1, mesh.size - 1))
+    local = float(mesh[index] - mesh[index - 1])
+    count = max(int(np.ceil(np.log(max(local / first_step_m, 1.0)) / np.log(growth))), 0)
+    steps = first_step_m * growth ** np.arange(count)
+    offsets = np.cumsum(steps)
+    points = np.concatenate([point_m - offsets[::-1], [point_m], point_m + offsets])
+    half = np.concatenate([steps[::-1], [first_step_m], steps]) * 0.5
+    gap = np.min(np.abs(points[:, None] - mesh[np.clip(np.searchsorted(mesh, points)[:, None] + [-1, 0], 0,
+                                                         mesh.size - 1)]), axis=1)
+    inside = (points > mesh[0]) & (points < mesh[-1]) & (gap > half)
+    return points[inside]
 
 
 def _held_miss(problem: Problem, distance_m: FloatArray, speed_mps: FloatArray) -> FloatArray:

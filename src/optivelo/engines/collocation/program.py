@@ -103,6 +103,25 @@ def switching_points(solution: Solution) -> FloatArray:
     return solution.distance_m[[i for _, i, _ in runs[1:]]]
 
 
+def switch_estimates(solution: Solution) -> FloatArray:
+    """Where inside its interval each change of the kind of control lies [m], from the interval's mixed control.
+
+    At a switch between two arcs the control of the interval that holds it is
+    a mix of theirs, ``u_k = f u_left + (1 - f) u_right`` with ``u = eta - beta``
+    (the power setting less the brake setting) and ``f`` the share of the
+    interval on the left arc: the switch is at ``x_k + f (x_{k+1} - x_k)``.
+    """
+    x = solution.distance_m
+    control = solution.power_setting - solution.braking()
+    estimates = []
+    for _, i, _ in _runs([(kind, 0) for kind in _interval_kinds(solution)])[1:]:
+        k = i if 0 < i < control.size - 1 else min(max(i, 1), control.size - 2)
+        left, right = control[k - 1], control[k + 1]
+        share = 0.5 if abs(left - right) < 1e-9 else float(np.clip((control[k] - right) / (left - right), 0.0, 1.0))
+        estimates.append(x[k] + share * (x[k + 1] - x[k]))
+    return np.array(estimates)
+
+
 def _holding_force(problem: Problem, distance_m: FloatArray, speed_mps: FloatArray) -> Callable[[float], float]:
     """The net force that holds the speed of the samples, PCHIP in between: ``x [m] -> R + m v dv/dx`` [N].
 

@@ -32,6 +32,7 @@ from optivelo.engines.collocation.program import (
     fixed_intervals,
     nodal,
     program_balance,
+    switch_estimates,
     switching_points,
 )
 from optivelo.engines.collocation.transcription import Guess, IpoptStopError, Solution, Transcription, critical_power
@@ -183,7 +184,9 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
         solution = _solve_on(transcription, mesh, None if solution is None else solution.on(mesh))
         solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status})
     assert solution is not None
-    refined = refined_mesh(problem, solution, fixed_intervals(solution), switching_points(solution))
+    refined = refined_mesh(
+        problem, solution, fixed_intervals(solution), switch_estimates(solution), options.first_step_m, options.growth
+    )
     if refined is not None:
         solution = _solve_on(transcription, refined, solution.on(refined))
         solves.append({"intervals": int(refined.size - 1), "iterations": solution.iterations,
@@ -264,3 +267,10 @@ def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray)
     if max_step <= grid_step * (1.0 + 1e-9):
         return aligned_mesh(grid, clusters_m, options.first_step_m, options.growth, max_step)
     return graded_mesh(course.start_m, course.end_m, clusters_m, options.first_step_m, options.growth, max_step)
+
+
+def initial_mesh(problem: Problem, options: CollocationOptions | None = None) -> FloatArray:
+    """The mesh of the engine's first solve of ``problem`` [m] (graded towards A, B and a speed limit's ramps)."""
+    course = problem.course
+    ends = np.concatenate([[course.start_m, course.end_m], limit_ramp_ends(problem)])
+    return _mesh(problem, options or CollocationOptions(), ends)

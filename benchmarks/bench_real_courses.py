@@ -1,0 +1,253 @@
+"""Planning real courses: ``optivelo plan`` end to end, against a plain IPOPT transcription, and a mesh study.
+
+    python benchmarks/bench_real_courses.py            # every table (some minutes on a busy machine)
+    python benchmarks/bench_real_courses.py --quick    # the corpus table only, one repeat
+
+Courses: the cycling recordings of ``tests/data/corpus/`` (FIT files of python-fitparse,
+attribution beside them) and the two bundled files (``korita-zbevnica.gpx``,
+``4078723797.fit``). Rider: 80 kg, ``N = 900 W``, ``CdA = 0.3 m^2``, ``crr = 0.004``
+(brakes at 3 m/s^2, the default of ``optivelo plan``); the critical-power rider of the
+fastest rides: 83 kg, ``CdA = 0.19 m^2``, ``CP = 410 W``, ``W' = 22 kJ``, 1300 W.
+
+Tables:
+
+1. Each course, Problem 1 at 28 km/h on the default 10 m grid: the wall time of
+   ``optivelo plan`` in a fresh process (median of ``--repeats``), the in-process time of
+   the collocation engine (``solve_collocation``: mesh, solves, program, verification), and
+   the time of a plain CasADi/IPOPT trapezoidal transcription of the same problem on the
+   same grid, solved side by side in the same run (:func:`plain_trapezoid`), and their ratio.
+2. Cost against length: synthetic rolling courses (CSV, grades to 4 %) of 10, 40 and 160 km:
+   ``optivelo plan`` for Problem 1 at 30 km/h, Problem 2 with that plan's energy, and the
+   critical-power rider's ``--fastest``.
+3. Mesh study: on each course, the energy of the default plan against a converged
+   reference (the collocation mesh split to 2.5 m on the same course), and against the
+   ride at constant power in the same time (:func:`~optivelo.engines.bounds.full_power_sweep`
+   with ``power_w``, the power found by bisection).
+
+Not a test: timings depend on the machine and on what else runs on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CORPUS = ROOT / "tests" / "data" / "corpus"
+RIDER = """
+[rider]
+mass_kg = 80
+max_power_w = 900
+
+[resistance]
+cda_m2 = 0.3
+crr = 0.004
+"""
+CP_RIDER = """
+[rider]
+mass_kg = 83
+max_power_w = 1300
+critical_power_w = 410
+w_prime_j = 22000
+
+[resistance]
+cda_m2 = 0.19
+crr = 0.004
+"""
+
+
+def courses() -> list[Path]:
+    """The corpus recordings and the two bundled files."""
+    from optivelo.io import bundled_course_path
+
+    corpus = sorted(CORPUS.glob("*.fit"))
+    return [*corpus, bundled_course_path("korita-zbevnica.gpx"), bundled_course_path("4078723797.fit")]
+
+
+def hms(seconds: float) -> str:
+    """``H:MM:SS`` of a duration [s]."""
+    whole = round(seconds)
+    return f"{whole // 3600}:{whole % 3600 // 60:02d}:{whole % 60:02d}"
+
+
+def plan_wall(args: list[str], repeats: int) -> tuple[float, dict[str, object] | str]:
+    """Median wall time [s] of ``optivelo plan ARGS --json OUT`` in a fresh process, and the plan (or the error)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    times, outcome = [], None
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "plan.json"
+        for _ in range(repeats):
+            started = time.perf_counter()
+            run = subprocess.run([sys.executable, "-m", "optivelo", "plan", *args, "--json", str(out)],
+                                 capture_output=True, text=True, env=env, check=False)
+            times.append(time.perf_counter() - started)
+            outcome = json.loads(out.read_text()) if run.returncode == 0 else run.stderr.strip().splitlines()[-1]
+    return statistics.median(times), outcome if outcome is not None else "not run"
+
+
+def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """Problem 1 by a plain trapezoidal transcription (CasADi ``Opti``, IPOPT defaults): (seconds, energy [J]).
+
+    States ``e = v^2 / 2`` at the nodes, power setting and brake setting on the
+    intervals; time and energy as sums; a constant-speed start.
+    """
+    import casadi as ca
+
+    started = time.perf_counter()
+    m, n = problem.rider.mass_kg, mesh.size - 1
+    inputs = problem.inputs(mesh)
+    h = np.diff(mesh)
+    opti = ca.Opti()
+    e, eta, beta = opti.variable(n + 1), opti.variable(n), opti.variable(n)
+    v = ca.sqrt(2 * e)
+    relative = v - inputs.wind_tail_mps
+    drag = inputs.drag_coefficient_kg_per_m * ca.sqrt(relative**2 + inputs.wind_cross_mps**2 + 1e-12) * relative
+    force = drag + inputs.rolling_force_n
+    weight = m * problem.gravity_mps2 * np.diff(inputs.elevation_m) / h
+    inverse = 0.5 * (1 / v[:-1] + 1 / v[1:])
+    push = problem.rider.max_power(mesh[:1])[0] * inverse
+    opti.subject_to(m * (e[1:] - e[:-1]) / h == eta * push - 0.5 * (force[:-1] + force[1:]) - weight
+                    - beta * problem.rider.max_brake_force_n)
+    opti.subject_to(ca.dot(h, inverse) == problem.objective.target)
+    opti.subject_to(opti.bounded(0, eta, 1))
+    opti.subject_to(opti.bounded(0, beta, 1))
+    opti.subject_to(e >= 0.5 * problem.boundary.floor_mps**2)
+    opti.subject_to(e[0] == 0.5 * problem.boundary.start_speed_mps**2)
+    opti.subject_to(e[-1] == 0.5 * problem.boundary.end_speed_mps**2)
+    energy = ca.dot(h, eta * push)
+    opti.minimize(energy / 1e5 + 1e-6 * ca.dot(h, beta))
+    opti.set_initial(e, 0.5 * (problem.course.length_m / problem.objective.target) ** 2)
+    opti.set_initial(eta, 0.3)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 3000})
+    solution = opti.solve()
+    return time.perf_counter() - started, float(solution.value(energy))
+
+
+def corpus_table(repeats: int) -> None:
+    """Table 1: each course, Problem 1 at 28 km/h."""
+    from optivelo.engines.collocation import solve_collocation
+    from optivelo.engines.collocation.solve import initial_mesh
+    from optivelo.io.courses import import_course
+    from optivelo.model.problem import Objective
+    from optivelo.scenario import planning
+
+    with tempfile.TemporaryDirectory() as folder:
+        rider = Path(folder) / "rider.toml"
+        rider.write_text(RIDER, encoding="utf-8")
+        print("| course | length | `optivelo plan` wall | collocation in-process | plain IPOPT, same grid | ratio |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for path in courses():
+            imported = import_course(path)
+            length = imported.course.length_m
+            target = length / (28.0 / 3.6)
+            wall, outcome = plan_wall([str(path), "--rider", str(rider), "--time", hms(target)], repeats)
+            problem = planning.build_problem(imported, planning.read_rider_file(rider), Objective.min_energy(
+                round(target)))
+            started = time.perf_counter()
+            plan = solve_collocation(problem)
+            ours = time.perf_counter() - started
+            try:
+                plain, _ = plain_trapezoid(problem, initial_mesh(problem))
+                plain_text, ratio = f"{plain:.2f} s", f"{ours / plain:.1f}x"
+            except RuntimeError as error:
+                plain_text, ratio = f"failed ({str(error)[:40]})", "-"
+            status = "" if isinstance(outcome, dict) else f" ({outcome})"
+            print(f"| {path.name} | {length / 1000:.1f} km | {wall:.1f} s{status} | {ours:.2f} s "
+                  f"({plan.solver['solves'][-1]['intervals']} intervals) | {plain_text} | {ratio} |", flush=True)
+
+
+def rolling_course(folder: Path, length_km: int) -> Path:
+    """A CSV course of rolling hills, grades up to 4 %, of the given length."""
+    x = np.arange(0.0, length_km * 1000.0 + 1.0, 10.0)
+    h = 40.0 * np.sin(2 * np.pi * x / 6283.0) + 15.0 * np.sin(2 * np.pi * x / 1571.0 + 1.0)
+    path = folder / f"rolling-{length_km}km.csv"
+    path.write_text("distance_m,elevation_m\n" + "".join(f"{a:.1f},{b:.3f}\n" for a, b in zip(x, h, strict=True)))
+    return path
+
+
+def length_table(repeats: int) -> None:
+    """Table 2: 10, 40 and 160 km, Problems 1 and 2 and the critical-power rider's fastest ride."""
+    with tempfile.TemporaryDirectory() as name:
+        folder = Path(name)
+        rider, cp_rider = folder / "rider.toml", folder / "cp.toml"
+        rider.write_text(RIDER, encoding="utf-8")
+        cp_rider.write_text(CP_RIDER, encoding="utf-8")
+        print("\n| length | Problem 1 (30 km/h) | Problem 2 (its energy) | CP/W' fastest |")
+        print("|---:|---:|---:|---:|")
+        for km in (10, 40, 160):
+            course = str(rolling_course(folder, km))
+            wall1, plan1 = plan_wall([course, "--rider", str(rider), "--time", hms(km * 120.0)], repeats)
+            energy = f"{plan1['energy_j'] / 1000:.3f}kJ" if isinstance(plan1, dict) else "1000kJ"
+            wall2, plan2 = plan_wall([course, "--rider", str(rider), "--energy", energy], repeats)
+            wall3, plan3 = plan_wall([course, "--rider", str(cp_rider), "--fastest"], repeats)
+            cells = [f"{w:.1f} s" + ("" if isinstance(p, dict) else f" ({p})") for w, p in
+                     ((wall1, plan1), (wall2, plan2), (wall3, plan3))]
+            print(f"| {km} km | {' | '.join(cells)} |", flush=True)
+
+
+def constant_power_energy_j(problem) -> float:  # type: ignore[no-untyped-def]
+    """The energy [J] of the ride at the constant power that takes the problem's target time (bisection)."""
+    from optivelo.engines.bounds import full_power_sweep
+
+    low, high = 1.0, 5000.0
+    for _ in range(60):
+        power = 0.5 * (low + high)
+        if full_power_sweep(problem, power_w=power).time_s > problem.objective.target:
+            low = power
+        else:
+            high = power
+    return 0.5 * (low + high) * problem.objective.target
+
+
+def mesh_table() -> None:
+    """Table 3: the default plan's energy against a 2.5 m reference and against constant power."""
+    from dataclasses import replace
+
+    from optivelo.engines.collocation import CollocationOptions, solve_collocation
+    from optivelo.io.courses import import_course
+    from optivelo.model.problem import Objective
+    from optivelo.model.rider import Rider
+    from optivelo.scenario import planning
+
+    with tempfile.TemporaryDirectory() as folder:
+        rider_path = Path(folder) / "rider.toml"
+        rider_path.write_text(RIDER, encoding="utf-8")
+        print("\n| course | energy (10 m) | reference (2.5 m) | relative difference | constant power, same time |")
+        print("|---|---:|---:|---:|---:|")
+        for path in courses():
+            imported = import_course(path)
+            target = round(imported.course.length_m / (28.0 / 3.6))
+            problem = planning.build_problem(imported, planning.read_rider_file(rider_path),
+                                             Objective.min_energy(target))
+            plan = solve_collocation(problem)
+            reference = solve_collocation(problem, CollocationOptions(max_step_m=2.5))
+            no_brakes = replace(problem, rider=Rider(problem.rider.mass_kg, problem.rider.max_power_w))
+            constant = constant_power_energy_j(no_brakes)
+            difference = abs(plan.energy_j - reference.energy_j) / reference.energy_j
+            print(f"| {path.name} | {plan.energy_j / 1000:.3f} kJ | {reference.energy_j / 1000:.3f} kJ | "
+                  f"{difference:.1e} | {constant / 1000:.3f} kJ (+{constant / plan.energy_j - 1:.1%}) |", flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="the corpus table only, one repeat")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each `optivelo plan` (median)")
+    args = parser.parse_args()
+    print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n")
+    corpus_table(1 if args.quick else args.repeats)
+    if not args.quick:
+        length_table(args.repeats)
+        mesh_table()
+
+
+if __name__ == "__main__":
+    main()

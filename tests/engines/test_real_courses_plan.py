@@ -1,0 +1,177 @@
+"""Every real course plans through ``method="auto"``: a verified plan, or an infeasibility that is proved.
+
+A proved infeasibility is confirmed here independently: the full-power ride from A
+(integrated by :func:`~optivelo.ride.simulate.simulate`, not by the engines' own
+sweep) is slower than the time asked, or arrives below the finishing speed asked.
+The corpus courses are read on coarse grids (the point is coverage; the default
+10 m grid is timed in ``benchmarks/bench_real_courses.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import optivelo
+from optivelo import Boundary, Course, InfeasibleError, Objective, Problem, Resistance, Rider
+from optivelo.engines.fastest import solve_fastest
+from optivelo.io import bundled_course_path
+from optivelo.io.courses import import_course
+from optivelo.model.wind import Wind
+from optivelo.ride.plan import Plan
+from optivelo.ride.simulate import PowerProgram, ProgramSegment, simulate
+from optivelo.scenario import planning
+from optivelo.studies.examples import maronski1994_fig3_problem
+
+CORPUS = Path(__file__).resolve().parents[1] / "data" / "corpus"
+RIDER_FILE = {"rider": {"mass_kg": 80.0, "max_power_w": 900.0}, "resistance": {"cda_m2": 0.3, "crr": 0.004}}
+STRONG = Rider(83.0, 1300.0, critical_power_w=410.0, w_prime_j=22_000.0, brake_deceleration_mps2=3.0)
+STRONG_RESISTANCE = Resistance.constant(0.5 * 1.225 * 0.19, 0.004 * 83.0 * 9.81)
+
+
+def corpus_paths() -> list[Path]:
+    return [*sorted(CORPUS.glob("*.fit")), bundled_course_path("korita-zbevnica.gpx"),
+            bundled_course_path("4078723797.fit")]
+
+
+def full_power(problem: Problem) -> tuple[float, float]:
+    """Time [s] and speed at B [m/s] of full power from A, by the reference integrator."""
+    course = problem.course
+    program = PowerProgram((ProgramSegment(course.start_m, course.end_m, course.distance_m[[0, -1]], np.ones(2)),))
+    ride = simulate(problem, program)
+    assert ride.stalled_at_m is None
+    return float(ride.time_s[-1]), float(ride.speed_mps[-1])
+
+
+def check_outcome(problem: Problem, method: str = "auto") -> Plan | None:
+    """Solve; a plan must be verified and meet its target, a refusal must be proved by the full-power ride."""
+    try:
+        plan = optivelo.solve(problem, method)
+    except InfeasibleError as error:
+        refusal = error
+    else:
+        refusal = None
+    if refusal is not None:
+        fastest_s, arrival_mps = full_power(problem)
+        objective = problem.objective
+        too_short = objective.kind == "min-energy" and objective.target < fastest_s
+        too_fast = not objective.free_end_speed and problem.boundary.end_speed_mps > arrival_mps
+        assert too_short or too_fast, f"an infeasibility that full power does not confirm: {refusal}"
+        assert refusal.limit is not None
+        return None
+    assert plan.verification["time_error_s"] <= 1e-3 * plan.time_s
+    if problem.objective.kind == "min-energy":
+        assert plan.time_s == pytest.approx(problem.objective.target, rel=1e-4)
+    return plan
+
+
+def corpus_problem(path: Path, average_kmh: float, resolution_m: float) -> Problem:
+    imported = import_course(path, resolution_m=resolution_m)
+    target = round(imported.course.length_m / (average_kmh / 3.6))
+    return planning.build_problem(imported, RIDER_FILE, Objective.min_energy(target))
+
+
+@pytest.mark.parametrize("average_kmh", [28.0])
+@pytest.mark.parametrize("name", ["2015-10-13-08-43-15.fit", "garmin-fenix-5-bike.fit"])
+def test_short_corpus_courses_plan(name: str, average_kmh: float) -> None:
+    problem = corpus_problem(CORPUS / name, average_kmh, 50.0)
+    plan = check_outcome(problem)
+    assert plan is not None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("average_kmh", [20.0, 28.0, 36.0])
+@pytest.mark.parametrize("path", corpus_paths(), ids=lambda path: path.name)
+def test_every_corpus_course_plans_or_is_proved_infeasible(path: Path, average_kmh: float) -> None:
+    check_outcome(corpus_problem(path, average_kmh, 100.0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", corpus_paths()[:3], ids=lambda path: path.name)
+def test_problem_2_with_the_energy_of_the_28_kmh_plan_returns_its_time(path: Path) -> None:
+    """Corollary 1: the least time for the energy of the least-energy plan is that plan's time."""
+    problem = corpus_problem(path, 28.0, 100.0)
+    plan = check_outcome(problem)
+    assert plan is not None
+    inverse = optivelo.solve(dataclasses.replace(problem, objective=Objective.min_time(plan.energy_j)), "auto")
+    assert inverse.time_s == pytest.approx(plan.time_s, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("name", "distance_m", "elevation_m"),
+    [("flat 10 km", [0.0, 10_000.0], [0.0, 0.0]), ("6 km at 8 %", [0.0, 6_000.0], [0.0, 480.0])],
+)
+def test_fastest_ride_of_a_critical_power_rider(name: str, distance_m: list[float], elevation_m: list[float]) -> None:
+    """The strong rider of issue 13, whose fastest ride IPOPT did not find (Maximum_Iterations_Exceeded)."""
+    course = Course.from_samples(np.array(distance_m), np.array(elevation_m), resolution_m=20.0)
+    problem = Problem(course, STRONG, STRONG_RESISTANCE, Boundary(5.0 / 3.6, 5.0 / 3.6), Objective.min_energy(1.0))
+    plan = solve_fastest(problem)
+    balance = plan.profile["w_prime_balance_j"]
+    assert balance.min() >= -1e-4 * 22_000.0
+    assert balance[-1] == pytest.approx(0.0, abs=1e-3 * 22_000.0)  # the fastest ride empties W'
+    assert plan.time_s < course.length_m / 8.0
+
+
+def head_wind_fig2(wind_mps: float, end_kmh: float) -> Problem:
+    base = maronski1994_fig3_problem()
+    boundary = Boundary(base.boundary.start_speed_mps, end_kmh / 3.6, base.boundary.floor_mps)
+    return dataclasses.replace(base, wind=Wind.along(-wind_mps), boundary=boundary,
+                               objective=Objective.min_time(700e3))
+
+
+@pytest.mark.parametrize("method", ["exact", "collocation", "auto"])
+@pytest.mark.parametrize("wind_mps", [2.0, 4.0])
+def test_fig2_head_wind_55_kmh_finish_is_proved_infeasible(wind_mps: float, method: str) -> None:
+    """Full power from the start reaches less than 55 km/h at B: the reason is that, from every method."""
+    problem = head_wind_fig2(wind_mps, 55.0)
+    _, arrival = full_power(problem)
+    with pytest.raises(InfeasibleError, match="cannot be reached: full power from the start") as raised:
+        optivelo.solve(problem, method)
+    assert raised.value.limit == pytest.approx(arrival, rel=1e-4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("wind_mps", [2.0, 4.0])
+def test_fig2_head_wind_40_kmh_finish_plans(wind_mps: float) -> None:
+    plan = check_outcome(head_wind_fig2(wind_mps, 40.0))
+    assert plan is not None
+
+
+def test_short_loop_with_4_percent_grades_plans_at_27_kmh() -> None:
+    """A 2.7 km loop, grades to 4 %: the exact construction's bracket edge is no proof; the rider brakes."""
+    x = np.linspace(0.0, 2700.0, 271)
+    h = 17.0 * np.sin(2.0 * np.pi * x / 2700.0) * np.sin(4.0 * np.pi * x / 2700.0)
+    course = Course.from_samples(x, h, resolution_m=10.0)
+    rider = Rider(80.0, 900.0, brake_deceleration_mps2=3.0)
+    problem = Problem(course, rider, Resistance.constant(0.5 * 1.2 * 0.3, 0.004 * 80 * 9.81),
+                      Boundary(5.0 / 3.6, 27.0 / 3.6), Objective.min_energy(2700.0 / (27.0 / 3.6)))
+    assert np.max(np.abs(course.grade(x))) < 0.045
+    plan = check_outcome(problem)
+    assert plan is not None
+
+
+@st.composite
+def hilly_problems(draw: st.DrawFn) -> Problem:
+    length = draw(st.floats(1_000.0, 50_000.0))
+    pieces = draw(st.integers(2, 12))
+    grades = np.array(draw(st.lists(st.floats(-0.12, 0.12), min_size=pieces, max_size=pieces)))
+    x = np.linspace(0.0, length, pieces + 1)
+    h = np.concatenate([[0.0], np.cumsum(grades * np.diff(x))])
+    course = Course.from_samples(x, h, resolution_m=max(50.0, length / 400.0))
+    wind = Wind.along(draw(st.floats(-6.0, 6.0)))
+    average = draw(st.floats(15.0, 45.0)) / 3.6
+    rider = Rider(80.0, 900.0, brake_deceleration_mps2=3.0)
+    return Problem(course, rider, Resistance.constant(0.18, 3.1), Boundary(5.0 / 3.6, average, 1.0),
+                   Objective.min_energy(length / average), wind=wind)
+
+
+@pytest.mark.slow
+@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(hilly_problems())
+def test_random_hilly_courses_plan_or_are_proved_infeasible(problem: Problem) -> None:
+    check_outcome(problem)
