@@ -241,12 +241,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the corpus table only, one repeat")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each `optivelo plan` (median)")
+    parser.add_argument("--tables", default="corpus,length,mesh", help="which tables, comma-separated")
     args = parser.parse_args()
+    tables = ["corpus"] if args.quick else args.tables.split(",")
     print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n")
-    corpus_table(1 if args.quick else args.repeats)
-    if not args.quick:
+    if "corpus" in tables:
+        corpus_table(1 if args.quick else args.repeats)
+    if "length" in tables:
         length_table(args.repeats)
+    if "mesh" in tables:
         mesh_table()
+    print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
 
 
 if __name__ == "__main__":

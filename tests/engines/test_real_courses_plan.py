@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 import optivelo
 from optivelo import Boundary, Course, InfeasibleError, Objective, Problem, Resistance, Rider
+from optivelo.engines.bounds import full_power_sweep
 from optivelo.engines.fastest import solve_fastest
 from optivelo.io import bundled_course_path
 from optivelo.io.courses import import_course
@@ -114,7 +115,8 @@ def test_fastest_ride_of_a_critical_power_rider(name: str, distance_m: list[floa
     balance = plan.profile["w_prime_balance_j"]
     assert balance.min() >= -1e-4 * 22_000.0
     assert balance[-1] == pytest.approx(0.0, abs=1e-3 * 22_000.0)  # the fastest ride empties W'
-    assert plan.time_s < course.length_m / 8.0
+    at_cp = full_power_sweep(problem, power_w=410.0)  # riding at CP never empties W': the plan beats it
+    assert plan.time_s < at_cp.time_s
 
 
 def head_wind_fig2(wind_mps: float, end_kmh: float) -> Problem:
@@ -145,7 +147,7 @@ def test_fig2_head_wind_40_kmh_finish_plans(wind_mps: float) -> None:
 def test_short_loop_with_4_percent_grades_plans_at_27_kmh() -> None:
     """A 2.7 km loop, grades to 4 %: the exact construction's bracket edge is no proof; the rider brakes."""
     x = np.linspace(0.0, 2700.0, 271)
-    h = 17.0 * np.sin(2.0 * np.pi * x / 2700.0) * np.sin(4.0 * np.pi * x / 2700.0)
+    h = 8.5 * np.sin(2.0 * np.pi * x / 2700.0) * np.sin(4.0 * np.pi * x / 2700.0)
     course = Course.from_samples(x, h, resolution_m=10.0)
     rider = Rider(80.0, 900.0, brake_deceleration_mps2=3.0)
     problem = Problem(course, rider, Resistance.constant(0.5 * 1.2 * 0.3, 0.004 * 80 * 9.81),

@@ -4,14 +4,15 @@ The optimal control problem of the paper -- the state equation (8) with the
 boundary speeds (9), the external energy (10) and the time (11) -- is
 discretised in distance and solved as one nonlinear program:
 
-* the mesh ``x_0 < ... < x_n`` is graded: its step grows geometrically away from
-  A, B and (after a first solve) every switching point of the control, up to a
-  largest step (:func:`graded_mesh`); the boundary arcs are only tens of metres
-  long, and the speed climbs steeply out of a slow start;
-* the states at the nodes are the kinetic energy per unit mass ``e = v^2 / 2``
-  (better conditioned than ``v`` where the rider starts slowly), the time ``t``
-  and the external work ``W``; the floor and :data:`~optivelo.ride.arcs.SPEED_CAP_MPS`
-  bound the speed;
+* the mesh ``x_0 < ... < x_n`` is the course grid, every grid point a node (so
+  that the course's data change only at nodes), graded down to 2 cm towards A
+  and B (:func:`~optivelo.engines.collocation.mesh.aligned_mesh`); a coarser
+  step asked for gives the graded mesh of :func:`graded_mesh` instead;
+* the state at the nodes is the kinetic energy per unit mass ``e = v^2 / 2``
+  (better conditioned than ``v`` where the rider starts slowly); the floor and
+  :data:`~optivelo.ride.arcs.SPEED_CAP_MPS` bound the speed. The time and the
+  work of each interval are explicit in ``e`` and the control, so their sums
+  are the cost and the target without states of their own;
 * the control is the power setting ``eta_k`` in [0, 1], constant on each interval;
 * the trapezoidal rule integrates (8), (11) and (10) over each interval,
 
@@ -20,9 +21,9 @@ discretised in distance and solved as one nonlinear program:
      m \frac{e_{k+1} - e_k}{\Delta x_k} = \eta_k \bar q_k - \bar D_k - \bar F_k
          - m g \frac{h(x_{k+1}) - h(x_k)}{\Delta x_k},
      \qquad
-     \frac{t_{k+1} - t_k}{\Delta x_k} = \overline{(1/v)}_k,
+     \Delta t_k = \Delta x_k\, \overline{(1/v)}_k,
      \qquad
-     \frac{W_{k+1} - W_k}{\Delta x_k} = \eta_k \bar q_k,
+     \Delta W_k = \Delta x_k\, \eta_k \bar q_k,
 
   with ``Delta x_k`` the step, ``q = N(v) / v`` the propulsive force at full power (4),
   the bars the means of the values at the two nodes, and the drag
@@ -70,16 +71,22 @@ run away (0.2 N over 85 m is 0.01 m/s). The mesh is graded from the first solve
 towards the ends of the limit's steep ramps (:func:`_limit_ramp_ends`), where
 the rider brakes onto it.
 
-Mesh repair
------------
-On a real course the grade may change several times within one step of the
-graded mesh (tens of metres), which the trapezoidal rule averages but the
-re-simulated rider feels: the time of such intervals is off by a second or more.
-When the re-simulation of a plan disagrees with it, the intervals that carry the
-disagreement are split at the points of the course grid inside them (where the
-course's data change) or halved (:func:`_repaired_mesh`), and the program is
-solved again from the previous solution, up to :data:`MESH_REPAIRS` times; the
-tolerances stay.
+One refinement, then the plan
+-----------------------------
+The program is built from whole vectors (one expression per operation, not per
+interval) and solved once on the course grid from a guess that nearly meets the
+state equation (the target's average speed, within reach of full power from A,
+:func:`~optivelo.engines.bounds.full_power_sweep`). It is then solved once more,
+warm, on the mesh refined where the first solution shows it is needed
+(:func:`~optivelo.engines.collocation.mesh.refined_mesh`): graded down to 2 cm
+around each switching point, located inside its interval from the interval's
+mixed control; split where the trapezoidal rule misses the exact ride of the
+program's own control (full power, coasting, full braking: two Runge-Kutta steps
+per interval, all at once); split where the law that holds a cruise's speed would
+leave [0, 1] inside an interval (a pitch of a real course). The re-simulation
+then rides the program that was optimised; the tolerances stay. Should it still
+disagree, the mesh is repaired where it does (:func:`~optivelo.engines.collocation.mesh.repaired_mesh`)
+and solved again, up to :data:`MESH_REPAIRS` times.
 
 The critical-power rider
 ------------------------
@@ -91,18 +98,22 @@ the power of each interval is split into its parts above and below ``CP``,
 
    \eta_k \bar N_k - CP = CP\,(a_k - c_k), \qquad a_k, c_k \ge 0,
 
-so that Skiba's equation (Skiba et al. 2015; MODEL.md section 5), in distance form,
-is smooth in the variables:
+so that Skiba's equation (Skiba et al. 2015; MODEL.md section 5), integrated
+exactly over each interval at its constant power -- as the re-simulation
+integrates it for the program's power -- is smooth in the variables:
 
 .. math::
 
-   \frac{b_{k+1} - b_k}{\Delta x_k} = \frac{CP}{W'_0}\,
-       \overline{\left(\frac{-a_k + (1 - b)\,c_k}{v}\right)}_k,
-   \qquad 0 \le b \le 1, \quad b(A) = 1.
+   b_{k+1} = 1 - (1 - b_k)\, e^{-\kappa c_k \Delta t_k} - \kappa a_k \Delta t_k,
+   \qquad \kappa = \frac{CP}{W'_0}, \qquad 0 \le b \le 1, \quad b(A) = 1,
+
+(a linear fall above ``CP``, an exponential recovery below it), so that the
+balance of the program and of the re-simulation agree to the time of the
+intervals, and the default grid passes the check at ``-W_PRIME_RTOL W'_0 = -1e-4 W'_0``.
 
 Neither a smoothed ``max(P - CP, 0)`` nor a complementarity constraint
 ``a_k c_k = 0`` is needed. For a given power an overlap ``o = min(a_k, c_k) > 0``
-only changes the rate by ``-b o CP / (W'_0 v) <= 0``, and a higher balance never
+only lowers the balance at the end of the interval, and a higher balance never
 hurts later (solutions of the scalar equation do not cross), so the optimum has no
 overlap wherever the balance constrains the ride, and the lifting is exact there.
 Where the balance is slack up to B an overlap costs nothing and may remain, which

@@ -29,7 +29,7 @@ ENERGY_RTOL = 1e-4
 """Relative tolerance on the energy between a plan and its re-simulation [-] (see :data:`TIME_RTOL`)."""
 SPEED_TOLERANCE_MPS = 1e-2
 """Tolerance on the speed at every node between a plan and its re-simulation [m/s] (measured: at most 1.3e-3)."""
-W_PRIME_RTOL = 1e-3
+W_PRIME_RTOL = 1e-4
 """How far below zero the re-simulated balance of W' may go, as a fraction of ``W'_0`` [-]."""
 W_PRIME_MAX_STEP_M = 20.0
 """Largest step of the mesh for a critical-power rider unless given [m].

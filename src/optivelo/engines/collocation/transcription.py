@@ -133,18 +133,12 @@ class Transcription:
             self.time_scale_s = length / self.guess_speed_mps
             self.energy_scale_j = min(objective.target, sustainable_energy_j(problem, self.time_scale_s))
 
-    @property
-    def node_names(self) -> tuple[str, ...]:
-        """The states at the nodes, in the order of the program's variables."""
-        return ("e", "t", "w", "b") if self.w_prime else ("e", "t", "w")
+    def _defects(self, variables: dict[str, ca.MX], mesh: FloatArray) -> tuple[ca.MX, ca.MX, ca.MX]:
+        """The scaled defects of all intervals, interval by interval, and each interval's time [s] and work [J].
 
-    @property
-    def control_names(self) -> tuple[str, ...]:
-        """The controls on the intervals, in the order of the program's variables (after the states)."""
-        return ("eta", *(("brake",) if self.brakes else ()), *(("a", "u") if self.w_prime else ()))
-
-    def _defects(self, variables: dict[str, ca.MX], mesh: FloatArray) -> ca.MX:
-        """The scaled defects of all intervals, interval by interval: the trapezoidal rule for (8), (11), (10), Skiba's.
+        The trapezoidal rule for (8) and Skiba's equation are the defects; the
+        time (11) and the work (10) of each interval are explicit in the speeds
+        and the setting (no states: their sums are the cost and the target).
 
         Built from whole vectors (one expression node per operation, not per
         interval), so that building the program and its derivatives costs little
@@ -156,7 +150,7 @@ class Transcription:
         length = problem.course.length_m
         inputs = problem.inputs(mesh)
         step = ca.DM(np.diff(mesh))
-        e, t, w, eta = variables["e"], variables["t"], variables["w"], variables["eta"]
+        e, eta = variables["e"], variables["eta"]
         v = ca.sqrt(2.0 * e)
         relative = v - ca.DM(np.broadcast_to(inputs.wind_tail_mps, mesh.shape))
         cross = ca.DM(np.broadcast_to(inputs.wind_cross_mps, mesh.shape) ** 2 + _AIRSPEED_FLOOR_MPS**2)
@@ -172,20 +166,18 @@ class Transcription:
         power_nodes = self._max_power(v)
         push_nodes = power_nodes / v
         push = 0.5 * (push_nodes[:-1] + push_nodes[1:])
-        defects = [
-            (m * (e[1:] - e[:-1]) / step - eta * push + resisting) * (length / self.energy_scale_j),
-            ((t[1:] - t[:-1]) / step - 0.5 * (1.0 / v[:-1] + 1.0 / v[1:]) / self.time_scale_s) * length,
-            ((w[1:] - w[:-1]) / step - eta * push / self.energy_scale_j) * length,
-        ]
+        defects = [(m * (e[1:] - e[:-1]) / step - eta * push + resisting) * (length / self.energy_scale_j)]
+        interval_s = step * 0.5 * (1.0 / v[:-1] + 1.0 / v[1:])
+        interval_j = step * eta * push
         if self.w_prime:
             cp, w0 = critical_power(problem)
             b, above, below = variables["b"], variables["a"], variables["u"]
             power = 0.5 * (power_nodes[:-1] + power_nodes[1:])
             # Skiba's equation integrated exactly over the interval at its constant power (above or below CP)
-            drained = (t[1:] - t[:-1]) * (self.time_scale_s * cp / w0)
+            drained = interval_s * (cp / w0)
             balance = 1.0 - (1.0 - b[:-1]) * ca.exp(-below * drained) - above * drained
             defects += [(eta * power - cp) / cp - (above - below), (b[1:] - balance) / step * length]
-        return ca.vec(ca.horzcat(*defects).T)
+        return ca.vec(ca.horzcat(*defects).T), interval_s, interval_j
 
     def _max_power(self, speed: ca.MX) -> ca.MX:
         """``N(v)`` [W] at the nodes: the constant, or a cubic B-spline through samples of the rider's curve."""
@@ -210,9 +202,9 @@ class Transcription:
         blocks = self._blocks(n, start, limit)
         variables = {name: ca.MX.sym(name, size) for name, size, *_ in blocks}
 
-        defects = self._defects(variables, mesh)
-        t, w = variables["t"], variables["w"]
-        cost = w[-1] if objective.kind == "min-energy" else t[-1]
+        defects, interval_s, interval_j = self._defects(variables, mesh)
+        total_t, total_w = ca.sum1(interval_s) / self.time_scale_s, ca.sum1(interval_j) / self.energy_scale_j
+        cost = total_w if objective.kind == "min-energy" else total_t
         if self.brakes:  # the brakes' work, scaled like W
             cost += _BRAKE_WEIGHT * ca.dot(variables["brake"], np.diff(mesh)) * self.max_brake_force_n / (
                 self.energy_scale_j
@@ -220,11 +212,11 @@ class Transcription:
         constraints = [ca.vec(defects)]
         lower_g, upper_g = [np.zeros(defects.numel())], [np.zeros(defects.numel())]
         if objective.kind == "min-energy":  # t(B) = t_B
-            constraints.append(t[-1])
+            constraints.append(total_t)
             lower_g.append(np.ones(1))
             upper_g.append(np.ones(1))
         elif np.isfinite(objective.target):  # W(B) <= E_B
-            constraints.append(w[-1])
+            constraints.append(total_w)
             lower_g.append(np.full(1, -np.inf))
             upper_g.append(np.ones(1))
         settings: dict[str, Any] = {
@@ -255,6 +247,8 @@ class Transcription:
         if not stats["success"]:
             raise IpoptStopError(status)
         z = np.asarray(result["x"], dtype=float).ravel()
+        rides = ca.Function("rides", [ca.vertcat(*variables.values())], [interval_s, interval_j])
+        times, works = (np.concatenate([[0.0], np.cumsum(np.asarray(r, dtype=float).ravel())]) for r in rides(z))
         values = dict(zip(variables, np.split(z, np.cumsum([size for _, size, *_ in blocks])[:-1]), strict=True))
         # d(cost)/d(target) = -lam_g: lambda [W] (eq. 19), or lambda_2 = 1 / lambda [s/J] (eq. 26).
         multiplier = float(result["lam_g"][-1]) / _COST_SCALE if len(constraints) > 1 else 0.0
@@ -265,8 +259,8 @@ class Transcription:
         solution = Solution(
             distance_m=mesh,
             speed_mps=np.sqrt(2.0 * values["e"]),
-            time_s=values["t"] * self.time_scale_s,
-            energy_j=values["w"] * self.energy_scale_j,
+            time_s=times,
+            energy_j=works,
             power_setting=np.clip(values["eta"], 0.0, 1.0),
             multiplier=multiplier,
             iterations=int(stats["iter_count"]),
@@ -294,13 +288,7 @@ class Transcription:
         lower_e[0] = upper_e[0] = 0.5 * boundary.start_speed_mps**2
         if not problem.objective.free_end_speed:
             lower_e[-1] = upper_e[-1] = 0.5 * boundary.end_speed_mps**2
-        free = np.full(n + 1, np.inf)
-        free[0] = 0.0  # t(A) = W(A) = 0
-        blocks = [
-            ("e", n + 1, lower_e, upper_e, start.kinetic),
-            ("t", n + 1, -free, free, start.time_s / self.time_scale_s),
-            ("w", n + 1, -free, free, start.energy_j / self.energy_scale_j),
-        ]
+        blocks = [("e", n + 1, lower_e, upper_e, start.kinetic)]
         controls = [("eta", n, np.zeros(n), np.ones(n), start.power_setting)]
         if self.brakes:
             braking = np.zeros(n) if start.brake_setting is None else start.brake_setting
