@@ -33,7 +33,7 @@ def small_hill() -> Course:
 @pytest.fixture(scope="module")
 def plans() -> dict[str, Plan]:
     pytest.importorskip("casadi")
-    from optivelo.engines.collocation.transcription import solve_collocation
+    from optivelo.engines.collocation import solve_collocation
 
     problem = time_trial(small_hill())
     return {
