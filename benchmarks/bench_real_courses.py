@@ -65,12 +65,18 @@ crr = 0.004
 """
 
 
-def courses() -> list[Path]:
-    """The corpus recordings and the two bundled files."""
+def courses() -> list[tuple[Path, int | None]]:
+    """The corpus recordings and the two bundled files (korita's two parts), with the part to plan."""
     from optivelo.io import bundled_course_path
 
-    corpus = sorted(CORPUS.glob("*.fit"))
-    return [*corpus, bundled_course_path("korita-zbevnica.gpx"), bundled_course_path("4078723797.fit")]
+    korita = bundled_course_path("korita-zbevnica.gpx")
+    corpus = [(path, None) for path in sorted(CORPUS.glob("*.fit"))]
+    return [*corpus, (korita, 1), (korita, 2), (bundled_course_path("4078723797.fit"), None)]
+
+
+def course_arguments(path: Path, part: int | None) -> list[str]:
+    """The command-line arguments that name a course file and its part."""
+    return [str(path)] if part is None else [str(path), "--part", str(part)]
 
 
 def hms(seconds: float) -> str:
@@ -132,7 +138,7 @@ def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float]:  # type: 
     return time.perf_counter() - started, float(solution.value(energy))
 
 
-def corpus_table(repeats: int) -> None:
+def corpus_table(repeats: int, skip: int = 0) -> None:
     """Table 1: each course, Problem 1 at 28 km/h."""
     from optivelo.engines.collocation import solve_collocation
     from optivelo.engines.collocation.solve import initial_mesh
@@ -145,11 +151,12 @@ def corpus_table(repeats: int) -> None:
         rider.write_text(RIDER, encoding="utf-8")
         print("| course | length | `optivelo plan` wall | collocation in-process | plain IPOPT, same grid | ratio |")
         print("|---|---:|---:|---:|---:|---:|")
-        for path in courses():
-            imported = import_course(path)
+        for path, part in courses()[skip:]:
+            imported = import_course(path, part=part)
             length = imported.course.length_m
             target = length / (28.0 / 3.6)
-            wall, outcome = plan_wall([str(path), "--rider", str(rider), "--time", hms(target)], repeats)
+            wall, outcome = plan_wall([*course_arguments(path, part), "--rider", str(rider), "--time", hms(target)],
+                                      repeats)
             problem = planning.build_problem(imported, planning.read_rider_file(rider), Objective.min_energy(
                 round(target)))
             started = time.perf_counter()
@@ -161,7 +168,8 @@ def corpus_table(repeats: int) -> None:
             except RuntimeError as error:
                 plain_text, ratio = f"failed ({str(error)[:40]})", "-"
             status = "" if isinstance(outcome, dict) else f" ({outcome})"
-            print(f"| {path.name} | {length / 1000:.1f} km | {wall:.1f} s{status} | {ours:.2f} s "
+            name = path.name if part is None else f"{path.name} part {part}"
+            print(f"| {name} | {length / 1000:.1f} km | {wall:.1f} s{status} | {ours:.2f} s "
                   f"({plan.solver['solves'][-1]['intervals']} intervals) | {plain_text} | {ratio} |", flush=True)
 
 
@@ -223,8 +231,8 @@ def mesh_table() -> None:
         rider_path.write_text(RIDER, encoding="utf-8")
         print("\n| course | energy (10 m) | reference (2.5 m) | relative difference | constant power, same time |")
         print("|---|---:|---:|---:|---:|")
-        for path in courses():
-            imported = import_course(path)
+        for path, part in courses():
+            imported = import_course(path, part=part)
             target = round(imported.course.length_m / (28.0 / 3.6))
             problem = planning.build_problem(imported, planning.read_rider_file(rider_path),
                                              Objective.min_energy(target))
@@ -233,7 +241,8 @@ def mesh_table() -> None:
             no_brakes = replace(problem, rider=Rider(problem.rider.mass_kg, problem.rider.max_power_w))
             constant = constant_power_energy_j(no_brakes)
             difference = abs(plan.energy_j - reference.energy_j) / reference.energy_j
-            print(f"| {path.name} | {plan.energy_j / 1000:.3f} kJ | {reference.energy_j / 1000:.3f} kJ | "
+            name = path.name if part is None else f"{path.name} part {part}"
+            print(f"| {name} | {plan.energy_j / 1000:.3f} kJ | {reference.energy_j / 1000:.3f} kJ | "
                   f"{difference:.1e} | {constant / 1000:.3f} kJ (+{constant / plan.energy_j - 1:.1%}) |", flush=True)
 
 
@@ -242,11 +251,12 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="the corpus table only, one repeat")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each `optivelo plan` (median)")
     parser.add_argument("--tables", default="corpus,length,mesh", help="which tables, comma-separated")
+    parser.add_argument("--skip", type=int, default=0, help="leave out the first N courses of the corpus table")
     args = parser.parse_args()
     tables = ["corpus"] if args.quick else args.tables.split(",")
     print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n")
     if "corpus" in tables:
-        corpus_table(1 if args.quick else args.repeats)
+        corpus_table(1 if args.quick else args.repeats, args.skip)
     if "length" in tables:
         length_table(args.repeats)
     if "mesh" in tables:
