@@ -35,9 +35,16 @@ STRONG = Rider(83.0, 1300.0, critical_power_w=410.0, w_prime_j=22_000.0, brake_d
 STRONG_RESISTANCE = Resistance.constant(0.5 * 1.225 * 0.19, 0.004 * 83.0 * 9.81)
 
 
-def corpus_paths() -> list[Path]:
-    return [*sorted(CORPUS.glob("*.fit")), bundled_course_path("korita-zbevnica.gpx"),
-            bundled_course_path("4078723797.fit")]
+def corpus_courses() -> list[tuple[Path, int | None]]:
+    """The corpus recordings and the bundled files, with the part of a file to plan (korita holds two)."""
+    korita = bundled_course_path("korita-zbevnica.gpx")
+    return [*[(path, None) for path in sorted(CORPUS.glob("*.fit"))], (korita, 1), (korita, 2),
+            (bundled_course_path("4078723797.fit"), None)]
+
+
+def course_id(course: tuple[Path, int | None]) -> str:
+    path, part = course
+    return path.name if part is None else f"{path.name}-part{part}"
 
 
 def full_power(problem: Problem) -> tuple[float, float]:
@@ -71,8 +78,9 @@ def check_outcome(problem: Problem, method: str = "auto") -> Plan | None:
     return plan
 
 
-def corpus_problem(path: Path, average_kmh: float, resolution_m: float) -> Problem:
-    imported = import_course(path, resolution_m=resolution_m)
+def corpus_problem(course: tuple[Path, int | None], average_kmh: float, resolution_m: float) -> Problem:
+    path, part = course
+    imported = import_course(path, resolution_m=resolution_m, part=part)
     target = round(imported.course.length_m / (average_kmh / 3.6))
     return planning.build_problem(imported, RIDER_FILE, Objective.min_energy(target))
 
@@ -80,23 +88,23 @@ def corpus_problem(path: Path, average_kmh: float, resolution_m: float) -> Probl
 @pytest.mark.parametrize("average_kmh", [28.0])
 @pytest.mark.parametrize("name", ["2015-10-13-08-43-15.fit", "garmin-fenix-5-bike.fit"])
 def test_short_corpus_courses_plan(name: str, average_kmh: float) -> None:
-    problem = corpus_problem(CORPUS / name, average_kmh, 50.0)
+    problem = corpus_problem((CORPUS / name, None), average_kmh, 50.0)
     plan = check_outcome(problem)
     assert plan is not None
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("average_kmh", [20.0, 28.0, 36.0])
-@pytest.mark.parametrize("path", corpus_paths(), ids=lambda path: path.name)
-def test_every_corpus_course_plans_or_is_proved_infeasible(path: Path, average_kmh: float) -> None:
-    check_outcome(corpus_problem(path, average_kmh, 100.0))
+@pytest.mark.parametrize("course", corpus_courses(), ids=course_id)
+def test_every_corpus_course_plans_or_is_proved_infeasible(course: tuple[Path, int | None], average_kmh: float) -> None:
+    check_outcome(corpus_problem(course, average_kmh, 100.0))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", corpus_paths()[:3], ids=lambda path: path.name)
-def test_problem_2_with_the_energy_of_the_28_kmh_plan_returns_its_time(path: Path) -> None:
+@pytest.mark.parametrize("course", corpus_courses()[:3], ids=course_id)
+def test_problem_2_with_the_energy_of_the_28_kmh_plan_returns_its_time(course: tuple[Path, int | None]) -> None:
     """Corollary 1: the least time for the energy of the least-energy plan is that plan's time."""
-    problem = corpus_problem(path, 28.0, 100.0)
+    problem = corpus_problem(course, 28.0, 100.0)
     plan = check_outcome(problem)
     assert plan is not None
     inverse = optivelo.solve(dataclasses.replace(problem, objective=Objective.min_time(plan.energy_j)), "auto")
