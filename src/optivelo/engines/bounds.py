@@ -30,6 +30,7 @@ import numpy as np
 from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError
 from optivelo.model.problem import Problem
+from optivelo.ride.simulate import integrate_state
 from optivelo.units import format_duration, format_speed
 
 __all__ = ["FIRST_STEP_M", "GROWTH", "PROOF_MARGIN", "FullPowerSweep", "check_proved_infeasible", "full_power_sweep"]
@@ -45,6 +46,8 @@ FIRST_STEP_M = 0.05
 """Step of the sweep at A [m]."""
 GROWTH = 1.15
 """Ratio of neighbouring steps of the sweep away from A [-]."""
+MAX_STEP_M = 10.0
+"""Largest step of the sweep [m]: a coarser course grid is split, so that a wall after a fast stretch is followed."""
 
 
 @dataclass(frozen=True)
@@ -71,8 +74,13 @@ class FullPowerSweep:
 
 
 def _sweep_mesh(problem: Problem) -> FloatArray:
-    """The course grid [m], with nodes graded from A up to the grid's step."""
-    x = problem.course.distance_m
+    """The course grid [m], split to steps of at most :data:`MAX_STEP_M`, with nodes graded from A up to the step."""
+    grid = problem.course.distance_m
+    parts = np.maximum(np.ceil(np.diff(grid) / MAX_STEP_M - 1e-9), 1).astype(int)
+    owner = np.repeat(np.arange(parts.size), parts)
+    first = np.concatenate([[0], np.cumsum(parts)[:-1]])
+    fraction = (np.arange(owner.size) - first[owner]) / parts[owner]
+    x = np.concatenate([grid[:-1][owner] + fraction * np.diff(grid)[owner], grid[-1:]])
     step = float(np.min(np.diff(x)))
     marks = [float(x[0])]
     while marks[-1] - marks[0] < 20.0 * step and FIRST_STEP_M * GROWTH ** len(marks) < step:
@@ -153,13 +161,15 @@ def check_proved_infeasible(problem: Problem) -> None:
     """
     sweep = full_power_sweep(problem)
     objective = problem.objective
-    if sweep.stopped_at_m is not None:
+    if sweep.stopped_at_m is not None and _stops_at_full_power(problem):
         floor = problem.boundary.floor_mps
         raise InfeasibleError(
             f"no ride reaches the finish: at full power from the start the speed falls to the floor "
             f"boundary.min_speed_mps = {floor:g} m/s ({format_speed(floor)}) at {sweep.stopped_at_m:.0f} m",
             limit=sweep.stopped_at_m,
         )
+    if sweep.stopped_at_m is not None:
+        return  # the sweep's steps were too coarse for the wall it stopped at: the engines decide
     end_speed = problem.boundary.end_speed_mps
     if not objective.free_end_speed and end_speed > sweep.end_speed_mps * (1.0 + PROOF_MARGIN):
         raise InfeasibleError(
@@ -174,3 +184,13 @@ def check_proved_infeasible(problem: Problem) -> None:
             f"({format_duration(sweep.time_s)})",
             limit=sweep.time_s,
         )
+
+
+def _stops_at_full_power(problem: Problem) -> bool:
+    """Whether full power from A falls to the floor before B, by the reference integrator (no margin for a stop)."""
+    course, floor = problem.course, problem.boundary.floor_mps
+    _, _, reason, _, _ = integrate_state(
+        problem, course.start_m, course.end_m, [problem.boundary.start_speed_mps, 0.0, 0.0, 0.0, 0.0],
+        lambda x, v: problem.rider.max_power_at(v), floor_mps=floor * (1.0 - 1e-9), rtol=1e-8,
+    )  # fmt: skip
+    return reason == "floor"
