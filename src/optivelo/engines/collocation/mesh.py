@@ -187,11 +187,11 @@ def refined_mesh(
     if switches_m.size == 0 and not np.any(parts > 1):
         return None
     split = _split_evenly(x, parts)
-    graded = [_graded_around(split, switch, first_step_m, growth) for switch in switches_m.tolist()]
+    graded = [graded_around(split, switch, first_step_m, growth) for switch in switches_m.tolist()]
     return np.unique(np.concatenate([split, *graded]))
 
 
-def _graded_around(mesh: FloatArray, point_m: float, first_step_m: float, growth: float) -> FloatArray:
+def graded_around(mesh: FloatArray, point_m: float, first_step_m: float, growth: float) -> FloatArray:
     """Nodes at ``point_m`` [m] and either side of it, steps from ``first_step_m`` growing by ``growth``.
 
     They stop where the step reaches the mesh's there, less those closer than

@@ -12,6 +12,7 @@ from optivelo.arrays import FloatArray
 from optivelo.engines.collocation.diagnosis import check_unbraked_finish, check_unbraked_limit, ipopt_failure
 from optivelo.engines.collocation.mesh import (
     aligned_mesh,
+    graded_around,
     graded_mesh,
     limit_ramp_ends,
     refined_mesh,
@@ -251,12 +252,20 @@ def _solve_on(transcription: Transcription, mesh: FloatArray, guess: Guess | Non
         raise ipopt_failure(transcription.problem, stop.status, fastest_s) from None
 
 
+CORNER_RAMPS = 20
+"""Beyond this many ends of a speed limit's steep ramps, the mesh is graded towards them from a coarser step [-]."""
+CORNER_FIRST_STEP_M = 1.0
+"""First step of the mesh at the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them [m]."""
+
+
 def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray) -> FloatArray:
     """The mesh of one solve [m]: the course grid (:func:`aligned_mesh`) unless a coarser step is asked for.
 
     The largest step is the course over ``options.intervals``, or
     ``options.max_step_m`` (:data:`W_PRIME_MAX_STEP_M` for a critical-power
     rider), whichever is less; at most the grid's step, the grid is the mesh.
+    Beyond :data:`CORNER_RAMPS` ends of a speed limit's ramps (the corners of a
+    recorded course), the mesh is graded towards those from :data:`CORNER_FIRST_STEP_M`.
     """
     course = problem.course
     grid = course.distance_m
@@ -265,7 +274,14 @@ def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray)
     if options.max_step_m is not None or problem.rider.has_w_prime:
         max_step = min(max_step, W_PRIME_MAX_STEP_M if options.max_step_m is None else options.max_step_m)
     if max_step <= grid_step * (1.0 + 1e-9):
-        return aligned_mesh(grid, clusters_m, options.first_step_m, options.growth, max_step)
+        ramps = limit_ramp_ends(problem)
+        if ramps.size <= CORNER_RAMPS:
+            return aligned_mesh(grid, clusters_m, options.first_step_m, options.growth, max_step)
+        # many ramps (the corners of a recorded course): graded towards them from a coarser first step
+        rest = np.concatenate([[course.start_m, course.end_m], clusters_m[~np.isin(clusters_m, ramps)]])
+        mesh = aligned_mesh(grid, rest, options.first_step_m, options.growth, max_step)
+        graded = [graded_around(mesh, end, CORNER_FIRST_STEP_M, options.growth) for end in ramps.tolist()]
+        return np.unique(np.concatenate([mesh, *graded]))
     return graded_mesh(course.start_m, course.end_m, clusters_m, options.first_step_m, options.growth, max_step)
 
 
