@@ -70,12 +70,14 @@ def test_gpx_line_distances_elevations_headings(tmp_path: Path) -> None:
     points = line((45.0, 14.0), 30.0, 20.0, 101)
     course = read_course(gpx(tmp_path / "line.gpx", [points]), resolution_m=10.0, cleaning=None)
     assert course.name == "line"
-    assert course.length_m == pytest.approx(2000.0, abs=1e-6)
-    assert_allclose(course.distance_m[1] - course.distance_m[0], 10.0)
-    assert_allclose(course.elevation_m([0.0, 1000.0, 2000.0]), [100.0, 150.0, 200.0], atol=1e-6)
+    road_m = 2000.0 * math.hypot(1.0, 0.05)  # along the road: 2 km on the map rising 100 m
+    assert course.length_m == pytest.approx(road_m, abs=1e-6)
+    assert course.distance_m[1] - course.distance_m[0] == pytest.approx(road_m / 201, abs=1e-9)
+    assert_allclose(course.elevation_m([0.0, road_m / 2.0, road_m]), [100.0, 150.0, 200.0], atol=1e-6)
+    assert_allclose(course.grade([road_m / 4.0]), [0.05 / math.hypot(1.0, 0.05)], atol=1e-9)  # sin, not tan
     assert course.heading_deg is not None
     # the forward azimuth of a geodesic drifts slowly with longitude: 30 deg at the start
-    assert_allclose(course.heading_deg([0.0, 1000.0]), [30.0, 30.0], atol=0.02)
+    assert_allclose(course.heading_deg([0.0, road_m / 2.0]), [30.0, 30.0], atol=0.02)
     assert_allclose(course.columns["latitude_deg"][[0, -1]], [points[0][0], points[-1][0]])
 
 
@@ -256,7 +258,7 @@ def test_some_missing_elevations_are_interpolated(tmp_path: Path) -> None:
     points = line((45.0, 14.0), 0.0, 10.0, 11, rise_m=2.0)
     points[5] = (points[5][0], points[5][1], None)
     course = read_course(gpx(tmp_path / "gap.gpx", [points]), resolution_m=10.0, cleaning=None)
-    assert float(course.elevation_m(50.0)) == pytest.approx(110.0, abs=1e-6)
+    assert float(course.elevation_m(5.0 * math.hypot(10.0, 2.0))) == pytest.approx(110.0, abs=1e-6)
 
 
 def test_distances_going_backwards(tmp_path: Path) -> None:
@@ -264,7 +266,7 @@ def test_distances_going_backwards(tmp_path: Path) -> None:
     path = tcx(tmp_path / "back.tcx", [[(p, d) for p, d in zip(points, [0.0, 10.0, 20.0, 15.0, 30.0], strict=True)]])
     with pytest.raises(InputError, match=r"back\.tcx: point 4 \(track 1\): distance 15.00 m after 20.00 m"):
         read_course(path)
-    assert read_course(path, distance_source="geodesic").length_m == pytest.approx(40.0, abs=1e-6)
+    assert read_course(path, distance_source="geodesic").length_m == pytest.approx(4.0 * math.hypot(10.0, 1.0))
 
 
 def test_other_bad_files(tmp_path: Path) -> None:

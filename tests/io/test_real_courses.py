@@ -9,6 +9,8 @@ itself reports 1254 m (its session message); steepest cleaned grade 11.7 %.
 
 from __future__ import annotations
 
+import math
+
 import dataclasses
 
 import numpy as np
@@ -60,9 +62,12 @@ def korita_file_lengths_m() -> tuple[float, float]:
 
 def test_korita_profiles_are_plausible(korita: list[ImportedCourse]) -> None:
     (loop, out_and_back) = korita
-    loop_m, out_and_back_m = korita_file_lengths_m()  # 8643.7 m and 6291.1 m
-    assert loop.course.length_m == pytest.approx(loop_m, abs=1e-3)
-    assert out_and_back.course.length_m == pytest.approx(out_and_back_m, abs=1e-3)
+    loop_m, out_and_back_m = korita_file_lengths_m()  # 8643.7 m and 6291.1 m on the map
+    for imported, map_m in zip((loop, out_and_back), (loop_m, out_and_back_m), strict=True):
+        assert imported.track is not None
+        assert imported.track.length_m == pytest.approx(map_m, abs=1e-3)  # on the map
+        # along the road: longer by about the sum of dh^2 / (2 dx), at most by the grade limit's sqrt(1 + 0.25^2)
+        assert map_m < imported.course.length_m < map_m * math.hypot(1.0, 0.25)
     for imported, (low, high) in zip(korita, [(290.0, 380.0), (230.0, 290.0)], strict=True):
         report = imported.elevation
         assert report is not None

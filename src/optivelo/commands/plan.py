@@ -124,6 +124,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument("--ignore-crc", action="store_true", help="read a FIT file failing its checksum anyway")
     add_max_seconds(parser)
+    parser.add_argument(
+        "--no-clean",
+        action="store_true",
+        help="take the file's elevations as they are (by default outliers and noise are removed; smooth records "
+        "pass unchanged)",
+    )
     for option, what in (("json", "the plan as JSON"), ("report", "an HTML report"), ("fit", "a FIT workout"),
                          ("fit-course", "a FIT course (route, timed for the virtual partner, with course points)"),
                          ("gpx", "a GPX track"), ("csv", "the profile as CSV")):  # fmt: skip
@@ -144,7 +150,7 @@ def run(args: argparse.Namespace) -> None:
     """
     from optivelo.engines.dispatch import solve  # here, not at the top: --help starts without the engines
     from optivelo.engines.fastest import fastest_summary, solve_fastest
-    from optivelo.io.courses import import_course
+    from optivelo.io.courses import DEFAULT_CLEANING, import_course
     from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
     from optivelo.scenario.weather import plan_course_in_weather
 
@@ -158,6 +164,7 @@ def run(args: argparse.Namespace) -> None:
         flat_if_missing=args.flat,
         altitude_m=args.altitude,
         ignore_crc=args.ignore_crc,
+        cleaning=None if args.no_clean else DEFAULT_CLEANING,
     )
     if args.wind is not None:
         speed_mps, from_deg = parse_wind(args.wind)

@@ -36,7 +36,7 @@ from optivelo.bounds import ELEVATION_M
 from optivelo.defaults import DEFAULT_RESOLUTION_M
 from optivelo.errors import InputError
 from optivelo.io.csv import csv_course
-from optivelo.io.elevation import CleanedElevation, ElevationCleaning, ElevationReport, clean_elevation
+from optivelo.io.elevation import ElevationCleaning, ElevationReport, clean_elevation
 from optivelo.io.fit import read_fit_pieces
 from optivelo.io.gpx import read_gpx_pieces
 from optivelo.io.tcx import read_tcx_pieces
@@ -54,6 +54,7 @@ __all__ = [
     "import_course",
     "read_course",
     "read_track",
+    "road_distance_m",
     "route_heading_deg",
 ]
 
@@ -256,20 +257,27 @@ def course_from_track(
     notes = list(track.notes)
     elevation_m = _elevations(track, flat_if_missing, altitude_m, notes)
     distance, latitude, longitude, elevation = _ridden(track, elevation_m, laps, max_gap_m)
-    grid = uniform_grid(0.0, float(distance[-1]), DEFAULT_RESOLUTION_M if resolution_m is None else resolution_m)
-    cleaned = None if cleaning is None else clean_elevation(distance, elevation, grid, cleaning)
+    step = DEFAULT_RESOLUTION_M if resolution_m is None else resolution_m
+    flat_grid = uniform_grid(0.0, float(distance[-1]), step)
+    cleaned = None if cleaning is None else clean_elevation(distance, elevation, flat_grid, cleaning)
+    profile_at, profile_m = (distance, elevation) if cleaned is None else (cleaned.distance_m, cleaned.elevation_m)
+    road_at = road_distance_m(profile_at, profile_m) if track.distance_source == "geodesic" else profile_at
+    grid = uniform_grid(0.0, float(road_at[-1]), step)
+    horizontal = np.interp(grid, road_at, profile_at)  # where each road grid point lies on the map [m]
     heading = None
     columns: dict[str, FloatArray] = {"distance_m": grid}
     if track.has_positions:
-        heading = Field.from_samples(grid, route_heading_deg(distance, latitude, longitude, grid, heading_smoothing_m))
+        flat_heading = route_heading_deg(distance, latitude, longitude, flat_grid, heading_smoothing_m)
+        heading = Field.from_samples(grid, np.interp(horizontal, flat_grid, flat_heading))
         known = np.isfinite(latitude) & np.isfinite(longitude)
-        columns["latitude_deg"] = np.interp(grid, distance[known], latitude[known])
-        columns["longitude_deg"] = np.interp(grid, distance[known], np.unwrap(longitude[known], period=360.0))
+        columns["latitude_deg"] = np.interp(horizontal, distance[known], latitude[known])
+        columns["longitude_deg"] = np.interp(horizontal, distance[known], np.unwrap(longitude[known], period=360.0))
     label = name if name is not None else track.name if laps == 1 else f"{track.name} x {laps}"
-    course = Course(grid, _profile(distance, elevation, cleaned), heading, label, columns=columns)
+    course = Course(grid, Field.from_samples(road_at, profile_m), heading, label, columns=columns)
     if not track.has_positions:
         notes.append("the file has no positions: the course has no heading, so a wind can only be along the route")
-    return ImportedCourse(course, track, None if cleaned is None else cleaned.report, laps, tuple(notes))
+    report = None if cleaned is None else cleaned.report.on_road(profile_at, road_at)
+    return ImportedCourse(course, track, report, laps, tuple(notes))
 
 
 def read_course(
@@ -354,6 +362,35 @@ def route_heading_deg(
     return np.asarray(savgol_filter(heading, window, polyorder=2, mode="interp"), dtype=float)
 
 
+def road_distance_m(distance_m: FloatArray, elevation_m: FloatArray) -> FloatArray:
+    r"""Distance along the road at each point of a profile [m]: the length of the 3D polyline.
+
+    .. math:: s_i = \sum_{k < i} \sqrt{\Delta x_k^2 + \Delta h_k^2}
+
+    with :math:`\Delta x` the horizontal (map) step and :math:`\Delta h` the rise.
+    The course's distance ``x`` of eq. (8) is this one, so that the grade
+    ``h'(x)`` of the weight term is the sine of the road's inclination, and a
+    rider covers the road's length, not the map's.
+
+    Parameters
+    ----------
+    distance_m : ndarray
+        Horizontal distances of the points [m], strictly increasing.
+    elevation_m : ndarray
+        Their elevations [m].
+
+    Examples
+    --------
+    A 6 km climb at 8 % on the map is 19.2 m longer on the road:
+
+    >>> road = road_distance_m(np.array([0.0, 6000.0]), np.array([0.0, 480.0]))
+    >>> round(float(road[-1] - 6000.0), 1)
+    19.2
+    """
+    steps = np.hypot(np.diff(distance_m), np.diff(elevation_m))
+    return np.concatenate(([float(distance_m[0])], float(distance_m[0]) + np.cumsum(steps)))
+
+
 def _interpolate_linearly(x: FloatArray, known_x: FloatArray, known: FloatArray) -> FloatArray:
     """Interpolate linearly, and extrapolate linearly beyond the first and last known points (constant for one)."""
     values = np.interp(x, known_x, known)
@@ -409,10 +446,3 @@ def _ridden(
     others = [np.concatenate([values] * laps + [values[:1]]) for values in arrays[1:]]
     ahead = np.concatenate(([True], np.diff(distance) > 0.0))  # a loop closed exactly repeats its first point
     return distance[ahead], others[0][ahead], others[1][ahead], others[2][ahead]
-
-
-def _profile(distance_m: FloatArray, elevation_m: FloatArray, cleaned: CleanedElevation | None) -> Field:
-    """The elevation field: the cleaned profile on the grid, or the raw points."""
-    if cleaned is None:
-        return Field.from_samples(distance_m, elevation_m)
-    return Field.from_samples(cleaned.distance_m, cleaned.elevation_m)

@@ -38,6 +38,15 @@ smoother but has steps and spikes too. The planner reads the gradient ``h'(x)``
    off. It is solved by the primal-dual interior-point method of [3]_ on its
    dual, a box-constrained quadratic programme with a pentadiagonal matrix, in
    some 20-30 banded solves.
+
+   It runs only on a noisy record: the trend filter rounds a smooth ramp into
+   kinks and shifts the flats by decimetres (on a noise-free 6 km climb at 8 %
+   with 300 m ramps, grades off by 1.3 percentage points and a dip of 0.5 m
+   below the start). A record whose noise (:func:`elevation_noise_m`: the RMS
+   departure of each point from the chord of its neighbours, after the
+   outliers) is below ``noise_threshold_m`` (0.1 m) -- a barometric altimeter's,
+   a route planned on a terrain model -- is taken as smooth and keeps the
+   resampled profile; GPS elevations (noise of metres) are filtered.
 4. **Plausibility** -- grades between grid points beyond ``max_grade`` (25 % by
    default: the steepest paved roads) are cut to it; the height they would have
    gained or lost is passed on, half forwards and half backwards, to the nearest
@@ -68,7 +77,7 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -84,6 +93,7 @@ __all__ = [
     "ElevationCleaning",
     "ElevationReport",
     "clean_elevation",
+    "elevation_noise_m",
     "hampel_filter",
     "limit_grade",
     "smooth_elevation",
@@ -142,6 +152,10 @@ class ElevationCleaning:
         the filter off.
     max_grade : float or None
         Largest plausible absolute grade [-] (0.25 = 25 %); ``None`` for no limit.
+    noise_threshold_m : float
+        A record whose noise (:func:`elevation_noise_m`, after the outliers) is
+        below this is smooth -- a barometric altimeter's, a planned route's -- and
+        is not trend-filtered [m]; 0 trend-filters every record.
     """
 
     outlier_window_m: float = 100.0
@@ -150,6 +164,7 @@ class ElevationCleaning:
     smoothing_length_m: float = 50.0
     trend_penalty_m3: float = 1e5
     max_grade: float | None = 0.25
+    noise_threshold_m: float = 0.1
 
     def __post_init__(self) -> None:
         _check(self.outlier_window_m >= 0.0, "outlier_window_m", self.outlier_window_m, "a width of at least 0 m")
@@ -164,6 +179,9 @@ class ElevationCleaning:
             self.smoothing_length_m >= 0.0, "smoothing_length_m", self.smoothing_length_m, "a length of at least 0 m"
         )
         _check(self.trend_penalty_m3 >= 0.0, "trend_penalty_m3", self.trend_penalty_m3, "a penalty of at least 0 m^3")
+        _check(
+            self.noise_threshold_m >= 0.0, "noise_threshold_m", self.noise_threshold_m, "a height of at least 0 m"
+        )
         if self.max_grade is not None:
             _check(0.0 < self.max_grade <= 1.0, "max_grade", self.max_grade, "a grade in (0, 1] (0.25 = 25 %)")
 
@@ -193,6 +211,14 @@ class ElevationReport:
         Steepest absolute grade of the cleaned profile between grid points [-].
     limited_m : float
         Length of the grid steps whose grade was cut to the plausibility limit [m].
+    noise_m : float
+        The record's noise after the outliers (:func:`elevation_noise_m`) [m].
+    trend_filtered : bool
+        Whether the trend filter ran (the noise reached ``noise_threshold_m``).
+    largest_change_m : float
+        Largest difference between a raw point and the cleaned profile there [m].
+    largest_change_at_m : float
+        Where it is [m], on the course's distance axis.
     """
 
     raw_ascent_m: float
@@ -203,15 +229,25 @@ class ElevationReport:
     raw_max_grade: float
     max_grade: float
     limited_m: float
+    noise_m: float = 0.0
+    trend_filtered: bool = True
+    largest_change_m: float = 0.0
+    largest_change_at_m: float = 0.0
 
     def summary(self) -> str:
-        """One line for a rider: ascent raw and cleaned, steepest grades (m, %)."""
+        """One line for a rider: ascent raw and cleaned, steepest grades, the largest change and where (m, %, km)."""
+        filtered = "trend-filtered" if self.trend_filtered else "smooth, not trend-filtered"
         return (
-            f"ascent {self.ascent_m:.0f} m (raw {self.raw_ascent_m:.0f} m), descent {self.descent_m:.0f} m "
-            f"(raw {self.raw_descent_m:.0f} m); steepest grade {100.0 * self.max_grade:.1f} % "
-            f"(raw {100.0 * self.raw_max_grade:.1f} %); {self.outliers} outliers replaced, "
-            f"{self.limited_m:.0f} m cut to the grade limit"
+            f"elevation cleaned: ascent {self.raw_ascent_m:.0f} m -> {self.ascent_m:.0f} m, "
+            f"descent {self.raw_descent_m:.0f} m -> {self.descent_m:.0f} m; largest change "
+            f"{self.largest_change_m:.1f} m at {self.largest_change_at_m / 1000.0:.2f} km; steepest grade "
+            f"{100.0 * self.raw_max_grade:.1f} % -> {100.0 * self.max_grade:.1f} %; noise {self.noise_m:.2f} m "
+            f"({filtered}); {self.outliers} outliers replaced, {self.limited_m:.0f} m cut to the grade limit"
         )
+
+    def on_road(self, distance_m: FloatArray, road_m: FloatArray) -> ElevationReport:
+        """The report with the place of the largest change moved from ``distance_m`` onto ``road_m`` [m]."""
+        return replace(self, largest_change_at_m=float(np.interp(self.largest_change_at_m, distance_m, road_m)))
 
 
 @dataclass(frozen=True)
@@ -310,6 +346,43 @@ def hampel_filter(
     deviation = np.abs(h - median)
     outliers = (deviation > threshold * scale) & (deviation >= min_deviation_m)
     return np.where(outliers, median, h), outliers
+
+
+def elevation_noise_m(distance_m: ArrayLike, elevation_m: ArrayLike) -> float:
+    r"""Estimate the noise of a record [m]: the RMS departure of each point from its neighbours' chord.
+
+    .. math:: r_i = \frac{h_i - (w_i h_{i-1} + (1 - w_i) h_{i+1})}{\sqrt{1 + w_i^2 + (1 - w_i)^2}},
+       \qquad w_i = \frac{x_{i+1} - x_i}{x_{i+1} - x_{i-1}}
+
+    A straight or gently curving road gives :math:`r_i \approx 0` (a grade
+    changing by ``dg`` over a step ``D`` gives about ``D dg / 2``); independent
+    errors of standard deviation :math:`\sigma` give an RMS of :math:`\sigma`.
+
+    Parameters
+    ----------
+    distance_m : array_like
+        Distances of the points [m], strictly increasing.
+    elevation_m : array_like
+        Elevations [m].
+
+    Returns
+    -------
+    float
+        The RMS of the ``r_i`` [m]; 0 for fewer than three points.
+
+    Examples
+    --------
+    >>> x = np.arange(0.0, 1001.0, 10.0)
+    >>> elevation_noise_m(x, 0.08 * x)
+    0.0
+    """
+    x = np.asarray(distance_m, dtype=float)
+    h = np.asarray(elevation_m, dtype=float)
+    if x.size < 3:
+        return 0.0
+    w = (x[2:] - x[1:-1]) / (x[2:] - x[:-2])
+    chord = h[1:-1] - (w * h[:-2] + (1.0 - w) * h[2:])
+    return float(np.sqrt(np.mean(chord**2 / (1.0 + w**2 + (1.0 - w) ** 2))))
 
 
 def smooth_elevation(
@@ -584,13 +657,17 @@ def clean_elevation(
     despiked, outliers = hampel_filter(
         x, h, settings.outlier_window_m, settings.outlier_threshold, settings.outlier_min_deviation_m
     )
-    smooth = trend_filter(
-        grid, smooth_elevation(x, despiked, grid, settings.smoothing_length_m), settings.trend_penalty_m3
-    )
+    noise = elevation_noise_m(x, despiked)
+    filtered = noise >= settings.noise_threshold_m
+    smooth = smooth_elevation(x, despiked, grid, settings.smoothing_length_m)
+    if filtered:
+        smooth = trend_filter(grid, smooth, settings.trend_penalty_m3)
     limited = np.zeros(grid.size - 1, dtype=bool)
     if settings.max_grade is not None:
         smooth, limited = limit_grade(grid, smooth, settings.max_grade)
     steps = np.diff(grid)
+    change = np.abs(h - np.interp(x, grid, smooth))
+    largest = int(np.argmax(change))
     report = ElevationReport(
         raw_ascent_m=total_ascent_m(h),
         raw_descent_m=total_descent_m(h),
@@ -600,6 +677,10 @@ def clean_elevation(
         raw_max_grade=_max_grade(grid, np.interp(grid, x, h)),
         max_grade=_max_grade(grid, smooth),
         limited_m=float(steps[limited].sum()),
+        noise_m=noise,
+        trend_filtered=filtered,
+        largest_change_m=float(change[largest]),
+        largest_change_at_m=float(x[largest]),
     )
     return CleanedElevation(grid, smooth, report)
 

@@ -90,6 +90,8 @@ SCHEMA: dict[str, dict[str, str]] = {
         "max_gap_m": "the largest gap in m between the pieces of a GPX, FIT or TCX file (a paused recording) "
         "bridged by a straight line (500 m unless given)",
         "resolution_m": "the step of the course grid in m",
+        "clean_elevation": "whether to clean the elevations of a GPX, FIT or TCX file (true by default: outliers "
+        "and noise removed, smooth records kept as they are); false takes the recorded elevations as they are",
         "length_m": "the length of a built-in course (of a lap for maronski1994-fig4) in m",
         "hill_height_m": "the depth of the valley of maronski1994-fig2 in m",
         "start_heading_deg": "the compass bearing at the start of maronski1994-fig4 in degrees",
@@ -260,6 +262,13 @@ class _Section:
             raise InputError(self.key(key), f"is required: {self.meaning(key)}")
         return value
 
+    def boolean(self, key: str) -> bool | None:
+        """Read ``true`` or ``false``, ``None`` when absent."""
+        value = self.values.get(key)
+        if value is not None and not isinstance(value, bool):
+            raise InputError(self.key(key), f"must be true or false, {self.meaning(key)}; got {value!r}")
+        return value
+
     def string(self, key: str) -> str | None:
         """Read a string, ``None`` when absent."""
         value = self.values.get(key)
@@ -399,7 +408,7 @@ def _builtin_course(section: _Section, builtin: str, resolution_m: float) -> Cou
     if builtin not in BUILTIN_COURSES:
         raise InputError("course.builtin", f"unknown course {builtin!r}; valid: {_builtin_names()}")
     function, parameters = BUILTIN_COURSES[builtin]
-    for key in (*COURSE_PARAMETERS, *TRACK_PARAMETERS):
+    for key in (*COURSE_PARAMETERS, *TRACK_PARAMETERS, "clean_elevation"):
         if section.has(key) and key not in parameters:
             raise InputError(
                 section.key(key),
@@ -428,11 +437,16 @@ def _file_course(section: _Section, base: Path, file: Path, resolution_m: float 
         )
     part, laps = (_whole_number(section, key, suffix) for key in ("part", "laps"))
     max_gap_m = section.number("max_gap_m", bound=MAX_GAP_M)
+    clean = section.boolean("clean_elevation")
     if suffix == ".csv":
         if max_gap_m is not None:
             raise InputError("course.max_gap_m", f"{max_gap_m:g} given, but it goes with a GPX, FIT or TCX file")
+        if clean is not None:
+            raise InputError(
+                section.key("clean_elevation"), "goes with a GPX, FIT or TCX file; a CSV course is not cleaned"
+            )
         return read_course_csv(path, resolution_m=resolution_m)
-    from optivelo.io import read_course
+    from optivelo.io.courses import DEFAULT_CLEANING, read_course
     from optivelo.io.track import DEFAULT_MAX_GAP_M
 
     return read_course(
@@ -441,6 +455,7 @@ def _file_course(section: _Section, base: Path, file: Path, resolution_m: float 
         part=part,
         laps=1 if laps is None else laps,
         max_gap_m=DEFAULT_MAX_GAP_M if max_gap_m is None else max_gap_m,
+        cleaning=None if clean is False else DEFAULT_CLEANING,
     )
 
 
