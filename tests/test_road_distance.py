@@ -21,7 +21,7 @@ STEP_M = 10.0
 
 
 def smooth_grade(x: np.ndarray, climbs: list[tuple[float, float, float, float]]) -> np.ndarray:
-    """Grade at map distances ``x`` [-]: per climb (start [m], length [m], grade [-], ramp [m]), cosine ramps at both ends."""
+    """Grade at map distances ``x`` [-]: per climb (start [m], length [m], grade [-], ramp [m]), cosine ramps."""
     grade = np.zeros_like(x)
     for start, length, top, ramp in climbs:
         s = x - start
@@ -56,7 +56,8 @@ def gpx_file(path: Path, elevation_m: np.ndarray) -> Path:
     count = elevation_m.size
     lon, lat, _ = GEOD.fwd(np.full(count, 14.0), np.full(count, 45.0), np.full(count, 45.0), STEP_M * np.arange(count))
     points = "".join(
-        f'<trkpt lat="{a:.10f}" lon="{o:.10f}"><ele>{h:.6f}</ele></trkpt>' for a, o, h in zip(lat, lon, elevation_m, strict=True)
+        f'<trkpt lat="{a:.10f}" lon="{o:.10f}"><ele>{h:.6f}</ele></trkpt>'
+        for a, o, h in zip(lat, lon, elevation_m, strict=True)
     )
     path.write_text(
         '<?xml version="1.0"?><gpx version="1.1" xmlns="http://www.topografix.com/GPX/1/1">'

@@ -9,9 +9,8 @@ itself reports 1254 m (its session message); steepest cleaned grade 11.7 %.
 
 from __future__ import annotations
 
-import math
-
 import dataclasses
+import math
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Courses from GPS files: GPX, FIT, TCX (and CSV), resampled, cleaned, with headings and laps.
+r"""Courses from GPS files: GPX, FIT, TCX (and CSV), resampled, cleaned, with headings and laps.
 
 :func:`read_course` turns a file into a :class:`~optivelo.model.course.Course` on a
 uniform distance grid:
@@ -8,8 +8,18 @@ uniform distance grid:
 * for ``laps = N >= 2`` the track, a loop, is ridden N times, each lap closed
   by the line from its last point back to its first;
 * the elevation is cleaned (:func:`~optivelo.io.elevation.clean_elevation`) onto
-  the grid; a file without elevations is an error unless a flat course is asked for,
-  at ``altitude_m`` (sea level unless given: the altitude sets the air density);
+  a grid of map distances; a file without elevations is an error unless a flat
+  course is asked for, at ``altitude_m`` (sea level unless given: the altitude
+  sets the air density);
+* the course's distance is measured **along the road**: the length of the 3D
+  polyline of the map (geodesic) distances and the cleaned elevations,
+  :math:`ds = \sqrt{dx_h^2 + dh^2}` (:func:`road_distance_m`). The paper's ``x``
+  (eq. 8) is the distance travelled, so the grade ``h'(x)`` of the weight term
+  is the sine of the road's inclination and the plan covers the road's length
+  (a 6 km climb at 8 % is 19 m longer than on the map). The course grid, the
+  headings, the wind, speed limits, surfaces, the plan's profile and its exports
+  are all on this axis. A file's own distances (a wheel sensor's, a device's)
+  are taken as measured along the road already, as are CSV courses;
 * the heading is the geodesic forward azimuth along the route, taken between
   consecutive grid points and smoothed by a quadratic Savitzky-Golay filter
   over ``heading_smoothing_m`` (which keeps a steady turn, as on a circular

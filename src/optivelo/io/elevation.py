@@ -179,9 +179,7 @@ class ElevationCleaning:
             self.smoothing_length_m >= 0.0, "smoothing_length_m", self.smoothing_length_m, "a length of at least 0 m"
         )
         _check(self.trend_penalty_m3 >= 0.0, "trend_penalty_m3", self.trend_penalty_m3, "a penalty of at least 0 m^3")
-        _check(
-            self.noise_threshold_m >= 0.0, "noise_threshold_m", self.noise_threshold_m, "a height of at least 0 m"
-        )
+        _check(self.noise_threshold_m >= 0.0, "noise_threshold_m", self.noise_threshold_m, "a height of at least 0 m")
         if self.max_grade is not None:
             _check(0.0 < self.max_grade <= 1.0, "max_grade", self.max_grade, "a grade in (0, 1] (0.25 = 25 %)")
 
