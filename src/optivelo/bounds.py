@@ -41,6 +41,7 @@ __all__ = [
     "RESOLUTION_M",
     "ROLLING_FORCE_N",
     "SPEED_MPS",
+    "START_SPEED_MPS",
     "TELEPORT_STEP_M",
     "TIME_S",
     "WEIGHT_N",
@@ -108,6 +109,7 @@ LATITUDE_DEG = Bound(-90.0, 90.0, "deg", "a latitude on WGS84")
 LONGITUDE_DEG = Bound(-180.0, 180.0, "deg", "a longitude on WGS84")
 ELEVATION_M = Bound(-450.0, 9000.0, "m", "an elevation on Earth")
 SPEED_MPS = Bound(0.0, 40.0, "m/s", "a speed on a bicycle, at most 144 km/h", low_open=True)
+START_SPEED_MPS = Bound(0.0, 40.0, "m/s", "a speed at the start, 0 for a standing start, at most 144 km/h")
 MASS_KG = Bound(0.0, 500.0, "kg", "the mass of rider plus bicycle", low_open=True)
 WEIGHT_N = Bound(0.0, 5000.0, "N", "the weight of rider plus bicycle", low_open=True)
 POWER_W = Bound(0.0, 5000.0, "W", "a rider's power", low_open=True)

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from optivelo.arrays import FloatArray
-from optivelo.bounds import ENERGY_J, SPEED_MPS, TIME_S, Bound
+from optivelo.bounds import ENERGY_J, SPEED_MPS, START_SPEED_MPS, TIME_S, Bound
 from optivelo.errors import InputError
 from optivelo.model import dynamics
 from optivelo.model.course import Course
@@ -56,12 +56,13 @@ class Boundary:
     Parameters
     ----------
     start_speed_mps : float
-        ``v_A`` [m/s], positive.
+        ``v_A`` [m/s], positive, or 0 for a standing start (a time trial): the
+        rider then sets off at full power and rises through the floor.
     end_speed_mps : float
         ``v_B`` [m/s], positive.
     min_speed_mps : float, optional
         Floor ``v_min`` [m/s]; by default the paper's 5 km/h, or the lower of
-        ``v_A`` and ``v_B`` if that is lower.
+        ``v_A`` (unless 0) and ``v_B`` if that is lower.
     """
 
     start_speed_mps: float
@@ -69,16 +70,22 @@ class Boundary:
     min_speed_mps: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("start_speed_mps", "end_speed_mps"):
-            SPEED_MPS.check(f"boundary.{name}", getattr(self, name))
-        lowest = min(self.start_speed_mps, self.end_speed_mps)
+        START_SPEED_MPS.check("boundary.start_speed_mps", self.start_speed_mps)
+        SPEED_MPS.check("boundary.end_speed_mps", self.end_speed_mps)
+        lowest = self.end_speed_mps if self.standing_start else min(self.start_speed_mps, self.end_speed_mps)
         if self.min_speed_mps is None:
             object.__setattr__(self, "min_speed_mps", min(DEFAULT_MIN_SPEED_MPS, lowest))
         elif not np.isfinite(self.min_speed_mps) or not 0.0 < self.min_speed_mps <= lowest:
+            ends = "the end speed" if self.standing_start else "the start and end speeds"
             raise InputError(
                 "boundary.min_speed_mps",
-                f"must be positive and at most the start and end speeds ({lowest:g} m/s), got {self.min_speed_mps!r}",
+                f"must be positive and at most {ends} ({lowest:g} m/s), got {self.min_speed_mps!r}",
             )
+
+    @property
+    def standing_start(self) -> bool:
+        """Whether the ride starts from standing (``v_A = 0``)."""
+        return self.start_speed_mps == 0.0
 
     @property
     def floor_mps(self) -> float:

@@ -8,9 +8,11 @@ against rolling resistance. Every engine's plan is re-simulated with
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from itertools import pairwise
+from typing import TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -21,12 +23,24 @@ from optivelo.errors import InputError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
 
-__all__ = ["ControlLaw", "PowerProgram", "ProgramSegment", "Trajectory", "evaluate_law", "integrate_state", "simulate"]
+__all__ = [
+    "LAUNCH_SPEED_MPS",
+    "ControlLaw",
+    "DenseState",
+    "PowerProgram",
+    "ProgramSegment",
+    "Trajectory",
+    "evaluate_law",
+    "integrate_state",
+    "simulate",
+]
 
 PowerLaw = Callable[[float, float], float]
 """``(x [m], v [m/s]) -> propulsive power [W]``."""
 BrakeLaw = Callable[[float, float], float]
 """``(x [m], v [m/s]) -> brake force [N]``, at least 0."""
+DenseState: TypeAlias = Callable[[ArrayLike], FloatArray]
+"""The state as a function of distance: ``x [m] -> (v, t, E, W_D, W_F)`` (a dense output)."""
 
 RELATIVE_TOLERANCE = 1e-11
 ABSOLUTE_TOLERANCE = np.array([1e-11, 1e-9, 1e-6, 1e-6, 1e-6])
@@ -63,8 +77,12 @@ def integrate_state(
     rtol: float = RELATIVE_TOLERANCE,
     max_step_m: float = np.inf,
     brake: BrakeLaw | None = None,
-) -> tuple[OdeSolution, float, str, FloatArray, FloatArray]:
+) -> tuple[DenseState, float, str, FloatArray, FloatArray]:
     """Integrate the state from ``start_m`` to ``end_m`` [m] (either direction) under a power law.
+
+    Forwards from a speed below :data:`LAUNCH_SPEED_MPS` -- from standing, ``v = 0`` --
+    the start is integrated in time with ``v^2`` as the state (:class:`_Launch`),
+    the rest in distance.
 
     Parameters
     ----------
@@ -77,7 +95,8 @@ def integrate_state(
     power : callable
         ``(x, v) -> P`` [W].
     floor_mps, cap_mps : float
-        Stop where the speed falls to ``floor_mps`` or rises to ``cap_mps`` [m/s].
+        Stop where the speed falls to ``floor_mps`` or rises to ``cap_mps`` [m/s]
+        (a start below the floor rises through it: only a fall stops).
     t_eval : ndarray, optional
         Distances at which to report the state.
     rtol : float
@@ -90,8 +109,8 @@ def integrate_state(
 
     Returns
     -------
-    solution : OdeSolution
-        Dense output between ``start_m`` and the stop.
+    solution : OdeSolution or callable
+        Dense output between ``start_m`` and the stop: ``x [m] -> (v, t, E, W_D, W_F)``.
     stop_m : float
         Where the integration stopped [m].
     reason : {"end", "floor", "cap"}
@@ -109,22 +128,38 @@ def integrate_state(
         assert brake is not None
         return state_rate(problem, x, state, power(x, state[0]), brake(x, state[0]))
 
+    state0 = np.asarray(initial_state, dtype=float)
+    stall_mps = min(floor_mps, 0.5 * LAUNCH_SPEED_MPS)
+    launch: _Launch | None = None
+    if end_m > start_m and state0[0] < LAUNCH_SPEED_MPS:
+        launch = _Launch(problem, start_m, end_m, state0, power, brake, stall_mps, rtol)
+        if launch.reason != "launched":
+            states = launch.states(t_eval[t_eval <= launch.stop_m]) if t_eval is not None else np.empty((5, 0))
+            return launch, launch.stop_m, launch.reason, launch.steps_m, states
+        start_m, state0 = launch.stop_m, launch(launch.stop_m)
+
     def below_floor(x: float, state: FloatArray) -> float:
         return float(state[0] - floor_mps)
+
+    def stalls(x: float, state: FloatArray) -> float:
+        return float(state[0] - stall_mps)
 
     def above_cap(x: float, state: FloatArray) -> float:
         return float(state[0] - cap_mps)
 
-    below_floor.terminal = True  # type: ignore[attr-defined]
-    above_cap.terminal = True  # type: ignore[attr-defined]
+    # falling through the floor stops the ride; rising through it (from a standing start) does not
+    for event, direction in ((below_floor, -1.0), (stalls, -1.0), (above_cap, 1.0)):
+        event.terminal = True  # type: ignore[attr-defined]
+        event.direction = direction  # type: ignore[attr-defined]
+    later = None if t_eval is None or launch is None else t_eval[t_eval > start_m]
     result = solve_ivp(
         rate if brake is None else braked_rate,
         (start_m, end_m),
-        np.asarray(initial_state, dtype=float),
+        state0,
         method="DOP853",
         dense_output=True,
-        events=(below_floor, above_cap),
-        t_eval=t_eval,
+        events=(below_floor, stalls, above_cap),
+        t_eval=t_eval if launch is None else later,
         rtol=rtol,
         atol=ABSOLUTE_TOLERANCE,
         max_step=max_step_m,
@@ -133,11 +168,144 @@ def integrate_state(
         raise RuntimeError(f"integration of the state equation failed: {result.message}")
     reason, stop = "end", float(end_m)
     if result.status == 1:
-        reason = "floor" if result.t_events[0].size else "cap"
-        stop = float(result.t_events[0 if reason == "floor" else 1][0])
+        hit = [i for i, times in enumerate(result.t_events) if times.size]
+        reason = "cap" if hit == [2] else "floor"
+        stop = float(min(result.t_events[i][0] for i in hit))
     states = result.y if t_eval is not None else np.empty((5, 0))
-    steps = result.sol.ts if result.sol is not None else np.asarray(result.t, dtype=float)
-    return result.sol, stop, reason, np.asarray(steps, dtype=float), states
+    steps = np.asarray(result.sol.ts if result.sol is not None else result.t, dtype=float)
+    if launch is None:
+        return result.sol, stop, reason, steps, states
+    assert t_eval is not None or states.size == 0
+    early = launch.states(t_eval[t_eval <= start_m]) if t_eval is not None else np.empty((5, 0))
+    joined = _Joined(launch, result.sol)
+    return joined, stop, reason, np.concatenate((launch.steps_m[:-1], steps)), np.hstack((early, states))
+
+
+LAUNCH_SPEED_MPS = 1.0
+"""Below this speed [m/s] a forward integration runs in time (see :class:`_Launch`), above it in distance."""
+LAUNCH_TIME_S = 3600.0
+"""Longest launch integrated in time [s]."""
+LAUNCH_TOLERANCE = np.array([1e-9, 1e-11, 1e-6, 1e-6, 1e-6])
+"""Absolute tolerances of the launch's ``(x [m], v^2 [m^2/s^2], E [J], W_D [J], W_F [J])``."""
+
+
+class _Launch:
+    r"""The state from a standing (or very slow) start, integrated in time up to :data:`LAUNCH_SPEED_MPS`.
+
+    In distance the state equation (8) has ``1/v`` in it: it is singular at
+    ``v = 0``. In time, with ``u = v^2`` as the state,
+
+    .. math:: \dot x = \sqrt u, \quad \dot u = \frac{2}{m} (P - R \sqrt u), \quad
+       \dot E = P, \quad \dot W_D = D \sqrt u, \quad \dot W_F = F \sqrt u,
+
+    every rate is finite at ``v = 0``; from standing at a power ``P``, ``v = (2 P t / m)^{1/2}``.
+    Called with distances [m] it gives ``(v, t, E, W_D, W_F)`` there, like the
+    dense output of an integration in distance.
+
+    Attributes
+    ----------
+    stop_m : float
+        Where it stopped [m].
+    reason : {"launched", "end", "floor"}
+        It reached :data:`LAUNCH_SPEED_MPS`, the end of the interval, or stalled
+        (the speed fell back through ``stall_mps``).
+    steps_m : ndarray
+        The distances of the integrator's steps [m].
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        start_m: float,
+        end_m: float,
+        state: FloatArray,
+        power: PowerLaw,
+        brake: BrakeLaw | None,
+        stall_mps: float,
+        rtol: float,
+    ) -> None:
+        mass = problem.rider.mass_kg
+
+        def rate(t: float, y: FloatArray) -> list[float]:
+            x, v = float(y[0]), math.sqrt(max(float(y[1]), 0.0))
+            drag, rolling, weight = problem.point_forces(x, v)
+            braking = 0.0 if brake is None else brake(x, v)
+            p = power(x, v)
+            return [v, 2.0 * (p - (drag + rolling + weight + braking) * v) / mass, p, drag * v, rolling * v]
+
+        def launched(t: float, y: FloatArray) -> float:
+            return float(y[1] - LAUNCH_SPEED_MPS**2)
+
+        def at_end(t: float, y: FloatArray) -> float:
+            return float(y[0] - end_m)
+
+        def stalled(t: float, y: FloatArray) -> float:
+            return float(y[1] - stall_mps**2)
+
+        for event, direction in ((launched, 1.0), (at_end, 1.0), (stalled, -1.0)):
+            event.terminal = True  # type: ignore[attr-defined]
+            event.direction = direction  # type: ignore[attr-defined]
+        t0 = float(state[1])
+        y0 = np.array([start_m, float(state[0]) ** 2, state[2], state[3], state[4]], dtype=float)
+        result = solve_ivp(
+            rate, (t0, t0 + LAUNCH_TIME_S), y0, method="DOP853", dense_output=True,
+            events=(launched, at_end, stalled), rtol=rtol, atol=LAUNCH_TOLERANCE,
+        )  # fmt: skip
+        if result.status < 0 or result.sol is None:
+            raise RuntimeError(f"integration of the start from standing failed: {result.message}")
+        hit = [i for i, times in enumerate(result.t_events) if times.size]
+        if not hit:
+            raise RuntimeError(f"the standing start does not reach {LAUNCH_SPEED_MPS:g} m/s in {LAUNCH_TIME_S:g} s")
+        first = min(hit, key=lambda i: float(result.t_events[i][0]))
+        self.reason = ("launched", "end", "floor")[first]
+        self._solution: OdeSolution = result.sol
+        self._t0, self._t1 = t0, float(result.t_events[first][0])
+        self.stop_m = float(end_m) if self.reason == "end" else float(self._solution(self._t1)[0])
+        self.start_m = float(start_m)
+        self.steps_m = np.append(np.asarray(self._solution(result.sol.ts[:-1])[0], dtype=float), self.stop_m)
+
+    def _time_at(self, distance_m: float) -> float:
+        """The time at which the rider is at ``distance_m`` [m] (``x(t)`` increases)."""
+        if distance_m <= self.start_m:
+            return self._t0
+        if distance_m >= self.stop_m:
+            return self._t1
+        from scipy.optimize import brentq
+
+        return float(brentq(lambda t: float(self._solution(t)[0]) - distance_m, self._t0, self._t1, xtol=1e-13))
+
+    def states(self, distance_m: ArrayLike) -> FloatArray:
+        """``(v, t, E, W_D, W_F)`` at distances [m] within the launch, shape ``(5, n)``."""
+        x = np.atleast_1d(np.asarray(distance_m, dtype=float))
+        result = np.empty((5, x.size))
+        for k, distance in enumerate(x):
+            t = self._time_at(float(distance))
+            y = np.asarray(self._solution(t), dtype=float)
+            result[:, k] = [math.sqrt(max(float(y[1]), 0.0)), t, y[2], y[3], y[4]]
+        return result
+
+    def __call__(self, distance_m: ArrayLike) -> FloatArray:
+        """The state at one distance (shape ``(5,)``) or at an array of them (``(5, n)``)."""
+        states = self.states(distance_m)
+        return states[:, 0] if np.ndim(distance_m) == 0 else states
+
+
+class _Joined:
+    """A launch in time followed by the integration in distance, called like a dense output."""
+
+    def __init__(self, launch: _Launch, rest: OdeSolution) -> None:
+        self._launch = launch
+        self._rest = rest
+
+    def __call__(self, distance_m: ArrayLike) -> FloatArray:
+        x = np.atleast_1d(np.asarray(distance_m, dtype=float))
+        early = x <= self._launch.stop_m
+        result = np.empty((5, x.size))
+        if np.any(early):
+            result[:, early] = self._launch.states(x[early])
+        if not np.all(early):
+            result[:, ~early] = np.asarray(self._rest(x[~early]), dtype=float).reshape(5, -1)
+        return result[:, 0] if np.ndim(distance_m) == 0 else result
 
 
 @dataclass(frozen=True)

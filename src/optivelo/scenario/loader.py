@@ -52,7 +52,15 @@ from optivelo.io.corners import with_corner_limits
 from optivelo.io.csv import read_course_csv
 from optivelo.model.course import Course, circular_track, maronski1994_fig2
 from optivelo.model.fields import Field
-from optivelo.model.problem import STANDARD_GRAVITY_MPS2, Boundary, Objective, ObjectiveKind, Problem, check_gravity
+from optivelo.model.problem import (
+    DEFAULT_MIN_SPEED_MPS,
+    STANDARD_GRAVITY_MPS2,
+    Boundary,
+    Objective,
+    ObjectiveKind,
+    Problem,
+    check_gravity,
+)
 from optivelo.model.resistance import STANDARD_AIR_DENSITY_KG_PER_M3, Resistance
 from optivelo.model.rider import PowerTable, Rider
 from optivelo.model.wind import Wind
@@ -123,7 +131,7 @@ SCHEMA: dict[str, dict[str, str]] = {
         "from_deg": "the compass bearing the wind blows from in degrees",
     },
     "boundary": {
-        "start_speed_mps": "the speed at the start in m/s",
+        "start_speed_mps": "the speed at the start in m/s, 0 for a standing start",
         "end_speed_mps": "the speed at the finish in m/s (for a critical-power rider optional: left out, it is free)",
         "min_speed_mps": "the floor of the admissible speeds in m/s",
     },
@@ -623,7 +631,8 @@ def _boundary(section: _Section, rider: Rider) -> tuple[Boundary, bool]:
             "rider.critical_power_w and rider.w_prime_j",
         )
     free = end_speed_mps is None
-    end_speed_mps = start_speed_mps if end_speed_mps is None else end_speed_mps
+    if end_speed_mps is None:  # not imposed: a placeholder the boundary accepts
+        end_speed_mps = start_speed_mps if start_speed_mps > 0.0 else DEFAULT_MIN_SPEED_MPS
     return Boundary(start_speed_mps, end_speed_mps, section.number("min_speed_mps")), free
 
 
