@@ -76,3 +76,18 @@ def parse_energy(text: str, field: str = "energy") -> float:
     except ValueError:
         raise InputError(field, f"must be a number with J, kJ, MJ or kcal, got {text!r}") from None
     return value * scale[(match.group(2) or "").lower()]
+
+
+def parse_speed(text: str, field: str = "speed") -> float:
+    """``"30km/h"``, ``"8.5 m/s"`` or ``"30"`` (km/h, as riders give speeds) to m/s.
+
+    Examples
+    --------
+    >>> parse_speed("36km/h"), parse_speed("10 m/s"), parse_speed("0")
+    (10.0, 10.0, 0.0)
+    """
+    match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*(km/h|kmh|m/s)?\s*", text, flags=re.IGNORECASE)
+    if match is None:
+        raise InputError(field, f"must be a speed of at least 0 in km/h (or with m/s), e.g. 30 or 8.5m/s, got {text!r}")
+    value = float(match.group(1))
+    return value if (match.group(2) or "").lower() == "m/s" else value / 3.6

@@ -12,7 +12,8 @@ from pyproj import Geod
 
 import optivelo as ov
 from optivelo.commands import plan as plan_command
-from optivelo.io import bundled_course_path, read_course
+from optivelo.engines.fastest import solve_fastest
+from optivelo.io import bundled_course_path
 from optivelo.scenario import planning
 
 PAPER_RIDER = """
@@ -73,15 +74,16 @@ def test_time_with_wind_writes_the_plan(circle: Path, tmp_path: Path, capsys: py
     rider = write(tmp_path / "rider.toml", PAPER_RIDER)
     out = tmp_path / "out" / "plan.json"
     csv = tmp_path / "out" / "plan.csv"
-    run(str(circle), "--rider", str(rider), "--time", "6:00", "--wind", "5@0", "--json", str(out), "--csv", str(csv))
+    options = ("--time", "6:00", "--wind", "5@0", "--finish-speed", "40", "--json", str(out), "--csv", str(csv))
+    run(str(circle), "--rider", str(rider), *options)
     printed = capsys.readouterr().out
     assert "track: 4.000 km on a 10 m grid" in printed
     assert "ascent 0 m" in printed
     assert f"wrote {out}" in printed
     data = json.loads(out.read_text())
     assert data["time_s"] == pytest.approx(360.0, rel=1e-6)
-    assert data["profile"]["speed_mps"][0] == pytest.approx(5.0 / 3.6)  # the default start: 5 km/h
-    assert data["profile"]["speed_mps"][-1] == pytest.approx(4000.0 / 360.0, rel=1e-4)  # the default finish: average
+    assert data["profile"]["speed_mps"][0] == 0.0  # the default start: standing
+    assert data["profile"]["speed_mps"][-1] == pytest.approx(40.0 / 3.6, rel=1e-4)
     tail = np.array(data["profile"]["wind_tail_mps"])
     assert tail.min() == pytest.approx(-5.0, abs=0.01)
     assert tail.max() == pytest.approx(5.0, abs=0.01)
@@ -91,7 +93,8 @@ def test_time_with_wind_writes_the_plan(circle: Path, tmp_path: Path, capsys: py
 def test_energy_with_weather_and_surface(circle: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     rider = write(tmp_path / "rider.toml", CDA_RIDER)
     out = tmp_path / "plan.json"
-    run(str(circle), "--rider", str(rider), "--energy", "50kJ", "--resolution", "10", "--json", str(out))
+    options = ("--energy", "50kJ", "--start-speed", "5", "--finish-speed", "8m/s", "--resolution", "10")
+    run(str(circle), "--rider", str(rider), *options, "--json", str(out))
     data = json.loads(out.read_text())
     assert data["energy_j"] == pytest.approx(50e3, rel=1e-6)
     assert data["objective"]["kind"] == "min-time"
@@ -104,36 +107,55 @@ def test_energy_with_weather_and_surface(circle: Path, tmp_path: Path, capsys: p
     assert "least time for the energy" in capsys.readouterr().out
 
 
-def test_fastest_is_full_power_to_a_free_finish(
-    circle: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_fastest_needs_critical_power_and_w_prime(circle: Path, tmp_path: Path) -> None:
     rider = write(tmp_path / "rider.toml", PAPER_RIDER)
     out = tmp_path / "fastest.json"
-    run(str(circle), "--rider", str(rider), "--fastest", "--json", str(out))
-    printed = capsys.readouterr().out
-    assert "track: 4.000 km, the fastest ride, full power all the way" in printed
-    assert "multiplier" not in printed
-    data = json.loads(out.read_text())
-    assert [phase["kind"] for phase in data["phases"]] == ["max-power"]
-    assert data["lagrange_multiplier"] == 0.0
-    assert data["objective"] == {"kind": "min-time", "target": None}
-    assert data["profile"]["power_w"] == [906.0] * len(data["profile"]["power_w"])
-    # the upper border of the admissible domain of the paper's rider on that course, into the speed reached
-    arrival = data["profile"]["speed_mps"][-1]
+    with pytest.raises(ov.InputError, match=r"rider\.critical_power_w: the fastest ride needs .* w_prime_j .*fitness"):
+        run(str(circle), "--rider", str(rider), "--fastest", "--json", str(out))
+    assert not out.exists()
+
+
+def test_a_time_below_the_shortest_possible_says_the_shortest_time(circle: Path, tmp_path: Path) -> None:
+    rider = write(tmp_path / "rider.toml", PAPER_RIDER)
+    course = ov.io.import_course(circle).course
     problem = ov.Problem(
-        read_course(circle), ov.Rider.from_weight(750.0, 906.0), ov.Resistance.constant(0.189, 5.0),
-        ov.Boundary(5.0 / 3.6, arrival), ov.Objective.min_energy(3600.0),
+        course, ov.Rider.from_weight(750.0, 906.0), ov.Resistance.constant(0.189, 5.0),
+        ov.Boundary(0.0, 10.0), ov.Objective.min_time(free_end_speed=True),
     )  # fmt: skip
-    assert data["time_s"] == pytest.approx(ov.admissible_domain(problem).fastest_time_s(), rel=1e-9)
+    shortest = solve_fastest(problem).time_s  # full power from standing, re-simulated
+    with pytest.raises(ov.InfeasibleError, match="shorter than the shortest possible time") as caught:
+        run(str(circle), "--rider", str(rider), "--time", "1:00")
+    assert caught.value.limit == pytest.approx(shortest, rel=1e-9)
+    assert ov.units.format_duration(shortest) in str(caught.value)
+    assert "end_speed" not in str(caught.value)
 
 
-def test_fastest_on_a_climb_full_power_cannot_ride(tmp_path: Path) -> None:
+def test_a_time_on_a_climb_full_power_cannot_ride(tmp_path: Path) -> None:
     rider = write(tmp_path / "rider.toml", PAPER_RIDER.replace("906", "150"))
     course = str(bundled_course_path("korita-zbevnica.gpx"))
     with pytest.raises(
         ov.InfeasibleError, match=r"falls to the floor boundary\.min_speed_mps = .* at \d+ m, on a grade"
     ):
-        run(course, "--part", "2", "--rider", str(rider), "--fastest", "--resolution", "50")
+        run(course, "--part", "2", "--rider", str(rider), "--time", "1:00:00", "--resolution", "50")
+
+
+def test_defaults_are_a_standing_start_and_a_free_finish(circle: Path) -> None:
+    imported = ov.io.import_course(circle)
+    rider = {"rider": {"weight_n": 750, "max_power_w": 906}, "resistance": {"cda_m2": 0.3, "crr": 0.004}}
+    problem = planning.build_problem(imported, rider, ov.Objective.min_energy(400.0))
+    assert problem.boundary.start_speed_mps == 0.0
+    assert problem.objective.free_end_speed
+    given = planning.build_problem(
+        imported, rider, ov.Objective.min_energy(400.0), start_speed_mps=2.0, end_speed_mps=9.0
+    )
+    assert (given.boundary.start_speed_mps, given.boundary.end_speed_mps) == (2.0, 9.0)
+    assert not given.objective.free_end_speed
+    in_file = {**rider, "boundary": {"start_speed_mps": 3.0, "end_speed_mps": 8.0}}
+    from_file = planning.build_problem(imported, in_file, ov.Objective.min_energy(400.0))
+    assert (from_file.boundary.start_speed_mps, from_file.boundary.end_speed_mps) == (3.0, 8.0)
+    assert not from_file.objective.free_end_speed
+    with pytest.raises(ov.InputError, match="--start-speed: must be a speed"):
+        run(str(circle), "--rider", "any.toml", "--time", "6:00", "--start-speed", "fast")
 
 
 def test_a_real_course_is_ridden_with_brakes(circle: Path, tmp_path: Path) -> None:
@@ -163,7 +185,8 @@ def test_a_real_course_is_ridden_with_brakes(circle: Path, tmp_path: Path) -> No
 def test_method_auto(circle: Path, tmp_path: Path) -> None:
     rider = write(tmp_path / "rider.toml", PAPER_RIDER)
     out = tmp_path / "plan.json"
-    run(str(circle), "--rider", str(rider), "--time", "6:00", "--method", "auto", "--json", str(out))
+    options = ("--time", "6:00", "--finish-speed", "40", "--method", "auto", "--json", str(out))
+    run(str(circle), "--rider", str(rider), *options)
     solver = json.loads(out.read_text())["solver"]
     assert solver["method"] == "exact"
     assert solver["auto_reason"].startswith("The exact engine ran")
@@ -176,7 +199,8 @@ def test_steep_real_course_exact_fails_clearly_and_auto_plans_it(tmp_path: Path)
     rider = write(tmp_path / "rider.toml", CDA_RIDER.split("[atmosphere]")[0])
     out = tmp_path / "plan.json"
     course = str(bundled_course_path("korita-zbevnica.gpx"))
-    options = ("--part", "2", "--rider", str(rider), "--time", "0:25:10", "--resolution", "50", "--json", str(out))
+    options = ("--part", "2", "--rider", str(rider), "--time", "0:25:10", "--resolution", "50", "--json", str(out),
+               "--start-speed", "5", "--finish-speed", "15")  # fmt: skip
     with pytest.raises(ov.NotAdmissibleError, match="steep section"):
         run(course, *options, "--method", "exact")
     assert not out.exists()

@@ -5,14 +5,17 @@ FIT, TCX or CSV (:func:`~optivelo.io.import_course`: resampled, elevation
 cleaned, headings along the route). The rider file and the defaults are those of
 :mod:`optivelo.scenario.planning`.
 
-``--fastest`` plans the shortest time, the finishing speed free
-(:func:`~optivelo.engines.fastest.solve_fastest`): full power all the way from the
-start (the upper border of the admissible domain), integrated exactly, with
-``lagrange_multiplier = 0`` (no time or energy is prescribed); it fails, saying
-where, if full power stalls on a climb, and is refused on a course with a speed
-limit that full power would pass. For a critical-power rider it is Problem 2
-with no energy budget, the balance of W' kept non-negative, solved by
-collocation.
+The ride starts from standing and finishes at whatever speed is best (a time
+trial) unless ``--start-speed`` / ``--finish-speed`` or the rider file's
+``[boundary]`` say otherwise; a free finish is planned by the collocation
+engine. A ``--time`` shorter than the full-power ride from the start is refused
+with the shortest possible time.
+
+``--fastest`` plans the shortest time of a critical-power rider
+(``critical_power_w`` and ``w_prime_j`` in the rider file): Problem 2 with no
+energy budget, the balance of W' kept non-negative, the finishing speed free,
+solved by collocation. A rider without them is refused: full power
+(``max_power_w``, a sprint figure) from start to finish is no ride to plan.
 
 ``--method`` is ``exact``, ``collocation`` or ``auto`` (the exact engine where
 it applies, the collocation engine otherwise); by default ``auto``: real courses
@@ -49,6 +52,7 @@ from typing import TYPE_CHECKING
 from optivelo.budget import add_max_seconds
 from optivelo.defaults import DEFAULT_MAX_GAP_M, DEFAULT_RESOLUTION_M, METHODS
 from optivelo.errors import InputError
+from optivelo.units import parse_speed
 
 if TYPE_CHECKING:
     from optivelo.model.problem import Objective, Problem
@@ -89,7 +93,18 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     target.add_argument(
         "--fastest",
         action="store_true",
-        help="the shortest time, finishing at any speed: full power all the way (critical-power rider: by collocation)",
+        help="the shortest time for a critical-power rider (critical_power_w and w_prime_j in the rider file), "
+        "keeping the balance of W' >= 0",
+    )
+    parser.add_argument(
+        "--start-speed",
+        metavar="KMH",
+        help="the speed at the start in km/h (or with m/s); default: the rider file's, else 0, a standing start",
+    )
+    parser.add_argument(
+        "--finish-speed",
+        metavar="KMH",
+        help="the speed at the finish in km/h (or with m/s); default: the rider file's, else free (a time trial)",
     )
     parser.add_argument("--wind", metavar="SPEED@FROM_DEG", help="wind in m/s (or km/h) from a bearing, e.g. 5@270")
     parser.add_argument(
@@ -154,7 +169,17 @@ def run(args: argparse.Namespace) -> None:
     from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
     from optivelo.scenario.weather import plan_course_in_weather
 
+    speeds = {
+        key: parse_speed(text, option)
+        for key, text, option in (
+            ("start_speed_mps", args.start_speed, "--start-speed"),
+            ("end_speed_mps", args.finish_speed, "--finish-speed"),
+        )
+        if text is not None
+    }
     rider_file = read_rider_file(args.rider)  # its names checked before the course is read
+    if speeds:  # the command line's speeds in place of the rider file's
+        rider_file["boundary"] = {**rider_file.get("boundary", {}), **speeds}
     imported = import_course(
         args.course,
         args.resolution,

@@ -41,7 +41,7 @@ from optivelo.ride.simulate import REPORT_STEP_M, PowerProgram, ProgramSegment, 
 from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.units import format_speed
 
-__all__ = ["FASTEST_OBJECTIVE", "TOLERANCES", "fastest_problem", "fastest_summary", "solve_fastest"]
+__all__ = ["FASTEST_OBJECTIVE", "TOLERANCES", "fastest_problem", "fastest_summary", "full_power_time_s", "solve_fastest"]
 
 
 FASTEST_OBJECTIVE = Objective.min_time(free_end_speed=True)
@@ -117,6 +117,17 @@ def solve_fastest(problem: Problem, method: str = "auto") -> Plan:
         "construction": "full power from the start, the finishing speed free (the upper border of the domain)",
     }
     return dataclasses.replace(plan, solver=solver, verification=report)
+
+
+def full_power_time_s(problem: Problem) -> float:
+    """The time of the ride at full power from ``v_A`` all the way [s]: no ride of the course is faster.
+
+    Raises
+    ------
+    InfeasibleError, NotAdmissibleError
+        Where full power falls to the floor, or passes :data:`~optivelo.ride.arcs.SPEED_CAP_MPS`.
+    """
+    return float(_full_power_table(fastest_problem(problem))[2, -1])
 
 
 def fastest_summary(plan: Plan) -> str:

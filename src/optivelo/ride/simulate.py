@@ -208,7 +208,8 @@ class _Launch:
         Where it stopped [m].
     reason : {"launched", "end", "floor"}
         It reached :data:`LAUNCH_SPEED_MPS`, the end of the interval, or stalled
-        (the speed fell back through ``stall_mps``).
+        (the speed fell back through ``stall_mps``, or did not reach it in
+        :data:`LAUNCH_TIME_S`).
     steps_m : ndarray
         The distances of the integrator's steps [m].
     """
@@ -254,12 +255,14 @@ class _Launch:
         if result.status < 0 or result.sol is None:
             raise RuntimeError(f"integration of the start from standing failed: {result.message}")
         hit = [i for i, times in enumerate(result.t_events) if times.size]
-        if not hit:
-            raise RuntimeError(f"the standing start does not reach {LAUNCH_SPEED_MPS:g} m/s in {LAUNCH_TIME_S:g} s")
-        first = min(hit, key=lambda i: float(result.t_events[i][0]))
-        self.reason = ("launched", "end", "floor")[first]
         self._solution: OdeSolution = result.sol
-        self._t0, self._t1 = t0, float(result.t_events[first][0])
+        if hit:
+            first = min(hit, key=lambda i: float(result.t_events[i][0]))
+            self.reason = ("launched", "end", "floor")[first]
+            self._t0, self._t1 = t0, float(result.t_events[first][0])
+        else:  # no power at standing, or not enough to move off within the hour: the rider stays put
+            self.reason = "floor"
+            self._t0, self._t1 = t0, float(result.t[-1])
         self.stop_m = float(end_m) if self.reason == "end" else float(self._solution(self._t1)[0])
         self.start_m = float(start_m)
         self.steps_m = np.append(np.asarray(self._solution(result.sol.ts[:-1])[0], dtype=float), self.stop_m)

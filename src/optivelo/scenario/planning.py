@@ -21,13 +21,21 @@ up to ``rider.lateral_acceleration_mps2``, by default
 :data:`~optivelo.io.corners.DEFAULT_LATERAL_ACCELERATION_MPS2`: a course with
 positions gets speed limits in its corners (:func:`~optivelo.io.corners.with_corner_limits`).
 
-Defaults of ``[boundary]`` where the rider file gives none (a time trial):
-``start_speed_mps`` is the paper's 5 km/h (a standing start), and
-``end_speed_mps`` the average speed -- the paper's engine needs a finishing
-speed, and the average is where an optimal ride on a long course arrives
-(riding on at the cruise speed, without a final arc): ``length / time`` for
-a time; for an energy the steady speed in still air that spends that energy,
-:math:`E = (\bar d v^2 + \bar F) L + m g (h_B - h_A) + \tfrac12 m (v^2 - v_A^2)`.
+Defaults of ``[boundary]`` where neither the rider file nor the command line
+gives one (a time trial): ``start_speed_mps = 0``, a standing start, and a free
+finish -- the plan ends at whatever speed is best (``Objective.free_end_speed``),
+no braking into an imposed speed. ``end_speed_mps`` then only carries a
+placeholder, the average speed (``length / time``; for an energy the steady
+speed in still air that spends it,
+:math:`E = (\bar d v^2 + \bar F) L + m g (h_B - h_A) + \tfrac12 m (v^2 - v_A^2)`),
+which sets the floor ``v_min`` no higher than it. An exact engine solves a
+given finishing speed; a free one goes to the collocation engine.
+
+A target time shorter than the full-power ride from the start (no ride is
+faster) is refused before any engine runs, with that shortest possible time.
+The fastest ride (``objective = None``) needs a critical-power rider: without
+``critical_power_w`` and ``w_prime_j`` it would hold ``max_power_w``, a sprint
+figure, from start to finish.
 """
 
 from __future__ import annotations
@@ -43,8 +51,8 @@ import numpy as np
 
 from optivelo.budget import time_budget
 from optivelo.engines.dispatch import solve
-from optivelo.engines.fastest import solve_fastest
-from optivelo.errors import InputError
+from optivelo.engines.fastest import full_power_time_s, solve_fastest
+from optivelo.errors import InfeasibleError, InputError, NotAdmissibleError
 from optivelo.io.corners import DEFAULT_LATERAL_ACCELERATION_MPS2, with_corner_limits
 from optivelo.io.courses import ImportedCourse, import_course
 from optivelo.model.atmosphere import SEA_LEVEL_PRESSURE_PA, Surface, drag_coefficient_field, rolling_force_field
@@ -55,13 +63,15 @@ from optivelo.model.resistance import Resistance
 from optivelo.model.wind import Wind
 from optivelo.ride.plan import Plan
 from optivelo.scenario.loader import SCHEMA, check_keys, load_scenario, read_toml
-from optivelo.units import parse_duration, parse_energy
+from optivelo.units import format_duration, parse_duration, parse_energy
 
 __all__ = [
     "DEFAULT_BRAKE_DECELERATION_MPS2",
     "RIDER_SCHEMA",
     "RIDER_SECTIONS",
+    "STANDING_START_MPS",
     "build_problem",
+    "check_target_time",
     "energy_objective",
     "parse_target",
     "parse_wind",
@@ -89,6 +99,9 @@ RIDER_SCHEMA: dict[str, tuple[str, ...]] = {
 DEFAULT_BRAKE_DECELERATION_MPS2 = 3.0
 """The hardest braking of a rider on a real course unless ``rider.brake_deceleration_mps2`` says [m/s^2]:
 firm braking on a dry road."""
+
+STANDING_START_MPS = 0.0
+"""The start speed unless the rider file or the command line gives one [m/s]: a time trial starts from standing."""
 
 _PLACEHOLDER_COURSE = {"builtin": "maronski1994-fig2", "resolution_m": 40_000.0}
 """A two-point built-in course that carries a rider file through the scenario loader; replaced by the real course."""
@@ -120,6 +133,9 @@ def build_problem(
     objective: Objective | None,
     wind: Wind | None = None,
     air_density_kg_per_m3: Field | None = None,
+    *,
+    start_speed_mps: float | None = None,
+    end_speed_mps: float | None = None,
 ) -> Problem:
     """The problem of a course and a rider file (see the module for the defaults).
 
@@ -130,17 +146,22 @@ def build_problem(
     rider_file : mapping
         The rider file's sections.
     objective : Objective or None
-        What to optimise; ``None`` for the fastest ride (the boundary then as for a time trial).
+        What to optimise; ``None`` for the fastest ride (a critical-power rider's).
     wind : Wind, optional
         The wind along the course (a forecast's); the rider file must then give none.
     air_density_kg_per_m3 : Field, optional
         The air density along the course (a forecast's), for a drag area
         ``resistance.cda_m2``; a density the rider file fixes is kept.
+    start_speed_mps, end_speed_mps : float, optional
+        ``v_A`` and ``v_B`` [m/s] in place of the rider file's ``[boundary]``; by
+        default a standing start and a free finish.
 
     Raises
     ------
     InputError
-        Naming the key at fault.
+        Naming the key at fault; for the fastest ride of a rider without W'.
+    InfeasibleError
+        For a target time shorter than the shortest possible time.
     """
     sections = {name: table for name, table in rider_file.items() if name not in ("atmosphere", "surface")}
     if isinstance(sections["rider"], Mapping):  # otherwise the scenario loader names the bad section
@@ -150,14 +171,20 @@ def build_problem(
             **sections["rider"],
         }
     given_boundary = dict(sections.pop("boundary", {}))
-    start = given_boundary.get("start_speed_mps", DEFAULT_MIN_SPEED_MPS)
+    for key, value in (("start_speed_mps", start_speed_mps), ("end_speed_mps", end_speed_mps)):
+        if value is not None:
+            given_boundary[key] = value
+    start = given_boundary.get("start_speed_mps", STANDING_START_MPS)
+    placeholder = start if isinstance(start, int | float) and start > 0.0 else DEFAULT_MIN_SPEED_MPS
     scenario = {
         **sections,
         "course": _PLACEHOLDER_COURSE,
-        "boundary": {"start_speed_mps": start, "end_speed_mps": start, **given_boundary},
+        "boundary": {"start_speed_mps": start, "end_speed_mps": placeholder, **given_boundary},
         "objective": {"kind": "min-energy", "time_s": 1.0} if objective is None else _objective_table(objective),
     }
     loaded = load_scenario(scenario)
+    if objective is None:
+        _check_fastest_rider(loaded)
     course = imported.course
     if loaded.rider.lateral_acceleration_mps2 is not None:
         course = with_corner_limits(course, loaded.rider.lateral_acceleration_mps2)
@@ -169,14 +196,60 @@ def build_problem(
                 "wind", "the forecast gives the wind: drop [wind] from the rider file (or --wind), or --weather"
             )
         problem = dataclasses.replace(problem, wind=wind)
-    if "end_speed_mps" not in given_boundary:
+    free = "end_speed_mps" not in given_boundary
+    if free:
         end = _average_speed_mps(problem, objective)
         if course.speed_limit_mps is not None:  # a finish in a corner: arrive at its limit
             end = min(end, course.speed_limit_mps.at(course.end_m))
         boundary = Boundary(problem.boundary.start_speed_mps, end, given_boundary.get("min_speed_mps"))
-        problem = dataclasses.replace(problem, boundary=boundary)
+        objective_free = dataclasses.replace(problem.objective, free_end_speed=True)
+        problem = dataclasses.replace(problem, boundary=boundary, objective=objective_free)
     _ = problem.wind_fields  # a wind vector on a course without a heading fails here, naming the key
+    if objective is not None:
+        check_target_time(problem)
     return problem
+
+
+def check_target_time(problem: Problem) -> None:
+    """Refuse a target time shorter than the shortest possible time: full power from the start all the way.
+
+    No ride is faster anywhere than full power from ``v_A`` (solutions of the
+    state equation do not cross), whatever the finishing speed, brakes or W'.
+
+    Raises
+    ------
+    InfeasibleError
+        Saying the shortest possible time (``limit``, [s]); also when full power
+        cannot carry the rider to the finish.
+    """
+    objective = problem.objective
+    if objective.kind != "min-energy":
+        return
+    try:
+        shortest = full_power_time_s(problem)
+    except NotAdmissibleError:  # faster than the model covers: no bound to give
+        return
+    if objective.target < shortest:
+        extra = " (the rider's W' makes it longer still)" if problem.rider.has_w_prime else ""
+        raise InfeasibleError(
+            f"the target time {format_duration(objective.target)} is shorter than the shortest possible time on "
+            f"this course, {format_duration(shortest)} at full power all the way from the start{extra}; "
+            "give a longer time, or plan the fastest ride",
+            limit=shortest,
+        )
+
+
+def _check_fastest_rider(problem: Problem) -> None:
+    """Refuse the fastest ride of a rider without critical power and W' (it would ride ``max_power_w`` throughout)."""
+    rider = problem.rider
+    if rider.has_w_prime:
+        return
+    raise InputError(
+        "rider.critical_power_w",
+        "the fastest ride needs the rider's critical power and W': give critical_power_w [W] and w_prime_j [J] "
+        "in the [rider] section of the rider file (the optivelo fitness command fits them to your rides' power "
+        "files); without them it would hold max_power_w, a sprint figure, from start to finish",
+    )
 
 
 def read_rider_file(path: str | Path) -> dict[str, Any]:
@@ -252,6 +325,8 @@ def plan_course(
     method: str = "auto",
     wind: tuple[float, float] | None = None,
     max_seconds: float | None = None,
+    start_speed_mps: float | None = None,
+    end_speed_mps: float | None = None,
 ) -> Plan:
     """Plan a course for a rider: the verified plan ``optivelo plan`` prints.
 
@@ -269,6 +344,8 @@ def plan_course(
         A wind of this speed [m/s] from this bearing [deg], in place of the file's ``[wind]``.
     max_seconds : float, optional
         A time budget [s] for reading and solving (:func:`~optivelo.budget.time_budget`); none by default.
+    start_speed_mps, end_speed_mps : float, optional
+        ``v_A`` and ``v_B`` [m/s] (see :func:`build_problem`): a standing start and a free finish by default.
 
     Returns
     -------
@@ -280,7 +357,9 @@ def plan_course(
         imported = course if isinstance(course, ImportedCourse) else import_course(course)
         if wind is not None:
             sections["wind"] = {"speed_mps": wind[0], "from_deg": wind[1]}
-        problem = build_problem(imported, sections, objective)
+        problem = build_problem(
+            imported, sections, objective, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps
+        )
         if objective is None:
             return solve_fastest(problem, method)
         return solve(problem, method)
@@ -366,7 +445,7 @@ def _average_speed_mps(problem: Problem, objective: Objective | None) -> float:
     """The default finishing speed: the average speed of the ride asked for [m/s] (see the module)."""
     course = problem.course
     if objective is None:
-        return problem.boundary.start_speed_mps
+        return problem.boundary.start_speed_mps or DEFAULT_MIN_SPEED_MPS
     if objective.kind == "min-energy":
         return course.length_m / objective.target
     x = course.distance_m
