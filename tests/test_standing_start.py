@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from conftest import PAPER_DRAG_KG_PER_M, PAPER_END_MPS, PAPER_MAX_POWER_W, PAPER_ROLLING_N, paper_problem
@@ -23,9 +25,9 @@ def test_a_standing_start_is_a_valid_boundary() -> None:
     boundary = ov.Boundary(0.0, 10.0)
     assert boundary.standing_start
     assert boundary.floor_mps == pytest.approx(5.0 / 3.6)  # the floor bounds the finish, not the start
-    with pytest.raises(ov.InputError, match="boundary.start_speed_mps: must be a speed of at least 0"):
+    with pytest.raises(ov.InputError, match=r"boundary\.start_speed_mps: must be a speed of at least 0"):
         ov.Boundary(-1.0, 10.0)
-    with pytest.raises(ov.InputError, match="boundary.end_speed_mps: must be a positive speed"):
+    with pytest.raises(ov.InputError, match=r"boundary\.end_speed_mps: must be a positive speed"):
         ov.Boundary(5.0, 0.0)
     scenario = {
         "course": {"builtin": "maronski1994-fig2"},
@@ -55,7 +57,7 @@ def test_the_simulation_from_standing_matches_an_integration_in_time() -> None:
             PAPER_MAX_POWER_W,
         ]
 
-    def passes(distance: float):  # noqa: ANN202 - an event of solve_ivp
+    def passes(distance: float) -> Callable[[float, np.ndarray], float]:
         def event(t: float, y: np.ndarray) -> float:
             return y[0] - distance
 
