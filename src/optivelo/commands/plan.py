@@ -39,6 +39,12 @@ forecast at each point's time of passage (:mod:`optivelo.scenario.weather`);
 The segments of the report, the FIT workout and the FIT course are those of the
 pace card (:func:`~optivelo.outputs.pacecard.pace_card`), printed after the plan.
 
+Every plan is compared with two rides forward-simulated on the same course
+(:mod:`optivelo.ride.baselines`): at a constant power spending the plan's energy
+(the time the plan saves) and at a constant speed in the plan's time (the energy
+it saves, and the peak power holding that speed takes); the plan's JSON holds
+them under ``baselines``.
+
 Outputs (``--json``, ``--report``, ``--fit``, ``--fit-course``, ``--gpx``, ``--csv``) are written
 only after a successful, verified solve.
 """
@@ -166,6 +172,7 @@ def run(args: argparse.Namespace) -> None:
     from optivelo.engines.dispatch import solve  # here, not at the top: --help starts without the engines
     from optivelo.engines.fastest import fastest_summary, solve_fastest
     from optivelo.io.courses import DEFAULT_CLEANING, import_course
+    from optivelo.ride.baselines import pacing_summary, with_baselines
     from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
     from optivelo.scenario.weather import plan_course_in_weather
 
@@ -211,7 +218,9 @@ def run(args: argparse.Namespace) -> None:
         if args.start is not None:
             raise InputError("--start", "applies with --weather only")
         plan = solve_problem(build_problem(imported, rider_file, objective))
+    plan = with_baselines(plan)
     print(fastest_summary(plan) if args.fastest else plan.summary())
+    print(pacing_summary(plan))
     from optivelo.outputs.pacecard import format_pace_card, pace_card
 
     card = pace_card(plan)

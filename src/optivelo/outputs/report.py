@@ -114,6 +114,7 @@ def report_html(plan: Plan, segments: pd.DataFrame | None = None, include_domain
     if _has_conditions(plan):
         parts += ["<h2>Conditions</h2>", _image(plot_conditions(plan), "wind and W' balance along the course")]
     parts += [
+        *pacing_block(plan),
         "<h2>Phases</h2>",
         _table(["phase", "from [km]", "to [km]", "length [m]"], _phase_rows(plan)),
         "<h2>Inputs</h2>",
@@ -226,6 +227,34 @@ def _table(header: list[str], rows: Iterable[Iterable[str]], css_class: str = ""
     body = "".join("<tr>" + "".join(f"<td>{_text(cell)}</td>" for cell in row) + "</tr>" for row in rows)
     attribute = f' class="{css_class}"' if css_class else ""
     return f"<table{attribute}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def pacing_block(plan: Plan) -> list[str]:
+    """The report's block on what pacing buys: the plan against constant power and constant speed (if computed)."""
+    rows = []
+    power = plan.baselines.get("constant_power")
+    if power is not None:
+        rows.append([
+            f"constant power {power['power_w']:.0f} W ({power['rule']})", format_duration(power["time_s"]),
+            format_energy(power["energy_j"]), f"{power['peak_power_w']:.0f} W",
+            f"{power['time_s'] - plan.time_s:.1f} s saved",
+        ])  # fmt: skip
+    speed = plan.baselines.get("constant_speed")
+    if speed is not None:
+        rows.append([
+            f"constant speed {format_speed(speed['speed_mps'])} (same time)", format_duration(speed["time_s"]),
+            format_energy(speed["energy_j"]), f"{speed['peak_power_w']:.0f} W",
+            f"{(speed['energy_j'] - plan.energy_j) / 1000.0:.1f} kJ saved",
+        ])  # fmt: skip
+    if not rows:
+        return []
+    peak = float(np.max(plan.profile["power_w"]))
+    rows.append(["the plan", format_duration(plan.time_s), format_energy(plan.energy_j), f"{peak:.0f} W", ""])
+    return [
+        '<h2>What pacing buys</h2><p class="note">The same course, rider and start ridden forward at a constant '
+        "power spending the plan's energy, and at a constant speed in the plan's time.</p>",
+        _table(["ride", "time", "energy", "peak power", "the plan"], rows),
+    ]
 
 
 def _objective_text(plan: Plan) -> str:

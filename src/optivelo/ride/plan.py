@@ -115,6 +115,10 @@ class Plan:
         Which engine ran, how long it took [s], and what it reports.
     verification : dict
         The largest differences between the plan and its re-simulation.
+    baselines : dict
+        What pacing buys (:func:`~optivelo.ride.baselines.with_baselines`): per
+        ``"constant_power"`` and ``"constant_speed"``, that ride's ``power_w`` or
+        ``speed_mps``, ``time_s``, ``energy_j`` and more; empty until computed.
     """
 
     problem: Problem
@@ -126,6 +130,7 @@ class Plan:
     program: PowerProgram
     solver: dict[str, Any] = field(default_factory=dict)
     verification: dict[str, float] = field(default_factory=dict)
+    baselines: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def average_speed_mps(self) -> float:
@@ -156,6 +161,7 @@ class Plan:
             "profile": {key: np.asarray(self.profile[key], dtype=float).tolist() for key in keys},
             "solver": dict(self.solver),
             "verification": dict(self.verification),
+            **({"baselines": {name: dict(value) for name, value in self.baselines.items()}} if self.baselines else {}),
         }
 
     def to_json(self, path: str | os.PathLike[str] | None = None) -> str:

@@ -61,6 +61,7 @@ from optivelo.model.fields import Field
 from optivelo.model.problem import DEFAULT_MIN_SPEED_MPS, Boundary, Objective, Problem
 from optivelo.model.resistance import Resistance
 from optivelo.model.wind import Wind
+from optivelo.ride.baselines import with_baselines
 from optivelo.ride.plan import Plan
 from optivelo.scenario.loader import SCHEMA, check_keys, load_scenario, read_toml
 from optivelo.units import format_duration, parse_duration, parse_energy
@@ -350,7 +351,7 @@ def plan_course(
     Returns
     -------
     Plan
-        The verified plan.
+        The verified plan, with its :mod:`~optivelo.ride.baselines` (constant power, constant speed).
     """
     with time_budget(max_seconds, "the plan"):
         sections = dict(read_rider_file(rider_file) if isinstance(rider_file, str | Path) else rider_file)
@@ -360,9 +361,8 @@ def plan_course(
         problem = build_problem(
             imported, sections, objective, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps
         )
-        if objective is None:
-            return solve_fastest(problem, method)
-        return solve(problem, method)
+        plan = solve_fastest(problem, method) if objective is None else solve(problem, method)
+        return with_baselines(plan)
 
 
 def _objective_table(objective: Objective) -> dict[str, Any]:

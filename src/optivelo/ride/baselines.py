@@ -1,0 +1,296 @@
+r"""What pacing buys: the plan against riding at a constant power and at a constant speed.
+
+Two rides a rider could do without a plan, on the same course, rider, resistance,
+wind and start speed ``v_A``, each integrated forward through the state equation
+(8) (:func:`~optivelo.ride.simulate.integrate_state`, from standing too):
+
+* **constant power** -- the same power ``P`` from A to B (no more than ``N(v)``),
+  no brakes, the finishing speed as it comes. ``P`` is chosen so that the ride
+  spends the plan's energy (the sense of Problem 2): its time, less the plan's,
+  is the time the plan saves. For a critical-power rider's fastest ride (no
+  energy budget) it is the highest constant power that empties W' exactly at
+  the finish (Skiba's balance, :meth:`~optivelo.model.rider.Rider.w_prime_balance`):
+  above ``CP`` the balance only falls, so it is least at B.
+* **constant speed** -- ``v = L / t`` of the plan's time ``t`` all the way, the
+  power ``R(x, v) v`` where that is positive and the brakes taking ``-R`` where
+  gravity pushes harder than the resistance. Its energy is that work plus
+  :math:`\tfrac12 m (v^2 - v_A^2)` (when positive) to get up to speed; its
+  energy, less the plan's, is the energy the plan saves; its peak power is
+  what holding the speed up the steepest climb takes.
+
+Speed limits are not applied to either ride: they are the rider's naive
+reference, not plans.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from optivelo.arrays import FloatArray
+from optivelo.errors import InfeasibleError
+from optivelo.model.problem import Problem
+from optivelo.ride.arcs import SPEED_CAP_MPS
+from optivelo.ride.plan import Plan
+from optivelo.ride.simulate import STALL_SPEED_MPS, integrate_state
+from optivelo.units import format_duration, format_energy, format_speed
+
+__all__ = [
+    "Baseline",
+    "constant_power_for_energy",
+    "constant_power_ride",
+    "constant_power_to_empty_w_prime",
+    "constant_speed_ride",
+    "pacing_baselines",
+    "pacing_summary",
+    "with_baselines",
+]
+
+_RTOL = 1e-8
+"""Relative tolerance of the baselines' integrations [-]."""
+_POWER_RTOL = 1e-9
+"""Relative tolerance of their constant power [-]."""
+_BRACKET_STEPS = 12
+"""Most widenings of the bracket of the constant power."""
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """A ride at a constant power or a constant speed, integrated forward.
+
+    Attributes
+    ----------
+    rule : str
+        How the constant was chosen: ``"same energy"``, ``"empties W' at the finish"``,
+        ``"same time"``.
+    power_w : float or None
+        The constant power [W] (constant-power ride), else ``None``.
+    speed_mps : float or None
+        The constant speed [m/s] (constant-speed ride), else ``None``.
+    time_s : float
+        Time from A to B [s].
+    energy_j : float
+        The rider's work [J] (for the constant speed, with getting up to speed).
+    peak_power_w : float
+        The highest power on the ride [W].
+    end_speed_mps : float
+        The speed at B [m/s].
+    """
+
+    rule: str
+    power_w: float | None
+    speed_mps: float | None
+    time_s: float
+    energy_j: float
+    peak_power_w: float
+    end_speed_mps: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The baseline as JSON-ready data (``power_w`` or ``speed_mps`` ``None`` where it does not apply)."""
+        return dataclasses.asdict(self)
+
+
+def constant_power_ride(problem: Problem, power_w: float, rule: str = "given") -> tuple[Baseline, FloatArray]:
+    """Ride the course at a constant power from ``v_A``, finishing at any speed.
+
+    Parameters
+    ----------
+    problem : Problem
+        Course, rider, resistance, wind and ``v_A``.
+    power_w : float
+        ``P`` [W]; where the rider's ``N(v)`` is lower, ``N(v)``.
+    rule : str
+        How ``P`` was chosen (for the record).
+
+    Returns
+    -------
+    baseline : Baseline
+        The ride; ``time_s = inf`` if it stalls on a climb.
+    state : ndarray
+        ``(v, t, E, W_D, W_F)`` on the course grid, shape ``(5, n)`` (up to a stall).
+    """
+    rider = problem.rider
+    x = problem.course.distance_m
+
+    def power(distance_m: float, speed_mps: float) -> float:
+        return min(power_w, rider.max_power_at(speed_mps))
+
+    state0 = [problem.boundary.start_speed_mps, 0.0, 0.0, 0.0, 0.0]
+    _, _, reason, _, states = integrate_state(
+        problem, float(x[0]), float(x[-1]), state0, power, floor_mps=STALL_SPEED_MPS, t_eval=x, rtol=_RTOL
+    )
+    peak = float(np.max(np.minimum(power_w, rider.max_power(states[0])), initial=0.0))
+    if reason != "end":
+        return Baseline(rule, power_w, None, math.inf, math.inf, peak, 0.0), states
+    return Baseline(rule, power_w, None, float(states[1, -1]), float(states[2, -1]), peak, float(states[0, -1])), states
+
+
+def constant_power_for_energy(problem: Problem, energy_j: float, guess_w: float) -> Baseline | None:
+    """The constant-power ride that spends ``energy_j`` [J]: its power found by Brent's method.
+
+    The energy ``P t(P)`` grows with ``P`` down to where the ride nearly stalls on a
+    climb (its time then grows without bound); the root on that growing branch is
+    taken, bracketed from ``guess_w`` [W] (the plan's average power).
+
+    Returns
+    -------
+    Baseline or None
+        ``None`` when no constant power rides the course on that energy.
+    """
+    from scipy.optimize import brentq
+
+    rides: dict[float, Baseline] = {}
+
+    def ride(power_w: float) -> Baseline:
+        if power_w not in rides:
+            rides[power_w] = constant_power_ride(problem, power_w, "same energy")[0]
+        return rides[power_w]
+
+    def excess(power_w: float) -> float:
+        return ride(power_w).energy_j - energy_j
+
+    high = guess_w
+    for _ in range(_BRACKET_STEPS):
+        if excess(high) >= 0.0:
+            break
+        high *= 1.5
+    # E = P t(P) and t(P) grows as P falls, so P = E / t(P_high) still spends at least E
+    high = min(high, energy_j / ride(high).time_s)
+    step = 0.5 * (guess_w - high) + 1e-6 * guess_w
+    low = high
+    for _ in range(_BRACKET_STEPS):
+        low = max(low - step, 1e-3 * guess_w)
+        value = excess(low)
+        if value <= 0.0:
+            break
+        if not math.isfinite(value):
+            return None
+        high, step = low, 2.0 * step
+    else:
+        return None
+    if excess(high) == 0.0:
+        return ride(high)
+    return ride(float(brentq(excess, low, high, rtol=_POWER_RTOL)))
+
+
+def constant_power_to_empty_w_prime(problem: Problem) -> Baseline:
+    """The highest constant power whose ride leaves W' at 0 at the finish (a critical-power rider).
+
+    Returns
+    -------
+    Baseline
+        The ride (at full power all the way where even that keeps some W').
+
+    Raises
+    ------
+    InfeasibleError
+        When even the critical power stalls on a climb.
+    """
+    from scipy.optimize import brentq
+
+    rider = problem.rider
+    critical = rider.critical_power_w
+    assert critical is not None
+
+    def left_j(power_w: float) -> float:
+        baseline, states = constant_power_ride(problem, power_w)
+        if not math.isfinite(baseline.time_s):
+            return math.inf
+        power = np.minimum(power_w, rider.max_power(states[0]))
+        return float(rider.w_prime_balance(states[1], power)[-1])
+
+    low = critical * (1.0 + 1e-9)
+    if not math.isfinite(left_j(low)):
+        raise InfeasibleError(f"at the critical power {critical:g} W the rider stalls on a climb of this course")
+    high = float(np.max(rider.max_power(np.linspace(0.0, SPEED_CAP_MPS, 101))))
+    if left_j(high) >= 0.0:
+        return constant_power_ride(problem, high, "full power, W' never empties")[0]
+    power = float(brentq(left_j, low, high, rtol=_POWER_RTOL))
+    return constant_power_ride(problem, power, "empties W' at the finish")[0]
+
+
+def constant_speed_ride(problem: Problem, time_s: float) -> Baseline:
+    """Ride the course at the constant speed ``L / time_s``, braking where gravity would speed the rider up.
+
+    The speed is held by the feedback law ``P = max(R(x, v) v, 0)``, ``B = max(-R(x, v), 0)``
+    integrated forward from that speed (``dv/dx = 0``).
+
+    Parameters
+    ----------
+    problem : Problem
+        Course, rider, resistance, wind and ``v_A``.
+    time_s : float
+        The time [s] (the plan's).
+    """
+    x = problem.course.distance_m
+    speed = problem.course.length_m / time_s
+
+    def resistance(distance_m: float, speed_mps: float) -> float:
+        return sum(problem.point_forces(distance_m, speed_mps))
+
+    def power(distance_m: float, speed_mps: float) -> float:
+        return max(resistance(distance_m, speed_mps) * speed_mps, 0.0)
+
+    def brake(distance_m: float, speed_mps: float) -> float:
+        return max(-resistance(distance_m, speed_mps), 0.0)
+
+    _, _, _, _, states = integrate_state(
+        problem, float(x[0]), float(x[-1]), [speed, 0.0, 0.0, 0.0, 0.0], power, t_eval=x, rtol=_RTOL, brake=brake
+    )
+    inputs = problem.inputs(x)
+    peak = float(np.max(np.maximum(problem.resistance_n(inputs, states[0]) * states[0], 0.0)))
+    start = problem.boundary.start_speed_mps
+    kinetic = max(0.5 * problem.rider.mass_kg * (speed**2 - start**2), 0.0)
+    return Baseline("same time", None, speed, float(states[1, -1]), float(states[2, -1]) + kinetic, peak, speed)
+
+
+def pacing_baselines(plan: Plan) -> dict[str, Baseline]:
+    """The constant-power and constant-speed rides of a plan's problem (see the module).
+
+    Returns
+    -------
+    dict
+        ``"constant_power"`` (when one rides the course) and ``"constant_speed"``.
+    """
+    problem = plan.problem
+    objective = problem.objective
+    baselines: dict[str, Baseline] = {}
+    if objective.kind == "min-time" and objective.energy_j is None:
+        baselines["constant_power"] = constant_power_to_empty_w_prime(problem)
+    else:
+        found = constant_power_for_energy(problem, plan.energy_j, plan.average_power_w)
+        if found is not None:
+            baselines["constant_power"] = found
+    baselines["constant_speed"] = constant_speed_ride(problem, plan.time_s)
+    return baselines
+
+
+def with_baselines(plan: Plan) -> Plan:
+    """The plan with its :func:`pacing_baselines` in ``plan.baselines`` (and so in its JSON)."""
+    found = {name: baseline.to_dict() for name, baseline in pacing_baselines(plan).items()}
+    return dataclasses.replace(plan, baselines=found)
+
+
+def pacing_summary(plan: Plan) -> str:
+    """Lines for a rider: what the plan saves over constant power and constant speed (h:mm:ss, kJ, W)."""
+    lines = []
+    power = plan.baselines.get("constant_power")
+    if power is not None:
+        saved = power["time_s"] - plan.time_s
+        lines.append(
+            f"  constant power {power['power_w']:.0f} W ({power['rule']}) {format_duration(power['time_s'])} "
+            f"-> optimal {format_duration(plan.time_s)}, {saved:.1f} s saved"
+        )
+    speed = plan.baselines.get("constant_speed")
+    if speed is not None:
+        saved = speed["energy_j"] - plan.energy_j
+        lines.append(
+            f"  constant speed {format_speed(speed['speed_mps'])} (same time) {format_energy(speed['energy_j'])}, "
+            f"peak {speed['peak_power_w']:.0f} W -> optimal {format_energy(plan.energy_j)}, "
+            f"{saved / 1000.0:.1f} kJ saved"
+        )
+    return "\n".join(lines)
