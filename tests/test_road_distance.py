@@ -164,3 +164,24 @@ def test_no_cleaning_gives_the_raw_profile(tmp_path: Path) -> None:
     assert cleaned.elevation.largest_change_at_m == pytest.approx(1000.0 * math.hypot(1.0, 0.05), abs=STEP_M)
     assert "ascent 130 m -> 100 m" in cleaned.summary()
     assert re.search(r"largest change (29\.[5-9]|30\.[0-4]) m at 1\.00 km", cleaned.summary())
+
+
+def test_a_scenario_can_leave_the_elevations_raw(tmp_path: Path) -> None:
+    x = np.arange(0.0, 2000.5, STEP_M)
+    raw = 100.0 + 0.05 * x + np.where(np.arange(x.size) == 100, 30.0, 0.0)
+    path = gpx_file(tmp_path / "spike.gpx", raw)
+    scenario = {
+        "course": {"file": str(path), "clean_elevation": False},
+        "rider": {"weight_n": 750, "max_power_w": 906},
+        "resistance": {"drag_coefficient_kg_per_m": 0.189, "rolling_force_n": 5},
+        "boundary": {"start_speed_mps": 0, "end_speed_mps": 10},
+        "objective": {"kind": "min-energy", "time_s": 400},
+    }
+    course = ov.load_scenario(scenario).course
+    road = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(raw)))))
+    assert np.allclose(course.elevation_m(road), raw, atol=1e-6)
+    scenario["course"] = {"file": str(path)}
+    assert ov.load_scenario(scenario).course.elevation_m.at(road[100]) < 160.0  # cleaned: the spike is gone
+    scenario["course"] = {"file": str(path), "clean_elevation": "no"}
+    with pytest.raises(ov.InputError, match=r"course\.clean_elevation: must be true or false"):
+        ov.load_scenario(scenario)

@@ -84,6 +84,11 @@ def test_time_with_wind_writes_the_plan(circle: Path, tmp_path: Path, capsys: py
     assert data["time_s"] == pytest.approx(360.0, rel=1e-6)
     assert data["profile"]["speed_mps"][0] == 0.0  # the default start: standing
     assert data["profile"]["speed_mps"][-1] == pytest.approx(40.0 / 3.6, rel=1e-4)
+    assert "s saved" in printed  # what pacing buys: constant power against the plan
+    assert set(data["baselines"]) == {"constant_power", "constant_speed"}
+    power = data["profile"]["power_w"]
+    first = np.array(data["profile"]["time_s"]) < 3.0
+    assert np.array(power)[first] == pytest.approx(906.0)  # from standing at full power
     tail = np.array(data["profile"]["wind_tail_mps"])
     assert tail.min() == pytest.approx(-5.0, abs=0.01)
     assert tail.max() == pytest.approx(5.0, abs=0.01)
@@ -180,6 +185,18 @@ def test_a_real_course_is_ridden_with_brakes(circle: Path, tmp_path: Path) -> No
         "objective": {"kind": "min-energy", "time_s": 3600},
     }
     assert not ov.load_scenario(scenario).rider.has_brakes  # a scenario keeps the paper's rider, without brakes
+
+
+def test_no_clean_takes_the_elevations_as_they_are(
+    circle: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rider = write(tmp_path / "rider.toml", PAPER_RIDER)
+    run(str(circle), "--rider", str(rider), "--time", "6:00", "--finish-speed", "40", "--no-clean")
+    printed = capsys.readouterr().out
+    assert "track: 4.000 km" in printed
+    assert "elevation cleaned" not in printed
+    run(str(circle), "--rider", str(rider), "--time", "6:00", "--finish-speed", "40")
+    assert "elevation cleaned: ascent 0 m -> 0 m" in capsys.readouterr().out
 
 
 def test_method_auto(circle: Path, tmp_path: Path) -> None:
