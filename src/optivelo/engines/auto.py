@@ -89,7 +89,11 @@ def exact_refusal(problem: Problem) -> str | None:
     )
 
 
-def solve_auto(problem: Problem, collocation: Callable[[Problem], Plan]) -> Plan:
+def solve_auto(
+    problem: Problem,
+    collocation: Callable[[Problem], Plan],
+    exact: Callable[[Problem], Plan] = solve_exact,
+) -> Plan:
     """Solve by the exact engine where it applies, by ``collocation`` otherwise, and say why in ``solver``.
 
     Parameters
@@ -98,6 +102,8 @@ def solve_auto(problem: Problem, collocation: Callable[[Problem], Plan]) -> Plan
         The problem; a proved infeasibility is refused first.
     collocation : callable
         The collocation engine, ``problem -> Plan``.
+    exact : callable
+        The exact engine, ``problem -> Plan`` (the dispatcher's takes a free finish too).
 
     Raises
     ------
@@ -114,7 +120,7 @@ def solve_auto(problem: Problem, collocation: Callable[[Problem], Plan]) -> Plan
         reason = f"The collocation engine ran: the exact construction does not apply ({refusal})."
     else:
         try:
-            plan = solve_exact(problem)
+            plan = exact(problem)
         except NotAdmissibleError as error:
             reason = f"The collocation engine ran: the exact construction does not apply ({error})."
         except InfeasibleError as error:

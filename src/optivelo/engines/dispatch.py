@@ -15,6 +15,7 @@ from optivelo.engines.auto import solve_auto
 from optivelo.engines.bounds import check_proved_infeasible
 from optivelo.engines.exact.construction import solve_exact
 from optivelo.errors import InputError
+from optivelo.engines.exact.free_finish import solve_exact_free_finish
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
@@ -30,18 +31,20 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         The paper's data set: course, rider, resistance, wind, boundary, objective.
     method : {"exact", "collocation", "auto"}
         ``"exact"``: Miele's construction as in the paper (boundary arcs at
-        full power or coasting, and the singular cruise arc).
+        full power or coasting, and the singular cruise arc); a free finishing
+        speed at the best one (:mod:`~optivelo.engines.exact.free_finish`).
         ``"collocation"``: direct transcription on a graded mesh, solved by
         IPOPT through CasADi; it also solves the critical-power rider and a
         free finishing speed.
         ``"auto"``: the exact engine where its construction applies, the
-        collocation engine otherwise (a critical-power rider, a free finishing
-        speed, a recorded course with steep sections, or any refusal of the
+        collocation engine otherwise (a critical-power rider, a recorded course with steep sections, or any refusal of the
         exact engine that is not a proof, :mod:`optivelo.engines.auto`). Only a
         proved infeasibility is an answer. ``solver["method"]`` names the engine
         that ran and ``solver["auto_reason"]`` says why.
         Every method first refuses a target that the full-power ride from A
         proves infeasible (:func:`~optivelo.engines.bounds.check_proved_infeasible`).
+        A free finishing speed is Miele's at the best one
+        (:mod:`~optivelo.engines.exact.free_finish`).
 
     Returns
     -------
@@ -62,11 +65,16 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         raise InputError("method", f'must be "exact", "collocation" or "auto", got {method!r}')
     problem.objective.check_rider(problem.rider)
     if method == "auto":
-        return solve_auto(problem, _collocation)
+        return solve_auto(problem, _collocation, _exact)
     check_proved_infeasible(problem)
     if method == "collocation":
         return _collocation(problem)
-    return solve_exact(problem)
+    return _exact(problem)
+
+
+def _exact(problem: Problem) -> Plan:
+    """Miele's construction; with a free finishing speed, at the best one (:mod:`.exact.free_finish`)."""
+    return solve_exact_free_finish(problem) if problem.objective.free_end_speed else solve_exact(problem)
 
 
 def _collocation(problem: Problem) -> Plan:

@@ -45,7 +45,6 @@ def beyond_exact(problem: Problem) -> list[str]:
         reason
         for applies, reason in (
             (problem.rider.has_w_prime, "does not model the critical-power rider (rider.critical_power_w, w_prime_j)"),
-            (problem.objective.free_end_speed, "needs the finishing speed boundary.end_speed_mps"),
         )
         if applies
     ]
@@ -78,6 +77,11 @@ def solve_exact(problem: Problem) -> Plan:
     beyond = beyond_exact(problem)
     if beyond:
         raise NotAdmissibleError(f'the exact engine {" and ".join(beyond)}: use method = "collocation" (or "auto")')
+    if problem.objective.free_end_speed:
+        raise NotAdmissibleError(
+            "Miele's construction needs the finishing speed boundary.end_speed_mps; a free one is solved by "
+            "optivelo.solve(problem, method='exact') (engines.exact.free_finish)"
+        )
     started = time.perf_counter()
     family = MieleFamily(problem)
     path = MultiplierSearch(family).solve()

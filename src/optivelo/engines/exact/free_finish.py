@@ -1,0 +1,119 @@
+"""A free finishing speed for the exact engine: the best ``v_B`` by Brent's method on Miele's plans.
+
+With ``v_B`` free (a time trial) the optimum meets the transversality condition
+that the adjoint of the speed vanishes at B. On the cruise arc it does not --
+there the adjoint is the one that makes the power setting singular -- so the
+ride does not simply carry its cruise on to B: it ends with a coasting arc, the
+rider easing off before the line and finishing slower than the cruise, spending
+the kinetic energy the cruise has (at the paper's fixed ``v_B`` it would brake
+or push into it instead).
+
+Rather than shoot on the adjoint, :func:`solve_exact_free_finish` takes the
+envelope of the fixed-finish problems: Miele's exact plan
+(:func:`~optivelo.engines.exact.construction.solve_exact`) for each ``v_B``,
+and the ``v_B`` that minimises its energy (Problem 1) or its time (Problem 2),
+found by bounded Brent minimisation between the floor and the speed of full
+power from A at B. At the optimum the cost is stationary in ``v_B``, so the
+finishing speed's tolerance changes it only to second order. The plan returned
+is Miele's plan at that ``v_B``, re-simulated and checked with the finishing speed
+free.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+from optivelo.engines.exact.construction import beyond_exact, solve_exact
+from optivelo.errors import InfeasibleError, NotAdmissibleError
+from optivelo.model.problem import Boundary, Problem
+from optivelo.ride.plan import Plan
+from optivelo.ride.verify import verify_plan
+
+__all__ = ["END_SPEED_TOLERANCE_MPS", "solve_exact_free_finish"]
+
+END_SPEED_TOLERANCE_MPS = 1e-2
+"""Tolerance of the best finishing speed [m/s]: the cost is stationary there, so it changes by
+``E'' dv^2 / 2``, some 0.02 J on a 10 km hilly course (``E''`` about 300 J s^2/m^2)."""
+
+
+def solve_exact_free_finish(problem: Problem) -> Plan:
+    """Solve a problem with a free finishing speed by Miele's method (see the module).
+
+    Parameters
+    ----------
+    problem : Problem
+        With ``objective.free_end_speed``; ``boundary.end_speed_mps`` is not used.
+
+    Returns
+    -------
+    Plan
+        Verified with the finishing speed free; ``solver["end_speed_search"]``
+        says how many fixed-finish plans were solved.
+
+    Raises
+    ------
+    InfeasibleError
+        As :func:`~optivelo.engines.exact.construction.solve_exact`, when no finishing
+        speed gives a plan.
+    NotAdmissibleError
+        Where the construction does not apply (it does not depend on ``v_B``).
+    """
+    from scipy.optimize import minimize_scalar
+
+    beyond = beyond_exact(problem)
+    if beyond:
+        raise NotAdmissibleError(f'the exact engine {" and ".join(beyond)}: use method = "collocation" (or "auto")')
+    started = time.perf_counter()
+    by_time = problem.objective.kind == "min-energy"
+    plans: dict[float, Plan] = {}
+    errors: list[InfeasibleError] = []
+
+    def cost(end_speed_mps: float) -> float:
+        try:  # a construction that does not apply (a steep section) does not depend on v_B: it propagates
+            plans[end_speed_mps] = solve_exact(_with_end_speed(problem, end_speed_mps))
+        except InfeasibleError as error:
+            errors.append(error)
+            return math.inf
+        return _cost(plans[end_speed_mps], by_time)
+
+    low, high = problem.boundary.floor_mps, _fastest_arrival_mps(problem)
+    minimize_scalar(cost, bounds=(low, high), method="bounded", options={"xatol": END_SPEED_TOLERANCE_MPS})
+    if not plans:
+        raise errors[-1] if errors else NotAdmissibleError("no finishing speed gives the exact construction a plan")
+    best = min(plans.values(), key=lambda plan: _cost(plan, by_time))
+    free = dataclasses.replace(best, problem=problem)
+    report = verify_plan(free, free_end_speed=True)
+    solver = {
+        **best.solver,
+        "seconds": time.perf_counter() - started,
+        "end_speed_search": f"{len(plans)} plans of Miele's method for finishing speeds between "
+        f"{low:.3f} and {high:.3f} m/s; the best finishes at {best.profile['speed_mps'][-1]:.4f} m/s",
+    }
+    return dataclasses.replace(free, solver=solver, verification=report)
+
+
+def _cost(plan: Plan, by_time: bool) -> float:
+    """What a plan minimises: its energy [J] for a given time, its time [s] for a given energy."""
+    return plan.energy_j if by_time else plan.time_s
+
+
+def _with_end_speed(problem: Problem, end_speed_mps: float) -> Problem:
+    """The problem with the finishing speed fixed at ``end_speed_mps`` [m/s]."""
+    boundary = problem.boundary
+    fixed = Boundary(boundary.start_speed_mps, end_speed_mps, boundary.min_speed_mps)
+    objective = dataclasses.replace(problem.objective, free_end_speed=False)
+    return dataclasses.replace(problem, boundary=fixed, objective=objective)
+
+
+def _fastest_arrival_mps(problem: Problem) -> float:
+    """The speed at B of full power from A [m/s]: no ride arrives faster (the highest finishing speed to try)."""
+    from optivelo.ride.arcs import boundary_arc
+
+    arc = boundary_arc(problem, forward=True, power_setting=1.0)
+    if arc.stop_reason != "end":
+        raise InfeasibleError(
+            f"full power from the start cannot carry the rider to the finish (it stops at {arc.stop_m:.0f} m)"
+        )
+    return float(arc.speed(problem.course.end_m)[0])
