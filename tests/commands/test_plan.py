@@ -199,6 +199,20 @@ def test_no_clean_takes_the_elevations_as_they_are(
     assert "elevation cleaned: ascent 0 m -> 0 m" in capsys.readouterr().out
 
 
+@pytest.mark.slow
+def test_the_default_is_a_time_trial_from_standing_to_a_free_finish(circle: Path, tmp_path: Path) -> None:
+    rider = write(tmp_path / "rider.toml", PAPER_RIDER)
+    out = tmp_path / "plan.json"
+    run(str(circle), "--rider", str(rider), "--time", "6:00", "--json", str(out))
+    data = json.loads(out.read_text())
+    assert data["solver"]["method"] == "exact"
+    assert data["profile"]["speed_mps"][0] == 0.0
+    assert data["phases"][0]["kind"] == "max-power"
+    assert data["phases"][-1]["kind"] == "coast"  # no braking into an imposed speed: easing off before the line
+    assert min(data["profile"]["power_w"]) >= 0.0
+    assert "brake_work_j" not in data["profile"] or max(data["profile"]["brake_work_j"]) < 1e-6
+
+
 def test_method_auto(circle: Path, tmp_path: Path) -> None:
     rider = write(tmp_path / "rider.toml", PAPER_RIDER)
     out = tmp_path / "plan.json"

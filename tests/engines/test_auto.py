@@ -43,7 +43,7 @@ def test_auto_runs_collocation_for_a_critical_power_rider() -> None:
     assert plan.solver["method"] == "collocation"
     assert plan.solver["auto_reason"] == (
         "The collocation engine ran: the exact engine does not model the critical-power rider "
-        "(rider.critical_power_w, w_prime_j) and needs the finishing speed boundary.end_speed_mps."
+        "(rider.critical_power_w, w_prime_j)."
     )
     assert plan.profile["w_prime_balance_j"].min() >= -1e-3 * 15_000.0
 
