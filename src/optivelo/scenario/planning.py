@@ -28,8 +28,9 @@ no braking into an imposed speed. ``end_speed_mps`` then only carries a
 placeholder, the average speed (``length / time``; for an energy the steady
 speed in still air that spends it,
 :math:`E = (\bar d v^2 + \bar F) L + m g (h_B - h_A) + \tfrac12 m (v^2 - v_A^2)`),
-which sets the floor ``v_min`` no higher than it. An exact engine solves a
-given finishing speed; a free one goes to the collocation engine.
+which sets the floor ``v_min`` no higher than it. The exact engine solves a
+free finish as the best of its fixed-finish plans
+(:mod:`optivelo.engines.exact.free_finish`); collocation leaves it free.
 
 A target time shorter than the full-power ride from the start (no ride is
 faster) is refused before any engine runs, with that shortest possible time.

@@ -6,11 +6,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import PAPER_DRAG_KG_PER_M, PAPER_MAX_POWER_W, PAPER_ROLLING_N, PAPER_START_MPS, paper_problem
 from scipy.integrate import solve_ivp
 
 import optivelo as ov
 from optivelo.ride.baselines import pacing_summary, with_baselines
+from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_MAX_POWER_W, PAPER_ROLLING_N, PAPER_START_MPS, paper_problem
 
 MASS_KG = 750.0 / 9.81
 GRAVITY = 9.81

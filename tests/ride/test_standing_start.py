@@ -6,12 +6,12 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from conftest import PAPER_DRAG_KG_PER_M, PAPER_END_MPS, PAPER_MAX_POWER_W, PAPER_ROLLING_N, paper_problem
 from scipy.integrate import solve_ivp
 
 import optivelo as ov
 from optivelo.engines.fastest import solve_fastest
 from optivelo.ride.simulate import PowerProgram, simulate
+from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_END_MPS, PAPER_MAX_POWER_W, PAPER_ROLLING_N, paper_problem
 
 MASS_KG = 750.0 / 9.81
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-from conftest import PAPER_START_MPS, paper_problem
 
 import optivelo as ov
+from tests.helpers import PAPER_START_MPS, paper_problem
 
 FLAT = ov.Course.from_samples([0.0, 4000.0], [0.0, 0.0], resolution_m=10.0)
 
