@@ -8,8 +8,10 @@ cleaned, headings along the route). The rider file and the defaults are those of
 The ride starts from standing and finishes at whatever speed is best (a time
 trial) unless ``--start-speed`` / ``--finish-speed`` or the rider file's
 ``[boundary]`` say otherwise; the exact engine plans a free finish as the best
-of its fixed-finish plans (:mod:`optivelo.engines.exact.free_finish`). A ``--time`` shorter than the full-power ride from the start is refused
-with the shortest possible time.
+of its fixed-finish plans (:mod:`optivelo.engines.exact.free_finish`), the
+collocation engine a standing start after the launch at full power
+(:mod:`optivelo.engines.launch`). A ``--time`` shorter than the full-power ride
+from the start is refused with the shortest possible time.
 
 ``--fastest`` plans the shortest time of a critical-power rider
 (``critical_power_w`` and ``w_prime_j`` in the rider file): Problem 2 with no

@@ -16,6 +16,8 @@ from optivelo.engines.bounds import check_proved_infeasible
 from optivelo.engines.exact.construction import solve_exact
 from optivelo.errors import InputError
 from optivelo.engines.exact.free_finish import solve_exact_free_finish
+    from optivelo.engines.collocation import options
+    from optivelo.engines.collocation.solve import solve_collocation
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
@@ -79,6 +81,10 @@ def _exact(problem: Problem) -> Plan:
 
 def _collocation(problem: Problem) -> Plan:
     """Run the collocation engine (CasADi imported only here)."""
+    from optivelo.engines.collocation import options
     from optivelo.engines.collocation.solve import solve_collocation
 
+    if problem.boundary.standing_start:  # the transcription starts rolling: the launch first, at full power
+        tolerances = (options.TIME_RTOL, options.ENERGY_RTOL, options.SPEED_TOLERANCE_MPS)
+        return solve_from_standing(problem, solve_collocation, *tolerances)
     return solve_collocation(problem)

@@ -1,0 +1,169 @@
+"""A standing start for an engine that needs a rolling one: full power up to the floor, the rest solved from there.
+
+From standing (``v_A = 0``) every optimal ride sets off at full power: below the
+cruise speed the switching function calls for ``eta = 1`` (paper, Appendix), and
+below the floor ``v_min`` no other control is admissible anyway. So the first
+stretch is known before any solve: full power from 0 m/s until the speed reaches
+the floor (a few centimetres; integrated in time, :func:`~optivelo.ride.simulate.integrate_state`).
+:func:`solve_from_standing` solves the rest of the course from there with the
+engine given -- from the floor at the point reached, with the time or energy left
+(and for a critical-power rider the W' left) -- and joins the two into one plan
+over the whole course, re-simulated from 0 m/s and checked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from optivelo.errors import InfeasibleError, NotAdmissibleError
+from optivelo.model.problem import Boundary, Objective, Problem
+from optivelo.ride.plan import Phase, Plan, profile_from_table
+from optivelo.ride.simulate import LAUNCH_SPEED_MPS, STALL_SPEED_MPS, PowerProgram, ProgramSegment, integrate_state
+from optivelo.ride.verify import verify_plan
+
+__all__ = ["solve_from_standing"]
+
+_ABOVE_LAUNCH = 1.01
+"""The launch ends at the floor, or just above the speed where the integration turns from time to distance [-]."""
+_LAUNCH_SAMPLES = 64
+"""Samples of the launch for the W' it spends."""
+
+
+def solve_from_standing(
+    problem: Problem,
+    solve_rolling: Callable[[Problem], Plan],
+    time_rtol: float,
+    energy_rtol: float,
+    speed_tolerance_mps: float,
+) -> Plan:
+    """Plan a ride from standing with an engine that starts rolling (see the module).
+
+    Parameters
+    ----------
+    problem : Problem
+        With ``boundary.start_speed_mps = 0``.
+    solve_rolling : callable
+        The engine: ``Problem -> Plan`` for the rest of the course, from the floor.
+    time_rtol, energy_rtol, speed_tolerance_mps : float
+        The engine's tolerances for checking the joined plan [-, -, m/s].
+
+    Returns
+    -------
+    Plan
+        Over the whole course, from 0 m/s; ``solver["standing_start"]`` says how far
+        the launch went.
+
+    Raises
+    ------
+    InfeasibleError
+        When full power cannot set the rider off (a start on a wall), or the launch
+        already spends the time or energy given.
+    """
+    rider = problem.rider
+    floor = problem.boundary.floor_mps
+    course = problem.course
+
+    def power(distance_m: float, speed_mps: float) -> float:
+        return rider.max_power_at(speed_mps)
+
+    target = max(floor, _ABOVE_LAUNCH * LAUNCH_SPEED_MPS)  # the integration in distance takes over above 1 m/s
+    solution, stop, reason, _, _ = integrate_state(
+        problem, course.start_m, course.end_m, [0.0, 0.0, 0.0, 0.0, 0.0], power,
+        floor_mps=STALL_SPEED_MPS, cap_mps=target,
+    )  # fmt: skip
+    if reason != "cap":
+        where = "reaches the finish" if reason == "end" else f"stalls at {stop:.2f} m"
+        raise InfeasibleError(f"from standing at full power the rider {where} below {target:g} m/s")
+    launch = np.asarray(solution(stop), dtype=float)
+    rest = _rest_problem(problem, stop, launch, _w_prime_spent(problem, solution, stop))
+    plan = solve_rolling(rest)
+    joined = _joined(problem, plan, stop, launch)
+    report = verify_plan(joined, time_rtol, energy_rtol, speed_tolerance_mps)
+    return dataclasses.replace(joined, verification=report)
+
+
+def _w_prime_spent(problem: Problem, solution: Callable[[np.ndarray], np.ndarray], stop_m: float) -> float:
+    """The W' the launch spends [J] (0 for a rider without W')."""
+    rider = problem.rider
+    if not rider.has_w_prime:
+        return 0.0
+    x = np.linspace(problem.course.start_m, stop_m, _LAUNCH_SAMPLES)
+    states = np.asarray(solution(x), dtype=float)
+    balance = rider.w_prime_balance(states[1], rider.max_power(states[0]))
+    assert rider.w_prime_j is not None
+    return float(rider.w_prime_j - balance[-1])
+
+
+def _rest_problem(problem: Problem, start_m: float, launch: np.ndarray, w_prime_spent_j: float) -> Problem:
+    """The problem from ``start_m`` [m] at the floor, with what the launch (state ``launch``) left."""
+    course = problem.course
+    grid = course.distance_m
+    nodes = np.concatenate(([start_m], grid[grid > start_m + 1e-6]))
+    objective = problem.objective
+    free = objective.free_end_speed
+    if objective.kind == "min-energy":
+        rest_objective = Objective.min_energy(objective.target - float(launch[1]), free_end_speed=free)
+    elif objective.energy_j is not None:
+        rest_objective = Objective.min_time(objective.target - float(launch[2]), free_end_speed=free)
+    else:
+        rest_objective = objective
+    if rest_objective.target <= 0.0:
+        raise InfeasibleError("the start from standing alone spends the time or energy given")
+    rider = problem.rider
+    if rider.has_w_prime:
+        assert rider.w_prime_j is not None
+        rider = dataclasses.replace(rider, w_prime_j=rider.w_prime_j - w_prime_spent_j)
+    boundary = problem.boundary
+    rest_boundary = Boundary(float(launch[0]), boundary.end_speed_mps, boundary.floor_mps)
+    return dataclasses.replace(
+        problem,
+        course=dataclasses.replace(course, distance_m=nodes),
+        rider=rider,
+        boundary=rest_boundary,
+        objective=rest_objective,
+    )
+
+
+def _joined(problem: Problem, plan: Plan, start_m: float, launch: np.ndarray) -> Plan:
+    """The launch (full power from 0 to ``start_m``) and the plan of the rest as one plan of ``problem``."""
+    profile = plan.profile
+    x0 = problem.course.start_m
+    offsets = np.asarray(launch[1:5], dtype=float)[:, None]
+    rest = np.vstack([profile[key] for key in ("time_s", "energy_j", "drag_work_j", "rolling_work_j")]) + offsets
+    first = np.array([[x0], [0.0], [0.0], [0.0], [0.0], [0.0], [problem.rider.max_power_at(0.0)], [1.0]])
+    table = np.hstack([
+        first,
+        np.vstack([profile["distance_m"], profile["speed_mps"], rest, profile["power_w"], profile["power_setting"]]),
+    ])  # fmt: skip
+    brake = None
+    if "brake_force_n" in profile:
+        brake = np.concatenate(([0.0], profile["brake_force_n"]))
+    joined_profile = profile_from_table(problem, table, brake)
+    if problem.rider.has_w_prime:
+        joined_profile["w_prime_balance_j"] = problem.rider.w_prime_balance(table[2], table[6])
+    phases = list(plan.phases)
+    if phases and phases[0].kind == "max-power":
+        phases[0] = Phase("max-power", x0, phases[0].end_m)
+    else:
+        phases.insert(0, Phase("max-power", x0, start_m))
+    launch_segment = ProgramSegment(x0, start_m, np.array([x0, start_m]), np.ones(2))
+    solver = {
+        **plan.solver,
+        "standing_start": f"full power from 0 m/s to the floor {float(launch[0]):.3f} m/s over the first "
+        f"{start_m - x0:.4f} m in {float(launch[1]):.3f} s (integrated in time); the rest solved from there",
+    }
+    if start_m - x0 <= 0.0:
+        raise NotAdmissibleError("the start from standing covers no distance")
+    return Plan(
+        problem=problem,
+        time_s=float(table[2, -1]),
+        energy_j=float(table[3, -1]),
+        lagrange_multiplier=plan.lagrange_multiplier,
+        phases=tuple(phases),
+        profile=joined_profile,
+        program=PowerProgram((launch_segment, *plan.program.segments)),
+        solver=solver,
+    )
