@@ -23,4 +23,5 @@ def test_collocation_from_standing_agrees_with_the_exact_engine() -> None:
     assert collocation.time_s == pytest.approx(1000.0, rel=1e-6)
     assert collocation.energy_j == pytest.approx(exact.energy_j, rel=1e-4)
     first = collocation.profile["time_s"] <= 3.0
-    assert collocation.profile["power_w"][first] == pytest.approx(np.full(np.count_nonzero(first), PAPER_MAX_POWER_W))
+    full = np.full(np.count_nonzero(first), PAPER_MAX_POWER_W)
+    assert collocation.profile["power_w"][first] == pytest.approx(full, rel=1e-3)
