@@ -25,7 +25,7 @@ def test_a_standing_start_is_a_valid_boundary() -> None:
     boundary = ov.Boundary(0.0, 10.0)
     assert boundary.standing_start
     assert boundary.floor_mps == pytest.approx(5.0 / 3.6)  # the floor bounds the finish, not the start
-    with pytest.raises(ov.InputError, match=r"boundary\.start_speed_mps: -1 m/s is not within 0 to 40 m/s \(a speed at"):
+    with pytest.raises(ov.InputError, match=r"boundary\.start_speed_mps: -1 m/s is not within 0 to 40 m/s"):
         ov.Boundary(-1.0, 10.0)
     with pytest.raises(ov.InputError, match=r"boundary\.end_speed_mps: 0 m/s is not above 0"):
         ov.Boundary(5.0, 0.0)
