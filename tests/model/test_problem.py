@@ -120,7 +120,7 @@ def test_boundary_floor_defaults_to_the_papers_5_km_h_or_the_lower_speed() -> No
 @pytest.mark.parametrize(
     ("kwargs", "key"),
     [
-        ({"start_speed_mps": 0.0, "end_speed_mps": 5.0}, "boundary.start_speed_mps"),
+        ({"start_speed_mps": -0.1, "end_speed_mps": 5.0}, "boundary.start_speed_mps"),
         ({"start_speed_mps": 5.0, "end_speed_mps": math.nan}, "boundary.end_speed_mps"),
         ({"start_speed_mps": 5.0, "end_speed_mps": 6.0, "min_speed_mps": 5.5}, "boundary.min_speed_mps"),
     ],

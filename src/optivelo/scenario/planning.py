@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from optivelo.bounds import SPEED_MPS
 from optivelo.budget import time_budget
 from optivelo.engines.dispatch import solve
 from optivelo.engines.fastest import full_power_time_s, solve_fastest
@@ -200,7 +201,7 @@ def build_problem(
         problem = dataclasses.replace(problem, wind=wind)
     free = "end_speed_mps" not in given_boundary
     if free:
-        end = _average_speed_mps(problem, objective)
+        end = min(_average_speed_mps(problem, objective), SPEED_MPS.high)  # a placeholder: not imposed
         if course.speed_limit_mps is not None:  # a finish in a corner: arrive at its limit
             end = min(end, course.speed_limit_mps.at(course.end_m))
         boundary = Boundary(problem.boundary.start_speed_mps, end, given_boundary.get("min_speed_mps"))
