@@ -12,6 +12,7 @@ from starlette.testclient import TestClient
 
 from optivelo.commands import plan as plan_command
 from optivelo.io import bundled_course_path
+from optivelo.units import format_duration
 from optivelo.web import service
 from optivelo.web.app import create_app
 from tests.helpers import PAPER_RIDER
@@ -116,14 +117,19 @@ def test_a_missing_course_is_a_400(client: TestClient) -> None:
 
 
 def test_an_infeasible_time_is_a_422_with_the_limit(client: TestClient, circle: Path) -> None:
-    # 3 min for 4 km: the default finishing speed (the average, 22.2 m/s) is beyond what full power reaches
+    # 3 min for 4 km: faster than full power all the way from standing, the shortest possible time
     answer = post(client, circle, "0:03:00")
     assert answer.status_code == 422
     body = answer.json()
     assert body["kind"] == "infeasible"
-    assert "cannot be reached" in body["error"]
-    fastest = post(client, circle, "fastest").json()  # full power all the way: its finishing speed is that limit
-    assert body["limit"] == pytest.approx(fastest["profile"]["speed_mps"][-1], rel=1e-6)
+    assert "shorter than the shortest possible time" in body["error"]
+    assert body["limit"] > 180.0
+    assert format_duration(body["limit"]) in body["error"]
+    slower = post(client, circle, format_duration(1.02 * body["limit"]))  # a little longer is a plan
+    assert slower.status_code == 200, slower.text
+    refused = post(client, circle, "fastest")  # the paper's rider has no CP and W'
+    assert refused.status_code == 400
+    assert refused.json()["key"] == "rider.critical_power_w"
 
 
 def test_an_upload_over_the_limit_is_a_413(client: TestClient) -> None:

@@ -22,7 +22,7 @@ from optivelo.web import service
 from optivelo.web.app import create_app
 from tests.helpers import PAPER_RIDER
 
-TARGETS = ("0:06:00", "0:06:20", "0:06:40", "0:07:00", "fastest")
+TARGETS = ("0:06:00", "0:06:20", "0:06:40", "0:07:00", "0:07:20")
 
 
 @pytest.fixture(scope="module")
