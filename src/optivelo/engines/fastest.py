@@ -41,7 +41,14 @@ from optivelo.ride.simulate import REPORT_STEP_M, PowerProgram, ProgramSegment, 
 from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.units import format_speed
 
-__all__ = ["FASTEST_OBJECTIVE", "TOLERANCES", "fastest_problem", "fastest_summary", "full_power_time_s", "solve_fastest"]
+__all__ = [
+    "FASTEST_OBJECTIVE",
+    "TOLERANCES",
+    "fastest_problem",
+    "fastest_summary",
+    "full_power_time_s",
+    "solve_fastest",
+]
 
 
 FASTEST_OBJECTIVE = Objective.min_time(free_end_speed=True)
