@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.model.problem import Problem
-from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, RELATIVE_TOLERANCE, integrate_state
+from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, LAUNCH_SPEED_MPS, RELATIVE_TOLERANCE, integrate_state
 
 __all__ = ["SPEED_CAP_MPS", "BoundaryArc", "boundary_arc"]
 
@@ -69,6 +69,8 @@ class BoundaryArc:
         self._pieces: list[tuple[float, float, OdeSolution]] = []
         self._steps: list[FloatArray] = []
         self._piece_m = self.FIRST_PIECE_M
+        # from standing the state equation in distance is singular: integrate_state starts it in time
+        compiled = compiled and speed >= LAUNCH_SPEED_MPS
         self._table = power_table(problem.rider) if compiled else None
         self._cells = _CellTable(self.origin_m, self._state) if self._table is not None else None
 
