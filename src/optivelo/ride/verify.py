@@ -17,6 +17,7 @@ import numpy as np
 from optivelo.errors import VerificationError
 from optivelo.ride.plan import Plan
 from optivelo.ride.resimulate import resimulate
+from optivelo.ride.simulate import LAUNCH_SPEED_MPS, simulate
 
 __all__ = ["DEFAULT_TOLERANCES", "ENERGY_RTOL", "SPEED_TOLERANCE_MPS", "TIME_RTOL", "Tolerances", "verify_plan"]
 
@@ -97,7 +98,10 @@ def verify_plan(
     problem = plan.problem
     if free_end_speed is None:
         free_end_speed = problem.objective.free_end_speed
-    ride = resimulate(problem, plan.program)
+    if problem.boundary.start_speed_mps < LAUNCH_SPEED_MPS:  # from standing: simulate starts in time, RK4 cannot
+        ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
+    else:
+        ride = resimulate(problem, plan.program)
     if ride.stalled_at_m is not None:
         raise VerificationError(f"the re-simulated rider stops at {ride.stalled_at_m:.1f} m")
     profile = plan.profile
