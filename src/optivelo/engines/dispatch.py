@@ -14,10 +14,9 @@ from optivelo.defaults import METHODS
 from optivelo.engines.auto import solve_auto
 from optivelo.engines.bounds import check_proved_infeasible
 from optivelo.engines.exact.construction import solve_exact
-from optivelo.errors import InputError
 from optivelo.engines.exact.free_finish import solve_exact_free_finish
-    from optivelo.engines.collocation import options
-    from optivelo.engines.collocation.solve import solve_collocation
+from optivelo.engines.launch import solve_from_standing
+from optivelo.errors import InputError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
@@ -39,8 +38,9 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         IPOPT through CasADi; it also solves the critical-power rider and a
         free finishing speed.
         ``"auto"``: the exact engine where its construction applies, the
-        collocation engine otherwise (a critical-power rider, a recorded course with steep sections, or any refusal of the
-        exact engine that is not a proof, :mod:`optivelo.engines.auto`). Only a
+        collocation engine otherwise (a critical-power rider, a recorded course
+        with steep sections, or any refusal of the exact engine that is not a
+        proof, :mod:`optivelo.engines.auto`). Only a
         proved infeasibility is an answer. ``solver["method"]`` names the engine
         that ran and ``solver["auto_reason"]`` says why.
         Every method first refuses a target that the full-power ride from A
