@@ -5,14 +5,19 @@ FIT, TCX or CSV (:func:`~optivelo.io.import_course`: resampled, elevation
 cleaned, headings along the route). The rider file and the defaults are those of
 :mod:`optivelo.scenario.planning`.
 
-``--fastest`` plans the shortest time, the finishing speed free
-(:func:`~optivelo.engines.fastest.solve_fastest`): full power all the way from the
-start (the upper border of the admissible domain), integrated exactly, with
-``lagrange_multiplier = 0`` (no time or energy is prescribed); it fails, saying
-where, if full power stalls on a climb, and is refused on a course with a speed
-limit that full power would pass. For a critical-power rider it is Problem 2
-with no energy budget, the balance of W' kept non-negative, solved by
-collocation.
+The ride starts from standing and finishes at whatever speed is best (a time
+trial) unless ``--start-speed`` / ``--finish-speed`` or the rider file's
+``[boundary]`` say otherwise; the exact engine plans a free finish as the best
+of its fixed-finish plans (:mod:`optivelo.engines.exact.free_finish`), the
+collocation engine a standing start after the launch at full power
+(:mod:`optivelo.engines.launch`). A ``--time`` shorter than the full-power ride
+from the start is refused with the shortest possible time.
+
+``--fastest`` plans the shortest time of a critical-power rider
+(``critical_power_w`` and ``w_prime_j`` in the rider file): Problem 2 with no
+energy budget, the balance of W' kept non-negative, the finishing speed free,
+solved by collocation. A rider without them is refused: full power
+(``max_power_w``, a sprint figure) from start to finish is no ride to plan.
 
 ``--method`` is ``exact``, ``collocation`` or ``auto`` (the exact engine where
 it applies, the collocation engine otherwise); by default ``auto``: real courses
@@ -36,6 +41,12 @@ forecast at each point's time of passage (:mod:`optivelo.scenario.weather`);
 The segments of the report, the FIT workout and the FIT course are those of the
 pace card (:func:`~optivelo.outputs.pacecard.pace_card`), printed after the plan.
 
+Every plan is compared with two rides forward-simulated on the same course
+(:mod:`optivelo.ride.baselines`): at a constant power spending the plan's energy
+(the time the plan saves) and at a constant speed in the plan's time (the energy
+it saves, and the peak power holding that speed takes); the plan's JSON holds
+them under ``baselines``.
+
 Outputs (``--json``, ``--report``, ``--fit``, ``--fit-course``, ``--gpx``, ``--csv``) are written
 only after a successful, verified solve.
 """
@@ -49,6 +60,7 @@ from typing import TYPE_CHECKING
 from optivelo.budget import add_max_seconds
 from optivelo.defaults import DEFAULT_MAX_GAP_M, DEFAULT_RESOLUTION_M, METHODS
 from optivelo.errors import InputError
+from optivelo.units import parse_speed
 
 if TYPE_CHECKING:
     from optivelo.model.problem import Objective, Problem
@@ -89,7 +101,18 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     target.add_argument(
         "--fastest",
         action="store_true",
-        help="the shortest time, finishing at any speed: full power all the way (critical-power rider: by collocation)",
+        help="the shortest time for a critical-power rider (critical_power_w and w_prime_j in the rider file), "
+        "keeping the balance of W' >= 0",
+    )
+    parser.add_argument(
+        "--start-speed",
+        metavar="KMH",
+        help="the speed at the start in km/h (or with m/s); default: the rider file's, else 0, a standing start",
+    )
+    parser.add_argument(
+        "--finish-speed",
+        metavar="KMH",
+        help="the speed at the finish in km/h (or with m/s); default: the rider file's, else free (a time trial)",
     )
     parser.add_argument("--wind", metavar="SPEED@FROM_DEG", help="wind in m/s (or km/h) from a bearing, e.g. 5@270")
     parser.add_argument(
@@ -124,6 +147,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument("--ignore-crc", action="store_true", help="read a FIT file failing its checksum anyway")
     add_max_seconds(parser)
+    parser.add_argument(
+        "--no-clean",
+        action="store_true",
+        help="take the file's elevations as they are (by default outliers and noise are removed; smooth records "
+        "pass unchanged)",
+    )
     for option, what in (("json", "the plan as JSON"), ("report", "an HTML report"), ("fit", "a FIT workout"),
                          ("fit-course", "a FIT course (route, timed for the virtual partner, with course points)"),
                          ("gpx", "a GPX track"), ("csv", "the profile as CSV")):  # fmt: skip
@@ -144,11 +173,22 @@ def run(args: argparse.Namespace) -> None:
     """
     from optivelo.engines.dispatch import solve  # here, not at the top: --help starts without the engines
     from optivelo.engines.fastest import fastest_summary, solve_fastest
-    from optivelo.io.courses import import_course
+    from optivelo.io.courses import DEFAULT_CLEANING, import_course
+    from optivelo.ride.baselines import pacing_summary, with_baselines
     from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
     from optivelo.scenario.weather import plan_course_in_weather
 
+    speeds = {
+        key: parse_speed(text, option)
+        for key, text, option in (
+            ("start_speed_mps", args.start_speed, "--start-speed"),
+            ("end_speed_mps", args.finish_speed, "--finish-speed"),
+        )
+        if text is not None
+    }
     rider_file = read_rider_file(args.rider)  # its names checked before the course is read
+    if speeds:  # the command line's speeds in place of the rider file's
+        rider_file["boundary"] = {**rider_file.get("boundary", {}), **speeds}
     imported = import_course(
         args.course,
         args.resolution,
@@ -158,6 +198,7 @@ def run(args: argparse.Namespace) -> None:
         flat_if_missing=args.flat,
         altitude_m=args.altitude,
         ignore_crc=args.ignore_crc,
+        cleaning=None if args.no_clean else DEFAULT_CLEANING,
     )
     if args.wind is not None:
         speed_mps, from_deg = parse_wind(args.wind)
@@ -179,7 +220,9 @@ def run(args: argparse.Namespace) -> None:
         if args.start is not None:
             raise InputError("--start", "applies with --weather only")
         plan = solve_problem(build_problem(imported, rider_file, objective))
+    plan = with_baselines(plan)
     print(fastest_summary(plan) if args.fastest else plan.summary())
+    print(pacing_summary(plan))
     from optivelo.outputs.pacecard import format_pace_card, pace_card
 
     card = pace_card(plan)

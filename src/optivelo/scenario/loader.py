@@ -52,7 +52,15 @@ from optivelo.io.corners import with_corner_limits
 from optivelo.io.csv import read_course_csv
 from optivelo.model.course import Course, circular_track, maronski1994_fig2
 from optivelo.model.fields import Field
-from optivelo.model.problem import STANDARD_GRAVITY_MPS2, Boundary, Objective, ObjectiveKind, Problem, check_gravity
+from optivelo.model.problem import (
+    DEFAULT_MIN_SPEED_MPS,
+    STANDARD_GRAVITY_MPS2,
+    Boundary,
+    Objective,
+    ObjectiveKind,
+    Problem,
+    check_gravity,
+)
 from optivelo.model.resistance import STANDARD_AIR_DENSITY_KG_PER_M3, Resistance
 from optivelo.model.rider import PowerTable, Rider
 from optivelo.model.wind import Wind
@@ -90,6 +98,8 @@ SCHEMA: dict[str, dict[str, str]] = {
         "max_gap_m": "the largest gap in m between the pieces of a GPX, FIT or TCX file (a paused recording) "
         "bridged by a straight line (500 m unless given)",
         "resolution_m": "the step of the course grid in m",
+        "clean_elevation": "whether to clean the elevations of a GPX, FIT or TCX file (true by default: outliers "
+        "and noise removed, smooth records kept as they are); false takes the recorded elevations as they are",
         "length_m": "the length of a built-in course (of a lap for maronski1994-fig4) in m",
         "hill_height_m": "the depth of the valley of maronski1994-fig2 in m",
         "start_heading_deg": "the compass bearing at the start of maronski1994-fig4 in degrees",
@@ -121,7 +131,7 @@ SCHEMA: dict[str, dict[str, str]] = {
         "from_deg": "the compass bearing the wind blows from in degrees",
     },
     "boundary": {
-        "start_speed_mps": "the speed at the start in m/s",
+        "start_speed_mps": "the speed at the start in m/s, 0 for a standing start",
         "end_speed_mps": "the speed at the finish in m/s (for a critical-power rider optional: left out, it is free)",
         "min_speed_mps": "the floor of the admissible speeds in m/s",
     },
@@ -258,6 +268,13 @@ class _Section:
         value = self.number(key, above, at_least, bound)
         if value is None:
             raise InputError(self.key(key), f"is required: {self.meaning(key)}")
+        return value
+
+    def boolean(self, key: str) -> bool | None:
+        """Read ``true`` or ``false``, ``None`` when absent."""
+        value = self.values.get(key)
+        if value is not None and not isinstance(value, bool):
+            raise InputError(self.key(key), f"must be true or false, {self.meaning(key)}; got {value!r}")
         return value
 
     def string(self, key: str) -> str | None:
@@ -399,7 +416,7 @@ def _builtin_course(section: _Section, builtin: str, resolution_m: float) -> Cou
     if builtin not in BUILTIN_COURSES:
         raise InputError("course.builtin", f"unknown course {builtin!r}; valid: {_builtin_names()}")
     function, parameters = BUILTIN_COURSES[builtin]
-    for key in (*COURSE_PARAMETERS, *TRACK_PARAMETERS):
+    for key in (*COURSE_PARAMETERS, *TRACK_PARAMETERS, "clean_elevation"):
         if section.has(key) and key not in parameters:
             raise InputError(
                 section.key(key),
@@ -428,11 +445,16 @@ def _file_course(section: _Section, base: Path, file: Path, resolution_m: float 
         )
     part, laps = (_whole_number(section, key, suffix) for key in ("part", "laps"))
     max_gap_m = section.number("max_gap_m", bound=MAX_GAP_M)
+    clean = section.boolean("clean_elevation")
     if suffix == ".csv":
         if max_gap_m is not None:
             raise InputError("course.max_gap_m", f"{max_gap_m:g} given, but it goes with a GPX, FIT or TCX file")
+        if clean is not None:
+            raise InputError(
+                section.key("clean_elevation"), "goes with a GPX, FIT or TCX file; a CSV course is not cleaned"
+            )
         return read_course_csv(path, resolution_m=resolution_m)
-    from optivelo.io import read_course
+    from optivelo.io.courses import DEFAULT_CLEANING, read_course
     from optivelo.io.track import DEFAULT_MAX_GAP_M
 
     return read_course(
@@ -441,6 +463,7 @@ def _file_course(section: _Section, base: Path, file: Path, resolution_m: float 
         part=part,
         laps=1 if laps is None else laps,
         max_gap_m=DEFAULT_MAX_GAP_M if max_gap_m is None else max_gap_m,
+        cleaning=None if clean is False else DEFAULT_CLEANING,
     )
 
 
@@ -608,7 +631,8 @@ def _boundary(section: _Section, rider: Rider) -> tuple[Boundary, bool]:
             "rider.critical_power_w and rider.w_prime_j",
         )
     free = end_speed_mps is None
-    end_speed_mps = start_speed_mps if end_speed_mps is None else end_speed_mps
+    if end_speed_mps is None:  # not imposed: a placeholder the boundary accepts
+        end_speed_mps = start_speed_mps if start_speed_mps > 0.0 else DEFAULT_MIN_SPEED_MPS
     return Boundary(start_speed_mps, end_speed_mps, section.number("min_speed_mps")), free
 
 
