@@ -219,7 +219,7 @@ def _verified_plan(
     problem = transcription.problem
     plan = _plan(problem, solution, solves, time.perf_counter() - started)
     try:
-        object.__setattr__(plan, "verification", _verify(plan))
+        plan = replace(plan, verification=_verify(plan))
     except VerificationError:
         for repair in range(1, MESH_REPAIRS + 1):
             mesh = repaired_mesh(plan)
@@ -229,7 +229,7 @@ def _verified_plan(
             solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations,
                            "status": solution.status, "repair": repair})
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
-        object.__setattr__(plan, "verification", _verify(plan))
+        plan = replace(plan, verification=_verify(plan))
     return plan
 
 

@@ -16,6 +16,7 @@ does not apply and the engine says so rather than return a plan.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -87,8 +88,7 @@ def solve_exact(problem: Problem) -> Plan:
     path = MultiplierSearch(family).solve()
     _check_speed_limit(problem, path)
     plan = _plan(problem, family, path, time.perf_counter() - started)
-    report = verify_plan(plan, tolerances=TOLERANCES)
-    object.__setattr__(plan, "verification", report)
+    plan = dataclasses.replace(plan, verification=verify_plan(plan, tolerances=TOLERANCES))
     plan.solver["seconds"] = time.perf_counter() - started
     return plan
 
