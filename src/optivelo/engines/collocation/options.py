@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from optivelo.errors import InputError
+from optivelo.ride.verify import Tolerances
 
 TIME_RTOL = 1e-4
 """Relative tolerance on the time between a plan and its re-simulation [-].
@@ -29,6 +30,8 @@ ENERGY_RTOL = 1e-4
 """Relative tolerance on the energy between a plan and its re-simulation [-] (see :data:`TIME_RTOL`)."""
 SPEED_TOLERANCE_MPS = 1e-2
 """Tolerance on the speed at every node between a plan and its re-simulation [m/s] (measured: at most 1.3e-3)."""
+TOLERANCES = Tolerances(TIME_RTOL, ENERGY_RTOL, SPEED_TOLERANCE_MPS)
+"""The collocation engine's record for :func:`~optivelo.ride.verify.verify_plan`."""
 W_PRIME_RTOL = 1e-4
 """How far below zero the re-simulated balance of W' may go, as a fraction of ``W'_0`` [-]."""
 W_PRIME_MAX_STEP_M = 20.0

@@ -21,8 +21,7 @@ from optivelo.engines.collocation.mesh import (
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
     MESH_REPAIRS,
-    SPEED_TOLERANCE_MPS,
-    TIME_RTOL,
+    TOLERANCES,
     W_PRIME_MAX_STEP_M,
     W_PRIME_RTOL,
     CollocationOptions,
@@ -109,8 +108,7 @@ def _verify(plan: Plan) -> dict[str, float]:
                                                      boundary.floor_mps))
     if problem.objective.kind == "min-time" and problem.rider.has_w_prime:
         checked = replace(checked, objective=Objective.min_time(plan.energy_j))
-    report = verify_plan(replace(plan, problem=checked), time_rtol=TIME_RTOL, energy_rtol=ENERGY_RTOL,
-                         speed_tolerance_mps=SPEED_TOLERANCE_MPS)
+    report = verify_plan(replace(plan, problem=checked), tolerances=TOLERANCES)
     if not problem.rider.has_w_prime:
         return report
     _, w0 = critical_power(problem)

@@ -15,6 +15,7 @@ from optivelo.arrays import FloatArray
 from optivelo.budget import remaining_s
 from optivelo.engines.bounds import full_power_sweep
 from optivelo.engines.collocation.options import CollocationOptions
+from optivelo.model import dynamics
 from optivelo.model.problem import Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
 
@@ -152,13 +153,14 @@ class Transcription:
         step = ca.DM(np.diff(mesh))
         e, eta = variables["e"], variables["eta"]
         v = ca.sqrt(2.0 * e)
-        relative = v - ca.DM(np.broadcast_to(inputs.wind_tail_mps, mesh.shape))
-        cross = ca.DM(np.broadcast_to(inputs.wind_cross_mps, mesh.shape) ** 2 + _AIRSPEED_FLOOR_MPS**2)
-        drag = ca.DM(np.broadcast_to(inputs.drag_coefficient_kg_per_m, mesh.shape)) * ca.sqrt(relative**2 + cross)
+        tail = ca.DM(np.broadcast_to(inputs.wind_tail_mps, mesh.shape))
+        # the cross wind with the airspeed floor under the root: a smooth drag law where the rider moves with the air
+        cross = ca.DM(np.hypot(np.broadcast_to(inputs.wind_cross_mps, mesh.shape), _AIRSPEED_FLOOR_MPS))
+        d = ca.DM(np.broadcast_to(inputs.drag_coefficient_kg_per_m, mesh.shape))
         slope = ca.DM(np.broadcast_to(inputs.rolling_force_speed_slope_n_s_per_m, mesh.shape))
-        nodal_force = drag * relative + slope * v
-        other = 0.5 * (inputs.rolling_force_n[1:] + inputs.rolling_force_n[:-1]) + (
-            m * problem.gravity_mps2 * np.diff(inputs.elevation_m) / np.diff(mesh)
+        nodal_force = dynamics.drag_force_n(d, v, tail, cross) + dynamics.rolling_resistance_n(0.0, slope, v)
+        other = 0.5 * (inputs.rolling_force_n[1:] + inputs.rolling_force_n[:-1]) + dynamics.weight_component_n(
+            m, problem.gravity_mps2, np.diff(inputs.elevation_m) / np.diff(mesh)
         )
         resisting = 0.5 * (nodal_force[:-1] + nodal_force[1:]) + ca.DM(other)
         if self.brakes:
