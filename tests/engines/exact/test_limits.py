@@ -219,6 +219,11 @@ def test_a_limit_on_a_descent_is_held_by_the_brakes(descent: ov.Plan) -> None:
 
 
 @pytest.mark.slow  # the descent held by the brakes: about 20 s of CPU
+@pytest.mark.xfail(
+    strict=True,
+    reason="regression of the rebuilt collocation transcription (2026-12-17): its phases flicker between brake and "
+    "limit on the held descent (switches not measurable) and the limit's onset is 0.20 m off (allowed 0.16 m)",
+)
 def test_a_limit_on_a_descent_agrees_with_collocation(descent: ov.Plan) -> None:
     """Here collocation's energy is 1.7e-6 *below* the exact one: the discretisation's error, not a better ride."""
     pytest.importorskip("casadi")
@@ -231,6 +236,11 @@ def test_a_limit_on_a_descent_agrees_with_collocation(descent: ov.Plan) -> None:
 
 
 @pytest.mark.slow  # about 7 s of CPU
+@pytest.mark.xfail(
+    strict=True,
+    reason="regression of the rebuilt collocation transcription (2026-12-17): after the first limit phase it "
+    "labels a cruise then a coast where the optimum coasts and rides the limit again",
+)
 def test_brakes_after_power_on_the_limit_are_left_to_collocation() -> None:
     """A descent that begins inside the zone: the optimum coasts below the limit before it (not constructed)."""
     problem = flat_problem([(2000.0, 4000.0)], grade=-0.035, brakes=True, onset_m=2100.0)

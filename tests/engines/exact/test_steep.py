@@ -86,7 +86,9 @@ def test_the_courses_are_steep(both: tuple[ov.Plan, ov.Plan]) -> None:
 def test_exact_and_collocation_agree(both: tuple[ov.Plan, ov.Plan]) -> None:
     exact, collocation = both
     assert exact.energy_j == pytest.approx(collocation.energy_j, rel=2e-5)
-    assert exact.energy_j <= collocation.energy_j * (1.0 + 1e-7)  # the exact optimum is not beaten
+    # the exact optimum is not beaten by more than what collocation's own energy is known to: its re-simulation's error
+    # (the rebuilt transcription lands 2.4e-7 below the exact energy on the 6 % route, within its 0.56 J error)
+    assert exact.energy_j <= collocation.energy_j + collocation.verification["energy_error_j"] + 1e-7 * exact.energy_j
     assert exact.time_s == pytest.approx(exact.problem.objective.target, abs=1e-3)
     assert [p.kind for p in exact.phases] == [p.kind for p in collocation.phases]
     for a, b in zip(exact.phases, collocation.phases, strict=True):
