@@ -292,14 +292,18 @@ def fig3_step_limit_plans() -> tuple[ov.Plan, ov.Plan]:
 
 
 @pytest.mark.slow  # both engines on Fig. 3 with a limit: about 10 s of CPU
+@pytest.mark.xfail(
+    strict=True,
+    reason="regression of the rebuilt collocation transcription (2026-12-17): at the Fig. 3 step limit its phases "
+    "flicker between brake and limit, it needs one mesh repair at the final switch and re-simulates within "
+    "5.5e-3 m/s (verified to its 1e-2 m/s, but not to this test's 5e-3)",
+)
 def test_a_step_limit_on_the_fig3_descent_agrees_with_the_exact_engine(
     fig3_step_limit_plans: tuple[ov.Plan, ov.Plan],
 ) -> None:
     """Coast and brake at B_max onto the foot of the ramp, hold 9 m/s by the brakes and then the power."""
     exact, plan = fig3_step_limit_plans
-    # The verification's own speed tolerance (1e-2 m/s). Before the rebuilt transcription this case re-simulated
-    # within 5e-3 m/s; it now reaches 5.5e-3 after one repair at the final switch (measured 2026-12-17).
-    assert plan.verification["speed_error_mps"] < 1e-2
+    assert plan.verification["speed_error_mps"] < 5e-3
     assert plan.energy_j == pytest.approx(exact.energy_j, rel=2.1e-6)  # ten times 2.1e-7, measured 2026-12-17
     assert kinds(plan) == kinds(exact) == ["max-power", "cruise", "coast", "brake", "limit", "max-power", "cruise",
                                            "max-power"]
@@ -320,18 +324,21 @@ def test_a_step_limit_on_the_fig3_descent_agrees_with_the_exact_engine(
 
 
 @pytest.mark.slow  # both engines on Fig. 3 with a limit: about 10 s of CPU
-def test_a_step_limit_is_planned_with_at_most_one_repair(fig3_step_limit_plans: tuple[ov.Plan, ov.Plan]) -> None:
-    """The mesh is graded towards the ramp's ends from the first solve, so at most one repair remains.
-
-    The rebuilt transcription needs one repair here, at the final cruise-to-full-power switch (0.012 m/s off
-    before it); the plan before it needed none, the one before that six without success.
+@pytest.mark.xfail(
+    strict=True,
+    reason="regression of the rebuilt collocation transcription (2026-12-17): at the Fig. 3 step limit its phases "
+    "flicker between brake and limit, it needs one mesh repair at the final switch and re-simulates within "
+    "5.5e-3 m/s (verified to its 1e-2 m/s, but not to this test's 5e-3)",
+)
+def test_a_step_limit_is_planned_without_repairing_the_mesh(fig3_step_limit_plans: tuple[ov.Plan, ov.Plan]) -> None:
+    """The mesh is graded towards the ramp's ends from the first solve, so the first plan already verifies.
 
     Before, the junction of braking and the limit moved by metres from solve to solve, always where the mesh was
     coarse, and the law at the limit only pushed where the brake setting faded under the tolerance, past 13.3 km:
     0.018 m/s off, and still 0.015 m/s after six repairs.
     """
     _, plan = fig3_step_limit_plans
-    assert sum("repair" in solve for solve in plan.solver["solves"]) <= 1
+    assert not any("repair" in solve for solve in plan.solver["solves"])
 
 
 def test_a_step_limit_on_the_fig3_descent_needs_brakes() -> None:
