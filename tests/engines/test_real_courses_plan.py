@@ -94,6 +94,7 @@ def test_short_corpus_courses_plan(name: str, average_kmh: float) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("average_kmh", [20.0, 28.0, 36.0])
 @pytest.mark.parametrize("course", corpus_courses(), ids=course_id)
 def test_every_corpus_course_plans_or_is_proved_infeasible(course: tuple[Path, int | None], average_kmh: float) -> None:
@@ -101,6 +102,7 @@ def test_every_corpus_course_plans_or_is_proved_infeasible(course: tuple[Path, i
 
 
 @pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("course", corpus_courses()[:3], ids=course_id)
 def test_problem_2_with_the_energy_of_the_28_kmh_plan_returns_its_time(course: tuple[Path, int | None]) -> None:
     """Corollary 1: the least time for the energy of the least-energy plan is that plan's time."""
@@ -181,6 +183,7 @@ def hilly_problems(draw: st.DrawFn) -> Problem:
 
 
 @pytest.mark.slow
+@pytest.mark.long
 @settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(hilly_problems())
 def test_random_hilly_courses_plan_or_are_proved_infeasible(problem: Problem) -> None:
