@@ -68,6 +68,7 @@ def test_the_circle_is_planned_as_by_the_cli(client: TestClient, circle: Path, t
 
 
 @pytest.mark.slow
+@pytest.mark.long  # the real korita course from standing with its corner limits: minutes of collocation
 def test_the_bundled_course_is_planned_as_by_the_cli(client: TestClient, tmp_path: Path) -> None:
     # by collocation (auto: the exact construction refuses this course), with the limits of its corners
     course = bundled_course_path("korita-zbevnica.gpx")
