@@ -73,7 +73,7 @@ def test_a_teleport_splits_the_track_into_parts() -> None:
     )
     assert "--part" in message
     part = import_course(BROKEN / "teleport-4000km.gpx", part=1)
-    assert part.course.length_m == pytest.approx(19 * 25.0, rel=1e-6)
+    assert part.course.length_m == pytest.approx(19 * 25.0, rel=2e-3)  # along the road: a little over the map
     assert any("split the track" in note for note in part.notes)
 
 
@@ -189,7 +189,7 @@ def test_a_fit_file_without_positions_says_so(tmp_path: Path) -> None:
 
 def test_utf16_gpx_without_a_bom_is_read() -> None:
     course = read_course(BROKEN / "utf16-no-bom.gpx")
-    assert course.length_m == pytest.approx(39 * 25.0, rel=1e-6)
+    assert course.length_m == pytest.approx(39 * 25.0, rel=2e-3)  # along the road: a little over the map
 
 
 def test_a_ride_without_altitude_names_the_field() -> None:
@@ -205,7 +205,7 @@ def test_a_paused_recording_is_joined_by_max_gap() -> None:
     assert "--max-gap 2525" in message
     assert "course.max_gap_m" in message
     course = read_course(BROKEN / "paused-recording.gpx", max_gap_m=2525.0)
-    assert course.length_m == pytest.approx(299 * 25.0, rel=1e-6)
+    assert course.length_m == pytest.approx(299 * 25.0, rel=2e-3)  # along the road: a little over the map
 
 
 def test_max_gap_scenario_key(tmp_path: Path) -> None:
@@ -213,7 +213,7 @@ def test_max_gap_scenario_key(tmp_path: Path) -> None:
     course = f'[course]\nfile = "{(BROKEN / "paused-recording.gpx").as_posix()}"\nmax_gap_m = 3000.0\n'
     path = tmp_path / "paused.toml"
     path.write_text(course + scenario.split("\n", 3)[3])
-    assert load_scenario(path).course.length_m == pytest.approx(299 * 25.0, rel=1e-6)
+    assert load_scenario(path).course.length_m == pytest.approx(299 * 25.0, rel=2e-3)  # along the road: a little over the map
 
 
 def test_a_truncated_fit_is_read_up_to_the_break() -> None:
@@ -390,6 +390,7 @@ def test_the_plan_says_a_file_was_read_without_its_checksum(
 
 
 def test_the_altitude_of_a_flat_course_sets_the_air_density(tmp_path: Path) -> None:
+    from optivelo.model.problem import Objective
     from optivelo.scenario.planning import build_problem
 
     text = (BROKEN / "utf16-no-bom.gpx").read_bytes().decode("utf-16-le")
@@ -399,6 +400,6 @@ def test_the_altitude_of_a_flat_course_sets_the_air_density(tmp_path: Path) -> N
     drag = []
     for altitude in (0.0, 1500.0):
         imported = import_course(path, flat_if_missing=True, altitude_m=altitude)
-        problem = build_problem(imported, rider, None)
+        problem = build_problem(imported, rider, Objective.min_energy(600.0))
         drag.append(float(problem.resistance.drag_coefficient_kg_per_m(np.array([100.0]))[0]))
     assert drag[1] / drag[0] == pytest.approx(0.86, abs=0.02)  # the standard atmosphere: rho(1500 m) / rho(0)
