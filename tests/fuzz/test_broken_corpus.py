@@ -213,7 +213,7 @@ def test_max_gap_scenario_key(tmp_path: Path) -> None:
     course = f'[course]\nfile = "{(BROKEN / "paused-recording.gpx").as_posix()}"\nmax_gap_m = 3000.0\n'
     path = tmp_path / "paused.toml"
     path.write_text(course + scenario.split("\n", 3)[3])
-    assert load_scenario(path).course.length_m == pytest.approx(299 * 25.0, rel=2e-3)  # along the road: a little over the map
+    assert load_scenario(path).course.length_m == pytest.approx(299 * 25.0, rel=2e-3)
 
 
 def test_a_truncated_fit_is_read_up_to_the_break() -> None:
