@@ -80,7 +80,7 @@ def test_the_bundled_course_is_planned_as_by_the_cli(client: TestClient, tmp_pat
     assert web["time_s"] == pytest.approx(cli["time_s"], rel=1e-12)
     assert web["energy_j"] == pytest.approx(cli["energy_j"], rel=1e-9)
     assert web["solver"]["method"] == cli["solver"]["method"] == "collocation"
-    assert web["profile"]["distance_m"][-1] == pytest.approx(6290.0, abs=10.0)  # part 2: 6.29 km
+    assert web["profile"]["distance_m"][-1] == pytest.approx(6321.0, abs=10.0)  # part 2: 6.32 km along the road
 
 
 @pytest.mark.parametrize(

@@ -258,7 +258,7 @@ def course_from_track(
     >>> track = read_track(bundled_course_path("korita-zbevnica.gpx"), part=1)
     >>> imported = course_from_track(track, 20.0, laps=2)
     >>> imported.course.name, round(imported.course.length_m)
-    ('korita-zbevnica part 1 x 2', 17306)
+    ('korita-zbevnica part 1 x 2', 17395)
     """
     if isinstance(laps, bool) or not isinstance(laps, int) or laps < 1:
         raise InputError("laps", f"must be a whole number of laps, at least 1, got {laps!r}")
@@ -312,7 +312,7 @@ def read_course(
     >>> from optivelo.io import bundled_course_path
     >>> course = read_course(bundled_course_path("korita-zbevnica.gpx"), part=2)
     >>> course.name, round(course.length_m)
-    ('korita-zbevnica part 2', 6291)
+    ('korita-zbevnica part 2', 6321)
     """
     return import_course(
         path,

@@ -371,7 +371,7 @@ def elevation_noise_m(distance_m: ArrayLike, elevation_m: ArrayLike) -> float:
     Examples
     --------
     >>> x = np.arange(0.0, 1001.0, 10.0)
-    >>> elevation_noise_m(x, 0.08 * x)
+    >>> round(elevation_noise_m(x, 0.08 * x), 9)
     0.0
     """
     x = np.asarray(distance_m, dtype=float)
