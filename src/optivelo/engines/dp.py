@@ -49,10 +49,10 @@ from optivelo.model import dynamics
 from optivelo.model.course import uniform_grid
 from optivelo.model.problem import Boundary, CourseInputs, Objective, Problem
 from optivelo.ride.plan import Phase, PhaseKind, Plan, profile_from_table
-from optivelo.ride.simulate import PowerProgram, ProgramSegment, simulate
+from optivelo.ride.simulate import PowerProgram, ProgramSegment, program_w_prime_balance, simulate
 from optivelo.ride.verify import INTEGRATION_RTOL, verify_plan
 
-__all__ = ["W_PRIME_RTOL", "DPOptions", "solve_dp", "w_prime_balance_of_program"]
+__all__ = ["W_PRIME_RTOL", "DPOptions", "solve_dp"]
 
 W_PRIME_RTOL = 1e-3
 """Largest deficit of the re-simulated balance of W' [-], as a fraction of ``W'_0`` (as the collocation engine's)."""
@@ -287,26 +287,6 @@ def _forward(problem: Problem, grid: _Grid, values: list[FloatArray]) -> tuple[F
     return chosen, elapsed
 
 
-def w_prime_balance_of_program(
-    problem: Problem, program: PowerProgram, time_s: FloatArray, speed_mps: FloatArray
-) -> FloatArray:
-    """Skiba's balance of W' [J] at a program's nodes, for the times [s] and speeds [m/s] of a ride there.
-
-    The power ``eta N(v)`` is taken linear in time between nodes and may jump where
-    one segment meets the next (:meth:`~optivelo.model.rider.Rider.w_prime_balance`).
-    """
-    rider = problem.rider
-    balance = np.empty(time_s.shape)
-    balance[0] = rider.w_prime_j
-    first = 0
-    for segment in program.segments:
-        last = first + segment.distance_m.size
-        power = segment.power_setting * rider.max_power(speed_mps[first:last])
-        balance[first:last] = rider.w_prime_balance(time_s[first:last], power, start_j=float(balance[first]))
-        first = last - 1
-    return balance
-
-
 def _phases(stages_m: FloatArray, settings: FloatArray) -> tuple[Phase, ...]:
     """Stages at full power, coasting, or in between (``"cruise"``), merged where they follow each other."""
     kinds: list[PhaseKind] = ["max-power" if s >= 1.0 else "coast" if s <= 0.0 else "cruise" for s in settings]
@@ -362,7 +342,7 @@ def solve_dp(problem: Problem, options: DPOptions | None = None) -> Plan:
     table = np.vstack([ride.distance_m, ride.speed_mps, ride.time_s, ride.energy_j, ride.drag_work_j,
                        ride.rolling_work_j, nodal * problem.rider.max_power(ride.speed_mps), nodal])  # fmt: skip
     profile = profile_from_table(problem, table)
-    profile["w_prime_balance_j"] = w_prime_balance_of_program(problem, program, ride.time_s, ride.speed_mps)
+    profile["w_prime_balance_j"] = program_w_prime_balance(problem, program, ride.time_s, ride.speed_mps)
     solver = {
         "method": "dp",
         "seconds": time.perf_counter() - started,

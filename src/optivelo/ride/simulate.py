@@ -32,6 +32,7 @@ __all__ = [
     "Trajectory",
     "evaluate_law",
     "integrate_state",
+    "program_w_prime_balance",
     "simulate",
 ]
 
@@ -530,3 +531,24 @@ def simulate(
 def _trajectory(nodes: list[FloatArray], pieces: list[FloatArray], stalled_at_m: float | None) -> Trajectory:
     speed, elapsed, energy, drag_work, rolling_work = np.concatenate(pieces, axis=1)
     return Trajectory(np.concatenate(nodes), speed, elapsed, energy, drag_work, rolling_work, stalled_at_m)
+
+
+def program_w_prime_balance(
+    problem: Problem, program: PowerProgram, time_s: FloatArray, speed_mps: FloatArray
+) -> FloatArray:
+    """The balance of W' [J] at the program's nodes, for a ride of the given times [s] and speeds [m/s] there.
+
+    Skiba's equation is integrated segment by segment, with the power
+    ``eta N(v)`` linear in time between nodes (:meth:`~optivelo.model.rider.Rider.w_prime_balance`),
+    so that the power may jump where one segment meets the next.
+    """
+    rider = problem.rider
+    balance = np.empty(time_s.shape)
+    balance[0] = rider.w_prime_j
+    first = 0
+    for segment in program.segments:
+        last = first + segment.distance_m.size
+        power = segment.power_setting * rider.max_power(speed_mps[first:last])
+        balance[first:last] = rider.w_prime_balance(time_s[first:last], power, start_j=float(balance[first]))
+        first = last - 1
+    return balance

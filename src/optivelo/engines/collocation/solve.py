@@ -31,7 +31,6 @@ from optivelo.engines.collocation.program import (
     build_program,
     fixed_intervals,
     nodal,
-    program_balance,
     switch_estimates,
     switching_points,
 )
@@ -40,7 +39,7 @@ from optivelo.errors import InfeasibleError, VerificationError
 from optivelo.model.problem import Boundary, Objective, Problem
 from optivelo.ride.domain import check_slowest_time
 from optivelo.ride.plan import Plan, profile_from_table
-from optivelo.ride.simulate import simulate
+from optivelo.ride.simulate import program_w_prime_balance, simulate
 from optivelo.ride.verify import INTEGRATION_RTOL, verify_plan
 from optivelo.units import format_energy
 
@@ -72,7 +71,7 @@ def _plan(problem: Problem, solution: Solution, solves: list[dict[str, Any]], se
         solver["lagrange_multiplier_w"] = solution.multiplier if by_time else 1.0 / solution.multiplier
     profile = profile_from_table(problem, table, nodal(segments, brake_samples))
     if solution.balance_j is not None and solution.above_w is not None and solution.below_w is not None:
-        profile["w_prime_balance_j"] = program_balance(problem, program, solution.time_s, v)
+        profile["w_prime_balance_j"] = program_w_prime_balance(problem, program, solution.time_s, v)
         _, w0 = critical_power(problem)
         charged = np.minimum(solution.balance_j[1:], solution.balance_j[:-1]) > W_PRIME_RTOL * w0
         overlap = np.minimum(solution.above_w, solution.below_w)[charged]
@@ -113,7 +112,7 @@ def _verify(plan: Plan) -> dict[str, float]:
         return report
     _, w0 = critical_power(problem)
     ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
-    balance = program_balance(problem, plan.program, ride.time_s, ride.speed_mps)
+    balance = program_w_prime_balance(problem, plan.program, ride.time_s, ride.speed_mps)
     lowest = float(balance.min())
     if lowest < -W_PRIME_RTOL * w0:
         where = float(ride.distance_m[int(np.argmin(balance))])
