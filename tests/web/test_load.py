@@ -85,16 +85,21 @@ def test_a_client_that_goes_away_has_its_solve_stopped(url: str, tmp_path: Path)
     head = "".join(f"{name}: {value}\r\n" for name, value in request.headers.items())
     message = tmp_path / "request.http"
     message.write_bytes(f"POST /api/plan HTTP/1.1\r\n{head}\r\n".encode() + request.read())
+    before = {child.pid for child in multiprocessing.active_children()}  # e.g. joblib's idle workers of a sweep test
+
+    def solves() -> list[int | None]:
+        return [child.pid for child in multiprocessing.active_children() if child.pid not in before]
+
     client = subprocess.Popen([sys.executable, "-c", CLIENT, str(message), str(request.url.port)])
     try:
         deadline = time.monotonic() + 60.0
-        while not multiprocessing.active_children() and time.monotonic() < deadline:
+        while not solves() and time.monotonic() < deadline:
             time.sleep(0.1)
-        assert multiprocessing.active_children(), "no solve was started"
+        assert solves(), "no solve was started"
     finally:
         client.kill()
         client.wait()
     deadline = time.monotonic() + 10.0  # the server looks every 0.5 s, the worker every 0.2 s
-    while multiprocessing.active_children() and time.monotonic() < deadline:
+    while solves() and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not multiprocessing.active_children()
+    assert not solves()
