@@ -148,6 +148,16 @@ def test_the_file_limit_holds_inside_the_form_allowance_and_without_content_leng
         assert streamed.status_code == 413
 
 
+def test_a_course_too_long_for_the_page_is_a_400_naming_the_resolution(client: TestClient) -> None:
+    rows = service.MAX_GRID_POINTS + 1000  # a 1,010 km course on a 10 m grid, well under the upload limit
+    content = "distance_m,elevation_m\n" + "".join(f"{10 * k},{100 + (k % 50)}\n" for k in range(rows))
+    assert len(content) < 20 * 1024 * 1024
+    answer = post(client, ("long.csv", content.encode()))
+    assert answer.status_code == 400, answer.text
+    assert answer.json()["key"] == "resolution"
+    assert f"{rows} points" in answer.json()["error"]
+
+
 @pytest.mark.parametrize(("name", "root"), [("bomb.gpx", "gpx"), ("bomb.tcx", "TrainingCenterDatabase")])
 def test_entity_expansion_is_refused(client: TestClient, name: str, root: str) -> None:
     answer = post(client, (name, BOMB.replace("{root}", root).encode()))

@@ -20,7 +20,8 @@
     ``1`` renders every file of the plan too, kept on the server for download
     under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans).
 
-Answers: 200 with the plan or the file; 400 ``{"error", "key"}`` for bad input;
+Answers: 200 with the plan or the file; 400 ``{"error", "key"}`` for bad input (a
+course of more than :data:`~optivelo.web.service.MAX_GRID_POINTS` grid points too, key ``resolution``);
 413 for an upload over the limit; 422 ``{"error", "limit"}`` for a goal no ride
 meets (``limit`` in SI units: the shortest time [s] or least energy [J]) or a
 plan the engines cannot make; 504 for a solve cut off after ``max_seconds``;

@@ -29,6 +29,7 @@ from optivelo.scenario import planning
 
 __all__ = [
     "FORMATS",
+    "MAX_GRID_POINTS",
     "MAX_VIEW_POINTS",
     "WARM_MODULES",
     "CourseOptions",
@@ -45,6 +46,9 @@ WARM_MODULES = ("optivelo.outputs.report", "optivelo.outputs.plotting", "optivel
 so that each forked worker inherits them instead of importing them again (seconds each time)."""
 
 MAX_VIEW_POINTS = 1500
+MAX_GRID_POINTS = 100_000
+"""Most points of a course's grid the page plans (1,000 km at the default 10 m): a file
+within the upload limit can hold a course whose solve would outlast any budget."""
 """Most points of the profile and the route the page is sent (every point of a coarser plan)."""
 
 
@@ -112,11 +116,23 @@ def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:
     Raises
     ------
     InputError
-        For a file of another kind than GPX, FIT, TCX or CSV, or one its reader refuses.
+        For a file of another kind than GPX, FIT, TCX or CSV, or one its reader refuses;
+        for a course of more than :data:`MAX_GRID_POINTS` grid points (``resolution``).
     """
     if path.suffix.lower() not in COURSE_SUFFIXES:
         raise InputError("course", f"must be a {', '.join(COURSE_SUFFIXES)} file, got {path.name!r}")
-    return import_course(path, options.resolution_m, laps=options.laps, part=options.part, flat_if_missing=options.flat)
+    imported = import_course(
+        path, options.resolution_m, laps=options.laps, part=options.part, flat_if_missing=options.flat
+    )
+    points = int(imported.course.distance_m.size)
+    if points > MAX_GRID_POINTS:
+        length_m = imported.course.length_m
+        raise InputError(
+            "resolution",
+            f"the course is {length_m / 1000.0:.1f} km: {points} points on this grid, more than the "
+            f"{MAX_GRID_POINTS} the page plans; choose a resolution of at least {length_m / (MAX_GRID_POINTS - 1):.3g} m",
+        )
+    return imported
 
 
 def plan_course(
