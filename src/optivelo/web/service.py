@@ -127,10 +127,11 @@ def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:
     points = int(imported.course.distance_m.size)
     if points > MAX_GRID_POINTS:
         length_m = imported.course.length_m
+        coarsest_m = length_m / (MAX_GRID_POINTS - 1)
         raise InputError(
             "resolution",
             f"the course is {length_m / 1000.0:.1f} km: {points} points on this grid, more than the "
-            f"{MAX_GRID_POINTS} the page plans; choose a resolution of at least {length_m / (MAX_GRID_POINTS - 1):.3g} m",
+            f"{MAX_GRID_POINTS} the page plans; choose a resolution of at least {coarsest_m:.3g} m",
         )
     return imported
 
