@@ -13,6 +13,7 @@ from the raw course, resistance, wind and rider objects (their fields), not from
 from __future__ import annotations
 
 from itertools import pairwise
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,7 +22,15 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import VerificationError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
-from optivelo.ride.simulate import STALL_SPEED_MPS, PowerProgram, ProgramSegment, Trajectory, evaluate_law, simulate
+from optivelo.ride.simulate import (
+    LAUNCH_SPEED_MPS,
+    STALL_SPEED_MPS,
+    PowerProgram,
+    ProgramSegment,
+    Trajectory,
+    evaluate_law,
+    simulate,
+)
 
 __all__ = ["RESIMULATION_RTOL", "resimulate"]
 
@@ -38,6 +47,20 @@ _SMALLEST_CELL_M = 1e-4
 """A cell where the ride stalls is split until it is this narrow [m]."""
 _STALL_SPLIT = 8
 """Into how many cells a cell where the ride stalls is split [-]."""
+LAUNCH_RTOL = 1e-10
+"""Least relative tolerance of the launch [-]: it lasts a few hundredths of a second of the ride."""
+_LAUNCH_ATOL = np.array([1e-12, 1e-12, 1e-12, 1e-9, 1e-9, 1e-9])
+"""Absolute tolerances of the launch's ``(x [m], v [m/s], t [s], E, W_D, W_F [J])``."""
+_LAUNCH_STEPS = 8
+"""Steps of the speed of the first try of a launch [-]."""
+_LAUNCH_DOUBLINGS = 14
+"""Doublings of the launch's steps before the re-simulation gives up."""
+_POSITION_TOLERANCE_M = 1e-12
+"""The launch's stages are where their inputs were evaluated once they move by less than this [m]."""
+_LAUNCH_SPARE_ROWS = 8
+"""Rows of inputs for steps cut at nodes, on top of the launch's steps, at first [-]."""
+_REASONS: tuple[Literal["launched", "node", "slow"], ...] = ("launched", "node", "slow")
+"""The reasons of :func:`~optivelo.ride.rk4_kernel.launch`, by its codes."""
 
 
 def resimulate(
@@ -56,11 +79,14 @@ def resimulate(
     program : PowerProgram
         ``eta(x)`` and the brake force from A to B.
     start_speed_mps : float, optional
-        ``v_A`` [m/s]; the problem's by default.
+        ``v_A`` [m/s]; the problem's by default. Below
+        :data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS` (from standing, ``v_A = 0``)
+        the ride starts with the speed as the variable (:func:`_launch`), up to that
+        speed or the first node.
     rtol : float
         Relative tolerance of each cell's local error [-].
     compiled : bool
-        Run the numba-compiled kernel (``False``: its plain Python loop, the reference).
+        Run the numba-compiled kernels (``False``: their plain Python loops, the references).
 
     Returns
     -------
@@ -79,15 +105,44 @@ def resimulate(
         If the cells cannot be refined to the tolerance.
     """
     from optivelo.model.kernels import power_table
-    from optivelo.ride import rk4_kernel
 
-    kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
     speed = problem.boundary.start_speed_mps if start_speed_mps is None else start_speed_mps
     table = power_table(problem.rider)
     if table is None:  # N(v) is a Python function the kernel cannot call
         return simulate(problem, program, speed, rtol=rtol)
-    knots, coefficients = table
     cells = _Cells.of(program)
+    start = np.array([cells.start_m[0], speed, 0.0, 0.0, 0.0, 0.0])
+    if speed >= LAUNCH_SPEED_MPS:
+        return _ride(problem, program, cells, start, start[None, :], table, rtol, compiled)
+    launched = _launch(problem, program, cells, speed, table, rtol, compiled)
+    if launched is None:
+        return _Cells.trajectory_of(start[None, :], float(start[0]))
+    head = np.vstack([start, launched.nodes])
+    if launched.reason == "node":  # the launch rode the whole program
+        return _Cells.trajectory_of(head, None)
+    cells = cells.after(launched.nodes.shape[0], float(launched.state[0]))
+    return _ride(problem, program, cells, launched.state, head, table, rtol, compiled)
+
+
+def _ride(
+    problem: Problem,
+    program: PowerProgram,
+    cells: _Cells,
+    start: FloatArray,
+    head: FloatArray,
+    table: tuple[FloatArray, FloatArray],
+    rtol: float,
+    compiled: bool,
+) -> Trajectory:
+    """Ride the cells in distance from ``start = (x, v, t, E, W_D, W_F)``, refining them to the tolerance.
+
+    ``head`` holds the rows ``(x, v, t, E, W_D, W_F)`` of the nodes before the cells (the start at least).
+    """
+    from optivelo.ride import rk4_kernel
+
+    kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
+    knots, coefficients = table
+    speed = float(start[1])
     inputs = cells.inputs(problem, program, np.arange(cells.size))
     for _ in range(_MAX_PASSES):
         states, errors, stalled = kernel(
@@ -100,7 +155,8 @@ def resimulate(
             parts[stalled:] = 1
             parts[stalled] = _STALL_SPLIT if cells.width_m[stalled] > _SMALLEST_CELL_M else 1
         if np.all(parts == 1):
-            return cells.trajectory(speed, states, stalled)
+            states[:, 1:] += start[2:]  # the kernel rides from t = E = W_D = W_F = 0
+            return cells.trajectory(head, states, stalled)
         cells, kept = cells.split(parts)
         fresh = np.flatnonzero(kept < 0)
         new_inputs = np.empty((cells.size, *inputs.shape[1:]))
@@ -108,6 +164,108 @@ def resimulate(
         new_inputs[fresh] = cells.inputs(problem, program, fresh)
         inputs = new_inputs
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
+
+
+class _Launched(NamedTuple):
+    """Where a launch stopped, and why: ``(x, v, t, E, W_D, W_F)`` there and at the nodes it passed."""
+
+    state: FloatArray
+    reason: Literal["launched", "node", "slow"]
+    nodes: FloatArray
+
+    def agrees_with(self, other: _Launched, rtol: float) -> bool:
+        """Whether two launches stopped alike, their states within ``rtol`` (and :data:`_LAUNCH_ATOL`)."""
+        if self.reason != other.reason or self.nodes.shape != other.nodes.shape:
+            return False
+        mine, theirs = np.vstack([self.nodes, self.state]), np.vstack([other.nodes, other.state])
+        return bool(np.all(np.abs(mine - theirs) <= 15.0 * (rtol * np.abs(mine) + _LAUNCH_ATOL)))
+
+
+def _launch(
+    problem: Problem,
+    program: PowerProgram,
+    cells: _Cells,
+    speed_mps: float,
+    table: tuple[FloatArray, FloatArray],
+    rtol: float,
+    compiled: bool,
+) -> _Launched | None:
+    """The ride in speed from ``v_A`` below the launch speed up to it (:func:`rk4_kernel.launch`).
+
+    Equal steps of the speed, their number doubled until two rides agree to
+    ``max(rtol, LAUNCH_RTOL)``: the error of the finer, a fourth-order method's,
+    is a fifteenth of the difference (Richardson). Where the rider stops
+    accelerating below the launch speed, the launch ends at the last speed both
+    reach and the ride in distance takes over.
+
+    Returns
+    -------
+    _Launched or None
+        ``None`` if the rider cannot move off (no push at standing).
+
+    Raises
+    ------
+    VerificationError
+        If the steps cannot be made fine enough.
+    """
+    tolerance = max(rtol, LAUNCH_RTOL)
+    end_speed, steps = LAUNCH_SPEED_MPS, _LAUNCH_STEPS
+    coarse = _launch_with(problem, program, cells, speed_mps, end_speed, steps, table, compiled)
+    for _ in range(_LAUNCH_DOUBLINGS):
+        if coarse.reason == "slow":  # it stops accelerating: launch only as far as it does
+            reached = float(coarse.state[1])
+            if reached <= speed_mps:
+                return None if speed_mps == 0.0 else coarse
+            end_speed = reached
+            coarse = _launch_with(problem, program, cells, speed_mps, end_speed, steps, table, compiled)
+            continue
+        fine = _launch_with(problem, program, cells, speed_mps, end_speed, 2 * steps, table, compiled)
+        if fine.agrees_with(coarse, tolerance):
+            return fine
+        coarse, steps = fine, 2 * steps
+    raise VerificationError(f"the re-simulated start from standing did not reach its tolerance {tolerance:g}")
+
+
+def _launch_with(
+    problem: Problem,
+    program: PowerProgram,
+    cells: _Cells,
+    speed_mps: float,
+    end_speed_mps: float,
+    steps: int,
+    table: tuple[FloatArray, FloatArray],
+    compiled: bool,
+) -> _Launched:
+    """The launch in ``steps`` steps of the speed up to ``end_speed_mps``, its stages' inputs where the stages are.
+
+    The inputs are evaluated at guessed positions (at first all at ``x_A``), the
+    launch ridden, and the inputs evaluated again where its stages were, until no
+    stage moves by more than :data:`_POSITION_TOLERANCE_M` nor to another cell.
+    """
+    from optivelo.ride import rk4_kernel
+
+    kernel = rk4_kernel.launch if compiled else rk4_kernel.python_launch
+    guess = np.full((steps + _LAUNCH_SPARE_ROWS, 4), cells.start_m[0])
+    guess_cells = np.zeros(guess.shape[0], dtype=int)
+    node_states = np.empty((cells.size, 6))
+    for _ in range(_MAX_PASSES):
+        x = np.clip(guess, cells.start_m[guess_cells, None], cells.end_m[guess_cells, None])
+        inputs = _inputs_at(problem, program, x, cells.segment[guess_cells])
+        positions, row_cells = np.empty(guess.shape), np.empty(guess.shape[0], dtype=int)
+        state, rows, passed, reason = kernel(
+            steps, inputs, positions, row_cells, node_states, cells.end_m, problem.rider.mass_kg,
+            (float(cells.start_m[0]), speed_mps), end_speed_mps, *table,
+        )  # fmt: skip
+        positions[rows:], row_cells[rows:] = positions[rows - 1, -1], row_cells[rows - 1]
+        if reason == rk4_kernel.MORE_ROWS:
+            positions = np.vstack([positions, np.repeat(positions[-1:], guess.shape[0], axis=0)])
+            row_cells = np.concatenate([row_cells, np.full(guess.shape[0], row_cells[-1])])
+        elif np.array_equal(row_cells[:rows], guess_cells[:rows]) and (
+            np.max(np.abs(positions[:rows] - guess[:rows])) <= _POSITION_TOLERANCE_M
+        ):
+            return _Launched(np.asarray(state, dtype=float), _REASONS[reason], node_states[:passed].copy())
+        guess, guess_cells = positions, row_cells
+    raise VerificationError(f"the re-simulated start from standing did not settle in {_MAX_PASSES} passes")
 
 
 class _Cells:
@@ -144,35 +302,52 @@ class _Cells:
         kept = np.where(parts[owner] == 1, owner, -1)
         return _Cells(start, end, self.segment[owner], self.node[owner] & last), kept
 
+    def after(self, count: int, distance_m: float) -> _Cells:
+        """The cells after the first ``count``, the next starting at ``distance_m`` [m] (inside it)."""
+        start = self.start_m[count:].copy()
+        start[0] = distance_m
+        return _Cells(start, self.end_m[count:], self.segment[count:], self.node[count:])
+
     def inputs(self, problem: Problem, program: PowerProgram, which: IntArray) -> FloatArray:
         """The kernel's inputs at the points of the cells ``which`` (in order), shape ``(len(which), 5, 8)``."""
         from optivelo.ride.rk4_kernel import POINTS
 
         x = self.start_m[which, None] + self.width_m[which, None] * np.asarray(POINTS)[None, :]
-        course, resistance = problem.course, problem.resistance
-        tail, cross = problem.wind.components(course.heading_deg)
-        inputs = np.zeros((*x.shape, 8))
-        _fill(inputs[..., 0], resistance.drag_coefficient_kg_per_m, x)
-        _fill(inputs[..., 1], tail, x)
-        _fill(inputs[..., 2], cross, x)
-        _fill(inputs[..., 3], resistance.rolling_force_n, x)
-        _fill(inputs[..., 4], resistance.rolling_force_speed_slope_n_s_per_m, x)
-        _fill(inputs[..., 5], course.elevation_m, x, problem.rider.mass_kg * problem.gravity_mps2, derivative=True)
-        segments = self.segment[which]
-        bounds = np.searchsorted(segments, np.arange(len(program.segments) + 1))
-        for k, (i, j) in enumerate(pairwise(bounds.tolist())):
-            if j > i:
-                inputs[i:j, :, 6], inputs[i:j, :, 7] = _controls(program.segments[k], x[i:j])
-        return inputs
+        return _inputs_at(problem, program, x, self.segment[which])
 
-    def trajectory(self, speed_mps: float, states: FloatArray, stalled: int) -> Trajectory:
-        """The state at the program's nodes, up to a stall."""
+    def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
+        """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``."""
         end = self.size if stalled < 0 else stalled
         at_node = np.flatnonzero(self.node[:end])
-        x = np.concatenate((self.start_m[:1], self.end_m[at_node]))
-        v, t, e, drag, rolling = np.vstack([[speed_mps, 0.0, 0.0, 0.0, 0.0], states[at_node]]).T
-        stalled_at = None if stalled < 0 else float(self.start_m[stalled])
-        return Trajectory(x, v, t, e, drag, rolling, stalled_at_m=stalled_at)
+        rows = np.vstack([head, np.column_stack([self.end_m[at_node], states[at_node]])])
+        return self.trajectory_of(rows, None if stalled < 0 else float(self.start_m[stalled]))
+
+    @staticmethod
+    def trajectory_of(rows: FloatArray, stalled_at_m: float | None) -> Trajectory:
+        """The trajectory of rows ``(x, v, t, E, W_D, W_F)``, one a node."""
+        x, v, t, e, drag, rolling = rows.T
+        return Trajectory(x, v, t, e, drag, rolling, stalled_at_m=stalled_at_m)
+
+
+def _inputs_at(problem: Problem, program: PowerProgram, x: FloatArray, segments: IntArray) -> FloatArray:
+    """The kernels' inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
+
+    Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`.
+    """
+    course, resistance = problem.course, problem.resistance
+    tail, cross = problem.wind.components(course.heading_deg)
+    inputs = np.zeros((*x.shape, 8))
+    _fill(inputs[..., 0], resistance.drag_coefficient_kg_per_m, x)
+    _fill(inputs[..., 1], tail, x)
+    _fill(inputs[..., 2], cross, x)
+    _fill(inputs[..., 3], resistance.rolling_force_n, x)
+    _fill(inputs[..., 4], resistance.rolling_force_speed_slope_n_s_per_m, x)
+    _fill(inputs[..., 5], course.elevation_m, x, problem.rider.mass_kg * problem.gravity_mps2, derivative=True)
+    bounds = np.searchsorted(segments, np.arange(len(program.segments) + 1))
+    for k, (i, j) in enumerate(pairwise(bounds.tolist())):
+        if j > i:
+            inputs[i:j, :, 6], inputs[i:j, :, 7] = _controls(program.segments[k], x[i:j])
+    return inputs
 
 
 def _fill(column: FloatArray, field: Field, x: FloatArray, scale: float = 1.0, derivative: bool = False) -> None:

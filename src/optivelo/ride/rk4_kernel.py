@@ -1,4 +1,4 @@
-"""The verification's integrator: classical Runge-Kutta (RK4) steps with step doubling, cell by cell.
+r"""The verification's integrator: classical Runge-Kutta (RK4) steps with step doubling, cell by cell.
 
 The state equation (8) with the rates of eqs. 10 and 11 and the work against drag
 and rolling resistance, ``d(v, t, E, W_D, W_F)/dx``, is integrated over cells
@@ -8,24 +8,56 @@ halves, the difference (divided by 15, Richardson) estimating the local error of
 the two half steps, which are kept. Only the speed couples the equations, so the
 four quadratures follow the speed's stages.
 
+From a standing start the state equation in distance is singular (``1/v`` at
+``v = 0``): :func:`launch` rides the first metres with the speed as the variable
+of integration instead,
+
+.. math:: \frac{d}{dv}(x, t, E, W_D, W_F) = \frac{m}{P - R v}\,\bigl(v^2,\ v,\ P v,\ D v^2,\ F v^2\bigr),
+
+regular at ``v = 0`` wherever the rider accelerates (``P > R v``; from standing
+``t = m v^2 / 2P + O(v^3)``): classical RK4 steps of a fixed width in ``v``, cut
+where ``x`` reaches a node. The position of each stage is
+only known once the step is taken, so the inputs at the stages are given by the
+caller, and each stage's position is handed back: the caller evaluates the inputs
+there and rides again until the positions it evaluated are the positions ridden.
+
 Compiled by numba as :mod:`optivelo.model.kernels` is; :data:`python_ride_cells`
-is the plain loop, the reference the compiled one is tested against. Import this
-module only where it is used: numba takes a while to load.
+and :data:`python_launch` are the plain loops, the references the compiled ones
+are tested against. Import this module only where it is used: numba takes a
+while to load.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel, max_power, speed_rate
 
-__all__ = ["POINTS", "python_ride_cells", "ride_cells"]
+__all__ = [
+    "LAUNCHED",
+    "MORE_ROWS",
+    "NODE",
+    "POINTS",
+    "SLOW",
+    "launch",
+    "launch_rates",
+    "python_launch",
+    "python_ride_cells",
+    "ride_cells",
+]
 
 POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
 """Where in a cell the inputs (``model.kernels.INPUT_COLUMNS``) are evaluated, as fractions of its width [-]."""
+LAUNCHED, NODE, SLOW, MORE_ROWS = 0, 1, 2, 3
+"""Why :func:`launch` stopped: at its end speed, at the last node, where the rider stops accelerating, or
+short of rows of inputs."""
+_BISECTIONS = 200
+"""Most halvings of the bracket of the step that is cut at an event (they stop once it is one float wide)."""
 
 
 @compile_kernel
@@ -135,5 +167,165 @@ def ride_cells(
     return states, errors, -1
 
 
+@compile_kernel
+def launch_rates(
+    v: float, row: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
+) -> tuple[float, float, float, float, float]:
+    """``d(x, t, E, W_D, W_F)/dv`` at the speed ``v`` [m/s]; ``dx/dv = 1 / (dv/dx)`` of eq. (8).
+
+    All ``nan`` where the rider does not accelerate (``P <= R v``), zero at ``v = 0`` where the push is positive.
+    """
+    power = row[6] * max_power(v, knots, coefficients)
+    if v > 0.0:
+        k, drag, rolling = speed_rate(v, row, mass_kg, power)
+        if k > 0.0:
+            dx = 1.0 / k
+            return dx, dx / v, power * dx / v, drag * dx, rolling * dx
+    elif power > 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    return math.nan, math.nan, math.nan, math.nan, math.nan
+
+
+@compile_kernel
+def launch_step(
+    v: float,
+    h: float,
+    state: tuple[float, float, float, float, float],
+    rows: FloatArray,
+    positions: FloatArray,
+    mass_kg: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+) -> tuple[float, float, float, float, float]:
+    """One RK4 step of width ``h`` [m/s] from the speed ``v`` of ``(x, t, E, W_D, W_F)``, stage inputs ``rows``.
+
+    Writes the position [m] of each of the four stages into ``positions``; ``nan``
+    where a stage does not accelerate.
+    """
+    x = state[0]
+    sums = np.zeros(5)
+    dx = 0.0
+    for stage in range(4):
+        fraction = 0.0 if stage == 0 else (0.5 if stage < 3 else 1.0)
+        positions[stage] = x + fraction * h * dx
+        rates = launch_rates(v + fraction * h, rows[stage], mass_kg, knots, coefficients)
+        if not rates[0] >= 0.0:
+            positions[stage:] = x
+            return math.nan, math.nan, math.nan, math.nan, math.nan
+        weight = 1.0 if stage in (0, 3) else 2.0
+        for j in range(5):
+            sums[j] += weight * rates[j]
+        dx = rates[0]
+    c = h / 6.0
+    t, e, d, f = state[1:]
+    return x + c * sums[0], t + c * sums[1], e + c * sums[2], d + c * sums[3], f + c * sums[4]
+
+
+@compile_kernel
+def launch(
+    steps: int,
+    inputs: FloatArray,
+    positions: FloatArray,
+    row_cells: NDArray[np.int_],
+    node_states: FloatArray,
+    ends_m: FloatArray,
+    mass_kg: float,
+    start: tuple[float, float],
+    end_speed_mps: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+) -> tuple[tuple[float, float, float, float, float, float], int, int, int]:
+    """Ride from ``start = (x_A [m], v_A [m/s])`` in ``steps`` equal steps of the speed up to ``end_speed_mps``.
+
+    A step that would pass a node is cut there (by bisection of its width) and the
+    rest of it taken as a step of its own: each row of ``inputs`` is one step taken.
+
+    Parameters
+    ----------
+    steps : int
+        The number of steps of the speed.
+    inputs : ndarray
+        The inputs of ``INPUT_COLUMNS`` at the four stages of each step taken, shape ``(r, 4, 8)``.
+    positions : ndarray
+        Filled with where each stage was [m], shape ``(r, 4)``.
+    row_cells : ndarray
+        Filled with the cell of each step taken, shape ``(r,)``.
+    node_states : ndarray
+        Filled with ``(x, v, t, E, W_D, W_F)`` at each node passed, shape ``(c, 6)``.
+    ends_m : ndarray
+        The cells' ends, the nodes [m], shape ``(c,)``.
+    mass_kg : float
+        ``m`` [kg].
+    start : (float, float)
+        ``x_A`` [m] and ``v_A`` [m/s].
+    end_speed_mps : float
+        The speed at which the launch ends [m/s].
+    knots, coefficients : ndarray
+        ``N(v)`` as for :func:`~optivelo.model.kernels.max_power`.
+
+    Returns
+    -------
+    state : tuple
+        ``(x, v, t, E, W_D, W_F)`` where it stopped.
+    rows : int
+        How many rows of ``inputs`` it rode (a last one that failed included).
+    nodes : int
+        How many nodes it passed.
+    reason : int
+        :data:`LAUNCHED` (at ``end_speed_mps``), :data:`SLOW` (the step to the next
+        speed does not accelerate: ``state`` is where it starts), :data:`NODE` (the
+        last node passed) or :data:`MORE_ROWS`.
+    """
+    x0, v0 = start
+    h = (end_speed_mps - v0) / steps
+    v = v0
+    state = (x0, 0.0, 0.0, 0.0, 0.0)
+    cell = 0
+    row = 0
+    j = 0
+    while j < steps:
+        if row == inputs.shape[0]:
+            return (state[0], v, state[1], state[2], state[3], state[4]), row, cell, MORE_ROWS
+        target = end_speed_mps if j == steps - 1 else v0 + (j + 1) * h
+        width = target - v
+        row_cells[row] = cell
+        step = launch_step(v, width, state, inputs[row], positions[row], mass_kg, knots, coefficients)
+        if not step[0] >= state[0]:
+            return (state[0], v, state[1], state[2], state[3], state[4]), row + 1, cell, SLOW
+        if step[0] >= ends_m[cell]:
+            low, high = 0.0, width
+            for _ in range(_BISECTIONS):
+                middle = 0.5 * (low + high)
+                if not low < middle < high:
+                    break
+                trial = launch_step(v, middle, state, inputs[row], positions[row], mass_kg, knots, coefficients)
+                if trial[0] >= ends_m[cell]:
+                    high = middle
+                else:
+                    low = middle
+            step = launch_step(v, high, state, inputs[row], positions[row], mass_kg, knots, coefficients)
+            v += high
+            state = (ends_m[cell], step[1], step[2], step[3], step[4])
+            node_states[cell, 0] = ends_m[cell]
+            node_states[cell, 1] = v
+            for i in range(1, 5):
+                node_states[cell, i + 1] = state[i]
+            cell += 1
+            row += 1
+            if cell == ends_m.size:
+                return (state[0], v, state[1], state[2], state[3], state[4]), row, cell, NODE
+            if high == width:
+                j += 1
+            continue
+        state = step
+        v = target
+        j += 1
+        row += 1
+    return (state[0], v, state[1], state[2], state[3], state[4]), row, cell, LAUNCHED
+
+
+LaunchResult = tuple[tuple[float, float, float, float, float, float], int, int, int]
+python_launch: Callable[..., LaunchResult] = getattr(launch, "py_func", launch)
+""":func:`launch`'s loop in plain Python (its helpers compiled when numba is installed)."""
 python_ride_cells: Callable[..., tuple[FloatArray, FloatArray, int]] = getattr(ride_cells, "py_func", ride_cells)
 """:func:`ride_cells`'s loop in plain Python (its helpers compiled when numba is installed)."""

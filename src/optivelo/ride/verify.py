@@ -4,7 +4,8 @@ A plan is returned only if riding its power-setting program ``eta(x)`` through
 the state equation (8) from ``v_A`` reproduces the plan's speeds, its time and
 its energy, ends at ``v_B`` (unless the finishing speed is free) and meets the target.
 The re-simulation is the verification's own (:func:`~optivelo.ride.resimulate.resimulate`:
-RK4 with step doubling, the inputs from the raw course), not any engine's integrator.
+RK4 with step doubling, from standing a launch by RK4 in the speed, the inputs from
+the raw course), not any engine's integrator.
 Each engine states how closely its plans must agree in a :class:`Tolerances` record.
 """
 
@@ -17,7 +18,6 @@ import numpy as np
 from optivelo.errors import VerificationError
 from optivelo.ride.plan import Plan
 from optivelo.ride.resimulate import resimulate
-from optivelo.ride.simulate import LAUNCH_SPEED_MPS, simulate
 
 __all__ = ["DEFAULT_TOLERANCES", "ENERGY_RTOL", "SPEED_TOLERANCE_MPS", "TIME_RTOL", "Tolerances", "verify_plan"]
 
@@ -98,10 +98,7 @@ def verify_plan(
     problem = plan.problem
     if free_end_speed is None:
         free_end_speed = problem.objective.free_end_speed
-    if problem.boundary.start_speed_mps < LAUNCH_SPEED_MPS:  # from standing: simulate starts in time, RK4 cannot
-        ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
-    else:
-        ride = resimulate(problem, plan.program)
+    ride = resimulate(problem, plan.program)
     if ride.stalled_at_m is not None:
         raise VerificationError(f"the re-simulated rider stops at {ride.stalled_at_m:.1f} m")
     profile = plan.profile
