@@ -12,6 +12,7 @@ from the raw course, resistance, wind and rider objects (their fields), not from
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from itertools import pairwise
 from typing import Literal, NamedTuple
 
@@ -111,22 +112,23 @@ def resimulate(
     if table is None:  # N(v) is a Python function the kernel cannot call
         return simulate(problem, program, speed, rtol=rtol)
     cells = _Cells.of(program)
+    inputs = _Inputs(problem, program)
     start = np.array([cells.start_m[0], speed, 0.0, 0.0, 0.0, 0.0])
     if speed >= LAUNCH_SPEED_MPS:
-        return _ride(problem, program, cells, start, start[None, :], table, rtol, compiled)
-    launched = _launch(problem, program, cells, speed, table, rtol, compiled)
+        return _ride(problem, inputs, cells, start, start[None, :], table, rtol, compiled)
+    launched = _launch(problem, inputs, cells, speed, table, rtol, compiled)
     if launched is None:
         return _Cells.trajectory_of(start[None, :], float(start[0]))
     head = np.vstack([start, launched.nodes])
     if launched.reason == "node":  # the launch rode the whole program
         return _Cells.trajectory_of(head, None)
     cells = cells.after(launched.nodes.shape[0], float(launched.state[0]))
-    return _ride(problem, program, cells, launched.state, head, table, rtol, compiled)
+    return _ride(problem, inputs, cells, launched.state, head, table, rtol, compiled)
 
 
 def _ride(
     problem: Problem,
-    program: PowerProgram,
+    inputs: _Inputs,
     cells: _Cells,
     start: FloatArray,
     head: FloatArray,
@@ -143,10 +145,10 @@ def _ride(
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
     knots, coefficients = table
     speed = float(start[1])
-    inputs = cells.inputs(problem, program, np.arange(cells.size))
+    rows = cells.inputs(inputs, np.arange(cells.size))
     for _ in range(_MAX_PASSES):
         states, errors, stalled = kernel(
-            cells.width_m, inputs, problem.rider.mass_kg, speed, knots, coefficients, STALL_SPEED_MPS, rtol
+            cells.width_m, rows, problem.rider.mass_kg, speed, knots, coefficients, STALL_SPEED_MPS, rtol
         )
         coarse = errors > 1.0
         parts = np.ones(cells.size, dtype=int)
@@ -159,10 +161,10 @@ def _ride(
             return cells.trajectory(head, states, stalled)
         cells, kept = cells.split(parts)
         fresh = np.flatnonzero(kept < 0)
-        new_inputs = np.empty((cells.size, *inputs.shape[1:]))
-        new_inputs[kept >= 0] = inputs[kept[kept >= 0]]
-        new_inputs[fresh] = cells.inputs(problem, program, fresh)
-        inputs = new_inputs
+        new_rows = np.empty((cells.size, *rows.shape[1:]))
+        new_rows[kept >= 0] = rows[kept[kept >= 0]]
+        new_rows[fresh] = cells.inputs(inputs, fresh)
+        rows = new_rows
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
 
 
@@ -183,7 +185,7 @@ class _Launched(NamedTuple):
 
 def _launch(
     problem: Problem,
-    program: PowerProgram,
+    inputs: _Inputs,
     cells: _Cells,
     speed_mps: float,
     table: tuple[FloatArray, FloatArray],
@@ -210,16 +212,16 @@ def _launch(
     """
     tolerance = max(rtol, LAUNCH_RTOL)
     end_speed, steps = LAUNCH_SPEED_MPS, _LAUNCH_STEPS
-    coarse = _launch_with(problem, program, cells, speed_mps, end_speed, steps, table, compiled)
+    coarse = _launch_with(problem, inputs, cells, speed_mps, end_speed, steps, table, compiled)
     for _ in range(_LAUNCH_DOUBLINGS):
         if coarse.reason == "slow":  # it stops accelerating: launch only as far as it does
             reached = float(coarse.state[1])
             if reached <= speed_mps:
                 return None if speed_mps == 0.0 else coarse
             end_speed = reached
-            coarse = _launch_with(problem, program, cells, speed_mps, end_speed, steps, table, compiled)
+            coarse = _launch_with(problem, inputs, cells, speed_mps, end_speed, steps, table, compiled)
             continue
-        fine = _launch_with(problem, program, cells, speed_mps, end_speed, 2 * steps, table, compiled)
+        fine = _launch_with(problem, inputs, cells, speed_mps, end_speed, 2 * steps, table, compiled)
         if fine.agrees_with(coarse, tolerance):
             return fine
         coarse, steps = fine, 2 * steps
@@ -228,7 +230,7 @@ def _launch(
 
 def _launch_with(
     problem: Problem,
-    program: PowerProgram,
+    inputs: _Inputs,
     cells: _Cells,
     speed_mps: float,
     end_speed_mps: float,
@@ -250,18 +252,18 @@ def _launch_with(
     node_states = np.empty((cells.size, 6))
     for _ in range(_MAX_PASSES):
         x = np.clip(guess, cells.start_m[guess_cells, None], cells.end_m[guess_cells, None])
-        inputs = _inputs_at(problem, program, x, cells.segment[guess_cells])
+        rows = inputs.at(x, cells.segment[guess_cells])
         positions, row_cells = np.empty(guess.shape), np.empty(guess.shape[0], dtype=int)
-        state, rows, passed, reason = kernel(
-            steps, inputs, positions, row_cells, node_states, cells.end_m, problem.rider.mass_kg,
+        state, ridden, passed, reason = kernel(
+            steps, rows, positions, row_cells, node_states, cells.end_m, problem.rider.mass_kg,
             (float(cells.start_m[0]), speed_mps), end_speed_mps, *table,
         )  # fmt: skip
-        positions[rows:], row_cells[rows:] = positions[rows - 1, -1], row_cells[rows - 1]
+        positions[ridden:], row_cells[ridden:] = positions[ridden - 1, -1], row_cells[ridden - 1]
         if reason == rk4_kernel.MORE_ROWS:
             positions = np.vstack([positions, np.repeat(positions[-1:], guess.shape[0], axis=0)])
             row_cells = np.concatenate([row_cells, np.full(guess.shape[0], row_cells[-1])])
-        elif np.array_equal(row_cells[:rows], guess_cells[:rows]) and (
-            np.max(np.abs(positions[:rows] - guess[:rows])) <= _POSITION_TOLERANCE_M
+        elif np.array_equal(row_cells[:ridden], guess_cells[:ridden]) and (
+            np.max(np.abs(positions[:ridden] - guess[:ridden])) <= _POSITION_TOLERANCE_M
         ):
             return _Launched(np.asarray(state, dtype=float), _REASONS[reason], node_states[:passed].copy())
         guess, guess_cells = positions, row_cells
@@ -308,12 +310,12 @@ class _Cells:
         start[0] = distance_m
         return _Cells(start, self.end_m[count:], self.segment[count:], self.node[count:])
 
-    def inputs(self, problem: Problem, program: PowerProgram, which: IntArray) -> FloatArray:
+    def inputs(self, inputs: _Inputs, which: IntArray) -> FloatArray:
         """The kernel's inputs at the points of the cells ``which`` (in order), shape ``(len(which), 5, 8)``."""
         from optivelo.ride.rk4_kernel import POINTS
 
         x = self.start_m[which, None] + self.width_m[which, None] * np.asarray(POINTS)[None, :]
-        return _inputs_at(problem, program, x, self.segment[which])
+        return inputs.at(x, self.segment[which])
 
     def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
         """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``."""
@@ -329,44 +331,61 @@ class _Cells:
         return Trajectory(x, v, t, e, drag, rolling, stalled_at_m=stalled_at_m)
 
 
-def _inputs_at(problem: Problem, program: PowerProgram, x: FloatArray, segments: IntArray) -> FloatArray:
-    """The kernels' inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
+class _Inputs:
+    """The kernels' inputs along the course: the raw fields of the course, resistance, wind and rider, and the controls.
 
-    Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`.
+    Each field and each segment's control is looked up once; :meth:`at` evaluates them on arrays.
     """
-    course, resistance = problem.course, problem.resistance
-    tail, cross = problem.wind.components(course.heading_deg)
-    inputs = np.zeros((*x.shape, 8))
-    _fill(inputs[..., 0], resistance.drag_coefficient_kg_per_m, x)
-    _fill(inputs[..., 1], tail, x)
-    _fill(inputs[..., 2], cross, x)
-    _fill(inputs[..., 3], resistance.rolling_force_n, x)
-    _fill(inputs[..., 4], resistance.rolling_force_speed_slope_n_s_per_m, x)
-    _fill(inputs[..., 5], course.elevation_m, x, problem.rider.mass_kg * problem.gravity_mps2, derivative=True)
-    bounds = np.searchsorted(segments, np.arange(len(program.segments) + 1))
-    for k, (i, j) in enumerate(pairwise(bounds.tolist())):
-        if j > i:
-            inputs[i:j, :, 6], inputs[i:j, :, 7] = _controls(program.segments[k], x[i:j])
-    return inputs
+
+    def __init__(self, problem: Problem, program: PowerProgram) -> None:
+        course, resistance = problem.course, problem.resistance
+        tail, cross = problem.wind.components(course.heading_deg)
+        weight = problem.rider.mass_kg * problem.gravity_mps2
+        self._columns: list[tuple[Field, float, bool]] = [
+            (resistance.drag_coefficient_kg_per_m, 1.0, False),
+            (tail, 1.0, False),
+            (cross, 1.0, False),
+            (resistance.rolling_force_n, 1.0, False),
+            (resistance.rolling_force_speed_slope_n_s_per_m, 1.0, False),
+            (course.elevation_m, weight, True),
+        ]
+        self._controls = [_controls(segment) for segment in program.segments]
+
+    def at(self, x: FloatArray, segments: IntArray) -> FloatArray:
+        """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
+
+        Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`.
+        """
+        inputs = np.empty((*x.shape, 8))
+        for column, (field, scale, derivative) in enumerate(self._columns):
+            if field.is_constant:
+                inputs[..., column] = 0.0 if derivative else scale * float(field.at(0.0))
+            else:
+                inputs[..., column] = scale * (field.derivative(x) if derivative else field(x))
+        bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
+        for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
+            if j > i:
+                inputs[i:j, :, 6] = setting(x[i:j])
+                inputs[i:j, :, 7] = 0.0 if brake is None else brake(x[i:j])
+        return inputs
 
 
-def _fill(column: FloatArray, field: Field, x: FloatArray, scale: float = 1.0, derivative: bool = False) -> None:
-    """Write ``scale`` times a field's value (or slope) at ``x`` into ``column``; a constant without evaluating it."""
-    if field.is_constant:
-        column[...] = 0.0 if derivative else scale * float(field.at(0.0))
-    else:
-        column[...] = scale * (field.derivative(x) if derivative else field(x))
+Control = Callable[[FloatArray], FloatArray]
+"""A control along the course on arrays: ``x [m] -> value``."""
 
 
-def _controls(segment: ProgramSegment, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The power setting [-] and the brake force [N] of a segment at points ``x`` [m]."""
-    if segment.setting_function is not None:
-        setting = evaluate_law(segment.setting_function, x)
-    else:
-        setting = Field.from_samples(segment.distance_m, segment.power_setting)(x)
-    brake = np.zeros(x.shape)
-    if segment.brake_function is not None:
-        brake = evaluate_law(segment.brake_function, x)
-    elif segment.brake_force_n is not None and np.any(np.asarray(segment.brake_force_n) > 0.0):
-        brake = Field.from_samples(segment.distance_m, segment.brake_force_n)(x)
-    return setting, brake
+def _controls(segment: ProgramSegment) -> tuple[Control, Control | None]:
+    """The power setting [-] and the brake force [N] (``None``: no braking) of a segment, on arrays of distances."""
+    setting = _on_arrays(segment.setting_function, segment.distance_m, segment.power_setting)
+    brakes = segment.brake_force_n is not None and bool(np.any(np.asarray(segment.brake_force_n) > 0.0))
+    if segment.brake_function is None and not brakes:
+        return setting, None
+    return setting, _on_arrays(segment.brake_function, segment.distance_m, segment.brake_force_n)
+
+
+def _on_arrays(law: Callable[[float], float] | None, distance_m: FloatArray, samples: FloatArray | None) -> Control:
+    """A segment's own law on arrays, or else its samples interpolated as the program says (PCHIP)."""
+    if law is not None:
+        return lambda x: evaluate_law(law, x)
+    assert samples is not None
+    return Field.from_samples(distance_m, samples)
