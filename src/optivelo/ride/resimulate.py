@@ -48,6 +48,9 @@ _SMALLEST_CELL_M = 1e-4
 """A cell where the ride stalls is split until it is this narrow [m]."""
 _STALL_SPLIT = 8
 """Into how many cells a cell where the ride stalls is split [-]."""
+_PARTIAL_MARGIN = 0.5
+"""A new cell, ridden from the speed of the last ride, is fine at this fraction of its tolerance [-]: the ride over
+all the cells that follows starts it a little differently."""
 LAUNCH_RTOL = 1e-10
 """Least relative tolerance of the launch [-]: it lasts a few hundredths of a second of the ride."""
 _LAUNCH_ATOL = np.array([1e-12, 1e-12, 1e-12, 1e-9, 1e-9, 1e-9])
@@ -138,34 +141,75 @@ def _ride(
 ) -> Trajectory:
     """Ride the cells in distance from ``start = (x, v, t, E, W_D, W_F)``, refining them to the tolerance.
 
-    ``head`` holds the rows ``(x, v, t, E, W_D, W_F)`` of the nodes before the cells (the start at least).
+    ``head`` holds the rows ``(x, v, t, E, W_D, W_F)`` of the nodes before the cells
+    (the start at least). A cell too coarse is split (:func:`_parts`), and the new
+    cells alone ridden again for their errors, each run of them from the speed
+    where it starts (and held to :data:`_PARTIAL_MARGIN` of the tolerance); once
+    every cell is fine, a ride over all of them gives the state (and is refined
+    further if a cell fails there).
     """
     from optivelo.ride import rk4_kernel
 
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
     knots, coefficients = table
-    speed = float(start[1])
+    mass = problem.rider.mass_kg
     rows = cells.inputs(inputs, np.arange(cells.size))
+    errors = np.zeros(cells.size)
+    speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
+    pending: IntArray | None = None  # the cells to ride for their errors; None: all of them, for the state
     for _ in range(_MAX_PASSES):
-        states, errors, stalled = kernel(
-            cells.width_m, rows, problem.rider.mass_kg, speed, knots, coefficients, STALL_SPEED_MPS, rtol
-        )
-        coarse = errors > 1.0
-        parts = np.ones(cells.size, dtype=int)
-        parts[coarse] = np.clip(np.ceil(1.5 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
-        if stalled >= 0:  # a stage below the stall speed: a stall, or a cell too wide for the speed's change
-            parts[stalled:] = 1
-            parts[stalled] = _STALL_SPLIT if cells.width_m[stalled] > _SMALLEST_CELL_M else 1
-        if np.all(parts == 1):
-            states[:, 1:] += start[2:]  # the kernel rides from t = E = W_D = W_F = 0
-            return cells.trajectory(head, states, stalled)
+        if pending is None:
+            first = np.full(cells.size, np.nan)
+            first[0] = start[1]
+            states, errors, stalled = kernel(
+                cells.width_m, rows, mass, first, knots, coefficients, STALL_SPEED_MPS, rtol
+            )
+            speeds = np.concatenate(([start[1]], states[:-1, 0]))
+            parts = _parts(errors, cells.width_m, stalled)
+            if np.all(parts == 1):
+                states[:, 1:] += start[2:]  # the kernel rides from t = E = W_D = W_F = 0
+                return cells.trajectory(head, states, stalled)
+        else:
+            runs = np.flatnonzero(np.diff(pending, prepend=-2) != 1)  # where a run of consecutive pending cells starts
+            first = np.full(pending.size, np.nan)
+            first[runs] = speeds[pending[runs]]
+            widths, some_rows = cells.width_m[pending], np.take(rows, pending, axis=0)
+            states, some_errors, stalled = kernel(
+                widths, some_rows, mass, first, knots, coefficients, STALL_SPEED_MPS, rtol
+            )
+            if stalled >= 0:  # a stall: the ride over all the cells finds where
+                pending = None
+                continue
+            errors[pending] = some_errors
+            speeds[pending] = np.where(np.isnan(first), np.concatenate(([np.nan], states[:-1, 0])), first)
+            parts = _parts(errors / _PARTIAL_MARGIN, cells.width_m, -1)
+            if np.all(parts == 1):
+                pending = None
+                continue
         cells, kept = cells.split(parts)
+        owner = np.repeat(np.arange(parts.size), parts)
         fresh = np.flatnonzero(kept < 0)
-        new_rows = np.empty((cells.size, *rows.shape[1:]))
-        new_rows[kept >= 0] = rows[kept[kept >= 0]]
-        new_rows[fresh] = cells.inputs(inputs, fresh)
-        rows = new_rows
+        rows = np.take(rows, owner, axis=0)
+        rows[fresh] = cells.inputs(inputs, fresh)
+        errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
+        pending = fresh
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
+
+
+def _parts(errors: FloatArray, width_m: FloatArray, stalled: int) -> IntArray:
+    """Into how many cells to split each: by its error over the tolerance (RK4's local error goes as ``h^5``).
+
+    A stall at cell ``stalled`` (a stage below the stall speed: a stall, or a cell
+    too wide for the speed's change) splits that cell alone, until it is
+    :data:`_SMALLEST_CELL_M` narrow, and none after it.
+    """
+    coarse = errors > 1.0
+    parts = np.ones(errors.size, dtype=int)
+    parts[coarse] = np.clip(np.ceil(1.5 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
+    if stalled >= 0:
+        parts[stalled:] = 1
+        parts[stalled] = _STALL_SPLIT if width_m[stalled] > _SMALLEST_CELL_M else 1
+    return parts
 
 
 class _Launched(NamedTuple):

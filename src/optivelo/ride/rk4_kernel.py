@@ -104,13 +104,16 @@ def ride_cells(
     widths_m: FloatArray,
     inputs: FloatArray,
     mass_kg: float,
-    start_speed_mps: float,
+    start_speeds_mps: FloatArray,
     knots: FloatArray,
     coefficients: FloatArray,
     stall_mps: float,
     rtol: float,
 ) -> tuple[FloatArray, FloatArray, int]:
     """Integrate the state over consecutive cells from ``(v_A, 0, 0, 0, 0)``.
+
+    A cell with a start speed of its own starts from it instead of where the cell
+    before ends: a ride of some cells only, for their error estimates.
 
     Parameters
     ----------
@@ -120,8 +123,9 @@ def ride_cells(
         The inputs of :data:`INPUT_COLUMNS` at the :data:`POINTS` of each cell, shape ``(n, 5, 8)``.
     mass_kg : float
         ``m`` [kg].
-    start_speed_mps : float
-        ``v_A`` [m/s].
+    start_speeds_mps : ndarray
+        The speed at the start of each cell [m/s], shape ``(n,)``: ``v_A`` first,
+        ``nan`` where the cell starts where the one before ends.
     knots, coefficients : ndarray
         ``N(v)`` as for :func:`max_power`.
     stall_mps : float
@@ -141,8 +145,10 @@ def ride_cells(
     n = widths_m.size
     states = np.zeros((n, 5))
     errors = np.zeros(n)
-    v, t, e, d, f = start_speed_mps, 0.0, 0.0, 0.0, 0.0
+    v, t, e, d, f = start_speeds_mps[0], 0.0, 0.0, 0.0, 0.0
     for i in range(n):
+        if not math.isnan(start_speeds_mps[i]):
+            v = start_speeds_mps[i]
         h = widths_m[i]
         rows = inputs[i]
         vc, tc, ec, dc, fc, low = rk4_step(v, h, rows, 0, 2, mass_kg, knots, coefficients, stall_mps)

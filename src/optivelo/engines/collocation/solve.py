@@ -39,8 +39,9 @@ from optivelo.errors import InfeasibleError, VerificationError
 from optivelo.model.problem import Boundary, Objective, Problem
 from optivelo.ride.domain import check_slowest_time
 from optivelo.ride.plan import Plan, profile_from_table
-from optivelo.ride.simulate import program_w_prime_balance, simulate
-from optivelo.ride.verify import INTEGRATION_RTOL, verify_plan
+from optivelo.ride.resimulate import resimulate
+from optivelo.ride.simulate import program_w_prime_balance
+from optivelo.ride.verify import verify_plan
 from optivelo.units import format_energy
 
 
@@ -89,6 +90,9 @@ def _plan(problem: Problem, solution: Solution, solves: list[dict[str, Any]], se
 def _verify(plan: Plan) -> dict[str, float]:
     """Re-simulate the plan and check it (:func:`~optivelo.ride.verify.verify_plan`, then the balance of W').
 
+    The balance of W' is integrated along the verification's own re-simulation
+    (:func:`~optivelo.ride.resimulate.resimulate`), not the engine's.
+
     A free finishing speed is checked as the plan's own, and ``min-time`` for a
     critical-power rider against the energy the plan spends (a budget, not a
     target): ``verify_plan`` checks both against the problem.
@@ -111,7 +115,7 @@ def _verify(plan: Plan) -> dict[str, float]:
     if not problem.rider.has_w_prime:
         return report
     _, w0 = critical_power(problem)
-    ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
+    ride = resimulate(problem, plan.program)
     balance = program_w_prime_balance(problem, plan.program, ride.time_s, ride.speed_mps)
     lowest = float(balance.min())
     if lowest < -W_PRIME_RTOL * w0:
