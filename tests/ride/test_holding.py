@@ -59,7 +59,8 @@ def test_riding_the_setting_law_gives_back_the_speed_it_holds() -> None:
     speed = 9.0 + 0.8 * np.sin(nodes / 250.0)
     setting, _ = holding_laws(problem, nodes, speed, 0.0)
     samples = setting.array(nodes)
-    assert 0.0 < samples.min() and samples.max() < 1.0  # held by pushing throughout, never clipped
+    assert samples.min() > 0.0  # held by pushing throughout, never clipped
+    assert samples.max() < 1.0
     program = PowerProgram((ProgramSegment(0.0, 3_000.0, nodes, samples, setting_function=setting),))
     ride = resimulate(problem, program, start_speed_mps=float(speed[0]))
     np.testing.assert_allclose(ride.speed_mps, speed, rtol=0.0, atol=1e-8)

@@ -81,7 +81,10 @@ def test_full_power_from_standing_follows_the_quadrature_of_dx_dv_and_dt_dv() ->
     assert ride.energy_j[-1] == pytest.approx(PAPER_MAX_POWER_W * ride.time_s[-1], rel=1e-10)  # E = N t
 
 
-@pytest.mark.parametrize("max_power", [PAPER_MAX_POWER_W, PowerTable.from_samples([0.0, 8.0, 12.0, 20.0], [700, 900, 950, 800])])
+TABLE = PowerTable.from_samples([0.0, 8.0, 12.0, 20.0], [700, 900, 950, 800])
+
+
+@pytest.mark.parametrize("max_power", [PAPER_MAX_POWER_W, TABLE])
 def test_from_standing_the_resimulation_agrees_with_scipys_dop853_on_a_rolling_windy_course(
     max_power: float | PowerTable,
 ) -> None:
@@ -130,7 +133,7 @@ def test_the_launch_uses_neither_scipy_nor_the_python_simulation(monkeypatch: py
 
 
 def test_the_compiled_launch_and_its_plain_loop_give_the_same_ride() -> None:
-    problem = hilly_windy_from_standing(PowerTable.from_samples([0.0, 8.0, 12.0, 20.0], [700, 900, 950, 800]))
+    problem = hilly_windy_from_standing(TABLE)
     x = np.concatenate([[0.0, 1e-5, 0.003], np.linspace(0.5, 200.0, 9)])
     program = PowerProgram.from_samples(x, np.clip(0.7 + 0.3 * np.cos(x / 30.0), 0.0, 1.0))
     compiled = resimulate(problem, program)
