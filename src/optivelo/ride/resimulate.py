@@ -48,6 +48,8 @@ _SMALLEST_CELL_M = 1e-4
 """A cell where the ride stalls is split until it is this narrow [m]."""
 _STALL_SPLIT = 8
 """Into how many cells a cell where the ride stalls is split [-]."""
+_KNOT_MARGIN_M = 1e-6
+"""A sample of the course this close to a cell's end [m] does not split the cell."""
 _PARTIAL_MARGIN = 0.5
 """A new cell, ridden from the speed of the last ride, is fine at this fraction of its tolerance [-]: the ride over
 all the cells that follows starts it a little differently."""
@@ -114,7 +116,7 @@ def resimulate(
     table = power_table(problem.rider)
     if table is None:  # N(v) is a Python function the kernel cannot call
         return simulate(problem, program, speed, rtol=rtol)
-    cells = _Cells.of(program)
+    cells = _Cells.of(program).aligned(np.asarray(problem.course.distance_m, dtype=float))
     inputs = _Inputs(problem, program)
     start = np.array([cells.start_m[0], speed, 0.0, 0.0, 0.0, 0.0])
     if speed >= LAUNCH_SPEED_MPS:
@@ -122,10 +124,11 @@ def resimulate(
     launched = _launch(problem, inputs, cells, speed, table, rtol, compiled)
     if launched is None:
         return _Cells.trajectory_of(start[None, :], float(start[0]))
-    head = np.vstack([start, launched.nodes])
+    passed = launched.nodes.shape[0]
+    head = np.vstack([start, launched.nodes[cells.node[:passed]]])
     if launched.reason == "node":  # the launch rode the whole program
         return _Cells.trajectory_of(head, None)
-    cells = cells.after(launched.nodes.shape[0], float(launched.state[0]))
+    cells = cells.after(passed, float(launched.state[0]))
     return _ride(problem, inputs, cells, launched.state, head, table, rtol, compiled)
 
 
@@ -315,7 +318,10 @@ def _launch_with(
 
 
 class _Cells:
-    """The cells of integration: where each starts and ends [m], its segment, and whether a program node ends it."""
+    """The cells of integration: where each starts and ends [m], its segment, and whether a program node ends it.
+
+    They start as the program's node intervals, split at the course's samples (:meth:`aligned`).
+    """
 
     def __init__(self, start_m: FloatArray, end_m: FloatArray, segment: IntArray, node: BoolArray) -> None:
         self.start_m = start_m
@@ -332,6 +338,27 @@ class _Cells:
         end = np.concatenate([n[1:] for n in x])
         segment = np.concatenate([np.full(n.size - 1, k) for k, n in enumerate(x)])
         return cls(start, end, segment, np.ones(start.size, dtype=bool))
+
+    def aligned(self, knots_m: FloatArray) -> _Cells:
+        """The cells split at the course's samples inside them, where its fields' slopes may kink.
+
+        RK4 keeps its order only where the rates are smooth: a cell across a
+        knot of the PCHIP profile (its grade is continuous, not smooth) would be
+        split many times over. A knot within :data:`_KNOT_MARGIN_M` of a cell's
+        end is left alone.
+        """
+        first = np.searchsorted(knots_m, self.start_m + _KNOT_MARGIN_M, side="right")
+        past = np.searchsorted(knots_m, self.end_m - _KNOT_MARGIN_M, side="left")
+        parts = np.maximum(past - first, 0) + 1
+        if np.all(parts == 1):
+            return self
+        owner = np.repeat(np.arange(self.size), parts)
+        offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
+        last = offset == parts[owner] - 1
+        inner = knots_m[np.minimum(first[owner] + offset, knots_m.size - 1)]
+        end = np.where(last, self.end_m[owner], inner)
+        start = np.where(offset == 0, self.start_m[owner], np.roll(end, 1))
+        return _Cells(start, end, self.segment[owner], self.node[owner] & last)
 
     @property
     def size(self) -> int:
