@@ -50,9 +50,6 @@ _STALL_SPLIT = 8
 """Into how many cells a cell where the ride stalls is split [-]."""
 _KNOT_MARGIN_M = 1e-6
 """A sample of the course this close to a cell's end [m] does not split the cell."""
-_PARTIAL_MARGIN = 0.5
-"""A new cell, ridden from the speed of the last ride, is fine at this fraction of its tolerance [-]: the ride over
-all the cells that follows starts it a little differently."""
 LAUNCH_RTOL = 1e-10
 """Least relative tolerance of the launch [-]: it lasts a few hundredths of a second of the ride."""
 _LAUNCH_ATOL = np.array([1e-12, 1e-12, 1e-12, 1e-9, 1e-9, 1e-9])
@@ -147,9 +144,9 @@ def _ride(
     ``head`` holds the rows ``(x, v, t, E, W_D, W_F)`` of the nodes before the cells
     (the start at least). A cell too coarse is split (:func:`_parts`), and the new
     cells alone ridden again for their errors, each run of them from the speed
-    where it starts (and held to :data:`_PARTIAL_MARGIN` of the tolerance); once
-    every cell is fine, a ride over all of them gives the state (and is refined
-    further if a cell fails there).
+    where it starts; once every cell is fine, a ride over all of them gives the
+    state (and is refined further if a cell fails there: it starts a little
+    differently from the partial ride).
     """
     from optivelo.ride import rk4_kernel
 
@@ -185,7 +182,7 @@ def _ride(
                 continue
             errors[pending] = some_errors
             speeds[pending] = np.where(np.isnan(first), np.concatenate(([np.nan], states[:-1, 0])), first)
-            parts = _parts(errors / _PARTIAL_MARGIN, cells.width_m, -1)
+            parts = _parts(errors, cells.width_m, -1)
             if np.all(parts == 1):
                 pending = None
                 continue
