@@ -4,9 +4,13 @@ Independent of the engines' integration (scipy's DOP853 in
 :func:`~optivelo.ride.simulate.integrate_state` and the engines' own arcs and
 quadratures), :func:`resimulate` rides a power program through the state equation
 (8) with classical RK4 steps and step doubling (:mod:`~optivelo.ride.rk4_kernel`)
-on cells that start as the program's node intervals and are split until every
-cell's local error estimate is below the tolerance. The inputs are evaluated
-from the raw course, resistance, wind and rider objects (their fields), not from
+on cells that start as the program's node intervals (split at the course's
+samples) and are split until every cell's local error estimate is below the
+tolerance. From a standing start (below
+:data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS`) the first metres are ridden
+with the speed as the variable of integration (:func:`~optivelo.ride.rk4_kernel.launch`),
+where the equation in distance is singular. The inputs are evaluated from the raw
+course, resistance, wind and rider objects (their fields), not from
 :meth:`~optivelo.model.problem.Problem.inputs` or any engine's cached arrays.
 """
 
