@@ -4,15 +4,21 @@ Independent of the engines' integration (scipy's DOP853 in
 :func:`~optivelo.ride.simulate.integrate_state` and the engines' own arcs and
 quadratures), :func:`resimulate` rides a power program through the state equation
 (8) with classical RK4 steps and step doubling (:mod:`~optivelo.ride.rk4_kernel`)
-on cells that start as the program's node intervals and are split until every
-cell's local error estimate is below the tolerance. The inputs are evaluated
-from the raw course, resistance, wind and rider objects (their fields), not from
+on cells that start as the program's node intervals (split at the course's
+samples) and are split until every cell's local error estimate is below the
+tolerance. From a standing start (below
+:data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS`) the first metres are ridden
+with the speed as the variable of integration (:func:`~optivelo.ride.rk4_kernel.launch`),
+where the equation in distance is singular. The inputs are evaluated from the raw
+course, resistance, wind and rider objects (their fields), not from
 :meth:`~optivelo.model.problem.Problem.inputs` or any engine's cached arrays.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from itertools import pairwise
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,7 +27,15 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import VerificationError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
-from optivelo.ride.simulate import STALL_SPEED_MPS, PowerProgram, ProgramSegment, Trajectory, evaluate_law, simulate
+from optivelo.ride.simulate import (
+    LAUNCH_SPEED_MPS,
+    STALL_SPEED_MPS,
+    PowerProgram,
+    ProgramSegment,
+    Trajectory,
+    evaluate_law,
+    simulate,
+)
 
 __all__ = ["RESIMULATION_RTOL", "resimulate"]
 
@@ -38,6 +52,22 @@ _SMALLEST_CELL_M = 1e-4
 """A cell where the ride stalls is split until it is this narrow [m]."""
 _STALL_SPLIT = 8
 """Into how many cells a cell where the ride stalls is split [-]."""
+_KNOT_MARGIN_M = 1e-6
+"""A sample of the course this close to a cell's end [m] does not split the cell."""
+LAUNCH_RTOL = 1e-10
+"""Least relative tolerance of the launch [-]: it lasts a few hundredths of a second of the ride."""
+_LAUNCH_ATOL = np.array([1e-12, 1e-12, 1e-12, 1e-9, 1e-9, 1e-9])
+"""Absolute tolerances of the launch's ``(x [m], v [m/s], t [s], E, W_D, W_F [J])``."""
+_LAUNCH_STEPS = 8
+"""Steps of the speed of the first try of a launch [-]."""
+_LAUNCH_DOUBLINGS = 14
+"""Doublings of the launch's steps before the re-simulation gives up."""
+_POSITION_TOLERANCE_M = 1e-12
+"""The launch's stages are where their inputs were evaluated once they move by less than this [m]."""
+_LAUNCH_SPARE_ROWS = 8
+"""Rows of inputs for steps cut at nodes, on top of the launch's steps, at first [-]."""
+_REASONS: tuple[Literal["launched", "node", "slow"], ...] = ("launched", "node", "slow")
+"""The reasons of :func:`~optivelo.ride.rk4_kernel.launch`, by its codes."""
 
 
 def resimulate(
@@ -56,11 +86,14 @@ def resimulate(
     program : PowerProgram
         ``eta(x)`` and the brake force from A to B.
     start_speed_mps : float, optional
-        ``v_A`` [m/s]; the problem's by default.
+        ``v_A`` [m/s]; the problem's by default. Below
+        :data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS` (from standing, ``v_A = 0``)
+        the ride starts with the speed as the variable (:func:`_launch`), up to that
+        speed or the first node.
     rtol : float
         Relative tolerance of each cell's local error [-].
     compiled : bool
-        Run the numba-compiled kernel (``False``: its plain Python loop, the reference).
+        Run the numba-compiled kernels (``False``: their plain Python loops, the references).
 
     Returns
     -------
@@ -79,39 +112,217 @@ def resimulate(
         If the cells cannot be refined to the tolerance.
     """
     from optivelo.model.kernels import power_table
-    from optivelo.ride import rk4_kernel
 
-    kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
     speed = problem.boundary.start_speed_mps if start_speed_mps is None else start_speed_mps
     table = power_table(problem.rider)
     if table is None:  # N(v) is a Python function the kernel cannot call
         return simulate(problem, program, speed, rtol=rtol)
+    cells = _Cells.of(program).aligned(np.asarray(problem.course.distance_m, dtype=float))
+    inputs = _Inputs(problem, program)
+    start = np.array([cells.start_m[0], speed, 0.0, 0.0, 0.0, 0.0])
+    if speed >= LAUNCH_SPEED_MPS:
+        return _ride(problem, inputs, cells, start, start[None, :], table, rtol, compiled)
+    launched = _launch(problem, inputs, cells, speed, table, rtol, compiled)
+    if launched is None:
+        return _Cells.trajectory_of(start[None, :], float(start[0]))
+    passed = launched.nodes.shape[0]
+    head = np.vstack([start, launched.nodes[cells.node[:passed]]])
+    if launched.reason == "node":  # the launch rode the whole program
+        return _Cells.trajectory_of(head, None)
+    cells = cells.after(passed, float(launched.state[0]))
+    return _ride(problem, inputs, cells, launched.state, head, table, rtol, compiled)
+
+
+def _ride(
+    problem: Problem,
+    inputs: _Inputs,
+    cells: _Cells,
+    start: FloatArray,
+    head: FloatArray,
+    table: tuple[FloatArray, FloatArray],
+    rtol: float,
+    compiled: bool,
+) -> Trajectory:
+    """Ride the cells in distance from ``start = (x, v, t, E, W_D, W_F)``, refining them to the tolerance.
+
+    ``head`` holds the rows ``(x, v, t, E, W_D, W_F)`` of the nodes before the cells
+    (the start at least). A cell too coarse is split (:func:`_parts`), and the new
+    cells alone ridden again for their errors, each run of them from the speed
+    where it starts; once every cell is fine, a ride over all of them gives the
+    state (and is refined further if a cell fails there: it starts a little
+    differently from the partial ride).
+    """
+    from optivelo.ride import rk4_kernel
+
+    kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
     knots, coefficients = table
-    cells = _Cells.of(program)
-    inputs = cells.inputs(problem, program, np.arange(cells.size))
+    mass = problem.rider.mass_kg
+    rows = cells.inputs(inputs, np.arange(cells.size))
+    errors = np.zeros(cells.size)
+    speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
+    pending: IntArray | None = None  # the cells to ride for their errors; None: all of them, for the state
     for _ in range(_MAX_PASSES):
-        states, errors, stalled = kernel(
-            cells.width_m, inputs, problem.rider.mass_kg, speed, knots, coefficients, STALL_SPEED_MPS, rtol
-        )
-        coarse = errors > 1.0
-        parts = np.ones(cells.size, dtype=int)
-        parts[coarse] = np.clip(np.ceil(1.5 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
-        if stalled >= 0:  # a stage below the stall speed: a stall, or a cell too wide for the speed's change
-            parts[stalled:] = 1
-            parts[stalled] = _STALL_SPLIT if cells.width_m[stalled] > _SMALLEST_CELL_M else 1
-        if np.all(parts == 1):
-            return cells.trajectory(speed, states, stalled)
+        if pending is None:
+            first = np.full(cells.size, np.nan)
+            first[0] = start[1]
+            states, errors, stalled = kernel(
+                cells.width_m, rows, mass, first, knots, coefficients, STALL_SPEED_MPS, rtol
+            )
+            speeds = np.concatenate(([start[1]], states[:-1, 0]))
+            parts = _parts(errors, cells.width_m, stalled)
+            if np.all(parts == 1):
+                states[:, 1:] += start[2:]  # the kernel rides from t = E = W_D = W_F = 0
+                return cells.trajectory(head, states, stalled)
+        else:
+            runs = np.flatnonzero(np.diff(pending, prepend=-2) != 1)  # where a run of consecutive pending cells starts
+            first = np.full(pending.size, np.nan)
+            first[runs] = speeds[pending[runs]]
+            widths, some_rows = cells.width_m[pending], np.take(rows, pending, axis=0)
+            states, some_errors, stalled = kernel(
+                widths, some_rows, mass, first, knots, coefficients, STALL_SPEED_MPS, rtol
+            )
+            if stalled >= 0:  # a stall: the ride over all the cells finds where
+                pending = None
+                continue
+            errors[pending] = some_errors
+            speeds[pending] = np.where(np.isnan(first), np.concatenate(([np.nan], states[:-1, 0])), first)
+            parts = _parts(errors, cells.width_m, -1)
+            if np.all(parts == 1):
+                pending = None
+                continue
         cells, kept = cells.split(parts)
+        owner = np.repeat(np.arange(parts.size), parts)
         fresh = np.flatnonzero(kept < 0)
-        new_inputs = np.empty((cells.size, *inputs.shape[1:]))
-        new_inputs[kept >= 0] = inputs[kept[kept >= 0]]
-        new_inputs[fresh] = cells.inputs(problem, program, fresh)
-        inputs = new_inputs
+        rows = np.take(rows, owner, axis=0)
+        rows[fresh] = cells.inputs(inputs, fresh)
+        errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
+        pending = fresh
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
 
 
+def _parts(errors: FloatArray, width_m: FloatArray, stalled: int) -> IntArray:
+    """Into how many cells to split each: by its error over the tolerance (RK4's local error goes as ``h^5``).
+
+    A stall at cell ``stalled`` (a stage below the stall speed: a stall, or a cell
+    too wide for the speed's change) splits that cell alone, until it is
+    :data:`_SMALLEST_CELL_M` narrow, and none after it.
+    """
+    coarse = errors > 1.0
+    parts = np.ones(errors.size, dtype=int)
+    parts[coarse] = np.clip(np.ceil(1.5 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
+    if stalled >= 0:
+        parts[stalled:] = 1
+        parts[stalled] = _STALL_SPLIT if width_m[stalled] > _SMALLEST_CELL_M else 1
+    return parts
+
+
+class _Launched(NamedTuple):
+    """Where a launch stopped, and why: ``(x, v, t, E, W_D, W_F)`` there and at the nodes it passed."""
+
+    state: FloatArray
+    reason: Literal["launched", "node", "slow"]
+    nodes: FloatArray
+
+    def agrees_with(self, other: _Launched, rtol: float) -> bool:
+        """Whether two launches stopped alike, their states within ``rtol`` (and :data:`_LAUNCH_ATOL`)."""
+        if self.reason != other.reason or self.nodes.shape != other.nodes.shape:
+            return False
+        mine, theirs = np.vstack([self.nodes, self.state]), np.vstack([other.nodes, other.state])
+        return bool(np.all(np.abs(mine - theirs) <= 15.0 * (rtol * np.abs(mine) + _LAUNCH_ATOL)))
+
+
+def _launch(
+    problem: Problem,
+    inputs: _Inputs,
+    cells: _Cells,
+    speed_mps: float,
+    table: tuple[FloatArray, FloatArray],
+    rtol: float,
+    compiled: bool,
+) -> _Launched | None:
+    """The ride in speed from ``v_A`` below the launch speed up to it (:func:`rk4_kernel.launch`).
+
+    Equal steps of the speed, their number doubled until two rides agree to
+    ``max(rtol, LAUNCH_RTOL)``: the error of the finer, a fourth-order method's,
+    is a fifteenth of the difference (Richardson). Where the rider stops
+    accelerating below the launch speed, the launch ends at the last speed both
+    reach and the ride in distance takes over.
+
+    Returns
+    -------
+    _Launched or None
+        ``None`` if the rider cannot move off (no push at standing).
+
+    Raises
+    ------
+    VerificationError
+        If the steps cannot be made fine enough.
+    """
+    tolerance = max(rtol, LAUNCH_RTOL)
+    end_speed, steps = LAUNCH_SPEED_MPS, _LAUNCH_STEPS
+    coarse = _launch_with(problem, inputs, cells, speed_mps, end_speed, steps, table, compiled)
+    for _ in range(_LAUNCH_DOUBLINGS):
+        if coarse.reason == "slow":  # it stops accelerating: launch only as far as it does
+            reached = float(coarse.state[1])
+            if reached <= speed_mps:
+                return None if speed_mps == 0.0 else coarse
+            end_speed = reached
+            coarse = _launch_with(problem, inputs, cells, speed_mps, end_speed, steps, table, compiled)
+            continue
+        fine = _launch_with(problem, inputs, cells, speed_mps, end_speed, 2 * steps, table, compiled)
+        if fine.agrees_with(coarse, tolerance):
+            return fine
+        coarse, steps = fine, 2 * steps
+    raise VerificationError(f"the re-simulated start from standing did not reach its tolerance {tolerance:g}")
+
+
+def _launch_with(
+    problem: Problem,
+    inputs: _Inputs,
+    cells: _Cells,
+    speed_mps: float,
+    end_speed_mps: float,
+    steps: int,
+    table: tuple[FloatArray, FloatArray],
+    compiled: bool,
+) -> _Launched:
+    """The launch in ``steps`` steps of the speed up to ``end_speed_mps``, its stages' inputs where the stages are.
+
+    The inputs are evaluated at guessed positions (at first all at ``x_A``), the
+    launch ridden, and the inputs evaluated again where its stages were, until no
+    stage moves by more than :data:`_POSITION_TOLERANCE_M` nor to another cell.
+    """
+    from optivelo.ride import rk4_kernel
+
+    kernel = rk4_kernel.launch if compiled else rk4_kernel.python_launch
+    guess = np.full((steps + _LAUNCH_SPARE_ROWS, 4), cells.start_m[0])
+    guess_cells = np.zeros(guess.shape[0], dtype=int)
+    node_states = np.empty((cells.size, 6))
+    for _ in range(_MAX_PASSES):
+        x = np.clip(guess, cells.start_m[guess_cells, None], cells.end_m[guess_cells, None])
+        rows = inputs.at(x, cells.segment[guess_cells])
+        positions, row_cells = np.empty(guess.shape), np.empty(guess.shape[0], dtype=int)
+        state, ridden, passed, reason = kernel(
+            steps, rows, positions, row_cells, node_states, cells.end_m, problem.rider.mass_kg,
+            (float(cells.start_m[0]), speed_mps), end_speed_mps, *table,
+        )  # fmt: skip
+        positions[ridden:], row_cells[ridden:] = positions[ridden - 1, -1], row_cells[ridden - 1]
+        if reason == rk4_kernel.MORE_ROWS:
+            positions = np.vstack([positions, np.repeat(positions[-1:], guess.shape[0], axis=0)])
+            row_cells = np.concatenate([row_cells, np.full(guess.shape[0], row_cells[-1])])
+        elif np.array_equal(row_cells[:ridden], guess_cells[:ridden]) and (
+            np.max(np.abs(positions[:ridden] - guess[:ridden])) <= _POSITION_TOLERANCE_M
+        ):
+            return _Launched(np.asarray(state, dtype=float), _REASONS[reason], node_states[:passed].copy())
+        guess, guess_cells = positions, row_cells
+    raise VerificationError(f"the re-simulated start from standing did not settle in {_MAX_PASSES} passes")
+
+
 class _Cells:
-    """The cells of integration: where each starts and ends [m], its segment, and whether a program node ends it."""
+    """The cells of integration: where each starts and ends [m], its segment, and whether a program node ends it.
+
+    They start as the program's node intervals, split at the course's samples (:meth:`aligned`).
+    """
 
     def __init__(self, start_m: FloatArray, end_m: FloatArray, segment: IntArray, node: BoolArray) -> None:
         self.start_m = start_m
@@ -129,6 +340,27 @@ class _Cells:
         segment = np.concatenate([np.full(n.size - 1, k) for k, n in enumerate(x)])
         return cls(start, end, segment, np.ones(start.size, dtype=bool))
 
+    def aligned(self, knots_m: FloatArray) -> _Cells:
+        """The cells split at the course's samples inside them, where its fields' slopes may kink.
+
+        RK4 keeps its order only where the rates are smooth: a cell across a
+        knot of the PCHIP profile (its grade is continuous, not smooth) would be
+        split many times over. A knot within :data:`_KNOT_MARGIN_M` of a cell's
+        end is left alone.
+        """
+        first = np.searchsorted(knots_m, self.start_m + _KNOT_MARGIN_M, side="right")
+        past = np.searchsorted(knots_m, self.end_m - _KNOT_MARGIN_M, side="left")
+        parts = np.maximum(past - first, 0) + 1
+        if np.all(parts == 1):
+            return self
+        owner = np.repeat(np.arange(self.size), parts)
+        offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
+        last = offset == parts[owner] - 1
+        inner = knots_m[np.minimum(first[owner] + offset, knots_m.size - 1)]
+        end = np.where(last, self.end_m[owner], inner)
+        start = np.where(offset == 0, self.start_m[owner], np.roll(end, 1))
+        return _Cells(start, end, self.segment[owner], self.node[owner] & last)
+
     @property
     def size(self) -> int:
         """The number of cells."""
@@ -144,54 +376,88 @@ class _Cells:
         kept = np.where(parts[owner] == 1, owner, -1)
         return _Cells(start, end, self.segment[owner], self.node[owner] & last), kept
 
-    def inputs(self, problem: Problem, program: PowerProgram, which: IntArray) -> FloatArray:
+    def after(self, count: int, distance_m: float) -> _Cells:
+        """The cells after the first ``count``, the next starting at ``distance_m`` [m] (inside it)."""
+        start = self.start_m[count:].copy()
+        start[0] = distance_m
+        return _Cells(start, self.end_m[count:], self.segment[count:], self.node[count:])
+
+    def inputs(self, inputs: _Inputs, which: IntArray) -> FloatArray:
         """The kernel's inputs at the points of the cells ``which`` (in order), shape ``(len(which), 5, 8)``."""
         from optivelo.ride.rk4_kernel import POINTS
 
         x = self.start_m[which, None] + self.width_m[which, None] * np.asarray(POINTS)[None, :]
-        course, resistance = problem.course, problem.resistance
-        tail, cross = problem.wind.components(course.heading_deg)
-        inputs = np.zeros((*x.shape, 8))
-        _fill(inputs[..., 0], resistance.drag_coefficient_kg_per_m, x)
-        _fill(inputs[..., 1], tail, x)
-        _fill(inputs[..., 2], cross, x)
-        _fill(inputs[..., 3], resistance.rolling_force_n, x)
-        _fill(inputs[..., 4], resistance.rolling_force_speed_slope_n_s_per_m, x)
-        _fill(inputs[..., 5], course.elevation_m, x, problem.rider.mass_kg * problem.gravity_mps2, derivative=True)
-        segments = self.segment[which]
-        bounds = np.searchsorted(segments, np.arange(len(program.segments) + 1))
-        for k, (i, j) in enumerate(pairwise(bounds.tolist())):
-            if j > i:
-                inputs[i:j, :, 6], inputs[i:j, :, 7] = _controls(program.segments[k], x[i:j])
-        return inputs
+        return inputs.at(x, self.segment[which])
 
-    def trajectory(self, speed_mps: float, states: FloatArray, stalled: int) -> Trajectory:
-        """The state at the program's nodes, up to a stall."""
+    def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
+        """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``."""
         end = self.size if stalled < 0 else stalled
         at_node = np.flatnonzero(self.node[:end])
-        x = np.concatenate((self.start_m[:1], self.end_m[at_node]))
-        v, t, e, drag, rolling = np.vstack([[speed_mps, 0.0, 0.0, 0.0, 0.0], states[at_node]]).T
-        stalled_at = None if stalled < 0 else float(self.start_m[stalled])
-        return Trajectory(x, v, t, e, drag, rolling, stalled_at_m=stalled_at)
+        rows = np.vstack([head, np.column_stack([self.end_m[at_node], states[at_node]])])
+        return self.trajectory_of(rows, None if stalled < 0 else float(self.start_m[stalled]))
+
+    @staticmethod
+    def trajectory_of(rows: FloatArray, stalled_at_m: float | None) -> Trajectory:
+        """The trajectory of rows ``(x, v, t, E, W_D, W_F)``, one a node."""
+        x, v, t, e, drag, rolling = rows.T
+        return Trajectory(x, v, t, e, drag, rolling, stalled_at_m=stalled_at_m)
 
 
-def _fill(column: FloatArray, field: Field, x: FloatArray, scale: float = 1.0, derivative: bool = False) -> None:
-    """Write ``scale`` times a field's value (or slope) at ``x`` into ``column``; a constant without evaluating it."""
-    if field.is_constant:
-        column[...] = 0.0 if derivative else scale * float(field.at(0.0))
-    else:
-        column[...] = scale * (field.derivative(x) if derivative else field(x))
+class _Inputs:
+    """The kernels' inputs along the course: the raw fields of the course, resistance, wind and rider, and the controls.
+
+    Each field and each segment's control is looked up once; :meth:`at` evaluates them on arrays.
+    """
+
+    def __init__(self, problem: Problem, program: PowerProgram) -> None:
+        course, resistance = problem.course, problem.resistance
+        tail, cross = problem.wind.components(course.heading_deg)
+        weight = problem.rider.mass_kg * problem.gravity_mps2
+        self._columns: list[tuple[Field, float, bool]] = [
+            (resistance.drag_coefficient_kg_per_m, 1.0, False),
+            (tail, 1.0, False),
+            (cross, 1.0, False),
+            (resistance.rolling_force_n, 1.0, False),
+            (resistance.rolling_force_speed_slope_n_s_per_m, 1.0, False),
+            (course.elevation_m, weight, True),
+        ]
+        self._controls = [_controls(segment) for segment in program.segments]
+
+    def at(self, x: FloatArray, segments: IntArray) -> FloatArray:
+        """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
+
+        Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`.
+        """
+        inputs = np.empty((*x.shape, 8))
+        for column, (field, scale, derivative) in enumerate(self._columns):
+            if field.is_constant:
+                inputs[..., column] = 0.0 if derivative else scale * float(field.at(0.0))
+            else:
+                inputs[..., column] = scale * (field.derivative(x) if derivative else field(x))
+        bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
+        for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
+            if j > i:
+                inputs[i:j, :, 6] = setting(x[i:j])
+                inputs[i:j, :, 7] = 0.0 if brake is None else brake(x[i:j])
+        return inputs
 
 
-def _controls(segment: ProgramSegment, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The power setting [-] and the brake force [N] of a segment at points ``x`` [m]."""
-    if segment.setting_function is not None:
-        setting = evaluate_law(segment.setting_function, x)
-    else:
-        setting = Field.from_samples(segment.distance_m, segment.power_setting)(x)
-    brake = np.zeros(x.shape)
-    if segment.brake_function is not None:
-        brake = evaluate_law(segment.brake_function, x)
-    elif segment.brake_force_n is not None and np.any(np.asarray(segment.brake_force_n) > 0.0):
-        brake = Field.from_samples(segment.distance_m, segment.brake_force_n)(x)
-    return setting, brake
+Control = Callable[[FloatArray], FloatArray]
+"""A control along the course on arrays: ``x [m] -> value``."""
+
+
+def _controls(segment: ProgramSegment) -> tuple[Control, Control | None]:
+    """The power setting [-] and the brake force [N] (``None``: no braking) of a segment, on arrays of distances."""
+    setting = _on_arrays(segment.setting_function, segment.distance_m, segment.power_setting)
+    brakes = segment.brake_force_n is not None and bool(np.any(np.asarray(segment.brake_force_n) > 0.0))
+    if segment.brake_function is None and not brakes:
+        return setting, None
+    return setting, _on_arrays(segment.brake_function, segment.distance_m, segment.brake_force_n)
+
+
+def _on_arrays(law: Callable[[float], float] | None, distance_m: FloatArray, samples: FloatArray | None) -> Control:
+    """A segment's own law on arrays, or else its samples interpolated as the program says (PCHIP)."""
+    if law is not None:
+        return lambda x: evaluate_law(law, x)
+    assert samples is not None
+    return Field.from_samples(distance_m, samples)
