@@ -5,7 +5,9 @@ border of the admissible domain); solutions of the state equation (8) do not
 cross, so no admissible ride is faster anywhere, arrives faster at B, or takes
 less time. A target time shorter than that ride, or a finishing speed above the
 speed it reaches at B, is infeasible whatever the engine -- a proof, not a
-limit of a construction. :func:`check_proved_infeasible` decides that before
+limit of a construction. An energy below :func:`least_energy_j` -- the work no
+ride can do without, by the work-energy balance along the course -- is
+infeasible in the same sense. :func:`check_proved_infeasible` decides both before
 any engine runs, from a fast fixed-step integration of the full-power ride
 (:func:`full_power_sweep`), with a margin (:data:`PROOF_MARGIN`) that covers its
 error: within the margin the engines decide, as they compute the same bound
@@ -31,9 +33,17 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError
 from optivelo.model.problem import Problem
 from optivelo.ride.simulate import integrate_state
-from optivelo.units import format_duration, format_speed
+from optivelo.units import format_duration, format_energy, format_speed
 
-__all__ = ["FIRST_STEP_M", "GROWTH", "PROOF_MARGIN", "FullPowerSweep", "check_proved_infeasible", "full_power_sweep"]
+__all__ = [
+    "FIRST_STEP_M",
+    "GROWTH",
+    "PROOF_MARGIN",
+    "FullPowerSweep",
+    "check_proved_infeasible",
+    "full_power_sweep",
+    "least_energy_j",
+]
 
 PROOF_MARGIN = 2e-3
 """Relative margin by which a target must miss the sweep's bound to count as proved infeasible [-].
@@ -151,8 +161,9 @@ def check_proved_infeasible(problem: Problem) -> None:
 
     Proved infeasible, with a margin of :data:`PROOF_MARGIN` over the sweep's bound:
     a finishing speed ``v_B`` above the speed full power reaches at B, a time
-    shorter than the full-power ride, and any target where full power falls to
-    the floor before B. Nothing else is decided here.
+    shorter than the full-power ride, an energy below :func:`least_energy_j`,
+    and any target where full power falls to the floor before B. Nothing else
+    is decided here.
 
     Raises
     ------
@@ -184,6 +195,8 @@ def check_proved_infeasible(problem: Problem) -> None:
             f"({format_duration(sweep.time_s)})",
             limit=sweep.time_s,
         )
+    if objective.kind == "min-time" and np.isfinite(objective.target):
+        _check_least_energy(problem, sweep)
 
 
 def _stops_at_full_power(problem: Problem) -> bool:
@@ -194,3 +207,74 @@ def _stops_at_full_power(problem: Problem) -> bool:
         lambda x, v: problem.rider.max_power_at(v), floor_mps=floor * (1.0 - 1e-9), rtol=1e-8,
     )  # fmt: skip
     return reason == "floor"
+
+
+def least_energy_j(problem: Problem, sweep: FullPowerSweep) -> float | None:
+    r"""A lower bound on the energy of every admissible ride from A to B [J]; ``None`` where none is proved here.
+
+    The rider's work up to ``x`` is, by the state equation (8) integrated along
+    the course (the work-energy balance, eq. 12),
+
+    .. math:: E(x) = \tfrac12 m \left(v(x)^2 - v_A^2\right) + \int_A^x (D + F)(s, v)\, ds
+              + m g \left(h(x) - h_A\right) + W_B(x),
+
+    with ``W_B >= 0`` the work of the brakes. Drag and rolling resistance grow with
+    the speed (``F_1 >= 0``), and every ride keeps ``v >= v_min`` (0 from standing),
+    so ``E(x) >= P(x)``: the same balance ridden at ``v_min``, arriving at ``v_min``
+    (at ``v_B`` at B). The rider only gives work (``0 <= eta``), so ``E`` never falls:
+    ``E_B >= max(P(x), 0) + max(S(x), 0)`` for every ``x``, where ``S(x)`` bounds the
+    work from ``x`` to B the same way, leaving ``x`` at most at the full-power
+    speed from A (no ride is faster anywhere: the sweep, with :data:`PROOF_MARGIN`
+    on the speed). At ``x = A`` this is the work against drag and rolling
+    resistance at ``v_min``, the climb net of the descents and the kinetic energy
+    gained; at the top of a climb that follows a descent it adds what the descent
+    cannot give back before the climb.
+
+    Parameters
+    ----------
+    problem : Problem
+        Course, rider, resistance, wind and boundary speeds.
+    sweep : FullPowerSweep
+        The full-power ride from A (:func:`full_power_sweep`); its nodes are the quadrature's.
+
+    Returns
+    -------
+    float or None
+        The bound [J], by the trapezoidal rule on the sweep's nodes; ``None`` where
+        full power stops before B or ``F_1 < 0`` somewhere.
+    """
+    x = sweep.distance_m
+    if sweep.stopped_at_m is not None or x.size < 2:
+        return None
+    inputs = problem.inputs(x)
+    if np.any(np.asarray(inputs.rolling_force_speed_slope_n_s_per_m) < 0.0):
+        return None
+    boundary, m = problem.boundary, problem.rider.mass_kg
+    slowest = 0.0 if boundary.standing_start else boundary.floor_mps
+    drag, rolling, _ = problem.forces(inputs, np.full(x.shape, slowest))
+    resisting = drag + rolling
+    worked = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(x) * (resisting[1:] + resisting[:-1]))])
+    climbed = m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
+    arriving = np.full(x.shape, slowest)
+    arriving[-1] = boundary.end_speed_mps
+    prefix = worked + climbed + 0.5 * m * (arriving**2 - boundary.start_speed_mps**2)
+    prefix[0] = 0.0
+    leaving = sweep.speed_mps * (1.0 + PROOF_MARGIN)
+    suffix = worked[-1] - worked + climbed[-1] - climbed + 0.5 * m * (boundary.end_speed_mps**2 - leaving**2)
+    suffix[-1] = 0.0
+    return float(np.max(np.maximum(prefix, 0.0) + np.maximum(suffix, 0.0)))
+
+
+def _check_least_energy(problem: Problem, sweep: FullPowerSweep) -> None:
+    """Raise :class:`InfeasibleError` for an energy below :func:`least_energy_j` (by :data:`PROOF_MARGIN`)."""
+    least = least_energy_j(problem, sweep)
+    energy = problem.objective.target
+    if least is None or energy >= least * (1.0 - PROOF_MARGIN):
+        return
+    raise InfeasibleError(
+        f"objective.energy_j = {energy:g} J ({format_energy(energy)}) is less than the least energy any ride "
+        f"of this course needs: {least:.1f} J ({format_energy(least)}), the work against drag and rolling "
+        "resistance at the floor speed, the climbs net of what the descents give back, and the kinetic energy "
+        "gained",
+        limit=least,
+    )

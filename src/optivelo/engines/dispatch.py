@@ -38,9 +38,10 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         IPOPT through CasADi; it also solves the critical-power rider and a
         free finishing speed.
         ``"auto"``: the exact engine where its construction applies, the
-        collocation engine otherwise (a critical-power rider, a recorded course
-        with steep sections, or any refusal of the exact engine that is not a
-        proof, :mod:`optivelo.engines.auto`). Only a
+        collocation engine otherwise (a critical-power rider, a case the
+        construction is foreseen not to cover before any shooting,
+        :mod:`optivelo.engines.exact.admissible`, or any refusal of the exact
+        engine that is not a proof, :mod:`optivelo.engines.auto`). Only a
         proved infeasibility is an answer. ``solver["method"]`` names the engine
         that ran and ``solver["auto_reason"]`` says why.
         Every method first refuses a target that the full-power ride from A
