@@ -1,0 +1,90 @@
+"""The least energy any ride needs (Problem 2): the bound, checked against closed forms and simulated rides."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import optivelo as ov
+from optivelo.engines.bounds import PROOF_MARGIN, full_power_sweep, least_energy_j
+from optivelo.ride.simulate import PowerProgram, ProgramSegment, simulate
+from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_ROLLING_N, PAPER_WEIGHT_N
+
+MASS_KG = PAPER_WEIGHT_N / 9.81
+START_MPS, END_MPS = 5.0 / 3.6, 18.0 / 3.6
+
+
+def problem_on(distance_m: list[float], elevation_m: list[float], energy_j: float = 1e6,
+               end_mps: float = END_MPS) -> ov.Problem:  # fmt: skip
+    course = ov.Course.from_samples(np.array(distance_m), np.array(elevation_m), resolution_m=10.0)
+    return ov.Problem(course, ov.Rider.from_weight(PAPER_WEIGHT_N, 906.0),
+                      ov.Resistance.constant(PAPER_DRAG_KG_PER_M, PAPER_ROLLING_N), ov.Boundary(START_MPS, end_mps),
+                      ov.Objective.min_time(energy_j))  # fmt: skip
+
+
+def valley(energy_j: float = 1e6, end_mps: float = END_MPS) -> ov.Problem:
+    """3 km down 150 m, then 3 km up 250 m: what the descent gives must be carried as speed to the climb."""
+    return problem_on([0.0, 3000.0, 6000.0], [0.0, -150.0, 100.0], energy_j, end_mps)
+
+
+def least(problem: ov.Problem) -> float:
+    bound = least_energy_j(problem, full_power_sweep(problem))
+    assert bound is not None
+    return bound
+
+
+def test_on_the_flat_the_bound_is_the_work_at_the_floor_plus_the_kinetic_energy() -> None:
+    problem = problem_on([0.0, 10_000.0], [0.0, 0.0])
+    floor = problem.boundary.floor_mps
+    kinetic = 0.5 * MASS_KG * (END_MPS**2 - START_MPS**2)
+    expected = (PAPER_DRAG_KG_PER_M * floor**2 + PAPER_ROLLING_N) * 10_000.0 + kinetic
+    assert least(problem) == pytest.approx(expected, rel=1e-12)
+
+
+def test_in_a_valley_the_bound_counts_the_climb_the_descent_cannot_pay_for() -> None:
+    """More than the balance from A to B: the bottom is left at most at the full-power speed."""
+    problem = valley()
+    floor = problem.boundary.floor_mps
+    balance = ((PAPER_DRAG_KG_PER_M * floor**2 + PAPER_ROLLING_N) * 6000.0 + PAPER_WEIGHT_N * 100.0
+               + 0.5 * MASS_KG * (END_MPS**2 - START_MPS**2))  # fmt: skip
+    sweep = full_power_sweep(problem)
+    bottom = float(np.interp(3000.0, sweep.distance_m, sweep.speed_mps))
+    from_bottom = ((PAPER_DRAG_KG_PER_M * floor**2 + PAPER_ROLLING_N) * 3000.0 + PAPER_WEIGHT_N * 250.0
+                   + 0.5 * MASS_KG * (END_MPS**2 - (bottom * (1.0 + PROOF_MARGIN)) ** 2))  # fmt: skip
+    assert from_bottom > balance
+    assert least(problem) >= from_bottom - 1.0
+
+
+@pytest.mark.parametrize("setting", [0.25, 0.5, 1.0])
+def test_no_simulated_ride_spends_less_than_the_bound(setting: float) -> None:
+    """Constant power settings through the valley (eq. 8 by the reference integrator), each with its own v_B."""
+    problem = valley()
+    course = problem.course
+    program = PowerProgram((ProgramSegment(course.start_m, course.end_m, course.distance_m[[0, -1]],
+                                           np.full(2, setting)),))  # fmt: skip
+    ride = simulate(problem, program)
+    assert ride.stalled_at_m is None
+    arrived = dataclasses.replace(problem, boundary=ov.Boundary(START_MPS, float(ride.speed_mps[-1])))
+    assert float(ride.energy_j[-1]) >= least(arrived)
+
+
+@pytest.mark.parametrize("method", ["exact", "collocation", "auto"])
+def test_an_energy_below_the_bound_is_proved_infeasible_by_every_method(method: str) -> None:
+    problem = valley()
+    bound = least(problem)
+    short = dataclasses.replace(problem, objective=ov.Objective.min_time(0.9 * bound))
+    with pytest.raises(ov.InfeasibleError, match="less than the least energy any ride of this course needs") as raised:
+        ov.solve(short, method)
+    assert raised.value.limit == pytest.approx(bound, rel=1e-12)
+    assert f"{bound:.1f} J" in str(raised.value)
+
+
+def test_an_energy_just_above_a_plans_energy_gives_a_plan(fig3_plan: ov.Plan) -> None:
+    """Corollary 1: the least time for the energy of the 1 h plan is 1 h; a little more energy, a little faster."""
+    problem = dataclasses.replace(fig3_plan.problem, objective=ov.Objective.min_time(fig3_plan.energy_j * (1 + 1e-4)))
+    assert least(problem) < fig3_plan.energy_j
+    plan = ov.solve(problem, "auto")
+    assert plan.energy_j == pytest.approx(fig3_plan.energy_j * (1 + 1e-4), rel=1e-6)
+    assert 3500.0 < plan.time_s < 3600.0
