@@ -154,8 +154,8 @@ def arc_meets_cruise(
     The arc is full power when it must gain speed towards the cruise (from A below
     ``V``, into B above it), coasting otherwise; each grid interval is split so that
     a step changes ``v^2 / 2`` by at most about 5 %. ``None`` where the arc falls to
-    the floor first, or does not meet the cruise within :data:`_MOST_ARC_NODES` intervals. A rough estimate: it decides
-    nothing but the outlook.
+    the floor first, or does not meet the cruise within :data:`_MOST_ARC_NODES`
+    intervals. A rough estimate: it decides nothing but the outlook.
     """
     x = inputs.distance_m
     order = np.arange(x.size) if forward else np.arange(x.size)[::-1]
