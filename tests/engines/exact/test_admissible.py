@@ -89,6 +89,11 @@ def test_a_steep_section_before_the_start_arc_meets_the_cruise_is_refused() -> N
     assert "begins before the arc out of the start" in (exact_refusal(problem) or "")
 
 
+def test_a_steep_descent_into_the_finish_without_brakes_is_refused() -> None:
+    """Coasting backwards from a slow v_B falls to the floor: no arc into B meets the cruise."""
+    assert "reaches the arc into the finish" in (exact_refusal(descent_problem(-0.09, brakes=False)) or "")
+
+
 def test_the_steady_speed_an_energy_pays_for_is_the_closed_form() -> None:
     """Flat, a uniform head wind w: E = (d (v + w)^2 + F) L + m (v_B^2 - v_A^2) / 2."""
     course = ov.Course.from_samples(np.array([0.0, 20_000.0]), np.zeros(2), resolution_m=10.0)

@@ -252,8 +252,10 @@ def exact_refusal(problem: Problem) -> str | None:
             f"the steep section at {first[0]:.0f}-{first[1]:.0f} m begins before the arc out of the start meets "
             f"the cruise at about {speed}"
         )
-    braked = last[2] == 0.0 and problem.rider.has_brakes and problem.boundary.end_speed_mps < seen.cruise_mps[-1]
-    if seen.exit_m is not None and last[1] >= seen.exit_m - step and not braked:
+    descent = last[2] == 0.0
+    braked = descent and problem.rider.has_brakes and problem.boundary.end_speed_mps < seen.cruise_mps[-1]
+    finish = seen.exit_m if seen.exit_m is not None else problem.course.end_m if descent else np.inf
+    if last[1] >= finish - step and not braked:
         return (
             f"the steep section at {last[0]:.0f}-{last[1]:.0f} m reaches the arc into the finish from the cruise "
             f"at about {speed}"
