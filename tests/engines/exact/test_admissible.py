@@ -94,6 +94,17 @@ def test_a_steep_descent_into_the_finish_without_brakes_is_refused() -> None:
     assert "reaches the arc into the finish" in (exact_refusal(descent_problem(-0.09, brakes=False)) or "")
 
 
+def test_a_long_braked_descent_into_the_finish_is_refused() -> None:
+    """3 km of 3 % into B at 18 km/h after 32 km/h: the braked finish was refused after 30-50 s."""
+    x = np.linspace(0.0, 6000.0, 121)
+    slope = -0.03 * 0.5 * (1.0 + np.tanh((x - 3000.0) / 150.0))
+    h = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * np.diff(x))])
+    problem = ov.Problem(ov.Course.from_samples(x, h), ov.Rider(80.0, 900.0, brake_deceleration_mps2=3.0),
+                         ov.Resistance.constant(0.18, 3.2), ov.Boundary(5.0 / 3.6, 18.0 / 3.6),
+                         ov.Objective.min_energy(6000.0 / (32.0 / 3.6)))  # fmt: skip
+    assert "reaches the arc into the finish" in (exact_refusal(problem) or "")
+
+
 def test_the_steady_speed_an_energy_pays_for_is_the_closed_form() -> None:
     """Flat, a uniform head wind w: E = (d (v + w)^2 + F) L + m (v_B^2 - v_A^2) / 2."""
     course = ov.Course.from_samples(np.array([0.0, 20_000.0]), np.zeros(2), resolution_m=10.0)

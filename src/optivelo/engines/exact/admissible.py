@@ -16,13 +16,13 @@ suggests (:func:`outlook`):
 
 A case is left to the general engine where the construction, as built, does not
 join its pieces: more than :data:`MOST_SECTIONS` steep sections (each joined by
-shooting, for every multiplier tried), a steep section the start arc runs into
-before it meets the cruise or one that reaches the finish arc (other than a
-descent a rider with brakes brakes down into B), steep stretches that take more
-than :data:`MOST_STEEP_TIME_S` to ride at the cruise (long excursions at a slow
-cruise, where its shooting exhausts its budget), and a recorded course (a grid
-with latitudes) with any steep section (its profile's noise makes many short
-ones). These thresholds are measured, not proved: a case admitted here may still
+shooting, for every multiplier tried); a steep section the start arc runs into
+before it meets the cruise, or one that reaches the finish arc (other than a
+short descent a rider with brakes brakes down into B, :data:`MOST_BRAKED_DESCENT_S`);
+steep stretches that take more than :data:`MOST_STEEP_TIME_S` to ride at the
+cruise (long excursions at a slow cruise, where its shooting exhausts its
+budget); and a recorded course (a grid with latitudes) with any steep section
+(its profile's noise makes many short ones). These thresholds are measured, not proved: a case admitted here may still
 be refused by the engine, which then hands over as before; a case refused here
 is one the construction was seen to fail on or to spend tens of seconds on.
 """
@@ -39,7 +39,7 @@ from optivelo.errors import NotAdmissibleError
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.units import format_speed
 
-__all__ = ["MOST_SECTIONS", "MOST_STEEP_TIME_S", "Outlook", "exact_refusal", "outlook"]
+__all__ = ["MOST_BRAKED_DESCENT_S", "MOST_SECTIONS", "MOST_STEEP_TIME_S", "Outlook", "exact_refusal", "outlook"]
 
 MOST_SECTIONS = 2
 """Most steep sections the construction is trusted to join to the cruise [-] (three failed on every course tried)."""
@@ -47,6 +47,10 @@ MOST_STEEP_TIME_S = 1000.0
 """Most time at the cruise speed across the steep sections [s]: the Fig. 2 valley at 15-18 km/h (1800-2300 s)
 exhausted the shooting's budget after 20-30 s; the paper's 6 % route (600 s) and Fig. 2 with a 3 m/s tail wind
 (850 s) are planned."""
+MOST_BRAKED_DESCENT_S = 150.0
+"""Longest steep descent into B, in time at the cruise, the construction is trusted to coast and brake down [s]:
+1 km of 3 % at 32 km/h (100 s) is planned, in 25-60 s; 3 km of 3 % and 3 km of 9 % (330-340 s) were refused after
+5-50 s."""
 _FIRST_SPEED_MPS = 20.0
 """Where Newton's method for the steady speed an energy pays for starts [m/s] (doubled until above the root)."""
 _NEWTON_STEPS = 30
@@ -253,7 +257,12 @@ def exact_refusal(problem: Problem) -> str | None:
             f"the cruise at about {speed}"
         )
     descent = last[2] == 0.0
-    braked = descent and problem.rider.has_brakes and problem.boundary.end_speed_mps < seen.cruise_mps[-1]
+    braked = (
+        descent
+        and problem.rider.has_brakes
+        and problem.boundary.end_speed_mps < seen.cruise_mps[-1]
+        and (last[1] - last[0]) / float(seen.cruise_mps[-1]) <= MOST_BRAKED_DESCENT_S
+    )
     finish = seen.exit_m if seen.exit_m is not None else problem.course.end_m if descent else np.inf
     if last[1] >= finish - step and not braked:
         return (
