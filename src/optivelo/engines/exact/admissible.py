@@ -21,7 +21,8 @@ before it meets the cruise, or one that reaches the finish arc (other than a
 short descent a rider with brakes brakes down into B, :data:`MOST_BRAKED_DESCENT_S`);
 steep stretches that take more than :data:`MOST_STEEP_TIME_S` to ride at the
 cruise (long excursions at a slow cruise, where its shooting exhausts its
-budget); and a recorded course (a grid with latitudes) with any steep section
+budget); a finish that coasting backwards from ``v_B`` cannot join to the cruise
+for a rider without brakes; and a recorded course (a grid with latitudes) with any steep section
 (its profile's noise makes many short ones). These thresholds are measured, not proved: a case admitted here may still
 be refused by the engine, which then hands over as before; a case refused here
 is one the construction was seen to fail on or to spend tens of seconds on.
@@ -43,10 +44,10 @@ __all__ = ["MOST_BRAKED_DESCENT_S", "MOST_SECTIONS", "MOST_STEEP_TIME_S", "Outlo
 
 MOST_SECTIONS = 2
 """Most steep sections the construction is trusted to join to the cruise [-] (three failed on every course tried)."""
-MOST_STEEP_TIME_S = 1000.0
+MOST_STEEP_TIME_S = 900.0
 """Most time at the cruise speed across the steep sections [s]: the Fig. 2 valley at 15-18 km/h (1800-2300 s)
-exhausted the shooting's budget after 20-30 s; the paper's 6 % route (600 s) and Fig. 2 with a 3 m/s tail wind
-(850 s) are planned."""
+exhausted the shooting's budget after 20-30 s, an 11 km descent at 40 km/h (990 s) ran for more than a minute;
+the paper's 6 % route (600 s) and Fig. 2 with a 3 m/s tail wind (850 s) are planned."""
 MOST_BRAKED_DESCENT_S = 150.0
 """Longest steep descent into B, in time at the cruise, the construction is trusted to coast and brake down [s]:
 1 km of 3 % at 32 km/h (100 s) is planned, in 25-60 s; 3 km of 3 % and 3 km of 9 % (330-340 s) were refused after
@@ -55,8 +56,8 @@ _FIRST_SPEED_MPS = 20.0
 """Where Newton's method for the steady speed an energy pays for starts [m/s] (doubled until above the root)."""
 _NEWTON_STEPS = 30
 """Most Newton steps for that speed [-]."""
-_MOST_ARC_NODES = 1000
-"""Most grid intervals the boundary arcs are followed before they count as not meeting the cruise [-]."""
+_MOST_ARC_M = 5000.0
+"""Farthest the boundary arcs are followed before they count as not meeting the cruise [m]."""
 _MOST_SUBSTEPS = 50
 """Most substeps of the arcs' integration within one grid interval [-]."""
 
@@ -158,8 +159,8 @@ def arc_meets_cruise(
     The arc is full power when it must gain speed towards the cruise (from A below
     ``V``, into B above it), coasting otherwise; each grid interval is split so that
     a step changes ``v^2 / 2`` by at most about 5 %. ``None`` where the arc falls to
-    the floor first, or does not meet the cruise within :data:`_MOST_ARC_NODES`
-    intervals. A rough estimate: it decides nothing but the outlook.
+    the floor first, or does not meet the cruise within :data:`_MOST_ARC_M`. A
+    rough estimate: it decides nothing but the outlook.
     """
     x = inputs.distance_m
     order = np.arange(x.size) if forward else np.arange(x.size)[::-1]
@@ -184,7 +185,7 @@ def arc_meets_cruise(
         return (setting * power(v) / max(v, floor) - resistance) / m
 
     v = speed_mps
-    order = order[: _MOST_ARC_NODES + 1]
+    order = order[np.abs(x[order] - x[order[0]]) <= _MOST_ARC_M]
     for a, b in zip(order[:-1].tolist(), order[1:].tolist(), strict=True):
         interval = grid[b] - grid[a]
         parts = int(min(_MOST_SUBSTEPS, max(1.0, abs(rate(a, v) * interval) / (0.05 * v * v + 0.1))))
@@ -268,6 +269,12 @@ def exact_refusal(problem: Problem) -> str | None:
         return (
             f"the steep section at {last[0]:.0f}-{last[1]:.0f} m reaches the arc into the finish from the cruise "
             f"at about {speed}"
+        )
+    coasting_in = problem.boundary.end_speed_mps < seen.cruise_mps[-1]
+    if seen.exit_m is None and coasting_in and not problem.rider.has_brakes and not problem.objective.free_end_speed:
+        return (
+            f"coasting backwards from the finish at {format_speed(problem.boundary.end_speed_mps)} falls to the floor "
+            f"before it meets the cruise at about {speed}, and the rider has no brakes"
         )
     if seen.steep_time_s > MOST_STEEP_TIME_S:
         return (
