@@ -257,11 +257,33 @@ def exact_refusal(problem: Problem) -> str | None:
             f"the steep section at {first[0]:.0f}-{first[1]:.0f} m begins before the arc out of the start meets "
             f"the cruise at about {speed}"
         )
+    finish = _finish_refusal(problem, seen, last, step)
+    if finish is not None:
+        return finish
+    if seen.steep_time_s > MOST_STEEP_TIME_S:
+        return (
+            f"its steep sections take {seen.steep_time_s:.0f} s to ride at about {speed}, more than the "
+            f"{MOST_STEEP_TIME_S:.0f} s its excursions are shot across"
+        )
+    return None
+
+
+def _finish_refusal(problem: Problem, seen: Outlook, last: tuple[float, float, float], step: float) -> str | None:
+    """Why the finish is not joined to the cruise: the last steep section reaches the arc into B, or no arc does.
+
+    A short descent into B that a rider with brakes coasts and brakes down
+    (:data:`MOST_BRAKED_DESCENT_S`) is the construction's braked finish; a free
+    finishing speed has no arc into B to meet.
+    """
+    if problem.objective.free_end_speed:
+        return None
+    speed, end_speed = format_speed(seen.speed_mps), problem.boundary.end_speed_mps
+    coasting_in = end_speed < seen.cruise_mps[-1]
     descent = last[2] == 0.0
     braked = (
         descent
+        and coasting_in
         and problem.rider.has_brakes
-        and problem.boundary.end_speed_mps < seen.cruise_mps[-1]
         and (last[1] - last[0]) / float(seen.cruise_mps[-1]) <= MOST_BRAKED_DESCENT_S
     )
     finish = seen.exit_m if seen.exit_m is not None else problem.course.end_m if descent else np.inf
@@ -270,15 +292,9 @@ def exact_refusal(problem: Problem) -> str | None:
             f"the steep section at {last[0]:.0f}-{last[1]:.0f} m reaches the arc into the finish from the cruise "
             f"at about {speed}"
         )
-    coasting_in = problem.boundary.end_speed_mps < seen.cruise_mps[-1]
-    if seen.exit_m is None and coasting_in and not problem.rider.has_brakes and not problem.objective.free_end_speed:
+    if seen.exit_m is None and coasting_in and not problem.rider.has_brakes:
         return (
-            f"coasting backwards from the finish at {format_speed(problem.boundary.end_speed_mps)} falls to the floor "
-            f"before it meets the cruise at about {speed}, and the rider has no brakes"
-        )
-    if seen.steep_time_s > MOST_STEEP_TIME_S:
-        return (
-            f"its steep sections take {seen.steep_time_s:.0f} s to ride at about {speed}, more than the "
-            f"{MOST_STEEP_TIME_S:.0f} s its excursions are shot across"
+            f"coasting backwards from the finish at {format_speed(end_speed)} falls to the floor before it meets "
+            f"the cruise at about {speed}, and the rider has no brakes"
         )
     return None
