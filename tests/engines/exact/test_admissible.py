@@ -46,7 +46,6 @@ def short_loop() -> ov.Problem:
         *[pytest.param(maronski1994_fig5_problem(w), id=f"fig5-{w:g}") for w in FIG5_WIND_SPEEDS_MPS],
         *[pytest.param(problem_for(name), id=name) for name in sorted(CASES)],
         pytest.param(descent_problem(-0.03, brakes=True), id="braked-finish"),
-        pytest.param(fig2_head_wind(-3.0, 40.0), id="fig2-tail-wind-3"),
     ],
 )
 def test_the_paper_examples_and_the_exact_engines_own_cases_go_to_it(problem: ov.Problem) -> None:

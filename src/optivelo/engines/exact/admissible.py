@@ -44,10 +44,11 @@ __all__ = ["MOST_BRAKED_DESCENT_S", "MOST_SECTIONS", "MOST_STEEP_TIME_S", "Outlo
 
 MOST_SECTIONS = 2
 """Most steep sections the construction is trusted to join to the cruise [-] (three failed on every course tried)."""
-MOST_STEEP_TIME_S = 900.0
-"""Most time at the cruise speed across the steep sections [s]: the Fig. 2 valley at 15-18 km/h (1800-2300 s)
-exhausted the shooting's budget after 20-30 s, an 11 km descent at 40 km/h (990 s) ran for more than a minute;
-the paper's 6 % route (600 s) and Fig. 2 with a 3 m/s tail wind (850 s) are planned."""
+MOST_STEEP_TIME_S = 650.0
+"""Most time at the cruise speed across the steep sections [s]: the longest of the cases the exact engine's own
+tests plan is the paper's route at 6 % (600 s, planned in about 10 s); the Fig. 2 valley at 15-18 km/h (1800-2300 s)
+exhausted the shooting's budget after 20-30 s, a 7 km descent before a climb into B (700 s) and an 11 km descent
+(990 s) ran for more than a minute, and Fig. 2 with a 3 m/s tail wind (850 s) took 19 s to plan."""
 MOST_BRAKED_DESCENT_S = 150.0
 """Longest steep descent into B, in time at the cruise, the construction is trusted to coast and brake down [s]:
 1 km of 3 % at 32 km/h (100 s) is planned, in 25-60 s; 3 km of 3 % and 3 km of 9 % (330-340 s) were refused after
