@@ -20,7 +20,7 @@ from scipy.interpolate import PchipInterpolator
 from optivelo.arrays import FloatArray
 from optivelo.model.rider import PowerTable, Rider
 
-__all__ = ["INPUT_COLUMNS", "compile_kernel", "max_power", "power_table", "speed_rate"]
+__all__ = ["INPUT_COLUMNS", "compile_kernel", "max_power", "max_power_slope", "power_table", "speed_rate"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -66,6 +66,20 @@ def max_power(speed_mps: float, knots: FloatArray, coefficients: FloatArray) -> 
     t = v - knots[i]
     c = coefficients[i]
     return ((c[0] * t + c[1]) * t + c[2]) * t + c[3]
+
+
+@compile_kernel
+def max_power_slope(speed_mps: float, knots: FloatArray, coefficients: FloatArray) -> float:
+    """``dN/dv`` [W s/m] of :func:`max_power`'s piecewise cubic; zero beyond its ends, where ``N`` is held."""
+    if speed_mps < knots[0] or speed_mps > knots[-1]:
+        return 0.0
+    i = 0
+    hi = knots.size - 2
+    while i < hi and speed_mps >= knots[i + 1]:
+        i += 1
+    t = speed_mps - knots[i]
+    c = coefficients[i]
+    return (3.0 * c[0] * t + 2.0 * c[1]) * t + c[2]
 
 
 @compile_kernel

@@ -18,7 +18,7 @@ import numpy as np
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel, max_power, speed_rate
 
-__all__ = ["STAGES", "dense", "dopri_cells", "dopri_steps"]
+__all__ = ["DENSE_WEIGHTS", "STAGES", "TABLEAU", "dense", "dopri_cells", "dopri_steps"]
 
 STAGES = (0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0)
 """The distinct stage points of a step, as fractions of its width [-] (the seventh is the end again)."""
@@ -48,6 +48,10 @@ _D = np.array(
     ]
 )
 """The coefficients of the fourth-order continuous extension (Hairer, Norsett and Wanner's DOPRI5 ``CONTD5``)."""
+TABLEAU = (_A, _B, _E)
+"""The stages' coefficients, the fifth-order weights and the error weights, for other kernels of the same method."""
+DENSE_WEIGHTS = _D
+"""The continuous extension's weights of the stages' rates, for :func:`dense` written out elsewhere."""
 
 
 @compile_kernel

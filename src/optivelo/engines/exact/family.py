@@ -90,6 +90,12 @@ class MieleFamily:
             self._uniform_cruise[multiplier] = cruise_speed_at(self.problem, float(self.grid[0]), multiplier)
         return self._uniform_cruise[multiplier]
 
+    def cruise_speeds(self, distance_m: FloatArray, multiplier: float) -> FloatArray:
+        """The cruise speed at an array of distances [m/s]."""
+        if self.problem.is_uniform:
+            return np.full(np.shape(distance_m), self.cruise_at(float(self.grid[0]), multiplier))
+        return self.cruise_law(multiplier).speed(distance_m)
+
     def setting_on_cruise(self, x: FloatArray, v: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray]:
         """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta)."""
         problem = self.problem

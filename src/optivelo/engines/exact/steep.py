@@ -102,7 +102,7 @@ class Arc:
     start_m: float
     end_m: float
     power_setting: float
-    solution: OdeSolution
+    solution: Callable[[ArrayLike], FloatArray]
     steps_m: FloatArray
     evaluations: int = 0
 
@@ -182,6 +182,7 @@ def shoot(
     entry_state: FloatArray | None = None,
     to_finish: bool = False,
     final_switch: bool = False,
+    cruise_array: Callable[[FloatArray], FloatArray] | None = None,
 ) -> Excursion:
     """Integrate an excursion from ``entry_m`` through ``sections`` and report its residual.
 
@@ -205,6 +206,8 @@ def shoot(
     final_switch : bool
         With ``to_finish``: after the last section the control may switch once
         more, where ``sigma`` changes sign (into an end arc of the other setting).
+    cruise_array : callable, optional
+        ``V`` on an array of distances (by default ``cruise`` point by point).
 
     Raises
     ------
@@ -231,7 +234,8 @@ def shoot(
         switching = (0 < k < 2 and len(sections) > 1) or (k == 3 and final_switch)
         exiting = k == 3 and not to_finish
         while True:
-            arc, y, event = _integrate(problem, multiplier, cruise, x, stop, y, eta, switching, exiting)
+            arc, y, event = _integrate(problem, multiplier, (cruise, cruise_array), x, stop, y, eta, switching,
+                                       exiting)
             arcs.append(arc)
             x = arc.end_m
             if event == "switch" and len(arcs) > _MOST_SWITCHES:
@@ -271,7 +275,7 @@ def shoot(
 def _integrate(
     problem: Problem,
     multiplier: float,
-    cruise: CruiseSpeed,
+    cruises: tuple[CruiseSpeed, Callable[[FloatArray], FloatArray] | None],
     start_m: float,
     end_m: float,
     y: FloatArray,
@@ -279,7 +283,49 @@ def _integrate(
     switching: bool,
     exiting: bool,
 ) -> tuple[Arc, FloatArray, str]:
-    """One bang arc until ``end_m`` or the first event: stall, switch of ``sigma``, or exit onto the cruise."""
+    """One bang arc until ``end_m`` or the first event: stall, switch of ``sigma``, or exit onto the cruise.
+
+    On the compiled kernel (:func:`~optivelo.engines.exact.bang.bang_arc`) unless the
+    rider's ``N(v)`` is a Python function, then by scipy (:func:`integrate_until`).
+    """
+    from optivelo.model.kernels import power_table
+
+    cruise, cruise_array = cruises
+    floor = 0.5 * problem.boundary.floor_mps
+    table = power_table(problem.rider)
+    solution: Callable[[ArrayLike], FloatArray]
+    if table is not None:
+        from optivelo.engines.exact.bang import BangEvents, bang_arc
+
+        def speeds(x: FloatArray) -> FloatArray:
+            return cruise_array(x) if cruise_array is not None else np.array([cruise(float(s)) for s in x])
+
+        events = BangEvents(floor, switching, (1.0 if eta == 1.0 else -1.0) if exiting else 0.0, cruise, speeds)
+        solution, stop, event, steps, evaluations = bang_arc(
+            problem, table, multiplier, eta, start_m, end_m, y, events, _RTOL, _ATOL
+        )
+    else:
+        solution, stop, event, steps, evaluations = _integrate_scipy(
+            problem, multiplier, cruise, start_m, end_m, y, eta, switching, exiting
+        )
+    state = np.asarray(solution(stop), dtype=float).reshape(6)
+    if event == "exit":  # land exactly on the cruise arc
+        state[0] = cruise(stop)
+    return Arc(start_m, stop, eta, solution, steps, evaluations), state, event
+
+
+def _integrate_scipy(
+    problem: Problem,
+    multiplier: float,
+    cruise: CruiseSpeed,
+    start_m: float,
+    end_m: float,
+    y: FloatArray,
+    eta: float,
+    switching: bool,
+    exiting: bool,
+) -> tuple[Callable[[ArrayLike], FloatArray], float, str, FloatArray, int]:
+    """:func:`_integrate`'s arc by scipy's DOP853 on the Python rates."""
     floor = 0.5 * problem.boundary.floor_mps
 
     def stall(x: float, s: FloatArray) -> float:
@@ -297,13 +343,9 @@ def _integrate(
         events["switch"] = switch
     if exiting:
         events["exit"] = exit_
-    solution, stop, event, steps, evaluations = integrate_until(
+    return integrate_until(
         lambda x, s: state_adjoint_rates(problem, multiplier, x, s, eta), start_m, end_m, y, events
     )
-    state = np.asarray(solution(stop), dtype=float)
-    if event == "exit":  # land exactly on the cruise arc
-        state[0] = cruise(stop)
-    return Arc(start_m, stop, eta, solution, steps, evaluations), state, event
 
 
 def integrate_until(
@@ -364,6 +406,10 @@ class CruiseEngine(Protocol):
         """``V(x)`` [m/s] for a multiplier [W]."""
         ...
 
+    def cruise_speeds(self, distance_m: FloatArray, multiplier: float) -> FloatArray:
+        """``V`` [m/s] at an array of distances for a multiplier [W]."""
+        ...
+
 
 class Excursions:
     """The excursions around the steep sections of one candidate path.
@@ -406,6 +452,10 @@ class Excursions:
     def cruise(self, distance_m: float) -> float:
         """``V(x)`` [m/s] for this multiplier."""
         return self.engine.cruise_at(distance_m, self.multiplier)
+
+    def cruise_array(self, distance_m: FloatArray) -> FloatArray:
+        """``V`` [m/s] at an array of distances for this multiplier."""
+        return self.engine.cruise_speeds(distance_m, self.multiplier)
 
     def solve(self, sections: list[Section]) -> Excursions:
         """Find the excursions around ``sections`` (in order); returns itself."""
@@ -511,6 +561,7 @@ class Excursions:
                     entry_m,
                     to_finish=self.to_finish,
                     final_switch=self.to_finish and self.final_switch(group),
+                    cruise_array=self.cruise_array,
                 )
             except MissedError as missed:
                 self._shots[key] = missed
@@ -536,7 +587,10 @@ class Excursions:
         self.from_start = True
         start = problem.course.start_m
         if arc.power_setting == group[0].power_setting:
-            return shoot(problem, self.multiplier, self.cruise, group, start, arc.state(start)[:, 0])
+            return shoot(
+                problem, self.multiplier, self.cruise, group, start, arc.state(start)[:, 0],
+                cruise_array=self.cruise_array,
+            )
 
         def residual(s: float) -> float:
             return self.from_switch(group, s).residual
@@ -560,7 +614,10 @@ class Excursions:
         arc = self.start_arc
         assert arc is not None
         problem = self.engine.problem
-        excursion = shoot(problem, self.multiplier, self.cruise, group, switch_m, arc.state(switch_m)[:, 0])
+        excursion = shoot(
+            problem, self.multiplier, self.cruise, group, switch_m, arc.state(switch_m)[:, 0],
+            cruise_array=self.cruise_array,
+        )
         lead = Arc(problem.course.start_m, switch_m, arc.power_setting, _WithAdjoint(arc), arc.steps_m)
         return Excursion((lead, *excursion.arcs), excursion.residual)
 

@@ -1,0 +1,166 @@
+r"""State and adjoint on a bang arc, compiled: Dormand-Prince 5(4) cells with the arc's events.
+
+The excursions around steep sections (:mod:`~optivelo.engines.exact.steep`) ride
+``(v, t, E, W_D, W_F, p)`` at a constant power setting ``eta`` (state equation (8),
+its quadratures and the adjoint ``p' = -dH/dv`` of
+:func:`~optivelo.engines.exact.steep.state_adjoint_rates`). :func:`adjoint_cells`
+advances them over consecutive cells whose inputs
+(:data:`~optivelo.model.kernels.INPUT_COLUMNS`) were evaluated beforehand at the
+stage points :data:`~optivelo.ride.dopri_kernel.STAGES`, and stops after the first
+cell in which an event function changes sign (the tests of ``scipy.integrate.solve_ivp``):
+the stall ``v - v_stall``, the switching function ``sigma = 1 + p / (m v)`` and the
+exit onto the cruise arc ``v - V(x)`` with its direction. The caller splits the cells
+whose error exceeds the tolerance and finds the event inside its cell on the dense
+output. Import this module only where it is used: numba takes a while to load.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from optivelo.arrays import FloatArray
+from optivelo.model.kernels import compile_kernel, max_power, max_power_slope
+from optivelo.ride.dopri_kernel import TABLEAU
+
+__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells"]
+
+STALL, SWITCH, EXIT, BAD_STAGE = 1, 2, 4, 8
+"""Flags of the events found in the stopping cell; ``BAD_STAGE``: a stage's speed not positive (split the cell)."""
+
+_A, _B, _E = TABLEAU
+
+
+@compile_kernel
+def _rates(y: FloatArray, row: FloatArray, mass_kg: float, eta: float, multiplier_w: float, power_w: float,
+           power_slope: float, out: FloatArray) -> None:
+    """``d(v, t, E, W_D, W_F, p)/dx`` at one stage into ``out`` (the formulas of ``state_adjoint_rates``)."""
+    v, p = y[0], y[5]
+    relative = v - row[1]
+    air = math.sqrt(relative * relative + row[2] * row[2])
+    drag = row[0] * air * relative
+    rolling = row[3] + row[4] * v
+    resistance = drag + rolling + row[5]
+    slope = row[4] + (row[0] * (2.0 * relative * relative + row[2] * row[2]) / air if air > 0.0 else 0.0)
+    q = power_w / v
+    q_slope = (power_slope * v - power_w) / (v * v)
+    sigma = 1.0 + p / (mass_kg * v)
+    out[0] = (eta * q - resistance) / (mass_kg * v)
+    out[1] = 1.0 / v
+    out[2] = eta * q
+    out[3] = drag
+    out[4] = rolling
+    out[5] = (
+        -eta * q_slope * sigma
+        + eta * q * p / (mass_kg * v * v)
+        + multiplier_w / (v * v)
+        + (p / mass_kg) * (slope * v - resistance) / (v * v)
+    )
+
+
+@compile_kernel
+def _crossed(old: float, new: float, direction: float) -> bool:
+    """Whether an event function changed sign from ``old`` to ``new`` in ``direction`` (solve_ivp's test)."""
+    up = old <= 0.0 and new >= 0.0
+    down = old >= 0.0 and new <= 0.0
+    if direction > 0.0:
+        return up
+    if direction < 0.0:
+        return down
+    return up or down
+
+
+@compile_kernel
+def adjoint_cells(
+    widths_m: FloatArray,
+    inputs: FloatArray,
+    mass_kg: float,
+    eta: float,
+    multiplier_w: float,
+    start: FloatArray,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    events: FloatArray,
+    cruise_mps: FloatArray,
+    rtol: float,
+    atol: FloatArray,
+    rates: FloatArray,
+) -> tuple[FloatArray, FloatArray, int, int]:
+    """Ride state and adjoint over consecutive cells from ``start`` until an event.
+
+    Parameters
+    ----------
+    widths_m : ndarray
+        Cell widths [m], shape ``(n,)``.
+    inputs : ndarray
+        The inputs at the stages of each cell, shape ``(n, 6, 8)``.
+    mass_kg, eta, multiplier_w : float
+        ``m`` [kg], the power setting [-] and ``lambda`` [W].
+    start : ndarray
+        ``(v, t, E, W_D, W_F, p)`` at the first cell's start.
+    knots, coefficients : ndarray
+        ``N(v)`` (see :func:`~optivelo.model.kernels.max_power`).
+    events : ndarray
+        ``(stall speed [m/s], switching on (1) or off (0), exit direction: +1, -1, or 0 for none)``.
+    cruise_mps : ndarray
+        ``V`` at the start of the first cell and at each cell's end, shape ``(n + 1,)`` (read only with an exit).
+    rtol : float
+        Relative tolerance of each step [-].
+    atol : ndarray
+        Absolute tolerances of the six components.
+    rates : ndarray
+        Filled with the rates at the stages of each cell, shape ``(n, 7, 6)``, for the dense output.
+
+    Returns
+    -------
+    states : ndarray
+        The state at each cell's end, shape ``(n, 6)``.
+    errors : ndarray
+        Each step's error over its tolerance (the largest component; at most 1 is accurate enough).
+    stop : int
+        The cell in which an event happened, or -1.
+    flags : int
+        The events in that cell (:data:`STALL`, :data:`SWITCH`, :data:`EXIT`, :data:`BAD_STAGE`).
+    """
+    n = widths_m.size
+    states = np.zeros((n, 6))
+    errors = np.zeros(n)
+    state = start.copy()
+    stage = np.empty(6)
+    stall, switching, direction = events[0], events[1] > 0.0, events[2]
+    for i in range(n):
+        h = widths_m[i]
+        k = rates[i]
+        for s in range(7):
+            for c in range(6):
+                stage[c] = state[c]
+                for j in range(s if s < 6 else 6):
+                    stage[c] += h * (_A[s, j] if s < 6 else _B[j]) * k[j, c]
+            if not stage[0] > 0.0:
+                return states, errors, i, BAD_STAGE
+            v = stage[0]
+            _rates(stage, inputs[i, s if s < 6 else 5], mass_kg, eta, multiplier_w,
+                   max_power(v, knots, coefficients), max_power_slope(v, knots, coefficients), k[s])
+        worst = 0.0
+        for c in range(6):
+            increment, error = 0.0, 0.0
+            for s in range(7):
+                increment += h * _B[s] * k[s, c]
+                error += h * _E[s] * k[s, c]
+            new = state[c] + increment
+            worst = max(worst, abs(error) / (atol[c] + rtol * max(abs(state[c]), abs(new))))
+            states[i, c] = new
+        errors[i] = worst
+        flags = 0
+        if _crossed(state[0] - stall, states[i, 0] - stall, 0.0):
+            flags |= STALL
+        if switching and _crossed(1.0 + state[5] / (mass_kg * state[0]),
+                                  1.0 + states[i, 5] / (mass_kg * states[i, 0]), 0.0):
+            flags |= SWITCH
+        if direction != 0.0 and _crossed(state[0] - cruise_mps[i], states[i, 0] - cruise_mps[i + 1], direction):
+            flags |= EXIT
+        state[:] = states[i]
+        if flags:
+            return states, errors, i, flags
+    return states, errors, -1, 0

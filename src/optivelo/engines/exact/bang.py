@@ -1,0 +1,284 @@
+"""One bang arc of state and adjoint on the compiled kernel: cells on the course grid, split to the tolerance.
+
+The compiled counterpart of :func:`~optivelo.engines.exact.steep.integrate_until`
+for the excursions' arcs: the cells are the course grid's intervals between the
+arc's ends, their inputs evaluated on arrays at the Dormand-Prince stage points
+(:func:`stage_inputs`), ridden by :func:`~optivelo.engines.exact.adjoint_kernel.adjoint_cells`
+and split where a step's error exceeds the tolerance; the event is then located in
+its cell on the step's continuous extension by Brent's method, to the precision
+``solve_ivp`` locates its events. Riders whose ``N(v)`` is a Python function keep
+the scipy path (the kernel cannot call it).
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq
+
+from optivelo.arrays import FloatArray
+from optivelo.model.problem import Problem
+
+__all__ = ["BangEvents", "CellSolution", "bang_arc", "stage_inputs"]
+
+_MAX_SPLIT = 64
+"""A cell is split into at most this many in one pass [-]."""
+_BAD_STAGE_SPLIT = 8
+"""Into how many a cell is split where a stage's speed is not positive [-]."""
+_SMALLEST_CELL_M = 1e-7
+"""Cells are not split below this width [m]."""
+_EVENT_TOLERANCE = 4 * np.finfo(float).eps
+"""Brent's tolerance on an event's place in its cell [-] (solve_ivp's)."""
+
+
+@dataclass(frozen=True)
+class BangEvents:
+    """The events that end a bang arc: the stall speed, the switch of ``sigma``, the exit onto the cruise.
+
+    ``exit_direction`` is +1 (the speed rises through ``V``), -1 (falls through it)
+    or 0 (no exit); ``cruise`` and ``cruise_array`` give ``V(x)`` on a float and on an array.
+    """
+
+    stall_mps: float
+    switching: bool
+    exit_direction: float = 0.0
+    cruise: Callable[[float], float] | None = None
+    cruise_array: Callable[[FloatArray], FloatArray] | None = None
+
+
+class CellSolution:
+    """The dense output of a bang arc over its cells: ``x -> (v, t, E, W_D, W_F, p)``, shape ``(6, n)``."""
+
+    def __init__(self, start_m: FloatArray, width_m: FloatArray, starts: FloatArray, ends: FloatArray,
+                 rates: FloatArray) -> None:
+        self.start_m = start_m
+        self.width_m = width_m
+        self.starts = starts
+        self.ends = ends
+        self.rates = rates
+
+    @property
+    def ends_m(self) -> FloatArray:
+        """The first cell's start and the cells' ends [m]."""
+        return np.concatenate((self.start_m[:1], self.start_m + self.width_m))
+
+    def __call__(self, distance_m: ArrayLike) -> FloatArray:
+        """The state and adjoint at distances within the cells, shape ``(6, n)``."""
+        from optivelo.ride.dopri_kernel import dense
+
+        x = np.atleast_1d(np.asarray(distance_m, dtype=float))
+        i = np.clip(np.searchsorted(self.start_m, x, side="right") - 1, 0, self.start_m.size - 1)
+        fraction = np.clip((x - self.start_m[i]) / self.width_m[i], 0.0, 1.0)
+        state = dense(self.starts[i], self.ends[i], self.rates[i], self.width_m[i], fraction)
+        at_start = fraction == 0.0
+        state[at_start] = self.starts[i[at_start]]
+        at_end = fraction == 1.0
+        state[at_end] = self.ends[i[at_end]]
+        return state.T
+
+
+def stage_inputs(problem: Problem, start_m: FloatArray, width_m: FloatArray) -> FloatArray:
+    """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)`` (no setting, no brake)."""
+    from optivelo.ride.dopri_kernel import STAGES
+
+    x = (start_m[:, None] + width_m[:, None] * np.asarray(STAGES)[None, :]).ravel()
+    inputs = problem.inputs(x)
+    columns = np.zeros((x.size, 8))
+    columns[:, 0] = inputs.drag_coefficient_kg_per_m
+    columns[:, 1] = inputs.wind_tail_mps
+    columns[:, 2] = inputs.wind_cross_mps
+    columns[:, 3] = inputs.rolling_force_n
+    columns[:, 4] = inputs.rolling_force_speed_slope_n_s_per_m
+    columns[:, 5] = problem.rider.mass_kg * problem.gravity_mps2 * inputs.grade
+    return columns.reshape(start_m.size, len(STAGES), 8)
+
+
+class _GridStages:
+    """The kernel's inputs at the stage points of the course grid's intervals, evaluated once each, when first asked."""
+
+    def __init__(self, grid: FloatArray) -> None:
+        self.grid = grid
+        self.rows = np.zeros((max(grid.size - 1, 0), 6, 8))  # the pages are touched only where filled
+        self.done = np.zeros(self.rows.shape[0], dtype=bool)
+
+    def rows_of(self, problem: Problem, first: int, last: int) -> FloatArray:
+        """The inputs of intervals ``first`` to ``last - 1``, shape ``(last - first, 6, 8)``."""
+        missing = first + np.flatnonzero(~self.done[first:last])
+        if missing.size:
+            self.rows[missing] = stage_inputs(problem, self.grid[missing], self.grid[missing + 1] - self.grid[missing])
+            self.done[missing] = True
+        return self.rows[first:last]
+
+
+_STAGES: dict[int, _GridStages] = {}
+"""The stage inputs of each live problem's grid, by ``id`` (dropped with the problem)."""
+
+
+def _grid_stages(problem: Problem) -> _GridStages:
+    key = id(problem)
+    table = _STAGES.get(key)
+    if table is None or table.grid is not problem.course.distance_m:
+        table = _STAGES[key] = _GridStages(problem.course.distance_m)
+        weakref.finalize(problem, _STAGES.pop, key, None)
+    return table
+
+
+def _cell_inputs(problem: Problem, start_m: float, end_m: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Cells from ``start_m`` to ``end_m`` [m] on the grid's nodes between: starts, widths and stage inputs."""
+    grid = problem.course.distance_m
+    first = int(np.searchsorted(grid, start_m, side="right"))
+    last = int(np.searchsorted(grid, end_m, side="left"))  # grid[first:last] lie strictly between
+    nodes = np.concatenate(([start_m], grid[first:last], [end_m]))
+    cell_m, width_m = nodes[:-1], np.diff(nodes)
+    if last <= first:
+        return cell_m, width_m, stage_inputs(problem, cell_m, width_m)
+    inputs = np.empty((width_m.size, 6, 8))
+    inputs[1:-1] = _grid_stages(problem).rows_of(problem, first, last - 1)
+    ends = np.array([0, width_m.size - 1])
+    inputs[ends] = stage_inputs(problem, cell_m[ends], width_m[ends])
+    return cell_m, width_m, inputs
+
+
+def bang_arc(
+    problem: Problem,
+    table: tuple[FloatArray, FloatArray],
+    multiplier: float,
+    eta: float,
+    start_m: float,
+    end_m: float,
+    y: FloatArray,
+    events: BangEvents,
+    rtol: float,
+    atol: FloatArray,
+) -> tuple[CellSolution, float, str, FloatArray, int]:
+    """Integrate state and adjoint at ``eta`` from ``start_m`` to ``end_m`` [m] (forward) until the first event.
+
+    Returns what :func:`~optivelo.engines.exact.steep.integrate_until` does: the dense
+    output, where it stopped [m], the event (``"end"``, ``"stall"``, ``"switch"`` or
+    ``"exit"``), the cells' ends [m] and the cells taken (counted against the excursions'
+    budget of rate evaluations: a cell's seven compiled stages cost less than one
+    evaluation of the rates in Python).
+    """
+    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, adjoint_cells
+
+    cell_m, width_m, inputs = _cell_inputs(problem, start_m, end_m)
+    settings = np.array([events.stall_mps, 1.0 if events.switching else 0.0, events.exit_direction])
+    start = np.asarray(y, dtype=float)
+    while True:
+        cruise = _cruise_at_ends(events, cell_m, width_m)
+        rates = np.zeros((width_m.size, 7, 6))
+        states, errors, stop, flags = adjoint_cells(
+            width_m, inputs, problem.rider.mass_kg, eta, multiplier, start, *table, settings, cruise, rtol, atol, rates
+        )
+        end = width_m.size if stop < 0 else stop + (0 if flags == BAD_STAGE else 1)
+        parts = np.ones(width_m.size, dtype=int)
+        coarse = np.flatnonzero(errors[:end] > 1.0)
+        parts[coarse] = np.clip(np.ceil(1.2 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
+        if flags == BAD_STAGE:
+            parts[stop] = _BAD_STAGE_SPLIT
+        parts[np.abs(width_m) < _SMALLEST_CELL_M] = 1
+        if np.all(parts == 1):
+            break
+        cell_m, width_m, inputs = _split(problem, cell_m, width_m, inputs, parts)
+    count = width_m.size if stop < 0 else stop + 1
+    evaluations = count  # a cell's seven compiled stages cost less than one rate evaluation in Python
+    if flags == BAD_STAGE:  # too narrow to split: the speed collapses here, a stall
+        count, flags = stop, 0
+    starts = np.vstack([start[None, :], states[: count - 1]]) if count else np.empty((0, 6))
+    solution = CellSolution(cell_m[:count], width_m[:count], starts, states[:count], rates[:count])
+    if stop < 0:
+        return solution, float(end_m), "end", solution.ends_m, evaluations
+    if count == stop:
+        return _stalled_at_start(start, cell_m, stop, solution, evaluations)
+    place, event = _first_event(problem, solution, flags, events)
+    return solution, place, event, solution.ends_m, evaluations
+
+
+def _stalled_at_start(
+    start: FloatArray, cell_m: FloatArray, stop: int, solution: CellSolution, evaluations: int
+) -> tuple[CellSolution, float, str, FloatArray, int]:
+    """The arc that collapses in a cell too narrow to split: it stalls at the cell's start."""
+    if stop == 0:  # no cell taken: the arc is its starting point
+        solution = CellSolution(cell_m[:1], np.array([_SMALLEST_CELL_M]), start[None, :], start[None, :],
+                                np.zeros((1, 7, 6)))
+    return solution, float(cell_m[stop]), "stall", solution.ends_m, evaluations
+
+
+def _first_event(
+    problem: Problem, solution: CellSolution, flags: int, events: BangEvents
+) -> tuple[float, str]:
+    """The first event in the last cell of ``solution``: where [m] and its name."""
+    from optivelo.engines.exact.adjoint_kernel import EXIT, STALL, SWITCH
+
+    a, h = float(solution.start_m[-1]), float(solution.width_m[-1])
+    mass = problem.rider.mass_kg
+    speed, adjoint = _cell_polynomial(solution, 0), _cell_polynomial(solution, 5)
+
+    functions: dict[str, Callable[[float], float]] = {}
+    if flags & STALL:
+        functions["stall"] = lambda theta: speed(theta) - events.stall_mps
+    if flags & SWITCH:
+        functions["switch"] = lambda theta: 1.0 + adjoint(theta) / (mass * speed(theta))
+    if flags & EXIT:
+        assert events.cruise is not None
+        cruise = events.cruise
+        functions["exit"] = lambda theta: speed(theta) - cruise(a + theta * h)
+    found = []
+    for name, function in functions.items():
+        low, high = function(0.0), function(1.0)
+        theta = 0.0 if low == 0.0 else 1.0 if high == 0.0 or low * high > 0.0 else float(
+            brentq(function, 0.0, 1.0, xtol=_EVENT_TOLERANCE, rtol=_EVENT_TOLERANCE)
+        )
+        found.append((theta, name))
+    theta, name = min(found)
+    return a + theta * h, name
+
+
+def _cell_polynomial(solution: CellSolution, component: int) -> Callable[[float], float]:
+    """One component of the last cell's continuous extension, ``theta -> y``, on floats.
+
+    :func:`~optivelo.ride.dopri_kernel.dense` written out for one component, without array overhead.
+    """
+    from optivelo.ride.dopri_kernel import DENSE_WEIGHTS
+
+    y0, y1 = float(solution.starts[-1, component]), float(solution.ends[-1, component])
+    rates, h = solution.rates[-1, :, component], float(solution.width_m[-1])
+    difference = y1 - y0
+    first = h * float(rates[0]) - difference
+    second = difference - h * float(rates[6]) - first
+    third = h * float(np.dot(DENSE_WEIGHTS, rates))
+
+    def value(theta: float) -> float:
+        return y0 + theta * (difference + (1.0 - theta) * (first + theta * (second + (1.0 - theta) * third)))
+
+    return value
+
+
+def _cruise_at_ends(events: BangEvents, cell_m: FloatArray, width_m: FloatArray) -> FloatArray:
+    """``V`` at the first cell's start and at each cell's end [m/s] (zeros without an exit event)."""
+    if events.exit_direction == 0.0:
+        return np.zeros(width_m.size + 1)
+    assert events.cruise_array is not None
+    return np.asarray(events.cruise_array(np.concatenate((cell_m[:1], cell_m + width_m))), dtype=float)
+
+
+def _split(
+    problem: Problem, start_m: FloatArray, width_m: FloatArray, inputs: FloatArray, parts: NDArray[np.int_]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Cells split into ``parts`` equal cells each; the inputs of the new cells evaluated, the others kept."""
+    owner = np.repeat(np.arange(width_m.size), parts)
+    offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
+    new_width = width_m[owner] / parts[owner]
+    new_start = start_m[owner] + offset * new_width
+    ends = np.where(offset == parts[owner] - 1, start_m[owner] + width_m[owner], new_start + new_width)
+    new_width = ends - new_start
+    new_inputs = np.empty((owner.size, *inputs.shape[1:]))
+    kept = parts[owner] == 1
+    new_inputs[kept] = inputs[owner[kept]]
+    fresh = np.flatnonzero(~kept)
+    new_inputs[fresh] = stage_inputs(problem, new_start[fresh], new_width[fresh])
+    return new_start, new_width, new_inputs
