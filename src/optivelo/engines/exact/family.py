@@ -13,7 +13,10 @@ when its cruise arc is not admissible.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
@@ -23,7 +26,7 @@ from optivelo.engines.exact.cruise_law import CruiseLaw
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
-from optivelo.model.problem import Problem
+from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.units import format_speed
 
@@ -96,10 +99,27 @@ class MieleFamily:
             return np.full(np.shape(distance_m), self.cruise_at(float(self.grid[0]), multiplier))
         return self.cruise_law(multiplier).speed(distance_m)
 
-    def setting_on_cruise(self, x: FloatArray, v: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray]:
-        """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta)."""
+    def inputs_at(self, x: FloatArray) -> CourseInputs:
+        """The model's inputs at sorted distances [m]: at the grid's nodes from :attr:`inputs`, evaluated elsewhere."""
+        grid = self.grid
+        i = np.minimum(np.searchsorted(grid, x), grid.size - 1)
+        on_grid = grid[i] == x
+        if np.all(on_grid):
+            return _take(self.inputs, i)
+        off = np.flatnonzero(~on_grid)
+        fresh = self.problem.inputs(x[off])
+        merged = _take(self.inputs, i)
+        for name, column in vars(merged).items():
+            if isinstance(column, np.ndarray):
+                column[off] = getattr(fresh, name)
+        return merged
+
+    def setting_on_cruise(
+        self, x: FloatArray, v: FloatArray, multiplier: float, inputs: CourseInputs | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta), at sorted ``x`` [m]."""
         problem = self.problem
-        inputs = problem.inputs(x)
+        inputs = self.inputs_at(x) if inputs is None else inputs
         slope = np.zeros_like(x) if problem.is_uniform else self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
         return power, power / problem.rider.max_power(v)
@@ -137,10 +157,28 @@ class MieleFamily:
                 cruise_text = format_speed(float(cruise[index]))
                 raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
 
+        a, b = self._within_one_step(arc, float(a), float(b), multiplier)
+        speed = _speed_between(arc, a, b)
+
         def difference(s: float) -> float:
-            return float(arc.speed(s)[0]) - self.cruise_at(s, multiplier)
+            return speed(s) - self.cruise_at(s, multiplier)
 
         return arc, float(brentq(difference, float(a), float(b), xtol=1e-10, rtol=4 * np.finfo(float).eps))
+
+    def _within_one_step(self, arc: BoundaryArc, a: float, b: float, multiplier: float) -> tuple[float, float]:
+        """The part of ``[a, b]`` [m] between two of the arc's steps where it crosses the cruise speed."""
+        lo, hi = min(a, b), max(a, b)
+        steps = arc.steps_m
+        inside = steps[(steps > lo) & (steps < hi)]
+        if inside.size == 0:
+            return a, b
+        points = np.concatenate(([lo], np.sort(inside), [hi]))
+        gap = arc.state(points)[0] - self.cruise_speeds(points, multiplier)
+        changes = np.flatnonzero(np.sign(gap[1:]) != np.sign(gap[:-1]))
+        if changes.size != 1:  # touching, or crossing more than once: Brent's method on the whole bracket
+            return a, b
+        k = int(changes[0])
+        return float(points[k]), float(points[k + 1])
 
     def _last_node(self, arc: BoundaryArc) -> float:
         """The last grid node an arc that stopped between nodes has reached [m]."""
@@ -252,6 +290,39 @@ class MieleFamily:
             for i, j in zip(starts.tolist(), ends.tolist(), strict=True)
             if kind[i] != 0
         ]
+
+
+_QUARTIC_POINTS = np.linspace(0.0, 1.0, 5)
+_QUARTIC_INVERSE = np.linalg.inv(np.vander(_QUARTIC_POINTS, 5))
+"""Five points of [0, 1] and the inverse of their Vandermonde matrix: a quartic through its values there [-]."""
+
+
+def _speed_between(arc: BoundaryArc, a: float, b: float) -> Callable[[float], float]:
+    """The arc's speed on ``[a, b]`` [m] as a function on floats, for a root-finder.
+
+    Where no step of the arc lies strictly inside, its speed there is one step's
+    continuous extension, a quartic in the distance: the quartic through five of its
+    values, evaluated by Horner's rule without array overhead. Elsewhere the arc's own
+    :meth:`~optivelo.ride.arcs.BoundaryArc.speed`.
+    """
+    steps = arc.steps_m
+    if np.any((steps > min(a, b)) & (steps < max(a, b))) or b == a:
+        return lambda s: float(arc.speed(s)[0])
+    c4, c3, c2, c1, c0 = (_QUARTIC_INVERSE @ arc.state(a + (b - a) * _QUARTIC_POINTS)[0]).tolist()
+    width = b - a
+
+    def speed(s: float) -> float:
+        t = (s - a) / width
+        return (((c4 * t + c3) * t + c2) * t + c1) * t + c0
+
+    return speed
+
+
+def _take(inputs: CourseInputs, index: NDArray[np.intp]) -> CourseInputs:
+    """The inputs at some of their points (fresh arrays)."""
+    return CourseInputs(**{
+        name: column[index] if isinstance(column, np.ndarray) else column for name, column in vars(inputs).items()
+    })
 
 
 def _off_limits(sections: list[Section], zones: list[Zone]) -> list[Section]:

@@ -21,7 +21,7 @@ from optivelo.engines.exact.brakes import BrakedFinish
 from optivelo.engines.exact.cruise_law import CruiseLaw
 from optivelo.engines.exact.limits import LimitRide, hold_controls, hold_controls_at
 from optivelo.engines.exact.steep import Arc, Excursion, Excursions
-from optivelo.model.problem import Problem
+from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.ride.plan import PhaseKind
 from optivelo.ride.simulate import ControlLaw
@@ -117,7 +117,13 @@ class CruiseFamily(Protocol):
         """``V(x)`` [m/s] for a multiplier [W]."""
         ...
 
-    def setting_on_cruise(self, x: FloatArray, v: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray]:
+    def inputs_at(self, x: FloatArray) -> CourseInputs:
+        """The model's inputs at sorted distances [m]."""
+        ...
+
+    def setting_on_cruise(
+        self, x: FloatArray, v: FloatArray, multiplier: float, inputs: CourseInputs | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """Power [W] and power setting [-] that hold the cruise arc."""
         ...
 
@@ -209,6 +215,10 @@ class PathBuilder:
 
     def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
         """Grid nodes and integrator steps strictly between ``a`` and ``b``, with both ends [m]."""
+        if steps.size == 0 and b - a > 2.0 * _NODE_GAP_M:  # the grid's nodes alone, sorted already
+            first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
+            last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
+            return np.concatenate(([a], self.grid[first:max(first, last)], [b]))
         candidates = np.concatenate((self.grid, steps))
         inner = candidates[(candidates > a + _NODE_GAP_M) & (candidates < b - _NODE_GAP_M)]
         nodes = np.unique(np.concatenate(([a], inner, [b])))
@@ -252,11 +262,15 @@ class PathBuilder:
         knots = np.empty(0) if problem.is_uniform else self.family.cruise_law(multiplier).knots_between(a, b)
         x = self.nodes(a, b, knots)  # the law's knots resolve V where it changes faster than the grid
         v = self._cruise_nodes(x, multiplier)
-        _, setting = self.family.setting_on_cruise(x, v, multiplier)
+        inputs = self.family.inputs_at(x)
+        _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
         self._check_setting(x, setting)
-        elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
+        if problem.is_uniform:
+            elapsed, drag_work, rolling_work = self._uniform_cruise_integrals(x, float(v[0]))
+        else:
+            elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
         m = problem.rider.mass_kg
-        elevation = problem.course.elevation_m(x)
+        elevation = inputs.elevation_m
         climb = m * problem.gravity_mps2 * (elevation - elevation[0])
         energy = drag_work + rolling_work + climb + 0.5 * m * (v**2 - v[0] ** 2)
         state = np.vstack([v, elapsed, energy, drag_work, rolling_work])
@@ -273,6 +287,12 @@ class PathBuilder:
             per_interval = h * (integrand.reshape(h.size, _GAUSS_POINTS.size) @ _GAUSS_WEIGHTS)
             totals.append(np.concatenate(([0.0], np.cumsum(per_interval))))
         return totals[0], totals[1], totals[2]
+
+    def _uniform_cruise_integrals(self, x: FloatArray, speed: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`_cruise_integrals` with ``V``, ``d``, ``F``, the wind constant: ``x / V``, ``D x``, ``F x``."""
+        covered = x - x[0]
+        drag, rolling, _ = self.problem.forces(self.problem.inputs(x[:1]), np.array([speed]))
+        return covered / speed, covered * float(drag[0]), covered * float(rolling[0])
 
     def cruise_setting_function(self, multiplier: float) -> ControlLaw:
         """The control law that holds the cruise arc, ``x -> eta`` (eq. 8 solved for ``eta``), on points and arrays."""
@@ -311,8 +331,8 @@ class PathBuilder:
         return self.family.cruise_law(multiplier).speed(x)
 
     def _check_setting(self, x: FloatArray, setting: FloatArray) -> None:
-        grade = self.problem.course.grade(x)
         if setting.max() > 1.0 + SETTING_SLACK:
+            grade = self.problem.course.grade(x)
             i = int(np.argmax(setting))
             raise OutOfRangeError(
                 "fast",
@@ -321,6 +341,7 @@ class PathBuilder:
                 float(x[i]),
             )
         if setting.min() < -SETTING_SLACK:
+            grade = self.problem.course.grade(x)
             i = int(np.argmin(setting))
             raise OutOfRangeError(
                 "slow",
