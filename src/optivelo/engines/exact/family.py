@@ -158,10 +158,10 @@ class MieleFamily:
                 raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
 
         a, b = self._within_one_step(arc, float(a), float(b), multiplier)
-        speed = _speed_between(arc, a, b)
+        arc_speed = _speed_between(arc, a, b)
 
         def difference(s: float) -> float:
-            return speed(s) - self.cruise_at(s, multiplier)
+            return arc_speed(s) - self.cruise_at(s, multiplier)
 
         return arc, float(brentq(difference, float(a), float(b), xtol=1e-10, rtol=4 * np.finfo(float).eps))
 
