@@ -26,6 +26,7 @@ from optivelo.engines.exact.cruise_law import CruiseLaw
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
+from optivelo.model import dynamics
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.units import format_speed
@@ -102,7 +103,9 @@ class MieleFamily:
     def inputs_at(self, x: FloatArray) -> CourseInputs:
         """The model's inputs at sorted distances [m]: at the grid's nodes from :attr:`inputs`, evaluated elsewhere."""
         grid = self.grid
-        i = np.minimum(np.searchsorted(grid, x), grid.size - 1)
+        if x is grid:
+            return self.inputs
+        i = self._grid_index(x)
         on_grid = grid[i] == x
         if np.all(on_grid):
             return _take(self.inputs, i)
@@ -114,13 +117,47 @@ class MieleFamily:
                 column[off] = getattr(fresh, name)
         return merged
 
+    def column_at(self, x: FloatArray, name: str) -> FloatArray:
+        """One of the model's inputs (a field of :class:`~optivelo.model.problem.CourseInputs`) at sorted ``x`` [m]."""
+        if x is self.grid:
+            return np.asarray(getattr(self.inputs, name))
+        i = self._grid_index(x)
+        column = np.asarray(getattr(self.inputs, name))[i]
+        off = np.flatnonzero(self.grid[i] != x)
+        if off.size:
+            column[off] = getattr(self.problem.inputs(x[off]), name)
+        return column
+
+    def _grid_index(self, x: FloatArray) -> NDArray[np.intp]:
+        """For sorted ``x`` [m], the index of the first grid node at or after each (clipped to the grid).
+
+        A piece's nodes are mostly a run of consecutive grid nodes between two points
+        off the grid: the run is recognised without a search over every point.
+        """
+        grid = self.grid
+        last = grid.size - 1
+        if x.size >= 3:
+            k = int(np.searchsorted(grid, x[1]))
+            inner = np.arange(k, k + x.size - 2)
+            if inner[-1] <= last and grid[k] == x[1] and grid[inner[-1]] == x[-2] and np.all(grid[inner] == x[1:-1]):
+                ends = np.minimum(np.searchsorted(grid, x[[0, -1]]), last)
+                return np.concatenate((ends[:1], inner, ends[1:]))
+        return np.minimum(np.searchsorted(grid, x), last)
+
     def setting_on_cruise(
         self, x: FloatArray, v: FloatArray, multiplier: float, inputs: CourseInputs | None = None
     ) -> tuple[FloatArray, FloatArray]:
         """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta), at sorted ``x`` [m]."""
         problem = self.problem
+        if problem.is_uniform:  # V, D and F constant: R varies with the grade alone
+            speed = np.array([float(v[0])])
+            drag, rolling, _ = problem.forces(_take(self.inputs, np.zeros(1, dtype=np.intp)), speed)
+            grade = self.column_at(x, "grade") if inputs is None else inputs.grade
+            weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, grade)
+            power = v * (float(drag[0]) + float(rolling[0]) + weight)
+            return power, power / float(problem.rider.max_power(speed)[0])
         inputs = self.inputs_at(x) if inputs is None else inputs
-        slope = np.zeros_like(x) if problem.is_uniform else self.cruise_law(multiplier).slope(x)
+        slope = self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
         return power, power / problem.rider.max_power(v)
 

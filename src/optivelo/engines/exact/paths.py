@@ -121,6 +121,10 @@ class CruiseFamily(Protocol):
         """The model's inputs at sorted distances [m]."""
         ...
 
+    def column_at(self, x: FloatArray, name: str) -> FloatArray:
+        """One of the model's inputs at sorted distances [m]."""
+        ...
+
     def setting_on_cruise(
         self, x: FloatArray, v: FloatArray, multiplier: float, inputs: CourseInputs | None = None
     ) -> tuple[FloatArray, FloatArray]:
@@ -262,15 +266,17 @@ class PathBuilder:
         knots = np.empty(0) if problem.is_uniform else self.family.cruise_law(multiplier).knots_between(a, b)
         x = self.nodes(a, b, knots)  # the law's knots resolve V where it changes faster than the grid
         v = self._cruise_nodes(x, multiplier)
-        inputs = self.family.inputs_at(x)
-        _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
-        self._check_setting(x, setting)
-        if problem.is_uniform:
+        if problem.is_uniform:  # the grade and the elevation alone vary
+            _, setting = self.family.setting_on_cruise(x, v, multiplier)
             elapsed, drag_work, rolling_work = self._uniform_cruise_integrals(x, float(v[0]))
+            elevation = self.family.column_at(x, "elevation_m")
         else:
+            inputs = self.family.inputs_at(x)
+            _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
             elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
+            elevation = inputs.elevation_m
+        self._check_setting(x, setting)
         m = problem.rider.mass_kg
-        elevation = inputs.elevation_m
         climb = m * problem.gravity_mps2 * (elevation - elevation[0])
         energy = drag_work + rolling_work + climb + 0.5 * m * (v**2 - v[0] ** 2)
         state = np.vstack([v, elapsed, energy, drag_work, rolling_work])

@@ -1,9 +1,11 @@
 """The multiplier of Miele's method: the root of ``t_B(lambda) = t_B`` (eq. 27) or ``E_B(lambda) = E_B``.
 
-The multiplier is bracketed on its logarithm, expanding from a first guess (the
-cruise condition at the speed the target suggests), classifying each candidate
-as too slow, too fast or out of range (its cruise arc not admissible), then
-found by Brent's method to full precision. Targets beyond bounds that hold for
+From a first guess (the cruise condition at the speed the target suggests) the
+multiplier is found by secant steps on ``log value`` against ``log lambda`` (three or
+four candidates on smooth courses). Where a candidate is out of range or the steps
+do not settle, the multiplier is bracketed on its logarithm, expanding from the guess,
+classifying each candidate as too slow, too fast or out of range (its cruise arc not
+admissible), then found by Brent's method to full precision. Targets beyond bounds that hold for
 every admissible ride are refused at once, with the limit in the message.
 """
 
@@ -26,6 +28,14 @@ __all__ = ["MultiplierSearch"]
 
 _MULTIPLIER_RESOLUTION = 1e-7
 """Bisection on the logarithm of the multiplier stops at this width when no root is bracketed [-]."""
+
+
+_SECANT_STEPS = 12
+"""Most secant steps on the multiplier before the bracketing search takes over [-]."""
+_SECANT_RESIDUAL = 1e-13
+"""The secant steps stop where ``log(value / target)`` is this small [-]."""
+_SECANT_STEP = 1e-12
+"""... or where their step in ``log lambda`` is this small (Brent's tolerance) [-]."""
 
 
 class MultiplierSearch:
@@ -62,6 +72,9 @@ class MultiplierSearch:
 
         self.check_bounds()
         lowest, highest = np.log(self.multiplier_bounds())
+        quick = self._secant(value, target, by_time, lowest, highest)
+        if quick is not None:
+            return quick
         outcome: dict[str, CandidatePath | OutOfRangeError | None] = dict.fromkeys(("low", "high", "slow", "fast"))
 
         def above(log_multiplier: float) -> bool:
@@ -91,6 +104,44 @@ class MultiplierSearch:
             else:
                 hi = middle
         raise self._no_root(outcome, by_time)
+
+    def _secant(
+        self, value: Callable[[CandidatePath], float], target: float, by_time: bool, lowest: float, highest: float
+    ) -> CandidatePath | None:
+        """The root by secant steps on ``log value`` against ``log lambda`` from the first guess, or ``None``.
+
+        The first step takes the slope of a cruise against drag alone, ``t ~ lambda^(-1/3)``
+        (``lambda = 2 d V^3``) or ``E ~ lambda^(2/3)``; then the secant's. ``None`` (the
+        bracket and Brent's method take over) as soon as a candidate is out of range, leaves
+        the bounds, or the slope has the wrong sign or the steps do not settle.
+        """
+        x = float(np.clip(np.log(self.multiplier_guess()), lowest, highest))
+        slope = -1.0 / 3.0 if by_time else 2.0 / 3.0
+        try:
+            path = self.family.path(float(np.exp(x)))
+        except OutOfRangeError:
+            return None
+        residual = float(np.log(value(path) / target))
+        for _ in range(_SECANT_STEPS):
+            if abs(residual) <= _SECANT_RESIDUAL:
+                return path
+            step = -residual / slope
+            if not lowest <= x + step <= highest:
+                return None
+            try:
+                following = self.family.path(float(np.exp(x + step)))
+            except OutOfRangeError:
+                return None
+            new_residual = float(np.log(value(following) / target))
+            if abs(step) <= _SECANT_STEP or abs(new_residual) <= _SECANT_RESIDUAL:
+                return following
+            if new_residual == residual:
+                return None
+            slope = (new_residual - residual) / step
+            if (slope < 0.0) != by_time:
+                return None
+            x, residual, path = x + step, new_residual, following
+        return None
 
     def check_bounds(self) -> None:
         """Raise at once for targets beyond bounds that hold for every admissible ride.
