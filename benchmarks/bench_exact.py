@@ -14,6 +14,7 @@ Tables:
   nodes by the trapezoidal rule, ``t_B`` as a constraint, the energy as the objective);
 * the exact engine's time from 1,000 to 1,000,000 grid points on Fig. 3;
 * a hilly 200 km course at 10 m (``bench_engines.hilly``);
+* a steep course (:func:`steep`: 6 % grades, a coasting excursion around the descent);
 * a sweep of Fig. 3 variants (target times from 55 to 65 min) on two joblib workers.
 
 Each time is a median of ``--repeats`` solves, as wall time and as the process's CPU
@@ -153,6 +154,29 @@ def hilly_table(repeats: int) -> None:
     print(f"| hilly 200 km at 10 m | {size:,} | {phases} | {1e3 * wall:.1f} | {1e3 * cpu:.1f} |", flush=True)
 
 
+def steep() -> Problem:
+    """Fig. 2's valley, 20 km deep 400 m (6 % grades), in 1,900 s to 55 km/h: an excursion coasting the descent."""
+    base = maronski1994_fig3_problem()
+    return replace(
+        base,
+        course=maronski1994_fig2(length_m=20_000.0, hill_height_m=400.0),
+        boundary=replace(base.boundary, end_speed_mps=55.0 / 3.6),
+        objective=replace(base.objective, time_s=1_900.0),
+    )
+
+
+def steep_table(repeats: int) -> None:
+    problem = steep()
+    plan = solve_exact(problem)
+    wall, cpu = median_seconds(lambda: solve_exact(problem), repeats)
+    phases = "-".join(p.kind for p in plan.phases)
+    size = problem.course.distance_m.size
+    print("| problem | grid points | phases | wall median [ms] | CPU median [ms] |")
+    print("|---|---|---|---|---|")
+    print(f"| Fig. 2 valley 400 m deep over 20 km (6 %) | {size:,} | {phases} | {1e3 * wall:.1f} | {1e3 * cpu:.1f} |",
+          flush=True)
+
+
 def _solve_batch(times_s: list[float]) -> list[float]:
     base = fig3(4_001)
     return [solve_exact(replace(base, objective=replace(base.objective, time_s=t))).energy_j for t in times_s]
@@ -191,6 +215,8 @@ def main() -> None:
         return
     print()
     hilly_table(arguments.repeats)
+    print()
+    steep_table(arguments.repeats)
     print()
     growth_table(arguments.repeats)
     print()

@@ -1,0 +1,37 @@
+"""The compiled ``N(v)`` of model.kernels and its slope against scipy's PCHIP, an independent evaluation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.interpolate import PchipInterpolator
+
+import optivelo as ov
+from optivelo.model.kernels import max_power, max_power_slope, power_table
+from optivelo.model.rider import PowerTable
+
+SPEEDS = np.array([2.0, 6.0, 10.0, 15.0, 22.0])
+POWERS = np.array([950.0, 1100.0, 1000.0, 860.0, 700.0])
+
+
+def test_slope_is_the_derivative_of_the_pchip_inside_and_zero_where_n_is_held() -> None:
+    rider = ov.Rider(75.0, PowerTable.from_samples(SPEEDS, POWERS))
+    table = power_table(rider)
+    assert table is not None
+    derivative = PchipInterpolator(SPEEDS, POWERS).derivative()
+    for v in np.linspace(2.01, 21.99, 37):
+        assert max_power(float(v), *table) == approx(float(PchipInterpolator(SPEEDS, POWERS)(v)))
+        assert max_power_slope(float(v), *table) == approx(float(derivative(v)))
+    assert max_power_slope(1.0, *table) == 0.0
+    assert max_power_slope(30.0, *table) == 0.0
+
+
+def test_a_constant_power_has_no_slope() -> None:
+    table = power_table(ov.Rider(75.0, 906.0))
+    assert table is not None
+    assert max_power(12.0, *table) == 906.0
+    assert max_power_slope(12.0, *table) == 0.0
+
+
+def approx(value: float) -> object:
+    return pytest.approx(value, rel=1e-12, abs=1e-9)
