@@ -8,10 +8,11 @@ advances them over consecutive cells whose inputs
 (:data:`~optivelo.model.kernels.INPUT_COLUMNS`) were evaluated beforehand at the
 stage points :data:`~optivelo.ride.dopri_kernel.STAGES`, and stops after the first
 cell in which an event function changes sign (the tests of ``scipy.integrate.solve_ivp``):
-the stall ``v - v_stall``, the switching function ``sigma = 1 + p / (m v)`` and the
-exit onto the cruise arc ``v - V(x)`` with its direction. The caller splits the cells
-whose error exceeds the tolerance and finds the event inside its cell on the dense
-output. Import this module only where it is used: numba takes a while to load.
+the stall ``v - v_stall``, the switching function ``sigma = 1 + p / (m v)`` (or, for the
+brakes, the adjoint ``p``) and the exit onto the cruise arc ``v - V(x)`` with its direction.
+A brake force in the inputs' last column brakes the arc (:mod:`~optivelo.engines.exact.brakes`).
+The caller splits the cells whose error exceeds the tolerance and finds the event
+inside its cell on the dense output. Import this module only where it is used: numba takes a while to load.
 """
 
 from __future__ import annotations
@@ -35,13 +36,17 @@ _A, _B, _E = TABLEAU
 @compile_kernel
 def _rates(y: FloatArray, row: FloatArray, mass_kg: float, eta: float, multiplier_w: float, power_w: float,
            power_slope: float, out: FloatArray) -> None:
-    """``d(v, t, E, W_D, W_F, p)/dx`` at one stage into ``out`` (the formulas of ``state_adjoint_rates``)."""
+    """``d(v, t, E, W_D, W_F, p)/dx`` at one stage into ``out``.
+
+    The formulas of ``state_adjoint_rates``; with the brake force ``row[7]`` those of
+    ``brakes.braked_rates`` (it adds to the resistance, which the speed does not change).
+    """
     v, p = y[0], y[5]
     relative = v - row[1]
     air = math.sqrt(relative * relative + row[2] * row[2])
     drag = row[0] * air * relative
     rolling = row[3] + row[4] * v
-    resistance = drag + rolling + row[5]
+    resistance = drag + rolling + row[5] + row[7]
     slope = row[4] + (row[0] * (2.0 * relative * relative + row[2] * row[2]) / air if air > 0.0 else 0.0)
     q = power_w / v
     q_slope = (power_slope * v - power_w) / (v * v)
@@ -60,8 +65,13 @@ def _rates(y: FloatArray, row: FloatArray, mass_kg: float, eta: float, multiplie
 
 
 @compile_kernel
-def _crossed(old: float, new: float, direction: float) -> bool:
-    """Whether an event function changed sign from ``old`` to ``new`` in ``direction`` (solve_ivp's test)."""
+def _crossed(old: float, new: float, direction: float, strict: bool) -> bool:
+    """Whether an event function changed sign from ``old`` to ``new`` in ``direction`` (solve_ivp's test).
+
+    ``strict``: a function exactly zero at the start (``old``) has not crossed.
+    """
+    if strict and old == 0.0:
+        return False
     up = old <= 0.0 and new >= 0.0
     down = old >= 0.0 and new <= 0.0
     if direction > 0.0:
@@ -102,7 +112,8 @@ def adjoint_cells(
     knots, coefficients : ndarray
         ``N(v)`` (see :func:`~optivelo.model.kernels.max_power`).
     events : ndarray
-        ``(stall speed [m/s], switching on (1) or off (0), exit direction: +1, -1, or 0 for none)``.
+        ``(stall speed [m/s], switch: 0 none, 1 on sigma, 2 on p; the switch's direction: +1, -1 or 0 for either;
+        exit direction: +1, -1, or 0 for none; 1 to ignore functions exactly zero at the start, else 0)``.
     cruise_mps : ndarray
         ``V`` at the start of the first cell and at each cell's end, shape ``(n + 1,)`` (read only with an exit).
     rtol : float
@@ -128,7 +139,7 @@ def adjoint_cells(
     errors = np.zeros(n)
     state = start.copy()
     stage = np.empty(6)
-    stall, switching, direction = events[0], events[1] > 0.0, events[2]
+    stall, switching, turning, direction, after_start = events[0], events[1], events[2], events[3], events[4] > 0.0
     for i in range(n):
         h = widths_m[i]
         k = rates[i]
@@ -153,12 +164,16 @@ def adjoint_cells(
             states[i, c] = new
         errors[i] = worst
         flags = 0
-        if _crossed(state[0] - stall, states[i, 0] - stall, 0.0):
+        first = after_start and i == 0
+        if _crossed(state[0] - stall, states[i, 0] - stall, 0.0, first):
             flags |= STALL
-        if switching and _crossed(1.0 + state[5] / (mass_kg * state[0]),
-                                  1.0 + states[i, 5] / (mass_kg * states[i, 0]), 0.0):
+        if switching == 1.0 and _crossed(1.0 + state[5] / (mass_kg * state[0]),
+                                         1.0 + states[i, 5] / (mass_kg * states[i, 0]), turning, first):
             flags |= SWITCH
-        if direction != 0.0 and _crossed(state[0] - cruise_mps[i], states[i, 0] - cruise_mps[i + 1], direction):
+        if switching == 2.0 and _crossed(state[5], states[i, 5], turning, first):
+            flags |= SWITCH
+        if direction != 0.0 and _crossed(state[0] - cruise_mps[i], states[i, 0] - cruise_mps[i + 1], direction,
+                                         first):
             flags |= EXIT
         state[:] = states[i]
         if flags:

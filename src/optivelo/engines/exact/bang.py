@@ -37,10 +37,22 @@ _EVENT_TOLERANCE = 4 * np.finfo(float).eps
 
 @dataclass(frozen=True)
 class BangEvents:
-    """The events that end a bang arc: the stall speed, the switch of ``sigma``, the exit onto the cruise.
+    """What ends a bang arc, and its brake force.
 
-    ``exit_direction`` is +1 (the speed rises through ``V``), -1 (falls through it)
-    or 0 (no exit); ``cruise`` and ``cruise_array`` give ``V(x)`` on a float and on an array.
+    Attributes
+    ----------
+    stall_mps : float
+        The stall speed [m/s].
+    switching : bool
+        Whether ``sigma = 1 + p / (m v)`` changing sign ends it (the excursions' switch).
+    exit_direction : float
+        +1 (the speed rises through ``V``), -1 (falls through it) or 0 (no exit);
+        ``cruise`` and ``cruise_array`` give ``V(x)`` on a float and on an array.
+    brake_n : float
+        The brake force [N] (:mod:`~optivelo.engines.exact.brakes`); then ``brake_switch``
+        is the direction in which ``p`` crossing zero ends the arc (0: no such switch).
+    after_start : bool
+        Ignore event functions exactly zero at the start.
     """
 
     stall_mps: float
@@ -48,6 +60,16 @@ class BangEvents:
     exit_direction: float = 0.0
     cruise: Callable[[float], float] | None = None
     cruise_array: Callable[[FloatArray], FloatArray] | None = None
+    brake_n: float = 0.0
+    brake_switch: float = 0.0
+    after_start: bool = False
+
+    def settings(self) -> FloatArray:
+        """The kernel's ``events`` (:func:`~optivelo.engines.exact.adjoint_kernel.adjoint_cells`)."""
+        kind, direction = (2.0, self.brake_switch) if self.brake_switch else (0.0, 0.0)
+        if self.switching:
+            kind, direction = 1.0, 0.0
+        return np.array([self.stall_mps, kind, direction, self.exit_direction, 1.0 if self.after_start else 0.0])
 
 
 class CellSolution:
@@ -67,10 +89,12 @@ class CellSolution:
         return np.concatenate((self.start_m[:1], self.start_m + self.width_m))
 
     def __call__(self, distance_m: ArrayLike) -> FloatArray:
-        """The state and adjoint at distances within the cells, shape ``(6, n)``."""
+        """The state and adjoint at distances within the cells, shape ``(6, n)``; ``(6,)`` at one (as OdeSolution)."""
         from optivelo.ride.dopri_kernel import dense
 
-        x = np.atleast_1d(np.asarray(distance_m, dtype=float))
+        if np.ndim(distance_m) == 0:
+            return self(np.array([float(distance_m)]))[:, 0]  # type: ignore[arg-type]
+        x = np.asarray(distance_m, dtype=float)
         i = np.clip(np.searchsorted(self.start_m, x, side="right") - 1, 0, self.start_m.size - 1)
         fraction = np.clip((x - self.start_m[i]) / self.width_m[i], 0.0, 1.0)
         state = dense(self.starts[i], self.ends[i], self.rates[i], self.width_m[i], fraction)
@@ -166,9 +190,10 @@ def bang_arc(
     from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, adjoint_cells
 
     cell_m, width_m, inputs = _cell_inputs(problem, start_m, end_m)
-    settings = np.array([events.stall_mps, 1.0 if events.switching else 0.0, events.exit_direction])
-    start = np.asarray(y, dtype=float)
+    settings = events.settings()
+    start = np.asarray(y, dtype=float).reshape(6)
     while True:
+        inputs[:, :, 7] = events.brake_n  # the arc's own copy of the inputs (never the cache's rows)
         cruise = _cruise_at_ends(events, cell_m, width_m)
         rates = np.zeros((width_m.size, 7, 6))
         states, errors, stop, flags = adjoint_cells(
@@ -221,8 +246,10 @@ def _first_event(
     functions: dict[str, Callable[[float], float]] = {}
     if flags & STALL:
         functions["stall"] = lambda theta: speed(theta) - events.stall_mps
-    if flags & SWITCH:
+    if flags & SWITCH and events.switching:
         functions["switch"] = lambda theta: 1.0 + adjoint(theta) / (mass * speed(theta))
+    elif flags & SWITCH:
+        functions["switch"] = adjoint
     if flags & EXIT:
         assert events.cruise is not None
         cruise = events.cruise

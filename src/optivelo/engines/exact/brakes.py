@@ -23,11 +23,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import OdeSolution
 from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
-from optivelo.engines.exact.steep import MissedError, integrate_until, state_adjoint_rates
+from optivelo.engines.exact.steep import (
+    ADJOINT_ATOL,
+    ADJOINT_RTOL,
+    MissedError,
+    integrate_until,
+    state_adjoint_rates,
+)
 from optivelo.model.problem import Problem
 
 __all__ = ["BrakeArc", "BrakedFinish", "StalledError", "brake_arc", "braked_finish", "braked_rates", "coast_and_brake"]
@@ -43,6 +48,8 @@ _STALL_FRACTION = 0.5
 """A shot stalls where the speed falls to this fraction of the floor [-]."""
 _STALL_BRACKET_M = 1e-3
 """A bracket between a shot that stalls and one that reaches B is given up this narrow [m]."""
+_EXIT_XTOL_M = 1e-9
+"""Brent's tolerance on the point that leaves the cruise [m]: ``t_B(lambda)`` is smooth to 1e-9 s with it."""
 
 
 class StalledError(MissedError):
@@ -60,7 +67,7 @@ class BrakeArc:
     start_m: float
     end_m: float
     brake_force_n: float
-    solution: OdeSolution
+    solution: Callable[[ArrayLike], FloatArray]
     steps_m: FloatArray
 
 
@@ -175,7 +182,41 @@ def brake_arc(
     crossing 0, where the brakes switch. Returns the arc, the state where it stops
     and ``"end"``, ``"stall"`` or ``"switch"``; ``where`` names the arc in errors.
     """
+    from optivelo.model.kernels import power_table
+
     floor = _STALL_FRACTION * problem.boundary.floor_mps
+    direction = -1.0 if brake_n > 0.0 else 1.0
+    switches = switching and problem.rider.has_brakes
+    table = power_table(problem.rider)
+    solution: Callable[[ArrayLike], FloatArray]
+    if table is not None:  # compiled (engines.exact.bang); N(v) does not enter: eta = 0
+        from optivelo.engines.exact.bang import BangEvents, bang_arc
+
+        events = BangEvents(floor, False, brake_n=brake_n, brake_switch=direction if switches else 0.0,
+                            after_start=True)
+        solution, stop, event, steps, _ = bang_arc(
+            problem, table, multiplier, 0.0, start_m, end_m, y, events, ADJOINT_RTOL, ADJOINT_ATOL
+        )
+    else:
+        solution, stop, event, steps = _brake_arc_scipy(
+            problem, multiplier, start_m, end_m, y, brake_n, (floor, direction, switches), where
+        )
+    state = np.asarray(solution(stop), dtype=float).reshape(6)
+    return BrakeArc(start_m, stop, brake_n, solution, steps), state, event
+
+
+def _brake_arc_scipy(
+    problem: Problem,
+    multiplier: float,
+    start_m: float,
+    end_m: float,
+    y: FloatArray,
+    brake_n: float,
+    events_given: tuple[float, float, bool],
+    where: str,
+) -> tuple[Callable[[ArrayLike], FloatArray], float, str, FloatArray]:
+    """:func:`brake_arc` by scipy's DOP853 on the Python rates (a rider whose ``N(v)`` is a Python function)."""
+    floor, direction, switches = events_given
 
     def stall(x: float, s: FloatArray) -> float:
         return float(s[0]) - floor
@@ -183,13 +224,12 @@ def brake_arc(
     def switch(x: float, s: FloatArray) -> float:
         return float(s[5])
 
-    switch.direction = -1.0 if brake_n > 0.0 else 1.0  # type: ignore[attr-defined]
-    events = {"stall": stall, "switch": switch} if switching and problem.rider.has_brakes else {"stall": stall}
+    switch.direction = direction  # type: ignore[attr-defined]
+    events = {"stall": stall, "switch": switch} if switches else {"stall": stall}
     solution, stop, event, steps, _ = integrate_until(
         lambda x, s: braked_rates(problem, multiplier, x, s, brake_n), start_m, end_m, y, events, where, True
     )
-    state = np.asarray(solution(stop), dtype=float)
-    return BrakeArc(start_m, stop, brake_n, solution, steps), state, event
+    return solution, stop, event, steps
 
 
 def braked_finish(
@@ -238,7 +278,7 @@ def braked_finish(
                 continue
             bracket = _without_stalls(residual, lo, hi, values[lo], stalled.get(lo, False))
             if bracket is not None:
-                root = float(brentq(lambda a: residual(a)[0], *bracket, xtol=1e-6, rtol=1e-12))
+                root = float(brentq(lambda a: residual(a)[0], *bracket, xtol=_EXIT_XTOL_M, rtol=1e-12))
                 return shoot_finish(problem, multiplier, cruise, root)
     raise MissedError("fast", "coasting and braking from the cruise arc does not bring the rider to the finish speed")
 

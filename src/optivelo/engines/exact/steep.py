@@ -38,7 +38,17 @@ from optivelo.model.problem import Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.ride.simulate import ABSOLUTE_TOLERANCE
 
-__all__ = ["CruiseEngine", "Excursion", "Excursions", "MissedError", "Section", "shoot", "state_adjoint_rates"]
+__all__ = [
+    "ADJOINT_ATOL",
+    "ADJOINT_RTOL",
+    "CruiseEngine",
+    "Excursion",
+    "Excursions",
+    "MissedError",
+    "Section",
+    "shoot",
+    "state_adjoint_rates",
+]
 
 CruiseSpeed = Callable[[float], float]
 """``x [m] -> V(x) [m/s]`` for the multiplier at hand."""
@@ -53,9 +63,9 @@ _MOST_SWITCHES = 40
 """Most switches of the control one excursion may make; more is chattering on a singular stretch [-]."""
 _SEARCH_STEP_M = 4.0
 """First step of the search for an excursion's entry point [m]; the steps double."""
-_RTOL = 1e-9
+ADJOINT_RTOL = 1e-9
 """Relative tolerance of the integration of state and adjoint [-]."""
-_ATOL = np.append(ABSOLUTE_TOLERANCE, 1e-9) * 10.0
+ADJOINT_ATOL = np.append(ABSOLUTE_TOLERANCE, 1e-9) * 10.0
 """Absolute tolerances of ``(v, t, E, W_D, W_F, p)``; ``p`` is in kg m/s."""
 
 
@@ -302,7 +312,7 @@ def _integrate(
 
         events = BangEvents(floor, switching, (1.0 if eta == 1.0 else -1.0) if exiting else 0.0, cruise, speeds)
         solution, stop, event, steps, evaluations = bang_arc(
-            problem, table, multiplier, eta, start_m, end_m, y, events, _RTOL, _ATOL
+            problem, table, multiplier, eta, start_m, end_m, y, events, ADJOINT_RTOL, ADJOINT_ATOL
         )
     else:
         solution, stop, event, steps, evaluations = _integrate_scipy(
@@ -384,7 +394,7 @@ def integrate_until(
         function.terminal = True  # type: ignore[attr-defined]
     result = solve_ivp(
         rates, (start_m, end_m), y, method="DOP853", dense_output=True, events=list(events.values()),
-        rtol=_RTOL, atol=_ATOL,
+        rtol=ADJOINT_RTOL, atol=ADJOINT_ATOL,
     )  # fmt: skip
     if result.status < 0:
         raise RuntimeError(f"integration of state and adjoint{where and ' ' + where} failed: {result.message}")
