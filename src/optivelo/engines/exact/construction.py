@@ -31,7 +31,7 @@ from optivelo.ride.simulate import PowerProgram, ProgramSegment
 from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.units import format_speed
 
-__all__ = ["TOLERANCES", "beyond_exact", "solve_exact"]
+__all__ = ["TOLERANCES", "beyond_exact", "construct_exact", "solve_exact"]
 
 TOLERANCES = Tolerances(time_rtol=1e-6, energy_rtol=1e-6, speed_mps=1e-3)
 """How closely an exact plan must agree with its re-simulation: time and energy [-], speed [m/s]."""
@@ -75,6 +75,18 @@ def solve_exact(problem: Problem) -> Plan:
         The construction does not cover the case (see :func:`beyond_exact`, and
         steep stretches it cannot join to the start or finish arcs).
     """
+    started = time.perf_counter()
+    plan = construct_exact(problem)
+    plan = dataclasses.replace(plan, verification=verify_plan(plan, tolerances=TOLERANCES))
+    plan.solver["seconds"] = time.perf_counter() - started
+    return plan
+
+
+def construct_exact(problem: Problem) -> Plan:
+    """:func:`solve_exact`'s plan before its verification (for searches that verify only the plan they keep).
+
+    Raises as :func:`solve_exact` does, but for a failed verification.
+    """
     beyond = beyond_exact(problem)
     if beyond:
         raise NotAdmissibleError(f'the exact engine {" and ".join(beyond)}: use method = "collocation" (or "auto")')
@@ -87,10 +99,7 @@ def solve_exact(problem: Problem) -> Plan:
     family = MieleFamily(problem)
     path = MultiplierSearch(family).solve()
     _check_speed_limit(problem, path)
-    plan = _plan(problem, family, path, time.perf_counter() - started)
-    plan = dataclasses.replace(plan, verification=verify_plan(plan, tolerances=TOLERANCES))
-    plan.solver["seconds"] = time.perf_counter() - started
-    return plan
+    return _plan(problem, family, path, time.perf_counter() - started)
 
 
 def _segment(piece: Piece) -> ProgramSegment:

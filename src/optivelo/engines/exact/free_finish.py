@@ -10,7 +10,7 @@ or push into it instead).
 
 Rather than shoot on the adjoint, :func:`solve_exact_free_finish` takes the
 envelope of the fixed-finish problems: Miele's exact plan
-(:func:`~optivelo.engines.exact.construction.solve_exact`) for each ``v_B``,
+(:func:`~optivelo.engines.exact.construction.construct_exact`, not verified) for each ``v_B``,
 and the ``v_B`` that minimises its energy (Problem 1) or its time (Problem 2),
 found by bounded Brent minimisation between the floor and the speed of full
 power from A at B. At the optimum the cost is stationary in ``v_B``, so the
@@ -25,7 +25,7 @@ import dataclasses
 import math
 import time
 
-from optivelo.engines.exact.construction import beyond_exact, solve_exact
+from optivelo.engines.exact.construction import beyond_exact, construct_exact
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Boundary, Problem
 from optivelo.ride.plan import Plan
@@ -72,7 +72,7 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
 
     def cost(end_speed_mps: float) -> float:
         try:  # a construction that does not apply (a steep section) does not depend on v_B: it propagates
-            plans[end_speed_mps] = solve_exact(_with_end_speed(problem, end_speed_mps))
+            plans[end_speed_mps] = construct_exact(_with_end_speed(problem, end_speed_mps))  # verified if kept
         except InfeasibleError as error:
             errors.append(error)
             return math.inf
