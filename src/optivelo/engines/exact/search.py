@@ -20,6 +20,7 @@ from scipy.optimize import brentq
 from optivelo.engines.exact.family import MieleFamily
 from optivelo.engines.exact.paths import CandidatePath, OutOfRangeError
 from optivelo.errors import InfeasibleError, NotAdmissibleError
+from optivelo.model.problem import CourseInputs
 from optivelo.ride.arcs import SPEED_CAP_MPS
 from optivelo.ride.domain import admissible_domain, check_slowest_time
 from optivelo.units import format_duration, format_energy, format_speed
@@ -51,10 +52,11 @@ class MultiplierSearch:
     def multiplier_bounds(self) -> tuple[float, float]:
         """Multipliers [W] whose cruise speeds span the floor to the speed cap everywhere."""
         problem = self.problem
-        floor = np.full(self.grid.shape, problem.boundary.floor_mps)
-        cap = np.full(self.grid.shape, SPEED_CAP_MPS)
-        low = floor**2 * problem.resistance_speed_derivative(self.inputs, floor)
-        high = cap**2 * problem.resistance_speed_derivative(self.inputs, cap)
+        inputs, shape = self._speed_inputs()
+        floor = np.full(shape, problem.boundary.floor_mps)
+        cap = np.full(shape, SPEED_CAP_MPS)
+        low = floor**2 * problem.resistance_speed_derivative(inputs, floor)
+        high = cap**2 * problem.resistance_speed_derivative(inputs, cap)
         return max(float(low.min()) * 0.5, 1e-6), float(high.max()) * 2.0
 
     def solve(self) -> CandidatePath:
@@ -217,8 +219,15 @@ class MultiplierSearch:
             d = float(self.inputs.drag_coefficient_kg_per_m.mean())
             speed = float(np.sqrt(max(drag_per_metre, 1e-3) / d)) + float(self.inputs.wind_tail_mps.mean())
         speed = max(speed, 1.01 * problem.boundary.floor_mps)
-        v = np.full(self.grid.shape, speed)
-        return float(np.median(v**2 * problem.resistance_speed_derivative(self.inputs, v)))
+        inputs, shape = self._speed_inputs()
+        v = np.full(shape, speed)
+        return float(np.median(v**2 * problem.resistance_speed_derivative(inputs, v)))
+
+    def _speed_inputs(self) -> tuple[CourseInputs, tuple[int, ...]]:
+        """The inputs ``dR/dv`` depends on, and their shape: the grid's, or its first point's on a uniform problem."""
+        if not self.problem.is_uniform:  # d, F_1 and the wind vary: dR/dv at every node
+            return self.inputs, self.grid.shape
+        return self.problem.inputs(self.grid[:1]), (1,)
 
     def _root(
         self, low: CandidatePath, high: CandidatePath, value: Callable[[CandidatePath], float], target: float
