@@ -1,9 +1,11 @@
 """The multiplier of Miele's method: the root of ``t_B(lambda) = t_B`` (eq. 27) or ``E_B(lambda) = E_B``.
 
-The multiplier is bracketed on its logarithm, expanding from a first guess (the
-cruise condition at the speed the target suggests), classifying each candidate
-as too slow, too fast or out of range (its cruise arc not admissible), then
-found by Brent's method to full precision. Targets beyond bounds that hold for
+From a first guess (the cruise condition at the speed the target suggests) the
+multiplier is found by secant steps on ``log value`` against ``log lambda`` (three or
+four candidates on smooth courses). Where a candidate is out of range or the steps
+do not settle, the multiplier is bracketed on its logarithm, expanding from the guess,
+classifying each candidate as too slow, too fast or out of range (its cruise arc not
+admissible), then found by Brent's method to full precision. Targets beyond bounds that hold for
 every admissible ride are refused at once, with the limit in the message.
 """
 
@@ -18,6 +20,7 @@ from scipy.optimize import brentq
 from optivelo.engines.exact.family import MieleFamily
 from optivelo.engines.exact.paths import CandidatePath, OutOfRangeError
 from optivelo.errors import InfeasibleError, NotAdmissibleError
+from optivelo.model.problem import CourseInputs
 from optivelo.ride.arcs import SPEED_CAP_MPS
 from optivelo.ride.domain import admissible_domain, check_slowest_time
 from optivelo.units import format_duration, format_energy, format_speed
@@ -26,6 +29,14 @@ __all__ = ["MultiplierSearch"]
 
 _MULTIPLIER_RESOLUTION = 1e-7
 """Bisection on the logarithm of the multiplier stops at this width when no root is bracketed [-]."""
+
+
+_SECANT_STEPS = 12
+"""Most secant steps on the multiplier before the bracketing search takes over [-]."""
+_SECANT_RESIDUAL = 1e-13
+"""The secant steps stop where ``log(value / target)`` is this small [-]."""
+_SECANT_STEP = 1e-12
+"""... or where their step in ``log lambda`` is this small (Brent's tolerance) [-]."""
 
 
 class MultiplierSearch:
@@ -41,10 +52,11 @@ class MultiplierSearch:
     def multiplier_bounds(self) -> tuple[float, float]:
         """Multipliers [W] whose cruise speeds span the floor to the speed cap everywhere."""
         problem = self.problem
-        floor = np.full(self.grid.shape, problem.boundary.floor_mps)
-        cap = np.full(self.grid.shape, SPEED_CAP_MPS)
-        low = floor**2 * problem.resistance_speed_derivative(self.inputs, floor)
-        high = cap**2 * problem.resistance_speed_derivative(self.inputs, cap)
+        inputs, shape = self._speed_inputs()
+        floor = np.full(shape, problem.boundary.floor_mps)
+        cap = np.full(shape, SPEED_CAP_MPS)
+        low = floor**2 * problem.resistance_speed_derivative(inputs, floor)
+        high = cap**2 * problem.resistance_speed_derivative(inputs, cap)
         return max(float(low.min()) * 0.5, 1e-6), float(high.max()) * 2.0
 
     def solve(self) -> CandidatePath:
@@ -62,6 +74,9 @@ class MultiplierSearch:
 
         self.check_bounds()
         lowest, highest = np.log(self.multiplier_bounds())
+        quick = self._secant(value, target, by_time, lowest, highest)
+        if quick is not None:
+            return quick
         outcome: dict[str, CandidatePath | OutOfRangeError | None] = dict.fromkeys(("low", "high", "slow", "fast"))
 
         def above(log_multiplier: float) -> bool:
@@ -91,6 +106,44 @@ class MultiplierSearch:
             else:
                 hi = middle
         raise self._no_root(outcome, by_time)
+
+    def _secant(
+        self, value: Callable[[CandidatePath], float], target: float, by_time: bool, lowest: float, highest: float
+    ) -> CandidatePath | None:
+        """The root by secant steps on ``log value`` against ``log lambda`` from the first guess, or ``None``.
+
+        The first step takes the slope of a cruise against drag alone, ``t ~ lambda^(-1/3)``
+        (``lambda = 2 d V^3``) or ``E ~ lambda^(2/3)``; then the secant's. ``None`` (the
+        bracket and Brent's method take over) as soon as a candidate is out of range, leaves
+        the bounds, or the slope has the wrong sign or the steps do not settle.
+        """
+        x = float(np.clip(np.log(self.multiplier_guess()), lowest, highest))
+        slope = -1.0 / 3.0 if by_time else 2.0 / 3.0
+        try:
+            path = self.family.path(float(np.exp(x)))
+        except OutOfRangeError:
+            return None
+        residual = float(np.log(value(path) / target))
+        for _ in range(_SECANT_STEPS):
+            if abs(residual) <= _SECANT_RESIDUAL:
+                return path
+            step = -residual / slope
+            if not lowest <= x + step <= highest:
+                return None
+            try:
+                following = self.family.path(float(np.exp(x + step)))
+            except OutOfRangeError:
+                return None
+            new_residual = float(np.log(value(following) / target))
+            if abs(step) <= _SECANT_STEP or abs(new_residual) <= _SECANT_RESIDUAL:
+                return following
+            if new_residual == residual:
+                return None
+            slope = (new_residual - residual) / step
+            if (slope < 0.0) != by_time:
+                return None
+            x, residual, path = x + step, new_residual, following
+        return None
 
     def check_bounds(self) -> None:
         """Raise at once for targets beyond bounds that hold for every admissible ride.
@@ -166,8 +219,15 @@ class MultiplierSearch:
             d = float(self.inputs.drag_coefficient_kg_per_m.mean())
             speed = float(np.sqrt(max(drag_per_metre, 1e-3) / d)) + float(self.inputs.wind_tail_mps.mean())
         speed = max(speed, 1.01 * problem.boundary.floor_mps)
-        v = np.full(self.grid.shape, speed)
-        return float(np.median(v**2 * problem.resistance_speed_derivative(self.inputs, v)))
+        inputs, shape = self._speed_inputs()
+        v = np.full(shape, speed)
+        return float(np.median(v**2 * problem.resistance_speed_derivative(inputs, v)))
+
+    def _speed_inputs(self) -> tuple[CourseInputs, tuple[int, ...]]:
+        """The inputs ``dR/dv`` depends on, and their shape: the grid's, or its first point's on a uniform problem."""
+        if not self.problem.is_uniform:  # d, F_1 and the wind vary: dR/dv at every node
+            return self.inputs, self.grid.shape
+        return self.problem.inputs(self.grid[:1]), (1,)
 
     def _root(
         self, low: CandidatePath, high: CandidatePath, value: Callable[[CandidatePath], float], target: float
