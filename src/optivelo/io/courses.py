@@ -39,7 +39,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from optivelo.arrays import FloatArray
 from optivelo.bounds import ELEVATION_M
@@ -66,6 +65,7 @@ __all__ = [
     "read_track",
     "road_distance_m",
     "route_heading_deg",
+    "savitzky_golay_quadratic",
 ]
 
 
@@ -369,7 +369,43 @@ def route_heading_deg(
     window = min(window, (grid_m.size - 1) // 2 * 2 + 1)
     if window < 3:
         return heading
-    return np.asarray(savgol_filter(heading, window, polyorder=2, mode="interp"), dtype=float)
+    return savitzky_golay_quadratic(heading, window)
+
+
+def savitzky_golay_quadratic(values: FloatArray, window: int) -> FloatArray:
+    """Values smoothed by a quadratic Savitzky-Golay filter: least-squares parabolas over ``window`` points.
+
+    Each value is replaced by the value at its point of the parabola fitted to
+    the ``window`` points centred on it; within half a window of either end, by
+    the parabola fitted to the first (last) ``window`` points -- scipy's
+    ``savgol_filter(values, window, 2, mode="interp")``, without importing
+    scipy.signal (and scipy.stats with it) at start-up.
+
+    Parameters
+    ----------
+    values : ndarray
+        Samples on a uniform grid, at least ``window``.
+    window : int
+        Odd number of points of a fit, at least 3.
+
+    Examples
+    --------
+    A parabola passes unchanged; a kink at its end is spread over the last window:
+
+    >>> (savitzky_golay_quadratic(np.array([0.0, 1.0, 4.0, 9.0, 16.0, 25.0]), 5).round(3) + 0.0).tolist()
+    [0.0, 1.0, 4.0, 9.0, 16.0, 25.0]
+    >>> (savitzky_golay_quadratic(np.array([0.0, 1.0, 4.0, 9.0, 16.0, 30.0]), 5).round(3) + 0.0).tolist()
+    [0.0, 1.0, 4.0, 8.571, 17.286, 29.429]
+    """
+    half = window // 2
+    offsets = np.arange(-half, half + 1, dtype=float)
+    basis = np.vander(offsets, 3, increasing=True)
+    projection = basis @ np.linalg.pinv(basis)  # window x window: the fitted parabola at each point
+    smoothed = np.empty_like(values, dtype=float)
+    smoothed[half : values.size - half] = np.convolve(values, projection[half][::-1], mode="valid")
+    smoothed[:half] = projection[:half] @ values[:window]
+    smoothed[values.size - half :] = projection[half + 1 :] @ values[values.size - window :]
+    return smoothed
 
 
 def road_distance_m(distance_m: FloatArray, elevation_m: FloatArray) -> FloatArray:

@@ -99,7 +99,8 @@ def read_fit_pieces(path: Path, ignore_crc: bool = False) -> list[Piece]:
     data = read_bytes(path)
     rows = ordinary_records(data)
     if rows is not None and rows.size:
-        return [Piece.from_rows("records", rows, (IGNORE_CRC_NOTE,) if ignore_crc else ())]
+        said = (IGNORE_CRC_NOTE,) if ignore_crc else ()
+        return [Piece("records", rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], said)]
     content = _read(data, path, ignore_crc)
     if not content.rows:
         why = f" ({content.notes[-1]})" if content.notes else ""

@@ -194,8 +194,8 @@ def _walk(
 
 def _define(content: bytes, position: int, definitions: dict[int, _Definition], readers: list[_RecordReader]) -> int:
     """Read the definition message at ``position``; return where the next message starts."""
-    order = "big" if content[position + 2] else "little"
-    global_number = int.from_bytes(content[position + 3 : position + 5], order)
+    big_endian = bool(content[position + 2])
+    global_number = int.from_bytes(content[position + 3 : position + 5], "big" if big_endian else "little")
     count = content[position + 5]
     after = position + 6 + 3 * count
     if after > len(content):
@@ -205,7 +205,7 @@ def _define(content: bytes, position: int, definitions: dict[int, _Definition], 
         raise _DeclinedError  # fitdecode warns, or fails
     reader = None
     if global_number == RECORD:
-        readers.append(_record_reader(">" if order == "big" else "<", fields))
+        readers.append(_record_reader(">" if big_endian else "<", fields))
         reader = len(readers) - 1
     definitions[content[position] & 0x0F] = _Definition(global_number, sum(f[1] for f in fields), reader)
     return after
