@@ -12,6 +12,7 @@ from optivelo.io.elevation import (
     clean_elevation,
     hampel_filter,
     limit_grade,
+    smooth_elevation,
     total_ascent_m,
     total_descent_m,
     trend_filter,
@@ -136,3 +137,19 @@ def test_ascent_and_descent() -> None:
 def test_bad_settings_name_the_key(key: str, value: float) -> None:
     with pytest.raises(InputError, match=f"elevation.{key}"):
         ElevationCleaning(**{key: value})
+
+
+@pytest.mark.parametrize("points", [5, 6, 40, 3000])
+def test_the_smoothing_spline_is_scipys(points: int) -> None:
+    """Reinsch's banded solve gives the spline scipy's B-spline construction gives, on uneven spacings."""
+    from scipy.interpolate import make_smoothing_spline
+
+    rng = np.random.default_rng(points)
+    x = np.cumsum(rng.uniform(1.0, 15.0, points))
+    y = 200.0 + np.cumsum(rng.normal(0.0, 1.0, points))
+    grid = np.linspace(x[0] - 5.0, x[-1] + 5.0, 3 * points)
+    mean_spacing = (x[-1] - x[0]) / (points - 1)
+    expected = make_smoothing_spline(
+        x, y, w=np.gradient(x) / mean_spacing, lam=(50.0 / (2.0 * np.pi)) ** 4 / mean_spacing
+    )(np.clip(grid, x[0], x[-1]))
+    assert_allclose(smooth_elevation(x, y, grid, 50.0), expected, rtol=0.0, atol=1e-9)

@@ -82,7 +82,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import make_smoothing_spline
 from scipy.linalg import solveh_banded
 
 from optivelo.arrays import FloatArray
@@ -419,8 +418,39 @@ def smooth_elevation(
     mean_spacing = (x[-1] - x[0]) / (x.size - 1)
     weights = np.gradient(x) / mean_spacing
     penalty = (smoothing_length_m / (2.0 * np.pi)) ** 4 / mean_spacing
-    spline = make_smoothing_spline(x, h, w=weights, lam=penalty)
-    return np.asarray(spline(np.clip(grid, x[0], x[-1])), dtype=float)
+    return _smoothing_spline(x, h, weights, penalty, np.clip(grid, x[0], x[-1]))
+
+
+def _smoothing_spline(x: FloatArray, y: FloatArray, w: FloatArray, lam: float, at: FloatArray) -> FloatArray:
+    r"""The natural cubic spline minimising :math:`\sum w_i (y_i - f(x_i))^2 + \lambda \int f''^2`, at ``at``.
+
+    Reinsch's algorithm (Green & Silverman, *Nonparametric regression and
+    generalized linear models*, 1994, sections 2.3 and 3.5): the second
+    derivatives :math:`\gamma` at the inner knots solve the banded system
+    :math:`(R + \lambda Q^T W^{-1} Q)\,\gamma = Q^T y`, the values are
+    :math:`g = y - \lambda W^{-1} Q \gamma`, and the spline between knots is
+    the cubic of those values and second derivatives. The same spline as
+    scipy's ``make_smoothing_spline(x, y, w, lam)``, without its Python loop
+    over the knots.
+    """
+    h = np.diff(x)
+    a, b, c = 1.0 / h[:-1], -1.0 / h[:-1] - 1.0 / h[1:], 1.0 / h[1:]  # column j of Q: rows j-1, j, j+1
+    inverse = 1.0 / w
+    bands = np.zeros((3, x.size - 2))  # R + lam Q^T W^-1 Q, upper banded storage
+    bands[2] = (h[:-1] + h[1:]) / 3.0 + lam * (a**2 * inverse[:-2] + b**2 * inverse[1:-1] + c**2 * inverse[2:])
+    bands[1, 1:] = h[1:-1] / 6.0 + lam * (b[:-1] * a[1:] * inverse[1:-2] + c[:-1] * b[1:] * inverse[2:-1])
+    bands[0, 2:] = lam * c[:-2] * a[2:] * inverse[2:-2]
+    inner = solveh_banded(bands, a * y[:-2] + b * y[1:-1] + c * y[2:])
+    gamma = np.concatenate(([0.0], inner, [0.0]))
+    q_gamma = np.zeros(x.size)  # Q gamma
+    q_gamma[:-2] += a * inner
+    q_gamma[1:-1] += b * inner
+    q_gamma[2:] += c * inner
+    g = y - lam * inverse * q_gamma
+    i = np.clip(np.searchsorted(x, at, side="right") - 1, 0, x.size - 2)
+    left, right, step = at - x[i], x[i + 1] - at, h[i]
+    linear = (left * g[i + 1] + right * g[i]) / step
+    return linear - left * right / 6.0 * ((1.0 + left / step) * gamma[i + 1] + (1.0 + right / step) * gamma[i])
 
 
 def trend_filter(distance_m: ArrayLike, elevation_m: ArrayLike, penalty_m3: float = 1e5) -> FloatArray:
