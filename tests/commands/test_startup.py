@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -82,3 +83,18 @@ def test_public_names_resolve_on_first_use() -> None:
 def test_unknown_name_is_an_attribute_error() -> None:
     with pytest.raises(AttributeError, match="no attribute 'Problme'"):
         _ = optivelo.Problme  # type: ignore[attr-defined]
+
+
+def test_reading_a_course_imports_only_what_it_needs() -> None:
+    """An ordinary FIT file is read without fitdecode; the heading is smoothed without scipy.signal (nor scipy.stats);
+    nothing of the outputs (pandas, matplotlib) is loaded before the solve."""
+    path = Path(__file__).parent.parent / "data" / "corpus" / "Edge810-Vector-2013-08-16-15-35-10.fit"
+    unwanted = ["fitdecode", "scipy.signal", "scipy.stats", "pandas", "matplotlib"]
+    code = (
+        "import json, sys\n"
+        "from optivelo.io.courses import DEFAULT_CLEANING, import_course\n"
+        f"assert import_course({str(path)!r}, cleaning=DEFAULT_CLEANING).course.length_m > 30000.0\n"
+        f"print(json.dumps([name for name in {unwanted!r} if name in sys.modules]))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
+    assert json.loads(result.stdout.splitlines()[-1]) == []

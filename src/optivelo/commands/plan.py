@@ -176,7 +176,6 @@ def run(args: argparse.Namespace) -> None:
     from optivelo.io.courses import DEFAULT_CLEANING, import_course
     from optivelo.ride.baselines import pacing_summary, with_baselines
     from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
-    from optivelo.scenario.weather import plan_course_in_weather
 
     speeds = {
         key: parse_speed(text, option)
@@ -212,6 +211,8 @@ def run(args: argparse.Namespace) -> None:
 
     start_time = None
     if args.weather is not None:
+        from optivelo.scenario.weather import plan_course_in_weather  # with its HTTP client: only for --weather
+
         result = plan_course_in_weather(imported, rider_file, objective, args.weather, args.start, solve_problem)
         plan = result.plan
         start_time = datetime.fromtimestamp(float(result.weather.time_s[0]), UTC)

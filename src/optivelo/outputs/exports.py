@@ -640,6 +640,13 @@ def write_fit(
     return write_atomically(path, fit_bytes(plan, kind, segments, track, start_time))
 
 
+def _report_bytes(plan: Plan, segments: pd.DataFrame) -> bytes:
+    """The HTML report, its plotting (matplotlib) imported only when a report is asked for."""
+    from optivelo.outputs.report import report_html
+
+    return report_html(plan, segments).encode("utf-8")
+
+
 def write_outputs(
     plan: Plan,
     report: PathLike | None = None,
@@ -680,12 +687,10 @@ def write_outputs(
     list of pathlib.Path
         The files written, in the order of the parameters.
     """
-    from optivelo.outputs.report import report_html
-
     frame = pace_card(plan) if segments is None else segments
     track = route_track(plan, positions) if (gpx or geojson or fit_course or (fit and fit_kind == "course")) else None
     renderers: Sequence[tuple[PathLike | None, Callable[[], bytes]]] = (
-        (report, lambda: report_html(plan, frame).encode("utf-8")),
+        (report, lambda: _report_bytes(plan, frame)),
         (fit, lambda: fit_bytes(plan, fit_kind, frame, track, start_time)),
         (gpx, lambda: gpx_text(plan, track, start_time).encode("utf-8")),
         (csv, lambda: csv_text(plan).encode("utf-8")),
