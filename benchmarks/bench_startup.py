@@ -2,6 +2,7 @@
 
     python benchmarks/bench_startup.py            # 11 runs of each, medians
     python benchmarks/bench_startup.py --runs 31
+    python benchmarks/bench_startup.py --courses  # reading the bundled and corpus courses, in process
 
 Each command runs as a subprocess (``python -m optivelo ...``, and the ``optivelo``
 script beside the interpreter where it is installed), and its wall time is taken
@@ -14,6 +15,12 @@ command. The target is 0.3 s for ``--version`` and ``--help``.
 The commands run with Python's bytecode cache, as an installed package has it (pip
 compiles it at install): ``PYTHONDONTWRITEBYTECODE`` is left out of their
 environment, so that the warm-up run writes the cache of a source checkout.
+
+With ``--courses``, what ``optivelo plan`` does before its solve, in process: for
+each bundled and corpus course file, the median time of ``read_track`` (decoding
+the file: a FIT file by the fast record reader where it is ordinary, by fitdecode
+otherwise) and of ``import_course`` with the default cleaning (reading, elevation
+cleaning, resampling, headings), after one warm-up call.
 
 Not a test: timings depend on the machine and on what else runs on it.
 """
@@ -66,11 +73,43 @@ def commands() -> dict[str, list[str]]:
     return timed
 
 
+def course_files() -> list[Path]:
+    """The bundled courses and the corpus's, which ``plan`` reads."""
+    root = Path(__file__).resolve().parent.parent
+    bundled = sorted((root / "src" / "optivelo" / "data").glob("*.fit"))
+    return [*bundled, *sorted((root / "tests" / "data" / "corpus").glob("*.fit"))]
+
+
+def time_courses(runs: int) -> None:
+    """Print the median in-process times of reading and importing each course file."""
+    from optivelo.io.courses import DEFAULT_CLEANING, import_course, read_track
+
+    print(f"{'course file':<44} {'size [KB]':>9} {'records':>8} {'read_track [ms]':>15} {'import_course [ms]':>18}")
+    for path in course_files():
+        reads, imports = [], []
+        records = read_track(path).distance_m.size
+        import_course(path, cleaning=DEFAULT_CLEANING)
+        for _ in range(runs):
+            start = time.perf_counter()
+            read_track(path)
+            reads.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            import_course(path, cleaning=DEFAULT_CLEANING)
+            imports.append(time.perf_counter() - start)
+        print(f"{path.name:<44} {path.stat().st_size / 1024:>9.0f} {records:>8} "
+              f"{1000 * statistics.median(reads):>15.1f} {1000 * statistics.median(imports):>18.1f}")  # fmt: skip
+
+
 def main() -> None:
     """Time each command and print the medians and the fastest runs."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=11, help="runs of each command (default 11)")
+    parser.add_argument("--courses", action="store_true", help="time reading the course files instead, in process")
     args = parser.parse_args()
+    if args.courses:
+        print(f"load average {os.getloadavg()[0]:.1f}; {args.runs} runs each")
+        time_courses(args.runs)
+        return
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"load average {os.getloadavg()[0]:.1f}; {args.runs} runs each")  # fmt: skip
     print(f"{'command':<44} {'wall, median [s]':>16} {'fastest [s]':>11} {'processor, median [s]':>21}")
