@@ -20,6 +20,8 @@ from optivelo.outputs.pacecard import (
     MIN_CARD_LENGTH_M,
     format_pace_card,
     pace_card,
+    pace_card_columns,
+    pace_card_text,
 )
 from optivelo.outputs.segments import segments_frame
 from optivelo.studies.examples import maronski1994_fig3_problem
@@ -47,6 +49,17 @@ def test_card_has_no_segment_under_the_minimum(fig3: ov.Plan) -> None:
     assert card["energy_j"].sum() == pytest.approx(fig3.energy_j, rel=1e-9)
     assert np.all(np.mod(card["target_power_w"], 5.0) == 0.0)
     assert np.all(np.mod(card["target_speed_kmh"], 0.5) == 0.0)
+
+
+def test_the_card_without_pandas_is_the_card(fig3: ov.Plan) -> None:
+    """The columns and the plain text ``optivelo plan`` prints are pandas' table and its ``to_string``."""
+    columns = pace_card_columns(fig3)
+    frame = pace_card(fig3)
+    assert list(columns) == list(frame.columns)
+    for name in frame.columns:
+        assert list(columns[name]) == frame[name].tolist()
+    for card in (columns, frame):
+        assert pace_card_text(card) == format_pace_card(frame).to_string(index=False)
 
 
 def test_card_text_has_no_negative_zero(fig3: ov.Plan) -> None:

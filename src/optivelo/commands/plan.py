@@ -224,16 +224,18 @@ def run(args: argparse.Namespace) -> None:
     plan = with_baselines(plan)
     print(fastest_summary(plan) if args.fastest else plan.summary())
     print(pacing_summary(plan))
-    from optivelo.outputs.pacecard import format_pace_card, pace_card
+    from optivelo.outputs.pacecard import pace_card_columns, pace_card_text
 
-    card = pace_card(plan)
+    card = pace_card_columns(plan)  # printed without pandas, which only the files need
     print("pace card:")
-    print(format_pace_card(card).to_string(index=False))
+    print(pace_card_text(card))
     outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "fit_course", "gpx", "csv")}
     if any(path is not None for path in outputs.values()):
+        import pandas as pd
+
         from optivelo.outputs.exports import write_outputs
 
-        for path in write_outputs(plan, **outputs, segments=card, start_time=start_time):
+        for path in write_outputs(plan, **outputs, segments=pd.DataFrame(card), start_time=start_time):
             print(f"wrote {path}")
 
 

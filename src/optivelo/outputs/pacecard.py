@@ -16,16 +16,27 @@ Targets are rounded as head units display and riders read them: power to
 0.1 %; a value that rounds to zero is written ``0``, never ``-0``. The FIT
 workout (:func:`~optivelo.outputs.exports.fit_bytes`) is built from the card's
 rows and rounded targets.
+
+The card is computed as columns of numpy arrays (:func:`pace_card_columns`) and
+printed as plain text (:func:`pace_card_text`) without pandas, which ``optivelo
+plan`` needs only to write files; :func:`pace_card` and :func:`format_pace_card`
+give the same as pandas tables.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
-import pandas as pd
+from numpy.typing import ArrayLike
 
 from optivelo.arrays import FloatArray
-from optivelo.outputs.segments import format_clock, segments_frame, segments_from_bounds
+from optivelo.outputs.segments import format_clock, segment_bounds, segment_columns
 from optivelo.ride.plan import Plan
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "FLAT_GRADE",
@@ -34,7 +45,10 @@ __all__ = [
     "POWER_STEP_W",
     "SPEED_STEP_KMH",
     "format_pace_card",
+    "format_pace_card_columns",
     "pace_card",
+    "pace_card_columns",
+    "pace_card_text",
     "round_to",
 ]
 
@@ -50,7 +64,7 @@ SPEED_STEP_KMH = 0.5
 """Speed targets are rounded to this [km/h]."""
 
 
-def round_to(values: FloatArray | pd.Series, step: float) -> FloatArray:
+def round_to(values: ArrayLike, step: float) -> FloatArray:
     """Values rounded to the nearest multiple of ``step``, with no negative zero.
 
     Examples
@@ -79,8 +93,16 @@ def pace_card(
         The columns of :data:`~optivelo.outputs.segments.SEGMENT_COLUMNS`, and the
         rounded targets ``target_power_w`` [W] and ``target_speed_kmh`` [km/h].
     """
-    frame = segments_frame(plan, by="steady")
-    bounds = np.concatenate([frame["start_m"].to_numpy(), frame["end_m"].to_numpy()[-1:]])
+    import pandas as pd
+
+    return pd.DataFrame(pace_card_columns(plan, min_length_m, min_duration_s))
+
+
+def pace_card_columns(
+    plan: Plan, min_length_m: float = MIN_CARD_LENGTH_M, min_duration_s: float = MIN_CARD_DURATION_S
+) -> dict[str, Any]:
+    """The columns of :func:`pace_card` (numpy arrays, and a list of str for ``phase``), without pandas."""
+    bounds = segment_bounds(plan, by="steady")
     length = np.diff(bounds)
     time = np.interp(bounds, plan.profile["distance_m"], plan.profile["time_s"])
     energy = np.interp(bounds, plan.profile["distance_m"], plan.profile["energy_j"])
@@ -100,7 +122,7 @@ def pace_card(
         pieces[first] = [a + b for a, b in zip(pieces[first], pieces[second], strict=True)]
         del pieces[second]
         del keep[second]
-    card = segments_from_bounds(plan, np.asarray(keep, dtype=float))
+    card = segment_columns(plan, np.asarray(keep, dtype=float))
     card["target_power_w"] = round_to(card["power_w"], POWER_STEP_W)
     card["target_speed_kmh"] = round_to(card["speed_mps"] * 3.6, SPEED_STEP_KMH)
     return card
@@ -135,30 +157,53 @@ def _kind(grade: float, phase: str, power_w: float) -> str:
     return "descent" if grade < -FLAT_GRADE else "flat"
 
 
-def format_pace_card(card: pd.DataFrame) -> pd.DataFrame:
+def format_pace_card(card: Mapping[str, Any]) -> pd.DataFrame:
     """The pace card in people's units, as text (km, W to 5, km/h to 0.5, %, h:mm:ss).
 
     Parameters
     ----------
-    card : pandas.DataFrame
-        What :func:`pace_card` returned.
+    card : pandas.DataFrame or mapping of str to array
+        What :func:`pace_card` or :func:`pace_card_columns` returned.
     """
+    import pandas as pd
+
+    return pd.DataFrame(format_pace_card_columns(card))
+
+
+def format_pace_card_columns(card: Mapping[str, Any]) -> dict[str, list[str]]:
+    """The columns of :func:`format_pace_card`, without pandas: a list of str each, the unit in its name."""
     low = round_to(card["power_min_w"], POWER_STEP_W)
     high = round_to(card["power_max_w"], POWER_STEP_W)
-    grade = np.round(card["grade"].to_numpy() * 100.0, 1) + 0.0
-    return pd.DataFrame(
-        {
-            "#": card["segment"].astype(str),
-            "from [km]": [f"{x / 1000.0:.2f}" for x in card["start_m"]],
-            "length [m]": [f"{x:.0f}" for x in card["length_m"]],
-            "power [W]": [f"{p:.0f}" for p in card["target_power_w"]],
-            "range [W]": [f"{a:.0f}" if a == b else f"{a:.0f} to {b:.0f}" for a, b in zip(low, high, strict=True)],
-            "speed [km/h]": [f"{v:.1f}" for v in card["target_speed_kmh"]],
-            "grade [%]": [f"{g:+.1f}" if g != 0.0 else "0.0" for g in grade],
-            "split": [format_clock(t) for t in card["split_s"]],
-            "at": [format_clock(t) for t in card["elapsed_s"]],
-            "road": [
-                _kind(g, p, w) for g, p, w in zip(card["grade"], card["phase"], card["target_power_w"], strict=True)
-            ],
-        }
-    )
+    grade = np.round(np.asarray(card["grade"], dtype=float) * 100.0, 1) + 0.0
+    return {
+        "#": [str(number) for number in card["segment"]],
+        "from [km]": [f"{x / 1000.0:.2f}" for x in card["start_m"]],
+        "length [m]": [f"{x:.0f}" for x in card["length_m"]],
+        "power [W]": [f"{p:.0f}" for p in card["target_power_w"]],
+        "range [W]": [f"{a:.0f}" if a == b else f"{a:.0f} to {b:.0f}" for a, b in zip(low, high, strict=True)],
+        "speed [km/h]": [f"{v:.1f}" for v in card["target_speed_kmh"]],
+        "grade [%]": [f"{g:+.1f}" if g != 0.0 else "0.0" for g in grade],
+        "split": [format_clock(t) for t in card["split_s"]],
+        "at": [format_clock(t) for t in card["elapsed_s"]],
+        "road": [_kind(g, p, w) for g, p, w in zip(card["grade"], card["phase"], card["target_power_w"], strict=True)],
+    }
+
+
+def pace_card_text(card: Mapping[str, Any]) -> str:
+    """The pace card as a plain text table: a header line, a line a segment, columns right-aligned.
+
+    The text of pandas' ``format_pace_card(card).to_string(index=False)``, without pandas.
+
+    Parameters
+    ----------
+    card : pandas.DataFrame or mapping of str to array
+        What :func:`pace_card` or :func:`pace_card_columns` returned.
+    """
+    columns = format_pace_card_columns(card)
+    widths = [max(len(name), *map(len, cells)) for name, cells in columns.items()]
+    lines = [[name.rjust(width) for name, width in zip(columns, widths, strict=True)]]
+    lines += [
+        [cell.rjust(width) for cell, width in zip(row, widths, strict=True)]
+        for row in zip(*columns.values(), strict=True)
+    ]
+    return "\n".join(" ".join(line) for line in lines)

@@ -41,20 +41,19 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import pandas as pd
 from numpy.typing import ArrayLike
-from rich import box
-from rich.console import Console
-from rich.table import Table
-from rich.text import Text
 
 from optivelo.arrays import FloatArray
 from optivelo.errors import InputError
 from optivelo.ride.plan import Plan
 from optivelo.units import format_duration, format_energy, format_speed
+
+if TYPE_CHECKING:  # pandas and rich wait until a table is built or printed
+    import pandas as pd
+    from rich.console import Console
 
 __all__ = [
     "BANG_BANG_PHASES",
@@ -73,6 +72,7 @@ __all__ = [
     "power_each_second_w",
     "print_segments",
     "segment_bounds",
+    "segment_columns",
     "segments_frame",
     "segments_from_bounds",
     "steady_bounds",
@@ -276,6 +276,13 @@ def step_means(distance_m: FloatArray, time_s: FloatArray, energy_j: FloatArray)
 
 def segments_from_bounds(plan: Plan, bounds: FloatArray) -> pd.DataFrame:
     """The segments between consecutive ``bounds`` [m], both ends included, as a table of :data:`SEGMENT_COLUMNS`."""
+    import pandas as pd
+
+    return pd.DataFrame(segment_columns(plan, bounds))
+
+
+def segment_columns(plan: Plan, bounds: FloatArray) -> dict[str, Any]:
+    """The columns of :func:`segments_from_bounds` (arrays, and a list of str for ``phase``), without pandas."""
     profile = plan.profile
     x = profile["distance_m"]
     start, end = bounds[:-1], bounds[1:]
@@ -286,26 +293,24 @@ def segments_from_bounds(plan: Plan, bounds: FloatArray) -> pd.DataFrame:
     step_power, _ = step_means(x, profile["time_s"], profile["energy_j"])
     power_low, power_high = _step_range(x, step_power, start, end)
     speed_low, speed_high = _point_range(x, profile["speed_mps"], start, end)
-    return pd.DataFrame(
-        {
-            "segment": np.arange(1, start.size + 1),
-            "start_m": start,
-            "end_m": end,
-            "length_m": end - start,
-            "split_s": split,
-            "elapsed_s": time[1:],
-            "power_w": np.diff(energy) / split,
-            "power_min_w": power_low,
-            "power_max_w": power_high,
-            "speed_mps": (end - start) / split,
-            "speed_min_mps": speed_low,
-            "speed_max_mps": speed_high,
-            "grade": np.diff(elevation) / (end - start),
-            "climb_m": np.diff(elevation),
-            "energy_j": np.diff(energy),
-            "phase": [_main_phase(plan, a, b) for a, b in zip(start, end, strict=True)],
-        }
-    )
+    return {
+        "segment": np.arange(1, start.size + 1),
+        "start_m": start,
+        "end_m": end,
+        "length_m": end - start,
+        "split_s": split,
+        "elapsed_s": time[1:],
+        "power_w": np.diff(energy) / split,
+        "power_min_w": power_low,
+        "power_max_w": power_high,
+        "speed_mps": (end - start) / split,
+        "speed_min_mps": speed_low,
+        "speed_max_mps": speed_high,
+        "grade": np.diff(elevation) / (end - start),
+        "climb_m": np.diff(elevation),
+        "energy_j": np.diff(energy),
+        "phase": [_main_phase(plan, a, b) for a, b in zip(start, end, strict=True)],
+    }
 
 
 def _step_range(
@@ -359,6 +364,8 @@ def format_segments(segments: pd.DataFrame) -> pd.DataFrame:
     pandas.DataFrame
         One column of strings per quantity a rider reads, the unit in its name.
     """
+    import pandas as pd
+
     lows, highs = segments["power_min_w"], segments["power_max_w"]
     return pd.DataFrame(
         {
@@ -403,6 +410,11 @@ def print_segments(plan: Plan, segments: pd.DataFrame | None = None, console: Co
     console : rich.console.Console, optional
         Where to print; standard output when omitted.
     """
+    from rich import box
+    from rich.console import Console
+    from rich.table import Table
+    from rich.text import Text
+
     frame = segments_frame(plan, by="steady") if segments is None else segments
     table = Table(
         title=Text(f"{plan.problem.course.name}: pacing plan"),
