@@ -25,6 +25,7 @@ from optivelo.outputs.exports import (
     dead_reckoning,
     fit_bytes,
     geojson_dict,
+    gpx_text,
     route_track,
     write_outputs,
 )
@@ -80,6 +81,17 @@ def test_csv_carries_further_profile_arrays(plan):
     with_balance = dataclasses.replace(plan, profile=profile)
     header = csv_text(with_balance).splitlines()[0].split(",")
     assert header == [*PROFILE_KEYS, "w_prime_balance_j"]
+
+
+def test_csv_is_pandas_text(plan):
+    """Written without pandas, the CSV is pandas' to_csv of the profile, special numbers included (NaN empty)."""
+    profile = {key: np.asarray(value, dtype=float) for key, value in plan.profile.items()}
+    profile["w_prime_balance_j"] = np.resize(
+        [np.nan, np.inf, -0.0, 1e16, 1e-05, 0.1, 123456789.125, -5.0], profile["distance_m"].size
+    )
+    odd = dataclasses.replace(plan, profile=profile)
+    keys = [*PROFILE_KEYS, "w_prime_balance_j"]
+    assert csv_text(odd) == pd.DataFrame({key: profile[key] for key in keys}).to_csv(index=False, lineterminator="\n")
 
 
 def test_json_round_trip(plan, written):
@@ -164,6 +176,25 @@ def test_gpx_reparses_with_targets(plan, written):
     assert_allclose(power, profile["power_w"], atol=0.5)
 
 
+def test_gpx_is_elementtrees_text(plan):
+    """The track points formatted in bulk are the text ElementTree writes for the whole document."""
+    from xml.etree import ElementTree
+
+    from optivelo.outputs import exports
+
+    text = gpx_text(plan, start_time=START)
+    root = ElementTree.fromstring(text.encode("utf-8"))
+    segment = root.find(f"{{{exports.GPX_NAMESPACE}}}trk/{{{exports.GPX_NAMESPACE}}}trkseg")
+    assert segment is not None
+    assert len(segment) == plan.profile["distance_m"].size
+    for element in root.iter():  # back to the tree before indenting, then indented again
+        element.tail = None
+        if len(element):
+            element.text = None
+    ElementTree.indent(root, space=" ")
+    assert ElementTree.tostring(root, encoding="unicode", xml_declaration=True) + "\n" == text
+
+
 def test_geojson_route_and_segments(plan, steady, written):
     data = json.loads(written["geojson"].read_text(encoding="utf-8"))
     assert data["type"] == "FeatureCollection"
@@ -205,8 +236,11 @@ def test_given_positions_are_used(plan):
 
 
 def test_course_columns_give_positions(plan):
-    columns = {"distance_m": np.array([0.0, 2500.0, 5000.0]), "latitude_deg": np.array([50.0, 50.1, 50.2]),
-               "longitude_deg": np.array([10.0, 10.0, 10.0])}
+    columns = {
+        "distance_m": np.array([0.0, 2500.0, 5000.0]),
+        "latitude_deg": np.array([50.0, 50.1, 50.2]),
+        "longitude_deg": np.array([10.0, 10.0, 10.0]),
+    }
     course = dataclasses.replace(plan.problem.course, columns=columns)
     track = route_track(dataclasses.replace(plan, problem=dataclasses.replace(plan.problem, course=course)))
     assert not track.synthetic
@@ -230,12 +264,16 @@ def test_dead_reckoning_east_and_around_a_track():
     # The circular track of Fig. 4: a lap ends where it starts, on a circle of circumference 4 km.
     plan = ov.solve(maronski1994_fig5_problem(2.0), "exact")
     track = route_track(plan, origin_deg=(0.0, 0.0))
-    start_to_end = _great_circle_m(track.latitude_deg[0], track.longitude_deg[0],
-                                   track.latitude_deg[-1], track.longitude_deg[-1])
+    start_to_end = _great_circle_m(
+        track.latitude_deg[0], track.longitude_deg[0], track.latitude_deg[-1], track.longitude_deg[-1]
+    )
     assert start_to_end < 0.5
-    across = _great_circle_m(track.latitude_deg[0], track.longitude_deg[0],
-                             np.interp(2000.0, track.distance_m, track.latitude_deg),
-                             np.interp(2000.0, track.distance_m, track.longitude_deg))
+    across = _great_circle_m(
+        track.latitude_deg[0],
+        track.longitude_deg[0],
+        np.interp(2000.0, track.distance_m, track.latitude_deg),
+        np.interp(2000.0, track.distance_m, track.longitude_deg),
+    )
     assert across == pytest.approx(4000.0 / np.pi, rel=1e-4)
     with pytest.raises(InputError):
         dead_reckoning([0.0, 1.0], [0.0, 0.0], (90.0, 0.0))

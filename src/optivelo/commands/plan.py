@@ -231,11 +231,14 @@ def run(args: argparse.Namespace) -> None:
     print(pace_card_text(card))
     outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "fit_course", "gpx", "csv")}
     if any(path is not None for path in outputs.values()):
-        import pandas as pd
-
         from optivelo.outputs.exports import write_outputs
 
-        for path in write_outputs(plan, **outputs, segments=pd.DataFrame(card), start_time=start_time):
+        segments = None  # the JSON, GPX and CSV files need no card, nor pandas
+        if any(outputs[key] is not None for key in ("report", "fit", "fit_course")):
+            import pandas as pd
+
+            segments = pd.DataFrame(card)
+        for path in write_outputs(plan, **outputs, segments=segments, start_time=start_time):
             print(f"wrote {path}")
 
 

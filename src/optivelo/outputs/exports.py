@@ -39,11 +39,10 @@ from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 from xml.etree import ElementTree
 
 import numpy as np
-import pandas as pd
 from garmin_fit_sdk import Encoder, Profile
 from garmin_fit_sdk.util import FIT_EPOCH_S
 from numpy.typing import ArrayLike
@@ -55,6 +54,9 @@ from optivelo.outputs.pacecard import pace_card
 from optivelo.outputs.segments import DEFAULT_POWER_TOLERANCE_W, DEFAULT_SPEED_TOLERANCE_MPS
 from optivelo.ride.plan import PROFILE_KEYS, Plan, write_atomically
 from optivelo.units import format_duration
+
+if TYPE_CHECKING:  # pandas: only the tables of segments handed in
+    import pandas as pd
 
 __all__ = [
     "DEFAULT_ORIGIN_DEG",
@@ -246,8 +248,15 @@ def csv_text(plan: Plan) -> str:
     number is written in full, so that reading it back gives the same floats.
     """
     extra = sorted(set(plan.profile) - set(PROFILE_KEYS))
-    frame = pd.DataFrame({key: np.asarray(plan.profile[key], dtype=float) for key in (*PROFILE_KEYS, *extra)})
-    return frame.to_csv(index=False, lineterminator="\n")
+    keys = (*PROFILE_KEYS, *extra)
+    table = np.column_stack([np.asarray(plan.profile[key], dtype=float) for key in keys])
+    lines = [",".join(keys), *(",".join(map(_csv_number, row)) for row in table.tolist())]
+    return "\n".join(lines) + "\n"
+
+
+def _csv_number(value: float) -> str:
+    """A number in full (its shortest repr, which reads back to the same float), as pandas writes it; NaN empty."""
+    return "" if value != value else repr(value)
 
 
 def geojson_dict(plan: Plan, segments: pd.DataFrame | None = None, track: Track | None = None) -> dict[str, Any]:
@@ -365,16 +374,59 @@ def gpx_text(plan: Plan, track: Track | None = None, start_time: datetime | None
         profile["power_w"],
         strict=True,
     )
-    for latitude, longitude, elevation, time, speed, power in rows:
-        point = _child(segment, "trkpt", lat=f"{latitude:.7f}", lon=f"{longitude:.7f}")
-        _child(point, "ele", f"{elevation:.2f}")
-        _child(point, "time", _iso(start + timedelta(seconds=float(time))))
-        extensions = _child(point, "extensions")
-        tpx = ElementTree.SubElement(extensions, f"{{{TRACK_POINT_NAMESPACE}}}TrackPointExtension")
-        ElementTree.SubElement(tpx, f"{{{TRACK_POINT_NAMESPACE}}}speed").text = f"{speed:.3f}"
-        ElementTree.SubElement(extensions, f"{{{POWER_NAMESPACE}}}PowerInWatts").text = f"{round(power):d}"
+    points = [
+        (latitude, longitude, elevation, _iso(start + timedelta(seconds=float(time))), speed, round(power))
+        for latitude, longitude, elevation, time, speed, power in rows
+    ]
+    _track_point(segment, *points[0])
     ElementTree.indent(root, space=" ")
-    return ElementTree.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+    text = ElementTree.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+    begin = text.index(GPX_POINT_INDENT + "<trkpt ")
+    end = text.index("</trkpt>\n", begin) + len("</trkpt>\n")
+    if text[begin:end] != GPX_POINT.format(*points[0]):  # ElementTree writes otherwise: let it write them all
+        for point in points[1:]:
+            _track_point(segment, *point)
+        ElementTree.indent(root, space=" ")
+        return ElementTree.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+    return text[:begin] + "".join(GPX_POINT.format(*point) for point in points) + text[end:]
+
+
+GPX_POINT_INDENT = "   "
+"""The indentation of a track point in the GPX file: under ``gpx``, ``trk``, ``trkseg``, one space each."""
+
+GPX_POINT = (
+    '   <trkpt lat="{0:.7f}" lon="{1:.7f}">\n'
+    "    <ele>{2:.2f}</ele>\n"
+    "    <time>{3}</time>\n"
+    "    <extensions>\n"
+    "     <gpxtpx:TrackPointExtension>\n"
+    "      <gpxtpx:speed>{4:.3f}</gpxtpx:speed>\n"
+    "     </gpxtpx:TrackPointExtension>\n"
+    "     <pwr:PowerInWatts>{5:d}</pwr:PowerInWatts>\n"
+    "    </extensions>\n"
+    "   </trkpt>\n"
+)
+"""A track point as ElementTree writes it (numbers and times need no escaping): formatted for each point, as
+ElementTree takes too long on thousands; checked against ElementTree's own text of the first point."""
+
+
+def _track_point(
+    segment: ElementTree.Element,
+    latitude: float,
+    longitude: float,
+    elevation: float,
+    time: str,
+    speed: float,
+    power: int,
+) -> None:
+    """Add a track point to a GPX ``trkseg``: position, elevation, planned time, target speed and power."""
+    point = _child(segment, "trkpt", lat=f"{latitude:.7f}", lon=f"{longitude:.7f}")
+    _child(point, "ele", f"{elevation:.2f}")
+    _child(point, "time", time)
+    extensions = _child(point, "extensions")
+    tpx = ElementTree.SubElement(extensions, f"{{{TRACK_POINT_NAMESPACE}}}TrackPointExtension")
+    ElementTree.SubElement(tpx, f"{{{TRACK_POINT_NAMESPACE}}}speed").text = f"{speed:.3f}"
+    ElementTree.SubElement(extensions, f"{{{POWER_NAMESPACE}}}PowerInWatts").text = f"{power:d}"
 
 
 def _gpx(tag: str) -> str:
@@ -640,7 +692,7 @@ def write_fit(
     return write_atomically(path, fit_bytes(plan, kind, segments, track, start_time))
 
 
-def _report_bytes(plan: Plan, segments: pd.DataFrame) -> bytes:
+def _report_bytes(plan: Plan, segments: pd.DataFrame | None) -> bytes:
     """The HTML report, its plotting (matplotlib) imported only when a report is asked for."""
     from optivelo.outputs.report import report_html
 
@@ -687,7 +739,8 @@ def write_outputs(
     list of pathlib.Path
         The files written, in the order of the parameters.
     """
-    frame = pace_card(plan) if segments is None else segments
+    with_card = any(path is not None for path in (report, fit, geojson, fit_course))
+    frame = pace_card(plan) if segments is None and with_card else segments  # not for JSON, GPX, CSV
     track = route_track(plan, positions) if (gpx or geojson or fit_course or (fit and fit_kind == "course")) else None
     renderers: Sequence[tuple[PathLike | None, Callable[[], bytes]]] = (
         (report, lambda: _report_bytes(plan, frame)),
