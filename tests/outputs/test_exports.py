@@ -92,6 +92,8 @@ def test_csv_is_pandas_text(plan):
     odd = dataclasses.replace(plan, profile=profile)
     keys = [*PROFILE_KEYS, "w_prime_balance_j"]
     assert csv_text(odd) == pd.DataFrame({key: profile[key] for key in keys}).to_csv(index=False, lineterminator="\n")
+    frame = pd.DataFrame({key: profile[key] for key in PROFILE_KEYS})
+    assert csv_text(plan) == frame.to_csv(index=False, lineterminator="\n")  # no number missing
 
 
 def test_json_round_trip(plan, written):

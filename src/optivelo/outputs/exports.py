@@ -250,7 +250,8 @@ def csv_text(plan: Plan) -> str:
     extra = sorted(set(plan.profile) - set(PROFILE_KEYS))
     keys = (*PROFILE_KEYS, *extra)
     table = np.column_stack([np.asarray(plan.profile[key], dtype=float) for key in keys])
-    lines = [",".join(keys), *(",".join(map(_csv_number, row)) for row in table.tolist())]
+    number = _csv_number if np.isnan(table).any() else repr  # repr alone where no number is missing: faster
+    lines = [",".join(keys), *(",".join(map(number, row)) for row in table.tolist())]
     return "\n".join(lines) + "\n"
 
 
