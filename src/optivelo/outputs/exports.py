@@ -50,6 +50,7 @@ from numpy.typing import ArrayLike
 from optivelo import __version__
 from optivelo.arrays import FloatArray
 from optivelo.errors import InputError
+from optivelo.outputs.fit_splice import splice_records
 from optivelo.outputs.pacecard import pace_card
 from optivelo.outputs.segments import DEFAULT_POWER_TOLERANCE_W, DEFAULT_SPEED_TOLERANCE_MPS
 from optivelo.ride.plan import PROFILE_KEYS, Plan, write_atomically
@@ -499,7 +500,9 @@ def fit_bytes(
         _encode_workout(encoder, plan, frame, start, power_band_w, speed_band_mps)
     elif kind == "course":
         card = pace_card(plan) if segments is None else segments
-        _encode_course(encoder, plan, route_track(plan) if track is None else track, start, card)
+        where = route_track(plan) if track is None else track
+        records = _course_records(plan, where, start)
+        return splice_records(lambda chosen: _course_file(plan, where, start, card, chosen), records)
     else:
         raise InputError("fit.kind", f'must be "workout" or "course", got {kind!r}')
     return bytes(encoder.close())
@@ -564,8 +567,53 @@ def _semicircles(degrees: float) -> int:
     return round(degrees * 2**31 / 180.0)
 
 
-def _encode_course(encoder: Encoder, plan: Plan, track: Track, start: datetime, card: pd.DataFrame) -> None:
+def _course_file(
+    plan: Plan, track: Track, start: datetime, card: pd.DataFrame, records: Sequence[Mapping[str, Any]]
+) -> bytes:
+    """A FIT course with the ``record`` messages given, encoded by the SDK."""
+    encoder = Encoder()
+    _encode_course(encoder, plan, track, start, card, records)
+    return bytes(encoder.close())
+
+
+def _course_records(plan: Plan, track: Track, start: datetime) -> list[dict[str, Any]]:
+    """The course's ``record`` messages: the plan's points, timed, with their targets."""
     profile = plan.profile
+    begin = _fit_time(start)
+    origin = float(profile["distance_m"][0])
+    rows = zip(
+        track.latitude_deg,
+        track.longitude_deg,
+        profile["elevation_m"],
+        profile["distance_m"],
+        profile["time_s"],
+        profile["speed_mps"],
+        profile["power_w"],
+        strict=True,
+    )
+    return [
+        {
+            "mesg_num": _MESG_NUM["RECORD"],
+            "timestamp": begin + round(time),
+            "position_lat": _semicircles(latitude),
+            "position_long": _semicircles(longitude),
+            "altitude": float(elevation),
+            "distance": float(distance) - origin,
+            "speed": float(speed),
+            "power": round(power),
+        }
+        for latitude, longitude, elevation, distance, time, speed, power in rows
+    ]
+
+
+def _encode_course(
+    encoder: Encoder,
+    plan: Plan,
+    track: Track,
+    start: datetime,
+    card: pd.DataFrame,
+    records: Sequence[Mapping[str, Any]],
+) -> None:
     begin = _fit_time(start)
     end = begin + round(plan.time_s)
     first = {
@@ -598,30 +646,8 @@ def _encode_course(encoder: Encoder, plan: Plan, track: Track, start: datetime, 
     encoder.write_mesg(
         {"mesg_num": _MESG_NUM["EVENT"], "timestamp": begin, "event": "timer", "event_type": "start", "event_group": 0}
     )
-    rows = zip(
-        track.latitude_deg,
-        track.longitude_deg,
-        profile["elevation_m"],
-        profile["distance_m"],
-        profile["time_s"],
-        profile["speed_mps"],
-        profile["power_w"],
-        strict=True,
-    )
-    origin = float(profile["distance_m"][0])
-    for latitude, longitude, elevation, distance, time, speed, power in rows:
-        encoder.write_mesg(
-            {
-                "mesg_num": _MESG_NUM["RECORD"],
-                "timestamp": begin + round(time),
-                "position_lat": _semicircles(latitude),
-                "position_long": _semicircles(longitude),
-                "altitude": float(elevation),
-                "distance": float(distance) - origin,
-                "speed": float(speed),
-                "power": round(power),
-            }
-        )
+    for record in records:
+        encoder.write_mesg(dict(record))
     _encode_course_points(encoder, plan, track, begin, card)
     encoder.write_mesg(
         {
