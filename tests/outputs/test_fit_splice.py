@@ -10,7 +10,7 @@ from garmin_fit_sdk import Encoder, Profile
 import optivelo as ov
 from optivelo.outputs import exports
 from optivelo.outputs.exports import fit_bytes
-from optivelo.outputs.fit_splice import pack_record, splice_records
+from optivelo.outputs.fit_splice import pack_records, splice_records
 from optivelo.studies.examples import maronski1994_fig3_problem
 
 START = datetime(2024, 5, 1, 8, 0, tzinfo=UTC)
@@ -59,10 +59,15 @@ def test_spliced_records_are_the_sdks_bytes() -> None:
 
 def test_records_the_sdk_would_write_otherwise_are_left_to_it() -> None:
     odd = [record(k) for k in range(5)]
+    assert pack_records(odd) is not None
     odd[3]["power"] = 250.5  # the SDK truncates a float it does not scale
-    assert pack_record(odd[3]) is None
+    assert pack_records(odd) is None
+    odd[3]["power"] = 250
     odd[2]["altitude"] = float("nan")
-    assert pack_record(odd[2]) is None
+    assert pack_records(odd) is None
+    odd[2]["altitude"] = 100.0
+    odd[1] = {"mesg_num": RECORD, **{key: value for key, value in reversed(odd[1].items()) if key != "mesg_num"}}
+    assert pack_records(odd) is None  # the fields in another order: another definition
     calls = []
 
     def encode(chosen):

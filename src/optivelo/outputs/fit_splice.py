@@ -5,7 +5,7 @@ Python, building and comparing its definition each time: a FIT course of a 40 km
 plan at 10 m (4,000 records) takes most of a second. Its records all share one
 definition, so after the first one each record is a header byte and its values:
 :func:`splice_records` lets the SDK write the file with the first two records,
-checks that the second one's bytes are the ones :func:`pack_record` makes, and
+checks that their bytes are the ones :func:`pack_records` makes (with numpy), and
 puts the rest in after them, with the header's data size and both checksums
 made anew (:func:`~optivelo.io.fit_records.fit_crc`). Where the check fails (or
 a value is not a finite number), the SDK writes every record, as before.
@@ -13,14 +13,15 @@ a value is not a finite number), the SDK writes every record, as before.
 
 from __future__ import annotations
 
-import math
 import struct
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from optivelo.io.fit_records import fit_crc
 
-__all__ = ["RECORD_FIELDS", "pack_record", "splice_records"]
+__all__ = ["RECORD_FIELDS", "pack_records", "splice_records"]
 
 RECORD_FIELDS: dict[str, tuple[str, float, float]] = {
     "timestamp": ("I", 1.0, 0.0),
@@ -37,33 +38,39 @@ _HEADER_SIZE = 14
 """The SDK's file header [bytes], with its own CRC."""
 
 
-def pack_record(record: Mapping[str, Any]) -> bytes | None:
-    """The values of a record's data message as the SDK writes them; ``None`` if it would not write them so.
+def pack_records(records: Sequence[Mapping[str, Any]]) -> list[bytes] | None:
+    """The values of each record's data message as the SDK writes them; ``None`` if it would not write them so.
 
-    The fields in the record's order, each value scaled as the SDK does --
-    ``round((value + offset) * scale)`` where the field has a scale or an offset,
-    the value itself otherwise -- and cut to its type's width. A field not in
-    :data:`RECORD_FIELDS`, or a value that is not a finite number, gives ``None``.
+    The fields in the records' order (the same for all), each value scaled as
+    the SDK does -- ``round((value + offset) * scale)`` where the field has a
+    scale or an offset, the value itself otherwise -- and cut to its type's
+    width. A field not in :data:`RECORD_FIELDS`, a value that is not a finite
+    number, or an unscaled one that is not an integer (the SDK would truncate
+    it) gives ``None``.
     """
-    layout = ["<"]
-    values = []
-    for name, value in record.items():
-        if name == "mesg_num":
-            continue
-        kind = RECORD_FIELDS.get(name)
-        if kind is None or isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+    names = tuple(name for name in records[0] if name != "mesg_num")
+    if any(name not in RECORD_FIELDS for name in names) or any(
+        tuple(name for name in record if name != "mesg_num") != names for record in records
+    ):
+        return None
+    layout = np.dtype([(name, f"<u{struct.calcsize(RECORD_FIELDS[name][0])}") for name in names])
+    table = np.zeros(len(records), dtype=layout)
+    for name in names:
+        values = [record[name] for record in records]
+        code, scale, offset = RECORD_FIELDS[name]
+        if any(isinstance(value, bool) or not isinstance(value, int | float) for value in values):
             return None
-        code, scale, offset = kind
-        number = round((value + offset) * scale) if (scale, offset) != (1.0, 0.0) else value
-        if not isinstance(number, int):
+        if (scale, offset) == (1.0, 0.0) and not all(isinstance(value, int) for value in values):
             return None
+        numbers = np.asarray(values, dtype=float)
+        if not np.all(np.isfinite(numbers)) or np.any(np.abs(numbers) * scale > 2.0**52):
+            return None
+        if (scale, offset) != (1.0, 0.0):
+            numbers = np.rint((numbers + offset) * scale)  # Python's round: half to even, as rint
         bits = 8 * struct.calcsize(code)
-        number &= (1 << bits) - 1
-        if code.islower() and number >= 1 << (bits - 1):
-            number -= 1 << bits
-        layout.append(code)
-        values.append(number)
-    return struct.pack("".join(layout), *values)
+        table[name] = numbers.astype(np.int64).astype(np.uint64) & np.uint64((1 << bits) - 1)
+    data = table.tobytes()
+    return [data[k * layout.itemsize : (k + 1) * layout.itemsize] for k in range(len(records))]
 
 
 def splice_records(
@@ -83,8 +90,8 @@ def splice_records(
     bytes
         The same bytes as ``encode(records)``.
     """
-    packed = [values for values in map(pack_record, records) if values is not None] if len(records) > 2 else []
-    if len(packed) < max(3, len(records)):
+    packed = pack_records(records) if len(records) > 2 else None
+    if packed is None:
         return encode(records)
     one, two = encode(records[:1]), encode(records[:2])
     size = len(two) - len(one)
