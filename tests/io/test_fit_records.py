@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import math
 import struct
+import warnings
 from pathlib import Path
 
 import fitdecode
@@ -157,7 +158,13 @@ def test_altitude_before_enhanced_altitude_is_fitdecodes_enhanced_altitude() -> 
 
 @pytest.mark.parametrize(
     "case",
-    ["compressed timestamp", "developer data", "two sessions", "compressed speed and distance", "undefined local"],
+    [
+        "compressed timestamp",
+        "undeclared developer field",
+        "two sessions",
+        "compressed speed and distance",
+        "undefined local",
+    ],
 )
 def test_unusual_files_are_left_to_fitdecode(case: str) -> None:
     definitions = [("<", [253, 0, 1])]
@@ -165,13 +172,50 @@ def test_unusual_files_are_left_to_fitdecode(case: str) -> None:
     session = struct.pack("<BBBHB", 0x42, 0, 0, 18, 1) + bytes((253, 4, 0x86))
     extra = {
         "compressed timestamp": bytes((0x80 | 3,)) + struct.pack("<Iii", 1000, 1, 2),
-        "developer data": struct.pack("<BBBHB", 0x61, 0, 0, 20, 0) + bytes((0,)),
+        "undeclared developer field": struct.pack("<BBBHB", 0x61, 0, 0, 20, 0) + bytes((1, 0, 1, 0)),
         "two sessions": session + 2 * (bytes((2,)) + struct.pack("<I", 1000)),
         "compressed speed and distance": struct.pack("<BBBHB", 0x43, 0, 0, 20, 1) + bytes((8, 3, 0x0D)) + b"\x03abc",
         "undefined local": bytes((5,)) + b"\x00" * 4,
     }[case]
     assert ordinary_records(fit_file(definitions, records)) is not None
     assert ordinary_records(fit_file(definitions, records, extra)) is None
+
+
+def developer_data(name: str, index: int = 0, declared: bool = True) -> bytes:
+    """An application (index 0) declaring a uint16 field 7 called ``name`` (unless not ``declared``), then a record
+    definition (local 6) with that field after its position and distance, and two records."""
+    application = struct.pack("<BBBHB", 0x44, 0, 0, 207, 1) + bytes((3, 1, 0x02)) + bytes((4, 0))
+    description = struct.pack("<BBBHB", 0x45, 0, 0, 206, 4) + bytes((0, 1, 0x02, 1, 1, 0x02, 2, 1, 0x02, 3, 16, 0x07))
+    description += bytes((5, index, 7, 0x84)) + name.encode().ljust(16, b"\0")
+    record = (
+        struct.pack("<BBBHB", 0x66, 0, 0, 20, 3) + bytes((0, 4, 0x85, 1, 4, 0x85, 5, 4, 0x86)) + bytes((1, 7, 2, index))
+    )
+    values = b"".join(bytes((6,)) + struct.pack("<iiIH", 10 * k, 20 * k, 100 * k, 300 + k) for k in range(2))
+    return (application if declared else b"") + description + record + values
+
+
+@pytest.mark.parametrize(
+    ("name", "index", "declared", "ordinary"),
+    [
+        ("cadence_2", 0, True, True),
+        ("distance", 0, True, False),  # fitdecode would take it where a record has no distance of its own
+        ("cadence_2", 1, True, False),  # an application never declared
+        ("cadence_2", 0, False, False),  # a field described before its application
+    ],
+)
+def test_developer_fields_are_skipped_where_fitdecode_reads_them_plainly(
+    name: str, index: int, declared: bool, ordinary: bool
+) -> None:
+    content = fit_file([("<", [253, 0, 1])], [(0, [1000, 1, 2])], developer_data(name, index, declared))
+    rows = ordinary_records(content)
+    assert (rows is not None) == ordinary
+    if rows is not None:
+        assert rows.shape == (3, 4)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            expected = fitdecode_rows(content)
+        assert caught == []  # nothing fitdecode would have said in a note
+        np.testing.assert_array_equal(rows, expected)
 
 
 def test_an_ordinary_file_read_with_ignore_crc_keeps_the_note(tmp_path: Path) -> None:

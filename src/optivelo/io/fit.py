@@ -15,7 +15,7 @@ Damaged and unusual files:
   sports) gives the records of its cycling sessions, with a note listing the
   sessions; without a cycling session it is refused, naming the sessions it holds.
 
-An ordinary file (its checksum right, one session at most, no developer data...)
+An ordinary file (its checksum right, one session at most, plain developer data...)
 is read by :func:`~optivelo.io.fit_records.ordinary_records`, a hundred times
 faster than fitdecode and to the same values; fitdecode reads every other file.
 

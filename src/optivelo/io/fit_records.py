@@ -14,9 +14,12 @@ expanded from ``altitude`` (its low 16 bits).
 It reads *ordinary* files only and declines (returns ``None``) everything else,
 which fitdecode then reads with its notes and refusals: a checksum (CRC) that
 fails, a header other than FIT's 12 or 14 bytes, a file cut short or with bytes
-after its end, compressed timestamps, developer data, more than one session (a
-multisport file), ``hr`` messages, undefined local messages, field sizes that are
-no multiple of their type, and ``record`` fields of unusual types. The checksum
+after its end, compressed timestamps, more than one session (a multisport file),
+``hr`` messages, undefined local messages, field sizes that are no multiple of
+their type, ``record`` fields of unusual types, and developer data fitdecode would
+warn about (a field of an undeclared application, an index missing...) or would
+read in place of a record's own field (a developer field named ``distance``...).
+Developer fields otherwise are skipped, as the fields not read. The checksum
 is the FIT SDK's CRC-16 (polynomial 0x8005, reflected, initial 0), computed with
 numpy by blocks (:func:`fit_crc`). The records' fields are gathered with numpy
 from the records' offsets, a definition at a time.
@@ -37,9 +40,11 @@ __all__ = ["fit_crc", "ordinary_records"]
 RECORD = 20
 """The global number of the ``record`` message."""
 
-DECLINED_MESSAGES = frozenset({132, 206, 207})
-"""Messages that send a file to fitdecode: ``hr`` (its timestamps need the messages before it),
-``field_description`` and ``developer_data_id`` (developer data)."""
+DECLINED_MESSAGES = frozenset({132})
+"""Messages that send a file to fitdecode: ``hr`` (its timestamps need the messages before it)."""
+
+DEVELOPER_DATA_ID, FIELD_DESCRIPTION = 207, 206
+"""The messages that declare developer data: an application's index, then each of its fields."""
 
 SESSION = 18
 """The global number of the ``session`` message."""
@@ -49,6 +54,9 @@ LATITUDE, LONGITUDE, ALTITUDE, DISTANCE, ENHANCED_ALTITUDE = 0, 1, 2, 5, 78
 
 READ_FIELDS = frozenset({LATITUDE, LONGITUDE, ALTITUDE, DISTANCE, ENHANCED_ALTITUDE})
 """The ``record`` fields read."""
+
+READ_FIELD_NAMES = frozenset({"position_lat", "position_long", "altitude", "distance", "enhanced_altitude"})
+"""Their names, which no developer field may have here."""
 
 EXPANDED_INTO_READ_FIELDS = frozenset({8})
 """``record`` fields whose components expand into a field read here other than ``enhanced_altitude``
@@ -71,6 +79,11 @@ _INTEGER_TYPES: dict[int, tuple[str, int]] = {
 }
 """The base types a field read here may have: numpy type and invalid value (as fitdecode's ``BASE_TYPES``)."""
 
+_BASE_TYPES = frozenset(
+    {0x00, 0x01, 0x02, 0x83, 0x84, 0x85, 0x86, 0x07, 0x88, 0x89, 0x0A, 0x8B, 0x8C, 0x0D, 0x8E, 0x8F, 0x90}
+)
+"""The base types fitdecode knows (a developer field of another type makes it fail)."""
+
 _TYPE_SIZES = {0x83: 2, 0x84: 2, 0x8B: 2, 0x85: 4, 0x86: 4, 0x88: 4, 0x8C: 4, 0x89: 8, 0x8E: 8, 0x8F: 8, 0x90: 8}
 """Sizes [bytes] of the base types longer than a byte; any other type is one byte long (fitdecode's byte)."""
 
@@ -89,6 +102,15 @@ class _Definition:
     global_number: int
     size: int
     reader: int | None
+    layout: dict[int, tuple[int, int, int]]
+
+
+@dataclass
+class _Developer:
+    """The developer data declared so far: the applications' indices, and the base type of each of their fields."""
+
+    indices: set[int]
+    fields: dict[tuple[int, int], int]
 
 
 @dataclass(frozen=True)
@@ -158,20 +180,21 @@ def _walk(
 ) -> tuple[list[_RecordReader], list[list[int]], list[tuple[int, int]]]:
     """Walk the messages: the record readers, the offsets of each one's records, and runs of (reader, records)."""
     definitions: dict[int, _Definition] = {}
+    developer = _Developer(set(), {})
     readers: list[_RecordReader] = []
     offsets: list[list[int]] = []
     runs: list[tuple[int, int]] = []
     current, length, sessions = -1, 0, 0
     while position < end:
         header = content[position]
-        if header & 0xA0:  # a compressed timestamp (bit 7) or developer data (bit 5)
+        if header & 0x80:  # a compressed timestamp
             raise _DeclinedError
         if header & 0x40:
-            position = _define(content, position, definitions, readers)
+            position = _define(content, position, definitions, readers, developer)
             offsets.extend([] for _ in range(len(readers) - len(offsets)))
             continue
         definition = definitions.get(header & 0x0F)
-        if definition is None:
+        if definition is None or header & 0x20:
             raise _DeclinedError
         if definition.reader is not None:
             offsets[definition.reader].append(position)
@@ -183,6 +206,8 @@ def _walk(
             sessions += 1
             if sessions > 1:  # a multisport file, maybe: fitdecode reads its sessions
                 raise _DeclinedError
+        elif definition.global_number in (DEVELOPER_DATA_ID, FIELD_DESCRIPTION):
+            _declare(content[position + 1 : position + 1 + definition.size], definition, developer)
         elif definition.global_number in DECLINED_MESSAGES:
             raise _DeclinedError
         position += 1 + definition.size
@@ -192,7 +217,13 @@ def _walk(
     return readers, offsets, runs[1:]
 
 
-def _define(content: bytes, position: int, definitions: dict[int, _Definition], readers: list[_RecordReader]) -> int:
+def _define(
+    content: bytes,
+    position: int,
+    definitions: dict[int, _Definition],
+    readers: list[_RecordReader],
+    developer: _Developer,
+) -> int:
     """Read the definition message at ``position``; return where the next message starts."""
     big_endian = bool(content[position + 2])
     global_number = int.from_bytes(content[position + 3 : position + 5], "big" if big_endian else "little")
@@ -203,12 +234,63 @@ def _define(content: bytes, position: int, definitions: dict[int, _Definition], 
     fields = [(content[at], content[at + 1], content[at + 2]) for at in range(position + 6, after, 3)]
     if any(size == 0 or size % _TYPE_SIZES.get(base_type, 1) for _, size, base_type in fields):
         raise _DeclinedError  # fitdecode warns, or fails
+    size = sum(f[1] for f in fields)
+    if content[position] & 0x20:  # developer fields follow
+        extra = content[after]
+        ends = after + 1 + 3 * extra
+        for at in range(after + 1, ends, 3):
+            number, field_size, index = content[at], content[at + 1], content[at + 2]
+            base_type = developer.fields.get((index, number))
+            if base_type is None or field_size == 0 or field_size % _TYPE_SIZES.get(base_type, 1):
+                raise _DeclinedError  # undeclared (fitdecode warns) or of a size its type cannot fill
+            size += field_size
+        after = ends
     reader = None
     if global_number == RECORD:
         readers.append(_record_reader(">" if big_endian else "<", fields))
         reader = len(readers) - 1
-    definitions[content[position] & 0x0F] = _Definition(global_number, sum(f[1] for f in fields), reader)
+    layout: dict[int, tuple[int, int, int]] = {}
+    if global_number in (DEVELOPER_DATA_ID, FIELD_DESCRIPTION):
+        offset = 0
+        for number, field_size, base_type in fields:
+            layout.setdefault(number, (offset, field_size, base_type))
+            offset += field_size
+    definitions[content[position] & 0x0F] = _Definition(global_number, size, reader, layout)
     return after
+
+
+def _declare(values: bytes, definition: _Definition, developer: _Developer) -> None:
+    """Take a ``developer_data_id`` or ``field_description`` message into the developer data, as fitdecode does.
+
+    Anything fitdecode would warn about or fail on -- an index missing or
+    invalid, a field of an undeclared application, an unknown base type, a field
+    named as one of those read here (fitdecode would take it where the record
+    lacks its own) -- declines the file.
+    """
+
+    def byte(number: int) -> int:
+        offset, size, base_type = definition.layout.get(number, (0, 0, 0))
+        if size != 1 or base_type != 0x02 or values[offset] == 0xFF:  # absent, not a uint8, or invalid
+            raise _DeclinedError
+        return values[offset]
+
+    if definition.global_number == DEVELOPER_DATA_ID:
+        index = byte(3)
+        developer.indices.add(index)
+        developer.fields = {key: kind for key, kind in developer.fields.items() if key[0] != index}  # declared anew
+        return
+    index, number = byte(0), byte(1)
+    base_type = byte(2) if 2 in definition.layout and values[definition.layout[2][0]] != 0xFF else 0x0D
+    if index not in developer.indices or base_type not in _BASE_TYPES:
+        raise _DeclinedError
+    if 3 in definition.layout:
+        offset, size, kind = definition.layout[3]
+        if kind != 0x07:
+            raise _DeclinedError
+        name = values[offset : offset + size].split(b"\0", 1)[0].decode("utf-8", errors="replace")
+        if name in READ_FIELD_NAMES:
+            raise _DeclinedError
+    developer.fields[(index, number)] = base_type
 
 
 def _record_reader(endian: str, fields: list[tuple[int, int, int]]) -> _RecordReader:
