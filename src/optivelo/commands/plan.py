@@ -176,7 +176,6 @@ def run(args: argparse.Namespace) -> None:
     from optivelo.io.courses import DEFAULT_CLEANING, import_course
     from optivelo.ride.baselines import pacing_summary, with_baselines
     from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
-    from optivelo.scenario.weather import plan_course_in_weather
 
     speeds = {
         key: parse_speed(text, option)
@@ -212,6 +211,8 @@ def run(args: argparse.Namespace) -> None:
 
     start_time = None
     if args.weather is not None:
+        from optivelo.scenario.weather import plan_course_in_weather  # with its HTTP client: only for --weather
+
         result = plan_course_in_weather(imported, rider_file, objective, args.weather, args.start, solve_problem)
         plan = result.plan
         start_time = datetime.fromtimestamp(float(result.weather.time_s[0]), UTC)
@@ -223,16 +224,21 @@ def run(args: argparse.Namespace) -> None:
     plan = with_baselines(plan)
     print(fastest_summary(plan) if args.fastest else plan.summary())
     print(pacing_summary(plan))
-    from optivelo.outputs.pacecard import format_pace_card, pace_card
+    from optivelo.outputs.pacecard import pace_card_columns, pace_card_text
 
-    card = pace_card(plan)
+    card = pace_card_columns(plan)  # printed without pandas, which only the files need
     print("pace card:")
-    print(format_pace_card(card).to_string(index=False))
+    print(pace_card_text(card))
     outputs = {key: getattr(args, key) for key in ("json", "report", "fit", "fit_course", "gpx", "csv")}
     if any(path is not None for path in outputs.values()):
         from optivelo.outputs.exports import write_outputs
 
-        for path in write_outputs(plan, **outputs, segments=card, start_time=start_time):
+        segments = None  # the JSON, GPX and CSV files need no card, nor pandas
+        if any(outputs[key] is not None for key in ("report", "fit", "fit_course")):
+            import pandas as pd
+
+            segments = pd.DataFrame(card)
+        for path in write_outputs(plan, **outputs, segments=segments, start_time=start_time):
             print(f"wrote {path}")
 
 
