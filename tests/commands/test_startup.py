@@ -86,10 +86,10 @@ def test_unknown_name_is_an_attribute_error() -> None:
 
 
 def test_reading_a_course_imports_only_what_it_needs() -> None:
-    """An ordinary FIT file is read without fitdecode; the heading is smoothed without scipy.signal (nor scipy.stats);
+    """A FIT file is read by fitdecode alone; the heading is smoothed without scipy.signal (nor scipy.stats);
     nothing of the outputs (pandas, matplotlib) is loaded before the solve."""
     path = Path(__file__).parent.parent / "data" / "corpus" / "Edge810-Vector-2013-08-16-15-35-10.fit"
-    unwanted = ["fitdecode", "scipy.signal", "scipy.stats", "pandas", "matplotlib"]
+    unwanted = ["scipy.signal", "scipy.stats", "pandas", "matplotlib"]
     code = (
         "import json, sys\n"
         "from optivelo.io.courses import DEFAULT_CLEANING, import_course\n"

@@ -15,10 +15,6 @@ Damaged and unusual files:
   sports) gives the records of its cycling sessions, with a note listing the
   sessions; without a cycling session it is refused, naming the sessions it holds.
 
-An ordinary file (its checksum right, one session at most, plain developer data...)
-is read by :func:`~optivelo.io.fit_records.ordinary_records`, a hundred times
-faster than fitdecode and to the same values; fitdecode reads every other file.
-
 Any failure of fitdecode (its own ``FitError``, and the ``TypeError``,
 ``AssertionError`` or ``struct.error`` it lets out on corrupt bytes) becomes an
 :class:`~optivelo.errors.InputError` naming the file and the byte.
@@ -35,7 +31,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from optivelo.errors import InputError
-from optivelo.io.fit_records import ordinary_records
 from optivelo.io.track import Piece, read_bytes
 
 if TYPE_CHECKING:
@@ -48,9 +43,6 @@ SEMICIRCLE_DEG = 180.0 / 2**31
 
 CYCLING_SPORTS = ("cycling", "e_biking")
 """The FIT sports whose sessions are rides."""
-
-IGNORE_CRC_NOTE = "read without checking its checksum (--ignore-crc): the file may be corrupt"
-"""The note on a file read with ``ignore_crc``."""
 
 Row = tuple[float, float, float, float]
 
@@ -96,12 +88,7 @@ def read_fit_pieces(path: Path, ignore_crc: bool = False) -> list[Piece]:
         Naming the file: missing, not a FIT file, corrupt (where), failing its
         checksum, without records, or a multisport file without a cycling session.
     """
-    data = read_bytes(path)
-    rows = ordinary_records(data)
-    if rows is not None and rows.size:
-        said = (IGNORE_CRC_NOTE,) if ignore_crc else ()
-        return [Piece("records", rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], said)]
-    content = _read(data, path, ignore_crc)
+    content = _read(path, ignore_crc)
     if not content.rows:
         why = f" ({content.notes[-1]})" if content.notes else ""
         raise InputError(str(path), f"holds no records (an activity's points); it is not a recorded ride{why}")
@@ -112,13 +99,13 @@ def read_fit_pieces(path: Path, ignore_crc: bool = False) -> list[Piece]:
     return _cycling_pieces(path, content, notes)
 
 
-def _read(data: bytes, path: Path, ignore_crc: bool) -> _Content:
-    """Read a FIT file's records and sessions with fitdecode, up to a break or (``ignore_crc``) a corruption."""
+def _read(path: Path, ignore_crc: bool) -> _Content:
+    """Read the records and sessions, up to a break or (with ``ignore_crc``) a corruption."""
     import fitdecode
 
     check = fitdecode.CrcCheck.DISABLED if ignore_crc else fitdecode.CrcCheck.RAISE
     content = _Content()
-    stream = io.BytesIO(data)
+    stream = io.BytesIO(read_bytes(path))
     size = len(stream.getbuffer())
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -144,7 +131,7 @@ def _read(data: bytes, path: Path, ignore_crc: bool) -> _Content:
         what = f"{type(error).__name__}: {error}"
         raise InputError(str(path), f"is not a readable FIT file (corrupt near byte {stream.tell()}): {what}") from None
     if ignore_crc:
-        content.notes.append(IGNORE_CRC_NOTE)
+        content.notes.append("read without checking its checksum (--ignore-crc): the file may be corrupt")
     content.notes.extend(f"fitdecode: {text}" for text in sorted({str(w.message) for w in caught})[:3])
     return content
 

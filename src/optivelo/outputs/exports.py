@@ -50,7 +50,6 @@ from numpy.typing import ArrayLike
 from optivelo import __version__
 from optivelo.arrays import FloatArray
 from optivelo.errors import InputError
-from optivelo.outputs.fit_splice import splice_records
 from optivelo.outputs.pacecard import pace_card
 from optivelo.outputs.segments import DEFAULT_POWER_TOLERANCE_W, DEFAULT_SPEED_TOLERANCE_MPS
 from optivelo.ride.plan import PROFILE_KEYS, Plan, write_atomically
@@ -501,8 +500,7 @@ def fit_bytes(
     elif kind == "course":
         card = pace_card(plan) if segments is None else segments
         where = route_track(plan) if track is None else track
-        records = _course_records(plan, where, start)
-        return splice_records(lambda chosen: _course_file(plan, where, start, card, chosen), records)
+        _encode_course(encoder, plan, where, start, card, _course_records(plan, where, start))
     else:
         raise InputError("fit.kind", f'must be "workout" or "course", got {kind!r}')
     return bytes(encoder.close())
@@ -565,15 +563,6 @@ def _encode_workout(
 
 def _semicircles(degrees: float) -> int:
     return round(degrees * 2**31 / 180.0)
-
-
-def _course_file(
-    plan: Plan, track: Track, start: datetime, card: pd.DataFrame, records: Sequence[Mapping[str, Any]]
-) -> bytes:
-    """A FIT course with the ``record`` messages given, encoded by the SDK."""
-    encoder = Encoder()
-    _encode_course(encoder, plan, track, start, card, records)
-    return bytes(encoder.close())
 
 
 def _course_records(plan: Plan, track: Track, start: datetime) -> list[dict[str, Any]]:
