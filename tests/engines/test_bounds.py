@@ -1,4 +1,5 @@
-"""The least energy any ride needs (Problem 2): the bound, checked against closed forms and simulated rides."""
+"""The proofs of infeasibility (``optivelo.engines.bounds``): the full-power ride from A, from standing too,
+and the least energy any ride needs (Problem 2), checked against closed forms and simulated rides."""
 
 from __future__ import annotations
 
@@ -8,9 +9,13 @@ import numpy as np
 import pytest
 
 import optivelo as ov
-from optivelo.engines.bounds import PROOF_MARGIN, full_power_sweep, least_energy_j
-from optivelo.ride.simulate import PowerProgram, ProgramSegment, simulate
-from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_ROLLING_N, PAPER_WEIGHT_N
+from optivelo.engines.bounds import PROOF_MARGIN, check_proved_infeasible, full_power_sweep, least_energy_j
+from optivelo.engines.fastest import full_power_time_s
+from optivelo.errors import InfeasibleError
+from optivelo.model.problem import Problem
+from optivelo.ride.fixed_laws import FULL_POWER, ride_fixed_law
+from optivelo.ride.simulate import PowerProgram, ProgramSegment, integrate_state, simulate
+from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_ROLLING_N, PAPER_WEIGHT_N, paper_problem
 
 MASS_KG = PAPER_WEIGHT_N / 9.81
 START_MPS, END_MPS = 5.0 / 3.6, 18.0 / 3.6
@@ -88,3 +93,64 @@ def test_an_energy_just_above_a_plans_energy_gives_a_plan(fig3_plan: ov.Plan) ->
     plan = ov.solve(problem, "auto")
     assert plan.energy_j == pytest.approx(fig3_plan.energy_j * (1 + 1e-4), rel=1e-6)
     assert 3500.0 < plan.time_s < 3600.0
+
+
+def rolling(start_mps: float, time_s: float) -> Problem:
+    """1.5 km of rolling hills (grades to 5 %) at 10 m, the paper's rider, for a time [s]."""
+    x = np.linspace(0.0, 1_500.0, 151)
+    course = ov.Course.from_samples(x, 6.0 * np.sin(2.0 * np.pi * x / 750.0))
+    return paper_problem(
+        course=course,
+        boundary=ov.Boundary(start_mps, 8.0),
+        objective=ov.Objective.min_energy(time_s, free_end_speed=True),
+    )
+
+
+@pytest.mark.parametrize("start_mps", [0.0, 5.0 / 3.6], ids=["standing", "flying"])
+def test_a_time_below_the_full_power_ride_is_proved_infeasible(start_mps: float) -> None:
+    fastest = full_power_time_s(rolling(start_mps, 1000.0))
+    # the bound against scipy's DOP853 on the same ride (at 1e-13)
+    problem = rolling(start_mps, 1000.0)
+    x = problem.course.distance_m
+    _, _, _, _, states = integrate_state(
+        problem, 0.0, float(x[-1]), [start_mps, 0.0, 0.0, 0.0, 0.0], lambda s, v: problem.rider.max_power_at(v),
+        t_eval=x[-1:], rtol=1e-13,
+    )  # fmt: skip
+    assert fastest == pytest.approx(float(states[1, -1]), rel=1e-9)
+    with pytest.raises(InfeasibleError, match="shorter than the fastest possible ride") as refused:
+        check_proved_infeasible(rolling(start_mps, fastest * (1.0 - 2.0 * PROOF_MARGIN)))
+    assert refused.value.limit == pytest.approx(fastest, rel=1e-12)
+    check_proved_infeasible(rolling(start_mps, fastest * (1.0 - 0.5 * PROOF_MARGIN)))  # within the margin
+
+
+def test_the_sweep_from_standing_rises_through_the_floor() -> None:
+    problem = rolling(0.0, 1000.0)
+    assert problem.boundary.floor_mps > 1.0
+    sweep = full_power_sweep(problem)
+    assert sweep.stopped_at_m is None
+    assert sweep.time_s == pytest.approx(full_power_time_s(problem), rel=PROOF_MARGIN)  # a guess's accuracy
+    assert sweep.distance_m.size == sweep.speed_mps.size
+
+
+def test_a_wall_full_power_cannot_climb_is_proved_infeasible_where_it_stalls() -> None:
+    x = np.linspace(0.0, 2_000.0, 201)
+    wall = np.where(x > 1_000.0, 0.5 * (x - 1_000.0), 0.0)  # 50 %: 906 W holds 2.4 m/s against 375 N
+    problem = paper_problem(course=ov.Course.from_samples(x, wall), boundary=ov.Boundary(0.0, 3.0, 3.0))
+    with pytest.raises(InfeasibleError, match="falls to the floor") as refused:
+        check_proved_infeasible(problem)
+    stop = ride_fixed_law(problem, FULL_POWER, floor_mps=3.0 * (1.0 - 1e-9)).stop_m
+    assert refused.value.limit == stop
+    assert 1_000.0 < stop < 1_100.0
+
+
+def test_a_finishing_speed_full_power_cannot_reach_is_proved_infeasible() -> None:
+    problem = rolling(5.0 / 3.6, 1000.0)
+    reached = float(ride_fixed_law(problem, FULL_POWER).states[0, -1])
+    faster = dataclasses.replace(
+        problem,
+        boundary=ov.Boundary(5.0 / 3.6, reached * (1.0 + 2.0 * PROOF_MARGIN)),
+        objective=ov.Objective.min_energy(1000.0),
+    )
+    with pytest.raises(InfeasibleError, match="cannot be reached") as refused:
+        check_proved_infeasible(faster)
+    assert refused.value.limit == pytest.approx(reached, rel=1e-12)

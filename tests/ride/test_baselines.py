@@ -125,3 +125,16 @@ def test_the_report_shows_what_pacing_buys(plan: ov.Plan) -> None:
     saved = plan.baselines["constant_power"]["time_s"] - plan.time_s
     assert f"{saved:.1f} s saved" in block
     assert pacing_block(dataclasses.replace(plan, baselines={})) == []
+
+
+@pytest.mark.parametrize("guess_w", [180.0, 320.0], ids=["below", "above"])
+def test_the_constant_power_for_an_energy_is_found_from_a_guess_on_either_side(guess_w: float) -> None:
+    from optivelo.ride.baselines import constant_power_for_energy, constant_power_ride
+
+    problem = paper_problem(course=ov.maronski1994_fig2(LENGTH_M, VALLEY_M), boundary=ov.Boundary(0.0, AVERAGE_MPS))
+    spent = constant_power_ride(problem, 250.0)[0]  # from standing
+    found = constant_power_for_energy(problem, spent.energy_j, guess_w)
+    assert found is not None
+    assert found.power_w == pytest.approx(250.0, rel=1e-8)
+    assert found.energy_j == pytest.approx(spent.energy_j, rel=1e-9)
+    assert found.time_s == pytest.approx(spent.time_s, rel=1e-8)

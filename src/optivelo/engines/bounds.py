@@ -8,12 +8,13 @@ speed it reaches at B, is infeasible whatever the engine -- a proof, not a
 limit of a construction. An energy below :func:`least_energy_j` -- the work no
 ride can do without, by the work-energy balance along the course -- is
 infeasible in the same sense. :func:`check_proved_infeasible` decides both before
-any engine runs, from a fast fixed-step integration of the full-power ride
-(:func:`full_power_sweep`), with a margin (:data:`PROOF_MARGIN`) that covers its
-error: within the margin the engines decide, as they compute the same bound
-to their integrator's tolerance.
+any engine runs, from the full-power ride integrated adaptively and compiled
+(:func:`~optivelo.ride.fixed_laws.ride_fixed_law`; the least energy from the
+fixed-step sweep), with a margin (:data:`PROOF_MARGIN`): within the margin the
+engines decide, as they compute the same bound to their integrator's tolerance.
 
-The sweep integrates ``u = v^3`` rather than ``v``:
+:func:`full_power_sweep` is a cheaper, fixed-step integration of the same ride
+(or of a constant power), for guesses and the least energy's quadrature; it integrates ``u = v^3`` rather than ``v``:
 
 .. math:: \frac{du}{dx} = \frac{3}{m}\left(\eta N(v) - R(x, v)\, v\right),
 
@@ -32,7 +33,9 @@ import numpy as np
 from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError
 from optivelo.model.problem import Problem
-from optivelo.ride.simulate import integrate_state
+from optivelo.ride.arcs import SPEED_CAP_MPS
+from optivelo.ride.fixed_laws import FULL_POWER, ride_fixed_law
+from optivelo.ride.simulate import LAUNCH_SPEED_MPS
 from optivelo.units import format_duration, format_energy, format_speed
 
 __all__ = [
@@ -46,11 +49,12 @@ __all__ = [
 ]
 
 PROOF_MARGIN = 2e-3
-"""Relative margin by which a target must miss the sweep's bound to count as proved infeasible [-].
+"""Relative margin by which a target must miss a bound to count as proved infeasible [-].
 
-The sweep's error (Runge-Kutta of order 4 on steps of the course grid) is
-below 1e-5 of the time and speed on the paper's courses and on 10 m grids of
-GPS courses; the margin leaves two orders of magnitude.
+The full-power ride is integrated to 1e-11; the margin leaves the engines, which
+compute the same bound to their own tolerance (the collocation mesh's error on a
+10 m grid of a GPS course, like the fixed-step :func:`full_power_sweep`'s, is
+below 1e-5), two orders of magnitude.
 """
 FIRST_STEP_M = 0.05
 """Step of the sweep at A [m]."""
@@ -58,6 +62,8 @@ GROWTH = 1.15
 """Ratio of neighbouring steps of the sweep away from A [-]."""
 MAX_STEP_M = 10.0
 """Largest step of the sweep [m]: a coarser course grid is split, so that a wall after a fast stretch is followed."""
+_STALL_MPS = 0.5 * LAUNCH_SPEED_MPS
+"""Below the floor (from a slow start), the sweep stops where the speed falls to this [m/s], as the launch does."""
 
 
 @dataclass(frozen=True)
@@ -146,10 +152,11 @@ def full_power_sweep(problem: Problem, power_w: float | None = None) -> FullPowe
         u_next = u + h * (k1 + 2.0 * (k2 + k3) + rate(k + 2, u + h * k3)) / 6.0
         middle = max(u + h * (5.0 * k1 + 4.0 * k2 - k3 + rate(k + 2, u + h * k3)) / 24.0, 0.0) ** (1.0 / 3.0)
         ahead = max(u_next, 0.0) ** (1.0 / 3.0)
-        if ahead <= floor:
+        behind = max(u, 0.0) ** (1.0 / 3.0)
+        # a fall through the floor stops the ride; a standing start rises through it
+        if ahead < behind and (ahead <= floor < behind or ahead <= min(floor, _STALL_MPS)):
             return FullPowerSweep(np.inf, 0.0, float(mesh[i + 1]), mesh[: i + 1], np.array(speeds))
         speeds.append(ahead)
-        behind = u ** (1.0 / 3.0)
         # Simpson's rule for the time; from standing the first interval as v ~ x^(1/3) gives (3/2) h / v(h).
         elapsed += 1.5 * h / ahead if behind <= 0.0 else h * (1.0 / behind + 4.0 / middle + 1.0 / ahead) / 6.0
         u = u_next
@@ -157,56 +164,50 @@ def full_power_sweep(problem: Problem, power_w: float | None = None) -> FullPowe
 
 
 def check_proved_infeasible(problem: Problem) -> None:
-    """Refuse a target that no ride meets, by the full-power ride from A (:func:`full_power_sweep`).
+    """Refuse a target that no ride meets, by the full-power ride from A.
 
-    Proved infeasible, with a margin of :data:`PROOF_MARGIN` over the sweep's bound:
-    a finishing speed ``v_B`` above the speed full power reaches at B, a time
-    shorter than the full-power ride, an energy below :func:`least_energy_j`,
-    and any target where full power falls to the floor before B. Nothing else
-    is decided here.
+    The ride is integrated adaptively (:func:`~optivelo.ride.fixed_laws.ride_fixed_law`:
+    compiled Dormand-Prince cells, within 1e-11; the same ride as
+    :func:`~optivelo.engines.fastest.full_power_time_s`'s, so ridden once). Proved infeasible: any target
+    where full power falls to the floor before B; with a margin of
+    :data:`PROOF_MARGIN` over the ride's bound (within it the engines decide, to
+    their own integrators' tolerance), a finishing speed ``v_B`` above the speed
+    full power reaches at B, a time shorter than the full-power ride and an energy
+    below :func:`least_energy_j` (from :func:`full_power_sweep`). Nothing else is
+    decided here.
 
     Raises
     ------
     InfeasibleError
         Naming the key, the value and the bound (its ``limit``).
     """
-    sweep = full_power_sweep(problem)
-    objective = problem.objective
-    if sweep.stopped_at_m is not None and _stops_at_full_power(problem):
-        floor = problem.boundary.floor_mps
+    floor = problem.boundary.floor_mps
+    ride = ride_fixed_law(problem, FULL_POWER, floor_mps=floor * (1.0 - 1e-9), cap_mps=SPEED_CAP_MPS)
+    if ride.reason == "floor":
         raise InfeasibleError(
             f"no ride reaches the finish: at full power from the start the speed falls to the floor "
-            f"boundary.min_speed_mps = {floor:g} m/s ({format_speed(floor)}) at {sweep.stopped_at_m:.0f} m",
-            limit=sweep.stopped_at_m,
+            f"boundary.min_speed_mps = {floor:g} m/s ({format_speed(floor)}) at {ride.stop_m:.0f} m",
+            limit=ride.stop_m,
         )
-    if sweep.stopped_at_m is not None:
-        return  # the sweep's steps were too coarse for the wall it stopped at: the engines decide
-    end_speed = problem.boundary.end_speed_mps
-    if not objective.free_end_speed and end_speed > sweep.end_speed_mps * (1.0 + PROOF_MARGIN):
+    if ride.reason == "cap":
+        return  # faster than the model covers: no bound to give, the engines decide
+    objective = problem.objective
+    end_speed, reached, time_s = problem.boundary.end_speed_mps, float(ride.states[0, -1]), float(ride.states[1, -1])
+    if not objective.free_end_speed and end_speed > reached * (1.0 + PROOF_MARGIN):
         raise InfeasibleError(
             f"boundary.end_speed_mps = {end_speed:g} m/s ({format_speed(end_speed)}) cannot be reached: full power "
-            f"from the start arrives at B at {sweep.end_speed_mps:.3f} m/s ({format_speed(sweep.end_speed_mps)})",
-            limit=sweep.end_speed_mps,
+            f"from the start arrives at B at {reached:.3f} m/s ({format_speed(reached)})",
+            limit=reached,
         )
-    if objective.kind == "min-energy" and objective.target < sweep.time_s * (1.0 - PROOF_MARGIN):
+    if objective.kind == "min-energy" and objective.target < time_s * (1.0 - PROOF_MARGIN):
         raise InfeasibleError(
             f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is shorter than the "
-            f"fastest possible ride of this course, full power all the way: {sweep.time_s:.1f} s "
-            f"({format_duration(sweep.time_s)})",
-            limit=sweep.time_s,
+            f"fastest possible ride of this course, full power all the way: {time_s:.1f} s "
+            f"({format_duration(time_s)})",
+            limit=time_s,
         )
     if objective.kind == "min-time" and np.isfinite(objective.target):
-        _check_least_energy(problem, sweep)
-
-
-def _stops_at_full_power(problem: Problem) -> bool:
-    """Whether full power from A falls to the floor before B, by the reference integrator (no margin for a stop)."""
-    course, floor = problem.course, problem.boundary.floor_mps
-    _, _, reason, _, _ = integrate_state(
-        problem, course.start_m, course.end_m, [problem.boundary.start_speed_mps, 0.0, 0.0, 0.0, 0.0],
-        lambda x, v: problem.rider.max_power_at(v), floor_mps=floor * (1.0 - 1e-9), rtol=1e-8,
-    )  # fmt: skip
-    return reason == "floor"
+        _check_least_energy(problem, full_power_sweep(problem))
 
 
 def least_energy_j(problem: Problem, sweep: FullPowerSweep) -> float | None:

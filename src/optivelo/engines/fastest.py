@@ -36,8 +36,9 @@ from optivelo.engines.dispatch import METHODS, solve
 from optivelo.errors import InfeasibleError, InputError, NotAdmissibleError
 from optivelo.model.problem import Objective, Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
+from optivelo.ride.fixed_laws import FULL_POWER, ride_fixed_law
 from optivelo.ride.plan import Phase, Plan, profile_from_table
-from optivelo.ride.simulate import REPORT_STEP_M, PowerProgram, ProgramSegment, integrate_state
+from optivelo.ride.simulate import PowerProgram, ProgramSegment
 from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.units import format_speed
 
@@ -157,6 +158,8 @@ def fastest_summary(plan: Plan) -> str:
 def _full_power_table(problem: Problem) -> FloatArray:
     """Integrate full power from ``v_A`` on the course grid: rows ``x, v, t, E, W_D, W_F, P, eta``.
 
+    Compiled (:func:`~optivelo.ride.fixed_laws.ride_fixed_law`), to the tolerance of the Python integrator.
+
     Raises
     ------
     InfeasibleError, NotAdmissibleError
@@ -164,15 +167,9 @@ def _full_power_table(problem: Problem) -> FloatArray:
     """
     x = problem.course.distance_m
     rider = problem.rider
-
-    def power(distance_m: float, speed_mps: float) -> float:
-        return rider.max_power_at(speed_mps)
-
     floor = problem.boundary.floor_mps
-    _, stop, reason, _, states = integrate_state(
-        problem, float(x[0]), float(x[-1]), [problem.boundary.start_speed_mps, 0.0, 0.0, 0.0, 0.0], power,
-        floor_mps=floor * (1.0 - 1e-9), cap_mps=SPEED_CAP_MPS, t_eval=x, max_step_m=REPORT_STEP_M,
-    )  # fmt: skip
+    ride = ride_fixed_law(problem, FULL_POWER, floor_mps=floor * (1.0 - 1e-9), cap_mps=SPEED_CAP_MPS)
+    stop, reason, states = ride.stop_m, ride.reason, ride.states
     if reason == "floor":
         grade = float(problem.course.grade([stop])[0])
         raise InfeasibleError(

@@ -18,9 +18,18 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from optivelo.arrays import FloatArray
+from optivelo.model.problem import Problem
 from optivelo.model.rider import PowerTable, Rider
 
-__all__ = ["INPUT_COLUMNS", "compile_kernel", "max_power", "max_power_slope", "power_table", "speed_rate"]
+__all__ = [
+    "INPUT_COLUMNS",
+    "compile_kernel",
+    "input_rows",
+    "max_power",
+    "max_power_slope",
+    "power_table",
+    "speed_rate",
+]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -38,6 +47,30 @@ def compile_kernel(function: _F) -> _F:
         return function
     compiled: _F = numba.njit(cache=True)(function)  # type: ignore[assignment]
     return compiled
+
+
+def input_rows(problem: Problem, distance_m: FloatArray, power_setting: float = 1.0) -> FloatArray:
+    """The inputs of :data:`INPUT_COLUMNS` at distances [m] (by ``Problem.inputs``), shape ``(n, 8)``, no brake force.
+
+    Parameters
+    ----------
+    problem : Problem
+        The model.
+    distance_m : ndarray
+        Where [m], one-dimensional.
+    power_setting : float
+        ``eta`` [-] in every row.
+    """
+    inputs = problem.inputs(distance_m)
+    rows = np.zeros((np.size(distance_m), len(INPUT_COLUMNS)))
+    rows[:, 0] = inputs.drag_coefficient_kg_per_m
+    rows[:, 1] = inputs.wind_tail_mps
+    rows[:, 2] = inputs.wind_cross_mps
+    rows[:, 3] = inputs.rolling_force_n
+    rows[:, 4] = inputs.rolling_force_speed_slope_n_s_per_m
+    rows[:, 5] = problem.rider.mass_kg * problem.gravity_mps2 * inputs.grade
+    rows[:, 6] = power_setting
+    return rows
 
 
 def power_table(rider: Rider) -> tuple[FloatArray, FloatArray] | None:

@@ -2,7 +2,7 @@ r"""What pacing buys: the plan against riding at a constant power and at a const
 
 Two rides a rider could do without a plan, on the same course, rider, resistance,
 wind and start speed ``v_A``, each integrated forward through the state equation
-(8) (:func:`~optivelo.ride.simulate.integrate_state`, from standing too):
+(8) (:func:`~optivelo.ride.fixed_laws.ride_fixed_law`, compiled, from standing too):
 
 * **constant power** -- the same power ``P`` from A to B (no more than ``N(v)``),
   no brakes, the finishing speed as it comes. ``P`` is chosen so that the ride
@@ -35,8 +35,9 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError
 from optivelo.model.problem import Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
+from optivelo.ride.fixed_laws import CONSTANT_POWER, HOLD_SPEED, ride_fixed_law
 from optivelo.ride.plan import Plan
-from optivelo.ride.simulate import STALL_SPEED_MPS, integrate_state
+from optivelo.ride.simulate import STALL_SPEED_MPS
 from optivelo.units import format_duration, format_energy, format_speed
 
 __all__ = [
@@ -50,12 +51,12 @@ __all__ = [
     "with_baselines",
 ]
 
-_RTOL = 1e-8
-"""Relative tolerance of the baselines' integrations [-]."""
 _POWER_RTOL = 1e-9
 """Relative tolerance of their constant power [-]."""
 _BRACKET_STEPS = 12
 """Most widenings of the bracket of the constant power."""
+_FIRST_STEP = 0.02
+"""The first step down from the upper end of the bracket of the constant power, of that power [-]."""
 
 
 @dataclass(frozen=True)
@@ -114,17 +115,10 @@ def constant_power_ride(problem: Problem, power_w: float, rule: str = "given") -
         ``(v, t, E, W_D, W_F)`` on the course grid, shape ``(5, n)`` (up to a stall).
     """
     rider = problem.rider
-    x = problem.course.distance_m
-
-    def power(distance_m: float, speed_mps: float) -> float:
-        return min(power_w, rider.max_power_at(speed_mps))
-
-    state0 = [problem.boundary.start_speed_mps, 0.0, 0.0, 0.0, 0.0]
-    _, _, reason, _, states = integrate_state(
-        problem, float(x[0]), float(x[-1]), state0, power, floor_mps=STALL_SPEED_MPS, t_eval=x, rtol=_RTOL
-    )
+    ride = ride_fixed_law(problem, CONSTANT_POWER, power_w, floor_mps=STALL_SPEED_MPS)
+    states = ride.states
     peak = float(np.max(np.minimum(power_w, rider.max_power(states[0])), initial=0.0))
-    if reason != "end":
+    if ride.reason != "end":
         return Baseline(rule, power_w, None, math.inf, math.inf, peak, 0.0), states
     return Baseline(rule, power_w, None, float(states[1, -1]), float(states[2, -1]), peak, float(states[0, -1])), states
 
@@ -134,7 +128,11 @@ def constant_power_for_energy(problem: Problem, energy_j: float, guess_w: float)
 
     The energy ``P t(P)`` grows with ``P`` down to where the ride nearly stalls on a
     climb (its time then grows without bound); the root on that growing branch is
-    taken, bracketed from ``guess_w`` [W] (the plan's average power).
+    taken. Its bracket: from ``guess_w`` [W] (the plan's average power, above the
+    root: the constant power is slower on the same energy), raised until it spends
+    at least ``energy_j``, then ``P = E / t(P)``, which spends at least ``energy_j``
+    too (``t`` falls as ``P`` grows) and is closer; below it by widening steps, each
+    ride compiled (:func:`~optivelo.ride.fixed_laws.ride_fixed_law`).
 
     Returns
     -------
@@ -160,7 +158,7 @@ def constant_power_for_energy(problem: Problem, energy_j: float, guess_w: float)
         high *= 1.5
     # E = P t(P) and t(P) grows as P falls, so P = E / t(P_high) still spends at least E
     high = min(high, energy_j / ride(high).time_s)
-    step = 0.5 * (guess_w - high) + 1e-6 * guess_w
+    step = 0.5 * max(guess_w - high, _FIRST_STEP * high)
     low = high
     for _ in range(_BRACKET_STEPS):
         low = max(low - step, 1e-3 * guess_w)
@@ -180,6 +178,10 @@ def constant_power_for_energy(problem: Problem, energy_j: float, guess_w: float)
 def constant_power_to_empty_w_prime(problem: Problem) -> Baseline:
     """The highest constant power whose ride leaves W' at 0 at the finish (a critical-power rider).
 
+    Above ``CP`` the balance falls as ``W'_0 - (P - CP) t(P)`` where ``N(v) >= P``:
+    the root lies near ``CP + W'_0 / t``, bracketed by the rides at ``CP`` and at the
+    highest power, and is found by Brent's method, each ride compiled.
+
     Returns
     -------
     Baseline
@@ -193,31 +195,43 @@ def constant_power_to_empty_w_prime(problem: Problem) -> Baseline:
     from scipy.optimize import brentq
 
     rider = problem.rider
-    critical = rider.critical_power_w
+    critical, fresh = rider.critical_power_w, rider.w_prime_j
     assert critical is not None
+    assert fresh is not None
+    rides: dict[float, tuple[Baseline, float]] = {}
+
+    def ride(power_w: float) -> tuple[Baseline, float]:
+        if power_w not in rides:
+            baseline, states = constant_power_ride(problem, power_w)
+            left = math.inf
+            if math.isfinite(baseline.time_s):
+                power = np.minimum(power_w, rider.max_power(states[0]))
+                left = float(rider.w_prime_balance(states[1], power)[-1])
+            rides[power_w] = baseline, left
+        return rides[power_w]
 
     def left_j(power_w: float) -> float:
-        baseline, states = constant_power_ride(problem, power_w)
-        if not math.isfinite(baseline.time_s):
-            return math.inf
-        power = np.minimum(power_w, rider.max_power(states[0]))
-        return float(rider.w_prime_balance(states[1], power)[-1])
+        return ride(power_w)[1]
 
     low = critical * (1.0 + 1e-9)
     if not math.isfinite(left_j(low)):
         raise InfeasibleError(f"at the critical power {critical:g} W the rider stalls on a climb of this course")
     high = float(np.max(rider.max_power(np.linspace(0.0, SPEED_CAP_MPS, 101))))
     if left_j(high) >= 0.0:
-        return constant_power_ride(problem, high, "full power, W' never empties")[0]
+        return dataclasses.replace(ride(high)[0], rule="full power, W' never empties")
+    # the linear fall of the balance: (P - CP) t(P) = W'_0 between t at CP and t at the highest power
+    for near in (critical + fresh / ride(low)[0].time_s, critical + fresh / ride(high)[0].time_s):
+        if low < near < high:
+            low, high = (near, high) if left_j(near) > 0.0 else (low, near)
     power = float(brentq(left_j, low, high, rtol=_POWER_RTOL))
-    return constant_power_ride(problem, power, "empties W' at the finish")[0]
+    return dataclasses.replace(ride(power)[0], rule="empties W' at the finish")
 
 
 def constant_speed_ride(problem: Problem, time_s: float) -> Baseline:
     """Ride the course at the constant speed ``L / time_s``, braking where gravity would speed the rider up.
 
     The speed is held by the feedback law ``P = max(R(x, v) v, 0)``, ``B = max(-R(x, v), 0)``
-    integrated forward from that speed (``dv/dx = 0``).
+    integrated forward from that speed (``dv/dx = 0``; :data:`~optivelo.ride.fixed_laws.HOLD_SPEED`).
 
     Parameters
     ----------
@@ -228,19 +242,7 @@ def constant_speed_ride(problem: Problem, time_s: float) -> Baseline:
     """
     x = problem.course.distance_m
     speed = problem.course.length_m / time_s
-
-    def resistance(distance_m: float, speed_mps: float) -> float:
-        return sum(problem.point_forces(distance_m, speed_mps))
-
-    def power(distance_m: float, speed_mps: float) -> float:
-        return max(resistance(distance_m, speed_mps) * speed_mps, 0.0)
-
-    def brake(distance_m: float, speed_mps: float) -> float:
-        return max(-resistance(distance_m, speed_mps), 0.0)
-
-    _, _, _, _, states = integrate_state(
-        problem, float(x[0]), float(x[-1]), [speed, 0.0, 0.0, 0.0, 0.0], power, t_eval=x, rtol=_RTOL, brake=brake
-    )
+    states = ride_fixed_law(problem, HOLD_SPEED, start_speed_mps=speed).states
     inputs = problem.inputs(x)
     peak = float(np.max(np.maximum(problem.resistance_n(inputs, states[0]) * states[0], 0.0)))
     start = problem.boundary.start_speed_mps

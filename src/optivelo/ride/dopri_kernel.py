@@ -8,20 +8,47 @@ having been evaluated on arrays at the six stage points ``a + c h`` of
 caller splits the cells whose error exceeds the tolerance. :func:`dopri_cells`
 rides consecutive cells from an initial state and stops at a floor or a cap of the
 speed; :func:`dopri_steps` takes independent steps (the state between the cells'
-ends). This is not the verification's integrator (:mod:`~optivelo.ride.rk4_kernel`).
+ends). :func:`law_cells` rides cells under a fixed law other than ``eta N(v)``: a
+constant power, or the speed held with the brakes (:mod:`~optivelo.ride.fixed_laws`);
+:func:`launch` starts such a ride from standing, in time.
+This is not the verification's integrator (:mod:`~optivelo.ride.rk4_kernel`).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel, max_power, speed_rate
 
-__all__ = ["DENSE_WEIGHTS", "STAGES", "TABLEAU", "dense", "dopri_cells", "dopri_steps"]
+__all__ = [
+    "DENSE_WEIGHTS",
+    "LAW_CONSTANT_POWER",
+    "LAW_HOLD_SPEED",
+    "LAW_SETTING",
+    "STAGES",
+    "TABLEAU",
+    "dense",
+    "dopri_cells",
+    "dopri_steps",
+    "launch",
+    "law_cells",
+]
 
 STAGES = (0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0)
 """The distinct stage points of a step, as fractions of its width [-] (the seventh is the end again)."""
+
+_C = np.array(STAGES)
+"""The stage points as an array, for the kernels."""
+
+LAW_SETTING = 0
+"""The law ``P = eta N(v)``, ``eta`` and the brake force from the inputs (the engines' arcs)."""
+LAW_CONSTANT_POWER = 1
+"""The law ``P = min(P_0, N(v))``, no brakes (a pacing baseline)."""
+LAW_HOLD_SPEED = 2
+"""The law holding the speed: ``P = max(R v, 0)``, ``B = max(-R, 0)`` (the constant-speed baseline)."""
 
 _A = np.array(
     [
@@ -55,30 +82,83 @@ DENSE_WEIGHTS = _D
 
 
 @compile_kernel
-def dopri_step(
-    v: float, h: float, rows: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
-) -> tuple[FloatArray, FloatArray, bool, FloatArray]:
-    """One step of width ``h`` [m] from speed ``v``: the increments of ``(v, t, E, W_D, W_F)`` and their errors.
+def law_rate(
+    speed: float,
+    row: FloatArray,
+    mass_kg: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    law: int,
+    power_w: float,
+) -> tuple[float, float, float, float]:
+    """``dv/dx`` [1/s], the rider's power [W], the drag and the rolling resistance [N] under a law at one point.
 
-    ``False`` in the third place when a stage's speed is not positive (the cell is too wide);
-    last, the rates at the seven stages, shape ``(7, 5)``.
+    ``law`` is :data:`LAW_SETTING` (``P = eta N(v)``, ``eta`` and the brake force
+    ``B`` from the row), :data:`LAW_CONSTANT_POWER` (``P = min(power_w, N(v))``, no
+    brakes) or :data:`LAW_HOLD_SPEED` (``P = max(R v, 0)`` and ``B = max(-R, 0)``:
+    the speed held, ``dv/dx = 0``; eq. 13 for ``R``).
     """
-    k = np.zeros((7, 5))
+    if law == LAW_HOLD_SPEED:
+        _, drag, rolling = speed_rate(speed, row, mass_kg, 0.0)
+        resistance = drag + rolling + row[5]
+        power = max(resistance * speed, 0.0)
+        brake = max(-resistance, 0.0)
+        rate = (power / speed - drag - rolling - row[5] - brake) / (mass_kg * speed)
+        return rate, power, drag, rolling
+    most = max_power(speed, knots, coefficients)
+    power = row[6] * most if law == LAW_SETTING else min(power_w, most)
+    rate, drag, rolling = speed_rate(speed, row, mass_kg, power)
+    return rate, power, drag, rolling
+
+
+@compile_kernel
+def law_stages(
+    v: float,
+    h: float,
+    rows: FloatArray,
+    mass_kg: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    law: int,
+    power_w: float,
+    k: FloatArray,
+) -> bool:
+    """The rates of ``(v, t, E, W_D, W_F)`` at the seven stages of a step of width ``h`` [m] from ``v``, into ``k``.
+
+    ``k`` has shape ``(7, 5)``; the law as in :func:`law_rate`. ``False`` when a
+    stage's speed is not positive (the cell is too wide; ``k`` is then zero).
+    """
     for stage in range(7):
         speed = v
         for j in range(stage if stage < 6 else 6):
             coefficient = _A[stage, j] if stage < 6 else _B[j]
             speed += h * coefficient * k[j, 0]
         if not speed > 0.0:
-            return np.zeros(5), np.zeros(5), False, k
+            k[:, :] = 0.0
+            return False
         row = rows[stage if stage < 6 else 5]
-        power = row[6] * max_power(speed, knots, coefficients)
-        rate, drag, rolling = speed_rate(speed, row, mass_kg, power)
+        rate, power, drag, rolling = law_rate(speed, row, mass_kg, knots, coefficients, law, power_w)
         k[stage, 0] = rate
         k[stage, 1] = 1.0 / speed
         k[stage, 2] = power / speed
         k[stage, 3] = drag
         k[stage, 4] = rolling
+    return True
+
+
+@compile_kernel
+def dopri_step(
+    v: float, h: float, rows: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
+) -> tuple[FloatArray, FloatArray, bool, FloatArray]:
+    """One step of width ``h`` [m] from speed ``v``: the increments of ``(v, t, E, W_D, W_F)`` and their errors.
+
+    ``False`` in the third place when a stage's speed is not positive (the cell is too wide);
+    last, the rates at the seven stages, shape ``(7, 5)``. The power is ``eta N(v)``
+    (:data:`LAW_SETTING`).
+    """
+    k = np.zeros((7, 5))
+    if not law_stages(v, h, rows, mass_kg, knots, coefficients, LAW_SETTING, 0.0, k):
+        return np.zeros(5), np.zeros(5), False, k
     increment = np.zeros(5)
     error = np.zeros(5)
     for stage in range(7):
@@ -135,25 +215,108 @@ def dopri_cells(
     reason : int
         0 none, 1 below the floor, 2 above the cap, 3 a stage's speed not positive.
     """
+    return _ride_cells(
+        widths_m,
+        inputs,
+        mass_kg,
+        start,
+        knots,
+        coefficients,
+        LAW_SETTING,
+        0.0,
+        floor_mps,
+        cap_mps,
+        rtol,
+        atol,
+        rates,
+        False,
+    )
+
+
+@compile_kernel
+def law_cells(
+    widths_m: FloatArray,
+    inputs: FloatArray,
+    mass_kg: float,
+    start: FloatArray,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    law: int,
+    power_w: float,
+    floor_mps: float,
+    cap_mps: float,
+    rtol: float,
+    atol: FloatArray,
+    rates: FloatArray,
+) -> tuple[FloatArray, FloatArray, int, int]:
+    """Ride cells under a law (see :func:`law_rate`) until the speed falls through the floor or passes the cap.
+
+    As :func:`dopri_cells`, with ``law`` and ``power_w`` [W]; a start below the
+    floor rises through it (only a fall from at or above the floor stops the ride,
+    as in :func:`~optivelo.ride.simulate.integrate_state`).
+    """
+    return _ride_cells(
+        widths_m,
+        inputs,
+        mass_kg,
+        start,
+        knots,
+        coefficients,
+        law,
+        power_w,
+        floor_mps,
+        cap_mps,
+        rtol,
+        atol,
+        rates,
+        True,
+    )
+
+
+@compile_kernel
+def _ride_cells(
+    widths_m: FloatArray,
+    inputs: FloatArray,
+    mass_kg: float,
+    start: FloatArray,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    law: int,
+    power_w: float,
+    floor_mps: float,
+    cap_mps: float,
+    rtol: float,
+    atol: FloatArray,
+    rates: FloatArray,
+    rising: bool,
+) -> tuple[FloatArray, FloatArray, int, int]:
+    """The loop of :func:`dopri_cells` and :func:`law_cells`; ``rising``: the floor stops only a fall through it."""
     n = widths_m.size
     states = np.zeros((n, 5))
     errors = np.zeros(n)
     state = start.copy()
+    armed = not rising or start[0] >= floor_mps
     for i in range(n):
-        increment, error, ok, k = dopri_step(state[0], widths_m[i], inputs[i], mass_kg, knots, coefficients)
-        if not ok:
+        h = widths_m[i]
+        k = rates[i]
+        if not law_stages(state[0], h, inputs[i], mass_kg, knots, coefficients, law, power_w, k):
             return states, errors, i, 3
-        rates[i] = k
-        new = state + increment
         worst = 0.0
         for c in range(5):
-            scale = atol[c] + rtol * max(abs(state[c]), abs(new[c]))
-            worst = max(worst, abs(error[c]) / scale)
+            increment = 0.0
+            error = 0.0
+            for stage in range(7):
+                increment += h * _B[stage] * k[stage, c]
+                error += h * _E[stage] * k[stage, c]
+            new = state[c] + increment
+            scale = atol[c] + rtol * max(abs(state[c]), abs(new))
+            worst = max(worst, abs(error) / scale)
+            state[c] = new
+            states[i, c] = new
         errors[i] = worst
-        state = new
-        states[i] = state
-        if state[0] < floor_mps:
+        if state[0] < floor_mps and armed:
             return states, errors, i, 1
+        armed = armed or state[0] >= floor_mps
         if state[0] > cap_mps:
             return states, errors, i, 2
     return states, errors, -1, 0
@@ -203,3 +366,136 @@ def dense(
     second = difference - h * rates[:, 6] - first
     third = h * np.einsum("s,qsc->qc", _D, rates)
     return start + theta * (difference + (1.0 - theta) * (first + theta * (second + (1.0 - theta) * third)))
+
+
+@compile_kernel
+def _launch_rates(
+    y: FloatArray,
+    s: float,
+    rows: FloatArray,
+    width_m: float,
+    mass_kg: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    law: int,
+    power_w: float,
+    row: FloatArray,
+    out: FloatArray,
+) -> None:
+    """The rates of ``(x, v^2, E, W_D, W_F)`` in ``s = t^(1/2)`` (see :func:`launch`) into ``out``; ``row`` scratch."""
+    v = math.sqrt(max(y[1], 0.0))
+    fraction = y[0] / width_m
+    row[:] = 0.0
+    for k in range(6):  # the inputs by Lagrange's polynomial through the cell's stage points
+        weight = 1.0
+        for j in range(6):
+            if j != k:
+                weight *= (fraction - _C[j]) / (_C[k] - _C[j])
+        for c in range(row.size):
+            row[c] += weight * rows[k, c]
+    most = max_power(v, knots, coefficients)
+    power = row[6] * most if law == LAW_SETTING else min(power_w, most)
+    relative = v - row[1]
+    drag = row[0] * math.sqrt(relative * relative + row[2] * row[2]) * relative
+    rolling = row[3] + row[4] * v
+    scale = 2.0 * s  # dt = 2 s ds
+    out[0] = scale * v
+    out[1] = scale * 2.0 * (power - (drag + rolling + row[5]) * v) / mass_kg
+    out[2] = scale * power
+    out[3] = scale * drag * v
+    out[4] = scale * rolling * v
+
+
+@compile_kernel
+def _launch_step(
+    y: FloatArray,
+    s: float,
+    ds: float,
+    rows: FloatArray,
+    width_m: float,
+    mass_kg: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    law: int,
+    power_w: float,
+    work: FloatArray,
+    row: FloatArray,
+    ahead: FloatArray,
+) -> None:
+    """One classical Runge-Kutta step of ``ds`` [s^(1/2)] of :func:`launch`'s state into ``ahead``; ``work`` scratch."""
+    for stage in range(4):
+        for c in range(5):
+            if stage == 0:
+                work[4, c] = y[c]
+            elif stage == 3:
+                work[4, c] = y[c] + ds * work[2, c]
+            else:
+                work[4, c] = y[c] + 0.5 * ds * work[stage - 1, c]
+        at = s if stage == 0 else (s + ds if stage == 3 else s + 0.5 * ds)
+        _launch_rates(work[4], at, rows, width_m, mass_kg, knots, coefficients, law, power_w, row, work[stage])
+    for c in range(5):
+        ahead[c] = y[c] + ds * (work[0, c] + 2.0 * (work[1, c] + work[2, c]) + work[3, c]) / 6.0
+
+
+@compile_kernel
+def launch(
+    rows: FloatArray,
+    width_m: float,
+    mass_kg: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    law: int,
+    power_w: float,
+    speed_mps: float,
+    steps: int,
+) -> tuple[FloatArray, bool]:
+    r"""From standing to ``speed_mps`` in time, within the first cell: ``(x, v, t, E, W_D, W_F)`` there.
+
+    With ``u = v^2`` the state equation in time is regular at ``v = 0``:
+    :math:`\dot x = \sqrt u`, :math:`\dot u = 2 (P - R \sqrt u) / m`, :math:`\dot E = P`,
+    :math:`\dot W_D = D \sqrt u`, :math:`\dot W_F = F \sqrt u`; in ``s = \sqrt t`` (``v``
+    grows as ``\sqrt t`` from standing, linearly in ``s``) it is smooth, and is
+    integrated by the classical Runge-Kutta rule in about ``steps`` steps of the
+    time it takes without resistance (``m v^2 / (2 P)``), the crossing of
+    ``speed_mps`` located by bisection of the last step. The inputs are Lagrange's
+    polynomial through the cell's stage rows ``(6, 8)`` (of width ``width_m`` [m]):
+    exact for the quadratic grade of a cubic profile. The law is :data:`LAW_SETTING`
+    or :data:`LAW_CONSTANT_POWER` (see :func:`law_rate`). ``False`` when the rider
+    does not reach the speed within the cell or within ``20 steps`` steps.
+    """
+    result = np.zeros(6)
+    most = max_power(0.0, knots, coefficients)
+    power = rows[0, 6] * most if law == LAW_SETTING else min(power_w, most)
+    if not power > 0.0:
+        return result, False
+    ds = math.sqrt(mass_kg * speed_mps * speed_mps / (2.0 * power)) / steps
+    target = speed_mps * speed_mps
+    y = np.zeros(5)
+    ahead = np.zeros(5)
+    work = np.zeros((5, 5))
+    row = np.zeros(rows.shape[1])
+    s = 0.0
+    for _ in range(20 * steps):
+        _launch_step(y, s, ds, rows, width_m, mass_kg, knots, coefficients, law, power_w, work, row, ahead)
+        if ahead[0] > width_m or ahead[1] < y[1]:
+            return result, False
+        if ahead[1] >= target:
+            low, high = 0.0, ds
+            for _ in range(60):
+                middle = 0.5 * (low + high)
+                _launch_step(y, s, middle, rows, width_m, mass_kg, knots, coefficients, law, power_w, work, row, ahead)
+                if ahead[1] < target:
+                    low = middle
+                else:
+                    high = middle
+            _launch_step(y, s, high, rows, width_m, mass_kg, knots, coefficients, law, power_w, work, row, ahead)
+            result[0] = ahead[0]
+            result[1] = math.sqrt(ahead[1])
+            result[2] = (s + high) ** 2
+            result[3] = ahead[2]
+            result[4] = ahead[3]
+            result[5] = ahead[4]
+            return result, True
+        y[:] = ahead
+        s += ds
+    return result, False
