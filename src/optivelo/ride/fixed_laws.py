@@ -12,10 +12,11 @@ its step meets the tolerance (:data:`CELL_RTOL`,
 nodes of the course grid. The held speed's power and brake have kinks where the
 resistance changes sign: the cells are split there first.
 
-From standing (or below :data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS`) the state
-equation in distance is singular: the launch up to that speed, a few centimetres,
-is integrated in time by :func:`~optivelo.ride.simulate.integrate_state`, the rest
-compiled. A rider whose ``N(v)`` is a Python function (which the kernel cannot call)
+From standing the state equation in distance is singular: the launch up to
+:data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS`, a few centimetres, is integrated
+in time (:func:`~optivelo.ride.dopri_kernel.launch`, compiled; where that fails, and
+from a start between 0 and that speed, by :func:`~optivelo.ride.simulate.integrate_state`),
+the rest in distance. A rider whose ``N(v)`` is a Python function (which the kernel cannot call)
 is ridden by :func:`~optivelo.ride.simulate.integrate_state` all the way.
 """
 
