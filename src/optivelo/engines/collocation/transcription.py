@@ -26,6 +26,9 @@ the barrier leaves the controls closest to their bounds."""
 _WARM_BARRIER = 1e-6
 """IPOPT's initial barrier parameter and push from the bounds when it starts from a previous solution [-]
 (about 20 iterations instead of 35)."""
+_COLD_BARRIER = 1e-3
+"""IPOPT's initial barrier parameter from a constant-speed start, without W' [-] (its default 0.1 first drives
+the controls to the middle of their bounds, and the cost far above the optimum)."""
 _AIRSPEED_FLOOR_MPS = 1e-6
 """Added in quadrature to the airspeed [m/s], so that its derivative exists where the rider moves with the air."""
 _POWER_CURVE_SAMPLES = 256
@@ -60,6 +63,24 @@ class Guess:
     above_w: FloatArray | None = None
     below_w: FloatArray | None = None
     brake_setting: FloatArray | None = None
+    duals: Duals | None = None
+
+
+@dataclass(frozen=True)
+class Duals:
+    """IPOPT's multipliers of a solve per unit length of the mesh, for a warm start on another mesh.
+
+    The multipliers of the scaled defects and of the bounds grow with the step of their interval (or,
+    at a node, the mean of the steps either side): divided by it, they are samples of the costates
+    and of the switching function, which carry over to another mesh.
+    ``nodes`` maps a node block's name to its densities at the nodes, ``intervals`` an interval
+    block's (and ``"defects"``, rows of the defects of each interval) to theirs on the intervals;
+    ``target`` is the multiplier of the time or energy constraint (unscaled by length).
+    """
+
+    nodes: dict[str, FloatArray]
+    intervals: dict[str, FloatArray]
+    target: FloatArray
 
 
 @dataclass(frozen=True)
@@ -84,6 +105,7 @@ class Solution:
     brake_setting: FloatArray | None = None
     max_brake_force_n: float = 0.0
     limit_mps: FloatArray | None = None
+    duals: Duals | None = None
 
     def on(self, mesh: FloatArray) -> Guess:
         """The solution interpolated onto another mesh [m]: the start of the next solve."""
@@ -99,6 +121,11 @@ class Solution:
             None if self.above_w is None else self.above_w[inside],
             None if self.below_w is None else self.below_w[inside],
             None if self.brake_setting is None else self.brake_setting[inside],
+            None if self.duals is None else Duals(
+                {name: np.interp(mesh, x, values) for name, values in self.duals.nodes.items()},
+                {name: values[inside] for name, values in self.duals.intervals.items()},
+                self.duals.target,
+            ),
         )
 
     def braking(self) -> FloatArray:
@@ -221,19 +248,19 @@ class Transcription:
             constraints.append(total_w)
             lower_g.append(np.full(1, -np.inf))
             upper_g.append(np.ones(1))
-        settings: dict[str, Any] = {
-            "print_time": False,
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "ipopt.tol": self.options.tolerance,
-            "ipopt.max_iter": self.options.max_iterations,
-        }
-        left_s = remaining_s()
-        if left_s is not None:  # a time budget in force (optivelo.budget): IPOPT runs in C, out of the timer's reach
-            settings["ipopt.max_wall_time"] = max(left_s, 0.1)
-        if guess is not None:  # start near the previous solution, and near the end of the barrier's path
-            settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
-                             "ipopt.bound_frac": _WARM_BARRIER})
+        settings = self._settings(guess)
+        duals = None if guess is None or self.w_prime else guess.duals
+        sizes = [size for _, size, *_ in blocks]
+        rows = defects.numel() // n
+        starts: dict[str, Any] = {}
+        if duals is not None:  # IPOPT's multipliers too, from the previous solve's densities
+            settings["ipopt.warm_start_init_point"] = "yes"
+            starts["lam_x0"] = np.concatenate([
+                duals.nodes[name] * _node_weights(mesh) if size == n + 1 else duals.intervals[name] * np.diff(mesh)
+                for name, size in zip(variables, sizes, strict=True)
+            ])  # fmt: skip
+            defect_duals = (duals.intervals["defects"] * np.diff(mesh)[:, None]).ravel()
+            starts["lam_g0"] = np.concatenate([defect_duals, duals.target[: len(constraints) - 1]])
         solver = ca.nlpsol(
             "collocation",
             "ipopt",
@@ -241,9 +268,8 @@ class Transcription:
             settings,
         )
         lower, upper, x0 = (np.concatenate([block[k] for block in blocks]) for k in (2, 3, 4))
-        result = solver(
-            x0=np.clip(x0, lower, upper), lbx=lower, ubx=upper, lbg=np.concatenate(lower_g), ubg=np.concatenate(upper_g)
-        )
+        bounds = {"lbx": lower, "ubx": upper, "lbg": np.concatenate(lower_g), "ubg": np.concatenate(upper_g)}
+        result = solver(x0=np.clip(x0, lower, upper), **bounds, **starts)
         stats = solver.stats()
         status = str(stats["return_status"])
         if not stats["success"]:
@@ -270,11 +296,41 @@ class Transcription:
             brake_setting=np.clip(values["brake"], 0.0, 1.0) if self.brakes else None,
             max_brake_force_n=self.max_brake_force_n,
             limit_mps=limit,
+            duals=_duals(mesh, variables, sizes, np.asarray(result["lam_x"]).ravel(),
+                         np.asarray(result["lam_g"]).ravel(), rows),
         )
         if not self.w_prime:
             return solution
         cp, w0 = critical_power(problem)
         return replace(solution, balance_j=values["b"] * w0, above_w=values["a"] * cp, below_w=values["u"] * cp)
+
+    def _settings(self, guess: Guess | None) -> dict[str, Any]:
+        """IPOPT's options for a solve from ``guess`` (a previous solution), or from a constant speed.
+
+        Without W' the barrier parameter follows IPOPT's adaptive rule (Mehrotra's
+        probing), from :data:`_COLD_BARRIER` when cold: 33 iterations instead of 51
+        on a 41 km recording, 29 instead of 35 warm. The W' program keeps the
+        monotone rule from IPOPT's default start, the only one measured to converge
+        on a 40 km fastest ride (the adaptive rule and a lower start stop at the
+        iteration limit there).
+        """
+        settings: dict[str, Any] = {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": self.options.tolerance,
+            "ipopt.max_iter": self.options.max_iterations,
+        }
+        left_s = remaining_s()
+        if left_s is not None:  # a time budget in force (optivelo.budget): IPOPT runs in C, out of the timer's reach
+            settings["ipopt.max_wall_time"] = max(left_s, 0.1)
+        if not self.w_prime:
+            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
+                             "ipopt.mu_init": _COLD_BARRIER})
+        if guess is not None:  # start near the previous solution, and near the end of the barrier's path
+            settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
+                             "ipopt.bound_frac": _WARM_BARRIER})
+        return settings
 
     def _blocks(
         self, n: int, start: Guess, limit_mps: FloatArray | None
@@ -363,6 +419,25 @@ class Transcription:
         power = np.concatenate([excess[:1], 0.5 * (excess[1:] + excess[:-1]), excess[-1:]]) + cp
         balance = np.clip(problem.rider.w_prime_balance(guess.time_s, power), 0.0, w0)
         return replace(guess, balance_j=balance, above_w=np.maximum(excess, 0.0), below_w=np.maximum(-excess, 0.0))
+
+
+def _node_weights(mesh: FloatArray) -> FloatArray:
+    """The length that each node of ``mesh`` stands for [m]: half the steps either side."""
+    step = np.diff(mesh)
+    return 0.5 * (np.concatenate([[0.0], step]) + np.concatenate([step, [0.0]]))
+
+
+def _duals(mesh: FloatArray, variables: dict[str, Any], sizes: list[int], lam_x: FloatArray, lam_g: FloatArray,
+           rows: int) -> Duals:
+    """IPOPT's multipliers per unit length (:class:`Duals`)."""
+    n = mesh.size - 1
+    step = np.diff(mesh)
+    parts = np.split(lam_x, np.cumsum(sizes)[:-1])
+    nodes = {name: part / _node_weights(mesh) for name, part, size in zip(variables, parts, sizes, strict=True)
+             if size == n + 1}
+    intervals = {name: part / step for name, part, size in zip(variables, parts, sizes, strict=True) if size == n}
+    intervals["defects"] = lam_g[: n * rows].reshape(n, rows) / step[:, None]
+    return Duals(nodes, intervals, lam_g[n * rows:])
 
 
 def critical_power(problem: Problem) -> tuple[float, float]:
