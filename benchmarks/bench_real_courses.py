@@ -15,7 +15,8 @@ Tables:
    ``optivelo plan`` in a fresh process (median of ``--repeats``), the in-process time of
    the collocation engine (``solve_collocation``: mesh, solves, program, verification), and
    the time of a plain CasADi/IPOPT trapezoidal transcription of the same problem on the
-   same grid, solved side by side in the same run (:func:`plain_trapezoid`), and their ratio.
+   same grid, solved side by side in the same run (:func:`plain_trapezoid`), and the ratio of the
+   engine's IPOPT solves (:func:`ipopt_seconds`) to it.
 2. Cost against length: synthetic rolling courses (CSV, grades to 4 %) of 10, 40 and 160 km:
    ``optivelo plan`` for Problem 1 at 30 km/h, Problem 2 with that plan's energy, and the
    critical-power rider's ``--fastest``.
@@ -100,11 +101,14 @@ def plan_wall(args: list[str], repeats: int) -> tuple[float, dict[str, object] |
     return statistics.median(times), outcome if outcome is not None else "not run"
 
 
-def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float]:  # type: ignore[no-untyped-def]
-    """Problem 1 by a plain trapezoidal transcription (CasADi ``Opti``, IPOPT defaults): (seconds, energy [J]).
+def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float, int]:  # type: ignore[no-untyped-def]
+    """Problem 1 by a plain trapezoidal transcription (CasADi ``nlpsol``, IPOPT defaults): (seconds, energy [J], its).
 
     States ``e = v^2 / 2`` at the nodes, power setting and brake setting on the
-    intervals; time and energy as sums; a constant-speed start.
+    intervals, all with simple bounds (the floor, ``v_A``, ``v_B``, [0, 1]); time and
+    energy as sums; a constant-speed start; no speed limit, the finish at the
+    problem's ``v_B``. What anyone would write first, without the engine's scaling,
+    guess or mesh work: the yardstick of the engine's solves.
     """
     import casadi as ca
 
@@ -112,8 +116,7 @@ def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float]:  # type: 
     m, n = problem.rider.mass_kg, mesh.size - 1
     inputs = problem.inputs(mesh)
     h = np.diff(mesh)
-    opti = ca.Opti()
-    e, eta, beta = opti.variable(n + 1), opti.variable(n), opti.variable(n)
+    e, eta, beta = ca.MX.sym("e", n + 1), ca.MX.sym("eta", n), ca.MX.sym("beta", n)
     v = ca.sqrt(2 * e)
     relative = v - inputs.wind_tail_mps
     drag = inputs.drag_coefficient_kg_per_m * ca.sqrt(relative**2 + inputs.wind_cross_mps**2 + 1e-12) * relative
@@ -121,21 +124,34 @@ def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float]:  # type: 
     weight = m * problem.gravity_mps2 * np.diff(inputs.elevation_m) / h
     inverse = 0.5 * (1 / v[:-1] + 1 / v[1:])
     push = problem.rider.max_power(mesh[:1])[0] * inverse
-    opti.subject_to(m * (e[1:] - e[:-1]) / h == eta * push - 0.5 * (force[:-1] + force[1:]) - weight
-                    - beta * problem.rider.max_brake_force_n)
-    opti.subject_to(ca.dot(h, inverse) == problem.objective.target)
-    opti.subject_to(opti.bounded(0, eta, 1))
-    opti.subject_to(opti.bounded(0, beta, 1))
-    opti.subject_to(e >= 0.5 * problem.boundary.floor_mps**2)
-    opti.subject_to(e[0] == 0.5 * problem.boundary.start_speed_mps**2)
-    opti.subject_to(e[-1] == 0.5 * problem.boundary.end_speed_mps**2)
+    defects = m * (e[1:] - e[:-1]) / h - eta * push + 0.5 * (force[:-1] + force[1:]) + weight + (
+        beta * problem.rider.max_brake_force_n)
     energy = ca.dot(h, eta * push)
-    opti.minimize(energy / 1e5 + 1e-6 * ca.dot(h, beta))
-    opti.set_initial(e, 0.5 * (problem.course.length_m / problem.objective.target) ** 2)
-    opti.set_initial(eta, 0.3)
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 3000})
-    solution = opti.solve()
-    return time.perf_counter() - started, float(solution.value(energy))
+    nlp = {"x": ca.vertcat(e, eta, beta), "f": energy / 1e5 + 1e-6 * ca.dot(h, beta),
+           "g": ca.vertcat(defects, ca.dot(h, inverse))}
+    solver = ca.nlpsol("plain", "ipopt", nlp, {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                                                "ipopt.max_iter": 3000})
+    lower_e = np.full(n + 1, 0.5 * problem.boundary.floor_mps**2)
+    upper_e = np.full(n + 1, np.inf)
+    lower_e[0] = upper_e[0] = 0.5 * problem.boundary.start_speed_mps**2
+    lower_e[-1] = upper_e[-1] = 0.5 * problem.boundary.end_speed_mps**2
+    x0 = np.concatenate([np.full(n + 1, 0.5 * (problem.course.length_m / problem.objective.target) ** 2),
+                         np.full(n, 0.3), np.zeros(n)])
+    target = np.concatenate([np.zeros(n), [problem.objective.target]])
+    result = solver(x0=x0, lbx=np.concatenate([lower_e, np.zeros(2 * n)]),
+                    ubx=np.concatenate([upper_e, np.ones(2 * n)]), lbg=target, ubg=target)
+    stats = solver.stats()
+    if not stats["success"]:
+        raise RuntimeError(str(stats["return_status"]))
+    z = np.asarray(result["x"]).ravel()
+    spent = float(np.dot(h, z[n + 1 : 2 * n + 1] * problem.rider.max_power(mesh[:1])[0]
+                         * 0.5 * (1 / np.sqrt(2 * z[:n]) + 1 / np.sqrt(2 * z[1 : n + 1]))))
+    return time.perf_counter() - started, spent, int(stats["iter_count"])
+
+
+def ipopt_seconds(plan) -> float:  # type: ignore[no-untyped-def]
+    """The seconds of the collocation engine's IPOPT solves of a plan (building and solving each program)."""
+    return float(sum(solve.get("seconds", 0.0) for solve in plan.solver["solves"]))
 
 
 def corpus_table(repeats: int, skip: int = 0) -> None:
@@ -149,8 +165,9 @@ def corpus_table(repeats: int, skip: int = 0) -> None:
     with tempfile.TemporaryDirectory() as folder:
         rider = Path(folder) / "rider.toml"
         rider.write_text(RIDER, encoding="utf-8")
-        print("| course | length | `optivelo plan` wall | collocation in-process | plain IPOPT, same grid | ratio |")
-        print("|---|---:|---:|---:|---:|---:|")
+        print("| course | length | `optivelo plan` wall | collocation in-process | its IPOPT solves "
+              "| plain IPOPT, same grid | ratio (solves / plain) |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
         for path, part in courses()[skip:]:
             imported = import_course(path, part=part)
             length = imported.course.length_m
@@ -162,15 +179,18 @@ def corpus_table(repeats: int, skip: int = 0) -> None:
             started = time.perf_counter()
             plan = solve_collocation(problem)
             ours = time.perf_counter() - started
+            solves = ipopt_seconds(plan)
+            iterations = "+".join(str(solve["iterations"]) for solve in plan.solver["solves"])
             try:
-                plain, _ = plain_trapezoid(problem, initial_mesh(problem))
-                plain_text, ratio = f"{plain:.2f} s", f"{ours / plain:.1f}x"
+                plain, _, plain_iterations = plain_trapezoid(problem, initial_mesh(problem))
+                plain_text, ratio = f"{plain:.2f} s ({plain_iterations} it.)", f"{solves / plain:.1f}x"
             except RuntimeError as error:
                 plain_text, ratio = f"failed ({str(error)[:40]})", "-"
             status = "" if isinstance(outcome, dict) else f" ({outcome})"
             name = path.name if part is None else f"{path.name} part {part}"
             print(f"| {name} | {length / 1000:.1f} km | {wall:.1f} s{status} | {ours:.2f} s "
-                  f"({plan.solver['solves'][-1]['intervals']} intervals) | {plain_text} | {ratio} |", flush=True)
+                  f"({plan.solver['solves'][-1]['intervals']} intervals) | {solves:.2f} s ({iterations} it.) "
+                  f"| {plain_text} | {ratio} |", flush=True)
 
 
 def rolling_course(folder: Path, length_km: int) -> Path:

@@ -183,16 +183,19 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
     for _ in range(options.refinements + 1):
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
         mesh = _mesh(problem, options, clusters)
+        solved = time.perf_counter()
         solution = _solve_on(transcription, mesh, None if solution is None else solution.on(mesh))
-        solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status})
+        solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
+                       "seconds": time.perf_counter() - solved})
     assert solution is not None
     refined = refined_mesh(
         problem, solution, fixed_intervals(solution), switch_estimates(solution), options.first_step_m, options.growth
     )
     if refined is not None:
+        solved = time.perf_counter()
         solution = _solve_on(transcription, refined, solution.on(refined))
         solves.append({"intervals": int(refined.size - 1), "iterations": solution.iterations,
-                       "status": solution.status, "refined": True})
+                       "status": solution.status, "refined": True, "seconds": time.perf_counter() - solved})
     objective = problem.objective
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
