@@ -69,7 +69,7 @@ from optivelo.errors import InputError
 from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
 from optivelo.io.courses import ImportedCourse
 from optivelo.web import service
-from optivelo.web.worker import DEFAULT_MAX_SECONDS, Answer, SolveRunner
+from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRunner
 
 __all__ = ["KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
 
@@ -363,7 +363,7 @@ def _course_file(folder: Path, fields: PlanRequest) -> Path:
 def _cache_course(courses: BoundedCache, key: Any, fields: PlanRequest) -> None:
     """Read a course again in the server, now known to read quickly and well, and keep it for the next request."""
     try:
-        with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
+        with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder, FORK_LOCK:  # no fork while it imports
             courses.put(key, service.import_upload(_course_file(Path(folder), fields), fields.options))
     except Exception:
         LOG.exception("reading %s again for the cache failed", fields.course_name)

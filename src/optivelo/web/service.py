@@ -41,15 +41,22 @@ __all__ = [
     "warm_up",
 ]
 
-WARM_MODULES = ("optivelo.outputs.report", "optivelo.outputs.plotting", "optivelo.engines.collocation")
+WARM_MODULES = (
+    "optivelo.outputs.report",
+    "optivelo.outputs.plotting",
+    "optivelo.engines.collocation",
+    "gpxpy.gpx",
+    "fitdecode",
+    "pandas",
+)
 """Modules the solves and the renderers import when first used: imported once by the server (:func:`warm_up`),
 so that each forked worker inherits them instead of importing them again (seconds each time)."""
 
 MAX_VIEW_POINTS = 1500
+"""Most points of the profile and the route the page is sent (every point of a coarser plan)."""
 MAX_GRID_POINTS = 100_000
 """Most points of a course's grid the page plans (1,000 km at the default 10 m): a file
 within the upload limit can hold a course whose solve would outlast any budget."""
-"""Most points of the profile and the route the page is sent (every point of a coarser plan)."""
 
 
 @dataclass(frozen=True)

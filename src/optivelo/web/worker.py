@@ -43,7 +43,7 @@ from optivelo.budget import time_budget
 from optivelo.defaults import DEFAULT_SERVE_MAX_SECONDS
 from optivelo.errors import BudgetExceededError, InfeasibleError, InputError, OptiveloError
 
-__all__ = ["DEFAULT_MAX_SECONDS", "Answer", "SolveRunner"]
+__all__ = ["DEFAULT_MAX_SECONDS", "FORK_LOCK", "Answer", "SolveRunner"]
 
 DEFAULT_MAX_SECONDS = DEFAULT_SERVE_MAX_SECONDS
 """Longest a solve may run before it is cut off [s] (its home is :mod:`optivelo.defaults`)."""
@@ -52,6 +52,11 @@ _GRACE_S = 2.0
 """How long past the budget a child that did not stop itself is waited for before it is killed [s]."""
 _POLL_S = 0.2
 """How often a waiting request looks whether it was cancelled [s]."""
+
+FORK_LOCK = threading.Lock()
+"""Held while a child is forked, and by any thread of the server that may import a module: a fork while
+another thread holds an import lock leaves that lock held for ever in the child, which then hangs on
+its first import of the module (a course being read again for the cache imported gpxpy so)."""
 
 Answer = tuple[Any, ...]
 """What a child sent, tagged by its first item (see the module)."""
@@ -91,7 +96,8 @@ class SolveRunner:
                 return ("cancelled",)
             receiver, sender = self._context.Pipe(duplex=False)
             child = self._context.Process(target=_child, args=(sender, task, self.max_seconds), daemon=True)
-            child.start()
+            with FORK_LOCK:
+                child.start()
             sender.close()
             try:
                 return self._answer(receiver, child, cancelled or threading.Event())
