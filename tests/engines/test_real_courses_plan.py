@@ -10,6 +10,7 @@ The corpus courses are read on coarse grids (the point is coverage; the default
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -78,11 +79,22 @@ def check_outcome(problem: Problem, method: str = "auto") -> Plan | None:
     return plan
 
 
+@functools.cache
 def corpus_problem(course: tuple[Path, int | None], average_kmh: float, resolution_m: float) -> Problem:
+    """The least-energy problem at ``average_kmh`` [km/h] on a corpus course (built once per test run)."""
     path, part = course
     imported = import_course(path, resolution_m=resolution_m, part=part)
     target = round(imported.course.length_m / (average_kmh / 3.6))
     return planning.build_problem(imported, RIDER_FILE, Objective.min_energy(target))
+
+
+@functools.cache
+def corpus_outcome(course: tuple[Path, int | None], average_kmh: float, resolution_m: float) -> Plan | None:
+    """:func:`check_outcome` of :func:`corpus_problem`, once per test run: the sweep's 28 km/h plans serve Problem 2.
+
+    A failed check raises, and a raised call is not cached: a test that asks again checks again.
+    """
+    return check_outcome(corpus_problem(course, average_kmh, resolution_m))
 
 
 @pytest.mark.parametrize("average_kmh", [28.0])
@@ -98,7 +110,7 @@ def test_short_corpus_courses_plan(name: str, average_kmh: float) -> None:
 @pytest.mark.parametrize("average_kmh", [20.0, 28.0, 36.0])
 @pytest.mark.parametrize("course", corpus_courses(), ids=course_id)
 def test_every_corpus_course_plans_or_is_proved_infeasible(course: tuple[Path, int | None], average_kmh: float) -> None:
-    check_outcome(corpus_problem(course, average_kmh, 100.0))
+    corpus_outcome(course, average_kmh, 100.0)
 
 
 @pytest.mark.slow
@@ -107,7 +119,7 @@ def test_every_corpus_course_plans_or_is_proved_infeasible(course: tuple[Path, i
 def test_problem_2_with_the_energy_of_the_28_kmh_plan_returns_its_time(course: tuple[Path, int | None]) -> None:
     """Corollary 1: the least time for the energy of the least-energy plan is that plan's time."""
     problem = corpus_problem(course, 28.0, 100.0)
-    plan = check_outcome(problem)
+    plan = corpus_outcome(course, 28.0, 100.0)  # the sweep's plan when it ran first in this process
     assert plan is not None
     inverse = optivelo.solve(dataclasses.replace(problem, objective=Objective.min_time(plan.energy_j)), "auto")
     assert inverse.time_s == pytest.approx(plan.time_s, rel=1e-3)
