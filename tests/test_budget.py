@@ -67,3 +67,22 @@ def test_outside_the_main_thread_the_budget_is_only_passed_on() -> None:
     thread.start()
     thread.join()
     assert seen == [0.0]
+
+
+def dispatcher_returning_with(error: Exception) -> None:
+    """What numba's dispatcher raises when the timer's exception is set inside a compiled call: a SystemError."""
+    try:
+        raise error
+    except Exception as cause:
+        raise SystemError("CPUDispatcher(<function law_cells>) returned a result with an exception set") from cause
+
+
+def test_a_budget_spent_inside_compiled_code_ends_with_the_budget_error() -> None:
+    spent = BudgetExceededError("the command exceeded --max-seconds=2 (max_seconds)", 2.0)
+    with pytest.raises(BudgetExceededError, match="exceeded --max-seconds=2"), time_budget(5.0):
+        dispatcher_returning_with(spent)
+
+
+def test_another_system_error_passes_unchanged() -> None:
+    with pytest.raises(SystemError), time_budget(5.0):
+        dispatcher_returning_with(ValueError("not the budget"))

@@ -2,7 +2,8 @@
 
 :func:`time_budget` arms a timer (``SIGALRM``, on POSIX in the main thread) that
 raises :class:`~optivelo.errors.BudgetExceededError` in the code running when the
-budget is spent; back ends that run long in C without returning to Python (IPOPT)
+budget is spent (from inside a numba-compiled function it arrives as the cause of a
+``SystemError``, which is unwrapped); back ends that run long in C without returning to Python (IPOPT)
 are told the time left by :func:`remaining_s`. Elsewhere (another thread, Windows)
 the budget is only passed on to those back ends.
 
@@ -84,6 +85,10 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
     _deadlines.append(time.monotonic() + max_seconds)
     try:
         yield
+    except SystemError as error:  # raised in a compiled (numba) function, which returns with it set
+        if isinstance(error.__cause__, BudgetExceededError):
+            raise error.__cause__ from None
+        raise
     finally:
         _deadlines.pop()
         if armed:
