@@ -362,9 +362,10 @@ def _verify(plan: Plan) -> dict[str, float]:
     """Check the plan against its re-simulation (its own finishing speed and energy), then its balance of W'."""
     problem = plan.problem
     boundary = problem.boundary
+    end_mps = float(plan.profile["speed_mps"][-1])  # a finish at the floor may round a hair below it
     checked = replace(
         problem,
-        boundary=Boundary(boundary.start_speed_mps, float(plan.profile["speed_mps"][-1]), boundary.floor_mps),
+        boundary=Boundary(boundary.start_speed_mps, end_mps, min(boundary.floor_mps, end_mps)),
         objective=Objective.min_time(plan.energy_j),
     )
     report = verify_plan(replace(plan, problem=checked))

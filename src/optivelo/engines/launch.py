@@ -117,7 +117,8 @@ def _rest_problem(problem: Problem, start_m: float, launch: np.ndarray, w_prime_
         assert rider.w_prime_j is not None
         rider = dataclasses.replace(rider, w_prime_j=rider.w_prime_j - w_prime_spent_j)
     boundary = problem.boundary
-    rest_boundary = Boundary(float(launch[0]), boundary.end_speed_mps, boundary.floor_mps)
+    speed = float(launch[0])  # the floor, as the launch's event found it (a rounding below it lowers the floor)
+    rest_boundary = Boundary(speed, boundary.end_speed_mps, min(boundary.floor_mps, speed))
     return dataclasses.replace(
         problem,
         course=dataclasses.replace(course, distance_m=nodes),

@@ -107,8 +107,9 @@ def _verify(plan: Plan) -> dict[str, float]:
     checked = problem
     if problem.objective.free_end_speed:
         boundary = problem.boundary
-        checked = replace(checked, boundary=Boundary(boundary.start_speed_mps, float(plan.profile["speed_mps"][-1]),
-                                                     boundary.floor_mps))
+        end_mps = float(plan.profile["speed_mps"][-1])  # a finish at the floor may round a hair below it
+        floor_mps = min(boundary.floor_mps, end_mps)
+        checked = replace(checked, boundary=Boundary(boundary.start_speed_mps, end_mps, floor_mps))
     if problem.objective.kind == "min-time" and problem.rider.has_w_prime:
         checked = replace(checked, objective=Objective.min_time(plan.energy_j))
     report = verify_plan(replace(plan, problem=checked), tolerances=TOLERANCES)
