@@ -200,10 +200,14 @@ def check_proved_infeasible(problem: Problem) -> None:
             limit=reached,
         )
     if objective.kind == "min-energy" and objective.target < time_s * (1.0 - PROOF_MARGIN):
+        how = "full power all the way"
+        if not objective.free_end_speed and not problem.rider.has_brakes:  # the paper's border: coast into v_B
+            from optivelo.ride.domain import admissible_domain
+
+            time_s, how = admissible_domain(problem).fastest_time_s(), "full power, then coasting into v_B"
         raise InfeasibleError(
             f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is shorter than the "
-            f"fastest possible ride of this course, full power all the way: {time_s:.1f} s "
-            f"({format_duration(time_s)})",
+            f"fastest possible ride of this course, {how}: {time_s:.1f} s ({format_duration(time_s)})",
             limit=time_s,
         )
     if objective.kind == "min-time" and np.isfinite(objective.target):
