@@ -13,6 +13,7 @@ from scipy.integrate import quad
 import optivelo as ov
 from optivelo.model.problem import Problem
 from optivelo.model.rider import PowerTable
+from optivelo.ride import fixed_laws
 from optivelo.ride.fixed_laws import (
     CONSTANT_POWER,
     FULL_POWER,
@@ -88,6 +89,18 @@ def test_a_power_law_matches_the_python_integration(law: str, power_w: float, st
     np.testing.assert_allclose(ride.states[1:, -1], states[1:, -1], rtol=RTOL)
     np.testing.assert_allclose(ride.states[1], states[1], rtol=1e-8, atol=1e-9)
     np.testing.assert_allclose(ride.states[0], states[0], rtol=1e-7)
+
+
+@pytest.mark.parametrize("start_mps", [0.0, PAPER_START_MPS], ids=["standing", "flying"])
+def test_cells_that_will_not_refine_give_the_ride_by_scipy(monkeypatch: pytest.MonkeyPatch, start_mps: float) -> None:
+    """No refinement pass allowed: the compiled ride gives up, and the same ride comes from scipy's steps."""
+    problem = hilly_problem(start_mps)
+    compiled = FixedLawCourse(problem).ride(CONSTANT_POWER, 260.0, floor_mps=0.05)
+    monkeypatch.setattr(fixed_laws, "_MAX_PASSES", 0)
+    fallback = FixedLawCourse(problem).ride(CONSTANT_POWER, 260.0, floor_mps=0.05)
+    assert (fallback.reason, fallback.stop_m) == (compiled.reason, compiled.stop_m) == ("end", LENGTH_M)
+    # scipy at its default tolerance (1e-11) moves by up to 2e-8 against itself at 1e-13 (see above)
+    np.testing.assert_allclose(fallback.states[1:, -1], compiled.states[1:, -1], rtol=1e-7)
 
 
 @pytest.mark.slow

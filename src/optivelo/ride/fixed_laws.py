@@ -90,6 +90,12 @@ _RIDES_KEPT = 32
 """Most rides a :class:`FixedLawCourse` remembers [-]."""
 _COURSES_KEPT = 4
 """Most problems whose cells :func:`prepared_course` keeps [-]."""
+
+
+class _UnresolvedError(RuntimeError):
+    """The compiled cells of a ride did not refine to their tolerance (the ride is then integrated by scipy)."""
+
+
 _COURSES: list[FixedLawCourse] = []
 _CellArrays: TypeAlias = tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int_]]
 """Cells: their starts [m], signed widths [m], the inputs at their stages ``(n, 6, 8)``, the node each ends at or -1."""
@@ -222,6 +228,24 @@ class FixedLawCourse:
         return self._rides[key]
 
     def _ride(self, law: str, power_w: float, speed: float, floor_mps: float, cap_mps: float) -> FixedRide:
+        try:
+            return self._compiled_ride(law, power_w, speed, floor_mps, cap_mps)
+        except _UnresolvedError:  # cells that will not refine to the tolerance: scipy's adaptive steps, slower
+            return _frozen(self._python_ride(law, power_w, speed, floor_mps, cap_mps))
+
+    def _python_ride(self, law: str, power_w: float, speed: float, floor_mps: float, cap_mps: float) -> FixedRide:
+        """The ride by :func:`~optivelo.ride.simulate.integrate_state` from A to B."""
+        problem = self.problem
+        x = problem.course.distance_m
+        solution, stop, reason, _, _ = integrate_state(
+            problem, float(x[0]), float(x[-1]), np.array([speed, 0.0, 0.0, 0.0, 0.0]),
+            _python_power(problem, law, power_w), floor_mps=floor_mps, cap_mps=cap_mps, max_step_m=REPORT_STEP_M,
+            rtol=RELATIVE_TOLERANCE, brake=_python_brake(problem) if law == HOLD_SPEED else None,
+        )  # fmt: skip
+        states = np.asarray(solution(x[x <= stop]), dtype=float).reshape(5, -1)
+        return FixedRide(x[: states.shape[1]], states, stop, reason)
+
+    def _compiled_ride(self, law: str, power_w: float, speed: float, floor_mps: float, cap_mps: float) -> FixedRide:
         problem = self.problem
         x = problem.course.distance_m
         state = np.array([speed, 0.0, 0.0, 0.0, 0.0])
@@ -314,7 +338,7 @@ class FixedLawCourse:
             )
             done += good
         else:
-            raise RuntimeError(f"the cells of the {law} ride did not reach their tolerance in {_MAX_PASSES} passes")
+            raise _UnresolvedError(f"the cells of the {law} ride did not reach their tolerance in {_MAX_PASSES} passes")
         states = np.concatenate((*kept_states, states))
         rates = np.concatenate((*kept_rates, rates))
         stop = stop if stop < 0 else stop + done
