@@ -44,7 +44,7 @@ BoolArray = NDArray[np.bool_]
 
 RESIMULATION_RTOL = 1e-11
 """Relative tolerance of each cell's local error [-], well below the verification's checks."""
-_MAX_PASSES = 40
+_MAX_PASSES = 400
 """Refinements of the cells before the re-simulation gives up."""
 _MAX_SPLIT = 64
 """A cell is split into at most this many in one pass."""
