@@ -86,3 +86,16 @@ def test_a_budget_spent_inside_compiled_code_ends_with_the_budget_error() -> Non
 def test_another_system_error_passes_unchanged() -> None:
     with pytest.raises(SystemError), time_budget(5.0):
         dispatcher_returning_with(ValueError("not the budget"))
+
+
+def lost_in_compiled_code(seconds: float) -> None:
+    """Work stopped by the budget whose exception is lost on the way out, as a compiled function may lose it."""
+    try:
+        spin(seconds)
+    except BudgetExceededError:
+        raise SystemError("CPUDispatcher(<function law_cells>) returned a result with an exception set") from None
+
+
+def test_a_system_error_once_the_budget_is_spent_is_the_budget_error() -> None:
+    with pytest.raises(BudgetExceededError, match=r"exceeded --max-seconds=0\.1"), time_budget(0.1):
+        lost_in_compiled_code(5.0)

@@ -71,23 +71,32 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
     armed = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
     previous = None
 
-    def expire(signum: int, frame: FrameType | None) -> None:
-        raise BudgetExceededError(
+    def spent() -> BudgetExceededError:
+        return BudgetExceededError(
             f"{what} exceeded --max-seconds={max_seconds:g} (max_seconds); coarsen resolution_m "
             "(optivelo plan --resolution) or raise the budget",
             max_seconds,
         )
 
+    def expire(signum: int, frame: FrameType | None) -> None:
+        raise spent()
+
     if armed:
         previous = signal.signal(signal.SIGALRM, expire)
         outer = signal.setitimer(signal.ITIMER_REAL, 0.0)[0]  # an outer budget's time left, resumed after
         signal.setitimer(signal.ITIMER_REAL, min(max_seconds, outer) if outer > 0.0 else max_seconds)
-    _deadlines.append(time.monotonic() + max_seconds)
+    deadline = time.monotonic() + max_seconds
+    _deadlines.append(deadline)
     try:
         yield
-    except SystemError as error:  # raised in a compiled (numba) function, which returns with it set
-        if isinstance(error.__cause__, BudgetExceededError):
-            raise error.__cause__ from None
+    except SystemError as error:  # the timer's exception raised in a compiled (numba) function
+        cause: BaseException | None = error
+        while cause is not None and not isinstance(cause, BudgetExceededError):
+            cause = cause.__cause__ or cause.__context__
+        if cause is not None:
+            raise cause from None
+        if armed and time.monotonic() >= deadline:  # the budget's exception lost on the way out
+            raise spent() from error
         raise
     finally:
         _deadlines.pop()
