@@ -10,8 +10,8 @@ from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.collocation.transcription import Solution
-from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
+from optivelo.ride.holding import holding_laws
 from optivelo.ride.plan import Phase, PhaseKind
 from optivelo.ride.simulate import PowerProgram, ProgramSegment
 
@@ -122,22 +122,6 @@ def switch_estimates(solution: Solution) -> FloatArray:
     return np.array(estimates)
 
 
-def _holding_force(problem: Problem, distance_m: FloatArray, speed_mps: FloatArray) -> Callable[[float], float]:
-    """The net force that holds the speed of the samples, PCHIP in between: ``x [m] -> R + m v dv/dx`` [N].
-
-    The state equation (8) solved for what the rider's push minus the brakes must
-    be for the speed to follow ``v(x)`` exactly.
-    """
-    speed = Field.from_samples(distance_m, speed_mps)
-    m = problem.rider.mass_kg
-
-    def force(x: float) -> float:
-        v = speed.at(x)
-        return sum(problem.point_forces(x, v)) + m * v * speed.derivative_at(x)
-
-    return force
-
-
 def _smoothed(solution: Solution, i: int, j: int) -> list[ProgramSegment]:
     """A critical-power rider's program on intervals ``i`` to ``j`` of a cruise (or at a limit): PCHIP of settings.
 
@@ -180,27 +164,16 @@ def _run_segments(
     if kind == "brake" and np.all(solution.braking()[i:j] >= 1.0 - _BOUND_TOLERANCE):
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
                                brake_force_n=np.full(nodes.size, max_brake))]
-    force = _holding_force(problem, nodes, solution.speed_mps[i : j + 1])
-
-    def brake(s: float) -> float:
-        return min(max(-force(s), 0.0), max_brake)
-
+    setting, brake = holding_laws(problem, nodes, solution.speed_mps[i : j + 1], max_brake)
     if kind == "brake" or (label == ("limit", _BRAKING_SIDE) and solution.above_w is not None):
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
-                               brake_force_n=np.array([brake(s) for s in nodes.tolist()]), brake_function=brake)]
+                               brake_force_n=brake.array(nodes), brake_function=brake)]
     if solution.above_w is not None:
         return _smoothed(solution, i, j)
-    rider = problem.rider
-    speed = Field.from_samples(nodes, solution.speed_mps[i : j + 1])
-
-    def setting(s: float) -> float:
-        v = speed.at(s)
-        return min(max(force(s) * v / rider.max_power_at(v), 0.0), 1.0)
-
-    samples = np.array([setting(s) for s in nodes.tolist()])
+    samples = setting.array(nodes)
     if kind == "limit" and max_brake > 0.0:  # held from both sides: push where the force is positive, else brake
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, samples, setting_function=setting,
-                               brake_force_n=np.array([brake(s) for s in nodes.tolist()]), brake_function=brake)]
+                               brake_force_n=brake.array(nodes), brake_function=brake)]
     return [ProgramSegment(float(x[i]), float(x[j]), nodes, samples, setting_function=setting)]
 
 
@@ -210,7 +183,7 @@ def build_program(problem: Problem, solution: Solution) -> tuple[tuple[Phase, ..
     On full power, coasting and braking at ``B_max`` the setting is exactly 1 or 0
     (and the brake force ``B_max``). Elsewhere -- a cruise, a speed limit, braking
     below ``B_max`` -- the program is the control law that holds the plan's speed,
-    interpolated (PCHIP) between the nodes (:func:`_holding_force`): the setting
+    interpolated (PCHIP) between the nodes (:func:`~optivelo.ride.holding.holding_laws`): the setting
     ``eta = (R + m v v') v / N(v)``, or the brake force ``-(R + m v v')``, clipped
     to their bounds; at a speed limit, for a rider with brakes, both: the setting
     where the holding force is positive and the brake force where it is negative,

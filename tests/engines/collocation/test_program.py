@@ -1,0 +1,94 @@
+"""A collocation solution's power program: its laws on arrays are the speed-holding laws of eq. (8), point by point.
+
+The reference is written here from the model's point forces (``Problem.point_forces``)
+and a PCHIP of the solution's speed: ``eta = (R + m v v') v / N(v)`` and
+``B = -(R + m v v')``, clipped to their bounds, evaluated one point at a time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+import optivelo as ov
+from optivelo.engines.collocation.program import build_program
+from optivelo.engines.collocation.transcription import Solution
+from optivelo.model.problem import Problem
+from optivelo.ride.simulate import ControlLaw
+
+MASS_KG = 80.0
+MAX_BRAKE_N = MASS_KG * 3.0
+
+
+def rolling_windy() -> Problem:
+    """A rolling course (grades to 3 %), a wind on a varying heading, a varying drag, a rider with brakes."""
+    x = np.linspace(0.0, 2_000.0, 41)
+    course = ov.Course(
+        x, ov.Field.from_samples(x, 10.0 * np.sin(x / 300.0)), ov.Field.from_samples(x, 40.0 * np.cos(x / 700.0)), "r"
+    )
+    return Problem(
+        course,
+        ov.Rider(MASS_KG, 900.0, brake_deceleration_mps2=3.0),
+        ov.Resistance(ov.Field.from_samples(x, 0.17 + 0.02 * np.sin(x / 300.0)), ov.Field.constant(4.0)),
+        ov.Boundary(9.0, 9.0),
+        ov.Objective.min_energy(230.0),
+        wind=ov.Wind.vector(2.0, 30.0),
+    )
+
+
+def solution() -> Solution:
+    """A cruise, then a stretch of gentle braking, then a cruise again: intervals whose laws hold the speed."""
+    x = np.linspace(0.0, 2_000.0, 201)
+    speed = 9.0 + 0.6 * np.sin(x / 200.0)
+    intervals = x.size - 1
+    brake = np.zeros(intervals)
+    brake[80:100] = 0.4  # braking below B_max: the brake law holds the speed there
+    setting = np.where(brake > 0.0, 0.0, 0.4)
+    return Solution(
+        distance_m=x,
+        speed_mps=speed,
+        time_s=np.zeros(x.size),
+        energy_j=np.zeros(x.size),
+        power_setting=setting,
+        multiplier=1.0,
+        iterations=1,
+        status="Solve_Succeeded",
+        brake_setting=brake,
+        max_brake_force_n=MAX_BRAKE_N,
+    )
+
+
+def point_law(
+    problem: Problem, solved: Solution, start_m: float, end_m: float, braking: bool
+) -> Callable[[float], float]:
+    """The law holding the speed on one segment, one point at a time, from the point forces."""
+    x, v = solved.distance_m, solved.speed_mps
+    inside = (x >= start_m) & (x <= end_m)
+    speed = ov.Field.from_samples(x[inside], v[inside])
+
+    def law(s: float) -> float:
+        u = speed.at(s)
+        net = sum(problem.point_forces(s, u)) + MASS_KG * u * speed.derivative_at(s)
+        if braking:
+            return min(max(-net, 0.0), MAX_BRAKE_N)
+        return min(max(net * u / problem.rider.max_power_at(u), 0.0), 1.0)
+
+    return law
+
+
+def test_the_programs_laws_on_arrays_are_the_point_laws_of_eq_8() -> None:
+    problem, solved = rolling_windy(), solution()
+    _, program = build_program(problem, solved)
+    kinds = {(s.setting_function is not None, s.brake_function is not None) for s in program.segments}
+    assert kinds == {(True, False), (False, True)}  # cruises held by pushing, and a stretch held by braking
+    for segment in program.segments:
+        inner = np.linspace(segment.start_m, segment.end_m, 397)
+        for law, braking in ((segment.setting_function, False), (segment.brake_function, True)):
+            if law is None:
+                continue
+            reference = point_law(problem, solved, segment.start_m, segment.end_m, braking)
+            expected = np.array([reference(s) for s in inner.tolist()])
+            assert isinstance(law, ControlLaw)  # evaluated on arrays by the re-simulation, not point by point
+            np.testing.assert_allclose(law.array(inner), expected, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose([law(s) for s in inner.tolist()], expected, rtol=1e-9, atol=1e-9)
