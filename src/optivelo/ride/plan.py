@@ -11,6 +11,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -22,7 +23,15 @@ from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.simulate import PowerProgram
 from optivelo.units import format_duration, format_energy, format_speed
 
-__all__ = ["OPTIONAL_PROFILE_KEYS", "PROFILE_KEYS", "Phase", "Plan", "profile_from_table", "write_atomically"]
+__all__ = [
+    "OPTIONAL_PROFILE_KEYS",
+    "PROFILE_KEYS",
+    "Phase",
+    "Plan",
+    "json_text",
+    "profile_from_table",
+    "write_atomically",
+]
 
 PhaseKind = Literal["max-power", "cruise", "coast", "brake", "limit"]
 
@@ -148,6 +157,17 @@ class Plan:
 
     def to_dict(self) -> dict[str, Any]:
         """The plan as plain JSON-ready data (the contract of docs/reference/plan-json.rst); no target is ``None``."""
+        return self._data(lambda values: values.tolist())
+
+    def to_json(self, path: str | os.PathLike[str] | None = None) -> str:
+        """The plan as JSON text (:func:`json_text` of :meth:`to_dict`); written atomically to ``path`` if given."""
+        text = json_text(self._data(lambda values: values))
+        if path is not None:
+            write_atomically(Path(path), text)
+        return text
+
+    def _data(self, arrays: Callable[[FloatArray], Any]) -> dict[str, Any]:
+        """The data of :meth:`to_dict`, each array of the profile given as ``arrays`` makes it of a float array."""
         target = self.problem.objective.target
         keys = (*PROFILE_KEYS, *[key for key in OPTIONAL_PROFILE_KEYS if key in self.profile])
         return {
@@ -158,18 +178,11 @@ class Plan:
             "average_speed_mps": self.average_speed_mps,
             "average_power_w": self.average_power_w,
             "phases": [{"kind": p.kind, "start_m": p.start_m, "end_m": p.end_m} for p in self.phases],
-            "profile": {key: np.asarray(self.profile[key], dtype=float).tolist() for key in keys},
+            "profile": {key: arrays(np.asarray(self.profile[key], dtype=float)) for key in keys},
             "solver": dict(self.solver),
             "verification": dict(self.verification),
             **({"baselines": {name: dict(value) for name, value in self.baselines.items()}} if self.baselines else {}),
         }
-
-    def to_json(self, path: str | os.PathLike[str] | None = None) -> str:
-        """The plan as JSON text; also written atomically to ``path`` if given."""
-        text = json.dumps(self.to_dict(), indent=1)
-        if path is not None:
-            write_atomically(Path(path), text)
-        return text
 
     def summary(self) -> str:
         """A few lines for a rider: time, energy, speeds, phases (km/h, h:mm:ss, kJ)."""
@@ -260,6 +273,43 @@ def _core_profile(problem: Problem, inputs: CourseInputs, table: FloatArray) -> 
         "wind_tail_mps": inputs.wind_tail_mps,
         "wind_cross_mps": inputs.wind_cross_mps,
     }
+
+
+def json_text(data: dict[str, Any]) -> str:
+    """JSON text of an object: a line per key, and a line per key of each object inside it.
+
+    A float array (a ``numpy.ndarray``: an array of the profile) is one line,
+    written by orjson, some 20 times faster than the standard library, whose
+    float formatting is most of the time of a plan's JSON. Anything else, and an
+    array holding a non-finite number (orjson would write ``null``), is written by
+    the standard library's compiled encoder (``json.dumps`` without ``indent``), as
+    lists and floats are: a non-finite float as ``NaN`` or ``Infinity``. Both write
+    the shortest text that reads back as the same float.
+    """
+
+    def entry(key: str, value: Any, margin: str) -> str:
+        return f"{margin}{json.dumps(key)}: {_value_text(value)}"
+
+    lines = []
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            inner = ",\n".join(entry(k, v, "  ") for k, v in value.items())
+            lines.append(f" {json.dumps(key)}: {{\n{inner}\n }}")
+        else:
+            lines.append(entry(key, value, " "))
+    return "{\n" + ",\n".join(lines) + "\n}"
+
+
+def _value_text(value: Any) -> str:
+    """One value as JSON: a float array of finite numbers by orjson, anything else by ``json.dumps``."""
+    if isinstance(value, np.ndarray):
+        array = np.ascontiguousarray(value, dtype=float)
+        if not np.all(np.isfinite(array)):
+            return json.dumps(array.tolist())
+        import orjson
+
+        return orjson.dumps(array, option=orjson.OPT_SERIALIZE_NUMPY).decode("ascii")
+    return json.dumps(value)
 
 
 def write_atomically(path: str | os.PathLike[str], data: str | bytes) -> Path:
