@@ -145,7 +145,8 @@ def test_a_grid_too_fine_is_refused_before_allocation_saying_how_to_coarsen() ->
 @pytest.mark.parametrize(
     ("name", "parts"),
     [
-        ("flipped-bits-typeerror.fit", ["not a readable FIT file", "TypeError", "near byte"]),
+        # made for the TypeError of fitdecode's data processor, which the reader does without: a message never defined
+        ("flipped-bits-typeerror.fit", ["not a readable FIT file", "near byte", "not defined"]),
         ("flipped-bits-assertion.fit", ["not a readable FIT file", "near byte"]),
         ("flipped-bits-struct-error.fit", ["not a readable FIT file", "near byte"]),
         ("flipped-bits-valueerror.fit", ["not a readable FIT file", "near byte"]),

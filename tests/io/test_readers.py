@@ -235,6 +235,22 @@ def test_truncated_fit(tmp_path: Path) -> None:
         read_course(tmp_path / "text.fit")
 
 
+def test_a_cut_fit_names_the_last_record_by_the_time_fitdecode_reads_for_it(tmp_path: Path) -> None:
+    """The reader converts the timestamps itself: as fitdecode's default data processor does (UTC datetimes)."""
+    import fitdecode
+
+    data = bundled_course_path("4078723797.fit").read_bytes()[:5000]
+    path = tmp_path / "cut.fit"
+    path.write_bytes(data)
+    times = []
+    with pytest.raises(fitdecode.FitEOFError), fitdecode.FitReader(path) as reader:  # the default processor
+        times.extend(frame.get_value("timestamp") for frame in reader
+                     if isinstance(frame, fitdecode.FitDataMessage) and frame.name == "record")
+    assert times[-1].tzinfo is not None
+    (note,) = [note for note in read_track(path).notes if "cut short" in note]
+    assert f"after record {len(times)} of {times[-1]:%Y-%m-%d %H:%M:%S}" in note
+
+
 def test_no_track_points(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"empty\.gpx: has no track points \(2 empty segments\)"):
         read_course(gpx(tmp_path / "empty.gpx", [[], []]))

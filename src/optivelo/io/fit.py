@@ -26,7 +26,7 @@ import io
 import math
 import warnings
 from dataclasses import dataclass, field
-from datetime import datetime, timedelta
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -110,9 +110,13 @@ def _read(path: Path, ignore_crc: bool) -> _Content:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            with fitdecode.FitReader(stream, check_crc=check) as reader:
+            # no data processor: it visits every field of every message, and the only
+            # conversion needed, of the timestamps, is done on the few fields kept (_moment)
+            with fitdecode.FitReader(stream, check_crc=check, processor=None) as reader:
+                data_message = fitdecode.FitDataMessage
                 for frame in reader:
-                    _take(frame, content)
+                    if isinstance(frame, data_message):
+                        _take(frame, content)
     except fitdecode.FitEOFError:
         content.notes.append(_break_note("the file is cut short", stream.tell(), size, content))
     except fitdecode.FitCRCError as error:
@@ -136,27 +140,50 @@ def _read(path: Path, ignore_crc: bool) -> _Content:
     return content
 
 
-def _take(frame: Any, content: _Content) -> None:
-    """Keep a frame's record or session."""
-    import fitdecode
-
-    if not isinstance(frame, fitdecode.FitDataMessage):
-        return
-    if frame.name == "record":
-        content.rows.append(_row(frame))
-        content.times.append(_moment(frame.get_value("timestamp", fallback=None)))
-    elif frame.name == "session":
-        start = _moment(frame.get_value("start_time", fallback=None))
-        end = _moment(frame.get_value("timestamp", fallback=None))
-        elapsed = frame.get_value("total_elapsed_time", fallback=None)
+def _take(frame: FitDataMessage, content: _Content) -> None:
+    """Keep a data message's record or session."""
+    name = frame.name
+    if name == "record":
+        values = _values(frame, _RECORD_FIELDS)
+        content.rows.append(_row(values))
+        content.times.append(_moment(values.get("timestamp")))
+    elif name == "session":
+        values = _values(frame, _SESSION_FIELDS)
+        start = _moment(values.get("start_time"))
+        end = _moment(values.get("timestamp"))
+        elapsed = values.get("total_elapsed_time")
         if start is not None and isinstance(elapsed, int | float) and math.isfinite(elapsed):
             end = max(end or start, start + timedelta(seconds=float(elapsed)))
-        content.sessions.append(_Session(str(frame.get_value("sport", fallback="generic")), start, end))
+        content.sessions.append(_Session(str(values.get("sport", "generic")), start, end))
+
+
+_RECORD_FIELDS = frozenset({"timestamp", "position_lat", "position_long", "enhanced_altitude", "altitude", "distance"})
+"""The fields of a ``record`` message read."""
+_SESSION_FIELDS = frozenset({"timestamp", "start_time", "total_elapsed_time", "sport"})
+"""The fields of a ``session`` message read."""
+
+
+def _values(frame: FitDataMessage, names: frozenset[str]) -> dict[str, Any]:
+    """The values of the named fields of a message, in one pass over its fields; the first of a name repeated."""
+    values: dict[str, Any] = {}
+    for field_data in frame.fields:
+        name = field_data.name
+        if name in names and name not in values:
+            values[name] = field_data.value
+    return values
 
 
 def _moment(value: Any) -> datetime | None:
-    """A timestamp of fitdecode, or ``None`` when absent or not a time."""
-    return value if isinstance(value, datetime) else None
+    """A FIT timestamp (seconds since the FIT epoch, as fitdecode's data processor converts it), or ``None``.
+
+    ``None`` when absent, not a number, or below ``FIT_DATETIME_MIN`` (a time
+    relative to the device's power-up, not a date).
+    """
+    from fitdecode.processors import FIT_DATETIME_MIN, FIT_UTC_REFERENCE
+
+    if isinstance(value, bool) or not isinstance(value, int) or value < FIT_DATETIME_MIN:
+        return None
+    return datetime.fromtimestamp(FIT_UTC_REFERENCE + value, UTC)
 
 
 def _break_note(what: str, offset: int, size: int, content: _Content) -> str:
@@ -194,15 +221,14 @@ def _cycling_pieces(path: Path, content: _Content, notes: tuple[str, ...]) -> li
     return pieces
 
 
-def _row(record: FitDataMessage) -> Row:
-    """Latitude [deg], longitude [deg], elevation [m] and distance [m] of a record; NaN where missing."""
-    value = record.get_value
-    latitude = _number(value("position_lat", fallback=None))
-    longitude = _number(value("position_long", fallback=None))
-    altitude = _number(value("enhanced_altitude", fallback=None))
+def _row(values: dict[str, Any]) -> Row:
+    """Latitude [deg], longitude [deg], elevation [m] and distance [m] of a record's values; NaN where missing."""
+    latitude = _number(values.get("position_lat"))
+    longitude = _number(values.get("position_long"))
+    altitude = _number(values.get("enhanced_altitude"))
     if math.isnan(altitude):
-        altitude = _number(value("altitude", fallback=None))
-    return (latitude * SEMICIRCLE_DEG, longitude * SEMICIRCLE_DEG, altitude, _number(value("distance", fallback=None)))
+        altitude = _number(values.get("altitude"))
+    return (latitude * SEMICIRCLE_DEG, longitude * SEMICIRCLE_DEG, altitude, _number(values.get("distance")))
 
 
 def _number(value: Any) -> float:
