@@ -98,3 +98,25 @@ def test_reading_a_course_imports_only_what_it_needs() -> None:
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert json.loads(result.stdout.splitlines()[-1]) == []
+
+
+@pytest.mark.parametrize(
+    ("rider", "told"),
+    [("[rider]\nmass_kg = -80\nmax_power_w = 900\n[resistance]\ncda_m2 = 0.3\ncrr = 0.004\n", "rider.mass_kg"),
+     ("[rider]\nmass_kg = 80\nmax_power_w = 900\n[resistance]\ncda_m2 = 0.3\ncr = 0.004\n", "resistance.cr")],
+)  # fmt: skip
+def test_a_bad_rider_file_is_told_before_the_engines_or_the_readers_load(
+    tmp_path: Path, rider: str, told: str
+) -> None:
+    """``optivelo plan`` checks the rider file's names and values first: no engine, reader nor scipy is loaded."""
+    path = tmp_path / "rider.toml"
+    path.write_text(rider, encoding="utf-8")
+    course = Path(__file__).parent.parent / "data" / "corpus" / "Edge810-Vector-2013-08-16-15-35-10.fit"
+    arguments = ["plan", str(course), "--rider", str(path), "--time", "1:30:00"]
+    code = (
+        "from optivelo.cli import main\n"
+        "with contextlib.redirect_stderr(io.StringIO()) as err, contextlib.redirect_stdout(io.StringIO()):\n"
+        f"    assert main({arguments!r}) != 0\n"
+        f"assert {told!r} in err.getvalue(), err.getvalue()\n"
+    )
+    assert [name for name in heavy_modules_after(code) if name not in ("numpy", "optivelo.model")] == []

@@ -171,11 +171,7 @@ def run(args: argparse.Namespace) -> None:
     InfeasibleError, NotAdmissibleError, VerificationError
         When the solve fails.
     """
-    from optivelo.engines.dispatch import solve  # here, not at the top: --help starts without the engines
-    from optivelo.engines.fastest import fastest_summary, solve_fastest
-    from optivelo.io.courses import DEFAULT_CLEANING, import_course
-    from optivelo.ride.baselines import pacing_summary, with_baselines
-    from optivelo.scenario.planning import build_problem, parse_wind, read_rider_file
+    from optivelo.scenario.planning import build_problem, check_rider_file, parse_wind, read_rider_file
 
     speeds = {
         key: parse_speed(text, option)
@@ -185,9 +181,22 @@ def run(args: argparse.Namespace) -> None:
         )
         if text is not None
     }
-    rider_file = read_rider_file(args.rider)  # its names checked before the course is read
+    rider_file = read_rider_file(args.rider)  # its names and values checked before the course is read
     if speeds:  # the command line's speeds in place of the rider file's
         rider_file["boundary"] = {**rider_file.get("boundary", {}), **speeds}
+    if args.wind is not None:
+        speed_mps, from_deg = parse_wind(args.wind)
+        rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}
+    if args.start is not None and args.weather is None:
+        raise InputError("--start", "applies with --weather only")
+    objective = _objective(args)
+    check_rider_file(rider_file, objective)
+    # the engines and the readers only now, not at the top: a mistake above is said without loading them
+    from optivelo.engines.dispatch import solve
+    from optivelo.engines.fastest import fastest_summary, solve_fastest
+    from optivelo.io.courses import DEFAULT_CLEANING, import_course
+    from optivelo.ride.baselines import pacing_summary, with_baselines
+
     imported = import_course(
         args.course,
         args.resolution,
@@ -199,11 +208,7 @@ def run(args: argparse.Namespace) -> None:
         ignore_crc=args.ignore_crc,
         cleaning=None if args.no_clean else DEFAULT_CLEANING,
     )
-    if args.wind is not None:
-        speed_mps, from_deg = parse_wind(args.wind)
-        rider_file["wind"] = {"speed_mps": speed_mps, "from_deg": from_deg}
     print(imported.summary())
-    objective = _objective(args)
     method = args.method or "auto"
 
     def solve_problem(problem: Problem) -> Plan:
@@ -218,8 +223,6 @@ def run(args: argparse.Namespace) -> None:
         start_time = datetime.fromtimestamp(float(result.weather.time_s[0]), UTC)
         print(result.summary())
     else:
-        if args.start is not None:
-            raise InputError("--start", "applies with --weather only")
         plan = solve_problem(build_problem(imported, rider_file, objective))
     plan = with_baselines(plan)
     print(fastest_summary(plan) if args.fastest else plan.summary())

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import PchipInterpolator
 
 from optivelo.arrays import FloatArray
 
@@ -76,6 +75,8 @@ class Field:
         y = np.asarray(values, dtype=float)
         if np.all(y == y[0]):
             return cls.constant(float(y[0]))
+        from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate takes a while to load
+
         interpolant = PchipInterpolator(x, y, extrapolate=False)
         slope = interpolant.derivative()
         lo, hi = float(x[0]), float(x[-1])

@@ -15,7 +15,6 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from optivelo.arrays import FloatArray
 from optivelo.model.problem import Problem
@@ -81,6 +80,8 @@ def power_table(rider: Rider) -> tuple[FloatArray, FloatArray] | None:
     """
     most = rider.max_power_w
     if isinstance(most, PowerTable):
+        from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate takes a while to load
+
         interpolant = PchipInterpolator(most.speed_mps, most.power_w)
         return np.asarray(most.speed_mps, dtype=float), np.ascontiguousarray(interpolant.c.T, dtype=float)
     if callable(most):

@@ -11,14 +11,17 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import PchipInterpolator
 
 from optivelo.arrays import FloatArray
 from optivelo.bounds import MASS_KG, POWER_W, SPEED_MPS, WEIGHT_N, WORK_J
 from optivelo.errors import InputError
+
+if TYPE_CHECKING:
+    from scipy.interpolate import PchipInterpolator
 
 __all__ = ["PowerTable", "Rider"]
 
@@ -69,6 +72,8 @@ class PowerTable:
 
     @cached_property
     def _interpolant(self) -> PchipInterpolator:
+        from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate takes a while to load
+
         return PchipInterpolator(self.speed_mps, self.power_w)
 
     def __call__(self, speed_mps: FloatArray) -> FloatArray:

@@ -45,11 +45,7 @@ from optivelo.bounds import (
     Bound,
 )
 from optivelo.budget import time_budget
-from optivelo.engines.dispatch import solve
 from optivelo.errors import InputError
-from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
-from optivelo.io.corners import with_corner_limits
-from optivelo.io.csv import read_course_csv
 from optivelo.model.course import Course, circular_track, maronski1994_fig2
 from optivelo.model.fields import Field
 from optivelo.model.problem import (
@@ -181,6 +177,8 @@ def load_scenario(source: ScenarioSource) -> Problem:
     rider = _rider(sections["rider"], gravity_mps2)
     course = _course(sections["course"], base)
     if rider.lateral_acceleration_mps2 is not None:
+        from optivelo.io.corners import with_corner_limits  # the readers only where used
+
         course = with_corner_limits(course, rider.lateral_acceleration_mps2)
     boundary, free_end_speed = _boundary(sections["boundary"], rider)
     objective = _objective(sections["objective"], free_end_speed)
@@ -224,6 +222,8 @@ def solve_scenario(source: ScenarioSource, method: str = "exact", max_seconds: f
     BudgetExceededError
         When it takes longer than ``max_seconds``.
     """
+    from optivelo.engines.dispatch import solve  # the engines only where used: a scenario is checked without them
+
     with time_budget(max_seconds, "the scenario"):
         return solve(load_scenario(source), method)
 
@@ -437,6 +437,9 @@ def _file_course(section: _Section, base: Path, file: Path, resolution_m: float 
     suffix = file.suffix.lower()
     if suffix not in COURSE_FORMATS:
         raise InputError("course.file", f"{str(file)!r} must be a {', '.join(COURSE_FORMATS)} file")
+    from optivelo.io.bundled import BUNDLED_COURSES
+    from optivelo.io.csv import read_course_csv
+
     path = course_path(base, file)
     if not path.is_file():
         raise InputError(
@@ -486,6 +489,8 @@ def course_path(base: Path, file: Path) -> Path:
     file in ``base`` gives the file bundled with optivelo; any other path is
     ``base / file``, whether it exists or not.
     """
+    from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
+
     path = base / file
     if path.is_file() or file.parent != Path():
         return path

@@ -46,27 +46,25 @@ import math
 import re
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from optivelo.bounds import SPEED_MPS
 from optivelo.budget import time_budget
-from optivelo.engines.dispatch import solve
-from optivelo.engines.fastest import full_power_time_s, solve_fastest
 from optivelo.errors import InfeasibleError, InputError, NotAdmissibleError
-from optivelo.io.corners import DEFAULT_LATERAL_ACCELERATION_MPS2, with_corner_limits
-from optivelo.io.courses import ImportedCourse, import_course
 from optivelo.model.atmosphere import SEA_LEVEL_PRESSURE_PA, Surface, drag_coefficient_field, rolling_force_field
 from optivelo.model.course import Course
 from optivelo.model.fields import Field
 from optivelo.model.problem import DEFAULT_MIN_SPEED_MPS, Boundary, Objective, Problem
 from optivelo.model.resistance import Resistance
 from optivelo.model.wind import Wind
-from optivelo.ride.baselines import with_baselines
-from optivelo.ride.plan import Plan
 from optivelo.scenario.loader import SCHEMA, check_keys, load_scenario, read_toml
 from optivelo.units import format_duration, parse_duration, parse_energy
+
+if TYPE_CHECKING:  # the engines, readers and rides are imported where used: a rider file is checked without them
+    from optivelo.io.courses import ImportedCourse
+    from optivelo.ride.plan import Plan
 
 __all__ = [
     "DEFAULT_BRAKE_DECELERATION_MPS2",
@@ -74,6 +72,7 @@ __all__ = [
     "RIDER_SECTIONS",
     "STANDING_START_MPS",
     "build_problem",
+    "check_rider_file",
     "check_target_time",
     "energy_objective",
     "parse_target",
@@ -166,28 +165,15 @@ def build_problem(
     InfeasibleError
         For a target time shorter than the shortest possible time.
     """
-    sections = {name: table for name, table in rider_file.items() if name not in ("atmosphere", "surface")}
-    if isinstance(sections["rider"], Mapping):  # otherwise the scenario loader names the bad section
-        sections["rider"] = {
-            "brake_deceleration_mps2": DEFAULT_BRAKE_DECELERATION_MPS2,
-            "lateral_acceleration_mps2": DEFAULT_LATERAL_ACCELERATION_MPS2,
-            **sections["rider"],
-        }
-    given_boundary = dict(sections.pop("boundary", {}))
+    from optivelo.io.corners import DEFAULT_LATERAL_ACCELERATION_MPS2, with_corner_limits
+
+    given_boundary = dict(rider_file.get("boundary", {}))
     for key, value in (("start_speed_mps", start_speed_mps), ("end_speed_mps", end_speed_mps)):
         if value is not None:
             given_boundary[key] = value
-    start = given_boundary.get("start_speed_mps", STANDING_START_MPS)
-    placeholder = start if isinstance(start, int | float) and start > 0.0 else DEFAULT_MIN_SPEED_MPS
-    scenario = {
-        **sections,
-        "course": _PLACEHOLDER_COURSE,
-        "boundary": {"start_speed_mps": start, "end_speed_mps": placeholder, **given_boundary},
-        "objective": {"kind": "min-energy", "time_s": 1.0} if objective is None else _objective_table(objective),
-    }
-    loaded = load_scenario(scenario)
-    if objective is None:
-        _check_fastest_rider(loaded)
+    loaded = _placeholder_problem(
+        rider_file, objective, given_boundary, {"lateral_acceleration_mps2": DEFAULT_LATERAL_ACCELERATION_MPS2}
+    )
     course = imported.course
     if loaded.rider.lateral_acceleration_mps2 is not None:
         course = with_corner_limits(course, loaded.rider.lateral_acceleration_mps2)
@@ -225,6 +211,8 @@ def check_target_time(problem: Problem) -> None:
         Saying the shortest possible time (``limit``, [s]); also when full power
         cannot carry the rider to the finish.
     """
+    from optivelo.engines.fastest import full_power_time_s
+
     objective = problem.objective
     if objective.kind != "min-energy":
         return
@@ -240,6 +228,53 @@ def check_target_time(problem: Problem) -> None:
             "give a longer time, or plan the fastest ride",
             limit=shortest,
         )
+
+
+def check_rider_file(rider_file: Mapping[str, Any], objective: Objective | None) -> None:
+    """Check the values of a rider file's sections (and, for the fastest ride, W'), before any course is read.
+
+    What :func:`build_problem` checks first, without the engines, the readers
+    or a course: ``optivelo plan`` says what is wrong with a rider file at once.
+
+    Raises
+    ------
+    InputError
+        Naming the key at fault.
+    """
+    _placeholder_problem(rider_file, objective, dict(rider_file.get("boundary", {})), {})
+
+
+def _placeholder_problem(
+    rider_file: Mapping[str, Any],
+    objective: Objective | None,
+    given_boundary: dict[str, Any],
+    rider_defaults: dict[str, float],
+) -> Problem:
+    """The rider file's problem on a placeholder course (:data:`_PLACEHOLDER_COURSE`), its values checked.
+
+    The rider brakes at :data:`DEFAULT_BRAKE_DECELERATION_MPS2` and takes
+    ``rider_defaults`` unless the file says otherwise; the boundary is
+    ``given_boundary``, a standing start by default.
+    """
+    sections = {name: table for name, table in rider_file.items() if name not in ("atmosphere", "surface", "boundary")}
+    if isinstance(sections["rider"], Mapping):  # otherwise the scenario loader names the bad section
+        sections["rider"] = {
+            "brake_deceleration_mps2": DEFAULT_BRAKE_DECELERATION_MPS2,
+            **rider_defaults,
+            **sections["rider"],
+        }
+    start = given_boundary.get("start_speed_mps", STANDING_START_MPS)
+    placeholder = start if isinstance(start, int | float) and start > 0.0 else DEFAULT_MIN_SPEED_MPS
+    scenario = {
+        **sections,
+        "course": _PLACEHOLDER_COURSE,
+        "boundary": {"start_speed_mps": start, "end_speed_mps": placeholder, **given_boundary},
+        "objective": {"kind": "min-energy", "time_s": 1.0} if objective is None else _objective_table(objective),
+    }
+    loaded = load_scenario(scenario)
+    if objective is None:
+        _check_fastest_rider(loaded)
+    return loaded
 
 
 def _check_fastest_rider(problem: Problem) -> None:
@@ -355,6 +390,11 @@ def plan_course(
     Plan
         The verified plan, with its :mod:`~optivelo.ride.baselines` (constant power, constant speed).
     """
+    from optivelo.engines.dispatch import solve
+    from optivelo.engines.fastest import solve_fastest
+    from optivelo.io.courses import ImportedCourse, import_course
+    from optivelo.ride.baselines import with_baselines
+
     with time_budget(max_seconds, "the plan"):
         sections = dict(read_rider_file(rider_file) if isinstance(rider_file, str | Path) else rider_file)
         imported = course if isinstance(course, ImportedCourse) else import_course(course)
