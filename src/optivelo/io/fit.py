@@ -67,7 +67,8 @@ class _Content:
     """What a FIT file holds for a course: its records, sessions, and what went wrong reading it."""
 
     rows: list[Row] = field(default_factory=list)
-    times: list[datetime | None] = field(default_factory=list)
+    times: list[Any] = field(default_factory=list)
+    """The records' timestamps as read (FIT seconds; see :func:`_moment`), converted where needed."""
     sessions: list[_Session] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
@@ -146,7 +147,7 @@ def _take(frame: FitDataMessage, content: _Content) -> None:
     if name == "record":
         values = _values(frame, _RECORD_FIELDS)
         content.rows.append(_row(values))
-        content.times.append(_moment(values.get("timestamp")))
+        content.times.append(values.get("timestamp"))
     elif name == "session":
         values = _values(frame, _SESSION_FIELDS)
         start = _moment(values.get("start_time"))
@@ -189,7 +190,7 @@ def _moment(value: Any) -> datetime | None:
 def _break_note(what: str, offset: int, size: int, content: _Content) -> str:
     """Say where the reading stopped: the byte, and the last record read."""
     last = f"after record {len(content.rows)}"
-    moment = next((t for t in reversed(content.times) if t is not None), None)
+    moment = next((t for t in map(_moment, reversed(content.times)) if t is not None), None)
     if moment is not None:
         last += f" of {moment:%Y-%m-%d %H:%M:%S}"
     distance = content.rows[-1][3] if content.rows else math.nan
@@ -206,9 +207,10 @@ def _cycling_pieces(path: Path, content: _Content, notes: tuple[str, ...]) -> li
         raise InputError(
             str(path), f"is a multisport file without a cycling session: it holds {listing}; give a ride's file"
         )
+    moments = [_moment(value) for value in content.times]
     pieces = []
     for number, session in cycling:
-        rows = [row for row, moment in zip(content.rows, content.times, strict=True) if session.holds(moment)]
+        rows = [row for row, moment in zip(content.rows, moments, strict=True) if session.holds(moment)]
         pieces.append(Piece.from_rows(f"session {number} ({session.sport})", rows))
     if not any(piece.size for piece in pieces):
         raise InputError(str(path), f"is a multisport file ({listing}) whose cycling sessions hold no records")
