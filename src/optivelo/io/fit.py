@@ -101,31 +101,34 @@ def read_fit_pieces(path: Path, ignore_crc: bool = False) -> list[Piece]:
 
 
 def _read(path: Path, ignore_crc: bool) -> _Content:
-    """Read the records and sessions, up to a break or (with ``ignore_crc``) a corruption."""
+    """Read the records and sessions, up to a break or (with ``ignore_crc``) a corruption.
+
+    fitdecode reads without checking the checksums itself (its CRC, computed in
+    Python a nibble at a time, took a third of the reading): :func:`_frames`
+    checks each FIT file's header and footer where fitdecode's ``CrcCheck.RAISE``
+    would, by :func:`_crc`.
+    """
     import fitdecode
 
-    check = fitdecode.CrcCheck.DISABLED if ignore_crc else fitdecode.CrcCheck.RAISE
+    data = read_bytes(path)
     content = _Content()
-    stream = io.BytesIO(read_bytes(path))
-    size = len(stream.getbuffer())
+    stream = io.BytesIO(data)
+    size = len(data)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             # no data processor: it visits every field of every message, and the only
             # conversion needed, of the timestamps, is done on the few fields kept (_moment)
-            with fitdecode.FitReader(stream, check_crc=check, processor=None) as reader:
-                data_message = fitdecode.FitDataMessage
-                for frame in reader:
-                    if isinstance(frame, data_message):
-                        _take(frame, content)
-    except fitdecode.FitEOFError:
-        content.notes.append(_break_note("the file is cut short", stream.tell(), size, content))
-    except fitdecode.FitCRCError as error:
+            with fitdecode.FitReader(stream, check_crc=fitdecode.CrcCheck.DISABLED, processor=None) as reader:
+                _frames(reader, stream, data, content, check=not ignore_crc)
+    except _ChecksumError as error:
         raise InputError(
             str(path),
             f"fails its checksum (CRC), it is corrupt: {error}; to read it anyway use ignore_crc=True "
             "(optivelo plan --ignore-crc)",
         ) from None
+    except fitdecode.FitEOFError:
+        content.notes.append(_break_note("the file is cut short", stream.tell(), size, content))
     except (fitdecode.FitError, TypeError, AssertionError, ValueError, KeyError, IndexError, OverflowError) as error:
         where = f"is corrupt near byte {stream.tell()} of {size} ({type(error).__name__}: {error})"
         if not (ignore_crc and content.rows):
@@ -139,6 +142,68 @@ def _read(path: Path, ignore_crc: bool) -> _Content:
         content.notes.append("read without checking its checksum (--ignore-crc): the file may be corrupt")
     content.notes.extend(f"fitdecode: {text}" for text in sorted({str(w.message) for w in caught})[:3])
     return content
+
+
+class _ChecksumError(Exception):
+    """A FIT file's header or footer fails its CRC."""
+
+
+def _frames(reader: Any, stream: io.BytesIO, data: bytes, content: _Content, check: bool) -> None:
+    """Keep the records and sessions of fitdecode's frames; with ``check``, check each FIT file's checksums.
+
+    A FIT file (several may be chained) is a header (with a CRC of its first 12
+    bytes, or 0 when not computed: fitdecode checks it even when told not to
+    check, ``crc_matched``), its records, and a footer: the CRC of the header and
+    the records. Each is checked as its frame arrives, as fitdecode's
+    ``CrcCheck.RAISE`` does.
+
+    Raises
+    ------
+    _ChecksumError
+        At the first header or footer that fails its CRC.
+    """
+    import fitdecode
+
+    data_message, header, footer = fitdecode.FitDataMessage, fitdecode.FitHeader, fitdecode.FitCRC
+    start = 0
+    for frame in reader:
+        if isinstance(frame, data_message):
+            _take(frame, content)
+        elif check and isinstance(frame, header):
+            start = stream.tell() - frame.header_size
+            if frame.crc_matched is False:
+                raise _ChecksumError(f"mismatching CRC in FIT header (header offset: {start})")
+        elif check and isinstance(frame, footer):
+            end = stream.tell() - 2
+            computed = _crc(data, start, end)
+            if computed != frame.crc:
+                raise _ChecksumError(
+                    f"mismatching CRC in FIT footer (footer offset: {end}; read crc: {frame.crc}; "
+                    f"expected crc: {computed})"
+                )
+
+
+def _crc_table() -> tuple[int, ...]:
+    """The byte table of FIT's CRC-16 (the reflected polynomial ``0xA001``, CRC-16/ARC)."""
+    table = []
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+        table.append(crc)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc_table()
+
+
+def _crc(data: bytes, start: int, end: int) -> int:
+    """FIT's CRC-16 of ``data[start:end]``, from 0, a byte at a time."""
+    crc = 0
+    table = _CRC_TABLE
+    for byte in memoryview(data)[start:end]:
+        crc = (crc >> 8) ^ table[(crc ^ byte) & 0xFF]
+    return crc
 
 
 def _take(frame: FitDataMessage, content: _Content) -> None:
