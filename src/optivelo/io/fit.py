@@ -26,7 +26,7 @@ import io
 import math
 import warnings
 from dataclasses import dataclass, field
-from datetime import datetime, timedelta
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -67,7 +67,8 @@ class _Content:
     """What a FIT file holds for a course: its records, sessions, and what went wrong reading it."""
 
     rows: list[Row] = field(default_factory=list)
-    times: list[datetime | None] = field(default_factory=list)
+    times: list[Any] = field(default_factory=list)
+    """The records' timestamps as read (FIT seconds; see :func:`_moment`), converted where needed."""
     sessions: list[_Session] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
@@ -100,27 +101,34 @@ def read_fit_pieces(path: Path, ignore_crc: bool = False) -> list[Piece]:
 
 
 def _read(path: Path, ignore_crc: bool) -> _Content:
-    """Read the records and sessions, up to a break or (with ``ignore_crc``) a corruption."""
+    """Read the records and sessions, up to a break or (with ``ignore_crc``) a corruption.
+
+    fitdecode reads without checking the checksums itself (its CRC, computed in
+    Python a nibble at a time, took a third of the reading): :func:`_frames`
+    checks each FIT file's header and footer where fitdecode's ``CrcCheck.RAISE``
+    would, by :func:`_crc`.
+    """
     import fitdecode
 
-    check = fitdecode.CrcCheck.DISABLED if ignore_crc else fitdecode.CrcCheck.RAISE
+    data = read_bytes(path)
     content = _Content()
-    stream = io.BytesIO(read_bytes(path))
-    size = len(stream.getbuffer())
+    stream = io.BytesIO(data)
+    size = len(data)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            with fitdecode.FitReader(stream, check_crc=check) as reader:
-                for frame in reader:
-                    _take(frame, content)
-    except fitdecode.FitEOFError:
-        content.notes.append(_break_note("the file is cut short", stream.tell(), size, content))
-    except fitdecode.FitCRCError as error:
+            # no data processor: it visits every field of every message, and the only
+            # conversion needed, of the timestamps, is done on the few fields kept (_moment)
+            with fitdecode.FitReader(stream, check_crc=fitdecode.CrcCheck.DISABLED, processor=None) as reader:
+                _frames(reader, stream, data, content, check=not ignore_crc)
+    except _ChecksumError as error:
         raise InputError(
             str(path),
             f"fails its checksum (CRC), it is corrupt: {error}; to read it anyway use ignore_crc=True "
             "(optivelo plan --ignore-crc)",
         ) from None
+    except fitdecode.FitEOFError:
+        content.notes.append(_break_note("the file is cut short", stream.tell(), size, content))
     except (fitdecode.FitError, TypeError, AssertionError, ValueError, KeyError, IndexError, OverflowError) as error:
         where = f"is corrupt near byte {stream.tell()} of {size} ({type(error).__name__}: {error})"
         if not (ignore_crc and content.rows):
@@ -136,33 +144,118 @@ def _read(path: Path, ignore_crc: bool) -> _Content:
     return content
 
 
-def _take(frame: Any, content: _Content) -> None:
-    """Keep a frame's record or session."""
+class _ChecksumError(Exception):
+    """A FIT file's header or footer fails its CRC."""
+
+
+def _frames(reader: Any, stream: io.BytesIO, data: bytes, content: _Content, check: bool) -> None:
+    """Keep the records and sessions of fitdecode's frames; with ``check``, check each FIT file's checksums.
+
+    A FIT file (several may be chained) is a header (with a CRC of its first 12
+    bytes, or 0 when not computed: fitdecode checks it even when told not to
+    check, ``crc_matched``), its records, and a footer: the CRC of the header and
+    the records. Each is checked as its frame arrives, as fitdecode's
+    ``CrcCheck.RAISE`` does.
+
+    Raises
+    ------
+    _ChecksumError
+        At the first header or footer that fails its CRC.
+    """
     import fitdecode
 
-    if not isinstance(frame, fitdecode.FitDataMessage):
-        return
-    if frame.name == "record":
-        content.rows.append(_row(frame))
-        content.times.append(_moment(frame.get_value("timestamp", fallback=None)))
-    elif frame.name == "session":
-        start = _moment(frame.get_value("start_time", fallback=None))
-        end = _moment(frame.get_value("timestamp", fallback=None))
-        elapsed = frame.get_value("total_elapsed_time", fallback=None)
+    data_message, header, footer = fitdecode.FitDataMessage, fitdecode.FitHeader, fitdecode.FitCRC
+    start = 0
+    for frame in reader:
+        if isinstance(frame, data_message):
+            _take(frame, content)
+        elif check and isinstance(frame, header):
+            start = stream.tell() - frame.header_size
+            if frame.crc_matched is False:
+                raise _ChecksumError(f"mismatching CRC in FIT header (header offset: {start})")
+        elif check and isinstance(frame, footer):
+            end = stream.tell() - 2
+            computed = _crc(data, start, end)
+            if computed != frame.crc:
+                raise _ChecksumError(
+                    f"mismatching CRC in FIT footer (footer offset: {end}; read crc: {frame.crc}; "
+                    f"expected crc: {computed})"
+                )
+
+
+def _crc_table() -> tuple[int, ...]:
+    """The byte table of FIT's CRC-16 (the reflected polynomial ``0xA001``, CRC-16/ARC)."""
+    table = []
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+        table.append(crc)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc_table()
+
+
+def _crc(data: bytes, start: int, end: int) -> int:
+    """FIT's CRC-16 of ``data[start:end]``, from 0, a byte at a time."""
+    crc = 0
+    table = _CRC_TABLE
+    for byte in memoryview(data)[start:end]:
+        crc = (crc >> 8) ^ table[(crc ^ byte) & 0xFF]
+    return crc
+
+
+def _take(frame: FitDataMessage, content: _Content) -> None:
+    """Keep a data message's record or session."""
+    name = frame.name
+    if name == "record":
+        values = _values(frame, _RECORD_FIELDS)
+        content.rows.append(_row(values))
+        content.times.append(values.get("timestamp"))
+    elif name == "session":
+        values = _values(frame, _SESSION_FIELDS)
+        start = _moment(values.get("start_time"))
+        end = _moment(values.get("timestamp"))
+        elapsed = values.get("total_elapsed_time")
         if start is not None and isinstance(elapsed, int | float) and math.isfinite(elapsed):
             end = max(end or start, start + timedelta(seconds=float(elapsed)))
-        content.sessions.append(_Session(str(frame.get_value("sport", fallback="generic")), start, end))
+        content.sessions.append(_Session(str(values.get("sport", "generic")), start, end))
+
+
+_RECORD_FIELDS = frozenset({"timestamp", "position_lat", "position_long", "enhanced_altitude", "altitude", "distance"})
+"""The fields of a ``record`` message read."""
+_SESSION_FIELDS = frozenset({"timestamp", "start_time", "total_elapsed_time", "sport"})
+"""The fields of a ``session`` message read."""
+
+
+def _values(frame: FitDataMessage, names: frozenset[str]) -> dict[str, Any]:
+    """The values of the named fields of a message, in one pass over its fields; the first of a name repeated."""
+    values: dict[str, Any] = {}
+    for field_data in frame.fields:
+        name = field_data.name
+        if name in names and name not in values:
+            values[name] = field_data.value
+    return values
 
 
 def _moment(value: Any) -> datetime | None:
-    """A timestamp of fitdecode, or ``None`` when absent or not a time."""
-    return value if isinstance(value, datetime) else None
+    """A FIT timestamp (seconds since the FIT epoch, as fitdecode's data processor converts it), or ``None``.
+
+    ``None`` when absent, not a number, or below ``FIT_DATETIME_MIN`` (a time
+    relative to the device's power-up, not a date).
+    """
+    from fitdecode.processors import FIT_DATETIME_MIN, FIT_UTC_REFERENCE
+
+    if isinstance(value, bool) or not isinstance(value, int) or value < FIT_DATETIME_MIN:
+        return None
+    return datetime.fromtimestamp(FIT_UTC_REFERENCE + value, UTC)
 
 
 def _break_note(what: str, offset: int, size: int, content: _Content) -> str:
     """Say where the reading stopped: the byte, and the last record read."""
     last = f"after record {len(content.rows)}"
-    moment = next((t for t in reversed(content.times) if t is not None), None)
+    moment = next((t for t in map(_moment, reversed(content.times)) if t is not None), None)
     if moment is not None:
         last += f" of {moment:%Y-%m-%d %H:%M:%S}"
     distance = content.rows[-1][3] if content.rows else math.nan
@@ -179,9 +272,10 @@ def _cycling_pieces(path: Path, content: _Content, notes: tuple[str, ...]) -> li
         raise InputError(
             str(path), f"is a multisport file without a cycling session: it holds {listing}; give a ride's file"
         )
+    moments = [_moment(value) for value in content.times]
     pieces = []
     for number, session in cycling:
-        rows = [row for row, moment in zip(content.rows, content.times, strict=True) if session.holds(moment)]
+        rows = [row for row, moment in zip(content.rows, moments, strict=True) if session.holds(moment)]
         pieces.append(Piece.from_rows(f"session {number} ({session.sport})", rows))
     if not any(piece.size for piece in pieces):
         raise InputError(str(path), f"is a multisport file ({listing}) whose cycling sessions hold no records")
@@ -194,15 +288,14 @@ def _cycling_pieces(path: Path, content: _Content, notes: tuple[str, ...]) -> li
     return pieces
 
 
-def _row(record: FitDataMessage) -> Row:
-    """Latitude [deg], longitude [deg], elevation [m] and distance [m] of a record; NaN where missing."""
-    value = record.get_value
-    latitude = _number(value("position_lat", fallback=None))
-    longitude = _number(value("position_long", fallback=None))
-    altitude = _number(value("enhanced_altitude", fallback=None))
+def _row(values: dict[str, Any]) -> Row:
+    """Latitude [deg], longitude [deg], elevation [m] and distance [m] of a record's values; NaN where missing."""
+    latitude = _number(values.get("position_lat"))
+    longitude = _number(values.get("position_long"))
+    altitude = _number(values.get("enhanced_altitude"))
     if math.isnan(altitude):
-        altitude = _number(value("altitude", fallback=None))
-    return (latitude * SEMICIRCLE_DEG, longitude * SEMICIRCLE_DEG, altitude, _number(value("distance", fallback=None)))
+        altitude = _number(values.get("altitude"))
+    return (latitude * SEMICIRCLE_DEG, longitude * SEMICIRCLE_DEG, altitude, _number(values.get("distance")))
 
 
 def _number(value: Any) -> float:
