@@ -138,3 +138,29 @@ def test_the_constant_power_for_an_energy_is_found_from_a_guess_on_either_side(g
     assert found.power_w == pytest.approx(250.0, rel=1e-8)
     assert found.energy_j == pytest.approx(spent.energy_j, rel=1e-9)
     assert found.time_s == pytest.approx(spent.time_s, rel=1e-8)
+
+
+@pytest.mark.parametrize("power_w", [120.0, 250.0])
+def test_the_search_for_the_constant_power_never_rides_far_below_it(power_w: float) -> None:
+    """From a guess three times the root (a plan's average power far above it), no ride below half the root.
+
+    Far below the root the rider crawls up the climbs, where each ride is slow to
+    integrate; the earlier doubling steps rode 0.16 of the root here.
+    """
+    from optivelo.ride import baselines
+
+    problem = paper_problem(course=ov.maronski1994_fig2(LENGTH_M, VALLEY_M), boundary=ov.Boundary(0.0, AVERAGE_MPS))
+    spent = baselines.constant_power_ride(problem, power_w)[0]
+    ridden: list[float] = []
+    ride = baselines.constant_power_ride
+
+    def recorded(problem: ov.Problem, power: float, rule: str = "given") -> tuple[baselines.Baseline, np.ndarray]:
+        ridden.append(power)
+        return ride(problem, power, rule)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(baselines, "constant_power_ride", recorded)
+        found = baselines.constant_power_for_energy(problem, spent.energy_j, 3.0 * power_w)
+    assert found is not None
+    assert found.power_w == pytest.approx(power_w, rel=1e-8)
+    assert min(ridden) >= 0.5 * power_w

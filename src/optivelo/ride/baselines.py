@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,9 +55,11 @@ __all__ = [
 _POWER_RTOL = 1e-9
 """Relative tolerance of their constant power [-]."""
 _BRACKET_STEPS = 12
-"""Most widenings of the bracket of the constant power."""
-_FIRST_STEP = 0.02
-"""The first step down from the upper end of the bracket of the constant power, of that power [-]."""
+"""Most steps that bracket the constant power [-]."""
+_OVERSHOOT = 0.05
+"""How far past the secant's root the bracket's lower end is taken, of the secant's step [-]."""
+_LOWEST_STEP = 0.5
+"""The lower end of the bracket is at least this fraction of the upper [-]: no step to an absurd power."""
 
 
 @dataclass(frozen=True)
@@ -124,20 +127,29 @@ def constant_power_ride(problem: Problem, power_w: float, rule: str = "given") -
 
 
 def constant_power_for_energy(problem: Problem, energy_j: float, guess_w: float) -> Baseline | None:
-    """The constant-power ride that spends ``energy_j`` [J]: its power found by Brent's method.
+    r"""The constant-power ride that spends ``energy_j`` [J]: its power found by Brent's method.
 
-    The energy ``P t(P)`` grows with ``P`` down to where the ride nearly stalls on a
-    climb (its time then grows without bound); the root on that growing branch is
-    taken. Its bracket: from ``guess_w`` [W] (the plan's average power, above the
-    root: the constant power is slower on the same energy), raised until it spends
-    at least ``energy_j``, then ``P = E / t(P)``, which spends at least ``energy_j``
-    too (``t`` falls as ``P`` grows) and is closer; below it by widening steps, each
-    ride compiled (:func:`~optivelo.ride.fixed_laws.ride_fixed_law`).
+    The energy ``E(P) = P t(P)`` grows with ``P`` (``t`` falls as ``P`` grows); the
+    root is bracketed by Newton-like steps from above, so that the search never
+    rides a power far below it (there the rider crawls up the climbs and each ride
+    is slow to integrate). From ``guess_w`` [W] (raised until it spends at least
+    ``energy_j``), each step from an end ``P_k`` above the root takes
+
+    * ``P' = E / t(P_k)``, Newton's step with the slope ``t(P_k)``, which is at least
+      ``dE/dP = t + P t'``: ``P'`` still spends at least ``E`` (``t(P') >= t(P_k)``), and
+    * the secant of ``E`` through ``P'`` and ``P_k``, overshot by :data:`_OVERSHOOT`
+      of the last step and no lower than :data:`_LOWEST_STEP` of ``P'``: below the
+      root where ``E`` is concave (``E ~ P^{2/3}`` where the drag dominates) or nearly
+      linear; else it is a new upper end, and the steps go on from it.
+
+    Each ride is compiled (:func:`~optivelo.ride.fixed_laws.ride_fixed_law`).
 
     Returns
     -------
     Baseline or None
-        ``None`` when no constant power rides the course on that energy.
+        ``None`` when no constant power rides the course on that energy (each step
+        halves the power at most, and the rides from :data:`_BRACKET_STEPS` steps
+        still spend more, or the ride stalls on a climb).
     """
     from scipy.optimize import brentq
 
@@ -156,23 +168,44 @@ def constant_power_for_energy(problem: Problem, energy_j: float, guess_w: float)
         if excess(high) >= 0.0:
             break
         high *= 1.5
-    # E = P t(P) and t(P) grows as P falls, so P = E / t(P_high) still spends at least E
-    high = min(high, energy_j / ride(high).time_s)
-    step = 0.5 * max(guess_w - high, _FIRST_STEP * high)
-    low = high
-    for _ in range(_BRACKET_STEPS):
-        low = max(low - step, 1e-3 * guess_w)
-        value = excess(low)
-        if value <= 0.0:
-            break
-        if not math.isfinite(value):
-            return None
-        high, step = low, 2.0 * step
-    else:
+    bracket = _newton_bracket(excess, lambda power_w: ride(power_w).time_s, energy_j, high)
+    if bracket is None:
         return None
-    if excess(high) == 0.0:
+    low, high = bracket
+    if low == high or excess(high) == 0.0:
         return ride(high)
     return ride(float(brentq(excess, low, high, rtol=_POWER_RTOL)))
+
+
+def _newton_bracket(
+    excess: Callable[[float], float], time_s: Callable[[float], float], energy_j: float, high_w: float
+) -> tuple[float, float] | None:
+    """Powers ``(low, high)`` [W] about the root of ``excess`` [J], from ``high_w`` [W] above it.
+
+    The steps of :func:`constant_power_for_energy`; ``time_s`` is ``t(P)`` [s].
+    ``None`` when they do not bracket the root (or a ride stalls); ``(high, high)``
+    when a step lands on it.
+    """
+    for _ in range(_BRACKET_STEPS):
+        above = high_w
+        if not math.isfinite(time_s(above)):
+            return None
+        high_w = min(above, energy_j / time_s(above))  # spends at least energy_j: t(P) grows as P falls
+        rest = excess(high_w)
+        if rest == 0.0:
+            return high_w, high_w
+        if not high_w < above:  # the plan's energy is what this power spends, to rounding
+            return (high_w, high_w) if abs(rest) <= _POWER_RTOL * energy_j else None
+        slope = (excess(above) - rest) / (above - high_w)
+        secant = high_w - rest / slope if slope > 0.0 else 0.0
+        low = max(secant - _OVERSHOOT * (high_w - secant), _LOWEST_STEP * high_w)
+        value = excess(low)
+        if not math.isfinite(value):
+            return None
+        if value <= 0.0:
+            return low, high_w
+        high_w = low
+    return None
 
 
 def constant_power_to_empty_w_prime(problem: Problem) -> Baseline:
