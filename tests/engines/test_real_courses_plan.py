@@ -97,12 +97,34 @@ def corpus_outcome(course: tuple[Path, int | None], average_kmh: float, resoluti
     return check_outcome(corpus_problem(course, average_kmh, resolution_m))
 
 
+def inverse_problem(problem: Problem, plan: Plan) -> Problem:
+    """Problem 2 with the energy of a Problem-1 plan, on the same boundary: a free finish stays free.
+
+    A course read for planning has a free finish (``objective.free_end_speed``), its
+    ``boundary.end_speed_mps`` a placeholder (the average speed): a ``min-time``
+    objective without ``free_end_speed`` imposes that placeholder, another problem
+    (on 2015-10-13-08-43-15.fit at 28 km/h: 1491.6 s against the free finish's 1483 s).
+    """
+    free = problem.objective.free_end_speed
+    return dataclasses.replace(problem, objective=Objective.min_time(plan.energy_j, free_end_speed=free))
+
+
 @pytest.mark.parametrize("average_kmh", [28.0])
 @pytest.mark.parametrize("name", ["2015-10-13-08-43-15.fit", "garmin-fenix-5-bike.fit"])
 def test_short_corpus_courses_plan(name: str, average_kmh: float) -> None:
-    problem = corpus_problem((CORPUS / name, None), average_kmh, 50.0)
-    plan = check_outcome(problem)
+    assert corpus_outcome((CORPUS / name, None), average_kmh, 50.0) is not None
+
+
+@pytest.mark.slow
+def test_problem_2_with_the_energy_of_a_short_course_s_plan_returns_its_time() -> None:
+    """Corollary 1 on the 11.5 km recording at a 50 m grid (the 28 km/h plan of the test above, when it ran first)."""
+    course = (CORPUS / "2015-10-13-08-43-15.fit", None)
+    problem = corpus_problem(course, 28.0, 50.0)
+    plan = corpus_outcome(course, 28.0, 50.0)
     assert plan is not None
+    inverse = optivelo.solve(inverse_problem(problem, plan), "auto")
+    assert inverse.time_s == pytest.approx(plan.time_s, rel=1e-3)
+    assert inverse.energy_j == pytest.approx(plan.energy_j, rel=1e-4)
 
 
 @pytest.mark.slow
@@ -121,7 +143,7 @@ def test_problem_2_with_the_energy_of_the_28_kmh_plan_returns_its_time(course: t
     problem = corpus_problem(course, 28.0, 100.0)
     plan = corpus_outcome(course, 28.0, 100.0)  # the sweep's plan when it ran first in this process
     assert plan is not None
-    inverse = optivelo.solve(dataclasses.replace(problem, objective=Objective.min_time(plan.energy_j)), "auto")
+    inverse = optivelo.solve(inverse_problem(problem, plan), "auto")
     assert inverse.time_s == pytest.approx(plan.time_s, rel=1e-3)
 
 
