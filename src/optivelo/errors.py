@@ -47,10 +47,16 @@ class InfeasibleError(OptiveloError):
         Which target, and the limit it must respect.
     limit : float or None
         The limit itself in SI units (e.g. the shortest possible time [s]).
+    proved : bool
+        Whether the refusal is proved (a bound that no ride beats, by its own
+        construction); ``False`` where a solver only found no ride (IPOPT's
+        ``Infeasible_Problem_Detected``), which method ``"auto"`` never hands on as
+        an infeasibility.
     """
 
-    def __init__(self, message: str, limit: float | None = None) -> None:
+    def __init__(self, message: str, limit: float | None = None, *, proved: bool = True) -> None:
         self.limit = limit
+        self.proved = proved
         super().__init__(message)
 
 

@@ -18,8 +18,11 @@ from optivelo import (
     Problem,
     Resistance,
     Rider,
+    SolverError,
     solve_scenario,
 )
+from optivelo.engines.auto import FINER_MESH, solve_auto
+from optivelo.engines.collocation.options import CollocationOptions
 from optivelo.studies.examples import maronski1994_fig3_problem
 
 
@@ -92,3 +95,74 @@ def test_the_exact_engine_itself_refuses_what_it_does_not_model() -> None:
     )
     with pytest.raises(NotAdmissibleError, match="critical-power rider"):
         solve_exact(problem)
+
+
+def _refusing_exact(problem: Problem) -> Plan:
+    raise NotAdmissibleError("a construction this test does not run")
+
+
+def _unproved(status: str = "Infeasible_Problem_Detected") -> InfeasibleError:
+    return InfeasibleError(f"IPOPT finds no admissible ride ({status}): probably ...", proved=False)
+
+
+def test_auto_solves_again_on_a_finer_mesh_where_ipopt_found_no_ride_without_a_proof() -> None:
+    problem = maronski1994_fig3_problem()
+    exact_plan = optivelo.solve(problem, "exact")
+    asked: list[CollocationOptions | None] = []
+
+    def collocation(problem: Problem, options: CollocationOptions | None) -> Plan:
+        asked.append(options)
+        if options is None:
+            raise _unproved()
+        return exact_plan
+
+    plan = solve_auto(problem, collocation, _refusing_exact)
+    assert plan is exact_plan
+    assert asked[0] is None
+    assert asked[1] is not None
+    assert asked[1].max_step_m == pytest.approx(FINER_MESH * float(np.max(np.diff(problem.course.distance_m))))
+    assert "Infeasible_Problem_Detected" in plan.solver["auto_retry"]
+
+
+def test_auto_never_hands_on_an_unproved_infeasibility() -> None:
+    def collocation(problem: Problem, options: CollocationOptions | None) -> Plan:
+        raise _unproved()
+
+    with pytest.raises(SolverError, match="no proof that there is none") as caught:
+        solve_auto(maronski1994_fig3_problem(), collocation, _refusing_exact)
+    assert not isinstance(caught.value, InfeasibleError)
+    assert caught.value.status == "no_admissible_ride"
+
+
+def test_auto_hands_on_a_proved_infeasibility_of_the_collocation_engine_at_once() -> None:
+    calls: list[CollocationOptions | None] = []
+
+    def collocation(problem: Problem, options: CollocationOptions | None) -> Plan:
+        calls.append(options)
+        raise InfeasibleError("boundary.end_speed_mps = ... cannot be reached", limit=1.0)
+
+    with pytest.raises(InfeasibleError, match="cannot be reached") as caught:
+        solve_auto(maronski1994_fig3_problem(), collocation, _refusing_exact)
+    assert caught.value.proved
+    assert calls == [None]
+
+
+def test_ipopt_s_word_alone_is_not_a_proof_and_a_bound_is() -> None:
+    from optivelo.engines.collocation.diagnosis import ipopt_failure
+
+    base = maronski1994_fig3_problem()
+
+    def with_time(time_s: float) -> Problem:
+        return Problem(base.course, base.rider, base.resistance, base.boundary, Objective.min_energy(time_s))
+
+    def unused(problem: Problem) -> float:
+        raise AssertionError("no critical-power rider here")
+
+    feasible = ipopt_failure(with_time(base.objective.target), "Infeasible_Problem_Detected", unused)
+    assert isinstance(feasible, InfeasibleError)
+    assert "probably" in str(feasible)
+    assert not feasible.proved
+    too_short = ipopt_failure(with_time(60.0), "Infeasible_Problem_Detected", unused)
+    assert isinstance(too_short, InfeasibleError)
+    assert too_short.proved
+    assert "shorter than the fastest possible ride" in str(too_short)

@@ -10,20 +10,35 @@ problem to the collocation engine. Before any shooting,
 whether the construction can cover the problem (the cruise the target suggests,
 its steep sections and where the boundary arcs meet it): where it foresees a
 refusal, the collocation engine runs at once.
+
+Nor is the collocation engine's word that IPOPT finds no admissible ride an
+answer (an :class:`~optivelo.errors.InfeasibleError` with ``proved=False``):
+the engine runs again on a mesh of half the course grid's steps
+(:data:`FINER_MESH`); where that finds no ride either, the refusal is a
+:class:`~optivelo.errors.SolverError` that says it is no proof.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from optivelo.engines.bounds import check_proved_infeasible
 from optivelo.engines.exact.admissible import exact_refusal
 from optivelo.engines.exact.construction import beyond_exact, solve_exact
-from optivelo.errors import InfeasibleError, NotAdmissibleError
+from optivelo.errors import InfeasibleError, NotAdmissibleError, SolverError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
-__all__ = ["EXACT_REASON", "solve_auto"]
+if TYPE_CHECKING:  # the collocation package imports CasADi
+    from optivelo.engines.collocation.options import CollocationOptions
+
+__all__ = ["EXACT_REASON", "FINER_MESH", "solve_auto"]
+
+FINER_MESH = 0.5
+"""The largest step of the collocation engine's second try, of the course grid's [-]."""
 
 EXACT_REASON = (
     "The exact engine ran: Miele's construction as in the paper applies (boundary arcs, the cruise "
@@ -33,7 +48,7 @@ EXACT_REASON = (
 
 def solve_auto(
     problem: Problem,
-    collocation: Callable[[Problem], Plan],
+    collocation: Callable[[Problem, CollocationOptions | None], Plan],
     exact: Callable[[Problem], Plan] = solve_exact,
 ) -> Plan:
     """Solve by the exact engine where it applies, by ``collocation`` otherwise, and say why in ``solver``.
@@ -43,7 +58,7 @@ def solve_auto(
     problem : Problem
         The problem; a proved infeasibility is refused first.
     collocation : callable
-        The collocation engine, ``problem -> Plan``.
+        The collocation engine, ``(problem, options) -> Plan`` (``None``: its default options).
     exact : callable
         The exact engine, ``problem -> Plan`` (the dispatcher's takes a free finish too).
 
@@ -54,6 +69,9 @@ def solve_auto(
         or as the collocation engine proves it; never the exact engine's refusals
         (:class:`~optivelo.errors.NotAdmissibleError`, or a bracket edge of its
         multiplier search), which hand the problem to the collocation engine.
+    SolverError
+        When the collocation engine stops without a solution; also where IPOPT
+        finds no admissible ride on either mesh without a proof that none exists.
     """
     check_proved_infeasible(problem)
     beyond = beyond_exact(problem)
@@ -75,6 +93,40 @@ def solve_auto(
         else:
             plan.solver["auto_reason"] = EXACT_REASON
             return plan
-    plan = collocation(problem)
+    plan = _collocation_plan(problem, collocation)
     plan.solver["auto_reason"] = reason
+    return plan
+
+
+def _collocation_plan(problem: Problem, collocation: Callable[[Problem, CollocationOptions | None], Plan]) -> Plan:
+    """The collocation engine's plan; where IPOPT finds no ride without a proof, a second try on a finer mesh.
+
+    Raises
+    ------
+    InfeasibleError
+        Only a proved one (``proved``).
+    SolverError
+        Where neither try finds a ride and nothing proves that there is none.
+    """
+    from optivelo.engines.collocation.options import CollocationOptions
+
+    try:
+        return collocation(problem, None)
+    except InfeasibleError as error:
+        if error.proved:
+            raise
+        first = error
+    step_m = FINER_MESH * float(np.max(np.diff(problem.course.distance_m)))
+    try:
+        plan = collocation(problem, CollocationOptions(max_step_m=step_m))
+    except InfeasibleError as error:
+        if error.proved:
+            raise
+        raise SolverError(
+            f"no plan, and no proof that there is none: on the course grid and on steps of {step_m:g} m, {first}. "
+            "Nothing bounds the target there (the fastest ride and the least energy allow it); try another "
+            "target, or boundary.min_speed_mps",
+            "no_admissible_ride",
+        ) from error
+    plan.solver["auto_retry"] = f"on steps of at most {step_m:g} m: on the course grid, {first}"
     return plan

@@ -10,6 +10,9 @@ problem never imports an engine.
 
 from __future__ import annotations
 
+from functools import partial
+from typing import TYPE_CHECKING
+
 from optivelo.defaults import METHODS
 from optivelo.engines.auto import solve_auto
 from optivelo.engines.bounds import check_proved_infeasible
@@ -19,6 +22,9 @@ from optivelo.engines.launch import solve_from_standing
 from optivelo.errors import InputError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
+
+if TYPE_CHECKING:  # the collocation package imports CasADi
+    from optivelo.engines.collocation.options import CollocationOptions
 
 __all__ = ["METHODS", "solve"]
 
@@ -80,12 +86,12 @@ def _exact(problem: Problem) -> Plan:
     return solve_exact_free_finish(problem) if problem.objective.free_end_speed else solve_exact(problem)
 
 
-def _collocation(problem: Problem) -> Plan:
-    """Run the collocation engine (CasADi imported only here)."""
+def _collocation(problem: Problem, settings: CollocationOptions | None = None) -> Plan:
+    """Run the collocation engine with ``settings`` (its defaults by default; CasADi imported only here)."""
     from optivelo.engines.collocation import options
     from optivelo.engines.collocation.solve import solve_collocation
 
     if problem.boundary.standing_start:  # the transcription starts rolling: the launch first, at full power
         tolerances = (options.TIME_RTOL, options.ENERGY_RTOL, options.SPEED_TOLERANCE_MPS)
-        return solve_from_standing(problem, solve_collocation, *tolerances)
-    return solve_collocation(problem)
+        return solve_from_standing(problem, partial(solve_collocation, options=settings), *tolerances)
+    return solve_collocation(problem, settings)

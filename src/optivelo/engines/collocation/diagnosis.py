@@ -158,7 +158,10 @@ def ipopt_failure(
 
     ``critical_power_fastest_s`` gives the time [s] of a critical-power rider's
     fastest ride (a problem in, solved by the engine), against which a time too
-    short for their W' is measured.
+    short for their W' is measured. Where IPOPT only finds no admissible ride and
+    no bound explains it, the error is not proved (``proved=False``: a target time
+    "probably" too long, an energy "probably" too little), which method ``"auto"``
+    does not hand on as an infeasibility.
     """
     objective = problem.objective
     try:
@@ -198,7 +201,7 @@ def ipopt_failure(
             )
         if problem.course.speed_limit_mps is not None:
             hint += "; or the speed limit course.speed_limit_mps leaves no such ride: raise it"
-        return InfeasibleError(f"IPOPT finds no admissible ride ({status}): {hint}")
+        return InfeasibleError(f"IPOPT finds no admissible ride ({status}): {hint}", proved=False)
     return SolverError(
         f"IPOPT stopped without a solution ({status}): try more intervals, a larger max_iterations "
         "or a looser tolerance in CollocationOptions, or the exact engine",
@@ -218,7 +221,9 @@ def _fitness_failure(
     try:
         fastest = critical_power_fastest_s(fastest_problem)
     except OptiveloError as error:
-        return InfeasibleError(f"IPOPT finds no ride of {asked} for {rider} ({status}); nor the fastest ({error})")
+        return InfeasibleError(
+            f"IPOPT finds no ride of {asked} for {rider} ({status}); nor the fastest ({error})", proved=False
+        )
     if objective.target < fastest:
         return InfeasibleError(
             f"{asked} is too short for {rider}: their fastest ride of this course keeping W'_bal >= 0 takes "
