@@ -174,3 +174,50 @@ def test_the_cells_serve_copies_of_the_problem_with_another_objective() -> None:
     first = ride_fixed_law(problem, FULL_POWER)
     assert ride_fixed_law(problem, FULL_POWER) is first  # remembered
     assert not first.states.flags.writeable
+
+
+_CRAWL_PASSES = 4
+"""Refinement passes the crawl is allowed [-]."""
+
+
+def test_a_crawl_up_a_climb_is_ridden_by_the_compiled_cells_as_the_work_energy_balance_says(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """30 W up 500 m at 11 %, nearly no drag: the speed relaxes to ``v* = P / R`` and crawls.
+
+    The state equation in distance is stiff there (relaxation length ``m v*^3 / P``,
+    0.1 m, against 10 m cells). With ``R`` constant, ``P t = R L + m (v_B^2 - v_A^2) / 2``
+    and ``v_B = v*`` to rounding (``v* - v`` falls as ``exp(-x / l)``): the time and
+    energy in closed form (the drag, 1e-9 kg/m, does less than 5e-6 J of the 36 kJ).
+    The compiled cells ride it in a few refinement passes (pass by pass, one cell
+    split at a time where the steps are unstable, it took hundreds), without scipy's fallback.
+    """
+    course = ov.Course.from_samples(np.array([0.0, 500.0]), np.array([0.0, 55.0]), resolution_m=10.0)
+    problem = paper_problem(course=course, resistance=ov.Resistance.constant(1e-9, 3.1), boundary=ov.Boundary(3.0, 1.0))
+
+    def no_fallback(*args: object) -> None:
+        raise AssertionError("the compiled cells must ride the crawl")
+
+    monkeypatch.setattr(FixedLawCourse, "_python_ride", no_fallback)
+    monkeypatch.setattr(fixed_laws, "_MAX_PASSES", _CRAWL_PASSES)
+    ride = FixedLawCourse(problem).ride(CONSTANT_POWER, 30.0, floor_mps=0.05)
+    resistance = float(problem.resistance_n(problem.inputs(np.array([250.0])), np.array([0.0]))[0])
+    crawl = 30.0 / resistance
+    assert 0.3 < crawl < 0.4
+    time_s = (resistance * 500.0 + 0.5 * problem.rider.mass_kg * (crawl**2 - 3.0**2)) / 30.0
+    assert ride.reason == "end"
+    assert ride.states[0, -1] == pytest.approx(crawl, rel=1e-9)
+    assert ride.states[1, -1] == pytest.approx(time_s, rel=1e-9)
+    assert ride.states[2, -1] == pytest.approx(30.0 * time_s, rel=1e-9)
+
+
+@pytest.mark.slow  # scipy at 2.5e-14 along the crawl: 15-20 s
+@pytest.mark.parametrize("power_w", [40.0, 120.0])
+def test_a_slow_constant_power_ride_matches_the_python_integration(power_w: float) -> None:
+    """Down to a crawl up the 9 % ramps of the hills (the cells split up front for it), against scipy's DOP853."""
+    problem = hilly_problem(PAPER_START_MPS)
+    ride = FixedLawCourse(problem).ride(CONSTANT_POWER, power_w, floor_mps=0.05)
+    _, _, reason, _, states = reference(problem, CONSTANT_POWER, power_w, PAPER_START_MPS, floor_mps=0.05)
+    assert (ride.reason, reason) == ("end", "end")
+    np.testing.assert_allclose(ride.states[1:, -1], states[1:, -1], rtol=RTOL)
+    np.testing.assert_allclose(ride.states[0], states[0], rtol=1e-7)

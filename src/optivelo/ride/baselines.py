@@ -54,6 +54,8 @@ __all__ = [
 
 _POWER_RTOL = 1e-9
 """Relative tolerance of their constant power [-]."""
+_ENERGY_RTOL = 1e-11
+"""A step from above whose ride spends the energy to this fraction ends the search for the constant power [-]."""
 _BRACKET_STEPS = 12
 """Most steps that bracket the constant power [-]."""
 _OVERSHOOT = 0.05
@@ -192,10 +194,10 @@ def _newton_bracket(
             return None
         high_w = min(above, energy_j / time_s(above))  # spends at least energy_j: t(P) grows as P falls
         rest = excess(high_w)
-        if rest == 0.0:
+        if abs(rest) <= _ENERGY_RTOL * energy_j:  # the steps converged from above (where E is convex)
             return high_w, high_w
-        if not high_w < above:  # the plan's energy is what this power spends, to rounding
-            return (high_w, high_w) if abs(rest) <= _POWER_RTOL * energy_j else None
+        if not high_w < above:  # even the raised guess spends less
+            return None
         slope = (excess(above) - rest) / (above - high_w)
         secant = high_w - rest / slope if slope > 0.0 else 0.0
         low = max(secant - _OVERSHOOT * (high_w - secant), _LOWEST_STEP * high_w)

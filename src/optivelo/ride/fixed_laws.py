@@ -83,6 +83,15 @@ _BAD_STAGE_SPLIT = 8
 """Into how many a cell is split where a stage's speed is not positive [-]."""
 _SMALLEST_CELL_M = 1e-7
 """Cells are not split below this width [m]."""
+_CRAWL_STEP = 2.0
+"""Widest step of a constant-power ride where the rider crawls, of the speed's relaxation length [-]
+(Dormand-Prince's steps are stable on ``h |lambda|`` up to about 3.3)."""
+_CRAWL_TOP_MPS = 64.0
+"""The crawl speeds are sought below this [m/s] (above it, no cell is split for them)."""
+_CRAWL_BISECTIONS = 30
+"""Bisections of the crawl speed [-]: to 6e-8 m/s, ample for a step size."""
+_MAX_CRAWL_SPLIT = 4096
+"""A cell is split into at most this many for a crawl [-] (0.0025 m of a 10 m cell)."""
 _MAX_PASSES = 400
 """Most refinements of the cells [-]."""
 _REASONS = {0: "end", 1: "floor", 2: "cap", 3: "floor"}
@@ -316,6 +325,10 @@ class FixedLawCourse:
         start, width, inputs, node = self._cells_from(start_m)
         if law == HOLD_SPEED:
             start, width, inputs, node = self._split_at_kinks((start, width, inputs, node), float(state[0]))
+        elif law == CONSTANT_POWER:
+            parts = _crawl_parts(width, inputs, mass, float(power_w))
+            if np.any(parts > 1):
+                start, width, inputs, node = self._split(start, width, inputs, node, parts)
         # each pass rides from the first cell the last one split: the cells before it do not change
         done, first_state = 0, state
         kept_states: list[FloatArray] = []
@@ -426,7 +439,29 @@ def _frozen(ride: FixedRide) -> FixedRide:
     return ride
 
 
-def _resistance(inputs: FloatArray, speed_mps: float) -> FloatArray:
+def _crawl_parts(width_m: FloatArray, inputs: FloatArray, mass_kg: float, power_w: float) -> NDArray[np.int_]:
+    r"""Into how many cells to split each cell before a constant-power ride, for where the rider crawls.
+
+    Where ``P`` barely carries the rider up a climb, the speed relaxes to the
+    crawl speed ``v*`` of ``R(x, v*) v* = P`` over about ``l = m v*^3 / P`` (the
+    state equation in distance is stiff: ``d(dv/dx)/dv ~ -P / (m v^3)``; 0.1 m at
+    30 W up 11 % for 80 kg), and an explicit step over a wider cell is unstable:
+    refined pass by pass, one climb at a time, the ride took minutes. Each cell is
+    split up front to steps of at most :data:`_CRAWL_STEP` times the least ``l``
+    at its stages (``v*`` by bisection); the passes then refine for accuracy alone.
+    """
+    low = np.zeros(inputs.shape[:2])
+    high = np.full(inputs.shape[:2], _CRAWL_TOP_MPS)
+    for _ in range(_CRAWL_BISECTIONS):
+        middle = 0.5 * (low + high)
+        short = _resistance(inputs, middle) * middle < power_w
+        low, high = np.where(short, middle, low), np.where(short, high, middle)
+    length = mass_kg * np.min(high, axis=1) ** 3 / power_w
+    parts = np.ceil(np.abs(width_m) / (_CRAWL_STEP * length))
+    return np.clip(parts, 1, _MAX_CRAWL_SPLIT).astype(int)
+
+
+def _resistance(inputs: FloatArray, speed_mps: float | FloatArray) -> FloatArray:
     """``R(x, v)`` [N] (eq. 13) from the kernel's inputs, shape ``(n, s, 8)`` -> ``(n, s)``."""
     relative = speed_mps - inputs[..., 1]
     drag = inputs[..., 0] * np.sqrt(relative * relative + inputs[..., 2] ** 2) * relative
