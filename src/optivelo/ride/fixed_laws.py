@@ -10,7 +10,10 @@ such a law by Dormand-Prince steps over cells of the course grid
 its step meets the tolerance (:data:`CELL_RTOL`,
 :data:`~optivelo.ride.simulate.ABSOLUTE_TOLERANCE`), and reports the state at the
 nodes of the course grid. The held speed's power and brake have kinks where the
-resistance changes sign: the cells are split there first.
+resistance changes sign: the cells are split there first. A constant power barely
+carrying the rider up a climb makes the equation stiff (the speed relaxes to the
+crawl speed over ``m v^3 / P``, centimetres): the cells are split there first too
+(:func:`_crawl_parts`), so that the explicit steps stay stable.
 
 From standing the state equation in distance is singular: the launch up to
 :data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS`, a few centimetres, is integrated
