@@ -361,25 +361,13 @@ class _CellTable:
 
     def state(self, x: FloatArray) -> FloatArray:
         """``(v, t, E, W_D, W_F)`` at distances within the cells, shape ``(5, n)``."""
-        from optivelo.ride.dopri_kernel import dense
+        from optivelo.ride.dopri_kernel import cell_states
 
-        result = np.empty((x.size, 5))
-        if not self.ends.size:
-            result[:] = self.origin_state
-            return result.T
-        forward = self.ends[-1] > self.origin_m
-        i = np.minimum(np.searchsorted(self.ends if forward else -self.ends, x if forward else -x), self.ends.size - 1)
-        at_end = self.ends[i] == x
-        result[at_end] = self.end_states[i[at_end]]
-        at_origin = x == self.origin_m
-        result[at_origin] = self.origin_state
-        inside = np.flatnonzero(~at_end & ~at_origin)
-        if inside.size:
-            cell = i[inside]
-            width = self.step_widths_m[cell]
-            fraction = (x[inside] - self.starts_m[cell]) / width
-            result[inside] = dense(self.start_states[cell], self.step_ends[cell], self.rates[cell], width, fraction)
-        return result.T
+        forward = bool(self.ends.size) and bool(self.ends[-1] > self.origin_m)
+        return cell_states(
+            np.ascontiguousarray(x, dtype=float), forward, self.origin_m, self.origin_state, self.ends, self.starts_m,
+            self.step_widths_m, self.start_states, self.step_ends, self.rates, self.end_states,
+        )  # fmt: skip
 
 
 def _steps(

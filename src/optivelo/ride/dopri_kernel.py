@@ -369,6 +369,73 @@ def dense(
 
 
 @compile_kernel
+def cell_states(
+    x: FloatArray,
+    forward: bool,
+    origin_m: float,
+    origin_state: FloatArray,
+    ends_m: FloatArray,
+    starts_m: FloatArray,
+    widths_m: FloatArray,
+    start_states: FloatArray,
+    step_ends: FloatArray,
+    rates: FloatArray,
+    end_states: FloatArray,
+) -> FloatArray:
+    """The state at distances ``x`` [m] along consecutive cells from ``origin_m``, shape ``(5, n)``.
+
+    At a cell's end its state there, at the origin the origin's, inside a cell the
+    continuous extension of its step (:func:`dense`, written out per point); ``x``
+    beyond the last cell falls in it (the caller clips ``x`` to the cells).
+
+    Parameters
+    ----------
+    x : ndarray
+        Distances within the cells [m], shape ``(n,)``.
+    forward : bool
+        Whether the cells run towards larger distances.
+    origin_m, origin_state : float, ndarray
+        Where the first cell starts [m] and the state there, shape ``(5,)``.
+    ends_m, starts_m, widths_m : ndarray
+        Each cell's end and start [m] and its step's signed width [m], shape ``(c,)``.
+    start_states, step_ends, rates, end_states : ndarray
+        The state at each cell's start, at its step's end, the rates at its stages
+        and the state at its end, shapes ``(c, 5)``, ``(c, 5)``, ``(c, 7, 5)``, ``(c, 5)``.
+    """
+    n = x.size
+    result = np.empty((5, n))
+    count = ends_m.size
+    if count == 0:
+        for k in range(n):
+            result[:, k] = origin_state
+        return result
+    index = np.searchsorted(ends_m, x) if forward else np.searchsorted(-ends_m, -x)
+    for k in range(n):
+        s = x[k]
+        i = min(index[k], count - 1)
+        if s == origin_m:
+            result[:, k] = origin_state
+        elif ends_m[i] == s:
+            result[:, k] = end_states[i]
+        else:
+            h = widths_m[i]
+            theta = (s - starts_m[i]) / h
+            for c in range(5):
+                start = start_states[i, c]
+                difference = step_ends[i, c] - start
+                first = h * rates[i, 0, c] - difference
+                second = difference - h * rates[i, 6, c] - first
+                third = 0.0
+                for stage in range(7):
+                    third += _D[stage] * rates[i, stage, c]
+                third *= h
+                result[c, k] = start + theta * (
+                    difference + (1.0 - theta) * (first + theta * (second + (1.0 - theta) * third))
+                )
+    return result
+
+
+@compile_kernel
 def _launch_rates(
     y: FloatArray,
     s: float,

@@ -44,6 +44,7 @@ class MieleFamily:
         self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
+        self._uniform_forces: dict[float, tuple[float, float]] = {}
         self._law: CruiseLaw | None = None
         self.entry_guesses: dict[tuple[float, int], float] = {}
         self.finish_guess: float | None = None
@@ -100,6 +101,13 @@ class MieleFamily:
             return np.full(np.shape(distance_m), self.cruise_at(float(self.grid[0]), multiplier))
         return self.cruise_law(multiplier).speed(distance_m)
 
+    def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
+        """Drag and rolling resistance [N] at a speed on a uniform problem, the same everywhere (kept per speed)."""
+        if speed_mps not in self._uniform_forces:
+            drag, rolling, _ = self.problem.forces(_take(self.inputs, np.zeros(1, dtype=np.intp)), np.array([speed_mps]))
+            self._uniform_forces[speed_mps] = (float(drag[0]), float(rolling[0]))
+        return self._uniform_forces[speed_mps]
+
     def inputs_at(self, x: FloatArray) -> CourseInputs:
         """The model's inputs at sorted distances [m]: at the grid's nodes from :attr:`inputs`, evaluated elsewhere."""
         grid = self.grid
@@ -150,12 +158,12 @@ class MieleFamily:
         """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta), at sorted ``x`` [m]."""
         problem = self.problem
         if problem.is_uniform:  # V, D and F constant: R varies with the grade alone
-            speed = np.array([float(v[0])])
-            drag, rolling, _ = problem.forces(_take(self.inputs, np.zeros(1, dtype=np.intp)), speed)
+            speed = float(v[0])
+            drag, rolling = self.uniform_forces(speed)
             grade = self.column_at(x, "grade") if inputs is None else inputs.grade
             weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, grade)
-            power = v * (float(drag[0]) + float(rolling[0]) + weight)
-            return power, power / float(problem.rider.max_power(speed)[0])
+            power = v * (drag + rolling + weight)
+            return power, power / float(problem.rider.max_power(np.array([speed]))[0])
         inputs = self.inputs_at(x) if inputs is None else inputs
         slope = self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)

@@ -21,6 +21,7 @@ from optivelo.engines.exact.brakes import BrakedFinish
 from optivelo.engines.exact.cruise_law import CruiseLaw
 from optivelo.engines.exact.limits import LimitRide, hold_controls, hold_controls_at
 from optivelo.engines.exact.steep import Arc, Excursion, Excursions
+from optivelo.model import dynamics
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.ride.plan import PhaseKind
@@ -125,6 +126,10 @@ class CruiseFamily(Protocol):
         """One of the model's inputs at sorted distances [m]."""
         ...
 
+    def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
+        """Drag and rolling resistance [N] at a speed on a uniform problem."""
+        ...
+
     def setting_on_cruise(
         self, x: FloatArray, v: FloatArray, multiplier: float, inputs: CourseInputs | None = None
     ) -> tuple[FloatArray, FloatArray]:
@@ -219,11 +224,11 @@ class PathBuilder:
 
     def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
         """Grid nodes and integrator steps strictly between ``a`` and ``b``, with both ends [m]."""
+        first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
+        last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
         if steps.size == 0 and b - a > 2.0 * _NODE_GAP_M:  # the grid's nodes alone, sorted already
-            first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
-            last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
             return np.concatenate(([a], self.grid[first:max(first, last)], [b]))
-        candidates = np.concatenate((self.grid, steps))
+        candidates = np.concatenate((self.grid[first:max(first, last)], steps))
         inner = candidates[(candidates > a + _NODE_GAP_M) & (candidates < b - _NODE_GAP_M)]
         nodes = np.unique(np.concatenate(([a], inner, [b])))
         return nodes[np.concatenate(([True], np.diff(nodes) > _NODE_GAP_M))]
@@ -266,15 +271,13 @@ class PathBuilder:
         knots = np.empty(0) if problem.is_uniform else self.family.cruise_law(multiplier).knots_between(a, b)
         x = self.nodes(a, b, knots)  # the law's knots resolve V where it changes faster than the grid
         v = self._cruise_nodes(x, multiplier)
+        inputs = self.family.inputs_at(x)
+        _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
         if problem.is_uniform:  # the grade and the elevation alone vary
-            _, setting = self.family.setting_on_cruise(x, v, multiplier)
             elapsed, drag_work, rolling_work = self._uniform_cruise_integrals(x, float(v[0]))
-            elevation = self.family.column_at(x, "elevation_m")
         else:
-            inputs = self.family.inputs_at(x)
-            _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
             elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
-            elevation = inputs.elevation_m
+        elevation = inputs.elevation_m
         self._check_setting(x, setting)
         m = problem.rider.mass_kg
         climb = m * problem.gravity_mps2 * (elevation - elevation[0])
@@ -297,8 +300,8 @@ class PathBuilder:
     def _uniform_cruise_integrals(self, x: FloatArray, speed: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """:meth:`_cruise_integrals` with ``V``, ``d``, ``F``, the wind constant: ``x / V``, ``D x``, ``F x``."""
         covered = x - x[0]
-        drag, rolling, _ = self.problem.forces(self.problem.inputs(x[:1]), np.array([speed]))
-        return covered / speed, covered * float(drag[0]), covered * float(rolling[0])
+        drag, rolling = self.family.uniform_forces(speed)
+        return covered / speed, covered * drag, covered * rolling
 
     def cruise_setting_function(self, multiplier: float) -> ControlLaw:
         """The control law that holds the cruise arc, ``x -> eta`` (eq. 8 solved for ``eta``), on points and arrays."""
@@ -310,9 +313,12 @@ class PathBuilder:
             def uniform(x: float) -> float:
                 return min(max(speed * sum(problem.point_forces(x, speed)) / most, 0.0), 1.0)
 
+            level = sum(self.family.uniform_forces(speed))  # D + F, the same all along: R(x, V) = D + F + m g h'(x)
+            mass = problem.rider.mass_kg
+
             def uniform_array(x: FloatArray) -> FloatArray:
-                resistance = problem.resistance_n(problem.inputs(x), np.full(x.shape, speed))
-                return np.clip(speed * resistance / most, 0.0, 1.0)
+                weight = dynamics.weight_component_n(mass, problem.gravity_mps2, problem.course.grade(x))
+                return np.clip(speed * (level + weight) / most, 0.0, 1.0)
 
             return ControlLaw(uniform, uniform_array)
         law = self.family.cruise_law(multiplier)

@@ -113,7 +113,9 @@ class MultiplierSearch:
         """The root by secant steps on ``log value`` against ``log lambda`` from the first guess, or ``None``.
 
         The first step takes the slope of a cruise against drag alone, ``t ~ lambda^(-1/3)``
-        (``lambda = 2 d V^3``) or ``E ~ lambda^(2/3)``; then the secant's. ``None`` (the
+        (``lambda = 2 d V^3``) or ``E ~ lambda^(2/3)``, on the share of the time (or of the
+        energy, by its work against drag) that the first path spends on its cruise
+        (:func:`_cruise_share`); then the secant's. ``None`` (the
         bracket and Brent's method take over) as soon as a candidate is out of range, leaves
         the bounds, or the slope has the wrong sign or the steps do not settle.
         """
@@ -124,6 +126,7 @@ class MultiplierSearch:
         except OutOfRangeError:
             return None
         residual = float(np.log(value(path) / target))
+        slope *= _cruise_share(path, by_time)
         for _ in range(_SECANT_STEPS):
             if abs(residual) <= _SECANT_RESIDUAL:
                 return path
@@ -291,3 +294,23 @@ class MultiplierSearch:
             limit=high.energy_j,
         )
 
+
+
+_LEAST_SHARE = 0.5
+"""The cruise's share of the first secant slope is taken as at least this [-]."""
+
+
+def _cruise_share(path: CandidatePath, by_time: bool) -> float:
+    """The share of the path's time (``by_time``) or energy that its cruise pieces' drag accounts for [-].
+
+    The switching points move with the multiplier, but the time and energy do not
+    change to first order with them (the arcs meet the cruise at its speed), so
+    ``d log t / d log lambda`` is the cruise's ``-1/3`` on its share of the time, and
+    ``d log E / d log lambda`` the ``2/3`` of the work against drag on the cruise (a
+    cruise against drag alone: ``D = d V^2``, ``V ~ lambda^(1/3)``) on the energy.
+    Clipped to ``[_LEAST_SHARE, 1]``: a first step, the secant corrects it.
+    """
+    row = 1 if by_time else 3
+    cruise = sum(float(piece.state[row, -1]) for piece in path.pieces if piece.kind == "cruise")
+    whole = path.time_s if by_time else path.energy_j
+    return float(np.clip(cruise / whole, _LEAST_SHARE, 1.0)) if whole > 0.0 else 1.0
