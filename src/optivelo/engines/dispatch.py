@@ -19,7 +19,7 @@ from optivelo.engines.bounds import check_proved_infeasible
 from optivelo.engines.exact.construction import solve_exact
 from optivelo.engines.exact.free_finish import solve_exact_free_finish
 from optivelo.engines.launch import solve_from_standing
-from optivelo.errors import InputError
+from optivelo.errors import InfeasibleError, InputError, OptiveloError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
@@ -50,8 +50,11 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         engine that is not a proof, :mod:`optivelo.engines.auto`). Only a
         proved infeasibility is an answer. ``solver["method"]`` names the engine
         that ran and ``solver["auto_reason"]`` says why.
-        Every method first refuses a target that the full-power ride from A
-        proves infeasible (:func:`~optivelo.engines.bounds.check_proved_infeasible`).
+        Every method refuses a target that the full-power ride from A
+        proves infeasible (:func:`~optivelo.engines.bounds.check_proved_infeasible`):
+        the collocation and auto methods before they solve; the exact method
+        where its engine refuses, since a verified exact plan that meets the
+        target proves it feasible (the proof's refusal then replaces the engine's).
         A free finishing speed is Miele's at the best one
         (:mod:`~optivelo.engines.exact.free_finish`).
 
@@ -75,10 +78,25 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
     problem.objective.check_rider(problem.rider)
     if method == "auto":
         return solve_auto(problem, _collocation, _exact)
-    check_proved_infeasible(problem)
     if method == "collocation":
+        check_proved_infeasible(problem)
         return _collocation(problem)
-    return _exact(problem)
+    try:
+        return _exact(problem)
+    except OptiveloError:
+        proved = _proved_infeasible(problem)
+        if proved is not None:  # a proof of infeasibility is the answer where there is one
+            raise proved from None
+        raise
+
+
+def _proved_infeasible(problem: Problem) -> InfeasibleError | None:
+    """The refusal of :func:`~optivelo.engines.bounds.check_proved_infeasible`, or ``None`` where it proves nothing."""
+    try:
+        check_proved_infeasible(problem)
+    except InfeasibleError as proved:
+        return proved
+    return None
 
 
 def _exact(problem: Problem) -> Plan:
