@@ -51,7 +51,7 @@ class BoundaryArc:
         end of the course, the floor ``v_min``, or :data:`SPEED_CAP_MPS`.
     """
 
-    FIRST_PIECE_M = 256.0
+    FIRST_PIECE_M = 64.0
     """Length of the first piece of integration [m]."""
 
     def __init__(self, problem: Problem, forward: bool, power_setting: float, compiled: bool = True) -> None:

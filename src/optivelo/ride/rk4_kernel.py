@@ -61,6 +61,16 @@ _BISECTIONS = 200
 
 
 @compile_kernel
+def first_stage(
+    v: float, row: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
+) -> tuple[float, float, float, float]:
+    """The rate ``dv/dx`` [1/s], the power [W], the drag and the rolling resistance [N] at a step's first stage."""
+    power = row[6] * max_power(v, knots, coefficients)
+    k, drag, rolling = speed_rate(v, row, mass_kg, power)
+    return k, power, drag, rolling
+
+
+@compile_kernel
 def rk4_step(
     v: float,
     h: float,
@@ -71,11 +81,14 @@ def rk4_step(
     knots: FloatArray,
     coefficients: FloatArray,
     stall_mps: float,
+    start: tuple[float, float, float, float],
 ) -> tuple[float, float, float, float, float, bool]:
     """One RK4 step of width ``h`` [m] from the point ``first`` of ``rows``, its middle and end ``stride`` further on.
 
-    Returns the speed at the end [m/s], the increments of ``t`` [s], ``E``, ``W_D``,
-    ``W_F`` [J], and whether a stage fell below ``stall_mps``.
+    ``start`` is :func:`first_stage` at ``v`` and the point ``first`` (shared by the
+    step over a cell and the first of its half steps). Returns the speed at the end
+    [m/s], the increments of ``t`` [s], ``E``, ``W_D``, ``W_F`` [J], and whether a
+    stage fell below ``stall_mps``.
     """
     dt = de = dd = df = 0.0
     k_prev = 0.0
@@ -85,9 +98,12 @@ def rk4_step(
         speed = v if stage == 0 else v + (0.5 if stage < 3 else 1.0) * h * k_prev
         if not speed >= stall_mps:
             return v, 0.0, 0.0, 0.0, 0.0, True
-        row = rows[point]
-        power = row[6] * max_power(speed, knots, coefficients)
-        k, drag, rolling = speed_rate(speed, row, mass_kg, power)
+        if stage == 0:
+            k, power, drag, rolling = start
+        else:
+            row = rows[point]
+            power = row[6] * max_power(speed, knots, coefficients)
+            k, drag, rolling = speed_rate(speed, row, mass_kg, power)
         weight = 1.0 if stage in (0, 3) else 2.0
         dv += weight * k
         dt += weight / speed
@@ -151,10 +167,16 @@ def ride_cells(
             v = start_speeds_mps[i]
         h = widths_m[i]
         rows = inputs[i]
-        vc, tc, ec, dc, fc, low = rk4_step(v, h, rows, 0, 2, mass_kg, knots, coefficients, stall_mps)
-        vm, t1, e1, d1, f1, low1 = rk4_step(v, 0.5 * h, rows, 0, 1, mass_kg, knots, coefficients, stall_mps)
-        vf, t2, e2, d2, f2, low2 = rk4_step(vm, 0.5 * h, rows, 2, 1, mass_kg, knots, coefficients, stall_mps)
-        if low or low1 or low2:
+        if not v >= stall_mps:
+            return states, errors, i
+        start = first_stage(v, rows[0], mass_kg, knots, coefficients)
+        vc, tc, ec, dc, fc, low = rk4_step(v, h, rows, 0, 2, mass_kg, knots, coefficients, stall_mps, start)
+        vm, t1, e1, d1, f1, low1 = rk4_step(v, 0.5 * h, rows, 0, 1, mass_kg, knots, coefficients, stall_mps, start)
+        if low or low1 or not vm >= stall_mps:
+            return states, errors, i
+        middle = first_stage(vm, rows[2], mass_kg, knots, coefficients)
+        vf, t2, e2, d2, f2, low2 = rk4_step(vm, 0.5 * h, rows, 2, 1, mass_kg, knots, coefficients, stall_mps, middle)
+        if low2:
             return states, errors, i
         tf, ef, df_, ff = t1 + t2, e1 + e2, d1 + d2, f1 + f2
         errors[i] = max(
