@@ -83,12 +83,13 @@ def cruise_speed(
     return _newton(problem, inputs, multiplier_w, lo, hi, start)
 
 
-def cruise_speed_at(problem: Problem, distance_m: float, multiplier_w: float) -> float:
+def cruise_speed_at(problem: Problem, distance_m: float, multiplier_w: float, guess_mps: float | None = None) -> float:
     r"""The root of the cruise condition :math:`v^2 \partial R/\partial v = \lambda` at one point [m/s], on floats.
 
     As :func:`cruise_speed` (the root above ``max(w_t, 0)``, where the left side grows
     with ``v``), by Brent's method to rounding; for uniform problems, where one root
-    holds everywhere.
+    holds everywhere. Where a narrow bracket around ``guess_mps`` holds the root
+    (:data:`_GUESS_WIDTH`), Brent's method starts from it.
     """
     from scipy.optimize import brentq
 
@@ -96,6 +97,10 @@ def cruise_speed_at(problem: Problem, distance_m: float, multiplier_w: float) ->
         return v * v * problem.point_resistance_speed_derivative(distance_m, v) - multiplier_w
 
     lo = max(problem.wind_fields[0].at(distance_m), 0.0)
+    if guess_mps is not None:
+        below, above = guess_mps * (1.0 - _GUESS_WIDTH), guess_mps * (1.0 + _GUESS_WIDTH)
+        if below > lo and condition(below) < 0.0 < condition(above):
+            return float(brentq(condition, below, above, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200))
     if condition(lo) > 0.0:
         inputs = problem.inputs(np.array([distance_m]))
         return float(cruise_speed(problem, inputs, multiplier_w)[0])  # raises, naming the point

@@ -92,8 +92,17 @@ class MieleFamily:
         if not self.problem.is_uniform:
             return self.cruise_law(multiplier).speed_at(distance_m)
         if multiplier not in self._uniform_cruise:
-            self._uniform_cruise[multiplier] = cruise_speed_at(self.problem, float(self.grid[0]), multiplier)
+            self._uniform_cruise[multiplier] = cruise_speed_at(
+                self.problem, float(self.grid[0]), multiplier, self._cruise_guess(multiplier)
+            )
         return self._uniform_cruise[multiplier]
+
+    def _cruise_guess(self, multiplier: float) -> float | None:
+        """The cruise speed of the last multiplier scaled as against drag alone, ``V ~ lambda^(1/3)`` [m/s]."""
+        if not self._uniform_cruise:
+            return None
+        last, speed = next(reversed(self._uniform_cruise.items()))
+        return speed * (multiplier / last) ** (1.0 / 3.0)
 
     def cruise_speeds(self, distance_m: FloatArray, multiplier: float) -> FloatArray:
         """The cruise speed at an array of distances [m/s]."""
