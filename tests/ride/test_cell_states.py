@@ -42,7 +42,8 @@ def test_the_compiled_dense_output_is_the_numpy_one(forward: bool, setting: floa
     for _ in range(3):
         arc.extend()
     cells = arc._cells
-    assert cells is not None and cells.ends.size > 10
+    assert cells is not None
+    assert cells.ends.size > 10
     lo, hi = sorted((arc.origin_m, arc.stop_m))
     inside = np.random.default_rng(14).uniform(lo, hi, 400)
     x = np.sort(np.concatenate((inside, cells.ends, [arc.origin_m])))

@@ -49,7 +49,7 @@ def compile_kernel(function: _F) -> _F:
 
 
 def input_rows(problem: Problem, distance_m: FloatArray, power_setting: float = 1.0) -> FloatArray:
-    """The inputs of :data:`INPUT_COLUMNS` at distances [m] (the fields of ``Problem.inputs``), shape ``(n, 8)``, no brake.
+    """The inputs of :data:`INPUT_COLUMNS` at distances [m] (``Problem.inputs``' fields), shape ``(n, 8)``, no brake.
 
     Parameters
     ----------
@@ -65,7 +65,8 @@ def input_rows(problem: Problem, distance_m: FloatArray, power_setting: float = 
     tail, cross = problem.wind_fields
     slope = resistance.rolling_force_speed_slope_n_s_per_m if resistance.has_speed_dependent_rolling else None
     rows = np.zeros((x.size, len(INPUT_COLUMNS)))
-    for column, field in enumerate((resistance.drag_coefficient_kg_per_m, tail, cross, resistance.rolling_force_n, slope)):
+    fields = (resistance.drag_coefficient_kg_per_m, tail, cross, resistance.rolling_force_n, slope)
+    for column, field in enumerate(fields):
         if field is not None:  # each field once, a constant one without evaluating it on the array
             rows[:, column] = field.constant_value if field.constant_value is not None else field(x)
     rows[:, 5] = problem.rider.mass_kg * problem.gravity_mps2 * problem.course.grade(x)

@@ -113,7 +113,8 @@ class MieleFamily:
     def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
         """Drag and rolling resistance [N] at a speed on a uniform problem, the same everywhere (kept per speed)."""
         if speed_mps not in self._uniform_forces:
-            drag, rolling, _ = self.problem.forces(_take(self.inputs, np.zeros(1, dtype=np.intp)), np.array([speed_mps]))
+            first = _take(self.inputs, np.zeros(1, dtype=np.intp))
+            drag, rolling, _ = self.problem.forces(first, np.array([speed_mps]))
             self._uniform_forces[speed_mps] = (float(drag[0]), float(rolling[0]))
         return self._uniform_forces[speed_mps]
 
