@@ -48,6 +48,8 @@ _MAX_PASSES = 400
 """Refinements of the cells before the re-simulation gives up."""
 _MAX_SPLIT = 64
 """A cell is split into at most this many in one pass."""
+_SPEED_CHANGE = 4e-3
+"""Largest relative change of the expected speed over a cell before a first ride (:meth:`_Cells.graded`) [-]."""
 _SMALLEST_CELL_M = 1e-4
 """A cell where the ride stalls is split until it is this narrow [m]."""
 _STALL_SPLIT = 8
@@ -76,6 +78,7 @@ def resimulate(
     start_speed_mps: float | None = None,
     rtol: float = RESIMULATION_RTOL,
     compiled: bool = True,
+    expected: tuple[FloatArray, FloatArray] | None = None,
 ) -> Trajectory:
     """Ride a power program from A to B, as :func:`~optivelo.ride.simulate.simulate` does, by the verification's RK4.
 
@@ -94,6 +97,12 @@ def resimulate(
         Relative tolerance of each cell's local error [-].
     compiled : bool
         Run the numba-compiled kernels (``False``: their plain Python loops, the references).
+    expected : (ndarray, ndarray), optional
+        Distances [m] and the speeds [m/s] the plan claims there: cells over which
+        they change by more than :data:`_SPEED_CHANGE` are split beforehand into
+        cells over which they would not (:meth:`_Cells.graded`), rather than after a
+        first ride finds them too coarse. Only where the cells start; the errors are
+        checked on every cell all the same.
 
     Returns
     -------
@@ -118,6 +127,8 @@ def resimulate(
     if table is None:  # N(v) is a Python function the kernel cannot call
         return simulate(problem, program, speed, rtol=rtol)
     cells = _Cells.of(program).aligned(np.asarray(problem.course.distance_m, dtype=float))
+    if expected is not None:
+        cells = cells.graded(*expected)
     inputs = _Inputs(problem, program)
     start = np.array([cells.start_m[0], speed, 0.0, 0.0, 0.0, 0.0])
     if speed >= LAUNCH_SPEED_MPS:
@@ -161,13 +172,10 @@ def _ride(
     errors = np.zeros(cells.size)
     speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
     pending: IntArray | None = None  # the cells to ride for their errors; None: all of them, for the state
+    ridden = np.zeros((0, 5))  # the states of the last ride over all the cells, at the cells unchanged since
     for _ in range(_MAX_PASSES):
         if pending is None:
-            first = np.full(cells.size, np.nan)
-            first[0] = start[1]
-            states, errors, stalled = kernel(
-                cells.width_m, rows, mass, first, knots, coefficients, STALL_SPEED_MPS, rtol
-            )
+            states, errors, stalled = _ride_from(kernel, cells, rows, ridden, errors, start[1], mass, table, rtol)
             speeds = np.concatenate(([start[1]], states[:-1, 0]))
             parts = _parts(errors, cells.width_m, stalled)
             if np.all(parts == 1):
@@ -190,14 +198,49 @@ def _ride(
             if np.all(parts == 1):
                 pending = None
                 continue
+        if pending is None:
+            ridden = states
         cells, kept = cells.split(parts)
         owner = np.repeat(np.arange(parts.size), parts)
         fresh = np.flatnonzero(kept < 0)
+        ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
         rows = np.take(rows, owner, axis=0)
         rows[fresh] = cells.inputs(inputs, fresh)
         errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
         pending = fresh
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
+
+
+def _ride_from(
+    kernel: Callable[..., tuple[FloatArray, FloatArray, int]],
+    cells: _Cells,
+    rows: FloatArray,
+    ridden: FloatArray,
+    errors: FloatArray,
+    start_speed_mps: float,
+    mass_kg: float,
+    table: tuple[FloatArray, FloatArray],
+    rtol: float,
+) -> tuple[FloatArray, FloatArray, int]:
+    """Ride all the cells from ``(v_A, 0, 0, 0, 0)``: the states, each cell's error over its tolerance, the stall.
+
+    The first ``len(ridden)`` cells are as they were when last ridden, from the same
+    start: their states (``ridden``) and errors are kept, and the ride goes on from
+    the state at their end; the kernel is deterministic, so this is the ride over
+    all of them but for the order of the sums of ``t``, ``E``, ``W_D``, ``W_F``.
+    """
+    knots, coefficients = table
+    kept = min(ridden.shape[0], cells.size - 1)
+    first = np.full(cells.size - kept, np.nan)
+    first[0] = start_speed_mps if kept == 0 else ridden[kept - 1, 0]
+    states, later_errors, stalled = kernel(
+        cells.width_m[kept:], rows[kept:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
+    )
+    if kept == 0:
+        return states, later_errors, stalled
+    states[:, 1:] += ridden[kept - 1, 1:]
+    stalled = stalled + kept if stalled >= 0 else -1
+    return np.vstack([ridden[:kept], states]), np.concatenate([errors[:kept], later_errors]), stalled
 
 
 def _parts(errors: FloatArray, width_m: FloatArray, stalled: int) -> IntArray:
@@ -360,6 +403,21 @@ class _Cells:
         end = np.where(last, self.end_m[owner], inner)
         start = np.where(offset == 0, self.start_m[owner], np.roll(end, 1))
         return _Cells(start, end, self.segment[owner], self.node[owner] & last)
+
+    def graded(self, distance_m: FloatArray, speed_mps: FloatArray) -> _Cells:
+        """The cells split where the expected speed changes by more than :data:`_SPEED_CHANGE` over one.
+
+        RK4's local error grows as the fifth power of the relative change of the
+        speed over a cell: a cell over which the expected speed changes by ``c``
+        times the allowed change is split into ``ceil(c)`` equal cells (at most
+        :data:`_MAX_SPLIT`).
+        """
+        start = np.interp(self.start_m, distance_m, speed_mps)
+        end = np.interp(self.end_m, distance_m, speed_mps)
+        slowest = np.maximum(np.minimum(start, end), LAUNCH_SPEED_MPS)
+        change = np.abs(end - start) / (_SPEED_CHANGE * slowest)
+        parts = np.clip(np.ceil(change), 1, _MAX_SPLIT).astype(int)
+        return self if np.all(parts == 1) else self.split(parts)[0]
 
     @property
     def size(self) -> int:

@@ -98,10 +98,10 @@ def verify_plan(
     problem = plan.problem
     if free_end_speed is None:
         free_end_speed = problem.objective.free_end_speed
-    ride = resimulate(problem, plan.program)
+    profile = plan.profile
+    ride = resimulate(problem, plan.program, expected=(profile["distance_m"], profile["speed_mps"]))
     if ride.stalled_at_m is not None:
         raise VerificationError(f"the re-simulated rider stops at {ride.stalled_at_m:.1f} m")
-    profile = plan.profile
     if ride.distance_m.shape != profile["distance_m"].shape or np.any(ride.distance_m != profile["distance_m"]):
         raise VerificationError("the power program and the profile are not on the same distance grid")
     report = {
