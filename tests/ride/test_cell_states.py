@@ -87,3 +87,23 @@ def test_input_rows_are_the_problems_inputs(problem: ov.Problem) -> None:
         np.zeros(x.shape),
     ]
     np.testing.assert_array_equal(rows, np.column_stack(expected))
+
+
+def test_grading_the_cells_by_the_expected_speed_rides_the_same() -> None:
+    """The verification's re-simulation with its cells graded by the plan's speeds, and without: the same ride.
+
+    Both refine every cell to the same tolerance (1e-11), so the states at the nodes agree to well within the
+    verification's checks; from 5 km/h the ungraded first ride fails at the start, the graded one at the finish
+    arc only, where the ride after refinement starts late.
+    """
+    from optivelo.ride.resimulate import resimulate
+
+    plan = ov.solve(maronski1994_fig3_problem(), "exact")
+    expected = (plan.profile["distance_m"], plan.profile["speed_mps"])
+    graded = resimulate(plan.problem, plan.program, expected=expected)
+    plain = resimulate(plan.problem, plan.program)
+    np.testing.assert_array_equal(graded.distance_m, plain.distance_m)
+    np.testing.assert_allclose(graded.speed_mps, plain.speed_mps, rtol=1e-10)
+    np.testing.assert_allclose(graded.time_s, plain.time_s, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(graded.energy_j, plain.energy_j, rtol=1e-10, atol=1e-6)
+    assert graded.time_s[-1] == pytest.approx(plan.time_s, rel=1e-10)
