@@ -150,7 +150,8 @@ class _CalledError(Exception):
     pass
 
 
-def _collocation_sentinel(problem: ov.Problem) -> ov.Plan:
+def _collocation_sentinel(problem: ov.Problem, settings: object = None) -> ov.Plan:
+    """Stands for the collocation engine, as ``solve_auto`` calls it (with its settings, since the baseline merge)."""
     raise _CalledError
 
 
