@@ -51,7 +51,7 @@ class BoundaryArc:
         end of the course, the floor ``v_min``, or :data:`SPEED_CAP_MPS`.
     """
 
-    FIRST_PIECE_M = 256.0
+    FIRST_PIECE_M = 64.0
     """Length of the first piece of integration [m]."""
 
     def __init__(self, problem: Problem, forward: bool, power_setting: float, compiled: bool = True) -> None:
@@ -203,20 +203,12 @@ class _Cells:
 
 
 def _stage_inputs(problem: Problem, setting: float, start_m: FloatArray, width_m: FloatArray) -> FloatArray:
-    """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)``, by ``Problem.inputs``."""
+    """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)`` (``kernels.input_rows``)."""
+    from optivelo.model.kernels import input_rows
     from optivelo.ride.dopri_kernel import STAGES
 
     x = (start_m[:, None] + width_m[:, None] * np.asarray(STAGES)[None, :]).ravel()
-    inputs = problem.inputs(x)
-    columns = np.zeros((x.size, 8))
-    columns[:, 0] = inputs.drag_coefficient_kg_per_m
-    columns[:, 1] = inputs.wind_tail_mps
-    columns[:, 2] = inputs.wind_cross_mps
-    columns[:, 3] = inputs.rolling_force_n
-    columns[:, 4] = inputs.rolling_force_speed_slope_n_s_per_m
-    columns[:, 5] = problem.rider.mass_kg * problem.gravity_mps2 * inputs.grade
-    columns[:, 6] = setting
-    return columns.reshape(start_m.size, len(STAGES), 8)
+    return input_rows(problem, x, setting).reshape(start_m.size, len(STAGES), 8)
 
 
 def _stage_inputs_at(problem: Problem, setting: float, start_m: float, width_m: float) -> FloatArray:
@@ -361,25 +353,13 @@ class _CellTable:
 
     def state(self, x: FloatArray) -> FloatArray:
         """``(v, t, E, W_D, W_F)`` at distances within the cells, shape ``(5, n)``."""
-        from optivelo.ride.dopri_kernel import dense
+        from optivelo.ride.dopri_kernel import cell_states
 
-        result = np.empty((x.size, 5))
-        if not self.ends.size:
-            result[:] = self.origin_state
-            return result.T
-        forward = self.ends[-1] > self.origin_m
-        i = np.minimum(np.searchsorted(self.ends if forward else -self.ends, x if forward else -x), self.ends.size - 1)
-        at_end = self.ends[i] == x
-        result[at_end] = self.end_states[i[at_end]]
-        at_origin = x == self.origin_m
-        result[at_origin] = self.origin_state
-        inside = np.flatnonzero(~at_end & ~at_origin)
-        if inside.size:
-            cell = i[inside]
-            width = self.step_widths_m[cell]
-            fraction = (x[inside] - self.starts_m[cell]) / width
-            result[inside] = dense(self.start_states[cell], self.step_ends[cell], self.rates[cell], width, fraction)
-        return result.T
+        forward = bool(self.ends.size) and bool(self.ends[-1] > self.origin_m)
+        return cell_states(
+            np.ascontiguousarray(x, dtype=float), forward, self.origin_m, self.origin_state, self.ends, self.starts_m,
+            self.step_widths_m, self.start_states, self.step_ends, self.rates, self.end_states,
+        )  # fmt: skip
 
 
 def _steps(

@@ -44,6 +44,7 @@ class MieleFamily:
         self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
+        self._uniform_forces: dict[float, tuple[float, float]] = {}
         self._law: CruiseLaw | None = None
         self.entry_guesses: dict[tuple[float, int], float] = {}
         self.finish_guess: float | None = None
@@ -91,14 +92,31 @@ class MieleFamily:
         if not self.problem.is_uniform:
             return self.cruise_law(multiplier).speed_at(distance_m)
         if multiplier not in self._uniform_cruise:
-            self._uniform_cruise[multiplier] = cruise_speed_at(self.problem, float(self.grid[0]), multiplier)
+            self._uniform_cruise[multiplier] = cruise_speed_at(
+                self.problem, float(self.grid[0]), multiplier, self._cruise_guess(multiplier)
+            )
         return self._uniform_cruise[multiplier]
+
+    def _cruise_guess(self, multiplier: float) -> float | None:
+        """The cruise speed of the last multiplier scaled as against drag alone, ``V ~ lambda^(1/3)`` [m/s]."""
+        if not self._uniform_cruise:
+            return None
+        last, speed = next(reversed(self._uniform_cruise.items()))
+        return speed * (multiplier / last) ** (1.0 / 3.0)
 
     def cruise_speeds(self, distance_m: FloatArray, multiplier: float) -> FloatArray:
         """The cruise speed at an array of distances [m/s]."""
         if self.problem.is_uniform:
             return np.full(np.shape(distance_m), self.cruise_at(float(self.grid[0]), multiplier))
         return self.cruise_law(multiplier).speed(distance_m)
+
+    def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
+        """Drag and rolling resistance [N] at a speed on a uniform problem, the same everywhere (kept per speed)."""
+        if speed_mps not in self._uniform_forces:
+            first = _take(self.inputs, np.zeros(1, dtype=np.intp))
+            drag, rolling, _ = self.problem.forces(first, np.array([speed_mps]))
+            self._uniform_forces[speed_mps] = (float(drag[0]), float(rolling[0]))
+        return self._uniform_forces[speed_mps]
 
     def inputs_at(self, x: FloatArray) -> CourseInputs:
         """The model's inputs at sorted distances [m]: at the grid's nodes from :attr:`inputs`, evaluated elsewhere."""
@@ -150,12 +168,12 @@ class MieleFamily:
         """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta), at sorted ``x`` [m]."""
         problem = self.problem
         if problem.is_uniform:  # V, D and F constant: R varies with the grade alone
-            speed = np.array([float(v[0])])
-            drag, rolling, _ = problem.forces(_take(self.inputs, np.zeros(1, dtype=np.intp)), speed)
+            speed = float(v[0])
+            drag, rolling = self.uniform_forces(speed)
             grade = self.column_at(x, "grade") if inputs is None else inputs.grade
             weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, grade)
-            power = v * (float(drag[0]) + float(rolling[0]) + weight)
-            return power, power / float(problem.rider.max_power(speed)[0])
+            power = v * (drag + rolling + weight)
+            return power, power / float(problem.rider.max_power(np.array([speed]))[0])
         inputs = self.inputs_at(x) if inputs is None else inputs
         slope = self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
