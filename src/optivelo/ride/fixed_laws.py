@@ -89,10 +89,8 @@ _SMALLEST_CELL_M = 1e-7
 _CRAWL_STEP = 2.0
 """Widest step of a constant-power ride where the rider crawls, of the speed's relaxation length [-]
 (Dormand-Prince's steps are stable on ``h |lambda|`` up to about 3.3)."""
-_CRAWL_TOP_MPS = 64.0
-"""The crawl speeds are sought below this [m/s] (above it, no cell is split for them)."""
 _CRAWL_BISECTIONS = 30
-"""Bisections of the crawl speed [-]: to 6e-8 m/s, ample for a step size."""
+"""Bisections of the crawl speed [-]: to 1e-9 of the speed that fits the cell, ample for a step size."""
 _MAX_CRAWL_SPLIT = 4096
 """A cell is split into at most this many for a crawl [-] (0.0025 m of a 10 m cell)."""
 _MAX_PASSES = 400
@@ -452,16 +450,25 @@ def _crawl_parts(width_m: FloatArray, inputs: FloatArray, mass_kg: float, power_
     refined pass by pass, one climb at a time, the ride took minutes. Each cell is
     split up front to steps of at most :data:`_CRAWL_STEP` times the least ``l``
     at its stages (``v*`` by bisection); the passes then refine for accuracy alone.
+    Only cells whose ``v*`` lies below the speed whose ``l`` fits the cell (``R v``
+    there above ``P``) are searched: on most of a course, none.
     """
-    low = np.zeros(inputs.shape[:2])
-    high = np.full(inputs.shape[:2], _CRAWL_TOP_MPS)
+    parts = np.ones(width_m.size, dtype=int)
+    fits = (power_w * np.abs(width_m) / (_CRAWL_STEP * mass_kg)) ** (1.0 / 3.0)  # l(fits) = width / _CRAWL_STEP
+    crawling = np.flatnonzero(np.any(_resistance(inputs, fits[:, None]) * fits[:, None] > power_w, axis=1))
+    if not crawling.size:
+        return parts
+    rows = inputs[crawling]
+    low = np.zeros(rows.shape[:2])
+    high = np.repeat(fits[crawling, None], rows.shape[1], axis=1)
     for _ in range(_CRAWL_BISECTIONS):
         middle = 0.5 * (low + high)
-        short = _resistance(inputs, middle) * middle < power_w
+        short = _resistance(rows, middle) * middle < power_w
         low, high = np.where(short, middle, low), np.where(short, high, middle)
     length = mass_kg * np.min(high, axis=1) ** 3 / power_w
-    parts = np.ceil(np.abs(width_m) / (_CRAWL_STEP * length))
-    return np.clip(parts, 1, _MAX_CRAWL_SPLIT).astype(int)
+    split = np.ceil(np.abs(width_m[crawling]) / (_CRAWL_STEP * length))
+    parts[crawling] = np.clip(split, 1, _MAX_CRAWL_SPLIT).astype(int)
+    return parts
 
 
 def _resistance(inputs: FloatArray, speed_mps: float | FloatArray) -> FloatArray:
