@@ -278,13 +278,13 @@ def _core_profile(problem: Problem, inputs: CourseInputs, table: FloatArray) -> 
 def json_text(data: dict[str, Any]) -> str:
     """JSON text of an object: a line per key, and a line per key of each object inside it.
 
-    A float array (a ``numpy.ndarray``: an array of the profile) is one line,
-    written by orjson, some 20 times faster than the standard library, whose
-    float formatting is most of the time of a plan's JSON. Anything else, and an
-    array holding a non-finite number (orjson would write ``null``), is written by
-    the standard library's compiled encoder (``json.dumps`` without ``indent``), as
-    lists and floats are: a non-finite float as ``NaN`` or ``Infinity``. Both write
-    the shortest text that reads back as the same float.
+    Each value is written by the standard library's compiled encoder
+    (``json.dumps`` without ``indent``: indenting falls back to its pure-Python
+    encoder), compact, a float array (a ``numpy.ndarray``: an array of the profile)
+    as one line, a non-finite float as ``NaN`` or ``Infinity``, each float as the
+    shortest text that reads back as the same float. (orjson 3.13.0, some 20
+    times faster on the arrays, ended ``optivelo plan --laps 3`` in a heap
+    corruption, glibc's ``malloc(): invalid size``, where this encoder does not.)
     """
 
     def entry(key: str, value: Any, margin: str) -> str:
@@ -301,15 +301,8 @@ def json_text(data: dict[str, Any]) -> str:
 
 
 def _value_text(value: Any) -> str:
-    """One value as JSON: a float array of finite numbers by orjson, anything else by ``json.dumps``."""
-    if isinstance(value, np.ndarray):
-        array = np.ascontiguousarray(value, dtype=float)
-        if not np.all(np.isfinite(array)):
-            return json.dumps(array.tolist())
-        import orjson
-
-        return orjson.dumps(array, option=orjson.OPT_SERIALIZE_NUMPY).decode("ascii")
-    return json.dumps(value)
+    """One value as compact JSON by ``json.dumps``, a float array as the list of its numbers."""
+    return json.dumps(value.tolist() if isinstance(value, np.ndarray) else value, separators=(",", ":"))
 
 
 def write_atomically(path: str | os.PathLike[str], data: str | bytes) -> Path:
