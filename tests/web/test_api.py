@@ -258,3 +258,40 @@ def test_a_course_read_once_is_kept_for_the_next_request(circle: Path, monkeypat
         again = post(fresh, circle, "6:10")
         assert again.status_code == 200, again.text
         assert again.json()["time_s"] == pytest.approx(370.0)
+
+
+def _plan_fields(answer: object) -> dict[str, object]:
+    """What a plan is, without the solver's record (its seconds differ from solve to solve)."""
+    plan = answer.json()  # type: ignore[attr-defined]
+    return {key: plan[key] for key in ("time_s", "energy_j", "lagrange_multiplier", "phases", "profile")}
+
+
+def test_the_slider_re_plan_is_the_fresh_plan(client: TestClient, circle: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the slider's path: the course read once and kept by the server, then a request made again kept whole
+    with TestClient(create_app()) as slider:
+        assert post(slider, circle, "6:40").status_code == 200
+        courses = slider.app.state.server.courses
+        deadline = time.monotonic() + 30.0
+        while not len(courses) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert len(courses) == 1
+        moved = post(slider, circle, "6:50")  # planned from the kept course
+        assert moved.status_code == 200, moved.text
+        fresh = post(client, circle, "6:50")  # another server, which reads the file in its worker
+        assert fresh.status_code == 200, fresh.text
+        assert _plan_fields(moved) == _plan_fields(fresh)
+
+        def unplannable(*args: object) -> None:
+            raise AssertionError("planned again")
+
+        monkeypatch.setattr(service, "plan_course", unplannable)  # a worker would inherit it
+        back = post(slider, circle, "6:50")  # the slider back at 6:50: the same verified plan, not planned again
+        assert back.status_code == 200, back.text
+        assert back.content == moved.content
+        assert post(slider, circle, "6:55").status_code == 500  # a new time is planned (and here fails)
+
+
+def test_the_view_names_the_uploaded_course(client: TestClient, circle: Path) -> None:
+    answer = post(client, ("my ride.gpx", circle.read_bytes()), "6:00", format="view")
+    assert answer.status_code == 200, answer.text
+    assert answer.json()["course"]["name"] == "my ride"

@@ -32,8 +32,11 @@ is answered. The course is read in the worker process, under the time limit, lik
 the solve; one that read in less than :data:`CACHE_READ_SECONDS` is then read
 again by the server in the background and kept (by the hash of the file and the
 reading options), so that the next request with it (the slider) starts from the
-parsed course. The parsed courses and the rendered downloads are kept in small
-bounded caches; nothing else is shared between requests.
+parsed course. An answer the worker made is kept too (:data:`KEPT_ANSWERS`, by the
+hash of every field of the request), so that the same request again -- the slider
+moved back to a time already planned -- is answered at once with the same
+verified plan. The parsed courses, the answers and the rendered downloads are kept
+in small bounded caches; nothing else is shared between requests.
 """
 
 from __future__ import annotations
@@ -71,7 +74,7 @@ from optivelo.io.courses import ImportedCourse
 from optivelo.web import service
 from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRunner
 
-__all__ = ["KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
+__all__ = ["KEPT_ANSWERS", "KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
 
 MAX_UPLOAD_BYTES = 20 * 1024 * 1024
 """Largest course file accepted [bytes]."""
@@ -83,6 +86,8 @@ CACHE_READ_SECONDS = 10.0
 """A course whose reading took less than this in the worker is read again by the server and kept [s]."""
 KEPT_PLANS = 16
 """How many plans' downloads are kept."""
+KEPT_ANSWERS = 32
+"""How many answers of the worker are kept, so that a request made again is not planned again."""
 
 _DISCONNECT_POLL_S = 0.5
 """How often a request in progress looks whether its client is still there [s]."""
@@ -137,12 +142,13 @@ class PlanRequest:
 
 @dataclass
 class _Server:
-    """What the requests share: the solver's processes and the two bounded caches."""
+    """What the requests share: the solver's processes and the bounded caches."""
 
     runner: SolveRunner
     courses: BoundedCache
     plans: BoundedCache
     max_upload_bytes: int
+    answers: BoundedCache
 
 
 def create_app(
@@ -161,7 +167,7 @@ def create_app(
     """
     service.warm_up()
     server = _Server(SolveRunner(max_seconds, max_workers), BoundedCache(KEPT_COURSES), BoundedCache(KEPT_PLANS),
-                     max_upload_bytes)  # fmt: skip
+                     max_upload_bytes, BoundedCache(KEPT_ANSWERS))  # fmt: skip
     routes = [
         Route("/", _page, methods=["GET"]),
         Route("/api/health", _health, methods=["GET"]),
@@ -341,14 +347,23 @@ def _number(form: FormData, key: str, kind: Callable[[str], Any], least: float) 
 
 
 def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) -> Response:
-    """Plan the course in a worker process (read there too unless cached) and answer; cache a course read fast."""
+    """Plan the course in a worker process (read there too unless cached) and answer; cache a course read fast.
+
+    A request made before with every field the same is answered from :data:`KEPT_ANSWERS` without a worker.
+    """
     key = (hashlib.sha256(fields.course_bytes).hexdigest(), Path(fields.course_name).suffix.lower(), fields.options)
+    request_key = (key, fields.rider_toml, fields.target, fields.wind, fields.method, fields.file_format,
+                   fields.downloads)  # fmt: skip
     imported = server.courses.get(key)
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
         path = _course_file(Path(folder), fields)
-        answer = server.runner.run(partial(_task, imported, path, fields), cancelled)
+        answer = server.answers.get(request_key)
+        if answer is None:
+            answer = server.runner.run(partial(_task, imported, path, fields), cancelled)
+            if answer[0] == "ok":
+                server.answers.put(request_key, answer)
         response = _response(server, fields, answer, path)
-    if answer[0] == "ok" and imported is None and answer[1][2] < CACHE_READ_SECONDS:
+    if answer[0] == "ok" and imported is None and server.courses.get(key) is None and answer[1][2] < CACHE_READ_SECONDS:
         threading.Thread(target=_cache_course, args=(server.courses, key, fields), daemon=True).start()
     return response
 
@@ -380,7 +395,7 @@ def _task(imported: ImportedCourse | None, path: Path, fields: PlanRequest) -> t
     plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent)
     if fields.file_format != "view":
         return service.render(plan, fields.file_format, path.parent), {}, read_s
-    view = json.dumps(service.view_dict(plan, course)).encode("utf-8")
+    view = json.dumps(service.view_dict(plan, course, Path(fields.course_name).stem)).encode("utf-8")
     downloads = {name: service.render(plan, name, path.parent) for name in service.FORMATS} if fields.downloads else {}
     return view, downloads, read_s
 

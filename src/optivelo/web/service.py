@@ -11,7 +11,6 @@ Only the target is given as one text (``"1:05:00"``, ``"900kJ"`` or
 from __future__ import annotations
 
 import importlib
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -213,8 +212,17 @@ def render(plan: Plan, file_format: str, folder: Path) -> bytes:
     return written[0].read_bytes()
 
 
-def view_dict(plan: Plan, imported: ImportedCourse) -> dict[str, Any]:
+def view_dict(plan: Plan, imported: ImportedCourse, name: str | None = None) -> dict[str, Any]:
     """What the page draws: the plan's figures, its profile and route thinned to :data:`MAX_VIEW_POINTS`, the pace card.
+
+    Parameters
+    ----------
+    plan : Plan
+        The verified plan.
+    imported : ImportedCourse
+        Its course, as read.
+    name : str, optional
+        The course's name on the page (the uploaded file's), the course's own by default.
 
     Returns
     -------
@@ -226,7 +234,7 @@ def view_dict(plan: Plan, imported: ImportedCourse) -> dict[str, Any]:
         (``latitude_deg``, ``longitude_deg``, ``power_w`` and whether the positions are
         made up) and ``segments`` (``columns`` and ``rows`` of the pace card's text).
     """
-    summary = json.loads(plan.to_json())
+    summary = plan.to_dict()  # JSON-ready; not through to_json, whose indented text is slow to write on 40 km
     summary.pop("profile")
     profile = plan.profile
     keep = _thinned(profile["distance_m"])
@@ -235,7 +243,7 @@ def view_dict(plan: Plan, imported: ImportedCourse) -> dict[str, Any]:
     table = format_pace_card(pace_card(plan))
     return {
         "plan": summary,
-        "course": {"name": plan.problem.course.name, "length_m": plan.problem.course.length_m,
+        "course": {"name": name or plan.problem.course.name, "length_m": plan.problem.course.length_m,
                    "summary": imported.summary()},
         "headline": headline(plan).items(),
         "profile": {name: _rounded(profile[name][keep]) for name in names if name in profile},
