@@ -1,24 +1,37 @@
 """How long the web page's target-time slider takes to re-plan a 40 km course, through ``POST /api/plan``.
 
-    python benchmarks/bench_web.py                          # the first 40 km of the bundled FIT ride
-    python benchmarks/bench_web.py --steps 50 100 200
-    python benchmarks/bench_web.py --course fig2 --steps 10 --targets 1:00:00 1:01:00 1:02:00
+    python benchmarks/bench_web.py                          # the 41 km Edge 810 recording, as the page does it
+    python benchmarks/bench_web.py --steps 10 200
+    python benchmarks/bench_web.py --course fig2 --targets 1:00:00 1:01:00 1:02:00 1:03:00
 
-``ride``: the first 40 km of the bundled road ride (``4078723797.fit``, barometric
-elevation), written as a GPX file; the rider is 80 kg, CdA 0.30 m^2, Crr 0.004, 900 W,
-with brakes. ``fig2``: the paper's 40 km valley course (Fig. 2) as a CSV file, with the
-paper's rider (750 N, 906 W, d = 0.189 kg/m, F = 5 N), where the exact engine applies.
-Each row is one request as the slider sends it
-(``format=view``, no downloads), timed from the request to the answer, with the
-parsed course already in the server's cache (the first request, which reads the
-file, is timed apart). The engine is ``auto``: on a real course that is the
-collocation engine. Not a test: timings depend on the machine and what else runs on it.
+The requests are the page's (``format=view``), in its order, through the framework's test client:
+
+``first plan``
+    the Plan button: the file read in the worker, the plan with every download rendered;
+``slider drag``
+    a preview at each new time while the slider is dragged: the course kept by the server, no downloads;
+``slider release``
+    the time the slider is let go at, with its downloads;
+``slider back``
+    a time already planned, answered from the server's kept answers.
+
+Each row gives the median wall time from the request to the answer, and the median CPU
+time of the worker process (``os.times`` of the children), which depends less on what
+else runs on the machine. Courses: ``edge810``, the 41 km recording
+``tests/data/corpus/Edge810-Vector-2013-08-16-15-35-10.fit`` with a plain rider (80 kg,
+CdA 0.30 m^2, Crr 0.004, 900 W, brakes at up to 3 m/s^2); ``ride``, the first 40 km of
+the bundled road ride (``4078723797.fit``) as a GPX file, the same rider; ``fig2``, the
+paper's 40 km valley course (Fig. 2) as a CSV file with the paper's rider, where the
+exact engine applies. The engine is ``auto``. Not a test: timings depend on the machine
+and what else runs on it.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import statistics
 import tempfile
 import time
 import warnings
@@ -33,11 +46,16 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from starlette.testclient import TestClient
 
+PLAIN_RIDER = (
+    "[rider]\nmass_kg = 80\nmax_power_w = 900\nbrake_deceleration_mps2 = 3\n\n[resistance]\ncda_m2 = 0.3\ncrr = 0.004\n"
+)
 RIDERS = {
-    "ride": "[rider]\nmass_kg = 80\nmax_power_w = 900\n\n[resistance]\ncda_m2 = 0.3\ncrr = 0.004\n",
+    "edge810": PLAIN_RIDER,
+    "ride": PLAIN_RIDER,
     "fig2": "[rider]\nweight_n = 750\nmax_power_w = 906\n\n[resistance]\n"
     "drag_coefficient_kg_per_m = 0.189\nrolling_force_n = 5\n",
 }
+EDGE810 = Path(__file__).resolve().parents[1] / "tests" / "data" / "corpus" / "Edge810-Vector-2013-08-16-15-35-10.fit"
 LENGTH_M = 40_000.0
 
 
@@ -64,38 +82,63 @@ def fig2_csv(folder: Path) -> Path:
     return path
 
 
-def timed(client: TestClient, course: Path, rider: str, target: str, step_m: float) -> tuple[float, str]:
-    """Seconds for one slider request, and the engine with its own seconds (or the error)."""
+def course_file(name: str, folder: Path) -> Path:
+    """The course file of ``--course``."""
+    if name == "edge810":
+        return EDGE810
+    return (forty_km_gpx if name == "ride" else fig2_csv)(folder)
+
+
+def timed(
+    client: TestClient, course: Path, rider: str, target: str, step_m: float, downloads: bool
+) -> tuple[float, float, str]:
+    """Wall and worker CPU seconds of one request of the page, and the engine with its own seconds (or the error)."""
+    fields = {"rider": rider, "target": target, "resolution": str(step_m), "format": "view"}
+    if downloads:
+        fields["downloads"] = "1"
+    before = os.times()
     started = time.perf_counter()
-    answer = client.post(
-        "/api/plan",
-        files={"course": (course.name, course.read_bytes())},
-        data={"rider": rider, "target": target, "resolution": str(step_m), "format": "view"},
-    )
+    answer = client.post("/api/plan", files={"course": (course.name, course.read_bytes())}, data=fields)
     seconds = time.perf_counter() - started
+    after = os.times()
+    cpu = after.children_user + after.children_system - before.children_user - before.children_system
     body = answer.json()
     if answer.status_code != 200:
-        return seconds, f"{answer.status_code} {body}"
+        return seconds, cpu, f"{answer.status_code} {body}"
     solver = body["plan"]["solver"]
-    return seconds, f"{solver['method']} {solver['seconds']:.2f} s of it"
+    return seconds, cpu, f"{solver['method']} {solver['seconds']:.2f} s"
+
+
+def report(label: str, rows: list[tuple[float, float, str]]) -> None:
+    """One line: the median wall and CPU seconds of ``rows``, and each request's engine."""
+    wall = statistics.median(row[0] for row in rows)
+    cpu = statistics.median(row[1] for row in rows)
+    engines = "; ".join(f"{row[0]:.1f} s wall, {row[2]}" for row in rows)
+    print(f"{label:15s} median {wall:6.2f} s wall, {cpu:6.2f} s worker CPU over {len(rows)} ({engines})", flush=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--course", choices=RIDERS, default="ride", help="the 40 km course (default: %(default)s)")
-    parser.add_argument("--steps", type=float, nargs="+", default=[50.0, 200.0], help="grid steps to try [m]")
-    parser.add_argument("--targets", nargs="+", default=["1:20:00", "1:22:00", "1:24:00"], help="slider positions")
+    parser.add_argument("--course", choices=RIDERS, default="edge810", help="the course (default: %(default)s)")
+    parser.add_argument("--steps", type=float, nargs="+", default=[10.0], help="grid steps to try [m] (the page's: 10)")
+    parser.add_argument(
+        "--targets", nargs="+", default=["1:30:00", "1:31:00", "1:32:00", "1:33:00", "1:34:00"],
+        help="the first plan's time, then the slider's times while dragged; let go at the last",
+    )  # fmt: skip
     args = parser.parse_args()
-    print(f"{platform.processor() or platform.machine()}, Python {platform.python_version()}")
-    with tempfile.TemporaryDirectory() as folder, TestClient(create_app(max_seconds=600.0)) as client:
-        course = (forty_km_gpx if args.course == "ride" else fig2_csv)(Path(folder))
-        rider = RIDERS[args.course]
+    print(f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")  # fmt: skip
+    rider = RIDERS[args.course]
+    with tempfile.TemporaryDirectory() as folder, TestClient(create_app(max_seconds=900.0)) as client:
+        course = course_file(args.course, Path(folder))
         for step_m in args.steps:
-            first, method = timed(client, course, rider, args.targets[0], step_m)
-            print(f"step {step_m:5.0f} m: first request (reads the file) {first:6.2f} s ({method})")
-            for target in args.targets[1:]:
-                seconds, method = timed(client, course, rider, target, step_m)
-                print(f"step {step_m:5.0f} m: slider to {target}: {seconds:6.2f} s ({method})")
+            first, *dragged = args.targets
+            print(f"{course.name}, {step_m:g} m grid:")
+            report("first plan", [timed(client, course, rider, first, step_m, True)])
+            report("slider drag", [timed(client, course, rider, target, step_m, False) for target in dragged])
+            report("slider release", [timed(client, course, rider, dragged[-1], step_m, True)])
+            report("slider back", [timed(client, course, rider, target, step_m, False) for target in dragged])
+        print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

@@ -266,7 +266,9 @@ def _plan_fields(answer: object) -> dict[str, object]:
     return {key: plan[key] for key in ("time_s", "energy_j", "lagrange_multiplier", "phases", "profile")}
 
 
-def test_the_slider_re_plan_is_the_fresh_plan(client: TestClient, circle: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_slider_re_plan_is_the_fresh_plan(
+    client: TestClient, circle: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # the slider's path: the course read once and kept by the server, then a request made again kept whole
     with TestClient(create_app()) as slider:
         assert post(slider, circle, "6:40").status_code == 200

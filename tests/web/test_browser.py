@@ -145,6 +145,44 @@ def test_a_dropped_course_becomes_a_plan_on_the_map(server: str, browser: object
     assert np.mean(grey < 200) > 0.02  # the map, the plots and the figures: not a blank page
 
 
+def headline_time(driver: object) -> str:
+    cards = {card.find_element(By.TAG_NAME, "small").text: card.find_element(By.TAG_NAME, "b").text
+             for card in driver.find_elements(By.CSS_SELECTOR, "#headline .card")}  # fmt: skip
+    return cards["time"]
+
+
+def test_the_slider_previews_while_dragged_and_plans_on_release(server: str, browser: object, circle: Path) -> None:
+    driver = browser
+    driver.get(server + "/")
+    driver.find_element(By.ID, "course-file").send_keys(str(circle))
+    target = driver.find_element(By.ID, "target-time")
+    target.clear()
+    target.send_keys("0:06:30")
+    driver.find_element(By.ID, "plan-button").click()
+    wait = WebDriverWait(driver, 90)
+    wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#downloads a[data-format=fit]"))
+    slider = driver.find_element(By.ID, "slider")
+    assert slider.is_displayed()
+    assert slider.get_attribute("value") == "390"
+
+    # dragged to 7:00: a preview of that plan, without its files (the links of 6:30 are gone)
+    driver.execute_script("arguments[0].value = 420; arguments[0].dispatchEvent(new Event('input'));", slider)
+    assert driver.find_element(By.ID, "slider-label").text == "0:07:00"
+    wait.until(lambda d: d.find_element(By.ID, "message").text.startswith("Preview: the plan for 0:07:00"))
+    assert headline_time(driver).startswith("0:07:00")
+    assert not driver.find_elements(By.CSS_SELECTOR, "#downloads a")
+    assert "release the slider" in driver.find_element(By.ID, "downloads").text
+    assert not driver.find_elements(By.CSS_SELECTOR, ".stale")
+
+    # released at 7:10: the plan with its files, and the goal's time follows the slider
+    driver.execute_script("arguments[0].value = 430; arguments[0].dispatchEvent(new Event('input'));"
+                          "arguments[0].dispatchEvent(new Event('change'));", slider)  # fmt: skip
+    wait.until(lambda d: d.find_element(By.ID, "message").text.startswith("Planned"))
+    assert headline_time(driver).startswith("0:07:10")
+    assert driver.find_element(By.ID, "target-time").get_attribute("value") == "0:07:10"
+    assert driver.find_elements(By.CSS_SELECTOR, "#downloads a[data-format=fit]")
+
+
 def test_an_infeasible_goal_is_explained_on_the_page(server: str, browser: object, circle: Path) -> None:
     driver = browser
     driver.get(server + "/")
