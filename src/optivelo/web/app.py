@@ -352,8 +352,9 @@ def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) ->
     A request made before with every field the same is answered from :data:`KEPT_ANSWERS` without a worker.
     """
     key = (hashlib.sha256(fields.course_bytes).hexdigest(), Path(fields.course_name).suffix.lower(), fields.options)
-    request_key = (key, fields.rider_toml, fields.target, fields.wind, fields.method, fields.file_format,
-                   fields.downloads)  # fmt: skip
+    # every field, the file's name too (the view shows it)
+    request_key = (key, fields.course_name, fields.rider_toml, fields.target, fields.wind, fields.method,
+                   fields.file_format, fields.downloads)  # fmt: skip
     imported = server.courses.get(key)
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
         path = _course_file(Path(folder), fields)
