@@ -224,7 +224,7 @@ def test_an_unforeseen_error_is_a_500_without_traceback(
         raise RuntimeError("secret internals")
 
     monkeypatch.setattr(service, "plan_course", broken)
-    answer = post(client, circle)
+    answer = post(client, circle, "6:05")  # a time no other test asks for: a request made before has its answer kept
     assert answer.status_code == 500
     assert answer.json() == {"error": "internal error; the server's log has the details"}
 
