@@ -11,13 +11,16 @@ The requests are the page's (``format=view``), in its order, through the framewo
 ``slider drag``
     a preview at each new time while the slider is dragged: the course kept by the server, no downloads;
 ``slider release``
-    the time the slider is let go at, with its downloads;
+    the time the slider is let go at, with its downloads (answered once the plan is made; the
+    worker writes the files after); ``files written`` adds the wait for the HTML report's link;
 ``slider back``
     a time already planned, answered from the server's kept answers.
 
 Each row gives the median wall time from the request to the answer, and the median CPU
-time of the worker process (``os.times`` of the children), which depends less on what
-else runs on the machine. Courses: ``edge810``, the 41 km recording
+time of the worker process (for a request with downloads, its files included; ``os.times``
+of the children), which depends less on what else runs on the machine.
+
+Courses: ``edge810``, the 41 km recording
 ``tests/data/corpus/Edge810-Vector-2013-08-16-15-35-10.fit`` with a plain rider (80 kg,
 CdA 0.30 m^2, Crr 0.004, 900 W, brakes at up to 3 m/s^2); ``ride``, the first 40 km of
 the bundled road ride (``4078723797.fit``) as a GPX file, the same rider; ``fig2``, the
@@ -90,7 +93,7 @@ def course_file(name: str, folder: Path) -> Path:
 
 
 def timed(
-    client: TestClient, course: Path, rider: str, target: str, step_m: float, downloads: bool
+    client: TestClient, course: Path, rider: str, target: str, step_m: float, downloads: bool, files: bool = False
 ) -> tuple[float, float, str]:
     """Wall and worker CPU seconds of one request of the page, and the engine with its own seconds (or the error)."""
     fields = {"rider": rider, "target": target, "resolution": str(step_m), "format": "view"}
@@ -99,7 +102,11 @@ def timed(
     before = os.times()
     started = time.perf_counter()
     answer = client.post("/api/plan", files={"course": (course.name, course.read_bytes())}, data=fields)
+    if files and answer.status_code == 200:
+        client.get(answer.json()["downloads"]["html"])
     seconds = time.perf_counter() - started
+    if downloads and answer.status_code == 200:  # the worker's CPU is counted once it has written the files
+        client.get(answer.json()["downloads"]["html"])
     after = os.times()
     cpu = after.children_user + after.children_system - before.children_user - before.children_system
     body = answer.json()
@@ -136,7 +143,8 @@ def main() -> None:
             print(f"{course.name}, {step_m:g} m grid:")
             report("first plan", [timed(client, course, rider, first, step_m, True)])
             report("slider drag", [timed(client, course, rider, target, step_m, False) for target in dragged])
-            report("slider release", [timed(client, course, rider, dragged[-1], step_m, True)])
+            report("slider release", [timed(client, course, rider, dragged[-2], step_m, True)])
+            report("files written", [timed(client, course, rider, dragged[-1], step_m, True, files=True)])
             report("slider back", [timed(client, course, rider, target, step_m, False) for target in dragged])
         print(f"load average at the end {os.getloadavg()[0]:.1f}")
 

@@ -18,7 +18,9 @@
     as the options of ``optivelo plan``;
 ``downloads`` (optional, with ``format=view``)
     ``1`` renders every file of the plan too, kept on the server for download
-    under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans).
+    under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans). They are
+    written by the worker after the plan is answered; a download asked for
+    before they are written waits for them.
 
 Answers: 200 with the plan or the file; 400 ``{"error", "key"}`` for bad input (a
 course of more than :data:`~optivelo.web.service.MAX_GRID_POINTS` grid points too, key ``resolution``);
@@ -71,8 +73,9 @@ from optivelo import __version__
 from optivelo.errors import InputError
 from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
 from optivelo.io.courses import ImportedCourse
+from optivelo.ride.plan import Plan
 from optivelo.web import service
-from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRunner
+from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRunner, Staged
 
 __all__ = ["KEPT_ANSWERS", "KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
 
@@ -123,6 +126,28 @@ class BoundedCache:
             self._entries.move_to_end(key)
             while len(self._entries) > self._size:
                 self._entries.popitem(last=False)
+
+
+class Downloads:
+    """The files of a plan, written by its worker after the plan was answered (:class:`~optivelo.web.worker.Staged`)."""
+
+    def __init__(self) -> None:
+        self.files: dict[str, bytes] | None = None
+        self.failure: Answer | None = None
+        self._done = threading.Event()
+
+    def settle(self, answer: Answer) -> None:
+        """Keep what the worker sent second: ``("ok", files)`` or why there are none."""
+        if answer[0] == "ok":
+            self.files = answer[1]
+        else:
+            self.failure = answer
+        self._done.set()
+
+    def wait(self, timeout_s: float) -> dict[str, bytes] | None:
+        """The files, once written (waiting up to ``timeout_s`` [s]); ``None`` if they could not be."""
+        self._done.wait(timeout_s)
+        return self.files
 
 
 @dataclass(frozen=True)
@@ -276,7 +301,11 @@ async def _file(server: _Server, request: Request) -> Response:
     formats = {file_format.filename: key for key, file_format in service.FORMATS.items()}
     if kept is None or name not in formats:
         raise HTTPException(404, "no such file: the plan is no longer kept on the server; plan it again")
-    return _file_response(formats[name], kept[formats[name]])
+    files = await run_in_threadpool(kept.wait, server.runner.max_seconds)  # written after the plan was answered
+    if files is None:
+        LOG.error("the files of a plan were not written: %s", kept.failure)
+        raise HTTPException(500, "the files of this plan could not be written; plan it again")
+    return _file_response(formats[name], files[formats[name]])
 
 
 async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
@@ -360,8 +389,11 @@ def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) ->
         path = _course_file(Path(folder), fields)
         answer = server.answers.get(request_key)
         if answer is None:
-            answer = server.runner.run(partial(_task, imported, path, fields), cancelled)
+            downloads = Downloads() if fields.downloads else None
+            later = None if downloads is None else downloads.settle
+            answer = server.runner.run(partial(_task, imported, path, fields), cancelled, later)
             if answer[0] == "ok":
+                answer = ("ok", (answer[1][0], downloads, answer[1][2]))
                 server.answers.put(request_key, answer)
         response = _response(server, fields, answer, path)
     if answer[0] == "ok" and imported is None and server.courses.get(key) is None and answer[1][2] < CACHE_READ_SECONDS:
@@ -385,20 +417,29 @@ def _cache_course(courses: BoundedCache, key: Any, fields: PlanRequest) -> None:
         LOG.exception("reading %s again for the cache failed", fields.course_name)
 
 
-def _task(imported: ImportedCourse | None, path: Path, fields: PlanRequest) -> tuple[bytes, dict[str, bytes], float]:
-    """In the worker process: the plan, rendered as asked, every file of it for ``downloads``, the reading time [s].
+def _task(imported: ImportedCourse | None, path: Path, fields: PlanRequest) -> tuple[bytes, None, float] | Staged:
+    """In the worker process: the plan, rendered as asked, and the reading time [s]; every file of it for ``downloads``.
 
-    The course is read here, under the time limit, unless the server has it already.
+    The course is read here, under the time limit, unless the server has it already. The files of
+    ``downloads`` are written after the view is sent (a :class:`~optivelo.web.worker.Staged` answer):
+    the page shows the plan without waiting for them (the HTML report alone takes seconds).
     """
     started = time.perf_counter()
     course = service.import_upload(path, fields.options) if imported is None else imported
     read_s = time.perf_counter() - started
     plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent)
     if fields.file_format != "view":
-        return service.render(plan, fields.file_format, path.parent), {}, read_s
+        return service.render(plan, fields.file_format, path.parent), None, read_s
     view = json.dumps(service.view_dict(plan, course, Path(fields.course_name).stem)).encode("utf-8")
-    downloads = {name: service.render(plan, name, path.parent) for name in service.FORMATS} if fields.downloads else {}
-    return view, downloads, read_s
+    if not fields.downloads:
+        return view, None, read_s
+    return Staged((view, None, read_s), partial(_files, plan))
+
+
+def _files(plan: Plan) -> dict[str, bytes]:
+    """Every file of the plan, written in a temporary folder of its own (the request's is gone by then)."""
+    with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
+        return {name: service.render(plan, name, Path(folder)) for name in service.FORMATS}
 
 
 def _response(server: _Server, fields: PlanRequest, answer: Answer, path: Path) -> Response:
@@ -408,11 +449,11 @@ def _response(server: _Server, fields: PlanRequest, answer: Answer, path: Path) 
         content, downloads, _ = answer[1]
         if fields.file_format != "view":
             return _file_response(fields.file_format, content)
-        if not downloads:
+        if downloads is None:
             return Response(content, media_type="application/json")
         token = uuid.uuid4().hex
         server.plans.put(token, downloads)
-        links = {name: f"/api/files/{token}/{service.FORMATS[name].filename}" for name in downloads}
+        links = {name: f"/api/files/{token}/{spec.filename}" for name, spec in service.FORMATS.items()}
         return JSONResponse({**json.loads(content), "downloads": links})
     if kind == "input":
         return _input_error(_key(answer[1], path), _named(answer[2], path, fields))

@@ -22,6 +22,12 @@ The child sends one of:
 ``("timeout", max_seconds)``
     the time budget spent (:class:`~optivelo.errors.BudgetExceededError`);
 
+A task that returns a :class:`Staged` has its ``first`` sent as ``("ok", first)`` at
+once, then its ``then()`` run in the same child, under the same budget, and its
+result (or error) sent as a second message, which :meth:`SolveRunner.run` hands to
+its ``later`` callback from a thread of its own (the plan's files, written after the
+page has its plan).
+
 and :meth:`SolveRunner.run` adds ``("timeout", max_seconds)`` for a child that
 did not answer in time, ``("cancelled",)`` for one whose answer is no longer wanted,
 and ``("error", ...)`` for one that died.
@@ -36,6 +42,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -43,7 +50,7 @@ from optivelo.budget import time_budget
 from optivelo.defaults import DEFAULT_SERVE_MAX_SECONDS
 from optivelo.errors import BudgetExceededError, InfeasibleError, InputError, OptiveloError
 
-__all__ = ["DEFAULT_MAX_SECONDS", "FORK_LOCK", "Answer", "SolveRunner"]
+__all__ = ["DEFAULT_MAX_SECONDS", "FORK_LOCK", "Answer", "SolveRunner", "Staged"]
 
 DEFAULT_MAX_SECONDS = DEFAULT_SERVE_MAX_SECONDS
 """Longest a solve may run before it is cut off [s] (its home is :mod:`optivelo.defaults`)."""
@@ -60,6 +67,14 @@ its first import of the module (a course being read again for the cache imported
 
 Answer = tuple[Any, ...]
 """What a child sent, tagged by its first item (see the module)."""
+
+
+@dataclass(frozen=True)
+class Staged:
+    """What a task returns to be answered in two stages: ``first`` at once, then what ``then()`` makes."""
+
+    first: Any
+    then: Callable[[], Any]
 
 
 class SolveRunner:
@@ -80,38 +95,70 @@ class SolveRunner:
         self._slots = threading.BoundedSemaphore(max_workers or os.cpu_count() or 1)
         self._context = multiprocessing.get_context("fork")
 
-    def run(self, task: Callable[[], Any], cancelled: threading.Event | None = None) -> Answer:
+    def run(
+        self,
+        task: Callable[[], Any],
+        cancelled: threading.Event | None = None,
+        later: Callable[[Answer], None] | None = None,
+    ) -> Answer:
         """Run ``task`` in a child process and give its answer (see the module); never raises for the task's errors.
 
         Parameters
         ----------
         task : callable
-            What the child runs; it returns something picklable.
+            What the child runs; it returns something picklable, or a :class:`Staged`.
         cancelled : threading.Event, optional
             Set by another thread when the answer is no longer wanted (the client went away):
             the child is then killed, and the answer is ``("cancelled",)``.
+        later : callable, optional
+            For a task that returns a :class:`Staged`: called from another thread with the second
+            answer (``("ok", value)``, an error, ``("timeout", ...)``); the child keeps its slot till then.
         """
-        with self._slots:
-            if cancelled is not None and cancelled.is_set():
-                return ("cancelled",)
-            receiver, sender = self._context.Pipe(duplex=False)
-            child = self._context.Process(target=_child, args=(sender, task, self.max_seconds), daemon=True)
-            with FORK_LOCK:
-                child.start()
-            sender.close()
-            try:
-                return self._answer(receiver, child, cancelled or threading.Event())
-            finally:
-                receiver.close()
-                if child.is_alive():
-                    child.kill()
-                child.join()
+        self._slots.acquire()
+        if cancelled is not None and cancelled.is_set():
+            self._slots.release()
+            return ("cancelled",)
+        receiver, sender = self._context.Pipe(duplex=False)
+        child = self._context.Process(target=_child, args=(sender, task, self.max_seconds), daemon=True)
+        with FORK_LOCK:
+            child.start()
+        sender.close()
+        deadline = time.monotonic() + self.max_seconds + _GRACE_S
+        answer: Answer = ("error", "the worker process could not be waited for")
+        try:
+            answer = self._answer(receiver, child, cancelled or threading.Event(), deadline)
+            return answer
+        finally:
+            if later is not None and answer[0] == "ok":
+                threading.Thread(target=self._later, args=(receiver, child, deadline, later), daemon=True).start()
+            else:
+                self._end(receiver, child)
+
+    def _later(
+        self, receiver: Connection, child: multiprocessing.process.BaseProcess, deadline: float,
+        later: Callable[[Answer], None],
+    ) -> None:  # fmt: skip
+        """Wait for the second answer of a staged task, end the child, and hand the answer to ``later``."""
+        answer: Answer = ("error", "the worker process could not be waited for")
+        try:
+            answer = self._answer(receiver, child, threading.Event(), deadline)
+        finally:
+            self._end(receiver, child)
+            later(answer)
+
+    def _end(self, receiver: Connection, child: multiprocessing.process.BaseProcess) -> None:
+        """Close the pipe, kill the child if it still runs, and free its slot."""
+        receiver.close()
+        if child.is_alive():
+            child.kill()
+        child.join()
+        self._slots.release()
 
     def _answer(
-        self, receiver: Connection, child: multiprocessing.process.BaseProcess, cancelled: threading.Event
-    ) -> Answer:
-        """What the child sends within the budget, or why there is nothing."""
-        deadline = time.monotonic() + self.max_seconds + _GRACE_S
+        self, receiver: Connection, child: multiprocessing.process.BaseProcess, cancelled: threading.Event,
+        deadline: float,
+    ) -> Answer:  # fmt: skip
+        """What the child sends before ``deadline`` (monotonic) [s], or why there is nothing."""
         while not receiver.poll(min(_POLL_S, max(0.0, deadline - time.monotonic()))):
             if cancelled.is_set():
                 return ("cancelled",)
@@ -136,7 +183,11 @@ def _child(sender: Connection, task: Callable[[], Any], max_seconds: float) -> N
         signal.signal(number, signal.SIG_DFL)
     try:
         with time_budget(max_seconds, "the plan"):
-            answer: Answer = ("ok", task())
+            value = task()
+            if isinstance(value, Staged):
+                sender.send(("ok", value.first))
+                value = value.then()
+            answer: Answer = ("ok", value)
     except BudgetExceededError:
         answer = ("timeout", max_seconds)
     except InputError as error:

@@ -1,0 +1,58 @@
+"""The worker processes of the web server: a staged task answers first, then hands its second answer on."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from optivelo.web.worker import Answer, SolveRunner, Staged
+
+
+def slow_second() -> str:
+    time.sleep(1.0)
+    return "files"
+
+
+def staged() -> Staged:
+    return Staged("view", slow_second)
+
+
+def failing_second() -> str:
+    raise RuntimeError("no files")
+
+
+def test_a_staged_task_answers_before_its_second_stage_and_keeps_its_slot() -> None:
+    runner = SolveRunner(max_seconds=30.0, max_workers=1)
+    arrived: list[Answer] = []
+    done = threading.Event()
+
+    def later(answer: Answer) -> None:
+        arrived.append(answer)
+        done.set()
+
+    started = time.monotonic()
+    assert runner.run(staged, later=later) == ("ok", "view")
+    assert not arrived  # the second stage is still sleeping in the child
+    assert runner.run(lambda: "next") == ("ok", "next")  # the only slot was the staged child's until it ended
+    assert done.wait(30.0)
+    assert arrived == [("ok", "files")]
+    assert time.monotonic() - started >= 1.0
+
+
+def test_a_failing_second_stage_is_handed_on_as_an_error() -> None:
+    runner = SolveRunner(max_seconds=30.0, max_workers=1)
+    arrived: list[Answer] = []
+    done = threading.Event()
+
+    def later(answer: Answer) -> None:
+        arrived.append(answer)
+        done.set()
+
+    assert runner.run(lambda: Staged("view", failing_second), later=later) == ("ok", "view")
+    assert done.wait(30.0)
+    assert arrived[0][0] == "error"
+    assert "no files" in arrived[0][1]
+
+
+def test_without_later_the_first_stage_is_the_answer() -> None:
+    assert SolveRunner(max_seconds=30.0).run(staged) == ("ok", "view")
