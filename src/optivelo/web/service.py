@@ -212,7 +212,7 @@ def render(plan: Plan, file_format: str, folder: Path) -> bytes:
     return written[0].read_bytes()
 
 
-def view_dict(plan: Plan, imported: ImportedCourse, name: str | None = None) -> dict[str, Any]:
+def view_dict(plan: Plan, imported: ImportedCourse, course_name: str | None = None) -> dict[str, Any]:
     """What the page draws: the plan's figures, its profile and route thinned to :data:`MAX_VIEW_POINTS`, the pace card.
 
     Parameters
@@ -221,7 +221,7 @@ def view_dict(plan: Plan, imported: ImportedCourse, name: str | None = None) -> 
         The verified plan.
     imported : ImportedCourse
         Its course, as read.
-    name : str, optional
+    course_name : str, optional
         The course's name on the page (the uploaded file's), the course's own by default.
 
     Returns
@@ -234,7 +234,7 @@ def view_dict(plan: Plan, imported: ImportedCourse, name: str | None = None) -> 
         (``latitude_deg``, ``longitude_deg``, ``power_w`` and whether the positions are
         made up) and ``segments`` (``columns`` and ``rows`` of the pace card's text).
     """
-    summary = plan.to_dict()  # JSON-ready; not through to_json, whose indented text is slow to write on 40 km
+    summary = plan.to_dict()  # JSON-ready: not written as text and read back
     summary.pop("profile")
     profile = plan.profile
     keep = _thinned(profile["distance_m"])
@@ -243,7 +243,7 @@ def view_dict(plan: Plan, imported: ImportedCourse, name: str | None = None) -> 
     table = format_pace_card(pace_card(plan))
     return {
         "plan": summary,
-        "course": {"name": name or plan.problem.course.name, "length_m": plan.problem.course.length_m,
+        "course": {"name": course_name or plan.problem.course.name, "length_m": plan.problem.course.length_m,
                    "summary": imported.summary()},
         "headline": headline(plan).items(),
         "profile": {name: _rounded(profile[name][keep]) for name in names if name in profile},
