@@ -56,3 +56,23 @@ def test_a_failing_second_stage_is_handed_on_as_an_error() -> None:
 
 def test_without_later_the_first_stage_is_the_answer() -> None:
     assert SolveRunner(max_seconds=30.0).run(staged) == ("ok", "view")
+
+
+def endless_second() -> str:
+    time.sleep(600.0)
+    return "never"
+
+
+def test_closing_the_runner_kills_a_child_still_writing_its_second_stage() -> None:
+    runner = SolveRunner(max_seconds=900.0, max_workers=1)
+    done = threading.Event()
+    arrived: list[Answer] = []
+
+    def later(answer: Answer) -> None:
+        arrived.append(answer)
+        done.set()
+
+    assert runner.run(lambda: Staged("view", endless_second), later=later) == ("ok", "view")
+    runner.close()
+    assert done.wait(30.0)  # the child killed: its second answer is that it died
+    assert arrived[0][0] == "error"

@@ -43,6 +43,7 @@ in small bounded caches; nothing else is shared between requests.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -52,7 +53,7 @@ import threading
 import time
 import uuid
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from functools import partial
 from importlib.resources import files
@@ -200,7 +201,14 @@ def create_app(
         Route("/api/files/{token}/{name}", partial(_file, server), methods=["GET"]),
         Route("/api/examples/{name}", _example, methods=["GET"]),
     ]
-    app = Starlette(routes=routes, exception_handlers={HTTPException: _http_error, Exception: _server_error})
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        yield
+        server.runner.close()  # no worker outlives the server, writing files nobody will fetch
+
+    app = Starlette(
+        routes=routes, exception_handlers={HTTPException: _http_error, Exception: _server_error}, lifespan=lifespan
+    )
     app.add_middleware(BodyLimit, max_upload_bytes=max_upload_bytes)
     app.state.server = server
     return app

@@ -94,6 +94,15 @@ class SolveRunner:
         self.max_seconds = float(max_seconds)
         self._slots = threading.BoundedSemaphore(max_workers or os.cpu_count() or 1)
         self._context = multiprocessing.get_context("fork")
+        self._staged: set[multiprocessing.process.BaseProcess] = set()
+        self._staged_lock = threading.Lock()
+
+    def close(self) -> None:
+        """Kill the children still at the second stage of a staged task (the server stops: nobody waits for them)."""
+        with self._staged_lock:
+            for child in self._staged:
+                if child.is_alive():
+                    child.kill()
 
     def run(
         self,
@@ -130,6 +139,8 @@ class SolveRunner:
             return answer
         finally:
             if later is not None and answer[0] == "ok":
+                with self._staged_lock:
+                    self._staged.add(child)
                 threading.Thread(target=self._later, args=(receiver, child, deadline, later), daemon=True).start()
             else:
                 self._end(receiver, child)
@@ -144,6 +155,8 @@ class SolveRunner:
             answer = self._answer(receiver, child, threading.Event(), deadline)
         finally:
             self._end(receiver, child)
+            with self._staged_lock:
+                self._staged.discard(child)
             later(answer)
 
     def _end(self, receiver: Connection, child: multiprocessing.process.BaseProcess) -> None:
