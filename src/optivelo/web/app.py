@@ -18,7 +18,9 @@
     as the options of ``optivelo plan``;
 ``downloads`` (optional, with ``format=view``)
     ``1`` renders every file of the plan too, kept on the server for download
-    under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans).
+    under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans). They are
+    written by the worker after the plan is answered; a download asked for
+    before they are written waits for them.
 
 Answers: 200 with the plan or the file; 400 ``{"error", "key"}`` for bad input (a
 course of more than :data:`~optivelo.web.service.MAX_GRID_POINTS` grid points too, key ``resolution``);
@@ -32,12 +34,16 @@ is answered. The course is read in the worker process, under the time limit, lik
 the solve; one that read in less than :data:`CACHE_READ_SECONDS` is then read
 again by the server in the background and kept (by the hash of the file and the
 reading options), so that the next request with it (the slider) starts from the
-parsed course. The parsed courses and the rendered downloads are kept in small
-bounded caches; nothing else is shared between requests.
+parsed course. An answer the worker made is kept too (:data:`KEPT_ANSWERS`, by the
+hash of every field of the request), so that the same request again -- the slider
+moved back to a time already planned -- is answered at once with the same
+verified plan. The parsed courses, the answers and the rendered downloads are kept
+in small bounded caches; nothing else is shared between requests.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -47,7 +53,7 @@ import threading
 import time
 import uuid
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from functools import partial
 from importlib.resources import files
@@ -68,10 +74,11 @@ from optivelo import __version__
 from optivelo.errors import InputError
 from optivelo.io.bundled import BUNDLED_COURSES, bundled_course_path
 from optivelo.io.courses import ImportedCourse
+from optivelo.ride.plan import Plan
 from optivelo.web import service
-from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRunner
+from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRunner, Staged
 
-__all__ = ["KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
+__all__ = ["KEPT_ANSWERS", "KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
 
 MAX_UPLOAD_BYTES = 20 * 1024 * 1024
 """Largest course file accepted [bytes]."""
@@ -83,6 +90,8 @@ CACHE_READ_SECONDS = 10.0
 """A course whose reading took less than this in the worker is read again by the server and kept [s]."""
 KEPT_PLANS = 16
 """How many plans' downloads are kept."""
+KEPT_ANSWERS = 32
+"""How many answers of the worker are kept, so that a request made again is not planned again."""
 
 _DISCONNECT_POLL_S = 0.5
 """How often a request in progress looks whether its client is still there [s]."""
@@ -120,6 +129,28 @@ class BoundedCache:
                 self._entries.popitem(last=False)
 
 
+class Downloads:
+    """The files of a plan, written by its worker after the plan was answered (:class:`~optivelo.web.worker.Staged`)."""
+
+    def __init__(self) -> None:
+        self.files: dict[str, bytes] | None = None
+        self.failure: Answer | None = None
+        self._done = threading.Event()
+
+    def settle(self, answer: Answer) -> None:
+        """Keep what the worker sent second: ``("ok", files)`` or why there are none."""
+        if answer[0] == "ok":
+            self.files = answer[1]
+        else:
+            self.failure = answer
+        self._done.set()
+
+    def wait(self, timeout_s: float) -> dict[str, bytes] | None:
+        """The files, once written (waiting up to ``timeout_s`` [s]); ``None`` if they could not be."""
+        self._done.wait(timeout_s)
+        return self.files
+
+
 @dataclass(frozen=True)
 class PlanRequest:
     """The fields of a ``POST /api/plan``, checked."""
@@ -137,12 +168,13 @@ class PlanRequest:
 
 @dataclass
 class _Server:
-    """What the requests share: the solver's processes and the two bounded caches."""
+    """What the requests share: the solver's processes and the bounded caches."""
 
     runner: SolveRunner
     courses: BoundedCache
     plans: BoundedCache
     max_upload_bytes: int
+    answers: BoundedCache
 
 
 def create_app(
@@ -161,7 +193,7 @@ def create_app(
     """
     service.warm_up()
     server = _Server(SolveRunner(max_seconds, max_workers), BoundedCache(KEPT_COURSES), BoundedCache(KEPT_PLANS),
-                     max_upload_bytes)  # fmt: skip
+                     max_upload_bytes, BoundedCache(KEPT_ANSWERS))  # fmt: skip
     routes = [
         Route("/", _page, methods=["GET"]),
         Route("/api/health", _health, methods=["GET"]),
@@ -169,7 +201,14 @@ def create_app(
         Route("/api/files/{token}/{name}", partial(_file, server), methods=["GET"]),
         Route("/api/examples/{name}", _example, methods=["GET"]),
     ]
-    app = Starlette(routes=routes, exception_handlers={HTTPException: _http_error, Exception: _server_error})
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        yield
+        server.runner.close()  # no worker outlives the server, writing files nobody will fetch
+
+    app = Starlette(
+        routes=routes, exception_handlers={HTTPException: _http_error, Exception: _server_error}, lifespan=lifespan
+    )
     app.add_middleware(BodyLimit, max_upload_bytes=max_upload_bytes)
     app.state.server = server
     return app
@@ -270,7 +309,11 @@ async def _file(server: _Server, request: Request) -> Response:
     formats = {file_format.filename: key for key, file_format in service.FORMATS.items()}
     if kept is None or name not in formats:
         raise HTTPException(404, "no such file: the plan is no longer kept on the server; plan it again")
-    return _file_response(formats[name], kept[formats[name]])
+    files = await run_in_threadpool(kept.wait, server.runner.max_seconds)  # written after the plan was answered
+    if files is None:
+        LOG.error("the files of a plan were not written: %s", kept.failure)
+        raise HTTPException(500, "the files of this plan could not be written; plan it again")
+    return _file_response(formats[name], files[formats[name]])
 
 
 async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
@@ -341,14 +384,27 @@ def _number(form: FormData, key: str, kind: Callable[[str], Any], least: float) 
 
 
 def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) -> Response:
-    """Plan the course in a worker process (read there too unless cached) and answer; cache a course read fast."""
+    """Plan the course in a worker process (read there too unless cached) and answer; cache a course read fast.
+
+    A request made before with every field the same is answered from :data:`KEPT_ANSWERS` without a worker.
+    """
     key = (hashlib.sha256(fields.course_bytes).hexdigest(), Path(fields.course_name).suffix.lower(), fields.options)
+    # every field, the file's name too (the view shows it)
+    request_key = (key, fields.course_name, fields.rider_toml, fields.target, fields.wind, fields.method,
+                   fields.file_format, fields.downloads)  # fmt: skip
     imported = server.courses.get(key)
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
         path = _course_file(Path(folder), fields)
-        answer = server.runner.run(partial(_task, imported, path, fields), cancelled)
+        answer = server.answers.get(request_key)
+        if answer is None:
+            downloads = Downloads() if fields.downloads else None
+            later = None if downloads is None else downloads.settle
+            answer = server.runner.run(partial(_task, imported, path, fields), cancelled, later)
+            if answer[0] == "ok":
+                answer = ("ok", (answer[1][0], downloads, answer[1][2]))
+                server.answers.put(request_key, answer)
         response = _response(server, fields, answer, path)
-    if answer[0] == "ok" and imported is None and answer[1][2] < CACHE_READ_SECONDS:
+    if answer[0] == "ok" and imported is None and server.courses.get(key) is None and answer[1][2] < CACHE_READ_SECONDS:
         threading.Thread(target=_cache_course, args=(server.courses, key, fields), daemon=True).start()
     return response
 
@@ -369,20 +425,29 @@ def _cache_course(courses: BoundedCache, key: Any, fields: PlanRequest) -> None:
         LOG.exception("reading %s again for the cache failed", fields.course_name)
 
 
-def _task(imported: ImportedCourse | None, path: Path, fields: PlanRequest) -> tuple[bytes, dict[str, bytes], float]:
-    """In the worker process: the plan, rendered as asked, every file of it for ``downloads``, the reading time [s].
+def _task(imported: ImportedCourse | None, path: Path, fields: PlanRequest) -> tuple[bytes, None, float] | Staged:
+    """In the worker process: the plan, rendered as asked, and the reading time [s]; every file of it for ``downloads``.
 
-    The course is read here, under the time limit, unless the server has it already.
+    The course is read here, under the time limit, unless the server has it already. The files of
+    ``downloads`` are written after the view is sent (a :class:`~optivelo.web.worker.Staged` answer):
+    the page shows the plan without waiting for them (the HTML report alone takes seconds).
     """
     started = time.perf_counter()
     course = service.import_upload(path, fields.options) if imported is None else imported
     read_s = time.perf_counter() - started
     plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent)
     if fields.file_format != "view":
-        return service.render(plan, fields.file_format, path.parent), {}, read_s
-    view = json.dumps(service.view_dict(plan, course)).encode("utf-8")
-    downloads = {name: service.render(plan, name, path.parent) for name in service.FORMATS} if fields.downloads else {}
-    return view, downloads, read_s
+        return service.render(plan, fields.file_format, path.parent), None, read_s
+    view = json.dumps(service.view_dict(plan, course, Path(fields.course_name).stem)).encode("utf-8")
+    if not fields.downloads:
+        return view, None, read_s
+    return Staged((view, None, read_s), partial(_files, plan))
+
+
+def _files(plan: Plan) -> dict[str, bytes]:
+    """Every file of the plan, written in a temporary folder of its own (the request's is gone by then)."""
+    with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
+        return {name: service.render(plan, name, Path(folder)) for name in service.FORMATS}
 
 
 def _response(server: _Server, fields: PlanRequest, answer: Answer, path: Path) -> Response:
@@ -392,11 +457,11 @@ def _response(server: _Server, fields: PlanRequest, answer: Answer, path: Path) 
         content, downloads, _ = answer[1]
         if fields.file_format != "view":
             return _file_response(fields.file_format, content)
-        if not downloads:
+        if downloads is None:
             return Response(content, media_type="application/json")
         token = uuid.uuid4().hex
         server.plans.put(token, downloads)
-        links = {name: f"/api/files/{token}/{service.FORMATS[name].filename}" for name in downloads}
+        links = {name: f"/api/files/{token}/{spec.filename}" for name, spec in service.FORMATS.items()}
         return JSONResponse({**json.loads(content), "downloads": links})
     if kind == "input":
         return _input_error(_key(answer[1], path), _named(answer[2], path, fields))
