@@ -12,11 +12,12 @@ fastest rides: 83 kg, ``CdA = 0.19 m^2``, ``CP = 410 W``, ``W' = 22 kJ``, 1300 W
 Tables:
 
 1. Each course, Problem 1 at 28 km/h on the default 10 m grid: the wall time of
-   ``optivelo plan`` in a fresh process (median of ``--repeats``), the in-process time of
-   the collocation engine (``solve_collocation``: mesh, solves, program, verification), and
-   the time of a plain CasADi/IPOPT trapezoidal transcription of the same problem on the
-   same grid, solved side by side in the same run (:func:`plain_trapezoid`), and the ratio of the
-   engine's IPOPT solves (:func:`ipopt_seconds`) to it.
+   ``optivelo plan`` in a fresh process (median of ``--repeats``), the in-process wall and
+   CPU time of the collocation engine as ``optivelo plan`` runs it (:func:`engine_plan`: the
+   standing start, mesh, solves, program, verification), and the time of a plain
+   CasADi/IPOPT trapezoidal transcription of the same problem from the same floor on the
+   same grid, solved side by side in the same run (:func:`plain_trapezoid`); the ratios of
+   the engine's IPOPT solves (:func:`ipopt_seconds`, wall) and of the whole engine (CPU) to it.
 2. Cost against length: synthetic rolling courses (CSV, grades to 4 %) of 10, 40 and 160 km:
    ``optivelo plan`` for Problem 1 at 30 km/h, Problem 2 with that plan's energy, and the
    critical-power rider's ``--fastest``.
@@ -107,7 +108,7 @@ def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float, int]:  # t
     States ``e = v^2 / 2`` at the nodes, power setting and brake setting on the
     intervals, all with simple bounds (the floor, ``v_A``, ``v_B``, [0, 1]); time and
     energy as sums; a constant-speed start; no speed limit, the finish at the
-    problem's ``v_B``. What anyone would write first, without the engine's scaling,
+    problem's ``v_B`` or free, as the problem has it. What anyone would write first, without the engine's scaling,
     guess or mesh work: the yardstick of the engine's solves.
     """
     import casadi as ca
@@ -134,7 +135,8 @@ def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float, int]:  # t
     lower_e = np.full(n + 1, 0.5 * problem.boundary.floor_mps**2)
     upper_e = np.full(n + 1, np.inf)
     lower_e[0] = upper_e[0] = 0.5 * problem.boundary.start_speed_mps**2
-    lower_e[-1] = upper_e[-1] = 0.5 * problem.boundary.end_speed_mps**2
+    if not problem.objective.free_end_speed:
+        lower_e[-1] = upper_e[-1] = 0.5 * problem.boundary.end_speed_mps**2
     x0 = np.concatenate([np.full(n + 1, 0.5 * (problem.course.length_m / problem.objective.target) ** 2),
                          np.full(n, 0.3), np.zeros(n)])
     target = np.concatenate([np.zeros(n), [problem.objective.target]])
@@ -154,9 +156,31 @@ def ipopt_seconds(plan) -> float:  # type: ignore[no-untyped-def]
     return float(sum(solve.get("seconds", 0.0) for solve in plan.solver["solves"]))
 
 
+def engine_plan(problem, options=None):  # type: ignore[no-untyped-def]
+    """The collocation engine's plan as ``optivelo plan`` reaches it, and the problem its solves see.
+
+    A standing start (the default of ``optivelo plan``) goes through
+    :func:`~optivelo.engines.launch.solve_from_standing`: full power up to the floor, the
+    rest solved from there (the problem returned, on which the plain transcription is
+    solved too: the plain program cannot start at 0 m/s either).
+    """
+    from optivelo.engines.collocation import ENERGY_RTOL, SPEED_TOLERANCE_MPS, TIME_RTOL, solve_collocation
+    from optivelo.engines.launch import solve_from_standing
+
+    if not problem.boundary.standing_start:
+        return solve_collocation(problem, options), problem
+    seen = []
+
+    def rolling(rest):  # type: ignore[no-untyped-def]
+        seen.append(rest)
+        return solve_collocation(rest, options)
+
+    plan = solve_from_standing(problem, rolling, TIME_RTOL, ENERGY_RTOL, SPEED_TOLERANCE_MPS)
+    return plan, seen[-1]
+
+
 def corpus_table(repeats: int, skip: int = 0) -> None:
     """Table 1: each course, Problem 1 at 28 km/h."""
-    from optivelo.engines.collocation import solve_collocation
     from optivelo.engines.collocation.solve import initial_mesh
     from optivelo.io.courses import import_course
     from optivelo.model.problem import Objective
@@ -165,9 +189,9 @@ def corpus_table(repeats: int, skip: int = 0) -> None:
     with tempfile.TemporaryDirectory() as folder:
         rider = Path(folder) / "rider.toml"
         rider.write_text(RIDER, encoding="utf-8")
-        print("| course | length | `optivelo plan` wall | collocation in-process | its IPOPT solves "
-              "| plain IPOPT, same grid | ratio (solves / plain) |")
-        print("|---|---:|---:|---:|---:|---:|---:|")
+        print("| course | length | `optivelo plan` wall | collocation in-process, wall (CPU) | its IPOPT solves "
+              "| plain IPOPT, same grid, wall (CPU) | ratio solves / plain | ratio engine / plain, CPU |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|")
         for path, part in courses()[skip:]:
             imported = import_course(path, part=part)
             length = imported.course.length_m
@@ -176,21 +200,24 @@ def corpus_table(repeats: int, skip: int = 0) -> None:
                                       repeats)
             problem = planning.build_problem(imported, planning.read_rider_file(rider), Objective.min_energy(
                 round(target)))
-            started = time.perf_counter()
-            plan = solve_collocation(problem)
-            ours = time.perf_counter() - started
+            started, cpu = time.perf_counter(), time.process_time()
+            plan, rolling = engine_plan(problem)
+            ours, ours_cpu = time.perf_counter() - started, time.process_time() - cpu
             solves = ipopt_seconds(plan)
             iterations = "+".join(str(solve["iterations"]) for solve in plan.solver["solves"])
             try:
-                plain, _, plain_iterations = plain_trapezoid(problem, initial_mesh(problem))
-                plain_text, ratio = f"{plain:.2f} s ({plain_iterations} it.)", f"{solves / plain:.1f}x"
+                cpu = time.process_time()
+                plain, _, plain_iterations = plain_trapezoid(rolling, initial_mesh(rolling))
+                plain_cpu = time.process_time() - cpu
+                plain_text = f"{plain:.2f} s ({plain_cpu:.2f} s; {plain_iterations} it.)"
+                ratio, cpu_ratio = f"{solves / plain:.1f}x", f"{ours_cpu / plain_cpu:.1f}x"
             except RuntimeError as error:
-                plain_text, ratio = f"failed ({str(error)[:40]})", "-"
+                plain_text, ratio, cpu_ratio = f"failed ({str(error)[:40]})", "-", "-"
             status = "" if isinstance(outcome, dict) else f" ({outcome})"
             name = path.name if part is None else f"{path.name} part {part}"
-            print(f"| {name} | {length / 1000:.1f} km | {wall:.1f} s{status} | {ours:.2f} s "
-                  f"({plan.solver['solves'][-1]['intervals']} intervals) | {solves:.2f} s ({iterations} it.) "
-                  f"| {plain_text} | {ratio} |", flush=True)
+            print(f"| {name} | {length / 1000:.1f} km | {wall:.1f} s{status} | {ours:.2f} s ({ours_cpu:.2f} s; "
+                  f"{plan.solver['solves'][-1]['intervals']} intervals) | {solves:.2f} s ({iterations} it.) "
+                  f"| {plain_text} | {ratio} | {cpu_ratio} |", flush=True)
 
 
 def rolling_course(folder: Path, length_km: int) -> Path:
@@ -240,7 +267,7 @@ def mesh_table() -> None:
     """Table 3: the default plan's energy against a 2.5 m reference and against constant power."""
     from dataclasses import replace
 
-    from optivelo.engines.collocation import CollocationOptions, solve_collocation
+    from optivelo.engines.collocation import CollocationOptions
     from optivelo.io.courses import import_course
     from optivelo.model.problem import Objective
     from optivelo.model.rider import Rider
@@ -256,8 +283,8 @@ def mesh_table() -> None:
             target = round(imported.course.length_m / (28.0 / 3.6))
             problem = planning.build_problem(imported, planning.read_rider_file(rider_path),
                                              Objective.min_energy(target))
-            plan = solve_collocation(problem)
-            reference = solve_collocation(problem, CollocationOptions(max_step_m=2.5))
+            plan, _ = engine_plan(problem)
+            reference, _ = engine_plan(problem, CollocationOptions(max_step_m=2.5))
             no_brakes = replace(problem, rider=Rider(problem.rider.mass_kg, problem.rider.max_power_w))
             constant = constant_power_energy_j(no_brakes)
             difference = abs(plan.energy_j - reference.energy_j) / reference.energy_j
