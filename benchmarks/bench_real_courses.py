@@ -40,6 +40,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -156,7 +157,7 @@ def ipopt_seconds(plan) -> float:  # type: ignore[no-untyped-def]
     return float(sum(solve.get("seconds", 0.0) for solve in plan.solver["solves"]))
 
 
-def engine_plan(problem, options=None):  # type: ignore[no-untyped-def]
+def engine_plan(problem: Any, options: Any = None) -> tuple[Any, Any]:
     """The collocation engine's plan as ``optivelo plan`` reaches it, and the problem its solves see.
 
     A standing start (the default of ``optivelo plan``) goes through
@@ -169,9 +170,9 @@ def engine_plan(problem, options=None):  # type: ignore[no-untyped-def]
 
     if not problem.boundary.standing_start:
         return solve_collocation(problem, options), problem
-    seen = []
+    seen: list[Any] = []
 
-    def rolling(rest):  # type: ignore[no-untyped-def]
+    def rolling(rest: Any) -> Any:
         seen.append(rest)
         return solve_collocation(rest, options)
 
