@@ -180,8 +180,8 @@ def engine_plan(problem: Any, options: Any = None) -> tuple[Any, Any]:
     return plan, seen[-1]
 
 
-def corpus_table(repeats: int, skip: int = 0) -> None:
-    """Table 1: each course, Problem 1 at 28 km/h."""
+def corpus_table(repeats: int, skip: int = 0, only: str = "") -> None:
+    """Table 1: each course, Problem 1 at 28 km/h (those whose file name contains one of ``only``'s words, if given)."""
     from optivelo.engines.collocation.solve import initial_mesh
     from optivelo.io.courses import import_course
     from optivelo.model.problem import Objective
@@ -194,6 +194,8 @@ def corpus_table(repeats: int, skip: int = 0) -> None:
               "| plain IPOPT, same grid, wall (CPU) | ratio solves / plain | ratio engine / plain, CPU |")
         print("|---|---:|---:|---:|---:|---:|---:|---:|")
         for path, part in courses()[skip:]:
+            if only and not any(word in path.name for word in only.split(",")):
+                continue
             imported = import_course(path, part=part)
             length = imported.course.length_m
             target = length / (28.0 / 3.6)
@@ -300,11 +302,12 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="runs of each `optivelo plan` (median)")
     parser.add_argument("--tables", default="corpus,length,mesh", help="which tables, comma-separated")
     parser.add_argument("--skip", type=int, default=0, help="leave out the first N courses of the corpus table")
+    parser.add_argument("--only", default="", help="the corpus table's courses whose file names contain these words")
     args = parser.parse_args()
     tables = ["corpus"] if args.quick else args.tables.split(",")
     print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n")
     if "corpus" in tables:
-        corpus_table(1 if args.quick else args.repeats, args.skip)
+        corpus_table(1 if args.quick else args.repeats, args.skip, args.only)
     if "length" in tables:
         length_table(args.repeats)
     if "mesh" in tables:
