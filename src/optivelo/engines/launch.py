@@ -21,7 +21,14 @@ import numpy as np
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Boundary, Objective, Problem
 from optivelo.ride.plan import Phase, Plan, profile_from_table
-from optivelo.ride.simulate import LAUNCH_SPEED_MPS, STALL_SPEED_MPS, PowerProgram, ProgramSegment, integrate_state
+from optivelo.ride.simulate import (
+    LAUNCH_SPEED_MPS,
+    STALL_SPEED_MPS,
+    PowerProgram,
+    ProgramSegment,
+    integrate_state,
+    program_w_prime_balance,
+)
 from optivelo.ride.verify import verify_plan
 
 __all__ = ["solve_from_standing"]
@@ -143,14 +150,15 @@ def _joined(problem: Problem, plan: Plan, start_m: float, launch: np.ndarray) ->
     if "brake_force_n" in profile:
         brake = np.concatenate(([0.0], profile["brake_force_n"]))
     joined_profile = profile_from_table(problem, table, brake)
-    if problem.rider.has_w_prime:
-        joined_profile["w_prime_balance_j"] = problem.rider.w_prime_balance(table[2], table[6])
+    launch_segment = ProgramSegment(x0, start_m, np.array([x0, start_m]), np.ones(2))
+    program = PowerProgram((launch_segment, *plan.program.segments))
+    if problem.rider.has_w_prime:  # Skiba's equation segment by segment, as the engine's own plan has it
+        joined_profile["w_prime_balance_j"] = program_w_prime_balance(problem, program, table[2], table[1])
     phases = list(plan.phases)
     if phases and phases[0].kind == "max-power":
         phases[0] = Phase("max-power", x0, phases[0].end_m)
     else:
         phases.insert(0, Phase("max-power", x0, start_m))
-    launch_segment = ProgramSegment(x0, start_m, np.array([x0, start_m]), np.ones(2))
     solver = {
         **plan.solver,
         "standing_start": f"full power from 0 m/s to the floor {float(launch[0]):.3f} m/s over the first "
@@ -165,6 +173,6 @@ def _joined(problem: Problem, plan: Plan, start_m: float, launch: np.ndarray) ->
         lagrange_multiplier=plan.lagrange_multiplier,
         phases=tuple(phases),
         profile=joined_profile,
-        program=PowerProgram((launch_segment, *plan.program.segments)),
+        program=program,
         solver=solver,
     )
