@@ -14,6 +14,7 @@ import pytest
 
 from optivelo import Course, InputError, NotAdmissibleError, Objective, Plan, Rider
 from optivelo.engines.dp import W_PRIME_RTOL, DPOptions, solve_dp
+from optivelo.engines.fastest import solve_fastest
 from tests.engines.test_wprime import (
     OPTIONS,
     RIDER,
@@ -40,6 +41,8 @@ def plans() -> dict[str, Plan]:
         "coarse": solve_dp(problem),
         "fine": solve_dp(problem, DPOptions().refined()),
         "collocation": solve_collocation(problem, OPTIONS),
+        "fastest": solve_fastest(problem),  # coarse, then fine on the default mesh
+        "cold": solve_collocation(problem),  # the default mesh from the engine's own guess
     }
 
 
@@ -54,6 +57,17 @@ def test_collocation_matches_or_beats_the_dynamic_programme(plans: dict[str, Pla
     assert plans["collocation"].time_s <= plans["fine"].time_s + error
     # and the programme is a sharp check: its own error is a small part of the time
     assert error < 2e-3 * plans["fine"].time_s
+
+
+@pytest.mark.slow
+def test_the_coarse_started_fastest_ride_matches_or_beats_the_dynamic_programme(plans: dict[str, Plan]) -> None:
+    """``solve_fastest``'s coarse start leads to the same optimum as a cold solve, no worse than the programme."""
+    fastest = plans["fastest"]
+    assert fastest.solver["coarse_start"]["intervals"] < fastest.solver["solves"][0]["intervals"] / 2
+    assert fastest.time_s <= plans["fine"].time_s + grid_error_s(plans)
+    assert fastest.time_s == pytest.approx(plans["cold"].time_s, rel=1e-6)
+    assert fastest.verification["w_prime_balance_min_j"] >= -W_PRIME_RTOL * W_PRIME_J
+    assert fastest.profile["w_prime_balance_j"][-1] == pytest.approx(0.0, abs=1e-3 * W_PRIME_J)  # W' spent by B
 
 
 @pytest.mark.slow

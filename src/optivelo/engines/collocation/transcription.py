@@ -249,7 +249,7 @@ class Transcription:
             lower_g.append(np.full(1, -np.inf))
             upper_g.append(np.ones(1))
         settings = self._settings(guess)
-        duals = None if guess is None or self.w_prime else guess.duals
+        duals = None if guess is None else guess.duals
         sizes = [size for _, size, *_ in blocks]
         rows = defects.numel() // n
         starts: dict[str, Any] = {}
@@ -307,12 +307,15 @@ class Transcription:
     def _settings(self, guess: Guess | None) -> dict[str, Any]:
         """IPOPT's options for a solve from ``guess`` (a previous solution), or from a constant speed.
 
-        Without W' the barrier parameter follows IPOPT's adaptive rule (Mehrotra's
-        probing), from :data:`_COLD_BARRIER` when cold: 33 iterations instead of 51
-        on a 41 km recording, 29 instead of 35 warm. The W' program keeps the
-        monotone rule from IPOPT's default start, the only one measured to converge
-        on a 40 km fastest ride (the adaptive rule and a lower start stop at the
-        iteration limit there).
+        The barrier parameter follows IPOPT's adaptive rule. Without W' its oracle is
+        Mehrotra's probing, from :data:`_COLD_BARRIER` when cold: 33 iterations instead
+        of 51 on a 41 km recording, 29 instead of 35 warm. The W' program's oracle is
+        the quality function, from IPOPT's default start when cold: on the fastest ride
+        of issue 13's strong rider 41 iterations instead of 82 (monotone rule) on a flat
+        10 km, 33 instead of 114 on a 6 km climb at 8 %, 74 instead of 151 on a 41 km
+        recording. Warm, the W' program starts from the previous solve's multipliers
+        too (as the program without W' does): the refined solve on those courses took
+        16-31 iterations instead of 21-45 (the probing oracle warm: 62-248).
         """
         settings: dict[str, Any] = {
             "print_time": False,
@@ -324,9 +327,10 @@ class Transcription:
         left_s = remaining_s()
         if left_s is not None:  # a time budget in force (optivelo.budget): IPOPT runs in C, out of the timer's reach
             settings["ipopt.max_wall_time"] = max(left_s, 0.1)
+        settings.update({"ipopt.mu_strategy": "adaptive",
+                         "ipopt.mu_oracle": "quality-function" if self.w_prime else "probing"})
         if not self.w_prime:
-            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
-                             "ipopt.mu_init": _COLD_BARRIER})
+            settings["ipopt.mu_init"] = _COLD_BARRIER
         if guess is not None:  # start near the previous solution, and near the end of the barrier's path
             settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
                              "ipopt.bound_frac": _WARM_BARRIER})
