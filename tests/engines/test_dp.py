@@ -41,8 +41,7 @@ def plans() -> dict[str, Plan]:
         "coarse": solve_dp(problem),
         "fine": solve_dp(problem, DPOptions().refined()),
         "collocation": solve_collocation(problem, OPTIONS),
-        "fastest": solve_fastest(problem),  # coarse, then fine on the default mesh
-        "cold": solve_collocation(problem),  # the default mesh from the engine's own guess
+        "fastest": solve_fastest(problem),  # what `optivelo plan --fastest` runs: the default mesh
     }
 
 
@@ -60,13 +59,13 @@ def test_collocation_matches_or_beats_the_dynamic_programme(plans: dict[str, Pla
 
 
 @pytest.mark.slow
-def test_the_coarse_started_fastest_ride_matches_or_beats_the_dynamic_programme(plans: dict[str, Plan]) -> None:
-    """``solve_fastest``'s coarse start leads to the same optimum as a cold solve, no worse than the programme."""
+def test_the_fastest_ride_on_the_default_mesh_matches_or_beats_the_dynamic_programme(plans: dict[str, Plan]) -> None:
+    """``solve_fastest`` (the collocation engine on its default mesh, as ``optivelo plan --fastest``)."""
     fastest = plans["fastest"]
-    assert fastest.solver["coarse_start"]["intervals"] < fastest.solver["solves"][0]["intervals"] / 2
+    assert fastest.solver["method"] == "collocation"
     assert fastest.time_s <= plans["fine"].time_s + grid_error_s(plans)
-    assert fastest.time_s == pytest.approx(plans["cold"].time_s, rel=1e-6)
     assert fastest.verification["w_prime_balance_min_j"] >= -W_PRIME_RTOL * W_PRIME_J
+    assert fastest.profile["w_prime_balance_j"].min() >= -W_PRIME_RTOL * W_PRIME_J
     assert fastest.profile["w_prime_balance_j"][-1] == pytest.approx(0.0, abs=1e-3 * W_PRIME_J)  # W' spent by B
 
 

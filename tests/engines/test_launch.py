@@ -25,3 +25,21 @@ def test_collocation_from_standing_agrees_with_the_exact_engine() -> None:
     first = collocation.profile["time_s"] <= 3.0
     full = np.full(np.count_nonzero(first), PAPER_MAX_POWER_W)
     assert collocation.profile["power_w"][first] == pytest.approx(full, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_a_critical_power_rider_from_standing_keeps_w_prime_on_a_climb() -> None:
+    """The fastest ride up 6 km at 8 % from standing (issue 13): the joined plan's balance of W' stays >= 0.
+
+    It read -20.7 J (-9e-4 W'_0) when the launch's join integrated Skiba's equation
+    through the nodal power instead of the program's segments.
+    """
+    rider = ov.Rider(83.0, 1300.0, critical_power_w=410.0, w_prime_j=22_000.0, brake_deceleration_mps2=3.0)
+    x = np.linspace(0.0, 6000.0, 61)
+    course = ov.Course.from_samples(x, 0.08 * x, resolution_m=10.0)
+    resistance = ov.Resistance.constant(0.5 * 1.225 * 0.19, 0.004 * 83.0 * 9.81)
+    problem = ov.Problem(course, rider, resistance, ov.Boundary(0.0, 6.0), ov.Objective.min_time(free_end_speed=True))
+    plan = ov.solve(problem, "collocation")
+    assert "standing_start" in plan.solver
+    balance = plan.profile["w_prime_balance_j"]
+    assert balance.min() >= -1e-4 * rider.w_prime_j

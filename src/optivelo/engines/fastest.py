@@ -21,30 +21,18 @@ limits, which is not planned yet (:class:`~optivelo.errors.NotAdmissibleError`).
 
 A critical-power rider's fastest ride must keep the balance of W' non-negative:
 Problem 2 without an energy budget and with a free finishing speed, which the
-collocation engine solves (:meth:`~optivelo.model.problem.Problem.solve`). It is
-solved coarse, then fine (:func:`_solve_w_prime`): first on a graded mesh of at
-most :data:`COARSE_STEP_M` to a loose tolerance (a few hundred intervals on 10 km,
-cheap, from the engine's constant-speed guess), then on the engine's own mesh
-from that solution with IPOPT's warm settings, so that the fine program, which
-costs most per iteration, takes few iterations; the fine plan is verified as
-every collocation plan is. The coarse solve is a start only: the plan and its
-check are the fine solve's.
+collocation engine solves (:meth:`~optivelo.model.problem.Problem.solve`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
-from typing import Any
 
 import numpy as np
 
 from optivelo.arrays import FloatArray
-from optivelo.engines.auto import solve_auto
-from optivelo.engines.bounds import check_proved_infeasible
 from optivelo.engines.dispatch import METHODS, solve
-from optivelo.engines.launch import solve_from_standing
 from optivelo.errors import InfeasibleError, InputError, NotAdmissibleError
 from optivelo.model.problem import Objective, Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
@@ -68,14 +56,6 @@ FASTEST_OBJECTIVE = Objective.min_time(free_end_speed=True)
 """The objective of a fastest ride: least time, no energy budget, the finishing speed free."""
 TOLERANCES = Tolerances(time_rtol=1e-6, energy_rtol=1e-6, speed_mps=1e-3)
 """How closely the full-power ride must agree with its re-simulation: time and energy [-], speed [m/s]."""
-COARSE_STEP_M = 50.0
-"""Largest step of the coarse mesh that starts a critical-power rider's fastest ride [m]."""
-COARSE_FIRST_STEP_M = 1.0
-"""Step of the coarse mesh at A, B and the ends of a speed limit's ramps [m]."""
-COARSE_TOLERANCE = 1e-6
-"""IPOPT's tolerance on the coarse program [-]: a start for the fine solve needs no more."""
-FINE_TOLERANCE = 1e-10
-"""IPOPT's tolerance on the fine program [-]."""
 
 
 def fastest_problem(problem: Problem) -> Problem:
@@ -124,12 +104,7 @@ def solve_fastest(problem: Problem, method: str = "auto") -> Plan:
         raise InputError("method", f"must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
     fastest = fastest_problem(problem)
     if problem.rider.has_w_prime:
-        if method == "exact":
-            return solve(fastest, method)  # the exact engine's refusal, which names the critical-power rider
-        if method == "auto":
-            return solve_auto(fastest, _solve_w_prime)
-        check_proved_infeasible(fastest)
-        return _solve_w_prime(fastest)
+        return solve(fastest, method)
     started = time.perf_counter()
     table = _full_power_table(fastest)
     _refuse_full_power_over_limit(fastest, table)
@@ -178,46 +153,6 @@ def fastest_summary(plan: Plan) -> str:
     lines = plan.summary().splitlines()
     head = f"{course.name}: {course.length_m / 1000.0:.3f} km, the fastest ride, {limit}"
     return "\n".join([head, *(finish if line.startswith("  multiplier") else line for line in lines[1:])])
-
-
-def _solve_w_prime(problem: Problem) -> Plan:
-    """The critical-power rider's fastest ride by collocation, coarse then fine (see the module).
-
-    From standing, the launch at full power first (:func:`~optivelo.engines.launch.solve_from_standing`),
-    then the rest coarse and fine. ``solver["coarse_start"]`` records the coarse solve.
-    """
-    from optivelo.engines.collocation import options  # CasADi imported only here
-    from optivelo.engines.collocation.solve import initial_mesh, solve_collocation
-    from optivelo.engines.collocation.transcription import IpoptStopError, Solution, Transcription
-
-    def rolling(rest: Problem) -> Plan:
-        started = time.perf_counter()
-        length = rest.course.length_m
-        coarse = options.CollocationOptions(
-            intervals=max(2, math.ceil(length / COARSE_STEP_M)),
-            max_step_m=COARSE_STEP_M,
-            first_step_m=COARSE_FIRST_STEP_M,
-            tolerance=COARSE_TOLERANCE,
-        )
-        mesh = initial_mesh(rest, coarse)
-        start: Solution | None = None
-        record: dict[str, Any] = {"intervals": int(mesh.size - 1)}
-        try:
-            start = Transcription(rest, coarse).solve(mesh, None)
-        except IpoptStopError as stop:  # no start then: the fine solve from the engine's own guess
-            record.update(iterations=0, status=stop.status)
-        else:
-            record.update(iterations=start.iterations, status=start.status)
-        seconds = time.perf_counter() - started
-        plan = solve_collocation(rest, options.CollocationOptions(tolerance=FINE_TOLERANCE), start=start)
-        plan.solver["coarse_start"] = {**record, "seconds": seconds}
-        plan.solver["seconds"] += seconds
-        return plan
-
-    if problem.boundary.standing_start:
-        tolerances = (options.TIME_RTOL, options.ENERGY_RTOL, options.SPEED_TOLERANCE_MPS)
-        return solve_from_standing(problem, rolling, *tolerances)
-    return rolling(problem)
 
 
 def _full_power_table(problem: Problem) -> FloatArray:

@@ -130,9 +130,7 @@ def _verify(plan: Plan) -> dict[str, float]:
     return report
 
 
-def solve_collocation(
-    problem: Problem, options: CollocationOptions | None = None, start: Solution | None = None
-) -> Plan:
+def solve_collocation(problem: Problem, options: CollocationOptions | None = None) -> Plan:
     """Solve Problem 1 or 2 by direct transcription and return the verified plan.
 
     Parameters
@@ -142,10 +140,6 @@ def solve_collocation(
         critical-power rider, also the balance of W' (see the module).
     options : CollocationOptions, optional
         Mesh and solver settings; the defaults by default.
-    start : Solution, optional
-        A solve of the same problem on another mesh (a coarse one): the first solve
-        starts from it, interpolated (:meth:`Solution.on`), with IPOPT's warm settings;
-        from a constant speed by default.
 
     Returns
     -------
@@ -191,8 +185,7 @@ def solve_collocation(
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
         mesh = _mesh(problem, options, clusters)
         solved = time.perf_counter()
-        previous = solution or start
-        solution = _solve_on(transcription, mesh, None if previous is None else previous.on(mesh))
+        solution = _solve_on(transcription, mesh, None if solution is None else solution.on(mesh))
         solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
                        "seconds": time.perf_counter() - solved})
     assert solution is not None
