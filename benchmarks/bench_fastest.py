@@ -13,9 +13,10 @@ limits from the rider's lateral acceleration).
 
 Each row: the wall and CPU time of ``optivelo plan --fastest`` in a fresh process (median
 of ``--repeats``; CPU is the child's user + system time, the better figure on a shared
-machine), the engine's own seconds and IPOPT iterations (coarse start, then each solve on
-the fine mesh), the plan's time and lowest balance of W'; with ``--baseline`` the same
-for the sources given, run in turn with ours, and the ratio of the medians.
+machine), the engine's own seconds and IPOPT iterations (each solve: the first, the
+refined mesh, any repair), the plan's time and its balance of W' (lowest, at B); with
+``--baseline`` the same for the sources given (e.g. ``/work/main/src`` before a change),
+run in turn with ours, and the ratio of the CPU medians.
 
 Not a test: timings depend on the machine and on what else runs on it.
 """
@@ -95,11 +96,8 @@ def plan_run(course: Path, rider: Path, source: Path, out: Path) -> tuple[float,
 
 
 def iterations(plan: dict[str, Any]) -> str:
-    """The IPOPT iterations of a plan: the coarse start's, then each fine solve's."""
-    solver = plan["solver"]
-    fine = "+".join(str(solve["iterations"]) for solve in solver.get("solves", []))
-    coarse = solver.get("coarse_start")
-    return fine if coarse is None else f"{coarse['iterations']} coarse, {fine}"
+    """The IPOPT iterations of a plan, solve by solve."""
+    return "+".join(str(solve["iterations"]) for solve in plan["solver"].get("solves", []))
 
 
 def measure(course: Path, rider: Path, source: Path, repeats: int, folder: Path) -> dict[str, Any]:
