@@ -307,15 +307,16 @@ class Transcription:
     def _settings(self, guess: Guess | None) -> dict[str, Any]:
         """IPOPT's options for a solve from ``guess`` (a previous solution), or from a constant speed.
 
-        The barrier parameter follows IPOPT's adaptive rule. Without W' its oracle is
-        Mehrotra's probing, from :data:`_COLD_BARRIER` when cold: 33 iterations instead
-        of 51 on a 41 km recording, 29 instead of 35 warm. The W' program's oracle is
-        the quality function, from IPOPT's default start when cold: on the fastest ride
-        of issue 13's strong rider 41 iterations instead of 82 (monotone rule) on a flat
-        10 km, 33 instead of 114 on a 6 km climb at 8 %, 74 instead of 151 on a 41 km
-        recording. Warm, the W' program starts from the previous solve's multipliers
-        too (as the program without W' does): the refined solve on those courses took
-        16-31 iterations instead of 21-45 (the probing oracle warm: 62-248).
+        Without W' the barrier parameter follows IPOPT's adaptive rule (Mehrotra's
+        probing), from :data:`_COLD_BARRIER` when cold: 33 iterations instead of 51
+        on a 41 km recording, 29 instead of 35 warm. The W' program, cold, follows the
+        adaptive rule with the quality-function oracle from IPOPT's default start: on
+        the fastest ride of issue 13's strong rider 41-47 iterations instead of 82
+        (monotone rule) on a flat 10 km, 33 instead of 114 on a 6 km climb at 8 %, 74
+        instead of 151 on the 41 km Edge 810 recording. Warm it keeps the monotone rule
+        (from :data:`_WARM_BARRIER`), starting from the previous solve's multipliers
+        too: the refined solve on 40 km of rolling hills took 53 iterations, against
+        119 with the quality-function oracle (the probing oracle warm: 62-248 on 10 km).
         """
         settings: dict[str, Any] = {
             "print_time": False,
@@ -327,10 +328,11 @@ class Transcription:
         left_s = remaining_s()
         if left_s is not None:  # a time budget in force (optivelo.budget): IPOPT runs in C, out of the timer's reach
             settings["ipopt.max_wall_time"] = max(left_s, 0.1)
-        settings.update({"ipopt.mu_strategy": "adaptive",
-                         "ipopt.mu_oracle": "quality-function" if self.w_prime else "probing"})
         if not self.w_prime:
-            settings["ipopt.mu_init"] = _COLD_BARRIER
+            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
+                             "ipopt.mu_init": _COLD_BARRIER})
+        elif guess is None:
+            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "quality-function"})
         if guess is not None:  # start near the previous solution, and near the end of the barrier's path
             settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
                              "ipopt.bound_frac": _WARM_BARRIER})
