@@ -14,6 +14,7 @@ import pytest
 
 from optivelo import Course, InputError, NotAdmissibleError, Objective, Plan, Rider
 from optivelo.engines.dp import W_PRIME_RTOL, DPOptions, solve_dp
+from optivelo.engines.fastest import solve_fastest
 from tests.engines.test_wprime import (
     OPTIONS,
     RIDER,
@@ -40,6 +41,7 @@ def plans() -> dict[str, Plan]:
         "coarse": solve_dp(problem),
         "fine": solve_dp(problem, DPOptions().refined()),
         "collocation": solve_collocation(problem, OPTIONS),
+        "fastest": solve_fastest(problem),  # what `optivelo plan --fastest` runs: the default mesh
     }
 
 
@@ -54,6 +56,17 @@ def test_collocation_matches_or_beats_the_dynamic_programme(plans: dict[str, Pla
     assert plans["collocation"].time_s <= plans["fine"].time_s + error
     # and the programme is a sharp check: its own error is a small part of the time
     assert error < 2e-3 * plans["fine"].time_s
+
+
+@pytest.mark.slow
+def test_the_fastest_ride_on_the_default_mesh_matches_or_beats_the_dynamic_programme(plans: dict[str, Plan]) -> None:
+    """``solve_fastest`` (the collocation engine on its default mesh, as ``optivelo plan --fastest``)."""
+    fastest = plans["fastest"]
+    assert fastest.solver["method"] == "collocation"
+    assert fastest.time_s <= plans["fine"].time_s + grid_error_s(plans)
+    assert fastest.verification["w_prime_balance_min_j"] >= -W_PRIME_RTOL * W_PRIME_J
+    assert fastest.profile["w_prime_balance_j"].min() >= -W_PRIME_RTOL * W_PRIME_J
+    assert fastest.profile["w_prime_balance_j"][-1] == pytest.approx(0.0, abs=1e-3 * W_PRIME_J)  # W' spent by B
 
 
 @pytest.mark.slow

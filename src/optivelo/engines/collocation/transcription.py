@@ -249,7 +249,7 @@ class Transcription:
             lower_g.append(np.full(1, -np.inf))
             upper_g.append(np.ones(1))
         settings = self._settings(guess)
-        duals = None if guess is None or self.w_prime else guess.duals
+        duals = None if guess is None else guess.duals
         sizes = [size for _, size, *_ in blocks]
         rows = defects.numel() // n
         starts: dict[str, Any] = {}
@@ -309,10 +309,14 @@ class Transcription:
 
         Without W' the barrier parameter follows IPOPT's adaptive rule (Mehrotra's
         probing), from :data:`_COLD_BARRIER` when cold: 33 iterations instead of 51
-        on a 41 km recording, 29 instead of 35 warm. The W' program keeps the
-        monotone rule from IPOPT's default start, the only one measured to converge
-        on a 40 km fastest ride (the adaptive rule and a lower start stop at the
-        iteration limit there).
+        on a 41 km recording, 29 instead of 35 warm. The W' program, cold, follows the
+        adaptive rule with the quality-function oracle from IPOPT's default start: on
+        the fastest ride of issue 13's strong rider 41-47 iterations instead of 82
+        (monotone rule) on a flat 10 km, 33 instead of 114 on a 6 km climb at 8 %, 74
+        instead of 151 on the 41 km Edge 810 recording. Warm it keeps the monotone rule
+        (from :data:`_WARM_BARRIER`), starting from the previous solve's multipliers
+        too: the refined solve on 40 km of rolling hills took 53 iterations, against
+        119 with the quality-function oracle (the probing oracle warm: 62-248 on 10 km).
         """
         settings: dict[str, Any] = {
             "print_time": False,
@@ -327,6 +331,8 @@ class Transcription:
         if not self.w_prime:
             settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
                              "ipopt.mu_init": _COLD_BARRIER})
+        elif guess is None:
+            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "quality-function"})
         if guess is not None:  # start near the previous solution, and near the end of the barrier's path
             settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
                              "ipopt.bound_frac": _WARM_BARRIER})
