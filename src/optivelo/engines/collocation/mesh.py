@@ -11,8 +11,7 @@ from optivelo.engines.collocation.transcription import Solution
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
-from optivelo.ride.simulate import simulate
-from optivelo.ride.verify import INTEGRATION_RTOL
+from optivelo.ride.resimulate import resimulate
 
 _REPAIR_SHARE = 0.25
 """The share of each tolerance that the intervals left alone by a mesh repair may carry [-]."""
@@ -250,7 +249,9 @@ def repaired_mesh(plan: Plan) -> FloatArray | None:
     """The plan's mesh refined where its re-simulation departs from it; ``None`` if it agrees within the tolerances.
 
     The checks are those of :func:`~optivelo.ride.verify.verify_plan` with the engine's
-    tolerances: the time and energy at B and the speed at the nodes. For each
+    tolerances, on the verification's own ride (:func:`~optivelo.ride.resimulate.resimulate`,
+    compiled RK4 cells: seconds on 25,000 intervals, where the Python laws under scipy's
+    ``solve_ivp`` took many minutes): the time and energy at B and the speed at the nodes. For each
     that fails, every interval has a share of the failure in units of the
     tolerance -- the difference between the re-simulated and the planned time or
     energy over it, or for the speed the growth of the difference over it -- and
@@ -261,7 +262,7 @@ def repaired_mesh(plan: Plan) -> FloatArray | None:
     (:func:`_split`). A ride that stops is not repaired (``None``).
     """
     problem, profile = plan.problem, plan.profile
-    ride = simulate(problem, plan.program, rtol=INTEGRATION_RTOL)
+    ride = resimulate(problem, plan.program)
     if ride.stalled_at_m is not None:
         return None
     speed_error = ride.speed_mps - profile["speed_mps"]
