@@ -23,7 +23,7 @@ from optivelo import Boundary, Course, InfeasibleError, Objective, Problem, Resi
 from optivelo.engines.bounds import full_power_sweep
 from optivelo.engines.fastest import solve_fastest
 from optivelo.io import bundled_course_path
-from optivelo.io.courses import import_course
+from optivelo.io.courses import ImportedCourse, import_course
 from optivelo.model.wind import Wind
 from optivelo.ride.plan import Plan
 from optivelo.ride.simulate import PowerProgram, ProgramSegment, simulate
@@ -80,10 +80,16 @@ def check_outcome(problem: Problem, method: str = "auto") -> Plan | None:
 
 
 @functools.cache
+def corpus_course(course: tuple[Path, int | None], resolution_m: float) -> ImportedCourse:
+    """A corpus course read on a grid of ``resolution_m`` [m], once per test run for all the averages."""
+    path, part = course
+    return import_course(path, resolution_m=resolution_m, part=part)
+
+
+@functools.cache
 def corpus_problem(course: tuple[Path, int | None], average_kmh: float, resolution_m: float) -> Problem:
     """The least-energy problem at ``average_kmh`` [km/h] on a corpus course (built once per test run)."""
-    path, part = course
-    imported = import_course(path, resolution_m=resolution_m, part=part)
+    imported = corpus_course(course, resolution_m)
     target = round(imported.course.length_m / (average_kmh / 3.6))
     return planning.build_problem(imported, RIDER_FILE, Objective.min_energy(target))
 
