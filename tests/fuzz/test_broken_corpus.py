@@ -352,12 +352,12 @@ def test_an_internal_error_is_reported_without_a_traceback(
 
 def test_the_time_budget_ends_a_long_run_with_a_clear_answer(capsys: pytest.CaptureFixture[str]) -> None:
     scenario = BROKEN / "scenario-time-1e308.toml"
-    text = scenario.read_text().replace("time_s = 1e308", "time_s = 3600.0").replace("400.0", "0.05")
+    text = scenario.read_text().replace("time_s = 1e308", "time_s = 3600.0").replace("400.0", "0.025")
     path = Path(pytest.importorskip("tempfile").mkdtemp()) / "fine.toml"
-    path.write_text(text)  # 800,001 grid points: the exact engine takes minutes
-    assert main(["solve", str(path), "--max-seconds", "2"]) == 1
+    path.write_text(text)  # 1,600,001 grid points: the exact engine took 5.6 s uncut (measured 2026-12-17, idle)
+    assert main(["solve", str(path), "--max-seconds", "1"]) == 1  # 800,001 points now plan in under 2 s
     err = capsys.readouterr().err
-    assert "exceeded --max-seconds=2" in err
+    assert "exceeded --max-seconds=1" in err
     assert "coarsen resolution_m" in err
 
 
