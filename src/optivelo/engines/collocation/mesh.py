@@ -17,18 +17,6 @@ _REPAIR_SHARE = 0.25
 """The share of each tolerance that the intervals left alone by a mesh repair may carry [-]."""
 SWITCH_PARTS = 8
 """The most parts into which an interval is split where the ride of its control is missed [-]."""
-SWITCH_GROWTH = 1.25
-"""Ratio of neighbouring steps away from a switching point in the refined mesh, unless the mesh's own is larger [-].
-
-From 2 cm at the switch to the 10 m of the course grid, a ratio of 1.1 adds some 130
-nodes a switch, 1.25 some 55. On a real course with many switches (234 cruise/coast
-changes on the 92.6 km garmin-edge-500 recording at 28 km/h) the grading made most
-of the refined mesh: 44,821 intervals against 26,256 split without it. Measured
-there at 1.25: 34,402 intervals, 24 % less CPU in the engine, the energy within 1e-6
-of the grading at 1.1 and the re-simulation's speed error 0.0069 m/s (0.0075 at 1.1;
-0.0090 at 1.5, too close to :data:`SPEED_TOLERANCE_MPS`); on the 41 km Edge 810
-recording 10,478 refined intervals instead of 11,630, the speed error 0.0038 m/s.
-"""
 HELD_SETTING_SLACK = 0.005
 """How far beyond [0, 1] the law that holds a cruise's speed may ask for inside an interval before it is split [-]."""
 _STEEP_LIMIT_MPS2 = 1.0
@@ -150,9 +138,8 @@ def refined_mesh(
 
     ``None`` where nothing needs splitting. Around each estimated switching
     point (``switches_m`` [m], :func:`~optivelo.engines.collocation.program.switch_estimates`)
-    nodes are added from ``first_step_m`` growing by ``growth`` or :data:`SWITCH_GROWTH`,
-    whichever is larger, up to the local step, so that the next solve places the switch
-    to a few centimetres.
+    nodes are added from ``first_step_m`` growing by ``growth`` up to the
+    local step, so that the next solve places the switch to a few centimetres.
 
     On the intervals whose control the program rides as it is (``fixed``: full
     power, coasting, braking at ``B_max``), the re-simulation integrates the
@@ -199,8 +186,7 @@ def refined_mesh(
     if switches_m.size == 0 and not np.any(parts > 1):
         return None
     split = _split_evenly(x, parts)
-    switch_growth = max(growth, SWITCH_GROWTH)
-    graded = [graded_around(split, switch, first_step_m, switch_growth) for switch in switches_m.tolist()]
+    graded = [graded_around(split, switch, first_step_m, growth) for switch in switches_m.tolist()]
     return np.unique(np.concatenate([split, *graded]))
 
 

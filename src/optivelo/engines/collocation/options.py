@@ -66,9 +66,7 @@ class CollocationOptions:
     first_step_m : float
         Step at A, at B and at every switching point [m].
     growth : float
-        Ratio of neighbouring steps away from those points [-], above 1; around the
-        switching points of the refined mesh at least
-        :data:`~optivelo.engines.collocation.mesh.SWITCH_GROWTH`.
+        Ratio of neighbouring steps away from those points [-], above 1.
     refinements : int
         Re-solves on a mesh graded also towards the switching points found by the
         previous solve [-]; none by default: one solve on the final mesh.
