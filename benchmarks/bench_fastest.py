@@ -15,7 +15,7 @@ Each row: the wall and CPU time of ``optivelo plan --fastest`` in a fresh proces
 of ``--repeats``; CPU is the child's user + system time, the better figure on a shared
 machine), the engine's own seconds and IPOPT iterations (each solve: the first, the
 refined mesh, any repair), the plan's time and its balance of W' (lowest, at B); with
-``--baseline`` the same for the sources given (e.g. ``/work/main/src`` before a change),
+``--baseline`` the same for the sources given (e.g. the ``src`` folder of a checkout of the code before a change),
 run in turn with ours, and the ratio of the CPU medians.
 
 Not a test: timings depend on the machine and on what else runs on it.
