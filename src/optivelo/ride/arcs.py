@@ -16,6 +16,7 @@ from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.model.problem import Problem
+from optivelo.ride.cells import refined_parts, split_cells
 from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, LAUNCH_SPEED_MPS, RELATIVE_TOLERANCE, integrate_state
 
 __all__ = ["SPEED_CAP_MPS", "BoundaryArc", "boundary_arc"]
@@ -179,12 +180,6 @@ class BoundaryArc:
         return np.where(self.covers(x), self.state(x)[0], np.nan)
 
 
-_MAX_SPLIT = 64
-"""A cell is split into at most this many in one pass [-]."""
-_BAD_STAGE_SPLIT = 8
-"""Into how many a cell is split where a stage's speed is not positive [-]."""
-_SMALLEST_CELL_M = 1e-7
-"""Cells are not split below this width [m]."""
 _REASONS = {1: "floor", 2: "cap"}
 
 
@@ -257,36 +252,14 @@ def _integrate_cells(
             width_m, inputs, mass, start, knots, coefficients, floor_mps, SPEED_CAP_MPS, RELATIVE_TOLERANCE,
             ABSOLUTE_TOLERANCE, rates
         )
-        end = width_m.size if stop < 0 else stop + (0 if reason == 3 else 1)
-        parts = np.ones(width_m.size, dtype=int)
-        coarse = np.flatnonzero(errors[:end] > 1.0)
-        parts[coarse] = np.clip(np.ceil(1.2 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
-        if reason == 3:
-            parts[stop] = _BAD_STAGE_SPLIT
-        parts[np.abs(width_m) < _SMALLEST_CELL_M] = 1
+        parts = refined_parts(errors, width_m, stop, reason == 3)
         if np.all(parts == 1):
             if reason == 3:  # too narrow to split: the speed collapses here, as below the floor
                 reason = 1
             return _Cells(start_m, width_m, states, rates, stop, reason)
-        start_m, width_m, inputs = _split(problem, setting, start_m, width_m, inputs, parts)
-
-
-def _split(
-    problem: Problem, setting: float, start_m: FloatArray, width_m: FloatArray, inputs: FloatArray, parts: NDArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Cells split into ``parts`` equal cells each; the inputs of the new cells evaluated, the others kept."""
-    owner = np.repeat(np.arange(width_m.size), parts)
-    offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
-    new_width = width_m[owner] / parts[owner]
-    new_start = start_m[owner] + offset * new_width
-    ends = np.where(offset == parts[owner] - 1, start_m[owner] + width_m[owner], new_start + new_width)
-    new_width = ends - new_start
-    new_inputs = np.empty((owner.size, *inputs.shape[1:]))
-    kept = parts[owner] == 1
-    new_inputs[kept] = inputs[owner[kept]]
-    fresh = np.flatnonzero(~kept)
-    new_inputs[fresh] = _stage_inputs(problem, setting, new_start[fresh], new_width[fresh])
-    return new_start, new_width, new_inputs
+        split = split_cells(start_m, width_m, parts)
+        start_m, width_m = split.start_m, split.width_m
+        inputs = split.rows(inputs, lambda start, width: _stage_inputs(problem, setting, start, width))
 
 
 class _CellTable:

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import INPUT_COLUMNS, input_rows, power_table
 from optivelo.model.problem import Problem
+from optivelo.ride.cells import refined_parts, split_cells
 from optivelo.ride.simulate import (
     ABSOLUTE_TOLERANCE,
     LAUNCH_SPEED_MPS,
@@ -80,12 +81,6 @@ _KINK_M = 1e-6
 """How closely a kink of the held speed's power is located [m]: its error in the energy is of ``R' dx^2 / 2``."""
 _KINK_PASSES = 4
 """Most splits at kinks of one cell [-]."""
-_MAX_SPLIT = 64
-"""A cell is split into at most this many in one pass [-]."""
-_BAD_STAGE_SPLIT = 8
-"""Into how many a cell is split where a stage's speed is not positive [-]."""
-_SMALLEST_CELL_M = 1e-7
-"""Cells are not split below this width [m]."""
 _CRAWL_STEP = 2.0
 """Widest step of a constant-power ride where the rider crawls, of the speed's relaxation length [-]
 (Dormand-Prince's steps are stable on ``h |lambda|`` up to about 3.3)."""
@@ -162,12 +157,8 @@ class FixedLawCourse:
         self._stages = np.asarray(STAGES)
         grid = problem.course.distance_m
         parts = np.maximum(np.ceil(np.diff(grid) / MAX_CELL_M - 1e-9), 1).astype(int)
-        owner = np.repeat(np.arange(parts.size), parts)
-        offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
-        width = np.diff(grid)[owner] / parts[owner]
-        start = grid[:-1][owner] + offset * width
-        last = offset == parts[owner] - 1
-        self._grid = (start, np.where(last, grid[1:][owner], start + width) - start, np.where(last, owner + 1, -1))
+        split = split_cells(grid[:-1], np.diff(grid), parts, grid[1:])
+        self._grid = (split.start_m, split.width_m, np.where(split.last, split.owner + 1, -1))
         self._first_rows: FloatArray | None = None
         self._cells: _CellArrays | None = None  # one tuple, replaced whole: a ride in another thread sees one mesh
         self._rides: dict[tuple[str, float, float, float, float], FixedRide] = {}
@@ -340,7 +331,7 @@ class FixedLawCourse:
                 width[done:], inputs[done:], mass, first_state, knots, coefficients, code, float(power_w),
                 floor_mps, cap_mps, CELL_RTOL, ABSOLUTE_TOLERANCE, rates,
             )  # fmt: skip
-            parts = _parts(width[done:], errors, stop, reason)
+            parts = refined_parts(errors, width[done:], stop, reason == 3)
             if np.all(parts == 1):
                 break
             good = int(np.argmax(parts > 1))
@@ -419,18 +410,9 @@ class FixedLawCourse:
         self, start: FloatArray, width: FloatArray, inputs: FloatArray, node: NDArray[np.int_], parts: NDArray[np.int_]
     ) -> _CellArrays:
         """Cells split into ``parts`` equal cells each; the inputs of the new cells evaluated, the others kept."""
-        owner = np.repeat(np.arange(width.size), parts)
-        offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
-        last = offset == parts[owner] - 1
-        new_width = width[owner] / parts[owner]
-        new_start = start[owner] + offset * new_width
-        new_width = np.where(last, start[owner] + width[owner], new_start + new_width) - new_start
-        new_inputs = np.empty((owner.size, *inputs.shape[1:]))
-        kept = parts[owner] == 1
-        new_inputs[kept] = inputs[owner[kept]]
-        fresh = np.flatnonzero(~kept)
-        new_inputs[fresh] = self._stage_inputs(new_start[fresh], new_width[fresh])
-        return new_start, new_width, new_inputs, np.where(last, node[owner], -1)
+        split = split_cells(start, width, parts)
+        new_inputs = split.rows(inputs, self._stage_inputs)
+        return split.start_m, split.width_m, new_inputs, np.where(split.last, node[split.owner], -1)
 
 
 def _frozen(ride: FixedRide) -> FixedRide:
@@ -476,18 +458,6 @@ def _resistance(inputs: FloatArray, speed_mps: float | FloatArray) -> FloatArray
     relative = speed_mps - inputs[..., 1]
     drag = inputs[..., 0] * np.sqrt(relative * relative + inputs[..., 2] ** 2) * relative
     return np.asarray(drag + inputs[..., 3] + inputs[..., 4] * speed_mps + inputs[..., 5], dtype=float)
-
-
-def _parts(width: FloatArray, errors: FloatArray, stop: int, reason: int) -> NDArray[np.int_]:
-    """Into how many cells to split each cell: by the step's error over its tolerance, up to the stop."""
-    end = width.size if stop < 0 else stop + (0 if reason == 3 else 1)
-    parts = np.ones(width.size, dtype=int)
-    coarse = np.flatnonzero(errors[:end] > 1.0)
-    parts[coarse] = np.clip(np.ceil(1.2 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
-    if reason == 3:
-        parts[stop] = _BAD_STAGE_SPLIT
-    parts[width < _SMALLEST_CELL_M] = 1
-    return parts
 
 
 def _crossing(before: FloatArray, after: FloatArray, rates: FloatArray, width_m: float, level_mps: float) -> float:

@@ -27,6 +27,7 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import VerificationError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
+from optivelo.ride.cells import cell_places
 from optivelo.ride.simulate import (
     LAUNCH_SPEED_MPS,
     STALL_SPEED_MPS,
@@ -200,9 +201,8 @@ def _ride(
                 continue
         if pending is None:
             ridden = states
-        cells, kept = cells.split(parts)
-        owner = np.repeat(np.arange(parts.size), parts)
-        fresh = np.flatnonzero(kept < 0)
+        cells, owner, kept = cells.split(parts)
+        fresh = np.flatnonzero(~kept)
         ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
         rows = np.take(rows, owner, axis=0)
         rows[fresh] = cells.inputs(inputs, fresh)
@@ -396,8 +396,7 @@ class _Cells:
         parts = np.maximum(past - first, 0) + 1
         if np.all(parts == 1):
             return self
-        owner = np.repeat(np.arange(self.size), parts)
-        offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
+        owner, offset = cell_places(parts)
         last = offset == parts[owner] - 1
         inner = knots_m[np.minimum(first[owner] + offset, knots_m.size - 1)]
         end = np.where(last, self.end_m[owner], inner)
@@ -424,15 +423,16 @@ class _Cells:
         """The number of cells."""
         return int(self.start_m.size)
 
-    def split(self, parts: IntArray) -> tuple[_Cells, IntArray]:
-        """Each cell into ``parts`` equal cells; and, per new cell, the old cell it is (-1 for a part)."""
-        owner = np.repeat(np.arange(self.size), parts)
-        offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
+    def split(self, parts: IntArray) -> tuple[_Cells, IntArray, BoolArray]:
+        """Each cell into ``parts`` equal cells; and, per new cell, its old cell and whether it is that cell whole.
+
+        Each part starts where the one before ends, to the bit.
+        """
+        owner, offset = cell_places(parts)
         last = offset == parts[owner] - 1
         end = np.where(last, self.end_m[owner], self.start_m[owner] + (offset + 1) * self.width_m[owner] / parts[owner])
         start = np.where(offset == 0, self.start_m[owner], np.roll(end, 1))
-        kept = np.where(parts[owner] == 1, owner, -1)
-        return _Cells(start, end, self.segment[owner], self.node[owner] & last), kept
+        return _Cells(start, end, self.segment[owner], self.node[owner] & last), owner, parts[owner] == 1
 
     def after(self, count: int, distance_m: float) -> _Cells:
         """The cells after the first ``count``, the next starting at ``distance_m`` [m] (inside it)."""

@@ -17,20 +17,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.model.problem import Problem
+from optivelo.ride.cells import SMALLEST_CELL_M, refined_parts, split_cells
 
 __all__ = ["BangEvents", "CellSolution", "bang_arc", "stage_inputs"]
 
-_MAX_SPLIT = 64
-"""A cell is split into at most this many in one pass [-]."""
-_BAD_STAGE_SPLIT = 8
-"""Into how many a cell is split where a stage's speed is not positive [-]."""
-_SMALLEST_CELL_M = 1e-7
-"""Cells are not split below this width [m]."""
 _EVENT_TOLERANCE = 4 * np.finfo(float).eps
 """Brent's tolerance on an event's place in its cell [-] (solve_ivp's)."""
 
@@ -199,16 +194,12 @@ def bang_arc(
         states, errors, stop, flags = adjoint_cells(
             width_m, inputs, problem.rider.mass_kg, eta, multiplier, start, *table, settings, cruise, rtol, atol, rates
         )
-        end = width_m.size if stop < 0 else stop + (0 if flags == BAD_STAGE else 1)
-        parts = np.ones(width_m.size, dtype=int)
-        coarse = np.flatnonzero(errors[:end] > 1.0)
-        parts[coarse] = np.clip(np.ceil(1.2 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
-        if flags == BAD_STAGE:
-            parts[stop] = _BAD_STAGE_SPLIT
-        parts[np.abs(width_m) < _SMALLEST_CELL_M] = 1
+        parts = refined_parts(errors, width_m, stop, flags == BAD_STAGE)
         if np.all(parts == 1):
             break
-        cell_m, width_m, inputs = _split(problem, cell_m, width_m, inputs, parts)
+        split = split_cells(cell_m, width_m, parts)
+        cell_m, width_m = split.start_m, split.width_m
+        inputs = split.rows(inputs, lambda start, width: stage_inputs(problem, start, width))
     count = width_m.size if stop < 0 else stop + 1
     evaluations = count  # a cell's seven compiled stages cost less than one rate evaluation in Python
     if flags == BAD_STAGE:  # too narrow to split: the speed collapses here, a stall
@@ -228,7 +219,7 @@ def _stalled_at_start(
 ) -> tuple[CellSolution, float, str, FloatArray, int]:
     """The arc that collapses in a cell too narrow to split: it stalls at the cell's start."""
     if stop == 0:  # no cell taken: the arc is its starting point
-        solution = CellSolution(cell_m[:1], np.array([_SMALLEST_CELL_M]), start[None, :], start[None, :],
+        solution = CellSolution(cell_m[:1], np.array([SMALLEST_CELL_M]), start[None, :], start[None, :],
                                 np.zeros((1, 7, 6)))
     return solution, float(cell_m[stop]), "stall", solution.ends_m, evaluations
 
@@ -291,21 +282,3 @@ def _cruise_at_ends(events: BangEvents, cell_m: FloatArray, width_m: FloatArray)
         return np.zeros(width_m.size + 1)
     assert events.cruise_array is not None
     return np.asarray(events.cruise_array(np.concatenate((cell_m[:1], cell_m + width_m))), dtype=float)
-
-
-def _split(
-    problem: Problem, start_m: FloatArray, width_m: FloatArray, inputs: FloatArray, parts: NDArray[np.int_]
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Cells split into ``parts`` equal cells each; the inputs of the new cells evaluated, the others kept."""
-    owner = np.repeat(np.arange(width_m.size), parts)
-    offset = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
-    new_width = width_m[owner] / parts[owner]
-    new_start = start_m[owner] + offset * new_width
-    ends = np.where(offset == parts[owner] - 1, start_m[owner] + width_m[owner], new_start + new_width)
-    new_width = ends - new_start
-    new_inputs = np.empty((owner.size, *inputs.shape[1:]))
-    kept = parts[owner] == 1
-    new_inputs[kept] = inputs[owner[kept]]
-    fresh = np.flatnonzero(~kept)
-    new_inputs[fresh] = stage_inputs(problem, new_start[fresh], new_width[fresh])
-    return new_start, new_width, new_inputs
