@@ -117,6 +117,20 @@ def test_boundary_floor_defaults_to_the_papers_5_km_h_or_the_lower_speed() -> No
     assert ov.Boundary(10.0, 12.0, min_speed_mps=2.0).floor_mps == 2.0
 
 
+def test_a_new_start_or_finish_below_the_floor_lowers_it_to_that_speed() -> None:
+    standing = ov.Boundary(0.0, 12.0, min_speed_mps=2.0)
+    hair = 2.0 * (1.0 - 1e-12)
+    with pytest.raises(ov.InputError, match=r"boundary\.min_speed_mps"):
+        ov.Boundary(hair, 12.0, min_speed_mps=2.0)  # the floor left as it was
+    assert standing.with_start(hair) == ov.Boundary(hair, 12.0, min_speed_mps=hair)
+    assert standing.with_start(3.0) == ov.Boundary(3.0, 12.0, min_speed_mps=2.0)
+    rolling = ov.Boundary(10.0, 12.0, min_speed_mps=2.0)
+    assert rolling.with_finish(hair) == ov.Boundary(10.0, hair, min_speed_mps=hair)
+    assert rolling.with_finish(7.0) == ov.Boundary(10.0, 7.0, min_speed_mps=2.0)
+    default = ov.Boundary(10.0, 12.0)  # the paper's 5 km/h floor, set when built
+    assert default.with_finish(9.0).floor_mps == pytest.approx(DEFAULT_MIN_SPEED_MPS)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "key"),
     [

@@ -47,7 +47,7 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import InputError, NotAdmissibleError, VerificationError
 from optivelo.model import dynamics
 from optivelo.model.course import uniform_grid
-from optivelo.model.problem import Boundary, CourseInputs, Objective, Problem
+from optivelo.model.problem import CourseInputs, Objective, Problem
 from optivelo.ride.plan import Phase, PhaseKind, Plan, profile_from_table
 from optivelo.ride.simulate import PowerProgram, ProgramSegment, program_w_prime_balance, simulate
 from optivelo.ride.verify import INTEGRATION_RTOL, verify_plan
@@ -361,11 +361,10 @@ def solve_dp(problem: Problem, options: DPOptions | None = None) -> Plan:
 def _verify(plan: Plan) -> dict[str, float]:
     """Check the plan against its re-simulation (its own finishing speed and energy), then its balance of W'."""
     problem = plan.problem
-    boundary = problem.boundary
     end_mps = float(plan.profile["speed_mps"][-1])  # a finish at the floor may round a hair below it
     checked = replace(
         problem,
-        boundary=Boundary(boundary.start_speed_mps, end_mps, min(boundary.floor_mps, end_mps)),
+        boundary=problem.boundary.with_finish(end_mps),
         objective=Objective.min_time(plan.energy_j),
     )
     report = verify_plan(replace(plan, problem=checked))

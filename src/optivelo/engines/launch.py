@@ -19,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 
 from optivelo.errors import InfeasibleError, NotAdmissibleError
-from optivelo.model.problem import Boundary, Objective, Problem
+from optivelo.model.problem import Objective, Problem
 from optivelo.ride.plan import Phase, Plan, profile_from_table
 from optivelo.ride.simulate import (
     LAUNCH_SPEED_MPS,
@@ -123,9 +123,7 @@ def _rest_problem(problem: Problem, start_m: float, launch: np.ndarray, w_prime_
     if rider.has_w_prime:
         assert rider.w_prime_j is not None
         rider = dataclasses.replace(rider, w_prime_j=rider.w_prime_j - w_prime_spent_j)
-    boundary = problem.boundary
-    speed = float(launch[0])  # the floor, as the launch's event found it (a rounding below it lowers the floor)
-    rest_boundary = Boundary(speed, boundary.end_speed_mps, min(boundary.floor_mps, speed))
+    rest_boundary = problem.boundary.with_start(float(launch[0]))  # the floor, as the launch's event found it
     return dataclasses.replace(
         problem,
         course=dataclasses.replace(course, distance_m=nodes),

@@ -93,6 +93,22 @@ class Boundary:
         assert self.min_speed_mps is not None
         return self.min_speed_mps
 
+    def with_start(self, start_speed_mps: float) -> Boundary:
+        """The boundary starting at ``start_speed_mps`` [m/s] (positive), the floor lowered to it if it lies below.
+
+        A rolling start handed over where a ride crossed the floor (the launch from
+        standing) may lie a rounding below it.
+        """
+        return Boundary(start_speed_mps, self.end_speed_mps, min(self.floor_mps, start_speed_mps))
+
+    def with_finish(self, end_speed_mps: float) -> Boundary:
+        """The boundary finishing at ``end_speed_mps`` [m/s] (positive), the floor lowered to it if it lies below.
+
+        A plan's own finishing speed, checked in place of ``v_B`` (a free finish),
+        may end at the floor and round a hair below it.
+        """
+        return Boundary(self.start_speed_mps, end_speed_mps, min(self.floor_mps, end_speed_mps))
+
 
 @dataclass(frozen=True)
 class Objective:

@@ -36,7 +36,7 @@ from optivelo.engines.collocation.program import (
 )
 from optivelo.engines.collocation.transcription import Guess, IpoptStopError, Solution, Transcription, critical_power
 from optivelo.errors import InfeasibleError, VerificationError
-from optivelo.model.problem import Boundary, Objective, Problem
+from optivelo.model.problem import Objective, Problem
 from optivelo.ride.domain import check_slowest_time
 from optivelo.ride.plan import Plan, profile_from_table
 from optivelo.ride.resimulate import resimulate
@@ -106,10 +106,8 @@ def _verify(plan: Plan) -> dict[str, float]:
     problem = plan.problem
     checked = problem
     if problem.objective.free_end_speed:
-        boundary = problem.boundary
         end_mps = float(plan.profile["speed_mps"][-1])  # a finish at the floor may round a hair below it
-        floor_mps = min(boundary.floor_mps, end_mps)
-        checked = replace(checked, boundary=Boundary(boundary.start_speed_mps, end_mps, floor_mps))
+        checked = replace(checked, boundary=problem.boundary.with_finish(end_mps))
     if problem.objective.kind == "min-time" and problem.rider.has_w_prime:
         checked = replace(checked, objective=Objective.min_time(plan.energy_j))
     report = verify_plan(replace(plan, problem=checked), tolerances=TOLERANCES)
