@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 
+import numpy as np
 import pytest
 
-from optivelo.budget import remaining_s, time_budget
+import optivelo as ov
+from optivelo.budget import remaining_s, time_budget, timer_armed, timer_held
 from optivelo.errors import BudgetExceededError, InputError, SolverError
 
 
@@ -69,33 +72,37 @@ def test_outside_the_main_thread_the_budget_is_only_passed_on() -> None:
     assert seen == [0.0]
 
 
-def dispatcher_returning_with(error: Exception) -> None:
-    """What numba's dispatcher raises when the timer's exception is set inside a compiled call: a SystemError."""
-    try:
-        raise error
-    except Exception as cause:
-        raise SystemError("CPUDispatcher(<function law_cells>) returned a result with an exception set") from cause
+def ride_compiled_cells(seconds: float) -> int:
+    """Ride 50,000 flat cells in the compiled kernel over and over for ``seconds`` (once at least): how many rides."""
+    from optivelo.model.kernels import power_table
+    from optivelo.ride.dopri_kernel import dopri_cells
+
+    cells = 50_000
+    row = np.array([0.189, 0.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0.0])  # d, wind, F_0, F_1, m g h', eta, B
+    inputs = np.broadcast_to(row, (cells, 6, 8)).copy()
+    table = power_table(ov.Rider(76.5, 906.0))
+    assert table is not None
+    rides, end = 0, time.monotonic() + seconds
+    while rides == 0 or time.monotonic() < end:
+        dopri_cells(np.full(cells, 1.0), inputs, 76.5, np.array([10.0, 0.0, 0.0, 0.0, 0.0]), *table, 1.0, 40.0,
+                    1e-9, np.full(5, 1e-9), np.zeros((cells, 7, 5)))  # fmt: skip
+        rides += 1
+    return rides
 
 
-def test_a_budget_spent_inside_compiled_code_ends_with_the_budget_error() -> None:
-    spent = BudgetExceededError("the command exceeded --max-seconds=2 (max_seconds)", 2.0)
-    with pytest.raises(BudgetExceededError, match="exceeded --max-seconds=2"), time_budget(5.0):
-        dispatcher_returning_with(spent)
+def test_a_budget_spent_in_compiled_calls_ends_with_the_budget_error() -> None:
+    ride_compiled_cells(0.0)  # compiled (or loaded from numba's cache) before the budget
+    start = time.monotonic()
+    with pytest.raises(BudgetExceededError, match=r"exceeded --max-seconds=0\.3"), time_budget(0.3):
+        ride_compiled_cells(10.0)
+    assert time.monotonic() - start < 3.0
 
 
-def test_another_system_error_passes_unchanged() -> None:
-    with pytest.raises(SystemError), time_budget(5.0):
-        dispatcher_returning_with(ValueError("not the budget"))
-
-
-def lost_in_compiled_code(seconds: float) -> None:
-    """Work stopped by the budget whose exception is lost on the way out, as a compiled function may lose it."""
-    try:
-        spin(seconds)
-    except BudgetExceededError:
-        raise SystemError("CPUDispatcher(<function law_cells>) returned a result with an exception set") from None
-
-
-def test_a_system_error_once_the_budget_is_spent_is_the_budget_error() -> None:
-    with pytest.raises(BudgetExceededError, match=r"exceeded --max-seconds=0\.1"), time_budget(0.1):
-        lost_in_compiled_code(5.0)
+def test_a_compiled_call_is_held_from_the_timer_only_under_an_armed_budget() -> None:
+    assert not timer_armed()
+    with time_budget(5.0):
+        assert timer_armed()
+        with timer_held():
+            assert signal.SIGALRM in signal.pthread_sigmask(signal.SIG_BLOCK, ())
+        assert signal.SIGALRM not in signal.pthread_sigmask(signal.SIG_BLOCK, ())
+    assert not timer_armed()

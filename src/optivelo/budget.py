@@ -2,10 +2,12 @@
 
 :func:`time_budget` arms a timer (``SIGALRM``, on POSIX in the main thread) that
 raises :class:`~optivelo.errors.BudgetExceededError` in the code running when the
-budget is spent (from inside a numba-compiled function it arrives as the cause of a
-``SystemError``, which is unwrapped); back ends that run long in C without returning to Python (IPOPT)
+budget is spent; back ends that run long in C without returning to Python (IPOPT)
 are told the time left by :func:`remaining_s`. Elsewhere (another thread, Windows)
-the budget is only passed on to those back ends.
+the budget is only passed on to those back ends. A compiled (numba) call is held
+from the timer (:func:`timer_held`, by :func:`~optivelo.model.kernels.compile_kernel`):
+numba runs Python helpers of its own as a call returns, and an exception raised in
+them would be lost to a ``SystemError``; the budget's error is raised as the call ends.
 
 Examples
 --------
@@ -29,13 +31,15 @@ from types import FrameType
 
 from optivelo.errors import BudgetExceededError, InputError
 
-__all__ = ["DEFAULT_MAX_SECONDS", "add_max_seconds", "remaining_s", "time_budget"]
+__all__ = ["DEFAULT_MAX_SECONDS", "add_max_seconds", "remaining_s", "time_budget", "timer_armed", "timer_held"]
 
 DEFAULT_MAX_SECONDS = 300.0
 """The time budget of a command unless ``--max-seconds`` says [s]."""
 
 _deadlines: list[float] = []
 """The deadlines of the budgets in force, innermost last [s, on the monotonic clock]."""
+_armed: list[bool] = []
+"""Whether each budget in force armed the timer (in the main thread), innermost last."""
 
 
 def remaining_s() -> float | None:
@@ -43,6 +47,29 @@ def remaining_s() -> float | None:
     if not _deadlines:
         return None
     return max(0.0, min(_deadlines) - time.monotonic())
+
+
+def timer_armed() -> bool:
+    """Whether a budget's timer can fire in this thread (the main thread, under an armed budget)."""
+    return any(_armed) and threading.current_thread() is threading.main_thread()
+
+
+@contextmanager
+def timer_held() -> Iterator[None]:
+    """Hold the budget's timer off the body (a compiled call): should it fire meanwhile, it raises as the body ends.
+
+    The timer's signal is blocked over the body and delivered when it is unblocked,
+    so the budget's error is raised in the caller, after the body; a timer that
+    cannot fire here (:func:`timer_armed`) is left alone.
+    """
+    if not timer_armed():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGALRM,))
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 @contextmanager
@@ -85,21 +112,13 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
         previous = signal.signal(signal.SIGALRM, expire)
         outer = signal.setitimer(signal.ITIMER_REAL, 0.0)[0]  # an outer budget's time left, resumed after
         signal.setitimer(signal.ITIMER_REAL, min(max_seconds, outer) if outer > 0.0 else max_seconds)
-    deadline = time.monotonic() + max_seconds
-    _deadlines.append(deadline)
+    _deadlines.append(time.monotonic() + max_seconds)
+    _armed.append(armed)
     try:
         yield
-    except SystemError as error:  # the timer's exception raised in a compiled (numba) function
-        cause: BaseException | None = error
-        while cause is not None and not isinstance(cause, BudgetExceededError):
-            cause = cause.__cause__ or cause.__context__
-        if cause is not None:
-            raise cause from None
-        if armed and time.monotonic() >= deadline:  # the budget's exception lost on the way out
-            raise spent() from error
-        raise
     finally:
         _deadlines.pop()
+        _armed.pop()
         if armed:
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, previous)

@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import cache
 from typing import Any, TypeVar
 
 import numpy as np
 
 from optivelo.arrays import FloatArray
+from optivelo.budget import timer_armed, timer_held
 from optivelo.model.problem import Problem
 from optivelo.model.rider import PowerTable, Rider
 
@@ -39,13 +41,36 @@ INPUT_COLUMNS = ("drag_kg_per_m", "tail_mps", "cross_mps", "rolling_n", "rolling
 
 
 def compile_kernel(function: _F) -> _F:
-    """``numba.njit(cache=True)`` when numba is installed, else the function itself."""
+    """``numba.njit(cache=True)`` when numba is installed, else the function itself.
+
+    A call from Python is held from the time budget's timer
+    (:func:`~optivelo.budget.timer_held`): a budget spent during it ends the work as
+    the call returns. Calls from other kernels are compiled calls, untouched.
+    """
     try:
         import numba
     except ImportError:  # pragma: no cover - numba is a core dependency
         return function
-    compiled: _F = numba.njit(cache=True)(function)  # type: ignore[assignment]
+    if getattr(numba.config, "DISABLE_JIT", False):  # as njit does
+        return function
+    compiled = _held_dispatcher()(py_func=function, locals={}, targetoptions={"nopython": True, "boundscheck": None})
+    compiled.enable_caching()  # what njit(cache=True) builds, but for the dispatcher's class
     return compiled
+
+
+@cache
+def _held_dispatcher() -> type:
+    """Numba's dispatcher of ``njit``, its calls from Python held from the budget's timer."""
+    from numba.core.registry import CPUDispatcher
+
+    class HeldDispatcher(CPUDispatcher):
+        def __call__(self, *args: Any, **kwargs: Any) -> Any:
+            if not timer_armed():
+                return super().__call__(*args, **kwargs)
+            with timer_held():
+                return super().__call__(*args, **kwargs)
+
+    return HeldDispatcher
 
 
 def input_rows(problem: Problem, distance_m: FloatArray, power_setting: float = 1.0) -> FloatArray:
