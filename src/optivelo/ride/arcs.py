@@ -9,15 +9,18 @@ function, by scipy's DOP853 (:func:`~optivelo.ride.simulate.integrate_state`).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import OdeSolution
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.model.problem import Problem
 from optivelo.ride.cells import refined_parts, split_cells
 from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, LAUNCH_SPEED_MPS, RELATIVE_TOLERANCE, integrate_state
+
+if TYPE_CHECKING:  # scipy.integrate and scipy.optimize take a while to load: imported where they are used
+    from scipy.integrate import OdeSolution
 
 __all__ = ["SPEED_CAP_MPS", "BoundaryArc", "boundary_arc"]
 
@@ -318,6 +321,8 @@ class _CellTable:
 
         width = h if excess(h) * excess(0.0) < 0.0 else 0.0
         if width != 0.0:
+            from scipy.optimize import brentq
+
             width = float(brentq(excess, 0.0, h, xtol=1e-13, rtol=4 * np.finfo(float).eps))
             end = _steps(problem, setting, table, state[None, :], np.array([a]), np.array([width]))
             step = cells.states[cells.stop][None, :]

@@ -17,7 +17,6 @@ from functools import cached_property
 from itertools import pairwise
 
 import numpy as np
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError
@@ -116,6 +115,8 @@ def _root(full: BoundaryArc, coast: BoundaryArc, a: float, b: float) -> float:
 
     if gap(a) * gap(b) > 0.0:
         return 0.5 * (a + b)
+    from scipy.optimize import brentq  # here: scipy.optimize takes a while to load
+
     return float(brentq(gap, a, b, xtol=1e-9))
 
 

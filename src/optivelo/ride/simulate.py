@@ -12,16 +12,18 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from itertools import pairwise
-from typing import TypeAlias
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import OdeSolution, solve_ivp
 
 from optivelo.arrays import FloatArray
 from optivelo.errors import InputError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
+
+if TYPE_CHECKING:  # scipy.integrate (with scipy.special) takes a while to load: imported where it integrates
+    from scipy.integrate import OdeSolution
 
 __all__ = [
     "LAUNCH_SPEED_MPS",
@@ -153,6 +155,8 @@ def integrate_state(
         event.terminal = True  # type: ignore[attr-defined]
         event.direction = direction  # type: ignore[attr-defined]
     later = None if t_eval is None or launch is None else t_eval[t_eval > start_m]
+    from scipy.integrate import solve_ivp
+
     result = solve_ivp(
         rate if brake is None else braked_rate,
         (start_m, end_m),
@@ -249,6 +253,8 @@ class _Launch:
             event.direction = direction  # type: ignore[attr-defined]
         t0 = float(state[1])
         y0 = np.array([start_m, float(state[0]) ** 2, state[2], state[3], state[4]], dtype=float)
+        from scipy.integrate import solve_ivp
+
         result = solve_ivp(
             rate, (t0, t0 + LAUNCH_TIME_S), y0, method="DOP853", dense_output=True,
             events=(launched, at_end, stalled), rtol=rtol, atol=LAUNCH_TOLERANCE,
