@@ -5,6 +5,14 @@ or bad arguments), 1 when the solve fails (infeasible, not admissible, not
 verified, over its time budget ``--max-seconds``), an output cannot be written or
 memory runs out, 3 for an internal error -- a bug: the message asks for a report
 with the input files, and no traceback is printed (``OPTIVELO_TRACEBACK=1`` shows it).
+
+The command line runs its linear algebra on one thread: unless the user set them,
+``OMP_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS`` are set to 1 before numpy, scipy
+and IPOPT are loaded (:data:`THREAD_VARIABLES`). The solves are sparse and small
+per factorisation: more threads did not shorten them, their spinning only took
+the other cores (on the 41 km plan of the README, the same wall time, a third less
+processor time). Only :func:`main` sets them: a program using optivelo as a library
+keeps its own.
 Outputs are written only after a successful solve, so a failed run leaves no JSON
 and no plot behind.
 """
@@ -15,7 +23,7 @@ import argparse
 import os
 import sys
 import textwrap
-from collections.abc import Sequence
+from collections.abc import MutableMapping, Sequence
 
 from optivelo import __version__
 from optivelo.budget import add_max_seconds, time_budget
@@ -26,7 +34,7 @@ from optivelo.commands import serve as serve_command
 from optivelo.commands import sweep as sweep_command
 from optivelo.errors import InputError, OptiveloError
 
-__all__ = ["main"]
+__all__ = ["THREAD_VARIABLES", "cap_threads", "main"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -35,6 +43,9 @@ EXIT_INTERNAL = 3
 
 ISSUES_URL = "https://github.com/optivelo/optivelo/issues"
 """Where bugs are reported."""
+
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+"""The thread counts of OpenMP and OpenBLAS (numpy's, and IPOPT's in CasADi) the command line sets to 1 if unset."""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -51,6 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit code: 0 on success, 1 for a failed solve, an unwritable
         output or too little memory, 2 for bad input, 3 for an internal error.
     """
+    cap_threads(os.environ)
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exit_:  # --help, --version and argument errors
@@ -67,6 +79,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as error:  # the last resort: a bug, reported without a traceback
         return _internal_error(error, args)
     return EXIT_OK
+
+
+def cap_threads(environment: MutableMapping[str, str]) -> None:
+    """Set each of :data:`THREAD_VARIABLES` the user has not set to one thread.
+
+    Takes effect on the libraries loaded after it (OpenBLAS and OpenMP read the
+    variables when they start), which is why :func:`main` calls it first.
+
+    Parameters
+    ----------
+    environment : mutable mapping
+        The process's environment, ``os.environ``.
+    """
+    for name in THREAD_VARIABLES:
+        environment.setdefault(name, "1")
 
 
 def _internal_error(error: Exception, args: argparse.Namespace) -> int:

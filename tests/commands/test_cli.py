@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -151,6 +152,28 @@ def test_python_m_optivelo() -> None:
     )
     assert result.returncode == 0
     assert optivelo.__version__ in result.stdout
+
+
+def test_cap_threads_sets_only_what_the_user_left_unset() -> None:
+    environment = {"OPENBLAS_NUM_THREADS": "4", "PATH": "/bin"}
+    cli.cap_threads(environment)
+    assert environment == {"OPENBLAS_NUM_THREADS": "4", "OMP_NUM_THREADS": "1", "PATH": "/bin"}
+
+
+def test_the_command_line_runs_on_one_thread_unless_told() -> None:
+    """In a fresh process, ``main`` sets the unset thread counts before numpy loads; a user's setting stays."""
+    code = (
+        "import contextlib, io, json, os, sys\n"
+        "from optivelo.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    main(['--version'])\n"
+        f"names = {cli.THREAD_VARIABLES!r}\n"
+        "print(json.dumps({'numpy': 'numpy' in sys.modules, **{k: os.environ.get(k) for k in names}}))"
+    )
+    environment = {k: v for k, v in os.environ.items() if k not in cli.THREAD_VARIABLES}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60,
+                            env={**environment, "OMP_NUM_THREADS": "2"})  # fmt: skip
+    assert json.loads(result.stdout) == {"numpy": False, "OMP_NUM_THREADS": "2", "OPENBLAS_NUM_THREADS": "1"}
 
 
 class StubResult:
