@@ -126,8 +126,7 @@ def test_the_launch_uses_neither_scipy_nor_the_python_simulation(monkeypatch: py
         raise AssertionError("the verification must ride with its own integrator")
 
     monkeypatch.setattr(resimulate_module, "simulate", refuse)
-    monkeypatch.setattr("scipy.integrate.solve_ivp", refuse)
-    monkeypatch.setattr("optivelo.ride.simulate.solve_ivp", refuse)
+    monkeypatch.setattr("scipy.integrate.solve_ivp", refuse)  # optivelo.ride.simulate imports it where it integrates
     ride = resimulate(problem, program)
     assert ride.time_s[-1] == pytest.approx(expected.time_s[-1], rel=1e-8)
 
