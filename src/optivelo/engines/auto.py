@@ -35,7 +35,7 @@ from optivelo.ride.plan import Plan
 if TYPE_CHECKING:  # the collocation package imports CasADi
     from optivelo.engines.collocation.options import CollocationOptions
 
-__all__ = ["EXACT_REASON", "FINER_MESH", "solve_auto"]
+__all__ = ["EXACT_REASON", "FINER_MESH", "collocation_reason", "solve_auto"]
 
 FINER_MESH = 0.5
 """The largest step of the collocation engine's second try, of the course grid's [-]."""
@@ -74,13 +74,8 @@ def solve_auto(
         finds no admissible ride on either mesh without a proof that none exists.
     """
     check_proved_infeasible(problem)
-    beyond = beyond_exact(problem)
-    refusal = exact_refusal(problem) if not beyond else None
-    if beyond:
-        reason = f"The collocation engine ran: the exact engine {' and '.join(beyond)}."
-    elif refusal is not None:
-        reason = f"The collocation engine ran: the exact construction does not apply ({refusal})."
-    else:
+    reason = collocation_reason(problem)
+    if reason is None:
         try:
             plan = exact(problem)
         except NotAdmissibleError as error:
@@ -96,6 +91,21 @@ def solve_auto(
     plan = _collocation_plan(problem, collocation)
     plan.solver["auto_reason"] = reason
     return plan
+
+
+def collocation_reason(problem: Problem) -> str | None:
+    """Why ``"auto"`` runs the collocation engine at once, before any shooting; ``None`` where it tries the exact one.
+
+    The exact engine does not cover the problem (:func:`~optivelo.engines.exact.construction.beyond_exact`),
+    or its construction is foreseen to refuse it (:func:`~optivelo.engines.exact.admissible.exact_refusal`).
+    """
+    beyond = beyond_exact(problem)
+    if beyond:
+        return f"The collocation engine ran: the exact engine {' and '.join(beyond)}."
+    refusal = exact_refusal(problem)
+    if refusal is not None:
+        return f"The collocation engine ran: the exact construction does not apply ({refusal})."
+    return None
 
 
 def _collocation_plan(problem: Problem, collocation: Callable[[Problem, CollocationOptions | None], Plan]) -> Plan:

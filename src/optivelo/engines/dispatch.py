@@ -14,7 +14,7 @@ from functools import partial
 from typing import TYPE_CHECKING
 
 from optivelo.defaults import METHODS
-from optivelo.engines.auto import solve_auto
+from optivelo.engines.auto import collocation_reason, solve_auto
 from optivelo.engines.bounds import check_proved_infeasible
 from optivelo.engines.exact.construction import solve_exact
 from optivelo.engines.exact.free_finish import solve_exact_free_finish
@@ -25,8 +25,9 @@ from optivelo.ride.plan import Plan
 
 if TYPE_CHECKING:  # the collocation package imports CasADi
     from optivelo.engines.collocation.options import CollocationOptions
+    from optivelo.engines.collocation.warm import WarmStart
 
-__all__ = ["METHODS", "solve"]
+__all__ = ["METHODS", "solve", "solve_warm"]
 
 
 def solve(problem: Problem, method: str = "exact") -> Plan:
@@ -88,6 +89,42 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         if proved is not None:  # a proof of infeasibility is the answer where there is one
             raise proved from None
         raise
+
+
+def solve_warm(problem: Problem, method: str, warm: WarmStart | None) -> Plan:
+    """:func:`solve`, from the warm start of the previous plan where the collocation engine would run.
+
+    That is for ``"collocation"``, and for ``"auto"`` where it runs the collocation engine
+    before any shooting (:func:`~optivelo.engines.auto.collocation_reason`), once the target
+    is not proved infeasible. Where the warm start gives no plan
+    (:class:`~optivelo.engines.collocation.warm.WarmStartError`), or there is none, the plan
+    is :func:`solve`'s, and so is any error: the answer is the cold path's.
+
+    Parameters
+    ----------
+    problem, method
+        As :func:`solve`'s.
+    warm : WarmStart or None
+        The previous plan's of the same course and rider, with an objective of the same kind
+        (:func:`~optivelo.engines.collocation.warm.recording`).
+    """
+    if warm is None or method not in ("auto", "collocation"):
+        return solve(problem, method)
+    problem.objective.check_rider(problem.rider)
+    if _proved_infeasible(problem) is not None:
+        return solve(problem, method)
+    reason = collocation_reason(problem) if method == "auto" else None
+    if method == "auto" and reason is None:
+        return solve(problem, method)
+    from optivelo.engines.collocation.warm import WarmStartError, resolve
+
+    try:
+        plan = resolve(warm, problem)
+    except WarmStartError:
+        return solve(problem, method)
+    if reason is not None:
+        plan.solver["auto_reason"] = reason
+    return plan
 
 
 def _proved_infeasible(problem: Problem) -> InfeasibleError | None:

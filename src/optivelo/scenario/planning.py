@@ -63,6 +63,7 @@ from optivelo.scenario.loader import SCHEMA, check_keys, load_scenario, read_tom
 from optivelo.units import format_duration, parse_duration, parse_energy
 
 if TYPE_CHECKING:  # the engines, readers and rides are imported where used: a rider file is checked without them
+    from optivelo.engines.collocation.warm import WarmStart
     from optivelo.io.courses import ImportedCourse
     from optivelo.ride.plan import Plan
 
@@ -365,6 +366,7 @@ def plan_course(
     max_seconds: float | None = None,
     start_speed_mps: float | None = None,
     end_speed_mps: float | None = None,
+    warm: WarmStart | None = None,
 ) -> Plan:
     """Plan a course for a rider: the verified plan ``optivelo plan`` prints.
 
@@ -384,13 +386,16 @@ def plan_course(
         A time budget [s] for reading and solving (:func:`~optivelo.budget.time_budget`); none by default.
     start_speed_mps, end_speed_mps : float, optional
         ``v_A`` and ``v_B`` [m/s] (see :func:`build_problem`): a standing start and a free finish by default.
+    warm : WarmStart, optional
+        The previous plan's of this course and rider with another target of the same kind, to start
+        the collocation engine from (:func:`~optivelo.engines.dispatch.solve_warm`); the plan is the same.
 
     Returns
     -------
     Plan
         The verified plan, with its :mod:`~optivelo.ride.baselines` (constant power, constant speed).
     """
-    from optivelo.engines.dispatch import solve
+    from optivelo.engines.dispatch import solve, solve_warm
     from optivelo.engines.fastest import solve_fastest
     from optivelo.io.courses import ImportedCourse, import_course
     from optivelo.ride.baselines import with_baselines
@@ -403,7 +408,10 @@ def plan_course(
         problem = build_problem(
             imported, sections, objective, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps
         )
-        plan = solve_fastest(problem, method) if objective is None else solve(problem, method)
+        if objective is None:
+            plan = solve_fastest(problem, method)
+        else:
+            plan = solve(problem, method) if warm is None else solve_warm(problem, method, warm)
         return with_baselines(plan)
 
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from contextvars import ContextVar
 from dataclasses import replace
 from typing import Any
 
@@ -43,6 +45,10 @@ from optivelo.ride.resimulate import resimulate
 from optivelo.ride.simulate import program_w_prime_balance
 from optivelo.ride.verify import verify_plan
 from optivelo.units import format_energy
+
+SOLVED: ContextVar[Callable[[Transcription, Solution], None] | None] = ContextVar("solved", default=None)
+"""Told of the transcription and the last solution of each plan the engine returns, where set
+(:func:`~optivelo.engines.collocation.warm.recording`: a warm start of the next plan)."""
 
 
 def _plan(problem: Problem, solution: Solution, solves: list[dict[str, Any]], seconds: float) -> Plan:
@@ -203,15 +209,19 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
             f"fastest ride spends, {spent:.1f} J ({format_energy(spent)})",
             limit=spent,
         )
-    plan = _verified_plan(transcription, solution, solves, started)
+    plan, solution = verified_plan(transcription, solution, solves, started)
     plan.solver["seconds"] = time.perf_counter() - started
     return plan
 
 
-def _verified_plan(
+def verified_plan(
     transcription: Transcription, solution: Solution, solves: list[dict[str, Any]], started: float
-) -> Plan:
-    """The plan of a solution, verified; repaired (:func:`repaired_mesh`) and solved again while it fails.
+) -> tuple[Plan, Solution]:
+    """The verified plan of a solution and its last solution: repaired (:func:`repaired_mesh`), solved while it fails.
+
+    ``solves`` (one record per IPOPT solve) gains the repairs' and is the plan's ``solver["solves"]``;
+    ``started`` is when the engine started (:func:`time.perf_counter` [s]). :data:`SOLVED`, where set,
+    is told of the last solution.
 
     Raises
     ------
@@ -233,7 +243,10 @@ def _verified_plan(
                            "status": solution.status, "repair": repair})
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
         plan = replace(plan, verification=_verify(plan))
-    return plan
+    told = SOLVED.get()
+    if told is not None:
+        told(transcription, solution)
+    return plan, solution
 
 
 def _solve_on(transcription: Transcription, mesh: FloatArray, guess: Guess | None) -> Solution:

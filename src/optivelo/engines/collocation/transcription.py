@@ -149,6 +149,8 @@ class Transcription:
         self.brakes = problem.rider.has_brakes
         self.max_brake_force_n = problem.rider.max_brake_force_n
         self.guess_speed_mps = _guess_speed(problem)
+        self.ipopt_settings: dict[str, Any] = {}
+        """IPOPT options set over the engine's own (:mod:`~optivelo.engines.collocation.warm`'s re-plans)."""
         objective = problem.objective
         length = problem.course.length_m
         if objective.kind == "min-energy":
@@ -336,6 +338,7 @@ class Transcription:
         if guess is not None:  # start near the previous solution, and near the end of the barrier's path
             settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
                              "ipopt.bound_frac": _WARM_BARRIER})
+        settings.update(self.ipopt_settings)
         return settings
 
     def _blocks(

@@ -1,0 +1,247 @@
+"""Warm re-plans: the same course, rider and kind of objective, another target, from the last solution.
+
+The page's target-time slider asks for plan after plan that differ only in the
+target time (or energy). :func:`resolve` solves such a problem on the mesh of
+the previous plan, IPOPT started from that plan's primal and dual values near the
+end of the barrier's path (:data:`WARM_IPOPT`), and checks the plan as the engine
+does (:func:`~optivelo.engines.collocation.solve.verified_plan`: re-simulated, its
+mesh repaired where it fails). A plan is a plan of the new target to the engine's
+tolerances (its time and energy within :data:`~optivelo.engines.collocation.options.TIME_RTOL`
+and :data:`~optivelo.engines.collocation.options.ENERGY_RTOL` of a cold plan's): IPOPT
+converges to the same tolerance on either mesh, both fine enough for the re-simulation.
+
+What a re-plan starts from is a :class:`WarmStart`, kept from any collocation
+solve run inside :func:`recording` (a cold plan or a re-plan). Where the warm
+start gives no verified plan -- IPOPT stops (the target beyond the reach of the
+ride), the re-simulation disagrees, a check before the solve refuses the target --
+:func:`resolve` raises :class:`WarmStartError`, and the caller plans cold, which
+gives the cold path's answer, whatever it is.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from optivelo.engines.collocation.diagnosis import check_unbraked_finish, check_unbraked_limit
+from optivelo.engines.collocation.options import (
+    ENERGY_RTOL,
+    SPEED_TOLERANCE_MPS,
+    TIME_RTOL,
+    CollocationOptions,
+)
+from optivelo.engines.collocation.solve import SOLVED, verified_plan
+from optivelo.engines.collocation.transcription import Duals, Guess, IpoptStopError, Solution, Transcription
+from optivelo.engines.launch import solve_from_standing
+from optivelo.errors import BudgetExceededError, OptiveloError
+from optivelo.model.problem import Problem
+from optivelo.ride.domain import check_slowest_time
+from optivelo.ride.plan import Plan
+
+__all__ = ["WARM_IPOPT", "WARM_MAX_ITERATIONS", "Recording", "WarmStart", "WarmStartError", "recording", "resolve"]
+
+_PUSH = 1e-6
+"""IPOPT's initial barrier parameter and its pushes of the warm start's primal and dual values off their bounds [-]."""
+WARM_MAX_ITERATIONS = 150
+"""IPOPT's iteration limit of a re-plan [-]: beyond it the target is far from the previous one, and a cold plan
+is the surer way (measured on the 41 km Edge 810 recording: 20 to 45 iterations for a minute either way)."""
+WARM_IPOPT: dict[str, Any] = {
+    "ipopt.mu_strategy": "monotone",
+    "ipopt.mu_init": _PUSH,
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.warm_start_bound_push": _PUSH,
+    "ipopt.warm_start_bound_frac": _PUSH,
+    "ipopt.warm_start_slack_bound_push": _PUSH,
+    "ipopt.warm_start_slack_bound_frac": _PUSH,
+    "ipopt.warm_start_mult_bound_push": _PUSH,
+    "ipopt.max_iter": WARM_MAX_ITERATIONS,
+}
+"""IPOPT's options for a re-plan, set over the engine's.
+
+With ``warm_start_init_point`` IPOPT pushes the start off the bounds by its
+``warm_start_*`` options (1e-3 by default), not by ``bound_push``: at 1e-3 a warm
+start on the 41 km Edge 810 recording (12,062 intervals) took 55 to 61
+iterations for a minute either side of 1:30:00, as many as a cold solve. At 1e-6,
+with the monotone rule from ``mu = 1e-6``: 35 (a minute slower) and 40 (faster);
+the adaptive rule from 1e-9 took 22 and 75, from 1e-6 30 and 45.
+"""
+
+
+class WarmStartError(Exception):
+    """The warm start gave no verified plan (see the module): plan cold."""
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """What a re-plan starts from: the last solution of a collocation solve and the program it solved.
+
+    Picklable (arrays and numbers), so that a server can keep it between the processes of its solves.
+
+    Attributes
+    ----------
+    solution : Solution
+        On its mesh, with IPOPT's multipliers (``duals``).
+    kind : str
+        The objective's kind, ``"min-energy"`` or ``"min-time"``.
+    free_end_speed : bool
+        Whether the speed at B was free.
+    time_scale_s, energy_scale_j : float
+        The scales of its program [s, J]: the multipliers are those of the scaled program.
+    options : CollocationOptions
+        The engine's settings it was solved with.
+    """
+
+    solution: Solution
+    kind: str
+    free_end_speed: bool
+    time_scale_s: float
+    energy_scale_j: float
+    options: CollocationOptions
+
+    @classmethod
+    def of(cls, transcription: Transcription, solution: Solution) -> WarmStart:
+        """The warm start of ``solution``, a solution of ``transcription``."""
+        objective = transcription.problem.objective
+        return cls(solution, objective.kind, objective.free_end_speed, transcription.time_scale_s,
+                   transcription.energy_scale_j, transcription.options)  # fmt: skip
+
+
+@dataclass
+class Recording:
+    """The warm starts of the collocation solves run inside :func:`recording`, the last one last."""
+
+    kept: list[WarmStart] = field(default_factory=list)
+
+    @property
+    def last(self) -> WarmStart | None:
+        """The warm start of the last solve, or ``None`` if none ran."""
+        return self.kept[-1] if self.kept else None
+
+
+@contextmanager
+def recording() -> Iterator[Recording]:
+    """Keep a :class:`WarmStart` of each plan the collocation engine returns inside the block (this thread only)."""
+    kept = Recording()
+    token = SOLVED.set(lambda transcription, solution: kept.kept.append(WarmStart.of(transcription, solution)))
+    try:
+        yield kept
+    finally:
+        SOLVED.reset(token)
+
+
+def resolve(warm: WarmStart, problem: Problem) -> Plan:
+    """The verified plan of ``problem`` from ``warm``, the last plan of the same course and rider with another target.
+
+    Parameters
+    ----------
+    warm : WarmStart
+        The previous plan's (from :func:`recording`).
+    problem : Problem
+        The same course, rider, resistance, wind and boundary as ``warm``'s problem, an objective of the
+        same kind with another target; from standing, the launch (:func:`~optivelo.engines.launch.solve_from_standing`)
+        first, as the engine does.
+
+    Returns
+    -------
+    Plan
+        Re-simulated and checked as the engine's (``solver["warm_start"]`` says from what); inside
+        :func:`recording`, its warm start is kept.
+
+    Raises
+    ------
+    WarmStartError
+        If ``problem`` is not such a problem, or the warm start gives no verified plan: a cold plan
+        gives the answer (see the module).
+    BudgetExceededError
+        When the time budget (:mod:`optivelo.budget`) is spent.
+    """
+    objective = problem.objective
+    if objective.kind != warm.kind or objective.free_end_speed != warm.free_end_speed:
+        raise WarmStartError(f"a warm start of a {warm.kind} plan cannot start a {objective.kind} one")
+    try:
+        problem.objective.check_rider(problem.rider)
+        if problem.boundary.standing_start:
+            rolling = partial(_resolved, warm)
+            return solve_from_standing(problem, rolling, TIME_RTOL, ENERGY_RTOL, SPEED_TOLERANCE_MPS)
+        return _resolved(warm, problem)
+    except BudgetExceededError:
+        raise
+    except OptiveloError as error:
+        raise WarmStartError(f"the warm start gave no plan: {error}") from error
+
+
+def _resolved(warm: WarmStart, problem: Problem) -> Plan:
+    """The plan of a rolling ``problem`` on the warm start's mesh, from its solution (see :func:`resolve`).
+
+    Raises
+    ------
+    WarmStartError
+        If the course is not the warm start's, or IPOPT stops without a solution.
+    """
+    started = time.perf_counter()
+    mesh = warm.solution.distance_m
+    course = problem.course
+    if not (np.isclose(mesh[0], course.start_m, rtol=0.0, atol=1e-9) and mesh[-1] == course.end_m):
+        raise WarmStartError(f"the warm start's mesh covers {mesh[0]:g} to {mesh[-1]:g} m, the course "
+                             f"{course.start_m:g} to {course.end_m:g} m")  # fmt: skip
+    check_slowest_time(problem)
+    check_unbraked_limit(problem)
+    check_unbraked_finish(problem)
+    transcription = Transcription(problem, warm.options)
+    transcription.ipopt_settings = dict(WARM_IPOPT)
+    try:
+        solution = transcription.solve(mesh, _guess(warm, transcription))
+    except IpoptStopError as stop:
+        raise WarmStartError(f"IPOPT stopped from the warm start: {stop.status}") from None
+    solves: list[dict[str, Any]] = [{"intervals": int(mesh.size - 1), "iterations": solution.iterations,
+                                     "status": solution.status, "warm": True,
+                                     "seconds": time.perf_counter() - started}]  # fmt: skip
+    objective = problem.objective
+    spent = float(solution.energy_j[-1])
+    if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
+        raise WarmStartError("the energy given is more than the fastest ride spends")
+    plan, _ = verified_plan(transcription, solution, solves, started)
+    plan.solver["seconds"] = time.perf_counter() - started
+    plan.solver["warm_start"] = (
+        f"re-planned on the mesh of the previous plan ({warm.kind}, target {_target_text(warm)}), "
+        "IPOPT started from its primal and dual values"
+    )
+    return plan
+
+
+def _target_text(warm: WarmStart) -> str:
+    """The previous plan's target as it was met: its time [s] or its energy [J]."""
+    solution = warm.solution
+    if warm.kind == "min-energy":
+        return f"{float(solution.time_s[-1]):.1f} s"
+    return f"{float(solution.energy_j[-1]):.0f} J"
+
+
+def _guess(warm: WarmStart, transcription: Transcription) -> Guess:
+    """The warm start's solution on its own mesh, its multipliers rescaled to ``transcription``'s program.
+
+    The scales of the program follow the target (:class:`~optivelo.engines.collocation.transcription.Transcription`).
+    A cost multiplied by ``a`` multiplies every multiplier by ``a``, a constraint multiplied by ``c``
+    divides its own by ``c``: the cost is scaled by the energy (``min-energy``) or the time
+    (``min-time``), the state equation's defects and the energy constraint by the energy, the time
+    constraint by the time; the bounds and the defects of W' keep theirs.
+    """
+    guess = warm.solution.on(warm.solution.distance_m)
+    duals = guess.duals
+    if duals is None:
+        return guess
+    energy = transcription.energy_scale_j / warm.energy_scale_j
+    time_ratio = transcription.time_scale_s / warm.time_scale_s
+    cost = 1.0 / energy if warm.kind == "min-energy" else 1.0 / time_ratio
+    rows = duals.intervals["defects"] * cost
+    rows[:, 0] *= energy
+    intervals = {name: values * cost for name, values in duals.intervals.items() if name != "defects"}
+    target = cost * (time_ratio if warm.kind == "min-energy" else energy)
+    return replace(guess, duals=Duals({name: values * cost for name, values in duals.nodes.items()},
+                                      {**intervals, "defects": rows}, duals.target * target))
