@@ -297,3 +297,25 @@ def test_the_view_names_the_uploaded_course(client: TestClient, circle: Path) ->
     answer = post(client, ("my ride.gpx", circle.read_bytes()), "6:00", format="view")
     assert answer.status_code == 200, answer.text
     assert answer.json()["course"]["name"] == "my ride"
+
+
+@pytest.mark.slow
+def test_the_slider_re_plans_from_the_last_plan_and_gets_the_cold_plan(circle: Path) -> None:
+    # the collocation engine's path (the circle alone would be the exact engine's): 6:40, then the slider at 6:50
+    with TestClient(create_app()) as slider, TestClient(create_app()) as cold:
+        assert post(slider, circle, "6:40", method="collocation").status_code == 200
+        assert len(slider.app.state.server.warm_starts) == 1
+        moved = post(slider, circle, "6:50", method="collocation")
+        fresh = post(cold, circle, "6:50", method="collocation")
+        assert moved.status_code == 200, moved.text
+        assert fresh.status_code == 200, fresh.text
+        warm_plan, cold_plan = moved.json(), fresh.json()
+        assert "warm_start" in warm_plan["solver"]
+        assert "warm_start" not in cold_plan["solver"]
+        assert warm_plan["verification"]
+        assert warm_plan["time_s"] == pytest.approx(cold_plan["time_s"], rel=1e-4)
+        assert warm_plan["energy_j"] == pytest.approx(cold_plan["energy_j"], rel=1e-4)
+        # a time beyond the reach of the last plan: the cold path's answer
+        too_fast, cold_too_fast = (post(server, circle, "3:00", method="collocation") for server in (slider, cold))
+        assert too_fast.status_code == cold_too_fast.status_code == 422
+        assert too_fast.json() == cold_too_fast.json()

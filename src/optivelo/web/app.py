@@ -37,8 +37,13 @@ reading options), so that the next request with it (the slider) starts from the
 parsed course. An answer the worker made is kept too (:data:`KEPT_ANSWERS`, by the
 hash of every field of the request), so that the same request again -- the slider
 moved back to a time already planned -- is answered at once with the same
-verified plan. The parsed courses, the answers and the rendered downloads are kept
-in small bounded caches; nothing else is shared between requests.
+verified plan. The last collocation plan of each course, rider file, wind, method and
+kind of goal is kept as a warm start (:data:`KEPT_WARM_STARTS`,
+:mod:`~optivelo.engines.collocation.warm`): the next time or energy asked for (the
+slider moved on) is re-planned from it, on its mesh, and is the same plan, verified,
+as a cold one; where the warm start gives none, the plan is made cold. The parsed
+courses, the answers, the warm starts and the rendered downloads are kept in small
+bounded caches; nothing else is shared between requests.
 """
 
 from __future__ import annotations
@@ -58,7 +63,7 @@ from dataclasses import dataclass
 from functools import partial
 from importlib.resources import files
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import anyio
 from starlette.applications import Starlette
@@ -78,7 +83,10 @@ from optivelo.ride.plan import Plan
 from optivelo.web import service
 from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRunner, Staged
 
-__all__ = ["KEPT_ANSWERS", "KEPT_COURSES", "KEPT_PLANS", "MAX_UPLOAD_BYTES", "create_app"]
+if TYPE_CHECKING:  # the collocation package imports CasADi
+    from optivelo.engines.collocation.warm import WarmStart
+
+__all__ = ["KEPT_ANSWERS", "KEPT_COURSES", "KEPT_PLANS", "KEPT_WARM_STARTS", "MAX_UPLOAD_BYTES", "create_app"]
 
 MAX_UPLOAD_BYTES = 20 * 1024 * 1024
 """Largest course file accepted [bytes]."""
@@ -92,6 +100,9 @@ KEPT_PLANS = 16
 """How many plans' downloads are kept."""
 KEPT_ANSWERS = 32
 """How many answers of the worker are kept, so that a request made again is not planned again."""
+KEPT_WARM_STARTS = 8
+"""How many warm starts of the collocation engine are kept (:mod:`~optivelo.engines.collocation.warm`), one for
+each course, rider file, wind, method and kind of goal: the slider's next time re-plans from the last plan."""
 
 _DISCONNECT_POLL_S = 0.5
 """How often a request in progress looks whether its client is still there [s]."""
@@ -175,6 +186,7 @@ class _Server:
     plans: BoundedCache
     max_upload_bytes: int
     answers: BoundedCache
+    warm_starts: BoundedCache
 
 
 def create_app(
@@ -193,7 +205,7 @@ def create_app(
     """
     service.warm_up()
     server = _Server(SolveRunner(max_seconds, max_workers), BoundedCache(KEPT_COURSES), BoundedCache(KEPT_PLANS),
-                     max_upload_bytes, BoundedCache(KEPT_ANSWERS))  # fmt: skip
+                     max_upload_bytes, BoundedCache(KEPT_ANSWERS), BoundedCache(KEPT_WARM_STARTS))  # fmt: skip
     routes = [
         Route("/", _page, methods=["GET"]),
         Route("/api/health", _health, methods=["GET"]),
@@ -393,15 +405,21 @@ def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) ->
     request_key = (key, fields.course_name, fields.rider_toml, fields.target, fields.wind, fields.method,
                    fields.file_format, fields.downloads)  # fmt: skip
     imported = server.courses.get(key)
+    kind = service.target_kind(fields.target)
+    warm_key = None if kind is None else (key, fields.rider_toml, fields.wind, fields.method, kind)
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
         path = _course_file(Path(folder), fields)
         answer = server.answers.get(request_key)
         if answer is None:
             downloads = Downloads() if fields.downloads else None
             later = None if downloads is None else downloads.settle
-            answer = server.runner.run(partial(_task, imported, path, fields), cancelled, later)
+            warm = None if warm_key is None else server.warm_starts.get(warm_key)
+            answer = server.runner.run(partial(_task, imported, path, fields, warm), cancelled, later)
             if answer[0] == "ok":
-                answer = ("ok", (answer[1][0], downloads, answer[1][2]))
+                content, _, read_s, kept = answer[1]
+                if kept is not None and warm_key is not None:
+                    server.warm_starts.put(warm_key, kept)
+                answer = ("ok", (content, downloads, read_s))
                 server.answers.put(request_key, answer)
         response = _response(server, fields, answer, path)
     if answer[0] == "ok" and imported is None and server.courses.get(key) is None and answer[1][2] < CACHE_READ_SECONDS:
@@ -425,23 +443,34 @@ def _cache_course(courses: BoundedCache, key: Any, fields: PlanRequest) -> None:
         LOG.exception("reading %s again for the cache failed", fields.course_name)
 
 
-def _task(imported: ImportedCourse | None, path: Path, fields: PlanRequest) -> tuple[bytes, None, float] | Staged:
-    """In the worker process: the plan, rendered as asked, and the reading time [s]; every file of it for ``downloads``.
+def _task(
+    imported: ImportedCourse | None, path: Path, fields: PlanRequest, warm: WarmStart | None
+) -> tuple[bytes, None, float, WarmStart | None] | Staged:
+    """In the worker process: the plan, rendered as asked, the reading time [s] and the plan's warm start.
 
-    The course is read here, under the time limit, unless the server has it already. The files of
-    ``downloads`` are written after the view is sent (a :class:`~optivelo.web.worker.Staged` answer):
-    the page shows the plan without waiting for them (the HTML report alone takes seconds).
+    The course is read here, under the time limit, unless the server has it already. The plan starts
+    from ``warm`` where the collocation engine runs (the same plan, :func:`~optivelo.engines.dispatch.solve_warm`),
+    and its own warm start (``None`` for another engine's) goes back to the server for the next
+    request. The files of ``downloads`` are written after the view is sent (a
+    :class:`~optivelo.web.worker.Staged` answer): the page shows the plan without waiting for them
+    (the HTML report alone takes seconds).
     """
+    from optivelo.engines.collocation.warm import recording
+
     started = time.perf_counter()
     course = service.import_upload(path, fields.options) if imported is None else imported
     read_s = time.perf_counter() - started
-    plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent)
+    with recording() as kept:
+        plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent,
+                                   warm)  # fmt: skip
+    if plan.solver.get("method") != "collocation":
+        kept.kept.clear()  # another engine's plan: a solve inside it (the fastest ride) starts nothing
     if fields.file_format != "view":
-        return service.render(plan, fields.file_format, path.parent), None, read_s
+        return service.render(plan, fields.file_format, path.parent), None, read_s, kept.last
     view = json.dumps(service.view_dict(plan, course, Path(fields.course_name).stem)).encode("utf-8")
     if not fields.downloads:
-        return view, None, read_s
-    return Staged((view, None, read_s), partial(_files, plan))
+        return view, None, read_s, kept.last
+    return Staged((view, None, read_s, kept.last), partial(_files, plan))
 
 
 def _files(plan: Plan) -> dict[str, bytes]:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from optivelo.outputs.segments import headline
 from optivelo.ride.plan import Plan
 from optivelo.scenario import planning
 
+if TYPE_CHECKING:  # the collocation package imports CasADi
+    from optivelo.engines.collocation.warm import WarmStart
+
 __all__ = [
     "FORMATS",
     "MAX_GRID_POINTS",
@@ -36,6 +39,7 @@ __all__ = [
     "import_upload",
     "plan_course",
     "render",
+    "target_kind",
     "view_dict",
     "warm_up",
 ]
@@ -143,7 +147,13 @@ def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:
 
 
 def plan_course(
-    imported: ImportedCourse, rider_toml: str, target: str, wind: str | None, method: str, folder: Path
+    imported: ImportedCourse,
+    rider_toml: str,
+    target: str,
+    wind: str | None,
+    method: str,
+    folder: Path,
+    warm: WarmStart | None = None,
 ) -> Plan:
     """The verified plan of a course for a rider file's text and a goal, as ``optivelo plan`` makes it.
 
@@ -162,6 +172,10 @@ def plan_course(
         The engine.
     folder : Path
         The request's folder, where the rider file is written to be read as ``optivelo plan`` reads it.
+    warm : WarmStart, optional
+        The previous plan's of this course, rider file, wind and method with a goal of the same
+        kind (:func:`target_kind`), to start the collocation engine from: the same plan, sooner
+        (:func:`~optivelo.engines.dispatch.solve_warm`).
 
     Raises
     ------
@@ -186,7 +200,19 @@ def plan_course(
     except InputError as error:
         field = "rider" if error.field == str(rider_path) else error.field
         raise InputError(field, str(error).replace(f"{rider_path}: ", "").replace(str(rider_path), "rider")) from None
-    return planning.plan_course(imported, rider_file, objective, method=method, wind=wind_vector)
+    return planning.plan_course(imported, rider_file, objective, method=method, wind=wind_vector, warm=warm)
+
+
+def target_kind(target: str) -> str | None:
+    """The kind of the goal ``target`` names (``"min-energy"`` for a time, ``"min-time"`` for an energy).
+
+    ``None`` for the fastest ride, and for a goal that does not parse (its plan says why).
+    """
+    try:
+        objective = planning.parse_target(target)
+    except InputError:
+        return None
+    return None if objective is None else objective.kind
 
 
 def render(plan: Plan, file_format: str, folder: Path) -> bytes:
