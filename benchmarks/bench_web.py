@@ -3,13 +3,16 @@
     python benchmarks/bench_web.py                          # the 41 km Edge 810 recording, as the page does it
     python benchmarks/bench_web.py --steps 10 200
     python benchmarks/bench_web.py --course fig2 --targets 1:00:00 1:01:00 1:02:00 1:03:00
+    python benchmarks/bench_web.py --cold                   # the same, every plan cold (no warm starts kept)
 
 The requests are the page's (``format=view``), in its order, through the framework's test client:
 
 ``first plan``
     the Plan button: the file read in the worker, the plan with every download rendered;
 ``slider drag``
-    a preview at each new time while the slider is dragged: the course kept by the server, no downloads;
+    a preview at each new time while the slider is dragged: the course kept by the server, no downloads,
+    each re-planned from the previous plan (:mod:`optivelo.engines.collocation.warm`) where the
+    collocation engine runs, unless ``--cold``;
 ``slider release``
     the time the slider is let go at, with its downloads (answered once the plan is made; the
     worker writes the files after); ``files written`` adds the wait for the HTML report's link;
@@ -17,7 +20,8 @@ The requests are the page's (``format=view``), in its order, through the framewo
     a time already planned, answered from the server's kept answers.
 
 Each row gives the median wall time from the request to the answer, and the median CPU
-time of the worker process (for a request with downloads, its files included; ``os.times``
+time of the worker process (with each request's engine, its seconds, and for the collocation
+engine its IPOPT iterations, ``w`` marking a warm solve) (for a request with downloads, its files included; ``os.times``
 of the children), which depends less on what else runs on the machine.
 
 Courses: ``edge810``, the 41 km recording
@@ -43,7 +47,7 @@ from pathlib import Path
 from optivelo import maronski1994_fig2
 from optivelo.io.bundled import bundled_course_path
 from optivelo.io.courses import read_track
-from optivelo.web.app import create_app
+from optivelo.web.app import BoundedCache, create_app
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
@@ -113,7 +117,10 @@ def timed(
     if answer.status_code != 200:
         return seconds, cpu, f"{answer.status_code} {body}"
     solver = body["plan"]["solver"]
-    return seconds, cpu, f"{solver['method']} {solver['seconds']:.2f} s"
+    solves = solver.get("solves", [])
+    iterations = "+".join(f"{solve['iterations']}{'w' if solve.get('warm') else ''}" for solve in solves)
+    engine = f"{solver['method']} {solver['seconds']:.2f} s"
+    return seconds, cpu, engine + (f" ({iterations} it.)" if iterations else "")
 
 
 def report(label: str, rows: list[tuple[float, float, str]]) -> None:
@@ -132,11 +139,15 @@ def main() -> None:
         "--targets", nargs="+", default=["1:30:00", "1:31:00", "1:32:00", "1:33:00", "1:34:00"],
         help="the first plan's time, then the slider's times while dragged; let go at the last",
     )  # fmt: skip
+    parser.add_argument("--cold", action="store_true", help="keep no warm starts: every plan made cold")
     args = parser.parse_args()
     print(f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")  # fmt: skip
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, OMP_NUM_THREADS="
+          f"{os.environ.get('OMP_NUM_THREADS', 'unset')}, {'cold' if args.cold else 'warm starts kept'}")  # fmt: skip
     rider = RIDERS[args.course]
     with tempfile.TemporaryDirectory() as folder, TestClient(create_app(max_seconds=900.0)) as client:
+        if args.cold:
+            client.app.state.server.warm_starts = BoundedCache(0)  # type: ignore[attr-defined]
         course = course_file(args.course, Path(folder))
         for step_m in args.steps:
             first, *dragged = args.targets
