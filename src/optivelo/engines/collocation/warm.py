@@ -50,7 +50,7 @@ _PUSH = 1e-6
 """IPOPT's initial barrier parameter and its pushes of the warm start's primal and dual values off their bounds [-]."""
 WARM_MAX_ITERATIONS = 150
 """IPOPT's iteration limit of a re-plan [-]: beyond it the target is far from the previous one, and a cold plan
-is the surer way (measured on the 41 km Edge 810 recording: 20 to 45 iterations for a minute either way)."""
+is the surer way (measured on the 41 km Edge 810 recording: 34 to 42 iterations for a minute either way)."""
 WARM_IPOPT: dict[str, Any] = {
     "ipopt.mu_strategy": "monotone",
     "ipopt.mu_init": _PUSH,
