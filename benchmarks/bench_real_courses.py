@@ -162,7 +162,7 @@ def engine_plan(problem: Any, options: Any = None) -> tuple[Any, Any]:
 
     A standing start (the default of ``optivelo plan``) goes through
     :func:`~optivelo.engines.launch.solve_from_standing`: full power up to the floor, the
-    rest solved from there (the problem returned, on which the plain transcription is
+    rest solved from there and the whole verified once (the problem returned, on which the plain transcription is
     solved too: the plain program cannot start at 0 m/s either).
     """
     from optivelo.engines.collocation import ENERGY_RTOL, SPEED_TOLERANCE_MPS, TIME_RTOL, solve_collocation
@@ -172,11 +172,12 @@ def engine_plan(problem: Any, options: Any = None) -> tuple[Any, Any]:
         return solve_collocation(problem, options), problem
     seen: list[Any] = []
 
-    def rolling(rest: Any) -> Any:
+    def rolling(rest: Any, *, finish: Any) -> Any:
         seen.append(rest)
-        return solve_collocation(rest, options)
+        return solve_collocation(rest, options, finish=finish)
 
-    plan = solve_from_standing(problem, rolling, TIME_RTOL, ENERGY_RTOL, SPEED_TOLERANCE_MPS)
+    plan = solve_from_standing(problem, lambda rest: solve_collocation(rest, options), TIME_RTOL, ENERGY_RTOL,
+                               SPEED_TOLERANCE_MPS, finishing=rolling)
     return plan, seen[-1]
 
 

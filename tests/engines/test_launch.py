@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import optivelo as ov
+from optivelo.errors import VerificationError
 from tests.helpers import PAPER_MAX_POWER_W, paper_problem
 
 
@@ -43,3 +44,48 @@ def test_a_critical_power_rider_from_standing_keeps_w_prime_on_a_climb() -> None
     assert "standing_start" in plan.solver
     balance = plan.profile["w_prime_balance_j"]
     assert balance.min() >= -1e-4 * rider.w_prime_j
+
+
+def _short_standing_problem() -> ov.Problem:
+    """2 km of the paper's Fig. 2 course from standing at 25 km/h (a few tenths of a second to solve)."""
+    return paper_problem(
+        course=ov.maronski1994_fig2(2000.0, 50.0),
+        boundary=ov.Boundary(0.0, 8.0),
+        objective=ov.Objective.min_energy(2000.0 / (25.0 / 3.6), free_end_speed=True),
+    )
+
+
+def test_the_joined_plan_is_re_simulated_once_and_verified(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the engine finishing the join, the whole ride from 0 m/s is the one plan re-simulated and checked."""
+    from optivelo.engines import launch
+    from optivelo.engines.collocation import solve as collocation_solve
+
+    checked: list[float] = []
+    real_verify_plan = launch.verify_plan
+
+    def counting(plan: ov.Plan, *tolerances: float) -> dict[str, float]:
+        checked.append(float(plan.profile["speed_mps"][0]))
+        return real_verify_plan(plan, *tolerances)
+
+    def own_check(plan: ov.Plan) -> dict[str, float]:
+        raise AssertionError("the engine's own plan should not be checked apart from the joined one")
+
+    monkeypatch.setattr(launch, "verify_plan", counting)
+    monkeypatch.setattr(collocation_solve, "_verify", own_check)
+    plan = ov.solve(_short_standing_problem(), "collocation")
+    assert checked == [0.0]  # once, and from standing
+    assert "time_error_s" in plan.verification
+    assert plan.profile["speed_mps"][0] == 0.0
+    assert plan.time_s == pytest.approx(2000.0 / (25.0 / 3.6), rel=1e-6)
+
+
+def test_a_joined_plan_that_fails_its_check_is_not_returned(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A failing check of the joined plan reaches the caller (after the engine's repairs), never a plan."""
+    from optivelo.engines import launch
+
+    def failing(plan: ov.Plan, *tolerances: float) -> dict[str, float]:
+        raise VerificationError("the joined plan disagrees (forced by the test)")
+
+    monkeypatch.setattr(launch, "verify_plan", failing)
+    with pytest.raises(VerificationError, match="forced by the test"):
+        ov.solve(_short_standing_problem(), "collocation")

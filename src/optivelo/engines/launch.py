@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 
@@ -31,7 +32,15 @@ from optivelo.ride.simulate import (
 )
 from optivelo.ride.verify import verify_plan
 
-__all__ = ["solve_from_standing"]
+__all__ = ["FinishingSolver", "solve_from_standing"]
+
+
+class FinishingSolver(Protocol):
+    """An engine that hands its plan to ``finish`` (``Plan -> Plan``, joined and verified) and returns the result."""
+
+    def __call__(self, problem: Problem, *, finish: Callable[[Plan], Plan]) -> Plan:
+        """The engine's plan of ``problem``, as ``finish`` returns it."""
+        ...
 
 _ABOVE_LAUNCH = 1.01
 """The launch ends at the floor, or just above the speed where the integration turns from time to distance [-]."""
@@ -45,6 +54,7 @@ def solve_from_standing(
     time_rtol: float,
     energy_rtol: float,
     speed_tolerance_mps: float,
+    finishing: FinishingSolver | None = None,
 ) -> Plan:
     """Plan a ride from standing with an engine that starts rolling (see the module).
 
@@ -56,6 +66,12 @@ def solve_from_standing(
         The engine: ``Problem -> Plan`` for the rest of the course, from the floor.
     time_rtol, energy_rtol, speed_tolerance_mps : float
         The engine's tolerances for checking the joined plan [-, -, m/s].
+    finishing : callable, optional
+        The engine as ``(problem, *, finish) -> Plan``, if it can hand its plan to
+        ``finish`` (the launch joined to it, the whole re-simulated and checked)
+        in place of its own check: the ride is then re-simulated once, not twice,
+        and a joined plan that fails is repaired by the engine; ``solve_rolling``
+        is then not called.
 
     Returns
     -------
@@ -86,10 +102,13 @@ def solve_from_standing(
         raise InfeasibleError(f"from standing at full power the rider {where} below {target:g} m/s")
     launch = np.asarray(solution(stop), dtype=float)
     rest = _rest_problem(problem, stop, launch, _w_prime_spent(problem, solution, stop))
-    plan = solve_rolling(rest)
-    joined = _joined(problem, plan, stop, launch)
-    report = verify_plan(joined, time_rtol, energy_rtol, speed_tolerance_mps)
-    return dataclasses.replace(joined, verification=report)
+
+    def finish(plan: Plan) -> Plan:
+        joined = _joined(problem, plan, stop, launch)
+        report = verify_plan(joined, time_rtol, energy_rtol, speed_tolerance_mps)
+        return dataclasses.replace(joined, verification=report)
+
+    return finish(solve_rolling(rest)) if finishing is None else finishing(rest, finish=finish)
 
 
 def _w_prime_spent(problem: Problem, solution: Callable[[np.ndarray], np.ndarray], stop_m: float) -> float:

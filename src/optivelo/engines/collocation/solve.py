@@ -134,7 +134,9 @@ def _verify(plan: Plan) -> dict[str, float]:
     return report
 
 
-def solve_collocation(problem: Problem, options: CollocationOptions | None = None) -> Plan:
+def solve_collocation(
+    problem: Problem, options: CollocationOptions | None = None, finish: Callable[[Plan], Plan] | None = None
+) -> Plan:
     """Solve Problem 1 or 2 by direct transcription and return the verified plan.
 
     Parameters
@@ -144,6 +146,14 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
         critical-power rider, also the balance of W' (see the module).
     options : CollocationOptions, optional
         Mesh and solver settings; the defaults by default.
+    finish : callable, optional
+        ``Plan -> Plan``: the plan returned for the engine's plan, re-simulated and
+        checked, raising :class:`~optivelo.errors.VerificationError` where it fails
+        (the standing start's launch joined to it and the whole verified,
+        :func:`~optivelo.engines.launch.solve_from_standing`): it replaces the check of
+        the engine's own plan, so that the ride is re-simulated once, and a failure is
+        repaired on the mesh as the engine's own would be. For a critical-power rider
+        the engine's own check (with the balance of W') still comes first.
 
     Returns
     -------
@@ -209,19 +219,39 @@ def solve_collocation(problem: Problem, options: CollocationOptions | None = Non
             f"fastest ride spends, {spent:.1f} J ({format_energy(spent)})",
             limit=spent,
         )
-    plan, solution = verified_plan(transcription, solution, solves, started)
+    plan, solution = verified_plan(transcription, solution, solves, started, _acceptance(problem, finish))
     plan.solver["seconds"] = time.perf_counter() - started
     return plan
 
 
+def _self_verified(plan: Plan) -> Plan:
+    """The plan with the report of its check (:func:`_verify`)."""
+    return replace(plan, verification=_verify(plan))
+
+
+def _acceptance(problem: Problem, finish: Callable[[Plan], Plan] | None) -> Callable[[Plan], Plan]:
+    """The check that turns the engine's plan into the plan returned (see ``finish`` of :func:`solve_collocation`)."""
+    if finish is None:
+        return _self_verified
+    if not problem.rider.has_w_prime:
+        return finish
+    return lambda plan: finish(_self_verified(plan))
+
+
 def verified_plan(
-    transcription: Transcription, solution: Solution, solves: list[dict[str, Any]], started: float
+    transcription: Transcription,
+    solution: Solution,
+    solves: list[dict[str, Any]],
+    started: float,
+    accept: Callable[[Plan], Plan] = _self_verified,
 ) -> tuple[Plan, Solution]:
     """The verified plan of a solution and its last solution: repaired (:func:`repaired_mesh`), solved while it fails.
 
     ``solves`` (one record per IPOPT solve) gains the repairs' and is the plan's ``solver["solves"]``;
     ``started`` is when the engine started (:func:`time.perf_counter` [s]). :data:`SOLVED`, where set,
-    is told of the last solution.
+    is told of the last solution. ``accept`` checks the engine's plan and returns the plan to return
+    (by default the plan itself with its check, :func:`_verify`; see ``finish`` of
+    :func:`solve_collocation`); a failure is repaired on the engine's own plan.
 
     Raises
     ------
@@ -232,7 +262,7 @@ def verified_plan(
     problem = transcription.problem
     plan = _plan(problem, solution, solves, time.perf_counter() - started)
     try:
-        plan = replace(plan, verification=_verify(plan))
+        plan = accept(plan)
     except VerificationError:
         for repair in range(1, MESH_REPAIRS + 1):
             mesh = repaired_mesh(plan)
@@ -242,7 +272,7 @@ def verified_plan(
             solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations,
                            "status": solution.status, "repair": repair})
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
-        plan = replace(plan, verification=_verify(plan))
+        plan = accept(plan)
     told = SOLVED.get()
     if told is not None:
         told(transcription, solution)
