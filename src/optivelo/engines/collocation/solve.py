@@ -219,7 +219,7 @@ def solve_collocation(
             f"fastest ride spends, {spent:.1f} J ({format_energy(spent)})",
             limit=spent,
         )
-    plan, solution = verified_plan(transcription, solution, solves, started, _acceptance(problem, finish))
+    plan, solution = verified_plan(transcription, solution, solves, started, acceptance(problem, finish))
     plan.solver["seconds"] = time.perf_counter() - started
     return plan
 
@@ -229,7 +229,7 @@ def _self_verified(plan: Plan) -> Plan:
     return replace(plan, verification=_verify(plan))
 
 
-def _acceptance(problem: Problem, finish: Callable[[Plan], Plan] | None) -> Callable[[Plan], Plan]:
+def acceptance(problem: Problem, finish: Callable[[Plan], Plan] | None) -> Callable[[Plan], Plan]:
     """The check that turns the engine's plan into the plan returned (see ``finish`` of :func:`solve_collocation`)."""
     if finish is None:
         return _self_verified

@@ -21,7 +21,7 @@ gives the cold path's answer, whatever it is.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import partial
@@ -36,7 +36,7 @@ from optivelo.engines.collocation.options import (
     TIME_RTOL,
     CollocationOptions,
 )
-from optivelo.engines.collocation.solve import SOLVED, verified_plan
+from optivelo.engines.collocation.solve import SOLVED, acceptance, verified_plan
 from optivelo.engines.collocation.transcription import Duals, Guess, IpoptStopError, Solution, Transcription
 from optivelo.engines.launch import solve_from_standing
 from optivelo.errors import BudgetExceededError, OptiveloError
@@ -167,8 +167,8 @@ def resolve(warm: WarmStart, problem: Problem) -> Plan:
     try:
         problem.objective.check_rider(problem.rider)
         if problem.boundary.standing_start:
-            rolling = partial(_resolved, warm)
-            return solve_from_standing(problem, rolling, TIME_RTOL, ENERGY_RTOL, SPEED_TOLERANCE_MPS)
+            rolling = partial(_resolved, warm)  # the launch joined and the whole ride checked once, as cold
+            return solve_from_standing(problem, rolling, TIME_RTOL, ENERGY_RTOL, SPEED_TOLERANCE_MPS, finishing=rolling)
         return _resolved(warm, problem)
     except BudgetExceededError:
         raise
@@ -176,8 +176,11 @@ def resolve(warm: WarmStart, problem: Problem) -> Plan:
         raise WarmStartError(f"the warm start gave no plan: {error}") from error
 
 
-def _resolved(warm: WarmStart, problem: Problem) -> Plan:
+def _resolved(warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] | None = None) -> Plan:
     """The plan of a rolling ``problem`` on the warm start's mesh, from its solution (see :func:`resolve`).
+
+    ``finish`` checks the plan in place of its own check, as in
+    :func:`~optivelo.engines.collocation.solve.solve_collocation`.
 
     Raises
     ------
@@ -206,7 +209,7 @@ def _resolved(warm: WarmStart, problem: Problem) -> Plan:
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
         raise WarmStartError("the energy given is more than the fastest ride spends")
-    plan, _ = verified_plan(transcription, solution, solves, started)
+    plan, _ = verified_plan(transcription, solution, solves, started, acceptance(problem, finish))
     plan.solver["seconds"] = time.perf_counter() - started
     plan.solver["warm_start"] = (
         f"re-planned on the mesh of the previous plan ({warm.kind}, target {_target_text(warm)}), "
