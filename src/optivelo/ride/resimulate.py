@@ -170,13 +170,14 @@ def _ride(
     knots, coefficients = table
     mass = problem.rider.mass_kg
     rows = cells.inputs(inputs, np.arange(cells.size))
+    base = 0  # rows holds the inputs of the cells from this one on: those before it are never ridden again
     errors = np.zeros(cells.size)
     speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
     pending: IntArray | None = None  # the cells to ride for their errors; None: all of them, for the state
     ridden = np.zeros((0, 5))  # the states of the last ride over all the cells, at the cells unchanged since
     for _ in range(_MAX_PASSES):
         if pending is None:
-            states, errors, stalled = _ride_from(kernel, cells, rows, ridden, errors, start[1], mass, table, rtol)
+            states, errors, stalled = _ride_from(kernel, cells, rows, base, ridden, errors, start[1], mass, table, rtol)
             speeds = np.concatenate(([start[1]], states[:-1, 0]))
             parts = _parts(errors, cells.width_m, stalled)
             if np.all(parts == 1):
@@ -186,7 +187,7 @@ def _ride(
             runs = np.flatnonzero(np.diff(pending, prepend=-2) != 1)  # where a run of consecutive pending cells starts
             first = np.full(pending.size, np.nan)
             first[runs] = speeds[pending[runs]]
-            widths, some_rows = cells.width_m[pending], np.take(rows, pending, axis=0)
+            widths, some_rows = cells.width_m[pending], np.take(rows, pending - base, axis=0)
             states, some_errors, stalled = kernel(
                 widths, some_rows, mass, first, knots, coefficients, STALL_SPEED_MPS, rtol
             )
@@ -204,8 +205,9 @@ def _ride(
         cells, owner, kept = cells.split(parts)
         fresh = np.flatnonzero(~kept)
         ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
-        rows = np.take(rows, owner, axis=0)
-        rows[fresh] = cells.inputs(inputs, fresh)
+        rows = np.take(rows, owner[ridden.shape[0]:] - base, axis=0)  # the cells of ``ridden`` are kept as ridden
+        base = ridden.shape[0]
+        rows[fresh - base] = cells.inputs(inputs, fresh)
         errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
         pending = fresh
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
@@ -215,6 +217,7 @@ def _ride_from(
     kernel: Callable[..., tuple[FloatArray, FloatArray, int]],
     cells: _Cells,
     rows: FloatArray,
+    base: int,
     ridden: FloatArray,
     errors: FloatArray,
     start_speed_mps: float,
@@ -227,14 +230,15 @@ def _ride_from(
     The first ``len(ridden)`` cells are as they were when last ridden, from the same
     start: their states (``ridden``) and errors are kept, and the ride goes on from
     the state at their end; the kernel is deterministic, so this is the ride over
-    all of them but for the order of the sums of ``t``, ``E``, ``W_D``, ``W_F``.
+    all of them but for the order of the sums of ``t``, ``E``, ``W_D``, ``W_F``. ``rows``
+    holds the inputs of the cells from ``base`` on (at most ``len(ridden)``).
     """
     knots, coefficients = table
     kept = min(ridden.shape[0], cells.size - 1)
     first = np.full(cells.size - kept, np.nan)
     first[0] = start_speed_mps if kept == 0 else ridden[kept - 1, 0]
     states, later_errors, stalled = kernel(
-        cells.width_m[kept:], rows[kept:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
+        cells.width_m[kept:], rows[kept - base:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
     )
     if kept == 0:
         return states, later_errors, stalled
@@ -480,6 +484,11 @@ class _Inputs:
             (course.elevation_m, weight, True),
         ]
         self._controls = [_controls(segment) for segment in program.segments]
+        self._constants = np.zeros(8)
+        for column, (field, scale, derivative) in enumerate(self._columns):
+            if field.is_constant and not derivative:
+                self._constants[column] = scale * float(field.at(0.0))
+        self._varying = [column for column, (field, _, _) in enumerate(self._columns) if not field.is_constant]
 
     def at(self, x: FloatArray, segments: IntArray) -> FloatArray:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
@@ -487,11 +496,10 @@ class _Inputs:
         Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`.
         """
         inputs = np.empty((*x.shape, 8))
-        for column, (field, scale, derivative) in enumerate(self._columns):
-            if field.is_constant:
-                inputs[..., column] = 0.0 if derivative else scale * float(field.at(0.0))
-            else:
-                inputs[..., column] = scale * (field.derivative(x) if derivative else field(x))
+        inputs[...] = self._constants  # one pass over the array; the varying columns are written over
+        for column in self._varying:
+            field, scale, derivative = self._columns[column]
+            inputs[..., column] = scale * (field.derivative(x) if derivative else field(x))
         bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
         for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
             if j > i:
