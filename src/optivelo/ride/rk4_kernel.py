@@ -66,8 +66,22 @@ def first_stage(
 ) -> tuple[float, float, float, float]:
     """The rate ``dv/dx`` [1/s], the power [W], the drag and the rolling resistance [N] at a step's first stage."""
     power = row[6] * max_power(v, knots, coefficients)
-    k, drag, rolling = speed_rate(v, row, mass_kg, power)
+    k, drag, rolling = stage_rate(v, 1.0 / v, row, mass_kg, power)
     return k, power, drag, rolling
+
+
+@compile_kernel
+def stage_rate(v: float, inverse: float, row: FloatArray, mass_kg: float, power_w: float) -> tuple[float, float, float]:
+    """:func:`~optivelo.model.kernels.speed_rate` with ``1/v`` given (``inverse`` [s/m]): one division fewer.
+
+    Without a cross wind the drag's ``sqrt(u^2 + w^2) u`` is ``|u| u``.
+    """
+    relative = v - row[1]
+    cross = row[2]
+    norm = abs(relative) if cross == 0.0 else math.sqrt(relative * relative + cross * cross)
+    drag = row[0] * norm * relative
+    rolling = row[3] + row[4] * v
+    return (power_w * inverse - drag - rolling - row[5] - row[7]) * inverse / mass_kg, drag, rolling
 
 
 @compile_kernel
@@ -98,16 +112,17 @@ def rk4_step(
         speed = v if stage == 0 else v + (0.5 if stage < 3 else 1.0) * h * k_prev
         if not speed >= stall_mps:
             return v, 0.0, 0.0, 0.0, 0.0, True
+        inverse = 1.0 / speed
         if stage == 0:
             k, power, drag, rolling = start
         else:
             row = rows[point]
             power = row[6] * max_power(speed, knots, coefficients)
-            k, drag, rolling = speed_rate(speed, row, mass_kg, power)
+            k, drag, rolling = stage_rate(speed, inverse, row, mass_kg, power)
         weight = 1.0 if stage in (0, 3) else 2.0
         dv += weight * k
-        dt += weight / speed
-        de += weight * power / speed
+        dt += weight * inverse
+        de += weight * power * inverse
         dd += weight * drag
         df += weight * rolling
         k_prev = k
