@@ -269,8 +269,9 @@ class MieleFamily:
             rides = self.limit_rides(multiplier, zones, entry, exit_, excursions)
         except MissedError as missed:
             raise OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
-        pieces = self.builder.pieces(multiplier, start_arc, entry, end_arc, exit_, excursions, finish, rides)
-        return CandidatePath(multiplier, tuple(pieces))
+        parts = (multiplier, start_arc, entry, end_arc, exit_, excursions, finish, rides)
+        ends = self.builder.ends(*parts)
+        return CandidatePath(multiplier, tuple(ends), lambda: tuple(self.builder.pieces(*parts)))
 
     def limit_rides(
         self, multiplier: float, zones: list[Zone], entry: float, exit_: float, excursions: Excursions

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal, Protocol, TypeVar
 
 import numpy as np
 
@@ -27,9 +27,12 @@ from optivelo.ride.arcs import BoundaryArc
 from optivelo.ride.plan import PhaseKind
 from optivelo.ride.simulate import ControlLaw
 
-__all__ = ["SETTING_SLACK", "CandidatePath", "CruiseFamily", "OutOfRangeError", "PathBuilder", "Piece", "Side"]
+__all__ = [
+    "SETTING_SLACK", "CandidatePath", "CruiseFamily", "OutOfRangeError", "PathBuilder", "Piece", "PieceEnd", "Side",
+]
 
 Side = Literal["fast", "slow"]
+_P = TypeVar("_P")
 
 SETTING_SLACK = 1e-9
 """Power settings within this of [0, 1] count as admissible and are clipped [-]."""
@@ -81,27 +84,60 @@ class Piece:
 
 
 @dataclass(frozen=True)
-class CandidatePath:
-    """The candidate ride for one multiplier: its pieces from A to B."""
+class PieceEnd:
+    """What the multiplier search needs of a piece: its kind, its state at its end and its top speed.
 
-    multiplier_w: float
-    pieces: tuple[Piece, ...]
+    ``end`` is ``(v, t, E, W_D, W_F)`` at the piece's last node, ``t``, ``E``,
+    ``W_D``, ``W_F`` from its start (``Piece.state[:, -1]``).
+    """
+
+    kind: PhaseKind
+    end: FloatArray
+    top_speed_mps: float
+
+    @classmethod
+    def of(cls, piece: Piece) -> PieceEnd:
+        """The end of a piece built in full."""
+        return cls(piece.kind, piece.state[:, -1], float(piece.state[0].max()))
+
+
+class CandidatePath:
+    """The candidate ride for one multiplier: its pieces from A to B.
+
+    The multiplier search needs only each piece's end (:class:`PieceEnd`); the
+    pieces themselves, with their nodes and controls, are built on first use
+    (``build``), for the path that is kept.
+    """
+
+    def __init__(
+        self, multiplier_w: float, ends: tuple[PieceEnd, ...], build: Callable[[], tuple[Piece, ...]]
+    ) -> None:
+        self.multiplier_w = multiplier_w
+        self.ends = ends
+        self._build = build
+        self._pieces: tuple[Piece, ...] | None = None
+
+    @property
+    def pieces(self) -> tuple[Piece, ...]:
+        """The pieces from A to B (built on first use)."""
+        if self._pieces is None:
+            self._pieces = self._build()
+        return self._pieces
 
     @property
     def time_s(self) -> float:
         """Time from A to B [s]."""
-        return float(sum(piece.state[1, -1] for piece in self.pieces))
+        return float(sum(end.end[1] for end in self.ends))
 
     @property
     def energy_j(self) -> float:
         """The rider's external work from A to B [J]."""
-        return float(sum(piece.state[2, -1] for piece in self.pieces))
+        return float(sum(end.end[2] for end in self.ends))
 
     @property
     def top_cruise_speed_mps(self) -> float:
         """The highest cruise speed of the path [m/s]."""
-        return max(float(p.state[0].max()) for p in self.pieces if p.kind == "cruise")
-
+        return max(end.top_speed_mps for end in self.ends if end.kind == "cruise")
 
 
 class CruiseFamily(Protocol):
@@ -109,6 +145,7 @@ class CruiseFamily(Protocol):
 
     problem: Problem
     grid: FloatArray
+    inputs: CourseInputs
 
     def cruise_law(self, multiplier: float) -> CruiseLaw:
         """``V(x)`` for a multiplier [W] on a non-uniform course."""
@@ -157,26 +194,107 @@ class PathBuilder:
         rides: list[LimitRide] | None = None,
     ) -> list[Piece]:
         """The pieces of the path from A to B in order: cruise between the excursions and the limit zones."""
+        return self._assemble(
+            self.arc_piece, self.cruise_piece, list, multiplier, start_arc, entry, end_arc, exit_, excursions, finish,
+            rides,
+        )  # fmt: skip
+
+    def ends(
+        self,
+        multiplier: float,
+        start_arc: BoundaryArc | None,
+        entry: float,
+        end_arc: BoundaryArc | None,
+        exit_: float,
+        excursions: Excursions,
+        finish: BrakedFinish | None = None,
+        rides: list[LimitRide] | None = None,
+    ) -> list[PieceEnd]:
+        """The ends of :meth:`pieces`, equal to theirs; the boundary arcs' and a uniform cruise's without their nodes.
+
+        Raises as :meth:`pieces` does (a cruise that needs ``eta`` outside [0, 1]).
+        """
+
+        def convert(pieces: list[Piece]) -> list[PieceEnd]:
+            return [PieceEnd.of(piece) for piece in pieces]
+
+        return self._assemble(
+            self.arc_end, self.cruise_end, convert, multiplier, start_arc, entry, end_arc, exit_, excursions, finish,
+            rides,
+        )  # fmt: skip
+
+    def _assemble(
+        self,
+        arc: Callable[[BoundaryArc, float, float], _P],
+        cruise: Callable[[float, float, float], _P],
+        convert: Callable[[list[Piece]], list[_P]],
+        multiplier: float,
+        start_arc: BoundaryArc | None,
+        entry: float,
+        end_arc: BoundaryArc | None,
+        exit_: float,
+        excursions: Excursions,
+        finish: BrakedFinish | None,
+        rides: list[LimitRide] | None,
+    ) -> list[_P]:
+        """The path's pieces in order, each made by ``arc``, ``cruise`` or (the others, built in full) ``convert``."""
         course = self.problem.course
-        pieces: list[Piece] = []
+        pieces: list[_P] = []
         position = course.start_m
         if start_arc is not None and not excursions.from_start:
-            pieces.append(self.arc_piece(start_arc, course.start_m, entry))
+            pieces.append(arc(start_arc, course.start_m, entry))
             position = entry
-        detours = [(e.entry_m, e.exit_m, self.excursion_pieces(e)) for e in excursions.found]
-        detours += [(r.start_m, r.end_m, self.limit_pieces(r)) for r in rides or []]
+        detours: list[tuple[float, float, Excursion | LimitRide]] = [(e.entry_m, e.exit_m, e) for e in excursions.found]
+        detours += [(r.start_m, r.end_m, r) for r in rides or []]
         for start, end, detour in sorted(detours, key=lambda d: d[0]):
             if start > position:
-                pieces.append(self.cruise_piece(multiplier, position, start))
-            pieces.extend(detour)
+                pieces.append(cruise(multiplier, position, start))
+            built = self.excursion_pieces(detour) if isinstance(detour, Excursion) else self.limit_pieces(detour)
+            pieces.extend(convert(built))
             position = end
         if not excursions.to_finish:
-            pieces.append(self.cruise_piece(multiplier, position, exit_))
+            pieces.append(cruise(multiplier, position, exit_))
             if end_arc is not None:
-                pieces.append(self.arc_piece(end_arc, exit_, course.end_m))
+                pieces.append(arc(end_arc, exit_, course.end_m))
             if finish is not None:
-                pieces.extend(self.finish_pieces(finish))
+                pieces.extend(convert(self.finish_pieces(finish)))
         return pieces
+
+    def arc_end(self, arc: BoundaryArc, a: float, b: float) -> PieceEnd:
+        """:meth:`arc_piece`'s end, from the arc's state at ``a`` and ``b`` alone."""
+        if b - a <= 2.0 * _NODE_GAP_M:  # the nodes are then not simply a and b
+            return PieceEnd.of(self.arc_piece(arc, a, b))
+        state = arc.state(np.array([a, b]))
+        state[1:] -= state[1:, :1]
+        return PieceEnd(_arc_kind(arc.power_setting), state[:, -1], float(state[0].max()))
+
+    def cruise_end(self, multiplier: float, a: float, b: float) -> PieceEnd:
+        """:meth:`cruise_piece`'s end; in closed form on a uniform problem (``x / V``, ``D x``, ``F x``, the climb).
+
+        The power setting is checked at the grid's nodes between ``a`` and ``b`` and at
+        both ends, as :meth:`cruise_piece` checks it at its nodes; where it is out of
+        range, :meth:`cruise_piece` raises.
+        """
+        problem = self.problem
+        if not problem.is_uniform or b - a <= 2.0 * _NODE_GAP_M:
+            return PieceEnd.of(self.cruise_piece(multiplier, a, b))
+        speed = self.family.cruise_at(a, multiplier)
+        drag, rolling = self.family.uniform_forces(speed)
+        ends = self.family.inputs_at(np.array([a, b]))
+        first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
+        last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
+        m, g = problem.rider.mass_kg, problem.gravity_mps2
+        most = float(problem.rider.max_power(np.array([speed]))[0])
+        for grade in (ends.grade, self.family.inputs.grade[first:max(first, last)]):
+            if grade.size:
+                setting = speed * (drag + rolling + dynamics.weight_component_n(m, g, grade)) / most
+                if setting.max() > 1.0 + SETTING_SLACK or setting.min() < -SETTING_SLACK:
+                    return PieceEnd.of(self.cruise_piece(multiplier, a, b))  # raises, naming where
+        covered = b - a
+        drag_work, rolling_work = covered * drag, covered * rolling
+        climb = m * g * (ends.elevation_m[1] - ends.elevation_m[0])
+        energy = drag_work + rolling_work + climb + 0.5 * m * (speed**2 - speed**2)
+        return PieceEnd("cruise", np.array([speed, covered / speed, energy, drag_work, rolling_work]), speed)
 
     def finish_pieces(self, finish: BrakedFinish) -> list[Piece]:
         """The coasting and braking arcs into B as pieces."""

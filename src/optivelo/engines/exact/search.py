@@ -311,6 +311,6 @@ def _cruise_share(path: CandidatePath, by_time: bool) -> float:
     Clipped to ``[_LEAST_SHARE, 1]``: a first step, the secant corrects it.
     """
     row = 1 if by_time else 3
-    cruise = sum(float(piece.state[row, -1]) for piece in path.pieces if piece.kind == "cruise")
+    cruise = sum(float(end.end[row]) for end in path.ends if end.kind == "cruise")
     whole = path.time_s if by_time else path.energy_j
     return float(np.clip(cruise / whole, _LEAST_SHARE, 1.0)) if whole > 0.0 else 1.0
