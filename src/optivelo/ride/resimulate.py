@@ -449,6 +449,7 @@ class _Cells:
         from optivelo.ride.rk4_kernel import POINTS
 
         x = self.start_m[which, None] + self.width_m[which, None] * np.asarray(POINTS)[None, :]
+        x[:, -1] = self.end_m[which]  # the cell's end itself, the next cell's start
         return inputs.at(x, self.segment[which])
 
     def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
@@ -499,13 +500,30 @@ class _Inputs:
         inputs[...] = self._constants  # one pass over the array; the varying columns are written over
         for column in self._varying:
             field, scale, derivative = self._columns[column]
-            inputs[..., column] = scale * (field.derivative(x) if derivative else field(x))
+            inputs[..., column] = scale * _once_per_point(field.derivative if derivative else field, x)
         bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
         for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
             if j > i:
-                inputs[i:j, :, 6] = setting(x[i:j])
-                inputs[i:j, :, 7] = 0.0 if brake is None else brake(x[i:j])
+                inputs[i:j, :, 6] = _once_per_point(setting, x[i:j])
+                inputs[i:j, :, 7] = 0.0 if brake is None else _once_per_point(brake, x[i:j])
         return inputs
+
+
+def _once_per_point(function: Callable[[FloatArray], FloatArray], x: FloatArray) -> FloatArray:
+    """``function(x)`` for points ``x`` of consecutive cells, shape ``(n, p)``, the point a cell ends at evaluated once.
+
+    Where each row's last point is the next row's first (cells end to end), the
+    function is evaluated at the ``n (p - 1) + 1`` distinct points only; else at all.
+    """
+    n = x.shape[0]
+    if x.ndim != 2 or n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):
+        return np.asarray(function(x), dtype=float)
+    values = np.asarray(function(np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))), dtype=float)
+    result = np.empty(x.shape)
+    result[:, :-1] = values[:-1].reshape(n, x.shape[1] - 1)
+    result[:-1, -1] = result[1:, 0]
+    result[-1, -1] = values[-1]
+    return result
 
 
 Control = Callable[[FloatArray], FloatArray]
