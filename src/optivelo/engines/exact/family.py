@@ -42,7 +42,7 @@ class MieleFamily:
         self.grid = problem.course.distance_m
         self.inputs = problem.inputs(self.grid)
         self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
-        self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
+        self._grid_speeds: dict[tuple[bool, float], tuple[float, int, int, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
         self._law: CruiseLaw | None = None
@@ -61,17 +61,17 @@ class MieleFamily:
             self._arcs[key] = BoundaryArc(self.problem, forward, setting)
         return self._arcs[key]
 
-    def arc_on_grid(self, arc: BoundaryArc) -> FloatArray:
-        """The arc's speed at the grid nodes it has reached [m/s]; NaN at the others."""
+    def arc_on_grid(self, arc: BoundaryArc) -> tuple[int, int, FloatArray]:
+        """The grid nodes ``grid[lo:hi]`` the arc has reached (the origin's among them), and its speed there [m/s]."""
         key = (arc.forward, arc.power_setting)
         cached = self._grid_speeds.get(key)
         if cached is None or cached[0] != arc.stop_m:
-            covered = arc.covers(self.grid)
-            speed = np.full(self.grid.shape, np.nan)
-            speed[covered] = arc.state(self.grid[covered])[0]
-            cached = (arc.stop_m, speed)
+            low, high = sorted((arc.origin_m, arc.stop_m))
+            lo = int(np.searchsorted(self.grid, low, side="left"))
+            hi = int(np.searchsorted(self.grid, high, side="right"))
+            cached = (arc.stop_m, lo, hi, arc.state(self.grid[lo:hi])[0])
             self._grid_speeds[key] = cached
-        return cached[1]
+        return cached[1], cached[2], cached[3]
 
     # -- the cruise arc -----------------------------------------------------------------
     def cruise_law(self, multiplier: float) -> CruiseLaw:
@@ -193,16 +193,18 @@ class MieleFamily:
             setting = 1.0 - setting
         arc = self.arc(forward, setting)
         while True:
-            gap = self.arc_on_grid(arc) - cruise
-            changed = ~np.isnan(gap) & (np.sign(gap) != np.sign(gap[index]))
+            lo, hi, speed_on_grid = self.arc_on_grid(arc)
+            gap = speed_on_grid - cruise[lo:hi]
+            origin_gap = gap[0] if forward else gap[-1]
+            changed = np.sign(gap) != np.sign(origin_gap)
             if not forward:
                 changed = changed[::-1]
             if np.any(changed):
-                i = int(np.argmax(changed))
-                i = i if forward else self.grid.size - 1 - i
+                k = int(np.argmax(changed))
+                i = lo + k if forward else hi - 1 - k
                 a, b = (self.grid[i - 1], self.grid[i]) if forward else (self.grid[i], self.grid[i + 1])
                 break
-            if arc.stop_reason not in ("open", "end") and self._meets_before_stop(arc, multiplier, gap[index]):
+            if arc.stop_reason not in ("open", "end") and self._meets_before_stop(arc, multiplier, origin_gap):
                 a, b = sorted((self._last_node(arc), arc.stop_m))
                 break
             if not arc.extend():
