@@ -31,7 +31,7 @@ from optivelo.ride.simulate import PowerProgram, ProgramSegment
 from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.units import format_speed
 
-__all__ = ["TOLERANCES", "beyond_exact", "construct_exact", "solve_exact"]
+__all__ = ["TOLERANCES", "ExactPath", "beyond_exact", "construct_exact", "construct_path", "solve_exact"]
 
 TOLERANCES = Tolerances(time_rtol=1e-6, energy_rtol=1e-6, speed_mps=1e-3)
 """How closely an exact plan must agree with its re-simulation: time and energy [-], speed [m/s]."""
@@ -87,6 +87,38 @@ def construct_exact(problem: Problem) -> Plan:
 
     Raises as :func:`solve_exact` does, but for a failed verification.
     """
+    return construct_path(problem).plan()
+
+
+@dataclasses.dataclass(frozen=True)
+class ExactPath:
+    """Miele's path found for a problem, before its plan is built: its time and energy are the plan's."""
+
+    problem: Problem
+    family: MieleFamily
+    path: CandidatePath
+    seconds: float
+
+    @property
+    def time_s(self) -> float:
+        """Time from A to B [s], as the plan will have it."""
+        return self.path.time_s
+
+    @property
+    def energy_j(self) -> float:
+        """The rider's external work from A to B [J], as the plan will have it."""
+        return self.path.energy_j
+
+    def plan(self) -> Plan:
+        """The plan of the path (profile, phases, program), not verified."""
+        return _plan(self.problem, self.family, self.path, self.seconds)
+
+
+def construct_path(problem: Problem) -> ExactPath:
+    """The path of :func:`construct_exact` without its plan: for searches over problems that build only the one kept.
+
+    Raises as :func:`construct_exact` does.
+    """
     beyond = beyond_exact(problem)
     if beyond:
         raise NotAdmissibleError(f'the exact engine {" and ".join(beyond)}: use method = "collocation" (or "auto")')
@@ -99,7 +131,7 @@ def construct_exact(problem: Problem) -> Plan:
     family = MieleFamily(problem)
     path = MultiplierSearch(family).solve()
     _check_speed_limit(problem, path)
-    return _plan(problem, family, path, time.perf_counter() - started)
+    return ExactPath(problem, family, path, time.perf_counter() - started)
 
 
 def _segment(piece: Piece) -> ProgramSegment:

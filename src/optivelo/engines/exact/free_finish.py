@@ -9,14 +9,14 @@ the kinetic energy the cruise has (at the paper's fixed ``v_B`` it would brake
 or push into it instead).
 
 Rather than shoot on the adjoint, :func:`solve_exact_free_finish` takes the
-envelope of the fixed-finish problems: Miele's exact plan
-(:func:`~optivelo.engines.exact.construction.construct_exact`, not verified) for each ``v_B``,
-and the ``v_B`` that minimises its energy (Problem 1) or its time (Problem 2),
-found by bounded Brent minimisation between the floor and the speed of full
-power from A at B. At the optimum the cost is stationary in ``v_B``, so the
-finishing speed's tolerance changes it only to second order. The plan returned
-is Miele's plan at that ``v_B``, re-simulated and checked with the finishing speed
-free.
+envelope of the fixed-finish problems: Miele's exact path for each ``v_B``
+(:func:`~optivelo.engines.exact.construction.construct_path`: its time and energy;
+the plan is built and verified for the ``v_B`` kept only), and the ``v_B`` that
+minimises its energy (Problem 1) or its time (Problem 2), found by bounded Brent
+minimisation between the floor and the speed of full power from A at B. At the
+optimum the cost is stationary in ``v_B``, so the finishing speed's tolerance
+changes it only to second order. The plan returned is Miele's plan at that ``v_B``,
+re-simulated and checked with the finishing speed free.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import dataclasses
 import math
 import time
 
-from optivelo.engines.exact.construction import beyond_exact, construct_exact
+from optivelo.engines.exact.construction import ExactPath, beyond_exact, construct_path
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Boundary, Problem
 from optivelo.ride.plan import Plan
@@ -67,36 +67,36 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
         raise NotAdmissibleError(f'the exact engine {" and ".join(beyond)}: use method = "collocation" (or "auto")')
     started = time.perf_counter()
     by_time = problem.objective.kind == "min-energy"
-    plans: dict[float, Plan] = {}
+    paths: dict[float, ExactPath] = {}
     errors: list[InfeasibleError] = []
 
     def cost(end_speed_mps: float) -> float:
         try:  # a construction that does not apply (a steep section) does not depend on v_B: it propagates
-            plans[end_speed_mps] = construct_exact(_with_end_speed(problem, end_speed_mps))  # verified if kept
+            paths[end_speed_mps] = construct_path(_with_end_speed(problem, end_speed_mps))  # a plan if kept
         except InfeasibleError as error:
             errors.append(error)
             return math.inf
-        return _cost(plans[end_speed_mps], by_time)
+        return _cost(paths[end_speed_mps], by_time)
 
     low, high = problem.boundary.floor_mps, _fastest_arrival_mps(problem)
     minimize_scalar(cost, bounds=(low, high), method="bounded", options={"xatol": END_SPEED_TOLERANCE_MPS})
-    if not plans:
+    if not paths:
         raise errors[-1] if errors else NotAdmissibleError("no finishing speed gives the exact construction a plan")
-    best = min(plans.values(), key=lambda plan: _cost(plan, by_time))
+    best = min(paths.values(), key=lambda path: _cost(path, by_time)).plan()
     free = dataclasses.replace(best, problem=problem)
     report = verify_plan(free, free_end_speed=True)
     solver = {
         **best.solver,
         "seconds": time.perf_counter() - started,
-        "end_speed_search": f"{len(plans)} plans of Miele's method for finishing speeds between "
+        "end_speed_search": f"{len(paths)} plans of Miele's method for finishing speeds between "
         f"{low:.3f} and {high:.3f} m/s; the best finishes at {best.profile['speed_mps'][-1]:.4f} m/s",
     }
     return dataclasses.replace(free, solver=solver, verification=report)
 
 
-def _cost(plan: Plan, by_time: bool) -> float:
+def _cost(path: ExactPath, by_time: bool) -> float:
     """What a plan minimises: its energy [J] for a given time, its time [s] for a given energy."""
-    return plan.energy_j if by_time else plan.time_s
+    return path.energy_j if by_time else path.time_s
 
 
 def _with_end_speed(problem: Problem, end_speed_mps: float) -> Problem:
