@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from optivelo.engines.exact.family import MieleFamily
+from optivelo.engines.exact.family import MieleFamily, StartArcs
 from optivelo.engines.exact.paths import CandidatePath, Piece
 from optivelo.engines.exact.search import MultiplierSearch
 from optivelo.errors import NotAdmissibleError
@@ -114,10 +114,12 @@ class ExactPath:
         return _plan(self.problem, self.family, self.path, self.seconds)
 
 
-def construct_path(problem: Problem) -> ExactPath:
+def construct_path(problem: Problem, start_arcs: StartArcs | None = None) -> ExactPath:
     """The path of :func:`construct_exact` without its plan: for searches over problems that build only the one kept.
 
-    Raises as :func:`construct_exact` does.
+    ``start_arcs`` are boundary arcs from A shared with other problems on the same
+    course, rider, resistance and wind (:data:`~optivelo.engines.exact.family.StartArcs`):
+    a search over the finishing speed integrates them once. Raises as :func:`construct_exact` does.
     """
     beyond = beyond_exact(problem)
     if beyond:
@@ -128,7 +130,7 @@ def construct_path(problem: Problem) -> ExactPath:
             "optivelo.solve(problem, method='exact') (engines.exact.free_finish)"
         )
     started = time.perf_counter()
-    family = MieleFamily(problem)
+    family = MieleFamily(problem, start_arcs)
     path = MultiplierSearch(family).solve()
     _check_speed_limit(problem, path)
     return ExactPath(problem, family, path, time.perf_counter() - started)

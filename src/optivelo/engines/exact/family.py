@@ -31,18 +31,28 @@ from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.units import format_speed
 
-__all__ = ["MieleFamily"]
+__all__ = ["MieleFamily", "StartArcs"]
+
+StartArcs = dict[tuple[float, float, float], BoundaryArc]
+"""Boundary arcs from A by ``(eta, v_A [m/s], v_min [m/s])``, for problems on the same course, rider and resistance.
+
+Integrated as far as any problem needed them: an arc's state at a distance does not
+depend on how much further it was integrated (its pieces follow from A in the same
+order whoever asks), so a problem that finds one longer takes the same switching
+points from it as from its own.
+"""
 
 
 class MieleFamily:
     """Miele's construction for one problem: boundary arcs computed once, paths per multiplier."""
 
-    def __init__(self, problem: Problem) -> None:
+    def __init__(self, problem: Problem, start_arcs: StartArcs | None = None) -> None:
         self.problem = problem
         self.grid = problem.course.distance_m
         self.inputs = problem.inputs(self.grid)
         self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
-        self._grid_speeds: dict[tuple[bool, float], tuple[float, int, int, FloatArray]] = {}
+        self._start_arcs: StartArcs = {} if start_arcs is None else start_arcs
+        self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
         self._law: CruiseLaw | None = None
@@ -55,23 +65,45 @@ class MieleFamily:
 
     # -- boundary arcs ------------------------------------------------------------------
     def arc(self, forward: bool, setting: float) -> BoundaryArc:
-        """The boundary arc from A (forward) or B at ``eta = setting``, integrated lazily."""
+        """The boundary arc from A (forward) or B at ``eta = setting``, integrated lazily.
+
+        The arcs from A are taken from (and kept in) the ``start_arcs`` the family
+        was given: problems that differ only in their finish and objective share them.
+        """
         key = (forward, setting)
         if key not in self._arcs:
-            self._arcs[key] = BoundaryArc(self.problem, forward, setting)
+            shared = (setting, self.problem.boundary.start_speed_mps, self.problem.boundary.floor_mps)
+            if forward and shared in self._start_arcs:
+                self._arcs[key] = self._start_arcs[shared]
+            else:
+                self._arcs[key] = BoundaryArc(self.problem, forward, setting)
+                if forward:
+                    self._start_arcs[shared] = self._arcs[key]
         return self._arcs[key]
 
-    def arc_on_grid(self, arc: BoundaryArc) -> tuple[int, int, FloatArray]:
-        """The grid nodes ``grid[lo:hi]`` the arc has reached (the origin's among them), and its speed there [m/s]."""
+    def arc_on_grid(self, arc: BoundaryArc, count: int) -> tuple[int, FloatArray]:
+        """The number of grid nodes the arc has reached, and its speed [m/s] at the first ``count`` from its origin.
+
+        The speeds are in order from the origin (backwards from B: from the last node
+        down); they are evaluated as far as asked and kept (an arc shared by several
+        problems may reach far beyond the switching point).
+        """
         key = (arc.forward, arc.power_setting)
+        low, high = sorted((arc.origin_m, arc.stop_m))
+        lo = int(np.searchsorted(self.grid, low, side="left"))
+        hi = int(np.searchsorted(self.grid, high, side="right"))
+        reached = hi - lo
         cached = self._grid_speeds.get(key)
-        if cached is None or cached[0] != arc.stop_m:
-            low, high = sorted((arc.origin_m, arc.stop_m))
-            lo = int(np.searchsorted(self.grid, low, side="left"))
-            hi = int(np.searchsorted(self.grid, high, side="right"))
-            cached = (arc.stop_m, lo, hi, arc.state(self.grid[lo:hi])[0])
-            self._grid_speeds[key] = cached
-        return cached[1], cached[2], cached[3]
+        known = cached[1] if cached is not None and cached[0] == arc.stop_m else np.empty(0)
+        count = min(count, reached)
+        if known.size < count:
+            if arc.forward:
+                nodes = self.grid[lo + known.size : lo + count]
+            else:
+                nodes = self.grid[hi - count : hi - known.size][::-1]
+            known = np.concatenate((known, arc.state(nodes)[0]))
+            self._grid_speeds[key] = (arc.stop_m, known)
+        return reached, known[:count]
 
     # -- the cruise arc -----------------------------------------------------------------
     def cruise_law(self, multiplier: float) -> CruiseLaw:
@@ -193,15 +225,9 @@ class MieleFamily:
             setting = 1.0 - setting
         arc = self.arc(forward, setting)
         while True:
-            lo, hi, speed_on_grid = self.arc_on_grid(arc)
-            gap = speed_on_grid - cruise[lo:hi]
-            origin_gap = gap[0] if forward else gap[-1]
-            changed = np.sign(gap) != np.sign(origin_gap)
-            if not forward:
-                changed = changed[::-1]
-            if np.any(changed):
-                k = int(np.argmax(changed))
-                i = lo + k if forward else hi - 1 - k
+            crossing, origin_gap = self._first_crossing(arc, cruise)
+            if crossing is not None:
+                i = crossing
                 a, b = (self.grid[i - 1], self.grid[i]) if forward else (self.grid[i], self.grid[i + 1])
                 break
             if arc.stop_reason not in ("open", "end") and self._meets_before_stop(arc, multiplier, origin_gap):
@@ -221,6 +247,26 @@ class MieleFamily:
             return arc_speed(s) - self.cruise_at(s, multiplier)
 
         return arc, float(brentq(difference, float(a), float(b), xtol=1e-10, rtol=4 * np.finfo(float).eps))
+
+    def _first_crossing(self, arc: BoundaryArc, cruise: FloatArray) -> tuple[int | None, float]:
+        """The first grid node from the arc's origin where it has crossed the cruise speed (``None``: none it reached).
+
+        Also the gap between the arc's and the cruise speed at the origin [m/s]. The
+        nodes are searched in windows growing from the origin, so an arc integrated far
+        is not evaluated at every node.
+        """
+        size = self.grid.size
+        count = _FIRST_WINDOW
+        while True:
+            reached, speed = self.arc_on_grid(arc, count)
+            nodes = np.arange(speed.size) if arc.forward else size - 1 - np.arange(speed.size)
+            gap = speed - cruise[nodes]
+            changed = np.sign(gap) != np.sign(gap[0])
+            if np.any(changed):
+                return int(nodes[int(np.argmax(changed))]), float(gap[0])
+            if speed.size == reached:
+                return None, float(gap[0])
+            count *= 4
 
     def _within_one_step(self, arc: BoundaryArc, a: float, b: float, multiplier: float) -> tuple[float, float]:
         """The part of ``[a, b]`` [m] between two of the arc's steps where it crosses the cruise speed."""
@@ -349,6 +395,9 @@ class MieleFamily:
             if kind[i] != 0
         ]
 
+
+_FIRST_WINDOW = 32
+"""Grid nodes from an arc's origin searched first for where it meets the cruise [-]."""
 
 _QUARTIC_POINTS = np.linspace(0.0, 1.0, 5)
 _QUARTIC_INVERSE = np.linalg.inv(np.vander(_QUARTIC_POINTS, 5))

@@ -26,6 +26,7 @@ import math
 import time
 
 from optivelo.engines.exact.construction import ExactPath, beyond_exact, construct_path
+from optivelo.engines.exact.family import StartArcs
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Boundary, Problem
 from optivelo.ride.plan import Plan
@@ -69,16 +70,17 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
     by_time = problem.objective.kind == "min-energy"
     paths: dict[float, ExactPath] = {}
     errors: list[InfeasibleError] = []
+    start_arcs: StartArcs = {}  # the arcs from A do not depend on v_B: integrated once for all the candidates
 
     def cost(end_speed_mps: float) -> float:
         try:  # a construction that does not apply (a steep section) does not depend on v_B: it propagates
-            paths[end_speed_mps] = construct_path(_with_end_speed(problem, end_speed_mps))  # a plan if kept
+            paths[end_speed_mps] = construct_path(_with_end_speed(problem, end_speed_mps), start_arcs)  # a plan if kept
         except InfeasibleError as error:
             errors.append(error)
             return math.inf
         return _cost(paths[end_speed_mps], by_time)
 
-    low, high = problem.boundary.floor_mps, _fastest_arrival_mps(problem)
+    low, high = problem.boundary.floor_mps, _fastest_arrival_mps(problem, start_arcs)
     minimize_scalar(cost, bounds=(low, high), method="bounded", options={"xatol": END_SPEED_TOLERANCE_MPS})
     if not paths:
         raise errors[-1] if errors else NotAdmissibleError("no finishing speed gives the exact construction a plan")
@@ -107,11 +109,16 @@ def _with_end_speed(problem: Problem, end_speed_mps: float) -> Problem:
     return dataclasses.replace(problem, boundary=fixed, objective=objective)
 
 
-def _fastest_arrival_mps(problem: Problem) -> float:
-    """The speed at B of full power from A [m/s]: no ride arrives faster (the highest finishing speed to try)."""
-    from optivelo.ride.arcs import boundary_arc
+def _fastest_arrival_mps(problem: Problem, start_arcs: StartArcs) -> float:
+    """The speed at B of full power from A [m/s]: no ride arrives faster (the highest finishing speed to try).
 
-    arc = boundary_arc(problem, forward=True, power_setting=1.0)
+    The arc is kept in ``start_arcs``, for the candidates' start at full power.
+    """
+    from optivelo.ride.arcs import BoundaryArc
+
+    boundary = problem.boundary
+    arc = BoundaryArc(problem, forward=True, power_setting=1.0).complete()
+    start_arcs[(1.0, boundary.start_speed_mps, boundary.floor_mps)] = arc
     if arc.stop_reason != "end":
         raise InfeasibleError(
             f"full power from the start cannot carry the rider to the finish (it stops at {arc.stop_m:.0f} m)"
