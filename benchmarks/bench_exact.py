@@ -21,6 +21,12 @@ Each time is a median of ``--repeats`` solves, as wall time and as the process's
 time (the closer measure of the work on a machine loaded by other jobs). Not a test:
 timings depend on the machine and on what else runs on it; the load average is
 printed with the machine.
+
+Measured after issue 14's fourth pass, two runs on the 2-core AMD EPYC shared with other
+jobs (load average 2.6-5.0): Fig. 3 at 4,000 points 10.3 and 13.6 ms of CPU with its
+verification, the IPOPT transcription 110x and 90x that; the hilly course 38.4 and 38.9 ms;
+1,000,000 points 1.2 and 1.8 s; the first solve with an empty numba cache 15.9 and 22.2 s.
+The README's speed section has the tables.
 """
 
 from __future__ import annotations
