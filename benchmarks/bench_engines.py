@@ -132,6 +132,7 @@ def engines_table(resolutions: tuple[float, ...], repeats: int, limit: int) -> N
     for name, build in (("Fig. 3, 40 km", fig3), ("hilly 200 km", hilly)):
         for resolution in resolutions:
             problem = build(resolution)
+            solve_exact(problem)  # a first solve loads the numba kernels from their cache: not timed
             exact_s, exact = median_seconds(lambda problem=problem: solve_exact(problem), repeats)
             phases = "-".join(p.kind for p in exact.phases)
             intervals = round(problem.course.length_m / resolution)
