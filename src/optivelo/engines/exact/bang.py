@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
+from optivelo.engines.exact.roots import brentq
 from optivelo.model.problem import Problem
 from optivelo.ride.cells import SMALLEST_CELL_M, refined_parts, split_cells
 

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
+from optivelo.engines.exact.roots import brentq
 from optivelo.engines.exact.steep import (
     ADJOINT_ATOL,
     ADJOINT_RTOL,

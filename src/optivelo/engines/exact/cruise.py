@@ -91,7 +91,7 @@ def cruise_speed_at(problem: Problem, distance_m: float, multiplier_w: float, gu
     holds everywhere. Where a narrow bracket around ``guess_mps`` holds the root
     (:data:`_GUESS_WIDTH`), Brent's method starts from it.
     """
-    from scipy.optimize import brentq
+    from optivelo.engines.exact.roots import brentq
 
     def condition(v: float) -> float:
         return v * v * problem.point_resistance_speed_derivative(distance_m, v) - multiplier_w

@@ -17,7 +17,6 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakedFinish, braked_finish
@@ -25,6 +24,7 @@ from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_at
 from optivelo.engines.exact.cruise_law import CruiseLaw
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
+from optivelo.engines.exact.roots import brentq
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
 from optivelo.model import dynamics
 from optivelo.model.problem import CourseInputs, Problem

@@ -27,6 +27,7 @@ import time
 
 from optivelo.engines.exact.construction import ExactPath, beyond_exact, construct_path
 from optivelo.engines.exact.family import StartArcs
+from optivelo.engines.exact.roots import bounded_minimum
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Boundary, Problem
 from optivelo.ride.plan import Plan
@@ -61,8 +62,6 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
     NotAdmissibleError
         Where the construction does not apply (it does not depend on ``v_B``).
     """
-    from scipy.optimize import minimize_scalar
-
     beyond = beyond_exact(problem)
     if beyond:
         raise NotAdmissibleError(f'the exact engine {" and ".join(beyond)}: use method = "collocation" (or "auto")')
@@ -81,7 +80,7 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
         return _cost(paths[end_speed_mps], by_time)
 
     low, high = problem.boundary.floor_mps, _fastest_arrival_mps(problem, start_arcs)
-    minimize_scalar(cost, bounds=(low, high), method="bounded", options={"xatol": END_SPEED_TOLERANCE_MPS})
+    bounded_minimum(cost, low, high, xatol=END_SPEED_TOLERANCE_MPS)
     if not paths:
         raise errors[-1] if errors else NotAdmissibleError("no finishing speed gives the exact construction a plan")
     best = min(paths.values(), key=lambda path: _cost(path, by_time)).plan()

@@ -78,21 +78,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import OdeSolution, solve_ivp
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakeArc, BrakedFinish, StalledError, brake_arc, coast_and_brake
+from optivelo.engines.exact.roots import brentq
 from optivelo.engines.exact.steep import MissedError
 from optivelo.errors import NotAdmissibleError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
 from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, RELATIVE_TOLERANCE, state_rate
 from optivelo.units import format_speed
+
+if TYPE_CHECKING:  # scipy.integrate takes a while to load: solve_ivp is imported where it integrates
+    from scipy.integrate import OdeSolution
 
 __all__ = ["LimitRide", "LimitZones", "Zone", "hold_controls", "hold_controls_at"]
 
@@ -494,6 +496,8 @@ class LimitZones:
 
     def _on_limit(self, zone: Zone) -> tuple[OdeSolution, FloatArray]:
         """``(t, E, W_D, W_F)`` along the limit from ``z`` to ``w`` (eqs. 10, 11), by quadrature of the held state."""
+        from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
+
         problem = self.problem
         limit = _limit(problem)
 
@@ -518,6 +522,8 @@ class LimitZones:
 
     def _recovery(self, multiplier: float, zone: Zone, latest_m: float) -> tuple[OdeSolution, FloatArray, float]:
         """Full power from ``w`` until the speed meets the cruise ``V`` [m] (before ``latest_m``)."""
+        from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
+
         problem = self.problem
         limit = _limit(problem)
 

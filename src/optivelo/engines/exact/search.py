@@ -14,11 +14,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.integrate import simpson
-from scipy.optimize import brentq
 
 from optivelo.engines.exact.family import MieleFamily
 from optivelo.engines.exact.paths import CandidatePath, OutOfRangeError
+from optivelo.engines.exact.roots import brentq
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import CourseInputs
 from optivelo.ride.arcs import SPEED_CAP_MPS
@@ -162,6 +161,7 @@ class MultiplierSearch:
         if objective.kind == "min-energy":
             check_slowest_time(problem)
             return
+        from scipy.integrate import simpson  # here: scipy.integrate takes a while to load
         speed = np.full(self.grid.shape, floor)
         drag, rolling, _ = problem.forces(self.inputs, speed)
         m = problem.rider.mass_kg

@@ -25,18 +25,20 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import OdeSolution, solve_ivp
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
+from optivelo.engines.exact.roots import brentq
 from optivelo.errors import NotAdmissibleError
 from optivelo.model.problem import Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.ride.simulate import ABSOLUTE_TOLERANCE
+
+if TYPE_CHECKING:  # scipy.integrate takes a while to load: solve_ivp is imported where it integrates
+    from scipy.integrate import OdeSolution
 
 __all__ = [
     "ADJOINT_ATOL",
@@ -390,6 +392,7 @@ def integrate_until(
         Dense output, where it stopped [m], the event's name (``"end"`` without
         one), the integrator's steps [m] and its evaluations of ``rates``.
     """
+    from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
     for function in events.values():
         function.terminal = True  # type: ignore[attr-defined]
     result = solve_ivp(
