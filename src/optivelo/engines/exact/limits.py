@@ -238,6 +238,7 @@ class LimitZones:
         self.engine = engine
         self.problem = engine.problem
         self.guesses: dict[int, float] = {}
+        self._held: dict[tuple[float, float], tuple[OdeSolution, FloatArray]] = {}
 
     def spans(self, cruise: FloatArray, multiplier: float) -> list[tuple[float, float]]:
         """``(z_0, w_0)`` of every run of grid nodes where the cruise speed exceeds the limit [m]."""
@@ -495,7 +496,18 @@ class LimitZones:
         )
 
     def _on_limit(self, zone: Zone) -> tuple[OdeSolution, FloatArray]:
-        """``(t, E, W_D, W_F)`` along the limit from ``z`` to ``w`` (eqs. 10, 11), by quadrature of the held state."""
+        """``(t, E, W_D, W_F)`` along the limit from ``z`` to ``w`` (eqs. 10, 11), by quadrature of the held state.
+
+        The held state depends on ``z`` and ``w`` alone, not on the multiplier: each
+        stretch is integrated once per problem (a step limit's is the same for every multiplier).
+        """
+        key = (zone.entry_m, zone.exit_m)
+        if key not in self._held:
+            self._held[key] = self._integrate_on_limit(zone)
+        return self._held[key]
+
+    def _integrate_on_limit(self, zone: Zone) -> tuple[OdeSolution, FloatArray]:
+        """:meth:`_on_limit`'s quadrature of the held state by DOP853."""
         from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
 
         problem = self.problem
