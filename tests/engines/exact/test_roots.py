@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from collections.abc import Callable
 
 import numpy as np
@@ -78,3 +80,17 @@ def test_bounded_minimum_is_scipys(case: int) -> None:
                              options={"xatol": xatol})
     assert mine == float(result.x)
     assert np.array_equal(calls, theirs)
+
+
+def test_the_exact_engine_imports_no_scipy_optimize() -> None:
+    """Importing the exact engine and solving Fig. 3 (fixed and free finish) loads neither scipy.optimize nor
+    scipy.integrate: they take about a second to import."""
+    script = (
+        "import sys, dataclasses; from optivelo.engines.exact.construction import solve_exact; "
+        "from optivelo.engines.exact.free_finish import solve_exact_free_finish; "
+        "from optivelo.studies.examples import maronski1994_fig3_problem as fig3; p = fig3(); solve_exact(p); "
+        "solve_exact_free_finish(dataclasses.replace(p, objective=dataclasses.replace(p.objective, "
+        "free_end_speed=True))); print(sorted(m for m in ('scipy.optimize', 'scipy.integrate') if m in sys.modules))"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert result.stdout.split("\n")[-2] == "[]"
