@@ -78,21 +78,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import OdeSolution, solve_ivp
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakeArc, BrakedFinish, StalledError, brake_arc, coast_and_brake
+from optivelo.engines.exact.roots import brentq
 from optivelo.engines.exact.steep import MissedError
 from optivelo.errors import NotAdmissibleError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
 from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, RELATIVE_TOLERANCE, state_rate
 from optivelo.units import format_speed
+
+if TYPE_CHECKING:  # scipy.integrate takes a while to load: solve_ivp is imported where it integrates
+    from scipy.integrate import OdeSolution
 
 __all__ = ["LimitRide", "LimitZones", "Zone", "hold_controls", "hold_controls_at"]
 
@@ -236,6 +238,7 @@ class LimitZones:
         self.engine = engine
         self.problem = engine.problem
         self.guesses: dict[int, float] = {}
+        self._held: dict[tuple[float, float], tuple[OdeSolution, FloatArray]] = {}
 
     def spans(self, cruise: FloatArray, multiplier: float) -> list[tuple[float, float]]:
         """``(z_0, w_0)`` of every run of grid nodes where the cruise speed exceeds the limit [m]."""
@@ -493,7 +496,20 @@ class LimitZones:
         )
 
     def _on_limit(self, zone: Zone) -> tuple[OdeSolution, FloatArray]:
-        """``(t, E, W_D, W_F)`` along the limit from ``z`` to ``w`` (eqs. 10, 11), by quadrature of the held state."""
+        """``(t, E, W_D, W_F)`` along the limit from ``z`` to ``w`` (eqs. 10, 11), by quadrature of the held state.
+
+        The held state depends on ``z`` and ``w`` alone, not on the multiplier: each
+        stretch is integrated once per problem (a step limit's is the same for every multiplier).
+        """
+        key = (zone.entry_m, zone.exit_m)
+        if key not in self._held:
+            self._held[key] = self._integrate_on_limit(zone)
+        return self._held[key]
+
+    def _integrate_on_limit(self, zone: Zone) -> tuple[OdeSolution, FloatArray]:
+        """:meth:`_on_limit`'s quadrature of the held state by DOP853."""
+        from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
+
         problem = self.problem
         limit = _limit(problem)
 
@@ -518,6 +534,8 @@ class LimitZones:
 
     def _recovery(self, multiplier: float, zone: Zone, latest_m: float) -> tuple[OdeSolution, FloatArray, float]:
         """Full power from ``w`` until the speed meets the cruise ``V`` [m] (before ``latest_m``)."""
+        from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
+
         problem = self.problem
         limit = _limit(problem)
 

@@ -14,11 +14,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.integrate import simpson
-from scipy.optimize import brentq
 
 from optivelo.engines.exact.family import MieleFamily
 from optivelo.engines.exact.paths import CandidatePath, OutOfRangeError
+from optivelo.engines.exact.roots import brentq
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import CourseInputs
 from optivelo.ride.arcs import SPEED_CAP_MPS
@@ -162,6 +161,7 @@ class MultiplierSearch:
         if objective.kind == "min-energy":
             check_slowest_time(problem)
             return
+        from scipy.integrate import simpson  # here: scipy.integrate takes a while to load
         speed = np.full(self.grid.shape, floor)
         drag, rolling, _ = problem.forces(self.inputs, speed)
         m = problem.rider.mass_kg
@@ -311,6 +311,6 @@ def _cruise_share(path: CandidatePath, by_time: bool) -> float:
     Clipped to ``[_LEAST_SHARE, 1]``: a first step, the secant corrects it.
     """
     row = 1 if by_time else 3
-    cruise = sum(float(piece.state[row, -1]) for piece in path.pieces if piece.kind == "cruise")
+    cruise = sum(float(end.end[row]) for end in path.ends if end.kind == "cruise")
     whole = path.time_s if by_time else path.energy_j
     return float(np.clip(cruise / whole, _LEAST_SHARE, 1.0)) if whole > 0.0 else 1.0
