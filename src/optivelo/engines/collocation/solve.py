@@ -203,6 +203,10 @@ def solve_collocation(
         solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
                        "seconds": time.perf_counter() - solved})
     assert solution is not None
+    if problem.rider.has_w_prime:  # W': the first plan, where it passes its check, is the plan (see below)
+        first = _accepted_first(transcription, solution, solves, started, acceptance(problem, finish))
+        if first is not None:
+            return first
     refined = refined_mesh(
         problem, solution, fixed_intervals(solution), switch_estimates(solution), options.first_step_m, options.growth
     )
@@ -236,6 +240,37 @@ def acceptance(problem: Problem, finish: Callable[[Plan], Plan] | None) -> Calla
     if not problem.rider.has_w_prime:
         return finish
     return lambda plan: finish(_self_verified(plan))
+
+
+def _accepted_first(
+    transcription: Transcription,
+    solution: Solution,
+    solves: list[dict[str, Any]],
+    started: float,
+    accept: Callable[[Plan], Plan],
+) -> Plan | None:
+    """A critical-power rider's plan of the first solve if it passes ``accept`` (see :func:`verified_plan`); else ``None``.
+
+    The refined solve (graded towards the switching points, split where the
+    trapezoidal rule misses the program's fixed controls) exists to make the plan
+    pass its re-simulation; where the first plan already passes it -- time, energy,
+    speeds and the re-simulated balance of W', to the same tolerances -- a second
+    solve on a mesh of some twice the intervals would move the time by far less
+    than those tolerances: measured for the fastest ride of issue 13's rider
+    (83 kg, CP 410 W, W' 22 kJ), 2e-6 of the time on 10 km of rolling hills and
+    8e-7 on 40 km, where it took 43 and 53 more IPOPT iterations (about as long as
+    the first solve).
+    """
+    problem = transcription.problem
+    try:
+        plan = accept(_plan(problem, solution, solves, time.perf_counter() - started))
+    except VerificationError:
+        return None
+    told = SOLVED.get()
+    if told is not None:
+        told(transcription, solution)
+    plan.solver["seconds"] = time.perf_counter() - started
+    return plan
 
 
 def verified_plan(
