@@ -176,6 +176,17 @@ def test_plan_reports_the_balance_in_its_json(fastest: Plan) -> None:
     assert "lagrange_multiplier_w" not in data["solver"]  # no energy budget: nothing to price
 
 
+def test_a_first_plan_that_passes_its_check_is_the_plan_and_a_finer_mesh_agrees() -> None:
+    """The default options: one solve on the course grid, no refined re-solve, and the time of half the step."""
+    problem = time_trial(one_hill())
+    plan = solve_collocation(problem)
+    assert [sorted(solve) for solve in plan.solver["solves"]] == [["intervals", "iterations", "seconds", "status"]]
+    assert plan.verification["w_prime_balance_min_j"] >= -W_PRIME_RTOL * W_PRIME_J
+    finer = solve_collocation(problem, CollocationOptions(max_step_m=5.0))
+    assert finer.solver["intervals"] > 1.5 * plan.solver["intervals"]
+    assert plan.time_s == pytest.approx(finer.time_s, rel=1e-4)
+
+
 def test_min_energy_for_a_time_pays_for_the_limit_of_w_prime() -> None:
     """In the time of the best constant power: less energy than it, more than a rider with no W' limit."""
     power_w, target = best_constant_power(time_trial(one_hill()))

@@ -86,7 +86,10 @@ per interval, all at once); split where the law that holds a cruise's speed woul
 leave [0, 1] inside an interval (a pitch of a real course). The re-simulation
 then rides the program that was optimised; the tolerances stay. Should it still
 disagree, the mesh is repaired where it does (:func:`~optivelo.engines.collocation.mesh.repaired_mesh`)
-and solved again, up to :data:`MESH_REPAIRS` times.
+and solved again, up to :data:`MESH_REPAIRS` times. For a critical-power rider the
+plan of the first solve is checked first, and returned where it passes: the
+refined solve then moves the time by far less than the tolerances, for as many
+IPOPT iterations again.
 
 The critical-power rider
 ------------------------
