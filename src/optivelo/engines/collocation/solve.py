@@ -249,7 +249,7 @@ def _accepted_first(
     started: float,
     accept: Callable[[Plan], Plan],
 ) -> Plan | None:
-    """A critical-power rider's plan of the first solve if it passes ``accept`` (see :func:`verified_plan`); else ``None``.
+    """A critical-power rider's plan of the first solve if it passes ``accept`` (:func:`verified_plan`); else ``None``.
 
     The refined solve (graded towards the switching points, split where the
     trapezoidal rule misses the program's fixed controls) exists to make the plan
