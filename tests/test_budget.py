@@ -106,3 +106,20 @@ def test_a_compiled_call_is_held_from_the_timer_only_under_an_armed_budget() -> 
             assert signal.SIGALRM in signal.pthread_sigmask(signal.SIG_BLOCK, ())
         assert signal.SIGALRM not in signal.pthread_sigmask(signal.SIG_BLOCK, ())
     assert not timer_armed()
+
+
+def test_a_budget_spent_while_another_thread_takes_the_timer_s_signal_ends_with_the_budget_error() -> None:
+    """The signal is blocked in the calling thread only: another thread may take it, and Python then runs the
+    handler in the main thread inside numba's own Python code during a call (a SystemError around the budget's
+    error, seen in the full suite)."""
+    ride_compiled_cells(0.0)
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)  # started before any hold: the signal is not blocked in it
+    other.start()
+    try:
+        for _ in range(3):
+            with pytest.raises(BudgetExceededError, match=r"exceeded --max-seconds=0\.2"), time_budget(0.2):
+                ride_compiled_cells(10.0)
+    finally:
+        stop.set()
+        other.join()

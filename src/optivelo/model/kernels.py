@@ -19,6 +19,7 @@ import numpy as np
 
 from optivelo.arrays import FloatArray
 from optivelo.budget import timer_armed, timer_held
+from optivelo.errors import BudgetExceededError
 from optivelo.model.problem import Problem
 from optivelo.model.rider import PowerTable, Rider
 
@@ -67,10 +68,32 @@ def _held_dispatcher() -> type:
         def __call__(self, *args: Any, **kwargs: Any) -> Any:
             if not timer_armed():
                 return super().__call__(*args, **kwargs)
-            with timer_held():
-                return super().__call__(*args, **kwargs)
+            try:
+                with timer_held():
+                    return super().__call__(*args, **kwargs)
+            except SystemError as error:  # the timer's signal taken by another thread: its handler ran in the call
+                budget = _budget_error(error)
+                if budget is None:
+                    raise
+                raise budget from None
 
     return HeldDispatcher
+
+
+def _budget_error(error: SystemError) -> BudgetExceededError | None:
+    """The budget's error that ``error`` wraps, if it wraps one.
+
+    The timer's signal is blocked in the calling thread only: where another thread of
+    the process takes it, Python runs the handler at its next chance in the main
+    thread, which may be inside numba's own Python code during the call, and numba
+    then wraps the budget's error in a :class:`SystemError`.
+    """
+    cause: BaseException | None = error
+    while cause is not None:
+        if isinstance(cause, BudgetExceededError):
+            return cause
+        cause = cause.__cause__
+    return None
 
 
 def input_rows(problem: Problem, distance_m: FloatArray, power_setting: float = 1.0) -> FloatArray:
