@@ -123,3 +123,34 @@ def test_a_budget_spent_while_another_thread_takes_the_timer_s_signal_ends_with_
     finally:
         stop.set()
         other.join()
+
+
+def test_raise_if_spent_raises_only_a_spent_budget_s_error() -> None:
+    from optivelo.budget import raise_if_spent
+
+    raise_if_spent()  # no budget in force
+    with time_budget(5.0, "the plan"):
+        raise_if_spent()
+
+    def spent_under_a_held_timer() -> None:
+        with time_budget(0.3, "outer"), timer_held():  # the timer's signal held back: only the check can tell
+            spin(0.4)
+            raise_if_spent()
+
+    with pytest.raises(BudgetExceededError, match="outer exceeded"):
+        spent_under_a_held_timer()
+
+
+def test_a_budget_spent_inside_ipopt_ends_with_the_budget_error_not_an_ipopt_stop() -> None:
+    """CasADi turns the timer's error raised inside IPOPT into an interrupt (NonIpopt_Exception_Thrown)."""
+    from optivelo.engines.collocation import CollocationOptions
+    from optivelo.engines.collocation.transcription import Transcription
+    from optivelo.studies.examples import maronski1994_fig3_problem
+
+    problem = maronski1994_fig3_problem()
+    mesh = np.linspace(problem.course.start_m, problem.course.end_m, 20_001)  # IPOPT needs several seconds
+    transcription = Transcription(problem, CollocationOptions())
+    start = time.monotonic()
+    with pytest.raises(BudgetExceededError, match=r"exceeded --max-seconds=1\.5"), time_budget(1.5):
+        transcription.solve(mesh, None)
+    assert time.monotonic() - start < 10.0

@@ -25,13 +25,21 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
 
 from optivelo.errors import BudgetExceededError, InputError
 
-__all__ = ["DEFAULT_MAX_SECONDS", "add_max_seconds", "remaining_s", "time_budget", "timer_armed", "timer_held"]
+__all__ = [
+    "DEFAULT_MAX_SECONDS",
+    "add_max_seconds",
+    "raise_if_spent",
+    "remaining_s",
+    "time_budget",
+    "timer_armed",
+    "timer_held",
+]
 
 DEFAULT_MAX_SECONDS = 300.0
 """The time budget of a command unless ``--max-seconds`` says [s]."""
@@ -40,6 +48,8 @@ _deadlines: list[float] = []
 """The deadlines of the budgets in force, innermost last [s, on the monotonic clock]."""
 _armed: list[bool] = []
 """Whether each budget in force armed the timer (in the main thread), innermost last."""
+_errors: list[Callable[[], BudgetExceededError]] = []
+"""The error of each budget in force, raised when it is spent, innermost last."""
 
 
 def remaining_s() -> float | None:
@@ -47,6 +57,22 @@ def remaining_s() -> float | None:
     if not _deadlines:
         return None
     return max(0.0, min(_deadlines) - time.monotonic())
+
+
+def raise_if_spent() -> None:
+    """Raise the error of a budget in force that is spent; do nothing when none is.
+
+    For a back end that stops on its own when told the time left (IPOPT's wall-time
+    limit), or that swallows the timer's error raised inside it (CasADi reports it
+    as an interrupt): its failure is then the budget's.
+
+    Raises
+    ------
+    BudgetExceededError
+        When the earliest deadline in force has passed.
+    """
+    if _deadlines and time.monotonic() >= min(_deadlines):
+        raise _errors[_deadlines.index(min(_deadlines))]()
 
 
 def timer_armed() -> bool:
@@ -114,11 +140,13 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
         signal.setitimer(signal.ITIMER_REAL, min(max_seconds, outer) if outer > 0.0 else max_seconds)
     _deadlines.append(time.monotonic() + max_seconds)
     _armed.append(armed)
+    _errors.append(spent)
     try:
         yield
     finally:
         _deadlines.pop()
         _armed.pop()
+        _errors.pop()
         if armed:
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, previous)

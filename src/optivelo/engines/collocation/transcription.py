@@ -12,7 +12,7 @@ from scipy.integrate import trapezoid
 from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
-from optivelo.budget import remaining_s
+from optivelo.budget import raise_if_spent, remaining_s
 from optivelo.engines.bounds import full_power_sweep
 from optivelo.engines.collocation.options import CollocationOptions
 from optivelo.model import dynamics
@@ -275,6 +275,7 @@ class Transcription:
         stats = solver.stats()
         status = str(stats["return_status"])
         if not stats["success"]:
+            raise_if_spent()  # IPOPT out of wall time, or the budget's timer fired inside it
             raise IpoptStopError(status)
         z = np.asarray(result["x"], dtype=float).ravel()
         rides = ca.Function("rides", [ca.vertcat(*variables.values())], [interval_s, interval_j])
