@@ -337,6 +337,11 @@ def parse_target(text: str) -> Objective | None:
         return None
     if ":" in stripped:
         return time_objective(stripped, "target")
+    try:
+        parse_energy(stripped, "target")
+    except InputError:  # neither a time nor an energy: say all three forms, not only the energy's
+        forms = "a time H:MM:SS (1:05:00), an energy with J, kJ, MJ or kcal (900kJ) or 'fastest'"
+        raise InputError("target", f"must be {forms}, got {text!r}") from None
     return energy_objective(stripped, "target")
 
 
