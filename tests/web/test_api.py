@@ -97,6 +97,8 @@ def test_a_bad_rider_file_is_a_400_naming_the_key(
     assert answer.status_code == 400
     assert answer.json()["key"] == key
     assert words in answer.json()["error"]
+    assert answer.json()["error"].count(f"{key}: ") <= 1  # the key at fault said once, not "rider.x: rider.x: ..."
+    assert "rider.toml" not in answer.json()["error"]  # nor the server's temporary file
 
 
 @pytest.mark.parametrize(

@@ -199,7 +199,8 @@ def plan_course(
         rider_file = planning.read_rider_file(rider_path)
     except InputError as error:
         field = "rider" if error.field == str(rider_path) else error.field
-        raise InputError(field, str(error).replace(f"{rider_path}: ", "").replace(str(rider_path), "rider")) from None
+        message = str(error).removeprefix(f"{error.field}: ").replace(str(rider_path), "rider")  # said once, by field
+        raise InputError(field, message) from None
     return planning.plan_course(imported, rider_file, objective, method=method, wind=wind_vector, warm=warm)
 
 
