@@ -495,35 +495,57 @@ class _Inputs:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
 
         Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`.
+        Where each row's last point is the next row's first (cells end to end), the
+        fields are evaluated at the ``n (p - 1) + 1`` distinct points only, into one
+        table of rows that is spread over the cells once; a control at the point where
+        its segment ends is its own segment's, not the next one's.
         """
-        inputs = np.empty((*x.shape, 8))
-        inputs[...] = self._constants  # one pass over the array; the varying columns are written over
-        for column in self._varying:
-            field, scale, derivative = self._columns[column]
-            inputs[..., column] = scale * _once_per_point(field.derivative if derivative else field, x)
-        bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
-        for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
-            if j > i:
-                inputs[i:j, :, 6] = _once_per_point(setting, x[i:j])
-                inputs[i:j, :, 7] = 0.0 if brake is None else _once_per_point(brake, x[i:j])
+        n, p = x.shape
+        if n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):  # not end to end: every point on its own
+            rows, _ = self._rows(x.ravel(), np.repeat(segments, p), 1, 0)
+            return rows.reshape(n, p, 8)
+        points = np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))
+        rows, ends = self._rows(points, segments, p - 1, 1)
+        inputs = np.empty((n, p, 8))
+        inputs[:, :-1] = rows[:-1].reshape(n, p - 1, 8)
+        inputs[:, -1] = rows[p - 1 :: p - 1]
+        for row, values in ends:  # the last point of a segment's last cell: that segment's controls
+            inputs[row, -1, 6:] = values
         return inputs
 
+    def _rows(
+        self, points: FloatArray, segments: IntArray, stride: int, shared: int
+    ) -> tuple[FloatArray, list[tuple[int, FloatArray]]]:
+        """The inputs at ``points`` [m], shape ``(len(points), 8)``; cell ``i`` holds points ``i stride`` on.
 
-def _once_per_point(function: Callable[[FloatArray], FloatArray], x: FloatArray) -> FloatArray:
-    """``function(x)`` for points ``x`` of consecutive cells, shape ``(n, p)``, the point a cell ends at evaluated once.
+        Each segment's controls are evaluated at its cells' points, ``shared`` more
+        (the point its last cell ends at, the next cell's first); the next segment's
+        values are written over that point, and the segment's own are returned as
+        ``(cell, (setting, brake))`` to put back at the cell's end.
+        """
+        rows = np.empty((points.size, 8))
+        rows[...] = self._constants  # one pass over the array; the varying columns are written over
+        for column in self._varying:
+            field, scale, derivative = self._columns[column]
+            values = np.asarray(field.derivative(points) if derivative else field(points), dtype=float)
+            rows[:, column] = values if scale == 1.0 else scale * values
+        bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
+        ends: list[tuple[int, FloatArray]] = []
+        for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
+            if j > i:
+                block = rows[i * stride : j * stride + shared, 6:]
+                block[:, 0] = _evaluated(setting, points[i * stride : j * stride + shared])
+                block[:, 1] = 0.0 if brake is None else _evaluated(brake, points[i * stride : j * stride + shared])
+                if shared and j < segments.size:
+                    ends.append((j - 1, block[-1].copy()))
+        return rows, ends
 
-    Where each row's last point is the next row's first (cells end to end), the
-    function is evaluated at the ``n (p - 1) + 1`` distinct points only; else at all.
-    """
-    n = x.shape[0]
-    if x.ndim != 2 or n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):
-        return np.asarray(function(x), dtype=float)
-    values = np.asarray(function(np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))), dtype=float)
-    result = np.empty(x.shape)
-    result[:, :-1] = values[:-1].reshape(n, x.shape[1] - 1)
-    result[:-1, -1] = result[1:, 0]
-    result[-1, -1] = values[-1]
-    return result
+
+def _evaluated(control: Control, x: FloatArray) -> FloatArray | float:
+    """A control at points ``x`` [m]: a constant field's value without evaluating it on the array."""
+    if isinstance(control, Field) and control.constant_value is not None:
+        return control.constant_value
+    return np.asarray(control(x), dtype=float)
 
 
 Control = Callable[[FloatArray], FloatArray]
