@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import optivelo
+import optivelo.engines.auto
 import optivelo.engines.collocation.solve
 from optivelo import (
     Boundary,
@@ -19,6 +20,7 @@ from optivelo import (
     Resistance,
     Rider,
     SolverError,
+    VerificationError,
     solve_scenario,
 )
 from optivelo.engines.auto import FINER_MESH, solve_auto
@@ -73,6 +75,34 @@ def test_auto_does_not_retry_an_infeasible_target(monkeypatch: pytest.MonkeyPatc
     problem = Problem(problem.course, problem.rider, problem.resistance, problem.boundary, Objective.min_energy(60.0))
     with pytest.raises(InfeasibleError, match="shorter than"):
         optivelo.solve(problem, "auto")
+
+
+def test_auto_does_not_ride_the_proof_where_a_verified_exact_plan_proves_the_target_feasible(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def must_not_run(problem: Problem) -> None:
+        raise AssertionError("the full-power proof must not be ridden for a verified exact plan")
+
+    monkeypatch.setattr(optivelo.engines.auto, "check_proved_infeasible", must_not_run)
+    plan = optivelo.solve(maronski1994_fig3_problem(), "auto")
+    assert plan.solver["method"] == "exact"
+    assert plan.time_s == pytest.approx(3600.0, rel=1e-6)
+
+
+def test_auto_answers_any_refusal_of_the_exact_engine_by_the_proof_where_there_is_one() -> None:
+    def failing_exact(problem: Problem) -> Plan:
+        raise VerificationError("the plan's time disagrees with its re-simulation")
+
+    def collocation(problem: Problem, options: CollocationOptions | None) -> Plan:
+        raise AssertionError("collocation must not run for an infeasible target")
+
+    problem = maronski1994_fig3_problem()
+    short = Problem(problem.course, problem.rider, problem.resistance, problem.boundary, Objective.min_energy(60.0))
+    with pytest.raises(InfeasibleError, match="shorter than") as caught:
+        solve_auto(short, collocation, failing_exact)
+    assert caught.value.proved
+    with pytest.raises(VerificationError, match="disagrees"):  # no proof: the engine's own error
+        solve_auto(problem, collocation, failing_exact)
 
 
 def test_unknown_method_names_the_choices() -> None:

@@ -1,7 +1,9 @@
 """Method ``"auto"``: the exact engine where its construction applies, the collocation engine otherwise.
 
 Only a proved infeasibility is an answer (:func:`~optivelo.engines.bounds.check_proved_infeasible`,
-run before any engine): every other refusal of the exact engine -- a case its
+run before the collocation engine, and where the exact engine refuses: a verified exact plan
+that meets the target proves it feasible, so the full-power ride is not ridden for it, as
+method ``"exact"`` does): every other refusal of the exact engine -- a case its
 construction does not cover (:class:`~optivelo.errors.NotAdmissibleError`), or
 a bracket edge of its search for the multiplier, which is a limit of the
 construction and not of the rider, who may ride slower or brake -- hands the
@@ -28,7 +30,7 @@ import numpy as np
 from optivelo.engines.bounds import check_proved_infeasible
 from optivelo.engines.exact.admissible import exact_refusal
 from optivelo.engines.exact.construction import beyond_exact, solve_exact
-from optivelo.errors import InfeasibleError, NotAdmissibleError, SolverError
+from optivelo.errors import InfeasibleError, NotAdmissibleError, OptiveloError, SolverError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
@@ -56,7 +58,8 @@ def solve_auto(
     Parameters
     ----------
     problem : Problem
-        The problem; a proved infeasibility is refused first.
+        The problem; a proved infeasibility is refused before the collocation engine runs, and
+        where the exact engine refuses (a verified exact plan proves the target feasible).
     collocation : callable
         The collocation engine, ``(problem, options) -> Plan`` (``None``: its default options).
     exact : callable
@@ -73,24 +76,34 @@ def solve_auto(
         When the collocation engine stops without a solution; also where IPOPT
         finds no admissible ride on either mesh without a proof that none exists.
     """
-    check_proved_infeasible(problem)
     reason = collocation_reason(problem)
     if reason is None:
         try:
             plan = exact(problem)
-        except NotAdmissibleError as error:
-            reason = f"The collocation engine ran: the exact construction does not apply ({error})."
-        except InfeasibleError as error:
-            reason = (
-                "The collocation engine ran: the exact construction found no ride of its form "
-                f"({error}), which does not prove that there is none."
-            )
+        except (NotAdmissibleError, InfeasibleError) as error:
+            check_proved_infeasible(problem)  # a proof is the answer where there is one
+            reason = _refusal_reason(error)
+        except OptiveloError:
+            check_proved_infeasible(problem)
+            raise
         else:
             plan.solver["auto_reason"] = EXACT_REASON
             return plan
+    else:
+        check_proved_infeasible(problem)
     plan = _collocation_plan(problem, collocation)
     plan.solver["auto_reason"] = reason
     return plan
+
+
+def _refusal_reason(error: NotAdmissibleError | InfeasibleError) -> str:
+    """Why the collocation engine runs after the exact engine's refusal ``error``."""
+    if isinstance(error, NotAdmissibleError):
+        return f"The collocation engine ran: the exact construction does not apply ({error})."
+    return (
+        "The collocation engine ran: the exact construction found no ride of its form "
+        f"({error}), which does not prove that there is none."
+    )
 
 
 def collocation_reason(problem: Problem) -> str | None:

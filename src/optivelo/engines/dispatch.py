@@ -53,9 +53,10 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         that ran and ``solver["auto_reason"]`` says why.
         Every method refuses a target that the full-power ride from A
         proves infeasible (:func:`~optivelo.engines.bounds.check_proved_infeasible`):
-        the collocation and auto methods before they solve; the exact method
-        where its engine refuses, since a verified exact plan that meets the
-        target proves it feasible (the proof's refusal then replaces the engine's).
+        the collocation method before it solves, and auto before it runs the
+        collocation engine; the exact method (and auto's exact engine) where its
+        engine refuses, since a verified exact plan that meets the target proves
+        it feasible (the proof's refusal then replaces the engine's).
         A free finishing speed is Miele's at the best one
         (:mod:`~optivelo.engines.exact.free_finish`).
 
