@@ -170,14 +170,20 @@ def arc_meets_cruise(
     below = speed_mps < cruise_mps[order[0]]
     setting = 1.0 if below == forward else 0.0
     m, floor = problem.rider.mass_kg, problem.boundary.floor_mps
+    order = order[np.abs(x[order] - x[order[0]]) <= _MOST_ARC_M]
+    lowest = int(order.min())  # the arc's window of the grid alone, as lists indexed from its first point
+    window = slice(lowest, int(order.max()) + 1)
+    order = order - lowest
     shape = x.shape
-    d = np.broadcast_to(inputs.drag_coefficient_kg_per_m, shape).tolist()
-    tail = np.broadcast_to(inputs.wind_tail_mps, shape).tolist()
-    cross2 = (np.broadcast_to(inputs.wind_cross_mps, shape) ** 2).tolist()
-    rolling = np.broadcast_to(inputs.rolling_force_n, shape).tolist()
-    slope = np.broadcast_to(inputs.rolling_force_speed_slope_n_s_per_m, shape).tolist()
-    weight = (m * problem.gravity_mps2 * inputs.grade).tolist()
-    grid, cruise = x.tolist(), cruise_mps.tolist()
+
+    def listed(values: FloatArray | float) -> list[float]:
+        return np.broadcast_to(values, shape)[window].tolist()
+
+    d, tail = listed(inputs.drag_coefficient_kg_per_m), listed(inputs.wind_tail_mps)
+    cross2 = [w * w for w in listed(inputs.wind_cross_mps)]
+    rolling, slope = listed(inputs.rolling_force_n), listed(inputs.rolling_force_speed_slope_n_s_per_m)
+    weight = (m * problem.gravity_mps2 * inputs.grade[window]).tolist()
+    grid, cruise = x[window].tolist(), cruise_mps[window].tolist()
     power = problem.rider.max_power_at
 
     def rate(k: int, v: float) -> float:
@@ -186,7 +192,6 @@ def arc_meets_cruise(
         return (setting * power(v) / max(v, floor) - resistance) / m
 
     v = speed_mps
-    order = order[np.abs(x[order] - x[order[0]]) <= _MOST_ARC_M]
     for a, b in zip(order[:-1].tolist(), order[1:].tolist(), strict=True):
         interval = grid[b] - grid[a]
         parts = int(min(_MOST_SUBSTEPS, max(1.0, abs(rate(a, v) * interval) / (0.05 * v * v + 0.1))))
