@@ -23,8 +23,6 @@ IPOPT's barrier leaves a control on its bound at about ``mu / z`` from it, where
 vanishes at a switching point, so the last intervals of a full-power arc end a
 few 1e-4 below 1.
 """
-_EXCESS_TOLERANCE_W = 0.1
-"""A critical-power rider's power within this of ``CP`` counts as at ``CP`` [W] (see :func:`_interval_labels`)."""
 _LIMIT_TOLERANCE_MPS = 1e-4
 """An interval whose speed at both nodes is within this of the speed limit rides at the limit [m/s]."""
 _BRAKING_SIDE = 2
@@ -61,8 +59,11 @@ def fixed_intervals(solution: Solution) -> NDArray[np.bool_]:
     """Which intervals the program rides at their own control: full power, coasting, braking at ``B_max`` [-].
 
     Elsewhere (a cruise, a speed limit, gentler braking) the program is the law
-    that holds the plan's speed (:func:`build_program`).
+    that holds the plan's speed (:func:`build_program`); for a critical-power
+    rider every interval is ridden at its own controls (:func:`_stepwise`).
     """
+    if solution.above_w is not None:
+        return np.ones(solution.power_setting.shape, dtype=bool)
     kinds = np.array(_interval_kinds(solution))
     full_brake = solution.braking() >= 1.0 - _BOUND_TOLERANCE
     return (kinds == "max-power") | (kinds == "coast") | ((kinds == "brake") & full_brake)
@@ -71,19 +72,14 @@ def fixed_intervals(solution: Solution) -> NDArray[np.bool_]:
 def _interval_labels(solution: Solution) -> list[tuple[PhaseKind, int]]:
     """The kind of control on each interval and a side that cuts the program where the control may jump.
 
-    For a critical-power rider the side is 1 above ``CP``, -1 below and 0 at
-    ``CP`` (within :data:`_EXCESS_TOLERANCE_W`): the optimal power may jump where
-    it crosses ``CP`` or where W' runs out, as the rate of Skiba's equation has a
-    kink at ``CP``; the program must not smooth it there. At a speed limit the
-    side is :data:`_BRAKING_SIDE` where the brakes hold the limit, so that the
-    program never pushes and brakes at once. Braking, it is 1 at ``B_max`` and 0
-    below, as where braking starts inside an interval.
+    At a speed limit the side is :data:`_BRAKING_SIDE` where the brakes hold the
+    limit, so that the program never pushes and brakes at once. Braking, it is 1
+    at ``B_max`` and 0 below, as where braking starts inside an interval. Else it
+    is 0. (A critical-power rider's program has a segment per interval wherever
+    its control is not fixed, :func:`_stepwise`: its runs need no other cut.)
     """
     kinds = _interval_kinds(solution)
     sides = np.zeros(len(kinds), dtype=int)
-    if solution.above_w is not None and solution.below_w is not None:
-        excess = solution.above_w - solution.below_w
-        sides = np.where(excess > _EXCESS_TOLERANCE_W, 1, np.where(excess < -_EXCESS_TOLERANCE_W, -1, 0))
     braking = solution.braking()
     kind_of = np.array(kinds)
     sides = np.where((kind_of == "limit") & (braking > _BOUND_TOLERANCE), _BRAKING_SIDE, sides)
@@ -122,33 +118,30 @@ def switch_estimates(solution: Solution) -> FloatArray:
     return np.array(estimates)
 
 
-def _smoothed(solution: Solution, i: int, j: int) -> list[ProgramSegment]:
-    """A critical-power rider's program on intervals ``i`` to ``j`` of a cruise (or at a limit): PCHIP of settings.
+def _stepwise(solution: Solution, i: int, j: int) -> list[ProgramSegment]:
+    """A critical-power rider's program on intervals ``i`` to ``j``: each interval a segment at its own controls.
 
-    The samples at the inner nodes are the means of the settings of the two
-    intervals, those at the ends the settings of the first and last interval: a
-    second-order approximation of the piecewise-constant control, like the
-    trapezoidal rule itself. The first and last interval are pieces of their own:
-    the control may jump between arcs on either side of ``CP``, inside the
-    interval where one ends, and smoothing that interval's setting into its
-    neighbour's would move the speed by some 0.05 m/s, and the balance of W',
-    integrated from the power at the nodes, with it. The mesh is not graded
-    towards these points (some 40 on a hilly 20 km), so between them the
-    settings at the ends are extrapolated linearly from the last two intervals:
-    the end value of the first or last interval would shift its mean by a
-    quarter of the change from one interval to the next.
+    The program is the one the transcription optimised, the same law on the same
+    pieces: on each interval the power setting ``eta_k`` and the brake force
+    ``beta_k B_max`` are constant, the power ``eta_k N`` above or below ``CP`` as
+    Skiba's equation is integrated over it (:mod:`~optivelo.engines.collocation`).
+    The re-simulation then differs from the plan only by the trapezoidal rule's
+    error of the state equation (8) and of the time (11) over the interval. A law
+    that holds the plan's speeds (as without W') or settings interpolated between
+    the intervals are other controls: where the speed follows the grade (at ``CP``)
+    or holds through a corner, their rides drift from the plan's by the difference.
+    Measured on the 41 km Edge 810 recording (issue 13's strong rider, 8,350
+    intervals): settings interpolated (PCHIP) on cruises and the holding law at the
+    speed limits missed the time by 0.48 s, the energy by 145 J and a speed by
+    0.099 m/s; these controls by 0.0085 s, 2.6 J and 0.0042 m/s.
     """
-    x, values = solution.distance_m, solution.power_setting
-    pieces = [(i, i + 1), (i + 1, j - 1), (j - 1, j)] if j - i >= 3 else [(i, j)]
-    segments = []
-    for a, b in pieces:
-        inner = values[a:b]
-        first, last = inner[:1], inner[-1:]
-        if inner.size >= 2:
-            first, last = 1.5 * first - 0.5 * inner[1:2], 1.5 * last - 0.5 * inner[-2:-1]
-        samples = np.clip(np.concatenate([first, 0.5 * (inner[1:] + inner[:-1]), last]), 0.0, 1.0)
-        segments.append(ProgramSegment(float(x[a]), float(x[b]), x[a : b + 1], samples))
-    return segments
+    x, setting = solution.distance_m, solution.power_setting
+    brake = solution.braking() * solution.max_brake_force_n
+    return [
+        ProgramSegment(float(x[k]), float(x[k + 1]), x[k : k + 2], np.full(2, setting[k]),
+                       brake_force_n=np.full(2, brake[k]) if solution.max_brake_force_n > 0.0 else None)
+        for k in range(i, j)
+    ]  # fmt: skip
 
 
 def _run_segments(
@@ -164,12 +157,12 @@ def _run_segments(
     if kind == "brake" and np.all(solution.braking()[i:j] >= 1.0 - _BOUND_TOLERANCE):
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
                                brake_force_n=np.full(nodes.size, max_brake))]
+    if solution.above_w is not None:
+        return _stepwise(solution, i, j)
     setting, brake = holding_laws(problem, nodes, solution.speed_mps[i : j + 1], max_brake)
-    if kind == "brake" or (label == ("limit", _BRAKING_SIDE) and solution.above_w is not None):
+    if kind == "brake":
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
                                brake_force_n=brake.array(nodes), brake_function=brake)]
-    if solution.above_w is not None:
-        return _smoothed(solution, i, j)
     samples = setting.array(nodes)
     if kind == "limit" and max_brake > 0.0:  # held from both sides: push where the force is positive, else brake
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, samples, setting_function=setting,
@@ -196,10 +189,11 @@ def build_program(problem: Problem, solution: Solution) -> tuple[tuple[Phase, ..
     some ``m g`` times the change of grade over the step.
 
     A label's side (:func:`_interval_labels`) starts a segment of its own, as the
-    control may jump where it crosses ``CP`` or starts to brake at a limit. For a
-    critical-power rider the setting on a cruise is interpolated between the
-    intervals instead (:func:`_smoothed`): the balance of W' is integrated from the
-    power at the nodes, which must keep the jumps at ``CP`` that the law smooths.
+    control may jump where the rider starts to brake at a limit. For a
+    critical-power rider every interval that is not at a fixed control is a segment
+    of its own at the interval's constant setting and brake force (:func:`_stepwise`):
+    the controls the transcription optimised, under which Skiba's equation has the
+    balance of the program's ``b`` (integrated exactly at constant power).
     """
     x = solution.distance_m
     phases: list[Phase] = []
