@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 import optivelo
 from optivelo import Boundary, Course, InfeasibleError, Objective, Problem, Resistance, Rider
+from optivelo.defaults import DEFAULT_RESOLUTION_M
 from optivelo.engines.bounds import full_power_sweep
 from optivelo.engines.fastest import solve_fastest
 from optivelo.io import bundled_course_path
@@ -34,6 +35,12 @@ CORPUS = Path(__file__).resolve().parents[1] / "data" / "corpus"
 RIDER_FILE = {"rider": {"mass_kg": 80.0, "max_power_w": 900.0}, "resistance": {"cda_m2": 0.3, "crr": 0.004}}
 STRONG = Rider(83.0, 1300.0, critical_power_w=410.0, w_prime_j=22_000.0, brake_deceleration_mps2=3.0)
 STRONG_RESISTANCE = Resistance.constant(0.5 * 1.225 * 0.19, 0.004 * 83.0 * 9.81)
+STRONG_RIDER_FILE = {
+    "rider": {"mass_kg": 83.0, "max_power_w": 1300.0, "critical_power_w": 410.0, "w_prime_j": 22_000.0,
+              "brake_deceleration_mps2": 3.0},
+    "resistance": {"cda_m2": 0.19, "crr": 0.004},
+}
+"""The strong rider of issue 13 as a rider file (``optivelo plan --fastest --rider``)."""
 
 
 def corpus_courses() -> list[tuple[Path, int | None]]:
@@ -167,6 +174,52 @@ def test_fastest_ride_of_a_critical_power_rider(name: str, distance_m: list[floa
     assert balance[-1] == pytest.approx(0.0, abs=1e-3 * 22_000.0)  # the fastest ride empties W'
     at_cp = full_power_sweep(problem, power_w=410.0)  # riding at CP never empties W': the plan beats it
     assert plan.time_s < at_cp.time_s
+
+
+def check_fastest_outcome(problem: Problem) -> Plan | None:
+    """The fastest ride of a critical-power rider: a verified plan that empties W', or a proved infeasibility.
+
+    A refusal is confirmed by the reference integrator: full power from A falls to
+    the floor speed before B. A plan must keep the re-simulated balance of W' above
+    ``-1e-4 W'_0``, end with it near 0 (a fastest ride leaves nothing unspent), and
+    beat riding at ``CP`` all the way (which never empties W').
+    """
+    refusal: InfeasibleError | None = None
+    try:
+        plan = solve_fastest(problem)
+    except InfeasibleError as error:
+        refusal = error
+    if refusal is not None:
+        course = problem.course
+        program = PowerProgram((ProgramSegment(course.start_m, course.end_m, course.distance_m[[0, -1]],
+                                               np.ones(2)),))
+        ride = simulate(problem, program)
+        stalled = ride.stalled_at_m is not None or ride.speed_mps.min() <= problem.boundary.floor_mps
+        assert stalled, f"an infeasibility that full power does not confirm: {refusal}"
+        return None
+    balance = plan.profile["w_prime_balance_j"]
+    w0 = STRONG.w_prime_j
+    assert w0 is not None
+    assert plan.verification["time_error_s"] <= 1e-4 * plan.time_s
+    assert balance.min() >= -1e-4 * w0
+    assert balance[-1] == pytest.approx(0.0, abs=1e-3 * w0)
+    at_cp = full_power_sweep(plan.problem, power_w=410.0)
+    assert plan.time_s < at_cp.time_s
+    return plan
+
+
+@pytest.mark.slow
+@pytest.mark.long
+@pytest.mark.parametrize("course", corpus_courses(), ids=course_id)
+def test_the_fastest_ride_of_a_critical_power_rider_on_every_corpus_course(course: tuple[Path, int | None]) -> None:
+    """Issue 13's strong rider from standing, each course read as ``optivelo plan`` reads it (10 m, corners).
+
+    The 41 km Edge 810 recording failed here: its first plan missed its re-simulated
+    time by 0.48 s (tolerance 0.29 s) while the program re-simulated settings
+    interpolated between the intervals, not the transcription's own controls.
+    """
+    imported = corpus_course(course, DEFAULT_RESOLUTION_M)
+    check_fastest_outcome(planning.build_problem(imported, STRONG_RIDER_FILE, None))
 
 
 def head_wind_fig2(wind_mps: float, end_kmh: float) -> Problem:
