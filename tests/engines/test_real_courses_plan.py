@@ -181,8 +181,11 @@ def check_fastest_outcome(problem: Problem) -> Plan | None:
 
     A refusal is confirmed by the reference integrator: full power from A falls to
     the floor speed before B. A plan must keep the re-simulated balance of W' above
-    ``-1e-4 W'_0``, end with it near 0 (a fastest ride leaves nothing unspent), and
-    beat riding at ``CP`` all the way (which never empties W').
+    ``-1e-4 W'_0``, end with it near 0 unless it ends at full power or at the speed
+    limit (a fastest ride leaves nothing unspent that it could spend: on
+    garmin-edge-500-activity.fit the rider brakes into a corner 20 m before B and
+    sprints out of it at 1300 W, W' recovered on the coast into the last corners),
+    and beat riding at ``CP`` all the way (which never empties W').
     """
     refusal: InfeasibleError | None = None
     try:
@@ -202,7 +205,8 @@ def check_fastest_outcome(problem: Problem) -> Plan | None:
     assert w0 is not None
     assert plan.verification["time_error_s"] <= 1e-4 * plan.time_s
     assert balance.min() >= -1e-4 * w0
-    assert balance[-1] == pytest.approx(0.0, abs=1e-3 * w0)
+    last = [phase for phase in plan.phases if phase.start_m < plan.problem.course.end_m - 1.0][-1]  # no sliver
+    assert balance[-1] <= 1e-3 * w0 or last.kind in ("max-power", "limit")
     at_cp = full_power_sweep(plan.problem, power_w=410.0)
     assert plan.time_s < at_cp.time_s
     return plan
