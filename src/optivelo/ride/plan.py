@@ -203,15 +203,18 @@ class Plan:
         speed = self.profile["speed_mps"]
         distance = self.profile["distance_m"]
         power = self.profile["power_w"]
-        for p in self.phases:
-            inside = (distance > p.start_m) & (distance < p.end_m)
+        for run in _summary_runs(self.phases):
+            first, last = run[0], run[-1]
+            inside = (distance > first.start_m) & (distance < last.end_m)
             if not np.any(inside):
-                inside = (distance >= p.start_m) & (distance <= p.end_m)
+                inside = (distance >= first.start_m) & (distance <= last.end_m)
             low, high = speed[inside].min() * 3.6, speed[inside].max() * 3.6
+            kind = first.kind if len(run) == 1 else f"{len(run)} short"
             lines.append(
-                f"    {p.kind:<9} {p.start_m / 1000.0:9.3f} - {p.end_m / 1000.0:9.3f} km"
-                f"  ({p.end_m - p.start_m:9.1f} m)  speed {low:5.1f}-{high:5.1f} km/h"
+                f"    {kind:<9} {first.start_m / 1000.0:9.3f} - {last.end_m / 1000.0:9.3f} km"
+                f"  ({last.end_m - first.start_m:9.1f} m)  speed {low:5.1f}-{high:5.1f} km/h"
                 f"  power {power[inside].min():4.0f}-{power[inside].max():4.0f} W"
+                + ("" if len(run) == 1 else f"  ({', '.join(sorted({p.kind for p in run}))})")
             )
         lines.append(
             f"  solver     {self.solver.get('method')} in {self.solver.get('seconds', float('nan')) * 1000.0:.1f} ms; "
@@ -219,6 +222,27 @@ class Plan:
             f"energy by {self.verification.get('energy_error_j', float('nan')):.1e} J"
         )
         return "\n".join(lines)
+
+
+SHORT_PHASE_M = 5.0
+"""Phases shorter than this [m] that follow one another are one line of :meth:`Plan.summary` (the plan keeps them)."""
+
+
+def _summary_runs(phases: tuple[Phase, ...]) -> list[list[Phase]]:
+    """The phases as :meth:`Plan.summary` prints them: each alone, or consecutive short ones together.
+
+    Two or more consecutive phases each shorter than :data:`SHORT_PHASE_M` (the switches
+    of a recorded course's corners, a few decimetres apart) make one run.
+    """
+    runs: list[list[Phase]] = []
+    for phase in phases:
+        short = phase.end_m - phase.start_m < SHORT_PHASE_M
+        previous = runs[-1] if runs else None
+        if short and previous is not None and all(p.end_m - p.start_m < SHORT_PHASE_M for p in previous):
+            previous.append(phase)
+        else:
+            runs.append([phase])
+    return runs
 
 
 def profile_from_table(
