@@ -16,7 +16,7 @@ from optivelo.budget import raise_if_spent, remaining_s
 from optivelo.engines.bounds import full_power_sweep
 from optivelo.engines.collocation.options import CollocationOptions
 from optivelo.model import dynamics
-from optivelo.model.problem import Problem
+from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
 
 _COST_SCALE = 100.0
@@ -399,6 +399,8 @@ class Transcription:
         speed_nodes = np.maximum(np.minimum(speed_nodes, reach), boundary.floor_mps)
         inputs = problem.inputs(mesh)
         m = problem.rider.mass_kg
+        if self.w_prime:  # no faster than CP holds, within reach of the pedals and the brakes
+            speed_nodes = _ridable_speeds(problem, inputs, np.minimum(speed_nodes, _critical_speeds(problem, inputs)))
         if not problem.objective.free_end_speed:
             slowing = max(float(np.mean(problem.resistance_n(inputs, speed_nodes))) / m, 0.05)
             into_b = np.sqrt(boundary.end_speed_mps**2 + 2.0 * slowing * (mesh[-1] - mesh))
@@ -414,14 +416,16 @@ class Transcription:
         resisting += m * problem.gravity_mps2 * np.diff(inputs.elevation_m) / step
         push_nodes = problem.rider.max_power(speed_nodes) / speed_nodes
         push = 0.5 * (push_nodes[1:] + push_nodes[:-1])
-        setting = np.clip((m * np.diff(kinetic) / step + resisting) / push, 0.0, 1.0)
+        needed = (m * np.diff(kinetic) / step + resisting) / push
+        setting = np.clip(needed, 0.0, 1.0)
         speed = 0.5 * (speed_nodes[1:] + speed_nodes[:-1])
         max_power = problem.rider.max_power(speed)
         elapsed = np.concatenate([[0.0], np.cumsum(step * 0.5 * (1.0 / speed_nodes[1:] + 1.0 / speed_nodes[:-1]))])
         work = np.concatenate([[0.0], np.cumsum(step * setting * push)])
         guess = Guess(kinetic, elapsed, work, setting)
         if self.brakes:
-            guess = replace(guess, brake_setting=np.zeros(setting.shape))
+            braking = np.clip(-needed * push / self.max_brake_force_n, 0.0, 1.0) if self.w_prime else 0.0 * setting
+            guess = replace(guess, brake_setting=braking)
         if not self.w_prime:
             return guess
         cp, w0 = critical_power(problem)
@@ -429,6 +433,44 @@ class Transcription:
         power = np.concatenate([excess[:1], 0.5 * (excess[1:] + excess[:-1]), excess[-1:]]) + cp
         balance = np.clip(problem.rider.w_prime_balance(guess.time_s, power), 0.0, w0)
         return replace(guess, balance_j=balance, above_w=np.maximum(excess, 0.0), below_w=np.maximum(-excess, 0.0))
+
+
+def _critical_speeds(problem: Problem, inputs: CourseInputs) -> FloatArray:
+    """The steady speed at ``CP`` at each node [m/s] (bisection; :data:`SPEED_CAP_MPS` where ``CP`` goes faster)."""
+    cp, _ = critical_power(problem)
+    low = np.full(inputs.distance_m.shape, problem.boundary.floor_mps)
+    high = np.full(inputs.distance_m.shape, SPEED_CAP_MPS)
+    for _ in range(40):
+        middle = 0.5 * (low + high)
+        over = middle * problem.resistance_n(inputs, middle) > cp
+        high = np.where(over, middle, high)
+        low = np.where(over, low, middle)
+    return low
+
+
+def _ridable_speeds(problem: Problem, inputs: CourseInputs, wanted_mps: FloatArray) -> FloatArray:
+    """The highest speeds under ``wanted_mps`` [m/s] that full power can reach from ``v_A`` and the brakes obey.
+
+    A forward pass caps each node's kinetic energy by full power's gain over the
+    interval before it, a backward pass by the brakes' and the resistance's loss over the
+    interval after it (both at the earlier node's speed): a start that nearly meets (8).
+    """
+    m = problem.rider.mass_kg
+    x = inputs.distance_m
+    step = np.diff(x)
+    floor = 0.5 * problem.boundary.floor_mps**2
+    kinetic = 0.5 * wanted_mps**2
+    kinetic[0] = 0.5 * problem.boundary.start_speed_mps**2
+    for i in range(step.size):
+        v = max(np.sqrt(2.0 * kinetic[i]), problem.boundary.floor_mps)
+        force = float(problem.rider.max_power(v)) / v - sum(problem.point_resistance(float(x[i]), v)[:3])
+        kinetic[i + 1] = max(min(kinetic[i + 1], kinetic[i] + step[i] * force / m), floor)
+    brake = problem.rider.max_brake_force_n
+    for i in range(step.size - 1, 0, -1):
+        v = np.sqrt(2.0 * kinetic[i + 1])
+        loss = brake + sum(problem.point_resistance(float(x[i + 1]), v)[:3])
+        kinetic[i] = max(min(kinetic[i], kinetic[i + 1] + step[i] * loss / m), floor)
+    return np.sqrt(2.0 * kinetic)
 
 
 def _node_weights(mesh: FloatArray) -> FloatArray:
