@@ -215,14 +215,14 @@ def check_fastest_outcome(problem: Problem) -> Plan | None:
 
 SLOW_FASTEST = pytest.mark.xfail(
     run=False,
-    reason="issue 13, open: IPOPT's first solve of the W' program for the fastest ride ran past 2.5 min of CPU "
-    "(korita part 1, 8.7 km with grades to 26 %) and 5 min (the bundled 57.6 km FIT) without converging when stopped",
+    reason="issue 13, open: IPOPT's first solve of the W' program for the fastest ride ran past 5 min of CPU "
+    "(the bundled 57.6 km FIT) without converging when stopped",
 )
 
 
 def fastest_courses() -> list[object]:
     """:func:`corpus_courses`, those whose fastest ride IPOPT does not solve in minutes marked :data:`SLOW_FASTEST`."""
-    slow = {"korita-zbevnica.gpx-part1", "korita-zbevnica.gpx-part2", "4078723797.fit"}
+    slow = {"4078723797.fit"}
     return [pytest.param(course, id=course_id(course), marks=[SLOW_FASTEST] if course_id(course) in slow else [])
             for course in corpus_courses()]
 
