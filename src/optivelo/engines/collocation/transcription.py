@@ -387,6 +387,14 @@ class Transcription:
         guess speed over the mass); the power setting of each interval is the one
         that rides that speed by the trapezoidal rule, clipped to [0, 1], and the
         time and energy follow from it.
+
+        For a critical-power rider the speed is also no faster than ``CP`` holds
+        steadily (:func:`_critical_speeds`), made reachable by full power and the
+        brakes (:func:`_ridable_speeds`), the brakes' setting the one that rides it:
+        from the constant speed (55 km/h on korita part 1, grades to 26 %) the balance
+        of W' fell to its bound and the speed missed (8) where the guess needs brakes,
+        and IPOPT's first solve crawled (steps of 1e-3, the infeasibility 4e3 down 10 %
+        in 60 iterations) for minutes; from this start it took 194 iterations there.
         """
         problem = self.problem
         boundary = problem.boundary
