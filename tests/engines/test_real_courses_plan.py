@@ -215,13 +215,13 @@ def check_fastest_outcome(problem: Problem) -> Plan | None:
 
 SLOW_FASTEST = pytest.mark.xfail(
     run=False,
-    reason="issue 13, open: IPOPT's first solve of the W' program for the fastest ride ran past 5 min of CPU "
-    "(the bundled 57.6 km FIT) without converging when stopped",
+    reason="issue 13, open: on the bundled 57.6 km FIT the plan (203 + 237 IPOPT iterations, some 4 min on a "
+    "loaded machine) is verified but ends on 20 m of cruise with 31.8 J of W' left, over the 22 J (1e-3 W'_0) asked",
 )
 
 
 def fastest_courses() -> list[object]:
-    """:func:`corpus_courses`, those whose fastest ride IPOPT does not solve in minutes marked :data:`SLOW_FASTEST`."""
+    """:func:`corpus_courses`, those that fail :func:`check_fastest_outcome` marked :data:`SLOW_FASTEST`."""
     slow = {"4078723797.fit"}
     return [pytest.param(course, id=course_id(course), marks=[SLOW_FASTEST] if course_id(course) in slow else [])
             for course in corpus_courses()]
