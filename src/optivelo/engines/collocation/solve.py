@@ -186,10 +186,7 @@ def solve_collocation(
     """
     started = time.perf_counter()
     options = options or CollocationOptions()
-    problem.objective.check_rider(problem.rider)
-    check_slowest_time(problem)
-    check_unbraked_limit(problem)
-    check_unbraked_finish(problem)
+    check_before_solving(problem)
     course = problem.course
     ends = np.concatenate([[course.start_m, course.end_m], limit_ramp_ends(problem)])
     transcription = Transcription(problem, options)
@@ -223,9 +220,30 @@ def solve_collocation(
             f"fastest ride spends, {spent:.1f} J ({format_energy(spent)})",
             limit=spent,
         )
-    plan, solution = verified_plan(transcription, solution, solves, started, acceptance(problem, finish))
+    plan = verified_plan(transcription, solution, solves, started, acceptance(problem, finish))
     plan.solver["seconds"] = time.perf_counter() - started
     return plan
+
+
+def check_before_solving(problem: Problem) -> None:
+    """The checks of ``problem`` before any IPOPT solve: the rider for the objective, the slowest time, the brakes.
+
+    Raises
+    ------
+    InputError, InfeasibleError
+        As :func:`solve_collocation` says.
+    """
+    problem.objective.check_rider(problem.rider)
+    check_slowest_time(problem)
+    check_unbraked_limit(problem)
+    check_unbraked_finish(problem)
+
+
+def _tell_solved(transcription: Transcription, solution: Solution) -> None:
+    """Tell :data:`SOLVED`, where set, of the last solution of a plan the engine returns."""
+    told = SOLVED.get()
+    if told is not None:
+        told(transcription, solution)
 
 
 def _self_verified(plan: Plan) -> Plan:
@@ -266,9 +284,7 @@ def _accepted_first(
         plan = accept(_plan(problem, solution, solves, time.perf_counter() - started))
     except VerificationError:
         return None
-    told = SOLVED.get()
-    if told is not None:
-        told(transcription, solution)
+    _tell_solved(transcription, solution)
     plan.solver["seconds"] = time.perf_counter() - started
     return plan
 
@@ -279,8 +295,8 @@ def verified_plan(
     solves: list[dict[str, Any]],
     started: float,
     accept: Callable[[Plan], Plan] = _self_verified,
-) -> tuple[Plan, Solution]:
-    """The verified plan of a solution and its last solution: repaired (:func:`repaired_mesh`), solved while it fails.
+) -> Plan:
+    """The verified plan of a solution: repaired (:func:`repaired_mesh`) and solved again while it fails.
 
     ``solves`` (one record per IPOPT solve) gains the repairs' and is the plan's ``solver["solves"]``;
     ``started`` is when the engine started (:func:`time.perf_counter` [s]). :data:`SOLVED`, where set,
@@ -308,10 +324,8 @@ def verified_plan(
                            "status": solution.status, "repair": repair})
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
         plan = accept(plan)
-    told = SOLVED.get()
-    if told is not None:
-        told(transcription, solution)
-    return plan, solution
+    _tell_solved(transcription, solution)
+    return plan
 
 
 def _solve_on(transcription: Transcription, mesh: FloatArray, guess: Guess | None) -> Solution:

@@ -432,7 +432,9 @@ class Transcription:
         work = np.concatenate([[0.0], np.cumsum(step * setting * push)])
         guess = Guess(kinetic, elapsed, work, setting)
         if self.brakes:
-            braking = np.clip(-needed * push / self.max_brake_force_n, 0.0, 1.0) if self.w_prime else 0.0 * setting
+            braking = np.zeros(setting.shape)
+            if self.w_prime:  # the brakes that ride the guess where it slows faster than coasting
+                braking = np.clip(-needed * push / self.max_brake_force_n, 0.0, 1.0)
             guess = replace(guess, brake_setting=braking)
         if not self.w_prime:
             return guess

@@ -29,19 +29,17 @@ from typing import Any
 
 import numpy as np
 
-from optivelo.engines.collocation.diagnosis import check_unbraked_finish, check_unbraked_limit
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
     SPEED_TOLERANCE_MPS,
     TIME_RTOL,
     CollocationOptions,
 )
-from optivelo.engines.collocation.solve import SOLVED, acceptance, verified_plan
+from optivelo.engines.collocation.solve import SOLVED, acceptance, check_before_solving, verified_plan
 from optivelo.engines.collocation.transcription import Duals, Guess, IpoptStopError, Solution, Transcription
 from optivelo.engines.launch import solve_from_standing
 from optivelo.errors import BudgetExceededError, OptiveloError
 from optivelo.model.problem import Problem
-from optivelo.ride.domain import check_slowest_time
 from optivelo.ride.plan import Plan
 
 __all__ = ["WARM_IPOPT", "WARM_MAX_ITERATIONS", "Recording", "WarmStart", "WarmStartError", "recording", "resolve"]
@@ -193,9 +191,7 @@ def _resolved(warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] 
     if not (np.isclose(mesh[0], course.start_m, rtol=0.0, atol=1e-9) and mesh[-1] == course.end_m):
         raise WarmStartError(f"the warm start's mesh covers {mesh[0]:g} to {mesh[-1]:g} m, the course "
                              f"{course.start_m:g} to {course.end_m:g} m")  # fmt: skip
-    check_slowest_time(problem)
-    check_unbraked_limit(problem)
-    check_unbraked_finish(problem)
+    check_before_solving(problem)
     transcription = Transcription(problem, warm.options)
     transcription.ipopt_settings = dict(WARM_IPOPT)
     try:
@@ -209,7 +205,7 @@ def _resolved(warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] 
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
         raise WarmStartError("the energy given is more than the fastest ride spends")
-    plan, _ = verified_plan(transcription, solution, solves, started, acceptance(problem, finish))
+    plan = verified_plan(transcription, solution, solves, started, acceptance(problem, finish))
     plan.solver["seconds"] = time.perf_counter() - started
     plan.solver["warm_start"] = (
         f"re-planned on the mesh of the previous plan ({warm.kind}, target {_target_text(warm)}), "
