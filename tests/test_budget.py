@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -141,8 +142,22 @@ def test_raise_if_spent_raises_only_a_spent_budget_s_error() -> None:
         spent_under_a_held_timer()
 
 
-def test_a_budget_spent_inside_ipopt_ends_with_the_budget_error_not_an_ipopt_stop() -> None:
-    """CasADi turns the timer's error raised inside IPOPT into an interrupt (NonIpopt_Exception_Thrown)."""
+def test_a_budget_spent_while_reading_a_fit_file_ends_with_the_budget_error_not_a_corrupt_file() -> None:
+    """The reader reports what fitdecode raises as a corruption; the budget's error is not one."""
+    from optivelo.io.fit import read_fit_pieces
+
+    path = Path(__file__).parent / "data" / "corpus" / "Edge810-Vector-2013-08-16-15-35-10.fit"  # 0.3 s to read
+    with pytest.raises(BudgetExceededError, match=r"exceeded --max-seconds=0\.02"), time_budget(0.02):
+        read_fit_pieces(path)
+
+
+def test_a_budget_spent_inside_ipopt_ends_with_the_budget_error_not_an_ipopt_stop(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """CasADi turns the timer's error raised inside IPOPT into an interrupt (NonIpopt_Exception_Thrown).
+
+    It writes a warning of the interrupt to the standard error, which is left out.
+    """
     from optivelo.engines.collocation import CollocationOptions
     from optivelo.engines.collocation.transcription import Transcription
     from optivelo.studies.examples import maronski1994_fig3_problem
@@ -154,3 +169,4 @@ def test_a_budget_spent_inside_ipopt_ends_with_the_budget_error_not_an_ipopt_sto
     with pytest.raises(BudgetExceededError, match=r"exceeded --max-seconds=1\.5"), time_budget(1.5):
         transcription.solve(mesh, None)
     assert time.monotonic() - start < 10.0
+    assert "KeyboardInterrupt" not in capsys.readouterr().err

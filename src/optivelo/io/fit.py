@@ -30,7 +30,7 @@ from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from optivelo.errors import InputError
+from optivelo.errors import BudgetExceededError, InputError
 from optivelo.io.track import Piece, read_bytes
 
 if TYPE_CHECKING:
@@ -135,6 +135,8 @@ def _read(path: Path, ignore_crc: bool) -> _Content:
             hint = "" if ignore_crc else "; to read the records before it, use ignore_crc=True (plan --ignore-crc)"
             raise InputError(str(path), f"is not a readable FIT file: it {where}{hint}") from None
         content.notes.append(_break_note(f"the file {where}", stream.tell(), size, content))
+    except BudgetExceededError:  # the budget's timer fired while reading: the file is not at fault
+        raise
     except Exception as error:  # struct.error, MemoryError...: the file is not what fitdecode expects
         what = f"{type(error).__name__}: {error}"
         raise InputError(str(path), f"is not a readable FIT file (corrupt near byte {stream.tell()}): {what}") from None

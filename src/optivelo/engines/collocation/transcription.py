@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, redirect_stderr
 from dataclasses import dataclass, replace
+from io import StringIO
 from typing import Any
 
 import casadi as ca
@@ -35,6 +38,27 @@ _POWER_CURVE_SAMPLES = 256
 """Samples of a speed-dependent ``N(v)`` from the floor to the speed cap, for its cubic B-spline [-]."""
 _BRAKE_WEIGHT = 1e-6
 """Weight of the brakes' work in the cost, relative to the scaled cost [-] (see the module): it only breaks ties."""
+
+
+_INTERRUPT_WARNING = "KeyboardInterruptException"
+"""What CasADi writes to the standard error when the budget's timer stops IPOPT, which it reports as an interrupt."""
+
+
+@contextmanager
+def _without_interrupt_warning() -> Iterator[None]:
+    """Pass on what CasADi writes to the standard error over the body, except its warning of an interrupt.
+
+    The budget's timer stops IPOPT through an interrupt that CasADi reports as a
+    warning before the solve returns; the budget's own error (:func:`raise_if_spent`)
+    then says what happened, so the warning would only be noise above it.
+    """
+    captured = StringIO()
+    try:
+        with redirect_stderr(captured):
+            yield
+    finally:
+        lines = captured.getvalue().splitlines(keepends=True)
+        sys.stderr.writelines(line for line in lines if _INTERRUPT_WARNING not in line)
 
 
 class IpoptStopError(Exception):
@@ -271,7 +295,8 @@ class Transcription:
         )
         lower, upper, x0 = (np.concatenate([block[k] for block in blocks]) for k in (2, 3, 4))
         bounds = {"lbx": lower, "ubx": upper, "lbg": np.concatenate(lower_g), "ubg": np.concatenate(upper_g)}
-        result = solver(x0=np.clip(x0, lower, upper), **bounds, **starts)
+        with _without_interrupt_warning():
+            result = solver(x0=np.clip(x0, lower, upper), **bounds, **starts)
         stats = solver.stats()
         status = str(stats["return_status"])
         if not stats["success"]:
