@@ -5,6 +5,11 @@ first and last arcs of the optimal ride. They are integrated by Dormand-Prince
 steps over cells of the course grid (:mod:`~optivelo.ride.dopri_kernel`, compiled),
 split until each step meets the tolerance; for a rider whose ``N(v)`` is a Python
 function, by scipy's DOP853 (:func:`~optivelo.ride.simulate.integrate_state`).
+From standing (below :data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS`) the state
+equation in distance is singular: the first centimetres, up to that speed, are
+integrated in time (:class:`_ArcLaunch`: :func:`~optivelo.ride.dopri_kernel.launch`,
+compiled, or where it does not reach the speed in the first cell, scipy), the rest
+by the compiled cells.
 """
 
 from __future__ import annotations
@@ -17,7 +22,13 @@ from numpy.typing import ArrayLike, NDArray
 from optivelo.arrays import FloatArray
 from optivelo.model.problem import Problem
 from optivelo.ride.cells import refined_parts, split_cells
-from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, LAUNCH_SPEED_MPS, RELATIVE_TOLERANCE, integrate_state
+from optivelo.ride.simulate import (
+    ABSOLUTE_TOLERANCE,
+    LAUNCH_SPEED_MPS,
+    RELATIVE_TOLERANCE,
+    DenseState,
+    integrate_state,
+)
 
 if TYPE_CHECKING:  # scipy.integrate and scipy.optimize take a while to load: imported where they are used
     from scipy.integrate import OdeSolution
@@ -73,16 +84,28 @@ class BoundaryArc:
         self._pieces: list[tuple[float, float, OdeSolution]] = []
         self._steps: list[FloatArray] = []
         self._piece_m = self.FIRST_PIECE_M
-        # from standing the state equation in distance is singular: integrate_state starts it in time
-        compiled = compiled and speed >= LAUNCH_SPEED_MPS
         self._table = power_table(problem.rider) if compiled else None
-        self._cells = _CellTable(self.origin_m, self._state) if self._table is not None else None
+        self._launch: _ArcLaunch | None = None
+        self._cells: _CellTable | None = None
+        if self._table is None:
+            return
+        if forward and speed < LAUNCH_SPEED_MPS:  # the state equation in distance is singular at v = 0
+            self._launch = _ArcLaunch(problem, power_setting, self._state, self._table, self._floor_mps())
+            self.stop_m, self.stop_reason = self._launch.stop_m, self._launch.reason
+            self._cells = _CellTable(self.stop_m, self._launch.end_state)
+        else:
+            self._cells = _CellTable(self.origin_m, self._state)
+
+    def _floor_mps(self) -> float:
+        """Where a fall of the speed stops the arc [m/s]: just below the floor, so that an arc starting on it is kept."""
+        return self.problem.boundary.floor_mps * (1.0 - 1e-9)
 
     @property
     def steps_m(self) -> FloatArray:
         """The integrator's step points so far [m], ordered from the origin."""
         if self._cells is not None:
-            return self._cells.ends_m()
+            ends = self._cells.ends_m()
+            return ends if self._launch is None else np.concatenate((self._launch.steps_m[:-1], ends))
         return np.concatenate(self._steps) if self._steps else np.array([self.origin_m])
 
     def _extend(self) -> None:
@@ -97,10 +120,8 @@ class BoundaryArc:
         def power(x: float, v: float) -> float:
             return setting * problem.rider.max_power_at(v)
 
-        # The floor itself is admissible: stop just below it so that an arc starting on it is kept.
-        floor = problem.boundary.floor_mps * (1.0 - 1e-9)
         solution, stop, reason, steps, _ = integrate_state(
-            problem, self.stop_m, target, self._state, power, floor_mps=floor, cap_mps=SPEED_CAP_MPS
+            problem, self.stop_m, target, self._state, power, floor_mps=self._floor_mps(), cap_mps=SPEED_CAP_MPS
         )
         lo, hi = sorted((self.stop_m, stop))
         self._pieces.append((lo, hi, solution))
@@ -121,7 +142,7 @@ class BoundaryArc:
         lo, hi = sorted((self.stop_m, target))
         inner = grid[(grid > lo) & (grid < hi)]
         nodes = np.concatenate(([self.stop_m], inner if self.forward else inner[::-1], [target]))
-        floor = self.problem.boundary.floor_mps * (1.0 - 1e-9)
+        floor = self._floor_mps()
         cells = _integrate_cells(self.problem, self.power_setting, nodes, self._cells.last_state(), self._table, floor)
         reason, stop = self._cells.append(cells, self.problem, self.power_setting, self._table, floor)
         self._piece_m *= 2.0
@@ -166,6 +187,13 @@ class BoundaryArc:
         x = np.atleast_1d(np.asarray(distance_m, dtype=float))
         lo, hi = sorted((self.origin_m, self.stop_m))
         x = np.clip(x, lo, hi)
+        if self._launch is not None:
+            assert self._cells is not None
+            early = x <= self._launch.stop_m
+            result = np.empty((5, x.size))
+            result[:, early] = self._launch.state(x[early])
+            result[:, ~early] = self._cells.state(x[~early])
+            return result
         if self._cells is not None:
             return self._cells.state(x)
         result = np.empty((5, x.size))
@@ -184,6 +212,85 @@ class BoundaryArc:
 
 
 _REASONS = {1: "floor", 2: "cap"}
+_LAUNCH_CELL_M = 10.0
+"""The compiled launch takes the inputs of at most this much of the first grid interval [m] (Lagrange's
+polynomial through its stage points: the narrower, the closer to the course's own fields)."""
+_LAUNCH_CAP_MPS = LAUNCH_SPEED_MPS * (1.0 + 1e-6)
+"""Where scipy's launch (in time, then a hair in distance) hands over to the compiled cells [m/s]."""
+
+
+class _ArcLaunch:
+    """A forward arc from below :data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS` up to that speed, in time.
+
+    From standing by the compiled launch (:func:`~optivelo.ride.dopri_kernel.launch`,
+    its time at 1 m/s within 1e-11 s of scipy's), else -- from a slow rolling start,
+    or where the compiled launch does not reach the speed within the first grid
+    interval -- by :func:`~optivelo.ride.simulate.integrate_state` (in time) to just
+    above it. The state inside the launch (centimetres, between no grid nodes on
+    any real grid) is scipy's, integrated when first asked for.
+
+    Attributes
+    ----------
+    stop_m : float
+        Where the launch ends [m]: where the compiled cells take over, unless the arc ends there.
+    reason : {"open", "end", "floor"}
+        ``"open"``: the arc goes on in the cells; else it ends in the launch, at B or stalled.
+    end_state : ndarray
+        ``(v, t, E, W_D, W_F)`` at ``stop_m``.
+    steps_m : ndarray
+        The launch's own step points [m], from the origin to ``stop_m``.
+    """
+
+    def __init__(
+        self, problem: Problem, setting: float, state: FloatArray, table: tuple[FloatArray, FloatArray], floor: float
+    ) -> None:
+        self._problem, self._setting, self._floor = problem, setting, floor
+        self.origin_m, self.origin_state = problem.course.start_m, state.copy()
+        self._solution: DenseState | None = None
+        launched = self._compiled(table) if state[0] == 0.0 and setting > 0.0 else None
+        if launched is not None:
+            self.stop_m, self.end_state = launched
+            self.reason = "open"
+            self.steps_m = np.array([self.origin_m, self.stop_m])
+            return
+        solution, stop, reason, steps, _ = integrate_state(
+            problem, self.origin_m, problem.course.end_m, state, self._power, floor_mps=floor, cap_mps=_LAUNCH_CAP_MPS
+        )
+        self._solution, self.stop_m, self.steps_m = solution, stop, steps
+        self.end_state = np.asarray(solution(stop), dtype=float)
+        self.reason = "open" if reason == "cap" else reason
+
+    def _power(self, x: float, v: float) -> float:
+        return self._setting * self._problem.rider.max_power_at(v)
+
+    def _compiled(self, table: tuple[FloatArray, FloatArray]) -> tuple[float, FloatArray] | None:
+        """Where [m] and in what state the compiled launch reaches the launch speed; ``None`` if it does not."""
+        from optivelo.ride.dopri_kernel import LAUNCH_STEPS, LAW_SETTING, launch
+
+        grid = self._problem.course.distance_m
+        width = min(float(grid[1] - grid[0]), _LAUNCH_CELL_M)
+        rows = _stage_inputs(self._problem, self._setting, np.array([self.origin_m]), np.array([width]))[0]
+        end, reached = launch(
+            rows, width, self._problem.rider.mass_kg, *table, LAW_SETTING, 0.0, LAUNCH_SPEED_MPS, LAUNCH_STEPS
+        )
+        if not reached:
+            return None
+        return self.origin_m + float(end[0]), np.array(end[1:], dtype=float)
+
+    def state(self, x: FloatArray) -> FloatArray:
+        """``(v, t, E, W_D, W_F)`` at distances within the launch, shape ``(5, n)``: exact at its ends."""
+        result = np.empty((5, x.size))
+        at_origin, at_stop = x <= self.origin_m, x >= self.stop_m
+        result[:, at_origin] = self.origin_state[:, None]
+        result[:, at_stop] = self.end_state[:, None]
+        inside = ~(at_origin | at_stop)
+        if np.any(inside):
+            if self._solution is None:
+                self._solution, *_ = integrate_state(
+                    self._problem, self.origin_m, self.stop_m, self.origin_state, self._power, floor_mps=self._floor
+                )
+            result[:, inside] = np.asarray(self._solution(x[inside]), dtype=float).reshape(5, -1)
+        return result
 
 
 class _Cells:
@@ -242,8 +349,11 @@ def _integrate_cells(
     table: tuple[FloatArray, FloatArray],
     floor_mps: float,
 ) -> _Cells:
-    """Ride cells between ``nodes`` (in the direction of travel) from ``start``, splitting them to the tolerance."""
-    from optivelo.ride.dopri_kernel import dopri_cells
+    """Ride cells between ``nodes`` (in the direction of travel) from ``start``, splitting them to the tolerance.
+
+    A start below the floor (after a launch from standing) rises through it: only a fall stops the arc.
+    """
+    from optivelo.ride.dopri_kernel import LAW_SETTING, law_cells
 
     start_m, width_m = nodes[:-1], np.diff(nodes)
     inputs = _stage_inputs(problem, setting, start_m, width_m)
@@ -251,9 +361,9 @@ def _integrate_cells(
     knots, coefficients = table
     while True:
         rates = np.zeros((width_m.size, 7, 5))
-        states, errors, stop, reason = dopri_cells(
-            width_m, inputs, mass, start, knots, coefficients, floor_mps, SPEED_CAP_MPS, RELATIVE_TOLERANCE,
-            ABSOLUTE_TOLERANCE, rates
+        states, errors, stop, reason = law_cells(
+            width_m, inputs, mass, start, knots, coefficients, LAW_SETTING, 0.0, floor_mps, SPEED_CAP_MPS,
+            RELATIVE_TOLERANCE, ABSOLUTE_TOLERANCE, rates
         )
         parts = refined_parts(errors, width_m, stop, reason == 3)
         if np.all(parts == 1):

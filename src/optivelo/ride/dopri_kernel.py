@@ -27,6 +27,7 @@ __all__ = [
     "DENSE_WEIGHTS",
     "LAW_CONSTANT_POWER",
     "LAW_HOLD_SPEED",
+    "LAUNCH_STEPS",
     "LAW_SETTING",
     "STAGES",
     "TABLEAU",
@@ -49,6 +50,9 @@ LAW_CONSTANT_POWER = 1
 """The law ``P = min(P_0, N(v))``, no brakes (a pacing baseline)."""
 LAW_HOLD_SPEED = 2
 """The law holding the speed: ``P = max(R v, 0)``, ``B = max(-R, 0)`` (the constant-speed baseline)."""
+LAUNCH_STEPS = 400
+"""Steps of :func:`launch` from standing [-]: its time at 1 m/s within 1e-11 s of the Python launch's
+(:func:`~optivelo.ride.simulate.integrate_state` in time at ``rtol = 1e-11``)."""
 
 _A = np.array(
     [

@@ -75,8 +75,6 @@ _LAUNCH_CAP_MPS = LAUNCH_SPEED_MPS * (1.0 + 1e-6)
 _LAUNCH_RTOL = 1e-6
 """Relative tolerance of the launch [-]: it lasts a fraction of a second over centimetres (0.27 s and
 13 cm at 200 W for 80 kg), so that its error is below 1e-10 of a ride's time and energy."""
-_LAUNCH_STEPS = 400
-"""Steps of the compiled launch from standing [-]: its time at 1 m/s within 1e-11 s of the Python launch's."""
 _KINK_M = 1e-6
 """How closely a kink of the held speed's power is located [m]: its error in the energy is of ``R' dx^2 / 2``."""
 _KINK_PASSES = 4
@@ -287,7 +285,7 @@ class FixedLawCourse:
         code = dopri_kernel.LAW_SETTING if law == FULL_POWER else dopri_kernel.LAW_CONSTANT_POWER
         handover, reached = dopri_kernel.launch(
             self._first_rows, float(width[0]), self.problem.rider.mass_kg, *self._table, code, float(power_w),
-            LAUNCH_SPEED_MPS, _LAUNCH_STEPS,
+            LAUNCH_SPEED_MPS, dopri_kernel.LAUNCH_STEPS,
         )  # fmt: skip
         if not reached:
             return None
