@@ -8,6 +8,7 @@ from functools import partial
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 import optivelo as ov
 from optivelo.engines.exact import family
@@ -58,3 +59,57 @@ def test_compiled_and_scipy_arcs_give_the_same_plans(problem: ov.Problem, monkey
         assert a.kind == b.kind
         assert a.start_m == pytest.approx(b.start_m, abs=1e-6)
         assert a.end_m == pytest.approx(b.end_m, abs=1e-6)
+
+
+def _standing(problem: ov.Problem) -> ov.Problem:
+    return replace(problem, boundary=ov.Boundary(0.0, problem.boundary.end_speed_mps))
+
+
+def test_full_power_from_standing_matches_the_quadrature() -> None:
+    """On the flat, without wind: ``x(v) = int_0^v m u^2 du / (N - u R(u))``, ``t(v) = int_0^v m u du / (...)``."""
+    problem = _standing(replace(fig3(10.0), course=maronski1994_fig2(length_m=2000.0, hill_height_m=0.0,
+                                                                      resolution_m=10.0)))
+    mass, power = problem.rider.mass_kg, 906.0
+    drag, rolling = 0.189, 5.0
+
+    def excess(u: float) -> float:
+        return power - u * (drag * u * u + rolling)
+
+    arc = BoundaryArc(problem, forward=True, power_setting=1.0).complete()
+    assert arc.stop_reason == "end"
+    assert arc.steps_m[0] == 0.0 and np.all(np.diff(arc.steps_m) > 0.0)
+    speeds = np.array([0.5, 0.999, 1.001, 2.0, 5.0, 10.0, 15.0])  # the first inside the launch (3.5 mm)
+    x = np.array([quad(lambda u: mass * u**2 / excess(u), 0.0, v, epsabs=0, epsrel=1e-13)[0] for v in speeds])
+    t = np.array([quad(lambda u: mass * u / excess(u), 0.0, v, epsabs=0, epsrel=1e-13)[0] for v in speeds])
+    assert x[0] < 0.01 and x[-1] < 1900.0
+    state = arc.state(x)
+    after = speeds > 1.0  # inside the launch (in time, its distance to 1e-9 m) v ~ x^(1/3): to 1e-6
+    for part, rtol in ((after, 1e-9), (~after, 1e-6)):
+        np.testing.assert_allclose(state[0, part], speeds[part], rtol=rtol)
+        np.testing.assert_allclose(state[1, part], t[part], rtol=rtol, atol=1e-9)  # the integrator's atol of t
+        np.testing.assert_allclose(state[2, part], power * t[part], rtol=rtol, atol=1e-6)  # E = N t; atol of E
+
+
+@pytest.mark.parametrize("setting", [1.0, 0.0])
+def test_compiled_arcs_from_standing_agree_with_dop853(setting: float) -> None:
+    problem = _standing(fig3(10.0))
+    ours = BoundaryArc(problem, True, setting).complete()
+    scipy = BoundaryArc(problem, True, setting, compiled=False).complete()
+    assert (ours.stop_reason, ours.stop_m) == (scipy.stop_reason, pytest.approx(scipy.stop_m, abs=1e-7))
+    grid = problem.course.distance_m
+    x = grid[ours.covers(grid) & scipy.covers(grid)]
+    x = np.concatenate((x, 0.5 * (x[1:] + x[:-1]), [1e-4, 1e-3]))
+    a, b = ours.state(x), scipy.state(x)
+    np.testing.assert_allclose(a[0], b[0], rtol=1e-9)
+    np.testing.assert_allclose(a[1], b[1], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(a[2], b[2], rtol=1e-9, atol=1e-5)
+
+
+def test_compiled_and_scipy_arcs_give_the_same_plans_from_standing(monkeypatch: pytest.MonkeyPatch) -> None:
+    problem = _standing(fig3(10.0))
+    compiled = solve_exact(problem)
+    monkeypatch.setattr(family, "BoundaryArc", partial(BoundaryArc, compiled=False))
+    scipy = solve_exact(problem)
+    assert compiled.time_s == pytest.approx(scipy.time_s, rel=1e-9)
+    assert compiled.energy_j == pytest.approx(scipy.energy_j, rel=1e-9)
+    assert [a.kind for a in compiled.phases] == [b.kind for b in scipy.phases]
