@@ -77,11 +77,13 @@ def test_full_power_from_standing_matches_the_quadrature() -> None:
 
     arc = BoundaryArc(problem, forward=True, power_setting=1.0).complete()
     assert arc.stop_reason == "end"
-    assert arc.steps_m[0] == 0.0 and np.all(np.diff(arc.steps_m) > 0.0)
+    assert arc.steps_m[0] == 0.0
+    assert np.all(np.diff(arc.steps_m) > 0.0)
     speeds = np.array([0.5, 0.999, 1.001, 2.0, 5.0, 10.0, 15.0])  # the first inside the launch (3.5 mm)
     x = np.array([quad(lambda u: mass * u**2 / excess(u), 0.0, v, epsabs=0, epsrel=1e-13)[0] for v in speeds])
     t = np.array([quad(lambda u: mass * u / excess(u), 0.0, v, epsabs=0, epsrel=1e-13)[0] for v in speeds])
-    assert x[0] < 0.01 and x[-1] < 1900.0
+    assert x[0] < 0.01
+    assert x[-1] < 1900.0
     state = arc.state(x)
     after = speeds > 1.0  # inside the launch (in time, its distance to 1e-9 m) v ~ x^(1/3): to 1e-6
     for part, rtol in ((after, 1e-9), (~after, 1e-6)):

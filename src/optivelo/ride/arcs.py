@@ -97,7 +97,7 @@ class BoundaryArc:
             self._cells = _CellTable(self.origin_m, self._state)
 
     def _floor_mps(self) -> float:
-        """Where a fall of the speed stops the arc [m/s]: just below the floor, so that an arc starting on it is kept."""
+        """Where a fall of the speed stops the arc [m/s]: just below the floor, so that an arc on it is kept."""
         return self.problem.boundary.floor_mps * (1.0 - 1e-9)
 
     @property

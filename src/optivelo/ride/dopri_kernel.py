@@ -25,9 +25,9 @@ from optivelo.model.kernels import compile_kernel, max_power, speed_rate
 
 __all__ = [
     "DENSE_WEIGHTS",
+    "LAUNCH_STEPS",
     "LAW_CONSTANT_POWER",
     "LAW_HOLD_SPEED",
-    "LAUNCH_STEPS",
     "LAW_SETTING",
     "STAGES",
     "TABLEAU",
