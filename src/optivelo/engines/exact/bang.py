@@ -101,19 +101,15 @@ class CellSolution:
 
 
 def stage_inputs(problem: Problem, start_m: FloatArray, width_m: FloatArray) -> FloatArray:
-    """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)`` (no setting, no brake)."""
+    """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)`` (no setting, no brake).
+
+    :func:`~optivelo.model.kernels.input_rows`: each field once, a constant one not evaluated.
+    """
+    from optivelo.model.kernels import input_rows
     from optivelo.ride.dopri_kernel import STAGES
 
     x = (start_m[:, None] + width_m[:, None] * np.asarray(STAGES)[None, :]).ravel()
-    inputs = problem.inputs(x)
-    columns = np.zeros((x.size, 8))
-    columns[:, 0] = inputs.drag_coefficient_kg_per_m
-    columns[:, 1] = inputs.wind_tail_mps
-    columns[:, 2] = inputs.wind_cross_mps
-    columns[:, 3] = inputs.rolling_force_n
-    columns[:, 4] = inputs.rolling_force_speed_slope_n_s_per_m
-    columns[:, 5] = problem.rider.mass_kg * problem.gravity_mps2 * inputs.grade
-    return columns.reshape(start_m.size, len(STAGES), 8)
+    return input_rows(problem, x, 0.0).reshape(start_m.size, len(STAGES), 8)
 
 
 class _GridStages:
