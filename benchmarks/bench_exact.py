@@ -12,6 +12,7 @@ Tables:
   engine with its verification, against a plain CasADi/IPOPT trapezoidal transcription
   of the same grid (:func:`ipopt_fig3`, written here: the state equation (8) between the
   nodes by the trapezoidal rule, ``t_B`` as a constraint, the energy as the objective);
+  and the exact engine from standing (``v_A = 0``);
 * the exact engine's time from 1,000 to 1,000,000 grid points on Fig. 3;
 * a hilly 200 km course at 10 m (``bench_engines.hilly``);
 * a steep course (:func:`steep`: 6 % grades, a coasting excursion around the descent);
@@ -134,6 +135,11 @@ def fig3_table(repeats: int) -> None:
     print(f"| IPOPT, plain trapezoidal transcription of the same grid | {1e3 * ipopt_wall:.0f} | "
           f"{1e3 * ipopt_cpu:.0f} | {energy:.1f} ({(energy - plan.energy_j) / plan.energy_j:+.1e}) |")
     print(f"| IPOPT / exact | {ipopt_wall / exact_wall:.0f}x | {ipopt_cpu / exact_cpu:.0f}x | |", flush=True)
+    standing = replace(problem, boundary=replace(problem.boundary, start_speed_mps=0.0))
+    plan = solve_exact(standing)
+    wall, cpu = median_seconds(lambda: solve_exact(standing), repeats)
+    print(f"| exact engine from standing, with its verification | {1e3 * wall:.1f} | {1e3 * cpu:.1f} | "
+          f"{plan.energy_j:.1f} |", flush=True)
 
 
 def growth_table(repeats: int) -> None:
