@@ -115,3 +115,20 @@ def test_compiled_and_scipy_arcs_give_the_same_plans_from_standing(monkeypatch: 
     assert compiled.time_s == pytest.approx(scipy.time_s, rel=1e-9)
     assert compiled.energy_j == pytest.approx(scipy.energy_j, rel=1e-9)
     assert [a.kind for a in compiled.phases] == [b.kind for b in scipy.phases]
+
+
+def test_a_launch_that_falls_back_below_the_floor_stalls_as_integrate_state() -> None:
+    """60 W from standing into a 40 % wall: 1.29 m/s at most, under the floor (5 km/h), then back down to a crawl.
+
+    Below the floor the arc stops where the speed falls back to half the launch speed (0.5 m/s), as scipy's.
+    """
+    x = np.arange(0.0, 101.0)
+    course = ov.Course.from_samples(x, np.concatenate(([0.0, 0.0], 0.4 * np.arange(1.0, 100.0))))
+    problem = ov.Problem(course, ov.Rider(80.0, 60.0), ov.Resistance(ov.Field.constant(0.2), ov.Field.constant(4.0)),
+                         ov.Boundary(0.0, 10.0), ov.Objective.min_time(free_end_speed=True))
+    ours = BoundaryArc(problem, True, 1.0).complete()
+    scipy = BoundaryArc(problem, True, 1.0, compiled=False).complete()
+    assert ours.stop_reason == scipy.stop_reason == "floor"
+    assert ours.stop_m == pytest.approx(scipy.stop_m, abs=1e-8)
+    assert float(ours.speed(ours.stop_m)[0]) == pytest.approx(0.5, abs=1e-9)
+    assert float(np.max(ours.speed(np.linspace(0.0, ours.stop_m, 200)))) < problem.boundary.floor_mps

@@ -87,12 +87,16 @@ class BoundaryArc:
         self._table = power_table(problem.rider) if compiled else None
         self._launch: _ArcLaunch | None = None
         self._cells: _CellTable | None = None
+        # launched from standing below the floor: until the arc reaches the floor it stops where the speed falls
+        # back to the stall speed (as integrate_state), not at the floor
+        self._rising = False
         if self._table is None:
             return
         if forward and speed < LAUNCH_SPEED_MPS:  # the state equation in distance is singular at v = 0
             self._launch = _ArcLaunch(problem, power_setting, self._state, self._table, self._floor_mps())
             self.stop_m, self.stop_reason = self._launch.stop_m, self._launch.reason
             self._cells = _CellTable(self.stop_m, self._launch.end_state)
+            self._rising = bool(self._launch.end_state[0] < self._floor_mps())
         else:
             self._cells = _CellTable(self.origin_m, self._state)
 
@@ -135,16 +139,31 @@ class BoundaryArc:
             self.stop_reason = "end"
 
     def _extend_compiled(self, target: float) -> None:
-        """Integrate from the stop to ``target`` [m] by Dormand-Prince cells on the course grid."""
+        """Integrate from the stop to ``target`` [m] by Dormand-Prince cells on the course grid.
+
+        Below the floor after a launch, the cells stop where the speed falls to the stall
+        speed or rises to the floor; from the floor on, where it falls through it.
+        """
         assert self._cells is not None
         assert self._table is not None
         grid = self.problem.course.distance_m
-        lo, hi = sorted((self.stop_m, target))
-        inner = grid[(grid > lo) & (grid < hi)]
-        nodes = np.concatenate(([self.stop_m], inner if self.forward else inner[::-1], [target]))
-        floor = self._floor_mps()
-        cells = _integrate_cells(self.problem, self.power_setting, nodes, self._cells.last_state(), self._table, floor)
-        reason, stop = self._cells.append(cells, self.problem, self.power_setting, self._table, floor)
+        stop = self.stop_m
+        while True:
+            lo, hi = sorted((stop, target))
+            inner = grid[(grid > lo) & (grid < hi)]
+            nodes = np.concatenate(([stop], inner if self.forward else inner[::-1], [target]))
+            floor, cap = self._floor_mps(), SPEED_CAP_MPS
+            if self._rising:
+                floor, cap = min(floor, 0.5 * LAUNCH_SPEED_MPS), floor
+            cells = _integrate_cells(self.problem, self.power_setting, nodes, self._cells.last_state(), self._table,
+                                     floor, cap)
+            reason, stop = self._cells.append(cells, self.problem, self.power_setting, self._table, floor, cap)
+            if not (self._rising and reason == "cap"):
+                break
+            self._rising = False  # on the floor: a fall through it stops the arc from here
+            if stop >= target:
+                reason = "end"
+                break
         self._piece_m *= 2.0
         self.stop_m = stop
         if reason != "end":
@@ -348,10 +367,12 @@ def _integrate_cells(
     start: FloatArray,
     table: tuple[FloatArray, FloatArray],
     floor_mps: float,
+    cap_mps: float = SPEED_CAP_MPS,
 ) -> _Cells:
     """Ride cells between ``nodes`` (in the direction of travel) from ``start``, splitting them to the tolerance.
 
-    A start below the floor (after a launch from standing) rises through it: only a fall stops the arc.
+    They stop where the speed falls through ``floor_mps`` or passes ``cap_mps`` [m/s]; a start
+    below the floor rises through it (only a fall stops the arc).
     """
     from optivelo.ride.dopri_kernel import LAW_SETTING, law_cells
 
@@ -362,7 +383,7 @@ def _integrate_cells(
     while True:
         rates = np.zeros((width_m.size, 7, 5))
         states, errors, stop, reason = law_cells(
-            width_m, inputs, mass, start, knots, coefficients, LAW_SETTING, 0.0, floor_mps, SPEED_CAP_MPS,
+            width_m, inputs, mass, start, knots, coefficients, LAW_SETTING, 0.0, floor_mps, cap_mps,
             RELATIVE_TOLERANCE, ABSOLUTE_TOLERANCE, rates
         )
         parts = refined_parts(errors, width_m, stop, reason == 3)
@@ -414,7 +435,13 @@ class _CellTable:
         self.rates = np.concatenate((self.rates, rates))
 
     def append(
-        self, cells: _Cells, problem: Problem, setting: float, table: tuple[FloatArray, FloatArray], floor_mps: float
+        self,
+        cells: _Cells,
+        problem: Problem,
+        setting: float,
+        table: tuple[FloatArray, FloatArray],
+        floor_mps: float,
+        cap_mps: float = SPEED_CAP_MPS,
     ) -> tuple[str, float]:
         """Take the cells up to their stop; ``(reason, stop [m])``: "end", or "floor"/"cap" where the speed crosses."""
         count = cells.width_m.size if cells.stop < 0 else cells.stop
@@ -424,7 +451,7 @@ class _CellTable:
             return "end", float(self.ends[-1])
         a, h = float(cells.start_m[cells.stop]), float(cells.width_m[cells.stop])
         state = self.last_state()
-        level = floor_mps if cells.reason == 1 else SPEED_CAP_MPS
+        level = floor_mps if cells.reason == 1 else cap_mps
 
         def excess(s: float) -> float:
             return float(_steps(problem, setting, table, state[None, :], np.array([a]), np.array([s]))[0, 0]) - level
