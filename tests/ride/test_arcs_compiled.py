@@ -132,3 +132,14 @@ def test_a_launch_that_falls_back_below_the_floor_stalls_as_integrate_state() ->
     assert ours.stop_m == pytest.approx(scipy.stop_m, abs=1e-8)
     assert float(ours.speed(ours.stop_m)[0]) == pytest.approx(0.5, abs=1e-9)
     assert float(np.max(ours.speed(np.linspace(0.0, ours.stop_m, 200)))) < problem.boundary.floor_mps
+
+
+def test_full_power_arc_from_standing_agrees_with_the_fixed_law_ride() -> None:
+    """The arc a free finish takes its highest finishing speed from, against ``ride_fixed_law``'s full power."""
+    from optivelo.ride.fixed_laws import FULL_POWER, ride_fixed_law
+
+    problem = _standing(fig3(10.0))
+    arc = BoundaryArc(problem, True, 1.0).complete()
+    ride = ride_fixed_law(problem, FULL_POWER, floor_mps=problem.boundary.floor_mps * (1.0 - 1e-9))
+    assert arc.stop_reason == ride.reason == "end"
+    np.testing.assert_allclose(arc.state(ride.distance_m)[:3], ride.states[:3], rtol=1e-9, atol=1e-9)
