@@ -20,6 +20,7 @@ from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakedFinish
 from optivelo.engines.exact.cruise_law import CruiseLaw
 from optivelo.engines.exact.limits import LimitRide, hold_controls, hold_controls_at
+from optivelo.engines.exact.roots import brentq
 from optivelo.engines.exact.steep import Arc, Excursion, Excursions
 from optivelo.model import dynamics
 from optivelo.model.problem import CourseInputs, Problem
@@ -36,6 +37,8 @@ _P = TypeVar("_P")
 
 SETTING_SLACK = 1e-9
 """Power settings within this of [0, 1] count as admissible and are clipped [-]."""
+_DIP_SAMPLES = 8
+"""Points per grid interval at which the cruise's thrust is sampled for a dip that needs braking [-]."""
 _NODE_GAP_M = 1e-6
 """Grid nodes closer than this to a switching point are dropped [m]."""
 _GAUSS_POINTS = 0.5 + 0.5 * np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])
@@ -276,7 +279,7 @@ class PathBuilder:
         range, :meth:`cruise_piece` raises.
         """
         problem = self.problem
-        if not problem.is_uniform or b - a <= 2.0 * _NODE_GAP_M:
+        if not problem.is_uniform or b - a <= 2.0 * _NODE_GAP_M or self._braked_dips(multiplier, a, b).size:
             return PieceEnd.of(self.cruise_piece(multiplier, a, b))
         speed = self.family.cruise_at(a, multiplier)
         drag, rolling = self.family.uniform_forces(speed)
@@ -387,7 +390,9 @@ class PathBuilder:
         """
         problem = self.problem
         knots = np.empty(0) if problem.is_uniform else self.family.cruise_law(multiplier).knots_between(a, b)
-        x = self.nodes(a, b, knots)  # the law's knots resolve V where it changes faster than the grid
+        law = self.cruise_setting_function(multiplier)
+        dips = self._braked_dips(multiplier, a, b)
+        x = self.nodes(a, b, np.concatenate((knots, dips)))  # the law's knots resolve V where it changes fast
         v = self._cruise_nodes(x, multiplier)
         inputs = self.family.inputs_at(x)
         _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
@@ -396,12 +401,61 @@ class PathBuilder:
         else:
             elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
         elevation = inputs.elevation_m
-        self._check_setting(x, setting)
+        self._check_setting(x, setting if dips.size == 0 else np.maximum(setting, 0.0))
         m = problem.rider.mass_kg
         climb = m * problem.gravity_mps2 * (elevation - elevation[0])
         energy = drag_work + rolling_work + climb + 0.5 * m * (v**2 - v[0] ** 2)
-        state = np.vstack([v, elapsed, energy, drag_work, rolling_work])
-        return Piece("cruise", x, state, np.clip(setting, 0.0, 1.0), self.cruise_setting_function(multiplier))
+        if dips.size == 0:
+            return Piece("cruise", x, np.vstack([v, elapsed, energy, drag_work, rolling_work]),
+                         np.clip(setting, 0.0, 1.0), law)
+        brake_law = self.cruise_brake_function(multiplier)
+        brake = brake_law.array(x)
+        energy = energy + _integral(x, brake_law.array)  # the rider does no negative work: E = int max(T, 0) dx
+        return Piece("cruise", x, np.vstack([v, elapsed, energy, drag_work, rolling_work]),
+                     np.clip(setting, 0.0, 1.0), law, brake, brake_law)
+
+    def _braked_dips(self, multiplier: float, a: float, b: float) -> FloatArray:
+        """Where the cruise needs braking between the grid's nodes (a dip shorter than a grid step) begins and ends [m].
+
+        The steep sections are found at the grid's nodes; a descent steeper than the
+        cruise can be held on without braking that lies between two nodes is held by
+        the brakes (a rider without them keeps the clipped law, as before). The
+        points where the thrust changes sign become nodes of the piece, so that the
+        brakes' work is integrated on pieces of one sign. Empty where there is none.
+        """
+        if not self.problem.rider.has_brakes or b - a <= 2.0 * _NODE_GAP_M:
+            return np.empty(0)
+        first = int(np.searchsorted(self.grid, a, side="right"))
+        last = int(np.searchsorted(self.grid, b, side="left"))
+        nodes = np.concatenate(([a], self.grid[first:last], [b]))
+        fine = (nodes[:-1, None] + np.diff(nodes)[:, None] * (np.arange(_DIP_SAMPLES) / _DIP_SAMPLES)).ravel()
+        fine = np.append(fine, b)
+        negative = self.cruise_thrust(fine, multiplier) < 0.0
+        if not np.any(negative):
+            return np.empty(0)
+        changes = np.flatnonzero(negative[1:] != negative[:-1])
+
+        def thrust_at(s: float) -> float:
+            return float(self.cruise_thrust(np.array([s]), multiplier)[0])
+
+        roots = [float(brentq(thrust_at, float(fine[k]), float(fine[k + 1]), xtol=1e-10, rtol=4 * np.finfo(float).eps))
+                 for k in changes.tolist()]
+        return np.asarray(roots, dtype=float)
+
+    def cruise_thrust(self, x: FloatArray, multiplier: float) -> FloatArray:
+        """``T = R(x, V) + m V V'`` [N] that holds the cruise at sorted ``x`` [m] (eq. 8; negative: braking)."""
+        problem = self.problem
+        v = self._cruise_nodes(x, multiplier)
+        slope = 0.0 if problem.is_uniform else self.family.cruise_law(multiplier).slope(x)
+        return problem.resistance_n(problem.inputs(x), v) + problem.rider.mass_kg * v * slope
+
+    def cruise_brake_function(self, multiplier: float) -> ControlLaw:
+        """The brake force ``B = max(-T, 0)`` [N] that holds the cruise where it needs braking, ``x -> B``."""
+
+        def brakes(x: FloatArray) -> FloatArray:
+            return np.maximum(-self.cruise_thrust(np.atleast_1d(np.asarray(x, dtype=float)), multiplier), 0.0)
+
+        return ControlLaw(lambda s: float(brakes(np.array([s]))[0]), brakes)
 
     def _cruise_integrals(self, x: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Time [s], work against drag [J] and against rolling resistance [J] along the cruise from ``x[0]``."""
@@ -480,6 +534,14 @@ class PathBuilder:
                 float(x[i]),
             )
 
+
+
+def _integral(x: FloatArray, integrand: Callable[[FloatArray], FloatArray]) -> FloatArray:
+    """``int_{x_0}^{x} f ds`` at the nodes ``x`` [m], by three-point Gauss-Legendre quadrature between them."""
+    h = np.diff(x)
+    points = (x[:-1, None] + h[:, None] * _GAUSS_POINTS[None, :]).ravel()
+    per_interval = h * (integrand(points).reshape(h.size, _GAUSS_POINTS.size) @ _GAUSS_WEIGHTS)
+    return np.concatenate(([0.0], np.cumsum(per_interval)))
 
 
 def _arc_kind(power_setting: float) -> PhaseKind:
