@@ -22,10 +22,12 @@ from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakedFinish, braked_finish
 from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_at
 from optivelo.engines.exact.cruise_law import CruiseLaw
+from optivelo.engines.exact.descents import DescentLimits, exceeds_limit
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
 from optivelo.engines.exact.roots import brentq
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
+from optivelo.errors import NotAdmissibleError
 from optivelo.model import dynamics
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
@@ -61,6 +63,7 @@ class MieleFamily:
         self.shots = 0
         self.evaluations = 0
         self.limits = LimitZones(self)
+        self.descents = DescentLimits(self)
         self.builder = PathBuilder(self)
 
     # -- boundary arcs ------------------------------------------------------------------
@@ -315,6 +318,8 @@ class MieleFamily:
             sections = _off_limits(sections, zones)
             excursions = Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
             rides = self.limit_rides(multiplier, zones, entry, exit_, excursions)
+            rides = sorted(rides + self.descent_rides(multiplier, excursions, entry, exit_, rides),
+                           key=lambda ride: ride.start_m)
         except MissedError as missed:
             raise OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
         parts = (multiplier, start_arc, entry, end_arc, exit_, excursions, finish, rides)
@@ -349,6 +354,50 @@ class MieleFamily:
             rides.append(ride)
             earliest = ride.end_m
         return rides
+
+    def descent_rides(
+        self, multiplier: float, excursions: Excursions, entry: float, exit_: float, rides: list[LimitRide]
+    ) -> list[LimitRide]:
+        """The coasting excursions that would exceed the speed limit, ridden under it instead (:mod:`.descents`).
+
+        Each such excursion is taken out of ``excursions.found`` and its ride returned.
+
+        Raises
+        ------
+        NotAdmissibleError
+            For such an excursion out of the start or into the finish (not covered).
+        MissedError
+            If its ride would reach into the pieces before or after it.
+        """
+        found = excursions.found
+        replaced: list[LimitRide] = []
+        for k in reversed(range(len(found))):
+            excursion = found[k]
+            if not exceeds_limit(self.problem, excursion):
+                continue
+            if (k == 0 and excursions.from_start) or (k == len(found) - 1 and excursions.to_finish):
+                raise NotAdmissibleError(
+                    f"the excursion at {excursion.entry_m:.0f}-{excursion.exit_m:.0f} m exceeds the speed limit and "
+                    "joins the start or the finish arc: the exact construction does not cover it",
+                    excursion.entry_m,
+                )
+            earliest = max([found[k - 1].exit_m if k else entry, *(r.end_m for r in rides if r.end_m <= excursion.entry_m)])
+            later = [found[k + 1].entry_m if k + 1 < len(found) else exit_]
+            later += [r.start_m for r in rides + replaced if r.start_m >= excursion.exit_m]
+            latest = min(later)
+            ride = self.descents.ride(multiplier, excursion, excursions.groups[k][0].start_m, earliest, latest)
+            if ride.start_m < earliest or ride.end_m > latest:
+                raise MissedError(
+                    "fast", f"the ride under the speed limit at {ride.start_m:.0f}-{ride.end_m:.0f} m runs into the next piece"
+                )
+            del found[k]
+            del excursions.groups[k]
+            replaced.append(ride)
+        return replaced
+
+    def cruise_thrust(self, x: FloatArray, multiplier: float) -> FloatArray:
+        """``T = R(x, V) + m V V'`` [N] that holds the cruise at sorted ``x`` [m] (eq. 8)."""
+        return self.builder.cruise_thrust(x, multiplier)
 
     def end_switch(
         self, cruise: FloatArray, multiplier: float, entry: float

@@ -194,6 +194,10 @@ class LimitRide:
         Its steps [m].
     end_m : float
         Where the ride is back on the cruise arc [m].
+    recovery_setting : float
+        The power setting from ``w``: 1 (full power back up to the cruise) or 0
+        (coasting back down to it, after a descent into the limit:
+        :mod:`~optivelo.engines.exact.descents`).
     """
 
     zone: Zone
@@ -203,6 +207,7 @@ class LimitRide:
     recovery: OdeSolution | None
     recovery_steps_m: FloatArray
     end_m: float
+    recovery_setting: float = 1.0
 
     @property
     def start_m(self) -> float:

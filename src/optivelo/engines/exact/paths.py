@@ -340,7 +340,8 @@ class PathBuilder:
         pieces.append(Piece("limit", x, state, np.minimum(setting, 1.0), held, *brakes))
         if ride.recovery is not None:
             x = self.nodes(zone.exit_m, ride.end_m, ride.recovery_steps_m)
-            pieces.append(Piece("max-power", x, ride.recovery_state(x), np.ones(x.shape)))
+            setting = ride.recovery_setting
+            pieces.append(Piece(_arc_kind(setting), x, ride.recovery_state(x), np.full(x.shape, setting)))
         return pieces
 
     def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
