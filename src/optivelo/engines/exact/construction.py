@@ -31,13 +31,19 @@ from optivelo.ride.simulate import PowerProgram, ProgramSegment
 from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.units import format_speed
 
-__all__ = ["TOLERANCES", "ExactPath", "beyond_exact", "construct_exact", "construct_path", "solve_exact"]
+__all__ = [
+    "TOLERANCES", "ExactPath", "SpeedLimitError", "beyond_exact", "construct_exact", "construct_path", "solve_exact",
+]
 
 TOLERANCES = Tolerances(time_rtol=1e-6, energy_rtol=1e-6, speed_mps=1e-3)
 """How closely an exact plan must agree with its re-simulation: time and energy [-], speed [m/s]."""
 
 _LIMIT_SLACK_MPS = 1e-6
 """A ride this much above the speed limit still keeps it [m/s]."""
+
+
+class SpeedLimitError(NotAdmissibleError):
+    """The ride the construction found exceeds the course's speed limit (a piece that does not keep it)."""
 
 
 def beyond_exact(problem: Problem) -> list[str]:
@@ -150,11 +156,11 @@ def _segment(piece: Piece) -> ProgramSegment:
 
 
 def _check_speed_limit(problem: Problem, path: CandidatePath) -> None:
-    """Raise :class:`NotAdmissibleError` where the ride found exceeds the course's speed limit (eq. 29).
+    """Raise :class:`SpeedLimitError` where the ride found exceeds the course's speed limit (eq. 29).
 
     The final guard: the limit phases (:mod:`optivelo.engines.exact.limits`) hold the limit where
-    the cruise would exceed it, but the start and finish arcs and the excursions
-    around steep sections know nothing of it.
+    the cruise would exceed it and coasting descents ride under it (:mod:`optivelo.engines.exact.descents`),
+    but the start and finish arcs and the excursions at full power know nothing of it.
     """
     limit = problem.course.speed_limit_mps
     if limit is None:
@@ -164,11 +170,11 @@ def _check_speed_limit(problem: Problem, path: CandidatePath) -> None:
         if excess.max() > _LIMIT_SLACK_MPS:
             i = int(np.argmax(excess))
             x = float(piece.distance_m[i])
-            raise NotAdmissibleError(
+            raise SpeedLimitError(
                 f"the exact ride reaches {format_speed(float(piece.state[0, i]))} at "
                 f"{x:.0f} m, above the limit course.speed_limit_mps = {format_speed(float(limit.at(x)))}; the exact "
-                "construction holds limits on the cruise only, away from the start and finish arcs and steep "
-                'sections (method "collocation" or "auto" plans such courses)',
+                "construction holds limits on the cruise and on coasting descents, not on the start and finish arcs "
+                'or at full power (method "collocation" or "auto" plans such courses)',
                 x,
             )
 

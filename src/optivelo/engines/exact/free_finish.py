@@ -25,7 +25,7 @@ import dataclasses
 import math
 import time
 
-from optivelo.engines.exact.construction import ExactPath, beyond_exact, construct_path
+from optivelo.engines.exact.construction import ExactPath, SpeedLimitError, beyond_exact, construct_path
 from optivelo.engines.exact.family import StartArcs
 from optivelo.engines.exact.roots import bounded_minimum
 from optivelo.errors import InfeasibleError, NotAdmissibleError
@@ -74,12 +74,15 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
     def cost(end_speed_mps: float) -> float:
         try:  # a construction that does not apply (a steep section) does not depend on v_B: it propagates
             paths[end_speed_mps] = construct_path(_with_end_speed(problem, end_speed_mps), start_arcs)  # a plan if kept
-        except InfeasibleError as error:
+        except (InfeasibleError, SpeedLimitError) as error:  # a finish too fast for a corner before B: not a ride
             errors.append(error)
             return math.inf
         return _cost(paths[end_speed_mps], by_time)
 
     low, high = problem.boundary.floor_mps, _fastest_arrival_mps(problem, start_arcs)
+    limit = problem.course.speed_limit_mps
+    if limit is not None:  # no ride arrives faster than the limit at B
+        high = max(min(high, float(limit.at(problem.course.end_m))), low)
     bounded_minimum(cost, low, high, xatol=END_SPEED_TOLERANCE_MPS)
     if not paths:
         raise errors[-1] if errors else NotAdmissibleError("no finishing speed gives the exact construction a plan")
