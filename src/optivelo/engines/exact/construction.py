@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from optivelo.engines.exact.family import MieleFamily, StartArcs
+from optivelo.engines.exact.family import Memory, MieleFamily, StartArcs
 from optivelo.engines.exact.paths import CandidatePath, Piece
 from optivelo.engines.exact.search import MultiplierSearch
 from optivelo.errors import NotAdmissibleError
@@ -120,12 +120,13 @@ class ExactPath:
         return _plan(self.problem, self.family, self.path, self.seconds)
 
 
-def construct_path(problem: Problem, start_arcs: StartArcs | None = None) -> ExactPath:
+def construct_path(problem: Problem, start_arcs: StartArcs | None = None, memory: Memory | None = None) -> ExactPath:
     """The path of :func:`construct_exact` without its plan: for searches over problems that build only the one kept.
 
     ``start_arcs`` are boundary arcs from A shared with other problems on the same
     course, rider, resistance and wind (:data:`~optivelo.engines.exact.family.StartArcs`):
-    a search over the finishing speed integrates them once. Raises as :func:`construct_exact` does.
+    a search over the finishing speed integrates them once, and starts each search where the last one ended
+    (``memory``, :class:`~optivelo.engines.exact.family.Memory`). Raises as :func:`construct_exact` does.
     """
     beyond = beyond_exact(problem)
     if beyond:
@@ -136,8 +137,9 @@ def construct_path(problem: Problem, start_arcs: StartArcs | None = None) -> Exa
             "optivelo.solve(problem, method='exact') (engines.exact.free_finish)"
         )
     started = time.perf_counter()
-    family = MieleFamily(problem, start_arcs)
+    family = MieleFamily(problem, start_arcs, memory)
     path = MultiplierSearch(family).solve()
+    family.memory.multiplier_w = path.multiplier_w
     _check_speed_limit(problem, path)
     return ExactPath(problem, family, path, time.perf_counter() - started)
 

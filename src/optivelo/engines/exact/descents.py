@@ -62,7 +62,7 @@ from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, RELATIVE_TOLERANCE
 if TYPE_CHECKING:  # scipy.integrate takes a while to load: solve_ivp is imported where it integrates
     from scipy.integrate import OdeSolution
 
-__all__ = ["DescentLimits", "exceeds_limit"]
+__all__ = ["DescentLimits", "Envelope", "exceeds_limit"]
 
 _SAMPLE_M = 0.5
 """Spacing of the samples on which an excursion is compared with the limit, and the limit's thrust found [m]."""
@@ -72,9 +72,9 @@ _REACH_M = 800.0
 """Farthest before the excursion's own entry the cruise is left to meet the limit [m]."""
 _SCAN_POINTS = 24
 """Points of the first scan of ``J(a)`` [-]."""
-_GUESS_WINDOW_M = 8.0
+_GUESS_WINDOW_M = 3.0
 """Half-width of the window around the last multiplier's ``a`` searched first [m]."""
-_XTOL_M = 1e-4
+_XTOL_M = 1e-3
 """Brent's tolerance on ``a`` [m] (``J`` is stationary there: its error is second order)."""
 
 
@@ -216,14 +216,20 @@ class DescentLimits:
     Attributes
     ----------
     guesses : dict
-        ``a`` for the last multiplier, by the rounded ``w`` [m]: the next search starts there.
+        ``a`` for the last multiplier, by the rounded ``w`` [m]: the next search starts there
+        (given: shared with other problems on the same course and rider, as are the envelopes).
     """
 
-    def __init__(self, engine: DescentEngine) -> None:
+    def __init__(
+        self,
+        engine: DescentEngine,
+        guesses: dict[int, float] | None = None,
+        envelopes: dict[tuple[int, int], Envelope] | None = None,
+    ) -> None:
         self.engine = engine
         self.problem = engine.problem
-        self.guesses: dict[int, float] = {}
-        self._envelopes: dict[tuple[int, int], Envelope] = {}
+        self.guesses = {} if guesses is None else guesses
+        self._envelopes = {} if envelopes is None else envelopes
 
     def ride(self, multiplier: float, excursion: Excursion, latest_entry_m: float, earliest_m: float,
              latest_m: float) -> LimitRide:

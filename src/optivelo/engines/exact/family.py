@@ -14,6 +14,7 @@ when its cruise arc is not admissible.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,7 +23,7 @@ from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakedFinish, braked_finish
 from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_at
 from optivelo.engines.exact.cruise_law import CruiseLaw
-from optivelo.engines.exact.descents import DescentLimits, exceeds_limit
+from optivelo.engines.exact.descents import DescentLimits, Envelope, exceeds_limit
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
 from optivelo.engines.exact.roots import brentq
@@ -33,7 +34,7 @@ from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.units import format_speed
 
-__all__ = ["MieleFamily", "StartArcs"]
+__all__ = ["Memory", "MieleFamily", "StartArcs"]
 
 StartArcs = dict[tuple[float, float, float], BoundaryArc]
 """Boundary arcs from A by ``(eta, v_A [m/s], v_min [m/s])``, for problems on the same course, rider and resistance.
@@ -45,10 +46,34 @@ points from it as from its own.
 """
 
 
+@dataclass
+class Memory:
+    """What the constructions of problems that differ only in their finish share: where each search last ended.
+
+    A free finish (:mod:`~optivelo.engines.exact.free_finish`) solves one problem per
+    finishing speed; their excursions and limit rides barely move from one to the
+    next, so each search starts where the last one ended.
+
+    Attributes
+    ----------
+    entry_guesses : dict
+        The excursions' entries (:class:`~optivelo.engines.exact.steep.Excursions`).
+    descent_guesses, envelopes : dict
+        The descents' ``a`` and their envelopes (:class:`~optivelo.engines.exact.descents.DescentLimits`).
+    multiplier_w : float or None
+        The last multiplier found [W], the next search's first guess.
+    """
+
+    entry_guesses: dict[tuple[float, int], float] = field(default_factory=dict)
+    descent_guesses: dict[int, float] = field(default_factory=dict)
+    envelopes: dict[tuple[int, int], Envelope] = field(default_factory=dict)
+    multiplier_w: float | None = None
+
+
 class MieleFamily:
     """Miele's construction for one problem: boundary arcs computed once, paths per multiplier."""
 
-    def __init__(self, problem: Problem, start_arcs: StartArcs | None = None) -> None:
+    def __init__(self, problem: Problem, start_arcs: StartArcs | None = None, memory: Memory | None = None) -> None:
         self.problem = problem
         self.grid = problem.course.distance_m
         self.inputs = problem.inputs(self.grid)
@@ -58,12 +83,13 @@ class MieleFamily:
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
         self._law: CruiseLaw | None = None
-        self.entry_guesses: dict[tuple[float, int], float] = {}
+        self.memory = Memory() if memory is None else memory
+        self.entry_guesses = self.memory.entry_guesses
         self.finish_guess: float | None = None
         self.shots = 0
         self.evaluations = 0
         self.limits = LimitZones(self)
-        self.descents = DescentLimits(self)
+        self.descents = DescentLimits(self, self.memory.descent_guesses, self.memory.envelopes)
         self.builder = PathBuilder(self)
 
     # -- boundary arcs ------------------------------------------------------------------

@@ -26,7 +26,7 @@ import math
 import time
 
 from optivelo.engines.exact.construction import ExactPath, SpeedLimitError, beyond_exact, construct_path
-from optivelo.engines.exact.family import StartArcs
+from optivelo.engines.exact.family import Memory, StartArcs
 from optivelo.engines.exact.roots import bounded_minimum
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Boundary, Problem
@@ -70,10 +70,11 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
     paths: dict[float, ExactPath] = {}
     errors: list[InfeasibleError] = []
     start_arcs: StartArcs = {}  # the arcs from A do not depend on v_B: integrated once for all the candidates
+    memory = Memory()  # and each candidate's searches start where the last one's ended
 
     def cost(end_speed_mps: float) -> float:
         try:  # a construction that does not apply (a steep section) does not depend on v_B: it propagates
-            paths[end_speed_mps] = construct_path(_with_end_speed(problem, end_speed_mps), start_arcs)  # a plan if kept
+            paths[end_speed_mps] = construct_path(_with_end_speed(problem, end_speed_mps), start_arcs, memory)  # a plan if kept
         except (InfeasibleError, SpeedLimitError) as error:  # a finish too fast for a corner before B: not a ride
             errors.append(error)
             return math.inf

@@ -32,8 +32,8 @@ _MULTIPLIER_RESOLUTION = 1e-7
 
 _SECANT_STEPS = 12
 """Most secant steps on the multiplier before the bracketing search takes over [-]."""
-_SECANT_RESIDUAL = 1e-13
-"""The secant steps stop where ``log(value / target)`` is this small [-]."""
+_SECANT_RESIDUAL = 1e-11
+"""The secant steps stop where ``log(value / target)`` is this small [-] (the plans are checked to 1e-6)."""
 _SECANT_STEP = 1e-12
 """... or where their step in ``log lambda`` is this small (Brent's tolerance) [-]."""
 
@@ -206,7 +206,11 @@ class MultiplierSearch:
         return lo, hi
 
     def multiplier_guess(self) -> float:
-        """A first multiplier [W]: the cruise condition at the speed the target suggests."""
+        """A first multiplier [W]: the last one found for a problem that shares the family's memory, else the
+        cruise condition at the speed the target suggests.
+        """
+        if self.family.memory.multiplier_w is not None:
+            return self.family.memory.multiplier_w
         problem = self.problem
         objective = problem.objective
         length = problem.course.length_m
