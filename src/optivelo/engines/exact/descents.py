@@ -252,7 +252,7 @@ class DescentLimits:
                 excursion.entry_m,
             )
         envelope = self.envelope(excursion, earliest_m)
-        lo = max(earliest_m, excursion.entry_m - _REACH_M, envelope.meets_m - _REACH_M)
+        lo = max(earliest_m, excursion.entry_m - _REACH_M)
         hi = min(latest_entry_m, envelope.exit_m)
         cruise = _CruiseCost(self.engine, multiplier, lo, hi)
         key = round(envelope.exit_m)
