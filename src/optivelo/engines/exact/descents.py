@@ -129,6 +129,8 @@ class Envelope:
         ``u_m``: where the braking curve, followed back, rises above the limit [m].
     braking : OdeSolution or None
         ``(v, t, W_D, W_F)`` of full braking, counted from ``u_1`` (``t`` negative before it).
+    braking_steps_m : ndarray
+        Its integrator's steps [m].
     held : OdeSolution
         ``(t, E, W_D, W_F)`` along the limit, counted from ``held_from_m``.
     held_from_m : float
@@ -283,8 +285,10 @@ class DescentLimits:
         a, b = float(points[max(k - 1, 0)]), float(points[min(k + 1, points.size - 1)])
         return bounded_minimum(cost, a, b, xatol=_XTOL_M)
 
-    def _coast(self, multiplier: float, envelope: Envelope, a: float) -> tuple[Callable[[ArrayLike], FloatArray], float] | None:
-        """Coasting from the cruise at ``a`` until it meets ``U``: the dense output and ``c`` [m]; ``None`` if it does not."""
+    def _coast(
+        self, multiplier: float, envelope: Envelope, a: float
+    ) -> tuple[Callable[[ArrayLike], FloatArray], float] | None:
+        """Coasting from the cruise at ``a`` until it meets ``U``: its dense output and ``c`` [m] (``None``: never)."""
         from optivelo.engines.exact.bang import BangEvents, bang_arc
         from optivelo.model.kernels import power_table
 
@@ -342,8 +346,13 @@ class DescentLimits:
             held, steps = self._held(float(behind[0]), exit_)
             return Envelope(exit_, -np.inf, -np.inf, None, np.empty(0), held, float(behind[0]), steps)
         k = behind.size - 1 - int(np.argmax(margin[::-1] < 0.0))  # the last sample that cannot be held
-        landing = float(brentq(lambda s: float(hold_controls(problem, np.array([s]))[0][0]) + problem.rider.max_brake_force_n,
-                               float(behind[k]), float(behind[k + 1]), xtol=1e-10, rtol=4 * np.finfo(float).eps))
+        brake = problem.rider.max_brake_force_n
+
+        def low_margin(s: float) -> float:
+            return float(hold_controls(problem, np.array([s]))[0][0]) + brake
+
+        landing = float(brentq(low_margin, float(behind[k]), float(behind[k + 1]), xtol=1e-10,
+                               rtol=4 * np.finfo(float).eps))  # fmt: skip
         braking, braking_steps, meets = self._braking(landing, earliest_m)
         held, steps = self._held(landing, exit_)
         return Envelope(exit_, landing, meets, braking, braking_steps, held, landing, steps)
@@ -412,7 +421,9 @@ class DescentLimits:
         return result.sol, np.asarray(result.sol.ts, dtype=float)
 
     # -- the ride kept --------------------------------------------------------------------------------------------
-    def _build(self, multiplier: float, envelope: Envelope, excursion: Excursion, a: float, latest_m: float) -> LimitRide:
+    def _build(
+        self, multiplier: float, envelope: Envelope, excursion: Excursion, a: float, latest_m: float
+    ) -> LimitRide:
         """The ride from ``a``: approach (coast, braking), the limit, coasting back to the cruise."""
         problem = self.problem
         shot = self._coast(multiplier, envelope, a)
@@ -427,17 +438,18 @@ class DescentLimits:
             assert envelope.braking is not None
             start = np.asarray(solution(c), dtype=float).reshape(6)
             braking = _BrakingState(envelope.braking, start, c)
-            inner = envelope.braking_steps_m[(envelope.braking_steps_m > c) & (envelope.braking_steps_m < envelope.landing_m)]
+            inner = envelope.braking_steps_m
+            inner = inner[(inner > c) & (inner < envelope.landing_m)]
             arcs = (coast, BrakeArc(c, envelope.landing_m, problem.rider.max_brake_force_n, braking, np.sort(inner)))
             entry = envelope.landing_m
         on_limit = _Offset(envelope.held, entry)
         held_steps = envelope.held_steps_m[(envelope.held_steps_m > entry) & (envelope.held_steps_m < envelope.exit_m)]
         recovery, recovery_steps, end = self._recovery(multiplier, envelope.exit_m, latest_m)
         zone = Zone(excursion.entry_m, excursion.exit_m, entry, envelope.exit_m)
-        return LimitRide(zone, BrakedFinish(arcs, 0.0), on_limit, held_steps, recovery, recovery_steps, end, 0.0)  # type: ignore[arg-type]
+        return LimitRide(zone, BrakedFinish(arcs, 0.0), on_limit, held_steps, recovery, recovery_steps, end, 0.0)
 
     def _recovery(self, multiplier: float, exit_m: float, latest_m: float) -> tuple[_StateRows, FloatArray, float]:
-        """Coasting from the limit at ``w`` until the speed falls to the cruise: ``(v, t, E, W_D, W_F)``, steps, ``b``."""
+        """Coasting from the limit at ``w`` until the speed falls to the cruise: ``(v, t, E, W_D, W_F)``, steps, b."""
         from optivelo.engines.exact.bang import BangEvents, bang_arc
         from optivelo.model.kernels import power_table
 
@@ -456,7 +468,7 @@ class DescentLimits:
             problem, table, multiplier, 0.0, exit_m, latest_m, y, events, ADJOINT_RTOL, ADJOINT_ATOL
         )
         if event != "exit":
-            raise MissedError("slow", f"coasting after the speed limit at {exit_m:.0f} m does not meet the cruise again")
+            raise MissedError("slow", f"coasting after the speed limit at {exit_m:.0f} m never meets the cruise")
         x = _samples(exit_m, stop)
         excess = np.asarray(solution(x), dtype=float)[0] - _limit(problem)(x)
         if excess.max() > _SPEED_SLACK_MPS:
@@ -470,7 +482,7 @@ class DescentLimits:
 
 
 class _CruiseCost:
-    """``int_{x_0}^{a} (T^+ + lambda / V) dx`` [J] for ``a`` in ``[x_0, x_1]``, by the trapezoidal rule on fine samples."""
+    """``int_{x_0}^{a} (T^+ + lambda / V) dx`` [J] for ``a`` in ``[x_0, x_1]``: the trapezoidal rule on fine samples."""
 
     def __init__(self, engine: DescentEngine, multiplier: float, start_m: float, end_m: float) -> None:
         self.x = _samples(start_m, max(end_m, start_m + _SAMPLE_M))

@@ -344,8 +344,8 @@ class MieleFamily:
             sections = _off_limits(sections, zones)
             excursions = Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
             rides = self.limit_rides(multiplier, zones, entry, exit_, excursions)
-            rides = sorted(rides + self.descent_rides(multiplier, excursions, entry, exit_, rides),
-                           key=lambda ride: ride.start_m)
+            descents = self.descent_rides(multiplier, excursions, entry, exit_, rides)
+            rides = sorted(rides + descents, key=lambda ride: ride.start_m)
         except MissedError as missed:
             raise OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
         parts = (multiplier, start_arc, entry, end_arc, exit_, excursions, finish, rides)
@@ -407,14 +407,15 @@ class MieleFamily:
                     "joins the start or the finish arc: the exact construction does not cover it",
                     excursion.entry_m,
                 )
-            earliest = max([found[k - 1].exit_m if k else entry, *(r.end_m for r in rides if r.end_m <= excursion.entry_m)])
+            before = [r.end_m for r in rides if r.end_m <= excursion.entry_m]
+            earliest = max([found[k - 1].exit_m if k else entry, *before])
             later = [found[k + 1].entry_m if k + 1 < len(found) else exit_]
             later += [r.start_m for r in rides + replaced if r.start_m >= excursion.exit_m]
             latest = min(later)
             ride = self.descents.ride(multiplier, excursion, excursions.groups[k][0].start_m, earliest, latest)
             if ride.start_m < earliest or ride.end_m > latest:
                 raise MissedError(
-                    "fast", f"the ride under the speed limit at {ride.start_m:.0f}-{ride.end_m:.0f} m runs into the next piece"
+                    "fast", f"the ride under the speed limit at {ride.start_m:.0f}-{ride.end_m:.0f} m meets another"
                 )
             del found[k]
             del excursions.groups[k]

@@ -68,13 +68,14 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
     started = time.perf_counter()
     by_time = problem.objective.kind == "min-energy"
     paths: dict[float, ExactPath] = {}
-    errors: list[InfeasibleError] = []
+    errors: list[InfeasibleError | SpeedLimitError] = []
     start_arcs: StartArcs = {}  # the arcs from A do not depend on v_B: integrated once for all the candidates
     memory = Memory()  # and each candidate's searches start where the last one's ended
 
     def cost(end_speed_mps: float) -> float:
         try:  # a construction that does not apply (a steep section) does not depend on v_B: it propagates
-            paths[end_speed_mps] = construct_path(_with_end_speed(problem, end_speed_mps), start_arcs, memory)  # a plan if kept
+            fixed = _with_end_speed(problem, end_speed_mps)
+            paths[end_speed_mps] = construct_path(fixed, start_arcs, memory)  # a plan if kept
         except (InfeasibleError, SpeedLimitError) as error:  # a finish too fast for a corner before B: not a ride
             errors.append(error)
             return math.inf

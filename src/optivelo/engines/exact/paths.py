@@ -340,8 +340,8 @@ class PathBuilder:
         pieces.append(Piece("limit", x, state, np.minimum(setting, 1.0), held, *brakes))
         if ride.recovery is not None:
             x = self.nodes(zone.exit_m, ride.end_m, ride.recovery_steps_m)
-            setting = ride.recovery_setting
-            pieces.append(Piece(_arc_kind(setting), x, ride.recovery_state(x), np.full(x.shape, setting)))
+            back = ride.recovery_setting
+            pieces.append(Piece(_arc_kind(back), x, ride.recovery_state(x), np.full(x.shape, back)))
         return pieces
 
     def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:

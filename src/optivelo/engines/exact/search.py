@@ -206,9 +206,7 @@ class MultiplierSearch:
         return lo, hi
 
     def multiplier_guess(self) -> float:
-        """A first multiplier [W]: the last one found for a problem that shares the family's memory, else the
-        cruise condition at the speed the target suggests.
-        """
+        """A first multiplier [W]: the last one found (the family's memory), else the cruise the target suggests."""
         if self.family.memory.multiplier_w is not None:
             return self.family.memory.multiplier_w
         problem = self.problem
