@@ -260,6 +260,12 @@ def exact_refusal(problem: Problem) -> str | None:
     grid = problem.course.distance_m
     step = float(np.max(np.diff(grid))) if grid.size > 1 else 0.0
     apart = descents_apart(sections)
+    limit = problem.course.speed_limit_mps
+    if apart and limit is not None and bool(np.any(seen.cruise_mps > limit(grid))):
+        return (
+            f"the cruise at about {speed} is faster than the speed limit of some corner, which the construction "
+            "would have to ride around between its descents"
+        )
     if "latitude_deg" in problem.course.columns and not apart:
         return (
             f"the recorded course has {len(sections)} steep section(s) at about {speed}, which the construction "
@@ -300,7 +306,9 @@ def descents_apart(sections: list[tuple[float, float, float]]) -> bool:
 
     Each is then coasted as an excursion of its own (and ridden under a corner's
     limit at its foot, :mod:`~optivelo.engines.exact.descents`): Edge 810's 41 km
-    ride at 27.6 km/h has eight such descents, at least 2.6 km apart, and plans.
+    ride at 27.6 km/h has eight such descents, at least 2.6 km apart, and plans. Such a
+    course still goes to collocation where its cruise is faster than a corner's limit
+    (Edge 810 at 36 km/h: the limit rides on the cruise failed there).
     """
     if not sections or len(sections) > MOST_DESCENTS or any(setting != 0.0 for _, _, setting in sections):
         return False

@@ -441,6 +441,8 @@ class LimitZones:
         off), which the integration of the adjoint places only to about 1e-4 m; the
         switch is moved by as much so that ``v(z) = v_max(z)``.
         """
+        if not approach.arcs:  # the root is the entry itself: the cruise above the limit before it
+            raise MissedError("fast", f"the approach to the speed limit at {zone.entry_m:.0f} m has no length")
         if len(approach.arcs) == 1:
             return approach
         *lead, last = approach.arcs
@@ -568,8 +570,8 @@ class LimitZones:
             rtol=RELATIVE_TOLERANCE,
             atol=ABSOLUTE_TOLERANCE,
         )
-        if result.status < 0:
-            raise RuntimeError(f"integration at full power after the speed limit failed: {result.message}")
+        if result.status < 0:  # the rider runs out of speed or the step collapses: no ride of this form
+            raise MissedError("slow", f"full power after the speed limit at {zone.exit_m:.0f} m: {result.message}")
         hits_meet, hits_above = result.t_events
         if hits_above.size and (not hits_meet.size or hits_above[0] < hits_meet[0]):
             raise NotAdmissibleError(
