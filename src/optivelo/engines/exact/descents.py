@@ -247,6 +247,13 @@ class DescentLimits:
         MissedError
             Where no ride of this form exists for the multiplier.
         """
+        if not self.problem.rider.has_brakes:  # the corner is then kept by coasting earlier: another structure
+            raise NotAdmissibleError(
+                f"the coast around the descent at {excursion.entry_m:.0f}-{excursion.exit_m:.0f} m exceeds the speed "
+                "limit and the rider has no brakes (rider.brake_deceleration_mps2): the exact construction does not "
+                "cover it",
+                excursion.entry_m,
+            )
         if any(arc.power_setting != 0.0 for arc in excursion.arcs):
             raise NotAdmissibleError(
                 f"the excursion at {excursion.entry_m:.0f}-{excursion.exit_m:.0f} m exceeds the speed limit with power "

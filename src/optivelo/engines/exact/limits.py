@@ -61,8 +61,9 @@ ramp there and brakes partly over the sub-metre rest of the ramp.
 
 Scope
 -----
-Limit zones on the cruise span, away from the start and finish arcs and from
-steep sections (steep sections wholly inside a zone do not matter: the cruise
+Limit zones on the cruise span (a coasting descent whose free coast would exceed a
+limit is ridden under it by :mod:`optivelo.engines.exact.descents`), away from the
+start and finish arcs and from steep sections (steep sections wholly inside a zone do not matter: the cruise
 is not ridden there); the limit holdable through each zone but for its ramps;
 and no brakes after power on the limit. Where a descent inside a zone needs
 the brakes after the limit was held with power, the optimal ride leaves the
