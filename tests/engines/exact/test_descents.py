@@ -112,3 +112,11 @@ def test_auto_tries_the_exact_engine_on_edge810_where_its_descents_are_coasted_a
     assert (refusal is None) == admitted
     if not admitted:
         assert "faster than the speed limit of some corner" in (refusal or "")
+
+
+def test_a_rider_without_brakes_is_not_braked_into_the_corner() -> None:
+    """Without brakes the corner is kept by coasting sooner: another structure, which the construction refuses."""
+    problem = corner_descent()
+    unbraked = dataclasses.replace(problem, rider=ov.Rider(80.0, 900.0))
+    with pytest.raises(ov.NotAdmissibleError, match="no brakes"):
+        ov.solve(unbraked, "exact")
