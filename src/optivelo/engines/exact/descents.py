@@ -43,7 +43,7 @@ multiplier, :class:`~optivelo.engines.exact.steep.MissedError`.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -70,6 +70,8 @@ _SPEED_SLACK_MPS = 1e-6
 """A coast this little above the limit keeps it [m/s]."""
 _REACH_M = 800.0
 """Farthest before the excursion's own entry the cruise is left to meet the limit [m]."""
+_TABLE_M = 0.1
+"""Spacing of the table of ``U`` on which the coast's cells are checked for meeting it [m]."""
 _SCAN_POINTS = 24
 """Points of the first scan of ``J(a)`` [-]."""
 _GUESS_WINDOW_M = 3.0
@@ -147,15 +149,24 @@ class Envelope:
     held: OdeSolution
     held_from_m: float
     held_steps_m: FloatArray
+    _table: list[tuple[FloatArray, FloatArray]] = field(default_factory=list, repr=False, compare=False)
 
     def speed(self, problem: Problem, x: FloatArray) -> FloatArray:
-        """``U`` at sorted distances [m/s]."""
+        """``U`` at distances [m/s]."""
         u = _limit(problem)(x)
         if self.braking is not None:
             on = (x >= self.meets_m) & (x <= self.landing_m)
             if np.any(on):
                 u[on] = np.asarray(self.braking(x[on]), dtype=float)[0]
         return u
+
+    def table(self, problem: Problem) -> tuple[FloatArray, FloatArray]:
+        """``U`` on samples :data:`_TABLE_M` apart up to ``w``, from :data:`_REACH_M` before the envelope's start."""
+        if not self._table:
+            start = max(min(self.meets_m, self.held_from_m) - _REACH_M, problem.course.start_m)
+            x = np.arange(start, self.exit_m + _TABLE_M, _TABLE_M)
+            self._table.append((x, self.speed(problem, x)))
+        return self._table[0]
 
     def cost_from(self, point_m: float, multiplier: float) -> float:
         """``lambda t + E`` [J] along ``U`` from ``point_m`` to ``w``."""
@@ -309,8 +320,11 @@ class DescentLimits:
         def envelope_at(s: float) -> float:
             return float(envelope.speed(problem, np.array([s]))[0])
 
-        def envelope_on(s: FloatArray) -> FloatArray:
-            return envelope.speed(problem, np.asarray(s, dtype=float))
+        table_x, table_u = envelope.table(problem)
+
+        def envelope_on(s: FloatArray) -> FloatArray:  # flags the cell of the event; envelope_at places it
+            x = np.asarray(s, dtype=float)
+            return np.interp(x, table_x, table_u) if x[0] >= table_x[0] else envelope.speed(problem, x)
 
         events = BangEvents(0.5 * problem.boundary.floor_mps, False, 1.0, envelope_at, envelope_on, after_start=True)
         solution, stop, event, _, _ = bang_arc(

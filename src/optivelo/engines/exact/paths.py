@@ -184,6 +184,7 @@ class PathBuilder:
         self.family = family
         self.problem = family.problem
         self.grid = family.grid
+        self._fine: tuple[FloatArray, CourseInputs] | None = None
 
     def pieces(
         self,
@@ -426,12 +427,12 @@ class PathBuilder:
         """
         if not self.problem.rider.has_brakes or b - a <= 2.0 * _NODE_GAP_M:
             return np.empty(0)
-        first = int(np.searchsorted(self.grid, a, side="right"))
-        last = int(np.searchsorted(self.grid, b, side="left"))
-        nodes = np.concatenate(([a], self.grid[first:last], [b]))
-        fine = (nodes[:-1, None] + np.diff(nodes)[:, None] * (np.arange(_DIP_SAMPLES) / _DIP_SAMPLES)).ravel()
-        fine = np.append(fine, b)
-        negative = self.cruise_thrust(fine, multiplier) < 0.0
+        samples, inputs = self._fine_samples()
+        inner = slice(int(np.searchsorted(samples, a, side="right")), int(np.searchsorted(samples, b, side="left")))
+        fine = np.concatenate(([a], samples[inner], [b]))
+        ends = self.cruise_thrust(np.array([a, b]), multiplier)
+        thrust = np.concatenate((ends[:1], self._thrust(samples[inner], _sliced(inputs, inner), multiplier), ends[1:]))
+        negative = thrust < 0.0
         if not np.any(negative):
             return np.empty(0)
         changes = np.flatnonzero(negative[1:] != negative[:-1])
@@ -445,10 +446,22 @@ class PathBuilder:
 
     def cruise_thrust(self, x: FloatArray, multiplier: float) -> FloatArray:
         """``T = R(x, V) + m V V'`` [N] that holds the cruise at sorted ``x`` [m] (eq. 8; negative: braking)."""
+        return self._thrust(x, self.problem.inputs(x), multiplier)
+
+    def _thrust(self, x: FloatArray, inputs: CourseInputs, multiplier: float) -> FloatArray:
         problem = self.problem
         v = self._cruise_nodes(x, multiplier)
         slope = 0.0 if problem.is_uniform else self.family.cruise_law(multiplier).slope(x)
-        return problem.resistance_n(problem.inputs(x), v) + problem.rider.mass_kg * v * slope
+        return problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope
+
+    def _fine_samples(self) -> tuple[FloatArray, CourseInputs]:
+        """:data:`_DIP_SAMPLES` points in each grid interval and the model's inputs there (computed once)."""
+        if self._fine is None:
+            grid = self.grid
+            x = (grid[:-1, None] + np.diff(grid)[:, None] * (np.arange(_DIP_SAMPLES) / _DIP_SAMPLES)).ravel()
+            x = np.append(x, grid[-1])
+            self._fine = (x, self.problem.inputs(x))
+        return self._fine
 
     def cruise_brake_function(self, multiplier: float) -> ControlLaw:
         """The brake force ``B = max(-T, 0)`` [N] that holds the cruise where it needs braking, ``x -> B``."""
@@ -535,6 +548,14 @@ class PathBuilder:
                 float(x[i]),
             )
 
+
+
+def _sliced(inputs: CourseInputs, part: slice) -> CourseInputs:
+    """The inputs at a run of their points."""
+    return CourseInputs(**{
+        name: column[part] if isinstance(column, np.ndarray) and column.ndim else column
+        for name, column in vars(inputs).items()
+    })
 
 
 def _integral(x: FloatArray, integrand: Callable[[FloatArray], FloatArray]) -> FloatArray:
