@@ -62,12 +62,15 @@ class Memory:
         The descents' ``a`` and their envelopes (:class:`~optivelo.engines.exact.descents.DescentLimits`).
     multiplier_w : float or None
         The last multiplier found [W], the next search's first guess.
+    slope : float or None
+        The last secant slope of ``log(value)`` against ``log lambda`` [-], the next search's first.
     """
 
     entry_guesses: dict[tuple[float, int], float] = field(default_factory=dict)
     descent_guesses: dict[int, float] = field(default_factory=dict)
     envelopes: dict[tuple[int, int], Envelope] = field(default_factory=dict)
     multiplier_w: float | None = None
+    slope: float | None = None
 
 
 class MieleFamily:

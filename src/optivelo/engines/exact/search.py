@@ -34,6 +34,8 @@ _SECANT_STEPS = 12
 """Most secant steps on the multiplier before the bracketing search takes over [-]."""
 _SECANT_RESIDUAL = 1e-11
 """The secant steps stop where ``log(value / target)`` is this small [-] (the plans are checked to 1e-6)."""
+_SLOPE_STEP = 1e-6
+"""A secant step in ``log lambda`` longer than this gives the slope the next search (same memory) starts from [-]."""
 _SECANT_STEP = 1e-12
 """... or where their step in ``log lambda`` is this small (Brent's tolerance) [-]."""
 
@@ -125,7 +127,8 @@ class MultiplierSearch:
         except OutOfRangeError:
             return None
         residual = float(np.log(value(path) / target))
-        slope *= _cruise_share(path, by_time)
+        memory = self.family.memory
+        slope = memory.slope if memory.slope is not None else slope * _cruise_share(path, by_time)
         for _ in range(_SECANT_STEPS):
             if abs(residual) <= _SECANT_RESIDUAL:
                 return path
@@ -144,6 +147,8 @@ class MultiplierSearch:
             slope = (new_residual - residual) / step
             if (slope < 0.0) != by_time:
                 return None
+            if abs(step) > _SLOPE_STEP:  # a slope from a step this long is no noise: the next search's first
+                memory.slope = slope
             x, residual, path = x + step, new_residual, following
         return None
 
