@@ -37,6 +37,8 @@ _P = TypeVar("_P")
 
 SETTING_SLACK = 1e-9
 """Power settings within this of [0, 1] count as admissible and are clipped [-]."""
+_BRAKE_PARTS = 32
+"""Pieces of each interval on which the brakes' work on a cruise dip is integrated [-]."""
 _DIP_SAMPLES = 8
 """Points per grid interval at which the cruise's thrust is sampled for a dip that needs braking [-]."""
 _NODE_GAP_M = 1e-6
@@ -412,7 +414,7 @@ class PathBuilder:
                          np.clip(setting, 0.0, 1.0), law)
         brake_law = self.cruise_brake_function(multiplier)
         brake = brake_law.array(x)
-        energy = energy + _integral(x, brake_law.array)  # the rider does no negative work: E = int max(T, 0) dx
+        energy = energy + _brake_work(x, brake_law.array)  # the rider does no negative work: E = int max(T, 0) dx
         return Piece("cruise", x, np.vstack([v, elapsed, energy, drag_work, rolling_work]),
                      np.clip(setting, 0.0, 1.0), law, brake, brake_law)
 
@@ -558,12 +560,22 @@ def _sliced(inputs: CourseInputs, part: slice) -> CourseInputs:
     })
 
 
-def _integral(x: FloatArray, integrand: Callable[[FloatArray], FloatArray]) -> FloatArray:
-    """``int_{x_0}^{x} f ds`` at the nodes ``x`` [m], by three-point Gauss-Legendre quadrature between them."""
-    h = np.diff(x)
-    points = (x[:-1, None] + h[:, None] * _GAUSS_POINTS[None, :]).ravel()
-    per_interval = h * (integrand(points).reshape(h.size, _GAUSS_POINTS.size) @ _GAUSS_WEIGHTS)
-    return np.concatenate(([0.0], np.cumsum(per_interval)))
+def _brake_work(x: FloatArray, brakes: Callable[[FloatArray], FloatArray]) -> FloatArray:
+    """``int_{x_0}^{x} B ds`` [J] at the nodes ``x`` [m], where ``B > 0`` only (the thrust's sign changes are nodes).
+
+    Three-point Gauss-Legendre quadrature on :data:`_BRAKE_PARTS` equal pieces of each
+    such interval: the inputs may have knots between the grid's nodes (a course's raw samples).
+    """
+    work = np.zeros(x.size - 1)
+    on = np.flatnonzero(brakes(0.5 * (x[:-1] + x[1:])) > 0.0)
+    if on.size:
+        h = (x[on + 1] - x[on]) / _BRAKE_PARTS
+        starts = (x[on, None] + h[:, None] * np.arange(_BRAKE_PARTS)[None, :]).ravel()
+        widths = np.repeat(h, _BRAKE_PARTS)
+        points = (starts[:, None] + widths[:, None] * _GAUSS_POINTS[None, :]).ravel()
+        per_piece = widths * (brakes(points).reshape(widths.size, _GAUSS_POINTS.size) @ _GAUSS_WEIGHTS)
+        work[on] = per_piece.reshape(on.size, _BRAKE_PARTS).sum(axis=1)
+    return np.concatenate(([0.0], np.cumsum(work)))
 
 
 def _arc_kind(power_setting: float) -> PhaseKind:
