@@ -14,6 +14,7 @@ when its cruise arc is not admissible.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,16 +23,18 @@ from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakedFinish, braked_finish
 from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_at
 from optivelo.engines.exact.cruise_law import CruiseLaw
+from optivelo.engines.exact.descents import DescentLimits, Envelope, exceeds_limit
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
 from optivelo.engines.exact.roots import brentq
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
+from optivelo.errors import NotAdmissibleError
 from optivelo.model import dynamics
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.units import format_speed
 
-__all__ = ["MieleFamily", "StartArcs"]
+__all__ = ["Memory", "MieleFamily", "StartArcs"]
 
 StartArcs = dict[tuple[float, float, float], BoundaryArc]
 """Boundary arcs from A by ``(eta, v_A [m/s], v_min [m/s])``, for problems on the same course, rider and resistance.
@@ -43,10 +46,37 @@ points from it as from its own.
 """
 
 
+@dataclass
+class Memory:
+    """What the constructions of problems that differ only in their finish share: where each search last ended.
+
+    A free finish (:mod:`~optivelo.engines.exact.free_finish`) solves one problem per
+    finishing speed; their excursions and limit rides barely move from one to the
+    next, so each search starts where the last one ended.
+
+    Attributes
+    ----------
+    entry_guesses : dict
+        The excursions' entries (:class:`~optivelo.engines.exact.steep.Excursions`).
+    descent_guesses, envelopes : dict
+        The descents' ``a`` and their envelopes (:class:`~optivelo.engines.exact.descents.DescentLimits`).
+    multiplier_w : float or None
+        The last multiplier found [W], the next search's first guess.
+    slope : float or None
+        The last secant slope of ``log(value)`` against ``log lambda`` [-], the next search's first.
+    """
+
+    entry_guesses: dict[tuple[float, int], float] = field(default_factory=dict)
+    descent_guesses: dict[int, float] = field(default_factory=dict)
+    envelopes: dict[tuple[int, int], Envelope] = field(default_factory=dict)
+    multiplier_w: float | None = None
+    slope: float | None = None
+
+
 class MieleFamily:
     """Miele's construction for one problem: boundary arcs computed once, paths per multiplier."""
 
-    def __init__(self, problem: Problem, start_arcs: StartArcs | None = None) -> None:
+    def __init__(self, problem: Problem, start_arcs: StartArcs | None = None, memory: Memory | None = None) -> None:
         self.problem = problem
         self.grid = problem.course.distance_m
         self.inputs = problem.inputs(self.grid)
@@ -56,11 +86,13 @@ class MieleFamily:
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
         self._law: CruiseLaw | None = None
-        self.entry_guesses: dict[tuple[float, int], float] = {}
+        self.memory = Memory() if memory is None else memory
+        self.entry_guesses = self.memory.entry_guesses
         self.finish_guess: float | None = None
         self.shots = 0
         self.evaluations = 0
         self.limits = LimitZones(self)
+        self.descents = DescentLimits(self, self.memory.descent_guesses, self.memory.envelopes)
         self.builder = PathBuilder(self)
 
     # -- boundary arcs ------------------------------------------------------------------
@@ -315,6 +347,8 @@ class MieleFamily:
             sections = _off_limits(sections, zones)
             excursions = Excursions(self, multiplier, start_arc, entry, end_arc, exit_, open_end).solve(sections)
             rides = self.limit_rides(multiplier, zones, entry, exit_, excursions)
+            descents = self.descent_rides(multiplier, excursions, entry, exit_, rides)
+            rides = sorted(rides + descents, key=lambda ride: ride.start_m)
         except MissedError as missed:
             raise OutOfRangeError("fast" if missed.side == "fast" else "slow", str(missed)) from None
         parts = (multiplier, start_arc, entry, end_arc, exit_, excursions, finish, rides)
@@ -349,6 +383,51 @@ class MieleFamily:
             rides.append(ride)
             earliest = ride.end_m
         return rides
+
+    def descent_rides(
+        self, multiplier: float, excursions: Excursions, entry: float, exit_: float, rides: list[LimitRide]
+    ) -> list[LimitRide]:
+        """The coasting excursions that would exceed the speed limit, ridden under it instead (:mod:`.descents`).
+
+        Each such excursion is taken out of ``excursions.found`` and its ride returned.
+
+        Raises
+        ------
+        NotAdmissibleError
+            For such an excursion out of the start or into the finish (not covered).
+        MissedError
+            If its ride would reach into the pieces before or after it.
+        """
+        found = excursions.found
+        replaced: list[LimitRide] = []
+        for k in reversed(range(len(found))):
+            excursion = found[k]
+            if not exceeds_limit(self.problem, excursion):
+                continue
+            if (k == 0 and excursions.from_start) or (k == len(found) - 1 and excursions.to_finish):
+                raise NotAdmissibleError(
+                    f"the excursion at {excursion.entry_m:.0f}-{excursion.exit_m:.0f} m exceeds the speed limit and "
+                    "joins the start or the finish arc: the exact construction does not cover it",
+                    excursion.entry_m,
+                )
+            before = [r.end_m for r in rides if r.end_m <= excursion.entry_m]
+            earliest = max([found[k - 1].exit_m if k else entry, *before])
+            later = [found[k + 1].entry_m if k + 1 < len(found) else exit_]
+            later += [r.start_m for r in rides + replaced if r.start_m >= excursion.exit_m]
+            latest = min(later)
+            ride = self.descents.ride(multiplier, excursion, excursions.groups[k][0].start_m, earliest, latest)
+            if ride.start_m < earliest or ride.end_m > latest:
+                raise MissedError(
+                    "fast", f"the ride under the speed limit at {ride.start_m:.0f}-{ride.end_m:.0f} m meets another"
+                )
+            del found[k]
+            del excursions.groups[k]
+            replaced.append(ride)
+        return replaced
+
+    def cruise_thrust(self, x: FloatArray, multiplier: float) -> FloatArray:
+        """``T = R(x, V) + m V V'`` [N] that holds the cruise at sorted ``x`` [m] (eq. 8)."""
+        return self.builder.cruise_thrust(x, multiplier)
 
     def end_switch(
         self, cruise: FloatArray, multiplier: float, entry: float

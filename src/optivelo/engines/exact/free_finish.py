@@ -25,8 +25,8 @@ import dataclasses
 import math
 import time
 
-from optivelo.engines.exact.construction import ExactPath, beyond_exact, construct_path
-from optivelo.engines.exact.family import StartArcs
+from optivelo.engines.exact.construction import ExactPath, SpeedLimitError, beyond_exact, construct_path
+from optivelo.engines.exact.family import Memory, StartArcs
 from optivelo.engines.exact.roots import bounded_minimum
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Boundary, Problem
@@ -68,18 +68,23 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
     started = time.perf_counter()
     by_time = problem.objective.kind == "min-energy"
     paths: dict[float, ExactPath] = {}
-    errors: list[InfeasibleError] = []
+    errors: list[InfeasibleError | SpeedLimitError] = []
     start_arcs: StartArcs = {}  # the arcs from A do not depend on v_B: integrated once for all the candidates
+    memory = Memory()  # and each candidate's searches start where the last one's ended
 
     def cost(end_speed_mps: float) -> float:
         try:  # a construction that does not apply (a steep section) does not depend on v_B: it propagates
-            paths[end_speed_mps] = construct_path(_with_end_speed(problem, end_speed_mps), start_arcs)  # a plan if kept
-        except InfeasibleError as error:
+            fixed = _with_end_speed(problem, end_speed_mps)
+            paths[end_speed_mps] = construct_path(fixed, start_arcs, memory)  # a plan if kept
+        except (InfeasibleError, SpeedLimitError) as error:  # a finish too fast for a corner before B: not a ride
             errors.append(error)
             return math.inf
         return _cost(paths[end_speed_mps], by_time)
 
     low, high = problem.boundary.floor_mps, _fastest_arrival_mps(problem, start_arcs)
+    limit = problem.course.speed_limit_mps
+    if limit is not None:  # no ride arrives faster than the limit at B
+        high = max(min(high, float(limit.at(problem.course.end_m))), low)
     bounded_minimum(cost, low, high, xatol=END_SPEED_TOLERANCE_MPS)
     if not paths:
         raise errors[-1] if errors else NotAdmissibleError("no finishing speed gives the exact construction a plan")

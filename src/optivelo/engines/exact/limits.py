@@ -61,8 +61,9 @@ ramp there and brakes partly over the sub-metre rest of the ramp.
 
 Scope
 -----
-Limit zones on the cruise span, away from the start and finish arcs and from
-steep sections (steep sections wholly inside a zone do not matter: the cruise
+Limit zones on the cruise span (a coasting descent whose free coast would exceed a
+limit is ridden under it by :mod:`optivelo.engines.exact.descents`), away from the
+start and finish arcs and from steep sections (steep sections wholly inside a zone do not matter: the cruise
 is not ridden there); the limit holdable through each zone but for its ramps;
 and no brakes after power on the limit. Where a descent inside a zone needs
 the brakes after the limit was held with power, the optimal ride leaves the
@@ -194,6 +195,10 @@ class LimitRide:
         Its steps [m].
     end_m : float
         Where the ride is back on the cruise arc [m].
+    recovery_setting : float
+        The power setting from ``w``: 1 (full power back up to the cruise) or 0
+        (coasting back down to it, after a descent into the limit:
+        :mod:`~optivelo.engines.exact.descents`).
     """
 
     zone: Zone
@@ -203,6 +208,7 @@ class LimitRide:
     recovery: OdeSolution | None
     recovery_steps_m: FloatArray
     end_m: float
+    recovery_setting: float = 1.0
 
     @property
     def start_m(self) -> float:
@@ -436,6 +442,8 @@ class LimitZones:
         off), which the integration of the adjoint places only to about 1e-4 m; the
         switch is moved by as much so that ``v(z) = v_max(z)``.
         """
+        if not approach.arcs:  # the root is the entry itself: the cruise above the limit before it
+            raise MissedError("fast", f"the approach to the speed limit at {zone.entry_m:.0f} m has no length")
         if len(approach.arcs) == 1:
             return approach
         *lead, last = approach.arcs
@@ -563,8 +571,8 @@ class LimitZones:
             rtol=RELATIVE_TOLERANCE,
             atol=ABSOLUTE_TOLERANCE,
         )
-        if result.status < 0:
-            raise RuntimeError(f"integration at full power after the speed limit failed: {result.message}")
+        if result.status < 0:  # the rider runs out of speed or the step collapses: no ride of this form
+            raise MissedError("slow", f"full power after the speed limit at {zone.exit_m:.0f} m: {result.message}")
         hits_meet, hits_above = result.t_events
         if hits_above.size and (not hits_meet.size or hits_above[0] < hits_meet[0]):
             raise NotAdmissibleError(

@@ -20,6 +20,7 @@ from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakedFinish
 from optivelo.engines.exact.cruise_law import CruiseLaw
 from optivelo.engines.exact.limits import LimitRide, hold_controls, hold_controls_at
+from optivelo.engines.exact.roots import brentq
 from optivelo.engines.exact.steep import Arc, Excursion, Excursions
 from optivelo.model import dynamics
 from optivelo.model.problem import CourseInputs, Problem
@@ -36,6 +37,10 @@ _P = TypeVar("_P")
 
 SETTING_SLACK = 1e-9
 """Power settings within this of [0, 1] count as admissible and are clipped [-]."""
+_BRAKE_PARTS = 32
+"""Pieces of each interval on which the brakes' work on a cruise dip is integrated [-]."""
+_DIP_SAMPLES = 8
+"""Points per grid interval at which the cruise's thrust is sampled for a dip that needs braking [-]."""
 _NODE_GAP_M = 1e-6
 """Grid nodes closer than this to a switching point are dropped [m]."""
 _GAUSS_POINTS = 0.5 + 0.5 * np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])
@@ -181,6 +186,7 @@ class PathBuilder:
         self.family = family
         self.problem = family.problem
         self.grid = family.grid
+        self._fine: tuple[FloatArray, CourseInputs] | None = None
 
     def pieces(
         self,
@@ -276,7 +282,7 @@ class PathBuilder:
         range, :meth:`cruise_piece` raises.
         """
         problem = self.problem
-        if not problem.is_uniform or b - a <= 2.0 * _NODE_GAP_M:
+        if not problem.is_uniform or b - a <= 2.0 * _NODE_GAP_M or self._braked_dips(multiplier, a, b).size:
             return PieceEnd.of(self.cruise_piece(multiplier, a, b))
         speed = self.family.cruise_at(a, multiplier)
         drag, rolling = self.family.uniform_forces(speed)
@@ -337,7 +343,8 @@ class PathBuilder:
         pieces.append(Piece("limit", x, state, np.minimum(setting, 1.0), held, *brakes))
         if ride.recovery is not None:
             x = self.nodes(zone.exit_m, ride.end_m, ride.recovery_steps_m)
-            pieces.append(Piece("max-power", x, ride.recovery_state(x), np.ones(x.shape)))
+            back = ride.recovery_setting
+            pieces.append(Piece(_arc_kind(back), x, ride.recovery_state(x), np.full(x.shape, back)))
         return pieces
 
     def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
@@ -387,7 +394,9 @@ class PathBuilder:
         """
         problem = self.problem
         knots = np.empty(0) if problem.is_uniform else self.family.cruise_law(multiplier).knots_between(a, b)
-        x = self.nodes(a, b, knots)  # the law's knots resolve V where it changes faster than the grid
+        law = self.cruise_setting_function(multiplier)
+        dips = self._braked_dips(multiplier, a, b)
+        x = self.nodes(a, b, np.concatenate((knots, dips)))  # the law's knots resolve V where it changes fast
         v = self._cruise_nodes(x, multiplier)
         inputs = self.family.inputs_at(x)
         _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
@@ -396,12 +405,73 @@ class PathBuilder:
         else:
             elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
         elevation = inputs.elevation_m
-        self._check_setting(x, setting)
+        self._check_setting(x, setting if dips.size == 0 else np.maximum(setting, 0.0))
         m = problem.rider.mass_kg
         climb = m * problem.gravity_mps2 * (elevation - elevation[0])
         energy = drag_work + rolling_work + climb + 0.5 * m * (v**2 - v[0] ** 2)
-        state = np.vstack([v, elapsed, energy, drag_work, rolling_work])
-        return Piece("cruise", x, state, np.clip(setting, 0.0, 1.0), self.cruise_setting_function(multiplier))
+        if dips.size == 0:
+            return Piece("cruise", x, np.vstack([v, elapsed, energy, drag_work, rolling_work]),
+                         np.clip(setting, 0.0, 1.0), law)
+        brake_law = self.cruise_brake_function(multiplier)
+        brake = brake_law.array(x)
+        energy = energy + _brake_work(x, brake_law.array)  # the rider does no negative work: E = int max(T, 0) dx
+        return Piece("cruise", x, np.vstack([v, elapsed, energy, drag_work, rolling_work]),
+                     np.clip(setting, 0.0, 1.0), law, brake, brake_law)
+
+    def _braked_dips(self, multiplier: float, a: float, b: float) -> FloatArray:
+        """Where the cruise needs braking between the grid's nodes (a dip shorter than a grid step) begins and ends [m].
+
+        The steep sections are found at the grid's nodes; a descent steeper than the
+        cruise can be held on without braking that lies between two nodes is held by
+        the brakes (a rider without them keeps the clipped law, as before). The
+        points where the thrust changes sign become nodes of the piece, so that the
+        brakes' work is integrated on pieces of one sign. Empty where there is none.
+        """
+        if not self.problem.rider.has_brakes or b - a <= 2.0 * _NODE_GAP_M:
+            return np.empty(0)
+        samples, inputs = self._fine_samples()
+        inner = slice(int(np.searchsorted(samples, a, side="right")), int(np.searchsorted(samples, b, side="left")))
+        fine = np.concatenate(([a], samples[inner], [b]))
+        ends = self.cruise_thrust(np.array([a, b]), multiplier)
+        thrust = np.concatenate((ends[:1], self._thrust(samples[inner], _sliced(inputs, inner), multiplier), ends[1:]))
+        negative = thrust < 0.0
+        if not np.any(negative):
+            return np.empty(0)
+        changes = np.flatnonzero(negative[1:] != negative[:-1])
+
+        def thrust_at(s: float) -> float:
+            return float(self.cruise_thrust(np.array([s]), multiplier)[0])
+
+        roots = [float(brentq(thrust_at, float(fine[k]), float(fine[k + 1]), xtol=1e-10, rtol=4 * np.finfo(float).eps))
+                 for k in changes.tolist()]
+        return np.asarray(roots, dtype=float)
+
+    def cruise_thrust(self, x: FloatArray, multiplier: float) -> FloatArray:
+        """``T = R(x, V) + m V V'`` [N] that holds the cruise at sorted ``x`` [m] (eq. 8; negative: braking)."""
+        return self._thrust(x, self.problem.inputs(x), multiplier)
+
+    def _thrust(self, x: FloatArray, inputs: CourseInputs, multiplier: float) -> FloatArray:
+        problem = self.problem
+        v = self._cruise_nodes(x, multiplier)
+        slope = 0.0 if problem.is_uniform else self.family.cruise_law(multiplier).slope(x)
+        return problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope
+
+    def _fine_samples(self) -> tuple[FloatArray, CourseInputs]:
+        """:data:`_DIP_SAMPLES` points in each grid interval and the model's inputs there (computed once)."""
+        if self._fine is None:
+            grid = self.grid
+            x = (grid[:-1, None] + np.diff(grid)[:, None] * (np.arange(_DIP_SAMPLES) / _DIP_SAMPLES)).ravel()
+            x = np.append(x, grid[-1])
+            self._fine = (x, self.problem.inputs(x))
+        return self._fine
+
+    def cruise_brake_function(self, multiplier: float) -> ControlLaw:
+        """The brake force ``B = max(-T, 0)`` [N] that holds the cruise where it needs braking, ``x -> B``."""
+
+        def brakes(x: FloatArray) -> FloatArray:
+            return np.maximum(-self.cruise_thrust(np.atleast_1d(np.asarray(x, dtype=float)), multiplier), 0.0)
+
+        return ControlLaw(lambda s: float(brakes(np.array([s]))[0]), brakes)
 
     def _cruise_integrals(self, x: FloatArray, multiplier: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Time [s], work against drag [J] and against rolling resistance [J] along the cruise from ``x[0]``."""
@@ -480,6 +550,32 @@ class PathBuilder:
                 float(x[i]),
             )
 
+
+
+def _sliced(inputs: CourseInputs, part: slice) -> CourseInputs:
+    """The inputs at a run of their points."""
+    return CourseInputs(**{
+        name: column[part] if isinstance(column, np.ndarray) and column.ndim else column
+        for name, column in vars(inputs).items()
+    })
+
+
+def _brake_work(x: FloatArray, brakes: Callable[[FloatArray], FloatArray]) -> FloatArray:
+    """``int_{x_0}^{x} B ds`` [J] at the nodes ``x`` [m], where ``B > 0`` only (the thrust's sign changes are nodes).
+
+    Three-point Gauss-Legendre quadrature on :data:`_BRAKE_PARTS` equal pieces of each
+    such interval: the inputs may have knots between the grid's nodes (a course's raw samples).
+    """
+    work = np.zeros(x.size - 1)
+    on = np.flatnonzero(brakes(0.5 * (x[:-1] + x[1:])) > 0.0)
+    if on.size:
+        h = (x[on + 1] - x[on]) / _BRAKE_PARTS
+        starts = (x[on, None] + h[:, None] * np.arange(_BRAKE_PARTS)[None, :]).ravel()
+        widths = np.repeat(h, _BRAKE_PARTS)
+        points = (starts[:, None] + widths[:, None] * _GAUSS_POINTS[None, :]).ravel()
+        per_piece = widths * (brakes(points).reshape(widths.size, _GAUSS_POINTS.size) @ _GAUSS_WEIGHTS)
+        work[on] = per_piece.reshape(on.size, _BRAKE_PARTS).sum(axis=1)
+    return np.concatenate(([0.0], np.cumsum(work)))
 
 
 def _arc_kind(power_setting: float) -> PhaseKind:
