@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import optivelo as ov
-from optivelo.io.courses import ImportedCourse, import_course
+from optivelo.io.courses import import_course
 from optivelo.scenario import planning
 
 BRAKING_MPS2 = 3.0
@@ -91,27 +91,6 @@ def test_edge810_plans_exactly_and_agrees_with_collocation() -> None:
     assert exact.phase("brake")
     assert exact.energy_j <= collocation.energy_j * (1.0 + 1e-3)
     assert exact.energy_j == pytest.approx(collocation.energy_j, rel=1e-3)
-
-
-@pytest.fixture(scope="module")
-def edge810() -> ImportedCourse:
-    return import_course(EDGE810)
-
-
-@pytest.mark.parametrize(("kmh", "admitted"), [(27.6, True), (36.0, False)])
-def test_auto_tries_the_exact_engine_on_edge810_where_its_descents_are_coasted_apart(
-    edge810: ImportedCourse, kmh: float, admitted: bool
-) -> None:
-    """Eight descents at least 2.6 km apart at 27.6 km/h; at 36 km/h the cruise is faster than its corners."""
-    from optivelo.engines.exact.admissible import descents_apart, exact_refusal, outlook
-
-    rider = {"rider": {"mass_kg": 80.0, "max_power_w": 900.0}, "resistance": {"cda_m2": 0.3, "crr": 0.004}}
-    problem = planning.build_problem(edge810, rider, ov.Objective.min_energy(41_337.0 / (kmh / 3.6)))
-    assert descents_apart(outlook(problem).sections)
-    refusal = exact_refusal(problem)
-    assert (refusal is None) == admitted
-    if not admitted:
-        assert "faster than the speed limit of some corner" in (refusal or "")
 
 
 def test_a_rider_without_brakes_is_not_braked_into_the_corner() -> None:

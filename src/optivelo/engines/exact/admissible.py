@@ -23,17 +23,13 @@ steep stretches that take more than :data:`MOST_STEEP_TIME_S` to ride at the
 cruise (long excursions at a slow cruise, where its shooting exhausts its
 budget); a finish that coasting backwards from ``v_B`` cannot join to the cruise
 for a rider without brakes; and a recorded course (a grid with latitudes) with any steep section
-(its profile's noise makes many short ones) -- unless the steep sections are descents alone, far
-enough apart to be coasted one by one (:func:`descents_apart`: then more than :data:`MOST_SECTIONS`
-and a recorded course are admitted, each descent within :data:`MOST_STEEP_TIME_S`). These thresholds
-are measured, not proved: a case admitted here may still
+(its profile's noise makes many short ones). These thresholds are measured, not proved: a case admitted here may still
 be refused by the engine, which then hands over as before; a case refused here
 is one the construction was seen to fail on or to spend tens of seconds on.
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,10 +40,7 @@ from optivelo.errors import NotAdmissibleError
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.units import format_speed
 
-__all__ = [
-    "DESCENT_GAP_M", "MOST_BRAKED_DESCENT_S", "MOST_DESCENTS", "MOST_SECTIONS", "MOST_STEEP_TIME_S", "Outlook",
-    "descents_apart", "exact_refusal", "outlook",
-]
+__all__ = ["MOST_BRAKED_DESCENT_S", "MOST_SECTIONS", "MOST_STEEP_TIME_S", "Outlook", "exact_refusal", "outlook"]
 
 MOST_SECTIONS = 2
 """Most steep sections the construction is trusted to join to the cruise [-] (three failed on every course tried)."""
@@ -60,11 +53,6 @@ MOST_BRAKED_DESCENT_S = 150.0
 """Longest steep descent into B, in time at the cruise, the construction is trusted to coast and brake down [s]:
 1 km of 3 % at 32 km/h (100 s) is planned, in 25-60 s; 3 km of 3 % and 3 km of 9 % (330-340 s) were refused after
 5-50 s."""
-MOST_DESCENTS = 12
-"""Most steep descents, each coasted on its own, the construction is trusted with [-] (Edge 810's eight plan)."""
-DESCENT_GAP_M = 1000.0
-"""Least cruise between two such descents [m]: each excursion coasts a few hundred metres either side of its
-descent (Edge 810's: 150-350 m), so that two descents this far apart are not joined into one excursion."""
 _FIRST_SPEED_MPS = 20.0
 """Where Newton's method for the steady speed an energy pays for starts [m/s] (doubled until above the root)."""
 _NEWTON_STEPS = 30
@@ -259,19 +247,12 @@ def exact_refusal(problem: Problem) -> str | None:
         return None
     grid = problem.course.distance_m
     step = float(np.max(np.diff(grid))) if grid.size > 1 else 0.0
-    apart = descents_apart(sections)
-    limit = problem.course.speed_limit_mps
-    if apart and limit is not None and bool(np.any(seen.cruise_mps > limit(grid))):
-        return (
-            f"the cruise at about {speed} is faster than the speed limit of some corner, which the construction "
-            "would have to ride around between its descents"
-        )
-    if "latitude_deg" in problem.course.columns and not apart:
+    if "latitude_deg" in problem.course.columns:
         return (
             f"the recorded course has {len(sections)} steep section(s) at about {speed}, which the construction "
             "would have to join to its arcs one by one"
         )
-    if len(sections) > MOST_SECTIONS and not apart:
+    if len(sections) > MOST_SECTIONS:
         return (
             f"{len(sections)} steep sections at about {speed}, more than the {MOST_SECTIONS} the construction "
             "joins to its cruise arc"
@@ -285,34 +266,12 @@ def exact_refusal(problem: Problem) -> str | None:
     finish = _finish_refusal(problem, seen, last, step)
     if finish is not None:
         return finish
-    if apart and len(sections) > MOST_SECTIONS:  # each descent an excursion of its own: their times do not add
-        longest = max(b - a for a, b, _ in sections) / max(float(np.min(seen.cruise_mps)), 1e-3)
-        if longest <= MOST_STEEP_TIME_S:
-            return None
-        return (
-            f"its longest steep descent takes {longest:.0f} s to ride at about {speed}, more than the "
-            f"{MOST_STEEP_TIME_S:.0f} s its excursions are shot across"
-        )
     if seen.steep_time_s > MOST_STEEP_TIME_S:
         return (
             f"its steep sections take {seen.steep_time_s:.0f} s to ride at about {speed}, more than the "
             f"{MOST_STEEP_TIME_S:.0f} s its excursions are shot across"
         )
     return None
-
-
-def descents_apart(sections: list[tuple[float, float, float]]) -> bool:
-    """Whether the steep sections are all descents, at most :data:`MOST_DESCENTS`, :data:`DESCENT_GAP_M` apart or more.
-
-    Each is then coasted as an excursion of its own (and ridden under a corner's
-    limit at its foot, :mod:`~optivelo.engines.exact.descents`): Edge 810's 41 km
-    ride at 27.6 km/h has eight such descents, at least 2.6 km apart, and plans. Such a
-    course still goes to collocation where its cruise is faster than a corner's limit
-    (Edge 810 at 36 km/h: the limit rides on the cruise failed there).
-    """
-    if not sections or len(sections) > MOST_DESCENTS or any(setting != 0.0 for _, _, setting in sections):
-        return False
-    return all(later[0] - earlier[1] >= DESCENT_GAP_M for earlier, later in itertools.pairwise(sections))
 
 
 def _finish_refusal(problem: Problem, seen: Outlook, last: tuple[float, float, float], step: float) -> str | None:
