@@ -151,7 +151,7 @@ def _ride(
     cells: _Cells,
     start: FloatArray,
     head: FloatArray,
-    table: tuple[FloatArray, FloatArray],
+    power: tuple[FloatArray, FloatArray],
     rtol: float,
     compiled: bool,
 ) -> Trajectory:
@@ -167,17 +167,19 @@ def _ride(
     from optivelo.ride import rk4_kernel
 
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
-    knots, coefficients = table
+    knots, coefficients = power
     mass = problem.rider.mass_kg
-    rows = cells.inputs(inputs, np.arange(cells.size))
-    base = 0  # rows holds the inputs of the cells from this one on: those before it are never ridden again
+    table, index = cells.inputs(inputs, np.arange(cells.size))
+    base = 0  # index holds the rows of the cells from this one on: those before it are never ridden again
     errors = np.zeros(cells.size)
     speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
     pending: IntArray | None = None  # the cells to ride for their errors; None: all of them, for the state
     ridden = np.zeros((0, 5))  # the states of the last ride over all the cells, at the cells unchanged since
     for _ in range(_MAX_PASSES):
         if pending is None:
-            states, errors, stalled = _ride_from(kernel, cells, rows, base, ridden, errors, start[1], mass, table, rtol)
+            states, errors, stalled = _ride_from(
+                kernel, cells, (table, index, base), ridden, errors, start[1], mass, power, rtol
+            )
             speeds = np.concatenate(([start[1]], states[:-1, 0]))
             parts = _parts(errors, cells.width_m, stalled)
             if np.all(parts == 1):
@@ -187,10 +189,10 @@ def _ride(
             runs = np.flatnonzero(np.diff(pending, prepend=-2) != 1)  # where a run of consecutive pending cells starts
             first = np.full(pending.size, np.nan)
             first[runs] = speeds[pending[runs]]
-            widths, some_rows = cells.width_m[pending], np.take(rows, pending - base, axis=0)
             states, some_errors, stalled = kernel(
-                widths, some_rows, mass, first, knots, coefficients, STALL_SPEED_MPS, rtol
-            )
+                cells.width_m[pending], table, index[pending - base], mass, first, knots, coefficients,
+                STALL_SPEED_MPS, rtol,
+            )  # fmt: skip
             if stalled >= 0:  # a stall: the ride over all the cells finds where
                 pending = None
                 continue
@@ -205,9 +207,11 @@ def _ride(
         cells, owner, kept = cells.split(parts)
         fresh = np.flatnonzero(~kept)
         ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
-        rows = np.take(rows, owner[ridden.shape[0]:] - base, axis=0)  # the cells of ``ridden`` are kept as ridden
+        index = index[owner[ridden.shape[0]:] - base]  # the cells of ``ridden`` are kept as ridden
         base = ridden.shape[0]
-        rows[fresh - base] = cells.inputs(inputs, fresh)
+        fresh_table, fresh_index = cells.inputs(inputs, fresh)
+        index[fresh - base] = fresh_index + table.shape[0]
+        table = np.concatenate((table, fresh_table))
         errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
         pending = fresh
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
@@ -216,13 +220,12 @@ def _ride(
 def _ride_from(
     kernel: Callable[..., tuple[FloatArray, FloatArray, int]],
     cells: _Cells,
-    rows: FloatArray,
-    base: int,
+    rows: tuple[FloatArray, IntArray, int],
     ridden: FloatArray,
     errors: FloatArray,
     start_speed_mps: float,
     mass_kg: float,
-    table: tuple[FloatArray, FloatArray],
+    power: tuple[FloatArray, FloatArray],
     rtol: float,
 ) -> tuple[FloatArray, FloatArray, int]:
     """Ride all the cells from ``(v_A, 0, 0, 0, 0)``: the states, each cell's error over its tolerance, the stall.
@@ -231,14 +234,16 @@ def _ride_from(
     start: their states (``ridden``) and errors are kept, and the ride goes on from
     the state at their end; the kernel is deterministic, so this is the ride over
     all of them but for the order of the sums of ``t``, ``E``, ``W_D``, ``W_F``. ``rows``
-    holds the inputs of the cells from ``base`` on (at most ``len(ridden)``).
+    is the table of inputs and, for the cells from ``base`` on (at most ``len(ridden)``),
+    their rows in it (:meth:`_Cells.inputs`).
     """
-    knots, coefficients = table
+    knots, coefficients = power
+    table, index, base = rows
     kept = min(ridden.shape[0], cells.size - 1)
     first = np.full(cells.size - kept, np.nan)
     first[0] = start_speed_mps if kept == 0 else ridden[kept - 1, 0]
     states, later_errors, stalled = kernel(
-        cells.width_m[kept:], rows[kept - base:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
+        cells.width_m[kept:], table, index[kept - base:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
     )
     if kept == 0:
         return states, later_errors, stalled
@@ -444,13 +449,13 @@ class _Cells:
         start[0] = distance_m
         return _Cells(start, self.end_m[count:], self.segment[count:], self.node[count:])
 
-    def inputs(self, inputs: _Inputs, which: IntArray) -> FloatArray:
-        """The kernel's inputs at the points of the cells ``which`` (in order), shape ``(len(which), 5, 8)``."""
+    def inputs(self, inputs: _Inputs, which: IntArray) -> tuple[FloatArray, IntArray]:
+        """The kernel's inputs at the points of the cells ``which`` (in order), as :meth:`_Inputs.table` gives them."""
         from optivelo.ride.rk4_kernel import POINTS
 
         x = self.start_m[which, None] + self.width_m[which, None] * np.asarray(POINTS)[None, :]
         x[:, -1] = self.end_m[which]  # the cell's end itself, the next cell's start
-        return inputs.at(x, self.segment[which])
+        return inputs.table(x, self.segment[which])
 
     def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
         """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``."""
@@ -494,24 +499,37 @@ class _Inputs:
     def at(self, x: FloatArray, segments: IntArray) -> FloatArray:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
 
-        Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`.
-        Where each row's last point is the next row's first (cells end to end), the
-        fields are evaluated at the ``n (p - 1) + 1`` distinct points only, into one
-        table of rows that is spread over the cells once; a control at the point where
-        its segment ends is its own segment's, not the next one's.
+        Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`
+        (:meth:`table`'s rows spread over the points).
+        """
+        table, index = self.table(x, segments)
+        return table[index]
+
+    def table(self, x: FloatArray, segments: IntArray) -> tuple[FloatArray, IntArray]:
+        """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
+
+        A table of rows, the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`, and
+        the row of each point, shape ``(n, p)``. Where each row's last point is the next
+        row's first (cells end to end), the fields are evaluated at the ``n (p - 1) + 1``
+        distinct points only, the two rows sharing one; but a control at the point where
+        its segment ends is its own segment's, not the next one's: that point has a row
+        of its own, at the end of the table, with its segment's controls.
         """
         n, p = x.shape
         if n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):  # not end to end: every point on its own
             rows, _ = self._rows(x.ravel(), np.repeat(segments, p), 1, 0)
-            return rows.reshape(n, p, 8)
+            return rows, np.arange(n * p).reshape(n, p)
         points = np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))
         rows, ends = self._rows(points, segments, p - 1, 1)
-        inputs = np.empty((n, p, 8))
-        inputs[:, :-1] = rows[:-1].reshape(n, p - 1, 8)
-        inputs[:, -1] = rows[p - 1 :: p - 1]
-        for row, values in ends:  # the last point of a segment's last cell: that segment's controls
-            inputs[row, -1, 6:] = values
-        return inputs
+        index = (p - 1) * np.arange(n)[:, None] + np.arange(p)[None, :]
+        if not ends:
+            return rows, index
+        extra = np.empty((len(ends), 8))
+        for k, (row, values) in enumerate(ends):  # the last point of a segment's last cell: that segment's controls
+            extra[k, :6] = rows[index[row, -1], :6]
+            extra[k, 6:] = values
+            index[row, -1] = points.size + k
+        return np.concatenate((rows, extra)), index
 
     def _rows(
         self, points: FloatArray, segments: IntArray, stride: int, shared: int

@@ -89,6 +89,7 @@ def rk4_step(
     v: float,
     h: float,
     rows: FloatArray,
+    where: NDArray[np.int_],
     first: int,
     stride: int,
     mass_kg: float,
@@ -97,7 +98,9 @@ def rk4_step(
     stall_mps: float,
     start: tuple[float, float, float, float],
 ) -> tuple[float, float, float, float, float, bool]:
-    """One RK4 step of width ``h`` [m] from the point ``first`` of ``rows``, its middle and end ``stride`` further on.
+    """One RK4 step of width ``h`` [m] from the cell's point ``first``, its middle and end ``stride`` points further on.
+
+    The cell's points are the rows ``where`` (five indices) of the table ``rows``.
 
     ``start`` is :func:`first_stage` at ``v`` and the point ``first`` (shared by the
     step over a cell and the first of its half steps). Returns the speed at the end
@@ -116,7 +119,7 @@ def rk4_step(
         if stage == 0:
             k, power, drag, rolling = start
         else:
-            row = rows[point]
+            row = rows[where[point]]
             power = row[6] * max_power(speed, knots, coefficients)
             k, drag, rolling = stage_rate(speed, inverse, row, mass_kg, power)
         weight = 1.0 if stage in (0, 3) else 2.0
@@ -133,7 +136,8 @@ def rk4_step(
 @compile_kernel
 def ride_cells(
     widths_m: FloatArray,
-    inputs: FloatArray,
+    table: FloatArray,
+    index: NDArray[np.int_],
     mass_kg: float,
     start_speeds_mps: FloatArray,
     knots: FloatArray,
@@ -150,8 +154,12 @@ def ride_cells(
     ----------
     widths_m : ndarray
         Cell widths ``h`` [m], shape ``(n,)``.
-    inputs : ndarray
-        The inputs of :data:`INPUT_COLUMNS` at the :data:`POINTS` of each cell, shape ``(n, 5, 8)``.
+    table : ndarray
+        Rows of the inputs of ``model.kernels.INPUT_COLUMNS``, shape ``(r, 8)``.
+    index : ndarray
+        The rows of ``table`` at the :data:`POINTS` of each cell, shape ``(n, 5)``: cells end to
+        end share the rows where one ends and the next starts, so the inputs are evaluated
+        and held once per point, not spread over the cells.
     mass_kg : float
         ``m`` [kg].
     start_speeds_mps : ndarray
@@ -181,16 +189,20 @@ def ride_cells(
         if not math.isnan(start_speeds_mps[i]):
             v = start_speeds_mps[i]
         h = widths_m[i]
-        rows = inputs[i]
+        where = index[i]
         if not v >= stall_mps:
             return states, errors, i
-        start = first_stage(v, rows[0], mass_kg, knots, coefficients)
-        vc, tc, ec, dc, fc, low = rk4_step(v, h, rows, 0, 2, mass_kg, knots, coefficients, stall_mps, start)
-        vm, t1, e1, d1, f1, low1 = rk4_step(v, 0.5 * h, rows, 0, 1, mass_kg, knots, coefficients, stall_mps, start)
+        start = first_stage(v, table[where[0]], mass_kg, knots, coefficients)
+        vc, tc, ec, dc, fc, low = rk4_step(v, h, table, where, 0, 2, mass_kg, knots, coefficients, stall_mps, start)
+        vm, t1, e1, d1, f1, low1 = rk4_step(
+            v, 0.5 * h, table, where, 0, 1, mass_kg, knots, coefficients, stall_mps, start
+        )
         if low or low1 or not vm >= stall_mps:
             return states, errors, i
-        middle = first_stage(vm, rows[2], mass_kg, knots, coefficients)
-        vf, t2, e2, d2, f2, low2 = rk4_step(vm, 0.5 * h, rows, 2, 1, mass_kg, knots, coefficients, stall_mps, middle)
+        middle = first_stage(vm, table[where[2]], mass_kg, knots, coefficients)
+        vf, t2, e2, d2, f2, low2 = rk4_step(
+            vm, 0.5 * h, table, where, 2, 1, mass_kg, knots, coefficients, stall_mps, middle
+        )
         if low2:
             return states, errors, i
         tf, ef, df_, ff = t1 + t2, e1 + e2, d1 + d2, f1 + f2
