@@ -55,6 +55,8 @@ _SMALLEST_CELL_M = 1e-4
 """A cell where the ride stalls is split until it is this narrow [m]."""
 _STALL_SPLIT = 8
 """Into how many cells a cell where the ride stalls is split [-]."""
+_SPARE_ROWS = 0.5
+"""Rows of inputs kept free for the refinements, per cell of the first ride [-] (the table grows if need be)."""
 _KNOT_MARGIN_M = 1e-6
 """A sample of the course this close to a cell's end [m] does not split the cell."""
 LAUNCH_RTOL = 1e-10
@@ -169,7 +171,7 @@ def _ride(
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
     knots, coefficients = power
     mass = problem.rider.mass_kg
-    table, index = cells.inputs(inputs, np.arange(cells.size))
+    table, index = cells.inputs(inputs, np.arange(cells.size), int(_SPARE_ROWS * cells.size))
     base = 0  # index holds the rows of the cells from this one on: those before it are never ridden again
     errors = np.zeros(cells.size)
     speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
@@ -178,7 +180,7 @@ def _ride(
     for _ in range(_MAX_PASSES):
         if pending is None:
             states, errors, stalled = _ride_from(
-                kernel, cells, (table, index, base), ridden, errors, start[1], mass, power, rtol
+                kernel, cells, (table.rows, index, base), ridden, errors, start[1], mass, power, rtol
             )
             speeds = np.concatenate(([start[1]], states[:-1, 0]))
             parts = _parts(errors, cells.width_m, stalled)
@@ -190,7 +192,7 @@ def _ride(
             first = np.full(pending.size, np.nan)
             first[runs] = speeds[pending[runs]]
             states, some_errors, stalled = kernel(
-                cells.width_m[pending], table, index[pending - base], mass, first, knots, coefficients,
+                cells.width_m[pending], table.rows, index[pending - base], mass, first, knots, coefficients,
                 STALL_SPEED_MPS, rtol,
             )  # fmt: skip
             if stalled >= 0:  # a stall: the ride over all the cells finds where
@@ -209,9 +211,7 @@ def _ride(
         ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
         index = index[owner[ridden.shape[0]:] - base]  # the cells of ``ridden`` are kept as ridden
         base = ridden.shape[0]
-        fresh_table, fresh_index = cells.inputs(inputs, fresh)
-        index[fresh - base] = fresh_index + table.shape[0]
-        table = np.concatenate((table, fresh_table))
+        index[fresh - base] = table.append(*cells.inputs(inputs, fresh))
         errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
         pending = fresh
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
@@ -449,13 +449,13 @@ class _Cells:
         start[0] = distance_m
         return _Cells(start, self.end_m[count:], self.segment[count:], self.node[count:])
 
-    def inputs(self, inputs: _Inputs, which: IntArray) -> tuple[FloatArray, IntArray]:
+    def inputs(self, inputs: _Inputs, which: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
         """The kernel's inputs at the points of the cells ``which`` (in order), as :meth:`_Inputs.table` gives them."""
         from optivelo.ride.rk4_kernel import POINTS
 
         x = self.start_m[which, None] + self.width_m[which, None] * np.asarray(POINTS)[None, :]
         x[:, -1] = self.end_m[which]  # the cell's end itself, the next cell's start
-        return inputs.table(x, self.segment[which])
+        return inputs.table(x, self.segment[which], spare)
 
     def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
         """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``."""
@@ -503,45 +503,45 @@ class _Inputs:
         (:meth:`table`'s rows spread over the points).
         """
         table, index = self.table(x, segments)
-        return table[index]
+        return table.rows[index]
 
-    def table(self, x: FloatArray, segments: IntArray) -> tuple[FloatArray, IntArray]:
+    def table(self, x: FloatArray, segments: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
 
-        A table of rows, the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`, and
-        the row of each point, shape ``(n, p)``. Where each row's last point is the next
-        row's first (cells end to end), the fields are evaluated at the ``n (p - 1) + 1``
-        distinct points only, the two rows sharing one; but a control at the point where
-        its segment ends is its own segment's, not the next one's: that point has a row
-        of its own, at the end of the table, with its segment's controls.
+        A table of rows, the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS` (with
+        room for ``spare`` more), and the row of each point, shape ``(n, p)``. Where each
+        row's last point is the next row's first (cells end to end), the fields are
+        evaluated at the ``n (p - 1) + 1`` distinct points only, the two rows sharing one;
+        but a control at the point where its segment ends is its own segment's, not the
+        next one's: that point has a row of its own, after the others, with its segment's controls.
         """
         n, p = x.shape
         if n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):  # not end to end: every point on its own
-            rows, _ = self._rows(x.ravel(), np.repeat(segments, p), 1, 0)
-            return rows, np.arange(n * p).reshape(n, p)
+            rows, _ = self._rows(x.ravel(), np.repeat(segments, p), 1, 0, spare)
+            return _Table(rows, n * p), np.arange(n * p).reshape(n, p)
         points = np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))
-        rows, ends = self._rows(points, segments, p - 1, 1)
+        rows, ends = self._rows(points, segments, p - 1, 1, len(self._controls) + spare)
         index = (p - 1) * np.arange(n)[:, None] + np.arange(p)[None, :]
-        if not ends:
-            return rows, index
-        extra = np.empty((len(ends), 8))
         for k, (row, values) in enumerate(ends):  # the last point of a segment's last cell: that segment's controls
-            extra[k, :6] = rows[index[row, -1], :6]
-            extra[k, 6:] = values
+            extra = rows[points.size + k]
+            extra[:6] = rows[index[row, -1], :6]
+            extra[6:] = values
             index[row, -1] = points.size + k
-        return np.concatenate((rows, extra)), index
+        return _Table(rows, points.size + len(ends)), index
 
     def _rows(
-        self, points: FloatArray, segments: IntArray, stride: int, shared: int
+        self, points: FloatArray, segments: IntArray, stride: int, shared: int, spare: int
     ) -> tuple[FloatArray, list[tuple[int, FloatArray]]]:
-        """The inputs at ``points`` [m], shape ``(len(points), 8)``; cell ``i`` holds points ``i stride`` on.
+        """The inputs at ``points`` [m], shape ``(len(points) + spare, 8)``; cell ``i`` holds points ``i stride`` on.
 
         Each segment's controls are evaluated at its cells' points, ``shared`` more
         (the point its last cell ends at, the next cell's first); the next segment's
         values are written over that point, and the segment's own are returned as
-        ``(cell, (setting, brake))`` to put back at the cell's end.
+        ``(cell, (setting, brake))`` to put back at the cell's end. The last ``spare``
+        rows are left unset.
         """
-        rows = np.empty((points.size, 8))
+        buffer = np.empty((points.size + spare, 8))
+        rows = buffer[: points.size]
         rows[...] = self._constants  # one pass over the array; the varying columns are written over
         for column in self._varying:
             field, scale, derivative = self._columns[column]
@@ -556,7 +556,31 @@ class _Inputs:
                 block[:, 1] = 0.0 if brake is None else _evaluated(brake, points[i * stride : j * stride + shared])
                 if shared and j < segments.size:
                     ends.append((j - 1, block[-1].copy()))
-        return rows, ends
+        return buffer, ends
+
+
+class _Table:
+    """Rows of the kernels' inputs (:data:`~optivelo.model.kernels.INPUT_COLUMNS`), the first ``used`` set, room after.
+
+    The kernels read the rows through an index; rows for new cells are appended
+    where there is room, so the table is not copied at each refinement.
+    """
+
+    def __init__(self, rows: FloatArray, used: int) -> None:
+        self.rows = rows
+        self.used = used
+
+    def append(self, other: _Table, index: IntArray) -> IntArray:
+        """Append ``other``'s rows; ``index`` (rows of ``other``) shifted to where they now are."""
+        count = other.used
+        if self.used + count > self.rows.shape[0]:
+            grown = np.empty((2 * (self.used + count), self.rows.shape[1]))
+            grown[: self.used] = self.rows[: self.used]
+            self.rows = grown
+        self.rows[self.used : self.used + count] = other.rows[:count]
+        shifted = index + self.used
+        self.used += count
+        return shifted
 
 
 def _evaluated(control: Control, x: FloatArray) -> FloatArray | float:

@@ -62,17 +62,21 @@ _BISECTIONS = 200
 
 @compile_kernel
 def first_stage(
-    v: float, row: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
+    v: float, row: FloatArray, inverse_mass: float, knots: FloatArray, coefficients: FloatArray
 ) -> tuple[float, float, float, float]:
     """The rate ``dv/dx`` [1/s], the power [W], the drag and the rolling resistance [N] at a step's first stage."""
     power = row[6] * max_power(v, knots, coefficients)
-    k, drag, rolling = stage_rate(v, 1.0 / v, row, mass_kg, power)
+    k, drag, rolling = stage_rate(v, 1.0 / v, row, inverse_mass, power)
     return k, power, drag, rolling
 
 
 @compile_kernel
-def stage_rate(v: float, inverse: float, row: FloatArray, mass_kg: float, power_w: float) -> tuple[float, float, float]:
-    """:func:`~optivelo.model.kernels.speed_rate` with ``1/v`` given (``inverse`` [s/m]): one division fewer.
+def stage_rate(
+    v: float, inverse: float, row: FloatArray, inverse_mass: float, power_w: float
+) -> tuple[float, float, float]:
+    """:func:`~optivelo.model.kernels.speed_rate` with ``1/v`` [s/m] and ``1/m`` [1/kg] given: no division of its own.
+
+    The caller's ``1/v`` is the one division on the chain of dependent stages.
 
     Without a cross wind the drag's ``sqrt(u^2 + w^2) u`` is ``|u| u``.
     """
@@ -81,7 +85,7 @@ def stage_rate(v: float, inverse: float, row: FloatArray, mass_kg: float, power_
     norm = abs(relative) if cross == 0.0 else math.sqrt(relative * relative + cross * cross)
     drag = row[0] * norm * relative
     rolling = row[3] + row[4] * v
-    return (power_w * inverse - drag - rolling - row[5] - row[7]) * inverse / mass_kg, drag, rolling
+    return (power_w * inverse - drag - rolling - row[5] - row[7]) * (inverse * inverse_mass), drag, rolling
 
 
 @compile_kernel
@@ -92,7 +96,7 @@ def rk4_step(
     where: NDArray[np.int_],
     first: int,
     stride: int,
-    mass_kg: float,
+    inverse_mass: float,
     knots: FloatArray,
     coefficients: FloatArray,
     stall_mps: float,
@@ -121,7 +125,7 @@ def rk4_step(
         else:
             row = rows[where[point]]
             power = row[6] * max_power(speed, knots, coefficients)
-            k, drag, rolling = stage_rate(speed, inverse, row, mass_kg, power)
+            k, drag, rolling = stage_rate(speed, inverse, row, inverse_mass, power)
         weight = 1.0 if stage in (0, 3) else 2.0
         dv += weight * k
         dt += weight * inverse
@@ -182,6 +186,7 @@ def ride_cells(
         The cell where the ride stalled, or -1.
     """
     n = widths_m.size
+    inverse_mass = 1.0 / mass_kg
     states = np.zeros((n, 5))
     errors = np.zeros(n)
     v, t, e, d, f = start_speeds_mps[0], 0.0, 0.0, 0.0, 0.0
@@ -192,16 +197,18 @@ def ride_cells(
         where = index[i]
         if not v >= stall_mps:
             return states, errors, i
-        start = first_stage(v, table[where[0]], mass_kg, knots, coefficients)
-        vc, tc, ec, dc, fc, low = rk4_step(v, h, table, where, 0, 2, mass_kg, knots, coefficients, stall_mps, start)
+        start = first_stage(v, table[where[0]], inverse_mass, knots, coefficients)
+        vc, tc, ec, dc, fc, low = rk4_step(
+            v, h, table, where, 0, 2, inverse_mass, knots, coefficients, stall_mps, start
+        )
         vm, t1, e1, d1, f1, low1 = rk4_step(
-            v, 0.5 * h, table, where, 0, 1, mass_kg, knots, coefficients, stall_mps, start
+            v, 0.5 * h, table, where, 0, 1, inverse_mass, knots, coefficients, stall_mps, start
         )
         if low or low1 or not vm >= stall_mps:
             return states, errors, i
-        middle = first_stage(vm, table[where[2]], mass_kg, knots, coefficients)
+        middle = first_stage(vm, table[where[2]], inverse_mass, knots, coefficients)
         vf, t2, e2, d2, f2, low2 = rk4_step(
-            vm, 0.5 * h, table, where, 2, 1, mass_kg, knots, coefficients, stall_mps, middle
+            vm, 0.5 * h, table, where, 2, 1, inverse_mass, knots, coefficients, stall_mps, middle
         )
         if low2:
             return states, errors, i
