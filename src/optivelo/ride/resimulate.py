@@ -435,12 +435,11 @@ class _Cells:
     def split(self, parts: IntArray) -> tuple[_Cells, IntArray, BoolArray]:
         """Each cell into ``parts`` equal cells; and, per new cell, its old cell and whether it is that cell whole.
 
-        Each part starts where the one before ends, to the bit.
+        Each part starts where the one before ends, to the bit (:func:`~optivelo.ride.rk4_kernel.split_cells`).
         """
-        owner, offset = cell_places(parts)
-        last = offset == parts[owner] - 1
-        end = np.where(last, self.end_m[owner], self.start_m[owner] + (offset + 1) * self.width_m[owner] / parts[owner])
-        start = np.where(offset == 0, self.start_m[owner], np.roll(end, 1))
+        from optivelo.ride.rk4_kernel import split_cells
+
+        start, end, owner, last = split_cells(self.start_m, self.end_m, self.width_m, parts)
         return _Cells(start, end, self.segment[owner], self.node[owner] & last), owner, parts[owner] == 1
 
     def after(self, count: int, distance_m: float) -> _Cells:

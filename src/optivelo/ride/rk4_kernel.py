@@ -49,6 +49,7 @@ __all__ = [
     "python_launch",
     "python_ride_cells",
     "ride_cells",
+    "split_cells",
 ]
 
 POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -384,6 +385,35 @@ def launch(
         j += 1
         row += 1
     return (state[0], v, state[1], state[2], state[3], state[4]), row, cell, LAUNCHED
+
+
+@compile_kernel
+def split_cells(
+    start_m: FloatArray, end_m: FloatArray, width_m: FloatArray, parts: NDArray[np.int_]
+) -> tuple[FloatArray, FloatArray, NDArray[np.int_], NDArray[np.bool_]]:
+    """Each cell ``[a, b]``, ``h = b - a`` wide, split into ``n = parts`` equal cells, in order.
+
+    The ``k``-th part ends at ``a + (k + 1) h / n`` [m], the last at ``b`` itself, and
+    each starts where the one before ends, to the bit. Returns the new cells' starts and
+    ends [m], each one's old cell, and whether it ends where its old cell ends.
+    """
+    total = 0
+    for i in range(parts.size):
+        total += parts[i]
+    start = np.empty(total)
+    end = np.empty(total)
+    owner = np.empty(total, dtype=np.int64)
+    last = np.empty(total, dtype=np.bool_)
+    j = 0
+    for i in range(parts.size):
+        n = parts[i]
+        for k in range(n):
+            owner[j] = i
+            last[j] = k == n - 1
+            end[j] = end_m[i] if k == n - 1 else start_m[i] + (k + 1) * width_m[i] / n
+            start[j] = start_m[i] if k == 0 else end[j - 1]
+            j += 1
+    return start, end, owner, last
 
 
 LaunchResult = tuple[tuple[float, float, float, float, float, float], int, int, int]
