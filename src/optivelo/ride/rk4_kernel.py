@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
-from optivelo.model.kernels import compile_kernel, max_power, speed_rate
+from optivelo.model.kernels import compile_inlined, compile_kernel, max_power, speed_rate
 
 __all__ = [
     "LAUNCHED",
@@ -61,7 +61,7 @@ _BISECTIONS = 200
 """Most halvings of the bracket of the step that is cut at an event (they stop once it is one float wide)."""
 
 
-@compile_kernel
+@compile_inlined
 def first_stage(
     v: float, row: FloatArray, inverse_mass: float, knots: FloatArray, coefficients: FloatArray
 ) -> tuple[float, float, float, float]:
@@ -71,7 +71,7 @@ def first_stage(
     return k, power, drag, rolling
 
 
-@compile_kernel
+@compile_inlined
 def stage_rate(
     v: float, inverse: float, row: FloatArray, inverse_mass: float, power_w: float
 ) -> tuple[float, float, float]:
@@ -89,7 +89,7 @@ def stage_rate(
     return (power_w * inverse - drag - rolling - row[5] - row[7]) * (inverse * inverse_mass), drag, rolling
 
 
-@compile_kernel
+@compile_inlined
 def rk4_step(
     v: float,
     h: float,

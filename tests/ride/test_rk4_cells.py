@@ -1,0 +1,51 @@
+"""The verification's compiled cell splitting against the shared numpy split, and its inlined stage helpers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from optivelo.model.kernels import power_table
+from optivelo.model.rider import Rider
+from optivelo.ride import rk4_kernel
+from optivelo.ride.cells import split_cells
+
+
+def cells_and_parts(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    edges = np.cumsum(np.concatenate(([12.5], rng.uniform(0.01, 40.0, 200))))
+    return edges[:-1], edges[1:], rng.integers(1, 9, edges.size - 1)
+
+
+def test_the_compiled_split_lies_where_the_numpy_split_does_and_leaves_no_gap() -> None:
+    for seed in range(5):
+        start, end, parts = cells_and_parts(seed)
+        new_start, new_end, owner, last = rk4_kernel.split_cells(start, end, end - start, parts)
+        reference = split_cells(start, end - start, parts, end)
+        np.testing.assert_array_equal(owner, reference.owner)
+        np.testing.assert_array_equal(last, reference.last)
+        np.testing.assert_allclose(new_start, reference.start_m, rtol=1e-14)
+        np.testing.assert_allclose(new_end, reference.start_m + reference.width_m, rtol=1e-14)
+        assert np.array_equal(new_start[1:], new_end[:-1])  # each cell starts where the one before ends, to the bit
+        assert np.array_equal(new_end[last], end)
+        assert np.array_equal(new_start[np.r_[True, last[:-1]]], start)
+
+
+def test_the_compiled_split_and_its_plain_loop_agree_to_the_bit() -> None:
+    start, end, parts = cells_and_parts(7)
+    compiled = rk4_kernel.split_cells(start, end, end - start, parts)
+    plain = rk4_kernel.split_cells.py_func(start, end, end - start, parts)  # type: ignore[attr-defined]
+    for a, b in zip(compiled, plain, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_an_inlined_stage_called_from_python_is_its_plain_function() -> None:
+    knots, coefficients = power_table(Rider(76.0, 906.0))  # type: ignore[misc]
+    row = np.array([0.189, 1.5, 0.5, 5.0, 0.01, 12.0, 0.8, 0.0])
+    compiled = rk4_kernel.first_stage(9.0, row, 1.0 / 76.0, knots, coefficients)
+    plain = rk4_kernel.first_stage.py_func(9.0, row, 1.0 / 76.0, knots, coefficients)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(compiled, plain, rtol=1e-15)
+    relative = 9.0 - 1.5
+    drag = 0.189 * np.hypot(relative, 0.5) * relative
+    rolling = 5.0 + 0.01 * 9.0
+    rate = (0.8 * 906.0 / 9.0 - drag - rolling - 12.0) / (76.0 * 9.0)  # eq. (8)
+    np.testing.assert_allclose(compiled, (rate, 0.8 * 906.0, drag, rolling), rtol=1e-14)
