@@ -40,3 +40,29 @@ def test_ends_equal_the_built_pieces(name: str, scale: float) -> None:
         assert end.top_speed_mps == pytest.approx(reference.top_speed_mps, rel=1e-12)
     assert path.time_s == pytest.approx(sum(float(p.state[1, -1]) for p in path.pieces), rel=1e-12)
     assert path.energy_j == pytest.approx(sum(float(p.state[2, -1]) for p in path.pieces), rel=1e-12)
+
+
+@pytest.mark.parametrize(("hill_height_m", "answers_seen"), [(100.0, {True, False}), (1_500.0, {False})])
+def test_the_grade_extremes_tell_whether_the_cruise_holds_at_every_node_as_every_node_does(
+    hill_height_m: float, answers_seen: set[bool]
+) -> None:
+    """``holds_on_grid`` (the setting at the steepest climb and descent) against the setting at every node.
+
+    From 2 to 25 m/s over Fig. 2's valley 100 m deep the cruise holds at moderate speeds and
+    not where the drag needs more than ``N``; 1,500 m deep (12 % grades) the descents need braking at every speed.
+    """
+    from dataclasses import replace
+
+    from optivelo.engines.exact.paths import SETTING_SLACK
+    from optivelo.model.course import maronski1994_fig2
+
+    base = paper_problem()
+    family = MieleFamily(replace(base, course=maronski1994_fig2(hill_height_m=hill_height_m)))
+    grid = family.grid
+    answers = set()
+    for speed in np.linspace(2.0, 25.0, 47):
+        _, setting = family.setting_on_cruise(grid, np.full(grid.shape, speed), 518.0)
+        every_node = bool(np.all((setting <= 1.0 + SETTING_SLACK) & (setting >= -SETTING_SLACK)))
+        assert family.holds_on_grid(float(speed)) == every_node
+        answers.add(every_node)
+    assert answers == answers_seen

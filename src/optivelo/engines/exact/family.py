@@ -85,6 +85,7 @@ class MieleFamily:
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
+        self._grade_extremes: FloatArray | None = None
         self._law: CruiseLaw | None = None
         self.memory = Memory() if memory is None else memory
         self.entry_guesses = self.memory.entry_guesses
@@ -242,6 +243,26 @@ class MieleFamily:
         slope = self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
         return power, power / problem.rider.max_power(v)
+
+    def holds_on_grid(self, speed_mps: float) -> bool:
+        """On a uniform problem, whether the cruise at ``speed_mps`` needs ``eta`` in [0, 1] at every grid node.
+
+        ``eta = V (D + F + m g h') / N(V)`` grows with the grade, and so does its
+        rounding: the setting at the steepest climb and the steepest descent,
+        computed as :meth:`setting_on_cruise` computes it at every node, bounds it at
+        all of them. ``False`` on a non-uniform problem (nothing is claimed).
+        """
+        problem = self.problem
+        if not problem.is_uniform:
+            return False
+        if self._grade_extremes is None:
+            grade = np.asarray(self.inputs.grade)
+            self._grade_extremes = np.array([grade.min(), grade.max()])
+        drag, rolling = self.uniform_forces(speed_mps)
+        weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, self._grade_extremes)
+        power = np.full(2, speed_mps) * (drag + rolling + weight)
+        setting = power / float(problem.rider.max_power(np.array([speed_mps]))[0])
+        return bool(setting[1] <= 1.0 + SETTING_SLACK and setting[0] >= -SETTING_SLACK)
 
     # -- switching points -----------------------------------------------------------------
     def switch(self, forward: bool, cruise: FloatArray, multiplier: float) -> tuple[BoundaryArc | None, float]:
@@ -462,6 +483,8 @@ class MieleFamily:
 
     def sections(self, cruise: FloatArray, multiplier: float, entry: float, exit_: float) -> list[Section]:
         """Runs of grid nodes on the cruise span where holding the cruise needs ``eta`` outside [0, 1]."""
+        if self.holds_on_grid(float(cruise[0])):  # none at all (a uniform problem whose grades all hold)
+            return []
         inside = (self.grid > entry) & (self.grid < exit_)
         _, setting = self.setting_on_cruise(self.grid, cruise, multiplier)
         kind = np.where(setting > 1.0 + SETTING_SLACK, 1, np.where(setting < -SETTING_SLACK, -1, 0)) * inside

@@ -178,6 +178,10 @@ class CruiseFamily(Protocol):
         """Power [W] and power setting [-] that hold the cruise arc."""
         ...
 
+    def holds_on_grid(self, speed_mps: float) -> bool:
+        """On a uniform problem, whether a cruise at this speed [m/s] needs ``eta`` in [0, 1] at every grid node."""
+        ...
+
 
 class PathBuilder:
     """The pieces of a candidate path, from the arcs Miele's family found for one multiplier."""
@@ -291,7 +295,8 @@ class PathBuilder:
         last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
         m, g = problem.rider.mass_kg, problem.gravity_mps2
         most = float(problem.rider.max_power(np.array([speed]))[0])
-        for grade in (ends.grade, self.family.inputs.grade[first:max(first, last)]):
+        inner = np.empty(0) if self.family.holds_on_grid(speed) else self.family.inputs.grade[first:max(first, last)]
+        for grade in (ends.grade, inner):
             if grade.size:
                 setting = speed * (drag + rolling + dynamics.weight_component_n(m, g, grade)) / most
                 if setting.max() > 1.0 + SETTING_SLACK or setting.min() < -SETTING_SLACK:
