@@ -49,3 +49,19 @@ def test_an_inlined_stage_called_from_python_is_its_plain_function() -> None:
     rolling = 5.0 + 0.01 * 9.0
     rate = (0.8 * 906.0 / 9.0 - drag - rolling - 12.0) / (76.0 * 9.0)  # eq. (8)
     np.testing.assert_allclose(compiled, (rate, 0.8 * 906.0, drag, rolling), rtol=1e-14)
+
+
+def test_cells_split_at_the_knots_inside_them_end_at_every_knot_and_cell_end() -> None:
+    rng = np.random.default_rng(3)
+    edges = np.sort(rng.uniform(0.0, 1_000.0, 40))
+    knots = np.sort(rng.uniform(0.0, 1_000.0, 300))
+    start, end = edges[:-1], edges[1:]
+    first = np.searchsorted(knots, start, side="right")
+    parts = np.maximum(np.searchsorted(knots, end, side="left") - first, 0) + 1
+    new_start, new_end, owner, last = rk4_kernel.split_at_knots(start, end, knots, first, parts)
+    inside = knots[(knots > edges[0]) & (knots < edges[-1])]
+    np.testing.assert_array_equal(new_end, np.union1d(inside, end))  # every knot inside and every cell's end, in order
+    assert np.array_equal(new_start[1:], new_end[:-1])
+    assert np.array_equal(new_start[0], start[0])
+    np.testing.assert_array_equal(new_end[last], end)
+    np.testing.assert_array_equal(np.bincount(owner, minlength=start.size), parts)

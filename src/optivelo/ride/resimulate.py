@@ -27,7 +27,6 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import VerificationError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
-from optivelo.ride.cells import cell_places
 from optivelo.ride.simulate import (
     LAUNCH_SPEED_MPS,
     STALL_SPEED_MPS,
@@ -405,11 +404,9 @@ class _Cells:
         parts = np.maximum(past - first, 0) + 1
         if np.all(parts == 1):
             return self
-        owner, offset = cell_places(parts)
-        last = offset == parts[owner] - 1
-        inner = knots_m[np.minimum(first[owner] + offset, knots_m.size - 1)]
-        end = np.where(last, self.end_m[owner], inner)
-        start = np.where(offset == 0, self.start_m[owner], np.roll(end, 1))
+        from optivelo.ride.rk4_kernel import split_at_knots
+
+        start, end, owner, last = split_at_knots(self.start_m, self.end_m, knots_m, first, parts)
         return _Cells(start, end, self.segment[owner], self.node[owner] & last)
 
     def graded(self, distance_m: FloatArray, speed_mps: FloatArray) -> _Cells:

@@ -49,6 +49,7 @@ __all__ = [
     "python_launch",
     "python_ride_cells",
     "ride_cells",
+    "split_at_knots",
     "split_cells",
 ]
 
@@ -411,6 +412,34 @@ def split_cells(
             owner[j] = i
             last[j] = k == n - 1
             end[j] = end_m[i] if k == n - 1 else start_m[i] + (k + 1) * width_m[i] / n
+            start[j] = start_m[i] if k == 0 else end[j - 1]
+            j += 1
+    return start, end, owner, last
+
+
+@compile_kernel
+def split_at_knots(
+    start_m: FloatArray, end_m: FloatArray, knots_m: FloatArray, first: NDArray[np.int_], parts: NDArray[np.int_]
+) -> tuple[FloatArray, FloatArray, NDArray[np.int_], NDArray[np.bool_]]:
+    """Each cell ``[a, b]`` split into ``n = parts`` cells at the knots ``first, first + 1, ...`` inside it.
+
+    The ``k``-th part but the last ends at ``knots_m[first + k]``, the last at ``b``; each
+    starts where the one before ends. Returns as :func:`split_cells` does.
+    """
+    total = 0
+    for i in range(parts.size):
+        total += parts[i]
+    start = np.empty(total)
+    end = np.empty(total)
+    owner = np.empty(total, dtype=np.int64)
+    last = np.empty(total, dtype=np.bool_)
+    j = 0
+    for i in range(parts.size):
+        n = parts[i]
+        for k in range(n):
+            owner[j] = i
+            last[j] = k == n - 1
+            end[j] = end_m[i] if k == n - 1 else knots_m[first[i] + k]
             start[j] = start_m[i] if k == 0 else end[j - 1]
             j += 1
     return start, end, owner, last
