@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from optivelo.model.kernels import power_table
 from optivelo.model.rider import Rider
@@ -65,3 +66,21 @@ def test_cells_split_at_the_knots_inside_them_end_at_every_knot_and_cell_end() -
     assert np.array_equal(new_start[0], start[0])
     np.testing.assert_array_equal(new_end[last], end)
     np.testing.assert_array_equal(np.bincount(owner, minlength=start.size), parts)
+
+
+def test_a_launch_step_cut_at_a_node_ends_on_it_as_brents_method_finds() -> None:
+    """``cut_width`` (Illinois) against scipy's Brent's method on the same step's reach, from standing on a climb."""
+    from scipy.optimize import brentq
+
+    knots, coefficients = power_table(Rider(76.0, 906.0))  # type: ignore[misc]
+    rows = np.tile(np.array([0.189, 0.0, 0.0, 5.0, 0.0, 30.0, 1.0, 0.0]), (4, 1))
+    positions = np.empty(4)
+    state = (2.0, 0.0, 0.0, 0.0, 0.0)
+
+    def reach(width: float) -> float:
+        return float(rk4_kernel.launch_step(0.0, width, state, rows, positions, 76.0, knots, coefficients)[0])
+
+    for node in (2.0 + 1e-6, 2.003, 2.02):
+        width = rk4_kernel.cut_width(0.0, 1.0, reach(1.0), state, rows, positions, node, 76.0, knots, coefficients)
+        assert 0.0 <= reach(width) - node <= 4.0 * np.finfo(float).eps * node
+        assert width == pytest.approx(brentq(lambda w, node=node: reach(w) - node, 0.0, 1.0, xtol=1e-15), rel=1e-9)

@@ -59,7 +59,11 @@ LAUNCHED, NODE, SLOW, MORE_ROWS = 0, 1, 2, 3
 """Why :func:`launch` stopped: at its end speed, at the last node, where the rider stops accelerating, or
 short of rows of inputs."""
 _BISECTIONS = 200
-"""Most halvings of the bracket of the step that is cut at an event (they stop once it is one float wide)."""
+"""Most narrowings of the bracket of the step that is cut at a node (they stop once it is one float wide)."""
+_CUT_ULPS = 4.0
+"""A cut step ends this many units in the last place of the node's distance past it, at most [-]."""
+_EPSILON = 2.220446049250313e-16
+"""The unit in the last place of 1.0 (``numpy.finfo(float).eps``) [-]."""
 
 
 @compile_inlined
@@ -286,6 +290,59 @@ def launch_step(
 
 
 @compile_kernel
+def cut_width(
+    v: float,
+    width: float,
+    reached_m: float,
+    state: tuple[float, float, float, float, float],
+    rows: FloatArray,
+    positions: FloatArray,
+    node_m: float,
+    mass_kg: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+) -> float:
+    """The width [m/s] of the step from ``v`` that ends at the node ``node_m`` [m], or a hair past it.
+
+    The step of the whole ``width`` reaches ``reached_m >= node_m``. The bracket
+    ``[0, width]`` of the width is narrowed by the Illinois method (regula falsi whose
+    stale end has its value halved) on ``x(w) - node``, falling back on halving where a
+    stage does not accelerate, until the step ends within :data:`_CUT_ULPS` units in the
+    last place past the node or the bracket is one float wide. Its upper end, whose step
+    reaches the node, is returned.
+    """
+    node = node_m
+    tolerance = _CUT_ULPS * _EPSILON * abs(node)
+    low, high = 0.0, width
+    f_low, f_high = state[0] - node, reached_m - node  # f_low < 0 <= f_high
+    excess = f_high
+    side = 0
+    for _ in range(_BISECTIONS):
+        if excess <= tolerance:
+            break
+        middle = high - f_high * (high - low) / (f_high - f_low)
+        if not low < middle < high:
+            middle = 0.5 * (low + high)
+            if not low < middle < high:
+                break
+        gap = launch_step(v, middle, state, rows, positions, mass_kg, knots, coefficients)[0] - node
+        if gap >= 0.0:
+            high, f_high, excess = middle, gap, gap
+            if side == 1:
+                f_low *= 0.5
+            side = 1
+        elif gap < 0.0:
+            low, f_low = middle, gap
+            if side == -1:
+                f_high *= 0.5
+            side = -1
+        else:  # a stage does not accelerate: the lower end moves, its value unknown, and the next try halves
+            low, f_low, f_high = middle, -math.inf, math.inf
+            side = 0
+    return high
+
+
+@compile_kernel
 def launch(
     steps: int,
     inputs: FloatArray,
@@ -301,7 +358,7 @@ def launch(
 ) -> tuple[tuple[float, float, float, float, float, float], int, int, int]:
     """Ride from ``start = (x_A [m], v_A [m/s])`` in ``steps`` equal steps of the speed up to ``end_speed_mps``.
 
-    A step that would pass a node is cut there (by bisection of its width) and the
+    A step that would pass a node is cut there (:func:`cut_width`) and the
     rest of it taken as a step of its own: each row of ``inputs`` is one step taken.
 
     Parameters
@@ -357,16 +414,8 @@ def launch(
         if not step[0] >= state[0]:
             return (state[0], v, state[1], state[2], state[3], state[4]), row + 1, cell, SLOW
         if step[0] >= ends_m[cell]:
-            low, high = 0.0, width
-            for _ in range(_BISECTIONS):
-                middle = 0.5 * (low + high)
-                if not low < middle < high:
-                    break
-                trial = launch_step(v, middle, state, inputs[row], positions[row], mass_kg, knots, coefficients)
-                if trial[0] >= ends_m[cell]:
-                    high = middle
-                else:
-                    low = middle
+            high = cut_width(v, width, step[0], state, inputs[row], positions[row], ends_m[cell], mass_kg, knots,
+                             coefficients)  # fmt: skip
             step = launch_step(v, high, state, inputs[row], positions[row], mass_kg, knots, coefficients)
             v += high
             state = (ends_m[cell], step[1], step[2], step[3], step[4])
