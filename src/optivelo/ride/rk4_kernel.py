@@ -235,7 +235,7 @@ def ride_cells(
     return states, errors, -1
 
 
-@compile_kernel
+@compile_inlined
 def launch_rates(
     v: float, row: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
 ) -> tuple[float, float, float, float, float]:
@@ -254,7 +254,7 @@ def launch_rates(
     return math.nan, math.nan, math.nan, math.nan, math.nan
 
 
-@compile_kernel
+@compile_inlined
 def launch_step(
     v: float,
     h: float,
@@ -271,7 +271,7 @@ def launch_step(
     where a stage does not accelerate.
     """
     x = state[0]
-    sums = np.zeros(5)
+    s0 = s1 = s2 = s3 = s4 = 0.0  # the weighted sums of the five rates (no array: this is the launch's inner loop)
     dx = 0.0
     for stage in range(4):
         fraction = 0.0 if stage == 0 else (0.5 if stage < 3 else 1.0)
@@ -281,12 +281,15 @@ def launch_step(
             positions[stage:] = x
             return math.nan, math.nan, math.nan, math.nan, math.nan
         weight = 1.0 if stage in (0, 3) else 2.0
-        for j in range(5):
-            sums[j] += weight * rates[j]
+        s0 += weight * rates[0]
+        s1 += weight * rates[1]
+        s2 += weight * rates[2]
+        s3 += weight * rates[3]
+        s4 += weight * rates[4]
         dx = rates[0]
     c = h / 6.0
     t, e, d, f = state[1:]
-    return x + c * sums[0], t + c * sums[1], e + c * sums[2], d + c * sums[3], f + c * sums[4]
+    return x + c * s0, t + c * s1, e + c * s2, d + c * s3, f + c * s4
 
 
 @compile_kernel
