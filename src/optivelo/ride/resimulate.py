@@ -27,7 +27,6 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import VerificationError
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
-from optivelo.ride.cells import cell_places
 from optivelo.ride.simulate import (
     LAUNCH_SPEED_MPS,
     STALL_SPEED_MPS,
@@ -55,6 +54,8 @@ _SMALLEST_CELL_M = 1e-4
 """A cell where the ride stalls is split until it is this narrow [m]."""
 _STALL_SPLIT = 8
 """Into how many cells a cell where the ride stalls is split [-]."""
+_SPARE_ROWS = 0.5
+"""Rows of inputs kept free for the refinements, per cell of the first ride [-] (the table grows if need be)."""
 _KNOT_MARGIN_M = 1e-6
 """A sample of the course this close to a cell's end [m] does not split the cell."""
 LAUNCH_RTOL = 1e-10
@@ -151,7 +152,7 @@ def _ride(
     cells: _Cells,
     start: FloatArray,
     head: FloatArray,
-    table: tuple[FloatArray, FloatArray],
+    power: tuple[FloatArray, FloatArray],
     rtol: float,
     compiled: bool,
 ) -> Trajectory:
@@ -167,17 +168,19 @@ def _ride(
     from optivelo.ride import rk4_kernel
 
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
-    knots, coefficients = table
+    knots, coefficients = power
     mass = problem.rider.mass_kg
-    rows = cells.inputs(inputs, np.arange(cells.size))
-    base = 0  # rows holds the inputs of the cells from this one on: those before it are never ridden again
+    table, index = cells.inputs(inputs, np.arange(cells.size), int(_SPARE_ROWS * cells.size))
+    base = 0  # index holds the rows of the cells from this one on: those before it are never ridden again
     errors = np.zeros(cells.size)
     speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
     pending: IntArray | None = None  # the cells to ride for their errors; None: all of them, for the state
     ridden = np.zeros((0, 5))  # the states of the last ride over all the cells, at the cells unchanged since
     for _ in range(_MAX_PASSES):
         if pending is None:
-            states, errors, stalled = _ride_from(kernel, cells, rows, base, ridden, errors, start[1], mass, table, rtol)
+            states, errors, stalled = _ride_from(
+                kernel, cells, (table.rows, index, base), ridden, errors, start[1], mass, power, rtol
+            )
             speeds = np.concatenate(([start[1]], states[:-1, 0]))
             parts = _parts(errors, cells.width_m, stalled)
             if np.all(parts == 1):
@@ -187,10 +190,10 @@ def _ride(
             runs = np.flatnonzero(np.diff(pending, prepend=-2) != 1)  # where a run of consecutive pending cells starts
             first = np.full(pending.size, np.nan)
             first[runs] = speeds[pending[runs]]
-            widths, some_rows = cells.width_m[pending], np.take(rows, pending - base, axis=0)
             states, some_errors, stalled = kernel(
-                widths, some_rows, mass, first, knots, coefficients, STALL_SPEED_MPS, rtol
-            )
+                cells.width_m[pending], table.rows, index[pending - base], mass, first, knots, coefficients,
+                STALL_SPEED_MPS, rtol,
+            )  # fmt: skip
             if stalled >= 0:  # a stall: the ride over all the cells finds where
                 pending = None
                 continue
@@ -205,9 +208,9 @@ def _ride(
         cells, owner, kept = cells.split(parts)
         fresh = np.flatnonzero(~kept)
         ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
-        rows = np.take(rows, owner[ridden.shape[0]:] - base, axis=0)  # the cells of ``ridden`` are kept as ridden
+        index = index[owner[ridden.shape[0]:] - base]  # the cells of ``ridden`` are kept as ridden
         base = ridden.shape[0]
-        rows[fresh - base] = cells.inputs(inputs, fresh)
+        index[fresh - base] = table.append(*cells.inputs(inputs, fresh))
         errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
         pending = fresh
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
@@ -216,13 +219,12 @@ def _ride(
 def _ride_from(
     kernel: Callable[..., tuple[FloatArray, FloatArray, int]],
     cells: _Cells,
-    rows: FloatArray,
-    base: int,
+    rows: tuple[FloatArray, IntArray, int],
     ridden: FloatArray,
     errors: FloatArray,
     start_speed_mps: float,
     mass_kg: float,
-    table: tuple[FloatArray, FloatArray],
+    power: tuple[FloatArray, FloatArray],
     rtol: float,
 ) -> tuple[FloatArray, FloatArray, int]:
     """Ride all the cells from ``(v_A, 0, 0, 0, 0)``: the states, each cell's error over its tolerance, the stall.
@@ -231,14 +233,16 @@ def _ride_from(
     start: their states (``ridden``) and errors are kept, and the ride goes on from
     the state at their end; the kernel is deterministic, so this is the ride over
     all of them but for the order of the sums of ``t``, ``E``, ``W_D``, ``W_F``. ``rows``
-    holds the inputs of the cells from ``base`` on (at most ``len(ridden)``).
+    is the table of inputs and, for the cells from ``base`` on (at most ``len(ridden)``),
+    their rows in it (:meth:`_Cells.inputs`).
     """
-    knots, coefficients = table
+    knots, coefficients = power
+    table, index, base = rows
     kept = min(ridden.shape[0], cells.size - 1)
     first = np.full(cells.size - kept, np.nan)
     first[0] = start_speed_mps if kept == 0 else ridden[kept - 1, 0]
     states, later_errors, stalled = kernel(
-        cells.width_m[kept:], rows[kept - base:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
+        cells.width_m[kept:], table, index[kept - base:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
     )
     if kept == 0:
         return states, later_errors, stalled
@@ -400,11 +404,9 @@ class _Cells:
         parts = np.maximum(past - first, 0) + 1
         if np.all(parts == 1):
             return self
-        owner, offset = cell_places(parts)
-        last = offset == parts[owner] - 1
-        inner = knots_m[np.minimum(first[owner] + offset, knots_m.size - 1)]
-        end = np.where(last, self.end_m[owner], inner)
-        start = np.where(offset == 0, self.start_m[owner], np.roll(end, 1))
+        from optivelo.ride.rk4_kernel import split_at_knots
+
+        start, end, owner, last = split_at_knots(self.start_m, self.end_m, knots_m, first, parts)
         return _Cells(start, end, self.segment[owner], self.node[owner] & last)
 
     def graded(self, distance_m: FloatArray, speed_mps: FloatArray) -> _Cells:
@@ -430,12 +432,11 @@ class _Cells:
     def split(self, parts: IntArray) -> tuple[_Cells, IntArray, BoolArray]:
         """Each cell into ``parts`` equal cells; and, per new cell, its old cell and whether it is that cell whole.
 
-        Each part starts where the one before ends, to the bit.
+        Each part starts where the one before ends, to the bit (:func:`~optivelo.ride.rk4_kernel.split_cells`).
         """
-        owner, offset = cell_places(parts)
-        last = offset == parts[owner] - 1
-        end = np.where(last, self.end_m[owner], self.start_m[owner] + (offset + 1) * self.width_m[owner] / parts[owner])
-        start = np.where(offset == 0, self.start_m[owner], np.roll(end, 1))
+        from optivelo.ride.rk4_kernel import split_cells
+
+        start, end, owner, last = split_cells(self.start_m, self.end_m, self.width_m, parts)
         return _Cells(start, end, self.segment[owner], self.node[owner] & last), owner, parts[owner] == 1
 
     def after(self, count: int, distance_m: float) -> _Cells:
@@ -444,13 +445,13 @@ class _Cells:
         start[0] = distance_m
         return _Cells(start, self.end_m[count:], self.segment[count:], self.node[count:])
 
-    def inputs(self, inputs: _Inputs, which: IntArray) -> FloatArray:
-        """The kernel's inputs at the points of the cells ``which`` (in order), shape ``(len(which), 5, 8)``."""
+    def inputs(self, inputs: _Inputs, which: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
+        """The kernel's inputs at the points of the cells ``which`` (in order), as :meth:`_Inputs.table` gives them."""
         from optivelo.ride.rk4_kernel import POINTS
 
         x = self.start_m[which, None] + self.width_m[which, None] * np.asarray(POINTS)[None, :]
         x[:, -1] = self.end_m[which]  # the cell's end itself, the next cell's start
-        return inputs.at(x, self.segment[which])
+        return inputs.table(x, self.segment[which], spare)
 
     def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
         """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``."""
@@ -494,36 +495,49 @@ class _Inputs:
     def at(self, x: FloatArray, segments: IntArray) -> FloatArray:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
 
-        Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`.
-        Where each row's last point is the next row's first (cells end to end), the
-        fields are evaluated at the ``n (p - 1) + 1`` distinct points only, into one
-        table of rows that is spread over the cells once; a control at the point where
-        its segment ends is its own segment's, not the next one's.
+        Shape ``(n, p, 8)``: the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS`
+        (:meth:`table`'s rows spread over the points).
+        """
+        table, index = self.table(x, segments)
+        return table.rows[index]
+
+    def table(self, x: FloatArray, segments: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
+        """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
+
+        A table of rows, the columns of :data:`~optivelo.model.kernels.INPUT_COLUMNS` (with
+        room for ``spare`` more), and the row of each point, shape ``(n, p)``. Where each
+        row's last point is the next row's first (cells end to end), the fields are
+        evaluated at the ``n (p - 1) + 1`` distinct points only, the two rows sharing one;
+        but a control at the point where its segment ends is its own segment's, not the
+        next one's: that point has a row of its own, after the others, with its segment's controls.
         """
         n, p = x.shape
         if n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):  # not end to end: every point on its own
-            rows, _ = self._rows(x.ravel(), np.repeat(segments, p), 1, 0)
-            return rows.reshape(n, p, 8)
+            rows, _ = self._rows(x.ravel(), np.repeat(segments, p), 1, 0, spare)
+            return _Table(rows, n * p), np.arange(n * p).reshape(n, p)
         points = np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))
-        rows, ends = self._rows(points, segments, p - 1, 1)
-        inputs = np.empty((n, p, 8))
-        inputs[:, :-1] = rows[:-1].reshape(n, p - 1, 8)
-        inputs[:, -1] = rows[p - 1 :: p - 1]
-        for row, values in ends:  # the last point of a segment's last cell: that segment's controls
-            inputs[row, -1, 6:] = values
-        return inputs
+        rows, ends = self._rows(points, segments, p - 1, 1, len(self._controls) + spare)
+        index = (p - 1) * np.arange(n)[:, None] + np.arange(p)[None, :]
+        for k, (row, values) in enumerate(ends):  # the last point of a segment's last cell: that segment's controls
+            extra = rows[points.size + k]
+            extra[:6] = rows[index[row, -1], :6]
+            extra[6:] = values
+            index[row, -1] = points.size + k
+        return _Table(rows, points.size + len(ends)), index
 
     def _rows(
-        self, points: FloatArray, segments: IntArray, stride: int, shared: int
+        self, points: FloatArray, segments: IntArray, stride: int, shared: int, spare: int
     ) -> tuple[FloatArray, list[tuple[int, FloatArray]]]:
-        """The inputs at ``points`` [m], shape ``(len(points), 8)``; cell ``i`` holds points ``i stride`` on.
+        """The inputs at ``points`` [m], shape ``(len(points) + spare, 8)``; cell ``i`` holds points ``i stride`` on.
 
         Each segment's controls are evaluated at its cells' points, ``shared`` more
         (the point its last cell ends at, the next cell's first); the next segment's
         values are written over that point, and the segment's own are returned as
-        ``(cell, (setting, brake))`` to put back at the cell's end.
+        ``(cell, (setting, brake))`` to put back at the cell's end. The last ``spare``
+        rows are left unset.
         """
-        rows = np.empty((points.size, 8))
+        buffer = np.empty((points.size + spare, 8))
+        rows = buffer[: points.size]
         rows[...] = self._constants  # one pass over the array; the varying columns are written over
         for column in self._varying:
             field, scale, derivative = self._columns[column]
@@ -538,7 +552,31 @@ class _Inputs:
                 block[:, 1] = 0.0 if brake is None else _evaluated(brake, points[i * stride : j * stride + shared])
                 if shared and j < segments.size:
                     ends.append((j - 1, block[-1].copy()))
-        return rows, ends
+        return buffer, ends
+
+
+class _Table:
+    """Rows of the kernels' inputs (:data:`~optivelo.model.kernels.INPUT_COLUMNS`), the first ``used`` set, room after.
+
+    The kernels read the rows through an index; rows for new cells are appended
+    where there is room, so the table is not copied at each refinement.
+    """
+
+    def __init__(self, rows: FloatArray, used: int) -> None:
+        self.rows = rows
+        self.used = used
+
+    def append(self, other: _Table, index: IntArray) -> IntArray:
+        """Append ``other``'s rows; ``index`` (rows of ``other``) shifted to where they now are."""
+        count = other.used
+        if self.used + count > self.rows.shape[0]:
+            grown = np.empty((2 * (self.used + count), self.rows.shape[1]))
+            grown[: self.used] = self.rows[: self.used]
+            self.rows = grown
+        self.rows[self.used : self.used + count] = other.rows[:count]
+        shifted = index + self.used
+        self.used += count
+        return shifted
 
 
 def _evaluated(control: Control, x: FloatArray) -> FloatArray | float:

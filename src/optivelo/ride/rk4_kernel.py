@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
-from optivelo.model.kernels import compile_kernel, max_power, speed_rate
+from optivelo.model.kernels import compile_inlined, compile_kernel, max_power, speed_rate
 
 __all__ = [
     "LAUNCHED",
@@ -49,6 +49,8 @@ __all__ = [
     "python_launch",
     "python_ride_cells",
     "ride_cells",
+    "split_at_knots",
+    "split_cells",
 ]
 
 POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -57,22 +59,30 @@ LAUNCHED, NODE, SLOW, MORE_ROWS = 0, 1, 2, 3
 """Why :func:`launch` stopped: at its end speed, at the last node, where the rider stops accelerating, or
 short of rows of inputs."""
 _BISECTIONS = 200
-"""Most halvings of the bracket of the step that is cut at an event (they stop once it is one float wide)."""
+"""Most narrowings of the bracket of the step that is cut at a node (they stop once it is one float wide)."""
+_CUT_ULPS = 4.0
+"""A cut step ends this many units in the last place of the node's distance past it, at most [-]."""
+_EPSILON = 2.220446049250313e-16
+"""The unit in the last place of 1.0 (``numpy.finfo(float).eps``) [-]."""
 
 
-@compile_kernel
+@compile_inlined
 def first_stage(
-    v: float, row: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
+    v: float, row: FloatArray, inverse_mass: float, knots: FloatArray, coefficients: FloatArray
 ) -> tuple[float, float, float, float]:
     """The rate ``dv/dx`` [1/s], the power [W], the drag and the rolling resistance [N] at a step's first stage."""
     power = row[6] * max_power(v, knots, coefficients)
-    k, drag, rolling = stage_rate(v, 1.0 / v, row, mass_kg, power)
+    k, drag, rolling = stage_rate(v, 1.0 / v, row, inverse_mass, power)
     return k, power, drag, rolling
 
 
-@compile_kernel
-def stage_rate(v: float, inverse: float, row: FloatArray, mass_kg: float, power_w: float) -> tuple[float, float, float]:
-    """:func:`~optivelo.model.kernels.speed_rate` with ``1/v`` given (``inverse`` [s/m]): one division fewer.
+@compile_inlined
+def stage_rate(
+    v: float, inverse: float, row: FloatArray, inverse_mass: float, power_w: float
+) -> tuple[float, float, float]:
+    """:func:`~optivelo.model.kernels.speed_rate` with ``1/v`` [s/m] and ``1/m`` [1/kg] given: no division of its own.
+
+    The caller's ``1/v`` is the one division on the chain of dependent stages.
 
     Without a cross wind the drag's ``sqrt(u^2 + w^2) u`` is ``|u| u``.
     """
@@ -81,23 +91,26 @@ def stage_rate(v: float, inverse: float, row: FloatArray, mass_kg: float, power_
     norm = abs(relative) if cross == 0.0 else math.sqrt(relative * relative + cross * cross)
     drag = row[0] * norm * relative
     rolling = row[3] + row[4] * v
-    return (power_w * inverse - drag - rolling - row[5] - row[7]) * inverse / mass_kg, drag, rolling
+    return (power_w * inverse - drag - rolling - row[5] - row[7]) * (inverse * inverse_mass), drag, rolling
 
 
-@compile_kernel
+@compile_inlined
 def rk4_step(
     v: float,
     h: float,
     rows: FloatArray,
+    where: NDArray[np.int_],
     first: int,
     stride: int,
-    mass_kg: float,
+    inverse_mass: float,
     knots: FloatArray,
     coefficients: FloatArray,
     stall_mps: float,
     start: tuple[float, float, float, float],
 ) -> tuple[float, float, float, float, float, bool]:
-    """One RK4 step of width ``h`` [m] from the point ``first`` of ``rows``, its middle and end ``stride`` further on.
+    """One RK4 step of width ``h`` [m] from the cell's point ``first``, its middle and end ``stride`` points further on.
+
+    The cell's points are the rows ``where`` (five indices) of the table ``rows``.
 
     ``start`` is :func:`first_stage` at ``v`` and the point ``first`` (shared by the
     step over a cell and the first of its half steps). Returns the speed at the end
@@ -116,9 +129,9 @@ def rk4_step(
         if stage == 0:
             k, power, drag, rolling = start
         else:
-            row = rows[point]
+            row = rows[where[point]]
             power = row[6] * max_power(speed, knots, coefficients)
-            k, drag, rolling = stage_rate(speed, inverse, row, mass_kg, power)
+            k, drag, rolling = stage_rate(speed, inverse, row, inverse_mass, power)
         weight = 1.0 if stage in (0, 3) else 2.0
         dv += weight * k
         dt += weight * inverse
@@ -133,7 +146,8 @@ def rk4_step(
 @compile_kernel
 def ride_cells(
     widths_m: FloatArray,
-    inputs: FloatArray,
+    table: FloatArray,
+    index: NDArray[np.int_],
     mass_kg: float,
     start_speeds_mps: FloatArray,
     knots: FloatArray,
@@ -150,8 +164,12 @@ def ride_cells(
     ----------
     widths_m : ndarray
         Cell widths ``h`` [m], shape ``(n,)``.
-    inputs : ndarray
-        The inputs of :data:`INPUT_COLUMNS` at the :data:`POINTS` of each cell, shape ``(n, 5, 8)``.
+    table : ndarray
+        Rows of the inputs of ``model.kernels.INPUT_COLUMNS``, shape ``(r, 8)``.
+    index : ndarray
+        The rows of ``table`` at the :data:`POINTS` of each cell, shape ``(n, 5)``: cells end to
+        end share the rows where one ends and the next starts, so the inputs are evaluated
+        and held once per point, not spread over the cells.
     mass_kg : float
         ``m`` [kg].
     start_speeds_mps : ndarray
@@ -174,6 +192,7 @@ def ride_cells(
         The cell where the ride stalled, or -1.
     """
     n = widths_m.size
+    inverse_mass = 1.0 / mass_kg
     states = np.zeros((n, 5))
     errors = np.zeros(n)
     v, t, e, d, f = start_speeds_mps[0], 0.0, 0.0, 0.0, 0.0
@@ -181,16 +200,22 @@ def ride_cells(
         if not math.isnan(start_speeds_mps[i]):
             v = start_speeds_mps[i]
         h = widths_m[i]
-        rows = inputs[i]
+        where = index[i]
         if not v >= stall_mps:
             return states, errors, i
-        start = first_stage(v, rows[0], mass_kg, knots, coefficients)
-        vc, tc, ec, dc, fc, low = rk4_step(v, h, rows, 0, 2, mass_kg, knots, coefficients, stall_mps, start)
-        vm, t1, e1, d1, f1, low1 = rk4_step(v, 0.5 * h, rows, 0, 1, mass_kg, knots, coefficients, stall_mps, start)
+        start = first_stage(v, table[where[0]], inverse_mass, knots, coefficients)
+        vc, tc, ec, dc, fc, low = rk4_step(
+            v, h, table, where, 0, 2, inverse_mass, knots, coefficients, stall_mps, start
+        )
+        vm, t1, e1, d1, f1, low1 = rk4_step(
+            v, 0.5 * h, table, where, 0, 1, inverse_mass, knots, coefficients, stall_mps, start
+        )
         if low or low1 or not vm >= stall_mps:
             return states, errors, i
-        middle = first_stage(vm, rows[2], mass_kg, knots, coefficients)
-        vf, t2, e2, d2, f2, low2 = rk4_step(vm, 0.5 * h, rows, 2, 1, mass_kg, knots, coefficients, stall_mps, middle)
+        middle = first_stage(vm, table[where[2]], inverse_mass, knots, coefficients)
+        vf, t2, e2, d2, f2, low2 = rk4_step(
+            vm, 0.5 * h, table, where, 2, 1, inverse_mass, knots, coefficients, stall_mps, middle
+        )
         if low2:
             return states, errors, i
         tf, ef, df_, ff = t1 + t2, e1 + e2, d1 + d2, f1 + f2
@@ -210,7 +235,7 @@ def ride_cells(
     return states, errors, -1
 
 
-@compile_kernel
+@compile_inlined
 def launch_rates(
     v: float, row: FloatArray, mass_kg: float, knots: FloatArray, coefficients: FloatArray
 ) -> tuple[float, float, float, float, float]:
@@ -229,7 +254,7 @@ def launch_rates(
     return math.nan, math.nan, math.nan, math.nan, math.nan
 
 
-@compile_kernel
+@compile_inlined
 def launch_step(
     v: float,
     h: float,
@@ -246,7 +271,7 @@ def launch_step(
     where a stage does not accelerate.
     """
     x = state[0]
-    sums = np.zeros(5)
+    s0 = s1 = s2 = s3 = s4 = 0.0  # the weighted sums of the five rates (no array: this is the launch's inner loop)
     dx = 0.0
     for stage in range(4):
         fraction = 0.0 if stage == 0 else (0.5 if stage < 3 else 1.0)
@@ -256,12 +281,68 @@ def launch_step(
             positions[stage:] = x
             return math.nan, math.nan, math.nan, math.nan, math.nan
         weight = 1.0 if stage in (0, 3) else 2.0
-        for j in range(5):
-            sums[j] += weight * rates[j]
+        s0 += weight * rates[0]
+        s1 += weight * rates[1]
+        s2 += weight * rates[2]
+        s3 += weight * rates[3]
+        s4 += weight * rates[4]
         dx = rates[0]
     c = h / 6.0
     t, e, d, f = state[1:]
-    return x + c * sums[0], t + c * sums[1], e + c * sums[2], d + c * sums[3], f + c * sums[4]
+    return x + c * s0, t + c * s1, e + c * s2, d + c * s3, f + c * s4
+
+
+@compile_kernel
+def cut_width(
+    v: float,
+    width: float,
+    reached_m: float,
+    state: tuple[float, float, float, float, float],
+    rows: FloatArray,
+    positions: FloatArray,
+    node_m: float,
+    mass_kg: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+) -> float:
+    """The width [m/s] of the step from ``v`` that ends at the node ``node_m`` [m], or a hair past it.
+
+    The step of the whole ``width`` reaches ``reached_m >= node_m``. The bracket
+    ``[0, width]`` of the width is narrowed by the Illinois method (regula falsi whose
+    stale end has its value halved) on ``x(w) - node``, falling back on halving where a
+    stage does not accelerate, until the step ends within :data:`_CUT_ULPS` units in the
+    last place past the node or the bracket is one float wide. Its upper end, whose step
+    reaches the node, is returned.
+    """
+    node = node_m
+    tolerance = _CUT_ULPS * _EPSILON * abs(node)
+    low, high = 0.0, width
+    f_low, f_high = state[0] - node, reached_m - node  # f_low < 0 <= f_high
+    excess = f_high
+    side = 0
+    for _ in range(_BISECTIONS):
+        if excess <= tolerance:
+            break
+        middle = high - f_high * (high - low) / (f_high - f_low)
+        if not low < middle < high:
+            middle = 0.5 * (low + high)
+            if not low < middle < high:
+                break
+        gap = launch_step(v, middle, state, rows, positions, mass_kg, knots, coefficients)[0] - node
+        if gap >= 0.0:
+            high, f_high, excess = middle, gap, gap
+            if side == 1:
+                f_low *= 0.5
+            side = 1
+        elif gap < 0.0:
+            low, f_low = middle, gap
+            if side == -1:
+                f_high *= 0.5
+            side = -1
+        else:  # a stage does not accelerate: the lower end moves, its value unknown, and the next try halves
+            low, f_low, f_high = middle, -math.inf, math.inf
+            side = 0
+    return high
 
 
 @compile_kernel
@@ -280,7 +361,7 @@ def launch(
 ) -> tuple[tuple[float, float, float, float, float, float], int, int, int]:
     """Ride from ``start = (x_A [m], v_A [m/s])`` in ``steps`` equal steps of the speed up to ``end_speed_mps``.
 
-    A step that would pass a node is cut there (by bisection of its width) and the
+    A step that would pass a node is cut there (:func:`cut_width`) and the
     rest of it taken as a step of its own: each row of ``inputs`` is one step taken.
 
     Parameters
@@ -336,16 +417,8 @@ def launch(
         if not step[0] >= state[0]:
             return (state[0], v, state[1], state[2], state[3], state[4]), row + 1, cell, SLOW
         if step[0] >= ends_m[cell]:
-            low, high = 0.0, width
-            for _ in range(_BISECTIONS):
-                middle = 0.5 * (low + high)
-                if not low < middle < high:
-                    break
-                trial = launch_step(v, middle, state, inputs[row], positions[row], mass_kg, knots, coefficients)
-                if trial[0] >= ends_m[cell]:
-                    high = middle
-                else:
-                    low = middle
+            high = cut_width(v, width, step[0], state, inputs[row], positions[row], ends_m[cell], mass_kg, knots,
+                             coefficients)  # fmt: skip
             step = launch_step(v, high, state, inputs[row], positions[row], mass_kg, knots, coefficients)
             v += high
             state = (ends_m[cell], step[1], step[2], step[3], step[4])
@@ -365,6 +438,63 @@ def launch(
         j += 1
         row += 1
     return (state[0], v, state[1], state[2], state[3], state[4]), row, cell, LAUNCHED
+
+
+@compile_kernel
+def split_cells(
+    start_m: FloatArray, end_m: FloatArray, width_m: FloatArray, parts: NDArray[np.int_]
+) -> tuple[FloatArray, FloatArray, NDArray[np.int_], NDArray[np.bool_]]:
+    """Each cell ``[a, b]``, ``h = b - a`` wide, split into ``n = parts`` equal cells, in order.
+
+    The ``k``-th part ends at ``a + (k + 1) h / n`` [m], the last at ``b`` itself, and
+    each starts where the one before ends, to the bit. Returns the new cells' starts and
+    ends [m], each one's old cell, and whether it ends where its old cell ends.
+    """
+    total = 0
+    for i in range(parts.size):
+        total += parts[i]
+    start = np.empty(total)
+    end = np.empty(total)
+    owner = np.empty(total, dtype=np.int64)
+    last = np.empty(total, dtype=np.bool_)
+    j = 0
+    for i in range(parts.size):
+        n = parts[i]
+        for k in range(n):
+            owner[j] = i
+            last[j] = k == n - 1
+            end[j] = end_m[i] if k == n - 1 else start_m[i] + (k + 1) * width_m[i] / n
+            start[j] = start_m[i] if k == 0 else end[j - 1]
+            j += 1
+    return start, end, owner, last
+
+
+@compile_kernel
+def split_at_knots(
+    start_m: FloatArray, end_m: FloatArray, knots_m: FloatArray, first: NDArray[np.int_], parts: NDArray[np.int_]
+) -> tuple[FloatArray, FloatArray, NDArray[np.int_], NDArray[np.bool_]]:
+    """Each cell ``[a, b]`` split into ``n = parts`` cells at the knots ``first, first + 1, ...`` inside it.
+
+    The ``k``-th part but the last ends at ``knots_m[first + k]``, the last at ``b``; each
+    starts where the one before ends. Returns as :func:`split_cells` does.
+    """
+    total = 0
+    for i in range(parts.size):
+        total += parts[i]
+    start = np.empty(total)
+    end = np.empty(total)
+    owner = np.empty(total, dtype=np.int64)
+    last = np.empty(total, dtype=np.bool_)
+    j = 0
+    for i in range(parts.size):
+        n = parts[i]
+        for k in range(n):
+            owner[j] = i
+            last[j] = k == n - 1
+            end[j] = end_m[i] if k == n - 1 else knots_m[first[i] + k]
+            start[j] = start_m[i] if k == 0 else end[j - 1]
+            j += 1
+    return start, end, owner, last
 
 
 LaunchResult = tuple[tuple[float, float, float, float, float, float], int, int, int]
