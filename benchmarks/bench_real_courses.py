@@ -103,6 +103,24 @@ def plan_wall(args: list[str], repeats: int) -> tuple[float, dict[str, object] |
     return statistics.median(times), outcome if outcome is not None else "not run"
 
 
+def warm_up(rider: Path) -> float:
+    """Plan the shortest corpus course once by each engine, untimed: numba's compiled kernels into its cache [s].
+
+    ``optivelo plan`` compiles its numba kernels on their first call after the sources
+    change (a fresh checkout, a rebase) and loads them from the cache after that. Measured on the
+    0.46 km garmin-fenix-5 recording at 28 km/h (the exact engine): 22.3 s wall with
+    the cache emptied, 3.7 s with it filled (2-core machine, load 4). Without this
+    warm-up, the first course of the table to reach an engine's kernels carries their
+    compilation (14.3 s for that course's row in a table measured so, its engine 1.1 s).
+    Returns the seconds the warm-up took.
+    """
+    started = time.perf_counter()
+    course = CORPUS / "garmin-fenix-5-bike.fit"
+    for method in ("auto", "collocation"):
+        plan_wall([str(course), "--rider", str(rider), "--time", "0:00:59", "--method", method], 1)
+    return time.perf_counter() - started
+
+
 def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float, int]:  # type: ignore[no-untyped-def]
     """Problem 1 by a plain trapezoidal transcription (CasADi ``nlpsol``, IPOPT defaults): (seconds, energy [J], its).
 
@@ -191,6 +209,7 @@ def corpus_table(repeats: int, skip: int = 0, only: str = "") -> None:
     with tempfile.TemporaryDirectory() as folder:
         rider = Path(folder) / "rider.toml"
         rider.write_text(RIDER, encoding="utf-8")
+        print(f"warm-up (numba's cache): {warm_up(rider):.1f} s\n")
         print("| course | length | `optivelo plan` wall | collocation in-process, wall (CPU) | its IPOPT solves "
               "| plain IPOPT, same grid, wall (CPU) | ratio solves / plain | ratio engine / plain, CPU |")
         print("|---|---:|---:|---:|---:|---:|---:|---:|")

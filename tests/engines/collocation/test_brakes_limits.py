@@ -324,12 +324,6 @@ def test_a_step_limit_on_the_fig3_descent_agrees_with_the_exact_engine(
 
 
 @pytest.mark.slow  # both engines on Fig. 3 with a limit: about 10 s of CPU
-@pytest.mark.xfail(
-    strict=True,
-    reason="regression of the rebuilt collocation transcription (2026-12-17): at the Fig. 3 step limit its phases "
-    "flicker between brake and limit, it needs one mesh repair at the final switch and re-simulates within "
-    "5.5e-3 m/s (verified to its 1e-2 m/s, but not to this test's 5e-3)",
-)
 def test_a_step_limit_is_planned_without_repairing_the_mesh(fig3_step_limit_plans: tuple[ov.Plan, ov.Plan]) -> None:
     """The mesh is graded towards the ramp's ends from the first solve, so the first plan already verifies.
 

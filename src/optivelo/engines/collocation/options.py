@@ -64,9 +64,16 @@ class CollocationOptions:
         and B, :func:`~optivelo.engines.collocation.mesh.aligned_mesh`), and so
         it is whenever the step asked for is at most the grid's.
     first_step_m : float
-        Step at A, at B and at every switching point [m].
+        Step at A and at B (and at the switching points of ``refinements``' re-solves) [m].
     growth : float
         Ratio of neighbouring steps away from those points [-], above 1.
+    switch_first_step_m, switch_growth : float
+        Step at each switching point of the refined solve and the ratio of neighbouring
+        steps away from it [m, -] (:func:`~optivelo.engines.collocation.mesh.refined_mesh`).
+        Measured on the 92.6 km garmin-edge-500 recording (Problem 1 at 28 km/h, 234
+        switches): at 0.02 m and 1.1 (the steps at A and B) the refined mesh had 44,821
+        intervals, at 0.2 m and 1.5 28,532; the plans' energies agree to 2e-6 and both
+        pass their re-simulation, the coarser with the time off by 0.18 s of 1.19 allowed.
     refinements : int
         Re-solves on a mesh graded also towards the switching points found by the
         previous solve [-]; none by default: one solve on the final mesh.
@@ -82,6 +89,8 @@ class CollocationOptions:
     intervals: int | None = None
     first_step_m: float = 0.02
     growth: float = 1.1
+    switch_first_step_m: float = 0.2
+    switch_growth: float = 1.5
     refinements: int = 0
     tolerance: float = 1e-10
     max_iterations: int = 1000
@@ -92,6 +101,10 @@ class CollocationOptions:
             ("intervals", self.intervals is None or self.intervals >= 2, "an integer of at least 2"),
             ("first_step_m", np.isfinite(self.first_step_m) and self.first_step_m > 0.0, "a positive step in m"),
             ("growth", np.isfinite(self.growth) and 1.0 < self.growth <= 2.0, "a ratio above 1 and at most 2"),
+            ("switch_first_step_m", np.isfinite(self.switch_first_step_m) and self.switch_first_step_m > 0.0,
+             "a positive step in m"),
+            ("switch_growth", np.isfinite(self.switch_growth) and 1.0 < self.switch_growth <= 2.0,
+             "a ratio above 1 and at most 2"),
             ("refinements", self.refinements >= 0, "a non-negative integer"),
             ("tolerance", np.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0, "between 0 and 1"),
             ("max_iterations", self.max_iterations >= 1, "a positive integer"),

@@ -356,14 +356,17 @@ class Transcription:
         left_s = remaining_s()
         if left_s is not None:  # a time budget in force (optivelo.budget): IPOPT runs in C, out of the timer's reach
             settings["ipopt.max_wall_time"] = max(left_s, 0.1)
-        if not self.w_prime:
-            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
-                             "ipopt.mu_init": _COLD_BARRIER})
-        elif guess is None:
-            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "quality-function"})
-        if guess is not None:  # start near the previous solution, and near the end of the barrier's path
+        if guess is None:
+            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "quality-function"} if self.w_prime
+                            else {"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
+                                  "ipopt.mu_init": _COLD_BARRIER})
+        else:  # start near the previous solution, and near the end of the barrier's path (the monotone rule)
             settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
                              "ipopt.bound_frac": _WARM_BARRIER})
+            if guess.duals is not None:  # IPOPT's own pushes of a warm start's point and multipliers (1e-3)
+                settings.update({f"ipopt.warm_start_{name}": _WARM_BARRIER for name in
+                                 ("bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac",
+                                  "mult_bound_push")})
         settings.update(self.ipopt_settings)
         return settings
 
