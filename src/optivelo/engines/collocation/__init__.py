@@ -78,12 +78,16 @@ interval) and solved once on the course grid from a guess that nearly meets the
 state equation (the target's average speed, within reach of full power from A,
 :func:`~optivelo.engines.bounds.full_power_sweep`). It is then solved once more,
 warm, on the mesh refined where the first solution shows it is needed
-(:func:`~optivelo.engines.collocation.mesh.refined_mesh`): graded down to 2 cm
+(:func:`~optivelo.engines.collocation.mesh.refined_mesh`): graded down to 0.2 m
+(``CollocationOptions.switch_first_step_m``)
 around each switching point, located inside its interval from the interval's
 mixed control; split where the trapezoidal rule misses the exact ride of the
 program's own control (full power, coasting, full braking: two Runge-Kutta steps
 per interval, all at once); split where the law that holds a cruise's speed would
-leave [0, 1] inside an interval (a pitch of a real course). The re-simulation
+leave [0, 1] inside an interval (a pitch of a real course). The refined solve
+starts from the first solution ridden across the new parts by their own controls
+(:func:`~optivelo.engines.collocation.mesh.refined_guess`) and from its multipliers.
+The re-simulation
 then rides the program that was optimised; the tolerances stay. Should it still
 disagree, the mesh is repaired where it does (:func:`~optivelo.engines.collocation.mesh.repaired_mesh`)
 and solved again, up to :data:`MESH_REPAIRS` times. For a critical-power rider the

@@ -25,7 +25,6 @@ from optivelo.engines.collocation.mesh import (
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
     MESH_REPAIRS,
-    TIME_RTOL,
     TOLERANCES,
     W_PRIME_MAX_STEP_M,
     W_PRIME_RTOL,
@@ -203,9 +202,10 @@ def solve_collocation(
         solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
                        "seconds": time.perf_counter() - solved})
     assert solution is not None
-    first = _accepted_first(transcription, solution, solves, started, acceptance(problem, finish))
-    if first is not None:  # the first plan, where it passes its check, is the plan (see _accepted_first)
-        return first
+    if problem.rider.has_w_prime:  # W': the first plan, where it passes its check, is the plan (see below)
+        first = _accepted_first(transcription, solution, solves, started, acceptance(problem, finish))
+        if first is not None:
+            return first
     parts = split_parts(problem, solution, fixed_intervals(solution))
     refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
                            options.switch_growth)
@@ -262,14 +262,6 @@ def acceptance(problem: Problem, finish: Callable[[Plan], Plan] | None) -> Calla
     return lambda plan: finish(_self_verified(plan))
 
 
-FIRST_PLAN_SHARE = 0.25
-"""The share of the time and energy tolerances within which a first plan without W' must meet its
-re-simulation to be the plan (:func:`_accepted_first`) [-]."""
-BRAKING_SETTING = 1e-3
-"""A brake setting above this on any interval makes a first plan without W' go to the refined solve [-]
-(see :func:`_accepted_first`)."""
-
-
 def _accepted_first(
     transcription: Transcription,
     solution: Solution,
@@ -277,43 +269,26 @@ def _accepted_first(
     started: float,
     accept: Callable[[Plan], Plan],
 ) -> Plan | None:
-    """The plan of the first solve if it passes ``accept`` (:func:`verified_plan`); else ``None``.
+    """A critical-power rider's plan of the first solve if it passes ``accept`` (:func:`verified_plan`); else ``None``.
 
     The refined solve (graded towards the switching points, split where the
     trapezoidal rule misses the program's fixed controls) exists to make the plan
     pass its re-simulation; where the first plan already passes it -- time, energy,
-    speeds (and the re-simulated balance of W'), to the same tolerances -- a second
-    solve on a finer mesh would move the result by far less than those tolerances:
-    measured for the fastest ride of issue 13's rider (83 kg, CP 410 W, W' 22 kJ),
-    2e-6 of the time on 10 km of rolling hills and 8e-7 on 40 km, where it took 43
-    and 53 more IPOPT iterations (about as long as the first solve). The check costs
-    one re-simulation (0.06 s on the 11.5 km recording 2015-10-13-08-43-15.fit, whose
-    first plan at 28 km/h passes; 0.16 s on the 41 km Edge 810 recording, whose does not).
+    speeds and the re-simulated balance of W', to the same tolerances -- a second
+    solve on a mesh of some twice the intervals would move the time by far less
+    than those tolerances: measured for the fastest ride of issue 13's rider
+    (83 kg, CP 410 W, W' 22 kJ), 2e-6 of the time on 10 km of rolling hills and
+    8e-7 on 40 km, where it took 43 and 53 more IPOPT iterations (about as long as
+    the first solve).
 
-    Without W', the first plan must also meet its re-simulation's time and energy within
-    :data:`FIRST_PLAN_SHARE` of the tolerances: the energy it spends is then as close to
-    the converged one as the refined plan's. Measured on the 0.46 km garmin-fenix-5
-    recording at 28 km/h (the launch joined): its first plan passes with the energy off
-    its re-simulation by 0.51 J of 0.71 J allowed, and spends 8.9e-5 more than the
-    refined plan on a mesh of 1 m steps (the default refined plan 1.2e-5 more); on the
-    11.5 km 2015-10-13 recording, off by 1.4 J of 15.6 J (9 % of the tolerance), the
-    first plan spends 1.8e-6 more than the refined one. A plan that brakes (a setting
-    above :data:`BRAKING_SETTING`) is refined all the same: its brakes start inside an
-    interval of the first mesh, which the program brakes by the law that holds the
-    plan's speed, below ``B_max``, so that the brakes' work falls short of ``B_max``
-    times the braking phase (by 2.5 % on a coasting descent into a slow finish).
+    Without W' the first plan is refined all the same: where it passes (Fig. 3, 4,100
+    intervals) its switches lie anywhere inside their intervals of the first mesh, 4.0 m
+    from the exact engine's where the refined plan's lie within 0.8 m (measured 2026-12-18).
     """
     problem = transcription.problem
     try:
         plan = accept(_plan(problem, solution, solves, time.perf_counter() - started))
     except VerificationError:
-        return None
-    report = plan.verification or {}
-    if not problem.rider.has_w_prime and (
-        np.any(solution.braking() > BRAKING_SETTING)
-        or report.get("time_error_s", np.inf) > FIRST_PLAN_SHARE * TIME_RTOL * plan.time_s
-        or report.get("energy_error_j", np.inf) > FIRST_PLAN_SHARE * ENERGY_RTOL * max(plan.energy_j, 1.0)
-    ):
         return None
     _tell_solved(transcription, solution)
     plan.solver["seconds"] = time.perf_counter() - started
