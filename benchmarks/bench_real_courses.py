@@ -17,7 +17,8 @@ Tables:
    standing start, mesh, solves, program, verification), and the time of a plain
    CasADi/IPOPT trapezoidal transcription of the same problem from the same floor on the
    same grid, solved side by side in the same run (:func:`plain_trapezoid`); the ratios of
-   the engine's IPOPT solves (:func:`ipopt_seconds`, wall) and of the whole engine (CPU) to it.
+   the engine's IPOPT solves (:func:`ipopt_seconds`, repairs included; wall and CPU) and of the whole
+   engine (CPU) to it. A warm-up first fills numba's cache (:func:`warm_up`).
 2. Cost against length: synthetic rolling courses (CSV, grades to 4 %) of 10, 40 and 160 km:
    ``optivelo plan`` for Problem 1 at 30 km/h, Problem 2 with that plan's energy, and the
    critical-power rider's ``--fastest``.
@@ -170,9 +171,12 @@ def plain_trapezoid(problem, mesh: np.ndarray) -> tuple[float, float, int]:  # t
     return time.perf_counter() - started, spent, int(stats["iter_count"])
 
 
-def ipopt_seconds(plan) -> float:  # type: ignore[no-untyped-def]
-    """The seconds of the collocation engine's IPOPT solves of a plan (building and solving each program)."""
-    return float(sum(solve.get("seconds", 0.0) for solve in plan.solver["solves"]))
+def ipopt_seconds(plan, clock: str = "seconds") -> float:  # type: ignore[no-untyped-def]
+    """The wall (or, ``clock="cpu_seconds"``, CPU) seconds of the engine's IPOPT solves of a plan, repairs included.
+
+    Each solve's record times building and solving its program.
+    """
+    return float(sum(solve.get(clock, 0.0) for solve in plan.solver["solves"]))
 
 
 def engine_plan(problem: Any, options: Any = None) -> tuple[Any, Any]:
@@ -210,8 +214,9 @@ def corpus_table(repeats: int, skip: int = 0, only: str = "") -> None:
         rider = Path(folder) / "rider.toml"
         rider.write_text(RIDER, encoding="utf-8")
         print(f"warm-up (numba's cache): {warm_up(rider):.1f} s\n")
-        print("| course | length | `optivelo plan` wall | collocation in-process, wall (CPU) | its IPOPT solves "
-              "| plain IPOPT, same grid, wall (CPU) | ratio solves / plain | ratio engine / plain, CPU |")
+        print("| course | length | `optivelo plan` wall | collocation in-process, wall (CPU) "
+              "| its IPOPT solves, wall (CPU) | plain IPOPT, same grid, wall (CPU) | solves / plain, wall (CPU) "
+              "| engine / plain, CPU |")
         print("|---|---:|---:|---:|---:|---:|---:|---:|")
         for path, part in courses()[skip:]:
             if only and not any(word in path.name for word in only.split(",")):
@@ -226,20 +231,22 @@ def corpus_table(repeats: int, skip: int = 0, only: str = "") -> None:
             started, cpu = time.perf_counter(), time.process_time()
             plan, rolling = engine_plan(problem)
             ours, ours_cpu = time.perf_counter() - started, time.process_time() - cpu
-            solves = ipopt_seconds(plan)
+            solves, solves_cpu = ipopt_seconds(plan), ipopt_seconds(plan, "cpu_seconds")
             iterations = "+".join(str(solve["iterations"]) for solve in plan.solver["solves"])
             try:
                 cpu = time.process_time()
                 plain, _, plain_iterations = plain_trapezoid(rolling, initial_mesh(rolling))
                 plain_cpu = time.process_time() - cpu
                 plain_text = f"{plain:.2f} s ({plain_cpu:.2f} s; {plain_iterations} it.)"
-                ratio, cpu_ratio = f"{solves / plain:.1f}x", f"{ours_cpu / plain_cpu:.1f}x"
+                ratio = f"{solves / plain:.1f}x ({solves_cpu / plain_cpu:.1f}x)"
+                cpu_ratio = f"{ours_cpu / plain_cpu:.1f}x"
             except RuntimeError as error:
                 plain_text, ratio, cpu_ratio = f"failed ({str(error)[:40]})", "-", "-"
             status = "" if isinstance(outcome, dict) else f" ({outcome})"
             name = path.name if part is None else f"{path.name} part {part}"
             print(f"| {name} | {length / 1000:.1f} km | {wall:.1f} s{status} | {ours:.2f} s ({ours_cpu:.2f} s; "
-                  f"{plan.solver['solves'][-1]['intervals']} intervals) | {solves:.2f} s ({iterations} it.) "
+                  f"{plan.solver['solves'][-1]['intervals']} intervals) "
+                  f"| {solves:.2f} s ({solves_cpu:.2f} s; {iterations} it.) "
                   f"| {plain_text} | {ratio} | {cpu_ratio} |", flush=True)
 
 

@@ -197,10 +197,7 @@ def solve_collocation(
     for _ in range(options.refinements + 1):
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
         mesh = _mesh(problem, options, clusters)
-        solved = time.perf_counter()
-        solution = _solve_on(transcription, mesh, None if solution is None else solution.on(mesh))
-        solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
-                       "seconds": time.perf_counter() - solved})
+        solution = _timed_solve(transcription, mesh, None if solution is None else solution.on(mesh), solves)
     assert solution is not None
     if problem.rider.has_w_prime:  # W': the first plan, where it passes its check, is the plan (see below)
         first = _accepted_first(transcription, solution, solves, started, acceptance(problem, finish))
@@ -210,10 +207,8 @@ def solve_collocation(
     refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
                            options.switch_growth)
     if refined is not None:
-        solved = time.perf_counter()
-        solution = _solve_on(transcription, refined, refined_guess(problem, solution, refined))
-        solves.append({"intervals": int(refined.size - 1), "iterations": solution.iterations,
-                       "status": solution.status, "refined": True, "seconds": time.perf_counter() - solved})
+        solution = _timed_solve(transcription, refined, refined_guess(problem, solution, refined), solves,
+                                refined=True)
     objective = problem.objective
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
@@ -325,13 +320,26 @@ def verified_plan(
             mesh = repaired_mesh(plan)
             if mesh is None:
                 break
-            solution = _solve_on(transcription, mesh, refined_guess(problem, solution, mesh))
-            solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations,
-                           "status": solution.status, "repair": repair})
+            solution = _timed_solve(transcription, mesh, refined_guess(problem, solution, mesh), solves,
+                                    repair=repair)
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
         plan = accept(plan)
     _tell_solved(transcription, solution)
     return plan
+
+
+def _timed_solve(
+    transcription: Transcription, mesh: FloatArray, guess: Guess | None, solves: list[dict[str, Any]], **marks: Any
+) -> Solution:
+    """:func:`_solve_on`, its record appended to ``solves``: intervals, iterations, status, wall and CPU seconds [s].
+
+    ``marks`` are added to the record (``refined=True``, ``repair=k``).
+    """
+    wall, cpu = time.perf_counter(), time.process_time()
+    solution = _solve_on(transcription, mesh, guess)
+    solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
+                   **marks, "seconds": time.perf_counter() - wall, "cpu_seconds": time.process_time() - cpu})
+    return solution
 
 
 def _solve_on(transcription: Transcription, mesh: FloatArray, guess: Guess | None) -> Solution:
