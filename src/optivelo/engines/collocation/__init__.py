@@ -84,10 +84,7 @@ around each switching point, located inside its interval from the interval's
 mixed control; split where the trapezoidal rule misses the exact ride of the
 program's own control (full power, coasting, full braking: two Runge-Kutta steps
 per interval, all at once); split where the law that holds a cruise's speed would
-leave [0, 1] inside an interval (a pitch of a real course). The refined solve
-starts from the first solution ridden across the new parts by their own controls
-(:func:`~optivelo.engines.collocation.mesh.refined_guess`) and from its multipliers.
-The re-simulation
+leave [0, 1] inside an interval (a pitch of a real course). The re-simulation
 then rides the program that was optimised; the tolerances stay. Should it still
 disagree, the mesh is repaired where it does (:func:`~optivelo.engines.collocation.mesh.repaired_mesh`)
 and solved again, up to :data:`MESH_REPAIRS` times. For a critical-power rider the

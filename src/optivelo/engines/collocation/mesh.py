@@ -2,24 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.collocation.options import ENERGY_RTOL, SPEED_TOLERANCE_MPS, TIME_RTOL
-from optivelo.engines.collocation.transcription import Guess, Solution, limit_bound_mps
+from optivelo.engines.collocation.transcription import Solution
 from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
-from optivelo.ride.arcs import SPEED_CAP_MPS
 from optivelo.ride.plan import Plan
 from optivelo.ride.resimulate import resimulate
 
 _REPAIR_SHARE = 0.25
 """The share of each tolerance that the intervals left alone by a mesh repair may carry [-]."""
-_GUESS_SWEEPS = 2
-"""Evaluations of the parts' rates in :func:`refined_guess` [-]."""
 SWITCH_PARTS = 8
 """The most parts into which an interval is split where the ride of its control is missed [-]."""
 HELD_SETTING_SLACK = 0.005
@@ -194,87 +189,6 @@ def split_parts(problem: Problem, solution: Solution, fixed: NDArray[np.bool_]) 
     miss = np.where(fixed, np.maximum(speed_miss, np.abs(ridden_s - planned_s) / time_share), 0.0)
     miss = np.where(fixed, miss, _held_miss(problem, x, v))
     return np.where(miss > 1.0, np.clip(np.ceil(np.sqrt(miss)), 2, SWITCH_PARTS), 1).astype(int)
-
-
-def refined_guess(problem: Problem, solution: Solution, mesh: FloatArray) -> Guess:
-    """The solution on a finer mesh [m] (:meth:`Solution.on`), its kinetic energy ridden across each interval's parts.
-
-    A straight line through an interval's ``e = v^2 / 2`` gives each of its parts
-    the interval's mean rate ``de/dx``, where the state equation (8) asks for the
-    rate of each part, under the grade of each part: on the coasting descents of a
-    real course split into 8 parts, and at the launch's full power, the parts'
-    defects then start some 2 (scaled) from zero, and IPOPT's warm start spends its
-    first ten iterations regaining feasibility (measured on the 92.6 km
-    garmin-edge-500 recording). Here each part's gain is its trapezoidal rate (8)
-    under the interval's own controls (``eta N / v - D - F - m g h' - B``, over
-    ``m``, the part's mean grade as in the transcription), evaluated on the
-    previous estimate (:data:`_GUESS_SWEEPS` times, from the straight line); the
-    gains are summed across the interval, and what their sum misses of the
-    interval's own change is spread along it in proportion to the distance, so
-    that the interval's ends keep the solution's values.
-    """
-    guess = solution.on(mesh)
-    x = solution.distance_m
-    m = problem.rider.mass_kg
-    inputs = problem.inputs(mesh)
-    step = np.diff(mesh)
-    weight = m * problem.gravity_mps2 * np.diff(inputs.elevation_m) / step
-    owner = np.clip(np.searchsorted(x, mesh, side="right") - 1, 0, x.size - 2)  # each new node's old interval
-    eta = solution.power_setting[owner[:-1]]
-    brake = solution.braking()[owner[:-1]] * solution.max_brake_force_n
-    old = np.searchsorted(mesh, x)  # each old node's index on the new mesh: every old node is a new node
-    begin, end = old[owner], old[owner + 1]
-    share = (mesh - x[owner]) / (x[owner + 1] - x[owner])
-    floor = 0.5 * problem.boundary.floor_mps**2
-    kinetic = guess.kinetic
-    for _ in range(_GUESS_SWEEPS):
-        v = np.sqrt(2.0 * np.maximum(kinetic, floor))
-        drag, rolling, _ = problem.forces(inputs, v)
-        push, resisting = problem.rider.max_power(v) / v, drag + rolling
-        rate = (0.5 * (eta * (push[1:] + push[:-1]) - resisting[1:] - resisting[:-1]) - weight - brake) / m
-        ridden = np.concatenate([[0.0], np.cumsum(step * rate)])
-        missed = guess.kinetic[end] - guess.kinetic[begin] - (ridden[end] - ridden[begin])
-        kinetic = guess.kinetic[begin] + ridden - ridden[begin] + share * missed
-    kinetic = np.maximum(kinetic, min(floor, float(guess.kinetic.min())))
-    limit = limit_bound_mps(problem, mesh)
-    if limit is None:
-        return replace(guess, kinetic=kinetic)
-    capped = np.minimum(kinetic, 0.5 * np.minimum(limit, SPEED_CAP_MPS) ** 2)
-    return _controls_riding(problem, replace(guess, kinetic=capped), mesh, capped < kinetic)
-
-
-def _controls_riding(problem: Problem, guess: Guess, mesh: FloatArray, moved: NDArray[np.bool_]) -> Guess:
-    """The guess with the controls of the intervals either side of the ``moved`` nodes set to ride its speeds.
-
-    A finer mesh bounds the speed by the limit at its own middles
-    (:func:`~optivelo.engines.collocation.transcription.limit_bound_mps`), lower
-    inside a corner's ramp than the old nodes' bound: a guess capped there misses
-    its defects by as much as 2 (scaled) with the old controls (24 nodes of the
-    garmin-edge-500 recording). The setting (or, below zero, the brake setting) of
-    each such interval is the one whose trapezoidal rule rides its two speeds, clipped
-    to [0, 1], as in the engine's constant-speed guess.
-    """
-    touched = np.zeros(mesh.size - 1, dtype=bool)
-    touched[:-1] |= moved[1:-1]
-    touched[1:] |= moved[1:-1]
-    touched[0] |= moved[0]
-    touched[-1] |= moved[-1]
-    if not np.any(touched):
-        return guess
-    m = problem.rider.mass_kg
-    step = np.diff(mesh)
-    inputs = problem.inputs(mesh)
-    v = np.sqrt(2.0 * guess.kinetic)
-    drag, rolling, _ = problem.forces(inputs, v)
-    resisting = 0.5 * ((drag + rolling)[1:] + (drag + rolling)[:-1])
-    resisting += m * problem.gravity_mps2 * np.diff(inputs.elevation_m) / step
-    push = problem.rider.max_power(v) / v
-    needed = (m * np.diff(guess.kinetic) / step + resisting) / (0.5 * (push[1:] + push[:-1]))
-    setting = np.where(touched, np.clip(needed, 0.0, 1.0), guess.power_setting)
-    if guess.brake_setting is None or problem.rider.max_brake_force_n <= 0.0:
-        return replace(guess, power_setting=setting)
-    braking = np.clip(-needed * 0.5 * (push[1:] + push[:-1]) / problem.rider.max_brake_force_n, 0.0, 1.0)
-    return replace(guess, power_setting=setting, brake_setting=np.where(touched, braking, guess.brake_setting))
 
 
 def graded_around(mesh: FloatArray, point_m: float, first_step_m: float, growth: float) -> FloatArray:

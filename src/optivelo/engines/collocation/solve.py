@@ -17,7 +17,6 @@ from optivelo.engines.collocation.mesh import (
     graded_around,
     graded_mesh,
     limit_ramp_ends,
-    refined_guess,
     refined_mesh,
     repaired_mesh,
     split_parts,
@@ -207,7 +206,7 @@ def solve_collocation(
     refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
                            options.switch_growth)
     if refined is not None:
-        solution = _timed_solve(transcription, refined, refined_guess(problem, solution, refined), solves,
+        solution = _timed_solve(transcription, refined, solution.on(refined), solves,
                                 refined=True)
     objective = problem.objective
     spent = float(solution.energy_j[-1])
@@ -320,7 +319,7 @@ def verified_plan(
             mesh = repaired_mesh(plan)
             if mesh is None:
                 break
-            solution = _timed_solve(transcription, mesh, refined_guess(problem, solution, mesh), solves,
+            solution = _timed_solve(transcription, mesh, solution.on(mesh), solves,
                                     repair=repair)
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
         plan = accept(plan)
