@@ -180,7 +180,9 @@ def test_a_first_plan_that_passes_its_check_is_the_plan_and_a_finer_mesh_agrees(
     """The default options: one solve on the course grid, no refined re-solve, and the time of half the step."""
     problem = time_trial(one_hill())
     plan = solve_collocation(problem)
-    assert [sorted(solve) for solve in plan.solver["solves"]] == [["intervals", "iterations", "seconds", "status"]]
+    assert [sorted(solve) for solve in plan.solver["solves"]] == [
+        ["cpu_seconds", "intervals", "iterations", "seconds", "status"]
+    ]
     assert plan.verification["w_prime_balance_min_j"] >= -W_PRIME_RTOL * W_PRIME_J
     finer = solve_collocation(problem, CollocationOptions(max_step_m=5.0))
     assert finer.solver["intervals"] > 1.5 * plan.solver["intervals"]
