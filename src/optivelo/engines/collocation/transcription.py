@@ -337,14 +337,18 @@ class Transcription:
 
         Without W' the barrier parameter follows IPOPT's adaptive rule (Mehrotra's
         probing), from :data:`_COLD_BARRIER` when cold: 33 iterations instead of 51
-        on a 41 km recording, 29 instead of 35 warm. The W' program, cold, follows the
+        on a 41 km recording. The W' program, cold, follows the
         adaptive rule with the quality-function oracle from IPOPT's default start: on
         the fastest ride of issue 13's strong rider 41-47 iterations instead of 82
         (monotone rule) on a flat 10 km, 33 instead of 114 on a 6 km climb at 8 %, 74
-        instead of 151 on the 41 km Edge 810 recording. Warm it keeps the monotone rule
+        instead of 151 on the 41 km Edge 810 recording. Warm, both follow the monotone rule
         (from :data:`_WARM_BARRIER`), starting from the previous solve's multipliers
-        too: the refined solve on 40 km of rolling hills took 53 iterations, against
-        119 with the quality-function oracle (the probing oracle warm: 62-248 on 10 km).
+        too: the W' refined solve on 40 km of rolling hills took 53 iterations, against
+        119 with the quality-function oracle (the probing oracle warm: 62-248 on 10 km);
+        without W' the refined solve on the 92.6 km garmin-edge-500 recording (28,532
+        intervals) took 38 instead of 53 with the probing oracle, and 35 with IPOPT's own
+        warm-start pushes of the point and the multipliers at :data:`_WARM_BARRIER` too
+        (IPOPT's default 1e-3); 27 instead of 34 on Edge 810 at 28 km/h.
         """
         settings: dict[str, Any] = {
             "print_time": False,
