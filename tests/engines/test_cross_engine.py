@@ -216,6 +216,7 @@ def test_ipopt_failure_carries_its_status() -> None:
 
 
 @pytest.mark.parametrize(("name", "value"), [("intervals", 1), ("growth", 1.0), ("first_step_m", 0.0),
+                                             ("switch_growth", 2.5), ("switch_first_step_m", -0.2),
                                              ("refinements", -1), ("tolerance", 0.0), ("max_iterations", 0)])
 def test_options_are_checked(name: str, value: float) -> None:
     with pytest.raises(InputError, match=f"collocation.{name}"):
