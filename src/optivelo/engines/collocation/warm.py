@@ -29,12 +29,15 @@ from typing import Any
 
 import numpy as np
 
+from optivelo.arrays import FloatArray
+from optivelo.engines.collocation.mesh import graded_around
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
     SPEED_TOLERANCE_MPS,
     TIME_RTOL,
     CollocationOptions,
 )
+from optivelo.engines.collocation.program import switch_estimates
 from optivelo.engines.collocation.solve import SOLVED, acceptance, check_before_solving, verified_plan
 from optivelo.engines.collocation.transcription import Duals, Guess, IpoptStopError, Solution, Transcription
 from optivelo.engines.launch import solve_from_standing
@@ -192,10 +195,11 @@ def _resolved(warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] 
         raise WarmStartError(f"the warm start's mesh covers {mesh[0]:g} to {mesh[-1]:g} m, the course "
                              f"{course.start_m:g} to {course.end_m:g} m")  # fmt: skip
     check_before_solving(problem)
+    mesh = _regraded(warm)
     transcription = Transcription(problem, warm.options)
     transcription.ipopt_settings = dict(WARM_IPOPT)
     try:
-        solution = transcription.solve(mesh, _guess(warm, transcription))
+        solution = transcription.solve(mesh, _guess(warm, transcription, mesh))
     except IpoptStopError as stop:
         raise WarmStartError(f"IPOPT stopped from the warm start: {stop.status}") from None
     solves: list[dict[str, Any]] = [{"intervals": int(mesh.size - 1), "iterations": solution.iterations,
@@ -222,8 +226,28 @@ def _target_text(warm: WarmStart) -> str:
     return f"{float(solution.energy_j[-1]):.0f} J"
 
 
-def _guess(warm: WarmStart, transcription: Transcription) -> Guess:
-    """The warm start's solution on its own mesh, its multipliers rescaled to ``transcription``'s program.
+def _regraded(warm: WarmStart) -> FloatArray:
+    """The warm start's mesh [m], graded again around its switching points from ``first_step_m`` by ``growth``.
+
+    The engine's refined mesh grades its switches from ``switch_first_step_m`` by
+    ``switch_growth`` (0.2 m by 1.5), fine for some 20 m either side; a new target moves the
+    switches further, onto the coarse mesh, and the re-plan then misses its re-simulation
+    and repairs its mesh. Graded as A and B are (2 cm by 1.1), the fine mesh reaches some
+    100 m either side. Measured on the web page's slider (``bench_web.py``, the 41 km Edge
+    810 recording, 2026-12-18, load 5-7): on the warm start's mesh as it was, 2 of the 4
+    re-plans of the drag took two mesh repairs each (the worker's CPU 5.9 s median); graded
+    again, none (38-43 iterations, 3.6 s median; 3.5 s before the refined mesh's grading
+    changed, one repair in 4).
+    """
+    solution, options = warm.solution, warm.options
+    mesh = solution.distance_m
+    graded = [graded_around(mesh, switch, options.first_step_m, options.growth)
+              for switch in switch_estimates(solution).tolist()]
+    return np.unique(np.concatenate([mesh, *graded]))
+
+
+def _guess(warm: WarmStart, transcription: Transcription, mesh: FloatArray) -> Guess:
+    """The warm start's solution on ``mesh`` [m], its multipliers rescaled to ``transcription``'s program.
 
     The scales of the program follow the target (:class:`~optivelo.engines.collocation.transcription.Transcription`).
     A cost multiplied by ``a`` multiplies every multiplier by ``a``, a constraint multiplied by ``c``
@@ -231,7 +255,7 @@ def _guess(warm: WarmStart, transcription: Transcription) -> Guess:
     (``min-time``), the state equation's defects and the energy constraint by the energy, the time
     constraint by the time; the bounds and the defects of W' keep theirs.
     """
-    guess = warm.solution.on(warm.solution.distance_m)
+    guess = warm.solution.on(mesh)
     duals = guess.duals
     if duals is None:
         return guess
