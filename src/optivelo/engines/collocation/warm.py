@@ -2,9 +2,10 @@
 
 The page's target-time slider asks for plan after plan that differ only in the
 target time (or energy). :func:`resolve` solves such a problem on the mesh of
-the previous plan, IPOPT started from that plan's primal and dual values near the
-end of the barrier's path (:data:`WARM_IPOPT`), and checks the plan as the engine
-does (:func:`~optivelo.engines.collocation.solve.verified_plan`: re-simulated, its
+the previous plan (graded again around its switches, :func:`_regraded`), IPOPT
+started from that plan's primal and dual values near the end of the barrier's path
+(:data:`WARM_IPOPT`), and checks the plan as the engine does
+(:func:`~optivelo.engines.collocation.solve.verified_plan`: re-simulated, its
 mesh repaired where it fails). A plan is a plan of the new target to the engine's
 tolerances (its time and energy within :data:`~optivelo.engines.collocation.options.TIME_RTOL`
 and :data:`~optivelo.engines.collocation.options.ENERGY_RTOL` of a cold plan's): IPOPT
@@ -212,7 +213,8 @@ def _resolved(warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] 
     plan = verified_plan(transcription, solution, solves, started, acceptance(problem, finish))
     plan.solver["seconds"] = time.perf_counter() - started
     plan.solver["warm_start"] = (
-        f"re-planned on the mesh of the previous plan ({warm.kind}, target {_target_text(warm)}), "
+        f"re-planned on the mesh of the previous plan ({warm.kind}, target {_target_text(warm)}; graded again "
+        "around its switches), "
         "IPOPT started from its primal and dual values"
     )
     return plan
