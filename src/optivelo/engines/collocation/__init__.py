@@ -78,7 +78,8 @@ interval) and solved once on the course grid from a guess that nearly meets the
 state equation (the target's average speed, within reach of full power from A,
 :func:`~optivelo.engines.bounds.full_power_sweep`). It is then solved once more,
 warm, on the mesh refined where the first solution shows it is needed
-(:func:`~optivelo.engines.collocation.mesh.refined_mesh`): graded down to 2 cm
+(:func:`~optivelo.engines.collocation.mesh.refined_mesh`): graded down to 0.2 m
+(``CollocationOptions.switch_first_step_m``)
 around each switching point, located inside its interval from the interval's
 mixed control; split where the trapezoidal rule misses the exact ride of the
 program's own control (full power, coasting, full braking: two Runge-Kutta steps

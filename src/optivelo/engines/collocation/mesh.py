@@ -127,19 +127,25 @@ def limit_ramp_ends(problem: Problem) -> FloatArray:
 
 
 def refined_mesh(
-    problem: Problem,
-    solution: Solution,
-    fixed: NDArray[np.bool_],
-    switches_m: FloatArray,
-    first_step_m: float,
-    growth: float,
+    solution: Solution, parts: NDArray[np.int_], switches_m: FloatArray, first_step_m: float, growth: float
 ) -> FloatArray | None:
-    """The solution's mesh split where the trapezoidal rule misses the ride of its own fixed controls, and at switches.
+    """The solution's mesh, each interval split into its ``parts`` (:func:`split_parts`), and graded at switches.
 
     ``None`` where nothing needs splitting. Around each estimated switching
     point (``switches_m`` [m], :func:`~optivelo.engines.collocation.program.switch_estimates`)
     nodes are added from ``first_step_m`` growing by ``growth`` up to the
-    local step, so that the next solve places the switch to a few centimetres.
+    local step, so that the next solve places the switch to a few decimetres.
+    """
+    x = solution.distance_m
+    if switches_m.size == 0 and not np.any(parts > 1):
+        return None
+    split = _split_evenly(x, parts)
+    graded = [graded_around(split, switch, first_step_m, growth) for switch in switches_m.tolist()]
+    return np.unique(np.concatenate([split, *graded]))
+
+
+def split_parts(problem: Problem, solution: Solution, fixed: NDArray[np.bool_]) -> NDArray[np.int_]:
+    """Into how many parts to split each interval where the trapezoidal rule misses the ride of its controls [-].
 
     On the intervals whose control the program rides as it is (``fixed``: full
     power, coasting, braking at ``B_max``), the re-simulation integrates the
@@ -182,12 +188,7 @@ def refined_mesh(
     time_share = 0.25 * TIME_RTOL * float(solution.time_s[-1]) * step / float(x[-1] - x[0])
     miss = np.where(fixed, np.maximum(speed_miss, np.abs(ridden_s - planned_s) / time_share), 0.0)
     miss = np.where(fixed, miss, _held_miss(problem, x, v))
-    parts = np.where(miss > 1.0, np.clip(np.ceil(np.sqrt(miss)), 2, SWITCH_PARTS), 1).astype(int)
-    if switches_m.size == 0 and not np.any(parts > 1):
-        return None
-    split = _split_evenly(x, parts)
-    graded = [graded_around(split, switch, first_step_m, growth) for switch in switches_m.tolist()]
-    return np.unique(np.concatenate([split, *graded]))
+    return np.where(miss > 1.0, np.clip(np.ceil(np.sqrt(miss)), 2, SWITCH_PARTS), 1).astype(int)
 
 
 def graded_around(mesh: FloatArray, point_m: float, first_step_m: float, growth: float) -> FloatArray:

@@ -19,6 +19,7 @@ from optivelo.engines.collocation.mesh import (
     limit_ramp_ends,
     refined_mesh,
     repaired_mesh,
+    split_parts,
 )
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
@@ -195,23 +196,18 @@ def solve_collocation(
     for _ in range(options.refinements + 1):
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
         mesh = _mesh(problem, options, clusters)
-        solved = time.perf_counter()
-        solution = _solve_on(transcription, mesh, None if solution is None else solution.on(mesh))
-        solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
-                       "seconds": time.perf_counter() - solved})
+        solution = _timed_solve(transcription, mesh, None if solution is None else solution.on(mesh), solves)
     assert solution is not None
     if problem.rider.has_w_prime:  # W': the first plan, where it passes its check, is the plan (see below)
         first = _accepted_first(transcription, solution, solves, started, acceptance(problem, finish))
         if first is not None:
             return first
-    refined = refined_mesh(
-        problem, solution, fixed_intervals(solution), switch_estimates(solution), options.first_step_m, options.growth
-    )
+    parts = split_parts(problem, solution, fixed_intervals(solution))
+    refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
+                           options.switch_growth)
     if refined is not None:
-        solved = time.perf_counter()
-        solution = _solve_on(transcription, refined, solution.on(refined))
-        solves.append({"intervals": int(refined.size - 1), "iterations": solution.iterations,
-                       "status": solution.status, "refined": True, "seconds": time.perf_counter() - solved})
+        solution = _timed_solve(transcription, refined, solution.on(refined), solves,
+                                refined=True)
     objective = problem.objective
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
@@ -278,6 +274,10 @@ def _accepted_first(
     (83 kg, CP 410 W, W' 22 kJ), 2e-6 of the time on 10 km of rolling hills and
     8e-7 on 40 km, where it took 43 and 53 more IPOPT iterations (about as long as
     the first solve).
+
+    Without W' the first plan is refined all the same: where it passes (Fig. 3, 4,100
+    intervals) its switches lie anywhere inside their intervals of the first mesh, 4.0 m
+    from the exact engine's where the refined plan's lie within 0.8 m (measured 2026-12-18).
     """
     problem = transcription.problem
     try:
@@ -319,13 +319,26 @@ def verified_plan(
             mesh = repaired_mesh(plan)
             if mesh is None:
                 break
-            solution = _solve_on(transcription, mesh, solution.on(mesh))
-            solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations,
-                           "status": solution.status, "repair": repair})
+            solution = _timed_solve(transcription, mesh, solution.on(mesh), solves,
+                                    repair=repair)
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
         plan = accept(plan)
     _tell_solved(transcription, solution)
     return plan
+
+
+def _timed_solve(
+    transcription: Transcription, mesh: FloatArray, guess: Guess | None, solves: list[dict[str, Any]], **marks: Any
+) -> Solution:
+    """:func:`_solve_on`, its record appended to ``solves``: intervals, iterations, status, wall and CPU seconds [s].
+
+    ``marks`` are added to the record (``refined=True``, ``repair=k``).
+    """
+    wall, cpu = time.perf_counter(), time.process_time()
+    solution = _solve_on(transcription, mesh, guess)
+    solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
+                   **marks, "seconds": time.perf_counter() - wall, "cpu_seconds": time.process_time() - cpu})
+    return solution
 
 
 def _solve_on(transcription: Transcription, mesh: FloatArray, guess: Guess | None) -> Solution:

@@ -337,14 +337,18 @@ class Transcription:
 
         Without W' the barrier parameter follows IPOPT's adaptive rule (Mehrotra's
         probing), from :data:`_COLD_BARRIER` when cold: 33 iterations instead of 51
-        on a 41 km recording, 29 instead of 35 warm. The W' program, cold, follows the
+        on a 41 km recording. The W' program, cold, follows the
         adaptive rule with the quality-function oracle from IPOPT's default start: on
         the fastest ride of issue 13's strong rider 41-47 iterations instead of 82
         (monotone rule) on a flat 10 km, 33 instead of 114 on a 6 km climb at 8 %, 74
-        instead of 151 on the 41 km Edge 810 recording. Warm it keeps the monotone rule
+        instead of 151 on the 41 km Edge 810 recording. Warm, both follow the monotone rule
         (from :data:`_WARM_BARRIER`), starting from the previous solve's multipliers
-        too: the refined solve on 40 km of rolling hills took 53 iterations, against
-        119 with the quality-function oracle (the probing oracle warm: 62-248 on 10 km).
+        too: the W' refined solve on 40 km of rolling hills took 53 iterations, against
+        119 with the quality-function oracle (the probing oracle warm: 62-248 on 10 km);
+        without W' the refined solve on the 92.6 km garmin-edge-500 recording (28,532
+        intervals) took 38 instead of 53 with the probing oracle, and 35 with IPOPT's own
+        warm-start pushes of the point and the multipliers at :data:`_WARM_BARRIER` too
+        (IPOPT's default 1e-3); 27 instead of 34 on Edge 810 at 28 km/h.
         """
         settings: dict[str, Any] = {
             "print_time": False,
@@ -356,14 +360,17 @@ class Transcription:
         left_s = remaining_s()
         if left_s is not None:  # a time budget in force (optivelo.budget): IPOPT runs in C, out of the timer's reach
             settings["ipopt.max_wall_time"] = max(left_s, 0.1)
-        if not self.w_prime:
-            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
-                             "ipopt.mu_init": _COLD_BARRIER})
-        elif guess is None:
-            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "quality-function"})
-        if guess is not None:  # start near the previous solution, and near the end of the barrier's path
+        if guess is None:
+            settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "quality-function"} if self.w_prime
+                            else {"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
+                                  "ipopt.mu_init": _COLD_BARRIER})
+        else:  # start near the previous solution, and near the end of the barrier's path (the monotone rule)
             settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
                              "ipopt.bound_frac": _WARM_BARRIER})
+            if guess.duals is not None:  # IPOPT's own pushes of a warm start's point and multipliers (1e-3)
+                settings.update({f"ipopt.warm_start_{name}": _WARM_BARRIER for name in
+                                 ("bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac",
+                                  "mult_bound_push")})
         settings.update(self.ipopt_settings)
         return settings
 
