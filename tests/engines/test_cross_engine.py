@@ -62,12 +62,13 @@ CASES = {
 
 MEASURED = {
     # Collocation (default options) against exact: relative energy, time and multiplier, cruise speed [km/h] and
-    # switching points [m] (``tests.engines.agreement.measure``), measured on 2026-12-17 by running these cases.
-    "fig3-problem1": Agreement(2.5e-7, 4e-16, 1.8e-6, 2.3e-5, 0.82),
-    "fig3-problem2": Agreement(1.0e-8, 1.4e-7, 1.3e-6, 1.8e-5, 0.94),
-    "head-wind": Agreement(3.2e-7, 4.2e-13, 1.4e-6, 2.0e-5, 0.86),
-    "track-wind-vector": Agreement(1.2e-7, 1e-14, 2.0e-7, 1.5e-4, 0.29),
-    "speed-dependent-power": Agreement(2.8e-6, 8e-15, 4.6e-6, 5.8e-5, 0.30),
+    # switching points [m] (``tests.engines.agreement.measure``), measured on 2026-12-18 by running these cases
+    # (the refined mesh graded around switches from 0.2 m by 1.5).
+    "fig3-problem1": Agreement(4.4e-8, 9e-16, 1.2e-6, 1.6e-5, 1.40),
+    "fig3-problem2": Agreement(1.0e-8, 3.1e-8, 1.4e-6, 1.9e-5, 1.74),
+    "head-wind": Agreement(1.0e-8, 1.1e-13, 7.5e-8, 1.1e-6, 1.44),
+    "track-wind-vector": Agreement(3.6e-7, 3.2e-16, 2.9e-7, 3.9e-6, 0.22),
+    "speed-dependent-power": Agreement(1.7e-7, 1.3e-12, 3.5e-7, 4.4e-6, 0.22),
 }
 TOLERANCE = {
     # Ten times the measure; the time of Problem 1 is its target, met by both to round-off (1e-9); switching
