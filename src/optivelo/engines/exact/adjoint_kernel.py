@@ -20,12 +20,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel, max_power, max_power_slope
+from optivelo.ride.cells import BAD_STAGE_SPLIT, MAX_SPLIT, SMALLEST_CELL_M
 from optivelo.ride.dopri_kernel import TABLEAU
 
-__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells"]
+__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells", "split_coarse"]
+
+IntArray = NDArray[np.int64]
 
 STALL, SWITCH, EXIT, BAD_STAGE = 1, 2, 4, 8
 """Flags of the events found in the stopping cell; ``BAD_STAGE``: a stage's speed not positive (split the cell)."""
@@ -179,3 +183,86 @@ def adjoint_cells(
         if flags:
             return states, errors, i, flags
     return states, errors, -1, 0
+
+
+@compile_kernel
+def split_coarse(
+    start_m: FloatArray,
+    width_m: FloatArray,
+    inputs: FloatArray,
+    cruise_mps: FloatArray,
+    errors: FloatArray,
+    stop: int,
+    bad_stage: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray]:
+    """The cells after a pass of :func:`adjoint_cells`, split where the error was too large; ``n = 0`` if none is.
+
+    The arithmetic of :func:`~optivelo.ride.cells.refined_parts` and
+    :func:`~optivelo.ride.cells.split_cells` in one compiled call, operation for
+    operation. The inputs of the cells left whole and ``V`` at the ends that did not
+    move are carried over; the caller evaluates the others.
+
+    Parameters
+    ----------
+    start_m, width_m : ndarray
+        The cells' starts and widths [m], shape ``(n,)``.
+    inputs : ndarray
+        Their inputs at the stages, shape ``(n, 6, 8)``.
+    cruise_mps : ndarray
+        ``V`` at the first cell's start and at each cell's end [m/s], shape ``(n + 1,)``.
+    errors, stop, bad_stage
+        The pass's errors over the tolerance [-], stopping cell and whether a stage's speed was not positive.
+
+    Returns
+    -------
+    start_m, width_m, inputs, cruise_mps : ndarray
+        The new cells, as the parameters (empty when no cell is split).
+    fresh : ndarray of int
+        The new cells whose inputs must be evaluated.
+    fresh_ends : ndarray of int
+        The indices into the new ``cruise_mps`` whose ``V`` must be evaluated.
+    """
+    n = width_m.size
+    end = n if stop < 0 else stop + (0 if bad_stage else 1)
+    parts = np.ones(n, dtype=np.int64)
+    for i in range(end):
+        if errors[i] > 1.0:
+            parts[i] = int(min(max(math.ceil(1.2 * errors[i] ** 0.2), 2.0), float(MAX_SPLIT)))
+    if bad_stage:
+        parts[stop] = BAD_STAGE_SPLIT
+    split = False
+    for i in range(n):
+        if abs(width_m[i]) < SMALLEST_CELL_M:
+            parts[i] = 1
+        split = split or parts[i] > 1
+    if not split:
+        empty = np.empty(0, dtype=np.int64)
+        return np.empty(0), np.empty(0), np.empty((0, inputs.shape[1], inputs.shape[2])), np.empty(0), empty, empty
+    total = int(parts.sum())
+    new_start, new_width = np.empty(total), np.empty(total)
+    new_inputs = np.empty((total, inputs.shape[1], inputs.shape[2]))
+    new_cruise = np.empty(total + 1)
+    new_cruise[0] = cruise_mps[0]
+    fresh, fresh_ends = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
+    fresh_count, ends_count, k = 0, 0, 0
+    for i in range(n):
+        count = parts[i]
+        width = width_m[i] / count
+        cell_end = start_m[i] + width_m[i]
+        for offset in range(count):
+            start = start_m[i] + offset * width
+            last = offset == count - 1
+            new_start[k] = start
+            new_width[k] = (cell_end if last else start + width) - start
+            if count == 1:
+                new_inputs[k] = inputs[i]
+            else:
+                fresh[fresh_count] = k
+                fresh_count += 1
+            if last and start + new_width[k] == start_m[i] + width_m[i]:
+                new_cruise[k + 1] = cruise_mps[i + 1]  # the same end: the same V
+            else:
+                fresh_ends[ends_count] = k + 1
+                ends_count += 1
+            k += 1
+    return new_start, new_width, new_inputs, new_cruise, fresh[:fresh_count], fresh_ends[:ends_count]

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike
 from optivelo.arrays import FloatArray
 from optivelo.engines.exact.roots import brentq
 from optivelo.model.problem import Problem
-from optivelo.ride.cells import SMALLEST_CELL_M, refined_parts, split_cells
+from optivelo.ride.cells import SMALLEST_CELL_M
 
 __all__ = ["BangEvents", "CellSolution", "bang_arc", "stage_inputs"]
 
@@ -178,24 +178,26 @@ def bang_arc(
     budget of rate evaluations: a cell's seven compiled stages cost less than one
     evaluation of the rates in Python).
     """
-    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, adjoint_cells
+    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, adjoint_cells, split_coarse
 
     cell_m, width_m, inputs = _cell_inputs(problem, start_m, end_m)
+    inputs[:, :, 7] = events.brake_n  # the arc's own copy of the inputs (never the cache's rows)
     settings = events.settings()
     start = np.asarray(y, dtype=float).reshape(6)
+    cruise = _cruise_at(events, np.concatenate((cell_m[:1], cell_m + width_m)))
     while True:
-        inputs[:, :, 7] = events.brake_n  # the arc's own copy of the inputs (never the cache's rows)
-        cruise = _cruise_at_ends(events, cell_m, width_m)
         rates = np.zeros((width_m.size, 7, 6))
         states, errors, stop, flags = adjoint_cells(
             width_m, inputs, problem.rider.mass_kg, eta, multiplier, start, *table, settings, cruise, rtol, atol, rates
         )
-        parts = refined_parts(errors, width_m, stop, flags == BAD_STAGE)
-        if np.all(parts == 1):
+        split = split_coarse(cell_m, width_m, inputs, cruise, errors, stop, flags == BAD_STAGE)
+        if not split[0].size:
             break
-        split = split_cells(cell_m, width_m, parts)
-        cell_m, width_m = split.start_m, split.width_m
-        inputs = split.rows(inputs, lambda start, width: stage_inputs(problem, start, width))
+        cell_m, width_m, inputs, cruise, fresh, fresh_ends = split
+        inputs[fresh] = stage_inputs(problem, cell_m[fresh], width_m[fresh])
+        inputs[fresh, :, 7] = events.brake_n
+        if events.exit_direction != 0.0:
+            cruise[fresh_ends] = _cruise_at(events, cell_m[fresh_ends - 1] + width_m[fresh_ends - 1])
     count = width_m.size if stop < 0 else stop + 1
     evaluations = count  # a cell's seven compiled stages cost less than one rate evaluation in Python
     if flags == BAD_STAGE:  # too narrow to split: the speed collapses here, a stall
@@ -272,9 +274,9 @@ def _cell_polynomial(solution: CellSolution, component: int) -> Callable[[float]
     return value
 
 
-def _cruise_at_ends(events: BangEvents, cell_m: FloatArray, width_m: FloatArray) -> FloatArray:
-    """``V`` at the first cell's start and at each cell's end [m/s] (zeros without an exit event)."""
+def _cruise_at(events: BangEvents, distance_m: FloatArray) -> FloatArray:
+    """``V`` at distances [m/s] (zeros without an exit event)."""
     if events.exit_direction == 0.0:
-        return np.zeros(width_m.size + 1)
+        return np.zeros(distance_m.size)
     assert events.cruise_array is not None
-    return np.asarray(events.cruise_array(np.concatenate((cell_m[:1], cell_m + width_m))), dtype=float)
+    return np.asarray(events.cruise_array(distance_m), dtype=float)
