@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from bisect import bisect_right
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -40,6 +40,10 @@ class Field:
         ``x [m] -> d value / dx`` on arrays [unit of value per m].
     constant_value : float or None
         The value when the field is constant, else ``None``.
+    cubic : tuple of ndarray or None
+        For a field interpolated from samples: the knots [m] and the piecewise
+        cubic's coefficients in the offset from each knot, highest first, shape
+        ``(n - 1, 4)`` (what the compiled kernels evaluate); else ``None``.
     """
 
     function: Callable[[FloatArray], FloatArray]
@@ -47,6 +51,7 @@ class Field:
     constant_value: float | None = None
     scalar_function: Callable[[float], float] | None = None
     scalar_derivative: Callable[[float], float] | None = None
+    cubic: tuple[FloatArray, FloatArray] | None = field(default=None, compare=False, repr=False)
 
     @classmethod
     def constant(cls, value: float) -> Field:
@@ -111,7 +116,11 @@ class Field:
             return np.where(inside, slope(np.clip(s, lo, hi)), 0.0)
 
         return cls(
-            function=function, derivative_function=derivative, scalar_function=scalar, scalar_derivative=scalar_slope
+            function=function,
+            derivative_function=derivative,
+            scalar_function=scalar,
+            scalar_derivative=scalar_slope,
+            cubic=(x.copy(), np.ascontiguousarray(interpolant.c.T, dtype=float)),
         )
 
     @classmethod

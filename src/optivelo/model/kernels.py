@@ -13,21 +13,25 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from functools import cache
-from typing import Any, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.budget import timer_armed, timer_held
 from optivelo.errors import BudgetExceededError
+from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
 from optivelo.model.rider import PowerTable, Rider
 
 __all__ = [
     "INPUT_COLUMNS",
+    "InputTables",
     "compile_inlined",
     "compile_kernel",
     "input_rows",
+    "input_tables",
     "max_power",
     "max_power_slope",
     "power_table",
@@ -136,6 +140,109 @@ def input_rows(problem: Problem, distance_m: FloatArray, power_setting: float = 
     rows[:, 5] = problem.rider.mass_kg * problem.gravity_mps2 * problem.course.grade(x)
     rows[:, 6] = power_setting
     return rows
+
+
+class InputTables(NamedTuple):
+    """The inputs' fields as data for the kernels (:func:`input_tables`, :func:`table_rows`).
+
+    Column ``c`` of :data:`INPUT_COLUMNS` (``c < 6``) is ``constants[c]`` where it has no
+    pieces, else the piecewise cubic on ``knots[knot_offsets[c]:knot_offsets[c + 1]]`` [m]
+    with the coefficients ``coefficients[piece_offsets[c]:piece_offsets[c + 1]]``
+    (highest first); column 5 is ``weight_n`` times the elevation's slope.
+    """
+
+    constants: FloatArray
+    knots: FloatArray
+    coefficients: FloatArray
+    knot_offsets: NDArray[np.int64]
+    piece_offsets: NDArray[np.int64]
+    weight_n: float
+
+
+def input_tables(problem: Problem) -> InputTables | None:
+    """The fields of :func:`input_rows` as :class:`InputTables`, or ``None`` if one is neither constant nor sampled.
+
+    Sampled fields (:meth:`~optivelo.model.fields.Field.from_samples`) keep their
+    PCHIP's pieces; the elevation's slope is the derivative's pieces, as scipy forms them.
+    """
+    resistance = problem.resistance
+    tail, cross = problem.wind_fields
+    slope = resistance.rolling_force_speed_slope_n_s_per_m if resistance.has_speed_dependent_rolling else None
+    fields = (resistance.drag_coefficient_kg_per_m, tail, cross, resistance.rolling_force_n, slope,
+              problem.course.elevation_m)
+    constants = np.zeros(6)
+    knots: list[FloatArray] = []
+    pieces: list[FloatArray] = []
+    for column, field in enumerate(fields):
+        if field is None or field.constant_value is not None:
+            constants[column] = 0.0 if field is None or column == 5 else field.constant_value
+            knots.append(np.empty(0))
+            pieces.append(np.empty((0, 4)))
+            continue
+        table = _cubic(field, derivative=column == 5)
+        if table is None:
+            return None
+        knots.append(table[0])
+        pieces.append(table[1])
+    return InputTables(
+        constants,
+        np.concatenate(knots),
+        np.ascontiguousarray(np.concatenate(pieces)),
+        np.cumsum([0] + [k.size for k in knots]).astype(np.int64),
+        np.cumsum([0] + [p.shape[0] for p in pieces]).astype(np.int64),
+        problem.rider.mass_kg * problem.gravity_mps2,
+    )
+
+
+def _cubic(field: Field, derivative: bool) -> tuple[FloatArray, FloatArray] | None:
+    """A sampled field's knots [m] and cubic pieces (highest first); its derivative's, padded with a zero, if asked."""
+    if field.cubic is None:
+        return None
+    knots, coefficients = field.cubic
+    if not derivative:
+        return knots, coefficients
+    slope = coefficients[:, :3] * np.array([3.0, 2.0, 1.0])  # scipy's PPoly.derivative
+    return knots, np.hstack((np.zeros((slope.shape[0], 1)), slope))
+
+
+@compile_kernel
+def _table_value(x: float, column: int, tables_knots: FloatArray, coefficients: FloatArray,
+                 knot_offsets: NDArray[np.int64], piece_offsets: NDArray[np.int64], held: bool) -> float:
+    """Column ``column``'s piecewise cubic at ``x`` [m], as scipy's ``PPoly`` evaluates it.
+
+    ``held``: the end values beyond the ends (a field); else zero there (the elevation's slope).
+    """
+    knots = tables_knots[knot_offsets[column]:knot_offsets[column + 1]]
+    lo, hi = knots[0], knots[-1]
+    if not (lo <= x <= hi):
+        if not held:
+            return 0.0
+        x = min(max(x, lo), hi)
+    n = knots.size
+    i = n - 2 if x == hi else np.searchsorted(knots, x, side="right") - 1
+    c = coefficients[piece_offsets[column] + i]
+    s = x - knots[i]
+    result, z = 0.0, 1.0
+    for k in range(4):  # scipy's evaluate_poly1: the lowest power first
+        result = result + c[3 - k] * z * 1.0
+        if k < 3:
+            z *= s
+    return result
+
+
+@compile_kernel
+def table_rows(distance_m: FloatArray, constants: FloatArray, knots: FloatArray, coefficients: FloatArray,
+               knot_offsets: NDArray[np.int64], piece_offsets: NDArray[np.int64], weight_n: float,
+               out: FloatArray) -> None:
+    """:func:`input_rows` at distances [m] from :class:`InputTables`' fields into ``out`` (columns 0 to 5 only)."""
+    for j in range(distance_m.size):
+        x = distance_m[j]
+        for column in range(6):
+            if knot_offsets[column + 1] == knot_offsets[column]:
+                out[j, column] = constants[column]
+            else:
+                value = _table_value(x, column, knots, coefficients, knot_offsets, piece_offsets, column != 5)
+                out[j, column] = weight_n * value if column == 5 else value
 
 
 def power_table(rider: Rider) -> tuple[FloatArray, FloatArray] | None:

@@ -23,11 +23,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
-from optivelo.model.kernels import compile_kernel, max_power, max_power_slope
+from optivelo.model.kernels import InputTables, compile_kernel, max_power, max_power_slope, table_rows
 from optivelo.ride.cells import BAD_STAGE_SPLIT, MAX_SPLIT, SMALLEST_CELL_M
-from optivelo.ride.dopri_kernel import TABLEAU
+from optivelo.ride.dopri_kernel import STAGES, TABLEAU
 
-__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells", "split_coarse"]
+__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells", "bang_passes", "split_coarse"]
 
 IntArray = NDArray[np.int64]
 
@@ -35,6 +35,7 @@ STALL, SWITCH, EXIT, BAD_STAGE = 1, 2, 4, 8
 """Flags of the events found in the stopping cell; ``BAD_STAGE``: a stage's speed not positive (split the cell)."""
 
 _A, _B, _E = TABLEAU
+_STAGE_POINTS = np.array(STAGES)
 
 
 @compile_kernel
@@ -266,3 +267,76 @@ def split_coarse(
                 ends_count += 1
             k += 1
     return new_start, new_width, new_inputs, new_cruise, fresh[:fresh_count], fresh_ends[:ends_count]
+
+
+@compile_kernel
+def bang_passes(
+    start_m: FloatArray,
+    width_m: FloatArray,
+    inputs: FloatArray,
+    cruise_mps: FloatArray,
+    arc: FloatArray,
+    start: FloatArray,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    events: FloatArray,
+    atol: FloatArray,
+    tables: InputTables,
+    use_tables: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, int, int, FloatArray, IntArray,
+           IntArray]:
+    """Passes of :func:`adjoint_cells` over cells split by :func:`split_coarse` until every step is accurate.
+
+    With ``use_tables`` the inputs of new cells come from the fields' tables
+    (:func:`~optivelo.model.kernels.table_rows`, ``tables`` as
+    :class:`~optivelo.model.kernels.InputTables`); ``V`` at new ends (an arc with an
+    exit) and, without tables, the new cells' inputs are the caller's: the call then
+    returns the split cells with those to evaluate, and the caller calls again.
+
+    Parameters
+    ----------
+    start_m, width_m, inputs, cruise_mps
+        The cells (as :func:`split_coarse`'s).
+    arc : ndarray
+        ``(m [kg], eta [-], lambda [W], rtol [-], brake force [N])``.
+    start, knots, coefficients, events, atol
+        As :func:`adjoint_cells`'.
+    tables : tuple
+        The fields' tables, read only with ``use_tables``.
+    use_tables : bool
+        Whether the kernel evaluates the new cells' inputs itself.
+
+    Returns
+    -------
+    tuple
+        The cells (start, width, inputs, ``V`` at the ends), then the last pass's
+        states, errors, stop, flags and rates (:func:`adjoint_cells`), then the new
+        cells and ends the caller must evaluate (both empty when the pass is final).
+    """
+    mass_kg, eta, multiplier_w, rtol, brake_n = arc[0], arc[1], arc[2], arc[3], arc[4]
+    constants, table_knots, table_coefficients, knot_offsets, piece_offsets, weight_n = tables
+    exiting = events[3] != 0.0
+    while True:
+        rates = np.zeros((width_m.size, 7, 6))
+        states, errors, stop, flags = adjoint_cells(width_m, inputs, mass_kg, eta, multiplier_w, start, knots,
+                                                    coefficients, events, cruise_mps, rtol, atol, rates)
+        new_start, new_width, new_inputs, new_cruise, fresh, fresh_ends = split_coarse(
+            start_m, width_m, inputs, cruise_mps, errors, stop, flags == BAD_STAGE
+        )
+        if new_start.size == 0:
+            return (start_m, width_m, inputs, cruise_mps, states, errors, stop, flags, rates, fresh, fresh_ends)
+        start_m, width_m, inputs, cruise_mps = new_start, new_width, new_inputs, new_cruise
+        if use_tables:
+            for k in fresh:
+                points = start_m[k] + width_m[k] * _STAGE_POINTS
+                table_rows(points, constants, table_knots, table_coefficients, knot_offsets, piece_offsets, weight_n,
+                           inputs[k])
+                inputs[k, :, 6] = 0.0
+                inputs[k, :, 7] = brake_n
+            fresh = fresh[:0]
+        if not exiting:
+            for k in fresh_ends:
+                cruise_mps[k] = 0.0
+            fresh_ends = fresh_ends[:0]
+        if fresh.size or fresh_ends.size:
+            return (start_m, width_m, inputs, cruise_mps, states, errors, stop, flags, rates, fresh, fresh_ends)

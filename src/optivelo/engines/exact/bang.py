@@ -15,6 +15,7 @@ from __future__ import annotations
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -23,6 +24,9 @@ from optivelo.arrays import FloatArray
 from optivelo.engines.exact.roots import brentq
 from optivelo.model.problem import Problem
 from optivelo.ride.cells import SMALLEST_CELL_M
+
+if TYPE_CHECKING:
+    from optivelo.model.kernels import InputTables
 
 __all__ = ["BangEvents", "CellSolution", "bang_arc", "stage_inputs"]
 
@@ -119,6 +123,7 @@ class _GridStages:
         self.grid = grid
         self.rows = np.zeros((max(grid.size - 1, 0), 6, 8))  # the pages are touched only where filled
         self.done = np.zeros(self.rows.shape[0], dtype=bool)
+        self.tables: tuple[InputTables, bool] | None = None
 
     def rows_of(self, problem: Problem, first: int, last: int) -> FloatArray:
         """The inputs of intervals ``first`` to ``last - 1``, shape ``(last - first, 6, 8)``."""
@@ -140,6 +145,25 @@ def _grid_stages(problem: Problem) -> _GridStages:
         table = _STAGES[key] = _GridStages(problem.course.distance_m)
         weakref.finalize(problem, _STAGES.pop, key, None)
     return table
+
+
+def _tables(problem: Problem) -> tuple[InputTables, bool]:
+    """The problem's :class:`~optivelo.model.kernels.InputTables`, and whether it has any."""
+    from optivelo.model.kernels import input_tables
+
+    grid = _grid_stages(problem)
+    if grid.tables is None:
+        tables = input_tables(problem)
+        grid.tables = (tables, True) if tables is not None else (_no_tables(), False)
+    return grid.tables
+
+
+def _no_tables() -> InputTables:
+    """What :func:`~optivelo.engines.exact.adjoint_kernel.bang_passes` is handed where the fields have no tables."""
+    from optivelo.model.kernels import InputTables
+
+    offsets = np.zeros(7, dtype=np.int64)
+    return InputTables(np.zeros(6), np.zeros(1), np.zeros((1, 4)), offsets, offsets, 0.0)
 
 
 def _cell_inputs(problem: Problem, start_m: float, end_m: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -178,26 +202,25 @@ def bang_arc(
     budget of rate evaluations: a cell's seven compiled stages cost less than one
     evaluation of the rates in Python).
     """
-    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, adjoint_cells, split_coarse
+    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, bang_passes
 
     cell_m, width_m, inputs = _cell_inputs(problem, start_m, end_m)
     inputs[:, :, 7] = events.brake_n  # the arc's own copy of the inputs (never the cache's rows)
     settings = events.settings()
     start = np.asarray(y, dtype=float).reshape(6)
     cruise = _cruise_at(events, np.concatenate((cell_m[:1], cell_m + width_m)))
+    arc = np.array([problem.rider.mass_kg, eta, multiplier, rtol, events.brake_n])
+    tables, use_tables = _tables(problem)
     while True:
-        rates = np.zeros((width_m.size, 7, 6))
-        states, errors, stop, flags = adjoint_cells(
-            width_m, inputs, problem.rider.mass_kg, eta, multiplier, start, *table, settings, cruise, rtol, atol, rates
+        cell_m, width_m, inputs, cruise, states, _, stop, flags, rates, fresh, fresh_ends = bang_passes(
+            cell_m, width_m, inputs, cruise, arc, start, *table, settings, atol, tables, use_tables
         )
-        split = split_coarse(cell_m, width_m, inputs, cruise, errors, stop, flags == BAD_STAGE)
-        if not split[0].size:
+        if not fresh.size and not fresh_ends.size:
             break
-        cell_m, width_m, inputs, cruise, fresh, fresh_ends = split
-        inputs[fresh] = stage_inputs(problem, cell_m[fresh], width_m[fresh])
-        inputs[fresh, :, 7] = events.brake_n
-        if events.exit_direction != 0.0:
-            cruise[fresh_ends] = _cruise_at(events, cell_m[fresh_ends - 1] + width_m[fresh_ends - 1])
+        if fresh.size:
+            inputs[fresh] = stage_inputs(problem, cell_m[fresh], width_m[fresh])
+            inputs[fresh, :, 7] = events.brake_n
+        cruise[fresh_ends] = _cruise_at(events, cell_m[fresh_ends - 1] + width_m[fresh_ends - 1])
     count = width_m.size if stop < 0 else stop + 1
     evaluations = count  # a cell's seven compiled stages cost less than one rate evaluation in Python
     if flags == BAD_STAGE:  # too narrow to split: the speed collapses here, a stall
