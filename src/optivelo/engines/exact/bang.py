@@ -30,6 +30,8 @@ if TYPE_CHECKING:
 
 __all__ = ["BangEvents", "CellSolution", "bang_arc", "stage_inputs"]
 
+_FEW = 16
+"""Up to this many points ``V`` is taken one by one rather than on an array [-]."""
 _EVENT_TOLERANCE = 4 * np.finfo(float).eps
 """Brent's tolerance on an event's place in its cell [-] (solve_ivp's)."""
 
@@ -107,13 +109,20 @@ class CellSolution:
 def stage_inputs(problem: Problem, start_m: FloatArray, width_m: FloatArray) -> FloatArray:
     """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)`` (no setting, no brake).
 
-    :func:`~optivelo.model.kernels.input_rows`: each field once, a constant one not evaluated.
+    :func:`~optivelo.model.kernels.input_rows` (each field once, a constant one not
+    evaluated), or the same compiled from the fields' tables where they have them
+    (:func:`~optivelo.model.kernels.table_rows`).
     """
-    from optivelo.model.kernels import input_rows
+    from optivelo.model.kernels import input_rows, table_rows
     from optivelo.ride.dopri_kernel import STAGES
 
     x = (start_m[:, None] + width_m[:, None] * np.asarray(STAGES)[None, :]).ravel()
-    return input_rows(problem, x, 0.0).reshape(start_m.size, len(STAGES), 8)
+    tables, compiled = _tables(problem)
+    if not compiled:
+        return input_rows(problem, x, 0.0).reshape(start_m.size, len(STAGES), 8)
+    rows = np.zeros((x.size, 8))
+    table_rows(x, *tables, rows)
+    return rows.reshape(start_m.size, len(STAGES), 8)
 
 
 class _GridStages:
@@ -220,7 +229,7 @@ def bang_arc(
         if fresh.size:
             inputs[fresh] = stage_inputs(problem, cell_m[fresh], width_m[fresh])
             inputs[fresh, :, 7] = events.brake_n
-        cruise[fresh_ends] = _cruise_at(events, cell_m[fresh_ends - 1] + width_m[fresh_ends - 1])
+        cruise[fresh_ends] = _cruise_at(events, cell_m[fresh_ends - 1] + width_m[fresh_ends - 1], end_m)
     count = width_m.size if stop < 0 else stop + 1
     evaluations = count  # a cell's seven compiled stages cost less than one rate evaluation in Python
     if flags == BAD_STAGE:  # too narrow to split: the speed collapses here, a stall
@@ -297,9 +306,17 @@ def _cell_polynomial(solution: CellSolution, component: int) -> Callable[[float]
     return value
 
 
-def _cruise_at(events: BangEvents, distance_m: FloatArray) -> FloatArray:
-    """``V`` at distances [m/s] (zeros without an exit event)."""
+def _cruise_at(events: BangEvents, distance_m: FloatArray, end_m: float | None = None) -> FloatArray:
+    """``V`` at distances [m/s] (zeros without an exit event).
+
+    A few points short of ``end_m`` [m] (the arc's end, within the course) are taken
+    one by one on ``cruise``, which gives there what ``cruise_array`` does without its
+    overhead on arrays.
+    """
     if events.exit_direction == 0.0:
         return np.zeros(distance_m.size)
+    if end_m is not None and events.cruise is not None and distance_m.size <= _FEW and np.all(distance_m < end_m):
+        cruise = events.cruise
+        return np.array([cruise(x) for x in distance_m.tolist()])
     assert events.cruise_array is not None
     return np.asarray(events.cruise_array(distance_m), dtype=float)
