@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
-from optivelo.model.kernels import InputTables, compile_kernel, max_power, max_power_slope, table_rows
+from optivelo.model.kernels import compile_kernel, max_power, max_power_slope, table_rows
 from optivelo.ride.cells import BAD_STAGE_SPLIT, MAX_SPLIT, SMALLEST_CELL_M
 from optivelo.ride.dopri_kernel import STAGES, TABLEAU
 
@@ -281,7 +281,12 @@ def bang_passes(
     coefficients: FloatArray,
     events: FloatArray,
     atol: FloatArray,
-    tables: InputTables,
+    constants: FloatArray,
+    table_knots: FloatArray,
+    table_coefficients: FloatArray,
+    knot_offsets: IntArray,
+    piece_offsets: IntArray,
+    weight_n: float,
     use_tables: bool,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, int, int, FloatArray, IntArray,
            IntArray]:
@@ -301,8 +306,9 @@ def bang_passes(
         ``(m [kg], eta [-], lambda [W], rtol [-], brake force [N])``.
     start, knots, coefficients, events, atol
         As :func:`adjoint_cells`'.
-    tables : tuple
-        The fields' tables, read only with ``use_tables``.
+    constants, table_knots, table_coefficients, knot_offsets, piece_offsets, weight_n
+        The fields' tables (:class:`~optivelo.model.kernels.InputTables`), read only with ``use_tables``
+        (arrays rather than their tuple: numba types arrays faster).
     use_tables : bool
         Whether the kernel evaluates the new cells' inputs itself.
 
@@ -314,7 +320,6 @@ def bang_passes(
         cells and ends the caller must evaluate (both empty when the pass is final).
     """
     mass_kg, eta, multiplier_w, rtol, brake_n = arc[0], arc[1], arc[2], arc[3], arc[4]
-    constants, table_knots, table_coefficients, knot_offsets, piece_offsets, weight_n = tables
     exiting = events[3] != 0.0
     while True:
         rates = np.zeros((width_m.size, 7, 6))

@@ -222,7 +222,8 @@ def bang_arc(
     tables, use_tables = _tables(problem)
     while True:
         cell_m, width_m, inputs, cruise, states, _, stop, flags, rates, fresh, fresh_ends = bang_passes(
-            cell_m, width_m, inputs, cruise, arc, start, *table, settings, atol, tables, use_tables
+            cell_m, width_m, inputs, cruise, arc, start, *table, settings, atol, tables.constants, tables.knots,
+            tables.coefficients, tables.knot_offsets, tables.piece_offsets, tables.weight_n, use_tables,
         )
         if not fresh.size and not fresh_ends.size:
             break
