@@ -27,7 +27,7 @@ from optivelo.model.kernels import compile_kernel, max_power, max_power_slope, t
 from optivelo.ride.cells import BAD_STAGE_SPLIT, MAX_SPLIT, SMALLEST_CELL_M
 from optivelo.ride.dopri_kernel import STAGES, TABLEAU
 
-__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells", "bang_passes", "split_coarse"]
+__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells", "arc_cells", "bang_passes", "split_coarse"]
 
 IntArray = NDArray[np.int64]
 
@@ -345,3 +345,59 @@ def bang_passes(
             fresh_ends = fresh_ends[:0]
         if fresh.size or fresh_ends.size:
             return (start_m, width_m, inputs, cruise_mps, states, errors, stop, flags, rates, fresh, fresh_ends)
+
+
+@compile_kernel
+def _table_stages(start_m: float, width_m: float, constants: FloatArray, table_knots: FloatArray,
+                  table_coefficients: FloatArray, knot_offsets: IntArray, piece_offsets: IntArray, weight_n: float,
+                  out: FloatArray) -> None:
+    """The inputs at the stages of one cell from the fields' tables into ``out``, shape ``(6, 8)``, no brake."""
+    table_rows(start_m + width_m * _STAGE_POINTS, constants, table_knots, table_coefficients, knot_offsets,
+               piece_offsets, weight_n, out)
+    out[:, 6] = 0.0
+    out[:, 7] = 0.0
+
+
+@compile_kernel
+def arc_cells(
+    grid_m: FloatArray,
+    start_m: float,
+    end_m: float,
+    grid_rows: FloatArray,
+    done: NDArray[np.bool_],
+    constants: FloatArray,
+    table_knots: FloatArray,
+    table_coefficients: FloatArray,
+    knot_offsets: IntArray,
+    piece_offsets: IntArray,
+    weight_n: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """An arc's first cells: the grid's intervals from ``start_m`` to ``end_m`` [m], cut at both ends.
+
+    Returns the cells' starts [m], widths [m] and inputs at their stages, shape ``(n, 6, 8)``.
+
+    The inputs at the stages of a whole interval of the grid are kept in ``grid_rows``
+    (shape ``(len(grid_m) - 1, 6, 8)``; ``done`` marks those filled), evaluated from the
+    fields' tables the first time they are asked; the cut cells' are evaluated each time.
+    """
+    first = np.searchsorted(grid_m, start_m, side="right")
+    last = np.searchsorted(grid_m, end_m, side="left")  # grid_m[first:last] lie strictly between
+    inner = int(last - first) if last > first else 0
+    nodes = np.empty(inner + 2)
+    nodes[0], nodes[-1] = start_m, end_m
+    nodes[1:-1] = grid_m[first:first + inner]
+    n = nodes.size - 1
+    start, width = nodes[:-1].copy(), nodes[1:] - nodes[:-1]
+    inputs = np.empty((n, 6, 8))
+    for j in range(n):
+        if 0 < j < n - 1:
+            i = first + j - 1
+            if not done[i]:
+                _table_stages(grid_m[i], grid_m[i + 1] - grid_m[i], constants, table_knots, table_coefficients,
+                              knot_offsets, piece_offsets, weight_n, grid_rows[i])
+                done[i] = True
+            inputs[j] = grid_rows[i]
+        else:
+            _table_stages(start[j], width[j], constants, table_knots, table_coefficients, knot_offsets,
+                          piece_offsets, weight_n, inputs[j])
+    return start, width, inputs

@@ -211,15 +211,22 @@ def bang_arc(
     budget of rate evaluations: a cell's seven compiled stages cost less than one
     evaluation of the rates in Python).
     """
-    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, bang_passes
+    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, arc_cells, bang_passes
 
-    cell_m, width_m, inputs = _cell_inputs(problem, start_m, end_m)
+    tables, use_tables = _tables(problem)
+    if use_tables:
+        grid = _grid_stages(problem)
+        cell_m, width_m, inputs = arc_cells(
+            grid.grid, start_m, end_m, grid.rows, grid.done, tables.constants, tables.knots, tables.coefficients,
+            tables.knot_offsets, tables.piece_offsets, tables.weight_n,
+        )
+    else:
+        cell_m, width_m, inputs = _cell_inputs(problem, start_m, end_m)
     inputs[:, :, 7] = events.brake_n  # the arc's own copy of the inputs (never the cache's rows)
     settings = events.settings()
     start = np.asarray(y, dtype=float).reshape(6)
     cruise = _cruise_at(events, np.concatenate((cell_m[:1], cell_m + width_m)))
     arc = np.array([problem.rider.mass_kg, eta, multiplier, rtol, events.brake_n])
-    tables, use_tables = _tables(problem)
     while True:
         cell_m, width_m, inputs, cruise, states, _, stop, flags, rates, fresh, fresh_ends = bang_passes(
             cell_m, width_m, inputs, cruise, arc, start, *table, settings, atol, tables.constants, tables.knots,
