@@ -94,7 +94,7 @@ class CellSolution:
         from optivelo.ride.dopri_kernel import dense
 
         if np.ndim(distance_m) == 0:
-            return self(np.array([float(distance_m)]))[:, 0]  # type: ignore[arg-type]
+            return self._at(float(distance_m))  # type: ignore[arg-type]
         x = np.asarray(distance_m, dtype=float)
         i = np.clip(np.searchsorted(self.start_m, x, side="right") - 1, 0, self.start_m.size - 1)
         fraction = np.clip((x - self.start_m[i]) / self.width_m[i], 0.0, 1.0)
@@ -104,6 +104,19 @@ class CellSolution:
         at_end = fraction == 1.0
         state[at_end] = self.ends[i[at_end]]
         return state.T
+
+    def _at(self, distance_m: float) -> FloatArray:
+        """The state and adjoint at one distance [m], shape ``(6,)``: :meth:`__call__`'s arithmetic on floats."""
+        from optivelo.ride.dopri_kernel import dense
+
+        i = min(max(int(np.searchsorted(self.start_m, distance_m, side="right")) - 1, 0), self.start_m.size - 1)
+        fraction = min(max((distance_m - float(self.start_m[i])) / float(self.width_m[i]), 0.0), 1.0)
+        if fraction == 0.0:
+            return self.starts[i].copy()
+        if fraction == 1.0:
+            return self.ends[i].copy()
+        cell = slice(i, i + 1)
+        return dense(self.starts[cell], self.ends[cell], self.rates[cell], self.width_m[cell], np.array([fraction]))[0]
 
 
 def stage_inputs(problem: Problem, start_m: FloatArray, width_m: FloatArray) -> FloatArray:
