@@ -20,17 +20,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
-from optivelo.model.kernels import compile_kernel, max_power, max_power_slope
-from optivelo.ride.dopri_kernel import TABLEAU
+from optivelo.model.kernels import compile_kernel, max_power, max_power_slope, table_rows
+from optivelo.ride.cells import BAD_STAGE_SPLIT, MAX_SPLIT, SMALLEST_CELL_M
+from optivelo.ride.dopri_kernel import STAGES, TABLEAU
 
-__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells"]
+__all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells", "arc_cells", "bang_passes", "split_coarse"]
+
+IntArray = NDArray[np.int64]
 
 STALL, SWITCH, EXIT, BAD_STAGE = 1, 2, 4, 8
 """Flags of the events found in the stopping cell; ``BAD_STAGE``: a stage's speed not positive (split the cell)."""
 
 _A, _B, _E = TABLEAU
+_STAGE_POINTS = np.array(STAGES)
 
 
 @compile_kernel
@@ -179,3 +184,220 @@ def adjoint_cells(
         if flags:
             return states, errors, i, flags
     return states, errors, -1, 0
+
+
+@compile_kernel
+def split_coarse(
+    start_m: FloatArray,
+    width_m: FloatArray,
+    inputs: FloatArray,
+    cruise_mps: FloatArray,
+    errors: FloatArray,
+    stop: int,
+    bad_stage: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray]:
+    """The cells after a pass of :func:`adjoint_cells`, split where the error was too large; ``n = 0`` if none is.
+
+    The arithmetic of :func:`~optivelo.ride.cells.refined_parts` and
+    :func:`~optivelo.ride.cells.split_cells` in one compiled call, operation for
+    operation. The inputs of the cells left whole and ``V`` at the ends that did not
+    move are carried over; the caller evaluates the others.
+
+    Parameters
+    ----------
+    start_m, width_m : ndarray
+        The cells' starts and widths [m], shape ``(n,)``.
+    inputs : ndarray
+        Their inputs at the stages, shape ``(n, 6, 8)``.
+    cruise_mps : ndarray
+        ``V`` at the first cell's start and at each cell's end [m/s], shape ``(n + 1,)``.
+    errors, stop, bad_stage
+        The pass's errors over the tolerance [-], stopping cell and whether a stage's speed was not positive.
+
+    Returns
+    -------
+    start_m, width_m, inputs, cruise_mps : ndarray
+        The new cells, as the parameters (empty when no cell is split).
+    fresh : ndarray of int
+        The new cells whose inputs must be evaluated.
+    fresh_ends : ndarray of int
+        The indices into the new ``cruise_mps`` whose ``V`` must be evaluated.
+    """
+    n = width_m.size
+    end = n if stop < 0 else stop + (0 if bad_stage else 1)
+    parts = np.ones(n, dtype=np.int64)
+    for i in range(end):
+        if errors[i] > 1.0:
+            parts[i] = int(min(max(math.ceil(1.2 * errors[i] ** 0.2), 2.0), float(MAX_SPLIT)))
+    if bad_stage:
+        parts[stop] = BAD_STAGE_SPLIT
+    split = False
+    for i in range(n):
+        if abs(width_m[i]) < SMALLEST_CELL_M:
+            parts[i] = 1
+        split = split or parts[i] > 1
+    if not split:
+        empty = np.empty(0, dtype=np.int64)
+        return np.empty(0), np.empty(0), np.empty((0, inputs.shape[1], inputs.shape[2])), np.empty(0), empty, empty
+    total = int(parts.sum())
+    new_start, new_width = np.empty(total), np.empty(total)
+    new_inputs = np.empty((total, inputs.shape[1], inputs.shape[2]))
+    new_cruise = np.empty(total + 1)
+    new_cruise[0] = cruise_mps[0]
+    fresh, fresh_ends = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
+    fresh_count, ends_count, k = 0, 0, 0
+    for i in range(n):
+        count = parts[i]
+        width = width_m[i] / count
+        cell_end = start_m[i] + width_m[i]
+        for offset in range(count):
+            start = start_m[i] + offset * width
+            last = offset == count - 1
+            new_start[k] = start
+            new_width[k] = (cell_end if last else start + width) - start
+            if count == 1:
+                new_inputs[k] = inputs[i]
+            else:
+                fresh[fresh_count] = k
+                fresh_count += 1
+            if last and start + new_width[k] == start_m[i] + width_m[i]:
+                new_cruise[k + 1] = cruise_mps[i + 1]  # the same end: the same V
+            else:
+                fresh_ends[ends_count] = k + 1
+                ends_count += 1
+            k += 1
+    return new_start, new_width, new_inputs, new_cruise, fresh[:fresh_count], fresh_ends[:ends_count]
+
+
+@compile_kernel
+def bang_passes(
+    start_m: FloatArray,
+    width_m: FloatArray,
+    inputs: FloatArray,
+    cruise_mps: FloatArray,
+    arc: FloatArray,
+    start: FloatArray,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    events: FloatArray,
+    atol: FloatArray,
+    constants: FloatArray,
+    table_knots: FloatArray,
+    table_coefficients: FloatArray,
+    knot_offsets: IntArray,
+    piece_offsets: IntArray,
+    weight_n: float,
+    use_tables: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, int, int, FloatArray, IntArray,
+           IntArray]:
+    """Passes of :func:`adjoint_cells` over cells split by :func:`split_coarse` until every step is accurate.
+
+    With ``use_tables`` the inputs of new cells come from the fields' tables
+    (:func:`~optivelo.model.kernels.table_rows`, ``tables`` as
+    :class:`~optivelo.model.kernels.InputTables`); ``V`` at new ends (an arc with an
+    exit) and, without tables, the new cells' inputs are the caller's: the call then
+    returns the split cells with those to evaluate, and the caller calls again.
+
+    Parameters
+    ----------
+    start_m, width_m, inputs, cruise_mps
+        The cells (as :func:`split_coarse`'s).
+    arc : ndarray
+        ``(m [kg], eta [-], lambda [W], rtol [-], brake force [N])``.
+    start, knots, coefficients, events, atol
+        As :func:`adjoint_cells`'.
+    constants, table_knots, table_coefficients, knot_offsets, piece_offsets, weight_n
+        The fields' tables (:class:`~optivelo.model.kernels.InputTables`), read only with ``use_tables``
+        (arrays rather than their tuple: numba types arrays faster).
+    use_tables : bool
+        Whether the kernel evaluates the new cells' inputs itself.
+
+    Returns
+    -------
+    tuple
+        The cells (start, width, inputs, ``V`` at the ends), then the last pass's
+        states, errors, stop, flags and rates (:func:`adjoint_cells`), then the new
+        cells and ends the caller must evaluate (both empty when the pass is final).
+    """
+    mass_kg, eta, multiplier_w, rtol, brake_n = arc[0], arc[1], arc[2], arc[3], arc[4]
+    exiting = events[3] != 0.0
+    while True:
+        rates = np.zeros((width_m.size, 7, 6))
+        states, errors, stop, flags = adjoint_cells(width_m, inputs, mass_kg, eta, multiplier_w, start, knots,
+                                                    coefficients, events, cruise_mps, rtol, atol, rates)
+        new_start, new_width, new_inputs, new_cruise, fresh, fresh_ends = split_coarse(
+            start_m, width_m, inputs, cruise_mps, errors, stop, flags == BAD_STAGE
+        )
+        if new_start.size == 0:
+            return (start_m, width_m, inputs, cruise_mps, states, errors, stop, flags, rates, fresh, fresh_ends)
+        start_m, width_m, inputs, cruise_mps = new_start, new_width, new_inputs, new_cruise
+        if use_tables:
+            for k in fresh:
+                points = start_m[k] + width_m[k] * _STAGE_POINTS
+                table_rows(points, constants, table_knots, table_coefficients, knot_offsets, piece_offsets, weight_n,
+                           inputs[k])
+                inputs[k, :, 6] = 0.0
+                inputs[k, :, 7] = brake_n
+            fresh = fresh[:0]
+        if not exiting:
+            for k in fresh_ends:
+                cruise_mps[k] = 0.0
+            fresh_ends = fresh_ends[:0]
+        if fresh.size or fresh_ends.size:
+            return (start_m, width_m, inputs, cruise_mps, states, errors, stop, flags, rates, fresh, fresh_ends)
+
+
+@compile_kernel
+def _table_stages(start_m: float, width_m: float, constants: FloatArray, table_knots: FloatArray,
+                  table_coefficients: FloatArray, knot_offsets: IntArray, piece_offsets: IntArray, weight_n: float,
+                  out: FloatArray) -> None:
+    """The inputs at the stages of one cell from the fields' tables into ``out``, shape ``(6, 8)``, no brake."""
+    table_rows(start_m + width_m * _STAGE_POINTS, constants, table_knots, table_coefficients, knot_offsets,
+               piece_offsets, weight_n, out)
+    out[:, 6] = 0.0
+    out[:, 7] = 0.0
+
+
+@compile_kernel
+def arc_cells(
+    grid_m: FloatArray,
+    start_m: float,
+    end_m: float,
+    grid_rows: FloatArray,
+    done: NDArray[np.bool_],
+    constants: FloatArray,
+    table_knots: FloatArray,
+    table_coefficients: FloatArray,
+    knot_offsets: IntArray,
+    piece_offsets: IntArray,
+    weight_n: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """An arc's first cells: the grid's intervals from ``start_m`` to ``end_m`` [m], cut at both ends.
+
+    Returns the cells' starts [m], widths [m] and inputs at their stages, shape ``(n, 6, 8)``.
+
+    The inputs at the stages of a whole interval of the grid are kept in ``grid_rows``
+    (shape ``(len(grid_m) - 1, 6, 8)``; ``done`` marks those filled), evaluated from the
+    fields' tables the first time they are asked; the cut cells' are evaluated each time.
+    """
+    first = np.searchsorted(grid_m, start_m, side="right")
+    last = np.searchsorted(grid_m, end_m, side="left")  # grid_m[first:last] lie strictly between
+    inner = int(last - first) if last > first else 0
+    nodes = np.empty(inner + 2)
+    nodes[0], nodes[-1] = start_m, end_m
+    nodes[1:-1] = grid_m[first:first + inner]
+    n = nodes.size - 1
+    start, width = nodes[:-1].copy(), nodes[1:] - nodes[:-1]
+    inputs = np.empty((n, 6, 8))
+    for j in range(n):
+        if 0 < j < n - 1:
+            i = first + j - 1
+            if not done[i]:
+                _table_stages(grid_m[i], grid_m[i + 1] - grid_m[i], constants, table_knots, table_coefficients,
+                              knot_offsets, piece_offsets, weight_n, grid_rows[i])
+                done[i] = True
+            inputs[j] = grid_rows[i]
+        else:
+            _table_stages(start[j], width[j], constants, table_knots, table_coefficients, knot_offsets,
+                          piece_offsets, weight_n, inputs[j])
+    return start, width, inputs

@@ -15,6 +15,7 @@ from __future__ import annotations
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -22,10 +23,15 @@ from numpy.typing import ArrayLike
 from optivelo.arrays import FloatArray
 from optivelo.engines.exact.roots import brentq
 from optivelo.model.problem import Problem
-from optivelo.ride.cells import SMALLEST_CELL_M, refined_parts, split_cells
+from optivelo.ride.cells import SMALLEST_CELL_M
+
+if TYPE_CHECKING:
+    from optivelo.model.kernels import InputTables
 
 __all__ = ["BangEvents", "CellSolution", "bang_arc", "stage_inputs"]
 
+_FEW = 16
+"""Up to this many points ``V`` is taken one by one rather than on an array [-]."""
 _EVENT_TOLERANCE = 4 * np.finfo(float).eps
 """Brent's tolerance on an event's place in its cell [-] (solve_ivp's)."""
 
@@ -88,7 +94,7 @@ class CellSolution:
         from optivelo.ride.dopri_kernel import dense
 
         if np.ndim(distance_m) == 0:
-            return self(np.array([float(distance_m)]))[:, 0]  # type: ignore[arg-type]
+            return self._at(float(distance_m))  # type: ignore[arg-type]
         x = np.asarray(distance_m, dtype=float)
         i = np.clip(np.searchsorted(self.start_m, x, side="right") - 1, 0, self.start_m.size - 1)
         fraction = np.clip((x - self.start_m[i]) / self.width_m[i], 0.0, 1.0)
@@ -99,17 +105,37 @@ class CellSolution:
         state[at_end] = self.ends[i[at_end]]
         return state.T
 
+    def _at(self, distance_m: float) -> FloatArray:
+        """The state and adjoint at one distance [m], shape ``(6,)``: :meth:`__call__`'s arithmetic on floats."""
+        from optivelo.ride.dopri_kernel import dense
+
+        i = min(max(int(np.searchsorted(self.start_m, distance_m, side="right")) - 1, 0), self.start_m.size - 1)
+        fraction = min(max((distance_m - float(self.start_m[i])) / float(self.width_m[i]), 0.0), 1.0)
+        if fraction == 0.0:
+            return self.starts[i].copy()
+        if fraction == 1.0:
+            return self.ends[i].copy()
+        cell = slice(i, i + 1)
+        return dense(self.starts[cell], self.ends[cell], self.rates[cell], self.width_m[cell], np.array([fraction]))[0]
+
 
 def stage_inputs(problem: Problem, start_m: FloatArray, width_m: FloatArray) -> FloatArray:
     """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)`` (no setting, no brake).
 
-    :func:`~optivelo.model.kernels.input_rows`: each field once, a constant one not evaluated.
+    :func:`~optivelo.model.kernels.input_rows` (each field once, a constant one not
+    evaluated), or the same compiled from the fields' tables where they have them
+    (:func:`~optivelo.model.kernels.table_rows`).
     """
-    from optivelo.model.kernels import input_rows
+    from optivelo.model.kernels import input_rows, table_rows
     from optivelo.ride.dopri_kernel import STAGES
 
     x = (start_m[:, None] + width_m[:, None] * np.asarray(STAGES)[None, :]).ravel()
-    return input_rows(problem, x, 0.0).reshape(start_m.size, len(STAGES), 8)
+    tables, compiled = _tables(problem)
+    if not compiled:
+        return input_rows(problem, x, 0.0).reshape(start_m.size, len(STAGES), 8)
+    rows = np.zeros((x.size, 8))
+    table_rows(x, *tables, rows)
+    return rows.reshape(start_m.size, len(STAGES), 8)
 
 
 class _GridStages:
@@ -119,6 +145,7 @@ class _GridStages:
         self.grid = grid
         self.rows = np.zeros((max(grid.size - 1, 0), 6, 8))  # the pages are touched only where filled
         self.done = np.zeros(self.rows.shape[0], dtype=bool)
+        self.tables: tuple[InputTables, bool] | None = None
 
     def rows_of(self, problem: Problem, first: int, last: int) -> FloatArray:
         """The inputs of intervals ``first`` to ``last - 1``, shape ``(last - first, 6, 8)``."""
@@ -140,6 +167,25 @@ def _grid_stages(problem: Problem) -> _GridStages:
         table = _STAGES[key] = _GridStages(problem.course.distance_m)
         weakref.finalize(problem, _STAGES.pop, key, None)
     return table
+
+
+def _tables(problem: Problem) -> tuple[InputTables, bool]:
+    """The problem's :class:`~optivelo.model.kernels.InputTables`, and whether it has any."""
+    from optivelo.model.kernels import input_tables
+
+    grid = _grid_stages(problem)
+    if grid.tables is None:
+        tables = input_tables(problem)
+        grid.tables = (tables, True) if tables is not None else (_no_tables(), False)
+    return grid.tables
+
+
+def _no_tables() -> InputTables:
+    """What :func:`~optivelo.engines.exact.adjoint_kernel.bang_passes` is handed where the fields have no tables."""
+    from optivelo.model.kernels import InputTables
+
+    offsets = np.zeros(7, dtype=np.int64)
+    return InputTables(np.zeros(6), np.zeros(1), np.zeros((1, 4)), offsets, offsets, 0.0)
 
 
 def _cell_inputs(problem: Problem, start_m: float, end_m: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -178,24 +224,33 @@ def bang_arc(
     budget of rate evaluations: a cell's seven compiled stages cost less than one
     evaluation of the rates in Python).
     """
-    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, adjoint_cells
+    from optivelo.engines.exact.adjoint_kernel import BAD_STAGE, arc_cells, bang_passes
 
-    cell_m, width_m, inputs = _cell_inputs(problem, start_m, end_m)
+    tables, use_tables = _tables(problem)
+    if use_tables:
+        grid = _grid_stages(problem)
+        cell_m, width_m, inputs = arc_cells(
+            grid.grid, start_m, end_m, grid.rows, grid.done, tables.constants, tables.knots, tables.coefficients,
+            tables.knot_offsets, tables.piece_offsets, tables.weight_n,
+        )
+    else:
+        cell_m, width_m, inputs = _cell_inputs(problem, start_m, end_m)
+    inputs[:, :, 7] = events.brake_n  # the arc's own copy of the inputs (never the cache's rows)
     settings = events.settings()
     start = np.asarray(y, dtype=float).reshape(6)
+    cruise = _cruise_at(events, np.concatenate((cell_m[:1], cell_m + width_m)))
+    arc = np.array([problem.rider.mass_kg, eta, multiplier, rtol, events.brake_n])
     while True:
-        inputs[:, :, 7] = events.brake_n  # the arc's own copy of the inputs (never the cache's rows)
-        cruise = _cruise_at_ends(events, cell_m, width_m)
-        rates = np.zeros((width_m.size, 7, 6))
-        states, errors, stop, flags = adjoint_cells(
-            width_m, inputs, problem.rider.mass_kg, eta, multiplier, start, *table, settings, cruise, rtol, atol, rates
+        cell_m, width_m, inputs, cruise, states, _, stop, flags, rates, fresh, fresh_ends = bang_passes(
+            cell_m, width_m, inputs, cruise, arc, start, *table, settings, atol, tables.constants, tables.knots,
+            tables.coefficients, tables.knot_offsets, tables.piece_offsets, tables.weight_n, use_tables,
         )
-        parts = refined_parts(errors, width_m, stop, flags == BAD_STAGE)
-        if np.all(parts == 1):
+        if not fresh.size and not fresh_ends.size:
             break
-        split = split_cells(cell_m, width_m, parts)
-        cell_m, width_m = split.start_m, split.width_m
-        inputs = split.rows(inputs, lambda start, width: stage_inputs(problem, start, width))
+        if fresh.size:
+            inputs[fresh] = stage_inputs(problem, cell_m[fresh], width_m[fresh])
+            inputs[fresh, :, 7] = events.brake_n
+        cruise[fresh_ends] = _cruise_at(events, cell_m[fresh_ends - 1] + width_m[fresh_ends - 1], end_m)
     count = width_m.size if stop < 0 else stop + 1
     evaluations = count  # a cell's seven compiled stages cost less than one rate evaluation in Python
     if flags == BAD_STAGE:  # too narrow to split: the speed collapses here, a stall
@@ -272,9 +327,17 @@ def _cell_polynomial(solution: CellSolution, component: int) -> Callable[[float]
     return value
 
 
-def _cruise_at_ends(events: BangEvents, cell_m: FloatArray, width_m: FloatArray) -> FloatArray:
-    """``V`` at the first cell's start and at each cell's end [m/s] (zeros without an exit event)."""
+def _cruise_at(events: BangEvents, distance_m: FloatArray, end_m: float | None = None) -> FloatArray:
+    """``V`` at distances [m/s] (zeros without an exit event).
+
+    A few points short of ``end_m`` [m] (the arc's end, within the course) are taken
+    one by one on ``cruise``, which gives there what ``cruise_array`` does without its
+    overhead on arrays.
+    """
     if events.exit_direction == 0.0:
-        return np.zeros(width_m.size + 1)
+        return np.zeros(distance_m.size)
+    if end_m is not None and events.cruise is not None and distance_m.size <= _FEW and np.all(distance_m < end_m):
+        cruise = events.cruise
+        return np.array([cruise(x) for x in distance_m.tolist()])
     assert events.cruise_array is not None
-    return np.asarray(events.cruise_array(np.concatenate((cell_m[:1], cell_m + width_m))), dtype=float)
+    return np.asarray(events.cruise_array(distance_m), dtype=float)
