@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -10,7 +12,7 @@ from numpy.testing import assert_allclose
 from scipy.integrate import quad
 
 import optivelo as ov
-from optivelo.ride.simulate import PowerProgram, ProgramSegment, integrate_state, simulate
+from optivelo.ride.simulate import PowerProgram, ProgramSegment, integrate_state, program_w_prime_balance, simulate
 
 MASS_KG, D, F = 80.0, 0.2, 4.0  # rider and bicycle [kg], d [kg/m], F [N]
 
@@ -171,3 +173,32 @@ def test_from_samples_splits_at_breaks() -> None:
     program = PowerProgram.from_samples(x, np.r_[np.ones(5), np.zeros(6)], breaks_m=[40.0])
     assert [(s.start_m, s.end_m) for s in program.segments] == [(0.0, 40.0), (40.0, 100.0)]
     assert program.segments[0].setting()(20.0) == 1.0
+
+
+def test_program_balance_of_w_prime_is_skibas_equation_segment_by_segment() -> None:
+    """One pass over the joined segments gives, to the bit, Skiba's equation integrated segment by segment.
+
+    The reference starts each segment from the balance where the last ended, its power
+    jumping there (one segment per interval at its own setting, as a critical-power
+    rider's program, then a segment of several nodes).
+    """
+    rng = np.random.default_rng(7)
+    rider = ov.Rider(MASS_KG, 900.0, critical_power_w=300.0, w_prime_j=20_000.0)
+    problem = dataclasses.replace(_flat(), rider=rider)
+    x = np.linspace(0.0, 2000.0, 41)
+    cuts = [*range(0, 31), 35, 40]  # intervals 0-29 each a segment, then 30-34 and 35-39
+    settings = rng.uniform(0.0, 1.0, len(cuts) - 1)
+    segments = tuple(
+        ProgramSegment(float(x[i]), float(x[j]), x[i : j + 1], np.full(j - i + 1, setting))
+        for i, j, setting in zip(cuts[:-1], cuts[1:], settings, strict=True)
+    )
+    time_s = np.cumsum(rng.uniform(1.0, 6.0, x.size)) - 1.0
+    speed_mps = rng.uniform(5.0, 15.0, x.size)
+    reference = np.empty(x.size)
+    reference[0] = rider.w_prime_j
+    for (i, j), segment in zip(itertools.pairwise(cuts), segments, strict=True):
+        power = segment.power_setting * rider.max_power(speed_mps[i : j + 1])
+        reference[i : j + 1] = rider.w_prime_balance(time_s[i : j + 1], power, start_j=float(reference[i]))
+    balance = program_w_prime_balance(problem, PowerProgram(segments), time_s, speed_mps)
+    assert np.array_equal(balance, reference)
+    assert balance.min() < 0.5 * rider.w_prime_j  # the settings above CP/N drain W' over the ride

@@ -580,14 +580,16 @@ class _Table:
 
 
 def _evaluated(control: Control, x: FloatArray) -> FloatArray | float:
-    """A control at points ``x`` [m]: a constant field's value without evaluating it on the array."""
+    """A control at points ``x`` [m]: a constant's value without evaluating it on the array."""
+    if isinstance(control, float):
+        return control
     if isinstance(control, Field) and control.constant_value is not None:
         return control.constant_value
     return np.asarray(control(x), dtype=float)
 
 
-Control = Callable[[FloatArray], FloatArray]
-"""A control along the course on arrays: ``x [m] -> value``."""
+Control = Callable[[FloatArray], FloatArray] | float
+"""A control along the course on arrays, ``x [m] -> value``, or its value where it is constant."""
 
 
 def _controls(segment: ProgramSegment) -> tuple[Control, Control | None]:
@@ -604,4 +606,7 @@ def _on_arrays(law: Callable[[float], float] | None, distance_m: FloatArray, sam
     if law is not None:
         return lambda x: evaluate_law(law, x)
     assert samples is not None
+    values = np.asarray(samples, dtype=float).tolist()
+    if values.count(values[0]) == len(values):  # a constant (a critical-power rider's interval): no field to build
+        return float(values[0])
     return Field.from_samples(distance_m, samples)

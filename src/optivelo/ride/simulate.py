@@ -547,14 +547,20 @@ def program_w_prime_balance(
     Skiba's equation is integrated segment by segment, with the power
     ``eta N(v)`` linear in time between nodes (:meth:`~optivelo.model.rider.Rider.w_prime_balance`),
     so that the power may jump where one segment meets the next.
+
+    The segments' samples are joined into one ride, the node where two segments
+    meet twice (a step of no time, over which the power jumps and the balance
+    keeps its value), and integrated in one pass; the balance is the same to the
+    bit as integrating segment by segment (a critical-power rider's program has a
+    segment per interval: 7,500 calls on a 41 km course).
     """
     rider = problem.rider
+    setting = np.concatenate([segment.power_setting for segment in program.segments])
+    sizes = np.array([segment.distance_m.size for segment in program.segments])
+    # the samples of segment i are nodes first_i .. first_i + size_i - 1, each segment starting where the last ended
+    firsts = np.concatenate([[0], np.cumsum(sizes[:-1] - 1)])
+    nodes = np.repeat(firsts - np.cumsum(np.concatenate([[0], sizes[:-1]])), sizes) + np.arange(setting.size)
+    joined = rider.w_prime_balance(time_s[nodes], setting * rider.max_power(speed_mps[nodes]))
     balance = np.empty(time_s.shape)
-    balance[0] = rider.w_prime_j
-    first = 0
-    for segment in program.segments:
-        last = first + segment.distance_m.size
-        power = segment.power_setting * rider.max_power(speed_mps[first:last])
-        balance[first:last] = rider.w_prime_balance(time_s[first:last], power, start_j=float(balance[first]))
-        first = last - 1
+    balance[nodes] = joined  # at a join the later sample (the next segment's first), the same value
     return balance
