@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, redirect_stderr
@@ -497,22 +498,32 @@ def _ridable_speeds(problem: Problem, inputs: CourseInputs, wanted_mps: FloatArr
     interval before it, a backward pass by the brakes' and the resistance's loss over the
     interval after it (both at the earlier node's speed): a start that nearly meets (8).
     """
-    m = problem.rider.mass_kg
+    rider, boundary = problem.rider, problem.boundary
+    m = rider.mass_kg
     x = inputs.distance_m
-    step = np.diff(x)
-    floor = 0.5 * problem.boundary.floor_mps**2
-    kinetic = 0.5 * wanted_mps**2
-    kinetic[0] = 0.5 * problem.boundary.start_speed_mps**2
-    for i in range(step.size):
-        v = max(np.sqrt(2.0 * kinetic[i]), problem.boundary.floor_mps)
-        force = float(problem.rider.max_power(v)) / v - sum(problem.point_resistance(float(x[i]), v)[:3])
-        kinetic[i + 1] = max(min(kinetic[i + 1], kinetic[i] + step[i] * force / m), floor)
-    brake = problem.rider.max_brake_force_n
-    for i in range(step.size - 1, 0, -1):
-        v = np.sqrt(2.0 * kinetic[i + 1])
-        loss = brake + sum(problem.point_resistance(float(x[i + 1]), v)[:3])
-        kinetic[i] = max(min(kinetic[i], kinetic[i + 1] + step[i] * loss / m), floor)
-    return np.sqrt(2.0 * kinetic)
+    step = (np.diff(x) / m).tolist()
+    floor_mps = boundary.floor_mps
+    floor = 0.5 * floor_mps**2
+    # the resistance at the nodes by the formulas of point_resistance, on Python floats (two passes of 8,000 nodes)
+    d, tail, cross, rolling, slope = (np.broadcast_to(np.asarray(column, dtype=float), x.shape).tolist() for column in (
+        inputs.drag_coefficient_kg_per_m, inputs.wind_tail_mps, inputs.wind_cross_mps, inputs.rolling_force_n,
+        inputs.rolling_force_speed_slope_n_s_per_m))  # fmt: skip
+    weight = dynamics.weight_component_n(m, problem.gravity_mps2, inputs.grade).tolist()
+
+    def resistance(i: int, v: float) -> float:
+        return dynamics.drag_force_n(d[i], v, tail[i], cross[i]) + rolling[i] + slope[i] * v + weight[i]
+
+    kinetic = (0.5 * wanted_mps**2).tolist()
+    kinetic[0] = 0.5 * boundary.start_speed_mps**2
+    for i, gain in enumerate(step):
+        v = max(math.sqrt(2.0 * kinetic[i]), floor_mps)
+        force = rider.max_power_at(v) / v - resistance(i, v)
+        kinetic[i + 1] = max(min(kinetic[i + 1], kinetic[i] + gain * force), floor)
+    brake = rider.max_brake_force_n
+    for i in range(len(step) - 1, 0, -1):
+        v = math.sqrt(2.0 * kinetic[i + 1])
+        kinetic[i] = max(min(kinetic[i], kinetic[i + 1] + step[i] * (brake + resistance(i + 1, v))), floor)
+    return np.sqrt(2.0 * np.array(kinetic))
 
 
 def _node_weights(mesh: FloatArray) -> FloatArray:
