@@ -135,13 +135,8 @@ def _stepwise(solution: Solution, i: int, j: int) -> list[ProgramSegment]:
     speed limits missed the time by 0.48 s, the energy by 145 J and a speed by
     0.099 m/s; these controls by 0.0085 s, 2.6 J and 0.0042 m/s.
     """
-    x, setting = solution.distance_m, solution.power_setting
-    brake = solution.braking() * solution.max_brake_force_n
-    return [
-        ProgramSegment(float(x[k]), float(x[k + 1]), x[k : k + 2], np.full(2, setting[k]),
-                       brake_force_n=np.full(2, brake[k]) if solution.max_brake_force_n > 0.0 else None)
-        for k in range(i, j)
-    ]  # fmt: skip
+    brake = solution.braking()[i:j] * solution.max_brake_force_n if solution.max_brake_force_n > 0.0 else None
+    return list(ProgramSegment.per_interval(solution.distance_m[i : j + 1], solution.power_setting[i:j], brake))
 
 
 def _run_segments(
