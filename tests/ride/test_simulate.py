@@ -202,3 +202,30 @@ def test_program_balance_of_w_prime_is_skibas_equation_segment_by_segment() -> N
     balance = program_w_prime_balance(problem, PowerProgram(segments), time_s, speed_mps)
     assert np.array_equal(balance, reference)
     assert balance.min() < 0.5 * rider.w_prime_j  # the settings above CP/N drain W' over the ride
+
+
+def test_per_interval_segments_are_the_segments_built_one_by_one() -> None:
+    x = np.array([0.0, 10.0, 25.0, 30.0])
+    settings, brakes = np.array([0.2, 1.0, 0.0]), np.array([0.0, 0.0, 40.0])
+    segments = ProgramSegment.per_interval(x, settings, brakes)
+    assert len(segments) == 3
+    for k, segment in enumerate(segments):
+        single = ProgramSegment(float(x[k]), float(x[k + 1]), x[k : k + 2], np.full(2, settings[k]),
+                                brake_force_n=np.full(2, brakes[k]))  # fmt: skip
+        assert (segment.start_m, segment.end_m) == (single.start_m, single.end_m)
+        for name in ("distance_m", "power_setting", "brake_force_n"):
+            assert np.array_equal(getattr(segment, name), getattr(single, name))
+        assert segment.setting()(x[k] + 1.0) == settings[k]
+    assert ProgramSegment.per_interval(x, settings)[2].brake() is None
+
+
+@pytest.mark.parametrize(
+    ("distance", "setting", "brake", "key"),
+    [([0.0, 1.0, 1.0], [0.5, 0.5], None, "power_setting"), ([0.0, 1.0, 2.0], [0.5, 1.2], None, "power_setting"),
+     ([0.0, 1.0, 2.0], [0.5], None, "power_setting"), ([0.0, 1.0, 2.0], [0.5, 0.5], [0.0, -1.0], "brake_force_n")],
+)  # fmt: skip
+def test_per_interval_refuses_what_a_segment_refuses(
+    distance: list[float], setting: list[float], brake: list[float] | None, key: str
+) -> None:
+    with pytest.raises(ov.InputError, match=key):
+        ProgramSegment.per_interval(np.array(distance), np.array(setting), None if brake is None else np.array(brake))
