@@ -18,6 +18,7 @@ import numpy as np
 from optivelo.errors import VerificationError
 from optivelo.ride.plan import Plan
 from optivelo.ride.resimulate import resimulate
+from optivelo.ride.simulate import Trajectory
 
 __all__ = ["DEFAULT_TOLERANCES", "ENERGY_RTOL", "SPEED_TOLERANCE_MPS", "TIME_RTOL", "Tolerances", "verify_plan"]
 
@@ -62,6 +63,7 @@ def verify_plan(
     free_end_speed: bool | None = None,
     *,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    ride: Trajectory | None = None,
 ) -> dict[str, float]:
     """Re-simulate a plan's power program and check it against the plan.
 
@@ -79,6 +81,10 @@ def verify_plan(
     tolerances : Tolerances
         The engine's tolerances; an engine whose discretisation is coarser than
         the exact engine's states its own.
+    ride : Trajectory, optional
+        The plan's re-simulation, where the caller has ridden it already by
+        :func:`verification_ride` (to check more of it, e.g. the balance of W'); by
+        default it is ridden here, the same way.
 
     Returns
     -------
@@ -99,7 +105,8 @@ def verify_plan(
     if free_end_speed is None:
         free_end_speed = problem.objective.free_end_speed
     profile = plan.profile
-    ride = resimulate(problem, plan.program, expected=(profile["distance_m"], profile["speed_mps"]))
+    if ride is None:
+        ride = verification_ride(plan)
     if ride.stalled_at_m is not None:
         raise VerificationError(f"the re-simulated rider stops at {ride.stalled_at_m:.1f} m")
     if ride.distance_m.shape != profile["distance_m"].shape or np.any(ride.distance_m != profile["distance_m"]):
@@ -129,3 +136,13 @@ def verify_plan(
                 f"(tolerance {tolerance_value:.3g} {unit})"
             )
     return report
+
+
+def verification_ride(plan: Plan) -> Trajectory:
+    """The re-simulation of the plan's power program that :func:`verify_plan` checks, by the verification's RK4.
+
+    Cells over which the plan's speed changes much are split beforehand
+    (``expected`` of :func:`~optivelo.ride.resimulate.resimulate`).
+    """
+    profile = plan.profile
+    return resimulate(plan.problem, plan.program, expected=(profile["distance_m"], profile["speed_mps"]))

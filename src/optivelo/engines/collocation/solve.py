@@ -42,9 +42,8 @@ from optivelo.errors import InfeasibleError, VerificationError
 from optivelo.model.problem import Objective, Problem
 from optivelo.ride.domain import check_slowest_time
 from optivelo.ride.plan import Plan, profile_from_table
-from optivelo.ride.resimulate import resimulate
 from optivelo.ride.simulate import program_w_prime_balance
-from optivelo.ride.verify import verify_plan
+from optivelo.ride.verify import verification_ride, verify_plan
 from optivelo.units import format_energy
 
 SOLVED: ContextVar[Callable[[Transcription, Solution], None] | None] = ContextVar("solved", default=None)
@@ -98,7 +97,8 @@ def _verify(plan: Plan) -> dict[str, float]:
     """Re-simulate the plan and check it (:func:`~optivelo.ride.verify.verify_plan`, then the balance of W').
 
     The balance of W' is integrated along the verification's own re-simulation
-    (:func:`~optivelo.ride.resimulate.resimulate`), not the engine's.
+    (:func:`~optivelo.ride.verify.verification_ride`, the ride the other checks
+    use), not the engine's.
 
     A free finishing speed is checked as the plan's own, and ``min-time`` for a
     critical-power rider against the energy the plan spends (a budget, not a
@@ -117,11 +117,11 @@ def _verify(plan: Plan) -> dict[str, float]:
         checked = replace(checked, boundary=problem.boundary.with_finish(end_mps))
     if problem.objective.kind == "min-time" and problem.rider.has_w_prime:
         checked = replace(checked, objective=Objective.min_time(plan.energy_j))
-    report = verify_plan(replace(plan, problem=checked), tolerances=TOLERANCES)
     if not problem.rider.has_w_prime:
-        return report
+        return verify_plan(replace(plan, problem=checked), tolerances=TOLERANCES)
+    ride = verification_ride(plan)  # once, for both checks
+    report = verify_plan(replace(plan, problem=checked), tolerances=TOLERANCES, ride=ride)
     _, w0 = critical_power(problem)
-    ride = resimulate(problem, plan.program)
     balance = program_w_prime_balance(problem, plan.program, ride.time_s, ride.speed_mps)
     lowest = float(balance.min())
     if lowest < -W_PRIME_RTOL * w0:
