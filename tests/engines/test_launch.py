@@ -46,6 +46,31 @@ def test_a_critical_power_rider_from_standing_keeps_w_prime_on_a_climb() -> None
     assert balance.min() >= -1e-4 * rider.w_prime_j
 
 
+def test_the_rest_of_a_standing_start_keeps_w_prime_0_and_the_fastest_ride_spends_all_of_w_prime() -> None:
+    """Issue 13's rider from standing: up 1.5 km at 5 % (W' spent), down 1 km at 8 % (recovered), 1.5 km flat.
+
+    The rest of the course was planned for a rider whose W'_0 was what the launch
+    left (57 J less), who recovers only towards that: the real rider's balance,
+    Skiba's equation for W'_0 along the joined plan, came out higher after each
+    recovery, and was left at B (here 4.9 J; 20.3 J on 40 km of rolling hills). The
+    rest now starts from the launch's balance of the same W'_0: 7e-4 J are left.
+    """
+    rider = ov.Rider(83.0, 1300.0, critical_power_w=410.0, w_prime_j=22_000.0, brake_deceleration_mps2=3.0)
+    x = np.linspace(0.0, 4000.0, 401)
+    elevation = 100.0 + 0.05 * np.minimum(x, 1500.0) - 0.08 * np.clip(x - 1500.0, 0.0, 1000.0)
+    course = ov.Course.from_samples(x, elevation, resolution_m=10.0)
+    resistance = ov.Resistance.constant(0.5 * 1.225 * 0.19, 0.004 * 83.0 * 9.81)
+    problem = ov.Problem(course, rider, resistance, ov.Boundary(0.0, 6.0), ov.Objective.min_time(free_end_speed=True))
+    plan = ov.solve(problem, "collocation")
+    assert "standing_start" in plan.solver
+    balance, distance = plan.profile["w_prime_balance_j"], plan.profile["distance_m"]
+    assert balance[0] == rider.w_prime_j
+    assert balance[distance <= 1500.0].min() < 1.0  # spent on the climb
+    assert balance[distance >= 2500.0].max() > 0.3 * rider.w_prime_j  # and recovered on the descent
+    assert balance.min() >= -1e-4 * rider.w_prime_j
+    assert balance[-1] <= 0.5  # the fastest ride leaves nothing unspent [J]
+
+
 def _short_standing_problem() -> ov.Problem:
     """2 km of the paper's Fig. 2 course from standing at 25 km/h (a few tenths of a second to solve)."""
     return paper_problem(

@@ -269,3 +269,16 @@ def test_scenario_without_w_prime_needs_an_energy() -> None:
     scenario["boundary"]["end_speed_mps"] = 30.0 / 3.6
     with pytest.raises(InputError, match=r"objective\.energy_j"):
         load_scenario(scenario)
+
+
+def test_a_rider_s_balance_of_w_prime_at_a_is_w_prime_0_unless_given() -> None:
+    fresh = Rider(75.0, 900.0, critical_power_w=300.0, w_prime_j=20_000.0)
+    assert fresh.w_prime_at_start_j == 20_000.0
+    rider = Rider(75.0, 900.0, critical_power_w=300.0, w_prime_j=20_000.0, w_prime_start_j=10_000.0)
+    # 100 s at CP - 100 W from 10 kJ: the deficit of 10 kJ shrinks by exp(-100 * 100 / 20000)
+    expected = 20_000.0 - 10_000.0 * np.exp(-0.5)
+    assert rider.w_prime_balance([0.0, 100.0], [200.0, 200.0]).tolist() == pytest.approx([10_000.0, expected])
+    for start in (-1.0, 20_001.0, float("nan")):
+        with pytest.raises(InputError, match=r"rider\.w_prime_start_j"):
+            Rider(75.0, 900.0, critical_power_w=300.0, w_prime_j=20_000.0, w_prime_start_j=start)
+

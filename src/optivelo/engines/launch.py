@@ -119,8 +119,7 @@ def _w_prime_spent(problem: Problem, solution: Callable[[np.ndarray], np.ndarray
     x = np.linspace(problem.course.start_m, stop_m, _LAUNCH_SAMPLES)
     states = np.asarray(solution(x), dtype=float)
     balance = rider.w_prime_balance(states[1], rider.max_power(states[0]))
-    assert rider.w_prime_j is not None
-    return float(rider.w_prime_j - balance[-1])
+    return float(rider.w_prime_at_start_j - balance[-1])
 
 
 def _rest_problem(problem: Problem, start_m: float, launch: np.ndarray, w_prime_spent_j: float) -> Problem:
@@ -139,9 +138,8 @@ def _rest_problem(problem: Problem, start_m: float, launch: np.ndarray, w_prime_
     if rest_objective.target <= 0.0:
         raise InfeasibleError("the start from standing alone spends the time or energy given")
     rider = problem.rider
-    if rider.has_w_prime:
-        assert rider.w_prime_j is not None
-        rider = dataclasses.replace(rider, w_prime_j=rider.w_prime_j - w_prime_spent_j)
+    if rider.has_w_prime:  # the same W'_0, and what the launch left of it: Skiba's recovery is towards W'_0
+        rider = dataclasses.replace(rider, w_prime_start_j=max(rider.w_prime_at_start_j - w_prime_spent_j, 0.0))
     rest_boundary = problem.boundary.with_start(float(launch[0]))  # the floor, as the launch's event found it
     return dataclasses.replace(
         problem,

@@ -106,6 +106,12 @@ class Rider:
         The highest lateral acceleration ``v^2 / r`` the rider corners at [m/s^2];
         with it, a course with positions gets speed limits in its corners
         (:func:`optivelo.io.corners.with_corner_limits`). About 4 m/s^2 on a dry road.
+    w_prime_start_j : float, optional
+        The balance of W' at A [J], from 0 to ``w_prime_j``; ``W'_0`` (fresh) by
+        default. What a standing start's launch leaves for the rest of the ride
+        (:func:`~optivelo.engines.launch.solve_from_standing`): the rider still
+        recovers towards ``W'_0``, at Skiba's rate for ``W'_0``, which a rider
+        with a smaller ``w_prime_j`` would not.
 
     Examples
     --------
@@ -120,6 +126,7 @@ class Rider:
     w_prime_j: float | None = None
     brake_deceleration_mps2: float | None = None
     lateral_acceleration_mps2: float | None = None
+    w_prime_start_j: float | None = None
 
     def __post_init__(self) -> None:
         MASS_KG.check("rider.mass_kg", self.mass_kg)
@@ -167,11 +174,22 @@ class Rider:
             raise InputError(
                 "rider.critical_power_w", f"must be below rider.max_power_w = {self.max_power_w:g} W, got {cp!r}"
             )
+        start = self.w_prime_start_j
+        if start is not None and (isinstance(start, bool) or not np.isfinite(start) or not 0.0 <= start <= w0):
+            raise InputError("rider.w_prime_start_j", f"must be a balance from 0 to rider.w_prime_j = {w0:g} J, "
+                             f"got {start!r}")  # fmt: skip
 
     @property
     def has_w_prime(self) -> bool:
         """Whether the rider has a critical power and a W' budget."""
         return self.critical_power_w is not None and self.w_prime_j is not None
+
+    @property
+    def w_prime_at_start_j(self) -> float:
+        """The balance of W' at A [J]: ``w_prime_start_j``, or ``W'_0`` (fresh)."""
+        if self.w_prime_j is None:
+            raise InputError("rider.w_prime_j", "is required for a W' balance, with rider.critical_power_w")
+        return self.w_prime_j if self.w_prime_start_j is None else self.w_prime_start_j
 
     @classmethod
     def from_weight(cls, weight_n: float, max_power_w: float, gravity_mps2: float = 9.81) -> Rider:
@@ -218,7 +236,8 @@ class Rider:
         power_w : array_like
             Power at those times [W].
         start_j : float, optional
-            ``W'_bal`` at the first sample [J]; ``W'_0`` (fresh) by default.
+            ``W'_bal`` at the first sample [J]; the balance at A by default
+            (:attr:`w_prime_at_start_j`: ``W'_0``, fresh, unless ``w_prime_start_j`` is given).
 
         Returns
         -------
@@ -241,7 +260,7 @@ class Rider:
         w0 = self.w_prime_j
         t = np.asarray(time_s, dtype=float)
         above = (np.asarray(power_w, dtype=float) - self.critical_power_w).tolist()
-        balance = [w0 if start_j is None else start_j]
+        balance = [self.w_prime_at_start_j if start_j is None else start_j]
         parts: tuple[float, ...]
         for u0, u1, dt in zip(above[:-1], above[1:], np.diff(t).tolist(), strict=True):
             if u0 * u1 < 0.0:  # P crosses CP at the fraction u0 / (u0 - u1) of the step

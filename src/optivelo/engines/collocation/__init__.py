@@ -109,7 +109,7 @@ integrates it for the program's power -- is smooth in the variables:
 .. math::
 
    b_{k+1} = 1 - (1 - b_k)\, e^{-\kappa c_k \Delta t_k} - \kappa a_k \Delta t_k,
-   \qquad \kappa = \frac{CP}{W'_0}, \qquad 0 \le b \le 1, \quad b(A) = 1,
+   \qquad \kappa = \frac{CP}{W'_0}, \qquad 0 \le b \le 1, \quad b(A) = W'(A) / W'_0,
 
 (a linear fall above ``CP``, an exponential recovery below it), so that the
 balance of the program and of the re-simulation agree to the time of the

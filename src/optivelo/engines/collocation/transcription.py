@@ -400,12 +400,12 @@ class Transcription:
         assert start.above_w is not None
         assert start.below_w is not None
         cp, w0 = critical_power(problem)
-        lower_b = np.zeros(n + 1)
-        lower_b[0] = 1.0  # b(A) = 1: the rider starts fresh
+        lower_b, upper_b = np.zeros(n + 1), np.ones(n + 1)
+        lower_b[0] = upper_b[0] = problem.rider.w_prime_at_start_j / w0  # b(A): 1 fresh, less after a launch
         top = float(np.max(problem.rider.max_power(np.linspace(boundary.floor_mps, SPEED_CAP_MPS, 64))))
         return [
             *blocks,
-            ("b", n + 1, lower_b, np.ones(n + 1), start.balance_j / w0),
+            ("b", n + 1, lower_b, upper_b, start.balance_j / w0),
             *controls,
             ("a", n, np.zeros(n), np.full(n, max(top - cp, 0.0) / cp), start.above_w / cp),
             ("u", n, np.zeros(n), np.ones(n), start.below_w / cp),
@@ -554,11 +554,11 @@ def critical_power(problem: Problem) -> tuple[float, float]:
 
 
 def sustainable_energy_j(problem: Problem, time_s: float) -> float:
-    """The most work a critical-power rider can do in ``time_s`` [s], ``CP t + W'_0`` [J]; ``inf`` for another."""
+    """The most work a critical-power rider can do in ``time_s`` [s], ``CP t + W'(A)`` [J]; ``inf`` for another."""
     if not problem.rider.has_w_prime:
         return np.inf
-    cp, w0 = critical_power(problem)
-    return cp * time_s + w0
+    cp, _ = critical_power(problem)
+    return cp * time_s + problem.rider.w_prime_at_start_j
 
 
 def _max_power_function(problem: Problem) -> Callable[[ca.MX], Any]:
