@@ -213,23 +213,9 @@ def check_fastest_outcome(problem: Problem) -> Plan | None:
     return plan
 
 
-SLOW_FASTEST = pytest.mark.xfail(
-    run=False,
-    reason="issue 13, open: on the bundled 57.6 km FIT the plan (203 + 237 IPOPT iterations, some 4 min on a "
-    "loaded machine) is verified but ends on 20 m of cruise with 31.8 J of W' left, over the 22 J (1e-3 W'_0) asked",
-)
-
-
-def fastest_courses() -> list[object]:
-    """:func:`corpus_courses`, those that fail :func:`check_fastest_outcome` marked :data:`SLOW_FASTEST`."""
-    slow = {"4078723797.fit"}
-    return [pytest.param(course, id=course_id(course), marks=[SLOW_FASTEST] if course_id(course) in slow else [])
-            for course in corpus_courses()]
-
-
 @pytest.mark.slow
 @pytest.mark.long
-@pytest.mark.parametrize("course", fastest_courses())
+@pytest.mark.parametrize("course", corpus_courses(), ids=course_id)
 def test_the_fastest_ride_of_a_critical_power_rider_on_every_corpus_course(course: tuple[Path, int | None]) -> None:
     """Issue 13's strong rider from standing, each course read as ``optivelo plan`` reads it (10 m, corners).
 
