@@ -421,13 +421,18 @@ class Transcription:
         that rides that speed by the trapezoidal rule, clipped to [0, 1], and the
         time and energy follow from it.
 
-        For a critical-power rider the speed is also no faster than ``CP`` holds
-        steadily (:func:`_critical_speeds`), made reachable by full power and the
-        brakes (:func:`_ridable_speeds`), the brakes' setting the one that rides it:
-        from the constant speed (55 km/h on korita part 1, grades to 26 %) the balance
-        of W' fell to its bound and the speed missed (8) where the guess needs brakes,
-        and IPOPT's first solve crawled (steps of 1e-3, the infeasibility 4e3 down 10 %
-        in 60 iterations) for minutes; from this start it took 194 iterations there.
+        For a critical-power rider on a course where full power cannot hold that speed
+        steadily on some pitch, the speed is also no faster than ``CP`` holds
+        steadily (:func:`_critical_speeds`); in any case it is made reachable by full
+        power and the brakes (:func:`_ridable_speeds`), the brakes' setting the one
+        that rides it. From the constant speed (55 km/h on korita part 1, grades to
+        26 %) the balance of W' fell to its bound and the speed missed (8) where the
+        guess needs brakes, and IPOPT's first solve crawled (steps of 1e-3, the
+        infeasibility 4e3 down 10 % in 60 iterations) for minutes; from this start it
+        took 194 iterations there. Where full power holds the constant speed everywhere,
+        the cap costs iterations (issue 13's rider, the first solve: 60 against 46 on a
+        flat 10 km, 46 against 33 on 6 km at 8 %, 85 against 70 on the 41 km Edge 810
+        recording), so it is left out there.
         """
         problem = self.problem
         boundary = problem.boundary
@@ -440,8 +445,10 @@ class Transcription:
         speed_nodes = np.maximum(np.minimum(speed_nodes, reach), boundary.floor_mps)
         inputs = problem.inputs(mesh)
         m = problem.rider.mass_kg
-        if self.w_prime:  # no faster than CP holds, within reach of the pedals and the brakes
-            speed_nodes = _ridable_speeds(problem, inputs, np.minimum(speed_nodes, _critical_speeds(problem, inputs)))
+        if self.w_prime:  # where full power cannot hold it, no faster than CP holds; ridable by pedals and brakes
+            if np.any(_steady_speeds(problem, inputs, problem.rider.max_power) < speed_nodes):
+                speed_nodes = np.minimum(speed_nodes, _critical_speeds(problem, inputs))
+            speed_nodes = _ridable_speeds(problem, inputs, speed_nodes)
         if not problem.objective.free_end_speed:
             slowing = max(float(np.mean(problem.resistance_n(inputs, speed_nodes))) / m, 0.05)
             into_b = np.sqrt(boundary.end_speed_mps**2 + 2.0 * slowing * (mesh[-1] - mesh))
@@ -479,13 +486,21 @@ class Transcription:
 
 
 def _critical_speeds(problem: Problem, inputs: CourseInputs) -> FloatArray:
-    """The steady speed at ``CP`` at each node [m/s] (bisection; :data:`SPEED_CAP_MPS` where ``CP`` goes faster)."""
+    """The steady speed at ``CP`` at each node [m/s] (:func:`_steady_speeds`)."""
     cp, _ = critical_power(problem)
+    return _steady_speeds(problem, inputs, lambda speed: np.full(speed.shape, cp))
+
+
+def _steady_speeds(problem: Problem, inputs: CourseInputs, power_w: Callable[[FloatArray], FloatArray]) -> FloatArray:
+    """The steady speed at the power ``power_w(v)`` [W] at each node [m/s].
+
+    By bisection between the floor and :data:`SPEED_CAP_MPS` (the cap where the power goes faster).
+    """
     low = np.full(inputs.distance_m.shape, problem.boundary.floor_mps)
     high = np.full(inputs.distance_m.shape, SPEED_CAP_MPS)
     for _ in range(40):
         middle = 0.5 * (low + high)
-        over = middle * problem.resistance_n(inputs, middle) > cp
+        over = middle * problem.resistance_n(inputs, middle) > power_w(middle)
         high = np.where(over, middle, high)
         low = np.where(over, low, middle)
     return low
