@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, redirect_stderr
@@ -399,12 +400,12 @@ class Transcription:
         assert start.above_w is not None
         assert start.below_w is not None
         cp, w0 = critical_power(problem)
-        lower_b = np.zeros(n + 1)
-        lower_b[0] = 1.0  # b(A) = 1: the rider starts fresh
+        lower_b, upper_b = np.zeros(n + 1), np.ones(n + 1)
+        lower_b[0] = upper_b[0] = problem.rider.w_prime_at_start_j / w0  # b(A): 1 fresh, less after a launch
         top = float(np.max(problem.rider.max_power(np.linspace(boundary.floor_mps, SPEED_CAP_MPS, 64))))
         return [
             *blocks,
-            ("b", n + 1, lower_b, np.ones(n + 1), start.balance_j / w0),
+            ("b", n + 1, lower_b, upper_b, start.balance_j / w0),
             *controls,
             ("a", n, np.zeros(n), np.full(n, max(top - cp, 0.0) / cp), start.above_w / cp),
             ("u", n, np.zeros(n), np.ones(n), start.below_w / cp),
@@ -420,13 +421,18 @@ class Transcription:
         that rides that speed by the trapezoidal rule, clipped to [0, 1], and the
         time and energy follow from it.
 
-        For a critical-power rider the speed is also no faster than ``CP`` holds
-        steadily (:func:`_critical_speeds`), made reachable by full power and the
-        brakes (:func:`_ridable_speeds`), the brakes' setting the one that rides it:
-        from the constant speed (55 km/h on korita part 1, grades to 26 %) the balance
-        of W' fell to its bound and the speed missed (8) where the guess needs brakes,
-        and IPOPT's first solve crawled (steps of 1e-3, the infeasibility 4e3 down 10 %
-        in 60 iterations) for minutes; from this start it took 194 iterations there.
+        For a critical-power rider on a course where full power cannot hold that speed
+        steadily on some pitch, the speed is also no faster than ``CP`` holds
+        steadily (:func:`_critical_speeds`); in any case it is made reachable by full
+        power and the brakes (:func:`_ridable_speeds`), the brakes' setting the one
+        that rides it. From the constant speed (55 km/h on korita part 1, grades to
+        26 %) the balance of W' fell to its bound and the speed missed (8) where the
+        guess needs brakes, and IPOPT's first solve crawled (steps of 1e-3, the
+        infeasibility 4e3 down 10 % in 60 iterations) for minutes; from this start it
+        took 194 iterations there. Where full power holds the constant speed everywhere,
+        the cap costs iterations (issue 13's rider, the first solve: 60 against 46 on a
+        flat 10 km, 46 against 33 on 6 km at 8 %, 85 against 70 on the 41 km Edge 810
+        recording), so it is left out there.
         """
         problem = self.problem
         boundary = problem.boundary
@@ -439,8 +445,10 @@ class Transcription:
         speed_nodes = np.maximum(np.minimum(speed_nodes, reach), boundary.floor_mps)
         inputs = problem.inputs(mesh)
         m = problem.rider.mass_kg
-        if self.w_prime:  # no faster than CP holds, within reach of the pedals and the brakes
-            speed_nodes = _ridable_speeds(problem, inputs, np.minimum(speed_nodes, _critical_speeds(problem, inputs)))
+        if self.w_prime:  # where full power cannot hold it, no faster than CP holds; ridable by pedals and brakes
+            if np.any(_steady_speeds(problem, inputs, problem.rider.max_power) < speed_nodes):
+                speed_nodes = np.minimum(speed_nodes, _critical_speeds(problem, inputs))
+            speed_nodes = _ridable_speeds(problem, inputs, speed_nodes)
         if not problem.objective.free_end_speed:
             slowing = max(float(np.mean(problem.resistance_n(inputs, speed_nodes))) / m, 0.05)
             into_b = np.sqrt(boundary.end_speed_mps**2 + 2.0 * slowing * (mesh[-1] - mesh))
@@ -478,13 +486,21 @@ class Transcription:
 
 
 def _critical_speeds(problem: Problem, inputs: CourseInputs) -> FloatArray:
-    """The steady speed at ``CP`` at each node [m/s] (bisection; :data:`SPEED_CAP_MPS` where ``CP`` goes faster)."""
+    """The steady speed at ``CP`` at each node [m/s] (:func:`_steady_speeds`)."""
     cp, _ = critical_power(problem)
+    return _steady_speeds(problem, inputs, lambda speed: np.full(speed.shape, cp))
+
+
+def _steady_speeds(problem: Problem, inputs: CourseInputs, power_w: Callable[[FloatArray], FloatArray]) -> FloatArray:
+    """The steady speed at the power ``power_w(v)`` [W] at each node [m/s].
+
+    By bisection between the floor and :data:`SPEED_CAP_MPS` (the cap where the power goes faster).
+    """
     low = np.full(inputs.distance_m.shape, problem.boundary.floor_mps)
     high = np.full(inputs.distance_m.shape, SPEED_CAP_MPS)
     for _ in range(40):
         middle = 0.5 * (low + high)
-        over = middle * problem.resistance_n(inputs, middle) > cp
+        over = middle * problem.resistance_n(inputs, middle) > power_w(middle)
         high = np.where(over, middle, high)
         low = np.where(over, low, middle)
     return low
@@ -497,22 +513,32 @@ def _ridable_speeds(problem: Problem, inputs: CourseInputs, wanted_mps: FloatArr
     interval before it, a backward pass by the brakes' and the resistance's loss over the
     interval after it (both at the earlier node's speed): a start that nearly meets (8).
     """
-    m = problem.rider.mass_kg
+    rider, boundary = problem.rider, problem.boundary
+    m = rider.mass_kg
     x = inputs.distance_m
-    step = np.diff(x)
-    floor = 0.5 * problem.boundary.floor_mps**2
-    kinetic = 0.5 * wanted_mps**2
-    kinetic[0] = 0.5 * problem.boundary.start_speed_mps**2
-    for i in range(step.size):
-        v = max(np.sqrt(2.0 * kinetic[i]), problem.boundary.floor_mps)
-        force = float(problem.rider.max_power(v)) / v - sum(problem.point_resistance(float(x[i]), v)[:3])
-        kinetic[i + 1] = max(min(kinetic[i + 1], kinetic[i] + step[i] * force / m), floor)
-    brake = problem.rider.max_brake_force_n
-    for i in range(step.size - 1, 0, -1):
-        v = np.sqrt(2.0 * kinetic[i + 1])
-        loss = brake + sum(problem.point_resistance(float(x[i + 1]), v)[:3])
-        kinetic[i] = max(min(kinetic[i], kinetic[i + 1] + step[i] * loss / m), floor)
-    return np.sqrt(2.0 * kinetic)
+    step = (np.diff(x) / m).tolist()
+    floor_mps = boundary.floor_mps
+    floor = 0.5 * floor_mps**2
+    # the resistance at the nodes by the formulas of point_resistance, on Python floats (two passes of 8,000 nodes)
+    d, tail, cross, rolling, slope = (np.broadcast_to(np.asarray(column, dtype=float), x.shape).tolist() for column in (
+        inputs.drag_coefficient_kg_per_m, inputs.wind_tail_mps, inputs.wind_cross_mps, inputs.rolling_force_n,
+        inputs.rolling_force_speed_slope_n_s_per_m))  # fmt: skip
+    weight = dynamics.weight_component_n(m, problem.gravity_mps2, inputs.grade).tolist()
+
+    def resistance(i: int, v: float) -> float:
+        return dynamics.drag_force_n(d[i], v, tail[i], cross[i]) + rolling[i] + slope[i] * v + weight[i]
+
+    kinetic = (0.5 * wanted_mps**2).tolist()
+    kinetic[0] = 0.5 * boundary.start_speed_mps**2
+    for i, gain in enumerate(step):
+        v = max(math.sqrt(2.0 * kinetic[i]), floor_mps)
+        force = rider.max_power_at(v) / v - resistance(i, v)
+        kinetic[i + 1] = max(min(kinetic[i + 1], kinetic[i] + gain * force), floor)
+    brake = rider.max_brake_force_n
+    for i in range(len(step) - 1, 0, -1):
+        v = math.sqrt(2.0 * kinetic[i + 1])
+        kinetic[i] = max(min(kinetic[i], kinetic[i + 1] + step[i] * (brake + resistance(i + 1, v))), floor)
+    return np.sqrt(2.0 * np.array(kinetic))
 
 
 def _node_weights(mesh: FloatArray) -> FloatArray:
@@ -543,11 +569,11 @@ def critical_power(problem: Problem) -> tuple[float, float]:
 
 
 def sustainable_energy_j(problem: Problem, time_s: float) -> float:
-    """The most work a critical-power rider can do in ``time_s`` [s], ``CP t + W'_0`` [J]; ``inf`` for another."""
+    """The most work a critical-power rider can do in ``time_s`` [s], ``CP t + W'(A)`` [J]; ``inf`` for another."""
     if not problem.rider.has_w_prime:
         return np.inf
-    cp, w0 = critical_power(problem)
-    return cp * time_s + w0
+    cp, _ = critical_power(problem)
+    return cp * time_s + problem.rider.w_prime_at_start_j
 
 
 def _max_power_function(problem: Problem) -> Callable[[ca.MX], Any]:
