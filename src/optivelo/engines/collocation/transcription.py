@@ -37,6 +37,8 @@ _AIRSPEED_FLOOR_MPS = 1e-6
 """Added in quadrature to the airspeed [m/s], so that its derivative exists where the rider moves with the air."""
 _POWER_CURVE_SAMPLES = 256
 """Samples of a speed-dependent ``N(v)`` from the floor to the speed cap, for its cubic B-spline [-]."""
+_BLEND_STEPS = 8
+"""Bisection steps of the W' cold start's share between CP's steady speed and the constant start [-]."""
 _BRAKE_WEIGHT = 1e-6
 """Weight of the brakes' work in the cost, relative to the scaled cost [-] (see the module): it only breaks ties."""
 
@@ -422,17 +424,22 @@ class Transcription:
         time and energy follow from it.
 
         For a critical-power rider on a course where full power cannot hold that speed
-        steadily on some pitch, the speed is also no faster than ``CP`` holds
-        steadily (:func:`_critical_speeds`); in any case it is made reachable by full
-        power and the brakes (:func:`_ridable_speeds`), the brakes' setting the one
-        that rides it. From the constant speed (55 km/h on korita part 1, grades to
-        26 %) the balance of W' fell to its bound and the speed missed (8) where the
-        guess needs brakes, and IPOPT's first solve crawled (steps of 1e-3, the
-        infeasibility 4e3 down 10 % in 60 iterations) for minutes; from this start it
-        took 194 iterations there. Where full power holds the constant speed everywhere,
-        the cap costs iterations (issue 13's rider, the first solve: 60 against 46 on a
-        flat 10 km, 46 against 33 on 6 km at 8 %, 85 against 70 on the 41 km Edge 810
-        recording), so it is left out there.
+        steadily on some pitch, the speed is taken between the speed ``CP`` holds
+        steadily (:func:`_critical_speeds`) and that speed: ``v_CP + s (v - v_CP)`` with
+        the largest share ``s`` in [0, 1] (bisection, :data:`_BLEND_STEPS`) whose guess
+        keeps its balance of W' above 0 after A (``s = 0`` if none does); in any case
+        it is made reachable by full power and the brakes (:func:`_ridable_speeds`),
+        the brakes' setting the one that rides it. From the constant speed (55 km/h
+        on korita part 1, grades to 26 %) the balance of W' fell to its bound and the
+        speed missed (8) where the guess needs brakes, and IPOPT's first solve crawled
+        (steps of 1e-3, the infeasibility 4e3 down 10 % in 60 iterations) for minutes.
+        The full cap (``s = 0``) cost iterations on the rolling 40 km of
+        ``benchmarks/bench_fastest.py`` (215 against 76 from the constant start, which
+        does not plan korita); the share takes 174 there, and 114 against 134 on korita
+        part 2 (part 1: 320 either way). Where full power holds the
+        constant speed everywhere, the cap costs iterations (issue 13's rider, the
+        first solve: 60 against 46 on a flat 10 km, 46 against 33 on 6 km at 8 %, 85
+        against 70 on the 41 km Edge 810 recording), so it is left out there.
         """
         problem = self.problem
         boundary = problem.boundary
@@ -444,11 +451,32 @@ class Transcription:
         reach = np.interp(mesh, sweep.distance_m, sweep.speed_mps, right=boundary.floor_mps)
         speed_nodes = np.maximum(np.minimum(speed_nodes, reach), boundary.floor_mps)
         inputs = problem.inputs(mesh)
+        if not self.w_prime:
+            return self._guess_at(mesh, inputs, speed_nodes)
+        if not np.any(_steady_speeds(problem, inputs, problem.rider.max_power) < speed_nodes):
+            return self._guess_at(mesh, inputs, _ridable_speeds(problem, inputs, speed_nodes))
+        critical = np.minimum(speed_nodes, _critical_speeds(problem, inputs))
+
+        def blended(share: float) -> Guess:
+            wanted = critical + share * (speed_nodes - critical)
+            return self._guess_at(mesh, inputs, _ridable_speeds(problem, inputs, wanted))
+
+        low, high = 0.0, 1.0
+        guess = blended(low)
+        for _ in range(_BLEND_STEPS):
+            middle = 0.5 * (low + high)
+            trial = blended(middle)
+            if trial.balance_j is not None and np.min(trial.balance_j[1:]) > 0.0:
+                low, guess = middle, trial
+            else:
+                high = middle
+        return guess
+
+    def _guess_at(self, mesh: FloatArray, inputs: CourseInputs, speed_nodes: FloatArray) -> Guess:
+        """The guess that rides ``speed_nodes`` [m/s] on ``mesh``, slowing into a fixed ``v_B`` (see above)."""
+        problem = self.problem
+        boundary = problem.boundary
         m = problem.rider.mass_kg
-        if self.w_prime:  # where full power cannot hold it, no faster than CP holds; ridable by pedals and brakes
-            if np.any(_steady_speeds(problem, inputs, problem.rider.max_power) < speed_nodes):
-                speed_nodes = np.minimum(speed_nodes, _critical_speeds(problem, inputs))
-            speed_nodes = _ridable_speeds(problem, inputs, speed_nodes)
         if not problem.objective.free_end_speed:
             slowing = max(float(np.mean(problem.resistance_n(inputs, speed_nodes))) / m, 0.05)
             into_b = np.sqrt(boundary.end_speed_mps**2 + 2.0 * slowing * (mesh[-1] - mesh))
