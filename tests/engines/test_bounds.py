@@ -62,6 +62,54 @@ def test_in_a_valley_the_bound_counts_the_climb_the_descent_cannot_pay_for() -> 
     assert least(problem) >= from_bottom - 1.0
 
 
+def two_valleys(energy_j: float = 1e6) -> ov.Problem:
+    """Down 150 m and up 250 m, then down 150 m and up 250 m again, 3 km each."""
+    return problem_on([0.0, 3000.0, 6000.0, 9000.0, 12_000.0], [0.0, -150.0, 100.0, -50.0, 200.0], energy_j)
+
+
+def from_bottom_to_top(problem: ov.Problem, bottom_m: float, top_m: float, arriving_mps: float) -> float:
+    """The balance of one climb: at the floor, leaving the bottom at the full-power speed, arriving at the top."""
+    floor = problem.boundary.floor_mps
+    sweep = full_power_sweep(problem)
+    bottom = float(np.interp(bottom_m, sweep.distance_m, sweep.speed_mps)) * (1.0 + PROOF_MARGIN)
+    return ((PAPER_DRAG_KG_PER_M * floor**2 + PAPER_ROLLING_N) * (top_m - bottom_m) + PAPER_WEIGHT_N * 250.0
+            + 0.5 * MASS_KG * (arriving_mps**2 - bottom**2))  # fmt: skip
+
+
+def test_over_two_valleys_the_bound_counts_both_climbs() -> None:
+    """Each climb needs what the descent before it cannot carry into it; the pieces add, as the work never falls."""
+    problem = two_valleys()
+    first = from_bottom_to_top(problem, 3000.0, 6000.0, problem.boundary.floor_mps)
+    second = from_bottom_to_top(problem, 9000.0, 12_000.0, END_MPS)
+    assert min(first, second) > 0.0
+    assert least(problem) >= first + second - 1.0
+
+
+def test_an_energy_only_the_climbs_together_rule_out_is_proved_infeasible() -> None:
+    """Between the larger climb alone and both together: no ride spends so little."""
+    problem = two_valleys()
+    first = from_bottom_to_top(problem, 3000.0, 6000.0, problem.boundary.floor_mps)
+    second = from_bottom_to_top(problem, 9000.0, 12_000.0, END_MPS)
+    target = max(first, second) + 0.5 * min(first, second)
+    with pytest.raises(InfeasibleError, match="less than the least energy") as refused:
+        check_proved_infeasible(two_valleys(target))
+    assert refused.value.limit is not None
+    assert refused.value.limit >= first + second - 1.0
+
+
+@pytest.mark.parametrize("setting", [0.25, 0.5, 1.0])
+def test_no_simulated_ride_over_two_valleys_spends_less_than_the_bound(setting: float) -> None:
+    """Constant power settings over both valleys (eq. 8 by the reference integrator), each with its own v_B."""
+    problem = two_valleys()
+    course = problem.course
+    program = PowerProgram((ProgramSegment(course.start_m, course.end_m, course.distance_m[[0, -1]],
+                                           np.full(2, setting)),))  # fmt: skip
+    ride = simulate(problem, program)
+    assert ride.stalled_at_m is None
+    arrived = dataclasses.replace(problem, boundary=ov.Boundary(START_MPS, float(ride.speed_mps[-1])))
+    assert float(ride.energy_j[-1]) >= least(arrived)
+
+
 @pytest.mark.parametrize("setting", [0.25, 0.5, 1.0])
 def test_no_simulated_ride_spends_less_than_the_bound(setting: float) -> None:
     """Constant power settings through the valley (eq. 8 by the reference integrator), each with its own v_B."""
@@ -154,3 +202,24 @@ def test_a_finishing_speed_full_power_cannot_reach_is_proved_infeasible() -> Non
     with pytest.raises(InfeasibleError, match="cannot be reached") as refused:
         check_proved_infeasible(faster)
     assert refused.value.limit == pytest.approx(reached, rel=1e-12)
+
+
+def test_an_energy_below_the_climbs_of_the_bundled_fit_ride_is_proved_at_once() -> None:
+    """57.6 km, some 1,230 m of climbing: 900 kJ is below what its climbs need (IPOPT had searched for minutes).
+
+    The bound lies below every climb's whole work plus the rolling resistance at standstill.
+    """
+    from pathlib import Path
+
+    from optivelo.io.courses import import_course
+    from optivelo.scenario import planning
+
+    fit = Path(ov.__file__).parent / "data" / "4078723797.fit"
+    rider = {"rider": {"mass_kg": 80.0, "max_power_w": 900.0}, "resistance": {"cda_m2": 0.3, "crr": 0.004}}
+    problem = planning.build_problem(import_course(fit), rider, ov.Objective.min_time(900e3))
+    elevation_m = problem.inputs(problem.course.distance_m).elevation_m
+    climbed_j = 80.0 * problem.gravity_mps2 * float(np.sum(np.maximum(np.diff(elevation_m), 0.0)))
+    with pytest.raises(InfeasibleError, match="less than the least energy") as refused:
+        check_proved_infeasible(problem)
+    assert refused.value.limit is not None
+    assert 900e3 < refused.value.limit < climbed_j + 0.004 * 80.0 * problem.gravity_mps2 * 57_567.0

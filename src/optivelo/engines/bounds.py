@@ -217,23 +217,24 @@ def check_proved_infeasible(problem: Problem) -> None:
 def least_energy_j(problem: Problem, sweep: FullPowerSweep) -> float | None:
     r"""A lower bound on the energy of every admissible ride from A to B [J]; ``None`` where none is proved here.
 
-    The rider's work up to ``x`` is, by the state equation (8) integrated along
-    the course (the work-energy balance, eq. 12),
+    The rider's work from ``a`` to ``b`` is, by the state equation (8) integrated
+    along the course (the work-energy balance, eq. 12),
 
-    .. math:: E(x) = \tfrac12 m \left(v(x)^2 - v_A^2\right) + \int_A^x (D + F)(s, v)\, ds
-              + m g \left(h(x) - h_A\right) + W_B(x),
+    .. math:: E(b) - E(a) = \tfrac12 m \left(v(b)^2 - v(a)^2\right) + \int_a^b (D + F)(s, v)\, ds
+              + m g \left(h(b) - h(a)\right) + W_B(a, b),
 
     with ``W_B >= 0`` the work of the brakes. Drag and rolling resistance grow with
-    the speed (``F_1 >= 0``), and every ride keeps ``v >= v_min`` (0 from standing),
-    so ``E(x) >= P(x)``: the same balance ridden at ``v_min``, arriving at ``v_min``
-    (at ``v_B`` at B). The rider only gives work (``0 <= eta``), so ``E`` never falls:
-    ``E_B >= max(P(x), 0) + max(S(x), 0)`` for every ``x``, where ``S(x)`` bounds the
-    work from ``x`` to B the same way, leaving ``x`` at most at the full-power
-    speed from A (no ride is faster anywhere: the sweep, with :data:`PROOF_MARGIN`
-    on the speed). At ``x = A`` this is the work against drag and rolling
-    resistance at ``v_min``, the climb net of the descents and the kinetic energy
-    gained; at the top of a climb that follows a descent it adds what the descent
-    cannot give back before the climb.
+    the speed (``F_1 >= 0``), every ride keeps ``v >= v_min`` (0 from standing), and
+    no ride is faster anywhere than full power from A (the sweep, with
+    :data:`PROOF_MARGIN` on the speed), so ``E(b) - E(a) >= L(a, b)``: the same
+    balance ridden at ``v_min``, arriving at ``v_min`` (at ``v_B`` at B) and leaving
+    ``a`` at the full-power speed (at ``v_A`` at A). The rider only gives work
+    (``0 <= eta``), so ``E`` never falls, and over any pieces ``[a_k, b_k]`` of the
+    course that do not overlap ``E_B >= sum_k max(L(a_k, b_k), 0)``: the bound is the
+    largest such sum, found in one pass over the nodes (the best sum of pieces ending
+    by each node, and the best start of a piece so far). Each climb counts what the
+    descent before it cannot carry into it as speed; on a course without descents it
+    is the balance from A to B.
 
     Parameters
     ----------
@@ -259,15 +260,24 @@ def least_energy_j(problem: Problem, sweep: FullPowerSweep) -> float | None:
     drag, rolling, _ = problem.forces(inputs, np.full(x.shape, slowest))
     resisting = drag + rolling
     worked = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(x) * (resisting[1:] + resisting[:-1]))])
-    climbed = m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
+    balance = worked + m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
     arriving = np.full(x.shape, slowest)
     arriving[-1] = boundary.end_speed_mps
-    prefix = worked + climbed + 0.5 * m * (arriving**2 - boundary.start_speed_mps**2)
-    prefix[0] = 0.0
     leaving = sweep.speed_mps * (1.0 + PROOF_MARGIN)
-    suffix = worked[-1] - worked + climbed[-1] - climbed + 0.5 * m * (boundary.end_speed_mps**2 - leaving**2)
-    suffix[-1] = 0.0
-    return float(np.max(np.maximum(prefix, 0.0) + np.maximum(suffix, 0.0)))
+    leaving[0] = boundary.start_speed_mps
+    ends = (balance + 0.5 * m * arriving**2).tolist()  # L(a, b) = ends[b] - starts[a]
+    starts = (balance + 0.5 * m * leaving**2).tolist()
+    return _most_work_of_pieces(ends, starts)
+
+
+def _most_work_of_pieces(ends: list[float], starts: list[float]) -> float:
+    """The largest ``sum_k max(ends[b_k] - starts[a_k], 0)`` over pieces ``a_k < b_k`` that do not overlap [J]."""
+    best = 0.0  # the best sum of pieces that end by the node
+    opening = -starts[0]  # the best sum before a piece plus minus its start, over the nodes so far
+    for end, start in zip(ends[1:], starts[1:], strict=True):
+        best = max(best, opening + end)
+        opening = max(opening, best - start)
+    return best
 
 
 def _check_least_energy(problem: Problem, sweep: FullPowerSweep) -> None:
