@@ -87,9 +87,10 @@ def test_brake_work_is_the_kinetic_and_potential_energy_given_up(braked: ov.Plan
     assert p["brake_work_j"][j] == pytest.approx(full_force_work, rel=1e-6)
 
 
-MEASURED = Agreement(energy_rtol=5.8e-6, time_rtol=3.6e-8, multiplier_rtol=8.8e-6, switch_m=0.33, onset_m=5.1e-3)
-"""Collocation against exact on the braked finish, measured on 2026-12-17 (``tests.engines.agreement.measure``):
-the brake onset within 5 mm."""
+MEASURED = Agreement(energy_rtol=4.6e-6, time_rtol=6e-12, multiplier_rtol=9.0e-6, switch_m=1.70, onset_m=0.20)
+"""Collocation against exact on the braked finish, measured on 2026-12-18 (``tests.engines.agreement.measure``):
+the brake onset within 0.20 m since the refined mesh grades its switching points from 0.2 m by 1.5 (it was
+5 mm, and the switches 0.33 m, on the grading from 2 cm by 1.1; the energy agreed to 5.8e-6 then)."""
 
 
 @pytest.mark.slow  # the braked finish: about 25 s of CPU

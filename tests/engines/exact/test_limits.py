@@ -236,11 +236,6 @@ def test_a_limit_on_a_descent_agrees_with_collocation(descent: ov.Plan) -> None:
 
 
 @pytest.mark.slow  # about 7 s of CPU
-@pytest.mark.xfail(
-    strict=True,
-    reason="regression of the rebuilt collocation transcription (2026-12-17): after the first limit phase it "
-    "labels a cruise then a coast where the optimum coasts and rides the limit again",
-)
 def test_brakes_after_power_on_the_limit_are_left_to_collocation() -> None:
     """A descent that begins inside the zone: the optimum coasts below the limit before it (not constructed)."""
     problem = flat_problem([(2000.0, 4000.0)], grade=-0.035, brakes=True, onset_m=2100.0)
