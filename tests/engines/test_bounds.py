@@ -4,6 +4,7 @@ and the least energy any ride needs (Problem 2), checked against closed forms an
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -98,22 +99,10 @@ def test_an_energy_only_the_climbs_together_rule_out_is_proved_infeasible() -> N
 
 
 @pytest.mark.parametrize("setting", [0.25, 0.5, 1.0])
-def test_no_simulated_ride_over_two_valleys_spends_less_than_the_bound(setting: float) -> None:
-    """Constant power settings over both valleys (eq. 8 by the reference integrator), each with its own v_B."""
-    problem = two_valleys()
-    course = problem.course
-    program = PowerProgram((ProgramSegment(course.start_m, course.end_m, course.distance_m[[0, -1]],
-                                           np.full(2, setting)),))  # fmt: skip
-    ride = simulate(problem, program)
-    assert ride.stalled_at_m is None
-    arrived = dataclasses.replace(problem, boundary=ov.Boundary(START_MPS, float(ride.speed_mps[-1])))
-    assert float(ride.energy_j[-1]) >= least(arrived)
-
-
-@pytest.mark.parametrize("setting", [0.25, 0.5, 1.0])
-def test_no_simulated_ride_spends_less_than_the_bound(setting: float) -> None:
-    """Constant power settings through the valley (eq. 8 by the reference integrator), each with its own v_B."""
-    problem = valley()
+@pytest.mark.parametrize("course", [valley, two_valleys], ids=["valley", "two-valleys"])
+def test_no_simulated_ride_spends_less_than_the_bound(setting: float, course: Callable[[], ov.Problem]) -> None:
+    """Constant power settings through the valleys (eq. 8 by the reference integrator), each with its own v_B."""
+    problem = course()
     course = problem.course
     program = PowerProgram((ProgramSegment(course.start_m, course.end_m, course.distance_m[[0, -1]],
                                            np.full(2, setting)),))  # fmt: skip
