@@ -530,8 +530,8 @@ class PathBuilder:
         return ControlLaw(varying, varying_array)
 
     def _cruise_nodes(self, x: FloatArray, multiplier: float) -> FloatArray:
-        """The cruise speed at any nodes [m/s]."""
-        if self.problem.is_uniform:
+        """The cruise speed at any nodes [m/s] (none: a cruise shorter than the grid's fine samples)."""
+        if self.problem.is_uniform and x.size:
             return np.full(x.shape, self.family.cruise_at(float(x[0]), multiplier))
         return self.family.cruise_law(multiplier).speed(x)
 
