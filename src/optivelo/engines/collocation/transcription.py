@@ -60,8 +60,9 @@ def _without_interrupt_warning() -> Iterator[None]:
         with redirect_stderr(captured):
             yield
     finally:
-        lines = captured.getvalue().splitlines(keepends=True)
-        sys.stderr.writelines(line for line in lines if _INTERRUPT_WARNING not in line)
+        kept = "".join(line for line in captured.getvalue().splitlines(keepends=True) if _INTERRUPT_WARNING not in line)
+        if kept:  # write() alone: a stream put in place of sys.stderr (Sphinx-Gallery's) may have no writelines()
+            sys.stderr.write(kept)
 
 
 class IpoptStopError(Exception):
