@@ -51,11 +51,10 @@ from numpy.typing import ArrayLike
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.exact.brakes import BrakeArc, BrakedFinish
-from optivelo.engines.exact.limits import LimitRide, Zone, hold_controls
+from optivelo.engines.exact.limits import LimitRide, Zone, hold_controls, ride_on_limit, speed_limit
 from optivelo.engines.exact.roots import bounded_minimum, brentq
 from optivelo.engines.exact.steep import ADJOINT_ATOL, ADJOINT_RTOL, Excursion, MissedError
 from optivelo.errors import NotAdmissibleError
-from optivelo.model.fields import Field
 from optivelo.model.problem import Problem
 from optivelo.ride.simulate import ABSOLUTE_TOLERANCE, RELATIVE_TOLERANCE
 
@@ -96,12 +95,6 @@ class DescentEngine(Protocol):
     def cruise_thrust(self, x: FloatArray, multiplier: float) -> FloatArray:
         """``T`` [N] that holds the cruise at sorted distances [m]."""
         ...
-
-
-def _limit(problem: Problem) -> Field:
-    limit = problem.course.speed_limit_mps
-    assert limit is not None
-    return limit
 
 
 def exceeds_limit(problem: Problem, excursion: Excursion) -> bool:
@@ -153,7 +146,7 @@ class Envelope:
 
     def speed(self, problem: Problem, x: FloatArray) -> FloatArray:
         """``U`` at distances [m/s]."""
-        u = _limit(problem)(x)
+        u = speed_limit(problem)(x)
         if self.braking is not None:
             on = (x >= self.meets_m) & (x <= self.landing_m)
             if np.any(on):
@@ -344,7 +337,7 @@ class DescentLimits:
     def envelope(self, excursion: Excursion, earliest_m: float) -> Envelope:
         """The envelope under the first stretch where ``excursion`` exceeds the limit (see the module)."""
         problem = self.problem
-        limit = _limit(problem)
+        limit = speed_limit(problem)
         x = _samples(excursion.entry_m, excursion.exit_m)
         over = excursion.state(x)[0] > limit(x) + _SPEED_SLACK_MPS
         first = int(np.argmax(over))
@@ -364,7 +357,7 @@ class DescentLimits:
         behind = _samples(earliest_m, bottom_m)
         margin = hold_controls(problem, behind)[0] + problem.rider.max_brake_force_n
         if np.all(margin >= 0.0):
-            held, steps = self._held(float(behind[0]), exit_)
+            held, steps = ride_on_limit(problem, float(behind[0]), exit_)
             return Envelope(exit_, -np.inf, -np.inf, None, np.empty(0), held, float(behind[0]), steps)
         k = behind.size - 1 - int(np.argmax(margin[::-1] < 0.0))  # the last sample that cannot be held
         brake = problem.rider.max_brake_force_n
@@ -375,7 +368,7 @@ class DescentLimits:
         landing = float(brentq(low_margin, float(behind[k]), float(behind[k + 1]), xtol=1e-10,
                                rtol=4 * np.finfo(float).eps))  # fmt: skip
         braking, braking_steps, meets = self._braking(landing, earliest_m)
-        held, steps = self._held(landing, exit_)
+        held, steps = ride_on_limit(problem, landing, exit_)
         return Envelope(exit_, landing, meets, braking, braking_steps, held, landing, steps)
 
     @staticmethod
@@ -396,7 +389,7 @@ class DescentLimits:
         from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
 
         problem = self.problem
-        limit = _limit(problem)
+        limit = speed_limit(problem)
         m, brake = problem.rider.mass_kg, problem.rider.max_brake_force_n
 
         def rates(x: float, y: FloatArray) -> list[float]:
@@ -419,27 +412,6 @@ class DescentLimits:
         hits = hits[hits < landing_m - 1e-9]
         meets = float(hits[0]) if hits.size else earliest_m
         return result.sol, np.asarray(result.sol.ts, dtype=float), meets
-
-    def _held(self, start_m: float, end_m: float) -> tuple[OdeSolution, FloatArray]:
-        """``(t, E, W_D, W_F)`` along the limit from ``start_m`` to ``end_m`` [m] (eqs. 10, 11)."""
-        from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
-
-        problem = self.problem
-        limit = _limit(problem)
-
-        def rates(x: float, y: FloatArray) -> list[float]:
-            v = limit.at(x)
-            drag, rolling, weight = problem.point_forces(x, v)
-            thrust = drag + rolling + weight + problem.rider.mass_kg * v * limit.derivative_at(x)
-            return [1.0 / v, max(thrust, 0.0), drag, rolling]
-
-        result = solve_ivp(
-            rates, (start_m, end_m), np.zeros(4), method="DOP853", dense_output=True, rtol=RELATIVE_TOLERANCE,
-            atol=ABSOLUTE_TOLERANCE[1:],
-        )  # fmt: skip
-        if result.status < 0:
-            raise RuntimeError(f"integration along the speed limit failed: {result.message}")
-        return result.sol, np.asarray(result.sol.ts, dtype=float)
 
     # -- the ride kept --------------------------------------------------------------------------------------------
     def _build(
@@ -477,7 +449,7 @@ class DescentLimits:
         problem = self.problem
         table = power_table(problem.rider)
         assert table is not None
-        v0 = _limit(problem).at(exit_m)
+        v0 = speed_limit(problem).at(exit_m)
         y = np.array([v0, 0.0, 0.0, 0.0, 0.0, -problem.rider.mass_kg * v0])
 
         def cruise_on(s: FloatArray) -> FloatArray:
@@ -491,7 +463,7 @@ class DescentLimits:
         if event != "exit":
             raise MissedError("slow", f"coasting after the speed limit at {exit_m:.0f} m never meets the cruise")
         x = _samples(exit_m, stop)
-        excess = np.asarray(solution(x), dtype=float)[0] - _limit(problem)(x)
+        excess = np.asarray(solution(x), dtype=float)[0] - speed_limit(problem)(x)
         if excess.max() > _SPEED_SLACK_MPS:
             where = float(x[int(np.argmax(excess))])
             raise NotAdmissibleError(

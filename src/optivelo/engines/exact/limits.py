@@ -97,7 +97,7 @@ from optivelo.units import format_speed
 if TYPE_CHECKING:  # scipy.integrate takes a while to load: solve_ivp is imported where it integrates
     from scipy.integrate import OdeSolution
 
-__all__ = ["LimitRide", "LimitZones", "Zone", "hold_controls", "hold_controls_at"]
+__all__ = ["LimitRide", "LimitZones", "Zone", "hold_controls", "hold_controls_at", "ride_on_limit", "speed_limit"]
 
 
 _SUBDIVISIONS = 16
@@ -116,10 +116,38 @@ _WHERE = "before the speed limit"
 """How errors of the approach arcs name them."""
 
 
-def _limit(problem: Problem) -> Field:
+def speed_limit(problem: Problem) -> Field:
+    """The course's speed limit ``v_max(x)`` [m/s] (a problem with one)."""
     limit = problem.course.speed_limit_mps
     assert limit is not None
     return limit
+
+
+def ride_on_limit(problem: Problem, start_m: float, end_m: float) -> tuple[OdeSolution, FloatArray]:
+    """``(t, E, W_D, W_F)`` along the limit from ``start_m`` to ``end_m`` [m] by DOP853 (eqs. 10, 11), and its steps.
+
+    Raises
+    ------
+    RuntimeError
+        Where the integration fails.
+    """
+    from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
+
+    limit = speed_limit(problem)
+
+    def rates(x: float, y: FloatArray) -> list[float]:
+        v = limit.at(x)
+        drag, rolling, weight = problem.point_forces(x, v)
+        thrust = drag + rolling + weight + problem.rider.mass_kg * v * limit.derivative_at(x)
+        return [1.0 / v, max(thrust, 0.0), drag, rolling]
+
+    result = solve_ivp(
+        rates, (start_m, end_m), np.zeros(4), method="DOP853", dense_output=True, rtol=RELATIVE_TOLERANCE,
+        atol=ABSOLUTE_TOLERANCE[1:],
+    )  # fmt: skip
+    if result.status < 0:
+        raise RuntimeError(f"integration along the speed limit failed: {result.message}")
+    return result.sol, np.asarray(result.sol.ts, dtype=float)
 
 
 def hold_controls(problem: Problem, distance_m: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -129,7 +157,7 @@ def hold_controls(problem: Problem, distance_m: ArrayLike) -> tuple[FloatArray, 
     (above 1 where the limit cannot be held) and ``B = max(-T, 0)``.
     """
     x = np.asarray(distance_m, dtype=float)
-    limit = _limit(problem)
+    limit = speed_limit(problem)
     v = limit(x)
     thrust = problem.resistance_n(problem.inputs(x), v) + problem.rider.mass_kg * v * limit.derivative(x)
     setting = v * np.maximum(thrust, 0.0) / problem.rider.max_power(v)
@@ -138,7 +166,7 @@ def hold_controls(problem: Problem, distance_m: ArrayLike) -> tuple[FloatArray, 
 
 def hold_controls_at(problem: Problem, distance_m: float) -> tuple[float, float]:
     """Power setting [-] and brake force [N] that hold the limit at one distance [m] (see :func:`hold_controls`)."""
-    limit = _limit(problem)
+    limit = speed_limit(problem)
     v = limit.at(distance_m)
     thrust = sum(problem.point_forces(distance_m, v)) + problem.rider.mass_kg * v * limit.derivative_at(distance_m)
     return v * max(thrust, 0.0) / problem.rider.max_power_at(v), max(-thrust, 0.0)
@@ -217,7 +245,7 @@ class LimitRide:
 
     def limit_state(self, problem: Problem, distance_m: FloatArray) -> FloatArray:
         """``(v, t, E, W_D, W_F)`` on the limit, counted from ``z``."""
-        return np.vstack([_limit(problem)(distance_m), np.asarray(self.on_limit(distance_m), dtype=float)])
+        return np.vstack([speed_limit(problem)(distance_m), np.asarray(self.on_limit(distance_m), dtype=float)])
 
     def recovery_state(self, distance_m: FloatArray) -> FloatArray:
         """``(v, t, E, W_D, W_F)`` on the full-power arc, counted from ``w``."""
@@ -272,7 +300,7 @@ class LimitZones:
 
     def _crossing(self, a: float, b: float, multiplier: float) -> float:
         """Where ``V = v_max`` between two grid nodes [m]."""
-        limit = _limit(self.problem)
+        limit = speed_limit(self.problem)
 
         def gap(x: float) -> float:
             return self.engine.cruise_at(x, multiplier) - limit.at(x)
@@ -304,7 +332,8 @@ class LimitZones:
                 "construction does not cover it",
                 cross_in_m,
             )
-        slope = _limit(self.problem).derivative(x)  # a ramp may be steeper than the rider can follow, a descent not
+        # a ramp may be steeper than the rider can follow, a descent not
+        slope = speed_limit(self.problem).derivative(x)
         low = np.where(held | ((x < entry) & (slope >= 0.0)), low, np.inf)
         high = np.where(held | ((x > exit_) & (slope <= 0.0)), high, np.inf)
         self._check_held(x, low, high)
@@ -317,7 +346,7 @@ class LimitZones:
 
     def _high_margin(self, x: ArrayLike) -> FloatArray:
         """``N(v_max) / v_max - T`` [N]: thrust to spare at full power on the limit."""
-        v = _limit(self.problem)(x)
+        v = speed_limit(self.problem)(x)
         return self.problem.rider.max_power(v) / v - hold_controls(self.problem, x)[0]
 
     def _margins(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -352,7 +381,7 @@ class LimitZones:
             i = int(np.argmin(low))
             brake = self.problem.rider.max_brake_force_n
             have = f"the rider's {brake:.1f} N" if brake > 0.0 else "none (rider.brake_deceleration_mps2 not given)"
-            speed = format_speed(float(_limit(self.problem).at(x[i])))
+            speed = format_speed(float(speed_limit(self.problem).at(x[i])))
             raise NotAdmissibleError(
                 f"holding the speed limit course.speed_limit_mps = {speed} at {x[i]:.0f} m needs a brake force of "
                 f"{brake - low[i]:.1f} N, more than the rider has ({have}): the exact construction does not cover "
@@ -448,7 +477,7 @@ class LimitZones:
             return approach
         *lead, last = approach.arcs
         previous = lead[-1]
-        target = _limit(self.problem).at(zone.entry_m)
+        target = speed_limit(self.problem).at(zone.entry_m)
 
         def final(switch_m: float) -> tuple[BrakeArc, FloatArray]:
             start = np.asarray(previous.solution(switch_m), dtype=float)
@@ -493,11 +522,11 @@ class LimitZones:
         try:
             return self._shoot(multiplier, zone, exit_m).residual_mps
         except StalledError as stalled:
-            return -_limit(self.problem).at(zone.entry_m) - (zone.entry_m - stalled.distance_m) / 1.0
+            return -speed_limit(self.problem).at(zone.entry_m) - (zone.entry_m - stalled.distance_m) / 1.0
 
     def _shoot(self, multiplier: float, zone: Zone, exit_m: float) -> BrakedFinish:
         """Coast from the cruise arc at ``exit_m`` [m], braking where ``p > 0`` (with brakes), to ``z``."""
-        target = _limit(self.problem).at(zone.entry_m)
+        target = speed_limit(self.problem).at(zone.entry_m)
         cruise = self.engine.cruise_at
         return coast_and_brake(
             self.problem, multiplier, lambda x: cruise(x, multiplier), exit_m, zone.entry_m, target, _WHERE
@@ -511,41 +540,15 @@ class LimitZones:
         """
         key = (zone.entry_m, zone.exit_m)
         if key not in self._held:
-            self._held[key] = self._integrate_on_limit(zone)
+            self._held[key] = ride_on_limit(self.problem, zone.entry_m, zone.exit_m)
         return self._held[key]
-
-    def _integrate_on_limit(self, zone: Zone) -> tuple[OdeSolution, FloatArray]:
-        """:meth:`_on_limit`'s quadrature of the held state by DOP853."""
-        from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
-
-        problem = self.problem
-        limit = _limit(problem)
-
-        def rates(x: float, y: FloatArray) -> list[float]:
-            v = limit.at(x)
-            drag, rolling, weight = problem.point_forces(x, v)
-            thrust = drag + rolling + weight + problem.rider.mass_kg * v * limit.derivative_at(x)
-            return [1.0 / v, max(thrust, 0.0), drag, rolling]
-
-        result = solve_ivp(
-            rates,
-            (zone.entry_m, zone.exit_m),
-            np.zeros(4),
-            method="DOP853",
-            dense_output=True,
-            rtol=RELATIVE_TOLERANCE,
-            atol=ABSOLUTE_TOLERANCE[1:],
-        )
-        if result.status < 0:
-            raise RuntimeError(f"integration along the speed limit failed: {result.message}")
-        return result.sol, np.asarray(result.sol.ts, dtype=float)
 
     def _recovery(self, multiplier: float, zone: Zone, latest_m: float) -> tuple[OdeSolution, FloatArray, float]:
         """Full power from ``w`` until the speed meets the cruise ``V`` [m] (before ``latest_m``)."""
         from scipy.integrate import solve_ivp  # here: scipy.integrate takes a while to load
 
         problem = self.problem
-        limit = _limit(problem)
+        limit = speed_limit(problem)
 
         def rate(x: float, s: FloatArray) -> list[float]:
             return state_rate(problem, x, s, problem.rider.max_power_at(float(s[0])))
