@@ -43,6 +43,29 @@ speed grows with the square of the step. Measured on cosine hills with grades up
 to 6.9 %: 0.019 m/s at 50 m steps and 0.005 m/s at 25 m over 40 km, 0.0096 m/s at
 25 m over 20 km (shorter hills), against :data:`SPEED_TOLERANCE_MPS`.
 """
+SEARCH_TOLERANCE = 1e-4
+"""IPOPT's ``tol`` for the first solve of a plan without W' [-], where a refined solve follows it (unless
+:attr:`CollocationOptions.tolerance` is looser).
+
+That solve only finds the switching points, the intervals to split and the start of
+the refined solve, which converges to :data:`REFINED_TOLERANCE` on its own mesh. At
+1e-4 the adaptive barrier rule stops some 5 to 8 iterations earlier than at 1e-10
+(measured 2026-12-18 on the 41 km Edge 810 recording, 8,350 intervals: 25 iterations
+instead of 33, its energy 6e-8 from the one at 1e-10; 1e-3 stops at the same iterate,
+1e-5 takes 29). The refined plans of the corpus (``bench_real_courses.py``) stay within
+1e-6 of their energies refined from the tighter solve, with the same mesh repairs.
+"""
+REFINED_TOLERANCE = 1e-9
+"""IPOPT's ``tol`` for a warm solve of the engine (the refined solve, the mesh repairs) unless
+:attr:`CollocationOptions.tolerance` is looser [-].
+
+Warm, the barrier follows the monotone rule from ``mu = 1e-6``, and the last decades of
+``tol`` are stages of their own: on the 41 km Edge 810 recording (9,895 intervals) 26
+iterations at 1e-9 instead of 29 at 1e-10, the energy within 1.1e-8 (measured 2026-12-18).
+Not 1e-8 (21 iterations): there the barrier leaves some controls of mixed intervals
+farther from their bounds, and plans that passed their re-simulation needed mesh repairs
+(korita-zbevnica part 1: four instead of one, garmin-fenix-5-bike: one instead of none).
+"""
 MESH_REPAIRS = 6
 """How many times a plan that fails its re-simulation is solved again on a mesh refined where it failed [-].
 
@@ -78,7 +101,9 @@ class CollocationOptions:
         Re-solves on a mesh graded also towards the switching points found by the
         previous solve [-]; none by default: one solve on the final mesh.
     tolerance : float
-        IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-].
+        IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-]: the tightest
+        of every solve; the search before a refined solve stops at :data:`SEARCH_TOLERANCE` and
+        the warm solves (refined, repairs) at :data:`REFINED_TOLERANCE` where this is tighter.
     max_iterations : int
         IPOPT's iteration limit per solve [-].
     max_step_m : float, optional

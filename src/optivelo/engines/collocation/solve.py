@@ -24,6 +24,8 @@ from optivelo.engines.collocation.mesh import (
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
     MESH_REPAIRS,
+    REFINED_TOLERANCE,
+    SEARCH_TOLERANCE,
     TOLERANCES,
     W_PRIME_MAX_STEP_M,
     W_PRIME_RTOL,
@@ -193,10 +195,13 @@ def solve_collocation(
     transcription = Transcription(problem, options)
     solution: Solution | None = None
     solves: list[dict[str, Any]] = []
+    # without W' a refined solve always follows: the first solves only search (SEARCH_TOLERANCE)
+    searching = options.tolerance if problem.rider.has_w_prime else max(options.tolerance, SEARCH_TOLERANCE)
     for _ in range(options.refinements + 1):
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
         mesh = _mesh(problem, options, clusters)
-        solution = _timed_solve(transcription, mesh, None if solution is None else solution.on(mesh), solves)
+        solution = _timed_solve(transcription, mesh, None if solution is None else solution.on(mesh), solves,
+                                tolerance=searching)
     assert solution is not None
     if problem.rider.has_w_prime:  # W': the first plan, where it passes its check, is the plan (see below)
         first = _accepted_first(transcription, solution, solves, started, acceptance(problem, finish))
@@ -205,9 +210,11 @@ def solve_collocation(
     parts = split_parts(problem, solution, fixed_intervals(solution))
     refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
                            options.switch_growth)
+    if refined is None and searching > options.tolerance:  # nothing to refine: converged on the same mesh
+        refined = solution.distance_m
     if refined is not None:
         solution = _timed_solve(transcription, refined, solution.on(refined), solves,
-                                refined=True)
+                                tolerance=_refined_tolerance(options), refined=True)
     objective = problem.objective
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
@@ -320,22 +327,39 @@ def verified_plan(
             if mesh is None:
                 break
             solution = _timed_solve(transcription, mesh, solution.on(mesh), solves,
-                                    repair=repair)
+                                    tolerance=_refined_tolerance(transcription.options), repair=repair)
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
         plan = accept(plan)
     _tell_solved(transcription, solution)
     return plan
 
 
-def _timed_solve(
-    transcription: Transcription, mesh: FloatArray, guess: Guess | None, solves: list[dict[str, Any]], **marks: Any
-) -> Solution:
-    """:func:`_solve_on`, its record appended to ``solves``: intervals, iterations, status, wall and CPU seconds [s].
+def _refined_tolerance(options: CollocationOptions) -> float:
+    """IPOPT's ``tol`` of the engine's warm solves (refined, repairs): :data:`REFINED_TOLERANCE`, or looser if given."""
+    return max(options.tolerance, REFINED_TOLERANCE)
 
-    ``marks`` are added to the record (``refined=True``, ``repair=k``).
+
+def _timed_solve(
+    transcription: Transcription,
+    mesh: FloatArray,
+    guess: Guess | None,
+    solves: list[dict[str, Any]],
+    tolerance: float,
+    **marks: Any,
+) -> Solution:
+    """:func:`_solve_on` to IPOPT's ``tol`` of ``tolerance`` [-], its record appended to ``solves``.
+
+    The record: intervals, iterations, status, wall and CPU seconds [s], and ``marks``
+    (``refined=True``, ``repair=k``). The tolerance is set over the transcription's
+    ``ipopt_settings`` for this solve only.
     """
     wall, cpu = time.perf_counter(), time.process_time()
-    solution = _solve_on(transcription, mesh, guess)
+    settings = transcription.ipopt_settings
+    transcription.ipopt_settings = {**settings, "ipopt.tol": tolerance}
+    try:
+        solution = _solve_on(transcription, mesh, guess)
+    finally:
+        transcription.ipopt_settings = settings
     solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
                    **marks, "seconds": time.perf_counter() - wall, "cpu_seconds": time.process_time() - cpu})
     return solution
