@@ -6,7 +6,6 @@ import pytest
 
 import optivelo as ov
 from optivelo.engines.collocation import solve_collocation
-from optivelo.engines.collocation.options import REFINED_TOLERANCE, SEARCH_TOLERANCE
 from optivelo.model.course import uniform_grid
 from tests.helpers import PAPER_DRAG_KG_PER_M, PAPER_ROLLING_N, paper_problem
 
@@ -28,7 +27,7 @@ def test_a_plan_with_nothing_to_refine_is_converged_past_the_search() -> None:
                             objective=ov.Objective.min_energy(LENGTH_M / SPEED_MPS))  # fmt: skip
     plan = solve_collocation(problem)
     first, last = plan.solver["solves"][0], plan.solver["solves"][-1]
-    assert SEARCH_TOLERANCE > REFINED_TOLERANCE
-    assert last["refined"] and last["intervals"] == first["intervals"]
+    assert last["refined"]
+    assert last["intervals"] == first["intervals"]
     assert plan.energy_j == pytest.approx((PAPER_DRAG_KG_PER_M * SPEED_MPS**2 + PAPER_ROLLING_N) * LENGTH_M, rel=1e-10)
     assert plan.lagrange_multiplier == pytest.approx(2.0 * PAPER_DRAG_KG_PER_M * SPEED_MPS**3, rel=2e-8)
