@@ -43,17 +43,18 @@ speed grows with the square of the step. Measured on cosine hills with grades up
 to 6.9 %: 0.019 m/s at 50 m steps and 0.005 m/s at 25 m over 40 km, 0.0096 m/s at
 25 m over 20 km (shorter hills), against :data:`SPEED_TOLERANCE_MPS`.
 """
-SEARCH_TOLERANCE = 1e-4
+SEARCH_TOLERANCE = 1e-5
 """IPOPT's ``tol`` for the first solve of a plan without W' [-], where a refined solve follows it (unless
 :attr:`CollocationOptions.tolerance` is looser).
 
 That solve only finds the switching points, the intervals to split and the start of
 the refined solve, which converges to :data:`REFINED_TOLERANCE` on its own mesh. At
-1e-4 the adaptive barrier rule stops some 5 to 8 iterations earlier than at 1e-10
-(measured 2026-12-18 on the 41 km Edge 810 recording, 8,350 intervals: 25 iterations
-instead of 33, its energy 6e-8 from the one at 1e-10; 1e-3 stops at the same iterate,
-1e-5 takes 29). The refined plans of the corpus (``bench_real_courses.py``) stay within
-1e-6 of their energies refined from the tighter solve, with the same mesh repairs.
+1e-5 the adaptive barrier rule stops some 4 to 7 iterations earlier than at 1e-10
+(measured 2026-12-18 on the 41 km Edge 810 recording, 8,350 intervals: 29 iterations
+instead of 33, its energy the same to 1e-10). Not 1e-4 (25 iterations there): its mixed
+controls place the switches of the refined mesh less well, and the refined plan of the
+cross-engine case ``track-wind-vector`` missed the exact engine's multiplier by 3.7e-6,
+beyond ten times the agreement measured (``tests/engines/test_cross_engine.py``).
 """
 REFINED_TOLERANCE = 1e-9
 """IPOPT's ``tol`` for a warm solve of the engine (the refined solve, the mesh repairs) unless
