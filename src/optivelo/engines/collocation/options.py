@@ -48,24 +48,20 @@ SEARCH_TOLERANCE = 1e-5
 :attr:`CollocationOptions.tolerance` is looser).
 
 That solve only finds the switching points, the intervals to split and the start of
-the refined solve, which converges to :data:`REFINED_TOLERANCE` on its own mesh. At
+the refined solve, which converges to ``tolerance`` on its own mesh. At
 1e-5 the adaptive barrier rule stops some 4 to 7 iterations earlier than at 1e-10
 (measured 2026-12-18 on the 41 km Edge 810 recording, 8,350 intervals: 29 iterations
 instead of 33, its energy the same to 1e-10). Not 1e-4 (25 iterations there): its mixed
 controls place the switches of the refined mesh less well, and the refined plan of the
 cross-engine case ``track-wind-vector`` missed the exact engine's multiplier by 3.7e-6,
 beyond ten times the agreement measured (``tests/engines/test_cross_engine.py``).
-"""
-REFINED_TOLERANCE = 1e-9
-"""IPOPT's ``tol`` for a warm solve of the engine (the refined solve, the mesh repairs) unless
-:attr:`CollocationOptions.tolerance` is looser [-].
 
-Warm, the barrier follows the monotone rule from ``mu = 1e-6``, and the last decades of
-``tol`` are stages of their own: on the 41 km Edge 810 recording (9,895 intervals) 26
-iterations at 1e-9 instead of 29 at 1e-10, the energy within 1.1e-8 (measured 2026-12-18).
-Not 1e-8 (21 iterations): there the barrier leaves some controls of mixed intervals
-farther from their bounds, and plans that passed their re-simulation needed mesh repairs
-(korita-zbevnica part 1: four instead of one, garmin-fenix-5-bike: one instead of none).
+The refined solve and the mesh repairs keep :attr:`CollocationOptions.tolerance`: warm
+from ``mu = 1e-6`` (monotone rule) each decade below 1e-8 is a barrier stage of its own
+(Edge 810, 9,895 intervals: 21 iterations at 1e-8, 26 at 1e-9, 29 at 1e-10), but looser
+than 1e-10 the plans' re-simulations drift near their tolerances, and plans that passed
+needed mesh repairs: at 1e-9 garmin-edge-500 two (4 solves, 64,803 intervals, some 5x the
+time), at 1e-8 korita-zbevnica part 1 four instead of one.
 """
 MESH_REPAIRS = 6
 """How many times a plan that fails its re-simulation is solved again on a mesh refined where it failed [-].
@@ -102,9 +98,9 @@ class CollocationOptions:
         Re-solves on a mesh graded also towards the switching points found by the
         previous solve [-]; none by default: one solve on the final mesh.
     tolerance : float
-        IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-]: the tightest
-        of every solve; the search before a refined solve stops at :data:`SEARCH_TOLERANCE` and
-        the warm solves (refined, repairs) at :data:`REFINED_TOLERANCE` where this is tighter.
+        IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-]; without W'
+        the first solve, which a refined solve follows, stops at :data:`SEARCH_TOLERANCE` where
+        this is tighter.
     max_iterations : int
         IPOPT's iteration limit per solve [-].
     max_step_m : float, optional

@@ -24,7 +24,6 @@ from optivelo.engines.collocation.mesh import (
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
     MESH_REPAIRS,
-    REFINED_TOLERANCE,
     SEARCH_TOLERANCE,
     TOLERANCES,
     W_PRIME_MAX_STEP_M,
@@ -213,8 +212,7 @@ def solve_collocation(
     if refined is None and searching > options.tolerance:  # nothing to refine: converged on the same mesh
         refined = solution.distance_m
     if refined is not None:
-        solution = _timed_solve(transcription, refined, solution.on(refined), solves,
-                                tolerance=_refined_tolerance(options), refined=True)
+        solution = _timed_solve(transcription, refined, solution.on(refined), solves, refined=True)
     objective = problem.objective
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
@@ -327,16 +325,11 @@ def verified_plan(
             if mesh is None:
                 break
             solution = _timed_solve(transcription, mesh, solution.on(mesh), solves,
-                                    tolerance=_refined_tolerance(transcription.options), repair=repair)
+                                    repair=repair)
             plan = _plan(problem, solution, solves, time.perf_counter() - started)
         plan = accept(plan)
     _tell_solved(transcription, solution)
     return plan
-
-
-def _refined_tolerance(options: CollocationOptions) -> float:
-    """IPOPT's ``tol`` of the engine's warm solves (refined, repairs): :data:`REFINED_TOLERANCE`, or looser if given."""
-    return max(options.tolerance, REFINED_TOLERANCE)
 
 
 def _timed_solve(
@@ -344,18 +337,19 @@ def _timed_solve(
     mesh: FloatArray,
     guess: Guess | None,
     solves: list[dict[str, Any]],
-    tolerance: float,
+    tolerance: float | None = None,
     **marks: Any,
 ) -> Solution:
-    """:func:`_solve_on` to IPOPT's ``tol`` of ``tolerance`` [-], its record appended to ``solves``.
+    """:func:`_solve_on`, its record appended to ``solves``: intervals, iterations, status, wall and CPU seconds [s].
 
-    The record: intervals, iterations, status, wall and CPU seconds [s], and ``marks``
-    (``refined=True``, ``repair=k``). The tolerance is set over the transcription's
-    ``ipopt_settings`` for this solve only.
+    ``marks`` are added to the record (``refined=True``, ``repair=k``). ``tolerance``, if
+    given, is IPOPT's ``tol`` for this solve [-] (set over the transcription's
+    ``ipopt_settings``), else the engine's (``options.tolerance``).
     """
     wall, cpu = time.perf_counter(), time.process_time()
     settings = transcription.ipopt_settings
-    transcription.ipopt_settings = {**settings, "ipopt.tol": tolerance}
+    if tolerance is not None:
+        transcription.ipopt_settings = {**settings, "ipopt.tol": tolerance}
     try:
         solution = _solve_on(transcription, mesh, guess)
     finally:
