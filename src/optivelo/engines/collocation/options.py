@@ -43,6 +43,26 @@ speed grows with the square of the step. Measured on cosine hills with grades up
 to 6.9 %: 0.019 m/s at 50 m steps and 0.005 m/s at 25 m over 40 km, 0.0096 m/s at
 25 m over 20 km (shorter hills), against :data:`SPEED_TOLERANCE_MPS`.
 """
+SEARCH_TOLERANCE = 1e-5
+"""IPOPT's ``tol`` for the first solve of a plan without W' [-], where a refined solve follows it (unless
+:attr:`CollocationOptions.tolerance` is looser).
+
+That solve only finds the switching points, the intervals to split and the start of
+the refined solve, which converges to ``tolerance`` on its own mesh. At
+1e-5 the adaptive barrier rule stops some 4 to 7 iterations earlier than at 1e-10
+(measured 2026-12-18 on the 41 km Edge 810 recording, 8,350 intervals: 29 iterations
+instead of 33, its energy the same to 1e-10). Not 1e-4 (25 iterations there): its mixed
+controls place the switches of the refined mesh less well, and the refined plan of the
+cross-engine case ``track-wind-vector`` missed the exact engine's multiplier by 3.7e-6,
+beyond ten times the agreement measured (``tests/engines/test_cross_engine.py``).
+
+The refined solve and the mesh repairs keep :attr:`CollocationOptions.tolerance`: warm
+from ``mu = 1e-6`` (monotone rule) each decade below 1e-8 is a barrier stage of its own
+(Edge 810, 9,895 intervals: 21 iterations at 1e-8, 26 at 1e-9, 29 at 1e-10), but looser
+than 1e-10 the plans' re-simulations drift near their tolerances, and plans that passed
+needed mesh repairs: at 1e-9 garmin-edge-500 two (4 solves, 64,803 intervals, some 5x the
+time), at 1e-8 korita-zbevnica part 1 four instead of one.
+"""
 MESH_REPAIRS = 6
 """How many times a plan that fails its re-simulation is solved again on a mesh refined where it failed [-].
 
@@ -78,7 +98,9 @@ class CollocationOptions:
         Re-solves on a mesh graded also towards the switching points found by the
         previous solve [-]; none by default: one solve on the final mesh.
     tolerance : float
-        IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-].
+        IPOPT's convergence tolerance on the scaled program (its option ``tol``) [-]; without W'
+        the first solve, which a refined solve follows, stops at :data:`SEARCH_TOLERANCE` where
+        this is tighter.
     max_iterations : int
         IPOPT's iteration limit per solve [-].
     max_step_m : float, optional

@@ -24,6 +24,7 @@ from optivelo.engines.collocation.mesh import (
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
     MESH_REPAIRS,
+    SEARCH_TOLERANCE,
     TOLERANCES,
     W_PRIME_MAX_STEP_M,
     W_PRIME_RTOL,
@@ -193,10 +194,13 @@ def solve_collocation(
     transcription = Transcription(problem, options)
     solution: Solution | None = None
     solves: list[dict[str, Any]] = []
+    # without W' a refined solve always follows: the first solves only search (SEARCH_TOLERANCE)
+    searching = options.tolerance if problem.rider.has_w_prime else max(options.tolerance, SEARCH_TOLERANCE)
     for _ in range(options.refinements + 1):
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
         mesh = _mesh(problem, options, clusters)
-        solution = _timed_solve(transcription, mesh, None if solution is None else solution.on(mesh), solves)
+        solution = _timed_solve(transcription, mesh, None if solution is None else solution.on(mesh), solves,
+                                tolerance=searching)
     assert solution is not None
     if problem.rider.has_w_prime:  # W': the first plan, where it passes its check, is the plan (see below)
         first = _accepted_first(transcription, solution, solves, started, acceptance(problem, finish))
@@ -205,9 +209,10 @@ def solve_collocation(
     parts = split_parts(problem, solution, fixed_intervals(solution))
     refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
                            options.switch_growth)
+    if refined is None and searching > options.tolerance:  # nothing to refine: converged on the same mesh
+        refined = solution.distance_m
     if refined is not None:
-        solution = _timed_solve(transcription, refined, solution.on(refined), solves,
-                                refined=True)
+        solution = _timed_solve(transcription, refined, solution.on(refined), solves, refined=True)
     objective = problem.objective
     spent = float(solution.energy_j[-1])
     if objective.kind == "min-time" and not problem.rider.has_w_prime and spent < objective.target * (1 - ENERGY_RTOL):
@@ -328,14 +333,27 @@ def verified_plan(
 
 
 def _timed_solve(
-    transcription: Transcription, mesh: FloatArray, guess: Guess | None, solves: list[dict[str, Any]], **marks: Any
+    transcription: Transcription,
+    mesh: FloatArray,
+    guess: Guess | None,
+    solves: list[dict[str, Any]],
+    tolerance: float | None = None,
+    **marks: Any,
 ) -> Solution:
     """:func:`_solve_on`, its record appended to ``solves``: intervals, iterations, status, wall and CPU seconds [s].
 
-    ``marks`` are added to the record (``refined=True``, ``repair=k``).
+    ``marks`` are added to the record (``refined=True``, ``repair=k``). ``tolerance``, if
+    given, is IPOPT's ``tol`` for this solve [-] (set over the transcription's
+    ``ipopt_settings``), else the engine's (``options.tolerance``).
     """
     wall, cpu = time.perf_counter(), time.process_time()
-    solution = _solve_on(transcription, mesh, guess)
+    settings = transcription.ipopt_settings
+    if tolerance is not None:
+        transcription.ipopt_settings = {**settings, "ipopt.tol": tolerance}
+    try:
+        solution = _solve_on(transcription, mesh, guess)
+    finally:
+        transcription.ipopt_settings = settings
     solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
                    **marks, "seconds": time.perf_counter() - wall, "cpu_seconds": time.process_time() - cpu})
     return solution
