@@ -150,7 +150,7 @@ class Field:
         """
 
         def value(x: FloatArray) -> FloatArray:
-            return np.broadcast_to(np.asarray(function(x), dtype=float), np.shape(x)).copy()
+            return _fresh(function(x), np.shape(x))
 
         def scalar(x: float) -> float:
             return float(function(np.float64(x)))  # type: ignore[arg-type]
@@ -169,7 +169,7 @@ class Field:
                 return float(given(np.float64(x)))  # type: ignore[arg-type]
 
             def slope(x: FloatArray) -> FloatArray:
-                return np.broadcast_to(np.asarray(given(x), dtype=float), np.shape(x)).copy()
+                return _fresh(given(x), np.shape(x))
 
         return cls(
             function=value,
@@ -210,6 +210,14 @@ class Field:
     def is_constant(self) -> bool:
         """Whether the field has one value everywhere."""
         return self.constant_value is not None
+
+
+def _fresh(values: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
+    """A function's values as a new float array of ``shape`` (a scalar or a row broadcast), never the caller's own."""
+    result = np.asarray(values, dtype=float)
+    if result.shape != shape:
+        result = np.broadcast_to(result, shape)
+    return result.copy()
 
 
 def as_field(value: float | Field | Callable[[FloatArray], ArrayLike]) -> Field:

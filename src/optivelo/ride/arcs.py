@@ -205,7 +205,7 @@ class BoundaryArc:
         """
         x = np.atleast_1d(np.asarray(distance_m, dtype=float))
         lo, hi = sorted((self.origin_m, self.stop_m))
-        x = np.clip(x, lo, hi)
+        x = np.minimum(np.maximum(x, lo), hi)  # np.clip's result, without its Python wrapper
         if self._launch is not None:
             assert self._cells is not None
             early = x <= self._launch.stop_m

@@ -30,6 +30,7 @@ from optivelo.model.problem import Problem
 from optivelo.ride.simulate import (
     LAUNCH_SPEED_MPS,
     STALL_SPEED_MPS,
+    ControlLaw,
     PowerProgram,
     ProgramSegment,
     Trajectory,
@@ -547,11 +548,12 @@ class _Inputs:
         ends: list[tuple[int, FloatArray]] = []
         for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
             if j > i:
-                block = rows[i * stride : j * stride + shared, 6:]
-                block[:, 0] = _evaluated(setting, points[i * stride : j * stride + shared])
-                block[:, 1] = 0.0 if brake is None else _evaluated(brake, points[i * stride : j * stride + shared])
+                here = slice(i * stride, j * stride + shared)
+                block = rows[here, 5:]  # m g h'(x), then the controls
+                block[:, 1] = _evaluated(setting, points[here], block[:, 0])
+                block[:, 2] = 0.0 if brake is None else _evaluated(brake, points[here], block[:, 0])
                 if shared and j < segments.size:
-                    ends.append((j - 1, block[-1].copy()))
+                    ends.append((j - 1, block[-1, 1:].copy()))
         return buffer, ends
 
 
@@ -579,17 +581,24 @@ class _Table:
         return shifted
 
 
-def _evaluated(control: Control, x: FloatArray) -> FloatArray | float:
-    """A control at points ``x`` [m]: a constant's value without evaluating it on the array."""
+def _evaluated(control: Control, x: FloatArray, weight_n: FloatArray) -> FloatArray | float:
+    """A control at points ``x`` [m], where the weight's component along the route is ``weight_n`` [N].
+
+    A constant's value without evaluating it on the array; a segment's own law from
+    ``weight_n`` where it depends on the distance through it alone
+    (:attr:`~optivelo.ride.simulate.ControlLaw.of_weight`).
+    """
     if isinstance(control, float):
         return control
     if isinstance(control, Field) and control.constant_value is not None:
         return control.constant_value
+    if isinstance(control, ControlLaw):
+        return control.of_weight(weight_n) if control.of_weight is not None else evaluate_law(control, x)
     return np.asarray(control(x), dtype=float)
 
 
-Control = Callable[[FloatArray], FloatArray] | float
-"""A control along the course on arrays, ``x [m] -> value``, or its value where it is constant."""
+Control = Callable[[FloatArray], FloatArray] | ControlLaw | float
+"""A control along the course on arrays, ``x [m] -> value``, a segment's own law, or its value where it is constant."""
 
 
 def _controls(segment: ProgramSegment) -> tuple[Control, Control | None]:
@@ -602,7 +611,9 @@ def _controls(segment: ProgramSegment) -> tuple[Control, Control | None]:
 
 
 def _on_arrays(law: Callable[[float], float] | None, distance_m: FloatArray, samples: FloatArray | None) -> Control:
-    """A segment's own law on arrays, or else its samples interpolated as the program says (PCHIP)."""
+    """A segment's own law (on arrays), or else its samples interpolated as the program says (PCHIP)."""
+    if isinstance(law, ControlLaw):
+        return law
     if law is not None:
         return lambda x: evaluate_law(law, x)
     assert samples is not None

@@ -332,10 +332,17 @@ class ControlLaw:
         ``x [m] -> value`` on a float.
     array : callable
         The same on a one-dimensional array of distances, elementwise.
+    of_weight : callable, optional
+        The same as a function of the weight's component along the route at the
+        points, ``m g h'(x) [N] -> value``, elementwise, where the law depends on the
+        distance through it alone (the cruise of a uniform problem): the
+        verification, which evaluates ``m g h'(x)`` at its points for the state
+        equation, then evaluates the law from it rather than the grade again.
     """
 
     point: Callable[[float], float]
     array: Callable[[FloatArray], FloatArray]
+    of_weight: Callable[[FloatArray], FloatArray] | None = None
 
     def __call__(self, distance_m: float) -> float:
         """The value at one distance [m]."""

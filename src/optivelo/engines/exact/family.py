@@ -208,8 +208,17 @@ class MieleFamily:
         column = np.asarray(getattr(self.inputs, name))[i]
         off = np.flatnonzero(self.grid[i] != x)
         if off.size:
-            column[off] = getattr(self.problem.inputs(x[off]), name)
+            column[off] = self._evaluated_column(x[off], name)
         return column
+
+    def _evaluated_column(self, x: FloatArray, name: str) -> FloatArray:
+        """One of the model's inputs at ``x`` [m]: the profile's by the course's own fields, the others' by ``inputs``."""
+        course = self.problem.course
+        if name == "grade":
+            return course.grade(x)
+        if name == "elevation_m":
+            return course.elevation_m(x)
+        return np.asarray(getattr(self.problem.inputs(x), name))
 
     def _grid_index(self, x: FloatArray) -> NDArray[np.intp]:
         """For sorted ``x`` [m], the index of the first grid node at or after each (clipped to the grid).

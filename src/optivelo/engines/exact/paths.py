@@ -290,20 +290,21 @@ class PathBuilder:
             return PieceEnd.of(self.cruise_piece(multiplier, a, b))
         speed = self.family.cruise_at(a, multiplier)
         drag, rolling = self.family.uniform_forces(speed)
-        ends = self.family.inputs_at(np.array([a, b]))
+        ends = np.array([a, b])
+        grade, elevation = self.family.column_at(ends, "grade"), self.family.column_at(ends, "elevation_m")
         first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
         last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
         m, g = problem.rider.mass_kg, problem.gravity_mps2
         most = float(problem.rider.max_power(np.array([speed]))[0])
         inner = np.empty(0) if self.family.holds_on_grid(speed) else self.family.inputs.grade[first:max(first, last)]
-        for grade in (ends.grade, inner):
-            if grade.size:
-                setting = speed * (drag + rolling + dynamics.weight_component_n(m, g, grade)) / most
+        for grades in (grade, inner):
+            if grades.size:
+                setting = speed * (drag + rolling + dynamics.weight_component_n(m, g, grades)) / most
                 if setting.max() > 1.0 + SETTING_SLACK or setting.min() < -SETTING_SLACK:
                     return PieceEnd.of(self.cruise_piece(multiplier, a, b))  # raises, naming where
         covered = b - a
         drag_work, rolling_work = covered * drag, covered * rolling
-        climb = m * g * (ends.elevation_m[1] - ends.elevation_m[0])
+        climb = m * g * (elevation[1] - elevation[0])
         energy = drag_work + rolling_work + climb + 0.5 * m * (speed**2 - speed**2)
         return PieceEnd("cruise", np.array([speed, covered / speed, energy, drag_work, rolling_work]), speed)
 
@@ -509,11 +510,13 @@ class PathBuilder:
             level = sum(self.family.uniform_forces(speed))  # D + F, the same all along: R(x, V) = D + F + m g h'(x)
             mass = problem.rider.mass_kg
 
-            def uniform_array(x: FloatArray) -> FloatArray:
-                weight = dynamics.weight_component_n(mass, problem.gravity_mps2, problem.course.grade(x))
-                return np.clip(speed * (level + weight) / most, 0.0, 1.0)
+            def of_weight(weight_n: FloatArray) -> FloatArray:
+                return np.clip(speed * (level + weight_n) / most, 0.0, 1.0)
 
-            return ControlLaw(uniform, uniform_array)
+            def uniform_array(x: FloatArray) -> FloatArray:
+                return of_weight(dynamics.weight_component_n(mass, problem.gravity_mps2, problem.course.grade(x)))
+
+            return ControlLaw(uniform, uniform_array, of_weight)
         law = self.family.cruise_law(multiplier)
         mass = problem.rider.mass_kg
 
