@@ -320,8 +320,17 @@ class Problem:
         return drag, rolling, weight
 
     def point_resistance_speed_derivative(self, distance_m: float, speed_mps: float) -> float:
-        r""":math:`\partial R / \partial v` [N s/m] at one point (the formula of ``drag_force_speed_derivative``)."""
-        return self.point_resistance(distance_m, speed_mps)[3]
+        r""":math:`\partial R / \partial v` [N s/m] at one point (the formula of ``drag_force_speed_derivative``).
+
+        :meth:`point_resistance`'s last value, without the forces and the grade it does not need.
+        """
+        tail, cross = self.wind_fields
+        resistance = self.resistance
+        slope = 0.0
+        if resistance.has_speed_dependent_rolling:
+            slope = resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m)
+        d = resistance.drag_coefficient_kg_per_m.at(distance_m)
+        return dynamics.drag_force_speed_derivative(d, speed_mps, tail.at(distance_m), cross.at(distance_m)) + slope
 
     def point_resistance(self, distance_m: float, speed_mps: float) -> tuple[float, float, float, float]:
         r"""Drag, rolling resistance, along-track weight [N] and :math:`\partial R / \partial v` [N s/m] at one point.

@@ -85,6 +85,7 @@ class MieleFamily:
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
+        self._first_inputs: CourseInputs | None = None  # the inputs at A, for the forces of a uniform problem
         self._grade_extremes: FloatArray | None = None
         self._law: CruiseLaw | None = None
         self.memory = Memory() if memory is None else memory
@@ -178,8 +179,9 @@ class MieleFamily:
     def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
         """Drag and rolling resistance [N] at a speed on a uniform problem, the same everywhere (kept per speed)."""
         if speed_mps not in self._uniform_forces:
-            first = _take(self.inputs, np.zeros(1, dtype=np.intp))
-            drag, rolling, _ = self.problem.forces(first, np.array([speed_mps]))
+            if self._first_inputs is None:
+                self._first_inputs = _take(self.inputs, np.zeros(1, dtype=np.intp))
+            drag, rolling, _ = self.problem.forces(self._first_inputs, np.array([speed_mps]))
             self._uniform_forces[speed_mps] = (float(drag[0]), float(rolling[0]))
         return self._uniform_forces[speed_mps]
 

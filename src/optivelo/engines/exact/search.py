@@ -12,6 +12,7 @@ every admissible ride are refused at once, with the limit in the message.
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import cached_property
 
 import numpy as np
 
@@ -53,7 +54,7 @@ class MultiplierSearch:
     def multiplier_bounds(self) -> tuple[float, float]:
         """Multipliers [W] whose cruise speeds span the floor to the speed cap everywhere."""
         problem = self.problem
-        inputs, shape = self._speed_inputs()
+        inputs, shape = self._speed_inputs
         floor = np.full(shape, problem.boundary.floor_mps)
         cap = np.full(shape, SPEED_CAP_MPS)
         low = floor**2 * problem.resistance_speed_derivative(inputs, floor)
@@ -229,10 +230,11 @@ class MultiplierSearch:
             d = float(self.inputs.drag_coefficient_kg_per_m.mean())
             speed = float(np.sqrt(max(drag_per_metre, 1e-3) / d)) + float(self.inputs.wind_tail_mps.mean())
         speed = max(speed, 1.01 * problem.boundary.floor_mps)
-        inputs, shape = self._speed_inputs()
+        inputs, shape = self._speed_inputs
         v = np.full(shape, speed)
         return float(np.median(v**2 * problem.resistance_speed_derivative(inputs, v)))
 
+    @cached_property
     def _speed_inputs(self) -> tuple[CourseInputs, tuple[int, ...]]:
         """The inputs ``dR/dv`` depends on, and their shape: the grid's, or its first point's on a uniform problem."""
         if not self.problem.is_uniform:  # d, F_1 and the wind vary: dR/dv at every node
