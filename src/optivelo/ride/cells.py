@@ -149,7 +149,7 @@ def refined_parts(errors: FloatArray, width_m: FloatArray, stop: int, bad_stage:
     end = width_m.size if stop < 0 else stop + (0 if bad_stage else 1)
     parts = np.ones(width_m.size, dtype=int)
     coarse = np.flatnonzero(errors[:end] > 1.0)
-    parts[coarse] = np.clip(np.ceil(1.2 * errors[coarse] ** 0.2), 2, MAX_SPLIT).astype(int)
+    parts[coarse] = np.minimum(np.maximum(np.ceil(1.2 * errors[coarse] ** 0.2), 2), MAX_SPLIT).astype(int)
     if bad_stage:
         parts[stop] = BAD_STAGE_SPLIT
     parts[np.abs(width_m) < SMALLEST_CELL_M] = 1

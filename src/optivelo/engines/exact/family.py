@@ -304,8 +304,9 @@ class MieleFamily:
                 cruise_text = format_speed(float(cruise[index]))
                 raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
 
-        a, b = self._within_one_step(arc, float(a), float(b), multiplier)
-        arc_speed = _speed_between(arc, a, b)
+        steps = arc.steps_m
+        a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
+        arc_speed = _speed_between(arc, steps, a, b)
 
         def difference(s: float) -> float:
             return arc_speed(s) - self.cruise_at(s, multiplier)
@@ -332,10 +333,11 @@ class MieleFamily:
                 return None, float(gap[0])
             count *= 4
 
-    def _within_one_step(self, arc: BoundaryArc, a: float, b: float, multiplier: float) -> tuple[float, float]:
-        """The part of ``[a, b]`` [m] between two of the arc's steps where it crosses the cruise speed."""
+    def _within_one_step(
+        self, arc: BoundaryArc, steps: FloatArray, a: float, b: float, multiplier: float
+    ) -> tuple[float, float]:
+        """The part of ``[a, b]`` [m] between two of the arc's steps (``arc.steps_m``) where it crosses the cruise speed."""
         lo, hi = min(a, b), max(a, b)
-        steps = arc.steps_m
         inside = steps[(steps > lo) & (steps < hi)]
         if inside.size == 0:
             return a, b
@@ -517,15 +519,14 @@ _QUARTIC_INVERSE = np.linalg.inv(np.vander(_QUARTIC_POINTS, 5))
 """Five points of [0, 1] and the inverse of their Vandermonde matrix: a quartic through its values there [-]."""
 
 
-def _speed_between(arc: BoundaryArc, a: float, b: float) -> Callable[[float], float]:
-    """The arc's speed on ``[a, b]`` [m] as a function on floats, for a root-finder.
+def _speed_between(arc: BoundaryArc, steps: FloatArray, a: float, b: float) -> Callable[[float], float]:
+    """The arc's speed on ``[a, b]`` [m] as a function on floats, for a root-finder; ``steps``: ``arc.steps_m``.
 
     Where no step of the arc lies strictly inside, its speed there is one step's
     continuous extension, a quartic in the distance: the quartic through five of its
     values, evaluated by Horner's rule without array overhead. Elsewhere the arc's own
     :meth:`~optivelo.ride.arcs.BoundaryArc.speed`.
     """
-    steps = arc.steps_m
     if np.any((steps > min(a, b)) & (steps < max(a, b))) or b == a:
         return lambda s: float(arc.speed(s)[0])
     c4, c3, c2, c1, c0 = (_QUARTIC_INVERSE @ arc.state(a + (b - a) * _QUARTIC_POINTS)[0]).tolist()
