@@ -149,6 +149,8 @@ def refined_parts(errors: FloatArray, width_m: FloatArray, stop: int, bad_stage:
     end = width_m.size if stop < 0 else stop + (0 if bad_stage else 1)
     parts = np.ones(width_m.size, dtype=int)
     coarse = np.flatnonzero(errors[:end] > 1.0)
+    if coarse.size == 0 and not bad_stage:  # every cell within its tolerance: none split
+        return parts
     parts[coarse] = np.minimum(np.maximum(np.ceil(1.2 * errors[coarse] ** 0.2), 2), MAX_SPLIT).astype(int)
     if bad_stage:
         parts[stop] = BAD_STAGE_SPLIT

@@ -246,7 +246,7 @@ def _summary_runs(phases: tuple[Phase, ...]) -> list[list[Phase]]:
 
 
 def profile_from_table(
-    problem: Problem, table: FloatArray, brake_force_n: FloatArray | None = None
+    problem: Problem, table: FloatArray, brake_force_n: FloatArray | None = None, inputs: CourseInputs | None = None
 ) -> dict[str, FloatArray]:
     """A plan's profile (:data:`PROFILE_KEYS`) from the engine's rows and the problem's inputs.
 
@@ -260,9 +260,13 @@ def profile_from_table(
     brake_force_n : ndarray, optional
         The brake force at the nodes [N], for a rider with brakes (zeros by default);
         the brakes' work is what eq. (12) leaves over.
+    inputs : CourseInputs, optional
+        ``problem.inputs`` at the table's distances, where the engine has them
+        already (evaluated once, not again here).
     """
     x, energy = table[0], table[3]
-    inputs = problem.inputs(x)
+    if inputs is None:
+        inputs = problem.inputs(x)
     profile = _core_profile(problem, inputs, table)
     if problem.rider.has_brakes:
         profile["brake_force_n"] = np.zeros_like(x) if brake_force_n is None else np.asarray(brake_force_n, float)

@@ -197,7 +197,7 @@ def _plan(problem: Problem, family: MieleFamily, path: CandidatePath, seconds: f
     table = np.concatenate(columns, axis=1)
     phases = tuple(Phase(p.kind, p.start_m, p.end_m) for p in path.pieces)
     segments = tuple(_segment(p) for p in path.pieces)
-    profile = profile_from_table(problem, table[:-1], table[-1])
+    profile = profile_from_table(problem, table[:-1], table[-1], family.inputs_at(table[0]))
     multiplier = path.multiplier_w if problem.objective.kind == "min-energy" else 1.0 / path.multiplier_w
     solver = {
         "method": "exact",
