@@ -214,7 +214,7 @@ class MieleFamily:
         return column
 
     def _evaluated_column(self, x: FloatArray, name: str) -> FloatArray:
-        """One of the model's inputs at ``x`` [m]: the profile's by the course's own fields, the others' by ``inputs``."""
+        """One of the model's inputs at ``x`` [m]: the profile's from the course's fields, others from ``inputs``."""
         course = self.problem.course
         if name == "grade":
             return course.grade(x)
@@ -336,7 +336,7 @@ class MieleFamily:
     def _within_one_step(
         self, arc: BoundaryArc, steps: FloatArray, a: float, b: float, multiplier: float
     ) -> tuple[float, float]:
-        """The part of ``[a, b]`` [m] between two of the arc's steps (``arc.steps_m``) where it crosses the cruise speed."""
+        """The part of ``[a, b]`` [m] between two of the arc's ``steps`` (``steps_m``) where it crosses the cruise."""
         lo, hi = min(a, b), max(a, b)
         inside = steps[(steps > lo) & (steps < hi)]
         if inside.size == 0:
