@@ -14,7 +14,7 @@ import optivelo as ov
 from optivelo.model.problem import Problem
 from optivelo.model.rider import PowerTable
 from optivelo.ride.resimulate import resimulate
-from optivelo.ride.simulate import PowerProgram, ProgramSegment, simulate
+from optivelo.ride.simulate import ControlLaw, PowerProgram, ProgramSegment, simulate
 from optivelo.ride.verify import Tolerances, verify_plan
 from optivelo.studies.examples import maronski1994_fig3_problem
 
@@ -140,6 +140,26 @@ def test_the_compiled_and_plain_verifications_of_an_exact_plan_agree() -> None:
     assert compiled.energy_j[-1] == pytest.approx(plain.energy_j[-1], rel=1e-12)
     assert compiled.time_s[-1] == pytest.approx(plan.time_s, rel=1e-9)
     assert compiled.energy_j[-1] == pytest.approx(plan.energy_j, rel=1e-9)
+
+
+def test_a_cruise_law_read_from_the_weight_column_rides_as_the_law_on_distances(fig3_plan: ov.Plan) -> None:
+    """The uniform cruise's ``of_weight`` (the verification's own ``m g h'(x)``) is its law on distances, to the bit."""
+    cruise = next(s for s in fig3_plan.program.segments if isinstance(s.setting_function, ControlLaw))
+    law = cruise.setting_function
+    assert isinstance(law, ControlLaw) and law.of_weight is not None
+    problem = fig3_plan.problem
+    x = np.linspace(cruise.start_m, cruise.end_m, 1001)
+    weight = problem.rider.mass_kg * problem.gravity_mps2 * problem.course.grade(x)
+    np.testing.assert_array_equal(law.of_weight(weight), law.array(x))
+    on_distances = PowerProgram(tuple(
+        replace(s, setting_function=replace(s.setting_function, of_weight=None)) if s is cruise else s
+        for s in fig3_plan.program.segments
+    ))  # fmt: skip
+    expected = (fig3_plan.profile["distance_m"], fig3_plan.profile["speed_mps"])
+    ride = resimulate(problem, fig3_plan.program, expected=expected)
+    reference = resimulate(problem, on_distances, expected=expected)
+    for name in ("speed_mps", "time_s", "energy_j", "drag_work_j", "rolling_work_j"):
+        np.testing.assert_array_equal(getattr(ride, name), getattr(reference, name))
 
 
 def test_the_inputs_come_from_the_raw_course_not_from_the_problems_evaluators(monkeypatch: pytest.MonkeyPatch) -> None:
