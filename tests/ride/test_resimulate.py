@@ -146,7 +146,8 @@ def test_a_cruise_law_read_from_the_weight_column_rides_as_the_law_on_distances(
     """The uniform cruise's ``of_weight`` (the verification's own ``m g h'(x)``) is its law on distances, to the bit."""
     cruise = next(s for s in fig3_plan.program.segments if isinstance(s.setting_function, ControlLaw))
     law = cruise.setting_function
-    assert isinstance(law, ControlLaw) and law.of_weight is not None
+    assert isinstance(law, ControlLaw)
+    assert law.of_weight is not None
     problem = fig3_plan.problem
     x = np.linspace(cruise.start_m, cruise.end_m, 1001)
     weight = problem.rider.mass_kg * problem.gravity_mps2 * problem.course.grade(x)
