@@ -153,7 +153,7 @@ def test_a_cruise_law_read_from_the_weight_column_rides_as_the_law_on_distances(
     weight = problem.rider.mass_kg * problem.gravity_mps2 * problem.course.grade(x)
     np.testing.assert_array_equal(law.of_weight(weight), law.array(x))
     on_distances = PowerProgram(tuple(
-        replace(s, setting_function=replace(s.setting_function, of_weight=None)) if s is cruise else s
+        replace(s, setting_function=replace(law, of_weight=None)) if s is cruise else s
         for s in fig3_plan.program.segments
     ))  # fmt: skip
     expected = (fig3_plan.profile["distance_m"], fig3_plan.profile["speed_mps"])
