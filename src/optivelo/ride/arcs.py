@@ -404,6 +404,9 @@ class _CellTable:
     """
 
     def __init__(self, origin_m: float, state: FloatArray) -> None:
+        from optivelo.ride.dopri_kernel import cell_states
+
+        self._cell_states = cell_states  # the compiled dense output, imported once per arc: :meth:`state` is hot
         self.origin_m = origin_m
         self.origin_state = np.asarray(state, dtype=float).copy()
         self.starts_m = np.empty(0)
@@ -468,10 +471,8 @@ class _CellTable:
 
     def state(self, x: FloatArray) -> FloatArray:
         """``(v, t, E, W_D, W_F)`` at distances within the cells, shape ``(5, n)``."""
-        from optivelo.ride.dopri_kernel import cell_states
-
         forward = bool(self.ends.size) and bool(self.ends[-1] > self.origin_m)
-        return cell_states(
+        return self._cell_states(
             np.ascontiguousarray(x, dtype=float), forward, self.origin_m, self.origin_state, self.ends, self.starts_m,
             self.step_widths_m, self.start_states, self.step_ends, self.rates, self.end_states,
         )  # fmt: skip
