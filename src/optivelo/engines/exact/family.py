@@ -85,6 +85,7 @@ class MieleFamily:
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
+        self._first_inputs: CourseInputs | None = None  # the inputs at A, for the forces of a uniform problem
         self._grade_extremes: FloatArray | None = None
         self._law: CruiseLaw | None = None
         self.memory = Memory() if memory is None else memory
@@ -178,8 +179,9 @@ class MieleFamily:
     def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
         """Drag and rolling resistance [N] at a speed on a uniform problem, the same everywhere (kept per speed)."""
         if speed_mps not in self._uniform_forces:
-            first = _take(self.inputs, np.zeros(1, dtype=np.intp))
-            drag, rolling, _ = self.problem.forces(first, np.array([speed_mps]))
+            if self._first_inputs is None:
+                self._first_inputs = _take(self.inputs, np.zeros(1, dtype=np.intp))
+            drag, rolling, _ = self.problem.forces(self._first_inputs, np.array([speed_mps]))
             self._uniform_forces[speed_mps] = (float(drag[0]), float(rolling[0]))
         return self._uniform_forces[speed_mps]
 
@@ -208,8 +210,17 @@ class MieleFamily:
         column = np.asarray(getattr(self.inputs, name))[i]
         off = np.flatnonzero(self.grid[i] != x)
         if off.size:
-            column[off] = getattr(self.problem.inputs(x[off]), name)
+            column[off] = self._evaluated_column(x[off], name)
         return column
+
+    def _evaluated_column(self, x: FloatArray, name: str) -> FloatArray:
+        """One of the model's inputs at ``x`` [m]: the profile's from the course's fields, others from ``inputs``."""
+        course = self.problem.course
+        if name == "grade":
+            return course.grade(x)
+        if name == "elevation_m":
+            return course.elevation_m(x)
+        return np.asarray(getattr(self.problem.inputs(x), name))
 
     def _grid_index(self, x: FloatArray) -> NDArray[np.intp]:
         """For sorted ``x`` [m], the index of the first grid node at or after each (clipped to the grid).
@@ -293,8 +304,9 @@ class MieleFamily:
                 cruise_text = format_speed(float(cruise[index]))
                 raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
 
-        a, b = self._within_one_step(arc, float(a), float(b), multiplier)
-        arc_speed = _speed_between(arc, a, b)
+        steps = arc.steps_m
+        a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
+        arc_speed = _speed_between(arc, steps, a, b)
 
         def difference(s: float) -> float:
             return arc_speed(s) - self.cruise_at(s, multiplier)
@@ -321,10 +333,11 @@ class MieleFamily:
                 return None, float(gap[0])
             count *= 4
 
-    def _within_one_step(self, arc: BoundaryArc, a: float, b: float, multiplier: float) -> tuple[float, float]:
-        """The part of ``[a, b]`` [m] between two of the arc's steps where it crosses the cruise speed."""
+    def _within_one_step(
+        self, arc: BoundaryArc, steps: FloatArray, a: float, b: float, multiplier: float
+    ) -> tuple[float, float]:
+        """The part of ``[a, b]`` [m] between two of the arc's ``steps`` (``steps_m``) where it crosses the cruise."""
         lo, hi = min(a, b), max(a, b)
-        steps = arc.steps_m
         inside = steps[(steps > lo) & (steps < hi)]
         if inside.size == 0:
             return a, b
@@ -506,15 +519,14 @@ _QUARTIC_INVERSE = np.linalg.inv(np.vander(_QUARTIC_POINTS, 5))
 """Five points of [0, 1] and the inverse of their Vandermonde matrix: a quartic through its values there [-]."""
 
 
-def _speed_between(arc: BoundaryArc, a: float, b: float) -> Callable[[float], float]:
-    """The arc's speed on ``[a, b]`` [m] as a function on floats, for a root-finder.
+def _speed_between(arc: BoundaryArc, steps: FloatArray, a: float, b: float) -> Callable[[float], float]:
+    """The arc's speed on ``[a, b]`` [m] as a function on floats, for a root-finder; ``steps``: ``arc.steps_m``.
 
     Where no step of the arc lies strictly inside, its speed there is one step's
     continuous extension, a quartic in the distance: the quartic through five of its
     values, evaluated by Horner's rule without array overhead. Elsewhere the arc's own
     :meth:`~optivelo.ride.arcs.BoundaryArc.speed`.
     """
-    steps = arc.steps_m
     if np.any((steps > min(a, b)) & (steps < max(a, b))) or b == a:
         return lambda s: float(arc.speed(s)[0])
     c4, c3, c2, c1, c0 = (_QUARTIC_INVERSE @ arc.state(a + (b - a) * _QUARTIC_POINTS)[0]).tolist()
