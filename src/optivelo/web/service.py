@@ -10,7 +10,9 @@ Only the target is given as one text (``"1:05:00"``, ``"900kJ"`` or
 
 from __future__ import annotations
 
+import functools
 import importlib
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -111,13 +113,48 @@ class CourseOptions:
     flat: bool = False
 
 
+WARM_UP_COURSE = "distance_m,elevation_m\n0,100\n500,110\n1000,104\n1500,100\n"
+"""The small course :func:`warm_up` plans (CSV): a climb and a descent of 1.5 km."""
+WARM_UP_RIDER = (
+    "[rider]\nmass_kg = 80\nmax_power_w = 900\nbrake_deceleration_mps2 = 3\n\n[resistance]\ncda_m2 = 0.3\ncrr = 0.004\n"
+)
+"""The rider file of :func:`warm_up`'s plan (the page's default rider)."""
+
+
+@functools.cache
 def warm_up() -> None:
-    """Import :data:`WARM_MODULES` (those whose optional dependency is missing are left out)."""
+    """Import :data:`WARM_MODULES` (those whose optional dependency is missing are left out), and load the compiled kernels.
+
+    The numba kernels (:func:`~optivelo.model.kernels.compile_kernel`) are compiled on disk but
+    loaded by each process on its first call: a forked worker of a server that never called them
+    loaded them again for each plan (``build_problem`` of the 41 km Edge 810 recording took 1.0-1.1 s
+    in such a worker, 0.07 s in a process that had run it; measured 2026-12-18, load 4).
+    :func:`_load_kernels` plans a small course once in the server, by the exact engine (no IPOPT, whose
+    threads should not run in a process that forks), so that every worker inherits them. Once a process.
+    """
     for name in WARM_MODULES:
         try:
             importlib.import_module(name)
         except ImportError:
             continue
+    _load_kernels()
+
+
+def _load_kernels() -> None:
+    """Plan :data:`WARM_UP_COURSE` for :data:`WARM_UP_RIDER` by the exact engine, with its view: the kernels loaded.
+
+    What it plans is thrown away; a failure of the plan only leaves some kernels to the workers.
+    """
+    from optivelo.errors import OptiveloError
+
+    with tempfile.TemporaryDirectory(prefix="optivelo-warm-up-") as folder:
+        path = Path(folder) / "course.csv"
+        path.write_text(WARM_UP_COURSE, encoding="utf-8")
+        try:
+            imported = import_upload(path, CourseOptions())
+            view_dict(plan_course(imported, WARM_UP_RIDER, "0:03:00", None, "exact", Path(folder)), imported)
+        except OptiveloError:
+            return
 
 
 def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:

@@ -72,6 +72,15 @@ start on the 41 km Edge 810 recording (12,062 intervals) took 55 to 61
 iterations for a minute either side of 1:30:00, as many as a cold solve. At 1e-6,
 with the monotone rule from ``mu = 1e-6``: 35 (a minute slower) and 40 (faster);
 the adaptive rule from 1e-9 took 22 and 75, from 1e-6 30 and 45.
+
+The engine's tolerance (1e-10) is kept: its barrier passes 1e-6, 1e-9 and 1e-11, some
+12 iterations each, and a looser ``tol`` saves some (measured 2026-12-18, 12,264 intervals, a minute
+either side of 1:30:00: 38 and 37 iterations; ``tol`` 1e-8 from ``mu`` 1e-7, 24 and 24; 1e-7, 20 and 20,
+the energy within 1.5e-6 of 1e-10's), but it leaves controls up to 1e-3 off their bounds: the
+plan's phases change (on 1:31:00, 52 switches of the kind of control at 1e-10, 269 at 1e-8, 143 at 1e-7;
+braking on 140, 262 and 453 intervals), and the meshes of the next re-plans, graded around them, grew
+(in a trial at 1e-8: 12,264, 21,503, then 136,866 intervals).
+Pushes of 1e-7 or 1e-9 in place of 1e-6, and ``mu`` from 1e-9 or 1e-11, took as many iterations or more.
 """
 
 
