@@ -123,14 +123,15 @@ WARM_UP_RIDER = (
 
 @functools.cache
 def warm_up() -> None:
-    """Import :data:`WARM_MODULES` (those whose optional dependency is missing are left out), and load the compiled kernels.
+    """Import :data:`WARM_MODULES` (those whose optional dependency is missing are left out); load the kernels.
 
     The numba kernels (:func:`~optivelo.model.kernels.compile_kernel`) are compiled on disk but
     loaded by each process on its first call: a forked worker of a server that never called them
     loaded them again for each plan (``build_problem`` of the 41 km Edge 810 recording took 1.0-1.1 s
     in such a worker, 0.07 s in a process that had run it; measured 2026-12-18, load 4).
     :func:`_load_kernels` plans a small course once in the server, by the exact engine (no IPOPT, whose
-    threads should not run in a process that forks), so that every worker inherits them. Once a process.
+    threads should not run in a process that forks), so that every worker inherits them; and CasADi's
+    IPOPT plug-in is loaded (a shared library: some 30 ms a worker), not run. Once a process.
     """
     for name in WARM_MODULES:
         try:
@@ -138,6 +139,16 @@ def warm_up() -> None:
         except ImportError:
             continue
     _load_kernels()
+    _load_ipopt()
+
+
+def _load_ipopt() -> None:
+    """Load CasADi's IPOPT plug-in (where CasADi is installed): the library only, no solve."""
+    try:
+        import casadi
+    except ImportError:
+        return
+    casadi.load_nlpsol("ipopt")
 
 
 def _load_kernels() -> None:
