@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import logging
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -154,18 +155,17 @@ def _load_ipopt() -> None:
 def _load_kernels() -> None:
     """Plan :data:`WARM_UP_COURSE` for :data:`WARM_UP_RIDER` by the exact engine, with its view: the kernels loaded.
 
-    What it plans is thrown away; a failure of the plan only leaves some kernels to the workers.
+    What it plans is thrown away; a failure of the plan is logged and only leaves some kernels to the
+    workers (the server starts all the same).
     """
-    from optivelo.errors import OptiveloError
-
     with tempfile.TemporaryDirectory(prefix="optivelo-warm-up-") as folder:
         path = Path(folder) / "course.csv"
         path.write_text(WARM_UP_COURSE, encoding="utf-8")
         try:
             imported = import_upload(path, CourseOptions())
             view_dict(plan_course(imported, WARM_UP_RIDER, "0:03:00", None, "exact", Path(folder)), imported)
-        except OptiveloError:
-            return
+        except Exception:  # the warm-up is only a head start: its failure must not stop the server
+            logging.getLogger(__name__).exception("the warm-up plan failed; the workers load the kernels themselves")
 
 
 def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:
