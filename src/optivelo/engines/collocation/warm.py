@@ -78,8 +78,7 @@ The engine's tolerance (1e-10) is kept: its barrier passes 1e-6, 1e-9 and 1e-11,
 either side of 1:30:00: 38 and 37 iterations; ``tol`` 1e-8 from ``mu`` 1e-7, 24 and 24; 1e-7, 20 and 20,
 the energy within 1.5e-6 of 1e-10's), but it leaves controls up to 1e-3 off their bounds: the
 plan's phases change (on 1:31:00, 52 switches of the kind of control at 1e-10, 269 at 1e-8, 143 at 1e-7;
-braking on 140, 262 and 453 intervals), and the meshes of the next re-plans, graded around them, grew
-(in a trial at 1e-8: 12,264, 21,503, then 136,866 intervals).
+braking on 140, 262 and 453 intervals), and the next re-plan grades its mesh around each of them.
 Pushes of 1e-7 or 1e-9 in place of 1e-6, and ``mu`` from 1e-9 or 1e-11, took as many iterations or more.
 """
 
