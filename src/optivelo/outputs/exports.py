@@ -43,8 +43,6 @@ from typing import TYPE_CHECKING, Any, Literal
 from xml.etree import ElementTree
 
 import numpy as np
-from garmin_fit_sdk import Encoder, Profile
-from garmin_fit_sdk.util import FIT_EPOCH_S
 from numpy.typing import ArrayLike
 
 from optivelo import __version__
@@ -55,8 +53,9 @@ from optivelo.outputs.segments import DEFAULT_POWER_TOLERANCE_W, DEFAULT_SPEED_T
 from optivelo.ride.plan import PROFILE_KEYS, Plan, write_atomically
 from optivelo.units import format_duration
 
-if TYPE_CHECKING:  # pandas: only the tables of segments handed in
+if TYPE_CHECKING:  # pandas: only the tables of segments handed in; Garmin's SDK: only FIT exports
     import pandas as pd
+    from garmin_fit_sdk import Encoder
 
 __all__ = [
     "DEFAULT_ORIGIN_DEG",
@@ -110,7 +109,13 @@ TRACK_POINT_NAMESPACE = "http://www.garmin.com/xmlschemas/TrackPointExtension/v2
 POWER_NAMESPACE = "http://www.garmin.com/xmlschemas/PowerExtension/v1"
 """XML namespaces of GPX 1.1 and of Garmin's extensions for speed and power (read by Garmin, Strava and others)."""
 
-_MESG_NUM: dict[str, int] = Profile["mesg_num"]
+
+def _mesg_num(name: str) -> int:
+    """The global number of a FIT message (``"FILE_ID"``, ``"RECORD"``...) in Garmin's profile."""
+    from garmin_fit_sdk import Profile  # here: the SDK's profile takes a while to load, only FIT exports need it
+
+    return int(Profile["mesg_num"][name])
+
 _FIT_ABSOLUTE_WATTS = 1000
 """FIT workout power targets above this are watts plus it; below, percent of FTP."""
 
@@ -492,6 +497,8 @@ def fit_bytes(
     InputError
         For an unknown ``kind``.
     """
+    from garmin_fit_sdk import Encoder
+
     start = _start(start_time)
     encoder = Encoder()
     if kind == "workout":
@@ -508,6 +515,8 @@ def fit_bytes(
 
 def _fit_time(moment: datetime) -> int:
     """Seconds since the FIT epoch (1989-12-31 00:00 UTC)."""
+    from garmin_fit_sdk.util import FIT_EPOCH_S
+
     return int(moment.timestamp()) - FIT_EPOCH_S
 
 
@@ -516,7 +525,7 @@ def _encode_workout(
 ) -> None:
     encoder.write_mesg(
         {
-            "mesg_num": _MESG_NUM["FILE_ID"],
+            "mesg_num": _mesg_num("FILE_ID"),
             "type": "workout",
             "manufacturer": "development",
             "product": 0,
@@ -525,7 +534,7 @@ def _encode_workout(
     )
     encoder.write_mesg(
         {
-            "mesg_num": _MESG_NUM["WORKOUT"],
+            "mesg_num": _mesg_num("WORKOUT"),
             "wkt_name": plan.problem.course.name,
             "sport": "cycling",
             "num_valid_steps": len(segments),
@@ -540,7 +549,7 @@ def _encode_workout(
         low_mps = max(0.0, speed_mps - speed_band_mps)
         encoder.write_mesg(
             {
-                "mesg_num": _MESG_NUM["WORKOUT_STEP"],
+                "mesg_num": _mesg_num("WORKOUT_STEP"),
                 "message_index": index,
                 "wkt_step_name": f"{row['start_m'] / 1000.0:.2f}-{row['end_m'] / 1000.0:.2f} km",
                 "notes": _label(row) + f" ({row['phase']})",
@@ -582,7 +591,7 @@ def _course_records(plan: Plan, track: Track, start: datetime) -> list[dict[str,
     )
     return [
         {
-            "mesg_num": _MESG_NUM["RECORD"],
+            "mesg_num": _mesg_num("RECORD"),
             "timestamp": begin + round(time),
             "position_lat": _semicircles(latitude),
             "position_long": _semicircles(longitude),
@@ -611,17 +620,17 @@ def _encode_course(
     }
     encoder.write_mesg(
         {
-            "mesg_num": _MESG_NUM["FILE_ID"],
+            "mesg_num": _mesg_num("FILE_ID"),
             "type": "course",
             "manufacturer": "development",
             "product": 0,
             "time_created": begin,
         }
     )
-    encoder.write_mesg({"mesg_num": _MESG_NUM["COURSE"], "name": plan.problem.course.name, "sport": "cycling"})
+    encoder.write_mesg({"mesg_num": _mesg_num("COURSE"), "name": plan.problem.course.name, "sport": "cycling"})
     encoder.write_mesg(
         {
-            "mesg_num": _MESG_NUM["LAP"],
+            "mesg_num": _mesg_num("LAP"),
             "timestamp": end,
             "start_time": begin,
             **first,
@@ -633,14 +642,14 @@ def _encode_course(
         }
     )
     encoder.write_mesg(
-        {"mesg_num": _MESG_NUM["EVENT"], "timestamp": begin, "event": "timer", "event_type": "start", "event_group": 0}
+        {"mesg_num": _mesg_num("EVENT"), "timestamp": begin, "event": "timer", "event_type": "start", "event_group": 0}
     )
     for record in records:
         encoder.write_mesg(dict(record))
     _encode_course_points(encoder, plan, track, begin, card)
     encoder.write_mesg(
         {
-            "mesg_num": _MESG_NUM["EVENT"],
+            "mesg_num": _mesg_num("EVENT"),
             "timestamp": end,
             "event": "timer",
             "event_type": "stop_disable_all",
@@ -660,7 +669,7 @@ def _encode_course_points(encoder: Encoder, plan: Plan, track: Track, begin: int
         speed = row.get("target_speed_kmh", round(row["speed_mps"] * 3.6, 1))
         encoder.write_mesg(
             {
-                "mesg_num": _MESG_NUM["COURSE_POINT"],
+                "mesg_num": _mesg_num("COURSE_POINT"),
                 "message_index": index,
                 "timestamp": begin + round(float(np.interp(at, profile["distance_m"], profile["time_s"]))),
                 "position_lat": _semicircles(float(np.interp(at, track.distance_m, track.latitude_deg))),
