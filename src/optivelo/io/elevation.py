@@ -82,7 +82,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import solveh_banded
 
 from optivelo.arrays import FloatArray
 from optivelo.errors import InputError
@@ -433,6 +432,8 @@ def _smoothing_spline(x: FloatArray, y: FloatArray, w: FloatArray, lam: float, a
     scipy's ``make_smoothing_spline(x, y, w, lam)``, without its Python loop
     over the knots.
     """
+    from scipy.linalg import solveh_banded  # here: scipy.linalg takes a while to load, and CSV courses are not cleaned
+
     h = np.diff(x)
     a, b, c = 1.0 / h[:-1], -1.0 / h[:-1] - 1.0 / h[1:], 1.0 / h[1:]  # column j of Q: rows j-1, j, j+1
     inverse = 1.0 / w
@@ -524,10 +525,17 @@ def _trend_dual(dy: FloatArray, bound: float) -> FloatArray:
     backtracking with ``ALPHA = 0.01``, ``BETA = 0.5`` on the residual norm.
     Should a Newton system lose its positive definiteness to rounding (an extreme
     record), the last iterate -- feasible, ``|z| < bound`` -- is kept.
+
+    ``D D^T``, the same in every iteration, is factored once (LAPACK's ``pbtrf``) and
+    its solves are ``pbtrs`` on the factor: what ``solveh_banded`` (``pbsv``) does
+    each time, so the same numbers.
     """
+    from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded  # here: scipy.linalg takes a while
+
     m = dy.size
     gram = np.zeros((3, m))  # D D^T in upper banded storage: 1, -4, 6
     gram[0, 2:], gram[1, 1:], gram[2] = 1.0, -4.0, 6.0
+    gram_factor = (cholesky_banded(gram), False)
     z, mu1, mu2 = np.zeros(m), np.ones(m), np.ones(m)
     t, step = 1e-10, np.inf
     for _ in range(_TREND_MAX_ITERATIONS):
@@ -535,7 +543,7 @@ def _trend_dual(dy: FloatArray, bound: float) -> FloatArray:
         ddtz = _second_difference(dtz)
         w = dy - (mu1 - mu2)
         primal = min(
-            0.5 * _dot(w, solveh_banded(gram, w)) + bound * float(np.abs(w).sum()),
+            0.5 * _dot(w, cho_solve_banded(gram_factor, w)) + bound * float(np.abs(w).sum()),
             0.5 * _dot(dtz, dtz) + bound * float(np.abs(dy - ddtz).sum()),
         )
         gap = primal - (-0.5 * _dot(dtz, dtz) + _dot(dy, z))
