@@ -87,9 +87,9 @@ def test_unknown_name_is_an_attribute_error() -> None:
 
 def test_reading_a_course_imports_only_what_it_needs() -> None:
     """A FIT file is read by fitdecode alone; the heading is smoothed without scipy.signal (nor scipy.stats);
-    nothing of the outputs (pandas, matplotlib) is loaded before the solve."""
+    nothing of the outputs (pandas, matplotlib, Garmin's SDK) is loaded before the solve."""
     path = Path(__file__).parent.parent / "data" / "corpus" / "Edge810-Vector-2013-08-16-15-35-10.fit"
-    unwanted = ["scipy.signal", "scipy.stats", "pandas", "matplotlib"]
+    unwanted = ["scipy.signal", "scipy.stats", "pandas", "matplotlib", "garmin_fit_sdk"]
     code = (
         "import json, sys\n"
         "from optivelo.io.courses import DEFAULT_CLEANING, import_course\n"
@@ -98,6 +98,10 @@ def test_reading_a_course_imports_only_what_it_needs() -> None:
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert json.loads(result.stdout.splitlines()[-1]) == []
+
+
+def test_the_exports_load_garmins_sdk_only_to_write_a_fit_file() -> None:
+    assert "garmin_fit_sdk" not in heavy_modules_after("import optivelo.outputs.exports")
 
 
 @pytest.mark.parametrize(

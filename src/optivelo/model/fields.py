@@ -15,6 +15,7 @@ from __future__ import annotations
 from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -85,27 +86,9 @@ class Field:
         interpolant = PchipInterpolator(x, y, extrapolate=False)
         slope = interpolant.derivative()
         lo, hi = float(x[0]), float(x[-1])
-        knots = x.tolist()
-        inner = knots[1:-1]  # bisecting these gives the interval, the ends clamped
-        coefficients = interpolant.c.T.tolist()
-
-        def scalar(s: float) -> float:
-            i = bisect_right(inner, s)
-            c0, c1, c2, c3 = coefficients[i]
-            t = s - knots[i]
-            if t < 0.0:
-                t = 0.0
-            elif s > hi:
-                t = hi - knots[i]
-            return ((c0 * t + c1) * t + c2) * t + c3
-
-        def scalar_slope(s: float) -> float:
-            if s < lo or s > hi:
-                return 0.0
-            i = bisect_right(inner, s)
-            c0, c1, c2, _ = coefficients[i]
-            t = s - knots[i]
-            return (3.0 * c0 * t + 2.0 * c1) * t + c2
+        knots = x.copy()
+        coefficients = np.ascontiguousarray(interpolant.c.T, dtype=float)
+        scalar = _ScalarCubic(knots, coefficients)
 
         def function(s: FloatArray) -> FloatArray:
             return np.asarray(interpolant(np.clip(s, lo, hi)), dtype=float)
@@ -118,9 +101,9 @@ class Field:
         return cls(
             function=function,
             derivative_function=derivative,
-            scalar_function=scalar,
-            scalar_derivative=scalar_slope,
-            cubic=(x.copy(), np.ascontiguousarray(interpolant.c.T, dtype=float)),
+            scalar_function=scalar.value,
+            scalar_derivative=scalar.slope,
+            cubic=(knots, coefficients),
         )
 
     @classmethod
@@ -227,3 +210,44 @@ def as_field(value: float | Field | Callable[[FloatArray], ArrayLike]) -> Field:
     if callable(value):
         return Field.from_function(value)
     return Field.constant(float(value))
+
+
+class _ScalarCubic:
+    """A sampled field's value and slope at one distance [m], by bisection and Horner's rule on plain floats.
+
+    Held beyond the ends as the array path is. The knots and coefficients are
+    made lists at the first call: most fields are only ever evaluated on arrays,
+    and making the lists of a long course's cubic takes milliseconds (the 29 fields
+    of the 41 km Edge 810 plan spent 70 ms in ``tolist`` when made at construction).
+    """
+
+    def __init__(self, knots: FloatArray, coefficients: FloatArray) -> None:
+        self._knots, self._coefficients = knots, coefficients
+        self._lo, self._hi = float(knots[0]), float(knots[-1])
+
+    @cached_property
+    def _tables(self) -> tuple[list[float], list[float], list[list[float]]]:
+        """The knots, the inner knots (bisecting them gives the interval, the ends clamped), the coefficients."""
+        return self._knots.tolist(), self._knots[1:-1].tolist(), self._coefficients.tolist()
+
+    def value(self, s: float) -> float:
+        """The value at ``s`` [m]."""
+        knots, inner, pieces = self._tables
+        i = bisect_right(inner, s)
+        c0, c1, c2, c3 = pieces[i]
+        t = s - knots[i]
+        if t < 0.0:
+            t = 0.0
+        elif s > self._hi:
+            t = self._hi - knots[i]
+        return ((c0 * t + c1) * t + c2) * t + c3
+
+    def slope(self, s: float) -> float:
+        """The first derivative at ``s`` [m]; zero beyond the ends."""
+        if s < self._lo or s > self._hi:
+            return 0.0
+        knots, inner, pieces = self._tables
+        i = bisect_right(inner, s)
+        c0, c1, c2, _ = pieces[i]
+        t = s - knots[i]
+        return (3.0 * c0 * t + 2.0 * c1) * t + c2
