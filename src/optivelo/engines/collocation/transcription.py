@@ -41,6 +41,45 @@ _BLEND_STEPS = 8
 """Bisection steps of the W' cold start's share between CP's steady speed and the constant start [-]."""
 _BRAKE_WEIGHT = 1e-6
 """Weight of the brakes' work in the cost, relative to the scaled cost [-] (see the module): it only breaks ties."""
+_LINEAR_ALGEBRA: dict[str, Any] = {
+    "ipopt.mumps_mem_percent": 50,
+    "ipopt.mumps_pivot_order": 6,
+    "ipopt.min_refinement_steps": 0,
+}
+"""IPOPT's options for its linear algebra (MUMPS), which take about a third off each iteration.
+
+The program's KKT matrix is banded but for the row of the time or energy target, and
+IPOPT factors it once per iteration (no inertia correction: the ``lg(rg)`` column of
+``print_level 5`` stays empty, cold and warm), so the time of an iteration is MUMPS's
+on about four rows per interval (some 25 ms on 10,000 intervals, as much as on a banded
+program without the dense row). Three settings cut it:
+
+* ``mumps_mem_percent`` 50 instead of IPOPT's 1000: MUMPS allocates its estimated
+  workspace plus that percentage at every factorization; at 1000 % the 67 MB on
+  9,895 intervals lie above the C library's ceiling for reusing freed memory (32 MB),
+  so that each factorization maps fresh pages and faults on them (45,000 page faults a
+  solve, 6,000 at 50 %, where MUMPS allocates 11 MB and uses 9). Where the estimate
+  falls short, MUMPS says so and IPOPT doubles the percentage and factors again.
+* ``mumps_pivot_order`` 6 (QAMD, which sets dense rows apart) instead of IPOPT's
+  automatic choice (METIS's nested dissection here), for the target's dense row.
+* ``min_refinement_steps`` 0 instead of 1: no back solve of iterative refinement where
+  the first solve's residual already meets ``residual_ratio_max`` (IPOPT refines where
+  it does not).
+
+Measured on issue 13's rider (1:30:00 on the 41 km Edge 810 recording, standing start),
+IPOPT's CPU time, medians of 4 interleaved runs, OMP_NUM_THREADS=1, the machine loaded
+(2 cores, load 4-5): the cold solve on 8,350 intervals 1.32 s -> 0.87 s (33 iterations
+either way), the refined warm solve on 9,895 intervals 1.29 s -> 0.77 s (29 either way);
+on the 92.6 km garmin-edge-500 recording at 3:30:00, 3.69 s -> 2.35 s (20,260 intervals,
+37 iterations) and 4.67 s -> 2.93 s (29,329 intervals, 35 iterations); the energies equal
+to 1e-14. Each setting alone takes 12-20 % off. Tried without a gain: the running time
+as a state (``t_k``, a defect per interval and ``t_N = T`` in place of the dense row:
+the same optimum in the same iterations, but 50 % slower, its KKT matrix half as large
+again); MUMPS's scaling off (``mumps_scaling`` 0); the other orderings (AMD, AMF, PORD,
+METIS); ``mumps_pivtol`` 0; ``mumps_mem_percent`` 5 to 20 (as 50); ``expand`` (SX
+functions: 5 s more to build the program, whose evaluations take a tenth of IPOPT's time);
+``fixed_variable_treatment make_parameter_nodual``.
+"""
 
 
 _INTERRUPT_WARNING = "KeyboardInterruptException"
@@ -360,6 +399,7 @@ class Transcription:
             "ipopt.sb": "yes",
             "ipopt.tol": self.options.tolerance,
             "ipopt.max_iter": self.options.max_iterations,
+            **_LINEAR_ALGEBRA,
         }
         left_s = remaining_s()
         if left_s is not None:  # a time budget in force (optivelo.budget): IPOPT runs in C, out of the timer's reach
