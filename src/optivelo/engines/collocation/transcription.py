@@ -72,7 +72,9 @@ IPOPT's CPU time, medians of 4 interleaved runs, OMP_NUM_THREADS=1, the machine 
 either way), the refined warm solve on 9,895 intervals 1.29 s -> 0.77 s (29 either way);
 on the 92.6 km garmin-edge-500 recording at 3:30:00, 3.69 s -> 2.35 s (20,260 intervals,
 37 iterations) and 4.67 s -> 2.93 s (29,329 intervals, 35 iterations); the energies equal
-to 1e-14. Each setting alone takes 12-20 % off. Tried without a gain: the running time
+to 1e-14. The whole ``optivelo plan`` of issue 13 (current main, 5 paired runs): CPU
+4.69 s -> 3.91 s, the two solves 1.15 s -> 0.74 s each, the plan's energy equal to 4e-16.
+Each setting alone takes 12-20 % off. Tried without a gain: the running time
 as a state (``t_k``, a defect per interval and ``t_N = T`` in place of the dense row:
 the same optimum in the same iterations, but 50 % slower, its KKT matrix half as large
 again); MUMPS's scaling off (``mumps_scaling`` 0); the other orderings (AMD, AMF, PORD,
