@@ -49,8 +49,8 @@ _LINEAR_ALGEBRA: dict[str, Any] = {
 """IPOPT's options for its linear algebra (MUMPS), which take about a third off each iteration.
 
 The program's KKT matrix is banded but for the row of the time or energy target, and
-IPOPT factors it once per iteration (no inertia correction: the ``lg(rg)`` column of
-``print_level 5`` stays empty, cold and warm), so the time of an iteration is MUMPS's
+IPOPT factors it once per iteration (without W', no inertia correction: the ``lg(rg)``
+column of ``print_level 5`` stays empty, cold and warm), so the time of an iteration is MUMPS's
 on about four rows per interval (some 25 ms on 10,000 intervals, as much as on a banded
 program without the dense row). Three settings cut it:
 
@@ -74,13 +74,17 @@ on the 92.6 km garmin-edge-500 recording at 3:30:00, 3.69 s -> 2.35 s (20,260 in
 37 iterations) and 4.67 s -> 2.93 s (29,329 intervals, 35 iterations); the energies equal
 to 1e-14. The whole ``optivelo plan`` of issue 13 (current main, 5 paired runs): CPU
 4.69 s -> 3.91 s, the two solves 1.15 s -> 0.74 s each, the plan's energy equal to 4e-16.
-Each setting alone takes 12-20 % off. Tried without a gain: the running time
-as a state (``t_k``, a defect per interval and ``t_N = T`` in place of the dense row:
-the same optimum in the same iterations, but 50 % slower, its KKT matrix half as large
-again); MUMPS's scaling off (``mumps_scaling`` 0); the other orderings (AMD, AMF, PORD,
-METIS); ``mumps_pivtol`` 0; ``mumps_mem_percent`` 5 to 20 (as 50); ``expand`` (SX
-functions: 5 s more to build the program, whose evaluations take a tenth of IPOPT's time);
-``fixed_variable_treatment make_parameter_nodual``.
+Each setting alone takes 12-20 % off. On a critical-power rider (CP 250 W, W' 20 kJ, the
+same course and time) the ordering decides the iterations too: the first solve took 233
+iterations (55 s) with IPOPT's settings, 309 with only the ordering METIS's (258 of them
+with the Hessian regularized to correct the inertia MUMPS reported), 65 (5 s, 8 regularized)
+with these. ``benchmarks/bench_fastest.py``: the same iterations, CPU 0.77-0.83 on 40 km.
+Tried without a gain: the running time as a state (``t_k``, a defect per interval and
+``t_N = T`` in place of the dense row: the same optimum in the same iterations, but 50 %
+slower, its KKT matrix half as large again); MUMPS's scaling off (``mumps_scaling`` 0);
+the other orderings (AMD, AMF, PORD, METIS); ``mumps_pivtol`` 0; ``mumps_mem_percent`` 5
+to 20 (as 50); ``expand`` (SX functions: 5 s more to build the program, whose evaluations
+take a tenth of IPOPT's time); ``fixed_variable_treatment make_parameter_nodual``.
 """
 
 
