@@ -170,3 +170,21 @@ def test_a_budget_spent_inside_ipopt_ends_with_the_budget_error_not_an_ipopt_sto
         transcription.solve(mesh, None)
     assert time.monotonic() - start < 10.0
     assert "KeyboardInterrupt" not in capsys.readouterr().err
+
+
+def read_as_gpxpy_does() -> None:
+    """A reader that makes an InputError of whatever its library raised while parsing: gpxpy wraps every error."""
+    try:
+        spin(5.0)
+    except BudgetExceededError:
+        raise InputError("course", "not a readable GPX file") from None
+
+
+def test_an_error_made_of_the_timer_s_inside_the_body_is_the_budget_s() -> None:
+    with pytest.raises(BudgetExceededError, match=r"max-seconds=0\.01"), time_budget(0.01, "the plan"):
+        read_as_gpxpy_does()
+
+
+def test_an_input_error_before_the_budget_is_spent_stays_an_input_error() -> None:
+    with pytest.raises(InputError, match="not a readable GPX file"), time_budget(10.0, "the plan"):
+        raise InputError("course", "not a readable GPX file")

@@ -114,7 +114,9 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
     InputError
         For a budget that is not a positive number of seconds.
     BudgetExceededError
-        When the body runs longer than the budget.
+        When the body runs longer than the budget; also in place of any other error the
+        body raises once the budget is spent, which a library (gpxpy, fitdecode) or a
+        reader made of the timer's error raised inside it.
     """
     if max_seconds is None:
         yield
@@ -143,6 +145,12 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
     _errors.append(spent)
     try:
         yield
+    except BudgetExceededError:
+        raise
+    except Exception as error:  # the timer's error caught and converted inside the body (gpxpy wraps it)
+        if time.monotonic() >= _deadlines[-1]:
+            raise spent() from error
+        raise
     finally:
         _deadlines.pop()
         _armed.pop()
