@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
 import time
@@ -188,3 +189,19 @@ def test_an_error_made_of_the_timer_s_inside_the_body_is_the_budget_s() -> None:
 def test_an_input_error_before_the_budget_is_spent_stays_an_input_error() -> None:
     with pytest.raises(InputError, match="not a readable GPX file"), time_budget(10.0, "the plan"):
         raise InputError("course", "not a readable GPX file")
+
+
+def swallow_the_timer() -> None:
+    """Work during which the timer's error is lost, as Python ignores an error raised in a ``__del__``."""
+    with contextlib.suppress(BudgetExceededError):
+        spin(5.0)
+
+
+def test_work_that_ends_after_the_budget_having_swallowed_its_timer_is_cut_off() -> None:
+    with pytest.raises(BudgetExceededError, match=r"max-seconds=0\.01"), time_budget(0.01, "the plan"):
+        swallow_the_timer()
+
+
+def test_work_that_ends_within_the_budget_is_not_cut_off() -> None:
+    with time_budget(10.0, "the plan"):
+        spin(0.01)

@@ -114,9 +114,11 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
     InputError
         For a budget that is not a positive number of seconds.
     BudgetExceededError
-        When the body runs longer than the budget; also in place of any other error the
-        body raises once the budget is spent, which a library (gpxpy, fitdecode) or a
-        reader made of the timer's error raised inside it.
+        When the body runs longer than the budget. Where the timer is armed (the main
+        thread), also when the body ends after its deadline having swallowed the timer's
+        error (raised in a ``__del__``, which Python ignores), and in place of any other
+        error the body raises once the budget is spent, which a library (gpxpy wraps every
+        error while it parses) or a reader made of the timer's error.
     """
     if max_seconds is None:
         yield
@@ -145,10 +147,12 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
     _errors.append(spent)
     try:
         yield
+        if armed and time.monotonic() >= _deadlines[-1]:  # the timer's error swallowed (a __del__ ignores it)
+            raise spent()
     except BudgetExceededError:
         raise
     except Exception as error:  # the timer's error caught and converted inside the body (gpxpy wraps it)
-        if time.monotonic() >= _deadlines[-1]:
+        if armed and time.monotonic() >= _deadlines[-1]:
             raise spent() from error
         raise
     finally:
