@@ -145,14 +145,18 @@ def time_budget(max_seconds: float | None, what: str = "the solve") -> Iterator[
     _deadlines.append(time.monotonic() + max_seconds)
     _armed.append(armed)
     _errors.append(spent)
+
+    def overdue() -> bool:  # where the timer has fired: its error may have been lost inside the body
+        return armed and time.monotonic() >= _deadlines[-1]
+
     try:
         yield
-        if armed and time.monotonic() >= _deadlines[-1]:  # the timer's error swallowed (a __del__ ignores it)
+        if overdue():  # the timer's error swallowed (a __del__ ignores it)
             raise spent()
     except BudgetExceededError:
         raise
     except Exception as error:  # the timer's error caught and converted inside the body (gpxpy wraps it)
-        if armed and time.monotonic() >= _deadlines[-1]:
+        if overdue():
             raise spent() from error
         raise
     finally:

@@ -35,8 +35,15 @@ def test_warm_up_loads_the_kernels_a_plan_runs_in_a_fresh_process() -> None:
         assert int(signatures) >= 1, name
 
 
-def test_warm_up_runs_once_a_process() -> None:
+def test_warm_up_runs_once_a_process(monkeypatch: pytest.MonkeyPatch) -> None:
     from optivelo.web import service
 
-    service.warm_up()
-    assert service.warm_up.cache_info().currsize == 1
+    planned: list[None] = []
+    monkeypatch.setattr(service, "_load_kernels", lambda: planned.append(None))
+    service.warm_up.cache_clear()
+    try:
+        service.warm_up()
+        service.warm_up()
+    finally:
+        service.warm_up.cache_clear()  # a later warm-up plans for real
+    assert len(planned) == 1

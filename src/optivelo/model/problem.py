@@ -324,13 +324,17 @@ class Problem:
 
         :meth:`point_resistance`'s last value, without the forces and the grade it does not need.
         """
+        d, wind_tail, wind_cross, slope = self._point_drag_inputs(distance_m)
+        return dynamics.drag_force_speed_derivative(d, speed_mps, wind_tail, wind_cross) + slope
+
+    def _point_drag_inputs(self, distance_m: float) -> tuple[float, float, float, float]:
+        """``d`` [kg/m], the tail and cross wind [m/s] and ``F_1`` [N s/m] at one point, each field looked up once."""
         tail, cross = self.wind_fields
         resistance = self.resistance
         slope = 0.0
         if resistance.has_speed_dependent_rolling:
             slope = resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m)
-        d = resistance.drag_coefficient_kg_per_m.at(distance_m)
-        return dynamics.drag_force_speed_derivative(d, speed_mps, tail.at(distance_m), cross.at(distance_m)) + slope
+        return resistance.drag_coefficient_kg_per_m.at(distance_m), tail.at(distance_m), cross.at(distance_m), slope
 
     def point_resistance(self, distance_m: float, speed_mps: float) -> tuple[float, float, float, float]:
         r"""Drag, rolling resistance, along-track weight [N] and :math:`\partial R / \partial v` [N s/m] at one point.
@@ -338,17 +342,11 @@ class Problem:
         Each field is looked up once: what the adjoint's rates need (eq. 13 and its
         speed derivative, with ``F_1`` of eq. 28), by the formulas of :mod:`~optivelo.model.dynamics`.
         """
-        tail, cross = self.wind_fields
-        resistance = self.resistance
-        wind_tail, wind_cross = tail.at(distance_m), cross.at(distance_m)
-        d = resistance.drag_coefficient_kg_per_m.at(distance_m)
+        d, wind_tail, wind_cross, slope = self._point_drag_inputs(distance_m)
         grade = self.course.elevation_m.derivative_at(distance_m)
-        slope = 0.0
-        if resistance.has_speed_dependent_rolling:
-            slope = resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m)
         return (
             dynamics.drag_force_n(d, speed_mps, wind_tail, wind_cross),
-            dynamics.rolling_resistance_n(resistance.rolling_force_n.at(distance_m), slope, speed_mps),
+            dynamics.rolling_resistance_n(self.resistance.rolling_force_n.at(distance_m), slope, speed_mps),
             dynamics.weight_component_n(self.rider.mass_kg, self.gravity_mps2, grade),
             dynamics.drag_force_speed_derivative(d, speed_mps, wind_tail, wind_cross) + slope,
         )
