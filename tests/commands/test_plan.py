@@ -293,3 +293,29 @@ def test_a_critical_power_rider_s_fastest_ride_is_solved_by_collocation(
     with pytest.raises(ov.SolverError, match="stop here"):
         run(str(circle), "--rider", str(rider), "--fastest")
     assert asked == [(ov.Objective.min_time(free_end_speed=True), "auto")]
+
+
+def test_plan_pauses_the_cyclic_collector_and_resumes_it_as_it_was(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The collector is off during the command, back on after it (also after an error), left off if it was off."""
+    import gc
+
+    seen: list[bool] = []
+
+    def work(args: argparse.Namespace) -> None:
+        seen.append(gc.isenabled())
+        if getattr(args, "fail", False):
+            raise ov.InputError("--time", "a failure inside the command")
+
+    monkeypatch.setattr(plan_command, "_run", work)
+    assert gc.isenabled()
+    plan_command.run(argparse.Namespace())
+    with pytest.raises(ov.InputError):
+        plan_command.run(argparse.Namespace(fail=True))
+    assert seen == [False, False]
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        plan_command.run(argparse.Namespace())
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

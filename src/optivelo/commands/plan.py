@@ -54,6 +54,9 @@ only after a successful, verified solve.
 from __future__ import annotations
 
 import argparse
+import gc
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING
 
@@ -164,6 +167,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 def run(args: argparse.Namespace) -> None:
     """Run ``optivelo plan``: read the course and the rider, solve, print the plan, write the outputs.
 
+    Python's cyclic garbage collector is paused meanwhile (:func:`_collector_paused`).
+
     Raises
     ------
     InputError
@@ -171,6 +176,31 @@ def run(args: argparse.Namespace) -> None:
     InfeasibleError, NotAdmissibleError, VerificationError
         When the solve fails.
     """
+    with _collector_paused():
+        _run(args)
+
+
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector inside the block, resumed after it if it ran before.
+
+    A plan loads numba, scipy and CasADi (millions of objects) as it goes, and each
+    growth of the heap by a quarter set off a full collection that walked all of
+    them: on the 41 km Edge 810 plan three full collections (and ~390 younger ones)
+    took 0.2-0.35 s, where the run leaves some 2,000 objects in cycles (no more
+    memory at its peak). Reference counting still frees everything else at once.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _run(args: argparse.Namespace) -> None:
+    """:func:`run`'s work."""
     from optivelo.scenario.planning import build_problem, check_rider_file, parse_wind, read_rider_file
 
     speeds = {
