@@ -189,12 +189,19 @@ def _collector_paused() -> Iterator[None]:
     them: on the 41 km Edge 810 plan three full collections (and ~390 younger ones)
     took 0.2-0.35 s, where the run leaves some 2,000 objects in cycles (no more
     memory at its peak). Reference counting still frees everything else at once.
+
+    At the end the objects are handed to the oldest generation unexamined
+    (``gc.freeze`` then ``gc.unfreeze``, which also zeroes the youngest
+    generation's count): re-enabled as it was, the collector would otherwise walk
+    them all at the next allocation, 0.07-0.15 s as the command returns.
     """
     enabled = gc.isenabled()
     gc.disable()
     try:
         yield
     finally:
+        gc.freeze()
+        gc.unfreeze()
         if enabled:
             gc.enable()
 
