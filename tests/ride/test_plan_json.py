@@ -49,3 +49,11 @@ def test_each_key_is_a_line_and_each_array_one_line() -> None:
     text = json_text({"a": 1.0, "profile": {"x": np.arange(5.0), "y": np.ones(3)}})
     assert text.splitlines() == ["{", ' "a": 1.0,', ' "profile": {', '  "x": [0.0,1.0,2.0,3.0,4.0],',
                                  '  "y": [1.0,1.0,1.0]', " }", "}"]
+
+
+def test_float_arrays_read_back_to_the_bit_over_every_magnitude() -> None:
+    rng = np.random.default_rng(7)
+    values = rng.standard_normal(20_000) * 10.0 ** rng.integers(-300, 300, 20_000)
+    values = np.concatenate([values, ODD_FLOATS, [-1e-310, 1e22, 9007199254740993.0]])
+    back = np.array(json.loads(json_text({"profile": {"x": values}}))["profile"]["x"])
+    assert back.tobytes() == values.tobytes()  # the same bits, -0.0 and subnormals included

@@ -306,13 +306,17 @@ def _core_profile(problem: Problem, inputs: CourseInputs, table: FloatArray) -> 
 def json_text(data: dict[str, Any]) -> str:
     """JSON text of an object: a line per key, and a line per key of each object inside it.
 
-    Each value is written by the standard library's compiled encoder
-    (``json.dumps`` without ``indent``: indenting falls back to its pure-Python
-    encoder), compact, a float array (a ``numpy.ndarray``: an array of the profile)
-    as one line, a non-finite float as ``NaN`` or ``Infinity``, each float as the
-    shortest text that reads back as the same float. (orjson 3.13.0, some 20
-    times faster on the arrays, ended ``optivelo plan --laps 3`` in a heap
-    corruption, glibc's ``malloc(): invalid size``, where this encoder does not.)
+    Each value is written compact, a float array (a ``numpy.ndarray``: an array of
+    the profile) as one line, a non-finite float as ``NaN`` or ``Infinity``, each
+    float as the shortest text that reads back as the same float: a float array of
+    finite numbers by msgspec's encoder (ten times faster than the standard
+    library's on the profile: 2.8 MB of the 41 km Edge 810 plan, 90 -> 9 ms; the
+    same floats, with exponents written ``1e-9`` where Python writes ``1e-09``),
+    everything else by the standard library's compiled encoder (``json.dumps``
+    without ``indent``: indenting falls back to its pure-Python encoder), which
+    writes the non-finite floats that msgspec would make ``null``. (orjson 3.13.0
+    ended ``optivelo plan --laps 3`` in a heap corruption, glibc's ``malloc():
+    invalid size``.)
     """
 
     def entry(key: str, value: Any, margin: str) -> str:
@@ -329,8 +333,14 @@ def json_text(data: dict[str, Any]) -> str:
 
 
 def _value_text(value: Any) -> str:
-    """One value as compact JSON by ``json.dumps``, a float array as the list of its numbers."""
-    return json.dumps(value.tolist() if isinstance(value, np.ndarray) else value, separators=(",", ":"))
+    """One value as compact JSON, a float array as the list of its numbers (see :func:`json_text`)."""
+    if not isinstance(value, np.ndarray):
+        return json.dumps(value, separators=(",", ":"))
+    if value.dtype.kind == "f" and bool(np.isfinite(value).all()):
+        import msgspec  # here: only the JSON files need it
+
+        return msgspec.json.encode(value.tolist()).decode()
+    return json.dumps(value.tolist(), separators=(",", ":"))
 
 
 def write_atomically(path: str | os.PathLike[str], data: str | bytes) -> Path:
