@@ -30,6 +30,11 @@ _BRAKING_SIDE = 2
 
 
 def _interval_kinds(solution: Solution) -> list[PhaseKind]:
+    """The kind of control on each interval (:func:`_kind_array`) as a list."""
+    return _kind_array(solution).tolist()
+
+
+def _kind_array(solution: Solution) -> NDArray[np.str_]:
     """The kind of control on each interval: at the speed limit, braking, or by its power setting [-].
 
     An interval is at the limit when the speed is at both its nodes, or at one of
@@ -37,22 +42,14 @@ def _interval_kinds(solution: Solution) -> list[PhaseKind]:
     has no node where coasting reaches it) or release it.
     """
     braking = solution.braking()
+    eta = solution.power_setting
     at_limit = np.zeros(braking.shape, dtype=bool)
     if solution.limit_mps is not None:
         near = solution.speed_mps >= solution.limit_mps - _LIMIT_TOLERANCE_MPS
         # at the limit throughout, or braking onto it or off it
         at_limit = (near[1:] & near[:-1]) | ((near[1:] | near[:-1]) & (braking > _BOUND_TOLERANCE))
-    kinds: list[PhaseKind] = []
-    for eta, beta, limited in zip(solution.power_setting, braking, at_limit, strict=True):
-        if limited:
-            kinds.append("limit")
-        elif beta > _BOUND_TOLERANCE:
-            kinds.append("brake")
-        elif eta >= 1.0 - _BOUND_TOLERANCE:
-            kinds.append("max-power")
-        else:
-            kinds.append("coast" if eta <= _BOUND_TOLERANCE else "cruise")
-    return kinds
+    conditions = [at_limit, braking > _BOUND_TOLERANCE, eta >= 1.0 - _BOUND_TOLERANCE, eta <= _BOUND_TOLERANCE]
+    return np.select(conditions, ["limit", "brake", "max-power", "coast"], "cruise")
 
 
 def fixed_intervals(solution: Solution) -> NDArray[np.bool_]:
@@ -64,7 +61,7 @@ def fixed_intervals(solution: Solution) -> NDArray[np.bool_]:
     """
     if solution.above_w is not None:
         return np.ones(solution.power_setting.shape, dtype=bool)
-    kinds = np.array(_interval_kinds(solution))
+    kinds = _kind_array(solution)
     full_brake = solution.braking() >= 1.0 - _BOUND_TOLERANCE
     return (kinds == "max-power") | (kinds == "coast") | ((kinds == "brake") & full_brake)
 
@@ -78,10 +75,10 @@ def _interval_labels(solution: Solution) -> list[tuple[PhaseKind, int]]:
     is 0. (A critical-power rider's program has a segment per interval wherever
     its control is not fixed, :func:`_stepwise`: its runs need no other cut.)
     """
-    kinds = _interval_kinds(solution)
+    kind_of = _kind_array(solution)
+    kinds: list[PhaseKind] = kind_of.tolist()
     sides = np.zeros(len(kinds), dtype=int)
     braking = solution.braking()
-    kind_of = np.array(kinds)
     sides = np.where((kind_of == "limit") & (braking > _BOUND_TOLERANCE), _BRAKING_SIDE, sides)
     sides = np.where(kind_of == "brake", (braking >= 1.0 - _BOUND_TOLERANCE).astype(int), sides)
     return list(zip(kinds, sides.tolist(), strict=True))
