@@ -74,7 +74,10 @@ def prefix(folder: Path, length_m: float) -> Path:
 
 def run_plan(arguments: list[str], out: Path) -> tuple[float, float, dict[str, object] | str]:
     """One ``optivelo plan`` in a fresh process: (wall [s], processor [s], the plan's JSON or the error)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    # with Python's bytecode cache, as an install has it: under PYTHONDONTWRITEBYTECODE a checkout
+    # without __pycache__ compiled optivelo's modules again in every run (0.16 s of processor time)
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(ROOT / "src")
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "optivelo", "plan", *arguments, "--json", str(out)],
