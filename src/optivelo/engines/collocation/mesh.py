@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_left
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -52,8 +55,9 @@ def graded_mesh(
     (0.0, 100.0, 0.97, 9.73)
     """
     marks = [start_m]
+    clusters = sorted(np.asarray(clusters_m, dtype=float).tolist())
     while marks[-1] < end_m:
-        nearest = float(np.min(np.abs(clusters_m - marks[-1])))
+        nearest = _distance_to_nearest(clusters, marks[-1])
         marks.append(marks[-1] + min(max_step_m, first_step_m + (growth - 1.0) * nearest))
     points = np.array(marks)
     count = points.size - 2 + (end_m - points[-2]) / (points[-1] - points[-2])
@@ -61,6 +65,17 @@ def graded_mesh(
     index = np.arange(points.size, dtype=float)
     index[-1] = count
     return np.interp(np.linspace(0.0, count, max(1, round(count)) + 1), index, points)
+
+
+def _distance_to_nearest(sorted_points: list[float], at: float) -> float:
+    """``min |p - at|`` over the sorted points [m], from the two that bracket ``at`` (found by bisection).
+
+    The same float as the minimum over all of them: rounding keeps the order of
+    the differences, so none beyond the neighbours is nearer. Infinite without points.
+    """
+    i = bisect_left(sorted_points, at)
+    above = sorted_points[i] - at if i < len(sorted_points) else math.inf
+    return min(above, at - sorted_points[i - 1]) if i > 0 else above
 
 
 def aligned_mesh(
