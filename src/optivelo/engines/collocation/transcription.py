@@ -29,7 +29,16 @@ _COST_SCALE = 100.0
 the barrier leaves the controls closest to their bounds."""
 _WARM_BARRIER = 1e-6
 """IPOPT's initial barrier parameter and push from the bounds when it starts from a previous solution [-]
-(about 20 iterations instead of 35)."""
+(about 20 iterations instead of 35).
+
+The refined solve from the search solve (``SEARCH_TOLERANCE``) spends them in three barrier stages
+(Edge 810 1:30:00, 9,955 intervals: 7 iterations at 1e-6, 14 at 1e-9, 8 at 1e-11; measured 2026-12-18).
+Tried there, on 2015-10-13 (0:25:00) and garmin-edge-500 (3:30:00), against 29, 19 and 34: the
+adaptive rule, quality-function oracle (23, 23, 54), probing (35, 26, 40), probing from 1e-9 (36, 28,
+39), loqo (41, 28, 47); monotone from 1e-9 (34-48) or 1e-11 (45-82); ``barrier_tol_factor`` 100 to
+1e4 (30-34); the search solve at 1e-10 and the refined one from 1e-8 to 1e-11 (37-79): the switches
+and corners the refined mesh resolves change their controls' bounds, which blocks the steps of a
+start near the end of the barrier's path (:data:`~optivelo.engines.collocation.warm.WARM_IPOPT`)."""
 _COLD_BARRIER = 1e-3
 """IPOPT's initial barrier parameter from a constant-speed start, without W' [-] (its default 0.1 first drives
 the controls to the middle of their bounds, and the cost far above the optimum)."""
@@ -181,7 +190,17 @@ class Solution:
     duals: Duals | None = None
 
     def on(self, mesh: FloatArray) -> Guess:
-        """The solution interpolated onto another mesh [m]: the start of the next solve."""
+        """The solution interpolated onto another mesh [m]: the start of the next solve.
+
+        Linear in the kinetic energy, the states miss the trapezoidal defects at nodes added inside
+        an interval where the forces change across it: the refined solve of 1:30:00 on the 41 km
+        Edge 810 recording starts with its scaled defects off by up to 2.0 (30 N: the standing
+        start's ``N / v`` over the first 2 cm, crests inside 10 m steps), a re-plan by 1.3, against
+        1e-10 on the old mesh. Re-solving the kinetic energy at the new nodes from the defects (least
+        squares on each old interval) brought that to 0.087, in the same IPOPT iterations (29 and 41;
+        19 and 27 on the 11.5 km 2015-10-13 recording; measured 2026-12-18): not what costs them
+        (see :data:`~optivelo.engines.collocation.warm.WARM_IPOPT`).
+        """
         x = self.distance_m
         middles = 0.5 * (mesh[1:] + mesh[:-1])
         inside = np.clip(np.searchsorted(x, middles) - 1, 0, self.power_setting.size - 1)

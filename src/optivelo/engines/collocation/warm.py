@@ -80,6 +80,26 @@ the energy within 1.5e-6 of 1e-10's), but it leaves controls up to 1e-3 off thei
 plan's phases change (on 1:31:00, 52 switches of the kind of control at 1e-10, 269 at 1e-8, 143 at 1e-7;
 braking on 140, 262 and 453 intervals), and the next re-plan grades its mesh around each of them.
 Pushes of 1e-7 or 1e-9 in place of 1e-6, and ``mu`` from 1e-9 or 1e-11, took as many iterations or more.
+
+Why a re-plan takes as many iterations as a cold solve (measured 2026-12-18, load 3-6): the start is not
+lost on its way to IPOPT -- a solution re-solved on its own mesh, target and multipliers takes 3
+iterations from ``mu = 1e-11`` (Edge 810 1:30:00, 9,955 intervals) -- but ``mu = 1e-6`` drives it back
+into the interior, and the monotone rule then takes it down again stage by stage (33 iterations from
+that same solution: about 7 at 1e-6, 14 at 1e-9, 8 at 1e-11). Started from a smaller ``mu``, a new
+target's start is blocked instead: a few controls that change their bound (on Edge 810 a cruise at 1 W
+at 34.1 km, ``eta`` 1e-3, that becomes a coast; the speed at the limits of the corners with their
+brakes) ask for steps of order one across their bound, and the fraction-to-the-boundary rule cuts the
+first steps to some 1e-3 of their length (from 1e-6 too: the first 10 of the 41 iterations of 1:31:00),
+so that ``mu`` from 1e-8 to 1e-11 took 38-89. Tried on re-plans a minute either side of 1:30:00 of Edge
+810, 3:30:00 -> 3:32:00 of garmin-edge-500 and 0:25:00 -> 0:26:00 of 2015-10-13 (monotone 1e-6: 41, 48,
+52, 27): the adaptive rule with the probing oracle from 1e-9 with pushes of 1e-9 (30, 37, 34, 24, but 81
+against the monotone rule's 60 on the page's slider let go at 1:33:00 after a drag to 1:34:00, and each
+iteration some 20 % dearer: the worker's CPU of ``bench_web.py``'s drag 2.06 s -> 1.98 s); with the
+quality-function oracle (76, 89, 118, 18); the probing oracle from 1e-6 to 1e-10; the bound multipliers
+raised to ``mu`` over their gap (44 from 1e-6, 39 from 1e-8, 105 from 1e-11, on 1:31:00);
+``barrier_tol_factor`` 100 to 1e4 (43-45; 39 with a faster fall of ``mu``); a secant prediction from the
+two previous plans (44 monotone, 53 probing, against 39); the start's kinetic energy re-solved at the
+mesh's new nodes (:meth:`~optivelo.engines.collocation.transcription.Solution.on`: the same iterations).
 """
 
 
@@ -248,6 +268,11 @@ def _regraded(warm: WarmStart) -> FloatArray:
     re-plans of the drag took two mesh repairs each (the worker's CPU 5.9 s median); graded
     again, none (38-43 iterations, 3.6 s median; 3.5 s before the refined mesh's grading
     changed, one repair in 4).
+
+    The gradings of earlier re-plans stay in the mesh, so that it grows with every re-plan of a
+    drag, and each iteration with it (measured 2026-12-18: Edge 810 from 9,955 intervals to
+    13,362, 14,725, 16,048, 17,226 and 18,548 over five re-plans a minute apart; the 92.6 km
+    garmin-edge-500 recording from 29,328 to 43,753 on the first).
     """
     solution, options = warm.solution, warm.options
     mesh = solution.distance_m
