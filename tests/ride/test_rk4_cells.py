@@ -84,3 +84,56 @@ def test_a_launch_step_cut_at_a_node_ends_on_it_as_brents_method_finds() -> None
         width = rk4_kernel.cut_width(0.0, 1.0, reach(1.0), state, rows, positions, node, 76.0, knots, coefficients)
         assert 0.0 <= reach(width) - node <= 4.0 * np.finfo(float).eps * node
         assert width == pytest.approx(brentq(lambda w, node=node: reach(w) - node, 0.0, 1.0, xtol=1e-15), rel=1e-9)
+
+
+def knot_then_speed_split(
+    start: np.ndarray, end: np.ndarray, knots: np.ndarray, at: np.ndarray, speed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The two splits one after the other in numpy: at the knots inside, then by the change of the expected speed."""
+    margin, change, slowest = 1e-6, 4e-3, 0.5
+    first = np.searchsorted(knots, start + margin, side="right")
+    parts = np.maximum(np.searchsorted(knots, end - margin, side="left") - first, 0) + 1
+    a, b, owner, last = rk4_kernel.split_at_knots(start, end, knots, first, parts)
+    va, vb = np.interp(a, at, speed), np.interp(b, at, speed)
+    more = np.clip(np.ceil(np.abs(vb - va) / (change * np.maximum(np.minimum(va, vb), slowest))), 1, 64).astype(int)
+    a2, b2, owner2, last2 = rk4_kernel.split_cells(a, b, b - a, more)
+    return a2, b2, owner[owner2], last[owner2] & last2
+
+
+def test_the_one_pass_split_of_a_program_is_the_two_splits_one_after_the_other_to_the_bit() -> None:
+    rng = np.random.default_rng(3)
+    for seed in range(4):
+        start, end, _ = cells_and_parts(seed)
+        knots = np.sort(rng.uniform(start[0] - 5.0, end[-1] + 5.0, 150))
+        knots = np.concatenate((knots, start[::7], end[::11] + 1e-7))  # knots on a cell's end, and within the margin
+        knots.sort()
+        at = np.linspace(start[0] - 1.0, end[-1] + 1.0, 500)
+        speed = 8.0 + 3.0 * np.sin(at / 37.0) + (seed == 0) * np.where(at < 100.0, 0.0, 1.0)  # a jump in one
+        reference = knot_then_speed_split(start, end, knots, at, speed)
+        for kernel in (rk4_kernel.program_cells, rk4_kernel.program_cells.py_func):  # type: ignore[attr-defined]
+            found = kernel(start, end, knots, 1e-6, at, speed, 4e-3, 0.5, 64)
+            for a, b in zip(found, reference, strict=True):
+                np.testing.assert_array_equal(a, b)
+        bare = rk4_kernel.program_cells(start, end, knots, 1e-6, np.empty(0), np.empty(0), 4e-3, 0.5, 64)
+        assert np.array_equal(bare[0], rk4_kernel.split_at_knots(
+            start, end, knots, *_first_and_parts(start, end, knots))[0])
+
+
+def _first_and_parts(start: np.ndarray, end: np.ndarray, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    first = np.searchsorted(knots, start + 1e-6, side="right")
+    return first, np.maximum(np.searchsorted(knots, end - 1e-6, side="left") - first, 0) + 1
+
+
+def test_the_points_of_cells_end_to_end_are_held_once_and_of_others_each_on_its_own() -> None:
+    start, end, _ = cells_and_parts(2)
+    points, index, chained = rk4_kernel.cell_points(start, end - start, end)
+    x = start[:, None] + (end - start)[:, None] * np.asarray(rk4_kernel.POINTS)[None, :]
+    x[:, -1] = end
+    assert chained
+    assert points.size == 4 * start.size + 1
+    np.testing.assert_array_equal(points[index], x)
+    apart = np.arange(0, start.size, 2)
+    points, index, chained = rk4_kernel.cell_points(start[apart], (end - start)[apart], end[apart])
+    assert not chained
+    assert points.size == 5 * apart.size
+    np.testing.assert_array_equal(points[index], x[apart])

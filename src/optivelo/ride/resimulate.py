@@ -129,9 +129,7 @@ def resimulate(
     table = power_table(problem.rider)
     if table is None:  # N(v) is a Python function the kernel cannot call
         return simulate(problem, program, speed, rtol=rtol)
-    cells = _Cells.of(program).aligned(np.asarray(problem.course.distance_m, dtype=float))
-    if expected is not None:
-        cells = cells.graded(*expected)
+    cells = _Cells.of(program, np.asarray(problem.course.distance_m, dtype=float), expected)
     inputs = _Inputs(problem, program)
     start = np.array([cells.start_m[0], speed, 0.0, 0.0, 0.0, 0.0])
     if speed >= LAUNCH_SPEED_MPS:
@@ -384,46 +382,33 @@ class _Cells:
         self.node = node
 
     @classmethod
-    def of(cls, program: PowerProgram) -> _Cells:
-        """One cell per node interval of each segment."""
+    def of(
+        cls, program: PowerProgram, knots_m: FloatArray, expected: tuple[FloatArray, FloatArray] | None = None
+    ) -> _Cells:
+        """The program's node intervals, split at the course's samples and where the expected speed changes much.
+
+        RK4 keeps its order only where the rates are smooth: a cell across a knot of
+        the PCHIP profile (its grade is continuous, not smooth) would be split many
+        times over, so each node interval is split at the samples ``knots_m`` [m]
+        inside it (one within :data:`_KNOT_MARGIN_M` of its end is left alone). RK4's
+        local error grows as the fifth power of the relative change of the speed over
+        a cell: where the ``expected`` speeds (distances [m], speeds [m/s]) change by
+        ``c`` times :data:`_SPEED_CHANGE` over a part, it is split into ``ceil(c)``
+        equal cells (at most :data:`_MAX_SPLIT`). One compiled pass
+        (:func:`~optivelo.ride.rk4_kernel.program_cells`).
+        """
+        from optivelo.ride.rk4_kernel import program_cells
+
         x = [np.asarray(s.distance_m, dtype=float) for s in program.segments]
         start = np.concatenate([n[:-1] for n in x])
         end = np.concatenate([n[1:] for n in x])
-        segment = np.concatenate([np.full(n.size - 1, k) for k, n in enumerate(x)])
-        return cls(start, end, segment, np.ones(start.size, dtype=bool))
-
-    def aligned(self, knots_m: FloatArray) -> _Cells:
-        """The cells split at the course's samples inside them, where its fields' slopes may kink.
-
-        RK4 keeps its order only where the rates are smooth: a cell across a
-        knot of the PCHIP profile (its grade is continuous, not smooth) would be
-        split many times over. A knot within :data:`_KNOT_MARGIN_M` of a cell's
-        end is left alone.
-        """
-        first = np.searchsorted(knots_m, self.start_m + _KNOT_MARGIN_M, side="right")
-        past = np.searchsorted(knots_m, self.end_m - _KNOT_MARGIN_M, side="left")
-        parts = np.maximum(past - first, 0) + 1
-        if np.all(parts == 1):
-            return self
-        from optivelo.ride.rk4_kernel import split_at_knots
-
-        start, end, owner, last = split_at_knots(self.start_m, self.end_m, knots_m, first, parts)
-        return _Cells(start, end, self.segment[owner], self.node[owner] & last)
-
-    def graded(self, distance_m: FloatArray, speed_mps: FloatArray) -> _Cells:
-        """The cells split where the expected speed changes by more than :data:`_SPEED_CHANGE` over one.
-
-        RK4's local error grows as the fifth power of the relative change of the
-        speed over a cell: a cell over which the expected speed changes by ``c``
-        times the allowed change is split into ``ceil(c)`` equal cells (at most
-        :data:`_MAX_SPLIT`).
-        """
-        start = np.interp(self.start_m, distance_m, speed_mps)
-        end = np.interp(self.end_m, distance_m, speed_mps)
-        slowest = np.maximum(np.minimum(start, end), LAUNCH_SPEED_MPS)
-        change = np.abs(end - start) / (_SPEED_CHANGE * slowest)
-        parts = np.clip(np.ceil(change), 1, _MAX_SPLIT).astype(int)
-        return self if np.all(parts == 1) else self.split(parts)[0]
+        segment = np.repeat(np.arange(len(x)), [n.size - 1 for n in x])
+        at, speed = (np.empty(0), np.empty(0)) if expected is None else expected
+        start, end, owner, last = program_cells(
+            start, end, knots_m, _KNOT_MARGIN_M, np.asarray(at, dtype=float), np.asarray(speed, dtype=float),
+            _SPEED_CHANGE, LAUNCH_SPEED_MPS, _MAX_SPLIT,
+        )  # fmt: skip
+        return cls(start, end, segment[owner], last)
 
     @property
     def size(self) -> int:
@@ -448,11 +433,10 @@ class _Cells:
 
     def inputs(self, inputs: _Inputs, which: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
         """The kernel's inputs at the points of the cells ``which`` (in order), as :meth:`_Inputs.table` gives them."""
-        from optivelo.ride.rk4_kernel import POINTS
+        from optivelo.ride.rk4_kernel import cell_points
 
-        x = self.start_m[which, None] + self.width_m[which, None] * np.asarray(POINTS)[None, :]
-        x[:, -1] = self.end_m[which]  # the cell's end itself, the next cell's start
-        return inputs.table(x, self.segment[which], spare)
+        points, index, chained = cell_points(self.start_m[which], self.width_m[which], self.end_m[which])
+        return inputs.rows_table(points, index, chained, self.segment[which], spare)
 
     def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
         """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``."""
@@ -514,11 +498,23 @@ class _Inputs:
         """
         n, p = x.shape
         if n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):  # not end to end: every point on its own
-            rows, _ = self._rows(x.ravel(), np.repeat(segments, p), 1, 0, spare)
-            return _Table(rows, n * p), np.arange(n * p).reshape(n, p)
+            return self.rows_table(x.ravel(), np.arange(n * p).reshape(n, p), False, segments, spare)
         points = np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))
-        rows, ends = self._rows(points, segments, p - 1, 1, len(self._controls) + spare)
         index = (p - 1) * np.arange(n)[:, None] + np.arange(p)[None, :]
+        return self.rows_table(points, index, True, segments, spare)
+
+    def rows_table(
+        self, points: FloatArray, index: IntArray, chained: bool, segments: IntArray, spare: int = 0
+    ) -> tuple[_Table, IntArray]:
+        """:meth:`table` from the distinct points [m] and each row's points in them, ``index`` (updated, returned).
+
+        ``chained``: the rows are end to end, row ``i``'s points ``(p - 1) i`` on (else ``p i`` on).
+        """
+        p = index.shape[1]
+        if not chained:
+            rows, _ = self._rows(points, np.repeat(segments, p), 1, 0, spare)
+            return _Table(rows, points.size), index
+        rows, ends = self._rows(points, segments, p - 1, 1, len(self._controls) + spare)
         for k, (row, values) in enumerate(ends):  # the last point of a segment's last cell: that segment's controls
             extra = rows[points.size + k]
             extra[:6] = rows[index[row, -1], :6]

@@ -44,8 +44,10 @@ __all__ = [
     "NODE",
     "POINTS",
     "SLOW",
+    "cell_points",
     "launch",
     "launch_rates",
+    "program_cells",
     "python_launch",
     "python_ride_cells",
     "ride_cells",
@@ -495,6 +497,145 @@ def split_at_knots(
             start[j] = start_m[i] if k == 0 else end[j - 1]
             j += 1
     return start, end, owner, last
+
+
+@compile_inlined
+def counted(sorted_values: FloatArray, x: float, equal: bool, guess: int) -> int:
+    """How many of ``sorted_values`` are below ``x`` (or equal to it, if ``equal``): ``numpy.searchsorted``.
+
+    ``side="right"`` if ``equal``, else ``"left"``; the search walks on from ``guess``
+    (for increasing ``x``), from the first value where ``guess`` is past the answer.
+    """
+    k = guess
+    if k > 0 and (sorted_values[k - 1] >= x if not equal else sorted_values[k - 1] > x):
+        k = 0
+    n = sorted_values.size
+    while k < n and (sorted_values[k] <= x if equal else sorted_values[k] < x):
+        k += 1
+    return k
+
+
+@compile_inlined
+def interpolated(x: float, xp: FloatArray, fp: FloatArray, guess: int) -> tuple[float, int]:
+    """``numpy.interp(x, xp, fp)`` for one ``x``, as numpy computes it, searching from the interval ``guess`` on.
+
+    Returns the value and the interval ``j`` (``xp[j] <= x < xp[j + 1]``) to start the next search from:
+    increasing ``x`` walk the intervals once.
+    """
+    last = xp.size - 1
+    if x < xp[0]:
+        return fp[0], 0
+    if x >= xp[last]:
+        return (fp[last] if x == xp[last] or x > xp[last] else math.nan), guess
+    j = guess if xp[guess] <= x else 0
+    while xp[j + 1] <= x:
+        j += 1
+    if xp[j] == x:
+        return fp[j], j
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if math.isnan(value):
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(value) and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return value, j
+
+
+@compile_kernel
+def program_cells(
+    start_m: FloatArray,
+    end_m: FloatArray,
+    knots_m: FloatArray,
+    knot_margin_m: float,
+    expected_m: FloatArray,
+    expected_mps: FloatArray,
+    speed_change: float,
+    slowest_mps: float,
+    max_split: int,
+) -> tuple[FloatArray, FloatArray, NDArray[np.int_], NDArray[np.bool_]]:
+    """:func:`split_at_knots` at the knots inside each cell, then each part split as :func:`split_cells` by its speeds.
+
+    A knot within ``knot_margin_m`` [m] of a cell's end does not split it. Each part
+    ``[a, b]`` is then split into ``ceil(|v(b) - v(a)| / (speed_change max(min(v(a), v(b)),
+    slowest_mps)))`` equal parts (1 to ``max_split``), ``v`` the expected speeds
+    ``expected_mps`` [m/s] interpolated linearly between the distances ``expected_m`` [m]
+    (none given: one part). In one pass what the two splits do one after the other, to the
+    bit. Returns as :func:`split_cells` does, the old cell of each new one.
+    """
+    graded = expected_m.size > 0
+    bound = start_m.size + knots_m.size
+    piece_start, piece_end = np.empty(bound), np.empty(bound)
+    piece_parts, piece_owner = np.empty(bound, dtype=np.int64), np.empty(bound, dtype=np.int64)
+    piece_last = np.empty(bound, dtype=np.bool_)
+    count = total = guess = first = past = 0
+    vb = 0.0
+    for i in range(start_m.size):  # the cells split at the knots inside, each part's number of equal parts
+        first = counted(knots_m, start_m[i] + knot_margin_m, True, first)
+        past = counted(knots_m, end_m[i] - knot_margin_m, False, max(past, first - 1))
+        pieces = max(past - first, 0) + 1
+        a = start_m[i]
+        for k in range(pieces):
+            b = end_m[i] if k == pieces - 1 else knots_m[first + k]
+            n = 1
+            if graded:
+                if k == 0:
+                    va, guess = interpolated(a, expected_m, expected_mps, guess)
+                else:
+                    va = vb  # where the part before ended
+                vb, guess = interpolated(b, expected_m, expected_mps, guess)
+                slowest = max(min(va, vb), slowest_mps)
+                n = int(min(max(math.ceil(abs(vb - va) / (speed_change * slowest)), 1.0), max_split))
+            piece_start[count], piece_end[count], piece_parts[count] = a, b, n
+            piece_owner[count], piece_last[count] = i, k == pieces - 1
+            count += 1
+            total += n
+            a = b
+    start, end = np.empty(total), np.empty(total)
+    owner, last = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.bool_)
+    j = 0
+    for c in range(count):  # each part split into its equal parts
+        a, b, n = piece_start[c], piece_end[c], piece_parts[c]
+        width = b - a
+        for q in range(n):
+            owner[j] = piece_owner[c]
+            last[j] = piece_last[c] and q == n - 1
+            end[j] = b if q == n - 1 else a + (q + 1) * width / n
+            start[j] = a if q == 0 else end[j - 1]
+            j += 1
+    return start, end, owner, last
+
+
+@compile_kernel
+def cell_points(
+    start_m: FloatArray, width_m: FloatArray, end_m: FloatArray
+) -> tuple[FloatArray, NDArray[np.int_], bool]:
+    """The distances [m] of the :data:`POINTS` of each cell, and each cell's rows of them, shape ``(n, 5)``.
+
+    A point is ``a + h f`` for the fraction ``f``, the last the cell's end itself. Where
+    each cell starts where the one before ends (the third value ``True``), the point
+    they share is held once: ``4 n + 1`` points, cell ``i``'s from ``4 i`` on; else each
+    cell's five points on their own.
+    """
+    n = start_m.size
+    chained = n >= 2
+    for i in range(n - 1):
+        if end_m[i] != start_m[i + 1]:
+            chained = False
+            break
+    stride = 4 if chained else 5
+    points = np.empty(stride * n + (1 if chained else 0))
+    index = np.empty((n, 5), dtype=np.int64)
+    for i in range(n):
+        for j in range(5):
+            index[i, j] = stride * i + j
+            if j < 4:
+                points[stride * i + j] = start_m[i] + width_m[i] * (0.25 * j)
+        if chained:
+            if i == n - 1:
+                points[4 * n] = end_m[i]
+        else:
+            points[5 * i + 4] = end_m[i]
+    return points, index, chained
 
 
 LaunchResult = tuple[tuple[float, float, float, float, float, float], int, int, int]
