@@ -145,6 +145,66 @@ def rk4_step(
     return v + s * dv, s * dt, s * de, s * dd, s * df, False
 
 
+@compile_inlined
+def rk4_step_and_half(
+    v: float,
+    h: float,
+    rows: FloatArray,
+    where: NDArray[np.int_],
+    inverse_mass: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    stall_mps: float,
+    start: tuple[float, float, float, float],
+) -> tuple[float, float, float, float, float, float, float, float, float, float, bool]:
+    """:func:`rk4_step` over the whole cell and over its first half, side by side, to the bit as one after the other.
+
+    The two steps start from the same stage and do not depend on each other: taken
+    in one loop, the processor overlaps their chains of dependent stages. Returns
+    the whole step's speed and increments, the half step's, and whether a stage of
+    either fell below ``stall_mps``.
+    """
+    half = 0.5 * h
+    whole_t = whole_e = whole_d = whole_f = whole_v = 0.0
+    half_t = half_e = half_d = half_f = half_v = 0.0
+    whole_k = half_k = 0.0
+    for stage in range(4):
+        fraction = 0.0 if stage == 0 else (0.5 if stage < 3 else 1.0)
+        whole_speed = v if stage == 0 else v + fraction * h * whole_k
+        half_speed = v if stage == 0 else v + fraction * half * half_k
+        if not (whole_speed >= stall_mps and half_speed >= stall_mps):
+            return v, 0.0, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0, True
+        whole_inverse = 1.0 / whole_speed
+        half_inverse = 1.0 / half_speed
+        if stage == 0:
+            k, power, drag, rolling = start
+            k2, power2, drag2, rolling2 = start
+        else:
+            row = rows[where[2 if stage < 3 else 4]]
+            power = row[6] * max_power(whole_speed, knots, coefficients)
+            k, drag, rolling = stage_rate(whole_speed, whole_inverse, row, inverse_mass, power)
+            row2 = rows[where[1 if stage < 3 else 2]]
+            power2 = row2[6] * max_power(half_speed, knots, coefficients)
+            k2, drag2, rolling2 = stage_rate(half_speed, half_inverse, row2, inverse_mass, power2)
+        weight = 1.0 if stage in (0, 3) else 2.0
+        whole_v += weight * k
+        whole_t += weight * whole_inverse
+        whole_e += weight * power * whole_inverse
+        whole_d += weight * drag
+        whole_f += weight * rolling
+        whole_k = k
+        half_v += weight * k2
+        half_t += weight * half_inverse
+        half_e += weight * power2 * half_inverse
+        half_d += weight * drag2
+        half_f += weight * rolling2
+        half_k = k2
+    s = h / 6.0
+    r = half / 6.0
+    return (v + s * whole_v, s * whole_t, s * whole_e, s * whole_d, s * whole_f,
+            v + r * half_v, r * half_t, r * half_e, r * half_d, r * half_f, False)  # fmt: skip
+
+
 @compile_kernel
 def ride_cells(
     widths_m: FloatArray,
@@ -206,13 +266,10 @@ def ride_cells(
         if not v >= stall_mps:
             return states, errors, i
         start = first_stage(v, table[where[0]], inverse_mass, knots, coefficients)
-        vc, tc, ec, dc, fc, low = rk4_step(
-            v, h, table, where, 0, 2, inverse_mass, knots, coefficients, stall_mps, start
+        vc, tc, ec, dc, fc, vm, t1, e1, d1, f1, low = rk4_step_and_half(
+            v, h, table, where, inverse_mass, knots, coefficients, stall_mps, start
         )
-        vm, t1, e1, d1, f1, low1 = rk4_step(
-            v, 0.5 * h, table, where, 0, 1, inverse_mass, knots, coefficients, stall_mps, start
-        )
-        if low or low1 or not vm >= stall_mps:
+        if low or not vm >= stall_mps:
             return states, errors, i
         middle = first_stage(vm, table[where[2]], inverse_mass, knots, coefficients)
         vf, t2, e2, d2, f2, low2 = rk4_step(
