@@ -183,8 +183,7 @@ def _ride(
             speeds = np.concatenate(([start[1]], states[:-1, 0]))
             parts = _parts(errors, cells.width_m, stalled)
             if np.all(parts == 1):
-                states[:, 1:] += start[2:]  # the kernel rides from t = E = W_D = W_F = 0
-                return cells.trajectory(head, states, stalled)
+                return cells.trajectory(head, states, stalled, start[2:])
         else:
             runs = np.flatnonzero(np.diff(pending, prepend=-2) != 1)  # where a run of consecutive pending cells starts
             first = np.full(pending.size, np.nan)
@@ -438,11 +437,21 @@ class _Cells:
         points, index, chained = cell_points(self.start_m[which], self.width_m[which], self.end_m[which])
         return inputs.rows_table(points, index, chained, self.segment[which], spare)
 
-    def trajectory(self, head: FloatArray, states: FloatArray, stalled: int) -> Trajectory:
-        """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``."""
+    def trajectory(self, head: FloatArray, states: FloatArray, stalled: int, offset: FloatArray) -> Trajectory:
+        """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``.
+
+        ``states`` are the cells' ``(v, t, E, W_D, W_F)`` ridden from ``t = E = W_D = W_F = 0``:
+        ``offset`` is added to the last four (the state where the cells start).
+        """
         end = self.size if stalled < 0 else stalled
         at_node = np.flatnonzero(self.node[:end])
-        rows = np.vstack([head, np.column_stack([self.end_m[at_node], states[at_node]])])
+        rows = np.empty((head.shape[0] + at_node.size, 6))
+        rows[: head.shape[0]] = head
+        tail = rows[head.shape[0] :]
+        tail[:, 0] = self.end_m[at_node]
+        tail[:, 1:] = states[at_node]
+        if np.any(offset != 0.0):
+            tail[:, 2:] += offset
         return self.trajectory_of(rows, None if stalled < 0 else float(self.start_m[stalled]))
 
     @staticmethod
