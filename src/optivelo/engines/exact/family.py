@@ -306,12 +306,21 @@ class MieleFamily:
 
         steps = arc.steps_m
         a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
-        arc_speed = _speed_between(arc, steps, a, b)
+        quartic = _step_quartic(arc, steps, a, b)
+        if quartic is not None and self.problem.is_uniform:  # the cruise one speed: the root found compiled
+            from optivelo.engines.exact.root_kernel import CONVERGED, quartic_root
+
+            level = self.cruise_at(a, multiplier)
+            tolerances = (_SWITCH_XTOL_M, _SWITCH_RTOL, _SWITCH_ITERATIONS)
+            root, status = quartic_root(quartic, a, b - a, level, a, b, *tolerances)
+            if status == CONVERGED:
+                return arc, float(root)
+        arc_speed = _speed_between(arc, quartic, a, b)
 
         def difference(s: float) -> float:
             return arc_speed(s) - self.cruise_at(s, multiplier)
 
-        return arc, float(brentq(difference, float(a), float(b), xtol=1e-10, rtol=4 * np.finfo(float).eps))
+        return arc, float(brentq(difference, float(a), float(b), xtol=_SWITCH_XTOL_M, rtol=_SWITCH_RTOL))
 
     def _first_crossing(self, arc: BoundaryArc, cruise: FloatArray) -> tuple[int | None, float]:
         """The first grid node from the arc's origin where it has crossed the cruise speed (``None``: none it reached).
@@ -511,6 +520,13 @@ class MieleFamily:
         ]
 
 
+_SWITCH_XTOL_M = 1e-10
+"""Brent's absolute tolerance on a switching point [m]."""
+_SWITCH_RTOL = 4 * float(np.finfo(float).eps)
+"""Brent's relative tolerance on a switching point [-] (the least scipy's brentq takes)."""
+_SWITCH_ITERATIONS = 100
+"""Brent's iterations at most for a switching point [-] (scipy's brentq's default, which the fallback takes)."""
+
 _FIRST_WINDOW = 32
 """Grid nodes from an arc's origin searched first for where it meets the cruise [-]."""
 
@@ -519,17 +535,27 @@ _QUARTIC_INVERSE = np.linalg.inv(np.vander(_QUARTIC_POINTS, 5))
 """Five points of [0, 1] and the inverse of their Vandermonde matrix: a quartic through its values there [-]."""
 
 
-def _speed_between(arc: BoundaryArc, steps: FloatArray, a: float, b: float) -> Callable[[float], float]:
-    """The arc's speed on ``[a, b]`` [m] as a function on floats, for a root-finder; ``steps``: ``arc.steps_m``.
+def _step_quartic(arc: BoundaryArc, steps: FloatArray, a: float, b: float) -> FloatArray | None:
+    """The arc's speed on ``[a, b]`` [m] as a quartic in ``t = (s - a) / (b - a)``, coefficients highest first [m/s].
 
-    Where no step of the arc lies strictly inside, its speed there is one step's
-    continuous extension, a quartic in the distance: the quartic through five of its
-    values, evaluated by Horner's rule without array overhead. Elsewhere the arc's own
-    :meth:`~optivelo.ride.arcs.BoundaryArc.speed`.
+    Where no step of the arc (``steps``: ``arc.steps_m``) lies strictly inside, its speed
+    there is one step's continuous extension, a quartic in the distance: the quartic
+    through five of its values. ``None`` where a step lies inside (or ``b == a``).
     """
     if np.any((steps > min(a, b)) & (steps < max(a, b))) or b == a:
+        return None
+    return np.asarray(_QUARTIC_INVERSE @ arc.state(a + (b - a) * _QUARTIC_POINTS)[0], dtype=float)
+
+
+def _speed_between(arc: BoundaryArc, quartic: FloatArray | None, a: float, b: float) -> Callable[[float], float]:
+    """The arc's speed on ``[a, b]`` [m] as a function on floats, for a root-finder.
+
+    Where the arc's speed there is the quartic ``quartic`` (:func:`_step_quartic`), evaluated by
+    Horner's rule without array overhead; elsewhere the arc's own :meth:`~optivelo.ride.arcs.BoundaryArc.speed`.
+    """
+    if quartic is None:
         return lambda s: float(arc.speed(s)[0])
-    c4, c3, c2, c1, c0 = (_QUARTIC_INVERSE @ arc.state(a + (b - a) * _QUARTIC_POINTS)[0]).tolist()
+    c4, c3, c2, c1, c0 = quartic.tolist()
     width = b - a
 
     def speed(s: float) -> float:
