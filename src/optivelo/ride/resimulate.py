@@ -542,23 +542,32 @@ class _Inputs:
         ``(cell, (setting, brake))`` to put back at the cell's end. The last ``spare``
         rows are left unset.
         """
-        buffer = np.empty((points.size + spare, 8))
-        rows = buffer[: points.size]
-        rows[...] = self._constants  # one pass over the array; the varying columns are written over
-        for column in self._varying:
+        from optivelo.ride.rk4_kernel import fill_rows
+
+        n = points.size
+        values = np.empty((len(self._varying), n))
+        weight: FloatArray | None = None
+        for k, column in enumerate(self._varying):
             field, scale, derivative = self._columns[column]
-            values = np.asarray(field.derivative(points) if derivative else field(points), dtype=float)
-            rows[:, column] = values if scale == 1.0 else scale * values
+            evaluated = np.asarray(field.derivative(points) if derivative else field(points), dtype=float)
+            values[k] = evaluated if scale == 1.0 else scale * evaluated
+            if column == 5:
+                weight = values[k]
+        if weight is None:  # a flat course: m g h' is the constant
+            weight = np.full(n, self._constants[5])
+        controls = np.empty((2, n))  # the power setting and the brake force at each point
         bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
         ends: list[tuple[int, FloatArray]] = []
         for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
             if j > i:
                 here = slice(i * stride, j * stride + shared)
-                block = rows[here, 5:]  # m g h'(x), then the controls
-                block[:, 1] = _evaluated(setting, points[here], block[:, 0])
-                block[:, 2] = 0.0 if brake is None else _evaluated(brake, points[here], block[:, 0])
+                block = controls[:, here]
+                block[0] = _evaluated(setting, points[here], weight[here])
+                block[1] = 0.0 if brake is None else _evaluated(brake, points[here], weight[here])
                 if shared and j < segments.size:
-                    ends.append((j - 1, block[-1, 1:].copy()))
+                    ends.append((j - 1, block[:, -1].copy()))
+        buffer = np.empty((n + spare, 8))
+        fill_rows(buffer, self._constants, np.array(self._varying, dtype=np.int64), values, controls)
         return buffer, ends
 
 

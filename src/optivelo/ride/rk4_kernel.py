@@ -45,6 +45,7 @@ __all__ = [
     "POINTS",
     "SLOW",
     "cell_points",
+    "fill_rows",
     "launch",
     "launch_rates",
     "program_cells",
@@ -693,6 +694,25 @@ def cell_points(
         else:
             points[5 * i + 4] = end_m[i]
     return points, index, chained
+
+
+@compile_kernel
+def fill_rows(
+    out: FloatArray, constants: FloatArray, varying: NDArray[np.int_], values: FloatArray, controls: FloatArray
+) -> None:
+    """The first ``n`` rows of ``out`` (``model.kernels.INPUT_COLUMNS``), row by row, in one pass.
+
+    Row ``r`` is ``constants`` but for the columns ``varying[k]``, ``values[k, r]``, and
+    its power setting and brake force, ``controls[:, r]`` (``n = controls.shape[1]``).
+    """
+    for r in range(controls.shape[1]):
+        row = out[r]
+        for c in range(6):
+            row[c] = constants[c]
+        for k in range(varying.size):
+            row[varying[k]] = values[k, r]
+        row[6] = controls[0, r]
+        row[7] = controls[1, r]
 
 
 LaunchResult = tuple[tuple[float, float, float, float, float, float], int, int, int]
