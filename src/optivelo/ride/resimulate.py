@@ -206,7 +206,7 @@ def _ride(
         cells, owner, kept = cells.split(parts)
         fresh = np.flatnonzero(~kept)
         ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
-        index = index[owner[ridden.shape[0]:] - base]  # the cells of ``ridden`` are kept as ridden
+        index = np.take(index, owner[ridden.shape[0]:] - base, axis=0)  # the cells of ``ridden`` are kept as ridden
         base = ridden.shape[0]
         index[fresh - base] = table.append(*cells.inputs(inputs, fresh))
         errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
@@ -449,7 +449,7 @@ class _Cells:
         rows[: head.shape[0]] = head
         tail = rows[head.shape[0] :]
         tail[:, 0] = self.end_m[at_node]
-        tail[:, 1:] = states[at_node]
+        tail[:, 1:] = np.take(states, at_node, axis=0)  # np.take: a fancy index on rows is several times slower
         if np.any(offset != 0.0):
             tail[:, 2:] += offset
         return self.trajectory_of(rows, None if stalled < 0 else float(self.start_m[stalled]))
