@@ -65,3 +65,28 @@ def test_the_parts_follow_the_errors_up_to_the_stop() -> None:
     np.testing.assert_array_equal(refined_parts(errors, width, 1, False), [1, 2, 1, 1, 1])
     np.testing.assert_array_equal(refined_parts(errors, width, 2, True), [1, 2, BAD_STAGE_SPLIT, 1, 1])
     np.testing.assert_array_equal(refined_parts(errors, -width, 2, True), [1, 2, BAD_STAGE_SPLIT, 1, 1])
+
+
+@pytest.mark.parametrize("direction", [1.0, -1.0], ids=["forward", "backward"])
+def test_the_compiled_split_of_a_pass_is_refined_parts_then_split_cells_to_the_bit(direction: float) -> None:
+    from optivelo.ride.dopri_kernel import split_coarse
+
+    rng = np.random.default_rng(5)
+    for trial in range(40):
+        n = int(rng.integers(1, 60))
+        start = direction * np.cumsum(rng.uniform(1e-8, 30.0, n))
+        width = direction * rng.uniform(1e-8, 30.0, n)
+        errors = np.exp(rng.normal(0.0, 4.0, n))  # many within the tolerance, some far outside it
+        stop = -1 if trial % 3 == 0 else int(rng.integers(0, n))
+        bad = trial % 3 == 2
+        inputs = rng.normal(size=(n, 6, 8))
+        parts = refined_parts(errors, width, stop, bad)
+        found = split_coarse(start, width, inputs, errors, stop, bad)
+        if np.all(parts == 1):
+            assert found[0].size == 0
+            continue
+        split = split_cells(start, width, parts)
+        np.testing.assert_array_equal(found[0], split.start_m)
+        np.testing.assert_array_equal(found[1], split.width_m)
+        np.testing.assert_array_equal(found[3], np.flatnonzero(~split.kept))
+        np.testing.assert_array_equal(found[2][split.kept], inputs[split.owner[split.kept]])

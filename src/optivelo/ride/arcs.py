@@ -21,7 +21,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.model.problem import Problem
-from optivelo.ride.cells import refined_parts, split_cells
 from optivelo.ride.simulate import (
     ABSOLUTE_TOLERANCE,
     LAUNCH_SPEED_MPS,
@@ -374,7 +373,7 @@ def _integrate_cells(
     They stop where the speed falls through ``floor_mps`` or passes ``cap_mps`` [m/s]; a start
     below the floor rises through it (only a fall stops the arc).
     """
-    from optivelo.ride.dopri_kernel import LAW_SETTING, law_cells
+    from optivelo.ride.dopri_kernel import LAW_SETTING, law_cells, split_coarse
 
     start_m, width_m = nodes[:-1], np.diff(nodes)
     inputs = _stage_inputs(problem, setting, start_m, width_m)
@@ -386,14 +385,13 @@ def _integrate_cells(
             width_m, inputs, mass, start, knots, coefficients, LAW_SETTING, 0.0, floor_mps, cap_mps,
             RELATIVE_TOLERANCE, ABSOLUTE_TOLERANCE, rates
         )
-        parts = refined_parts(errors, width_m, stop, reason == 3)
-        if np.all(parts == 1):
+        new_start, new_width, new_inputs, fresh = split_coarse(start_m, width_m, inputs, errors, stop, reason == 3)
+        if new_start.size == 0:  # no cell split (refined_parts all ones)
             if reason == 3:  # too narrow to split: the speed collapses here, as below the floor
                 reason = 1
             return _Cells(start_m, width_m, states, rates, stop, reason)
-        split = split_cells(start_m, width_m, parts)
-        start_m, width_m = split.start_m, split.width_m
-        inputs = split.rows(inputs, lambda start, width: _stage_inputs(problem, setting, start, width))
+        start_m, width_m, inputs = new_start, new_width, new_inputs
+        inputs[fresh] = _stage_inputs(problem, setting, start_m[fresh], width_m[fresh])
 
 
 class _CellTable:

@@ -19,9 +19,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel, max_power, speed_rate
+from optivelo.ride.cells import BAD_STAGE_SPLIT, MAX_SPLIT, SMALLEST_CELL_M
 
 __all__ = [
     "DENSE_WEIGHTS",
@@ -36,6 +38,7 @@ __all__ = [
     "dopri_steps",
     "launch",
     "law_cells",
+    "split_coarse",
 ]
 
 STAGES = (0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0)
@@ -570,3 +573,68 @@ def launch(
         y[:] = ahead
         s += ds
     return result, False
+
+
+@compile_kernel
+def split_coarse(
+    start_m: FloatArray, width_m: FloatArray, inputs: FloatArray, errors: FloatArray, stop: int, bad_stage: bool
+) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+    """The cells after a pass of :func:`law_cells`, split where the error was too large; none if none is.
+
+    The arithmetic of :func:`~optivelo.ride.cells.refined_parts` and
+    :func:`~optivelo.ride.cells.split_cells` (and :meth:`~optivelo.ride.cells.CellSplit.rows`'
+    carrying of the inputs of the cells left whole) in one compiled call, operation for
+    operation; the caller evaluates the inputs of the others.
+
+    Parameters
+    ----------
+    start_m, width_m : ndarray
+        The cells' starts and signed widths [m], shape ``(n,)``.
+    inputs : ndarray
+        Their inputs at the stages, shape ``(n, 6, 8)``.
+    errors, stop, bad_stage
+        The pass's errors over the tolerance [-], its stopping cell and whether a stage's speed was not positive.
+
+    Returns
+    -------
+    start_m, width_m, inputs : ndarray
+        The new cells, as the parameters (empty when no cell is split); the rows of the new
+        cells' inputs are unset.
+    fresh : ndarray of int
+        The new cells whose inputs must be evaluated.
+    """
+    n = width_m.size
+    end = n if stop < 0 else stop + (0 if bad_stage else 1)
+    parts = np.ones(n, dtype=np.int64)
+    for i in range(end):
+        if errors[i] > 1.0:
+            parts[i] = int(min(max(math.ceil(1.2 * errors[i] ** 0.2), 2.0), float(MAX_SPLIT)))
+    if bad_stage:
+        parts[stop] = BAD_STAGE_SPLIT
+    split = False
+    for i in range(n):
+        if abs(width_m[i]) < SMALLEST_CELL_M:
+            parts[i] = 1
+        split = split or parts[i] > 1
+    if not split:
+        return np.empty(0), np.empty(0), np.empty((0, inputs.shape[1], inputs.shape[2])), np.empty(0, dtype=np.int64)
+    total = int(parts.sum())
+    new_start, new_width = np.empty(total), np.empty(total)
+    new_inputs = np.empty((total, inputs.shape[1], inputs.shape[2]))
+    fresh = np.empty(total, dtype=np.int64)
+    fresh_count, k = 0, 0
+    for i in range(n):
+        count = parts[i]
+        width = width_m[i] / count
+        cell_end = start_m[i] + width_m[i]
+        for offset in range(count):
+            start = start_m[i] + offset * width
+            new_start[k] = start
+            new_width[k] = (cell_end if offset == count - 1 else start + width) - start
+            if count == 1:
+                new_inputs[k] = inputs[i]
+            else:
+                fresh[fresh_count] = k
+                fresh_count += 1
+            k += 1
+    return new_start, new_width, new_inputs, fresh[:fresh_count]
