@@ -202,9 +202,13 @@ class BoundaryArc:
         ``t``, ``E``, ``W_D``, ``W_F`` count from the origin; backwards from B they
         are negative (they grow with distance).
         """
-        x = np.atleast_1d(np.asarray(distance_m, dtype=float))
-        lo, hi = sorted((self.origin_m, self.stop_m))
+        x = np.asarray(distance_m, dtype=float)
+        if x.ndim == 0:
+            x = x.reshape(1)
+        lo, hi = (self.origin_m, self.stop_m) if self.origin_m <= self.stop_m else (self.stop_m, self.origin_m)
         x = np.minimum(np.maximum(x, lo), hi)  # np.clip's result, without its Python wrapper
+        if self._launch is None and self._cells is not None:  # the usual case first
+            return self._cells.state(x)
         if self._launch is not None:
             assert self._cells is not None
             early = x <= self._launch.stop_m
