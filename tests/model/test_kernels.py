@@ -35,3 +35,20 @@ def test_a_constant_power_has_no_slope() -> None:
 
 def approx(value: float) -> object:
     return pytest.approx(value, rel=1e-12, abs=1e-9)
+
+
+def test_the_compiled_grid_positions_are_numpys_searchsorted_clipped_to_the_last_node() -> None:
+    from optivelo.model.kernels import sorted_positions
+
+    rng = np.random.default_rng(0)
+    for trial in range(200):
+        grid = np.sort(rng.uniform(0.0, 100.0, int(rng.integers(1, 300))))
+        if trial % 3 == 0:
+            grid = np.unique(np.round(grid))  # points on the nodes, and repeated
+        x = np.sort(np.concatenate((rng.uniform(-10.0, 110.0, int(rng.integers(0, 100))), rng.choice(grid, 5))))
+        if trial % 5 == 0:
+            x = rng.permutation(x)  # out of order: each searched on its own
+        if trial % 7 == 0:
+            x[int(rng.integers(0, x.size))] = np.nan
+        expected = np.minimum(np.searchsorted(grid, x), grid.size - 1)
+        np.testing.assert_array_equal(sorted_positions(grid, x), expected)

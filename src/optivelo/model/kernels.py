@@ -35,6 +35,7 @@ __all__ = [
     "max_power",
     "max_power_slope",
     "power_table",
+    "sorted_positions",
     "speed_rate",
 ]
 
@@ -296,3 +297,36 @@ def speed_rate(v: float, row: FloatArray, mass_kg: float, power_w: float) -> tup
     drag = row[0] * math.sqrt(relative * relative + row[2] * row[2]) * relative
     rolling = row[3] + row[4] * v
     return (power_w / v - drag - rolling - row[5] - row[7]) / (mass_kg * v), drag, rolling
+
+
+_WALK = 16
+"""Nodes :func:`sorted_positions` steps over one by one before it bisects the rest [-]."""
+
+
+@compile_kernel
+def sorted_positions(grid: FloatArray, x: FloatArray) -> NDArray[np.int64]:
+    """``numpy.minimum(numpy.searchsorted(grid, x), grid.size - 1)`` for sorted ``x``, walking the grid once.
+
+    The first node at or after each point, clipped to the last; each search starts where the
+    one before ended, stepping over :data:`_WALK` nodes before it bisects. Points out of
+    order (or NaN) are searched on their own, as numpy does.
+    """
+    n = grid.size
+    last = n - 1
+    out = np.empty(x.size, dtype=np.int64)
+    j = 0
+    for i in range(x.size):
+        value = x[i]
+        if math.isnan(value):  # NaN sorts last
+            out[i] = last
+            continue
+        if j > 0 and grid[j - 1] >= value:  # out of order: from scratch
+            j = np.searchsorted(grid, value)
+        steps = 0
+        while j < n and grid[j] < value and steps < _WALK:
+            j += 1
+            steps += 1
+        if j < n and grid[j] < value:
+            j += np.searchsorted(grid[j:], value)
+        out[i] = min(j, last)
+    return out

@@ -236,7 +236,9 @@ class MieleFamily:
             if inner[-1] <= last and grid[k] == x[1] and grid[inner[-1]] == x[-2] and np.all(grid[inner] == x[1:-1]):
                 ends = np.minimum(np.searchsorted(grid, x[[0, -1]]), last)
                 return np.concatenate((ends[:1], inner, ends[1:]))
-        return np.minimum(np.searchsorted(grid, x), last)
+        from optivelo.model.kernels import sorted_positions
+
+        return sorted_positions(grid, np.ascontiguousarray(x, dtype=float))
 
     def setting_on_cruise(
         self, x: FloatArray, v: FloatArray, multiplier: float, inputs: CourseInputs | None = None
