@@ -239,7 +239,9 @@ def split_coarse(
     if not split:
         empty = np.empty(0, dtype=np.int64)
         return np.empty(0), np.empty(0), np.empty((0, inputs.shape[1], inputs.shape[2])), np.empty(0), empty, empty
-    total = int(parts.sum())
+    total = 0
+    for i in range(n):
+        total += parts[i]
     new_start, new_width = np.empty(total), np.empty(total)
     new_inputs = np.empty((total, inputs.shape[1], inputs.shape[2]))
     new_cruise = np.empty(total + 1)
@@ -256,7 +258,9 @@ def split_coarse(
             new_start[k] = start
             new_width[k] = (cell_end if last else start + width) - start
             if count == 1:
-                new_inputs[k] = inputs[i]
+                for stage in range(inputs.shape[1]):  # element by element: a slice assignment compiles slowly
+                    for column in range(inputs.shape[2]):
+                        new_inputs[k, stage, column] = inputs[i, stage, column]
             else:
                 fresh[fresh_count] = k
                 fresh_count += 1
