@@ -44,8 +44,11 @@ __all__ = [
     "NODE",
     "POINTS",
     "SLOW",
+    "cell_points",
+    "fill_rows",
     "launch",
     "launch_rates",
+    "program_cells",
     "python_launch",
     "python_ride_cells",
     "ride_cells",
@@ -143,6 +146,66 @@ def rk4_step(
     return v + s * dv, s * dt, s * de, s * dd, s * df, False
 
 
+@compile_inlined
+def rk4_step_and_half(
+    v: float,
+    h: float,
+    rows: FloatArray,
+    where: NDArray[np.int_],
+    inverse_mass: float,
+    knots: FloatArray,
+    coefficients: FloatArray,
+    stall_mps: float,
+    start: tuple[float, float, float, float],
+) -> tuple[float, float, float, float, float, float, float, float, float, float, bool]:
+    """:func:`rk4_step` over the whole cell and over its first half, side by side, to the bit as one after the other.
+
+    The two steps start from the same stage and do not depend on each other: taken
+    in one loop, the processor overlaps their chains of dependent stages. Returns
+    the whole step's speed and increments, the half step's, and whether a stage of
+    either fell below ``stall_mps``.
+    """
+    half = 0.5 * h
+    whole_t = whole_e = whole_d = whole_f = whole_v = 0.0
+    half_t = half_e = half_d = half_f = half_v = 0.0
+    whole_k = half_k = 0.0
+    for stage in range(4):
+        fraction = 0.0 if stage == 0 else (0.5 if stage < 3 else 1.0)
+        whole_speed = v if stage == 0 else v + fraction * h * whole_k
+        half_speed = v if stage == 0 else v + fraction * half * half_k
+        if not (whole_speed >= stall_mps and half_speed >= stall_mps):
+            return v, 0.0, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0, True
+        whole_inverse = 1.0 / whole_speed
+        half_inverse = 1.0 / half_speed
+        if stage == 0:
+            k, power, drag, rolling = start
+            k2, power2, drag2, rolling2 = start
+        else:
+            row = rows[where[2 if stage < 3 else 4]]
+            power = row[6] * max_power(whole_speed, knots, coefficients)
+            k, drag, rolling = stage_rate(whole_speed, whole_inverse, row, inverse_mass, power)
+            row2 = rows[where[1 if stage < 3 else 2]]
+            power2 = row2[6] * max_power(half_speed, knots, coefficients)
+            k2, drag2, rolling2 = stage_rate(half_speed, half_inverse, row2, inverse_mass, power2)
+        weight = 1.0 if stage in (0, 3) else 2.0
+        whole_v += weight * k
+        whole_t += weight * whole_inverse
+        whole_e += weight * power * whole_inverse
+        whole_d += weight * drag
+        whole_f += weight * rolling
+        whole_k = k
+        half_v += weight * k2
+        half_t += weight * half_inverse
+        half_e += weight * power2 * half_inverse
+        half_d += weight * drag2
+        half_f += weight * rolling2
+        half_k = k2
+    s = h / 6.0
+    r = half / 6.0
+    return (v + s * whole_v, s * whole_t, s * whole_e, s * whole_d, s * whole_f,
+            v + r * half_v, r * half_t, r * half_e, r * half_d, r * half_f, False)  # fmt: skip
+
+
 @compile_kernel
 def ride_cells(
     widths_m: FloatArray,
@@ -204,13 +267,10 @@ def ride_cells(
         if not v >= stall_mps:
             return states, errors, i
         start = first_stage(v, table[where[0]], inverse_mass, knots, coefficients)
-        vc, tc, ec, dc, fc, low = rk4_step(
-            v, h, table, where, 0, 2, inverse_mass, knots, coefficients, stall_mps, start
+        vc, tc, ec, dc, fc, vm, t1, e1, d1, f1, low = rk4_step_and_half(
+            v, h, table, where, inverse_mass, knots, coefficients, stall_mps, start
         )
-        vm, t1, e1, d1, f1, low1 = rk4_step(
-            v, 0.5 * h, table, where, 0, 1, inverse_mass, knots, coefficients, stall_mps, start
-        )
-        if low or low1 or not vm >= stall_mps:
+        if low or not vm >= stall_mps:
             return states, errors, i
         middle = first_stage(vm, table[where[2]], inverse_mass, knots, coefficients)
         vf, t2, e2, d2, f2, low2 = rk4_step(
@@ -495,6 +555,164 @@ def split_at_knots(
             start[j] = start_m[i] if k == 0 else end[j - 1]
             j += 1
     return start, end, owner, last
+
+
+@compile_inlined
+def counted(sorted_values: FloatArray, x: float, equal: bool, guess: int) -> int:
+    """How many of ``sorted_values`` are below ``x`` (or equal to it, if ``equal``): ``numpy.searchsorted``.
+
+    ``side="right"`` if ``equal``, else ``"left"``; the search walks on from ``guess``
+    (for increasing ``x``), from the first value where ``guess`` is past the answer.
+    """
+    k = guess
+    if k > 0 and (sorted_values[k - 1] >= x if not equal else sorted_values[k - 1] > x):
+        k = 0
+    n = sorted_values.size
+    while k < n and (sorted_values[k] <= x if equal else sorted_values[k] < x):
+        k += 1
+    return k
+
+
+@compile_inlined
+def interpolated(x: float, xp: FloatArray, fp: FloatArray, guess: int) -> tuple[float, int]:
+    """``numpy.interp(x, xp, fp)`` for one ``x``, as numpy computes it, searching from the interval ``guess`` on.
+
+    Returns the value and the interval ``j`` (``xp[j] <= x < xp[j + 1]``) to start the next search from:
+    increasing ``x`` walk the intervals once.
+    """
+    last = xp.size - 1
+    if x < xp[0]:
+        return fp[0], 0
+    if x >= xp[last]:
+        return (fp[last] if x == xp[last] or x > xp[last] else math.nan), guess
+    j = guess if xp[guess] <= x else 0
+    while xp[j + 1] <= x:
+        j += 1
+    if xp[j] == x:
+        return fp[j], j
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if math.isnan(value):
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(value) and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return value, j
+
+
+@compile_kernel
+def program_cells(
+    start_m: FloatArray,
+    end_m: FloatArray,
+    knots_m: FloatArray,
+    knot_margin_m: float,
+    expected_m: FloatArray,
+    expected_mps: FloatArray,
+    speed_change: float,
+    slowest_mps: float,
+    max_split: int,
+) -> tuple[FloatArray, FloatArray, NDArray[np.int_], NDArray[np.bool_]]:
+    """:func:`split_at_knots` at the knots inside each cell, then each part split as :func:`split_cells` by its speeds.
+
+    A knot within ``knot_margin_m`` [m] of a cell's end does not split it. Each part
+    ``[a, b]`` is then split into ``ceil(|v(b) - v(a)| / (speed_change max(min(v(a), v(b)),
+    slowest_mps)))`` equal parts (1 to ``max_split``), ``v`` the expected speeds
+    ``expected_mps`` [m/s] interpolated linearly between the distances ``expected_m`` [m]
+    (none given: one part). In one pass what the two splits do one after the other, to the
+    bit. Returns as :func:`split_cells` does, the old cell of each new one.
+    """
+    graded = expected_m.size > 0
+    bound = start_m.size + knots_m.size
+    piece_start, piece_end = np.empty(bound), np.empty(bound)
+    piece_parts, piece_owner = np.empty(bound, dtype=np.int64), np.empty(bound, dtype=np.int64)
+    piece_last = np.empty(bound, dtype=np.bool_)
+    count = total = guess = first = past = 0
+    vb = 0.0
+    for i in range(start_m.size):  # the cells split at the knots inside, each part's number of equal parts
+        first = counted(knots_m, start_m[i] + knot_margin_m, True, first)
+        past = counted(knots_m, end_m[i] - knot_margin_m, False, max(past, first - 1))
+        pieces = max(past - first, 0) + 1
+        a = start_m[i]
+        for k in range(pieces):
+            b = end_m[i] if k == pieces - 1 else knots_m[first + k]
+            n = 1
+            if graded:
+                if k == 0:
+                    va, guess = interpolated(a, expected_m, expected_mps, guess)
+                else:
+                    va = vb  # where the part before ended
+                vb, guess = interpolated(b, expected_m, expected_mps, guess)
+                slowest = max(min(va, vb), slowest_mps)
+                n = int(min(max(math.ceil(abs(vb - va) / (speed_change * slowest)), 1.0), max_split))
+            piece_start[count], piece_end[count], piece_parts[count] = a, b, n
+            piece_owner[count], piece_last[count] = i, k == pieces - 1
+            count += 1
+            total += n
+            a = b
+    start, end = np.empty(total), np.empty(total)
+    owner, last = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.bool_)
+    j = 0
+    for c in range(count):  # each part split into its equal parts
+        a, b, n = piece_start[c], piece_end[c], piece_parts[c]
+        width = b - a
+        for q in range(n):
+            owner[j] = piece_owner[c]
+            last[j] = piece_last[c] and q == n - 1
+            end[j] = b if q == n - 1 else a + (q + 1) * width / n
+            start[j] = a if q == 0 else end[j - 1]
+            j += 1
+    return start, end, owner, last
+
+
+@compile_kernel
+def cell_points(
+    start_m: FloatArray, width_m: FloatArray, end_m: FloatArray
+) -> tuple[FloatArray, NDArray[np.int_], bool]:
+    """The distances [m] of the :data:`POINTS` of each cell, and each cell's rows of them, shape ``(n, 5)``.
+
+    A point is ``a + h f`` for the fraction ``f``, the last the cell's end itself. Where
+    each cell starts where the one before ends (the third value ``True``), the point
+    they share is held once: ``4 n + 1`` points, cell ``i``'s from ``4 i`` on; else each
+    cell's five points on their own.
+    """
+    n = start_m.size
+    chained = n >= 2
+    for i in range(n - 1):
+        if end_m[i] != start_m[i + 1]:
+            chained = False
+            break
+    stride = 4 if chained else 5
+    points = np.empty(stride * n + (1 if chained else 0))
+    index = np.empty((n, 5), dtype=np.int64)
+    for i in range(n):
+        for j in range(5):
+            index[i, j] = stride * i + j
+            if j < 4:
+                points[stride * i + j] = start_m[i] + width_m[i] * (0.25 * j)
+        if chained:
+            if i == n - 1:
+                points[4 * n] = end_m[i]
+        else:
+            points[5 * i + 4] = end_m[i]
+    return points, index, chained
+
+
+@compile_kernel
+def fill_rows(
+    out: FloatArray, constants: FloatArray, varying: NDArray[np.int_], values: FloatArray, controls: FloatArray
+) -> None:
+    """The first ``n`` rows of ``out`` (``model.kernels.INPUT_COLUMNS``), row by row, in one pass.
+
+    Row ``r`` is ``constants`` but for the columns ``varying[k]``, ``values[k, r]``, and
+    its power setting and brake force, ``controls[:, r]`` (``n = controls.shape[1]``).
+    """
+    for r in range(controls.shape[1]):
+        row = out[r]
+        for c in range(6):
+            row[c] = constants[c]
+        for k in range(varying.size):
+            row[varying[k]] = values[k, r]
+        row[6] = controls[0, r]
+        row[7] = controls[1, r]
 
 
 LaunchResult = tuple[tuple[float, float, float, float, float, float], int, int, int]
