@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import re
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from starlette.testclient import TestClient
 
 from optivelo.commands import plan as plan_command
+from optivelo.engines.collocation.options import TIME_RTOL
 from optivelo.io import bundled_course_path
 from optivelo.units import format_duration
 from optivelo.web import service
@@ -321,3 +325,35 @@ def test_the_slider_re_plans_from_the_last_plan_and_gets_the_cold_plan(circle: P
         too_fast, cold_too_fast = (post(server, circle, "3:00", method="collocation") for server in (slider, cold))
         assert too_fast.status_code == cold_too_fast.status_code == 422
         assert too_fast.json() == cold_too_fast.json()
+
+
+@pytest.mark.slow
+def test_a_preview_on_a_coarser_grid_is_a_verified_plan_warm_started_apart_from_the_plan(circle: Path) -> None:
+    # the page's slider: a plan on the 10 m grid, previews on a 40 m grid while dragged, the plan on release
+    with TestClient(create_app()) as slider:
+        first = post(slider, circle, "6:40", method="collocation", resolution="10")
+        preview = post(slider, circle, "6:50", method="collocation", resolution="40")
+        dragged = post(slider, circle, "7:00", method="collocation", resolution="40")
+        released = post(slider, circle, "7:00", method="collocation", resolution="10")
+        assert len(slider.app.state.server.warm_starts) == 2  # one for each grid
+    for answer in (first, preview, dragged, released):
+        assert answer.status_code == 200, answer.text
+    preview_plan, dragged_plan, released_plan = preview.json(), dragged.json(), released.json()
+    for plan, time_s in ((preview_plan, 410.0), (dragged_plan, 420.0), (released_plan, 420.0)):
+        assert plan["time_s"] == pytest.approx(time_s, rel=1e-6)
+        assert abs(plan["verification"]["time_error_s"]) <= TIME_RTOL * time_s  # re-simulated, checked
+    steps = [max(b - a for a, b in itertools.pairwise(plan["profile"]["distance_m"]))
+             for plan in (preview_plan, released_plan)]  # fmt: skip
+    assert steps[0] == pytest.approx(40.0, rel=1e-3)  # the coarse grid
+    assert steps[1] == pytest.approx(10.0, rel=1e-3)
+    # a coarse preview never starts from a fine plan, nor the plan on release from a preview
+    assert "warm_start" not in preview_plan["solver"]
+    assert warm_from_s(dragged_plan) == pytest.approx(410.0, abs=1.0)  # the preview at 6:50
+    assert warm_from_s(released_plan) == pytest.approx(400.0, abs=1.0)  # the plan at 6:40
+
+
+def warm_from_s(plan: dict[str, Any]) -> float:
+    """The time of the plan a re-plan started from [s] (the solver's ``warm_start`` says it, the launch left out)."""
+    found = re.search(r"target ([0-9.]+) s", plan["solver"]["warm_start"])
+    assert found is not None, plan["solver"]["warm_start"]
+    return float(found.group(1))
