@@ -4,18 +4,17 @@
     python benchmarks/bench_web.py --steps 10 200
     python benchmarks/bench_web.py --course fig2 --targets 1:00:00 1:01:00 1:02:00 1:03:00
     python benchmarks/bench_web.py --cold                   # the same, every plan cold (no warm starts kept)
-    python benchmarks/bench_web.py --preview-step 10        # the drag previews on the plan's grid, as before
+    python benchmarks/bench_web.py --preview-step 40        # the drag previews on a coarser grid than the plan's
 
 The requests are the page's (``format=view``), in its order, through the framework's test client:
 
 ``first plan``
     the Plan button: the file read in the worker, the plan with every download rendered;
 ``slider drag``
-    a preview at each new time while the slider is dragged, on the page's coarser preview grid
-    (:func:`preview_step_m`: about 1,000 grid points, 40 m on the 41 km course; ``--preview-step``
-    to choose it): the course kept by the server, no downloads, each re-planned from the previous
-    preview (:mod:`optivelo.engines.collocation.warm`) where the collocation engine runs, unless
-    ``--cold``; the first preview is planned cold (no plan on its grid yet);
+    a preview at each new time while the slider is dragged, on the plan's grid as the page asks
+    (or on ``--preview-step``'s): the course kept by the server, no downloads, each re-planned from
+    the previous plan on its grid (:mod:`optivelo.engines.collocation.warm`) where the collocation
+    engine runs, unless ``--cold`` (on a grid of its own, the first preview is planned cold);
 ``slider release``
     the time the slider is let go at, on the plan's grid, with its downloads (answered once the plan
     is made; the worker writes the files after), re-planned from the last plan on that grid;
@@ -68,16 +67,6 @@ RIDERS = {
 }
 EDGE810 = Path(__file__).resolve().parents[1] / "tests" / "data" / "corpus" / "Edge810-Vector-2013-08-16-15-35-10.fit"
 LENGTH_M = 40_000.0
-PREVIEW_POINTS = 1000
-"""About how many grid points the page's drag previews have (``PREVIEW_POINTS`` of ``static/index.html``)."""
-
-
-def preview_step_m(length_m: float, step_m: float) -> float:
-    """The page's grid step of a drag preview (``previewStep`` of ``static/index.html``) [m].
-
-    About :data:`PREVIEW_POINTS` points in whole 10 m, never finer than the plan's ``step_m``.
-    """
-    return max(step_m, 10.0 * round(length_m / PREVIEW_POINTS / 10.0))
 
 
 def forty_km_gpx(folder: Path) -> Path:
@@ -112,9 +101,8 @@ def course_file(name: str, folder: Path) -> Path:
 
 def timed(
     client: TestClient, course: Path, rider: str, target: str, step_m: float, downloads: bool, files: bool = False
-) -> tuple[float, float, str, float]:
-    """Wall and worker CPU seconds of one request of the page, the engine with its own seconds (or the error), the
-    course's length [m] (NaN after an error)."""
+) -> tuple[float, float, str]:
+    """Wall and worker CPU seconds of one request of the page, and the engine with its own seconds (or the error)."""
     fields = {"rider": rider, "target": target, "resolution": str(step_m), "format": "view"}
     if downloads:
         fields["downloads"] = "1"
@@ -130,15 +118,15 @@ def timed(
     cpu = after.children_user + after.children_system - before.children_user - before.children_system
     body = answer.json()
     if answer.status_code != 200:
-        return seconds, cpu, f"{answer.status_code} {body}", float("nan")
+        return seconds, cpu, f"{answer.status_code} {body}"
     solver = body["plan"]["solver"]
     solves = solver.get("solves", [])
     iterations = "+".join(f"{solve['iterations']}{'w' if solve.get('warm') else ''}" for solve in solves)
     engine = f"{solver['method']} {solver['seconds']:.2f} s"
-    return seconds, cpu, engine + (f" ({iterations} it.)" if iterations else ""), body["course"]["length_m"]
+    return seconds, cpu, engine + (f" ({iterations} it.)" if iterations else "")
 
 
-def report(label: str, rows: list[tuple[float, float, str, float]]) -> None:
+def report(label: str, rows: list[tuple[float, float, str]]) -> None:
     """One line: the median wall and CPU seconds of ``rows``, and each request's engine."""
     wall = statistics.median(row[0] for row in rows)
     cpu = statistics.median(row[1] for row in rows)
@@ -155,7 +143,7 @@ def main() -> None:
         help="the first plan's time, then the slider's times while dragged; let go at the last",
     )  # fmt: skip
     parser.add_argument("--cold", action="store_true", help="keep no warm starts: every plan made cold")
-    parser.add_argument("--preview-step", type=float, help="grid step of the drag previews [m] (default: the page's)")
+    parser.add_argument("--preview-step", type=float, help="grid step of the drag previews [m] (default: the plan's)")
     args = parser.parse_args()
     print(f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, OMP_NUM_THREADS="
@@ -168,9 +156,8 @@ def main() -> None:
         for step_m in args.steps:
             first, *dragged = args.targets
             print(f"{course.name}, {step_m:g} m grid:")
-            planned = timed(client, course, rider, first, step_m, True)
-            report("first plan", [planned])
-            preview_m = args.preview_step or preview_step_m(planned[3], step_m)
+            report("first plan", [timed(client, course, rider, first, step_m, True)])
+            preview_m = args.preview_step or step_m
             print(f"drag previews on a {preview_m:g} m grid:")
             report("slider drag", [timed(client, course, rider, target, preview_m, False) for target in dragged])
             report("slider release", [timed(client, course, rider, dragged[-2], step_m, True)])

@@ -165,21 +165,17 @@ def test_the_slider_previews_while_dragged_and_plans_on_release(server: str, bro
     assert slider.is_displayed()
     assert slider.get_attribute("value") == "390"
 
-    # the preview's grid: about 1,000 points in whole 10 m, never finer than the grid asked for
-    steps = driver.execute_script("return [previewStep(41337, 10), previewStep(41337, 50), previewStep(100000, 10),"
-                                  " previewStep(4000, 10), previewStep(4000, 25)];")  # fmt: skip
-    assert steps == [40, 50, 100, 10, 25]
-    # the requests' grid steps recorded; the 4 km circle's preview step made 20 m to tell it from the plan's 10 m
+    # the requests' grid steps recorded: the preview's is the plan's (a coarser one is slower, see the page)
     driver.execute_script(
-        "window.sent = []; const original = window.fetch; window.previewStep = () => 20;"
+        "window.sent = []; const original = window.fetch;"
         "window.fetch = (url, init) => { window.sent.push([init.body.get('resolution'), init.body.has('downloads')]);"
         " return original(url, init); };"
     )
 
-    # dragged to 7:00: a preview of that plan on the coarser grid, without its files (the links of 6:30 are gone)
+    # dragged to 7:00: a preview of that plan, without its files (the links of 6:30 are gone)
     driver.execute_script("arguments[0].value = 420; arguments[0].dispatchEvent(new Event('input'));", slider)
     assert driver.find_element(By.ID, "slider-label").text == "0:07:00"
-    preview = "Preview at 20 m while you drag: the plan for 0:07:00"
+    preview = "Preview: the plan for 0:07:00"
     wait.until(lambda d: d.find_element(By.ID, "message").text.startswith(preview))
     assert headline_time(driver).startswith("0:07:00")
     assert not driver.find_elements(By.CSS_SELECTOR, "#downloads a")
@@ -193,7 +189,7 @@ def test_the_slider_previews_while_dragged_and_plans_on_release(server: str, bro
     assert headline_time(driver).startswith("0:07:10")
     assert driver.find_element(By.ID, "target-time").get_attribute("value") == "0:07:10"
     assert driver.find_elements(By.CSS_SELECTOR, "#downloads a[data-format=fit]")
-    assert driver.execute_script("return window.sent;") == [["20", False], ["10", True]]  # preview, then the plan
+    assert driver.execute_script("return window.sent;") == [["10", False], ["10", True]]  # preview, then the plan
 
 
 def test_an_infeasible_goal_is_explained_on_the_page(server: str, browser: object, circle: Path) -> None:
