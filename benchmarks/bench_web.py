@@ -4,18 +4,21 @@
     python benchmarks/bench_web.py --steps 10 200
     python benchmarks/bench_web.py --course fig2 --targets 1:00:00 1:01:00 1:02:00 1:03:00
     python benchmarks/bench_web.py --cold                   # the same, every plan cold (no warm starts kept)
+    python benchmarks/bench_web.py --preview-step 40        # the drag previews on a coarser grid than the plan's
 
 The requests are the page's (``format=view``), in its order, through the framework's test client:
 
 ``first plan``
     the Plan button: the file read in the worker, the plan with every download rendered;
 ``slider drag``
-    a preview at each new time while the slider is dragged: the course kept by the server, no downloads,
-    each re-planned from the previous plan (:mod:`optivelo.engines.collocation.warm`) where the
-    collocation engine runs, unless ``--cold``;
+    a preview at each new time while the slider is dragged, on the plan's grid as the page asks
+    (or on ``--preview-step``'s): the course kept by the server, no downloads, each re-planned from
+    the previous plan on its grid (:mod:`optivelo.engines.collocation.warm`) where the collocation
+    engine runs, unless ``--cold`` (on a grid of its own, the first preview is planned cold);
 ``slider release``
-    the time the slider is let go at, with its downloads (answered once the plan is made; the
-    worker writes the files after); ``files written`` adds the wait for the HTML report's link;
+    the time the slider is let go at, on the plan's grid, with its downloads (answered once the plan
+    is made; the worker writes the files after), re-planned from the last plan on that grid;
+    ``files written`` adds the wait for the HTML report's link;
 ``slider back``
     a time already planned, answered from the server's kept answers.
 
@@ -140,6 +143,7 @@ def main() -> None:
         help="the first plan's time, then the slider's times while dragged; let go at the last",
     )  # fmt: skip
     parser.add_argument("--cold", action="store_true", help="keep no warm starts: every plan made cold")
+    parser.add_argument("--preview-step", type=float, help="grid step of the drag previews [m] (default: the plan's)")
     args = parser.parse_args()
     print(f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, OMP_NUM_THREADS="
@@ -153,10 +157,12 @@ def main() -> None:
             first, *dragged = args.targets
             print(f"{course.name}, {step_m:g} m grid:")
             report("first plan", [timed(client, course, rider, first, step_m, True)])
-            report("slider drag", [timed(client, course, rider, target, step_m, False) for target in dragged])
+            preview_m = args.preview_step or step_m
+            print(f"drag previews on a {preview_m:g} m grid:")
+            report("slider drag", [timed(client, course, rider, target, preview_m, False) for target in dragged])
             report("slider release", [timed(client, course, rider, dragged[-2], step_m, True)])
             report("files written", [timed(client, course, rider, dragged[-1], step_m, True, files=True)])
-            report("slider back", [timed(client, course, rider, target, step_m, False) for target in dragged])
+            report("slider back", [timed(client, course, rider, target, preview_m, False) for target in dragged])
         print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
