@@ -150,6 +150,7 @@ def _collocation(problem: Problem, settings: CollocationOptions | None = None) -
     if problem.boundary.standing_start:  # the transcription starts rolling: the launch first, at full power
         tolerances = (options.TIME_RTOL, options.ENERGY_RTOL, options.SPEED_TOLERANCE_MPS)
         rolling = partial(solve_collocation, options=settings)
-        # the launch joined to the engine's plan and verified as a whole inside the engine: one re-simulation
-        return solve_from_standing(problem, rolling, *tolerances, finishing=rolling)
+        # the launch joined to the engine's plan and verified as a whole inside the engine, with the balance
+        # of W': one re-simulation
+        return solve_from_standing(problem, rolling, *tolerances, finishing=rolling, w_prime_rtol=options.W_PRIME_RTOL)
     return solve_collocation(problem, settings)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -30,9 +31,9 @@ from optivelo.ride.simulate import (
     integrate_state,
     program_w_prime_balance,
 )
-from optivelo.ride.verify import verify_plan
+from optivelo.ride.verify import check_w_prime_balance, verification_ride, verify_plan
 
-__all__ = ["FinishingSolver", "solve_from_standing"]
+__all__ = ["FinishingSolver", "JoinedCheck", "solve_from_standing"]
 
 
 class FinishingSolver(Protocol):
@@ -55,6 +56,7 @@ def solve_from_standing(
     energy_rtol: float,
     speed_tolerance_mps: float,
     finishing: FinishingSolver | None = None,
+    w_prime_rtol: float | None = None,
 ) -> Plan:
     """Plan a ride from standing with an engine that starts rolling (see the module).
 
@@ -72,6 +74,13 @@ def solve_from_standing(
         in place of its own check: the ride is then re-simulated once, not twice,
         and a joined plan that fails is repaired by the engine; ``solve_rolling``
         is then not called.
+    w_prime_rtol : float, optional
+        For a critical-power rider, also check the balance of W' of the joined
+        plan on the same re-simulation, down to ``-w_prime_rtol W'_0`` [-]
+        (:func:`~optivelo.ride.verify.check_w_prime_balance`): the check that
+        ``finishing`` is handed then covers the balance too
+        (:attr:`JoinedCheck.checks_w_prime`), and the engine need not re-simulate
+        its own plan for it.
 
     Returns
     -------
@@ -103,12 +112,41 @@ def solve_from_standing(
     launch = np.asarray(solution(stop), dtype=float)
     rest = _rest_problem(problem, stop, launch, _w_prime_spent(problem, solution, stop))
 
-    def finish(plan: Plan) -> Plan:
-        joined = _joined(problem, plan, stop, launch)
-        report = verify_plan(joined, time_rtol, energy_rtol, speed_tolerance_mps)
-        return dataclasses.replace(joined, verification=report)
-
+    finish = JoinedCheck(problem, stop, launch, (time_rtol, energy_rtol, speed_tolerance_mps),
+                         w_prime_rtol if rider.has_w_prime else None)  # fmt: skip
     return finish(solve_rolling(rest)) if finishing is None else finishing(rest, finish=finish)
+
+
+@dataclass(frozen=True)
+class JoinedCheck:
+    """The check of a rolling engine's plan from standing: the launch joined to it, the whole re-simulated and checked.
+
+    Called with the engine's plan of the rest of the course, it returns the
+    joined plan with its check (:func:`~optivelo.ride.verify.verify_plan` with
+    ``tolerances``, the engine's time, energy and speed tolerances [-, -, m/s];
+    and the balance of W' to ``w_prime_rtol`` of ``W'_0`` where given), raising
+    :class:`~optivelo.errors.VerificationError` where it fails.
+    """
+
+    problem: Problem
+    start_m: float
+    launch: np.ndarray
+    tolerances: tuple[float, float, float]
+    w_prime_rtol: float | None = None
+
+    @property
+    def checks_w_prime(self) -> bool:
+        """Whether the check covers the balance of W' too."""
+        return self.w_prime_rtol is not None
+
+    def __call__(self, plan: Plan) -> Plan:
+        """The joined plan of the engine's ``plan``, re-simulated once and checked."""
+        joined = _joined(self.problem, plan, self.start_m, self.launch)
+        ride = verification_ride(joined)
+        report = verify_plan(joined, *self.tolerances, ride=ride)
+        if self.w_prime_rtol is not None:
+            report = {**report, **check_w_prime_balance(joined, ride, self.w_prime_rtol)}
+        return dataclasses.replace(joined, verification=report)
 
 
 def _w_prime_spent(problem: Problem, solution: Callable[[np.ndarray], np.ndarray], stop_m: float) -> float:

@@ -18,9 +18,17 @@ import numpy as np
 from optivelo.errors import VerificationError
 from optivelo.ride.plan import Plan
 from optivelo.ride.resimulate import resimulate
-from optivelo.ride.simulate import Trajectory
+from optivelo.ride.simulate import Trajectory, program_w_prime_balance
 
-__all__ = ["DEFAULT_TOLERANCES", "ENERGY_RTOL", "SPEED_TOLERANCE_MPS", "TIME_RTOL", "Tolerances", "verify_plan"]
+__all__ = [
+    "DEFAULT_TOLERANCES",
+    "ENERGY_RTOL",
+    "SPEED_TOLERANCE_MPS",
+    "TIME_RTOL",
+    "Tolerances",
+    "check_w_prime_balance",
+    "verify_plan",
+]
 
 TIME_RTOL = 1e-6
 """Largest relative difference in time between a plan and its re-simulation [-]."""
@@ -146,3 +154,47 @@ def verification_ride(plan: Plan) -> Trajectory:
     """
     profile = plan.profile
     return resimulate(plan.problem, plan.program, expected=(profile["distance_m"], profile["speed_mps"]))
+
+
+def check_w_prime_balance(plan: Plan, ride: Trajectory, w_prime_rtol: float) -> dict[str, float]:
+    """Check a critical-power rider's balance of W' along the plan's re-simulation ``ride``.
+
+    Skiba's equation is integrated over the program's segments on the re-simulated
+    times and speeds (:func:`~optivelo.ride.simulate.program_w_prime_balance`), from the
+    rider's balance at A.
+
+    Parameters
+    ----------
+    plan : Plan
+        A plan of a critical-power rider, with ``profile["w_prime_balance_j"]``.
+    ride : Trajectory
+        Its re-simulation (:func:`verification_ride`, the ride :func:`verify_plan` checks).
+    w_prime_rtol : float
+        How far below 0 the balance may fall, as a fraction of ``W'_0`` [-].
+
+    Returns
+    -------
+    dict
+        ``w_prime_balance_min_j``, the lowest re-simulated balance [J], and
+        ``w_prime_balance_error_j``, its largest difference from the plan's [J].
+
+    Raises
+    ------
+    VerificationError
+        If the re-simulated balance falls below ``-w_prime_rtol W'_0``.
+    """
+    problem = plan.problem
+    w0 = problem.rider.w_prime_j
+    assert w0 is not None
+    balance = program_w_prime_balance(problem, plan.program, ride.time_s, ride.speed_mps)
+    lowest = float(balance.min())
+    if lowest < -w_prime_rtol * w0:
+        where = float(ride.distance_m[int(np.argmin(balance))])
+        raise VerificationError(
+            f"the re-simulated balance of W' falls to {lowest:.1f} J at {where:.0f} m "
+            f"(tolerance {-w_prime_rtol * w0:.1f} J, {w_prime_rtol:g} of W'_0 = {w0:g} J)"
+        )
+    return {
+        "w_prime_balance_min_j": lowest,
+        "w_prime_balance_error_j": float(np.max(np.abs(balance - plan.profile["w_prime_balance_j"]))),
+    }

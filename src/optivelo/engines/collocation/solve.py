@@ -39,12 +39,13 @@ from optivelo.engines.collocation.program import (
     switching_points,
 )
 from optivelo.engines.collocation.transcription import Guess, IpoptStopError, Solution, Transcription, critical_power
+from optivelo.engines.launch import JoinedCheck
 from optivelo.errors import InfeasibleError, VerificationError
 from optivelo.model.problem import Objective, Problem
 from optivelo.ride.domain import check_slowest_time
 from optivelo.ride.plan import Plan, profile_from_table
 from optivelo.ride.simulate import program_w_prime_balance
-from optivelo.ride.verify import verification_ride, verify_plan
+from optivelo.ride.verify import check_w_prime_balance, verification_ride, verify_plan
 from optivelo.units import format_energy
 
 SOLVED: ContextVar[Callable[[Transcription, Solution], None] | None] = ContextVar("solved", default=None)
@@ -122,18 +123,7 @@ def _verify(plan: Plan) -> dict[str, float]:
         return verify_plan(replace(plan, problem=checked), tolerances=TOLERANCES)
     ride = verification_ride(plan)  # once, for both checks
     report = verify_plan(replace(plan, problem=checked), tolerances=TOLERANCES, ride=ride)
-    _, w0 = critical_power(problem)
-    balance = program_w_prime_balance(problem, plan.program, ride.time_s, ride.speed_mps)
-    lowest = float(balance.min())
-    if lowest < -W_PRIME_RTOL * w0:
-        where = float(ride.distance_m[int(np.argmin(balance))])
-        raise VerificationError(
-            f"the re-simulated balance of W' falls to {lowest:.1f} J at {where:.0f} m "
-            f"(tolerance {-W_PRIME_RTOL * w0:.1f} J, {W_PRIME_RTOL:g} of W'_0 = {w0:g} J)"
-        )
-    report["w_prime_balance_min_j"] = lowest
-    report["w_prime_balance_error_j"] = float(np.max(np.abs(balance - plan.profile["w_prime_balance_j"])))
-    return report
+    return {**report, **check_w_prime_balance(plan, ride, W_PRIME_RTOL)}
 
 
 def solve_collocation(
@@ -155,7 +145,9 @@ def solve_collocation(
         :func:`~optivelo.engines.launch.solve_from_standing`): it replaces the check of
         the engine's own plan, so that the ride is re-simulated once, and a failure is
         repaired on the mesh as the engine's own would be. For a critical-power rider
-        the engine's own check (with the balance of W') still comes first.
+        the engine's own check (with the balance of W') still comes first, unless
+        ``finish`` checks the balance of the joined ride itself
+        (:attr:`~optivelo.engines.launch.JoinedCheck.checks_w_prime`).
 
     Returns
     -------
@@ -256,7 +248,7 @@ def acceptance(problem: Problem, finish: Callable[[Plan], Plan] | None) -> Calla
     """The check that turns the engine's plan into the plan returned (see ``finish`` of :func:`solve_collocation`)."""
     if finish is None:
         return _self_verified
-    if not problem.rider.has_w_prime:
+    if not problem.rider.has_w_prime or (isinstance(finish, JoinedCheck) and finish.checks_w_prime):
         return finish
     return lambda plan: finish(_self_verified(plan))
 
