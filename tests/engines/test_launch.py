@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -88,9 +90,9 @@ def test_the_joined_plan_is_re_simulated_once_and_verified(monkeypatch: pytest.M
     checked: list[float] = []
     real_verify_plan = launch.verify_plan
 
-    def counting(plan: ov.Plan, *tolerances: float) -> dict[str, float]:
+    def counting(plan: ov.Plan, *tolerances: float, **given: Any) -> dict[str, float]:
         checked.append(float(plan.profile["speed_mps"][0]))
-        return real_verify_plan(plan, *tolerances)
+        return real_verify_plan(plan, *tolerances, **given)
 
     def own_check(plan: ov.Plan) -> dict[str, float]:
         raise AssertionError("the engine's own plan should not be checked apart from the joined one")
@@ -108,9 +110,59 @@ def test_a_joined_plan_that_fails_its_check_is_not_returned(monkeypatch: pytest.
     """A failing check of the joined plan reaches the caller (after the engine's repairs), never a plan."""
     from optivelo.engines import launch
 
-    def failing(plan: ov.Plan, *tolerances: float) -> dict[str, float]:
+    def failing(plan: ov.Plan, *tolerances: float, **given: Any) -> dict[str, float]:
         raise VerificationError("the joined plan disagrees (forced by the test)")
 
     monkeypatch.setattr(launch, "verify_plan", failing)
     with pytest.raises(VerificationError, match="forced by the test"):
         ov.solve(_short_standing_problem(), "collocation")
+
+
+def _short_climb_from_standing() -> ov.Problem:
+    """Issue 13's rider (83 kg, CP 410 W, W' 22 kJ, CdA 0.19 m^2) from standing up 1 km at 5 %, the fastest ride."""
+    rider = ov.Rider(83.0, 1300.0, critical_power_w=410.0, w_prime_j=22_000.0, brake_deceleration_mps2=3.0)
+    x = np.linspace(0.0, 1000.0, 101)
+    course = ov.Course.from_samples(x, 0.05 * x, resolution_m=10.0)
+    resistance = ov.Resistance.constant(0.5 * 1.225 * 0.19, 0.004 * 83.0 * 9.81)
+    return ov.Problem(course, rider, resistance, ov.Boundary(0.0, 6.0), ov.Objective.min_time(free_end_speed=True))
+
+
+def test_a_critical_power_rider_from_standing_is_re_simulated_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 13's rider up 1 km at 5 % from standing: one re-simulation checks the joined ride and its W'.
+
+    The engine's plan of the rest of the course was re-simulated for its balance of W'
+    before the joined plan was re-simulated again for the rest of its check.
+    """
+    from optivelo.engines import launch
+    from optivelo.engines.collocation import solve as collocation_solve
+
+    rides: list[float] = []
+    real_ride = launch.verification_ride
+
+    def counting(plan: ov.Plan) -> Any:
+        rides.append(float(plan.profile["speed_mps"][0]))
+        return real_ride(plan)
+
+    def own_check(plan: ov.Plan) -> dict[str, float]:
+        raise AssertionError("the engine's own plan should not be checked apart from the joined one")
+
+    monkeypatch.setattr(launch, "verification_ride", counting)
+    monkeypatch.setattr(collocation_solve, "_verify", own_check)
+    problem = _short_climb_from_standing()
+    plan = ov.solve(problem, "collocation")
+    assert rides == [0.0]  # once, and from standing
+    assert plan.verification["w_prime_balance_min_j"] >= -1e-4 * 22_000.0
+    assert plan.verification["w_prime_balance_min_j"] < 1.0  # the climb spends W' (the check sees the balance)
+
+
+def test_a_joined_plan_whose_balance_of_w_prime_fails_is_not_returned(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The joined check's balance of W' is a check: its failure reaches the caller, never a plan."""
+    from optivelo.engines import launch
+
+    def failing(plan: ov.Plan, ride: Any, w_prime_rtol: float) -> dict[str, float]:
+        raise VerificationError("the balance of W' falls below 0 (forced by the test)")
+
+    monkeypatch.setattr(launch, "check_w_prime_balance", failing)
+    problem = _short_climb_from_standing()
+    with pytest.raises(VerificationError, match="forced by the test"):
+        ov.solve(problem, "collocation")
