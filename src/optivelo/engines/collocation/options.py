@@ -43,6 +43,21 @@ speed grows with the square of the step. Measured on cosine hills with grades up
 to 6.9 %: 0.019 m/s at 50 m steps and 0.005 m/s at 25 m over 40 km, 0.0096 m/s at
 25 m over 20 km (shorter hills), against :data:`SPEED_TOLERANCE_MPS`.
 """
+FASTEST_MU_SAFEGUARD = 1e-3
+"""IPOPT's ``adaptive_mu_safeguard_factor`` for the cold solve of a critical-power rider's fastest ride [-].
+
+The cold W' solve follows the adaptive barrier rule with the quality-function oracle
+(:meth:`~optivelo.engines.collocation.transcription.Transcription.solve`), which on rolling
+courses drove the barrier parameter to 1e-5.5 within three iterations while the start was
+still far from feasible, and then crawled (steps of 5-10 % for 110 iterations) until its
+fallback to the monotone rule. The safeguard keeps ``mu`` above this fraction of the
+current infeasibility. Measured 2026-12-18 on ``benchmarks/bench_fastest.py``'s rider
+(IPOPT iterations without -> with; every time the same to 1e-12): rolling 40 km 174 -> 87,
+rolling 10 km 178 -> 111, flat 10 km 50 -> 28, 6 km at 8 % 33 -> 28, the 41 km Edge 810
+recording 70 -> 77. At 1e-2: 73, 93, 112, 51, 110; at 2e-3: 92, 133, -, -, 119; at 5e-4:
+114, -, -, -, 76; at 1e-4: 163, 133, 35, 31, 72 -- a rugged landscape, of which 1e-3 is the
+best measured on the sum.
+"""
 SEARCH_TOLERANCE = 1e-5
 """IPOPT's ``tol`` for the first solve of a plan without W' [-], where a refined solve follows it (unless
 :attr:`CollocationOptions.tolerance` is looser).
