@@ -58,6 +58,19 @@ recording 70 -> 77. At 1e-2: 73, 93, 112, 51, 110; at 2e-3: 92, 133, -, -, 119; 
 114, -, -, -, 76; at 1e-4: 163, 133, 35, 31, 72 -- a rugged landscape, of which 1e-3 is the
 best measured on the sum.
 """
+FASTEST_IPOPT: dict[str, float] = {
+    "ipopt.adaptive_mu_safeguard_factor": FASTEST_MU_SAFEGUARD,
+    "ipopt.mumps_scaling": 0,
+    "ipopt.mumps_permuting_scaling": 0,
+}
+"""IPOPT's options for a critical-power rider's fastest ride, over the engine's own: :data:`FASTEST_MU_SAFEGUARD`,
+and MUMPS's scalings off (its iterative scaling recomputed at each factorization).
+
+Without the scalings, the 41 km Edge 810 recording (8,350 intervals graded at 140 corner ramps) took
+the same 77 iterations to the same plan (its time equal to 1e-15) in 5.31-6.28 s of IPOPT's CPU
+against 5.85-8.20 s, less in each of 7 pairs (median 0.5 s; load 3.7-4); the uniform meshes of the rolling 40 and 10 km, the flat
+10 km and the climb took the same iterations in the same CPU (measured 2026-12-18).
+"""
 SEARCH_TOLERANCE = 1e-5
 """IPOPT's ``tol`` for the first solve of a plan without W' [-], where a refined solve follows it (unless
 :attr:`CollocationOptions.tolerance` is looser).

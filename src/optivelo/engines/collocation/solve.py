@@ -23,7 +23,7 @@ from optivelo.engines.collocation.mesh import (
 )
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
-    FASTEST_MU_SAFEGUARD,
+    FASTEST_IPOPT,
     MESH_REPAIRS,
     SEARCH_TOLERANCE,
     TOLERANCES,
@@ -186,8 +186,8 @@ def solve_collocation(
     ends = np.concatenate([[course.start_m, course.end_m], limit_ramp_ends(problem)])
     transcription = Transcription(problem, options)
     if problem.rider.has_w_prime and problem.objective.kind == "min-time" and not np.isfinite(problem.objective.target):
-        # the fastest ride: the cold solve's barrier parameter kept above the infeasibility (adaptive rule only)
-        transcription.ipopt_settings = {"ipopt.adaptive_mu_safeguard_factor": FASTEST_MU_SAFEGUARD}
+        # the fastest ride: the cold solve's barrier kept above the infeasibility, MUMPS's scalings off
+        transcription.ipopt_settings = dict(FASTEST_IPOPT)
     solution: Solution | None = None
     solves: list[dict[str, Any]] = []
     # without W' a refined solve always follows: the first solves only search (SEARCH_TOLERANCE)
