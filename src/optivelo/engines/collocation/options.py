@@ -68,8 +68,9 @@ and MUMPS's scalings off (its iterative scaling recomputed at each factorization
 
 Without the scalings, the 41 km Edge 810 recording (8,350 intervals graded at 140 corner ramps) took
 the same 77 iterations to the same plan (its time equal to 1e-15) in 5.31-6.28 s of IPOPT's CPU
-against 5.85-8.20 s, less in each of 7 pairs (median 0.5 s; load 3.7-4); the uniform meshes of the rolling 40 and 10 km, the flat
-10 km and the climb took the same iterations in the same CPU (measured 2026-12-18).
+against 5.85-8.20 s, less in each of 7 pairs (median 0.5 s; load 3.7-4); the uniform meshes of
+the rolling 40 and 10 km, the flat 10 km and the climb took the same iterations in the same CPU
+(measured 2026-12-18).
 """
 SEARCH_TOLERANCE = 1e-5
 """IPOPT's ``tol`` for the first solve of a plan without W' [-], where a refined solve follows it (unless
