@@ -576,6 +576,47 @@ def launch(
 
 
 @compile_kernel
+def split_parts(width_m: FloatArray, errors: FloatArray, stop: int, bad_stage: bool) -> tuple[NDArray[np.int64], bool]:
+    """Into how many equal parts each cell of a pass is split, and whether any is.
+
+    The arithmetic of :func:`~optivelo.ride.cells.refined_parts`, operation for
+    operation: the cells up to the pass's stop whose error is over the tolerance in
+    ``ceil(1.2 error^0.2)`` parts (2 to ``MAX_SPLIT``), the stopping cell in
+    ``BAD_STAGE_SPLIT`` where a stage's speed was not positive, and no cell narrower
+    than ``SMALLEST_CELL_M``.
+
+    Parameters
+    ----------
+    width_m : ndarray
+        The cells' signed widths [m], shape ``(n,)``.
+    errors, stop, bad_stage
+        The pass's errors over the tolerance [-], its stopping cell (negative: none) and
+        whether a stage's speed was not positive.
+
+    Returns
+    -------
+    parts : ndarray of int
+        The parts of each cell (1: left whole).
+    split : bool
+        Whether any cell is split.
+    """
+    n = width_m.size
+    end = n if stop < 0 else stop + (0 if bad_stage else 1)
+    parts = np.ones(n, dtype=np.int64)
+    for i in range(end):
+        if errors[i] > 1.0:
+            parts[i] = int(min(max(math.ceil(1.2 * errors[i] ** 0.2), 2.0), float(MAX_SPLIT)))
+    if bad_stage:
+        parts[stop] = BAD_STAGE_SPLIT
+    split = False
+    for i in range(n):
+        if abs(width_m[i]) < SMALLEST_CELL_M:
+            parts[i] = 1
+        split = split or parts[i] > 1
+    return parts, split
+
+
+@compile_kernel
 def split_coarse(
     start_m: FloatArray, width_m: FloatArray, inputs: FloatArray, errors: FloatArray, stop: int, bad_stage: bool
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
@@ -604,18 +645,7 @@ def split_coarse(
         The new cells whose inputs must be evaluated.
     """
     n = width_m.size
-    end = n if stop < 0 else stop + (0 if bad_stage else 1)
-    parts = np.ones(n, dtype=np.int64)
-    for i in range(end):
-        if errors[i] > 1.0:
-            parts[i] = int(min(max(math.ceil(1.2 * errors[i] ** 0.2), 2.0), float(MAX_SPLIT)))
-    if bad_stage:
-        parts[stop] = BAD_STAGE_SPLIT
-    split = False
-    for i in range(n):
-        if abs(width_m[i]) < SMALLEST_CELL_M:
-            parts[i] = 1
-        split = split or parts[i] > 1
+    parts, split = split_parts(width_m, errors, stop, bad_stage)
     if not split:
         return np.empty(0), np.empty(0), np.empty((0, inputs.shape[1], inputs.shape[2])), np.empty(0, dtype=np.int64)
     total = 0

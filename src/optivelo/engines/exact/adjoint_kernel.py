@@ -24,8 +24,7 @@ from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel, max_power, max_power_slope, table_rows
-from optivelo.ride.cells import BAD_STAGE_SPLIT, MAX_SPLIT, SMALLEST_CELL_M
-from optivelo.ride.dopri_kernel import STAGES, TABLEAU
+from optivelo.ride.dopri_kernel import STAGES, TABLEAU, split_parts
 
 __all__ = ["BAD_STAGE", "EXIT", "STALL", "SWITCH", "adjoint_cells", "arc_cells", "bang_passes", "split_coarse"]
 
@@ -224,18 +223,7 @@ def split_coarse(
         The indices into the new ``cruise_mps`` whose ``V`` must be evaluated.
     """
     n = width_m.size
-    end = n if stop < 0 else stop + (0 if bad_stage else 1)
-    parts = np.ones(n, dtype=np.int64)
-    for i in range(end):
-        if errors[i] > 1.0:
-            parts[i] = int(min(max(math.ceil(1.2 * errors[i] ** 0.2), 2.0), float(MAX_SPLIT)))
-    if bad_stage:
-        parts[stop] = BAD_STAGE_SPLIT
-    split = False
-    for i in range(n):
-        if abs(width_m[i]) < SMALLEST_CELL_M:
-            parts[i] = 1
-        split = split or parts[i] > 1
+    parts, split = split_parts(width_m, errors, stop, bad_stage)
     if not split:
         empty = np.empty(0, dtype=np.int64)
         return np.empty(0), np.empty(0), np.empty((0, inputs.shape[1], inputs.shape[2])), np.empty(0), empty, empty
