@@ -10,15 +10,15 @@ problem never imports an engine.
 
 from __future__ import annotations
 
+import math
 from functools import partial
 from typing import TYPE_CHECKING
 
 from optivelo.defaults import METHODS
 from optivelo.engines.auto import collocation_reason, solve_auto
-from optivelo.engines.bounds import check_proved_infeasible
+from optivelo.engines.bounds import check_proved_infeasible, full_power_sweep, least_energy_j
 from optivelo.engines.exact.construction import solve_exact
 from optivelo.engines.exact.free_finish import solve_exact_free_finish
-from optivelo.engines.launch import solve_from_standing
 from optivelo.errors import InfeasibleError, InputError, OptiveloError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
@@ -143,14 +143,16 @@ def _exact(problem: Problem) -> Plan:
 
 
 def _collocation(problem: Problem, settings: CollocationOptions | None = None) -> Plan:
-    """Run the collocation engine with ``settings`` (its defaults by default; CasADi imported only here)."""
-    from optivelo.engines.collocation import options
-    from optivelo.engines.collocation.solve import solve_collocation
+    """Run the collocation engine with ``settings`` (its defaults by default; CasADi imported only here).
 
-    if problem.boundary.standing_start:  # the transcription starts rolling: the launch first, at full power
-        tolerances = (options.TIME_RTOL, options.ENERGY_RTOL, options.SPEED_TOLERANCE_MPS)
-        rolling = partial(solve_collocation, options=settings)
-        # the launch joined to the engine's plan and verified as a whole inside the engine, with the balance
-        # of W': one re-simulation
-        return solve_from_standing(problem, rolling, *tolerances, finishing=rolling, w_prime_rtol=options.W_PRIME_RTOL)
-    return solve_collocation(problem, settings)
+    Problem 2 with an energy (no W') goes through :func:`~optivelo.engines.collocation.least.solve_min_time`:
+    near the least energy of any ride, or where the direct solve fails, that least energy is computed
+    first, an energy below it refused and one above it planned through Problem 1 (corollary 1).
+    """
+    from optivelo.engines.collocation.least import collocation_plan, solve_min_time
+
+    objective = problem.objective
+    if objective.kind == "min-time" and math.isfinite(objective.target) and not problem.rider.has_w_prime:
+        bound_j = least_energy_j(problem, full_power_sweep(problem))
+        return solve_min_time(problem, settings, partial(collocation_plan, options=settings), bound_j)
+    return collocation_plan(problem, settings)

@@ -20,6 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
+from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Objective, Problem
 from optivelo.ride.plan import Phase, Plan, profile_from_table
@@ -33,7 +34,7 @@ from optivelo.ride.simulate import (
 )
 from optivelo.ride.verify import check_w_prime_balance, verification_ride, verify_plan
 
-__all__ = ["FinishingSolver", "JoinedCheck", "solve_from_standing"]
+__all__ = ["FinishingSolver", "JoinedCheck", "join_launch", "solve_from_standing", "standing_launch"]
 
 
 class FinishingSolver(Protocol):
@@ -94,6 +95,34 @@ def solve_from_standing(
         When full power cannot set the rider off (a start on a wall), or the launch
         already spends the time or energy given.
     """
+    stop, launch, rest = standing_launch(problem)
+    finish = JoinedCheck(problem, stop, launch, (time_rtol, energy_rtol, speed_tolerance_mps),
+                         w_prime_rtol if problem.rider.has_w_prime else None)  # fmt: skip
+    return finish(solve_rolling(rest)) if finishing is None else finishing(rest, finish=finish)
+
+
+def standing_launch(problem: Problem) -> tuple[float, FloatArray, Problem]:
+    """The launch from standing at full power up to the floor, and the problem of the rest of the course.
+
+    Parameters
+    ----------
+    problem : Problem
+        With ``boundary.start_speed_mps = 0``.
+
+    Returns
+    -------
+    stop_m : float
+        Where the launch ends [m].
+    state : ndarray
+        Its state there: speed [m/s], time [s], energy [J], drag and rolling work [J].
+    rest : Problem
+        The problem from ``stop_m`` at the floor, with the time or energy (and W') the launch left.
+
+    Raises
+    ------
+    InfeasibleError
+        As :func:`solve_from_standing` says.
+    """
     rider = problem.rider
     floor = problem.boundary.floor_mps
     course = problem.course
@@ -110,11 +139,7 @@ def solve_from_standing(
         where = "reaches the finish" if reason == "end" else f"stalls at {stop:.2f} m"
         raise InfeasibleError(f"from standing at full power the rider {where} below {target:g} m/s")
     launch = np.asarray(solution(stop), dtype=float)
-    rest = _rest_problem(problem, stop, launch, _w_prime_spent(problem, solution, stop))
-
-    finish = JoinedCheck(problem, stop, launch, (time_rtol, energy_rtol, speed_tolerance_mps),
-                         w_prime_rtol if rider.has_w_prime else None)  # fmt: skip
-    return finish(solve_rolling(rest)) if finishing is None else finishing(rest, finish=finish)
+    return stop, launch, _rest_problem(problem, stop, launch, _w_prime_spent(problem, solution, stop))
 
 
 @dataclass(frozen=True)
@@ -141,7 +166,7 @@ class JoinedCheck:
 
     def __call__(self, plan: Plan) -> Plan:
         """The joined plan of the engine's ``plan``, re-simulated once and checked."""
-        joined = _joined(self.problem, plan, self.start_m, self.launch)
+        joined = join_launch(self.problem, plan, self.start_m, self.launch)
         ride = verification_ride(joined)
         report = verify_plan(joined, *self.tolerances, ride=ride)
         if self.w_prime_rtol is not None:
@@ -188,8 +213,8 @@ def _rest_problem(problem: Problem, start_m: float, launch: np.ndarray, w_prime_
     )
 
 
-def _joined(problem: Problem, plan: Plan, start_m: float, launch: np.ndarray) -> Plan:
-    """The launch (full power from 0 to ``start_m``) and the plan of the rest as one plan of ``problem``."""
+def join_launch(problem: Problem, plan: Plan, start_m: float, launch: FloatArray) -> Plan:
+    """The launch (full power from 0 to ``start_m``, its state there ``launch``) and the rest's ``plan`` as one plan."""
     profile = plan.profile
     x0 = problem.course.start_m
     offsets = np.asarray(launch[1:5], dtype=float)[:, None]

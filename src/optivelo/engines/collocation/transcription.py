@@ -243,6 +243,10 @@ class Transcription:
         self.guess_speed_mps = _guess_speed(problem)
         self.ipopt_settings: dict[str, Any] = {}
         """IPOPT options set over the engine's own (:mod:`~optivelo.engines.collocation.warm`'s re-plans)."""
+        self.time_price_w: float | None = None
+        """For ``min-energy``, where set: ``t(B)`` free (no time constraint), the cost ``W(B) + p t(B)`` with this
+        price ``p`` [W] -- 0 for the least energy of any ride, ``p = lambda`` for Problem 1 at the time where its
+        multiplier is ``lambda`` (:mod:`~optivelo.engines.collocation.least`); the target time only scales it."""
         objective = problem.objective
         length = problem.course.length_m
         if objective.kind == "min-energy":
@@ -328,16 +332,19 @@ class Transcription:
         defects, interval_s, interval_j = self._defects(variables, mesh)
         total_t, total_w = ca.sum1(interval_s) / self.time_scale_s, ca.sum1(interval_j) / self.energy_scale_j
         cost = total_w if objective.kind == "min-energy" else total_t
+        if objective.kind == "min-energy" and self.time_price_w:
+            cost += self.time_price_w * total_t * self.time_scale_s / self.energy_scale_j
         if self.brakes:  # the brakes' work, scaled like W
             cost += _BRAKE_WEIGHT * ca.dot(variables["brake"], np.diff(mesh)) * self.max_brake_force_n / (
                 self.energy_scale_j
             )
         constraints = [ca.vec(defects)]
         lower_g, upper_g = [np.zeros(defects.numel())], [np.zeros(defects.numel())]
-        if objective.kind == "min-energy":  # t(B) = t_B
-            constraints.append(total_t)
-            lower_g.append(np.ones(1))
-            upper_g.append(np.ones(1))
+        if objective.kind == "min-energy":
+            if self.time_price_w is None:  # t(B) = t_B
+                constraints.append(total_t)
+                lower_g.append(np.ones(1))
+                upper_g.append(np.ones(1))
         elif np.isfinite(objective.target):  # W(B) <= E_B
             constraints.append(total_w)
             lower_g.append(np.full(1, -np.inf))
@@ -354,7 +361,9 @@ class Transcription:
                 for name, size in zip(variables, sizes, strict=True)
             ])  # fmt: skip
             defect_duals = (duals.intervals["defects"] * np.diff(mesh)[:, None]).ravel()
-            starts["lam_g0"] = np.concatenate([defect_duals, duals.target[: len(constraints) - 1]])
+            target = np.zeros(len(constraints) - 1)  # none from a solve without the target's row (time_price_w)
+            target[: duals.target.size] = duals.target[: target.size]
+            starts["lam_g0"] = np.concatenate([defect_duals, target])
         solver = ca.nlpsol(
             "collocation",
             "ipopt",
