@@ -23,6 +23,7 @@ import numpy as np
 from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Objective, Problem
+from optivelo.ride.domain import check_slowest_time
 from optivelo.ride.plan import Phase, Plan, profile_from_table
 from optivelo.ride.simulate import (
     LAUNCH_SPEED_MPS,
@@ -96,6 +97,8 @@ def solve_from_standing(
         already spends the time or energy given.
     """
     stop, launch, rest = standing_launch(problem)
+    # the whole ride's slowest time, before the rest's: the target the user gave, not the time the launch left
+    check_slowest_time(problem, float(launch[1]), stop - problem.course.start_m)
     finish = JoinedCheck(problem, stop, launch, (time_rtol, energy_rtol, speed_tolerance_mps),
                          w_prime_rtol if problem.rider.has_w_prime else None)  # fmt: skip
     return finish(solve_rolling(rest)) if finishing is None else finishing(rest, finish=finish)

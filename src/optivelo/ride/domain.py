@@ -132,10 +132,13 @@ def admissible_domain(problem: Problem) -> AdmissibleDomain:
     )
 
 
-def check_slowest_time(problem: Problem) -> None:
+def check_slowest_time(problem: Problem, launch_s: float = 0.0, launch_m: float = 0.0) -> None:
     """Refuse a target time [s] longer than riding the whole course at the floor ``v_min`` takes (Problem 1).
 
-    No ride faster than the floor everywhere takes longer than ``L / v_min``.
+    No ride faster than the floor everywhere takes longer than ``L / v_min``; from standing,
+    where the launch (full power, the only admissible control below the floor) takes
+    ``launch_s`` [s] over its first ``launch_m`` [m], no ride takes longer than
+    ``launch_s + (L - launch_m) / v_min``.
 
     Raises
     ------
@@ -146,11 +149,14 @@ def check_slowest_time(problem: Problem) -> None:
     if objective.kind != "min-energy":
         return
     floor = problem.boundary.floor_mps
-    slowest = problem.course.length_m / floor
+    slowest = launch_s + (problem.course.length_m - launch_m) / floor
     if objective.target > slowest:
+        after = " after the start from standing" if launch_s > 0.0 else " all the way"
         raise InfeasibleError(
-            f"objective.time_s = {objective.target:g} s ({format_duration(objective.target)}) is longer than "
-            f"the slowest admissible ride, {slowest:.1f} s ({format_duration(slowest)}) at the floor "
-            f"boundary.min_speed_mps = {floor:g} m/s all the way: shorten it or lower boundary.min_speed_mps",
+            f"the target time {format_duration(objective.target)} (objective.time_s = {objective.target:g} s) is "
+            f"longer than the slowest admissible ride of this course, {format_duration(slowest)} ({slowest:.1f} s): "
+            f"the {problem.course.length_m:.1f} m at the floor speed {format_speed(floor)}{after} (no admissible "
+            f"ride is slower anywhere); give a time of at most {format_duration(slowest)} (the floor is "
+            "boundary.min_speed_mps, by default 5 km/h)",
             limit=slowest,
         )

@@ -191,7 +191,11 @@ def build_problem(
         end = min(_average_speed_mps(problem, objective), SPEED_MPS.high)  # a placeholder: not imposed
         if course.speed_limit_mps is not None:  # a finish in a corner: arrive at its limit
             end = min(end, course.speed_limit_mps.at(course.end_m))
-        boundary = Boundary(problem.boundary.start_speed_mps, end, given_boundary.get("min_speed_mps"))
+        start = problem.boundary.start_speed_mps
+        floor = given_boundary.get("min_speed_mps")
+        if floor is None:  # the placeholder finish does not lower the floor: a slow target would lower its own limit
+            floor = min(DEFAULT_MIN_SPEED_MPS, start) if start > 0.0 else DEFAULT_MIN_SPEED_MPS
+        boundary = Boundary(start, max(end, floor), floor)
         objective_free = dataclasses.replace(problem.objective, free_end_speed=True)
         problem = dataclasses.replace(problem, boundary=boundary, objective=objective_free)
     _ = problem.wind_fields  # a wind vector on a course without a heading fails here, naming the key
