@@ -71,9 +71,10 @@ Above it the direct solve runs first, and the least-energy ride only where it fa
 (:func:`solve_min_time`). On the bundled FIT ride ``E_min`` is 1.082 times the bound."""
 GUESS_SPEED_OVER_FLOOR = 2.0
 """The least-energy solve's start and time scale: this multiple of the floor, constant [-]."""
-ENERGY_MATCH = 0.3 * settings.ENERGY_RTOL
-"""How close ``E(T)`` must come to ``E_B`` [-, of ``E_B``], leaving the rest of the verification's tolerance."""
-ROOT_SOLVES = 12
+ENERGY_MATCH = 0.03 * settings.ENERGY_RTOL
+"""How close ``E(T)`` must come to ``E_B`` [-, of ``E_B``]: near ``E_min`` the time moves by ``1/lambda`` s a joule,
+so that at 3e-5 a flat 2 km plan took 1.5e-4 less time than the direct solve (spending 2.4e-5 more)."""
+ROOT_SOLVES = 16
 """Most re-plans of Problem 1 in the search for ``T`` [-]."""
 FIRST_CURVATURE = 0.2
 """The first step's model, ``E(T) - E_min = a E_min ((T* - T) / T*)^2``, with this ``a`` [-] (measured on the
@@ -289,15 +290,18 @@ def solve_min_time_near_least(problem: Problem, least: LeastEnergy, options: Col
             if kept.last is not None:
                 solution, priced.mesh = kept.last.solution, kept.last.solution.distance_m
             energy = plan.energy_j
-        if energy <= floor_j:
+        if price == 0.0:
             price = 2.0 / top_s * math.sqrt(FIRST_CURVATURE * floor_j * (target - floor_j))  # the parabola's lambda
         else:
-            x, y = math.log(price), math.log(energy - floor_j)
+            x = math.log(price)
             low, high = (x, high) if energy < target else (low, x)
-            if last is not None and last[0] != x:
-                slope = max((y - last[1]) / (x - last[0]), 0.1)
-            last = (x, y)
-            step = x + (math.log(max(target - floor_j, 1e-9 * floor_j)) - y) / slope
+            step = math.nan
+            if energy > floor_j * (1.0 + ENERGY_MATCH):  # else no slope to read: the floor holds (a kink of E(T))
+                y = math.log(energy - floor_j)
+                if last is not None and last[0] != x:
+                    slope = max((y - last[1]) / (x - last[0]), 0.1)
+                last = (x, y)
+                step = x + (math.log(target - floor_j) - y) / slope
             if not low < step < high:  # outside the bracket: halve it, or a step of 4 beyond its one side
                 step = 0.5 * (low + high) if math.isfinite(low + high) else x + (math.log(4.0) if energy < target
                                                                                   else -math.log(4.0))
