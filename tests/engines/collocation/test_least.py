@@ -43,6 +43,13 @@ def test_an_energy_just_below_the_least_is_refused_with_that_limit() -> None:
     assert "not a bound" in str(caught.value)
 
 
+def test_an_energy_below_the_least_within_the_tolerance_plans_the_least_energy_ride() -> None:
+    problem = _flat(FLOOR_ENERGY_J * (1.0 - 0.5 * ENERGY_RTOL))
+    plan = ov.solve(problem, "collocation")
+    assert plan.energy_j == pytest.approx(FLOOR_ENERGY_J, rel=1e-6)
+    assert plan.time_s == pytest.approx(LENGTH_M / PAPER_START_MPS, rel=1e-4)
+
+
 def test_an_energy_just_above_the_least_plans_as_the_direct_solve_does() -> None:
     problem = _flat(FLOOR_ENERGY_J * 1.01)
     plan = ov.solve(problem, "collocation")

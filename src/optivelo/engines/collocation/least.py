@@ -280,13 +280,16 @@ def solve_min_time_near_least(problem: Problem, least: LeastEnergy, options: Col
     free = problem.objective.free_end_speed
     energy = launch_j + float(solution.energy_j[-1])
     low, high, slope, last = -math.inf, math.inf, 2.0, None  # log(price): E < E_B below low, > E_B above high
+    at_least = target <= floor_j  # between E_min (1 - ENERGY_RTOL) and E_min: the least-energy ride, within tolerance
     for _ in range(ROOT_SOLVES):
-        if abs(energy - target) <= ENERGY_MATCH * target:
+        if abs(energy - target) <= ENERGY_MATCH * target or at_least:
             with recording() as kept:  # the repaired mesh's solution, where the plan's check repairs it
                 plan = priced.plan(solution, price, lambda _time_s, energy_j: Objective.min_time(energy_j,
                                                                                                   free_end_speed=free))
-            if abs(plan.energy_j - target) <= ENERGY_MATCH * target:
+            if abs(plan.energy_j - target) <= (settings.ENERGY_RTOL if at_least else ENERGY_MATCH) * target:
                 return _as_problem_2(problem, plan, price, least)
+            if at_least:
+                break
             if kept.last is not None:
                 solution, priced.mesh = kept.last.solution, kept.last.solution.distance_m
             energy = plan.energy_j
