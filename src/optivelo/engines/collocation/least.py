@@ -56,6 +56,7 @@ from optivelo.units import format_duration, format_energy, format_speed
 
 __all__ = [
     "NEAR_BOUND",
+    "SETTLED",
     "LeastEnergy",
     "check_least_energy",
     "collocation_plan",
@@ -74,6 +75,8 @@ GUESS_SPEED_OVER_FLOOR = 2.0
 ENERGY_MATCH = 0.03 * settings.ENERGY_RTOL
 """How close ``E(T)`` must come to ``E_B`` [-, of ``E_B``]: near ``E_min`` the time moves by ``1/lambda`` s a joule,
 so that at 3e-5 a flat 2 km plan took 1.5e-4 less time than the direct solve (spending 2.4e-5 more)."""
+SETTLED = 1e-3
+"""How far below the first least-energy solve an energy must lie to be refused from it, unrefined [-]."""
 ROOT_SOLVES = 16
 """Most re-plans of Problem 1 in the search for ``T`` [-]."""
 FIRST_CURVATURE = 0.2
@@ -191,15 +194,20 @@ class LeastEnergy:
         The converged solve (the start of the next).
     priced : _Priced
         The program it solved.
+    refined : bool
+        Whether it was solved again on the refined mesh (see ``below_j`` of :func:`least_energy_ride`).
     """
 
     energy_j: float
     time_s: float
     solution: Solution
     priced: _Priced
+    refined: bool = True
 
 
-def least_energy_ride(problem: Problem, options: CollocationOptions | None = None) -> LeastEnergy:
+def least_energy_ride(
+    problem: Problem, options: CollocationOptions | None = None, below_j: float | None = None
+) -> LeastEnergy:
     """The least energy of any ride of the course, the time free, by its own construction (see the module).
 
     IPOPT's converged optimum of the program of Problem 1 without its time constraint, on
@@ -213,6 +221,10 @@ def least_energy_ride(problem: Problem, options: CollocationOptions | None = Non
         for ``free_end_speed``). A critical-power rider's W' is not considered.
     options : CollocationOptions, optional
         The engine's settings.
+    below_j : float, optional
+        An energy to refuse [J]: where it lies :data:`SETTLED` below the first solve's least
+        energy, that solve's is returned (the refined solve moves it by less: 7e-5 on the
+        bundled FIT ride), and the refusal costs one solve, not two.
 
     Raises
     ------
@@ -221,11 +233,16 @@ def least_energy_ride(problem: Problem, options: CollocationOptions | None = Non
     """
     options = options or CollocationOptions()
     priced = _Priced.of(problem, options)
-    searched = priced.solve(0.0, None, max(options.tolerance, SEARCH_TOLERANCE))
-    priced.refine(searched, options)
-    solution = priced.solve(0.0, searched, options.tolerance)
     launch_s, launch_j = (0.0, 0.0) if priced.launch is None else (float(priced.launch[1]), float(priced.launch[2]))
-    return LeastEnergy(launch_j + float(solution.energy_j[-1]), launch_s + float(solution.time_s[-1]), solution, priced)
+    solution = priced.solve(0.0, None, max(options.tolerance, SEARCH_TOLERANCE))
+    first_j = launch_j + float(solution.energy_j[-1])
+    refined = below_j is None or below_j >= first_j * (1.0 - SETTLED)
+    if refined:
+        searched = solution
+        priced.refine(searched, options)
+        solution = priced.solve(0.0, searched, options.tolerance)
+    energy_j, time_s = launch_j + float(solution.energy_j[-1]), launch_s + float(solution.time_s[-1])
+    return LeastEnergy(energy_j, time_s, solution, priced, refined)
 
 
 def check_least_energy(problem: Problem, least: LeastEnergy, bound_j: float | None) -> None:
@@ -241,12 +258,14 @@ def check_least_energy(problem: Problem, least: LeastEnergy, bound_j: float | No
         return
     bound = "" if bound_j is None else f"; the bound that no ride beats (work-energy balance): {format_energy(bound_j)}"
     floor = problem.boundary.floor_mps
+    mesh = "on the course grid refined at its switches" if least.refined else (
+        f"on the course grid; the energy lies more than {SETTLED:.1%} below it, so it was not refined")
     raise InfeasibleError(
         f"objective.energy_j = {energy:g} J ({format_energy(energy)}) is less than the least energy any ride of "
         f"this course needs, {least.energy_j:.1f} J ({format_energy(least.energy_j)}): the least-energy ride, the "
         f"time free (it takes {format_duration(least.time_s)}, never below the floor {format_speed(floor)}), "
         "computed by the collocation engine (IPOPT's converged optimum of the transcription without the time "
-        f"constraint, on the course grid refined at its switches; not a bound){bound}",
+        f"constraint, {mesh}; not a bound){bound}",
         limit=least.energy_j,
     )
 
@@ -351,6 +370,6 @@ def solve_min_time(
                 raise
         except SolverError:
             pass
-    least = least_energy_ride(problem, options)
+    least = least_energy_ride(problem, options, below_j=problem.objective.target)
     check_least_energy(problem, least, bound_j)
     return solve_min_time_near_least(problem, least, options)
