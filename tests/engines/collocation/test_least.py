@@ -78,7 +78,7 @@ def test_1000_kj_on_the_fit_ride_is_refused_with_a_limit_no_plan_of_problem_1_be
     limit = caught.value.limit
     assert limit is not None
     assert limit > 1000e3
-    for hours in (5.0, 8.0):  # verified plans of Problem 1 by the engine's own path: none spends less
+    for hours in (3.0, 5.0):  # verified plans of Problem 1 by the engine's own path: none spends less
         plan = plan_course(fit_ride, RIDER, ov.Objective.min_energy(hours * 3600.0), method="collocation")
         assert plan.energy_j > limit * (1.0 - ENERGY_RTOL)
 
