@@ -145,14 +145,14 @@ def _exact(problem: Problem) -> Plan:
 def _collocation(problem: Problem, settings: CollocationOptions | None = None) -> Plan:
     """Run the collocation engine with ``settings`` (its defaults by default; CasADi imported only here).
 
-    Problem 2 with an energy (no W') goes through :func:`~optivelo.engines.collocation.least.solve_min_time`:
+    Problem 2 with an energy goes through :func:`~optivelo.engines.collocation.least.solve_min_time`:
     near the least energy of any ride, or where the direct solve fails, that least energy is computed
     first, an energy below it refused and one above it planned through Problem 1 (corollary 1).
     """
     from optivelo.engines.collocation.least import collocation_plan, solve_min_time
 
     objective = problem.objective
-    if objective.kind == "min-time" and math.isfinite(objective.target) and not problem.rider.has_w_prime:
+    if objective.kind == "min-time" and math.isfinite(objective.target):
         bound_j = least_energy_j(problem, full_power_sweep(problem))
         return solve_min_time(problem, settings, partial(collocation_plan, options=settings), bound_j)
     return collocation_plan(problem, settings)

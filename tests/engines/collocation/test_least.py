@@ -95,3 +95,15 @@ def test_an_energy_just_above_the_least_on_the_fit_ride_plans_and_spends_it(fit_
     assert plan.energy_j == pytest.approx(energy, rel=ENERGY_RTOL)
     assert plan.time_s < least.time_s
     assert plan.verification["energy_error_j"] <= ENERGY_RTOL * energy
+
+
+def test_a_critical_power_rider_below_the_least_without_w_prime_is_refused_with_that_limit() -> None:
+    """W' only forbids rides: the least energy of the same rider without it bounds the rider's own from below."""
+    problem = _flat(FLOOR_ENERGY_J * (1.0 - 1e-3))
+    rider = dataclasses.replace(problem.rider, critical_power_w=0.5 * problem.rider.max_power_w, w_prime_j=20_000.0)
+    problem = dataclasses.replace(problem, rider=rider)
+    with pytest.raises(ov.InfeasibleError, match="less than the least energy any ride") as caught:
+        ov.solve(problem, "collocation")
+    assert caught.value.proved
+    assert caught.value.limit == pytest.approx(FLOOR_ENERGY_J, rel=1e-6)
+    assert "W' left out" in str(caught.value)

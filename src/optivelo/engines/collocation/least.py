@@ -260,6 +260,8 @@ def check_least_energy(problem: Problem, least: LeastEnergy, bound_j: float | No
     floor = problem.boundary.floor_mps
     mesh = "on the course grid refined at its switches" if least.refined else (
         f"on the course grid; the energy lies more than {SETTLED:.1%} below it, so it was not refined")
+    if problem.rider.has_w_prime:
+        mesh += "; the critical power and W' left out, which only forbid rides, so the rider's own least is no lower"
     raise InfeasibleError(
         f"objective.energy_j = {energy:g} J ({format_energy(energy)}) is less than the least energy any ride of "
         f"this course needs, {least.energy_j:.1f} J ({format_energy(least.energy_j)}): the least-energy ride, the "
@@ -348,12 +350,15 @@ def _as_problem_2(problem: Problem, plan: Plan, price_w: float, least: LeastEner
 def solve_min_time(
     problem: Problem, options: CollocationOptions | None, direct: Callable[[Problem], Plan], bound_j: float | None
 ) -> Plan:
-    """Problem 2 with an energy (no W'): directly, or near ``E_min`` through Problem 1 (see the module).
+    """Problem 2 with an energy: directly, or near ``E_min`` through Problem 1 (see the module).
 
     Below :data:`NEAR_BOUND` times ``bound_j`` (:func:`~optivelo.engines.bounds.least_energy_j`),
     and wherever the direct solve ``direct`` fails without a proof, the least-energy ride is
     computed first: an energy below it is refused (:func:`check_least_energy`), one above it
-    is planned by :func:`solve_min_time_near_least`.
+    is planned by :func:`solve_min_time_near_least`. For a critical-power rider the least
+    energy is that of the same rider without W' (:func:`_without_w_prime`), which bounds the
+    rider's own from below: an energy below it is refused, one above it planned directly
+    (its failure, unproved, re-raised).
 
     Raises
     ------
@@ -362,14 +367,32 @@ def solve_min_time(
     SolverError
         As :func:`solve_min_time_near_least` says.
     """
+    failure: InfeasibleError | SolverError | None = None
     if bound_j is None or problem.objective.target >= NEAR_BOUND * bound_j:
         try:
             return direct(problem)
         except InfeasibleError as error:
             if error.proved:
                 raise
-        except SolverError:
-            pass
-    least = least_energy_ride(problem, options, below_j=problem.objective.target)
+            failure = error
+        except SolverError as error:
+            failure = error
+    least = least_energy_ride(_without_w_prime(problem), options, below_j=problem.objective.target)
     check_least_energy(problem, least, bound_j)
-    return solve_min_time_near_least(problem, least, options)
+    if not problem.rider.has_w_prime:
+        return solve_min_time_near_least(problem, least, options)
+    if failure is not None:  # above the least without W': W' may still forbid the energy, unproved
+        raise failure
+    return direct(problem)
+
+
+def _without_w_prime(problem: Problem) -> Problem:
+    """``problem`` for a rider without critical power and W': its least energy is no more than the rider's own.
+
+    Skiba's balance only forbids rides (those that would spend more than ``W'_0`` above CP); without it every
+    ride of the critical-power rider is still admissible, so the least energy can only be lower.
+    """
+    rider = problem.rider
+    if not rider.has_w_prime:
+        return problem
+    return replace(problem, rider=replace(rider, critical_power_w=None, w_prime_j=None, w_prime_start_j=None))
