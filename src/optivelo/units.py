@@ -34,8 +34,15 @@ def format_duration(time_s: float) -> str:
 
 
 def format_energy(energy_j: float) -> str:
-    """An energy [J] as ``"1140.2 kJ"``."""
-    return f"{energy_j / 1000.0:.1f} kJ"
+    """An energy [J] as ``"1140.2 kJ"``; a few joules below zero (a W' balance at its floor) as ``"0.0 kJ"``.
+
+    Examples
+    --------
+    >>> format_energy(1140249.0), format_energy(-2.0)
+    ('1140.2 kJ', '0.0 kJ')
+    """
+    text = f"{energy_j / 1000.0:.1f}"
+    return f"{'0.0' if text == '-0.0' else text} kJ"
 
 
 def parse_duration(text: str, field: str = "time") -> float:
