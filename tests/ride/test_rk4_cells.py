@@ -59,7 +59,8 @@ def test_cells_split_at_the_knots_inside_them_end_at_every_knot_and_cell_end() -
     start, end = edges[:-1], edges[1:]
     first = np.searchsorted(knots, start, side="right")
     parts = np.maximum(np.searchsorted(knots, end, side="left") - first, 0) + 1
-    new_start, new_end, owner, last = rk4_kernel.split_at_knots(start, end, knots, first, parts)
+    bare = (np.empty(0), np.empty(0), 4e-3, 0.5, 64)  # no expected speeds: the split at the knots alone
+    new_start, new_end, owner, last = rk4_kernel.program_cells(start, end, knots, 0.0, *bare)
     inside = knots[(knots > edges[0]) & (knots < edges[-1])]
     np.testing.assert_array_equal(new_end, np.union1d(inside, end))  # every knot inside and every cell's end, in order
     assert np.array_equal(new_start[1:], new_end[:-1])
@@ -93,7 +94,7 @@ def knot_then_speed_split(
     margin, change, slowest = 1e-6, 4e-3, 0.5
     first = np.searchsorted(knots, start + margin, side="right")
     parts = np.maximum(np.searchsorted(knots, end - margin, side="left") - first, 0) + 1
-    a, b, owner, last = rk4_kernel.split_at_knots(start, end, knots, first, parts)
+    a, b, owner, last = _split_at_knots(start, end, knots, first, parts)
     va, vb = np.interp(a, at, speed), np.interp(b, at, speed)
     more = np.clip(np.ceil(np.abs(vb - va) / (change * np.maximum(np.minimum(va, vb), slowest))), 1, 64).astype(int)
     a2, b2, owner2, last2 = rk4_kernel.split_cells(a, b, b - a, more)
@@ -115,8 +116,24 @@ def test_the_one_pass_split_of_a_program_is_the_two_splits_one_after_the_other_t
             for a, b in zip(found, reference, strict=True):
                 np.testing.assert_array_equal(a, b)
         bare = rk4_kernel.program_cells(start, end, knots, 1e-6, np.empty(0), np.empty(0), 4e-3, 0.5, 64)
-        assert np.array_equal(bare[0], rk4_kernel.split_at_knots(
-            start, end, knots, *_first_and_parts(start, end, knots))[0])
+        assert np.array_equal(bare[0], _split_at_knots(start, end, knots, *_first_and_parts(start, end, knots))[0])
+
+
+def _split_at_knots(
+    start: np.ndarray, end: np.ndarray, knots: np.ndarray, first: np.ndarray, parts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each cell split into ``parts`` at the knots ``first, first + 1, ...`` inside it, the last at its end."""
+    a: list[float] = []
+    b: list[float] = []
+    owner: list[int] = []
+    last: list[bool] = []
+    for i, n in enumerate(parts):
+        ends = [*knots[first[i]:first[i] + n - 1], end[i]]
+        a += [start[i], *ends[:-1]]
+        b += ends
+        owner += [i] * n
+        last += [False] * (n - 1) + [True]
+    return np.array(a), np.array(b), np.array(owner), np.array(last)
 
 
 def _first_and_parts(start: np.ndarray, end: np.ndarray, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -52,7 +52,6 @@ __all__ = [
     "python_launch",
     "python_ride_cells",
     "ride_cells",
-    "split_at_knots",
     "split_cells",
 ]
 
@@ -529,34 +528,6 @@ def split_cells(
     return start, end, owner, last
 
 
-@compile_kernel
-def split_at_knots(
-    start_m: FloatArray, end_m: FloatArray, knots_m: FloatArray, first: NDArray[np.int_], parts: NDArray[np.int_]
-) -> tuple[FloatArray, FloatArray, NDArray[np.int_], NDArray[np.bool_]]:
-    """Each cell ``[a, b]`` split into ``n = parts`` cells at the knots ``first, first + 1, ...`` inside it.
-
-    The ``k``-th part but the last ends at ``knots_m[first + k]``, the last at ``b``; each
-    starts where the one before ends. Returns as :func:`split_cells` does.
-    """
-    total = 0
-    for i in range(parts.size):
-        total += parts[i]
-    start = np.empty(total)
-    end = np.empty(total)
-    owner = np.empty(total, dtype=np.int64)
-    last = np.empty(total, dtype=np.bool_)
-    j = 0
-    for i in range(parts.size):
-        n = parts[i]
-        for k in range(n):
-            owner[j] = i
-            last[j] = k == n - 1
-            end[j] = end_m[i] if k == n - 1 else knots_m[first[i] + k]
-            start[j] = start_m[i] if k == 0 else end[j - 1]
-            j += 1
-    return start, end, owner, last
-
-
 @compile_inlined
 def counted(sorted_values: FloatArray, x: float, equal: bool, guess: int) -> int:
     """How many of ``sorted_values`` are below ``x`` (or equal to it, if ``equal``): ``numpy.searchsorted``.
@@ -611,7 +582,7 @@ def program_cells(
     slowest_mps: float,
     max_split: int,
 ) -> tuple[FloatArray, FloatArray, NDArray[np.int_], NDArray[np.bool_]]:
-    """:func:`split_at_knots` at the knots inside each cell, then each part split as :func:`split_cells` by its speeds.
+    """Each cell split at the knots inside it, then each part split as :func:`split_cells` by its speeds.
 
     A knot within ``knot_margin_m`` [m] of a cell's end does not split it. Each part
     ``[a, b]`` is then split into ``ceil(|v(b) - v(a)| / (speed_change max(min(v(a), v(b)),

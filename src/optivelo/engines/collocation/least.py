@@ -47,7 +47,7 @@ from optivelo.engines.collocation.program import fixed_intervals, switch_estimat
 from optivelo.engines.collocation.solve import check_before_solving, initial_mesh, solve_collocation, verified_plan
 from optivelo.engines.collocation.transcription import IpoptStopError, Solution, Transcription
 from optivelo.engines.collocation.warm import recording
-from optivelo.engines.launch import join_launch, solve_from_standing, standing_launch
+from optivelo.engines.launch import JoinedCheck, solve_from_standing, standing_launch
 from optivelo.errors import InfeasibleError, SolverError
 from optivelo.model.problem import Objective, Problem
 from optivelo.ride.plan import Plan
@@ -79,6 +79,8 @@ SETTLED = 1e-3
 """How far below the first least-energy solve an energy must lie to be refused from it, unrefined [-]."""
 ROOT_SOLVES = 16
 """Most re-plans of Problem 1 in the search for ``T`` [-]."""
+_TOLERANCES = (settings.TIME_RTOL, settings.ENERGY_RTOL, settings.SPEED_TOLERANCE_MPS)
+"""The engine's time, energy and speed tolerances, as the launch's joined check takes them [-, -, m/s]."""
 FIRST_CURVATURE = 0.2
 """The first step's model, ``E(T) - E_min = a E_min ((T* - T) / T*)^2``, with this ``a`` [-] (measured on the
 bundled FIT ride: 0.2 at 3 h); only the first re-plan's time depends on it."""
@@ -87,11 +89,11 @@ bundled FIT ride: 0.2 at 3 h); only the first re-plan's time depends on it."""
 def collocation_plan(problem: Problem, options: CollocationOptions | None = None) -> Plan:
     """The collocation engine's verified plan, from standing through the launch (:func:`solve_from_standing`)."""
     if problem.boundary.standing_start:  # the transcription starts rolling: the launch first, at full power
-        tolerances = (settings.TIME_RTOL, settings.ENERGY_RTOL, settings.SPEED_TOLERANCE_MPS)
         rolling = partial(solve_collocation, options=options)
         # the launch joined to the engine's plan and verified as a whole inside the engine, with the balance
         # of W': one re-simulation
-        return solve_from_standing(problem, rolling, *tolerances, finishing=rolling, w_prime_rtol=settings.W_PRIME_RTOL)
+        w_prime_rtol = settings.W_PRIME_RTOL
+        return solve_from_standing(problem, rolling, *_TOLERANCES, finishing=rolling, w_prime_rtol=w_prime_rtol)
     return solve_collocation(problem, options)
 
 
@@ -172,10 +174,12 @@ class _Priced:
             multiplier = price_w if own.kind == "min-energy" else (1.0 / price_w if price_w > 0.0 else math.inf)
             whole = replace(self.problem, objective=own)
             plan = replace(plan, problem=replace(plan.problem, objective=own), lagrange_multiplier=multiplier)
-            if self.stop_m is not None and self.launch is not None:
-                plan = join_launch(whole, plan, self.stop_m, self.launch)
+            if self.stop_m is not None and self.launch is not None:  # the launch joined, the whole ride checked
+                plan = JoinedCheck(whole, self.stop_m, self.launch, _TOLERANCES)(plan)
+            else:
+                plan = replace(plan, verification=verify_plan(plan, tolerances=TOLERANCES))
             plan.solver["lagrange_multiplier_w"] = price_w
-            return replace(plan, verification=verify_plan(plan, tolerances=TOLERANCES))
+            return plan
 
         return verified_plan(transcription, solution, self.solves, time.perf_counter(), accept)
 
