@@ -58,6 +58,7 @@ import gc
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from optivelo.budget import add_max_seconds
@@ -66,6 +67,8 @@ from optivelo.errors import InputError
 from optivelo.units import parse_speed
 
 if TYPE_CHECKING:
+    from optivelo.commands.overlap import ForkedCall
+    from optivelo.io.courses import CourseSamples, ImportedCourse
     from optivelo.model.problem import Objective, Problem
     from optivelo.ride.plan import Plan
 
@@ -228,23 +231,13 @@ def _run(args: argparse.Namespace) -> None:
         raise InputError("--start", "applies with --weather only")
     objective = _objective(args)
     check_rider_file(rider_file, objective)
+    reading = _course_reading(args)  # in a child process, while the engines load here
     # the engines and the readers only now, not at the top: a mistake above is said without loading them
     from optivelo.engines.dispatch import solve
     from optivelo.engines.fastest import fastest_summary, solve_fastest
-    from optivelo.io.courses import DEFAULT_CLEANING, import_course
     from optivelo.ride.baselines import pacing_summary, with_baselines
 
-    imported = import_course(
-        args.course,
-        args.resolution,
-        laps=args.laps,
-        part=args.part,
-        max_gap_m=args.max_gap,
-        flat_if_missing=args.flat,
-        altitude_m=args.altitude,
-        ignore_crc=args.ignore_crc,
-        cleaning=None if args.no_clean else DEFAULT_CLEANING,
-    )
+    imported = _imported_course(args, reading)
     print(imported.summary())
     method = args.method or "auto"
 
@@ -280,6 +273,48 @@ def _run(args: argparse.Namespace) -> None:
             segments = pd.DataFrame(card)
         for path in write_outputs(plan, **outputs, segments=segments, start_time=start_time):
             print(f"wrote {path}")
+
+
+def _course_reading(args: argparse.Namespace) -> ForkedCall[CourseSamples] | None:
+    """Start reading and cleaning a GPS course file in a forked child (:class:`~optivelo.commands.overlap.ForkedCall`).
+
+    ``None`` for a CSV course (read as it is, at no cost worth a child).
+    """
+    if Path(args.course).suffix.lower() == ".csv":
+        return None
+    # needed on both sides (the elevation's banded solves; numba's BLAS, scipy.optimize): loaded once, before the fork
+    import scipy.linalg  # noqa: F401
+
+    from optivelo.commands.overlap import ForkedCall
+
+    return ForkedCall(lambda: _course_samples(args))
+
+
+def _course_samples(args: argparse.Namespace) -> CourseSamples:
+    """The course file's track and samples (:func:`~optivelo.io.courses.course_samples`), before its fields."""
+    from optivelo.io.courses import DEFAULT_CLEANING, course_samples, read_track
+
+    track = read_track(args.course, args.part, args.max_gap, ignore_crc=args.ignore_crc)
+    return course_samples(
+        track,
+        args.resolution,
+        laps=args.laps,
+        max_gap_m=args.max_gap,
+        flat_if_missing=args.flat,
+        altitude_m=args.altitude,
+        cleaning=None if args.no_clean else DEFAULT_CLEANING,
+    )
+
+
+def _imported_course(args: argparse.Namespace, reading: ForkedCall[CourseSamples] | None) -> ImportedCourse:
+    """The course of the file: the child's samples made a course, or (a CSV course) read here."""
+    if reading is None:
+        from optivelo.io.courses import import_course
+
+        return import_course(args.course, args.resolution, laps=args.laps, part=args.part)
+    import scipy.interpolate  # noqa: F401 - the fields' PCHIP, loaded while the child still reads
+
+    return reading.result().imported()
 
 
 def _objective(args: argparse.Namespace) -> Objective | None:

@@ -58,8 +58,10 @@ __all__ = [
     "DEFAULT_CLEANING",
     "DEFAULT_HEADING_SMOOTHING_M",
     "DEFAULT_RESOLUTION_M",
+    "CourseSamples",
     "ImportedCourse",
     "course_from_track",
+    "course_samples",
     "import_course",
     "read_course",
     "read_track",
@@ -225,7 +227,7 @@ def import_course(
         course, notes = csv_course(file, resolution_m, name)
         return ImportedCourse(course, None, None, notes=notes)
     track = read_track(file, part, max_gap_m, distance_source, ignore_crc=ignore_crc)
-    return course_from_track(
+    return course_samples(
         track,
         resolution_m,
         laps=laps,
@@ -235,7 +237,7 @@ def import_course(
         cleaning=cleaning,
         heading_smoothing_m=heading_smoothing_m,
         name=name,
-    )
+    ).imported()
 
 
 def course_from_track(
@@ -260,6 +262,60 @@ def course_from_track(
     >>> imported.course.name, round(imported.course.length_m)
     ('korita-zbevnica part 1 x 2', 17395)
     """
+    return course_samples(
+        track,
+        resolution_m,
+        laps=laps,
+        max_gap_m=max_gap_m,
+        flat_if_missing=flat_if_missing,
+        altitude_m=altitude_m,
+        cleaning=cleaning,
+        heading_smoothing_m=heading_smoothing_m,
+        name=name,
+    ).imported()
+
+
+@dataclass(frozen=True)
+class CourseSamples:
+    """A course made of a track up to its fields: arrays, the track and what was done (all picklable).
+
+    What :func:`course_samples` computes (reading aside, the whole cost of a course:
+    cleaning, road distances, headings); :meth:`imported` interpolates the fields.
+    """
+
+    track: Track
+    grid_m: FloatArray
+    road_m: FloatArray
+    elevation_m: FloatArray
+    heading_deg: FloatArray | None
+    columns: dict[str, FloatArray]
+    label: str
+    report: ElevationReport | None
+    laps: int
+    notes: tuple[str, ...]
+
+    def imported(self) -> ImportedCourse:
+        """The course: the elevation (on the road's distances) and the heading (on the grid) interpolated."""
+        heading = None if self.heading_deg is None else Field.from_samples(self.grid_m, self.heading_deg)
+        course = Course(
+            self.grid_m, Field.from_samples(self.road_m, self.elevation_m), heading, self.label, columns=self.columns
+        )
+        return ImportedCourse(course, self.track, self.report, self.laps, self.notes)
+
+
+def course_samples(
+    track: Track,
+    resolution_m: float | None = None,
+    *,
+    laps: int = 1,
+    max_gap_m: float = DEFAULT_MAX_GAP_M,
+    flat_if_missing: bool = False,
+    altitude_m: float | None = None,
+    cleaning: ElevationCleaning | None = DEFAULT_CLEANING,
+    heading_smoothing_m: float = DEFAULT_HEADING_SMOOTHING_M,
+    name: str | None = None,
+) -> CourseSamples:
+    """:func:`course_from_track` up to the fields (the same parameters): ``course_samples(...).imported()``."""
     if isinstance(laps, bool) or not isinstance(laps, int) or laps < 1:
         raise InputError("laps", f"must be a whole number of laps, at least 1, got {laps!r}")
     if not np.isfinite(heading_smoothing_m) or heading_smoothing_m < 0.0:
@@ -278,16 +334,15 @@ def course_from_track(
     columns: dict[str, FloatArray] = {"distance_m": grid}
     if track.has_positions:
         flat_heading = route_heading_deg(distance, latitude, longitude, flat_grid, heading_smoothing_m)
-        heading = Field.from_samples(grid, np.interp(horizontal, flat_grid, flat_heading))
+        heading = np.interp(horizontal, flat_grid, flat_heading)
         known = np.isfinite(latitude) & np.isfinite(longitude)
         columns["latitude_deg"] = np.interp(horizontal, distance[known], latitude[known])
         columns["longitude_deg"] = np.interp(horizontal, distance[known], np.unwrap(longitude[known], period=360.0))
     label = name if name is not None else track.name if laps == 1 else f"{track.name} x {laps}"
-    course = Course(grid, Field.from_samples(road_at, profile_m), heading, label, columns=columns)
     if not track.has_positions:
         notes.append("the file has no positions: the course has no heading, so a wind can only be along the route")
     report = None if cleaned is None else cleaned.report.on_road(profile_at, road_at)
-    return ImportedCourse(course, track, report, laps, tuple(notes))
+    return CourseSamples(track, grid, road_at, profile_m, heading, columns, label, report, laps, tuple(notes))
 
 
 def read_course(
