@@ -5,29 +5,35 @@ from __future__ import annotations
 import argparse
 import os
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from optivelo.commands import plan as plan_command
-from optivelo.commands.overlap import ForkedCall
+from optivelo.commands.overlap import ForkedCall, can_fork
 from optivelo.errors import InputError
 from optivelo.io.courses import DEFAULT_CLEANING, import_course
 
 DATA = Path(__file__).parent.parent / "data"
 RIDE = DATA / "garmin-fenix-5-bike.fit"
 
-forks = pytest.mark.skipif(not hasattr(os, "fork"), reason="no os.fork on this platform")
+
+@pytest.fixture
+def forks() -> None:
+    """Skip where this process does not fork: the platform, or threads another test left running."""
+    if not can_fork():
+        pytest.skip("no fork here: the platform, or other threads running in this process")
 
 
-@forks
+@pytest.mark.usefixtures("forks")
 def test_the_result_is_the_childs() -> None:
     here = os.getpid()
     assert ForkedCall(os.getpid).result() != here
 
 
-@forks
+@pytest.mark.usefixtures("forks")
 def test_a_child_that_fails_leaves_the_work_to_the_parent_which_raises_its_own_error() -> None:
     parent = os.getpid()
 
@@ -45,11 +51,30 @@ def test_a_child_that_fails_leaves_the_work_to_the_parent_which_raises_its_own_e
         ForkedCall(everywhere).result()
 
 
-@forks
+@pytest.mark.usefixtures("forks")
 def test_a_result_that_does_not_pickle_is_made_here() -> None:
     parent = os.getpid()
     made = ForkedCall(lambda: (os.getpid(), lambda: None)).result()
     assert made[0] == parent
+
+
+@pytest.mark.usefixtures("forks")
+def test_a_child_not_waited_for_is_ended(tmp_path: Path) -> None:
+    mark = tmp_path / "pid"
+
+    def wait_long() -> None:
+        mark.write_text(str(os.getpid()))
+        time.sleep(60)
+
+    call = ForkedCall(wait_long)
+    for _ in range(1000):
+        if mark.exists() and mark.read_text():
+            break
+        time.sleep(0.01)
+    pid = int(mark.read_text())
+    call.close()
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)  # ended and reaped
 
 
 def test_no_fork_while_another_thread_runs() -> None:
@@ -72,7 +97,7 @@ def plan_arguments(course: Path, **given: object) -> argparse.Namespace:
     return argparse.Namespace(**{**options, **given})
 
 
-@forks
+@pytest.mark.usefixtures("forks")
 @pytest.mark.parametrize("laps", [1, 2])
 def test_the_plan_commands_course_read_in_a_child_is_import_courses(laps: int) -> None:
     args = plan_arguments(RIDE, laps=laps, max_gap=1e6)
@@ -91,7 +116,7 @@ def test_the_plan_commands_course_read_in_a_child_is_import_courses(laps: int) -
         assert np.array_equal(ours.course.columns[name], column)
 
 
-@forks
+@pytest.mark.usefixtures("forks")
 def test_a_broken_file_read_in_a_child_is_refused_as_import_course_refuses_it(tmp_path: Path) -> None:
     broken = tmp_path / "cut.fit"
     broken.write_bytes(RIDE.read_bytes()[:20])

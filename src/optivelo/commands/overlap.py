@@ -7,9 +7,10 @@ as it stands (nothing is imported again, and the child computes exactly what the
 command would); only a result is handed back, never an error: where the child
 fails in any way (an error, a crash, a result that does not pickle), the command
 does the work itself, and so raises its own error as it would have without a
-child. Where there is no ``os.fork`` or the process runs other threads (a fork
-copies only the calling thread, and with it any lock another thread held), the
-work is done in the process itself, when asked for.
+child. Where there is no ``os.fork``, on macOS (whose system libraries are not
+safe to fork), or where the process runs other threads (a fork copies only the
+calling thread, and with it any lock another thread held), the work is done in
+the process itself, when asked for.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import threading
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
-__all__ = ["ForkedCall"]
+__all__ = ["ForkedCall", "can_fork"]
 
 _T = TypeVar("_T")
 
@@ -40,14 +41,12 @@ class ForkedCall(Generic[_T]):
         self._function = function
         self._pid: int | None = None
         self._pipe = -1
-        if not hasattr(os, "fork") or threading.active_count() > 1:
+        if not can_fork():
             return
         read_end, write_end = os.pipe()
-        sys.stdout.flush()
-        sys.stderr.flush()
         pid = os.fork()
         if pid == 0:  # the child: the work, its result down the pipe, then out without Python's exit handlers
-            os.close(read_end)
+            os.close(read_end)  # (nor its buffers: what the parent had not yet printed is never printed twice)
             os._exit(_child(function, write_end))
         os.close(write_end)
         self._pid, self._pipe = pid, read_end
@@ -71,6 +70,19 @@ class ForkedCall(Generic[_T]):
             return self._function()
         result: _T = pickle.loads(payload)
         return result
+
+    def close(self) -> None:
+        """End a child still running (its result not asked for: the command failed meanwhile)."""
+        pid, self._pid = self._pid, None
+        if pid is not None:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            os.close(self._pipe)
+
+
+def can_fork() -> bool:
+    """Whether to fork: ``os.fork`` there, not macOS (where system libraries are not safe to fork), one thread."""
+    return hasattr(os, "fork") and sys.platform != "darwin" and threading.active_count() == 1
 
 
 def _child(function: Callable[[], object], pipe: int) -> int:

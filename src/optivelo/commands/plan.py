@@ -238,12 +238,16 @@ def _run(args: argparse.Namespace) -> None:
     objective = _objective(args)
     check_rider_file(rider_file, objective)
     reading = _course_reading(args)  # in a child process, while the engines load here
-    # the engines and the readers only now, not at the top: a mistake above is said without loading them
-    from optivelo.engines.dispatch import solve
-    from optivelo.engines.fastest import fastest_summary, solve_fastest
-    from optivelo.ride.baselines import pacing_summary, with_baselines
+    try:
+        # the engines and the readers only now, not at the top: a mistake above is said without loading them
+        from optivelo.engines.dispatch import solve
+        from optivelo.engines.fastest import fastest_summary, solve_fastest
+        from optivelo.ride.baselines import pacing_summary, with_baselines
 
-    imported = _imported_course(args, reading)
+        imported = _imported_course(args, reading)
+    finally:
+        if reading is not None:  # a child still running after a failure here (the time budget spent, ^C)
+            reading.close()
     print(imported.summary())
     method = args.method or "auto"
 
