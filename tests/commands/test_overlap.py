@@ -24,7 +24,7 @@ RIDE = DATA / "garmin-fenix-5-bike.fit"
 def forks() -> None:
     """Skip where this process does not fork: the platform, or threads another test left running."""
     if not can_fork():
-        pytest.skip("no fork here: the platform, or other threads running in this process")
+        pytest.skip(f"no fork here: the platform, or {threading.active_count() - 1} other threads running")
 
 
 @pytest.mark.usefixtures("forks")
