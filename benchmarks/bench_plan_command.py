@@ -14,7 +14,8 @@ and method (``auto``), the plan written as JSON.
 Each run is a fresh process (``python -m optivelo plan ...``): process start, imports,
 reading, cleaning, solve, verification, baselines, pace card, JSON. Printed per length:
 the median wall time and processor time (user + system of the child, from
-``getrusage``: on a busy machine the wall time grows with the load, the processor
+``getrusage``, with the child's own child that reads the course while the engines
+load: on a busy machine the wall time grows with the load, the processor
 time hardly), both per km, and the plan's own account of its solves. Cost linear in
 the length shows as a flat time per km.
 
