@@ -11,21 +11,23 @@ The requests are the page's (``format=view``), in its order, through the framewo
 ``first plan``
     the Plan button: the file read in the worker, the plan with every download rendered;
 ``slider drag``
-    a preview at each new time while the slider is dragged, on the plan's grid as the page asks
-    (or on ``--preview-step``'s): the course kept by the server, no downloads, each re-planned from
-    the previous plan on its grid (:mod:`optivelo.engines.collocation.warm`) where the collocation
-    engine runs, unless ``--cold`` (on a grid of its own, the first preview is planned cold);
+    a preview at each new time while the slider is dragged (``preview=1``), on the plan's grid as the
+    page asks (or on ``--preview-step``'s): the course kept by the server, no downloads, each re-planned
+    from the previous plan on its grid to the preview's looser IPOPT tolerance
+    (:mod:`optivelo.engines.collocation.warm`) where the collocation engine runs, unless ``--cold``
+    (on a grid of its own, the first preview is planned cold);
 ``slider release``
     the time the slider is let go at, on the plan's grid, with its downloads (answered once the plan
-    is made; the worker writes the files after), re-planned from the last plan on that grid;
+    is made; the worker writes the files after), planned as ``optivelo plan`` plans it;
     ``files written`` adds the wait for the HTML report's link;
 ``slider back``
     a time already planned, answered from the server's kept answers.
 
 Each row gives the median wall time from the request to the answer, and the median CPU
-time of the worker process (with each request's engine, its seconds, and for the collocation
-engine its IPOPT iterations, ``w`` marking a warm solve) (for a request with downloads, its files included; ``os.times``
-of the children), which depends less on what else runs on the machine.
+time of the worker process (for a request with downloads, its files included; ``os.times``
+of the children), which depends less on what else runs on the machine; then each request's
+engine, its seconds, and for the collocation engine its IPOPT iterations (``w`` marking a
+warm solve, ``p`` a preview's).
 
 Courses: ``edge810``, the 41 km recording
 ``tests/data/corpus/Edge810-Vector-2013-08-16-15-35-10.fit`` with a plain rider (80 kg,
@@ -102,10 +104,12 @@ def course_file(name: str, folder: Path) -> Path:
 def timed(
     client: TestClient, course: Path, rider: str, target: str, step_m: float, downloads: bool, files: bool = False
 ) -> tuple[float, float, str]:
-    """Wall and worker CPU seconds of one request of the page, and the engine with its own seconds (or the error)."""
+    """Wall and worker CPU seconds of one request of the page, and the engine with its own seconds (or the error).
+
+    A request without ``downloads`` is a preview (the slider dragged), as the page sends it.
+    """
     fields = {"rider": rider, "target": target, "resolution": str(step_m), "format": "view"}
-    if downloads:
-        fields["downloads"] = "1"
+    fields["downloads" if downloads else "preview"] = "1"
     before = os.times()
     started = time.perf_counter()
     answer = client.post("/api/plan", files={"course": (course.name, course.read_bytes())}, data=fields)
@@ -121,7 +125,8 @@ def timed(
         return seconds, cpu, f"{answer.status_code} {body}"
     solver = body["plan"]["solver"]
     solves = solver.get("solves", [])
-    iterations = "+".join(f"{solve['iterations']}{'w' if solve.get('warm') else ''}" for solve in solves)
+    iterations = "+".join(f"{solve['iterations']}{'p' if solve.get('preview') else 'w' if solve.get('warm') else ''}"
+                          for solve in solves)  # fmt: skip
     engine = f"{solver['method']} {solver['seconds']:.2f} s"
     return seconds, cpu, engine + (f" ({iterations} it.)" if iterations else "")
 

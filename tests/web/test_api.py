@@ -311,18 +311,24 @@ def test_the_slider_re_plans_from_the_last_plan_and_gets_the_cold_plan(circle: P
     with TestClient(create_app()) as slider, TestClient(create_app()) as cold:
         assert post(slider, circle, "6:40", method="collocation").status_code == 200
         assert len(slider.app.state.server.warm_starts) == 1
-        moved = post(slider, circle, "6:50", method="collocation")
+        moved = post(slider, circle, "6:50", method="collocation", preview="1")  # the slider dragged to 6:50
         fresh = post(cold, circle, "6:50", method="collocation")
-        assert moved.status_code == 200, moved.text
-        assert fresh.status_code == 200, fresh.text
+        released = post(slider, circle, "6:50", method="collocation")  # let go there: planned as the command does
+        for answer in (moved, fresh, released):
+            assert answer.status_code == 200, answer.text
         warm_plan, cold_plan = moved.json(), fresh.json()
         assert "warm_start" in warm_plan["solver"]
+        assert warm_plan["solver"]["preview"] is True
         assert "warm_start" not in cold_plan["solver"]
+        assert "preview" not in cold_plan["solver"]
         assert warm_plan["verification"]
-        assert warm_plan["time_s"] == pytest.approx(cold_plan["time_s"], rel=1e-4)
+        assert abs(warm_plan["verification"]["time_error_s"]) <= TIME_RTOL * 410.0  # re-simulated, checked
+        assert warm_plan["time_s"] == pytest.approx(410.0, rel=1e-6)
         assert warm_plan["energy_j"] == pytest.approx(cold_plan["energy_j"], rel=1e-4)
+        assert _plan_fields(released) == _plan_fields(fresh)  # the release is the cold plan, not a re-plan
         # a time beyond the reach of the last plan: the cold path's answer
-        too_fast, cold_too_fast = (post(server, circle, "3:00", method="collocation") for server in (slider, cold))
+        too_fast, cold_too_fast = (post(server, circle, "3:00", method="collocation", preview="1")
+                                   for server in (slider, cold))  # fmt: skip
         assert too_fast.status_code == cold_too_fast.status_code == 422
         assert too_fast.json() == cold_too_fast.json()
 
@@ -332,8 +338,8 @@ def test_a_preview_on_a_coarser_grid_is_a_verified_plan_warm_started_apart_from_
     # the page's slider: a plan on the 10 m grid, previews on a 40 m grid while dragged, the plan on release
     with TestClient(create_app()) as slider:
         first = post(slider, circle, "6:40", method="collocation", resolution="10")
-        preview = post(slider, circle, "6:50", method="collocation", resolution="40")
-        dragged = post(slider, circle, "7:00", method="collocation", resolution="40")
+        preview = post(slider, circle, "6:50", method="collocation", resolution="40", preview="1")
+        dragged = post(slider, circle, "7:00", method="collocation", resolution="40", preview="1")
         released = post(slider, circle, "7:00", method="collocation", resolution="10")
         assert len(slider.app.state.server.warm_starts) == 2  # one for each grid
     for answer in (first, preview, dragged, released):
@@ -346,10 +352,10 @@ def test_a_preview_on_a_coarser_grid_is_a_verified_plan_warm_started_apart_from_
              for plan in (preview_plan, released_plan)]  # fmt: skip
     assert steps[0] == pytest.approx(40.0, rel=1e-3)  # the coarse grid
     assert steps[1] == pytest.approx(10.0, rel=1e-3)
-    # a coarse preview never starts from a fine plan, nor the plan on release from a preview
+    # a coarse preview never starts from a fine plan; the plan on release starts from none
     assert "warm_start" not in preview_plan["solver"]
     assert warm_from_s(dragged_plan) == pytest.approx(410.0, abs=1.0)  # the preview at 6:50
-    assert warm_from_s(released_plan) == pytest.approx(400.0, abs=1.0)  # the plan at 6:40
+    assert "warm_start" not in released_plan["solver"]
 
 
 def warm_from_s(plan: dict[str, Any]) -> float:

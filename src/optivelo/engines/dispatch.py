@@ -92,7 +92,7 @@ def solve(problem: Problem, method: str = "exact") -> Plan:
         raise
 
 
-def solve_warm(problem: Problem, method: str, warm: WarmStart | None) -> Plan:
+def solve_warm(problem: Problem, method: str, warm: WarmStart | None, preview: bool = False) -> Plan:
     """:func:`solve`, from the warm start of the previous plan where the collocation engine would run.
 
     That is for ``"collocation"``, and for ``"auto"`` where it runs the collocation engine
@@ -108,6 +108,10 @@ def solve_warm(problem: Problem, method: str, warm: WarmStart | None) -> Plan:
     warm : WarmStart or None
         The previous plan's of the same course and rider, with an objective of the same kind
         (:func:`~optivelo.engines.collocation.warm.recording`).
+    preview : bool
+        Re-plan from ``warm`` as a preview (:func:`~optivelo.engines.collocation.warm.resolve`): a
+        verified plan of the target to a looser IPOPT tolerance. Without a warm start, the plan is
+        :func:`solve`'s.
     """
     if warm is None or method not in ("auto", "collocation"):
         return solve(problem, method)
@@ -120,7 +124,7 @@ def solve_warm(problem: Problem, method: str, warm: WarmStart | None) -> Plan:
     from optivelo.engines.collocation.warm import WarmStartError, resolve
 
     try:
-        plan = resolve(warm, problem)
+        plan = resolve(warm, problem, preview=preview)
     except WarmStartError:
         return solve(problem, method)
     if reason is not None:

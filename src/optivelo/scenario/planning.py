@@ -376,6 +376,7 @@ def plan_course(
     start_speed_mps: float | None = None,
     end_speed_mps: float | None = None,
     warm: WarmStart | None = None,
+    preview: bool = False,
 ) -> Plan:
     """Plan a course for a rider: the verified plan ``optivelo plan`` prints.
 
@@ -398,6 +399,9 @@ def plan_course(
     warm : WarmStart, optional
         The previous plan's of this course and rider with another target of the same kind, to start
         the collocation engine from (:func:`~optivelo.engines.dispatch.solve_warm`); the plan is the same.
+    preview : bool
+        With ``warm``, a preview (the web page's slider while dragged): re-planned to a looser IPOPT
+        tolerance, verified as any plan, without the baselines.
 
     Returns
     -------
@@ -420,8 +424,8 @@ def plan_course(
         if objective is None:
             plan = solve_fastest(problem, method)
         else:
-            plan = solve(problem, method) if warm is None else solve_warm(problem, method, warm)
-        return with_baselines(plan)
+            plan = solve(problem, method) if warm is None else solve_warm(problem, method, warm, preview)
+        return plan if preview else with_baselines(plan)
 
 
 def _objective_table(objective: Objective) -> dict[str, Any]:

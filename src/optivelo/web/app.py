@@ -21,6 +21,12 @@
     under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans). They are
     written by the worker after the plan is answered; a download asked for
     before they are written waits for them.
+``preview`` (optional, with ``format=json`` or ``view``, without ``downloads``)
+    ``1`` asks for a preview, what the page's target-time slider shows while it is dragged:
+    re-planned from the last collocation plan of the same course, rider file, wind, method and
+    kind of goal (:mod:`~optivelo.engines.collocation.warm`, ``resolve(..., preview=True)``), IPOPT
+    stopped at a looser tolerance; a verified plan of the target all the same (``plan.solver.preview``
+    is true), without the baselines. Without a warm start it is the full plan.
 
 Answers: 200 with the plan or the file; 400 ``{"error", "key"}`` for bad input (a
 course of more than :data:`~optivelo.web.service.MAX_GRID_POINTS` grid points too, key ``resolution``);
@@ -39,9 +45,10 @@ hash of every field of the request), so that the same request again -- the slide
 moved back to a time already planned -- is answered at once with the same
 verified plan. The last collocation plan of each course, rider file, wind, method and
 kind of goal is kept as a warm start (:data:`KEPT_WARM_STARTS`,
-:mod:`~optivelo.engines.collocation.warm`): the next time or energy asked for (the
-slider moved on) is re-planned from it, on its mesh, and is the same plan, verified,
-as a cold one; where the warm start gives none, the plan is made cold. The parsed
+:mod:`~optivelo.engines.collocation.warm`): a preview (the slider dragged on) is
+re-planned from it, on its mesh, a verified plan of its own target; where the warm start
+gives none, the plan is made cold. Every other plan is made as ``optivelo plan`` makes it
+(cold): the same plan, its JSON the command's. The parsed
 courses, the answers, the warm starts and the rendered downloads are kept in small
 bounded caches; nothing else is shared between requests.
 """
@@ -175,6 +182,7 @@ class PlanRequest:
     method: str
     options: service.CourseOptions
     downloads: bool
+    preview: bool = False
 
 
 @dataclass
@@ -339,6 +347,7 @@ async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
     file_format = _text(form, "format") or "json"
     if file_format not in (*service.FORMATS, "view"):
         raise InputError("format", f"must be one of {', '.join((*service.FORMATS, 'view'))}, got {file_format!r}")
+    downloads = (_text(form, "downloads") or "") == "1" and file_format == "view"
     return PlanRequest(
         course_name=_SAFE_NAME.sub("_", Path(course.filename or "course").name)[:100],
         course_bytes=content,
@@ -353,7 +362,8 @@ async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
             laps=_number(form, "laps", int, 1) or 1,
             flat=(_text(form, "flat") or "").lower() in ("1", "true", "yes", "on"),
         ),
-        downloads=(_text(form, "downloads") or "") == "1" and file_format == "view",
+        downloads=downloads,
+        preview=(_text(form, "preview") or "") == "1" and file_format in ("json", "view") and not downloads,
     )
 
 
@@ -399,11 +409,13 @@ def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) ->
     """Plan the course in a worker process (read there too unless cached) and answer; cache a course read fast.
 
     A request made before with every field the same is answered from :data:`KEPT_ANSWERS` without a worker.
+    A preview starts from the warm start of its course, rider, wind, method and kind of goal; every plan
+    the collocation engine makes (a preview or not) leaves its own there for the next preview.
     """
     key = (hashlib.sha256(fields.course_bytes).hexdigest(), Path(fields.course_name).suffix.lower(), fields.options)
     # every field, the file's name too (the view shows it)
     request_key = (key, fields.course_name, fields.rider_toml, fields.target, fields.wind, fields.method,
-                   fields.file_format, fields.downloads)  # fmt: skip
+                   fields.file_format, fields.downloads, fields.preview)  # fmt: skip
     imported = server.courses.get(key)
     kind = service.target_kind(fields.target)
     warm_key = None if kind is None else (key, fields.rider_toml, fields.wind, fields.method, kind)
@@ -413,7 +425,7 @@ def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) ->
         if answer is None:
             downloads = Downloads() if fields.downloads else None
             later = None if downloads is None else downloads.settle
-            warm = None if warm_key is None else server.warm_starts.get(warm_key)
+            warm = None if warm_key is None or not fields.preview else server.warm_starts.get(warm_key)
             answer = server.runner.run(partial(_task, imported, path, fields, warm), cancelled, later)
             if answer[0] == "ok":
                 content, _, read_s, kept = answer[1]
@@ -448,10 +460,10 @@ def _task(
 ) -> tuple[bytes, None, float, WarmStart | None] | Staged:
     """In the worker process: the plan, rendered as asked, the reading time [s] and the plan's warm start.
 
-    The course is read here, under the time limit, unless the server has it already. The plan starts
-    from ``warm`` where the collocation engine runs (the same plan, :func:`~optivelo.engines.dispatch.solve_warm`),
-    and its own warm start (``None`` for another engine's) goes back to the server for the next
-    request. The files of ``downloads`` are written after the view is sent (a
+    The course is read here, under the time limit, unless the server has it already. A preview starts
+    from ``warm`` where the collocation engine runs (:func:`~optivelo.engines.dispatch.solve_warm`), and
+    the plan's own warm start (``None`` for another engine's) goes back to the server for the next
+    preview. The files of ``downloads`` are written after the view is sent (a
     :class:`~optivelo.web.worker.Staged` answer): the page shows the plan without waiting for them
     (the HTML report alone takes seconds).
     """
@@ -462,7 +474,7 @@ def _task(
     read_s = time.perf_counter() - started
     with recording() as kept:
         plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent,
-                                   warm)  # fmt: skip
+                                   warm, fields.preview)  # fmt: skip
     if plan.solver.get("method") != "collocation":
         kept.kept.clear()  # another engine's plan: a solve inside it (the fastest ride) starts nothing
     if fields.file_format != "view":

@@ -202,6 +202,7 @@ def plan_course(
     method: str,
     folder: Path,
     warm: WarmStart | None = None,
+    preview: bool = False,
 ) -> Plan:
     """The verified plan of a course for a rider file's text and a goal, as ``optivelo plan`` makes it.
 
@@ -224,6 +225,9 @@ def plan_course(
         The previous plan's of this course, rider file, wind and method with a goal of the same
         kind (:func:`target_kind`), to start the collocation engine from: the same plan, sooner
         (:func:`~optivelo.engines.dispatch.solve_warm`).
+    preview : bool
+        A preview of the slider while dragged, re-planned from ``warm`` to a looser IPOPT tolerance
+        (:func:`~optivelo.engines.collocation.warm.resolve`): verified as any plan, without the baselines.
 
     Raises
     ------
@@ -249,7 +253,8 @@ def plan_course(
         field = "rider" if error.field == str(rider_path) else error.field
         message = str(error).removeprefix(f"{error.field}: ").replace(str(rider_path), "rider")  # said once, by field
         raise InputError(field, message) from None
-    return planning.plan_course(imported, rider_file, objective, method=method, wind=wind_vector, warm=warm)
+    return planning.plan_course(imported, rider_file, objective, method=method, wind=wind_vector, warm=warm,
+                                preview=preview)  # fmt: skip
 
 
 def target_kind(target: str) -> str | None:

@@ -46,7 +46,18 @@ from optivelo.errors import BudgetExceededError, OptiveloError
 from optivelo.model.problem import Problem
 from optivelo.ride.plan import Plan
 
-__all__ = ["WARM_IPOPT", "WARM_MAX_ITERATIONS", "Recording", "WarmStart", "WarmStartError", "recording", "resolve"]
+__all__ = [
+    "PREVIEW_GRADING",
+    "PREVIEW_IPOPT",
+    "PREVIEW_TOLERANCE",
+    "WARM_IPOPT",
+    "WARM_MAX_ITERATIONS",
+    "Recording",
+    "WarmStart",
+    "WarmStartError",
+    "recording",
+    "resolve",
+]
 
 _PUSH = 1e-6
 """IPOPT's initial barrier parameter and its pushes of the warm start's primal and dual values off their bounds [-]."""
@@ -100,6 +111,32 @@ raised to ``mu`` over their gap (44 from 1e-6, 39 from 1e-8, 105 from 1e-11, on 
 ``barrier_tol_factor`` 100 to 1e4 (43-45; 39 with a faster fall of ``mu``); a secant prediction from the
 two previous plans (44 monotone, 53 probing, against 39); the start's kinetic energy re-solved at the
 mesh's new nodes (:meth:`~optivelo.engines.collocation.transcription.Solution.on`: the same iterations).
+"""
+
+
+PREVIEW_TOLERANCE = 1e-8
+"""IPOPT's ``tol`` of a preview (:func:`resolve` with ``preview``), and its barrier parameter's start [-].
+
+A preview is the plan the web page shows while its target-time slider is dragged: a plan of that
+target, re-simulated and checked with the engine's tolerances as any plan is, but IPOPT stops once
+the scaled program's error is below 1e-8 instead of 1e-10. Its energy lies within some 2e-6 of the
+full plan's (the check allows 1e-4); its controls may stay up to 1e-3 off their bounds, so that its
+phases can hold short cruises a full plan rides at a bound. Measured 2026-12-18 (in-process, the 41 km
+Edge 810 recording, a drag from 1:30:00 to 1:34:00 a minute at a time, load 8-10 so CPU only): 18-21
+iterations a preview instead of 39-46 (the monotone rule from ``mu = 1e-8`` needs two barrier stages,
+not four), no mesh repair, the energies 1.1e-6 to 2.2e-6 above the full re-plans'. At 1e-7 (from
+``mu = 1e-7``) 15-22 iterations, but the spurious switches of its mixed controls graded the next meshes
+from 13,362 to 43,963 intervals with a repair; from the first plan each time instead (not chained), a
+drag 4 minutes away failed its warm start and was planned cold.
+"""
+PREVIEW_IPOPT: dict[str, Any] = {**WARM_IPOPT, "ipopt.tol": PREVIEW_TOLERANCE, "ipopt.mu_init": PREVIEW_TOLERANCE}
+"""IPOPT's options for a preview, set over the engine's: :data:`WARM_IPOPT` to :data:`PREVIEW_TOLERANCE`."""
+PREVIEW_GRADING = (0.2, 1.2)
+"""The first step [m] and the growth [-] of a preview's mesh around the warm start's switches (:func:`_regraded`).
+
+A full re-plan grades them from 2 cm by 1.1 (some 65 nodes either side of each switch); a preview from
+0.2 m by 1.2 (some 21): measured as :data:`PREVIEW_TOLERANCE` says, the drag's meshes 10,343 to 11,227
+intervals instead of 13,362 to 17,085, none repaired (0.2 m by 1.5: one repair in four).
 """
 
 
@@ -165,7 +202,7 @@ def recording() -> Iterator[Recording]:
         SOLVED.reset(token)
 
 
-def resolve(warm: WarmStart, problem: Problem) -> Plan:
+def resolve(warm: WarmStart, problem: Problem, preview: bool = False) -> Plan:
     """The verified plan of ``problem`` from ``warm``, the last plan of the same course and rider with another target.
 
     Parameters
@@ -176,6 +213,9 @@ def resolve(warm: WarmStart, problem: Problem) -> Plan:
         The same course, rider, resistance, wind and boundary as ``warm``'s problem, an objective of the
         same kind with another target; from standing, the launch (:func:`~optivelo.engines.launch.solve_from_standing`)
         first, as the engine does.
+    preview : bool
+        A preview: IPOPT stops at :data:`PREVIEW_TOLERANCE` (:data:`PREVIEW_IPOPT`) on a mesh graded
+        by :data:`PREVIEW_GRADING`; the plan is checked as any other (``solver["preview"]`` is true).
 
     Returns
     -------
@@ -197,16 +237,18 @@ def resolve(warm: WarmStart, problem: Problem) -> Plan:
     try:
         problem.objective.check_rider(problem.rider)
         if problem.boundary.standing_start:
-            rolling = partial(_resolved, warm)  # the launch joined and the whole ride checked once, as cold
+            rolling = partial(_resolved, warm, preview=preview)  # the launch joined, the whole ride checked once
             return solve_from_standing(problem, rolling, TIME_RTOL, ENERGY_RTOL, SPEED_TOLERANCE_MPS, finishing=rolling)
-        return _resolved(warm, problem)
+        return _resolved(warm, problem, preview=preview)
     except BudgetExceededError:
         raise
     except OptiveloError as error:
         raise WarmStartError(f"the warm start gave no plan: {error}") from error
 
 
-def _resolved(warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] | None = None) -> Plan:
+def _resolved(
+    warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] | None = None, preview: bool = False
+) -> Plan:
     """The plan of a rolling ``problem`` on the warm start's mesh, from its solution (see :func:`resolve`).
 
     ``finish`` checks the plan in place of its own check, as in
@@ -224,9 +266,11 @@ def _resolved(warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] 
         raise WarmStartError(f"the warm start's mesh covers {mesh[0]:g} to {mesh[-1]:g} m, the course "
                              f"{course.start_m:g} to {course.end_m:g} m")  # fmt: skip
     check_before_solving(problem)
-    mesh = _regraded(warm)
-    transcription = Transcription(problem, warm.options)
-    transcription.ipopt_settings = dict(WARM_IPOPT)
+    options = warm.options
+    grading = PREVIEW_GRADING if preview else (options.first_step_m, options.growth)
+    mesh = _regraded(warm, *grading)
+    transcription = Transcription(problem, options)
+    transcription.ipopt_settings = dict(PREVIEW_IPOPT if preview else WARM_IPOPT)
     try:
         solution = transcription.solve(mesh, _guess(warm, transcription, mesh))
     except IpoptStopError as stop:
@@ -244,7 +288,11 @@ def _resolved(warm: WarmStart, problem: Problem, finish: Callable[[Plan], Plan] 
         f"re-planned on the mesh of the previous plan ({warm.kind}, target {_target_text(warm)}; graded again "
         "around its switches), "
         "IPOPT started from its primal and dual values"
+        + (f"; a preview: IPOPT's tolerance {PREVIEW_TOLERANCE:g}" if preview else "")
     )
+    if preview:
+        plan.solver["preview"] = True
+        solves[0]["preview"] = True
     return plan
 
 
@@ -256,8 +304,8 @@ def _target_text(warm: WarmStart) -> str:
     return f"{float(solution.energy_j[-1]):.0f} J"
 
 
-def _regraded(warm: WarmStart) -> FloatArray:
-    """The warm start's mesh [m], graded again around its switching points from ``first_step_m`` by ``growth``.
+def _regraded(warm: WarmStart, first_step_m: float, growth: float) -> FloatArray:
+    """The warm start's mesh [m], graded again around its switching points from ``first_step_m`` [m] by ``growth``.
 
     The engine's refined mesh grades its switches from ``switch_first_step_m`` by
     ``switch_growth`` (0.2 m by 1.5), fine for some 20 m either side; a new target moves the
@@ -274,10 +322,9 @@ def _regraded(warm: WarmStart) -> FloatArray:
     13,362, 14,725, 16,048, 17,226 and 18,548 over five re-plans a minute apart; the 92.6 km
     garmin-edge-500 recording from 29,328 to 43,753 on the first).
     """
-    solution, options = warm.solution, warm.options
+    solution = warm.solution
     mesh = solution.distance_m
-    graded = [graded_around(mesh, switch, options.first_step_m, options.growth)
-              for switch in switch_estimates(solution).tolist()]
+    graded = [graded_around(mesh, switch, first_step_m, growth) for switch in switch_estimates(solution).tolist()]
     return np.unique(np.concatenate([mesh, *graded]))
 
 
