@@ -358,6 +358,23 @@ def test_a_preview_on_a_coarser_grid_is_a_verified_plan_warm_started_apart_from_
     assert "warm_start" not in released_plan["solver"]
 
 
+@pytest.mark.slow
+def test_a_preview_starts_from_the_kept_plan_of_the_nearest_time(circle: Path) -> None:
+    # a slider dragged out to 7:30 and back to 6:45: the preview at 6:45 starts from the plan at 6:40
+    with TestClient(create_app()) as slider:
+        answers = [post(slider, circle, target, method="collocation", **fields) for target, fields in
+                   (("6:40", {}), ("7:30", {"preview": "1"}), ("6:45", {"preview": "1"}))]  # fmt: skip
+        kept = next(iter(slider.app.state.server.warm_starts._entries.values()))
+    for answer in answers:
+        assert answer.status_code == 200, answer.text
+    far, back = answers[1].json(), answers[2].json()
+    assert warm_from_s(far) == pytest.approx(400.0, abs=1.0)
+    assert warm_from_s(back) == pytest.approx(400.0, abs=1.0)  # not the preview at 7:30
+    assert back["time_s"] == pytest.approx(405.0, rel=1e-6)
+    assert abs(back["verification"]["time_error_s"]) <= TIME_RTOL * 405.0
+    assert sorted(target for target, _ in kept) == [400.0, 405.0, 450.0]
+
+
 def warm_from_s(plan: dict[str, Any]) -> float:
     """The time of the plan a re-plan started from [s] (the solver's ``warm_start`` says it, the launch left out)."""
     found = re.search(r"target ([0-9.]+) s", plan["solver"]["warm_start"])

@@ -168,7 +168,8 @@ def test_the_slider_previews_while_dragged_and_plans_on_release(server: str, bro
     # the requests' grid steps recorded: the preview's is the plan's (a coarser one is slower, see the page)
     driver.execute_script(
         "window.sent = []; const original = window.fetch;"
-        "window.fetch = (url, init) => { window.sent.push([init.body.get('resolution'), init.body.has('downloads')]);"
+        "window.fetch = (url, init) => { window.sent.push([init.body.get('resolution'), init.body.has('downloads'),"
+        " init.body.has('preview')]);"
         " return original(url, init); };"
     )
 
@@ -189,7 +190,38 @@ def test_the_slider_previews_while_dragged_and_plans_on_release(server: str, bro
     assert headline_time(driver).startswith("0:07:10")
     assert driver.find_element(By.ID, "target-time").get_attribute("value") == "0:07:10"
     assert driver.find_elements(By.CSS_SELECTOR, "#downloads a[data-format=fit]")
-    assert driver.execute_script("return window.sent;") == [["10", False], ["10", True]]  # preview, then the plan
+    assert driver.execute_script("return window.sent;") == [["10", False, True], ["10", True, False]]  # preview, plan
+
+
+def test_a_stale_preview_is_not_shown(server: str, browser: object, circle: Path) -> None:
+    # the answer of the slider's first preview comes last (held back in the page, past the request's abort):
+    # the page shows the plan of the time the slider was last moved to, not the stale one
+    driver = browser
+    driver.get(server + "/")
+    driver.find_element(By.ID, "course-file").send_keys(str(circle))
+    target = driver.find_element(By.ID, "target-time")
+    target.clear()
+    target.send_keys("0:06:30")
+    driver.find_element(By.ID, "plan-button").click()
+    wait = WebDriverWait(driver, 90)
+    wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#downloads a[data-format=fit]"))
+    driver.execute_script(
+        "window.held = 0; const original = window.fetch;"
+        "window.fetch = (url, init) => {"
+        "  if (init.body.get('target') !== '0:07:00') return original(url, init);"
+        "  return original(url, { ...init, signal: undefined }).then(answer => answer.json()).then(body => new Promise("
+        "    done => setTimeout(() => { window.held += 1; done(new Response(JSON.stringify(body))); }, 4000)));"
+        "};"
+    )
+    slider = driver.find_element(By.ID, "slider")
+    driver.execute_script("arguments[0].value = 420; arguments[0].dispatchEvent(new Event('input'));", slider)
+    time.sleep(1.0)  # the first preview sent (after the page's 250 ms pause), its answer held back
+    driver.execute_script("arguments[0].value = 440; arguments[0].dispatchEvent(new Event('input'));", slider)
+    wait.until(lambda d: d.find_element(By.ID, "message").text.startswith("Preview: the plan for 0:07:20"))
+    wait.until(lambda d: d.execute_script("return window.held;") == 1)  # the stale answer has come
+    time.sleep(0.5)
+    assert headline_time(driver).startswith("0:07:20")
+    assert driver.find_element(By.ID, "message").text.startswith("Preview: the plan for 0:07:20")
 
 
 def test_an_infeasible_goal_is_explained_on_the_page(server: str, browser: object, circle: Path) -> None:

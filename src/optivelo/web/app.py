@@ -43,12 +43,12 @@ reading options), so that the next request with it (the slider) starts from the
 parsed course. An answer the worker made is kept too (:data:`KEPT_ANSWERS`, by the
 hash of every field of the request), so that the same request again -- the slider
 moved back to a time already planned -- is answered at once with the same
-verified plan. The last collocation plan of each course, rider file, wind, method and
-kind of goal is kept as a warm start (:data:`KEPT_WARM_STARTS`,
+verified plan. The last collocation plans of each course, rider file, wind, method and
+kind of goal are kept as warm starts (:data:`KEPT_WARM_STARTS`, :data:`WARM_STARTS_PER_GOAL`,
 :mod:`~optivelo.engines.collocation.warm`): a preview (the slider dragged on) is
-re-planned from it, on its mesh, a verified plan of its own target; where the warm start
-gives none, the plan is made cold. Every other plan is made as ``optivelo plan`` makes it
-(cold): the same plan, its JSON the command's. The parsed
+re-planned from the one whose target is nearest, on its mesh: a verified plan of its own
+target; where the warm start gives none, the plan is made cold. Every other plan is made
+as ``optivelo plan`` makes it (cold): the same plan, its JSON the command's. The parsed
 courses, the answers, the warm starts and the rendered downloads are kept in small
 bounded caches; nothing else is shared between requests.
 """
@@ -93,7 +93,15 @@ from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRun
 if TYPE_CHECKING:  # the collocation package imports CasADi
     from optivelo.engines.collocation.warm import WarmStart
 
-__all__ = ["KEPT_ANSWERS", "KEPT_COURSES", "KEPT_PLANS", "KEPT_WARM_STARTS", "MAX_UPLOAD_BYTES", "create_app"]
+__all__ = [
+    "KEPT_ANSWERS",
+    "KEPT_COURSES",
+    "KEPT_PLANS",
+    "KEPT_WARM_STARTS",
+    "MAX_UPLOAD_BYTES",
+    "WARM_STARTS_PER_GOAL",
+    "create_app",
+]
 
 MAX_UPLOAD_BYTES = 20 * 1024 * 1024
 """Largest course file accepted [bytes]."""
@@ -108,8 +116,14 @@ KEPT_PLANS = 16
 KEPT_ANSWERS = 32
 """How many answers of the worker are kept, so that a request made again is not planned again."""
 KEPT_WARM_STARTS = 8
-"""How many warm starts of the collocation engine are kept (:mod:`~optivelo.engines.collocation.warm`), one for
-each course, rider file, wind, method and kind of goal: the slider's next time re-plans from the last plan."""
+"""For how many courses, rider files, winds, methods and kinds of goal warm starts of the collocation engine are
+kept (:mod:`~optivelo.engines.collocation.warm`): the slider's next preview re-plans from one of them."""
+WARM_STARTS_PER_GOAL = 4
+"""How many warm starts are kept for each (the last plans'): a preview starts from the one whose target is nearest.
+
+A preview far from its warm start costs a mesh repair (measured 2026-12-18 on the 41 km Edge 810 recording,
+load 6: from 1:35:00 back to 1:29:00, 30 + 14 iterations where a minute's move took 18-21), and a slider
+dragged back and forth comes back near a plan it has passed."""
 
 _DISCONNECT_POLL_S = 0.5
 """How often a request in progress looks whether its client is still there [s]."""
@@ -417,26 +431,35 @@ def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) ->
     request_key = (key, fields.course_name, fields.rider_toml, fields.target, fields.wind, fields.method,
                    fields.file_format, fields.downloads, fields.preview)  # fmt: skip
     imported = server.courses.get(key)
-    kind = service.target_kind(fields.target)
-    warm_key = None if kind is None else (key, fields.rider_toml, fields.wind, fields.method, kind)
+    goal = service.goal(fields.target)
+    warm_key = None if goal is None else (key, fields.rider_toml, fields.wind, fields.method, goal[0])
+    kept_starts: list[tuple[float, WarmStart]] = (server.warm_starts.get(warm_key) if warm_key else None) or []
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
         path = _course_file(Path(folder), fields)
         answer = server.answers.get(request_key)
         if answer is None:
             downloads = Downloads() if fields.downloads else None
             later = None if downloads is None else downloads.settle
-            warm = None if warm_key is None or not fields.preview else server.warm_starts.get(warm_key)
+            warm = _nearest(kept_starts, goal[1]) if fields.preview and goal is not None else None
             answer = server.runner.run(partial(_task, imported, path, fields, warm), cancelled, later)
             if answer[0] == "ok":
                 content, _, read_s, kept = answer[1]
-                if kept is not None and warm_key is not None:
-                    server.warm_starts.put(warm_key, kept)
+                if kept is not None and warm_key is not None and goal is not None:
+                    others = [pair for pair in kept_starts if pair[0] != goal[1]]
+                    server.warm_starts.put(warm_key, [(goal[1], kept), *others][:WARM_STARTS_PER_GOAL])
                 answer = ("ok", (content, downloads, read_s))
                 server.answers.put(request_key, answer)
         response = _response(server, fields, answer, path)
     if answer[0] == "ok" and imported is None and server.courses.get(key) is None and answer[1][2] < CACHE_READ_SECONDS:
         threading.Thread(target=_cache_course, args=(server.courses, key, fields), daemon=True).start()
     return response
+
+
+def _nearest(kept: list[tuple[float, WarmStart]], target: float) -> WarmStart | None:
+    """The warm start of the kept ``(target, warm start)`` pairs whose target is nearest ``target`` [s or J]."""
+    if not kept:
+        return None
+    return min(kept, key=lambda pair: abs(pair[0] - target))[1]
 
 
 def _course_file(folder: Path, fields: PlanRequest) -> Path:

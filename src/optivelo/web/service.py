@@ -39,10 +39,10 @@ __all__ = [
     "WARM_MODULES",
     "CourseOptions",
     "FileFormat",
+    "goal",
     "import_upload",
     "plan_course",
     "render",
-    "target_kind",
     "view_dict",
     "warm_up",
 ]
@@ -223,7 +223,7 @@ def plan_course(
         The request's folder, where the rider file is written to be read as ``optivelo plan`` reads it.
     warm : WarmStart, optional
         The previous plan's of this course, rider file, wind and method with a goal of the same
-        kind (:func:`target_kind`), to start the collocation engine from: the same plan, sooner
+        kind (:func:`goal`), to start the collocation engine from: the same plan, sooner
         (:func:`~optivelo.engines.dispatch.solve_warm`).
     preview : bool
         A preview of the slider while dragged, re-planned from ``warm`` to a looser IPOPT tolerance
@@ -257,16 +257,22 @@ def plan_course(
                                 preview=preview)  # fmt: skip
 
 
-def target_kind(target: str) -> str | None:
-    """The kind of the goal ``target`` names (``"min-energy"`` for a time, ``"min-time"`` for an energy).
+def goal(target: str) -> tuple[str, float] | None:
+    """The kind of the goal ``target`` names (``"min-energy"`` for a time, ``"min-time"`` for an energy) and its value.
 
-    ``None`` for the fastest ride, and for a goal that does not parse (its plan says why).
+    The value is the time [s] or the energy [J]. ``None`` for the fastest ride, and for a goal that
+    does not parse (its plan says why).
+
+    Examples
+    --------
+    >>> goal("1:05:00"), goal("fastest")
+    (('min-energy', 3900.0), None)
     """
     try:
         objective = planning.parse_target(target)
     except InputError:
         return None
-    return None if objective is None else objective.kind
+    return None if objective is None else (objective.kind, float(objective.target))
 
 
 def render(plan: Plan, file_format: str, folder: Path) -> bytes:

@@ -54,6 +54,27 @@ def test_a_re_plan_is_the_cold_plan_of_its_new_time(change_s: float) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("change_s", [60.0, -90.0])
+def test_a_preview_is_a_verified_plan_of_its_time_near_the_cold_plan(change_s: float) -> None:
+    # the slider's preview: IPOPT stopped at PREVIEW_TOLERANCE, the plan checked all the same
+    problem = maronski1994_fig3_problem()
+    time_s, _, _, warm = _kept(problem)
+    moved = replace(problem, objective=Objective.min_energy(time_s + change_s))
+    with recording() as kept:
+        plan = resolve(warm, moved, preview=True)
+    cold = solve_collocation(moved, OPTIONS)
+    assert plan.solver["preview"] is True
+    assert plan.solver["solves"][0]["preview"]
+    assert plan.verification  # re-simulated, within the engine's tolerances
+    assert abs(plan.verification["time_error_s"]) <= TIME_RTOL * plan.time_s
+    assert plan.time_s == pytest.approx(time_s + change_s, rel=1e-6)  # the time asked for
+    assert plan.energy_j == pytest.approx(cold.energy_j, rel=ENERGY_RTOL)
+    assert kept.last is not None  # the next preview starts from it
+    # the full re-plan of the same time is not a preview
+    assert "preview" not in resolve(warm, moved).solver
+
+
+@pytest.mark.slow
 def test_a_re_plan_of_least_time_is_the_cold_plan_of_its_new_energy() -> None:
     problem = maronski1994_fig3_problem()
     _, energy_j, _, _ = _kept(problem)
