@@ -136,7 +136,11 @@ PREVIEW_GRADING = (0.2, 1.2)
 
 A full re-plan grades them from 2 cm by 1.1 (some 65 nodes either side of each switch); a preview from
 0.2 m by 1.2 (some 21): measured as :data:`PREVIEW_TOLERANCE` says, the drag's meshes 10,343 to 11,227
-intervals instead of 13,362 to 17,085, none repaired (0.2 m by 1.5: one repair in four).
+intervals instead of 13,362 to 17,085, none repaired (0.2 m by 1.5: one repair in four; 0.5 m by 1.3:
+two). Tried without a gain: ``mu`` from 1e-9 (17-21 iterations, the same CPU within the noise); a
+preview's mesh built afresh from the course grid with the corners graded from 2 m by 1.2 instead of the
+warm start's (7,647 intervals, but the refined solve's splits lost: 489 phases, then repairs, 3,747 phases
+and 20,689 intervals on the second preview).
 """
 
 
