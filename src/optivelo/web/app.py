@@ -125,8 +125,13 @@ A preview far from its warm start costs a mesh repair (measured 2026-12-18 on th
 load 6: from 1:35:00 back to 1:29:00, 30 + 14 iterations where a minute's move took 18-21), and a slider
 dragged back and forth comes back near a plan it has passed."""
 
-_DISCONNECT_POLL_S = 0.5
-"""How often a request in progress looks whether its client is still there [s]."""
+_DISCONNECT_POLL_S = 0.05
+"""How often a request in progress looks whether its client is still there [s].
+
+A preview the slider has moved past is aborted by the page; its worker, still solving, takes a core
+from the next preview until it is killed. Measured 2026-12-18 against ``optivelo serve`` (Edge 810
+previews cut off by the client after 0.8 s, load 5-6): from the abort to the worker's end 0.34-0.38 s
+with this at 0.5 s and the worker runner's poll at 0.2 s, 0.17-0.25 s at 0.05 s both."""
 
 LOG = logging.getLogger("optivelo.web")
 _SAFE_NAME = re.compile(r"[^A-Za-z0-9._ -]")

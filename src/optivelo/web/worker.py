@@ -57,8 +57,8 @@ DEFAULT_MAX_SECONDS = DEFAULT_SERVE_MAX_SECONDS
 
 _GRACE_S = 2.0
 """How long past the budget a child that did not stop itself is waited for before it is killed [s]."""
-_POLL_S = 0.2
-"""How often a waiting request looks whether it was cancelled [s]."""
+_POLL_S = 0.05
+"""How often a waiting request looks whether it was cancelled [s] (a stale preview's worker killed sooner)."""
 
 FORK_LOCK = threading.Lock()
 """Held while a child is forked, and by any thread of the server that may import a module: a fork while
