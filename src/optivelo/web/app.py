@@ -21,6 +21,12 @@
     under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans). They are
     written by the worker after the plan is answered; a download asked for
     before they are written waits for them.
+``preview`` (optional, with ``format=json`` or ``view``, without ``downloads``)
+    ``1`` asks for a preview, what the page's target-time slider shows while it is dragged:
+    re-planned from the last collocation plan of the same course, rider file, wind, method and
+    kind of goal (:mod:`~optivelo.engines.collocation.warm`, ``resolve(..., preview=True)``), IPOPT
+    stopped at a looser tolerance; a verified plan of the target all the same (``plan.solver.preview``
+    is true), without the baselines. Without a warm start it is the full plan.
 
 Answers: 200 with the plan or the file; 400 ``{"error", "key"}`` for bad input (a
 course of more than :data:`~optivelo.web.service.MAX_GRID_POINTS` grid points too, key ``resolution``);
@@ -37,11 +43,12 @@ reading options), so that the next request with it (the slider) starts from the
 parsed course. An answer the worker made is kept too (:data:`KEPT_ANSWERS`, by the
 hash of every field of the request), so that the same request again -- the slider
 moved back to a time already planned -- is answered at once with the same
-verified plan. The last collocation plan of each course, rider file, wind, method and
-kind of goal is kept as a warm start (:data:`KEPT_WARM_STARTS`,
-:mod:`~optivelo.engines.collocation.warm`): the next time or energy asked for (the
-slider moved on) is re-planned from it, on its mesh, and is the same plan, verified,
-as a cold one; where the warm start gives none, the plan is made cold. The parsed
+verified plan. The last collocation plans of each course, rider file, wind, method and
+kind of goal are kept as warm starts (:data:`KEPT_WARM_STARTS`, :data:`WARM_STARTS_PER_GOAL`,
+:mod:`~optivelo.engines.collocation.warm`): a preview (the slider dragged on) is
+re-planned from the one whose target is nearest, on its mesh: a verified plan of its own
+target; where the warm start gives none, the plan is made cold. Every other plan is made
+as ``optivelo plan`` makes it (cold): the same plan, its JSON the command's. The parsed
 courses, the answers, the warm starts and the rendered downloads are kept in small
 bounded caches; nothing else is shared between requests.
 """
@@ -86,7 +93,15 @@ from optivelo.web.worker import DEFAULT_MAX_SECONDS, FORK_LOCK, Answer, SolveRun
 if TYPE_CHECKING:  # the collocation package imports CasADi
     from optivelo.engines.collocation.warm import WarmStart
 
-__all__ = ["KEPT_ANSWERS", "KEPT_COURSES", "KEPT_PLANS", "KEPT_WARM_STARTS", "MAX_UPLOAD_BYTES", "create_app"]
+__all__ = [
+    "KEPT_ANSWERS",
+    "KEPT_COURSES",
+    "KEPT_PLANS",
+    "KEPT_WARM_STARTS",
+    "MAX_UPLOAD_BYTES",
+    "WARM_STARTS_PER_GOAL",
+    "create_app",
+]
 
 MAX_UPLOAD_BYTES = 20 * 1024 * 1024
 """Largest course file accepted [bytes]."""
@@ -101,11 +116,22 @@ KEPT_PLANS = 16
 KEPT_ANSWERS = 32
 """How many answers of the worker are kept, so that a request made again is not planned again."""
 KEPT_WARM_STARTS = 8
-"""How many warm starts of the collocation engine are kept (:mod:`~optivelo.engines.collocation.warm`), one for
-each course, rider file, wind, method and kind of goal: the slider's next time re-plans from the last plan."""
+"""For how many courses, rider files, winds, methods and kinds of goal warm starts of the collocation engine are
+kept (:mod:`~optivelo.engines.collocation.warm`): the slider's next preview re-plans from one of them."""
+WARM_STARTS_PER_GOAL = 4
+"""How many warm starts are kept for each (the last plans'): a preview starts from the one whose target is nearest.
 
-_DISCONNECT_POLL_S = 0.5
-"""How often a request in progress looks whether its client is still there [s]."""
+A preview far from its warm start costs a mesh repair (measured 2026-12-18 on the 41 km Edge 810 recording,
+load 6: from 1:35:00 back to 1:29:00, 30 + 14 iterations where a minute's move took 18-21), and a slider
+dragged back and forth comes back near a plan it has passed."""
+
+_DISCONNECT_POLL_S = 0.05
+"""How often a request in progress looks whether its client is still there [s].
+
+A preview the slider has moved past is aborted by the page; its worker, still solving, takes a core
+from the next preview until it is killed. Measured 2026-12-18 against ``optivelo serve`` (Edge 810
+previews cut off by the client after 0.8 s, load 5-6): from the abort to the worker's end 0.34-0.38 s
+with this at 0.5 s and the worker runner's poll at 0.2 s, 0.17-0.25 s at 0.05 s both."""
 
 LOG = logging.getLogger("optivelo.web")
 _SAFE_NAME = re.compile(r"[^A-Za-z0-9._ -]")
@@ -175,6 +201,7 @@ class PlanRequest:
     method: str
     options: service.CourseOptions
     downloads: bool
+    preview: bool = False
 
 
 @dataclass
@@ -339,6 +366,7 @@ async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
     file_format = _text(form, "format") or "json"
     if file_format not in (*service.FORMATS, "view"):
         raise InputError("format", f"must be one of {', '.join((*service.FORMATS, 'view'))}, got {file_format!r}")
+    downloads = (_text(form, "downloads") or "") == "1" and file_format == "view"
     return PlanRequest(
         course_name=_SAFE_NAME.sub("_", Path(course.filename or "course").name)[:100],
         course_bytes=content,
@@ -353,7 +381,8 @@ async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
             laps=_number(form, "laps", int, 1) or 1,
             flat=(_text(form, "flat") or "").lower() in ("1", "true", "yes", "on"),
         ),
-        downloads=(_text(form, "downloads") or "") == "1" and file_format == "view",
+        downloads=downloads,
+        preview=(_text(form, "preview") or "") == "1" and file_format in ("json", "view") and not downloads,
     )
 
 
@@ -399,32 +428,43 @@ def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) ->
     """Plan the course in a worker process (read there too unless cached) and answer; cache a course read fast.
 
     A request made before with every field the same is answered from :data:`KEPT_ANSWERS` without a worker.
+    A preview starts from the warm start of its course, rider, wind, method and kind of goal; every plan
+    the collocation engine makes (a preview or not) leaves its own there for the next preview.
     """
     key = (hashlib.sha256(fields.course_bytes).hexdigest(), Path(fields.course_name).suffix.lower(), fields.options)
     # every field, the file's name too (the view shows it)
     request_key = (key, fields.course_name, fields.rider_toml, fields.target, fields.wind, fields.method,
-                   fields.file_format, fields.downloads)  # fmt: skip
+                   fields.file_format, fields.downloads, fields.preview)  # fmt: skip
     imported = server.courses.get(key)
-    kind = service.target_kind(fields.target)
-    warm_key = None if kind is None else (key, fields.rider_toml, fields.wind, fields.method, kind)
+    goal = service.goal(fields.target)
+    warm_key = None if goal is None else (key, fields.rider_toml, fields.wind, fields.method, goal[0])
+    kept_starts: list[tuple[float, WarmStart]] = (server.warm_starts.get(warm_key) if warm_key else None) or []
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
         path = _course_file(Path(folder), fields)
         answer = server.answers.get(request_key)
         if answer is None:
             downloads = Downloads() if fields.downloads else None
             later = None if downloads is None else downloads.settle
-            warm = None if warm_key is None else server.warm_starts.get(warm_key)
+            warm = _nearest(kept_starts, goal[1]) if fields.preview and goal is not None else None
             answer = server.runner.run(partial(_task, imported, path, fields, warm), cancelled, later)
             if answer[0] == "ok":
                 content, _, read_s, kept = answer[1]
-                if kept is not None and warm_key is not None:
-                    server.warm_starts.put(warm_key, kept)
+                if kept is not None and warm_key is not None and goal is not None:
+                    others = [pair for pair in kept_starts if pair[0] != goal[1]]
+                    server.warm_starts.put(warm_key, [(goal[1], kept), *others][:WARM_STARTS_PER_GOAL])
                 answer = ("ok", (content, downloads, read_s))
                 server.answers.put(request_key, answer)
         response = _response(server, fields, answer, path)
     if answer[0] == "ok" and imported is None and server.courses.get(key) is None and answer[1][2] < CACHE_READ_SECONDS:
         threading.Thread(target=_cache_course, args=(server.courses, key, fields), daemon=True).start()
     return response
+
+
+def _nearest(kept: list[tuple[float, WarmStart]], target: float) -> WarmStart | None:
+    """The warm start of the kept ``(target, warm start)`` pairs whose target is nearest ``target`` [s or J]."""
+    if not kept:
+        return None
+    return min(kept, key=lambda pair: abs(pair[0] - target))[1]
 
 
 def _course_file(folder: Path, fields: PlanRequest) -> Path:
@@ -448,10 +488,10 @@ def _task(
 ) -> tuple[bytes, None, float, WarmStart | None] | Staged:
     """In the worker process: the plan, rendered as asked, the reading time [s] and the plan's warm start.
 
-    The course is read here, under the time limit, unless the server has it already. The plan starts
-    from ``warm`` where the collocation engine runs (the same plan, :func:`~optivelo.engines.dispatch.solve_warm`),
-    and its own warm start (``None`` for another engine's) goes back to the server for the next
-    request. The files of ``downloads`` are written after the view is sent (a
+    The course is read here, under the time limit, unless the server has it already. A preview starts
+    from ``warm`` where the collocation engine runs (:func:`~optivelo.engines.dispatch.solve_warm`), and
+    the plan's own warm start (``None`` for another engine's) goes back to the server for the next
+    preview. The files of ``downloads`` are written after the view is sent (a
     :class:`~optivelo.web.worker.Staged` answer): the page shows the plan without waiting for them
     (the HTML report alone takes seconds).
     """
@@ -462,7 +502,7 @@ def _task(
     read_s = time.perf_counter() - started
     with recording() as kept:
         plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent,
-                                   warm)  # fmt: skip
+                                   warm, fields.preview)  # fmt: skip
     if plan.solver.get("method") != "collocation":
         kept.kept.clear()  # another engine's plan: a solve inside it (the fastest ride) starts nothing
     if fields.file_format != "view":
