@@ -1,4 +1,5 @@
-"""The compiled Brent root of a quartic against scipy.optimize.brentq on the same function: one root, to the bit."""
+"""The compiled Brent roots (a quartic, the cruise condition) against scipy.optimize.brentq on the same function: one
+root, to the bit."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from optivelo.engines.exact import root_kernel
+from optivelo.model import dynamics
 
 RTOL = 4 * float(np.finfo(float).eps)
 
@@ -47,3 +49,23 @@ def test_the_compiled_root_says_where_scipy_would_raise() -> None:
     root, status = root_kernel.quartic_root(c, 0.0, 1.0, 0.0, 0.0, 1.0, 1e-10, RTOL, 100)
     assert status == root_kernel.CONVERGED
     assert abs(root - 0.5) < 1e-10
+
+
+def test_the_compiled_cruise_speed_is_scipys_brentq_root_of_the_cruise_condition_to_the_bit() -> None:
+    """``v^2 dR/dv = lambda`` (eqs. 19, 26) as the model's formulas in Python give it, winds and ``F_1`` included."""
+    rng = np.random.default_rng(2)
+    for _ in range(2000):
+        d, slope = rng.uniform(0.05, 0.5), rng.choice([0.0, rng.uniform(0.0, 2.0)])
+        tail, cross = rng.choice([0.0, rng.uniform(-8.0, 8.0)]), rng.choice([0.0, rng.uniform(-8.0, 8.0)])
+        multiplier = rng.uniform(1.0, 2e4)
+
+        def condition(v: float, d: float = d, tail: float = tail, cross: float = cross, slope: float = slope,
+                      multiplier: float = multiplier) -> float:
+            return v * v * (dynamics.drag_force_speed_derivative(d, v, tail, cross) + slope) - multiplier
+
+        lo, hi = max(tail, 0.0), max(tail, 0.0) + 64.0
+        if condition(lo) >= 0.0 or condition(hi) <= 0.0:
+            continue
+        speed, status = root_kernel.cruise_root(d, tail, cross, slope, multiplier, 0.5, lo, hi, 1e-300, RTOL, 200)
+        assert status == root_kernel.CONVERGED
+        assert speed == brentq(condition, lo, hi, xtol=1e-300, rtol=RTOL, maxiter=200)

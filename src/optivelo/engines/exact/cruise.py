@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.errors import NotAdmissibleError
+from optivelo.model import dynamics
 from optivelo.model.fields import Field
 from optivelo.model.problem import CourseInputs, Problem
 
@@ -89,18 +90,34 @@ def cruise_speed_at(problem: Problem, distance_m: float, multiplier_w: float, gu
     As :func:`cruise_speed` (the root above ``max(w_t, 0)``, where the left side grows
     with ``v``), by Brent's method to rounding; for uniform problems, where one root
     holds everywhere. Where a narrow bracket around ``guess_mps`` holds the root
-    (:data:`_GUESS_WIDTH`), Brent's method starts from it.
+    (:data:`_GUESS_WIDTH`), Brent's method starts from it. The bracket is found on
+    floats here, the root in it by :func:`~optivelo.engines.exact.root_kernel.cruise_root`
+    (scipy's steps compiled, the same root to the bit; scipy's own where that does not converge).
     """
-    from optivelo.engines.exact.roots import brentq
+    resistance = problem.resistance
+    tail, cross = (wind.at(distance_m) for wind in problem.wind_fields)
+    d = resistance.drag_coefficient_kg_per_m.at(distance_m)
+    slope = resistance.rolling_force_speed_slope_n_s_per_m.at(distance_m) if resistance.has_speed_dependent_rolling \
+        else 0.0
 
-    def condition(v: float) -> float:
-        return v * v * problem.point_resistance_speed_derivative(distance_m, v) - multiplier_w
+    def condition(v: float) -> float:  # Problem.point_resistance_speed_derivative, the inputs looked up once
+        return v * v * (dynamics.drag_force_speed_derivative(d, v, tail, cross) + slope) - multiplier_w
 
-    lo = max(problem.wind_fields[0].at(distance_m), 0.0)
+    def root(lo: float, hi: float) -> float:
+        from optivelo.engines.exact.root_kernel import CONVERGED, cruise_root
+
+        speed, status = cruise_root(d, tail, cross, slope, multiplier_w, 0.5, lo, hi, *_BRENT)
+        if status == CONVERGED:
+            return float(speed)
+        from optivelo.engines.exact.roots import brentq
+
+        return float(brentq(condition, lo, hi, xtol=_BRENT[0], rtol=_BRENT[1], maxiter=_BRENT[2]))
+
+    lo = max(tail, 0.0)
     if guess_mps is not None:
         below, above = guess_mps * (1.0 - _GUESS_WIDTH), guess_mps * (1.0 + _GUESS_WIDTH)
         if below > lo and condition(below) < 0.0 < condition(above):
-            return float(brentq(condition, below, above, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200))
+            return root(below, above)
     if condition(lo) > 0.0:
         inputs = problem.inputs(np.array([distance_m]))
         return float(cruise_speed(problem, inputs, multiplier_w)[0])  # raises, naming the point
@@ -109,7 +126,11 @@ def cruise_speed_at(problem: Problem, distance_m: float, multiplier_w: float, gu
         if condition(hi) >= 0.0:
             break
         lo, hi = hi, 2.0 * hi
-    return float(brentq(condition, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200))
+    return root(lo, hi)
+
+
+_BRENT = (1e-300, 4 * float(np.finfo(float).eps), 200)
+"""Brent's ``xtol`` [m/s], ``rtol`` [-] and ``maxiter`` for :func:`cruise_speed_at`: to rounding."""
 
 
 def _bracket(
