@@ -27,6 +27,7 @@ from optivelo.engines.exact.descents import DescentLimits, Envelope, exceeds_lim
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
 from optivelo.engines.exact.roots import brentq
+from optivelo.engines.exact.shared import shared_tables
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
 from optivelo.errors import NotAdmissibleError
 from optivelo.model import dynamics
@@ -79,7 +80,8 @@ class MieleFamily:
     def __init__(self, problem: Problem, start_arcs: StartArcs | None = None, memory: Memory | None = None) -> None:
         self.problem = problem
         self.grid = problem.course.distance_m
-        self.inputs = problem.inputs(self.grid)
+        self._shared = shared_tables(problem)
+        self.inputs = problem.inputs(self.grid) if self._shared is None else self._shared.inputs
         self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
         self._start_arcs: StartArcs = {} if start_arcs is None else start_arcs
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
@@ -106,14 +108,27 @@ class MieleFamily:
         """
         key = (forward, setting)
         if key not in self._arcs:
-            shared = (setting, self.problem.boundary.start_speed_mps, self.problem.boundary.floor_mps)
+            boundary = self.problem.boundary
+            shared = (setting, boundary.start_speed_mps, boundary.floor_mps)
             if forward and shared in self._start_arcs:
                 self._arcs[key] = self._start_arcs[shared]
             else:
-                self._arcs[key] = BoundaryArc(self.problem, forward, setting)
+                self._arcs[key] = self._shared_arc(forward, setting)
                 if forward:
                     self._start_arcs[shared] = self._arcs[key]
         return self._arcs[key]
+
+    def _shared_arc(self, forward: bool, setting: float) -> BoundaryArc:
+        """The boundary arc, from the tables shared with problems on the same course, rider, resistance and wind."""
+        boundary = self.problem.boundary
+        speed = boundary.start_speed_mps if forward else boundary.end_speed_mps
+        key = (forward, setting, speed, boundary.floor_mps)
+        tables = self._shared
+        if tables is None:
+            return BoundaryArc(self.problem, forward, setting)
+        if key not in tables.arcs:
+            tables.arcs[key] = BoundaryArc(self.problem, forward, setting)
+        return tables.arcs[key]
 
     def arc_on_grid(self, arc: BoundaryArc, count: int) -> tuple[int, FloatArray]:
         """The number of grid nodes the arc has reached, and its speed [m/s] at the first ``count`` from its origin.
@@ -204,14 +219,21 @@ class MieleFamily:
 
     def column_at(self, x: FloatArray, name: str) -> FloatArray:
         """One of the model's inputs (a field of :class:`~optivelo.model.problem.CourseInputs`) at sorted ``x`` [m]."""
+        return self.columns_at(x, (name,))[0]
+
+    def columns_at(self, x: FloatArray, names: tuple[str, ...]) -> tuple[FloatArray, ...]:
+        """:meth:`column_at` of each of ``names`` at sorted ``x`` [m], the grid searched once for all."""
         if x is self.grid:
-            return np.asarray(getattr(self.inputs, name))
+            return tuple(np.asarray(getattr(self.inputs, name)) for name in names)
         i = self._grid_index(x)
-        column = np.asarray(getattr(self.inputs, name))[i]
         off = np.flatnonzero(self.grid[i] != x)
-        if off.size:
-            column[off] = self._evaluated_column(x[off], name)
-        return column
+        columns = []
+        for name in names:
+            column = np.asarray(getattr(self.inputs, name))[i]
+            if off.size:
+                column[off] = self._evaluated_column(x[off], name)
+            columns.append(column)
+        return tuple(columns)
 
     def _evaluated_column(self, x: FloatArray, name: str) -> FloatArray:
         """One of the model's inputs at ``x`` [m]: the profile's from the course's fields, others from ``inputs``."""
@@ -230,12 +252,13 @@ class MieleFamily:
         """
         grid = self.grid
         last = grid.size - 1
-        if x.size >= 3:
-            k = int(np.searchsorted(grid, x[1]))
-            inner = np.arange(k, k + x.size - 2)
-            if inner[-1] <= last and grid[k] == x[1] and grid[inner[-1]] == x[-2] and np.all(grid[inner] == x[1:-1]):
-                ends = np.minimum(np.searchsorted(grid, x[[0, -1]]), last)
-                return np.concatenate((ends[:1], inner, ends[1:]))
+        if x.size <= _FEW_POINTS:  # a call into the compiled search costs more than numpy's on so few
+            return np.minimum(np.searchsorted(grid, x), last)
+        k = int(np.searchsorted(grid, x[1]))
+        inner = np.arange(k, k + x.size - 2)
+        if inner[-1] <= last and grid[k] == x[1] and grid[inner[-1]] == x[-2] and np.all(grid[inner] == x[1:-1]):
+            ends = np.minimum(np.searchsorted(grid, x[[0, -1]]), last)
+            return np.concatenate((ends[:1], inner, ends[1:]))
         from optivelo.model.kernels import sorted_positions
 
         return sorted_positions(grid, np.ascontiguousarray(x, dtype=float))
@@ -528,6 +551,9 @@ _SWITCH_RTOL = 4 * float(np.finfo(float).eps)
 """Brent's relative tolerance on a switching point [-] (the least scipy's brentq takes)."""
 _SWITCH_ITERATIONS = 100
 """Brent's iterations at most for a switching point [-] (scipy's brentq's default, which the fallback takes)."""
+
+_FEW_POINTS = 8
+"""Up to this many points :meth:`MieleFamily._grid_index` searches the grid by numpy [-]."""
 
 _FIRST_WINDOW = 32
 """Grid nodes from an arc's origin searched first for where it meets the cruise [-]."""

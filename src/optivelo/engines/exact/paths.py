@@ -168,6 +168,10 @@ class CruiseFamily(Protocol):
         """One of the model's inputs at sorted distances [m]."""
         ...
 
+    def columns_at(self, x: FloatArray, names: tuple[str, ...]) -> tuple[FloatArray, ...]:
+        """Some of the model's inputs at sorted distances [m]."""
+        ...
+
     def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
         """Drag and rolling resistance [N] at a speed on a uniform problem."""
         ...
@@ -291,7 +295,7 @@ class PathBuilder:
         speed = self.family.cruise_at(a, multiplier)
         drag, rolling = self.family.uniform_forces(speed)
         ends = np.array([a, b])
-        grade, elevation = self.family.column_at(ends, "grade"), self.family.column_at(ends, "elevation_m")
+        grade, elevation = self.family.columns_at(ends, ("grade", "elevation_m"))
         first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
         last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
         m, g = problem.rider.mass_kg, problem.gravity_mps2

@@ -1,0 +1,83 @@
+"""What the exact constructions of problems on one course, rider, resistance and wind share: inputs and boundary arcs.
+
+A sweep over the target time (or the energy) solves problems that differ in their
+objective alone: the model's inputs on the grid and the boundary arcs out of A and
+into B (at full power or coasting, from ``v_A`` or ``v_B``) are the same for all of
+them. :func:`shared_tables` keeps them for the last few such sets of objects, found by
+identity (``problem.course is ...``): the model's objects are frozen, and a variant
+made by ``dataclasses.replace`` keeps the ones it does not change. An arc's state at
+a distance does not depend on how far it has been integrated (its pieces follow from
+its origin in the same order whoever asks), so a problem that finds it integrated
+further takes the same switching points from it as from its own: the plans are the
+same to the bit as without sharing.
+
+The tables are kept per thread (a web server's threads do not extend one arc at
+once) and not for grids over :data:`MAX_SHARED_POINTS` points (their memory).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+from optivelo.model.problem import CourseInputs, Problem
+from optivelo.ride.arcs import BoundaryArc
+
+__all__ = ["MAX_SHARED_POINTS", "SHARED_SETS", "ArcKey", "SharedTables", "shared_tables"]
+
+ArcKey = tuple[bool, float, float, float]
+"""A boundary arc by ``(forward, eta, v at its origin [m/s], v_min [m/s])``."""
+
+MAX_SHARED_POINTS = 200_000
+"""Grids with more points than this share nothing [-] (their inputs alone take 64 bytes a point)."""
+
+SHARED_SETS = 4
+"""Sets of course, rider, resistance and wind whose tables are kept, the least recently used dropped first [-]."""
+
+
+@dataclass
+class SharedTables:
+    """The inputs on the grid and the boundary arcs of one course, rider, resistance, wind and gravity.
+
+    Attributes
+    ----------
+    owners : tuple
+        The course, rider, resistance and wind the tables belong to (held, so that their identities stay
+        theirs); the gravity is in the key.
+    inputs : CourseInputs
+        ``problem.inputs(course.distance_m)``; read, never written.
+    arcs : dict
+        Boundary arcs by :data:`ArcKey`, integrated as far as any problem asked.
+    """
+
+    owners: tuple[object, ...]
+    inputs: CourseInputs
+    arcs: dict[ArcKey, BoundaryArc] = field(default_factory=dict)
+
+
+_LOCAL = threading.local()
+
+
+def shared_tables(problem: Problem) -> SharedTables | None:
+    """The tables of the problem's course, rider, resistance, wind and gravity, made at the first call.
+
+    ``None`` for a grid of more than :data:`MAX_SHARED_POINTS` points (nothing shared).
+    """
+    grid = problem.course.distance_m
+    if grid.size > MAX_SHARED_POINTS:
+        return None
+    kept: OrderedDict[tuple[float, ...], SharedTables] | None = getattr(_LOCAL, "tables", None)
+    if kept is None:
+        kept = _LOCAL.tables = OrderedDict()
+    owners = (problem.course, problem.rider, problem.resistance, problem.wind)
+    key = (*(id(owner) for owner in owners), problem.gravity_mps2)
+    tables = kept.get(key)
+    if tables is not None and all(a is b for a, b in zip(tables.owners, owners, strict=True)):
+        kept.move_to_end(key)
+        return tables
+    tables = SharedTables(owners, problem.inputs(grid))
+    kept[key] = tables
+    while len(kept) > SHARED_SETS:
+        kept.popitem(last=False)
+    return tables
