@@ -168,10 +168,10 @@ def test_bad_options(options: dict[str, Any], field: str) -> None:
 
 
 def test_programming_errors_propagate(monkeypatch: pytest.MonkeyPatch) -> None:
-    def broken(source: object, method: str) -> None:
+    def broken(source: object) -> None:
         raise ZeroDivisionError("a bug, not a failed variant")
 
-    monkeypatch.setattr(sweep_module, "solve_scenario", broken)
+    monkeypatch.setattr(sweep_module, "load_scenario", broken)
     with pytest.raises(ZeroDivisionError):
         sweep(SCENARIO, GRID, n_jobs=1)
 
