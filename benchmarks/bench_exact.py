@@ -9,14 +9,17 @@ Tables:
   kernels compiled), and again with the cache filled (loaded from disk), beside the
   steady time of a solve in a running process;
 * Fig. 3 at 4,000 points (``maronski1994_fig2(resolution_m=40000/3999)``): the exact
-  engine with its verification, against a plain CasADi/IPOPT trapezoidal transcription
-  of the same grid (:func:`ipopt_fig3`, written here: the state equation (8) between the
-  nodes by the trapezoidal rule, ``t_B`` as a constraint, the energy as the objective);
-  and the exact engine from standing (``v_A = 0``);
+  engine with its verification, each solve on a new course object (nothing shared with the
+  solve before; and the same problem again, its inputs and boundary arcs shared), against
+  a plain CasADi/IPOPT trapezoidal transcription of the same grid (:func:`ipopt_fig3`, written
+  here: the state equation (8) between the nodes by the trapezoidal rule, ``t_B`` as a
+  constraint, the energy as the objective); and the exact engine from standing (``v_A = 0``);
 * the exact engine's time from 1,000 to 1,000,000 grid points on Fig. 3;
 * a hilly 200 km course at 10 m (``bench_engines.hilly``);
 * a steep course (:func:`steep`: 6 % grades, a coasting excursion around the descent);
-* a sweep of Fig. 3 variants (target times from 55 to 65 min) on two joblib workers.
+* a sweep of Fig. 3 variants (target times from 55 to 65 min, on one course: the exact engine
+  shares its inputs and boundary arcs) on two worker processes forked after the kernels are
+  loaded (``--sweep``: this table alone).
 
 Each time is a median of ``--repeats`` solves, as wall time and as the process's CPU
 time (the closer measure of the work on a machine loaded by other jobs). Not a test:
@@ -39,7 +42,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -122,24 +125,41 @@ def first_calls() -> None:
             print(f"| {label} | " + " | ".join(result.stdout.split()) + " |", flush=True)
 
 
+def fresh_courses(problem: Problem, count: int) -> Iterator[Problem]:
+    """``count`` copies of ``problem``, each on a new course object: nothing shared between their solves.
+
+    The exact engine shares the inputs and the boundary arcs of problems on the same
+    course, rider, resistance and wind objects (``engines/exact/shared.py``); a problem
+    on a copy of the course (equal, not the same object) is solved from nothing.
+    """
+    copies = [replace(problem, course=replace(problem.course)) for _ in range(count)]
+    return iter(copies)
+
+
 def fig3_table(repeats: int) -> None:
     problem = fig3(4_000)
     plan: Plan = solve_exact(problem)
-    exact_wall, exact_cpu = median_seconds(lambda: solve_exact(problem), repeats)
+    copies = fresh_courses(problem, repeats)
+    exact_wall, exact_cpu = median_seconds(lambda: solve_exact(next(copies)), repeats)
+    again_wall, again_cpu = median_seconds(lambda: solve_exact(problem), repeats)
     energy = ipopt_fig3(problem)
     ipopt_wall, ipopt_cpu = median_seconds(lambda: ipopt_fig3(problem), max(1, repeats // 3))
     print("| Fig. 3, 4,000 points | wall median [ms] | CPU median [ms] | energy [J] |")
     print("|---|---|---|---|")
-    print(f"| exact engine, with its verification | {1e3 * exact_wall:.1f} | {1e3 * exact_cpu:.1f} | "
-          f"{plan.energy_j:.1f} |")
+    print(f"| exact engine, with its verification (a new course object each solve) | {1e3 * exact_wall:.1f} | "
+          f"{1e3 * exact_cpu:.1f} | {plan.energy_j:.1f} |")
+    print(f"| exact engine, the same problem again (its inputs and boundary arcs shared) | {1e3 * again_wall:.1f} | "
+          f"{1e3 * again_cpu:.1f} | |")
     print(f"| IPOPT, plain trapezoidal transcription of the same grid | {1e3 * ipopt_wall:.0f} | "
           f"{1e3 * ipopt_cpu:.0f} | {energy:.1f} ({(energy - plan.energy_j) / plan.energy_j:+.1e}) |")
-    print(f"| IPOPT / exact | {ipopt_wall / exact_wall:.0f}x | {ipopt_cpu / exact_cpu:.0f}x | |", flush=True)
+    print(f"| IPOPT / exact (new course) | {ipopt_wall / exact_wall:.0f}x | {ipopt_cpu / exact_cpu:.0f}x | |",
+          flush=True)
     standing = replace(problem, boundary=replace(problem.boundary, start_speed_mps=0.0))
     plan = solve_exact(standing)
-    wall, cpu = median_seconds(lambda: solve_exact(standing), repeats)
-    print(f"| exact engine from standing, with its verification | {1e3 * wall:.1f} | {1e3 * cpu:.1f} | "
-          f"{plan.energy_j:.1f} |", flush=True)
+    copies = fresh_courses(standing, repeats)
+    wall, cpu = median_seconds(lambda: solve_exact(next(copies)), repeats)
+    print(f"| exact engine from standing, with its verification (a new course each solve) | {1e3 * wall:.1f} | "
+          f"{1e3 * cpu:.1f} | {plan.energy_j:.1f} |", flush=True)
 
 
 def growth_table(repeats: int) -> None:
@@ -190,19 +210,22 @@ def steep_table(repeats: int) -> None:
 
 
 def _solve_batch(times_s: list[float]) -> list[float]:
+    """The energies [J] of Fig. 3 at 4,001 points for target times [s], on one course (its arcs shared)."""
     base = fig3(4_001)
     return [solve_exact(replace(base, objective=replace(base.objective, time_s=t))).energy_j for t in times_s]
 
 
 def sweep_table() -> None:
-    from joblib import Parallel, delayed
+    """Fig. 3 variants on two worker processes forked after the kernels are loaded, and in this process alone."""
+    import multiprocessing
 
     times = np.linspace(3300.0, 3900.0, SWEEP_VARIANTS).tolist()
     batches = [times[i::8] for i in range(8)]
-    with Parallel(n_jobs=2) as parallel:
-        parallel(delayed(_solve_batch)(b[:2]) for b in batches[:2])  # start the workers, load the kernels
+    _solve_batch(times[:2])  # load the kernels here: the workers are forked with them
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        pool.map(_solve_batch, [times[:2], times[2:4]])  # each worker's first call
         start = time.perf_counter()
-        results = parallel(delayed(_solve_batch)(b) for b in batches)
+        results = pool.map(_solve_batch, batches, chunksize=1)
         seconds = time.perf_counter() - start
     solved = sum(len(r) for r in results)
     start = time.process_time()
@@ -210,7 +233,7 @@ def sweep_table() -> None:
     sequential = 40 / (time.process_time() - start)
     print("| sweep | variants | wall [s] | variants per second (wall) | one process, per CPU second |")
     print("|---|---|---|---|---|")
-    print(f"| Fig. 3, t_B from 55 to 65 min, 2 joblib workers | {solved} | {seconds:.2f} | {solved / seconds:.0f} | "
+    print(f"| Fig. 3, t_B from 55 to 65 min, 2 forked workers | {solved} | {seconds:.2f} | {solved / seconds:.0f} | "
           f"{sequential:.0f} |", flush=True)
 
 
@@ -218,8 +241,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="solves per timing (median)")
     parser.add_argument("--quick", action="store_true", help="Fig. 3 and the compile times only")
+    parser.add_argument("--sweep", action="store_true", help="the sweep of Fig. 3 variants only")
     arguments = parser.parse_args()
     print(f"Machine: {machine()}; load average {os.getloadavg()[0]:.1f} at the start (other jobs running)\n")
+    if arguments.sweep:
+        sweep_table()
+        return
     first_calls()
     print()
     fig3_table(arguments.repeats)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +32,7 @@ from optivelo.engines.exact.shared import shared_tables
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
 from optivelo.errors import NotAdmissibleError
 from optivelo.model import dynamics
+from optivelo.model.fields import Field
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.units import format_speed
@@ -202,47 +204,72 @@ class MieleFamily:
 
     def inputs_at(self, x: FloatArray) -> CourseInputs:
         """The model's inputs at sorted distances [m]: at the grid's nodes from :attr:`inputs`, evaluated elsewhere."""
-        grid = self.grid
-        if x is grid:
+        if x is self.grid:
             return self.inputs
-        i = self._grid_index(x)
-        on_grid = grid[i] == x
-        if np.all(on_grid):
-            return _take(self.inputs, i)
-        off = np.flatnonzero(~on_grid)
-        fresh = self.problem.inputs(x[off])
-        merged = _take(self.inputs, i)
-        for name, column in vars(merged).items():
-            if isinstance(column, np.ndarray):
-                column[off] = getattr(fresh, name)
-        return merged
+        given = vars(self.inputs)
+        names = tuple(name for name, column in given.items() if isinstance(column, np.ndarray))
+        return CourseInputs(**(given | dict(zip(names, self.columns_at(x, names), strict=True))))
 
     def column_at(self, x: FloatArray, name: str) -> FloatArray:
         """One of the model's inputs (a field of :class:`~optivelo.model.problem.CourseInputs`) at sorted ``x`` [m]."""
         return self.columns_at(x, (name,))[0]
 
     def columns_at(self, x: FloatArray, names: tuple[str, ...]) -> tuple[FloatArray, ...]:
-        """:meth:`column_at` of each of ``names`` at sorted ``x`` [m], the grid searched once for all."""
+        """:meth:`column_at` of each of ``names`` at sorted ``x`` [m] (fresh arrays), the grid searched once for all.
+
+        A column of a constant field is that value everywhere, taken from nothing; the others
+        are taken from :attr:`inputs` at the grid's nodes and evaluated at the other points.
+        """
         if x is self.grid:
             return tuple(np.asarray(getattr(self.inputs, name)) for name in names)
         i = self._grid_index(x)
         off = np.flatnonzero(self.grid[i] != x)
+        constants = self._constant_columns
         columns = []
         for name in names:
+            if name in constants:
+                columns.append(np.full(x.shape, constants[name]))
+                continue
             column = np.asarray(getattr(self.inputs, name))[i]
             if off.size:
                 column[off] = self._evaluated_column(x[off], name)
             columns.append(column)
         return tuple(columns)
 
+    @cached_property
+    def _constant_columns(self) -> dict[str, float]:
+        """The columns of :attr:`inputs` whose fields are constant, and their values (the grade's of a flat course)."""
+        elevation = self.problem.course.elevation_m.constant_value
+        values = {"elevation_m": elevation, "grade": None if elevation is None else 0.0}
+        values |= {name: source.constant_value for name, source in self._column_fields.items()}
+        return {name: value for name, value in values.items() if value is not None}
+
+    @cached_property
+    def _column_fields(self) -> dict[str, Field]:
+        """The fields of the columns of :attr:`inputs` but the profile's (``Problem.inputs``' own)."""
+        problem = self.problem
+        resistance = problem.resistance
+        tail, cross = problem.wind_fields
+        fields = {
+            "drag_coefficient_kg_per_m": resistance.drag_coefficient_kg_per_m,
+            "rolling_force_n": resistance.rolling_force_n,
+            "wind_tail_mps": tail,
+            "wind_cross_mps": cross,
+        }
+        if resistance.has_speed_dependent_rolling:
+            fields["rolling_force_speed_slope_n_s_per_m"] = resistance.rolling_force_speed_slope_n_s_per_m
+        return fields
+
     def _evaluated_column(self, x: FloatArray, name: str) -> FloatArray:
-        """One of the model's inputs at ``x`` [m]: the profile's from the course's fields, others from ``inputs``."""
+        """One of the model's inputs at ``x`` [m], from its field as ``Problem.inputs`` evaluates it."""
         course = self.problem.course
         if name == "grade":
             return course.grade(x)
         if name == "elevation_m":
             return course.elevation_m(x)
-        return np.asarray(getattr(self.problem.inputs(x), name))
+        if name == "distance_m":
+            return np.array(x, dtype=float)
+        return self._column_fields[name](x)
 
     def _grid_index(self, x: FloatArray) -> NDArray[np.intp]:
         """For sorted ``x`` [m], the index of the first grid node at or after each (clipped to the grid).
