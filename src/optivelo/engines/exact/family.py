@@ -89,6 +89,8 @@ class MieleFamily:
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
+        self._max_powers: dict[float, float] = {}
+        self._holds: dict[float, bool] = {}
         self._first_inputs: CourseInputs | None = None  # the inputs at A, for the forces of a uniform problem
         self._grade_extremes: FloatArray | None = None
         self._law: CruiseLaw | None = None
@@ -128,9 +130,7 @@ class MieleFamily:
         tables = self._shared
         if tables is None:
             return BoundaryArc(self.problem, forward, setting)
-        if key not in tables.arcs:
-            tables.arcs[key] = BoundaryArc(self.problem, forward, setting)
-        return tables.arcs[key]
+        return tables.arc(key, lambda: BoundaryArc(self.problem, forward, setting))
 
     def arc_on_grid(self, arc: BoundaryArc, count: int) -> tuple[int, FloatArray]:
         """The number of grid nodes the arc has reached, and its speed [m/s] at the first ``count`` from its origin.
@@ -201,6 +201,12 @@ class MieleFamily:
             drag, rolling, _ = self.problem.forces(self._first_inputs, np.array([speed_mps]))
             self._uniform_forces[speed_mps] = (float(drag[0]), float(rolling[0]))
         return self._uniform_forces[speed_mps]
+
+    def uniform_max_power(self, speed_mps: float) -> float:
+        """``N(V)`` [W] at a cruise speed [m/s] as an array of it gives it, kept per speed (for a uniform problem)."""
+        if speed_mps not in self._max_powers:
+            self._max_powers[speed_mps] = float(self.problem.rider.max_power(np.array([speed_mps]))[0])
+        return self._max_powers[speed_mps]
 
     def inputs_at(self, x: FloatArray) -> CourseInputs:
         """The model's inputs at sorted distances [m]: at the grid's nodes from :attr:`inputs`, evaluated elsewhere."""
@@ -301,7 +307,7 @@ class MieleFamily:
             grade = self.column_at(x, "grade") if inputs is None else inputs.grade
             weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, grade)
             power = v * (drag + rolling + weight)
-            return power, power / float(problem.rider.max_power(np.array([speed]))[0])
+            return power, power / self.uniform_max_power(speed)
         inputs = self.inputs_at(x) if inputs is None else inputs
         slope = self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
@@ -318,13 +324,20 @@ class MieleFamily:
         problem = self.problem
         if not problem.is_uniform:
             return False
+        if speed_mps not in self._holds:
+            self._holds[speed_mps] = self._holds_on_grid(speed_mps)
+        return self._holds[speed_mps]
+
+    def _holds_on_grid(self, speed_mps: float) -> bool:
+        """:meth:`holds_on_grid` of a uniform problem, computed."""
+        problem = self.problem
         if self._grade_extremes is None:
             grade = np.asarray(self.inputs.grade)
             self._grade_extremes = np.array([grade.min(), grade.max()])
         drag, rolling = self.uniform_forces(speed_mps)
         weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, self._grade_extremes)
         power = np.full(2, speed_mps) * (drag + rolling + weight)
-        setting = power / float(problem.rider.max_power(np.array([speed_mps]))[0])
+        setting = power / self.uniform_max_power(speed_mps)
         return bool(setting[1] <= 1.0 + SETTING_SLACK and setting[0] >= -SETTING_SLACK)
 
     # -- switching points -----------------------------------------------------------------

@@ -186,6 +186,10 @@ class CruiseFamily(Protocol):
         """On a uniform problem, whether a cruise at this speed [m/s] needs ``eta`` in [0, 1] at every grid node."""
         ...
 
+    def uniform_max_power(self, speed_mps: float) -> float:
+        """``N(V)`` [W] at a cruise speed [m/s] (a uniform problem's)."""
+        ...
+
 
 class PathBuilder:
     """The pieces of a candidate path, from the arcs Miele's family found for one multiplier."""
@@ -299,7 +303,7 @@ class PathBuilder:
         first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
         last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
         m, g = problem.rider.mass_kg, problem.gravity_mps2
-        most = float(problem.rider.max_power(np.array([speed]))[0])
+        most = self.family.uniform_max_power(speed)
         inner = np.empty(0) if self.family.holds_on_grid(speed) else self.family.inputs.grade[first:max(first, last)]
         for grades in (grade, inner):
             if grades.size:

@@ -19,18 +19,22 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 
-__all__ = ["MAX_SHARED_POINTS", "SHARED_SETS", "ArcKey", "SharedTables", "shared_tables"]
+__all__ = ["MAX_SHARED_POINTS", "SHARED_ARCS", "SHARED_SETS", "ArcKey", "SharedTables", "shared_tables"]
 
 ArcKey = tuple[bool, float, float, float]
 """A boundary arc by ``(forward, eta, v at its origin [m/s], v_min [m/s])``."""
 
 MAX_SHARED_POINTS = 200_000
 """Grids with more points than this share nothing [-] (their inputs alone take 64 bytes a point)."""
+
+SHARED_ARCS = 8
+"""Boundary arcs kept per set, the least recently used dropped first [-] (a sweep over ``v_B`` makes one each)."""
 
 SHARED_SETS = 4
 """Sets of course, rider, resistance and wind whose tables are kept, the least recently used dropped first [-]."""
@@ -47,13 +51,24 @@ class SharedTables:
         theirs); the gravity is in the key.
     inputs : CourseInputs
         ``problem.inputs(course.distance_m)``; read, never written.
-    arcs : dict
-        Boundary arcs by :data:`ArcKey`, integrated as far as any problem asked.
+    arcs : OrderedDict
+        Boundary arcs by :data:`ArcKey`, integrated as far as any problem asked (see :meth:`arc`).
     """
 
     owners: tuple[object, ...]
     inputs: CourseInputs
-    arcs: dict[ArcKey, BoundaryArc] = field(default_factory=dict)
+    arcs: OrderedDict[ArcKey, BoundaryArc] = field(default_factory=OrderedDict)
+
+    def arc(self, key: ArcKey, make: Callable[[], BoundaryArc]) -> BoundaryArc:
+        """The arc of ``key``, made by ``make`` if it is not kept; the last :data:`SHARED_ARCS` used are kept."""
+        arc = self.arcs.get(key)
+        if arc is None:
+            arc = self.arcs[key] = make()
+            while len(self.arcs) > SHARED_ARCS:
+                self.arcs.popitem(last=False)
+        else:
+            self.arcs.move_to_end(key)
+        return arc
 
 
 _LOCAL = threading.local()
