@@ -91,7 +91,6 @@ class MieleFamily:
         self._uniform_forces: dict[float, tuple[float, float]] = {}
         self._max_powers: dict[float, float] = {}
         self._holds: dict[float, bool] = {}
-        self._first_inputs: CourseInputs | None = None  # the inputs at A, for the forces of a uniform problem
         self._grade_extremes: FloatArray | None = None
         self._law: CruiseLaw | None = None
         self.memory = Memory() if memory is None else memory
@@ -196,11 +195,14 @@ class MieleFamily:
     def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
         """Drag and rolling resistance [N] at a speed on a uniform problem, the same everywhere (kept per speed)."""
         if speed_mps not in self._uniform_forces:
-            if self._first_inputs is None:
-                self._first_inputs = _take(self.inputs, np.zeros(1, dtype=np.intp))
-            drag, rolling, _ = self.problem.forces(self._first_inputs, np.array([speed_mps]))
+            drag, rolling, _ = self.problem.forces(self.first_inputs, np.array([speed_mps]))
             self._uniform_forces[speed_mps] = (float(drag[0]), float(rolling[0]))
         return self._uniform_forces[speed_mps]
+
+    @cached_property
+    def first_inputs(self) -> CourseInputs:
+        """The inputs at A, one point (a uniform problem's ``d``, ``F`` and wind, the same everywhere)."""
+        return _take(self.inputs, np.zeros(1, dtype=np.intp))
 
     def uniform_max_power(self, speed_mps: float) -> float:
         """``N(V)`` [W] at a cruise speed [m/s] as an array of it gives it, kept per speed (for a uniform problem)."""
@@ -369,7 +371,7 @@ class MieleFamily:
                 cruise_text = format_speed(float(cruise[index]))
                 raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
 
-        steps = arc.steps_m
+        steps = arc.steps_m if arc.forward else arc.steps_m[::-1]  # ordered from the origin: sorted so
         a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
         quartic = _step_quartic(arc, steps, a, b)
         if quartic is not None and self.problem.is_uniform:  # the cruise one speed: the root found compiled
@@ -410,12 +412,15 @@ class MieleFamily:
     def _within_one_step(
         self, arc: BoundaryArc, steps: FloatArray, a: float, b: float, multiplier: float
     ) -> tuple[float, float]:
-        """The part of ``[a, b]`` [m] between two of the arc's ``steps`` (``steps_m``) where it crosses the cruise."""
+        """The part of ``[a, b]`` [m] between two of the arc's ``steps`` where it crosses the cruise.
+
+        ``steps``: the arc's ``steps_m`` in increasing order.
+        """
         lo, hi = min(a, b), max(a, b)
-        inside = steps[(steps > lo) & (steps < hi)]
+        inside = _between(steps, lo, hi)
         if inside.size == 0:
             return a, b
-        points = np.concatenate(([lo], np.sort(inside), [hi]))
+        points = np.concatenate(([lo], inside, [hi]))
         gap = arc.state(points)[0] - self.cruise_speeds(points, multiplier)
         changes = np.flatnonzero(np.sign(gap[1:]) != np.sign(gap[:-1]))
         if changes.size != 1:  # touching, or crossing more than once: Brent's method on the whole bracket
@@ -606,13 +611,18 @@ _QUARTIC_INVERSE = np.linalg.inv(np.vander(_QUARTIC_POINTS, 5))
 def _step_quartic(arc: BoundaryArc, steps: FloatArray, a: float, b: float) -> FloatArray | None:
     """The arc's speed on ``[a, b]`` [m] as a quartic in ``t = (s - a) / (b - a)``, coefficients highest first [m/s].
 
-    Where no step of the arc (``steps``: ``arc.steps_m``) lies strictly inside, its speed
-    there is one step's continuous extension, a quartic in the distance: the quartic
-    through five of its values. ``None`` where a step lies inside (or ``b == a``).
+    Where no step of the arc (``steps``: ``arc.steps_m`` in increasing order) lies strictly
+    inside, its speed there is one step's continuous extension, a quartic in the distance: the
+    quartic through five of its values. ``None`` where a step lies inside (or ``b == a``).
     """
-    if np.any((steps > min(a, b)) & (steps < max(a, b))) or b == a:
+    if b == a or _between(steps, min(a, b), max(a, b)).size:
         return None
     return np.asarray(_QUARTIC_INVERSE @ arc.state(a + (b - a) * _QUARTIC_POINTS)[0], dtype=float)
+
+
+def _between(steps: FloatArray, lo: float, hi: float) -> FloatArray:
+    """The values of sorted ``steps`` strictly between ``lo`` and ``hi`` [m], in order (two searches, not a pass)."""
+    return steps[int(np.searchsorted(steps, lo, side="right")) : int(np.searchsorted(steps, hi, side="left"))]
 
 
 def _speed_between(arc: BoundaryArc, quartic: FloatArray | None, a: float, b: float) -> Callable[[float], float]:

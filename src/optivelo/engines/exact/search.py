@@ -239,7 +239,7 @@ class MultiplierSearch:
         """The inputs ``dR/dv`` depends on, and their shape: the grid's, or its first point's on a uniform problem."""
         if not self.problem.is_uniform:  # d, F_1 and the wind vary: dR/dv at every node
             return self.inputs, self.grid.shape
-        return self.problem.inputs(self.grid[:1]), (1,)
+        return self.family.first_inputs, (1,)
 
     def _root(
         self, low: CandidatePath, high: CandidatePath, value: Callable[[CandidatePath], float], target: float
