@@ -185,18 +185,25 @@ def _check_speed_limit(problem: Problem, path: CandidatePath) -> None:
 
 def _plan(problem: Problem, family: MieleFamily, path: CandidatePath, seconds: float) -> Plan:
     """Assemble the profile, phases and program of a path."""
-    columns = []
+    pieces = path.pieces
+    table = np.zeros((9, 1 + sum(piece.distance_m.size - 1 for piece in pieces)))  # x, state, P, eta, B
     offset = np.zeros(5)
-    for k, piece in enumerate(path.pieces):
+    end = 0
+    for k, piece in enumerate(pieces):
         state = piece.state + np.append(0.0, offset[1:])[:, None]
-        first = 0 if k == 0 else 1
+        first = 0 if k == 0 else 1  # a piece's first node is the last one's end
         power = piece.power_setting * problem.rider.max_power(state[0])
-        brake = np.zeros(piece.distance_m.shape) if piece.brake_force_n is None else piece.brake_force_n
-        columns.append(np.vstack([piece.distance_m, state, power, piece.power_setting, brake])[:, first:])
+        columns = table[:, end : end + piece.distance_m.size - first]
+        columns[0] = piece.distance_m[first:]
+        columns[1:6] = state[:, first:]
+        columns[6] = power[first:]
+        columns[7] = piece.power_setting[first:]
+        if piece.brake_force_n is not None:
+            columns[8] = piece.brake_force_n[first:]
+        end += columns.shape[1]
         offset = state[:, -1]
-    table = np.concatenate(columns, axis=1)
-    phases = tuple(Phase(p.kind, p.start_m, p.end_m) for p in path.pieces)
-    segments = tuple(_segment(p) for p in path.pieces)
+    phases = tuple(Phase(p.kind, p.start_m, p.end_m) for p in pieces)
+    segments = tuple(_segment(p) for p in pieces)
     profile = profile_from_table(problem, table[:-1], table[-1], family.inputs_at(table[0]))
     multiplier = path.multiplier_w if problem.objective.kind == "min-energy" else 1.0 / path.multiplier_w
     solver = {
