@@ -55,3 +55,12 @@ def test_at_most_the_last_few_arcs_are_kept() -> None:
     tables = shared.shared_tables(problem)
     assert tables is not None
     assert len(tables.arcs) <= shared.SHARED_ARCS
+
+
+def test_other_threads_share_nothing() -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    problem = fig3(3_600.0)
+    with ThreadPoolExecutor(1) as pool:
+        assert pool.submit(shared.shared_tables, problem).result() is None
+    assert shared.shared_tables(problem) is not None

@@ -11,8 +11,11 @@ its origin in the same order whoever asks), so a problem that finds it integrate
 further takes the same switching points from it as from its own: the plans are the
 same to the bit as without sharing.
 
-The tables are kept per thread (a web server's threads do not extend one arc at
-once) and not for grids over :data:`MAX_SHARED_POINTS` points (their memory).
+The tables are kept in the main thread alone (a web server's worker threads share
+nothing: none extends an arc another reads, and their tables do not pile up thread by
+thread; a sweep's worker processes solve in their main threads), for at most
+:data:`SHARED_SETS` sets of :data:`SHARED_ARCS` arcs, and not for grids over
+:data:`MAX_SHARED_POINTS` points (their memory).
 """
 
 from __future__ import annotations
@@ -30,13 +33,13 @@ __all__ = ["MAX_SHARED_POINTS", "SHARED_ARCS", "SHARED_SETS", "ArcKey", "SharedT
 ArcKey = tuple[bool, float, float, float]
 """A boundary arc by ``(forward, eta, v at its origin [m/s], v_min [m/s])``."""
 
-MAX_SHARED_POINTS = 200_000
-"""Grids with more points than this share nothing [-] (their inputs alone take 64 bytes a point)."""
+MAX_SHARED_POINTS = 50_000
+"""Grids with more points than this share nothing [-] (their inputs take 64 bytes a point, an arc up to 500)."""
 
-SHARED_ARCS = 8
+SHARED_ARCS = 4
 """Boundary arcs kept per set, the least recently used dropped first [-] (a sweep over ``v_B`` makes one each)."""
 
-SHARED_SETS = 4
+SHARED_SETS = 2
 """Sets of course, rider, resistance and wind whose tables are kept, the least recently used dropped first [-]."""
 
 
@@ -71,20 +74,20 @@ class SharedTables:
         return arc
 
 
-_LOCAL = threading.local()
+_KEPT: OrderedDict[tuple[float, ...], SharedTables] = OrderedDict()
+"""The tables kept, by the identities of their owners and the gravity, the most recently used last."""
 
 
 def shared_tables(problem: Problem) -> SharedTables | None:
     """The tables of the problem's course, rider, resistance, wind and gravity, made at the first call.
 
-    ``None`` for a grid of more than :data:`MAX_SHARED_POINTS` points (nothing shared).
+    ``None`` (nothing shared) outside the main thread and for a grid of more than
+    :data:`MAX_SHARED_POINTS` points.
     """
     grid = problem.course.distance_m
-    if grid.size > MAX_SHARED_POINTS:
+    if grid.size > MAX_SHARED_POINTS or threading.current_thread() is not threading.main_thread():
         return None
-    kept: OrderedDict[tuple[float, ...], SharedTables] | None = getattr(_LOCAL, "tables", None)
-    if kept is None:
-        kept = _LOCAL.tables = OrderedDict()
+    kept = _KEPT
     owners = (problem.course, problem.rider, problem.resistance, problem.wind)
     key = (*(id(owner) for owner in owners), problem.gravity_mps2)
     tables = kept.get(key)
