@@ -31,6 +31,13 @@ jobs (load average 2.6-5.0): Fig. 3 at 4,000 points 10.3 and 13.6 ms of CPU with
 verification, the IPOPT transcription 110x and 90x that; the hilly course 38.4 and 38.9 ms;
 1,000,000 points 1.2 and 1.8 s; the first solve with an empty numba cache 15.9 and 22.2 s.
 The README's speed section has the tables.
+
+Issue 14's fifth pass (inputs and boundary arcs shared by problems on one course, the
+uniform cruise speed's root compiled), measured against main side by side on the same
+machine loaded by other jobs (load average 5-7): Fig. 3 solved again on its course 6.1-6.8 ->
+5.3-5.5 ms of CPU (tenth percentile of 300 solves), on a new course object each solve
+6.9-7.1 ms both (within the noise); the sweep 114-123 -> 178-185 variants per CPU second in
+one process, 54-61 -> 71-78 a second on the two forked workers (the cores shared).
 """
 
 from __future__ import annotations
