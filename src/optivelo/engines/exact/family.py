@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,9 +28,11 @@ from optivelo.engines.exact.descents import DescentLimits, Envelope, exceeds_lim
 from optivelo.engines.exact.limits import LimitRide, LimitZones, Zone
 from optivelo.engines.exact.paths import SETTING_SLACK, CandidatePath, OutOfRangeError, PathBuilder, Side
 from optivelo.engines.exact.roots import brentq
+from optivelo.engines.exact.shared import shared_tables
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
 from optivelo.errors import NotAdmissibleError
 from optivelo.model import dynamics
+from optivelo.model.fields import Field
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.units import format_speed
@@ -79,13 +82,15 @@ class MieleFamily:
     def __init__(self, problem: Problem, start_arcs: StartArcs | None = None, memory: Memory | None = None) -> None:
         self.problem = problem
         self.grid = problem.course.distance_m
-        self.inputs = problem.inputs(self.grid)
+        self._shared = shared_tables(problem)
+        self.inputs = problem.inputs(self.grid) if self._shared is None else self._shared.inputs
         self._arcs: dict[tuple[bool, float], BoundaryArc] = {}
         self._start_arcs: StartArcs = {} if start_arcs is None else start_arcs
         self._grid_speeds: dict[tuple[bool, float], tuple[float, FloatArray]] = {}
         self._uniform_cruise: dict[float, float] = {}
         self._uniform_forces: dict[float, tuple[float, float]] = {}
-        self._first_inputs: CourseInputs | None = None  # the inputs at A, for the forces of a uniform problem
+        self._max_powers: dict[float, float] = {}
+        self._holds: dict[float, bool] = {}
         self._grade_extremes: FloatArray | None = None
         self._law: CruiseLaw | None = None
         self.memory = Memory() if memory is None else memory
@@ -106,14 +111,25 @@ class MieleFamily:
         """
         key = (forward, setting)
         if key not in self._arcs:
-            shared = (setting, self.problem.boundary.start_speed_mps, self.problem.boundary.floor_mps)
+            boundary = self.problem.boundary
+            shared = (setting, boundary.start_speed_mps, boundary.floor_mps)
             if forward and shared in self._start_arcs:
                 self._arcs[key] = self._start_arcs[shared]
             else:
-                self._arcs[key] = BoundaryArc(self.problem, forward, setting)
+                self._arcs[key] = self._shared_arc(forward, setting)
                 if forward:
                     self._start_arcs[shared] = self._arcs[key]
         return self._arcs[key]
+
+    def _shared_arc(self, forward: bool, setting: float) -> BoundaryArc:
+        """The boundary arc, from the tables shared with problems on the same course, rider, resistance and wind."""
+        boundary = self.problem.boundary
+        speed = boundary.start_speed_mps if forward else boundary.end_speed_mps
+        key = (forward, setting, speed, boundary.floor_mps)
+        tables = self._shared
+        if tables is None:
+            return BoundaryArc(self.problem, forward, setting)
+        return tables.arc(key, lambda: BoundaryArc(self.problem, forward, setting))
 
     def arc_on_grid(self, arc: BoundaryArc, count: int) -> tuple[int, FloatArray]:
         """The number of grid nodes the arc has reached, and its speed [m/s] at the first ``count`` from its origin.
@@ -179,48 +195,89 @@ class MieleFamily:
     def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
         """Drag and rolling resistance [N] at a speed on a uniform problem, the same everywhere (kept per speed)."""
         if speed_mps not in self._uniform_forces:
-            if self._first_inputs is None:
-                self._first_inputs = _take(self.inputs, np.zeros(1, dtype=np.intp))
-            drag, rolling, _ = self.problem.forces(self._first_inputs, np.array([speed_mps]))
+            drag, rolling, _ = self.problem.forces(self.first_inputs, np.array([speed_mps]))
             self._uniform_forces[speed_mps] = (float(drag[0]), float(rolling[0]))
         return self._uniform_forces[speed_mps]
 
+    @cached_property
+    def first_inputs(self) -> CourseInputs:
+        """The inputs at A, one point (a uniform problem's ``d``, ``F`` and wind, the same everywhere)."""
+        return _take(self.inputs, np.zeros(1, dtype=np.intp))
+
+    def uniform_max_power(self, speed_mps: float) -> float:
+        """``N(V)`` [W] at a cruise speed [m/s] as an array of it gives it, kept per speed (for a uniform problem)."""
+        if speed_mps not in self._max_powers:
+            self._max_powers[speed_mps] = float(self.problem.rider.max_power(np.array([speed_mps]))[0])
+        return self._max_powers[speed_mps]
+
     def inputs_at(self, x: FloatArray) -> CourseInputs:
         """The model's inputs at sorted distances [m]: at the grid's nodes from :attr:`inputs`, evaluated elsewhere."""
-        grid = self.grid
-        if x is grid:
+        if x is self.grid:
             return self.inputs
-        i = self._grid_index(x)
-        on_grid = grid[i] == x
-        if np.all(on_grid):
-            return _take(self.inputs, i)
-        off = np.flatnonzero(~on_grid)
-        fresh = self.problem.inputs(x[off])
-        merged = _take(self.inputs, i)
-        for name, column in vars(merged).items():
-            if isinstance(column, np.ndarray):
-                column[off] = getattr(fresh, name)
-        return merged
+        given = vars(self.inputs)
+        names = tuple(name for name, column in given.items() if isinstance(column, np.ndarray))
+        return CourseInputs(**(given | dict(zip(names, self.columns_at(x, names), strict=True))))
 
     def column_at(self, x: FloatArray, name: str) -> FloatArray:
         """One of the model's inputs (a field of :class:`~optivelo.model.problem.CourseInputs`) at sorted ``x`` [m]."""
+        return self.columns_at(x, (name,))[0]
+
+    def columns_at(self, x: FloatArray, names: tuple[str, ...]) -> tuple[FloatArray, ...]:
+        """:meth:`column_at` of each of ``names`` at sorted ``x`` [m] (fresh arrays), the grid searched once for all.
+
+        A column of a constant field is that value everywhere, taken from nothing; the others
+        are taken from :attr:`inputs` at the grid's nodes and evaluated at the other points.
+        """
         if x is self.grid:
-            return np.asarray(getattr(self.inputs, name))
+            return tuple(np.asarray(getattr(self.inputs, name)) for name in names)
         i = self._grid_index(x)
-        column = np.asarray(getattr(self.inputs, name))[i]
         off = np.flatnonzero(self.grid[i] != x)
-        if off.size:
-            column[off] = self._evaluated_column(x[off], name)
-        return column
+        constants = self._constant_columns
+        columns = []
+        for name in names:
+            if name in constants:
+                columns.append(np.full(x.shape, constants[name]))
+                continue
+            column = np.asarray(getattr(self.inputs, name))[i]
+            if off.size:
+                column[off] = self._evaluated_column(x[off], name)
+            columns.append(column)
+        return tuple(columns)
+
+    @cached_property
+    def _constant_columns(self) -> dict[str, float]:
+        """The columns of :attr:`inputs` whose fields are constant, and their values (the grade's of a flat course)."""
+        elevation = self.problem.course.elevation_m.constant_value
+        values = {"elevation_m": elevation, "grade": None if elevation is None else 0.0}
+        values |= {name: source.constant_value for name, source in self._column_fields.items()}
+        return {name: value for name, value in values.items() if value is not None}
+
+    @cached_property
+    def _column_fields(self) -> dict[str, Field]:
+        """The fields of the columns of :attr:`inputs` but the profile's (``Problem.inputs``' own)."""
+        problem = self.problem
+        resistance = problem.resistance
+        tail, cross = problem.wind_fields
+        fields = {
+            "drag_coefficient_kg_per_m": resistance.drag_coefficient_kg_per_m,
+            "rolling_force_n": resistance.rolling_force_n,
+            "wind_tail_mps": tail,
+            "wind_cross_mps": cross,
+        }
+        if resistance.has_speed_dependent_rolling:
+            fields["rolling_force_speed_slope_n_s_per_m"] = resistance.rolling_force_speed_slope_n_s_per_m
+        return fields
 
     def _evaluated_column(self, x: FloatArray, name: str) -> FloatArray:
-        """One of the model's inputs at ``x`` [m]: the profile's from the course's fields, others from ``inputs``."""
+        """One of the model's inputs at ``x`` [m], from its field as ``Problem.inputs`` evaluates it."""
         course = self.problem.course
         if name == "grade":
             return course.grade(x)
         if name == "elevation_m":
             return course.elevation_m(x)
-        return np.asarray(getattr(self.problem.inputs(x), name))
+        if name == "distance_m":
+            return np.array(x, dtype=float)
+        return self._column_fields[name](x)
 
     def _grid_index(self, x: FloatArray) -> NDArray[np.intp]:
         """For sorted ``x`` [m], the index of the first grid node at or after each (clipped to the grid).
@@ -230,12 +287,13 @@ class MieleFamily:
         """
         grid = self.grid
         last = grid.size - 1
-        if x.size >= 3:
-            k = int(np.searchsorted(grid, x[1]))
-            inner = np.arange(k, k + x.size - 2)
-            if inner[-1] <= last and grid[k] == x[1] and grid[inner[-1]] == x[-2] and np.all(grid[inner] == x[1:-1]):
-                ends = np.minimum(np.searchsorted(grid, x[[0, -1]]), last)
-                return np.concatenate((ends[:1], inner, ends[1:]))
+        if x.size <= _FEW_POINTS:  # a call into the compiled search costs more than numpy's on so few
+            return np.minimum(np.searchsorted(grid, x), last)
+        k = int(np.searchsorted(grid, x[1]))
+        inner = np.arange(k, k + x.size - 2)
+        if inner[-1] <= last and grid[k] == x[1] and grid[inner[-1]] == x[-2] and np.all(grid[inner] == x[1:-1]):
+            ends = np.minimum(np.searchsorted(grid, x[[0, -1]]), last)
+            return np.concatenate((ends[:1], inner, ends[1:]))
         from optivelo.model.kernels import sorted_positions
 
         return sorted_positions(grid, np.ascontiguousarray(x, dtype=float))
@@ -251,7 +309,7 @@ class MieleFamily:
             grade = self.column_at(x, "grade") if inputs is None else inputs.grade
             weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, grade)
             power = v * (drag + rolling + weight)
-            return power, power / float(problem.rider.max_power(np.array([speed]))[0])
+            return power, power / self.uniform_max_power(speed)
         inputs = self.inputs_at(x) if inputs is None else inputs
         slope = self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
@@ -268,13 +326,20 @@ class MieleFamily:
         problem = self.problem
         if not problem.is_uniform:
             return False
+        if speed_mps not in self._holds:
+            self._holds[speed_mps] = self._holds_on_grid(speed_mps)
+        return self._holds[speed_mps]
+
+    def _holds_on_grid(self, speed_mps: float) -> bool:
+        """:meth:`holds_on_grid` of a uniform problem, computed."""
+        problem = self.problem
         if self._grade_extremes is None:
             grade = np.asarray(self.inputs.grade)
             self._grade_extremes = np.array([grade.min(), grade.max()])
         drag, rolling = self.uniform_forces(speed_mps)
         weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, self._grade_extremes)
         power = np.full(2, speed_mps) * (drag + rolling + weight)
-        setting = power / float(problem.rider.max_power(np.array([speed_mps]))[0])
+        setting = power / self.uniform_max_power(speed_mps)
         return bool(setting[1] <= 1.0 + SETTING_SLACK and setting[0] >= -SETTING_SLACK)
 
     # -- switching points -----------------------------------------------------------------
@@ -306,7 +371,7 @@ class MieleFamily:
                 cruise_text = format_speed(float(cruise[index]))
                 raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
 
-        steps = arc.steps_m
+        steps = arc.steps_m if arc.forward else arc.steps_m[::-1]  # ordered from the origin: sorted so
         a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
         quartic = _step_quartic(arc, steps, a, b)
         if quartic is not None and self.problem.is_uniform:  # the cruise one speed: the root found compiled
@@ -347,12 +412,15 @@ class MieleFamily:
     def _within_one_step(
         self, arc: BoundaryArc, steps: FloatArray, a: float, b: float, multiplier: float
     ) -> tuple[float, float]:
-        """The part of ``[a, b]`` [m] between two of the arc's ``steps`` (``steps_m``) where it crosses the cruise."""
+        """The part of ``[a, b]`` [m] between two of the arc's ``steps`` where it crosses the cruise.
+
+        ``steps``: the arc's ``steps_m`` in increasing order.
+        """
         lo, hi = min(a, b), max(a, b)
-        inside = steps[(steps > lo) & (steps < hi)]
+        inside = _between(steps, lo, hi)
         if inside.size == 0:
             return a, b
-        points = np.concatenate(([lo], np.sort(inside), [hi]))
+        points = np.concatenate(([lo], inside, [hi]))
         gap = arc.state(points)[0] - self.cruise_speeds(points, multiplier)
         changes = np.flatnonzero(np.sign(gap[1:]) != np.sign(gap[:-1]))
         if changes.size != 1:  # touching, or crossing more than once: Brent's method on the whole bracket
@@ -529,6 +597,9 @@ _SWITCH_RTOL = 4 * float(np.finfo(float).eps)
 _SWITCH_ITERATIONS = 100
 """Brent's iterations at most for a switching point [-] (scipy's brentq's default, which the fallback takes)."""
 
+_FEW_POINTS = 8
+"""Up to this many points :meth:`MieleFamily._grid_index` searches the grid by numpy [-]."""
+
 _FIRST_WINDOW = 32
 """Grid nodes from an arc's origin searched first for where it meets the cruise [-]."""
 
@@ -540,13 +611,18 @@ _QUARTIC_INVERSE = np.linalg.inv(np.vander(_QUARTIC_POINTS, 5))
 def _step_quartic(arc: BoundaryArc, steps: FloatArray, a: float, b: float) -> FloatArray | None:
     """The arc's speed on ``[a, b]`` [m] as a quartic in ``t = (s - a) / (b - a)``, coefficients highest first [m/s].
 
-    Where no step of the arc (``steps``: ``arc.steps_m``) lies strictly inside, its speed
-    there is one step's continuous extension, a quartic in the distance: the quartic
-    through five of its values. ``None`` where a step lies inside (or ``b == a``).
+    Where no step of the arc (``steps``: ``arc.steps_m`` in increasing order) lies strictly
+    inside, its speed there is one step's continuous extension, a quartic in the distance: the
+    quartic through five of its values. ``None`` where a step lies inside (or ``b == a``).
     """
-    if np.any((steps > min(a, b)) & (steps < max(a, b))) or b == a:
+    if b == a or _between(steps, min(a, b), max(a, b)).size:
         return None
     return np.asarray(_QUARTIC_INVERSE @ arc.state(a + (b - a) * _QUARTIC_POINTS)[0], dtype=float)
+
+
+def _between(steps: FloatArray, lo: float, hi: float) -> FloatArray:
+    """The values of sorted ``steps`` strictly between ``lo`` and ``hi`` [m], in order (two searches, not a pass)."""
+    return steps[int(np.searchsorted(steps, lo, side="right")) : int(np.searchsorted(steps, hi, side="left"))]
 
 
 def _speed_between(arc: BoundaryArc, quartic: FloatArray | None, a: float, b: float) -> Callable[[float], float]:

@@ -168,6 +168,10 @@ class CruiseFamily(Protocol):
         """One of the model's inputs at sorted distances [m]."""
         ...
 
+    def columns_at(self, x: FloatArray, names: tuple[str, ...]) -> tuple[FloatArray, ...]:
+        """Some of the model's inputs at sorted distances [m]."""
+        ...
+
     def uniform_forces(self, speed_mps: float) -> tuple[float, float]:
         """Drag and rolling resistance [N] at a speed on a uniform problem."""
         ...
@@ -180,6 +184,10 @@ class CruiseFamily(Protocol):
 
     def holds_on_grid(self, speed_mps: float) -> bool:
         """On a uniform problem, whether a cruise at this speed [m/s] needs ``eta`` in [0, 1] at every grid node."""
+        ...
+
+    def uniform_max_power(self, speed_mps: float) -> float:
+        """``N(V)`` [W] at a cruise speed [m/s] (a uniform problem's)."""
         ...
 
 
@@ -291,11 +299,11 @@ class PathBuilder:
         speed = self.family.cruise_at(a, multiplier)
         drag, rolling = self.family.uniform_forces(speed)
         ends = np.array([a, b])
-        grade, elevation = self.family.column_at(ends, "grade"), self.family.column_at(ends, "elevation_m")
+        grade, elevation = self.family.columns_at(ends, ("grade", "elevation_m"))
         first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
         last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
         m, g = problem.rider.mass_kg, problem.gravity_mps2
-        most = float(problem.rider.max_power(np.array([speed]))[0])
+        most = self.family.uniform_max_power(speed)
         inner = np.empty(0) if self.family.holds_on_grid(speed) else self.family.inputs.grade[first:max(first, last)]
         for grades in (grade, inner):
             if grades.size:
