@@ -124,7 +124,7 @@ def cells(row: dict[str, Any]) -> str:
     if "error" in row:
         return f"{head} | failed: {row['error']} | | |"
     return (
-        f"{head} | {row['engine']:.1f} s ({row['iterations']}) | {row['time_s']:.1f} s | "
+        f"{head} | {row['engine']:.1f} s ({row['iterations']}) | {row['time_s']:.4f} s | "
         f"{row['balance_min_j']:.1f} / {row['balance_end_j']:.1f} J"
     )
 

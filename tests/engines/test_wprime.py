@@ -189,6 +189,22 @@ def test_a_first_plan_that_passes_its_check_is_the_plan_and_a_finer_mesh_agrees(
     assert plan.time_s == pytest.approx(finer.time_s, rel=1e-4)
 
 
+def test_the_program_without_the_setting_as_a_variable_rides_as_the_program_with_it() -> None:
+    """A constant ``N`` given as a function of the speed keeps ``eta`` and the row of the power split; the
+    same rider given ``N`` as a number has neither (``eta`` is a function of the split): the same problem,
+    two programs, the same fastest ride."""
+    problem = time_trial(one_hill())
+    as_function = Rider(RIDER.mass_kg, lambda speed: np.full(np.shape(speed), MAX_POWER_W),
+                        critical_power_w=CRITICAL_POWER_W, w_prime_j=W_PRIME_J)
+    without = solve_collocation(problem)
+    with_row = solve_collocation(time_trial(one_hill(), as_function))
+    assert with_row.solver["intervals"] == without.solver["intervals"]
+    assert without.time_s == pytest.approx(with_row.time_s, rel=1e-8)
+    assert without.energy_j == pytest.approx(with_row.energy_j, rel=1e-6)
+    for plan in (without, with_row):
+        assert plan.verification["w_prime_balance_min_j"] >= -W_PRIME_RTOL * W_PRIME_J
+
+
 def test_min_energy_for_a_time_pays_for_the_limit_of_w_prime() -> None:
     """In the time of the best constant power: less energy than it, more than a rider with no W' limit."""
     power_w, target = best_constant_power(time_trial(one_hill()))

@@ -241,6 +241,13 @@ class Transcription:
         self.brakes = problem.rider.has_brakes
         self.max_brake_force_n = problem.rider.max_brake_force_n
         self.guess_speed_mps = _guess_speed(problem)
+        self.split_row = not self.w_prime or callable(problem.rider.max_power_w)
+        """Whether the power setting ``eta`` is a variable of its own: always without W'. A critical-power rider's
+        power ``eta N`` is ``CP (1 + a - u)`` with ``a`` and ``u`` its parts above and below ``CP`` (scaled by
+        ``CP``); where ``N`` is constant, ``eta`` is that linear function of them (:meth:`_setting_of_split`), and
+        the bounds of ``a`` and ``u`` (``[0, N / CP - 1]`` and ``[0, 1]``) hold it in ``[0, 1]``: neither the
+        variable nor the row that ties it to them (a third of each interval's rows) is in the program. Where
+        ``N`` depends on the speed, both are."""
         self.ipopt_settings: dict[str, Any] = {}
         """IPOPT options set over the engine's own (:mod:`~optivelo.engines.collocation.warm`'s re-plans)."""
         self.time_price_w: float | None = None
@@ -276,7 +283,7 @@ class Transcription:
         length = problem.course.length_m
         inputs = problem.inputs(mesh)
         step = ca.DM(np.diff(mesh))
-        e, eta = variables["e"], variables["eta"]
+        e = variables["e"]
         v = ca.sqrt(2.0 * e)
         tail = ca.DM(np.broadcast_to(inputs.wind_tail_mps, mesh.shape))
         # the cross wind with the airspeed floor under the root: a smooth drag law where the rider moves with the air
@@ -293,6 +300,7 @@ class Transcription:
         power_nodes = self._max_power(v)
         push_nodes = power_nodes / v
         push = 0.5 * (push_nodes[:-1] + push_nodes[1:])
+        eta = variables["eta"] if self.split_row else self._setting_of_split(variables["a"], variables["u"])
         defects = [(m * (e[1:] - e[:-1]) / step - eta * push + resisting) * (length / self.energy_scale_j)]
         interval_s = step * 0.5 * (1.0 / v[:-1] + 1.0 / v[1:])
         interval_j = step * eta * push
@@ -303,8 +311,21 @@ class Transcription:
             # Skiba's equation integrated exactly over the interval at its constant power (above or below CP)
             drained = interval_s * (cp / w0)
             balance = 1.0 - (1.0 - b[:-1]) * ca.exp(-below * drained) - above * drained
-            defects += [(eta * power - cp) / cp - (above - below), (b[1:] - balance) / step * length]
+            if self.split_row:
+                defects.append((eta * power - cp) / cp - (above - below))
+            defects.append((b[1:] - balance) / step * length)
         return ca.vec(ca.horzcat(*defects).T), interval_s, interval_j
+
+    def _setting_of_split(self, above: Any, below: Any) -> Any:
+        """The power setting ``eta = CP (1 + a - u) / N`` of the scaled power above and below ``CP`` [-].
+
+        For a critical-power rider of constant maximal power ``N``, where the setting is not a
+        variable of its own (:attr:`split_row` false): CasADi's expressions or numpy's arrays.
+        """
+        cp, _ = critical_power(self.problem)
+        max_power_w = self.problem.rider.max_power_w
+        assert not callable(max_power_w)
+        return cp * (1.0 + above - below) / max_power_w
 
     def _max_power(self, speed: ca.MX) -> ca.MX:
         """``N(v)`` [W] at the nodes: the constant, or a cubic B-spline through samples of the rider's curve."""
@@ -394,7 +415,8 @@ class Transcription:
             speed_mps=np.sqrt(2.0 * values["e"]),
             time_s=times,
             energy_j=works,
-            power_setting=np.clip(values["eta"], 0.0, 1.0),
+            power_setting=np.clip(values["eta"] if self.split_row else self._setting_of_split(values["a"], values["u"]),
+                                  0.0, 1.0),
             multiplier=multiplier,
             iterations=int(stats["iter_count"]),
             status=status,
@@ -467,7 +489,7 @@ class Transcription:
         if not problem.objective.free_end_speed:
             lower_e[-1] = upper_e[-1] = 0.5 * boundary.end_speed_mps**2
         blocks = [("e", n + 1, lower_e, upper_e, start.kinetic)]
-        controls = [("eta", n, np.zeros(n), np.ones(n), start.power_setting)]
+        controls = [("eta", n, np.zeros(n), np.ones(n), start.power_setting)] if self.split_row else []
         if self.brakes:
             braking = np.zeros(n) if start.brake_setting is None else start.brake_setting
             controls.append(("brake", n, np.zeros(n), np.ones(n), braking))
