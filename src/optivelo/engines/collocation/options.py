@@ -60,11 +60,22 @@ best measured on the sum.
 """
 FASTEST_IPOPT: dict[str, float] = {
     "ipopt.adaptive_mu_safeguard_factor": FASTEST_MU_SAFEGUARD,
+    "ipopt.adaptive_mu_globalization": "kkt-error",
     "ipopt.mumps_scaling": 0,
     "ipopt.mumps_permuting_scaling": 0,
 }
 """IPOPT's options for a critical-power rider's fastest ride, over the engine's own: :data:`FASTEST_MU_SAFEGUARD`,
-and MUMPS's scalings off (its iterative scaling recomputed at each factorization).
+the adaptive barrier rule's globalization by the KKT error, and MUMPS's scalings off (its iterative scaling
+recomputed at each factorization).
+
+The globalization ``kkt-error`` (IPOPT's default: ``obj-constr-filter``) falls back to the monotone rule
+where the free mode has not cut the optimality error by ``adaptive_mu_kkterror_red_fact`` in
+``adaptive_mu_kkterror_red_iters`` iterations. On korita part 1 (78 kg, 1000 W, CP 300 W, W' 20 kJ, grades
+to 25 %) the free mode crawled for some 300 iterations, two thirds of them with the Hessian regularized
+(its negative curvature), at ``mu`` 1e-6 to 1e-7: the first solve took 420 iterations (34 s of IPOPT's CPU)
+and 109 with it (7.5 s), the plan's time equal to 1e-15. On ``benchmarks/bench_fastest.py``'s courses
+(measured 2026-12-18, load 6-7, every time equal to 1e-4 s): Edge 810 70 -> 62, rolling 40 km 99 -> 79,
+rolling 10 km 80 -> 80, flat 10 km 27 -> 25, the climb 28 -> 27.
 
 Without the scalings, the 41 km Edge 810 recording (8,350 intervals graded at 140 corner ramps) took
 the same 77 iterations to the same plan (its time equal to 1e-15) in 5.31-6.28 s of IPOPT's CPU
