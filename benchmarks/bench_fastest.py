@@ -9,7 +9,9 @@ The rider of issue 13: 83 kg, ``CdA = 0.19 m^2``, ``crr = 0.004``, ``CP = 410 W`
 standing, the finish free, on the default 10 m grid. Courses: a flat 10 km, a steady
 6 km climb at 8 %, rolling hills of 10 and 40 km (grades to 4 %, CSV), and the 41 km
 recording ``tests/data/corpus/Edge810-Vector-2013-08-16-15-35-10.fit`` (corners: speed
-limits from the rider's lateral acceleration).
+limits from the rider's lateral acceleration); and part 1 of the bundled korita course
+(8.7 km, grades to 25 %, corners) for another rider, 78 kg, ``CdA = 0.3 m^2``, ``crr = 0.004``,
+``CP = 300 W``, ``W' = 20 kJ``, 1000 W (``korita-part1``, not run by default: about a minute).
 
 Each row: the wall and CPU time of ``optivelo plan --fastest`` in a fresh process (median
 of ``--repeats``; CPU is the child's user + system time, the better figure on a shared
@@ -51,6 +53,20 @@ brake_deceleration_mps2 = 3
 cda_m2 = 0.19
 crr = 0.004
 """
+KORITA_RIDER = """
+[rider]
+mass_kg = 78
+max_power_w = 1000
+critical_power_w = 300
+w_prime_j = 20000
+
+[resistance]
+cda_m2 = 0.3
+crr = 0.004
+"""
+KORITA = ROOT / "src" / "optivelo" / "data" / "korita-zbevnica.gpx"
+SLOW = ("korita-part1",)
+"""Courses run only when named in ``--courses``."""
 
 
 def csv_course(folder: Path, name: str, length_km: float, elevation: Any) -> Path:
@@ -68,24 +84,34 @@ def rolling(x: np.ndarray) -> np.ndarray:
     return 40.0 * np.sin(2 * np.pi * x / 6283.0) + 15.0 * np.sin(2 * np.pi * x / 1571.0 + 1.0)
 
 
-def courses(folder: Path) -> dict[str, Path]:
-    """The courses of the table by name."""
+Course = tuple[Path, Path, list[str]]
+"""A course of the table: the course file, the rider file and the command's other arguments."""
+
+
+def courses(folder: Path) -> dict[str, Course]:
+    """The courses of the table by name: the course file, the rider file and the command's other arguments."""
+    rider = folder / "cp.toml"
+    rider.write_text(CP_RIDER, encoding="utf-8")
+    korita_rider = folder / "korita.toml"
+    korita_rider.write_text(KORITA_RIDER, encoding="utf-8")
     return {
-        "flat-10km": csv_course(folder, "flat-10km", 10.0, lambda x: np.full(x.shape, 100.0)),
-        "climb-6km": csv_course(folder, "climb-6km", 6.0, lambda x: 100.0 + 0.08 * x),
-        "rolling-10km": csv_course(folder, "rolling-10km", 10.0, rolling),
-        "rolling-40km": csv_course(folder, "rolling-40km", 40.0, rolling),
-        "edge810-41km": RECORDING,
+        "flat-10km": (csv_course(folder, "flat-10km", 10.0, lambda x: np.full(x.shape, 100.0)), rider, []),
+        "climb-6km": (csv_course(folder, "climb-6km", 6.0, lambda x: 100.0 + 0.08 * x), rider, []),
+        "rolling-10km": (csv_course(folder, "rolling-10km", 10.0, rolling), rider, []),
+        "rolling-40km": (csv_course(folder, "rolling-40km", 40.0, rolling), rider, []),
+        "edge810-41km": (RECORDING, rider, []),
+        "korita-part1": (KORITA, korita_rider, ["--part", "1"]),
     }
 
 
-def plan_run(course: Path, rider: Path, source: Path, out: Path) -> tuple[float, float, dict[str, Any] | str]:
+def plan_run(course: Course, source: Path, out: Path) -> tuple[float, float, dict[str, Any] | str]:
     """One ``optivelo plan --fastest`` in a fresh process on ``source``: wall [s], CPU [s], the plan (or the error)."""
+    path, rider, extra = course
     env = {**os.environ, "PYTHONPATH": str(source)}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
-    run = subprocess.run([sys.executable, "-m", "optivelo", "plan", str(course), "--rider", str(rider), "--fastest",
-                          "--resolution", "10", "--json", str(out)],
+    run = subprocess.run([sys.executable, "-m", "optivelo", "plan", str(path), "--rider", str(rider), "--fastest",
+                          "--resolution", "10", *extra, "--json", str(out)],
                          capture_output=True, text=True, env=env, check=False)  # fmt: skip
     wall = time.perf_counter() - started
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -100,9 +126,9 @@ def iterations(plan: dict[str, Any]) -> str:
     return "+".join(str(solve["iterations"]) for solve in plan["solver"].get("solves", []))
 
 
-def measure(course: Path, rider: Path, source: Path, repeats: int, folder: Path) -> dict[str, Any]:
+def measure(course: Course, source: Path, repeats: int, folder: Path) -> dict[str, Any]:
     """Median wall and CPU of ``repeats`` runs, and the last plan's figures."""
-    runs = [plan_run(course, rider, source, folder / "plan.json") for _ in range(repeats)]
+    runs = [plan_run(course, source, folder / "plan.json") for _ in range(repeats)]
     outcome = runs[-1][2]
     row: dict[str, Any] = {"wall": statistics.median(r[0] for r in runs), "cpu": statistics.median(r[1] for r in runs)}
     if isinstance(outcome, str):
@@ -138,10 +164,8 @@ def main() -> None:
     print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n")
     with tempfile.TemporaryDirectory() as name:
         folder = Path(name)
-        rider = folder / "cp.toml"
-        rider.write_text(CP_RIDER, encoding="utf-8")
         table = courses(folder)
-        chosen = args.courses.split(",") if args.courses else list(table)
+        chosen = args.courses.split(",") if args.courses else [name for name in table if name not in SLOW]
         header = "| course | wall | CPU | engine (IPOPT iterations) | time | W' lowest / at B |"
         rule = "|---|---:|---:|---:|---:|---:|"
         if args.baseline is not None:
@@ -152,10 +176,10 @@ def main() -> None:
         print(header)
         print(rule)
         for key in chosen:
-            ours = measure(table[key], rider, ROOT / "src", args.repeats, folder)
+            ours = measure(table[key], ROOT / "src", args.repeats, folder)
             line = f"| {key} | {cells(ours)} |"
             if args.baseline is not None:
-                theirs = measure(table[key], rider, args.baseline, args.repeats, folder)
+                theirs = measure(table[key], args.baseline, args.repeats, folder)
                 line += f" {cells(theirs)} | {ours['cpu'] / theirs['cpu']:.2f} |"
             print(line, flush=True)
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
