@@ -58,7 +58,7 @@ recording 70 -> 77. At 1e-2: 73, 93, 112, 51, 110; at 2e-3: 92, 133, -, -, 119; 
 114, -, -, -, 76; at 1e-4: 163, 133, 35, 31, 72 -- a rugged landscape, of which 1e-3 is the
 best measured on the sum.
 """
-FASTEST_IPOPT: dict[str, float] = {
+FASTEST_IPOPT: dict[str, float | str] = {
     "ipopt.adaptive_mu_safeguard_factor": FASTEST_MU_SAFEGUARD,
     "ipopt.adaptive_mu_globalization": "kkt-error",
     "ipopt.mumps_scaling": 0,
