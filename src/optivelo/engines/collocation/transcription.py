@@ -42,6 +42,18 @@ start near the end of the barrier's path (:data:`~optivelo.engines.collocation.w
 _COLD_BARRIER = 1e-3
 """IPOPT's initial barrier parameter from a constant-speed start, without W' [-] (its default 0.1 first drives
 the controls to the middle of their bounds, and the cost far above the optimum)."""
+_COLD_BARRIER_CEILING = 1.0
+"""The most the adaptive rule may raise IPOPT's barrier parameter to in a cold solve without W' [-] (``mu_max``,
+IPOPT's default 1e5).
+
+From :data:`_COLD_BARRIER` the probing oracle first raised it to 10^1.6 (Edge 810 at 1:30:00), which drove the
+controls towards the middle of their bounds and the cost to five times its optimum in the first two iterations.
+Capped at 1, the search solve took (measured 2026-12-18, paired with IPOPT's default, in-process): Edge 810 at
+1:30:00 28 iterations instead of 29, at 600 kJ 29 instead of 34 (the refined solve 29 instead of 28);
+2015-10-13 at 0:25:00 25 instead of 26, at 150 kJ 24 instead of 25; garmin-edge-500 at 3:30:00 33 instead of 34;
+fenix-5 at 0:01:10 17 instead of 22; the plans' energies and times the same to 1e-10. At 0.1: 28, 29, 21, 23,
+42 and 15; at 1e-2 34 on Edge 810 at 1:30:00, at 1e-3 30; at 10: 32 at 600 kJ, 26 on 2015-10-13.
+"""
 _AIRSPEED_FLOOR_MPS = 1e-6
 """Added in quadrature to the airspeed [m/s], so that its derivative exists where the rider moves with the air."""
 _POWER_CURVE_SAMPLES = 256
@@ -436,7 +448,7 @@ class Transcription:
 
         Without W' the barrier parameter follows IPOPT's adaptive rule (Mehrotra's
         probing), from :data:`_COLD_BARRIER` when cold: 33 iterations instead of 51
-        on a 41 km recording. The W' program, cold, follows the
+        on a 41 km recording; and at most :data:`_COLD_BARRIER_CEILING`. The W' program, cold, follows the
         adaptive rule with the quality-function oracle from IPOPT's default start: on
         the fastest ride of issue 13's strong rider 41-47 iterations instead of 82
         (monotone rule) on a flat 10 km, 33 instead of 114 on a 6 km climb at 8 %, 74
@@ -463,7 +475,7 @@ class Transcription:
         if guess is None:
             settings.update({"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "quality-function"} if self.w_prime
                             else {"ipopt.mu_strategy": "adaptive", "ipopt.mu_oracle": "probing",
-                                  "ipopt.mu_init": _COLD_BARRIER})
+                                  "ipopt.mu_init": _COLD_BARRIER, "ipopt.mu_max": _COLD_BARRIER_CEILING})
         else:  # start near the previous solution, and near the end of the barrier's path (the monotone rule)
             settings.update({"ipopt.mu_init": _WARM_BARRIER, "ipopt.bound_push": _WARM_BARRIER,
                              "ipopt.bound_frac": _WARM_BARRIER})
