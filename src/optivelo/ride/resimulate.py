@@ -51,10 +51,6 @@ _MAX_SPLIT = 64
 """A cell is split into at most this many in one pass."""
 _SPEED_CHANGE = 4e-3
 """Largest relative change of the expected speed over a cell before a first ride (:meth:`_Cells.graded`) [-]."""
-_SMALLEST_CELL_M = 1e-4
-"""A cell where the ride stalls is split until it is this narrow [m]."""
-_STALL_SPLIT = 8
-"""Into how many cells a cell where the ride stalls is split [-]."""
 _SPARE_ROWS = 0.5
 """Rows of inputs kept free for the refinements, per cell of the first ride [-] (the table grows if need be)."""
 _KNOT_MARGIN_M = 1e-6
@@ -158,111 +154,51 @@ def _ride(
     """Ride the cells in distance from ``start = (x, v, t, E, W_D, W_F)``, refining them to the tolerance.
 
     ``head`` holds the rows ``(x, v, t, E, W_D, W_F)`` of the nodes before the cells
-    (the start at least). A cell too coarse is split (:func:`_parts`), and the new
-    cells alone ridden again for their errors, each run of them from the speed
-    where it starts; once every cell is fine, a ride over all of them gives the
+    (the start at least). A cell too coarse is split, and the new cells alone ridden
+    again for their errors, each run of them from the speed where it starts; once
+    every cell is fine, a ride over all of them from the first that changed gives the
     state (and is refined further if a cell fails there: it starts a little
-    differently from the partial ride).
+    differently from the partial ride). Between two rides, one compiled call
+    (:func:`~optivelo.ride.refine_kernel.after_ride`) says what to ride next; the
+    inputs of new cells are evaluated here.
     """
-    from optivelo.ride import rk4_kernel
+    from optivelo.ride import refine_kernel, rk4_kernel
 
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
+    after_ride = refine_kernel.after_ride if compiled else refine_kernel.after_ride.py_func  # type: ignore[attr-defined]
     knots, coefficients = power
     mass = problem.rider.mass_kg
     table, index = cells.inputs(inputs, np.arange(cells.size), int(_SPARE_ROWS * cells.size))
-    base = 0  # index holds the rows of the cells from this one on: those before it are never ridden again
-    errors = np.zeros(cells.size)
-    speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
-    pending: IntArray | None = None  # the cells to ride for their errors; None: all of them, for the state
-    ridden = np.zeros((0, 5))  # the states of the last ride over all the cells, at the cells unchanged since
+    first = np.full(cells.size, np.nan)
+    first[0] = start[1]
+    refined = refine_kernel.Refined(
+        refine_kernel.RIDE_ALL, cells.start_m, cells.end_m, cells.segment, cells.node, index, 0,
+        np.zeros(cells.size), np.full(cells.size, np.nan), np.zeros((0, 5)), np.zeros(0, dtype=np.int64), 0, first,
+        np.zeros((0, 5)), -1,
+    )  # fmt: skip
     for _ in range(_MAX_PASSES):
-        if pending is None:
-            states, errors, stalled = _ride_from(
-                kernel, cells, (table.rows, index, base), ridden, errors, start[1], mass, power, rtol
-            )
-            speeds = np.concatenate(([start[1]], states[:-1, 0]))
-            parts = _parts(errors, cells.width_m, stalled)
-            if np.all(parts == 1):
-                return cells.trajectory(head, states, stalled, start[2:])
+        full = refined.action == refine_kernel.RIDE_ALL
+        width = refined.end_m - refined.start_m
+        if full:
+            kept = refined.kept
+            ride = kernel(width[kept:], table.rows, refined.point_rows[kept - refined.base:], mass, refined.first_mps,
+                          knots, coefficients, STALL_SPEED_MPS, rtol)  # fmt: skip
         else:
-            runs = np.flatnonzero(np.diff(pending, prepend=-2) != 1)  # where a run of consecutive pending cells starts
-            first = np.full(pending.size, np.nan)
-            first[runs] = speeds[pending[runs]]
-            states, some_errors, stalled = kernel(
-                cells.width_m[pending], table.rows, index[pending - base], mass, first, knots, coefficients,
-                STALL_SPEED_MPS, rtol,
-            )  # fmt: skip
-            if stalled >= 0:  # a stall: the ride over all the cells finds where
-                pending = None
-                continue
-            errors[pending] = some_errors
-            speeds[pending] = np.where(np.isnan(first), np.concatenate(([np.nan], states[:-1, 0])), first)
-            parts = _parts(errors, cells.width_m, -1)
-            if np.all(parts == 1):
-                pending = None
-                continue
-        if pending is None:
-            ridden = states
-        cells, owner, kept = cells.split(parts)
-        fresh = np.flatnonzero(~kept)
-        ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
-        index = np.take(index, owner[ridden.shape[0]:] - base, axis=0)  # the cells of ``ridden`` are kept as ridden
-        base = ridden.shape[0]
-        index[fresh - base] = table.append(*cells.inputs(inputs, fresh))
-        errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
-        pending = fresh
+            ride = kernel(width[refined.fresh], table.rows, refined.point_rows[refined.fresh - refined.base], mass,
+                          refined.first_mps, knots, coefficients, STALL_SPEED_MPS, rtol)  # fmt: skip
+        refined = refine_kernel.Refined(*after_ride(
+            full, *ride, (refined.start_m, refined.end_m, refined.segment, refined.node),
+            (refined.point_rows, refined.base), refined.errors, refined.speeds, refined.ridden,
+            (refined.kept, refined.fresh, refined.first_mps), float(start[1]),
+        ))  # fmt: skip
+        if refined.action == refine_kernel.DONE:
+            done = _Cells(refined.start_m, refined.end_m, refined.segment, refined.node)
+            return done.trajectory(head, refined.states, refined.stalled, start[2:])
+        if refined.action == refine_kernel.RIDE_NEW:
+            fresh = refined.fresh
+            new = _Cells(refined.start_m[fresh], refined.end_m[fresh], refined.segment[fresh], refined.node[fresh])
+            refined.point_rows[fresh - refined.base] = table.append(*new.inputs(inputs, np.arange(fresh.size)))
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
-
-
-def _ride_from(
-    kernel: Callable[..., tuple[FloatArray, FloatArray, int]],
-    cells: _Cells,
-    rows: tuple[FloatArray, IntArray, int],
-    ridden: FloatArray,
-    errors: FloatArray,
-    start_speed_mps: float,
-    mass_kg: float,
-    power: tuple[FloatArray, FloatArray],
-    rtol: float,
-) -> tuple[FloatArray, FloatArray, int]:
-    """Ride all the cells from ``(v_A, 0, 0, 0, 0)``: the states, each cell's error over its tolerance, the stall.
-
-    The first ``len(ridden)`` cells are as they were when last ridden, from the same
-    start: their states (``ridden``) and errors are kept, and the ride goes on from
-    the state at their end; the kernel is deterministic, so this is the ride over
-    all of them but for the order of the sums of ``t``, ``E``, ``W_D``, ``W_F``. ``rows``
-    is the table of inputs and, for the cells from ``base`` on (at most ``len(ridden)``),
-    their rows in it (:meth:`_Cells.inputs`).
-    """
-    knots, coefficients = power
-    table, index, base = rows
-    kept = min(ridden.shape[0], cells.size - 1)
-    first = np.full(cells.size - kept, np.nan)
-    first[0] = start_speed_mps if kept == 0 else ridden[kept - 1, 0]
-    states, later_errors, stalled = kernel(
-        cells.width_m[kept:], table, index[kept - base:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
-    )
-    if kept == 0:
-        return states, later_errors, stalled
-    states[:, 1:] += ridden[kept - 1, 1:]
-    stalled = stalled + kept if stalled >= 0 else -1
-    return np.vstack([ridden[:kept], states]), np.concatenate([errors[:kept], later_errors]), stalled
-
-
-def _parts(errors: FloatArray, width_m: FloatArray, stalled: int) -> IntArray:
-    """Into how many cells to split each: by its error over the tolerance (RK4's local error goes as ``h^5``).
-
-    A stall at cell ``stalled`` (a stage below the stall speed: a stall, or a cell
-    too wide for the speed's change) splits that cell alone, until it is
-    :data:`_SMALLEST_CELL_M` narrow, and none after it.
-    """
-    coarse = errors > 1.0
-    parts = np.ones(errors.size, dtype=int)
-    parts[coarse] = np.clip(np.ceil(1.5 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
-    if stalled >= 0:
-        parts[stalled:] = 1
-        parts[stalled] = _STALL_SPLIT if width_m[stalled] > _SMALLEST_CELL_M else 1
-    return parts
 
 
 class _Launched(NamedTuple):
@@ -413,16 +349,6 @@ class _Cells:
     def size(self) -> int:
         """The number of cells."""
         return int(self.start_m.size)
-
-    def split(self, parts: IntArray) -> tuple[_Cells, IntArray, BoolArray]:
-        """Each cell into ``parts`` equal cells; and, per new cell, its old cell and whether it is that cell whole.
-
-        Each part starts where the one before ends, to the bit (:func:`~optivelo.ride.rk4_kernel.split_cells`).
-        """
-        from optivelo.ride.rk4_kernel import split_cells
-
-        start, end, owner, last = split_cells(self.start_m, self.end_m, self.width_m, parts)
-        return _Cells(start, end, self.segment[owner], self.node[owner] & last), owner, parts[owner] == 1
 
     def after(self, count: int, distance_m: float) -> _Cells:
         """The cells after the first ``count``, the next starting at ``distance_m`` [m] (inside it)."""
