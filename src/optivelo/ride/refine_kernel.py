@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel
 
-__all__ = ["DONE", "RIDE_ALL", "RIDE_NEW", "Refined", "after_ride", "parts"]
+__all__ = ["DONE", "RIDE_ALL", "RIDE_NEW", "Refined", "after_ride", "node_columns", "parts"]
 
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
@@ -39,6 +39,13 @@ SMALLEST_CELL_M = 1e-4
 """A cell where the ride stalls is split until it is this narrow [m]."""
 STALL_SPLIT = 8
 """Into how many cells a cell where the ride stalls is split [-]."""
+
+
+Fields = tuple[
+    int, FloatArray, FloatArray, IntArray, BoolArray, IntArray, int, FloatArray, FloatArray, FloatArray, IntArray, int,
+    FloatArray, FloatArray, int,
+]  # fmt: skip
+"""The fields of :class:`Refined`, as the kernels return them."""
 
 
 class Refined(NamedTuple):
@@ -132,8 +139,7 @@ def after_ride(
     ridden: FloatArray,
     ride: tuple[int, IntArray, FloatArray],
     start_speed_mps: float,
-) -> tuple[int, FloatArray, FloatArray, IntArray, BoolArray, IntArray, int, FloatArray, FloatArray, FloatArray,
-           IntArray, int, FloatArray, FloatArray, int]:
+) -> Fields:
     """After a ride: the cells' errors and speeds gathered, and the next ride, its cells split where they must be.
 
     Parameters
@@ -214,8 +220,7 @@ def _ride_all(
     speeds: FloatArray,
     ridden: FloatArray,
     start_speed_mps: float,
-) -> tuple[int, FloatArray, FloatArray, IntArray, BoolArray, IntArray, int, FloatArray, FloatArray, FloatArray,
-           IntArray, int, FloatArray, FloatArray, int]:
+) -> Fields:
     """:data:`RIDE_ALL` from the last cell kept as ridden (its state carried), but the last cell."""
     kept = min(ridden.shape[0], start_m.size - 1)
     first = np.full(start_m.size - kept, math.nan)
@@ -237,8 +242,7 @@ def _split(
     errors: FloatArray,
     speeds: FloatArray,
     ridden: FloatArray,
-) -> tuple[int, FloatArray, FloatArray, IntArray, BoolArray, IntArray, int, FloatArray, FloatArray, FloatArray,
-           IntArray, int, FloatArray, FloatArray, int]:
+) -> Fields:
     """:data:`RIDE_NEW`: each cell split into ``split`` equal cells, as :func:`~optivelo.ride.rk4_kernel.split_cells`.
 
     The cells before the first new one keep their states in ``ridden``; the others
@@ -283,3 +287,38 @@ def _split(
             first[j] = new_speeds[fresh[j]]
     return (RIDE_NEW, new_start, new_end, new_segment, new_node, new_index, kept, new_errors, new_speeds,
             ridden[:kept].copy(), fresh, 0, first, np.empty((0, 5)), -1)  # fmt: skip
+
+
+@compile_kernel
+def node_columns(
+    head: FloatArray, states: FloatArray, stalled: int, end_m: FloatArray, node: BoolArray, offset: FloatArray
+) -> FloatArray:
+    """The state ``(x, v, t, E, W_D, W_F)`` at the program's nodes, up to a stall, after ``head``'s rows, by column.
+
+    ``states`` are the cells' ``(v, t, E, W_D, W_F)`` ridden from ``t = E = W_D = W_F = 0``;
+    ``offset`` (the state where the cells start) is added to the last four where it is not
+    zero. Returns shape ``(6, len(head) + nodes)``, one column of the state a row.
+    """
+    end = node.size if stalled < 0 else stalled
+    count = 0
+    for i in range(end):
+        if node[i]:
+            count += 1
+    shift = False
+    for c in range(4):
+        if offset[c] != 0.0:
+            shift = True
+    h = head.shape[0]
+    out = np.empty((6, h + count))
+    for r in range(h):
+        for c in range(6):
+            out[c, r] = head[r, c]
+    r = h
+    for i in range(end):
+        if node[i]:
+            out[0, r] = end_m[i]
+            out[1, r] = states[i, 0]
+            for c in range(1, 5):
+                out[c + 1, r] = states[i, c] + offset[c - 1] if shift else states[i, c]
+            r += 1
+    return out

@@ -192,8 +192,11 @@ def _ride(
             (refined.kept, refined.fresh, refined.first_mps), float(start[1]),
         ))  # fmt: skip
         if refined.action == refine_kernel.DONE:
-            done = _Cells(refined.start_m, refined.end_m, refined.segment, refined.node)
-            return done.trajectory(head, refined.states, refined.stalled, start[2:])
+            columns = refine_kernel.node_columns(head, refined.states, refined.stalled, refined.end_m, refined.node,
+                                                 np.ascontiguousarray(start[2:]))  # fmt: skip
+            stalled_at_m = None if refined.stalled < 0 else float(refined.start_m[refined.stalled])
+            x, v, t, e, drag, rolling = columns
+            return Trajectory(x, v, t, e, drag, rolling, stalled_at_m=stalled_at_m)
         if refined.action == refine_kernel.RIDE_NEW:
             fresh = refined.fresh
             new = _Cells(refined.start_m[fresh], refined.end_m[fresh], refined.segment[fresh], refined.node[fresh])
@@ -362,23 +365,6 @@ class _Cells:
 
         points, index, chained = cell_points(self.start_m[which], self.width_m[which], self.end_m[which])
         return inputs.rows_table(points, index, chained, self.segment[which], spare)
-
-    def trajectory(self, head: FloatArray, states: FloatArray, stalled: int, offset: FloatArray) -> Trajectory:
-        """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``.
-
-        ``states`` are the cells' ``(v, t, E, W_D, W_F)`` ridden from ``t = E = W_D = W_F = 0``:
-        ``offset`` is added to the last four (the state where the cells start).
-        """
-        end = self.size if stalled < 0 else stalled
-        at_node = np.flatnonzero(self.node[:end])
-        rows = np.empty((head.shape[0] + at_node.size, 6))
-        rows[: head.shape[0]] = head
-        tail = rows[head.shape[0] :]
-        tail[:, 0] = self.end_m[at_node]
-        tail[:, 1:] = np.take(states, at_node, axis=0)  # np.take: a fancy index on rows is several times slower
-        if np.any(offset != 0.0):
-            tail[:, 2:] += offset
-        return self.trajectory_of(rows, None if stalled < 0 else float(self.start_m[stalled]))
 
     @staticmethod
     def trajectory_of(rows: FloatArray, stalled_at_m: float | None) -> Trajectory:

@@ -607,10 +607,10 @@ def program_cells(
             b = end_m[i] if k == pieces - 1 else knots_m[first + k]
             n = 1
             if graded:
-                if k == 0:
+                if k == 0 and (i == 0 or a != end_m[i - 1]):
                     va, guess = interpolated(a, expected_m, expected_mps, guess)
                 else:
-                    va = vb  # where the part before ended
+                    va = vb  # where the part before ended: the same point, the same value
                 vb, guess = interpolated(b, expected_m, expected_mps, guess)
                 slowest = max(min(va, vb), slowest_mps)
                 n = int(min(max(math.ceil(abs(vb - va) / (speed_change * slowest)), 1.0), max_split))
