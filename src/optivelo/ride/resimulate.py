@@ -168,7 +168,7 @@ def _ride(
     after_ride = refine_kernel.after_ride if compiled else refine_kernel.after_ride.py_func  # type: ignore[attr-defined]
     knots, coefficients = power
     mass = problem.rider.mass_kg
-    table, index = cells.inputs(inputs, np.arange(cells.size), int(_SPARE_ROWS * cells.size))
+    table, index = cells.inputs(inputs, int(_SPARE_ROWS * cells.size))
     first = np.full(cells.size, np.nan)
     first[0] = start[1]
     refined = refine_kernel.Refined(
@@ -200,7 +200,7 @@ def _ride(
         if refined.action == refine_kernel.RIDE_NEW:
             fresh = refined.fresh
             new = _Cells(refined.start_m[fresh], refined.end_m[fresh], refined.segment[fresh], refined.node[fresh])
-            refined.point_rows[fresh - refined.base] = table.append(*new.inputs(inputs, np.arange(fresh.size)))
+            refined.point_rows[fresh - refined.base] = table.append(*new.inputs(inputs))
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
 
 
@@ -359,12 +359,12 @@ class _Cells:
         start[0] = distance_m
         return _Cells(start, self.end_m[count:], self.segment[count:], self.node[count:])
 
-    def inputs(self, inputs: _Inputs, which: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
-        """The kernel's inputs at the points of the cells ``which`` (in order), as :meth:`_Inputs.table` gives them."""
+    def inputs(self, inputs: _Inputs, spare: int = 0) -> tuple[_Table, IntArray]:
+        """The kernel's inputs at the points of the cells, as :meth:`_Inputs.table` gives them (``spare`` rows more)."""
         from optivelo.ride.rk4_kernel import cell_points
 
-        points, index, chained = cell_points(self.start_m[which], self.width_m[which], self.end_m[which])
-        return inputs.rows_table(points, index, chained, self.segment[which], spare)
+        points, index, chained = cell_points(self.start_m, self.width_m, self.end_m)
+        return inputs.rows_table(points, index, chained, self.segment, spare)
 
     @staticmethod
     def trajectory_of(rows: FloatArray, stalled_at_m: float | None) -> Trajectory:
@@ -462,7 +462,7 @@ class _Inputs:
         for k, column in enumerate(self._varying):
             field, scale, derivative = self._columns[column]
             evaluated = np.asarray(field.derivative(points) if derivative else field(points), dtype=float)
-            values[k] = evaluated if scale == 1.0 else scale * evaluated
+            np.multiply(evaluated, scale, out=values[k])  # scale * evaluated, written where it is kept
             if column == 5:
                 weight = values[k]
         if weight is None:  # a flat course: m g h' is the constant
