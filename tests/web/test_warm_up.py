@@ -9,6 +9,7 @@ import pytest
 
 KERNELS = (
     "optivelo.ride.rk4_kernel.ride_cells",  # the verification's re-simulation
+    "optivelo.ride.refine_kernel.after_ride",  # its refinement of the cells between two rides
     "optivelo.ride.dopri_kernel.law_cells",  # the engines' rides of a law (the full-power ride of build_problem)
 )
 
