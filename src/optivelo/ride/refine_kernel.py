@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel
+from optivelo.ride.rk4_kernel import split_cells
 
 __all__ = ["DONE", "RIDE_ALL", "RIDE_NEW", "Refined", "after_ride", "node_columns", "parts"]
 
@@ -243,39 +244,31 @@ def _split(
     speeds: FloatArray,
     ridden: FloatArray,
 ) -> Fields:
-    """:data:`RIDE_NEW`: each cell split into ``split`` equal cells, as :func:`~optivelo.ride.rk4_kernel.split_cells`.
+    """:data:`RIDE_NEW`: each cell split into ``split`` equal cells (:func:`~optivelo.ride.rk4_kernel.split_cells`).
 
     The cells before the first new one keep their states in ``ridden``; the others
     their rows of inputs (the new cells' rows are left for the caller), their errors,
     and the first part of each cell its start speed.
     """
-    total = 0
-    for i in range(split.size):
-        total += split[i]
-    new_start, new_end = np.empty(total), np.empty(total)
+    new_start, new_end, owner, last = split_cells(start_m, end_m, width_m, split)
+    total = owner.size
     new_segment, new_node = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.bool_)
-    owner = np.empty(total, dtype=np.int64)
     new_errors, new_speeds = np.empty(total), np.empty(total)
     fresh_count = 0
     for i in range(split.size):
         if split[i] > 1:
             fresh_count += split[i]
     fresh = np.empty(fresh_count, dtype=np.int64)
-    j = f = 0
-    for i in range(split.size):
-        n = split[i]
-        for k in range(n):
-            owner[j] = i
-            new_end[j] = end_m[i] if k == n - 1 else start_m[i] + (k + 1) * width_m[i] / n
-            new_start[j] = start_m[i] if k == 0 else new_end[j - 1]
-            new_segment[j] = segment[i]
-            new_node[j] = node[i] and k == n - 1
-            new_errors[j] = errors[i]
-            new_speeds[j] = speeds[i] if k == 0 else math.nan
-            if n > 1:
-                fresh[f] = j
-                f += 1
-            j += 1
+    f = 0
+    for j in range(total):
+        i = owner[j]
+        new_segment[j] = segment[i]
+        new_node[j] = node[i] and last[j]
+        new_errors[j] = errors[i]
+        new_speeds[j] = speeds[i] if j == 0 or owner[j - 1] != i else math.nan  # the first part: the cell's speed
+        if split[i] > 1:
+            fresh[f] = j
+            f += 1
     kept = min(fresh[0], ridden.shape[0])
     new_index = np.empty((total - kept, 5), dtype=np.int64)
     for j in range(kept, total):
