@@ -397,6 +397,8 @@ class _Inputs:
             if field.is_constant and not derivative:
                 self._constants[column] = scale * float(field.at(0.0))
         self._varying = [column for column, (field, _, _) in enumerate(self._columns) if not field.is_constant]
+        self._varying_columns = np.array(self._varying, dtype=np.int64)
+        self._segment_numbers = np.arange(len(self._controls) + 1)
 
     def at(self, x: FloatArray, segments: IntArray) -> FloatArray:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
@@ -405,7 +407,7 @@ class _Inputs:
         (:meth:`table`'s rows spread over the points).
         """
         table, index = self.table(x, segments)
-        return table.rows[index]
+        return np.take(table.rows, index, axis=0)  # np.take: a fancy index on rows is several times slower
 
     def table(self, x: FloatArray, segments: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
@@ -418,7 +420,7 @@ class _Inputs:
         next one's: that point has a row of its own, after the others, with its segment's controls.
         """
         n, p = x.shape
-        if n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):  # not end to end: every point on its own
+        if n < 2 or not (x[:-1, -1] == x[1:, 0]).all():  # not end to end: every point on its own
             return self.rows_table(x.ravel(), np.arange(n * p).reshape(n, p), False, segments, spare)
         points = np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))
         index = (p - 1) * np.arange(n)[:, None] + np.arange(p)[None, :]
@@ -468,7 +470,7 @@ class _Inputs:
         if weight is None:  # a flat course: m g h' is the constant
             weight = np.full(n, self._constants[5])
         controls = np.empty((2, n))  # the power setting and the brake force at each point
-        bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
+        bounds = np.searchsorted(segments, self._segment_numbers)
         ends: list[tuple[int, FloatArray]] = []
         for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
             if j > i:
@@ -479,7 +481,7 @@ class _Inputs:
                 if shared and j < segments.size:
                     ends.append((j - 1, block[:, -1].copy()))
         buffer = np.empty((n + spare, 8))
-        fill_rows(buffer, self._constants, np.array(self._varying, dtype=np.int64), values, controls)
+        fill_rows(buffer, self._constants, self._varying_columns, values, controls)
         return buffer, ends
 
 
