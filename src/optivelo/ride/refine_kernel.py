@@ -10,13 +10,14 @@ call: the errors and the speeds of the cells gathered, the cells to split
 left as they were carried over, and the start speeds of the next ride. The inputs
 of the new cells are the caller's to evaluate (they are the course's fields).
 
-Compiled by numba as :mod:`optivelo.model.kernels` is; ``after_ride.py_func`` is the
+Compiled by numba as :mod:`optivelo.model.kernels` is; :data:`python_after_ride` is the
 plain loop. Import this module only where it is used: numba takes a while to load.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -26,7 +27,7 @@ from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_kernel
 from optivelo.ride.rk4_kernel import split_cells
 
-__all__ = ["DONE", "RIDE_ALL", "RIDE_NEW", "Refined", "after_ride", "node_columns", "parts"]
+__all__ = ["DONE", "RIDE_ALL", "RIDE_NEW", "Refined", "after_ride", "node_columns", "parts", "python_after_ride"]
 
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
@@ -315,3 +316,7 @@ def node_columns(
                 out[c + 1, r] = states[i, c] + offset[c - 1] if shift else states[i, c]
             r += 1
     return out
+
+
+python_after_ride: Callable[..., Fields] = getattr(after_ride, "py_func", after_ride)
+""":func:`after_ride`'s loops in plain Python (its helpers compiled when numba is installed)."""

@@ -165,7 +165,7 @@ def _ride(
     from optivelo.ride import refine_kernel, rk4_kernel
 
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
-    after_ride = refine_kernel.after_ride if compiled else refine_kernel.after_ride.py_func  # type: ignore[attr-defined]
+    after_ride = refine_kernel.after_ride if compiled else refine_kernel.python_after_ride
     knots, coefficients = power
     mass = problem.rider.mass_kg
     table, index = cells.inputs(inputs, int(_SPARE_ROWS * cells.size))
