@@ -280,7 +280,7 @@ def _split(
         if j == 0 or fresh[j] != fresh[j - 1] + 1:
             first[j] = new_speeds[fresh[j]]
     return (RIDE_NEW, new_start, new_end, new_segment, new_node, new_index, kept, new_errors, new_speeds,
-            ridden[:kept].copy(), fresh, 0, first, np.empty((0, 5)), -1)  # fmt: skip
+            ridden[:kept], fresh, 0, first, np.empty((0, 5)), -1)  # fmt: skip
 
 
 @compile_kernel
