@@ -51,10 +51,6 @@ _MAX_SPLIT = 64
 """A cell is split into at most this many in one pass."""
 _SPEED_CHANGE = 4e-3
 """Largest relative change of the expected speed over a cell before a first ride (:meth:`_Cells.graded`) [-]."""
-_SMALLEST_CELL_M = 1e-4
-"""A cell where the ride stalls is split until it is this narrow [m]."""
-_STALL_SPLIT = 8
-"""Into how many cells a cell where the ride stalls is split [-]."""
 _SPARE_ROWS = 0.5
 """Rows of inputs kept free for the refinements, per cell of the first ride [-] (the table grows if need be)."""
 _KNOT_MARGIN_M = 1e-6
@@ -158,111 +154,54 @@ def _ride(
     """Ride the cells in distance from ``start = (x, v, t, E, W_D, W_F)``, refining them to the tolerance.
 
     ``head`` holds the rows ``(x, v, t, E, W_D, W_F)`` of the nodes before the cells
-    (the start at least). A cell too coarse is split (:func:`_parts`), and the new
-    cells alone ridden again for their errors, each run of them from the speed
-    where it starts; once every cell is fine, a ride over all of them gives the
+    (the start at least). A cell too coarse is split, and the new cells alone ridden
+    again for their errors, each run of them from the speed where it starts; once
+    every cell is fine, a ride over all of them from the first that changed gives the
     state (and is refined further if a cell fails there: it starts a little
-    differently from the partial ride).
+    differently from the partial ride). Between two rides, one compiled call
+    (:func:`~optivelo.ride.refine_kernel.after_ride`) says what to ride next; the
+    inputs of new cells are evaluated here.
     """
-    from optivelo.ride import rk4_kernel
+    from optivelo.ride import refine_kernel, rk4_kernel
 
     kernel = rk4_kernel.ride_cells if compiled else rk4_kernel.python_ride_cells
+    after_ride = refine_kernel.after_ride if compiled else refine_kernel.python_after_ride
     knots, coefficients = power
     mass = problem.rider.mass_kg
-    table, index = cells.inputs(inputs, np.arange(cells.size), int(_SPARE_ROWS * cells.size))
-    base = 0  # index holds the rows of the cells from this one on: those before it are never ridden again
-    errors = np.zeros(cells.size)
-    speeds = np.full(cells.size, np.nan)  # the speed at the start of each cell, from the last ride over it
-    pending: IntArray | None = None  # the cells to ride for their errors; None: all of them, for the state
-    ridden = np.zeros((0, 5))  # the states of the last ride over all the cells, at the cells unchanged since
+    table, index = cells.inputs(inputs, int(_SPARE_ROWS * cells.size))
+    first = np.full(cells.size, np.nan)
+    first[0] = start[1]
+    refined = refine_kernel.Refined(
+        refine_kernel.RIDE_ALL, cells.start_m, cells.end_m, cells.segment, cells.node, index, 0,
+        np.zeros(cells.size), np.full(cells.size, np.nan), np.zeros((0, 5)), np.zeros(0, dtype=np.int64), 0, first,
+        np.zeros((0, 5)), -1,
+    )  # fmt: skip
     for _ in range(_MAX_PASSES):
-        if pending is None:
-            states, errors, stalled = _ride_from(
-                kernel, cells, (table.rows, index, base), ridden, errors, start[1], mass, power, rtol
-            )
-            speeds = np.concatenate(([start[1]], states[:-1, 0]))
-            parts = _parts(errors, cells.width_m, stalled)
-            if np.all(parts == 1):
-                return cells.trajectory(head, states, stalled, start[2:])
+        full = refined.action == refine_kernel.RIDE_ALL
+        width = refined.end_m - refined.start_m
+        if full:
+            kept = refined.kept
+            ride = kernel(width[kept:], table.rows, refined.point_rows[kept - refined.base:], mass, refined.first_mps,
+                          knots, coefficients, STALL_SPEED_MPS, rtol)  # fmt: skip
         else:
-            runs = np.flatnonzero(np.diff(pending, prepend=-2) != 1)  # where a run of consecutive pending cells starts
-            first = np.full(pending.size, np.nan)
-            first[runs] = speeds[pending[runs]]
-            states, some_errors, stalled = kernel(
-                cells.width_m[pending], table.rows, index[pending - base], mass, first, knots, coefficients,
-                STALL_SPEED_MPS, rtol,
-            )  # fmt: skip
-            if stalled >= 0:  # a stall: the ride over all the cells finds where
-                pending = None
-                continue
-            errors[pending] = some_errors
-            speeds[pending] = np.where(np.isnan(first), np.concatenate(([np.nan], states[:-1, 0])), first)
-            parts = _parts(errors, cells.width_m, -1)
-            if np.all(parts == 1):
-                pending = None
-                continue
-        if pending is None:
-            ridden = states
-        cells, owner, kept = cells.split(parts)
-        fresh = np.flatnonzero(~kept)
-        ridden = ridden[: min(int(fresh[0]) if fresh.size else cells.size, ridden.shape[0])]  # none split before
-        index = np.take(index, owner[ridden.shape[0]:] - base, axis=0)  # the cells of ``ridden`` are kept as ridden
-        base = ridden.shape[0]
-        index[fresh - base] = table.append(*cells.inputs(inputs, fresh))
-        errors, speeds = errors[owner], np.where(np.diff(owner, prepend=-1) == 1, speeds[owner], np.nan)
-        pending = fresh
+            ride = kernel(width[refined.fresh], table.rows, refined.point_rows[refined.fresh - refined.base], mass,
+                          refined.first_mps, knots, coefficients, STALL_SPEED_MPS, rtol)  # fmt: skip
+        refined = refine_kernel.Refined(*after_ride(
+            full, *ride, (refined.start_m, refined.end_m, refined.segment, refined.node),
+            (refined.point_rows, refined.base), refined.errors, refined.speeds, refined.ridden,
+            (refined.kept, refined.fresh, refined.first_mps), float(start[1]),
+        ))  # fmt: skip
+        if refined.action == refine_kernel.DONE:
+            columns = refine_kernel.node_columns(head, refined.states, refined.stalled, refined.end_m, refined.node,
+                                                 np.ascontiguousarray(start[2:]))  # fmt: skip
+            stalled_at_m = None if refined.stalled < 0 else float(refined.start_m[refined.stalled])
+            x, v, t, e, drag, rolling = columns
+            return Trajectory(x, v, t, e, drag, rolling, stalled_at_m=stalled_at_m)
+        if refined.action == refine_kernel.RIDE_NEW:
+            fresh = refined.fresh
+            new = _Cells(refined.start_m[fresh], refined.end_m[fresh], refined.segment[fresh], refined.node[fresh])
+            refined.point_rows[fresh - refined.base] = table.append(*new.inputs(inputs))
     raise VerificationError(f"the re-simulation did not reach its tolerance {rtol:g} in {_MAX_PASSES} refinements")
-
-
-def _ride_from(
-    kernel: Callable[..., tuple[FloatArray, FloatArray, int]],
-    cells: _Cells,
-    rows: tuple[FloatArray, IntArray, int],
-    ridden: FloatArray,
-    errors: FloatArray,
-    start_speed_mps: float,
-    mass_kg: float,
-    power: tuple[FloatArray, FloatArray],
-    rtol: float,
-) -> tuple[FloatArray, FloatArray, int]:
-    """Ride all the cells from ``(v_A, 0, 0, 0, 0)``: the states, each cell's error over its tolerance, the stall.
-
-    The first ``len(ridden)`` cells are as they were when last ridden, from the same
-    start: their states (``ridden``) and errors are kept, and the ride goes on from
-    the state at their end; the kernel is deterministic, so this is the ride over
-    all of them but for the order of the sums of ``t``, ``E``, ``W_D``, ``W_F``. ``rows``
-    is the table of inputs and, for the cells from ``base`` on (at most ``len(ridden)``),
-    their rows in it (:meth:`_Cells.inputs`).
-    """
-    knots, coefficients = power
-    table, index, base = rows
-    kept = min(ridden.shape[0], cells.size - 1)
-    first = np.full(cells.size - kept, np.nan)
-    first[0] = start_speed_mps if kept == 0 else ridden[kept - 1, 0]
-    states, later_errors, stalled = kernel(
-        cells.width_m[kept:], table, index[kept - base:], mass_kg, first, knots, coefficients, STALL_SPEED_MPS, rtol
-    )
-    if kept == 0:
-        return states, later_errors, stalled
-    states[:, 1:] += ridden[kept - 1, 1:]
-    stalled = stalled + kept if stalled >= 0 else -1
-    return np.vstack([ridden[:kept], states]), np.concatenate([errors[:kept], later_errors]), stalled
-
-
-def _parts(errors: FloatArray, width_m: FloatArray, stalled: int) -> IntArray:
-    """Into how many cells to split each: by its error over the tolerance (RK4's local error goes as ``h^5``).
-
-    A stall at cell ``stalled`` (a stage below the stall speed: a stall, or a cell
-    too wide for the speed's change) splits that cell alone, until it is
-    :data:`_SMALLEST_CELL_M` narrow, and none after it.
-    """
-    coarse = errors > 1.0
-    parts = np.ones(errors.size, dtype=int)
-    parts[coarse] = np.clip(np.ceil(1.5 * errors[coarse] ** 0.2), 2, _MAX_SPLIT).astype(int)
-    if stalled >= 0:
-        parts[stalled:] = 1
-        parts[stalled] = _STALL_SPLIT if width_m[stalled] > _SMALLEST_CELL_M else 1
-    return parts
 
 
 class _Launched(NamedTuple):
@@ -414,45 +353,18 @@ class _Cells:
         """The number of cells."""
         return int(self.start_m.size)
 
-    def split(self, parts: IntArray) -> tuple[_Cells, IntArray, BoolArray]:
-        """Each cell into ``parts`` equal cells; and, per new cell, its old cell and whether it is that cell whole.
-
-        Each part starts where the one before ends, to the bit (:func:`~optivelo.ride.rk4_kernel.split_cells`).
-        """
-        from optivelo.ride.rk4_kernel import split_cells
-
-        start, end, owner, last = split_cells(self.start_m, self.end_m, self.width_m, parts)
-        return _Cells(start, end, self.segment[owner], self.node[owner] & last), owner, parts[owner] == 1
-
     def after(self, count: int, distance_m: float) -> _Cells:
         """The cells after the first ``count``, the next starting at ``distance_m`` [m] (inside it)."""
         start = self.start_m[count:].copy()
         start[0] = distance_m
         return _Cells(start, self.end_m[count:], self.segment[count:], self.node[count:])
 
-    def inputs(self, inputs: _Inputs, which: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
-        """The kernel's inputs at the points of the cells ``which`` (in order), as :meth:`_Inputs.table` gives them."""
+    def inputs(self, inputs: _Inputs, spare: int = 0) -> tuple[_Table, IntArray]:
+        """The kernel's inputs at the points of the cells, as :meth:`_Inputs.table` gives them (``spare`` rows more)."""
         from optivelo.ride.rk4_kernel import cell_points
 
-        points, index, chained = cell_points(self.start_m[which], self.width_m[which], self.end_m[which])
-        return inputs.rows_table(points, index, chained, self.segment[which], spare)
-
-    def trajectory(self, head: FloatArray, states: FloatArray, stalled: int, offset: FloatArray) -> Trajectory:
-        """The state at the program's nodes, up to a stall, after the rows ``(x, v, t, E, W_D, W_F)`` of ``head``.
-
-        ``states`` are the cells' ``(v, t, E, W_D, W_F)`` ridden from ``t = E = W_D = W_F = 0``:
-        ``offset`` is added to the last four (the state where the cells start).
-        """
-        end = self.size if stalled < 0 else stalled
-        at_node = np.flatnonzero(self.node[:end])
-        rows = np.empty((head.shape[0] + at_node.size, 6))
-        rows[: head.shape[0]] = head
-        tail = rows[head.shape[0] :]
-        tail[:, 0] = self.end_m[at_node]
-        tail[:, 1:] = np.take(states, at_node, axis=0)  # np.take: a fancy index on rows is several times slower
-        if np.any(offset != 0.0):
-            tail[:, 2:] += offset
-        return self.trajectory_of(rows, None if stalled < 0 else float(self.start_m[stalled]))
+        points, index, chained = cell_points(self.start_m, self.width_m, self.end_m)
+        return inputs.rows_table(points, index, chained, self.segment, spare)
 
     @staticmethod
     def trajectory_of(rows: FloatArray, stalled_at_m: float | None) -> Trajectory:
@@ -485,6 +397,8 @@ class _Inputs:
             if field.is_constant and not derivative:
                 self._constants[column] = scale * float(field.at(0.0))
         self._varying = [column for column, (field, _, _) in enumerate(self._columns) if not field.is_constant]
+        self._varying_columns = np.array(self._varying, dtype=np.int64)
+        self._segment_numbers = np.arange(len(self._controls) + 1)
 
     def at(self, x: FloatArray, segments: IntArray) -> FloatArray:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
@@ -493,7 +407,7 @@ class _Inputs:
         (:meth:`table`'s rows spread over the points).
         """
         table, index = self.table(x, segments)
-        return table.rows[index]
+        return np.take(table.rows, index, axis=0)  # np.take: a fancy index on rows is several times slower
 
     def table(self, x: FloatArray, segments: IntArray, spare: int = 0) -> tuple[_Table, IntArray]:
         """The inputs at points ``x`` [m], shape ``(n, p)``, row ``i`` in the segment ``segments[i]`` (sorted).
@@ -506,7 +420,7 @@ class _Inputs:
         next one's: that point has a row of its own, after the others, with its segment's controls.
         """
         n, p = x.shape
-        if n < 2 or not np.array_equal(x[:-1, -1], x[1:, 0]):  # not end to end: every point on its own
+        if n < 2 or not (x[:-1, -1] == x[1:, 0]).all():  # not end to end: every point on its own
             return self.rows_table(x.ravel(), np.arange(n * p).reshape(n, p), False, segments, spare)
         points = np.concatenate((x[:, :-1].ravel(), x[-1:, -1]))
         index = (p - 1) * np.arange(n)[:, None] + np.arange(p)[None, :]
@@ -550,13 +464,13 @@ class _Inputs:
         for k, column in enumerate(self._varying):
             field, scale, derivative = self._columns[column]
             evaluated = np.asarray(field.derivative(points) if derivative else field(points), dtype=float)
-            values[k] = evaluated if scale == 1.0 else scale * evaluated
+            np.multiply(evaluated, scale, out=values[k])  # scale * evaluated, written where it is kept
             if column == 5:
                 weight = values[k]
         if weight is None:  # a flat course: m g h' is the constant
             weight = np.full(n, self._constants[5])
         controls = np.empty((2, n))  # the power setting and the brake force at each point
-        bounds = np.searchsorted(segments, np.arange(len(self._controls) + 1))
+        bounds = np.searchsorted(segments, self._segment_numbers)
         ends: list[tuple[int, FloatArray]] = []
         for (setting, brake), (i, j) in zip(self._controls, pairwise(bounds.tolist()), strict=True):
             if j > i:
@@ -567,7 +481,7 @@ class _Inputs:
                 if shared and j < segments.size:
                     ends.append((j - 1, block[:, -1].copy()))
         buffer = np.empty((n + spare, 8))
-        fill_rows(buffer, self._constants, np.array(self._varying, dtype=np.int64), values, controls)
+        fill_rows(buffer, self._constants, self._varying_columns, values, controls)
         return buffer, ends
 
 
