@@ -92,3 +92,72 @@ def test_the_programs_laws_on_arrays_are_the_point_laws_of_eq_8() -> None:
             assert isinstance(law, ControlLaw)  # evaluated on arrays by the re-simulation, not point by point
             np.testing.assert_allclose(law.array(inner), expected, rtol=1e-9, atol=1e-9)
             np.testing.assert_allclose([law(s) for s in inner.tolist()], expected, rtol=1e-9, atol=1e-9)
+
+
+CRUISE_MPS = 7.25
+"""The speed of the near-coasting cruise below [m/s]."""
+TINY_SETTING = 5e-4
+"""A setting inside the bound tolerance of coasting: 0.45 W of 900 W [-]."""
+DRAG_KG_PER_M = 0.18
+ROLLING_N = 3.14
+
+
+def gentle_descent(length_m: float) -> Problem:
+    """A steady descent on which ``eta = TINY_SETTING`` holds ``CRUISE_MPS``, in still air, without brakes.
+
+    From (8) at a constant speed: ``eta N / v = d v^2 + F + m g h'``, so
+    ``h' = (eta N / v - d v^2 - F) / (m g)`` (about -1.6 %).
+    """
+    gravity = 9.80665
+    push_n = TINY_SETTING * 900.0 / CRUISE_MPS
+    grade = (push_n - DRAG_KG_PER_M * CRUISE_MPS**2 - ROLLING_N) / (MASS_KG * gravity)
+    x = np.linspace(0.0, length_m, round(length_m) + 1)  # 1 m steps
+    course = ov.Course(x, ov.Field.from_samples(x, grade * x), None, "descent")
+    return Problem(
+        course,
+        ov.Rider(MASS_KG, 900.0),
+        ov.Resistance(ov.Field.constant(DRAG_KG_PER_M), ov.Field.constant(ROLLING_N)),
+        ov.Boundary(CRUISE_MPS, CRUISE_MPS),
+        ov.Objective.min_energy(length_m / CRUISE_MPS),
+        gravity_mps2=gravity,
+    )
+
+
+def near_coasting(problem: Problem) -> Solution:
+    """The exact solution of the trapezoidal rule (and of (8)) on the descent: a constant speed at ``TINY_SETTING``."""
+    x = problem.course.distance_m
+    time_s = x / CRUISE_MPS
+    return Solution(
+        distance_m=x,
+        speed_mps=np.full(x.size, CRUISE_MPS),
+        time_s=time_s,
+        energy_j=TINY_SETTING * 900.0 * time_s,
+        power_setting=np.full(x.size - 1, TINY_SETTING),
+        multiplier=1.0,
+        iterations=1,
+        status="Solve_Succeeded",
+    )
+
+
+def test_a_long_run_labelled_coasting_is_ridden_at_the_settings_optimised() -> None:
+    # Issue 13 (Edge 810 at 1:30:15): 480 m at eta ~ 5e-4, ridden at 0, fell 0.022 m/s below the plan.
+    # Ridden at 0, this 1 km would settle ~ eta N / v / (2 d v) = 0.024 m/s below the plan's speed.
+    from optivelo.engines.collocation.options import ENERGY_RTOL, SPEED_TOLERANCE_MPS
+    from optivelo.ride.resimulate import resimulate
+
+    problem = gentle_descent(1_000.0)
+    solved = near_coasting(problem)
+    phases, program = build_program(problem, solved)
+    assert [phase.kind for phase in phases] == ["coast"]
+    ride = resimulate(problem, program)
+    assert np.max(np.abs(ride.speed_mps - CRUISE_MPS)) < 0.01 * SPEED_TOLERANCE_MPS
+    energy_j = float(solved.energy_j[-1])
+    assert abs(float(ride.energy_j[-1]) - energy_j) < 0.01 * ENERGY_RTOL * energy_j
+
+
+def test_a_short_run_inside_the_bound_tolerance_is_ridden_at_the_bound() -> None:
+    # 5 m at eta = 5e-4 move the speed by at most 5e-4 m/s: coasting, one segment at 0 as before
+    problem = gentle_descent(5.0)
+    _, program = build_program(problem, near_coasting(problem))
+    assert len(program.segments) == 1
+    assert np.all(program.segments[0].power_setting == 0.0)

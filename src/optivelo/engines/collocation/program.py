@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
+from optivelo.engines.collocation.options import SPEED_TOLERANCE_MPS
 from optivelo.engines.collocation.transcription import Solution
 from optivelo.model.problem import Problem
 from optivelo.ride.holding import holding_laws
@@ -25,6 +26,11 @@ few 1e-4 below 1.
 """
 _LIMIT_TOLERANCE_MPS = 1e-4
 """An interval whose speed at both nodes is within this of the speed limit rides at the limit [m/s]."""
+_SNAP_SHARE = 0.1
+"""The share of :data:`SPEED_TOLERANCE_MPS` that setting a run's controls to their bound may move the speed by [-].
+
+Beyond it the run is ridden at the controls the transcription optimised (:func:`_snapped_departure_mps`).
+"""
 _BRAKING_SIDE = 2
 """The side of an interval's label where the brakes hold the speed limit (see :func:`_interval_labels`)."""
 
@@ -136,6 +142,51 @@ def _stepwise(solution: Solution, i: int, j: int) -> list[ProgramSegment]:
     return list(ProgramSegment.per_interval(solution.distance_m[i : j + 1], solution.power_setting[i:j], brake))
 
 
+def _snapped_departure_mps(problem: Problem, solution: Solution, i: int, j: int, bound: float) -> float:
+    """How far riding intervals ``i`` to ``j`` at the setting ``bound`` without brakes may move the speed [m/s].
+
+    The force left out on interval ``k`` is ``|eta_k - bound| N / v + beta_k B_max``
+    (the power as the trapezoidal rule averages it over the interval, and the brake
+    the solution has there); by (8), ``m v dv/dx = F``, it moves the speed by at most
+    ``sum_k F_k h_k / (m v_k)`` along the run, undamped by the drag (an upper bound).
+
+    Settings within :data:`_BOUND_TOLERANCE` of a bound are mostly the barrier's
+    distance from it, near a switch, over a few short intervals; but on a long,
+    gentle descent where coasting nearly holds the cruise speed the optimum is a
+    cruise at a power of a few tenths of a watt, which the classification calls
+    coasting. Measured on the 41 km Edge 810 recording (issue 13's rider, 80 kg,
+    ``N`` 900 W, 1:30:15): 66 intervals from 34,064 to 34,547 m at ``eta`` 5e-4 to
+    6.5e-4 (0.5 W); ridden at 0 the re-simulation fell 0.022 m/s below the plan
+    (this bound 0.050 m/s) and spent 29 J less, on every mesh the repairs tried
+    (9,915 to 23,733 intervals), and the plan was refused. The largest bound of
+    the other runs there was 5e-4 m/s, and 7e-4 m/s at 1:30:00.
+    """
+    x, v = solution.distance_m[i : j + 1], solution.speed_mps[i : j + 1]
+    push = problem.rider.max_power(v) / v
+    force = np.abs(solution.power_setting[i:j] - bound) * 0.5 * (push[1:] + push[:-1])
+    force = force + solution.braking()[i:j] * solution.max_brake_force_n
+    speed = 0.5 * (v[1:] + v[:-1])
+    return float(np.sum(force * np.diff(x) / (problem.rider.mass_kg * speed)))
+
+
+def _fixed_segments(problem: Problem, solution: Solution, kind: PhaseKind, i: int, j: int) -> list[ProgramSegment]:
+    """The program on a run of full power or coasting, intervals ``i`` to ``j``.
+
+    At the bound (1 or 0, no brakes) where that moves the speed by at most
+    :data:`_SNAP_SHARE` of :data:`SPEED_TOLERANCE_MPS` (:func:`_snapped_departure_mps`);
+    else the controls the transcription optimised, each interval a segment at its own
+    setting and brake force: the same law on the same pieces, so that the re-simulation
+    differs from the plan only by the trapezoidal rule's error, which the mesh repairs reduce.
+    """
+    x = solution.distance_m
+    bound = 1.0 if kind == "max-power" else 0.0
+    if _snapped_departure_mps(problem, solution, i, j, bound) > _SNAP_SHARE * SPEED_TOLERANCE_MPS:
+        brakes = solution.braking()[i:j] * solution.max_brake_force_n if solution.max_brake_force_n > 0.0 else None
+        return list(ProgramSegment.per_interval(x[i : j + 1], solution.power_setting[i:j], brakes))
+    nodes = x[i : j + 1]
+    return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.full(nodes.size, bound))]
+
+
 def _run_segments(
     problem: Problem, solution: Solution, label: tuple[PhaseKind, int], i: int, j: int
 ) -> list[ProgramSegment]:
@@ -143,8 +194,7 @@ def _run_segments(
     x, kind = solution.distance_m, label[0]
     nodes = x[i : j + 1]
     if kind in ("max-power", "coast"):
-        constant = np.full(nodes.size, 1.0 if kind == "max-power" else 0.0)
-        return [ProgramSegment(float(x[i]), float(x[j]), nodes, constant)]
+        return _fixed_segments(problem, solution, kind, i, j)
     max_brake = solution.max_brake_force_n
     if kind == "brake" and np.all(solution.braking()[i:j] >= 1.0 - _BOUND_TOLERANCE):
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
@@ -166,9 +216,11 @@ def build_program(problem: Problem, solution: Solution) -> tuple[tuple[Phase, ..
     """The phases and the power program of a solution.
 
     On full power, coasting and braking at ``B_max`` the setting is exactly 1 or 0
-    (and the brake force ``B_max``). Elsewhere -- a cruise, a speed limit, braking
-    below ``B_max`` -- the program is the control law that holds the plan's speed,
-    interpolated (PCHIP) between the nodes (:func:`~optivelo.ride.holding.holding_laws`): the setting
+    (and the brake force ``B_max``), unless that would move the speed of a run of full
+    power or coasting (:func:`_fixed_segments`: there its intervals' own controls).
+    Elsewhere -- a cruise, a speed limit, braking below ``B_max`` -- the program is
+    the control law that holds the plan's speed, interpolated (PCHIP) between the
+    nodes (:func:`~optivelo.ride.holding.holding_laws`): the setting
     ``eta = (R + m v v') v / N(v)``, or the brake force ``-(R + m v v')``, clipped
     to their bounds; at a speed limit, for a rider with brakes, both: the setting
     where the holding force is positive and the brake force where it is negative,
