@@ -115,7 +115,7 @@ def gentle_descent(length_m: float) -> Problem:
     course = ov.Course(x, ov.Field.from_samples(x, grade * x), None, "descent")
     return Problem(
         course,
-        ov.Rider(MASS_KG, 900.0),
+        ov.Rider(MASS_KG, 900.0, brake_deceleration_mps2=3.0),
         ov.Resistance(ov.Field.constant(DRAG_KG_PER_M), ov.Field.constant(ROLLING_N)),
         ov.Boundary(CRUISE_MPS, CRUISE_MPS),
         ov.Objective.min_energy(length_m / CRUISE_MPS),
@@ -124,18 +124,25 @@ def gentle_descent(length_m: float) -> Problem:
 
 
 def near_coasting(problem: Problem) -> Solution:
-    """The exact solution of the trapezoidal rule (and of (8)) on the descent: a constant speed at ``TINY_SETTING``."""
+    """The exact solution of the trapezoidal rule (and of (8)) on the descent: a constant speed at ``TINY_SETTING``.
+
+    The brakes are at a barrier's distance from 0 on every interval, their force
+    (2.4e-5 N) added to the setting so that the net force is the same.
+    """
     x = problem.course.distance_m
     time_s = x / CRUISE_MPS
+    brake = 1e-7
     return Solution(
         distance_m=x,
         speed_mps=np.full(x.size, CRUISE_MPS),
         time_s=time_s,
         energy_j=TINY_SETTING * 900.0 * time_s,
-        power_setting=np.full(x.size - 1, TINY_SETTING),
+        power_setting=np.full(x.size - 1, TINY_SETTING + brake * MAX_BRAKE_N * CRUISE_MPS / 900.0),
         multiplier=1.0,
         iterations=1,
         status="Solve_Succeeded",
+        brake_setting=np.full(x.size - 1, brake),
+        max_brake_force_n=MAX_BRAKE_N,
     )
 
 
@@ -149,6 +156,9 @@ def test_a_long_run_labelled_coasting_is_ridden_at_the_settings_optimised() -> N
     solved = near_coasting(problem)
     phases, program = build_program(problem, solved)
     assert [phase.kind for phase in phases] == ["coast"]
+    for segment in program.segments:  # never pushing and braking at once
+        brake = segment.brake_force_n
+        assert brake is None or np.all(np.asarray(segment.power_setting) * np.asarray(brake) == 0.0)
     ride = resimulate(problem, program)
     assert np.max(np.abs(ride.speed_mps - CRUISE_MPS)) < 0.01 * SPEED_TOLERANCE_MPS
     energy_j = float(solved.energy_j[-1])

@@ -142,12 +142,22 @@ def _stepwise(solution: Solution, i: int, j: int) -> list[ProgramSegment]:
     return list(ProgramSegment.per_interval(solution.distance_m[i : j + 1], solution.power_setting[i:j], brake))
 
 
+def _net_push_n(problem: Problem, solution: Solution, i: int, j: int) -> tuple[FloatArray, FloatArray]:
+    """On intervals ``i`` to ``j``: the net force of the controls ``eta_k N / v - beta_k B_max`` and ``N / v`` [N].
+
+    ``N / v`` as the trapezoidal rule averages it over each interval (the transcription's push).
+    """
+    v = solution.speed_mps[i : j + 1]
+    nodes = problem.rider.max_power(v) / v
+    push = 0.5 * (nodes[1:] + nodes[:-1])
+    return solution.power_setting[i:j] * push - solution.braking()[i:j] * solution.max_brake_force_n, push
+
+
 def _snapped_departure_mps(problem: Problem, solution: Solution, i: int, j: int, bound: float) -> float:
     """How far riding intervals ``i`` to ``j`` at the setting ``bound`` without brakes may move the speed [m/s].
 
-    The force left out on interval ``k`` is ``|eta_k - bound| N / v + beta_k B_max``
-    (the power as the trapezoidal rule averages it over the interval, and the brake
-    the solution has there); by (8), ``m v dv/dx = F``, it moves the speed by at most
+    The force left out on interval ``k`` is ``|eta_k N / v - beta_k B_max - bound N / v|``
+    (:func:`_net_push_n`); by (8), ``m v dv/dx = F``, it moves the speed by at most
     ``sum_k F_k h_k / (m v_k)`` along the run, undamped by the drag (an upper bound).
 
     Settings within :data:`_BOUND_TOLERANCE` of a bound are mostly the barrier's
@@ -161,12 +171,10 @@ def _snapped_departure_mps(problem: Problem, solution: Solution, i: int, j: int,
     (9,915 to 23,733 intervals), and the plan was refused. The largest bound of
     the other runs there was 5e-4 m/s, and 7e-4 m/s at 1:30:00.
     """
+    net, push = _net_push_n(problem, solution, i, j)
     x, v = solution.distance_m[i : j + 1], solution.speed_mps[i : j + 1]
-    push = problem.rider.max_power(v) / v
-    force = np.abs(solution.power_setting[i:j] - bound) * 0.5 * (push[1:] + push[:-1])
-    force = force + solution.braking()[i:j] * solution.max_brake_force_n
     speed = 0.5 * (v[1:] + v[:-1])
-    return float(np.sum(force * np.diff(x) / (problem.rider.mass_kg * speed)))
+    return float(np.sum(np.abs(net - bound * push) * np.diff(x) / (problem.rider.mass_kg * speed)))
 
 
 def _fixed_segments(problem: Problem, solution: Solution, kind: PhaseKind, i: int, j: int) -> list[ProgramSegment]:
@@ -174,17 +182,20 @@ def _fixed_segments(problem: Problem, solution: Solution, kind: PhaseKind, i: in
 
     At the bound (1 or 0, no brakes) where that moves the speed by at most
     :data:`_SNAP_SHARE` of :data:`SPEED_TOLERANCE_MPS` (:func:`_snapped_departure_mps`);
-    else the controls the transcription optimised, each interval a segment at its own
-    setting and brake force: the same law on the same pieces, so that the re-simulation
-    differs from the plan only by the trapezoidal rule's error, which the mesh repairs reduce.
+    else the controls the transcription optimised, each interval a segment of its
+    own: the same law on the same pieces, so that the re-simulation differs from
+    the plan only by the trapezoidal rule's error, which the mesh repairs reduce.
+    The net force of an interval's setting and brake (:func:`_net_push_n`) is its
+    setting where it pushes and its brake force where it brakes, never both.
     """
     x = solution.distance_m
     bound = 1.0 if kind == "max-power" else 0.0
-    if _snapped_departure_mps(problem, solution, i, j, bound) > _SNAP_SHARE * SPEED_TOLERANCE_MPS:
-        brakes = solution.braking()[i:j] * solution.max_brake_force_n if solution.max_brake_force_n > 0.0 else None
-        return list(ProgramSegment.per_interval(x[i : j + 1], solution.power_setting[i:j], brakes))
-    nodes = x[i : j + 1]
-    return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.full(nodes.size, bound))]
+    if _snapped_departure_mps(problem, solution, i, j, bound) <= _SNAP_SHARE * SPEED_TOLERANCE_MPS:
+        nodes = x[i : j + 1]
+        return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.full(nodes.size, bound))]
+    net, push = _net_push_n(problem, solution, i, j)
+    brakes = np.maximum(-net, 0.0) if solution.max_brake_force_n > 0.0 else None
+    return list(ProgramSegment.per_interval(x[i : j + 1], np.clip(net / push, 0.0, 1.0), brakes))
 
 
 def _run_segments(
