@@ -141,6 +141,22 @@ def test_problem_2_with_the_energy_of_a_short_course_s_plan_returns_its_time() -
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize(
+    "target", [Objective.min_energy(5415.0), Objective.min_time(610_000.0)], ids=["1:30:15", "610kJ"]
+)
+def test_edge810_near_coasting_cruise_passes_its_re_simulation(target: Objective) -> None:
+    """Issue 13: 1:30:15 and 610 kJ on the 41 km Edge 810 recording at the default grid, refused on main.
+
+    A cruise at ~0.5 W on a gentle descent (34.1-34.5 km) lay inside the bound tolerance of
+    coasting and was re-simulated at 0 W: 0.022 m/s (1:30:15) and 0.027 m/s (610 kJ) below the
+    plan on every repaired mesh, against a speed tolerance of 0.01 m/s.
+    """
+    imported = corpus_course((CORPUS / "Edge810-Vector-2013-08-16-15-35-10.fit", None), DEFAULT_RESOLUTION_M)
+    plan = check_outcome(planning.build_problem(imported, RIDER_FILE, target))
+    assert plan is not None
+
+
+@pytest.mark.slow
 @pytest.mark.long
 @pytest.mark.parametrize("average_kmh", [20.0, 28.0, 36.0])
 @pytest.mark.parametrize("course", corpus_courses(), ids=course_id)
