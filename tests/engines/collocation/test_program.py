@@ -7,6 +7,7 @@ and a PCHIP of the solution's speed: ``eta = (R + m v v') v / N(v)`` and
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -171,3 +172,77 @@ def test_a_short_run_inside_the_bound_tolerance_is_ridden_at_the_bound() -> None
     _, program = build_program(problem, near_coasting(problem))
     assert len(program.segments) == 1
     assert np.all(program.segments[0].power_setting == 0.0)
+
+
+SWITCH_START_MPS = 6.1
+"""The speed from which full power reaches ``CRUISE_MPS`` late in an interval of 1 m (mixed setting 0.985) [m/s]."""
+
+
+def flat_start(length_m: float) -> Problem:
+    """A flat course on a 1 m grid, in still air, from ``SWITCH_START_MPS`` (a rider without brakes)."""
+    x = np.linspace(0.0, length_m, round(length_m) + 1)
+    return Problem(
+        ov.Course(x, ov.Field.constant(0.0), None, "flat"),
+        ov.Rider(MASS_KG, 900.0),
+        ov.Resistance(ov.Field.constant(DRAG_KG_PER_M), ov.Field.constant(ROLLING_N)),
+        ov.Boundary(SWITCH_START_MPS, CRUISE_MPS),
+        ov.Objective.min_energy(length_m / CRUISE_MPS),
+    )
+
+
+def trapezoidal_defect(e0: float, setting: float, step_m: float) -> Callable[[float], float]:
+    """The transcription's defect of (8) in ``e = v^2 / 2`` over one interval at a constant setting [N]."""
+
+    def defect(e1: float) -> float:
+        v0, v1 = np.sqrt(2.0 * e0), np.sqrt(2.0 * e1)
+        push = 0.5 * 900.0 * (1.0 / v0 + 1.0 / v1)
+        return MASS_KG * (e1 - e0) / step_m - setting * push + DRAG_KG_PER_M * 0.5 * (v0**2 + v1**2) + ROLLING_N
+
+    return defect
+
+
+def full_power_then_cruise(problem: Problem) -> Solution:
+    """The trapezoidal rule's exact solution: full power up to ``CRUISE_MPS``, reached inside an interval, then held.
+
+    The interval of the switch has the setting that ends it at the cruise speed
+    (the mix of full power and the cruise's setting), solved from its defect.
+    """
+    from scipy.optimize import brentq
+
+    x = problem.course.distance_m
+    cruise_e = 0.5 * CRUISE_MPS**2
+    cruise_setting = (DRAG_KG_PER_M * CRUISE_MPS**2 + ROLLING_N) * CRUISE_MPS / 900.0
+    kinetic, settings = [0.5 * SWITCH_START_MPS**2], []
+    for step in np.diff(x).tolist():
+        e0 = kinetic[-1]
+        full = trapezoidal_defect(e0, 1.0, step)
+        if e0 >= cruise_e:
+            settings.append(cruise_setting)
+            kinetic.append(cruise_e)
+        elif full(cruise_e) > 0.0:  # full power ends the interval below the cruise speed
+            settings.append(1.0)
+            kinetic.append(brentq(full, e0, cruise_e, xtol=1e-14))
+        else:
+            mixed = functools.partial(lambda u, e, h: trapezoidal_defect(e, u, h)(cruise_e), e=e0, h=step)
+            settings.append(brentq(mixed, 0.0, 1.0, xtol=1e-14))
+            kinetic.append(cruise_e)
+    v = np.sqrt(2.0 * np.array(kinetic))
+    time_s = np.concatenate([[0.0], np.cumsum(np.diff(x) * 0.5 * (1.0 / v[1:] + 1.0 / v[:-1]))])
+    return Solution(x, v, time_s, np.zeros(x.size), np.array(settings), 1.0, 1, "Solve_Succeeded")
+
+
+def test_the_interval_of_a_switch_from_full_power_to_a_cruise_is_ridden_at_its_own_setting() -> None:
+    # The law holding the PCHIP of the speeds cannot follow the kink at the switch (it asks for more than full
+    # power early in the interval and is clipped): ridden so, the speed after it misses the plan's by 0.034 m/s.
+    from optivelo.engines.collocation.options import SPEED_TOLERANCE_MPS
+    from optivelo.ride.resimulate import resimulate
+
+    problem = flat_start(60.0)
+    solved = full_power_then_cruise(problem)
+    mixed = solved.power_setting[(solved.power_setting < 0.999) & (solved.power_setting > 0.2)]
+    assert mixed.size == 1  # one interval of the switch
+    assert mixed[0] > 0.98  # late in it
+    phases, program = build_program(problem, solved)
+    assert [phase.kind for phase in phases] == ["max-power", "cruise"]
+    ride = resimulate(problem, program)
+    assert np.max(np.abs(ride.speed_mps - solved.speed_mps)) < 0.1 * SPEED_TOLERANCE_MPS

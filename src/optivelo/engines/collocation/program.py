@@ -193,15 +193,36 @@ def _fixed_segments(problem: Problem, solution: Solution, kind: PhaseKind, i: in
     if _snapped_departure_mps(problem, solution, i, j, bound) <= _SNAP_SHARE * SPEED_TOLERANCE_MPS:
         nodes = x[i : j + 1]
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.full(nodes.size, bound))]
+    return _own_controls(problem, solution, i, j)
+
+
+def _own_controls(problem: Problem, solution: Solution, i: int, j: int) -> list[ProgramSegment]:
+    """Intervals ``i`` to ``j``, each a segment at its own net force (:func:`_net_push_n`); none if ``j <= i``."""
+    if j <= i:
+        return []
     net, push = _net_push_n(problem, solution, i, j)
     brakes = np.maximum(-net, 0.0) if solution.max_brake_force_n > 0.0 else None
-    return list(ProgramSegment.per_interval(x[i : j + 1], np.clip(net / push, 0.0, 1.0), brakes))
+    return list(ProgramSegment.per_interval(solution.distance_m[i : j + 1], np.clip(net / push, 0.0, 1.0), brakes))
 
 
 def _run_segments(
-    problem: Problem, solution: Solution, label: tuple[PhaseKind, int], i: int, j: int
+    problem: Problem, solution: Solution, label: tuple[PhaseKind, int], i: int, j: int, peel: tuple[int, int] = (0, 0)
 ) -> list[ProgramSegment]:
-    """The program on intervals ``i`` to ``j`` of one label (see :func:`build_program`)."""
+    """The program on intervals ``i`` to ``j`` of one label (see :func:`build_program`).
+
+    ``peel`` says whether the run follows and whether it precedes a run of full power
+    or coasting (1 if so). A cruise's first and last intervals next to such a run hold
+    the switch between them, the transcription's setting there a mix of the two arcs'
+    (:func:`switch_estimates`): the law that holds the PCHIP of the speeds cannot
+    follow the kink of the speed at the switch (it asks for more than full power
+    early in the interval, and is clipped), so those intervals are ridden at their own
+    settings (:func:`_own_controls`). Measured on the 41 km Edge 810 recording
+    (issue 13's rider, 80 kg, 900 W), at the switch from the launch's full power to
+    the first cruise, [11.38, 11.67] m at ``eta`` 0.9976: the holding law fell 0.0105
+    m/s behind the plan at 1:30:05 (a mesh repair and a third solve followed) and
+    0.007 m/s in the other plans from 1:29:45 to 1:31:00; at the interval's own
+    setting 0.0034-0.0037 m/s, with no repair.
+    """
     x, kind = solution.distance_m, label[0]
     nodes = x[i : j + 1]
     if kind in ("max-power", "coast"):
@@ -212,6 +233,13 @@ def _run_segments(
                                brake_force_n=np.full(nodes.size, max_brake))]
     if solution.above_w is not None:
         return _stepwise(solution, i, j)
+    if kind == "cruise" and peel[0] + peel[1] > 0:
+        first, last = i + peel[0], j - peel[1]
+        if last - first < 1:
+            return _own_controls(problem, solution, i, j)
+        return [*_own_controls(problem, solution, i, first),
+                *_run_segments(problem, solution, label, first, last),
+                *_own_controls(problem, solution, last, j)]
     setting, brake = holding_laws(problem, nodes, solution.speed_mps[i : j + 1], max_brake)
     if kind == "brake":
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
@@ -228,7 +256,9 @@ def build_program(problem: Problem, solution: Solution) -> tuple[tuple[Phase, ..
 
     On full power, coasting and braking at ``B_max`` the setting is exactly 1 or 0
     (and the brake force ``B_max``), unless that would move the speed of a run of full
-    power or coasting (:func:`_fixed_segments`: there its intervals' own controls).
+    power or coasting (:func:`_fixed_segments`: there its intervals' own controls);
+    the interval of a switch between such a run and a cruise is ridden at its own
+    setting too (:func:`_run_segments`).
     Elsewhere -- a cruise, a speed limit, braking below ``B_max`` -- the program is
     the control law that holds the plan's speed, interpolated (PCHIP) between the
     nodes (:func:`~optivelo.ride.holding.holding_laws`): the setting
@@ -253,13 +283,16 @@ def build_program(problem: Problem, solution: Solution) -> tuple[tuple[Phase, ..
     x = solution.distance_m
     phases: list[Phase] = []
     segments: list[ProgramSegment] = []
-    for label, i, j in _runs(_interval_labels(solution)):
+    runs = _runs(_interval_labels(solution))
+    fixed = [label[0] in ("max-power", "coast") for label, _, _ in runs]
+    for r, (label, i, j) in enumerate(runs):
         kind = label[0]
         if phases and phases[-1].kind == kind:
             phases[-1] = Phase(kind, phases[-1].start_m, float(x[j]))
         else:
             phases.append(Phase(kind, float(x[i]), float(x[j])))
-        segments.extend(_run_segments(problem, solution, label, i, j))
+        peel = (int(r > 0 and fixed[r - 1]), int(r + 1 < len(runs) and fixed[r + 1]))
+        segments.extend(_run_segments(problem, solution, label, i, j, peel))
     return tuple(phases), PowerProgram(tuple(segments))
 
 
