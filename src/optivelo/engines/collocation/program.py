@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
+from optivelo.engines.collocation.options import SPEED_TOLERANCE_MPS
 from optivelo.engines.collocation.transcription import Solution
 from optivelo.model.problem import Problem
 from optivelo.ride.holding import holding_laws
@@ -25,6 +26,11 @@ few 1e-4 below 1.
 """
 _LIMIT_TOLERANCE_MPS = 1e-4
 """An interval whose speed at both nodes is within this of the speed limit rides at the limit [m/s]."""
+_SNAP_SHARE = 0.1
+"""The share of :data:`SPEED_TOLERANCE_MPS` that setting a run's controls to their bound may move the speed by [-].
+
+Beyond it the run is ridden at the controls the transcription optimised (:func:`_snapped_departure_mps`).
+"""
 _BRAKING_SIDE = 2
 """The side of an interval's label where the brakes hold the speed limit (see :func:`_interval_labels`)."""
 
@@ -136,21 +142,104 @@ def _stepwise(solution: Solution, i: int, j: int) -> list[ProgramSegment]:
     return list(ProgramSegment.per_interval(solution.distance_m[i : j + 1], solution.power_setting[i:j], brake))
 
 
+def _net_push_n(problem: Problem, solution: Solution, i: int, j: int) -> tuple[FloatArray, FloatArray]:
+    """On intervals ``i`` to ``j``: the net force of the controls ``eta_k N / v - beta_k B_max`` and ``N / v`` [N].
+
+    ``N / v`` as the trapezoidal rule averages it over each interval (the transcription's push).
+    """
+    v = solution.speed_mps[i : j + 1]
+    nodes = problem.rider.max_power(v) / v
+    push = 0.5 * (nodes[1:] + nodes[:-1])
+    return solution.power_setting[i:j] * push - solution.braking()[i:j] * solution.max_brake_force_n, push
+
+
+def _snapped_departure_mps(problem: Problem, solution: Solution, i: int, j: int, bound: float) -> float:
+    """How far riding intervals ``i`` to ``j`` at the setting ``bound`` without brakes may move the speed [m/s].
+
+    The force left out on interval ``k`` is ``|eta_k N / v - beta_k B_max - bound N / v|``
+    (:func:`_net_push_n`); by (8), ``m v dv/dx = F``, it moves the speed by at most
+    ``sum_k F_k h_k / (m v_k)`` along the run, undamped by the drag (an upper bound).
+
+    Settings within :data:`_BOUND_TOLERANCE` of a bound are mostly the barrier's
+    distance from it, near a switch, over a few short intervals; but on a long,
+    gentle descent where coasting nearly holds the cruise speed the optimum is a
+    cruise at a power of a few tenths of a watt, which the classification calls
+    coasting. Measured on the 41 km Edge 810 recording (issue 13's rider, 80 kg,
+    ``N`` 900 W, 1:30:15): 66 intervals from 34,064 to 34,547 m at ``eta`` 5e-4 to
+    6.5e-4 (0.5 W); ridden at 0 the re-simulation fell 0.022 m/s below the plan
+    (this bound 0.050 m/s) and spent 29 J less, on every mesh the repairs tried
+    (9,915 to 23,733 intervals), and the plan was refused. The largest bound of
+    the other runs there was 5e-4 m/s, and 7e-4 m/s at 1:30:00.
+    """
+    net, push = _net_push_n(problem, solution, i, j)
+    x, v = solution.distance_m[i : j + 1], solution.speed_mps[i : j + 1]
+    speed = 0.5 * (v[1:] + v[:-1])
+    return float(np.sum(np.abs(net - bound * push) * np.diff(x) / (problem.rider.mass_kg * speed)))
+
+
+def _fixed_segments(problem: Problem, solution: Solution, kind: PhaseKind, i: int, j: int) -> list[ProgramSegment]:
+    """The program on a run of full power or coasting, intervals ``i`` to ``j``.
+
+    At the bound (1 or 0, no brakes) where that moves the speed by at most
+    :data:`_SNAP_SHARE` of :data:`SPEED_TOLERANCE_MPS` (:func:`_snapped_departure_mps`);
+    else the controls the transcription optimised, each interval a segment of its
+    own: the same law on the same pieces, so that the re-simulation differs from
+    the plan only by the trapezoidal rule's error, which the mesh repairs reduce.
+    The net force of an interval's setting and brake (:func:`_net_push_n`) is its
+    setting where it pushes and its brake force where it brakes, never both.
+    """
+    x = solution.distance_m
+    bound = 1.0 if kind == "max-power" else 0.0
+    if _snapped_departure_mps(problem, solution, i, j, bound) <= _SNAP_SHARE * SPEED_TOLERANCE_MPS:
+        nodes = x[i : j + 1]
+        return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.full(nodes.size, bound))]
+    return _own_controls(problem, solution, i, j)
+
+
+def _own_controls(problem: Problem, solution: Solution, i: int, j: int) -> list[ProgramSegment]:
+    """Intervals ``i`` to ``j``, each a segment at its own net force (:func:`_net_push_n`); none if ``j <= i``."""
+    if j <= i:
+        return []
+    net, push = _net_push_n(problem, solution, i, j)
+    brakes = np.maximum(-net, 0.0) if solution.max_brake_force_n > 0.0 else None
+    return list(ProgramSegment.per_interval(solution.distance_m[i : j + 1], np.clip(net / push, 0.0, 1.0), brakes))
+
+
 def _run_segments(
-    problem: Problem, solution: Solution, label: tuple[PhaseKind, int], i: int, j: int
+    problem: Problem, solution: Solution, label: tuple[PhaseKind, int], i: int, j: int, peel: tuple[int, int] = (0, 0)
 ) -> list[ProgramSegment]:
-    """The program on intervals ``i`` to ``j`` of one label (see :func:`build_program`)."""
+    """The program on intervals ``i`` to ``j`` of one label (see :func:`build_program`).
+
+    ``peel`` says whether the run follows and whether it precedes a run of full power
+    or coasting (1 if so). A cruise's first and last intervals next to such a run hold
+    the switch between them, the transcription's setting there a mix of the two arcs'
+    (:func:`switch_estimates`): the law that holds the PCHIP of the speeds cannot
+    follow the kink of the speed at the switch (it asks for more than full power
+    early in the interval, and is clipped), so those intervals are ridden at their own
+    settings (:func:`_own_controls`). Measured on the 41 km Edge 810 recording
+    (issue 13's rider, 80 kg, 900 W), at the switch from the launch's full power to
+    the first cruise, [11.38, 11.67] m at ``eta`` 0.9976: the holding law fell 0.0105
+    m/s behind the plan at 1:30:05 (a mesh repair and a third solve followed) and
+    0.007 m/s in the other plans from 1:29:45 to 1:31:00; at the interval's own
+    setting 0.0034-0.0037 m/s, with no repair.
+    """
     x, kind = solution.distance_m, label[0]
     nodes = x[i : j + 1]
     if kind in ("max-power", "coast"):
-        constant = np.full(nodes.size, 1.0 if kind == "max-power" else 0.0)
-        return [ProgramSegment(float(x[i]), float(x[j]), nodes, constant)]
+        return _fixed_segments(problem, solution, kind, i, j)
     max_brake = solution.max_brake_force_n
     if kind == "brake" and np.all(solution.braking()[i:j] >= 1.0 - _BOUND_TOLERANCE):
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
                                brake_force_n=np.full(nodes.size, max_brake))]
     if solution.above_w is not None:
         return _stepwise(solution, i, j)
+    if kind == "cruise" and peel[0] + peel[1] > 0:
+        first, last = i + peel[0], j - peel[1]
+        if last - first < 1:
+            return _own_controls(problem, solution, i, j)
+        return [*_own_controls(problem, solution, i, first),
+                *_run_segments(problem, solution, label, first, last),
+                *_own_controls(problem, solution, last, j)]
     setting, brake = holding_laws(problem, nodes, solution.speed_mps[i : j + 1], max_brake)
     if kind == "brake":
         return [ProgramSegment(float(x[i]), float(x[j]), nodes, np.zeros(nodes.size),
@@ -166,9 +255,13 @@ def build_program(problem: Problem, solution: Solution) -> tuple[tuple[Phase, ..
     """The phases and the power program of a solution.
 
     On full power, coasting and braking at ``B_max`` the setting is exactly 1 or 0
-    (and the brake force ``B_max``). Elsewhere -- a cruise, a speed limit, braking
-    below ``B_max`` -- the program is the control law that holds the plan's speed,
-    interpolated (PCHIP) between the nodes (:func:`~optivelo.ride.holding.holding_laws`): the setting
+    (and the brake force ``B_max``), unless that would move the speed of a run of full
+    power or coasting (:func:`_fixed_segments`: there its intervals' own controls);
+    the interval of a switch between such a run and a cruise is ridden at its own
+    setting too (:func:`_run_segments`).
+    Elsewhere -- a cruise, a speed limit, braking below ``B_max`` -- the program is
+    the control law that holds the plan's speed, interpolated (PCHIP) between the
+    nodes (:func:`~optivelo.ride.holding.holding_laws`): the setting
     ``eta = (R + m v v') v / N(v)``, or the brake force ``-(R + m v v')``, clipped
     to their bounds; at a speed limit, for a rider with brakes, both: the setting
     where the holding force is positive and the brake force where it is negative,
@@ -190,13 +283,16 @@ def build_program(problem: Problem, solution: Solution) -> tuple[tuple[Phase, ..
     x = solution.distance_m
     phases: list[Phase] = []
     segments: list[ProgramSegment] = []
-    for label, i, j in _runs(_interval_labels(solution)):
+    runs = _runs(_interval_labels(solution))
+    fixed = [label[0] in ("max-power", "coast") for label, _, _ in runs]
+    for r, (label, i, j) in enumerate(runs):
         kind = label[0]
         if phases and phases[-1].kind == kind:
             phases[-1] = Phase(kind, phases[-1].start_m, float(x[j]))
         else:
             phases.append(Phase(kind, float(x[i]), float(x[j])))
-        segments.extend(_run_segments(problem, solution, label, i, j))
+        peel = (int(r > 0 and fixed[r - 1]), int(r + 1 < len(runs) and fixed[r + 1]))
+        segments.extend(_run_segments(problem, solution, label, i, j, peel))
     return tuple(phases), PowerProgram(tuple(segments))
 
 
