@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -126,3 +128,16 @@ def test_a_broken_file_read_in_a_child_is_refused_as_import_course_refuses_it(tm
     with pytest.raises(InputError) as ours:
         plan_command._imported_course(args, plan_command._course_reading(args))
     assert str(ours.value) == str(theirs.value)
+
+
+def test_the_fork_tests_run_in_a_fresh_process_where_threads_run_here() -> None:
+    """In the whole suite other tests leave threads running and the tests above skip: they run in a child pytest."""
+    if can_fork():
+        pytest.skip("this process forks: the tests above ran in it")
+    if not hasattr(os, "fork") or sys.platform == "darwin":
+        pytest.skip("no fork on this platform")
+    command = [sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", __file__,
+               "-k", "not fresh_process"]  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "skipped" not in done.stdout, done.stdout
