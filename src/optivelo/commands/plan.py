@@ -53,8 +53,9 @@ only after a successful, verified solve.
 A GPS course file is read and cleaned in a forked child process while the command
 loads the engines (:class:`~optivelo.commands.overlap.ForkedCall`): on the 41 km
 Edge 810 ride the reading took 0.43 s of processor time, the engines' loading as
-long, one after the other on one core before. The child hands back the course's samples (the same numbers); where it
-fails, the command reads the file itself, and says what is wrong with it as before.
+long, one after the other on one core before. The child hands back the course's
+samples (the same numbers); where it fails, the command reads the file itself, and
+says what is wrong with it as before.
 """
 
 from __future__ import annotations
