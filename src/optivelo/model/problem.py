@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -281,24 +281,31 @@ class Problem:
         )
         return all(f.is_constant for f in fields)
 
+    @cached_property
+    def column_fields(self) -> dict[str, Field]:
+        """The fields of :meth:`inputs`' columns but the profile's and the distance, by column name.
+
+        ``rolling_force_speed_slope_n_s_per_m`` only where the rolling resistance depends on the
+        speed (elsewhere its column is 0.0).
+        """
+        resistance = self.resistance
+        tail, cross = self.wind_fields
+        fields = {
+            "drag_coefficient_kg_per_m": resistance.drag_coefficient_kg_per_m,
+            "rolling_force_n": resistance.rolling_force_n,
+            "wind_tail_mps": tail,
+            "wind_cross_mps": cross,
+        }
+        if resistance.has_speed_dependent_rolling:
+            fields["rolling_force_speed_slope_n_s_per_m"] = resistance.rolling_force_speed_slope_n_s_per_m
+        return fields
+
     def inputs(self, distance_m: ArrayLike) -> CourseInputs:
         """The model's inputs at the given distances [m]."""
         x = np.asarray(distance_m, dtype=float)
-        tail, cross = self.wind_fields
-        return CourseInputs(
-            distance_m=x,
-            elevation_m=self.course.elevation_m(x),
-            grade=self.course.grade(x),
-            drag_coefficient_kg_per_m=self.resistance.drag_coefficient_kg_per_m(x),
-            rolling_force_n=self.resistance.rolling_force_n(x),
-            wind_tail_mps=tail(x),
-            wind_cross_mps=cross(x),
-            rolling_force_speed_slope_n_s_per_m=(
-                self.resistance.rolling_force_speed_slope_n_s_per_m(x)
-                if self.resistance.has_speed_dependent_rolling
-                else 0.0
-            ),
-        )
+        columns: dict[str, Any] = {"rolling_force_speed_slope_n_s_per_m": 0.0}
+        columns |= {name: field(x) for name, field in self.column_fields.items()}
+        return CourseInputs(distance_m=x, elevation_m=self.course.elevation_m(x), grade=self.course.grade(x), **columns)
 
     def forces(self, inputs: CourseInputs, speed_mps: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Drag, rolling resistance ``F_0 + F_1 v`` and the along-track weight component [N] (eq. 13 term by term)."""

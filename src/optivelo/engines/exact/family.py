@@ -32,7 +32,6 @@ from optivelo.engines.exact.shared import shared_tables
 from optivelo.engines.exact.steep import Excursions, MissedError, Section
 from optivelo.errors import NotAdmissibleError
 from optivelo.model import dynamics
-from optivelo.model.fields import Field
 from optivelo.model.problem import CourseInputs, Problem
 from optivelo.ride.arcs import BoundaryArc
 from optivelo.units import format_speed
@@ -249,27 +248,11 @@ class MieleFamily:
         """The columns of :attr:`inputs` whose fields are constant, and their values (the grade's of a flat course)."""
         elevation = self.problem.course.elevation_m.constant_value
         values = {"elevation_m": elevation, "grade": None if elevation is None else 0.0}
-        values |= {name: source.constant_value for name, source in self._column_fields.items()}
+        values |= {name: source.constant_value for name, source in self.problem.column_fields.items()}
         return {name: value for name, value in values.items() if value is not None}
 
-    @cached_property
-    def _column_fields(self) -> dict[str, Field]:
-        """The fields of the columns of :attr:`inputs` but the profile's (``Problem.inputs``' own)."""
-        problem = self.problem
-        resistance = problem.resistance
-        tail, cross = problem.wind_fields
-        fields = {
-            "drag_coefficient_kg_per_m": resistance.drag_coefficient_kg_per_m,
-            "rolling_force_n": resistance.rolling_force_n,
-            "wind_tail_mps": tail,
-            "wind_cross_mps": cross,
-        }
-        if resistance.has_speed_dependent_rolling:
-            fields["rolling_force_speed_slope_n_s_per_m"] = resistance.rolling_force_speed_slope_n_s_per_m
-        return fields
-
     def _evaluated_column(self, x: FloatArray, name: str) -> FloatArray:
-        """One of the model's inputs at ``x`` [m], from its field as ``Problem.inputs`` evaluates it."""
+        """One of the model's inputs at ``x`` [m], from its field (``Problem.column_fields``)."""
         course = self.problem.course
         if name == "grade":
             return course.grade(x)
@@ -277,7 +260,7 @@ class MieleFamily:
             return course.elevation_m(x)
         if name == "distance_m":
             return np.array(x, dtype=float)
-        return self._column_fields[name](x)
+        return self.problem.column_fields[name](x)
 
     def _grid_index(self, x: FloatArray) -> NDArray[np.intp]:
         """For sorted ``x`` [m], the index of the first grid node at or after each (clipped to the grid).
