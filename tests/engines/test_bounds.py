@@ -49,6 +49,23 @@ def test_on_the_flat_the_bound_is_the_work_at_the_floor_plus_the_kinetic_energy(
     assert least(problem) == pytest.approx(expected, rel=1e-12)
 
 
+def test_with_a_free_finish_the_bound_arrives_at_the_floor_not_at_the_boundary_s_placeholder() -> None:
+    """A free finish ignores ``boundary.end_speed_mps`` (``optivelo plan`` puts the average speed there).
+
+    With its kinetic energy in the bound, Problem 2 for 5 kJ on a flat kilometre from 5 m/s,
+    end speed 20 m/s left free, was refused as needing 18.5 kJ; the exact engine plans it.
+    """
+    course = ov.Course.from_samples(np.array([0.0, 1000.0]), np.array([0.0, 0.0]), resolution_m=10.0)
+    problem = ov.Problem(course, ov.Rider(80.0, 900.0), ov.Resistance.constant(0.18, 3.14), ov.Boundary(5.0, 20.0),
+                         ov.Objective.min_time(5000.0, free_end_speed=True))  # fmt: skip
+    floor = problem.boundary.floor_mps
+    expected = (0.18 * floor**2 + 3.14) * 1000.0 + 0.5 * 80.0 * (floor**2 - 5.0**2)
+    assert least(problem) == pytest.approx(expected, rel=1e-12)
+    check_proved_infeasible(problem)  # no refusal
+    plan = ov.solve(problem, "exact")
+    assert plan.energy_j == pytest.approx(5000.0, rel=1e-6)
+
+
 def test_in_a_valley_the_bound_counts_the_climb_the_descent_cannot_pay_for() -> None:
     """More than the balance from A to B: the bottom is left at most at the full-power speed."""
     problem = valley()

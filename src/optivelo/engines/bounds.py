@@ -227,7 +227,8 @@ def least_energy_j(problem: Problem, sweep: FullPowerSweep) -> float | None:
     the speed (``F_1 >= 0``), every ride keeps ``v >= v_min`` (0 from standing), and
     no ride is faster anywhere than full power from A (the sweep, with
     :data:`PROOF_MARGIN` on the speed), so ``E(b) - E(a) >= L(a, b)``: the same
-    balance ridden at ``v_min``, arriving at ``v_min`` (at ``v_B`` at B) and leaving
+    balance ridden at ``v_min``, arriving at ``v_min`` (at ``v_B`` at B, unless the finish is
+    free: ``objective.free_end_speed`` leaves ``boundary.end_speed_mps`` a placeholder) and leaving
     ``a`` at the full-power speed (at ``v_A`` at A). The rider only gives work
     (``0 <= eta``), so ``E`` never falls, and over any pieces ``[a_k, b_k]`` of the
     course that do not overlap ``E_B >= sum_k max(L(a_k, b_k), 0)``: the bound is the
@@ -262,7 +263,8 @@ def least_energy_j(problem: Problem, sweep: FullPowerSweep) -> float | None:
     worked = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(x) * (resisting[1:] + resisting[:-1]))])
     balance = worked + m * problem.gravity_mps2 * (inputs.elevation_m - inputs.elevation_m[0])
     arriving = np.full(x.shape, slowest)
-    arriving[-1] = boundary.end_speed_mps
+    if not problem.objective.free_end_speed:  # a free finish's end_speed_mps is a placeholder: it arrives as slow
+        arriving[-1] = boundary.end_speed_mps
     leaving = sweep.speed_mps * (1.0 + PROOF_MARGIN)
     leaving[0] = boundary.start_speed_mps
     ends = (balance + 0.5 * m * arriving**2).tolist()  # L(a, b) = ends[b] - starts[a]
