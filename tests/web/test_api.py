@@ -6,6 +6,7 @@ import argparse
 import itertools
 import json
 import re
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -380,3 +381,25 @@ def warm_from_s(plan: dict[str, Any]) -> float:
     found = re.search(r"target ([0-9.]+) s", plan["solver"]["warm_start"])
     assert found is not None, plan["solver"]["warm_start"]
     return float(found.group(1))
+
+
+def test_nothing_is_left_in_the_temporary_directory(
+    circle: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # every kind of answer: a plan, each file with the view's downloads, bad input, a hostile file, infeasible, cut off
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", scratch)  # inherited by the forked workers
+    with TestClient(create_app(max_seconds=300.0, max_workers=2), raise_server_exceptions=False) as fresh:
+        answers = [post(fresh, circle, "6:00"), post(fresh, circle, "6:00", rider="[rider"),
+                   post(fresh, ("bomb.gpx", BOMB.replace("{root}", "gpx").encode())), post(fresh, circle, "0:03:00")]
+        view = post(fresh, circle, "6:10", format="view", downloads="1")
+        assert view.status_code == 200, view.text
+        answers += [fresh.get(link) for link in view.json()["downloads"].values()]
+        assert [answer.status_code for answer in answers] == [200, 400, 400, 422] + [200] * len(service.FORMATS)
+        deadline = time.monotonic() + 30.0  # the course read again for the cache, in the background
+        while not len(fresh.app.state.server.courses) and time.monotonic() < deadline:
+            time.sleep(0.1)
+    with TestClient(create_app(max_seconds=0.001)) as hurried:
+        assert post(hurried, circle).status_code == 504
+    assert sorted(path.name for path in scratch.iterdir()) == []
