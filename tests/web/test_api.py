@@ -391,8 +391,9 @@ def test_nothing_is_left_in_the_temporary_directory(
     scratch.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", scratch)  # inherited by the forked workers
     with TestClient(create_app(max_seconds=300.0, max_workers=2), raise_server_exceptions=False) as fresh:
-        answers = [post(fresh, circle, "6:00"), post(fresh, circle, "6:00", rider="[rider"),
-                   post(fresh, ("bomb.gpx", BOMB.replace("{root}", "gpx").encode())), post(fresh, circle, "0:03:00")]
+        bomb = ("bomb.gpx", BOMB.replace("{root}", "gpx").encode())
+        answers = [post(fresh, circle, "6:00"), post(fresh, circle, "6:00", rider="[rider"), post(fresh, bomb),
+                   post(fresh, circle, "0:03:00")]  # fmt: skip
         view = post(fresh, circle, "6:10", format="view", downloads="1")
         assert view.status_code == 200, view.text
         answers += [fresh.get(link) for link in view.json()["downloads"].values()]
