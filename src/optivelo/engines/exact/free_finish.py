@@ -30,6 +30,7 @@ from optivelo.engines.exact.family import Memory, StartArcs
 from optivelo.engines.exact.roots import bounded_minimum
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Boundary, Problem
+from optivelo.ride.domain import check_slowest_time
 from optivelo.ride.plan import Plan
 from optivelo.ride.verify import verify_plan
 
@@ -57,10 +58,10 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
     Raises
     ------
     InfeasibleError
-        As :func:`~optivelo.engines.exact.construction.solve_exact`, when no finishing
-        speed gives a plan.
+        For a time longer than riding at the floor all the way (it holds for every ``v_B``).
     NotAdmissibleError
-        Where the construction does not apply (it does not depend on ``v_B``).
+        Where the construction does not apply (it does not depend on ``v_B``), or no finishing
+        speed gives a plan (each fixed finish's refusal bounds only its own ``v_B``).
     """
     beyond = beyond_exact(problem)
     if beyond:
@@ -68,7 +69,9 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
     started = time.perf_counter()
     by_time = problem.objective.kind == "min-energy"
     paths: dict[float, ExactPath] = {}
-    errors: list[InfeasibleError | SpeedLimitError] = []
+    if by_time:
+        check_slowest_time(problem)  # the one refusal of a fixed finish that holds for every v_B
+    errors: dict[float, InfeasibleError | SpeedLimitError] = {}
     start_arcs: StartArcs = {}  # the arcs from A do not depend on v_B: integrated once for all the candidates
     memory = Memory()  # and each candidate's searches start where the last one's ended
 
@@ -77,7 +80,7 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
             fixed = _with_end_speed(problem, end_speed_mps)
             paths[end_speed_mps] = construct_path(fixed, start_arcs, memory)  # a plan if kept
         except (InfeasibleError, SpeedLimitError) as error:  # a finish too fast for a corner before B: not a ride
-            errors.append(error)
+            errors[end_speed_mps] = error
             return math.inf
         return _cost(paths[end_speed_mps], by_time)
 
@@ -87,7 +90,7 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
         high = max(min(high, float(limit.at(problem.course.end_m))), low)
     bounded_minimum(cost, low, high, xatol=END_SPEED_TOLERANCE_MPS)
     if not paths:
-        raise errors[-1] if errors else NotAdmissibleError("no finishing speed gives the exact construction a plan")
+        raise _no_finishing_speed(errors, low, high)
     best = min(paths.values(), key=lambda path: _cost(path, by_time)).plan()
     free = dataclasses.replace(best, problem=problem)
     report = verify_plan(free, free_end_speed=True)
@@ -98,6 +101,26 @@ def solve_exact_free_finish(problem: Problem) -> Plan:
         f"{low:.3f} and {high:.3f} m/s; the best finishes at {best.profile['speed_mps'][-1]:.4f} m/s",
     }
     return dataclasses.replace(free, solver=solver, verification=report)
+
+
+def _no_finishing_speed(
+    errors: dict[float, InfeasibleError | SpeedLimitError], low_mps: float, high_mps: float
+) -> NotAdmissibleError:
+    """Why no finishing speed gave a plan: a limit of the construction, not a proof for a free finish.
+
+    Each fixed finish's refusal bounds its own ``v_B`` (the least energy of a ride arriving at it, the
+    slowest cruise of its construction): a free finish may arrive slower, and the collocation engine
+    plans what these refuse (``--energy 1kJ`` on the 0.46 km garmin-fenix-5 recording, refused as
+    needing 11.7 kJ, the energy of a ride arriving at the 16 m/s of full power). The proofs that hold
+    for every ride are the dispatcher's (:func:`~optivelo.engines.bounds.check_proved_infeasible`).
+    """
+    if not errors:
+        return NotAdmissibleError("no finishing speed gives the exact construction a plan")
+    slowest = min(errors)
+    return NotAdmissibleError(
+        f"no finishing speed between {low_mps:.3f} and {high_mps:.3f} m/s gives the exact construction a plan "
+        f"({len(errors)} tried; at {slowest:.3f} m/s: {errors[slowest]})"
+    )
 
 
 def _cost(path: ExactPath, by_time: bool) -> float:
