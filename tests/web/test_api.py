@@ -404,3 +404,17 @@ def test_nothing_is_left_in_the_temporary_directory(
     with TestClient(create_app(max_seconds=0.001)) as hurried:
         assert post(hurried, circle).status_code == 504
     assert sorted(path.name for path in scratch.iterdir()) == []
+
+
+def test_the_fastest_ride_s_view_has_the_balance_of_w_prime_for_its_plot(client: TestClient, circle: Path) -> None:
+    # the page draws a fourth plot, W' against distance, from profile.w_prime_balance_j
+    rider = PAPER_RIDER.replace("max_power_w = 906", "max_power_w = 906\ncritical_power_w = 300\nw_prime_j = 15000")
+    answer = post(client, circle, "fastest", rider=rider, format="view")
+    assert answer.status_code == 200, answer.text
+    view = answer.json()
+    balance = view["profile"]["w_prime_balance_j"]
+    assert len(balance) == len(view["profile"]["distance_m"]) == len(view["route"]["power_w"])
+    assert balance[0] == pytest.approx(15000.0)
+    assert min(balance) >= -1e-3 * 15000.0
+    assert balance[-1] < 0.1 * 15000.0  # the fastest ride spends W'
+    assert view["plan"]["phases"]
