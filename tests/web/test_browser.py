@@ -126,6 +126,11 @@ def test_a_dropped_course_becomes_a_plan_on_the_map(server: str, browser: object
     points = driver.find_element(By.ID, "route-line").get_attribute("points").split()
     assert len(points) > 100
     assert len(driver.find_elements(By.CSS_SELECTOR, "#plots-svg polyline.curve")) == 3  # elevation, speed, power
+    assert driver.find_elements(By.CSS_SELECTOR, "#plots-svg rect.phase")  # the phases behind the curves
+    colours = [piece.get_attribute("stroke") for piece in driver.find_elements(By.CSS_SELECTOR, "#map-svg g polyline")]
+    assert len(colours) == len(points) - 1
+    assert colours[0] == "hsl(0, 80%, 45%)"  # the launch at full power: the top of the power scale
+    assert len(set(colours)) > 1  # the route coloured by the target power: the launch, the cruise, the coast
     assert driver.find_elements(By.CSS_SELECTOR, "#segments-table tbody tr")
     assert "Planned" in driver.find_element(By.ID, "message").text
 
