@@ -418,3 +418,44 @@ def test_the_fastest_ride_s_view_has_the_balance_of_w_prime_for_its_plot(client:
     assert min(balance) >= -1e-3 * 15000.0
     assert balance[-1] < 0.1 * 15000.0  # the fastest ride spends W'
     assert view["plan"]["phases"]
+
+
+FORECAST = Path(__file__).resolve().parents[1] / "data" / "open-meteo-westerly.json"
+
+
+@pytest.mark.slow  # plans in a forecast wind, iterated on the passage times
+def test_a_plan_in_a_weather_file_is_the_cli_s(client: TestClient, circle: Path, tmp_path: Path) -> None:
+    answer = client.post("/api/plan", files={"course": (circle.name, circle.read_bytes()),
+                                             "weather": ("forecast.json", FORECAST.read_bytes())},
+                         data={"rider": PAPER_RIDER, "target": "6:00", "start": "2026-06-01T09:00"})  # fmt: skip
+    assert answer.status_code == 200, answer.text
+    web = answer.json()
+    cli = cli_plan(tmp_path, circle, "--time", "6:00", "--weather", str(FORECAST), "--start", "2026-06-01T09:00")
+    still = cli_plan(tmp_path, circle, "--time", "6:00")
+    assert web["solver"]["weather"] == {**cli["solver"]["weather"], "forecast": "forecast.json"}  # not the server path
+    assert web["energy_j"] == pytest.approx(cli["energy_j"], rel=1e-9)
+    assert web["profile"]["wind_tail_mps"] == pytest.approx(cli["profile"]["wind_tail_mps"], rel=1e-9)
+    assert web["energy_j"] != pytest.approx(still["energy_j"], rel=1e-3)  # the forecast's wind was ridden in
+
+
+@pytest.mark.parametrize(
+    ("weather", "fields", "key", "words"),
+    [(FORECAST.read_bytes(), {}, "start", "needs the start"),
+     (FORECAST.read_bytes(), {"start": "2026-06-03T09:00"}, "start", "outside the hours"),
+     (FORECAST.read_bytes(), {"start": "2026-06-01T09:00", "wind": "3@90"}, "wind", "gives the wind"),
+     (b"{not json", {"start": "2026-06-01T09:00"}, "weather", "the weather file"),
+     (b'{"hourly": {}}', {"start": "2026-06-01T09:00"}, "weather", "hourly"),
+     (None, {"start": "2026-06-01T09:00"}, "start", "with a weather file only")],
+)  # fmt: skip
+def test_a_bad_weather_file_or_start_is_a_400_naming_it(
+    client: TestClient, circle: Path, weather: bytes | None, fields: dict[str, str], key: str, words: str
+) -> None:
+    files = {"course": (circle.name, circle.read_bytes())}
+    if weather is not None:
+        files["weather"] = ("forecast.json", weather)
+    answer = client.post("/api/plan", files=files, data={"rider": PAPER_RIDER, "target": "6:00", **fields})
+    assert answer.status_code == 400, answer.text
+    assert answer.json()["key"] == key
+    assert words in answer.json()["error"]
+    assert "/tmp" not in answer.json()["error"]
+    assert "weather.json" not in answer.json()["error"]

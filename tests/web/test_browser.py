@@ -239,3 +239,22 @@ def test_an_infeasible_goal_is_explained_on_the_page(server: str, browser: objec
     driver.find_element(By.ID, "plan-button").click()
     WebDriverWait(driver, 60).until(lambda d: "cannot" in d.find_element(By.ID, "message").text)
     assert "warn" in driver.find_element(By.ID, "message").get_attribute("class")
+
+
+def test_a_weather_file_is_planned_in(server: str, browser: object, circle: Path) -> None:
+    driver = browser
+    driver.get(server + "/")
+    driver.find_element(By.ID, "course-file").send_keys(str(circle))
+    driver.find_element(By.ID, "weather-file").send_keys(str(Path(__file__).resolve().parents[1] / "data"
+                                                              / "open-meteo-westerly.json"))  # fmt: skip
+    driver.execute_script("document.getElementById('start').value = '2026-06-01T09:00';")
+    target = driver.find_element(By.ID, "target-time")
+    target.clear()
+    target.send_keys("0:06:00")
+    sent = "window.sent = []; const original = window.fetch; window.fetch = (url, init) => {"
+    sent += " window.sent.push([init.body.get('start'), init.body.get('weather').name]); return original(url, init); };"
+    driver.execute_script(sent)
+    driver.find_element(By.ID, "plan-button").click()
+    WebDriverWait(driver, 90).until(lambda d: d.find_element(By.ID, "message").text.startswith("Planned"))
+    assert headline_time(driver).startswith("0:06:00")
+    assert driver.execute_script("return window.sent;") == [["2026-06-01T09:00", "open-meteo-westerly.json"]]

@@ -10,6 +10,10 @@
     ``"1:05:00"`` (least energy for this time), ``"900kJ"`` (least time for this energy) or ``"fastest"``;
 ``wind`` (optional)
     ``"5@270"``: m/s (or ``18km/h@270``) from a bearing [deg];
+``weather`` and ``start`` (optional, together)
+    a saved Open-Meteo forecast (the JSON file, at most ``FORM_ALLOWANCE_BYTES``) and the start of the
+    ride, ``YYYY-MM-DDTHH:MM`` in its local time: planned in its wind and air as ``optivelo plan
+    --weather FILE --start T`` plans (not with ``wind``; the server fetches no forecast);
 ``format`` (optional)
     ``json`` (default: the plan JSON of ``optivelo plan --json``), ``fit`` (the FIT
     workout), ``fit-course``, ``gpx``, ``csv``, ``html`` (the report), or ``view``
@@ -133,6 +137,9 @@ from the next preview until it is killed. Measured 2026-12-18 against ``optivelo
 previews cut off by the client after 0.8 s, load 5-6): from the abort to the worker's end 0.34-0.38 s
 with this at 0.5 s and the worker runner's poll at 0.2 s, 0.17-0.25 s at 0.05 s both."""
 
+WEATHER_FILE = "weather.json"
+"""The name of the uploaded weather file in a request's folder."""
+
 LOG = logging.getLogger("optivelo.web")
 _SAFE_NAME = re.compile(r"[^A-Za-z0-9._ -]")
 
@@ -202,6 +209,9 @@ class PlanRequest:
     options: service.CourseOptions
     downloads: bool
     preview: bool = False
+    weather: bytes | None = None
+    start: str | None = None
+    weather_name: str = "the weather file"
 
 
 @dataclass
@@ -383,7 +393,27 @@ async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
         ),
         downloads=downloads,
         preview=(_text(form, "preview") or "") == "1" and file_format in ("json", "view") and not downloads,
+        weather=await _weather(form),
+        start=_text(form, "start"),
+        weather_name=_upload_name(form.get("weather"), "the weather file"),
     )
+
+
+def _upload_name(value: object, default: str) -> str:
+    """The name of an uploaded file, stripped of a path and of characters outside :data:`_SAFE_NAME`."""
+    name = value.filename if isinstance(value, UploadFile) else None
+    return _SAFE_NAME.sub("_", Path(name).name)[:100] if name else default
+
+
+async def _weather(form: FormData) -> bytes | None:
+    """The weather file's content, given as a file (or its text as a field); ``None`` when absent."""
+    value = form.get("weather")
+    if isinstance(value, UploadFile):
+        content = await value.read(FORM_ALLOWANCE_BYTES + 1)
+        if len(content) > FORM_ALLOWANCE_BYTES:
+            raise InputError("weather", f"the weather file may be at most {FORM_ALLOWANCE_BYTES // 1024} kB")
+        return content or None
+    return value.strip().encode("utf-8") if value and value.strip() else None
 
 
 def _text(form: FormData, key: str) -> str | None:
@@ -434,10 +464,11 @@ def _answer(server: _Server, fields: PlanRequest, cancelled: threading.Event) ->
     key = (hashlib.sha256(fields.course_bytes).hexdigest(), Path(fields.course_name).suffix.lower(), fields.options)
     # every field, the file's name too (the view shows it)
     request_key = (key, fields.course_name, fields.rider_toml, fields.target, fields.wind, fields.method,
-                   fields.file_format, fields.downloads, fields.preview)  # fmt: skip
+                   fields.file_format, fields.downloads, fields.preview, fields.weather, fields.start)  # fmt: skip
     imported = server.courses.get(key)
     goal = service.goal(fields.target)
-    warm_key = None if goal is None else (key, fields.rider_toml, fields.wind, fields.method, goal[0])
+    # a plan in a forecast is iterated on its passage times: no warm start
+    warm_key = None if goal is None or fields.weather else (key, fields.rider_toml, fields.wind, fields.method, goal[0])
     kept_starts: list[tuple[float, WarmStart]] = (server.warm_starts.get(warm_key) if warm_key else None) or []
     with tempfile.TemporaryDirectory(prefix="optivelo-web-") as folder:
         path = _course_file(Path(folder), fields)
@@ -468,9 +499,14 @@ def _nearest(kept: list[tuple[float, WarmStart]], target: float) -> WarmStart | 
 
 
 def _course_file(folder: Path, fields: PlanRequest) -> Path:
-    """The uploaded course written into the request's folder, under a name of the server's choosing."""
+    """The uploaded course written into the request's folder, under a name of the server's choosing.
+
+    The weather file, if any, is written beside it as ``weather.json`` (read by the worker).
+    """
     path = folder / f"course{Path(fields.course_name).suffix.lower()}"
     path.write_bytes(fields.course_bytes)
+    if fields.weather is not None:
+        (folder / WEATHER_FILE).write_bytes(fields.weather)
     return path
 
 
@@ -500,9 +536,10 @@ def _task(
     started = time.perf_counter()
     course = service.import_upload(path, fields.options) if imported is None else imported
     read_s = time.perf_counter() - started
+    weather = None if fields.weather is None else path.parent / WEATHER_FILE
     with recording() as kept:
         plan = service.plan_course(course, fields.rider_toml, fields.target, fields.wind, fields.method, path.parent,
-                                   warm, fields.preview)  # fmt: skip
+                                   warm, fields.preview, weather, fields.start, fields.weather_name)  # fmt: skip
     if plan.solver.get("method") != "collocation":
         kept.kept.clear()  # another engine's plan: a solve inside it (the fastest ride) starts nothing
     if fields.file_format != "view":

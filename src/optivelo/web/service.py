@@ -23,6 +23,7 @@ import numpy as np
 from optivelo.engines.dispatch import METHODS
 from optivelo.errors import InputError
 from optivelo.io.courses import COURSE_SUFFIXES, ImportedCourse, import_course
+from optivelo.model.problem import Objective, Problem
 from optivelo.outputs.exports import route_track, write_outputs
 from optivelo.outputs.pacecard import format_pace_card, pace_card
 from optivelo.outputs.segments import headline
@@ -42,6 +43,7 @@ __all__ = [
     "goal",
     "import_upload",
     "plan_course",
+    "plan_in_weather",
     "render",
     "view_dict",
     "warm_up",
@@ -203,6 +205,9 @@ def plan_course(
     folder: Path,
     warm: WarmStart | None = None,
     preview: bool = False,
+    weather: Path | None = None,
+    start: str | None = None,
+    weather_name: str = "the weather file",
 ) -> Plan:
     """The verified plan of a course for a rider file's text and a goal, as ``optivelo plan`` makes it.
 
@@ -228,11 +233,19 @@ def plan_course(
     preview : bool
         A preview of the slider while dragged, re-planned from ``warm`` to a looser IPOPT tolerance
         (:func:`~optivelo.engines.collocation.warm.resolve`): verified as any plan, without the baselines.
+    weather : Path, optional
+        A saved Open-Meteo forecast (JSON) to plan in, as ``optivelo plan --weather FILE``; ``wind``
+        and ``warm`` are then not taken (:func:`plan_in_weather`).
+    start : str, optional
+        The start of the ride, ``YYYY-MM-DDTHH:MM`` in the forecast's local time (``--start``).
+    weather_name : str
+        What the plan's ``solver["weather"]["forecast"]`` names the weather file by (the upload's
+        name, not the server's path).
 
     Raises
     ------
     InputError
-        Naming the key at fault (``rider`` for the rider file as a whole).
+        Naming the key at fault (``rider`` for the rider file as a whole; ``weather`` and ``start``).
     InfeasibleError, NotAdmissibleError, VerificationError, SolverError
         When the solve fails.
     """
@@ -253,8 +266,50 @@ def plan_course(
         field = "rider" if error.field == str(rider_path) else error.field
         message = str(error).removeprefix(f"{error.field}: ").replace(str(rider_path), "rider")  # said once, by field
         raise InputError(field, message) from None
+    if weather is not None:
+        if wind_vector is not None:
+            raise InputError("wind", "the weather file gives the wind: leave the wind out, or the weather file")
+        return plan_in_weather(imported, rider_file, objective, method, weather, start, weather_name)
+    if start is not None:
+        raise InputError("start", "applies with a weather file only")
     return planning.plan_course(imported, rider_file, objective, method=method, wind=wind_vector, warm=warm,
                                 preview=preview)  # fmt: skip
+
+
+def plan_in_weather(
+    imported: ImportedCourse, rider_file: dict[str, Any], objective: Objective | None, method: str, weather: Path,
+    start: str | None, name: str = "the weather file",
+) -> Plan:  # fmt: skip
+    """The plan in a saved forecast's weather, as ``optivelo plan --weather FILE --start T`` makes it, with baselines.
+
+    The plan's ``solver["weather"]["forecast"]`` is ``name``, not the server's path of the file.
+
+    Raises
+    ------
+    InputError
+        Keyed ``weather`` or ``start`` (the command line's ``--weather`` and ``--start``), the file named as
+        "the weather file", not by the server's path.
+    """
+    from optivelo.engines.dispatch import solve
+    from optivelo.engines.fastest import solve_fastest
+    from optivelo.ride.baselines import with_baselines
+    from optivelo.scenario.weather import plan_course_in_weather
+
+    def solve_problem(problem: Problem) -> Plan:
+        return solve_fastest(problem, method) if objective is None else solve(problem, method)
+
+    if start is None:
+        raise InputError("start", "a weather file needs the start of the ride, e.g. 2026-06-01T09:00 (its local time)")
+    try:
+        result = plan_course_in_weather(imported, rider_file, objective, str(weather), start, solve_problem)
+    except InputError as error:
+        field = error.field.removeprefix("--")
+        if field.startswith(str(weather)):
+            field = "weather"
+        message = str(error).removeprefix(f"{error.field}: ").replace(str(weather), "the weather file")
+        raise InputError(field, message.replace("--start", "start")) from None
+    result.plan.solver["weather"]["forecast"] = name
+    return with_baselines(result.plan)
 
 
 def goal(target: str) -> tuple[str, float] | None:
