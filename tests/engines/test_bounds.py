@@ -177,6 +177,19 @@ def test_a_time_below_the_full_power_ride_is_proved_infeasible(start_mps: float)
     check_proved_infeasible(rolling(start_mps, fastest * (1.0 - 0.5 * PROOF_MARGIN)))  # within the margin
 
 
+@pytest.mark.parametrize("power_w", [1.0, 10.0])
+def test_a_constant_power_too_low_to_start_up_a_climb_stops_the_sweep(power_w: float) -> None:
+    """From standing up 10 %: at 1 W or 10 W the speed reaches 0 within the first steps (a ZeroDivisionError in
+    the time's quadrature before; the mesh study's constant-power bisection met it on korita part 1)."""
+    course = ov.Course.from_samples(np.array([0.0, 1000.0]), np.array([0.0, 100.0]), resolution_m=10.0)
+    problem = ov.Problem(course, ov.Rider(80.0, 900.0), ov.Resistance.constant(0.18, 3.14), ov.Boundary(0.0, 5.0),
+                         ov.Objective.min_energy(300.0))  # fmt: skip
+    sweep = full_power_sweep(problem, power_w=power_w)
+    assert sweep.time_s == np.inf
+    assert sweep.stopped_at_m is not None
+    assert sweep.stopped_at_m < 1.0
+
+
 def test_the_sweep_from_standing_rises_through_the_floor() -> None:
     problem = rolling(0.0, 1000.0)
     assert problem.boundary.floor_mps > 1.0

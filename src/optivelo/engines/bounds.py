@@ -153,8 +153,9 @@ def full_power_sweep(problem: Problem, power_w: float | None = None) -> FullPowe
         middle = max(u + h * (5.0 * k1 + 4.0 * k2 - k3 + rate(k + 2, u + h * k3)) / 24.0, 0.0) ** (1.0 / 3.0)
         ahead = max(u_next, 0.0) ** (1.0 / 3.0)
         behind = max(u, 0.0) ** (1.0 / 3.0)
-        # a fall through the floor stops the ride; a standing start rises through it
-        if ahead < behind and (ahead <= floor < behind or ahead <= min(floor, _STALL_MPS)):
+        # a fall through the floor stops the ride; a standing start rises through it; a stop within the step too
+        stopped = ahead <= 0.0 or (behind > 0.0 and middle <= 0.0)
+        if stopped or (ahead < behind and (ahead <= floor < behind or ahead <= min(floor, _STALL_MPS))):
             return FullPowerSweep(np.inf, 0.0, float(mesh[i + 1]), mesh[: i + 1], np.array(speeds))
         speeds.append(ahead)
         # Simpson's rule for the time; from standing the first interval as v ~ x^(1/3) gives (3/2) h / v(h).
