@@ -23,7 +23,8 @@ Tables:
    ``optivelo plan`` for Problem 1 at 30 km/h, Problem 2 with that plan's energy, and the
    critical-power rider's ``--fastest``.
 3. Mesh study: on each course, the energy of the default plan against a converged
-   reference (the collocation mesh split to 2.5 m on the same course), and against the
+   reference (the collocation mesh split to 2.5 m on the same course; the 5 m mesh against
+   it shows how far the reference itself has settled), and against the
    ride at constant power in the same time (:func:`~optivelo.engines.bounds.full_power_sweep`
    with ``power_w``, the power found by bisection).
 
@@ -294,7 +295,7 @@ def constant_power_energy_j(problem) -> float:  # type: ignore[no-untyped-def]
 
 
 def mesh_table() -> None:
-    """Table 3: the default plan's energy against a 2.5 m reference and against constant power."""
+    """Table 3: the default plan's energy against a 2.5 m reference (and the 5 m mesh's), and against constant power."""
     from dataclasses import replace
 
     from optivelo.engines.collocation import CollocationOptions
@@ -306,8 +307,9 @@ def mesh_table() -> None:
     with tempfile.TemporaryDirectory() as folder:
         rider_path = Path(folder) / "rider.toml"
         rider_path.write_text(RIDER, encoding="utf-8")
-        print("\n| course | energy (10 m) | reference (2.5 m) | relative difference | constant power, same time |")
-        print("|---|---:|---:|---:|---:|")
+        print("\n| course | energy (10 m) | reference (2.5 m) | relative difference | 5 m against 2.5 m "
+              "| constant power, same time |")
+        print("|---|---:|---:|---:|---:|---:|")
         for path, part in courses():
             imported = import_course(path, part=part)
             target = round(imported.course.length_m / (28.0 / 3.6))
@@ -315,12 +317,15 @@ def mesh_table() -> None:
                                              Objective.min_energy(target))
             plan, _ = engine_plan(problem)
             reference, _ = engine_plan(problem, CollocationOptions(max_step_m=2.5))
+            halfway, _ = engine_plan(problem, CollocationOptions(max_step_m=5.0))
             no_brakes = replace(problem, rider=Rider(problem.rider.mass_kg, problem.rider.max_power_w))
             constant = constant_power_energy_j(no_brakes)
             difference = abs(plan.energy_j - reference.energy_j) / reference.energy_j
+            settled = abs(halfway.energy_j - reference.energy_j) / reference.energy_j
             name = path.name if part is None else f"{path.name} part {part}"
+            above = constant / plan.energy_j - 1
             print(f"| {name} | {plan.energy_j / 1000:.3f} kJ | {reference.energy_j / 1000:.3f} kJ | "
-                  f"{difference:.1e} | {constant / 1000:.3f} kJ (+{constant / plan.energy_j - 1:.1%}) |", flush=True)
+                  f"{difference:.1e} | {settled:.1e} | {constant / 1000:.3f} kJ (+{above:.1%}) |", flush=True)
 
 
 def main() -> None:
