@@ -6,6 +6,7 @@ import argparse
 import itertools
 import json
 import re
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -380,3 +381,81 @@ def warm_from_s(plan: dict[str, Any]) -> float:
     found = re.search(r"target ([0-9.]+) s", plan["solver"]["warm_start"])
     assert found is not None, plan["solver"]["warm_start"]
     return float(found.group(1))
+
+
+def test_nothing_is_left_in_the_temporary_directory(
+    circle: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # every kind of answer: a plan, each file with the view's downloads, bad input, a hostile file, infeasible, cut off
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", scratch)  # inherited by the forked workers
+    with TestClient(create_app(max_seconds=300.0, max_workers=2), raise_server_exceptions=False) as fresh:
+        bomb = ("bomb.gpx", BOMB.replace("{root}", "gpx").encode())
+        answers = [post(fresh, circle, "6:00"), post(fresh, circle, "6:00", rider="[rider"), post(fresh, bomb),
+                   post(fresh, circle, "0:03:00")]  # fmt: skip
+        view = post(fresh, circle, "6:10", format="view", downloads="1")
+        assert view.status_code == 200, view.text
+        answers += [fresh.get(link) for link in view.json()["downloads"].values()]
+        assert [answer.status_code for answer in answers] == [200, 400, 400, 422] + [200] * len(service.FORMATS)
+        deadline = time.monotonic() + 30.0  # the course read again for the cache, in the background
+        while not len(fresh.app.state.server.courses) and time.monotonic() < deadline:
+            time.sleep(0.1)
+    with TestClient(create_app(max_seconds=0.001)) as hurried:
+        assert post(hurried, circle).status_code == 504
+    assert sorted(path.name for path in scratch.iterdir()) == []
+
+
+def test_the_fastest_ride_s_view_has_the_balance_of_w_prime_for_its_plot(client: TestClient, circle: Path) -> None:
+    # the page draws a fourth plot, W' against distance, from profile.w_prime_balance_j
+    rider = PAPER_RIDER.replace("max_power_w = 906", "max_power_w = 906\ncritical_power_w = 300\nw_prime_j = 15000")
+    answer = post(client, circle, "fastest", rider=rider, format="view")
+    assert answer.status_code == 200, answer.text
+    view = answer.json()
+    balance = view["profile"]["w_prime_balance_j"]
+    assert len(balance) == len(view["profile"]["distance_m"]) == len(view["route"]["power_w"])
+    assert balance[0] == pytest.approx(15000.0)
+    assert min(balance) >= -1e-3 * 15000.0
+    assert balance[-1] < 0.1 * 15000.0  # the fastest ride spends W'
+    assert view["plan"]["phases"]
+
+
+FORECAST = Path(__file__).resolve().parents[1] / "data" / "open-meteo-westerly.json"
+
+
+@pytest.mark.slow  # plans in a forecast wind, iterated on the passage times
+def test_a_plan_in_a_weather_file_is_the_cli_s(client: TestClient, circle: Path, tmp_path: Path) -> None:
+    answer = client.post("/api/plan", files={"course": (circle.name, circle.read_bytes()),
+                                             "weather": ("forecast.json", FORECAST.read_bytes())},
+                         data={"rider": PAPER_RIDER, "target": "6:00", "start": "2026-06-01T09:00"})  # fmt: skip
+    assert answer.status_code == 200, answer.text
+    web = answer.json()
+    cli = cli_plan(tmp_path, circle, "--time", "6:00", "--weather", str(FORECAST), "--start", "2026-06-01T09:00")
+    still = cli_plan(tmp_path, circle, "--time", "6:00")
+    assert web["solver"]["weather"] == {**cli["solver"]["weather"], "forecast": "forecast.json"}  # not the server path
+    assert web["energy_j"] == pytest.approx(cli["energy_j"], rel=1e-9)
+    assert web["profile"]["wind_tail_mps"] == pytest.approx(cli["profile"]["wind_tail_mps"], rel=1e-9)
+    assert web["energy_j"] != pytest.approx(still["energy_j"], rel=1e-3)  # the forecast's wind was ridden in
+
+
+@pytest.mark.parametrize(
+    ("weather", "fields", "key", "words"),
+    [(FORECAST.read_bytes(), {}, "start", "needs the start"),
+     (FORECAST.read_bytes(), {"start": "2026-06-03T09:00"}, "start", "outside the hours"),
+     (FORECAST.read_bytes(), {"start": "2026-06-01T09:00", "wind": "3@90"}, "wind", "gives the wind"),
+     (b"{not json", {"start": "2026-06-01T09:00"}, "weather", "the weather file"),
+     (b'{"hourly": {}}', {"start": "2026-06-01T09:00"}, "weather", "hourly"),
+     (None, {"start": "2026-06-01T09:00"}, "start", "with a weather file only")],
+)  # fmt: skip
+def test_a_bad_weather_file_or_start_is_a_400_naming_it(
+    client: TestClient, circle: Path, weather: bytes | None, fields: dict[str, str], key: str, words: str
+) -> None:
+    files = {"course": (circle.name, circle.read_bytes())}
+    if weather is not None:
+        files["weather"] = ("forecast.json", weather)
+    answer = client.post("/api/plan", files=files, data={"rider": PAPER_RIDER, "target": "6:00", **fields})
+    assert answer.status_code == 400, answer.text
+    assert answer.json()["key"] == key
+    assert words in answer.json()["error"]
+    assert "/tmp" not in answer.json()["error"]
+    assert "weather.json" not in answer.json()["error"]

@@ -126,6 +126,11 @@ def test_a_dropped_course_becomes_a_plan_on_the_map(server: str, browser: object
     points = driver.find_element(By.ID, "route-line").get_attribute("points").split()
     assert len(points) > 100
     assert len(driver.find_elements(By.CSS_SELECTOR, "#plots-svg polyline.curve")) == 3  # elevation, speed, power
+    assert driver.find_elements(By.CSS_SELECTOR, "#plots-svg rect.phase")  # the phases behind the curves
+    colours = [piece.get_attribute("stroke") for piece in driver.find_elements(By.CSS_SELECTOR, "#map-svg g polyline")]
+    assert len(colours) == len(points) - 1
+    assert colours[0] == "hsl(0, 80%, 45%)"  # the launch at full power: the top of the power scale
+    assert len(set(colours)) > 1  # the route coloured by the target power: the launch, the cruise, the coast
     assert driver.find_elements(By.CSS_SELECTOR, "#segments-table tbody tr")
     assert "Planned" in driver.find_element(By.ID, "message").text
 
@@ -234,3 +239,22 @@ def test_an_infeasible_goal_is_explained_on_the_page(server: str, browser: objec
     driver.find_element(By.ID, "plan-button").click()
     WebDriverWait(driver, 60).until(lambda d: "cannot" in d.find_element(By.ID, "message").text)
     assert "warn" in driver.find_element(By.ID, "message").get_attribute("class")
+
+
+def test_a_weather_file_is_planned_in(server: str, browser: object, circle: Path) -> None:
+    driver = browser
+    driver.get(server + "/")
+    driver.find_element(By.ID, "course-file").send_keys(str(circle))
+    driver.find_element(By.ID, "weather-file").send_keys(str(Path(__file__).resolve().parents[1] / "data"
+                                                              / "open-meteo-westerly.json"))  # fmt: skip
+    driver.execute_script("document.getElementById('start').value = '2026-06-01T09:00';")
+    target = driver.find_element(By.ID, "target-time")
+    target.clear()
+    target.send_keys("0:06:00")
+    sent = "window.sent = []; const original = window.fetch; window.fetch = (url, init) => {"
+    sent += " window.sent.push([init.body.get('start'), init.body.get('weather').name]); return original(url, init); };"
+    driver.execute_script(sent)
+    driver.find_element(By.ID, "plan-button").click()
+    WebDriverWait(driver, 90).until(lambda d: d.find_element(By.ID, "message").text.startswith("Planned"))
+    assert headline_time(driver).startswith("0:06:00")
+    assert driver.execute_script("return window.sent;") == [["2026-06-01T09:00", "open-meteo-westerly.json"]]
