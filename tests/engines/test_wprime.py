@@ -27,6 +27,8 @@ from optivelo import (
     load_scenario,
 )
 from optivelo.engines.collocation import W_PRIME_RTOL, CollocationOptions, solve_collocation
+from optivelo.engines.collocation import solve as collocation_solve
+from optivelo.engines.collocation.options import FASTEST_COARSE_SHARE
 from optivelo.model.course import uniform_grid
 from optivelo.ride.simulate import PowerProgram, simulate
 
@@ -177,16 +179,36 @@ def test_plan_reports_the_balance_in_its_json(fastest: Plan) -> None:
 
 
 def test_a_first_plan_that_passes_its_check_is_the_plan_and_a_finer_mesh_agrees() -> None:
-    """The default options: one solve on the course grid, no refined re-solve, and the time of half the step."""
+    """The default options: the coarse start, one solve on the course grid, no refined re-solve, and the time of
+    half the step."""
     problem = time_trial(one_hill())
     plan = solve_collocation(problem)
     assert [sorted(solve) for solve in plan.solver["solves"]] == [
-        ["cpu_seconds", "intervals", "iterations", "seconds", "status"]
+        ["coarse", "cpu_seconds", "intervals", "iterations", "seconds", "status"],
+        ["cpu_seconds", "intervals", "iterations", "seconds", "status"],
     ]
+    assert plan.solver["solves"][1]["intervals"] == plan.solver["intervals"]
     assert plan.verification["w_prime_balance_min_j"] >= -W_PRIME_RTOL * W_PRIME_J
     finer = solve_collocation(problem, CollocationOptions(max_step_m=5.0))
     assert finer.solver["intervals"] > 1.5 * plan.solver["intervals"]
     assert plan.time_s == pytest.approx(finer.time_s, rel=1e-4)
+
+
+def test_the_coarse_start_of_the_fastest_ride_leaves_its_plan_as_the_cold_solve_has_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The fastest ride's first solve warm from the coarse mesh's (a few times fewer intervals) and cold on the
+    same mesh: the same time and balance of W' at B, each plan checked."""
+    problem = time_trial(one_hill())
+    warm = solve_collocation(problem)
+    coarse, own = warm.solver["solves"]
+    assert coarse["coarse"]
+    assert coarse["intervals"] <= FASTEST_COARSE_SHARE * own["intervals"]
+    monkeypatch.setattr(collocation_solve, "FASTEST_COARSE_SHARE", 0.0)  # no coarse mesh is coarse enough
+    cold = solve_collocation(problem)
+    assert [solve["intervals"] for solve in cold.solver["solves"]] == [own["intervals"]]
+    assert warm.time_s == pytest.approx(cold.time_s, rel=1e-9)
+    assert warm.profile["w_prime_balance_j"][-1] == pytest.approx(cold.profile["w_prime_balance_j"][-1], abs=1.0)
 
 
 def test_the_program_without_the_setting_as_a_variable_rides_as_the_program_with_it() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from optivelo.engines.collocation.mesh import graded_around, graded_mesh
+from optivelo.engines.collocation.mesh import aligned_mesh, coarsened, graded_around, graded_mesh
 
 
 def test_nodes_graded_around_a_switch_grow_from_the_first_step() -> None:
@@ -43,3 +43,17 @@ def test_graded_mesh_steps_from_the_nearest_cluster_point_as_defined() -> None:
         first, growth, most = float(rng.uniform(0.05, 2.0)), float(rng.uniform(1.05, 1.5)), float(rng.uniform(5, 50))
         got = graded_mesh(0.0, end, clusters, first, growth, most)
         assert got.tobytes() == by_definition(0.0, end, clusters, first, growth, most).tobytes()
+
+
+def test_a_coarsened_mesh_keeps_the_graded_nodes_and_every_fourth_of_the_uniform_ones() -> None:
+    """A 10 m grid graded towards A and B: the nodes of the graded ends all kept, the 10 m steps joined to 40 m."""
+    grid = np.linspace(0.0, 2000.0, 201)
+    mesh = aligned_mesh(grid, np.array([0.0, 2000.0]), 0.02, 1.1, 10.0)
+    coarse = coarsened(mesh, 4)
+    assert np.all(np.isin(coarse, mesh))
+    assert coarse[0] == 0.0
+    assert coarse[-1] == 2000.0
+    graded = mesh[mesh < 30.0]  # the steps below the grid's, from 2 cm at A
+    assert np.all(np.isin(graded, coarse))
+    middle = np.diff(coarse[(coarse > 100.0) & (coarse < 1900.0)])
+    np.testing.assert_allclose(middle, 40.0)

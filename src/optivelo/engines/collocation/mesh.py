@@ -106,6 +106,24 @@ def aligned_mesh(
     return np.unique(np.concatenate([base, near]))
 
 
+def coarsened(mesh_m: FloatArray, factor: int) -> FloatArray:
+    """``mesh_m`` [m] with every ``factor``-th node kept where it is uniform, all nodes kept where it is graded.
+
+    A node is dropped where both its steps are within a tenth of the largest step and its
+    index is not a multiple of ``factor`` (A, B and the graded nodes stay).
+
+    Examples
+    --------
+    >>> x = coarsened(np.array([0.0, 1.0, 11.0, 21.0, 31.0, 41.0, 51.0, 52.0]), 2)
+    >>> x.tolist()
+    [0.0, 1.0, 11.0, 31.0, 51.0, 52.0]
+    """
+    step = np.diff(mesh_m)
+    wide = step > 0.9 * step.max()
+    inner = np.concatenate([[False], wide[1:] & wide[:-1], [False]])
+    return mesh_m[~(inner & (np.arange(mesh_m.size) % factor != 0))]
+
+
 def _split_evenly(grid_m: FloatArray, splits: NDArray[np.int_]) -> FloatArray:
     """``grid_m`` [m] with interval ``k`` split into ``splits[k]`` equal steps."""
     steps = np.diff(grid_m)

@@ -83,6 +83,23 @@ against 5.85-8.20 s, less in each of 7 pairs (median 0.5 s; load 3.7-4); the uni
 the rolling 40 and 10 km, the flat 10 km and the climb took the same iterations in the same CPU
 (measured 2026-12-18).
 """
+FASTEST_COARSE_STEP_M = 80.0
+"""Step of the coarse mesh whose solve starts a critical-power rider's fastest ride [m] (about; a whole
+number of the mesh's largest steps, :func:`~optivelo.engines.collocation.mesh.coarsened`).
+
+The cold solve of the W' program on the mesh's uniform stretches coarsened to this step, then the mesh's
+own solve warm from it (its plan, as without the coarse start, the plan where it passes its check).
+Measured 2026-12-18 on ``benchmarks/bench_fastest.py``'s rider, in-process, the machine loaded (load 6-13),
+IPOPT iterations and CPU of the solves, one solve -> coarse + warm: rolling 40 km 79 (2.43 s) -> 59 + 40
+(0.30 + 0.77 s; at 40 m 67 + 31, 1.30 s; at 20 m 84 + 26, 1.84 s), rolling 10 km 80 (0.64 s) -> 63 + 29
+at 40 m (0.41 s), flat 10 km 25 (0.24 s) -> 35 + 23 (0.25 s), 6 km at 8 % 27 (0.17 s) -> 31 + 20 (0.18 s);
+every time the same to 1e-10. Not where the mesh is mostly graded: the 41 km Edge 810 recording (8,350
+intervals, half of them graded towards 140 corner ramps; :data:`FASTEST_COARSE_SHARE`) took 59-74 + 45-52
+iterations, more CPU than its one solve of 62, the warm solve crawling from the corners.
+"""
+FASTEST_COARSE_SHARE = 1.0 / 3.0
+"""The most intervals the coarse mesh of :data:`FASTEST_COARSE_STEP_M` may keep, as a share of the mesh's [-]:
+beyond it (a mesh graded towards many corners) the fastest ride is solved cold on its own mesh."""
 SEARCH_TOLERANCE = 1e-5
 """IPOPT's ``tol`` for the first solve of a plan without W' [-], where a refined solve follows it (unless
 :attr:`CollocationOptions.tolerance` is looser).

@@ -14,6 +14,7 @@ from optivelo.arrays import FloatArray
 from optivelo.engines.collocation.diagnosis import check_unbraked_finish, check_unbraked_limit, ipopt_failure
 from optivelo.engines.collocation.mesh import (
     aligned_mesh,
+    coarsened,
     graded_around,
     graded_mesh,
     limit_ramp_ends,
@@ -23,6 +24,8 @@ from optivelo.engines.collocation.mesh import (
 )
 from optivelo.engines.collocation.options import (
     ENERGY_RTOL,
+    FASTEST_COARSE_SHARE,
+    FASTEST_COARSE_STEP_M,
     FASTEST_IPOPT,
     MESH_REPAIRS,
     SEARCH_TOLERANCE,
@@ -185,8 +188,9 @@ def solve_collocation(
     course = problem.course
     ends = np.concatenate([[course.start_m, course.end_m], limit_ramp_ends(problem)])
     transcription = Transcription(problem, options)
-    if problem.rider.has_w_prime and problem.objective.kind == "min-time" and not np.isfinite(problem.objective.target):
-        # the fastest ride: the cold solve's barrier kept above the infeasibility, MUMPS's scalings off
+    fastest = problem.rider.has_w_prime and problem.objective.kind == "min-time" and not np.isfinite(
+        problem.objective.target)
+    if fastest:  # the cold solve's barrier kept above the infeasibility, MUMPS's scalings off
         transcription.ipopt_settings = dict(FASTEST_IPOPT)
     solution: Solution | None = None
     solves: list[dict[str, Any]] = []
@@ -195,7 +199,8 @@ def solve_collocation(
     for _ in range(options.refinements + 1):
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
         mesh = _mesh(problem, options, clusters)
-        solution = _timed_solve(transcription, mesh, None if solution is None else solution.on(mesh), solves,
+        start = _coarse_start(transcription, mesh, solves) if solution is None and fastest else None
+        solution = _timed_solve(transcription, mesh, solution.on(mesh) if solution is not None else start, solves,
                                 tolerance=searching)
     assert solution is not None
     if problem.rider.has_w_prime:  # W': the first plan, where it passes its check, is the plan (see below)
@@ -328,26 +333,46 @@ def verified_plan(
     return plan
 
 
+def _coarse_start(transcription: Transcription, mesh: FloatArray, solves: list[dict[str, Any]]) -> Guess | None:
+    """The start of a fastest ride's first solve on ``mesh`` [m]: the solve of its coarse mesh, or ``None``.
+
+    The coarse mesh (:func:`coarsened` to about :data:`FASTEST_COARSE_STEP_M`) is solved cold
+    where it keeps at most :data:`FASTEST_COARSE_SHARE` of the intervals; its record in
+    ``solves`` is marked ``coarse=True``. Where IPOPT stops without a solution there, ``None``:
+    the mesh's own solve starts cold (and is what explains a failure).
+    """
+    largest_m = float(np.max(np.diff(mesh)))
+    coarse = coarsened(mesh, max(round(FASTEST_COARSE_STEP_M / largest_m), 1))
+    if coarse.size - 1 > FASTEST_COARSE_SHARE * (mesh.size - 1):
+        return None
+    try:
+        return _timed_solve(transcription, coarse, None, solves, explain=False, coarse=True).on(mesh)
+    except IpoptStopError:
+        return None
+
+
 def _timed_solve(
     transcription: Transcription,
     mesh: FloatArray,
     guess: Guess | None,
     solves: list[dict[str, Any]],
     tolerance: float | None = None,
+    explain: bool = True,
     **marks: Any,
 ) -> Solution:
     """:func:`_solve_on`, its record appended to ``solves``: intervals, iterations, status, wall and CPU seconds [s].
 
     ``marks`` are added to the record (``refined=True``, ``repair=k``). ``tolerance``, if
     given, is IPOPT's ``tol`` for this solve [-] (set over the transcription's
-    ``ipopt_settings``), else the engine's (``options.tolerance``).
+    ``ipopt_settings``), else the engine's (``options.tolerance``). Without ``explain``, an
+    IPOPT stop raises :class:`IpoptStopError` as it is (no record).
     """
     wall, cpu = time.perf_counter(), time.process_time()
     settings = transcription.ipopt_settings
     if tolerance is not None:
         transcription.ipopt_settings = {**settings, "ipopt.tol": tolerance}
     try:
-        solution = _solve_on(transcription, mesh, guess)
+        solution = _solve_on(transcription, mesh, guess) if explain else transcription.solve(mesh, guess)
     finally:
         transcription.ipopt_settings = settings
     solves.append({"intervals": int(mesh.size - 1), "iterations": solution.iterations, "status": solution.status,
