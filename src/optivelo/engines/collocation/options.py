@@ -93,9 +93,11 @@ Measured 2026-12-18 on ``benchmarks/bench_fastest.py``'s rider, in-process, the 
 IPOPT iterations and CPU of the solves, one solve -> coarse + warm: rolling 40 km 79 (2.43 s) -> 59 + 40
 (0.30 + 0.77 s; at 160 m 60 + 60, 1.39 s; at 40 m 67 + 31, 1.22-1.30 s; at 20 m 84 + 26, 1.84 s), rolling
 10 km 80 (0.64 s) -> 50 + 35 (0.34 s; at 160 m 56 + 53, at 40 m 63 + 29, 0.40-0.41 s), flat 10 km 25
-(0.24 s) -> 35 + 23 (0.25 s), 6 km at 8 % 27 (0.17 s) -> 31 + 20 (0.18 s); every time the same to 1e-10. Not where the mesh is mostly graded: the 41 km Edge 810 recording (8,350
-intervals, half of them graded towards 140 corner ramps; :data:`FASTEST_COARSE_SHARE`) took 59-74 + 45-52
-iterations, more CPU than its one solve of 62, the warm solve crawling from the corners.
+(0.24 s) -> 35 + 23 (0.25 s), 6 km at 8 % 27 (0.17 s) -> 31 + 20 (0.18 s); every time the same to 1e-10.
+Not where the mesh is mostly graded: the 41 km Edge 810 recording (8,350 intervals, half of them graded
+towards 140 corner ramps; :data:`FASTEST_COARSE_SHARE`) took 59-74 + 45-52 iterations, more CPU than its
+one solve of 62, the warm solve crawling from the corners. The warm solve from ``mu`` 1e-5 instead of 1e-6:
+32 and 31 iterations on the rolling courses, but 36 on the flat 10 km (not taken).
 """
 FASTEST_COARSE_SHARE = 1.0 / 3.0
 """The most intervals the coarse mesh of :data:`FASTEST_COARSE_STEP_M` may keep, as a share of the mesh's [-]:
