@@ -182,6 +182,19 @@ def test_junk_is_refused_with_a_400(client: TestClient, name: str, content: byte
     assert answer.json()["key"] == "course"
 
 
+def test_a_fit_file_failing_its_checksum_names_the_field_that_reads_it_anyway(client: TestClient) -> None:
+    course = Path(__file__).parent.parent / "data" / "broken" / "header-crc.fit"
+    refused = post(client, course, "0:02:00", resolution="5")
+    assert refused.status_code == 400, refused.text
+    assert refused.json()["key"] == "course"
+    assert "fails its checksum (CRC)" in refused.json()["error"]
+    assert "ignore_crc=1" in refused.json()["error"]
+    assert "--ignore-crc" not in refused.json()["error"]  # the command line's flag is not the page's
+    answer = post(client, course, "0:02:00", resolution="5", ignore_crc="1")
+    assert answer.status_code == 200, answer.text
+    assert answer.json()["time_s"] == pytest.approx(120.0, rel=TIME_RTOL)
+
+
 @pytest.mark.parametrize(
     ("file_format", "media_type", "opening"),
     [("json", "application/json", b"{"), ("fit", "application/vnd.ant.fit", b".FIT"),

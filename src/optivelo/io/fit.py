@@ -36,13 +36,16 @@ from optivelo.io.track import Piece, read_bytes
 if TYPE_CHECKING:
     from fitdecode import FitDataMessage
 
-__all__ = ["CYCLING_SPORTS", "SEMICIRCLE_DEG", "read_fit_pieces"]
+__all__ = ["CYCLING_SPORTS", "IGNORE_CRC_HINT", "SEMICIRCLE_DEG", "read_fit_pieces"]
 
 SEMICIRCLE_DEG = 180.0 / 2**31
 """One semicircle, FIT's unit of latitude and longitude [deg]."""
 
 CYCLING_SPORTS = ("cycling", "e_biking")
 """The FIT sports whose sessions are rides."""
+
+IGNORE_CRC_HINT = "ignore_crc=True (optivelo plan --ignore-crc)"
+"""How a reader's message says to read a FIT file failing its checksum anyway (the web page says its own)."""
 
 Row = tuple[float, float, float, float]
 
@@ -124,15 +127,14 @@ def _read(path: Path, ignore_crc: bool) -> _Content:
     except _ChecksumError as error:
         raise InputError(
             str(path),
-            f"fails its checksum (CRC), it is corrupt: {error}; to read it anyway use ignore_crc=True "
-            "(optivelo plan --ignore-crc)",
+            f"fails its checksum (CRC), it is corrupt: {error}; to read it anyway use {IGNORE_CRC_HINT}",
         ) from None
     except fitdecode.FitEOFError:
         content.notes.append(_break_note("the file is cut short", stream.tell(), size, content))
     except (fitdecode.FitError, TypeError, AssertionError, ValueError, KeyError, IndexError, OverflowError) as error:
         where = f"is corrupt near byte {stream.tell()} of {size} ({type(error).__name__}: {error})"
         if not (ignore_crc and content.rows):
-            hint = "" if ignore_crc else "; to read the records before it, use ignore_crc=True (plan --ignore-crc)"
+            hint = "" if ignore_crc else f"; to read the records before it, use {IGNORE_CRC_HINT}"
             raise InputError(str(path), f"is not a readable FIT file: it {where}{hint}") from None
         content.notes.append(_break_note(f"the file {where}", stream.tell(), size, content))
     except BudgetExceededError:  # the budget's timer fired while reading: the file is not at fault

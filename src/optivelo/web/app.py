@@ -18,8 +18,8 @@
     ``json`` (default: the plan JSON of ``optivelo plan --json``), ``fit`` (the FIT
     workout), ``fit-course``, ``gpx``, ``csv``, ``html`` (the report), or ``view``
     (what the page draws, see :func:`~optivelo.web.service.view_dict`);
-``resolution``, ``part``, ``laps``, ``flat``, ``method`` (optional)
-    as the options of ``optivelo plan``;
+``resolution``, ``part``, ``laps``, ``flat``, ``ignore_crc``, ``method`` (optional)
+    as the options of ``optivelo plan`` (``flat`` and ``ignore_crc`` on for ``1``);
 ``downloads`` (optional, with ``format=view``)
     ``1`` renders every file of the plan too, kept on the server for download
     under ``/api/files/TOKEN/NAME`` (the last :data:`KEPT_PLANS` plans). They are
@@ -389,7 +389,8 @@ async def _read_form(form: FormData, max_upload_bytes: int) -> PlanRequest:
             resolution_m=_number(form, "resolution", float, 1.0),
             part=_number(form, "part", int, 1),
             laps=_number(form, "laps", int, 1) or 1,
-            flat=(_text(form, "flat") or "").lower() in ("1", "true", "yes", "on"),
+            flat=_flag(form, "flat"),
+            ignore_crc=_flag(form, "ignore_crc"),
         ),
         downloads=downloads,
         preview=(_text(form, "preview") or "") == "1" and file_format in ("json", "view") and not downloads,
@@ -414,6 +415,11 @@ async def _weather(form: FormData) -> bytes | None:
             raise InputError("weather", f"the weather file may be at most {FORM_ALLOWANCE_BYTES // 1024} kB")
         return content or None
     return value.strip().encode("utf-8") if value and value.strip() else None
+
+
+def _flag(form: FormData, key: str) -> bool:
+    """A check box or flag field: on for ``1``, ``true``, ``yes`` or ``on``."""
+    return (_text(form, key) or "").lower() in ("1", "true", "yes", "on")
 
 
 def _text(form: FormData, key: str) -> str | None:

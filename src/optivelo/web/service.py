@@ -23,6 +23,7 @@ import numpy as np
 from optivelo.engines.dispatch import METHODS
 from optivelo.errors import InputError
 from optivelo.io.courses import COURSE_SUFFIXES, ImportedCourse, import_course
+from optivelo.io.fit import IGNORE_CRC_HINT
 from optivelo.model.problem import Objective, Problem
 from optivelo.outputs.exports import route_track, write_outputs
 from optivelo.outputs.pacecard import format_pace_card, pace_card
@@ -108,13 +109,19 @@ class CourseOptions:
         How many times a loop is ridden.
     flat : bool
         A flat course if the file has no elevations.
+    ignore_crc : bool
+        Read a FIT file failing its checksum anyway (``optivelo plan --ignore-crc``).
     """
 
     resolution_m: float | None = None
     part: int | None = None
     laps: int = 1
     flat: bool = False
+    ignore_crc: bool = False
 
+
+WEB_IGNORE_CRC_HINT = 'the field ignore_crc=1 (the page\'s "read a corrupt FIT file anyway" box)'
+"""What a reader's hint to read a FIT file failing its checksum says on the page and in the API."""
 
 WARM_UP_COURSE = "distance_m,elevation_m\n0,100\n500,110\n1000,104\n1500,100\n"
 """The small course :func:`warm_up` plans (CSV): a climb and a descent of 1.5 km."""
@@ -181,9 +188,14 @@ def import_upload(path: Path, options: CourseOptions) -> ImportedCourse:
     """
     if path.suffix.lower() not in COURSE_SUFFIXES:
         raise InputError("course", f"must be a {', '.join(COURSE_SUFFIXES)} file, got {path.name!r}")
-    imported = import_course(
-        path, options.resolution_m, laps=options.laps, part=options.part, flat_if_missing=options.flat
-    )
+    try:
+        imported = import_course(
+            path, options.resolution_m, laps=options.laps, part=options.part, flat_if_missing=options.flat,
+            ignore_crc=options.ignore_crc,
+        )  # fmt: skip
+    except InputError as error:  # the reader's hint names the command line's flag: the page's field instead
+        message = str(error).removeprefix(f"{error.field}: ").replace(IGNORE_CRC_HINT, WEB_IGNORE_CRC_HINT)
+        raise InputError(error.field, message) from None
     points = int(imported.course.distance_m.size)
     if points > MAX_GRID_POINTS:
         length_m = imported.course.length_m
