@@ -308,3 +308,16 @@ def test_atomic_write_makes_folders_and_honours_the_umask(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert target.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_the_files_of_a_plan_in_a_forecast_start_at_its_start(plan, tmp_path):
+    """Without ``start_time``, a plan made in a forecast's weather starts its GPX and FIT files at that start."""
+    weather = {"forecast": "forecast.json", "start_unix_s": START.timestamp(), "plans": 2, "converged": True}
+    in_weather = dataclasses.replace(plan, solver={**plan.solver, "weather": weather})
+    gpx, fit = write_outputs(in_weather, gpx=tmp_path / "plan.gpx", fit_course=tmp_path / "course.fit")
+    points = gpxpy.parse(gpx.read_text(encoding="utf-8")).tracks[0].segments[0].points
+    assert points[0].time == START
+    with fitdecode.FitReader(fit) as reader:
+        stamps = [frame.get_value("timestamp") for frame in reader
+                  if isinstance(frame, fitdecode.FitDataMessage) and frame.name == "record"]  # fmt: skip
+    assert stamps[0] == START

@@ -64,7 +64,6 @@ import argparse
 import gc
 from collections.abc import Iterator
 from contextlib import contextmanager
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -255,13 +254,11 @@ def _run(args: argparse.Namespace) -> None:
     def solve_problem(problem: Problem) -> Plan:
         return solve_fastest(problem, method) if args.fastest else solve(problem, method)
 
-    start_time = None
     if args.weather is not None:
         from optivelo.scenario.weather import plan_course_in_weather  # with its HTTP client: only for --weather
 
         result = plan_course_in_weather(imported, rider_file, objective, args.weather, args.start, solve_problem)
-        plan = result.plan
-        start_time = datetime.fromtimestamp(float(result.weather.time_s[0]), UTC)
+        plan = result.plan  # its files start at the forecast's start (solver["weather"])
         print(result.summary())
     else:
         plan = solve_problem(build_problem(imported, rider_file, objective))
@@ -282,7 +279,7 @@ def _run(args: argparse.Namespace) -> None:
             import pandas as pd
 
             segments = pd.DataFrame(card)
-        for path in write_outputs(plan, **outputs, segments=segments, start_time=start_time):
+        for path in write_outputs(plan, **outputs, segments=segments):
             print(f"wrote {path}")
 
 

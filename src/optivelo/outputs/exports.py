@@ -453,6 +453,12 @@ def _description(plan: Plan, track: Track) -> str:
     )
 
 
+def _weather_start(plan: Plan) -> datetime | None:
+    """The start of a plan made in a forecast's weather (``solver["weather"]``), ``None`` for another plan."""
+    weather = plan.solver.get("weather")
+    return datetime.fromtimestamp(float(weather["start_unix_s"]), UTC) if weather else None
+
+
 def _start(start_time: datetime | None) -> datetime:
     if start_time is None:
         return datetime.now(UTC).replace(microsecond=0)
@@ -755,7 +761,8 @@ def write_outputs(
     positions : (array_like, array_like), optional
         Latitudes and longitudes [deg] at the course's distances (see :func:`route_track`).
     start_time : datetime, optional
-        When the ride starts, for the GPX and FIT files; now when omitted.
+        When the ride starts, for the GPX and FIT files; when omitted, the start of a plan made in a
+        forecast's weather (its ``solver["weather"]["start_unix_s"]``), else now.
     fit_kind : {"workout", "course"}
         What the FIT file holds.
 
@@ -764,6 +771,7 @@ def write_outputs(
     list of pathlib.Path
         The files written, in the order of the parameters.
     """
+    start_time = start_time or _weather_start(plan)
     with_card = any(path is not None for path in (report, fit, geojson, fit_course))
     frame = pace_card(plan) if segments is None and with_card else segments  # not for JSON, GPX, CSV
     track = route_track(plan, positions) if (gpx or geojson or fit_course or (fit and fit_kind == "course")) else None
