@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import threading
 import time
 
@@ -76,3 +77,16 @@ def test_closing_the_runner_kills_a_child_still_writing_its_second_stage() -> No
     runner.close()
     assert done.wait(30.0)  # the child killed: its second answer is that it died
     assert arrived[0][0] == "error"
+
+
+def frozen_objects() -> int:
+    return gc.get_freeze_count()
+
+
+def test_a_child_leaves_what_it_inherited_to_the_collector_s_permanent_generation() -> None:
+    # the server's objects, inherited by the fork, are frozen in the child: its collector never walks them
+    assert gc.get_freeze_count() == 0  # none frozen in the server itself
+    answer = SolveRunner(max_seconds=30.0, max_workers=1).run(frozen_objects)
+    assert answer[0] == "ok"
+    assert answer[1] > 1000
+    assert gc.get_freeze_count() == 0

@@ -35,6 +35,7 @@ and ``("error", ...)`` for one that died.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import signal
@@ -191,7 +192,16 @@ def _child(sender: Connection, task: Callable[[], Any], max_seconds: float) -> N
     The server's handlers of SIGINT and SIGTERM are reset, so that Ctrl+C or a stop ends the child at once.
     The budget (:func:`~optivelo.budget.time_budget`) stops the work and tells IPOPT the time left; the
     parent kills a child that has not answered :data:`_GRACE_S` after it.
+
+    What the child inherits from the server is frozen first (:func:`gc.freeze`): the cyclic garbage
+    collector then leaves those objects alone, instead of walking the server's whole heap (numpy,
+    scipy, CasADi, pandas, matplotlib) and writing to each object it walks, which copies every
+    shared page it touches. The child's own objects are collected as before; it lives for one task.
+    Measured 2026-12-18 (``bench_web.py``'s slider drag on the 41 km Edge 810 recording, 4 previews,
+    two alternate pairs, load 11-12): the worker's CPU 0.860 and 0.865 s median against 0.935 and
+    0.960 s, its minor page faults 22,500 against 29,900 a preview.
     """
+    gc.freeze()
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, signal.SIG_DFL)
     try:
