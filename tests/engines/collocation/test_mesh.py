@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from optivelo.engines.collocation.mesh import graded_around, graded_mesh
 
@@ -43,3 +44,36 @@ def test_graded_mesh_steps_from_the_nearest_cluster_point_as_defined() -> None:
         first, growth, most = float(rng.uniform(0.05, 2.0)), float(rng.uniform(1.05, 1.5)), float(rng.uniform(5, 50))
         got = graded_mesh(0.0, end, clusters, first, growth, most)
         assert got.tobytes() == by_definition(0.0, end, clusters, first, growth, most).tobytes()
+
+
+def test_first_mesh_grades_many_corners_by_the_search_corner_growth() -> None:
+    """Beyond CORNER_RAMPS ramps of a speed limit, without W': the first step at each ramp's end, 10 m within 25 m.
+
+    Thirty corners of 12 m/s on a flat 6 km course of 10 m steps (the limit steps over one grid interval):
+    each of the 60 ramp ends is a node with steps of about :data:`SEARCH_CORNER_FIRST_STEP_M` either side;
+    growing by :data:`SEARCH_CORNER_GROWTH` (1.5) the steps reach the grid's some 19 m from a ramp, so that
+    farther than 25 m from the ramps (both ends of an interval) and from A and B the mesh is the grid (by
+    1.1, A's and B's growth, only some 90 m away).
+    """
+    import optivelo as ov
+    from optivelo.engines.collocation.mesh import limit_ramp_ends
+    from optivelo.engines.collocation.solve import CORNER_RAMPS, SEARCH_CORNER_FIRST_STEP_M, initial_mesh
+
+    grid = np.linspace(0.0, 6000.0, 601)
+    corners = 500.0 + 170.0 * np.arange(30)
+    limit = np.where(np.any(np.abs(grid[:, None] - corners[None, :]) < 15.0, axis=1), 12.0, 25.0)
+    course = ov.Course(grid, ov.Field.constant(0.0), speed_limit_mps=ov.Field.from_samples(grid, limit))
+    problem = ov.Problem(course, ov.Rider(80.0, 600.0, brake_deceleration_mps2=3.0),
+                         ov.Resistance.constant(0.2, 4.0), ov.Boundary(5.0, 5.0), ov.Objective.min_energy(600.0))
+    ends = limit_ramp_ends(problem)
+    assert ends.size > CORNER_RAMPS
+    mesh = initial_mesh(problem)
+    assert np.all(np.isin(grid, mesh))
+    for end in ends.tolist():
+        at = int(np.searchsorted(mesh, end))
+        assert mesh[at] == end
+        assert mesh[at + 1] - end == pytest.approx(SEARCH_CORNER_FIRST_STEP_M, rel=0.3)
+        assert end - mesh[at - 1] == pytest.approx(SEARCH_CORNER_FIRST_STEP_M, rel=0.3)
+    nearest = np.min(np.minimum(np.abs(mesh[:-1, None] - ends), np.abs(mesh[1:, None] - ends)), axis=1)
+    far = (nearest > 25.0) & (mesh[:-1] > 200.0) & (mesh[1:] < 5800.0)
+    np.testing.assert_allclose(np.diff(mesh)[far], 10.0)

@@ -377,7 +377,30 @@ def _solve_on(transcription: Transcription, mesh: FloatArray, guess: Guess | Non
 CORNER_RAMPS = 20
 """Beyond this many ends of a speed limit's steep ramps, the mesh is graded towards them from a coarser step [-]."""
 CORNER_FIRST_STEP_M = 1.0
-"""First step of the mesh at the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them [m]."""
+"""First step of the mesh at the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them [m], for a
+critical-power rider (growing by ``options.growth``), whose first plan is the plan where it passes its check."""
+SEARCH_CORNER_FIRST_STEP_M = 0.5
+"""First step of the mesh at the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them [m], without W'
+(the search solve, which a refined solve follows; see :data:`SEARCH_CORNER_GROWTH`)."""
+SEARCH_CORNER_GROWTH = 1.5
+"""Ratio of neighbouring steps away from the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them,
+without W' [-].
+
+From :data:`SEARCH_CORNER_FIRST_STEP_M` by 1.5 the steps reach the grid's 10 m some 19 m either side of a
+corner's ramp, by A's and B's growth of 1.1 from 1 m (as before, and still for a critical-power rider) some
+90 m away. Without W' the search solve only finds where the rider brakes onto a corner's limit and leaves
+it: the refined mesh, made from the search's, grades those switches from ``switch_first_step_m``
+(:func:`refined_mesh`). Measured 2026-12-18 (Problem 1, in-process,
+IPOPT's CPU of the solves, load 6-13, so single runs; before -> now): the 41 km Edge 810 recording at
+1:30:00 8,350 + 9,955 intervals, 28 + 29 iterations, 1.73 s -> 6,159 + 7,664, 26 + 27, 1.09 s; at
+28 km/h 1.58 -> 1.14 s; the ride four times over (166 km, 28 km/h) 7.72 -> 5.14 s (two solves each);
+garmin-edge-500 5.32 -> 3.42 s; 4078723797 6.36 -> 3.54 s; 2015-10-13 0.60 -> 0.36 s; korita part 1
+3.60 s (one mesh repair) -> 2.83 s (two), part 2 1.60 s -> 1.59 s (one repair, none before). The energy
+of Edge 810's plan is 2.6e-5 above that on a 2.5 m mesh (by 1.1 from 1 m: 2.7e-6), at 1:30:00 and at
+28 km/h. From 1 m by 1.5 the energy stayed within 3e-7 of 1.1's, but the 166 km and garmin-edge-500
+plans then needed a mesh repair (the speed 0.012 m/s off at a corner's exit); from 0.5 m by 1.4, korita
+part 2 one (1.93 s); by 1.3 from 1 m, the energy 1.9e-5 above the 2.5 m mesh's and korita's repairs.
+"""
 
 
 def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray) -> FloatArray:
@@ -387,7 +410,9 @@ def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray)
     ``options.max_step_m`` (:data:`W_PRIME_MAX_STEP_M` for a critical-power
     rider), whichever is less; at most the grid's step, the grid is the mesh.
     Beyond :data:`CORNER_RAMPS` ends of a speed limit's ramps (the corners of a
-    recorded course), the mesh is graded towards those from :data:`CORNER_FIRST_STEP_M`.
+    recorded course), the mesh is graded towards those from :data:`SEARCH_CORNER_FIRST_STEP_M` by
+    :data:`SEARCH_CORNER_GROWTH` (for a critical-power rider from :data:`CORNER_FIRST_STEP_M` by
+    ``options.growth``).
     """
     course = problem.course
     grid = course.distance_m
@@ -402,7 +427,9 @@ def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray)
         # many ramps (the corners of a recorded course): graded towards them from a coarser first step
         rest = np.concatenate([[course.start_m, course.end_m], clusters_m[~np.isin(clusters_m, ramps)]])
         mesh = aligned_mesh(grid, rest, options.first_step_m, options.growth, max_step)
-        graded = [graded_around(mesh, end, CORNER_FIRST_STEP_M, options.growth) for end in ramps.tolist()]
+        first_m, growth = ((CORNER_FIRST_STEP_M, options.growth) if problem.rider.has_w_prime
+                           else (SEARCH_CORNER_FIRST_STEP_M, SEARCH_CORNER_GROWTH))
+        graded = [graded_around(mesh, end, first_m, growth) for end in ramps.tolist()]
         return np.unique(np.concatenate([mesh, *graded]))
     return graded_mesh(course.start_m, course.end_m, clusters_m, options.first_step_m, options.growth, max_step)
 
