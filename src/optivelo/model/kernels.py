@@ -133,13 +133,21 @@ def input_rows(problem: Problem, distance_m: FloatArray, power_setting: float = 
     resistance = problem.resistance
     tail, cross = problem.wind_fields
     slope = resistance.rolling_force_speed_slope_n_s_per_m if resistance.has_speed_dependent_rolling else None
-    rows = np.zeros((x.size, len(INPUT_COLUMNS)))
+    row = [0.0] * len(INPUT_COLUMNS)  # the constants, and the power setting: written in one pass
+    row[6] = power_setting
+    varying = []
     fields = (resistance.drag_coefficient_kg_per_m, tail, cross, resistance.rolling_force_n, slope)
     for column, field in enumerate(fields):
         if field is not None:  # each field once, a constant one without evaluating it on the array
-            rows[:, column] = field.constant_value if field.constant_value is not None else field(x)
+            if field.constant_value is not None:
+                row[column] = field.constant_value
+            else:
+                varying.append((column, field))
+    rows = np.empty((x.size, len(INPUT_COLUMNS)))
+    rows[:] = row
+    for column, field in varying:
+        rows[:, column] = field(x)
     rows[:, 5] = problem.rider.mass_kg * problem.gravity_mps2 * problem.course.grade(x)
-    rows[:, 6] = power_setting
     return rows
 
 

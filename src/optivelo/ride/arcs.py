@@ -149,7 +149,7 @@ class BoundaryArc:
         stop = self.stop_m
         while True:
             lo, hi = sorted((stop, target))
-            inner = grid[(grid > lo) & (grid < hi)]
+            inner = grid[grid.searchsorted(lo, side="right") : grid.searchsorted(hi, side="left")]  # strictly inside
             nodes = np.concatenate(([stop], inner if self.forward else inner[::-1], [target]))
             floor, cap = self._floor_mps(), SPEED_CAP_MPS
             if self._rising:
@@ -226,6 +226,43 @@ class BoundaryArc:
         if not self._pieces:
             result[:] = self._state[:, None]
         return result
+
+    def first_grid_crossing(self, grid: FloatArray, reference_mps: FloatArray) -> tuple[int | None, float] | None:
+        """The first node of ``grid`` [m] from the origin where the arc has crossed ``reference_mps`` there.
+
+        Among the nodes the arc has reached, the first whose gap between the arc's speed
+        and the reference [m/s] differs in sign from the gap at the origin's node (``None``:
+        none), and that gap [m/s]: one compiled pass (:func:`~optivelo.ride.dopri_kernel.first_crossing`).
+        ``None`` altogether for an arc not integrated by the compiled cells alone (a launch, or scipy's).
+        """
+        if not self.compiled_cells_only:
+            return None
+        assert self._cells is not None
+        lo, hi = (self.origin_m, self.stop_m) if self.origin_m <= self.stop_m else (self.stop_m, self.origin_m)
+        first = int(grid.searchsorted(lo, side="left"))
+        last = int(grid.searchsorted(hi, side="right")) - 1
+        node, origin_gap = self._cells.first_crossing(grid, first, last, self.forward, reference_mps)
+        return (None if node < 0 else node), origin_gap
+
+    def level_bracket(self, a: float, b: float, steps_m: FloatArray, level_mps: float) -> tuple[float, float,
+                                                                                                 FloatArray | None]:
+        """``[a, b]`` [m], where the arc's speed crosses ``level_mps``, narrowed to one of its steps, and samples there.
+
+        Where the arc's steps ``steps_m`` (increasing) lie strictly inside, the part between two
+        consecutive ones (or an end) where the speed minus the level changes sign, if it changes
+        once; else ``a, b``. Then the speed [m/s] at the
+        :data:`~optivelo.ride.crossing_kernel.QUARTIC_POINTS` of the result where no step lies strictly
+        inside it (else ``None``). For an arc of the compiled cells alone (see :meth:`first_grid_crossing`).
+        """
+        assert self._cells is not None
+        assert self._launch is None
+        reach = (self.origin_m, self.stop_m) if self.origin_m <= self.stop_m else (self.stop_m, self.origin_m)
+        return self._cells.level_bracket(a, b, steps_m, level_mps, reach, self.forward)
+
+    @property
+    def compiled_cells_only(self) -> bool:
+        """Whether the arc is integrated by the compiled cells alone (no launch, not scipy's)."""
+        return self._launch is None and self._cells is not None
 
     def speed(self, distance_m: ArrayLike) -> FloatArray:
         """Speed [m/s] at distances within the arc; NaN outside it."""
@@ -470,6 +507,31 @@ class _CellTable:
             step = cells.states[cells.stop][None, :]
             self._take(np.array([a]), np.array([a + width]), np.array([h]), end, step, cells.rates[cells.stop][None])
         return _REASONS[cells.reason], a + width
+
+    def first_crossing(
+        self, grid: FloatArray, first: int, last: int, forward: bool, reference_mps: FloatArray
+    ) -> tuple[int, float]:
+        """:meth:`BoundaryArc.first_grid_crossing` on the nodes ``first`` to ``last`` of ``grid`` (-1: none)."""
+        from optivelo.ride.crossing_kernel import first_crossing
+
+        node, origin_gap = first_crossing(grid, first, last, forward, reference_mps, *self._tables())
+        return int(node), float(origin_gap)
+
+    def level_bracket(
+        self, a: float, b: float, steps_m: FloatArray, level_mps: float, reach_m: tuple[float, float], forward: bool
+    ) -> tuple[float, float, FloatArray | None]:
+        """:meth:`BoundaryArc.level_bracket` with the arc's reach ``(lo, hi)`` [m]."""
+        from optivelo.ride.crossing_kernel import QUARTIC_POINTS, level_bracket
+
+        samples = np.empty(QUARTIC_POINTS.size)
+        a, b, sampled = level_bracket(a, b, steps_m, level_mps, reach_m, forward, *self._tables(), samples)
+        return float(a), float(b), samples if sampled else None
+
+    def _tables(self) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+                               FloatArray, FloatArray]:
+        """The origin and the cells' arrays, as the compiled dense output takes them."""
+        return (self.origin_m, self.origin_state, self.ends, self.starts_m, self.step_widths_m, self.start_states,
+                self.step_ends, self.rates, self.end_states)
 
     def state(self, x: FloatArray) -> FloatArray:
         """``(v, t, E, W_D, W_F)`` at distances within the cells, shape ``(5, n)``."""

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
-from optivelo.model.kernels import compile_kernel, max_power, speed_rate
+from optivelo.model.kernels import compile_inlined, compile_kernel, max_power, speed_rate
 from optivelo.ride.cells import BAD_STAGE_SPLIT, MAX_SPLIT, SMALLEST_CELL_M
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "STAGES",
     "TABLEAU",
     "dense",
+    "dense_value",
     "dopri_cells",
     "dopri_steps",
     "launch",
@@ -425,21 +426,28 @@ def cell_states(
         elif ends_m[i] == s:
             result[:, k] = end_states[i]
         else:
-            h = widths_m[i]
-            theta = (s - starts_m[i]) / h
             for c in range(5):
-                start = start_states[i, c]
-                difference = step_ends[i, c] - start
-                first = h * rates[i, 0, c] - difference
-                second = difference - h * rates[i, 6, c] - first
-                third = 0.0
-                for stage in range(7):
-                    third += _D[stage] * rates[i, stage, c]
-                third *= h
-                result[c, k] = start + theta * (
-                    difference + (1.0 - theta) * (first + theta * (second + (1.0 - theta) * third))
-                )
+                result[c, k] = dense_value(s, i, c, starts_m, widths_m, start_states, step_ends, rates)
     return result
+
+
+@compile_inlined
+def dense_value(
+    s: float, i: int, c: int, starts_m: FloatArray, widths_m: FloatArray, start_states: FloatArray,
+    step_ends: FloatArray, rates: FloatArray,
+) -> float:
+    """Component ``c`` of the state at ``s`` [m] inside cell ``i``: its step's continuous extension (:func:`dense`)."""
+    h = widths_m[i]
+    theta = (s - starts_m[i]) / h
+    start = start_states[i, c]
+    difference = step_ends[i, c] - start
+    first = h * rates[i, 0, c] - difference
+    second = difference - h * rates[i, 6, c] - first
+    third = 0.0
+    for stage in range(7):
+        third += _D[stage] * rates[i, stage, c]
+    third *= h
+    return start + theta * (difference + (1.0 - theta) * (first + theta * (second + (1.0 - theta) * third)))
 
 
 @compile_kernel

@@ -355,9 +355,14 @@ class MieleFamily:
                 raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
 
         steps = arc.steps_m if arc.forward else arc.steps_m[::-1]  # ordered from the origin: sorted so
-        a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
-        quartic = _step_quartic(arc, steps, a, b)
-        if quartic is not None and self.problem.is_uniform:  # the cruise one speed: the root found compiled
+        uniform = self.problem.is_uniform
+        if uniform and arc.compiled_cells_only:  # the cruise one speed: bracket and samples in one compiled call
+            a, b, samples = arc.level_bracket(float(a), float(b), steps, self.cruise_at(float(a), multiplier))
+            quartic = None if samples is None else np.asarray(_QUARTIC_INVERSE @ samples, dtype=float)
+        else:
+            a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
+            quartic = _step_quartic(arc, steps, a, b)
+        if quartic is not None and uniform:  # the cruise one speed: the root found compiled
             from optivelo.engines.exact.root_kernel import CONVERGED, quartic_root
 
             level = self.cruise_at(a, multiplier)
@@ -379,6 +384,9 @@ class MieleFamily:
         nodes are searched in windows growing from the origin, so an arc integrated far
         is not evaluated at every node.
         """
+        compiled = arc.first_grid_crossing(self.grid, cruise)
+        if compiled is not None:
+            return compiled
         size = self.grid.size
         count = _FIRST_WINDOW
         while True:
