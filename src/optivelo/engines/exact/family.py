@@ -380,9 +380,10 @@ class MieleFamily:
     def _first_crossing(self, arc: BoundaryArc, cruise: FloatArray) -> tuple[int | None, float]:
         """The first grid node from the arc's origin where it has crossed the cruise speed (``None``: none it reached).
 
-        Also the gap between the arc's and the cruise speed at the origin [m/s]. The
-        nodes are searched in windows growing from the origin, so an arc integrated far
-        is not evaluated at every node.
+        Also the gap between the arc's and the cruise speed at the origin [m/s]. An arc of
+        the compiled cells alone is searched node by node in one compiled pass
+        (:meth:`~optivelo.ride.arcs.BoundaryArc.first_grid_crossing`); another in windows
+        of nodes growing from the origin, so an arc integrated far is not evaluated at every node.
         """
         compiled = arc.first_grid_crossing(self.grid, cruise)
         if compiled is not None:
@@ -436,7 +437,7 @@ class MieleFamily:
         problem = self.problem
         cruise = self.cruise_on_grid(multiplier)
         floor = problem.boundary.floor_mps
-        if np.any(cruise < floor):
+        if (cruise[0] < floor) if problem.is_uniform else np.any(cruise < floor):  # uniform: one speed everywhere
             i = int(np.argmax(cruise < floor))
             floor_text = format_speed(floor)
             raise OutOfRangeError("slow", f"the cruise speed falls below the floor {floor_text}", float(self.grid[i]))
