@@ -396,7 +396,7 @@ class ProgramSegment:
         eta = np.asarray(self.power_setting, dtype=float)
         if x.ndim != 1 or x.size < 2 or x.shape != eta.shape or np.any(np.diff(x) <= 0.0):
             raise InputError("power_setting", "needs at least two samples on strictly increasing distances")
-        if not np.all(np.isfinite(eta)) or eta.min() < 0.0 or eta.max() > 1.0:
+        if not (eta.min() >= 0.0 and eta.max() <= 1.0):  # NaN fails both, an infinity one
             raise InputError("power_setting", f"must lie in [0, 1], got values from {eta.min():g} to {eta.max():g}")
         if self.brake_force_n is not None:
             brake = np.asarray(self.brake_force_n, dtype=float)
@@ -425,7 +425,7 @@ class ProgramSegment:
         eta = np.asarray(power_setting, dtype=float)
         if x.ndim != 1 or x.size < 2 or eta.shape != (x.size - 1,) or np.any(np.diff(x) <= 0.0):
             raise InputError("power_setting", "needs one value per interval of strictly increasing distances")
-        if not np.all(np.isfinite(eta)) or eta.min() < 0.0 or eta.max() > 1.0:
+        if not (eta.min() >= 0.0 and eta.max() <= 1.0):  # NaN fails both, an infinity one
             raise InputError("power_setting", f"must lie in [0, 1], got values from {eta.min():g} to {eta.max():g}")
         brakes: FloatArray | None = None
         if brake_force_n is not None:

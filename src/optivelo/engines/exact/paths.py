@@ -369,8 +369,8 @@ class PathBuilder:
             return np.concatenate(([a], self.grid[first:max(first, last)], [b]))
         candidates = np.concatenate((self.grid[first:max(first, last)], steps))
         inner = candidates[(candidates > a + _NODE_GAP_M) & (candidates < b - _NODE_GAP_M)]
-        nodes = np.unique(np.concatenate(([a], inner, [b])))
-        return nodes[np.concatenate(([True], np.diff(nodes) > _NODE_GAP_M))]
+        nodes = np.sort(np.concatenate(([a], inner, [b])))
+        return nodes[np.concatenate(([True], np.diff(nodes) > _NODE_GAP_M))]  # a repeated node too: its gap is 0
 
     def arc_piece(self, arc: BoundaryArc, a: float, b: float) -> Piece:
         """A boundary arc between ``a`` and ``b`` [m] as a piece."""

@@ -232,7 +232,8 @@ class MultiplierSearch:
         speed = max(speed, 1.01 * problem.boundary.floor_mps)
         inputs, shape = self._speed_inputs
         v = np.full(shape, speed)
-        return float(np.median(v**2 * problem.resistance_speed_derivative(inputs, v)))
+        guesses = v**2 * problem.resistance_speed_derivative(inputs, v)
+        return float(guesses.flat[0] if guesses.size == 1 else np.median(guesses))  # a uniform problem: one point
 
     @cached_property
     def _speed_inputs(self) -> tuple[CourseInputs, tuple[int, ...]]:
