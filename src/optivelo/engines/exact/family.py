@@ -355,9 +355,14 @@ class MieleFamily:
                 raise OutOfRangeError(side, f"{kind} {where} never meets the cruise speed {cruise_text}")
 
         steps = arc.steps_m if arc.forward else arc.steps_m[::-1]  # ordered from the origin: sorted so
-        a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
-        quartic = _step_quartic(arc, steps, a, b)
-        if quartic is not None and self.problem.is_uniform:  # the cruise one speed: the root found compiled
+        uniform = self.problem.is_uniform
+        if uniform and arc.compiled_cells_only:  # the cruise one speed: bracket and samples in one compiled call
+            a, b, samples = arc.level_bracket(float(a), float(b), steps, self.cruise_at(float(a), multiplier))
+            quartic = None if samples is None else np.asarray(_QUARTIC_INVERSE @ samples, dtype=float)
+        else:
+            a, b = self._within_one_step(arc, steps, float(a), float(b), multiplier)
+            quartic = _step_quartic(arc, steps, a, b)
+        if quartic is not None and uniform:  # the cruise one speed: the root found compiled
             from optivelo.engines.exact.root_kernel import CONVERGED, quartic_root
 
             level = self.cruise_at(a, multiplier)
@@ -375,10 +380,14 @@ class MieleFamily:
     def _first_crossing(self, arc: BoundaryArc, cruise: FloatArray) -> tuple[int | None, float]:
         """The first grid node from the arc's origin where it has crossed the cruise speed (``None``: none it reached).
 
-        Also the gap between the arc's and the cruise speed at the origin [m/s]. The
-        nodes are searched in windows growing from the origin, so an arc integrated far
-        is not evaluated at every node.
+        Also the gap between the arc's and the cruise speed at the origin [m/s]. An arc of
+        the compiled cells alone is searched node by node in one compiled pass
+        (:meth:`~optivelo.ride.arcs.BoundaryArc.first_grid_crossing`); another in windows
+        of nodes growing from the origin, so an arc integrated far is not evaluated at every node.
         """
+        compiled = arc.first_grid_crossing(self.grid, cruise)
+        if compiled is not None:
+            return compiled
         size = self.grid.size
         count = _FIRST_WINDOW
         while True:
@@ -428,7 +437,7 @@ class MieleFamily:
         problem = self.problem
         cruise = self.cruise_on_grid(multiplier)
         floor = problem.boundary.floor_mps
-        if np.any(cruise < floor):
+        if (cruise[0] < floor) if problem.is_uniform else np.any(cruise < floor):  # uniform: one speed everywhere
             i = int(np.argmax(cruise < floor))
             floor_text = format_speed(floor)
             raise OutOfRangeError("slow", f"the cruise speed falls below the floor {floor_text}", float(self.grid[i]))
