@@ -7,6 +7,7 @@ import contextlib
 import io
 import logging
 import math
+import threading
 import tomllib
 from collections.abc import Iterator
 from pathlib import Path
@@ -106,8 +107,31 @@ def test_infeasible_variants_are_rows_with_their_reason(sequential: pd.DataFrame
     assert (failed["engine"] == "").all()
 
 
-def test_joblib_gives_the_same_table(sequential: pd.DataFrame) -> None:
-    parallel = sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
+class _Refused:
+    """A back end that must not be chosen."""
+
+    def __init__(self, *args: Any) -> None:
+        raise AssertionError(f"{type(self).__name__} chosen")
+
+
+def test_forked_workers_give_the_same_table(sequential: pd.DataFrame, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sweep_module, "_Joblib", _Refused)  # one thread, Linux: the workers are forked
+    parallel = sweep(SCENARIO, GRID, n_jobs=2, batch_size=1, progress=True)
+    assert_same_table(parallel, sequential)
+
+
+def test_joblib_gives_the_same_table_while_another_thread_runs(
+    sequential: pd.DataFrame, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sweep_module, "_Forked", _Refused)
+    release = threading.Event()
+    other = threading.Thread(target=release.wait)
+    other.start()
+    try:
+        parallel = sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
+    finally:
+        release.set()
+        other.join()
     assert_same_table(parallel, sequential)
 
 

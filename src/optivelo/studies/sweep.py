@@ -8,10 +8,13 @@ variant is the scenario with those keys set; it is solved, and its results
 become one row of a :class:`pandas.DataFrame`.
 
 The variants are cut into batches, and each batch is solved by
-:func:`_solve_batch` in one task: in this process (``n_jobs=1``), in joblib's
-worker processes (``n_jobs``, all cores by default), or on a Dask cluster
-(``client``). The rows come back in the order of the variants whichever the
-back end, so all three give the same table except its timing column
+:func:`_solve_batch` in one task: in this process (``n_jobs=1``), in ``n_jobs``
+worker processes (all cores by default), or on a Dask cluster (``client``). The
+worker processes are forks of this one, made once it has solved the first
+variant, so that they start with the engines loaded; where a fork is not safe
+(macOS, Windows, a process running other threads) they are joblib's. The rows
+come back in the order of the variants whichever the back end, so all give the
+same table except its timing column
 :data:`TIMING_COLUMNS`, and except round-off: a solve's floats may differ
 in their last digits (relative 1e-12 or so) from one process to another: the
 exact engine's results depend on the memory layout at round-off level (as
@@ -44,6 +47,9 @@ import dataclasses
 import itertools
 import math
 import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -142,8 +148,9 @@ def sweep(
         columns named by dotted keys; a missing value (None, NaN, an absent key)
         keeps the scenario's own.
     n_jobs : int, optional
-        Processes of joblib; all cores by default; 1 solves in this process, with
-        no joblib at all; negative as in joblib (-2: all cores but one).
+        Worker processes (forked, or joblib's: see the module); all cores by
+        default; 1 solves in this process; negative as in joblib (-2: all cores
+        but one).
     client : dask.distributed.Client or str, optional
         Solve on this Dask cluster instead; or connect to the scheduler at this
         address (``"tcp://host:8786"``) for the sweep.
@@ -518,6 +525,45 @@ class _Dask:
             self.client.cancel(futures)
 
 
+class _Forked:
+    """Solve in processes forked from this one, which has solved the first variant: its engines come loaded.
+
+    A process that joblib starts imports the engines and loads their compiled
+    kernels before its first solve (about 1.3 s of CPU, a hundred Fig. 3 solves);
+    a fork of this process has them already, and the first variant's
+    :mod:`~optivelo.engines.exact.shared` tables with them. The workers ignore
+    ``^C``: this process stops them.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def map(self, scenario: Mapping[str, Any], batches: Sequence[list[Row]], method: str) -> Iterator[list[Row]]:
+        """Solve the batches by :func:`_solve_batch`, one task each, yielding in order; the workers end with the map."""
+        import functools
+        import multiprocessing
+
+        if not batches:
+            return
+        context = multiprocessing.get_context("fork")
+        with context.Pool(min(self.workers, len(batches)), initializer=_ignore_interrupts) as pool:
+            yield from pool.imap(functools.partial(_solve_batch, scenario, method=method), batches)
+
+
+def _ignore_interrupts() -> None:
+    """Leave ``^C`` to the process that forked this worker (it ends the workers), not a traceback from each."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _can_fork() -> bool:
+    """Whether to fork the workers: ``os.fork`` there, not macOS (unsafe to fork there), no other thread.
+
+    A fork copies the calling thread alone, and with it any lock another thread held (the rule of
+    ``optivelo plan``'s forked reading, ``commands/overlap.py``).
+    """
+    return hasattr(os, "fork") and sys.platform != "darwin" and threading.active_count() == 1
+
+
 @contextlib.contextmanager
 def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backend]:
     """Choose the back end; connect to a scheduler given by its address for the time of the sweep."""
@@ -526,7 +572,10 @@ def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backe
 
         n_jobs = -1 if n_jobs is None else n_jobs
         workers = joblib.effective_n_jobs(n_jobs)
-        yield _Sequential() if workers == 1 else _Joblib(n_jobs, workers)
+        if workers == 1:
+            yield _Sequential()
+        else:
+            yield _Forked(workers) if _can_fork() else _Joblib(n_jobs, workers)
         return
     if not isinstance(client, str):
         yield _Dask(client)
@@ -541,7 +590,10 @@ def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backe
 
 @contextlib.contextmanager
 def _progress_bar(total: int, enabled: bool) -> Iterator[Callable[[Sequence[Row]], None]]:
-    """Give a function to report solved variants to a rich progress bar on stderr (a no-op when not enabled)."""
+    """Give a function to report solved variants to a rich progress bar on stderr (a no-op when not enabled).
+
+    The bar is drawn as each batch comes back, not by a thread of its own: the workers are forked with it shown.
+    """
     if not enabled:
         yield lambda outcomes: None
         return
@@ -553,14 +605,14 @@ def _progress_bar(total: int, enabled: bool) -> Iterator[Callable[[Sequence[Row]
         _RateColumn(),
         TimeElapsedColumn(),
     )
-    with Progress(*columns, console=Console(stderr=True)) as bar:
+    with Progress(*columns, console=Console(stderr=True), auto_refresh=False) as bar:  # no thread: see _can_fork
         task = bar.add_task("solving", total=total, failures=0)
         failures = 0
 
         def advance(outcomes: Sequence[Row]) -> None:
             nonlocal failures
             failures += sum(outcome["status"] != "ok" for outcome in outcomes)
-            bar.update(task, advance=len(outcomes), failures=failures)
+            bar.update(task, advance=len(outcomes), failures=failures, refresh=True)
 
         yield advance
 
