@@ -12,6 +12,7 @@ from numpy.testing import assert_allclose
 
 import optivelo as ov
 from optivelo import InputError, load_scenario, solve_scenario
+from optivelo.scenario.loader import EarlierObjects
 
 # The data of the paper's Fig. 3 (Maroński 1994): 40 km cosine route in 1 h, still air.
 PAPER_TOML = f"""
@@ -218,6 +219,24 @@ def test_cda_crr_and_gravity(tmp_path: Path) -> None:
     assert problem.resistance.drag_coefficient_kg_per_m.constant_value == pytest.approx(0.18)
     assert problem.resistance.rolling_force_n.constant_value == pytest.approx(0.004 * 80.0 * 9.8)
     assert problem.gravity_mps2 == 9.8
+
+
+def test_earlier_objects_are_taken_again_for_the_same_sections_only() -> None:
+    earlier = EarlierObjects()
+    first = load_scenario(paper({"resistance": {"cda_m2": 0.3, "crr": 0.004}}), earlier)
+    windy = load_scenario(paper({"resistance": {"cda_m2": 0.3, "crr": 0.004}, "wind.along_mps": 2.0}), earlier)
+    assert windy.course is first.course and windy.rider is first.rider and windy.resistance is first.resistance
+    assert windy.wind is not first.wind and windy.wind.along_mps.constant_value == 2.0
+    heavier = load_scenario(paper({"resistance": {"cda_m2": 0.3, "crr": 0.004}, "rider.weight_n": 800}), earlier)
+    assert heavier.course is first.course and heavier.wind is first.wind
+    assert heavier.rider is not first.rider and heavier.resistance is not first.resistance
+    fresh = load_scenario(paper({"resistance": {"cda_m2": 0.3, "crr": 0.004}, "rider.weight_n": 800}))
+    assert heavier.resistance.rolling_force_n.constant_value == fresh.resistance.rolling_force_n.constant_value
+    assert heavier.rider.mass_kg == fresh.rider.mass_kg
+    cornering = load_scenario(paper({"rider.lateral_acceleration_mps2": 4.0}), earlier)
+    assert cornering.course is not first.course
+    with pytest.raises(InputError, match="rider.weight_n"):
+        load_scenario(paper({"rider.weight_n": -1.0}), earlier)
 
 
 def test_cda_with_standard_air(tmp_path: Path) -> None:

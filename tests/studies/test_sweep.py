@@ -192,7 +192,7 @@ def test_bad_options(options: dict[str, Any], field: str) -> None:
 
 
 def test_programming_errors_propagate(monkeypatch: pytest.MonkeyPatch) -> None:
-    def broken(source: object) -> None:
+    def broken(source: object, earlier: object = None) -> None:
         raise ZeroDivisionError("a bug, not a failed variant")
 
     monkeypatch.setattr(sweep_module, "load_scenario", broken)

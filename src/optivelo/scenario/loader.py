@@ -32,7 +32,7 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 from optivelo.bounds import (
     DRAG_COEFFICIENT_KG_PER_M,
@@ -68,6 +68,7 @@ __all__ = [
     "BUILTIN_COURSES",
     "DEFAULT_RESOLUTION_M",
     "SCHEMA",
+    "EarlierObjects",
     "check_keys",
     "course_path",
     "load_scenario",
@@ -77,6 +78,8 @@ __all__ = [
 ]
 
 ScenarioSource = str | os.PathLike[str] | Mapping[str, Any]
+
+_T = TypeVar("_T")
 
 DEFAULT_RESOLUTION_M = 10.0
 """Grid step of a built-in course unless ``course.resolution_m`` is given [m]."""
@@ -153,7 +156,7 @@ TRACK_PARAMETERS = ("part", "laps", "max_gap_m")
 COURSE_FORMATS = (".csv", ".gpx", ".fit", ".tcx")
 
 
-def load_scenario(source: ScenarioSource) -> Problem:
+def load_scenario(source: ScenarioSource, earlier: EarlierObjects | None = None) -> Problem:
     """Read a scenario into a :class:`~optivelo.model.problem.Problem`.
 
     Parameters
@@ -162,6 +165,9 @@ def load_scenario(source: ScenarioSource) -> Problem:
         A TOML file, or its content as a dict of sections. A relative course
         file is taken from the scenario file's directory (from the current
         directory for a dict).
+    earlier : EarlierObjects, optional
+        The course, rider, resistance and wind of scenarios read before: one
+        built from the same sections is taken again (see :class:`EarlierObjects`).
 
     Raises
     ------
@@ -170,35 +176,84 @@ def load_scenario(source: ScenarioSource) -> Problem:
     """
     data, base = read_source(source)
     sections = _sections(data)
+    keep = _build if earlier is None else earlier.take
     resistance = sections["resistance"]
     gravity_mps2 = resistance.number("gravity_mps2")
     gravity_mps2 = STANDARD_GRAVITY_MPS2 if gravity_mps2 is None else gravity_mps2
     check_gravity(gravity_mps2)
-    rider = _rider(sections["rider"], gravity_mps2)
-    course = _course(sections["course"], base)
-    if rider.lateral_acceleration_mps2 is not None:
-        from optivelo.io.corners import with_corner_limits  # the readers only where used
-
-        course = with_corner_limits(course, rider.lateral_acceleration_mps2)
+    rider = keep(("rider", _key(data, "rider"), gravity_mps2), lambda: _rider(sections["rider"], gravity_mps2))
+    course_key = ("course", _key(data, "course"), str(base), rider.lateral_acceleration_mps2)
+    course = keep(course_key, lambda: _limited_course(sections["course"], base, rider))
     boundary, free_end_speed = _boundary(sections["boundary"], rider)
     objective = _objective(sections["objective"], free_end_speed)
     objective.check_rider(rider)
+    resistance_key = ("resistance", _key(data, "resistance"), id(course), rider.mass_kg)
     problem = Problem(
         course=course,
         rider=rider,
-        resistance=Resistance(
-            _drag(resistance, course),
-            _rolling(resistance, course, rider.mass_kg, gravity_mps2),
-            _rolling_slope(resistance),
-            _given(resistance),
-        ),
+        resistance=keep(resistance_key, lambda: _resistance(resistance, course, rider.mass_kg, gravity_mps2)),
         boundary=boundary,
         objective=objective,
-        wind=_wind(sections["wind"]),
+        wind=keep(("wind", _key(data, "wind")), lambda: _wind(sections["wind"])),
         gravity_mps2=gravity_mps2,
     )
     _ = problem.wind_fields  # a wind vector on a course without a heading fails here, not in the solver
     return problem
+
+
+class EarlierObjects:
+    """The course, rider, resistance and wind of the scenarios read before, by the sections they were built from.
+
+    Scenarios that differ in a few keys (a sweep's variants) build equal objects from
+    their other sections: :func:`load_scenario` takes an earlier scenario's own
+    instead, which spares building them again (a course of 4,000 points and its
+    checks) and lets the exact engine find the inputs and boundary arcs it made for
+    them (:mod:`~optivelo.engines.exact.shared`, which finds them by identity). An
+    object is taken again only for the same sections (equal ``repr``) and, for the
+    course and the resistance, the same objects they depend on: the problem is the
+    same as read afresh. Every object built is held, so keep one for a batch of
+    scenarios, not for ever.
+    """
+
+    def __init__(self) -> None:
+        self._objects: dict[tuple[Any, ...], Any] = {}
+
+    def take(self, key: tuple[Any, ...], build: Callable[[], _T]) -> _T:
+        """The object built for ``key``, built by ``build`` the first time."""
+        if key not in self._objects:
+            self._objects[key] = build()
+        kept: _T = self._objects[key]
+        return kept
+
+
+def _build(key: tuple[Any, ...], build: Callable[[], _T]) -> _T:
+    """Build the object, with nothing kept (``key`` unused): :meth:`EarlierObjects.take` without earlier objects."""
+    return build()
+
+
+def _key(data: Mapping[str, Any], name: str) -> str:
+    """What identifies a section's content: its ``repr`` (``""`` when absent)."""
+    return repr(data.get(name, ""))
+
+
+def _limited_course(section: _Section, base: Path, rider: Rider) -> Course:
+    """The course of ``[course]``, with its speed limits in the corners when the rider gives a lateral acceleration."""
+    course = _course(section, base)
+    if rider.lateral_acceleration_mps2 is None:
+        return course
+    from optivelo.io.corners import with_corner_limits  # the readers only where used
+
+    return with_corner_limits(course, rider.lateral_acceleration_mps2)
+
+
+def _resistance(section: _Section, course: Course, mass_kg: float, gravity_mps2: float) -> Resistance:
+    """The resistance of ``[resistance]`` on the course, for the rider's mass [kg] and the gravity [m/s^2]."""
+    return Resistance(
+        _drag(section, course),
+        _rolling(section, course, mass_kg, gravity_mps2),
+        _rolling_slope(section),
+        _given(section),
+    )
 
 
 def solve_scenario(source: ScenarioSource, method: str = "exact", max_seconds: float | None = None) -> Plan:

@@ -43,7 +43,6 @@ Examples
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import itertools
 import math
 import os
@@ -61,13 +60,19 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.text import Text
 
 from optivelo.errors import InputError, OptiveloError
-from optivelo.scenario.loader import SCHEMA, ScenarioSource, course_path, load_scenario, read_source
+from optivelo.scenario.loader import (
+    SCHEMA,
+    EarlierObjects,
+    ScenarioSource,
+    course_path,
+    load_scenario,
+    read_source,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
     from dask.distributed import Client
 
-    from optivelo.model.problem import Problem
     from optivelo.ride.plan import Plan
 
 # pandas and joblib are imported where they are used: a worker imports this module to run _solve_batch, and needs
@@ -267,55 +272,30 @@ def _solve_batch(scenario_dict: Mapping[str, Any], rows: Sequence[Row], method: 
     list of dict
         Per variant, the values of :data:`OUTPUT_COLUMNS`.
     """
-    kept: dict[str, Problem] = {}
-    return [_solve_variant(scenario_dict, row, method, kept=kept) for row in rows]
+    earlier = EarlierObjects()
+    return [_solve_variant(scenario_dict, row, method, earlier=earlier) for row in rows]
 
 
 def _solve_variant(
-    scenario: Mapping[str, Any], row: Row, method: str, fail_fast: bool = False, kept: dict[str, Problem] | None = None
+    scenario: Mapping[str, Any], row: Row, method: str, fail_fast: bool = False, earlier: EarlierObjects | None = None
 ) -> Row:
     """Solve one variant into its outputs; its :class:`~optivelo.errors.OptiveloError` becomes the status.
 
     With ``fail_fast``, an error that does not come from the value of a varied
-    key is raised instead. ``kept``: the problems of the batch's earlier variants, for
-    :func:`_with_earlier_objects`.
+    key is raised instead. ``earlier``: the objects of the batch's earlier variants, taken
+    again by :func:`~optivelo.scenario.loader.load_scenario` where the sections are the same.
     """
     from optivelo.engines.dispatch import solve  # the engines only where used
 
     start = time.perf_counter()
     try:
-        data = _apply(scenario, row)
-        problem = load_scenario(data)
-        if kept is not None:
-            problem = _with_earlier_objects(problem, data, kept)
+        problem = load_scenario(_apply(scenario, row), earlier)
         plan = solve(problem, method)
     except OptiveloError as error:
         if fail_fast and not _from_varied_value(error, row):
             raise
         return _failure(error, time.perf_counter() - start)
     return _success(plan, time.perf_counter() - start)
-
-
-_OWN_SECTIONS = ("boundary", "objective")
-"""The sections of a scenario that make none of its course, rider, resistance and wind."""
-
-
-def _with_earlier_objects(problem: Problem, data: Mapping[str, Any], kept: dict[str, Problem]) -> Problem:
-    """The problem on the course, rider, resistance and wind of an earlier variant with the same other sections.
-
-    Variants that differ only in their ``[boundary]`` and ``[objective]`` build equal
-    objects from the same sections; taking the earlier variant's own lets the exact
-    engine find its inputs and boundary arcs made already
-    (:mod:`~optivelo.engines.exact.shared`, which finds them by identity): the same
-    plans, made without integrating the same arcs again.
-    """
-    key = repr(sorted((name, repr(section)) for name, section in data.items() if name not in _OWN_SECTIONS))
-    earlier = kept.setdefault(key, problem)
-    if earlier is problem:
-        return problem
-    return dataclasses.replace(
-        problem, course=earlier.course, rider=earlier.rider, resistance=earlier.resistance, wind=earlier.wind
-    )
 
 
 def _success(plan: Plan, seconds: float) -> Row:
