@@ -225,17 +225,22 @@ def test_earlier_objects_are_taken_again_for_the_same_sections_only() -> None:
     earlier = EarlierObjects()
     first = load_scenario(paper({"resistance": {"cda_m2": 0.3, "crr": 0.004}}), earlier)
     windy = load_scenario(paper({"resistance": {"cda_m2": 0.3, "crr": 0.004}, "wind.along_mps": 2.0}), earlier)
-    assert windy.course is first.course and windy.rider is first.rider and windy.resistance is first.resistance
-    assert windy.wind is not first.wind and windy.wind.along_mps.constant_value == 2.0
+    assert windy.course is first.course
+    assert windy.rider is first.rider
+    assert windy.resistance is first.resistance
+    assert windy.wind is not first.wind
+    assert windy.wind.along_mps.constant_value == 2.0
     heavier = load_scenario(paper({"resistance": {"cda_m2": 0.3, "crr": 0.004}, "rider.weight_n": 800}), earlier)
-    assert heavier.course is first.course and heavier.wind is first.wind
-    assert heavier.rider is not first.rider and heavier.resistance is not first.resistance
+    assert heavier.course is first.course
+    assert heavier.wind is first.wind
+    assert heavier.rider is not first.rider
+    assert heavier.resistance is not first.resistance
     fresh = load_scenario(paper({"resistance": {"cda_m2": 0.3, "crr": 0.004}, "rider.weight_n": 800}))
     assert heavier.resistance.rolling_force_n.constant_value == fresh.resistance.rolling_force_n.constant_value
     assert heavier.rider.mass_kg == fresh.rider.mass_kg
     cornering = load_scenario(paper({"rider.lateral_acceleration_mps2": 4.0}), earlier)
     assert cornering.course is not first.course
-    with pytest.raises(InputError, match="rider.weight_n"):
+    with pytest.raises(InputError, match=r"rider\.weight_n"):
         load_scenario(paper({"rider.weight_n": -1.0}), earlier)
 
 

@@ -261,11 +261,12 @@ def _value(text: str) -> int | float | str:
     return text.strip()
 
 
-def _variants(vary: Sequence[str], rows_path: str | None) -> pd.DataFrame:
-    """Build the table of variants: the grid of ``--vary``, or each row of ``--rows`` at every point of it."""
-    from pathlib import Path
+def _variants(vary: Sequence[str], rows_path: str | None) -> list[Row] | pd.DataFrame:
+    """Build the variants: the grid of ``--vary``, or each row of ``--rows`` at every point of it.
 
-    import pandas as pd
+    The grid alone is a list, not a table: the sweep imports pandas later, while its workers solve.
+    """
+    from pathlib import Path
 
     from optivelo.studies.sweep import variants
 
@@ -275,16 +276,18 @@ def _variants(vary: Sequence[str], rows_path: str | None) -> pd.DataFrame:
         if key in grid:
             raise InputError("--vary", f"{key} is varied twice; give its values in one --vary")
         grid[key] = values
-    points = pd.DataFrame(variants(grid), columns=list(grid))
+    points = variants(grid)
     if rows_path is None:
         if not grid:
             raise InputError("--vary", "give at least one --vary KEY=VALUES, or --rows VARIANTS.csv")
         return points
+    import pandas as pd
+
     table = _read_rows(Path(rows_path))
     shared = [key for key in grid if key in table.columns]
     if shared:
         raise InputError("--vary", f"{shared[0]} is also a column of --rows {rows_path}; vary it in one place")
-    return table.merge(points, how="cross") if grid else table
+    return table.merge(pd.DataFrame(points, columns=list(grid)), how="cross") if grid else table
 
 
 def _read_rows(path: Path) -> pd.DataFrame:

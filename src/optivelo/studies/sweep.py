@@ -43,6 +43,7 @@ Examples
 from __future__ import annotations
 
 import contextlib
+import importlib
 import itertools
 import math
 import os
@@ -52,6 +53,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 
 import numpy as np
@@ -202,6 +204,7 @@ def sweep(
             for batch_outcomes in backend.map(base, _batches(shipped[1:], size), method):
                 outcomes.extend(batch_outcomes)
                 advance(batch_outcomes)
+                _table_module()
     return _table(inputs, rows, outcomes)
 
 
@@ -372,9 +375,8 @@ def _absolute(file: Any, directory: Path) -> Any:
 
 def _read_variations(variations: Variations) -> tuple[list[str], list[Row]]:
     """Give the input columns (the grid's keys, the table's columns, or the keys of the rows) and the variants."""
-    import pandas as pd
-
-    if isinstance(variations, pd.DataFrame):
+    pandas = sys.modules.get("pandas")  # not imported, there is no DataFrame: it is imported later (_table_module)
+    if pandas is not None and isinstance(variations, pandas.DataFrame):
         keys: list[Any] = list(variations.columns)
         records: Sequence[Mapping[Any, Any]] = _table_records(variations)
     elif isinstance(variations, Mapping):
@@ -428,10 +430,18 @@ def _batches(rows: Sequence[Row], size: int) -> list[list[Row]]:
     return [list(rows[start : start + size]) for start in range(0, len(rows), size)]
 
 
+def _table_module() -> ModuleType:
+    """Import pandas for the table: once the first batch is back, while the workers solve the next.
+
+    Not before the workers start (nor in them: they do not need it), where it would be half a second of
+    processor time the sweep waits for.
+    """
+    return importlib.import_module("pandas")
+
+
 def _table(inputs: Sequence[str], rows: Sequence[Row], outcomes: Sequence[Row]) -> pd.DataFrame:
     """Join the variants and their outputs into the sweep's table."""
-    import pandas as pd
-
+    pd = _table_module()
     records = [
         {**{key: row.get(key) for key in inputs}, **outcome} for row, outcome in zip(rows, outcomes, strict=True)
     ]
