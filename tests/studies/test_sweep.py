@@ -7,9 +7,11 @@ import contextlib
 import io
 import logging
 import math
+import os
 import threading
 import tomllib
 from collections.abc import Iterator
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -118,6 +120,17 @@ def test_forked_workers_give_the_same_table(sequential: pd.DataFrame, monkeypatc
     monkeypatch.setattr(sweep_module, "_Joblib", _Refused)  # one thread, Linux: the workers are forked
     parallel = sweep(SCENARIO, GRID, n_jobs=2, batch_size=1, progress=True)
     assert_same_table(parallel, sequential)
+
+
+def _dying(*args: Any, **kwargs: Any) -> None:
+    """A worker killed mid-batch (out of memory, a crash); at module level, so that a task of it pickles."""
+    os._exit(1)
+
+
+def test_a_forked_worker_that_dies_fails_the_sweep(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sweep_module, "_solve_batch", _dying)  # the workers' task; the first variant is solved here
+    with pytest.raises(BrokenProcessPool):
+        sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
 
 
 def test_joblib_gives_the_same_table_while_another_thread_runs(

@@ -47,7 +47,6 @@ import importlib
 import itertools
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -521,28 +520,31 @@ class _Forked:
     A process that joblib starts imports the engines and loads their compiled
     kernels before its first solve (about 1.3 s of CPU, a hundred Fig. 3 solves);
     a fork of this process has them already, and the first variant's
-    :mod:`~optivelo.engines.exact.shared` tables with them. The workers ignore
-    ``^C``: this process stops them.
+    :mod:`~optivelo.engines.exact.shared` tables with them. A worker that dies
+    (killed, out of memory) fails the sweep with
+    :class:`~concurrent.futures.process.BrokenProcessPool`, as joblib's would.
     """
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
 
     def map(self, scenario: Mapping[str, Any], batches: Sequence[list[Row]], method: str) -> Iterator[list[Row]]:
-        """Solve the batches by :func:`_solve_batch`, one task each, yielding in order; the workers end with the map."""
+        """Solve the batches by :func:`_solve_batch`, one task each, yielding in order; the workers end with the map.
+
+        The workers are forked at the first task, before the pool's own threads start.
+        """
         import functools
         import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
 
         if not batches:
             return
         context = multiprocessing.get_context("fork")
-        with context.Pool(min(self.workers, len(batches)), initializer=_ignore_interrupts) as pool:
-            yield from pool.imap(functools.partial(_solve_batch, scenario, method=method), batches)
-
-
-def _ignore_interrupts() -> None:
-    """Leave ``^C`` to the process that forked this worker (it ends the workers), not a traceback from each."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+        pool = ProcessPoolExecutor(min(self.workers, len(batches)), mp_context=context)
+        try:
+            yield from pool.map(functools.partial(_solve_batch, scenario, method=method), batches)
+        finally:  # on an error or ^C, the batches not started are dropped
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _can_fork() -> bool:
