@@ -7,8 +7,11 @@ import contextlib
 import io
 import logging
 import math
+import os
+import threading
 import tomllib
 from collections.abc import Iterator
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -106,8 +109,42 @@ def test_infeasible_variants_are_rows_with_their_reason(sequential: pd.DataFrame
     assert (failed["engine"] == "").all()
 
 
-def test_joblib_gives_the_same_table(sequential: pd.DataFrame) -> None:
-    parallel = sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
+class _Refused:
+    """A back end that must not be chosen."""
+
+    def __init__(self, *args: Any) -> None:
+        raise AssertionError(f"{type(self).__name__} chosen")
+
+
+def test_forked_workers_give_the_same_table(sequential: pd.DataFrame, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sweep_module, "_Joblib", _Refused)  # one thread, Linux: the workers are forked
+    parallel = sweep(SCENARIO, GRID, n_jobs=2, batch_size=1, progress=True)
+    assert_same_table(parallel, sequential)
+
+
+def _dying(*args: Any, **kwargs: Any) -> None:
+    """A worker killed mid-batch (out of memory, a crash); at module level, so that a task of it pickles."""
+    os._exit(1)
+
+
+def test_a_forked_worker_that_dies_fails_the_sweep(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sweep_module, "_solve_batch", _dying)  # the workers' task; the first variant is solved here
+    with pytest.raises(BrokenProcessPool):
+        sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
+
+
+def test_joblib_gives_the_same_table_while_another_thread_runs(
+    sequential: pd.DataFrame, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sweep_module, "_Forked", _Refused)
+    release = threading.Event()
+    other = threading.Thread(target=release.wait)
+    other.start()
+    try:
+        parallel = sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
+    finally:
+        release.set()
+        other.join()
     assert_same_table(parallel, sequential)
 
 
@@ -168,7 +205,7 @@ def test_bad_options(options: dict[str, Any], field: str) -> None:
 
 
 def test_programming_errors_propagate(monkeypatch: pytest.MonkeyPatch) -> None:
-    def broken(source: object) -> None:
+    def broken(source: object, earlier: object = None) -> None:
         raise ZeroDivisionError("a bug, not a failed variant")
 
     monkeypatch.setattr(sweep_module, "load_scenario", broken)

@@ -8,10 +8,13 @@ variant is the scenario with those keys set; it is solved, and its results
 become one row of a :class:`pandas.DataFrame`.
 
 The variants are cut into batches, and each batch is solved by
-:func:`_solve_batch` in one task: in this process (``n_jobs=1``), in joblib's
-worker processes (``n_jobs``, all cores by default), or on a Dask cluster
-(``client``). The rows come back in the order of the variants whichever the
-back end, so all three give the same table except its timing column
+:func:`_solve_batch` in one task: in this process (``n_jobs=1``), in ``n_jobs``
+worker processes (all cores by default), or on a Dask cluster (``client``). The
+worker processes are forks of this one, made once it has solved the first
+variant, so that they start with the engines loaded; where a fork is not safe
+(macOS, Windows, a process running other threads) they are joblib's. The rows
+come back in the order of the variants whichever the back end, so all give the
+same table except its timing column
 :data:`TIMING_COLUMNS`, and except round-off: a solve's floats may differ
 in their last digits (relative 1e-12 or so) from one process to another: the
 exact engine's results depend on the memory layout at round-off level (as
@@ -40,13 +43,16 @@ Examples
 from __future__ import annotations
 
 import contextlib
-import dataclasses
+import importlib
 import itertools
 import math
 import os
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 
 import numpy as np
@@ -55,13 +61,19 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.text import Text
 
 from optivelo.errors import InputError, OptiveloError
-from optivelo.scenario.loader import SCHEMA, ScenarioSource, course_path, load_scenario, read_source
+from optivelo.scenario.loader import (
+    SCHEMA,
+    EarlierObjects,
+    ScenarioSource,
+    course_path,
+    load_scenario,
+    read_source,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
     from dask.distributed import Client
 
-    from optivelo.model.problem import Problem
     from optivelo.ride.plan import Plan
 
 # pandas and joblib are imported where they are used: a worker imports this module to run _solve_batch, and needs
@@ -142,8 +154,9 @@ def sweep(
         columns named by dotted keys; a missing value (None, NaN, an absent key)
         keeps the scenario's own.
     n_jobs : int, optional
-        Processes of joblib; all cores by default; 1 solves in this process, with
-        no joblib at all; negative as in joblib (-2: all cores but one).
+        Worker processes (forked, or joblib's: see the module); all cores by
+        default; 1 solves in this process; negative as in joblib (-2: all cores
+        but one).
     client : dask.distributed.Client or str, optional
         Solve on this Dask cluster instead; or connect to the scheduler at this
         address (``"tcp://host:8786"``) for the sweep.
@@ -190,6 +203,7 @@ def sweep(
             for batch_outcomes in backend.map(base, _batches(shipped[1:], size), method):
                 outcomes.extend(batch_outcomes)
                 advance(batch_outcomes)
+                _table_module()
     return _table(inputs, rows, outcomes)
 
 
@@ -260,55 +274,30 @@ def _solve_batch(scenario_dict: Mapping[str, Any], rows: Sequence[Row], method: 
     list of dict
         Per variant, the values of :data:`OUTPUT_COLUMNS`.
     """
-    kept: dict[str, Problem] = {}
-    return [_solve_variant(scenario_dict, row, method, kept=kept) for row in rows]
+    earlier = EarlierObjects()
+    return [_solve_variant(scenario_dict, row, method, earlier=earlier) for row in rows]
 
 
 def _solve_variant(
-    scenario: Mapping[str, Any], row: Row, method: str, fail_fast: bool = False, kept: dict[str, Problem] | None = None
+    scenario: Mapping[str, Any], row: Row, method: str, fail_fast: bool = False, earlier: EarlierObjects | None = None
 ) -> Row:
     """Solve one variant into its outputs; its :class:`~optivelo.errors.OptiveloError` becomes the status.
 
     With ``fail_fast``, an error that does not come from the value of a varied
-    key is raised instead. ``kept``: the problems of the batch's earlier variants, for
-    :func:`_with_earlier_objects`.
+    key is raised instead. ``earlier``: the objects of the batch's earlier variants, taken
+    again by :func:`~optivelo.scenario.loader.load_scenario` where the sections are the same.
     """
     from optivelo.engines.dispatch import solve  # the engines only where used
 
     start = time.perf_counter()
     try:
-        data = _apply(scenario, row)
-        problem = load_scenario(data)
-        if kept is not None:
-            problem = _with_earlier_objects(problem, data, kept)
+        problem = load_scenario(_apply(scenario, row), earlier)
         plan = solve(problem, method)
     except OptiveloError as error:
         if fail_fast and not _from_varied_value(error, row):
             raise
         return _failure(error, time.perf_counter() - start)
     return _success(plan, time.perf_counter() - start)
-
-
-_OWN_SECTIONS = ("boundary", "objective")
-"""The sections of a scenario that make none of its course, rider, resistance and wind."""
-
-
-def _with_earlier_objects(problem: Problem, data: Mapping[str, Any], kept: dict[str, Problem]) -> Problem:
-    """The problem on the course, rider, resistance and wind of an earlier variant with the same other sections.
-
-    Variants that differ only in their ``[boundary]`` and ``[objective]`` build equal
-    objects from the same sections; taking the earlier variant's own lets the exact
-    engine find its inputs and boundary arcs made already
-    (:mod:`~optivelo.engines.exact.shared`, which finds them by identity): the same
-    plans, made without integrating the same arcs again.
-    """
-    key = repr(sorted((name, repr(section)) for name, section in data.items() if name not in _OWN_SECTIONS))
-    earlier = kept.setdefault(key, problem)
-    if earlier is problem:
-        return problem
-    return dataclasses.replace(
-        problem, course=earlier.course, rider=earlier.rider, resistance=earlier.resistance, wind=earlier.wind
-    )
 
 
 def _success(plan: Plan, seconds: float) -> Row:
@@ -385,9 +374,8 @@ def _absolute(file: Any, directory: Path) -> Any:
 
 def _read_variations(variations: Variations) -> tuple[list[str], list[Row]]:
     """Give the input columns (the grid's keys, the table's columns, or the keys of the rows) and the variants."""
-    import pandas as pd
-
-    if isinstance(variations, pd.DataFrame):
+    pandas = sys.modules.get("pandas")  # not imported, there is no DataFrame: it is imported later (_table_module)
+    if pandas is not None and isinstance(variations, pandas.DataFrame):
         keys: list[Any] = list(variations.columns)
         records: Sequence[Mapping[Any, Any]] = _table_records(variations)
     elif isinstance(variations, Mapping):
@@ -441,10 +429,18 @@ def _batches(rows: Sequence[Row], size: int) -> list[list[Row]]:
     return [list(rows[start : start + size]) for start in range(0, len(rows), size)]
 
 
+def _table_module() -> ModuleType:
+    """Import pandas for the table: once the first batch is back, while the workers solve the next.
+
+    Not before the workers start (nor in them: they do not need it), where it would be half a second of
+    processor time the sweep waits for.
+    """
+    return importlib.import_module("pandas")
+
+
 def _table(inputs: Sequence[str], rows: Sequence[Row], outcomes: Sequence[Row]) -> pd.DataFrame:
     """Join the variants and their outputs into the sweep's table."""
-    import pandas as pd
-
+    pd = _table_module()
     records = [
         {**{key: row.get(key) for key in inputs}, **outcome} for row, outcome in zip(rows, outcomes, strict=True)
     ]
@@ -518,6 +514,48 @@ class _Dask:
             self.client.cancel(futures)
 
 
+class _Forked:
+    """Solve in processes forked from this one, which has solved the first variant: its engines come loaded.
+
+    A process that joblib starts imports the engines and loads their compiled
+    kernels before its first solve (about 1.3 s of CPU, a hundred Fig. 3 solves);
+    a fork of this process has them already, and the first variant's
+    :mod:`~optivelo.engines.exact.shared` tables with them. A worker that dies
+    (killed, out of memory) fails the sweep with
+    :class:`~concurrent.futures.process.BrokenProcessPool`, as joblib's would.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def map(self, scenario: Mapping[str, Any], batches: Sequence[list[Row]], method: str) -> Iterator[list[Row]]:
+        """Solve the batches by :func:`_solve_batch`, one task each, yielding in order; the workers end with the map.
+
+        The workers are forked at the first task, before the pool's own threads start.
+        """
+        import functools
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        if not batches:
+            return
+        context = multiprocessing.get_context("fork")
+        pool = ProcessPoolExecutor(min(self.workers, len(batches)), mp_context=context)
+        try:
+            yield from pool.map(functools.partial(_solve_batch, scenario, method=method), batches)
+        finally:  # on an error or ^C, the batches not started are dropped
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _can_fork() -> bool:
+    """Whether to fork the workers: ``os.fork`` there, not macOS (unsafe to fork there), no other thread.
+
+    A fork copies the calling thread alone, and with it any lock another thread held (the rule of
+    ``optivelo plan``'s forked reading, ``commands/overlap.py``).
+    """
+    return hasattr(os, "fork") and sys.platform != "darwin" and threading.active_count() == 1
+
+
 @contextlib.contextmanager
 def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backend]:
     """Choose the back end; connect to a scheduler given by its address for the time of the sweep."""
@@ -526,7 +564,10 @@ def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backe
 
         n_jobs = -1 if n_jobs is None else n_jobs
         workers = joblib.effective_n_jobs(n_jobs)
-        yield _Sequential() if workers == 1 else _Joblib(n_jobs, workers)
+        if workers == 1:
+            yield _Sequential()
+        else:
+            yield _Forked(workers) if _can_fork() else _Joblib(n_jobs, workers)
         return
     if not isinstance(client, str):
         yield _Dask(client)
@@ -541,7 +582,10 @@ def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backe
 
 @contextlib.contextmanager
 def _progress_bar(total: int, enabled: bool) -> Iterator[Callable[[Sequence[Row]], None]]:
-    """Give a function to report solved variants to a rich progress bar on stderr (a no-op when not enabled)."""
+    """Give a function to report solved variants to a rich progress bar on stderr (a no-op when not enabled).
+
+    The bar is drawn as each batch comes back, not by a thread of its own: the workers are forked with it shown.
+    """
     if not enabled:
         yield lambda outcomes: None
         return
@@ -553,14 +597,14 @@ def _progress_bar(total: int, enabled: bool) -> Iterator[Callable[[Sequence[Row]
         _RateColumn(),
         TimeElapsedColumn(),
     )
-    with Progress(*columns, console=Console(stderr=True)) as bar:
+    with Progress(*columns, console=Console(stderr=True), auto_refresh=False) as bar:  # no thread: see _can_fork
         task = bar.add_task("solving", total=total, failures=0)
         failures = 0
 
         def advance(outcomes: Sequence[Row]) -> None:
             nonlocal failures
             failures += sum(outcome["status"] != "ok" for outcome in outcomes)
-            bar.update(task, advance=len(outcomes), failures=failures)
+            bar.update(task, advance=len(outcomes), failures=failures, refresh=True)
 
         yield advance
 
