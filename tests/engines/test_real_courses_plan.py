@@ -22,6 +22,8 @@ import optivelo
 from optivelo import Boundary, Course, InfeasibleError, Objective, Problem, Resistance, Rider
 from optivelo.defaults import DEFAULT_RESOLUTION_M
 from optivelo.engines.bounds import full_power_sweep
+from optivelo.engines.exact.construction import solve_exact
+from optivelo.engines.exact.steep import Excursions, Section
 from optivelo.engines.fastest import solve_fastest
 from optivelo.io import bundled_course_path
 from optivelo.io.courses import ImportedCourse, import_course
@@ -259,6 +261,26 @@ def test_fig2_head_wind_55_kmh_finish_is_proved_infeasible(wind_mps: float, meth
     with pytest.raises(InfeasibleError, match="cannot be reached: full power from the start") as raised:
         optivelo.solve(problem, method)
     assert raised.value.limit == pytest.approx(arrival, rel=1e-4)
+
+
+@pytest.mark.parametrize("wind_mps", [2.0, 4.0])
+def test_fig2_head_wind_55_kmh_finish_is_proved_before_any_excursion_is_shot(
+    wind_mps: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The exact engine's own full-power arc from A reaches B below v_B: it refuses before shooting the climbs."""
+    shot: list[float] = []
+    solve_excursions = Excursions.solve
+
+    def counted(self: Excursions, sections: list[Section]) -> Excursions:
+        shot.append(self.multiplier)
+        return solve_excursions(self, sections)
+
+    monkeypatch.setattr(Excursions, "solve", counted)
+    problem = head_wind_fig2(wind_mps, 55.0)
+    with pytest.raises(InfeasibleError, match="cannot be reached: full power from the start") as raised:
+        solve_exact(problem)
+    assert shot == []
+    assert raised.value.limit == pytest.approx(full_power(problem)[1], rel=1e-4)
 
 
 @pytest.mark.slow

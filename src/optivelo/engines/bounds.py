@@ -46,6 +46,7 @@ __all__ = [
     "check_proved_infeasible",
     "full_power_sweep",
     "least_energy_j",
+    "unreachable_end_speed",
 ]
 
 PROOF_MARGIN = 2e-3
@@ -193,13 +194,10 @@ def check_proved_infeasible(problem: Problem) -> None:
     if ride.reason == "cap":
         return  # faster than the model covers: no bound to give, the engines decide
     objective = problem.objective
-    end_speed, reached, time_s = problem.boundary.end_speed_mps, float(ride.states[0, -1]), float(ride.states[1, -1])
-    if not objective.free_end_speed and end_speed > reached * (1.0 + PROOF_MARGIN):
-        raise InfeasibleError(
-            f"boundary.end_speed_mps = {end_speed:g} m/s ({format_speed(end_speed)}) cannot be reached: full power "
-            f"from the start arrives at B at {reached:.3f} m/s ({format_speed(reached)})",
-            limit=reached,
-        )
+    unreachable = unreachable_end_speed(problem, float(ride.states[0, -1]))
+    if unreachable is not None:
+        raise unreachable
+    time_s = float(ride.states[1, -1])
     if objective.kind == "min-energy" and objective.target < time_s * (1.0 - PROOF_MARGIN):
         how = "full power all the way"
         if not objective.free_end_speed and not problem.rider.has_brakes:  # the paper's border: coast into v_B
@@ -213,6 +211,29 @@ def check_proved_infeasible(problem: Problem) -> None:
         )
     if objective.kind == "min-time" and np.isfinite(objective.target):
         _check_least_energy(problem, full_power_sweep(problem))
+
+
+def unreachable_end_speed(problem: Problem, reached_mps: float) -> InfeasibleError | None:
+    """The refusal of a finishing speed above the speed full power from A reaches at B; ``None`` where none is due.
+
+    Proved where ``v_B`` exceeds ``reached_mps`` by :data:`PROOF_MARGIN` (no ride is faster
+    at B than full power from A); never for a free finish.
+
+    Parameters
+    ----------
+    problem : Problem
+        Its ``boundary.end_speed_mps`` and objective.
+    reached_mps : float
+        The speed of the full-power ride from A at B [m/s], integrated to within the margin.
+    """
+    end_speed = problem.boundary.end_speed_mps
+    if problem.objective.free_end_speed or not end_speed > reached_mps * (1.0 + PROOF_MARGIN):
+        return None
+    return InfeasibleError(
+        f"boundary.end_speed_mps = {end_speed:g} m/s ({format_speed(end_speed)}) cannot be reached: full power "
+        f"from the start arrives at B at {reached_mps:.3f} m/s ({format_speed(reached_mps)})",
+        limit=reached_mps,
+    )
 
 
 def least_energy_j(problem: Problem, sweep: FullPowerSweep) -> float | None:

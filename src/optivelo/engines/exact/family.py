@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
+from optivelo.engines.bounds import unreachable_end_speed
 from optivelo.engines.exact.brakes import BrakedFinish, braked_finish
 from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_at
 from optivelo.engines.exact.cruise_law import CruiseLaw
@@ -348,6 +349,8 @@ class MieleFamily:
                 a, b = sorted((self._last_node(arc), arc.stop_m))
                 break
             if not arc.extend():
+                if forward and setting == 1.0:
+                    self._check_finish_reachable(arc)
                 side: Side = "fast" if (setting == 1.0) == forward else "slow"
                 where = "from the start" if forward else "into the finish"
                 kind = "full power" if setting == 1.0 else "coasting"
@@ -371,6 +374,23 @@ class MieleFamily:
             return arc_speed(s) - self.cruise_at(s, multiplier)
 
         return arc, float(brentq(difference, float(a), float(b), xtol=_SWITCH_XTOL_M, rtol=_SWITCH_RTOL))
+
+    def _check_finish_reachable(self, full_power: BoundaryArc) -> None:
+        """Refuse ``v_B`` above the speed the full-power arc from A reaches at B, where it reaches B.
+
+        No ride is faster at B (:func:`~optivelo.engines.bounds.unreachable_end_speed`): the proof,
+        from the arc the construction integrated, before any excursion is shot for the multiplier.
+
+        Raises
+        ------
+        InfeasibleError
+            Where ``v_B`` cannot be reached.
+        """
+        if full_power.stop_reason != "end":
+            return
+        unreachable = unreachable_end_speed(self.problem, float(full_power.speed(full_power.stop_m)[0]))
+        if unreachable is not None:
+            raise unreachable
 
     def _first_crossing(self, arc: BoundaryArc, cruise: FloatArray) -> tuple[int | None, float]:
         """The first grid node from the arc's origin where it has crossed the cruise speed (``None``: none it reached).
