@@ -263,11 +263,15 @@ def test_fig2_head_wind_55_kmh_finish_is_proved_infeasible(wind_mps: float, meth
     assert raised.value.limit == pytest.approx(arrival, rel=1e-4)
 
 
-@pytest.mark.parametrize("wind_mps", [2.0, 4.0])
-def test_fig2_head_wind_55_kmh_finish_is_proved_before_any_excursion_is_shot(
-    wind_mps: float, monkeypatch: pytest.MonkeyPatch
+@pytest.mark.parametrize(("wind_mps", "end_kmh", "time_s"), [(2.0, 55.0, None), (4.0, 55.0, None), (4.0, 50.0, 3600.0),
+                                                       (0.0, 60.0, 3600.0)])
+def test_fig2_unreachable_finish_is_proved_before_any_excursion_is_shot(
+    wind_mps: float, end_kmh: float, time_s: float | None, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The exact engine's own full-power arc from A reaches B below v_B: it refuses before shooting the climbs."""
+    """Full power from A run to B below v_B, or backwards from v_B past the speed cap: refused before any shot.
+
+    Problem 2 (700 kJ) as issue 13 asks, and Problem 1 (an hour), where the arc into B passes the cap first.
+    """
     shot: list[float] = []
     solve_excursions = Excursions.solve
 
@@ -276,7 +280,9 @@ def test_fig2_head_wind_55_kmh_finish_is_proved_before_any_excursion_is_shot(
         return solve_excursions(self, sections)
 
     monkeypatch.setattr(Excursions, "solve", counted)
-    problem = head_wind_fig2(wind_mps, 55.0)
+    problem = head_wind_fig2(wind_mps, end_kmh)
+    if time_s is not None:
+        problem = dataclasses.replace(problem, objective=Objective.min_energy(time_s))
     with pytest.raises(InfeasibleError, match="cannot be reached: full power from the start") as raised:
         solve_exact(problem)
     assert shot == []

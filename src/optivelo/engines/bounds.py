@@ -34,7 +34,7 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError
 from optivelo.model.problem import Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
-from optivelo.ride.fixed_laws import FULL_POWER, ride_fixed_law
+from optivelo.ride.fixed_laws import FULL_POWER, FixedRide, ride_fixed_law
 from optivelo.ride.simulate import LAUNCH_SPEED_MPS
 from optivelo.units import format_duration, format_energy, format_speed
 
@@ -43,6 +43,7 @@ __all__ = [
     "GROWTH",
     "PROOF_MARGIN",
     "FullPowerSweep",
+    "check_end_speed",
     "check_proved_infeasible",
     "full_power_sweep",
     "least_energy_j",
@@ -184,7 +185,7 @@ def check_proved_infeasible(problem: Problem) -> None:
         Naming the key, the value and the bound (its ``limit``).
     """
     floor = problem.boundary.floor_mps
-    ride = ride_fixed_law(problem, FULL_POWER, floor_mps=floor * (1.0 - 1e-9), cap_mps=SPEED_CAP_MPS)
+    ride = _full_power_ride(problem)
     if ride.reason == "floor":
         raise InfeasibleError(
             f"no ride reaches the finish: at full power from the start the speed falls to the floor "
@@ -211,6 +212,30 @@ def check_proved_infeasible(problem: Problem) -> None:
         )
     if objective.kind == "min-time" and np.isfinite(objective.target):
         _check_least_energy(problem, full_power_sweep(problem))
+
+
+def check_end_speed(problem: Problem) -> None:
+    """Refuse ``v_B`` above the speed the full-power ride from A reaches at B (:func:`unreachable_end_speed`).
+
+    The part of :func:`check_proved_infeasible` that needs nothing but that ride (kept for
+    problems on the same course, rider, resistance and wind: a lookup once ridden); nothing
+    is decided where the ride does not reach B.
+
+    Raises
+    ------
+    InfeasibleError
+        As :func:`check_proved_infeasible` does for ``v_B``.
+    """
+    ride = _full_power_ride(problem)
+    unreachable = unreachable_end_speed(problem, float(ride.states[0, -1])) if ride.reason == "end" else None
+    if unreachable is not None:
+        raise unreachable
+
+
+def _full_power_ride(problem: Problem) -> FixedRide:
+    """The full-power ride from A, to B or to where it falls to the floor or passes the speed cap."""
+    floor = problem.boundary.floor_mps
+    return ride_fixed_law(problem, FULL_POWER, floor_mps=floor * (1.0 - 1e-9), cap_mps=SPEED_CAP_MPS)
 
 
 def unreachable_end_speed(problem: Problem, reached_mps: float) -> InfeasibleError | None:

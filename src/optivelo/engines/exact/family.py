@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optivelo.arrays import FloatArray
-from optivelo.engines.bounds import unreachable_end_speed
+from optivelo.engines.bounds import check_end_speed, unreachable_end_speed
 from optivelo.engines.exact.brakes import BrakedFinish, braked_finish
 from optivelo.engines.exact.cruise import cruise_speed, cruise_speed_at
 from optivelo.engines.exact.cruise_law import CruiseLaw
@@ -349,7 +349,7 @@ class MieleFamily:
                 a, b = sorted((self._last_node(arc), arc.stop_m))
                 break
             if not arc.extend():
-                if forward and setting == 1.0:
+                if setting == 1.0:
                     self._check_finish_reachable(arc)
                 side: Side = "fast" if (setting == 1.0) == forward else "slow"
                 where = "from the start" if forward else "into the finish"
@@ -376,16 +376,25 @@ class MieleFamily:
         return arc, float(brentq(difference, float(a), float(b), xtol=_SWITCH_XTOL_M, rtol=_SWITCH_RTOL))
 
     def _check_finish_reachable(self, full_power: BoundaryArc) -> None:
-        """Refuse ``v_B`` above the speed the full-power arc from A reaches at B, where it reaches B.
+        """Refuse ``v_B`` that no ride reaches, seen from a full-power arc that never meets the cruise.
 
-        No ride is faster at B (:func:`~optivelo.engines.bounds.unreachable_end_speed`): the proof,
-        from the arc the construction integrated, before any excursion is shot for the multiplier.
+        From A, where the arc has run to B: no ride is faster at B
+        (:func:`~optivelo.engines.bounds.unreachable_end_speed`, from the arc integrated here).
+        Into B, where the arc backwards from ``v_B`` passes the speed cap: every ride that arrives
+        at ``v_B`` is at least as fast as that arc everywhere (solutions of eq. 8 do not cross), so
+        it would pass the cap too, faster than full power from A unless that does; the full-power
+        ride from A decides (:func:`~optivelo.engines.bounds.check_end_speed`). Both before any
+        excursion is shot for the multiplier.
 
         Raises
         ------
         InfeasibleError
             Where ``v_B`` cannot be reached.
         """
+        if not full_power.forward:
+            if full_power.stop_reason == "cap":
+                check_end_speed(self.problem)
+            return
         if full_power.stop_reason != "end":
             return
         unreachable = unreachable_end_speed(self.problem, float(full_power.speed(full_power.stop_m)[0]))
