@@ -258,3 +258,22 @@ def test_a_weather_file_is_planned_in(server: str, browser: object, circle: Path
     WebDriverWait(driver, 90).until(lambda d: d.find_element(By.ID, "message").text.startswith("Planned"))
     assert headline_time(driver).startswith("0:06:00")
     assert driver.execute_script("return window.sent;") == [["2026-06-01T09:00", "open-meteo-westerly.json"]]
+
+
+def test_the_fastest_ride_of_a_critical_power_rider_draws_its_w_prime_balance(
+    server: str, browser: object, circle: Path
+) -> None:
+    driver = browser
+    driver.get(server + "/")
+    driver.find_element(By.ID, "course-file").send_keys(str(circle))
+    for field, value in (("critical_power_w", "300"), ("w_prime_kj", "15")):
+        driver.find_element(By.ID, field).send_keys(value)
+    driver.find_element(By.ID, "goal-fastest").click()
+    driver.find_element(By.ID, "plan-button").click()
+    WebDriverWait(driver, 120).until(lambda d: d.find_element(By.ID, "message").text.startswith("Planned"))
+    curves = driver.find_elements(By.CSS_SELECTOR, "#plots-svg polyline.curve")
+    assert len(curves) == 4  # elevation, speed, power, and the balance of W'
+    assert curves[-1].get_attribute("stroke") == "#7d3c98"  # the balance's colour
+    assert len(curves[-1].get_attribute("points").split()) > 100
+    labels = driver.find_element(By.ID, "plots-svg").text
+    assert "W\u2032 balance [kJ]" in labels  # the prime of W'
