@@ -168,7 +168,7 @@ def test_every_corpus_course_plans_or_is_proved_infeasible(course: tuple[Path, i
 
 @pytest.mark.slow
 @pytest.mark.long
-@pytest.mark.parametrize("course", corpus_courses()[:3], ids=course_id)
+@pytest.mark.parametrize("course", corpus_courses(), ids=course_id)
 def test_problem_2_with_the_energy_of_the_28_kmh_plan_returns_its_time(course: tuple[Path, int | None]) -> None:
     """Corollary 1: the least time for the energy of the least-energy plan is that plan's time."""
     problem = corpus_problem(course, 28.0, 100.0)
