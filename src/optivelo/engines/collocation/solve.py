@@ -403,7 +403,17 @@ CORNER_RAMPS = 20
 """Beyond this many ends of a speed limit's steep ramps, the mesh is graded towards them from a coarser step [-]."""
 CORNER_FIRST_STEP_M = 1.0
 """First step of the mesh at the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them [m], for a
-critical-power rider (growing by ``options.growth``), whose first plan is the plan where it passes its check."""
+critical-power rider (growing by ``options.growth``), whose first plan is the plan where it passes its check.
+
+No refined solve grades such a plan's switches (where it brakes onto a corner and leaves it), so its time rests
+on the steps near the corners: graded more coarsely, the plan still passes its check in one solve, but it is
+slower. Measured 2026-12-18 for issue 13's fastest ride (one solve each, IPOPT's CPU, load 2-5; the time
+against the plan on a 1.25 m mesh, before -> coarser): Edge 810 8,350 intervals, 62 iterations, 3.4 s,
++1.3e-7 -> from 0.5 m by 1.5 6,159, 61, 2.4 s, +6.1e-5 (the whole command: CPU 0.80x, paired); by 1.3 +4.2e-5;
+by 1.2 7,535, 64, 3.3 s, +1.9e-5; from 1 m by 1.5 5,607, 57, 2.1 s, +8.1e-5. The 2015-10-13 recording
+3,548 intervals, +9.3e-5 -> from 0.5 m by 1.5 2,326, +1.9e-4; by 1.2 +1.5e-4; by 1.15 3,707, +9.8e-5;
+from 1 m by 1.15 3,088, +1.3e-4; from 2 m by 1.1 +1.4e-4. Against the 2.5 m mesh's plan, from 0.5 m by 1.5:
+garmin-edge-500 +5.4e-5 (before -1.2e-5), korita part 1 +7.3e-5 (+2.8e-5; a refined solve either way)."""
 SEARCH_CORNER_FIRST_STEP_M = 0.5
 """First step of the mesh at the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them [m], without W'
 (the search solve, which a refined solve follows; see :data:`SEARCH_CORNER_GROWTH`)."""
