@@ -8,6 +8,8 @@ import io
 import logging
 import math
 import os
+import subprocess
+import sys
 import threading
 import tomllib
 from collections.abc import Iterator
@@ -116,6 +118,14 @@ class _Refused:
         raise AssertionError(f"{type(self).__name__} chosen")
 
 
+@pytest.fixture
+def forks() -> None:
+    """Skip where the sweep does not fork its workers: the platform, or threads another test left running."""
+    if not sweep_module._can_fork():
+        pytest.skip(f"no fork here: the platform, or {threading.active_count() - 1} other threads running")
+
+
+@pytest.mark.usefixtures("forks")
 def test_forked_workers_give_the_same_table(sequential: pd.DataFrame, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(sweep_module, "_Joblib", _Refused)  # one thread, Linux: the workers are forked
     parallel = sweep(SCENARIO, GRID, n_jobs=2, batch_size=1, progress=True)
@@ -127,10 +137,25 @@ def _dying(*args: Any, **kwargs: Any) -> None:
     os._exit(1)
 
 
+@pytest.mark.usefixtures("forks")
 def test_a_forked_worker_that_dies_fails_the_sweep(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(sweep_module, "_solve_batch", _dying)  # the workers' task; the first variant is solved here
     with pytest.raises(BrokenProcessPool):
         sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
+
+
+def test_the_fork_tests_run_in_a_fresh_process_where_threads_run_here() -> None:
+    """In the whole suite other tests leave threads running and the fork tests skip: they run in a child pytest."""
+    if sweep_module._can_fork():
+        pytest.skip("this process forks: the fork tests ran in it")
+    if not hasattr(os, "fork") or sys.platform == "darwin":
+        pytest.skip("no fork on this platform")
+    command = [sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", __file__,
+               "-k", "forked_worker"]  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "2 passed" in done.stdout, done.stdout
+    assert "skipped" not in done.stdout, done.stdout
 
 
 def test_joblib_gives_the_same_table_while_another_thread_runs(
