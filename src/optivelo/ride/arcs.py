@@ -14,6 +14,7 @@ by the compiled cells.
 
 from __future__ import annotations
 
+from functools import cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -369,10 +370,20 @@ class _Cells:
 def _stage_inputs(problem: Problem, setting: float, start_m: FloatArray, width_m: FloatArray) -> FloatArray:
     """The kernel's inputs at the Dormand-Prince stage points of cells, shape ``(n, 6, 8)`` (``kernels.input_rows``)."""
     from optivelo.model.kernels import input_rows
+
+    fractions = _stage_fractions()
+    x = (start_m[:, None] + width_m[:, None] * fractions).ravel()
+    return input_rows(problem, x, setting).reshape(start_m.size, fractions.size, 8)
+
+
+@cache
+def _stage_fractions() -> FloatArray:
+    """The Dormand-Prince stage points as fractions of a cell's width [-], a row (``dopri_kernel.STAGES``)."""
     from optivelo.ride.dopri_kernel import STAGES
 
-    x = (start_m[:, None] + width_m[:, None] * np.asarray(STAGES)[None, :]).ravel()
-    return input_rows(problem, x, setting).reshape(start_m.size, len(STAGES), 8)
+    fractions = np.asarray(STAGES)[None, :]
+    fractions.flags.writeable = False
+    return fractions
 
 
 def _stage_inputs_at(problem: Problem, setting: float, start_m: float, width_m: float) -> FloatArray:
@@ -468,6 +479,11 @@ class _CellTable:
               step_ends: FloatArray, rates: FloatArray) -> None:
         first = self.last_state()
         starts = np.vstack([first[None, :], states[:-1]]) if start_m.size else np.empty((0, 5))
+        if self.starts_m.size == 0:  # the first cells: the table is theirs, copied (nothing to join them to)
+            self.starts_m, self.ends, self.step_widths_m = start_m.copy(), end_m.copy(), width_m.copy()
+            self.start_states, self.end_states = starts, states.copy()
+            self.step_ends, self.rates = step_ends.copy(), rates.copy()
+            return
         self.starts_m = np.concatenate((self.starts_m, start_m))
         self.ends = np.concatenate((self.ends, end_m))
         self.step_widths_m = np.concatenate((self.step_widths_m, width_m))

@@ -187,10 +187,10 @@ def _plan(problem: Problem, family: MieleFamily, path: CandidatePath, seconds: f
     """Assemble the profile, phases and program of a path."""
     pieces = path.pieces
     table = np.zeros((9, 1 + sum(piece.distance_m.size - 1 for piece in pieces)))  # x, state, P, eta, B
-    offset = np.zeros(5)
+    offset = np.zeros((5, 1))  # what the pieces before add to t, E, W_D, W_F (not to v)
     end = 0
     for k, piece in enumerate(pieces):
-        state = piece.state + np.append(0.0, offset[1:])[:, None]
+        state = piece.state + offset
         first = 0 if k == 0 else 1  # a piece's first node is the last one's end
         power = piece.power_setting * problem.rider.max_power(state[0])
         columns = table[:, end : end + piece.distance_m.size - first]
@@ -201,7 +201,8 @@ def _plan(problem: Problem, family: MieleFamily, path: CandidatePath, seconds: f
         if piece.brake_force_n is not None:
             columns[8] = piece.brake_force_n[first:]
         end += columns.shape[1]
-        offset = state[:, -1]
+        offset = state[:, -1:].copy()
+        offset[0] = 0.0
     phases = tuple(Phase(p.kind, p.start_m, p.end_m) for p in pieces)
     segments = tuple(_segment(p) for p in pieces)
     profile = profile_from_table(problem, table[:-1], table[-1], family.inputs_at(table[0]))
