@@ -21,3 +21,15 @@ def test_a_setting_outside_the_unit_interval_is_refused(bad: float) -> None:
 def test_the_ends_of_the_unit_interval_are_admitted() -> None:
     x = np.linspace(0.0, 100.0, 3)
     ProgramSegment(0.0, 100.0, x, np.array([0.0, 1.0, 0.5]))
+
+
+@pytest.mark.parametrize(
+    "x",
+    [[0.0, 50.0, 50.0, 100.0], [0.0, 60.0, 40.0, 100.0], [0.0, 50.0, np.inf, np.inf]],
+    ids=["repeated", "decreasing", "repeated infinity"],
+)
+def test_distances_not_strictly_increasing_are_refused(x: list[float]) -> None:
+    with pytest.raises(InputError, match="strictly increasing"):
+        ProgramSegment(0.0, 100.0, np.array(x), np.full(4, 0.5))
+    with pytest.raises(InputError, match="strictly increasing"):
+        ProgramSegment.per_interval(np.array(x), np.full(3, 0.5))

@@ -394,7 +394,7 @@ class ProgramSegment:
     def __post_init__(self) -> None:
         x = np.asarray(self.distance_m, dtype=float)
         eta = np.asarray(self.power_setting, dtype=float)
-        if x.ndim != 1 or x.size < 2 or x.shape != eta.shape or np.any(np.diff(x) <= 0.0):
+        if x.ndim != 1 or x.size < 2 or x.shape != eta.shape or (x[1:] <= x[:-1]).any():  # not strictly increasing
             raise InputError("power_setting", "needs at least two samples on strictly increasing distances")
         if not (eta.min() >= 0.0 and eta.max() <= 1.0):  # NaN fails both, an infinity one
             raise InputError("power_setting", f"must lie in [0, 1], got values from {eta.min():g} to {eta.max():g}")
@@ -423,7 +423,7 @@ class ProgramSegment:
         """
         x = np.asarray(distance_m, dtype=float)
         eta = np.asarray(power_setting, dtype=float)
-        if x.ndim != 1 or x.size < 2 or eta.shape != (x.size - 1,) or np.any(np.diff(x) <= 0.0):
+        if x.ndim != 1 or x.size < 2 or eta.shape != (x.size - 1,) or (x[1:] <= x[:-1]).any():
             raise InputError("power_setting", "needs one value per interval of strictly increasing distances")
         if not (eta.min() >= 0.0 and eta.max() <= 1.0):  # NaN fails both, an infinity one
             raise InputError("power_setting", f"must lie in [0, 1], got values from {eta.min():g} to {eta.max():g}")
