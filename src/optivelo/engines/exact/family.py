@@ -272,11 +272,13 @@ class MieleFamily:
         last = grid.size - 1
         if x.size <= _FEW_POINTS:  # a call into the compiled search costs more than numpy's on so few
             return np.minimum(np.searchsorted(grid, x), last)
-        k = int(np.searchsorted(grid, x[1]))
-        inner = np.arange(k, k + x.size - 2)
-        if inner[-1] <= last and grid[k] == x[1] and grid[inner[-1]] == x[-2] and np.all(grid[inner] == x[1:-1]):
-            ends = np.minimum(np.searchsorted(grid, x[[0, -1]]), last)
-            return np.concatenate((ends[:1], inner, ends[1:]))
+        k = int(grid.searchsorted(x[1]))
+        stop = k + x.size - 2  # the run's end, if x[1:-1] is the run of grid nodes from k
+        if stop - 1 <= last and grid[k] == x[1] and grid[stop - 1] == x[-2] and (grid[k:stop] == x[1:-1]).all():
+            index = np.empty(x.size, dtype=np.intp)
+            index[1:-1] = np.arange(k, stop)
+            index[[0, -1]] = np.minimum(grid.searchsorted(x[[0, -1]]), last)
+            return index
         from optivelo.model.kernels import sorted_positions
 
         return sorted_positions(grid, np.ascontiguousarray(x, dtype=float))
