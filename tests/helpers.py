@@ -6,6 +6,10 @@ Imported as ``tests.helpers`` (``tests`` is a package, so pytest puts the reposi
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import optivelo as ov
 
 # Maroński (1994), the data of the first example (text before Fig. 3): v_A = 5 km/h,
@@ -46,3 +50,23 @@ def paper_problem(
         objective=objective or ov.Objective.min_energy(3600.0),
         wind=wind or ov.Wind.still(),
     )
+
+
+def fork_tests_in_a_child(test_file: str, selection: str, forks_here: bool) -> str:
+    """Run the fork tests of ``test_file`` (pytest's ``-k selection``) in a child pytest, none skipped; its output.
+
+    In the whole suite other tests leave threads running, and the code under test does not fork
+    then: its fork tests skip here and run in a fresh interpreter instead. Skips where this process
+    forks (``forks_here``: the tests ran in it) or the platform does not.
+    """
+    import pytest
+
+    if forks_here:
+        pytest.skip("this process forks: the fork tests ran in it")
+    if not hasattr(os, "fork") or sys.platform == "darwin":
+        pytest.skip("no fork on this platform")
+    command = [sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", test_file, "-k", selection]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "skipped" not in done.stdout, done.stdout
+    return done.stdout

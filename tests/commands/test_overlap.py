@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -17,6 +15,7 @@ from optivelo.commands import plan as plan_command
 from optivelo.commands.overlap import ForkedCall, can_fork
 from optivelo.errors import InputError
 from optivelo.io.courses import DEFAULT_CLEANING, import_course
+from tests.helpers import fork_tests_in_a_child
 
 DATA = Path(__file__).parent.parent / "data"
 RIDE = DATA / "garmin-fenix-5-bike.fit"
@@ -132,12 +131,4 @@ def test_a_broken_file_read_in_a_child_is_refused_as_import_course_refuses_it(tm
 
 def test_the_fork_tests_run_in_a_fresh_process_where_threads_run_here() -> None:
     """In the whole suite other tests leave threads running and the tests above skip: they run in a child pytest."""
-    if can_fork():
-        pytest.skip("this process forks: the tests above ran in it")
-    if not hasattr(os, "fork") or sys.platform == "darwin":
-        pytest.skip("no fork on this platform")
-    command = [sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", __file__,
-               "-k", "not fresh_process"]  # fmt: skip
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert "skipped" not in done.stdout, done.stdout
+    fork_tests_in_a_child(__file__, "not fresh_process", can_fork())

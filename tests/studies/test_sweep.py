@@ -8,8 +8,6 @@ import io
 import logging
 import math
 import os
-import subprocess
-import sys
 import threading
 import tomllib
 from collections.abc import Iterator
@@ -29,6 +27,7 @@ from optivelo.commands import sweep as command
 from optivelo.io import bundled_course_path, read_course
 from optivelo.outputs.plotting import plot_sweep
 from optivelo.studies.sweep import OUTPUT_COLUMNS, TIMING_COLUMNS, default_batch_size, sweep, variants
+from tests.helpers import fork_tests_in_a_child
 
 # The paper's rider on a 4 km version of the Fig. 2 route (valley 40 m deep) at 40 km/h: a solve in well under 1 s.
 SCENARIO: dict[str, dict[str, Any]] = {
@@ -146,16 +145,8 @@ def test_a_forked_worker_that_dies_fails_the_sweep(monkeypatch: pytest.MonkeyPat
 
 def test_the_fork_tests_run_in_a_fresh_process_where_threads_run_here() -> None:
     """In the whole suite other tests leave threads running and the fork tests skip: they run in a child pytest."""
-    if sweep_module._can_fork():
-        pytest.skip("this process forks: the fork tests ran in it")
-    if not hasattr(os, "fork") or sys.platform == "darwin":
-        pytest.skip("no fork on this platform")
-    command = [sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", __file__,
-               "-k", "forked_worker"]  # fmt: skip
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert "2 passed" in done.stdout, done.stdout
-    assert "skipped" not in done.stdout, done.stdout
+    output = fork_tests_in_a_child(__file__, "forked_worker", sweep_module._can_fork())
+    assert "2 passed" in output, output
 
 
 def test_joblib_gives_the_same_table_while_another_thread_runs(
