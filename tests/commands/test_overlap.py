@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from optivelo.commands import plan as plan_command
-from optivelo.commands.overlap import ForkedCall, can_fork
+from optivelo.commands.overlap import ForkedCall
 from optivelo.errors import InputError
+from optivelo.forking import can_fork
 from optivelo.io.courses import DEFAULT_CLEANING, import_course
 from tests.helpers import fork_tests_in_a_child
 

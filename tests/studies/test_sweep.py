@@ -24,6 +24,7 @@ from matplotlib.projections.polar import PolarAxes
 import optivelo.studies.sweep as sweep_module
 from optivelo import InputError, Objective, load_scenario
 from optivelo.commands import sweep as command
+from optivelo.forking import can_fork
 from optivelo.io import bundled_course_path, read_course
 from optivelo.outputs.plotting import plot_sweep
 from optivelo.studies.sweep import OUTPUT_COLUMNS, TIMING_COLUMNS, default_batch_size, sweep, variants
@@ -120,7 +121,7 @@ class _Refused:
 @pytest.fixture
 def forks() -> None:
     """Skip where the sweep does not fork its workers: the platform, or threads another test left running."""
-    if not sweep_module._can_fork():
+    if not can_fork():
         pytest.skip(f"no fork here: the platform, or {threading.active_count() - 1} other threads running")
 
 
@@ -145,7 +146,7 @@ def test_a_forked_worker_that_dies_fails_the_sweep(monkeypatch: pytest.MonkeyPat
 
 def test_the_fork_tests_run_in_a_fresh_process_where_threads_run_here() -> None:
     """In the whole suite other tests leave threads running and the fork tests skip: they run in a child pytest."""
-    output = fork_tests_in_a_child(__file__, "forked_worker", sweep_module._can_fork())
+    output = fork_tests_in_a_child(__file__, "forked_worker", can_fork())
     assert "2 passed" in output, output
 
 

@@ -18,12 +18,12 @@ from __future__ import annotations
 import os
 import pickle
 import signal
-import sys
-import threading
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
-__all__ = ["ForkedCall", "can_fork"]
+from optivelo.forking import can_fork
+
+__all__ = ["ForkedCall"]
 
 _T = TypeVar("_T")
 
@@ -78,11 +78,6 @@ class ForkedCall(Generic[_T]):
             os.kill(pid, signal.SIGKILL)
             os.waitpid(pid, 0)
             os.close(self._pipe)
-
-
-def can_fork() -> bool:
-    """Whether to fork: ``os.fork`` there, not macOS (where system libraries are not safe to fork), one thread."""
-    return hasattr(os, "fork") and sys.platform != "darwin" and threading.active_count() == 1
 
 
 def _child(function: Callable[[], object], pipe: int) -> int:

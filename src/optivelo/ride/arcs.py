@@ -233,7 +233,7 @@ class BoundaryArc:
 
         Among the nodes the arc has reached, the first whose gap between the arc's speed
         and the reference [m/s] differs in sign from the gap at the origin's node (``None``:
-        none), and that gap [m/s]: one compiled pass (:func:`~optivelo.ride.dopri_kernel.first_crossing`).
+        none), and that gap [m/s]: one compiled pass (:func:`~optivelo.ride.crossing_kernel.first_crossing`).
         ``None`` altogether for an arc not integrated by the compiled cells alone (a launch, or scipy's).
         """
         if not self.compiled_cells_only:

@@ -48,7 +48,6 @@ import itertools
 import math
 import os
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -61,6 +60,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.text import Text
 
 from optivelo.errors import InputError, OptiveloError
+from optivelo.forking import can_fork
 from optivelo.scenario.loader import (
     SCHEMA,
     EarlierObjects,
@@ -547,15 +547,6 @@ class _Forked:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _can_fork() -> bool:
-    """Whether to fork the workers: ``os.fork`` there, not macOS (unsafe to fork there), no other thread.
-
-    A fork copies the calling thread alone, and with it any lock another thread held (the rule of
-    ``optivelo plan``'s forked reading, ``commands/overlap.py``).
-    """
-    return hasattr(os, "fork") and sys.platform != "darwin" and threading.active_count() == 1
-
-
 @contextlib.contextmanager
 def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backend]:
     """Choose the back end; connect to a scheduler given by its address for the time of the sweep."""
@@ -567,7 +558,7 @@ def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backe
         if workers == 1:
             yield _Sequential()
         else:
-            yield _Forked(workers) if _can_fork() else _Joblib(n_jobs, workers)
+            yield _Forked(workers) if can_fork() else _Joblib(n_jobs, workers)
         return
     if not isinstance(client, str):
         yield _Dask(client)
@@ -597,7 +588,7 @@ def _progress_bar(total: int, enabled: bool) -> Iterator[Callable[[Sequence[Row]
         _RateColumn(),
         TimeElapsedColumn(),
     )
-    with Progress(*columns, console=Console(stderr=True), auto_refresh=False) as bar:  # no thread: see _can_fork
+    with Progress(*columns, console=Console(stderr=True), auto_refresh=False) as bar:  # no thread: see can_fork
         task = bar.add_task("solving", total=total, failures=0)
         failures = 0
 
