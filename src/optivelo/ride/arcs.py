@@ -33,6 +33,8 @@ from optivelo.ride.simulate import (
 if TYPE_CHECKING:  # scipy.integrate and scipy.optimize take a while to load: imported where they are used
     from scipy.integrate import OdeSolution
 
+    from optivelo.ride.crossing_kernel import Cells
+
 __all__ = ["SPEED_CAP_MPS", "BoundaryArc", "boundary_arc"]
 
 
@@ -543,8 +545,7 @@ class _CellTable:
         a, b, sampled = level_bracket(a, b, steps_m, level_mps, reach_m, forward, *self._tables(), samples)
         return float(a), float(b), samples if sampled else None
 
-    def _tables(self) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
-                               FloatArray, FloatArray]:
+    def _tables(self) -> Cells:
         """The origin and the cells' arrays, as the compiled dense output takes them."""
         return (self.origin_m, self.origin_state, self.ends, self.starts_m, self.step_widths_m, self.start_states,
                 self.step_ends, self.rates, self.end_states)

@@ -19,7 +19,12 @@ from optivelo.arrays import FloatArray
 from optivelo.model.kernels import compile_inlined, compile_kernel
 from optivelo.ride.dopri_kernel import dense_value
 
-__all__ = ["QUARTIC_POINTS", "first_crossing", "level_bracket"]
+__all__ = ["QUARTIC_POINTS", "Cells", "first_crossing", "level_bracket"]
+
+Cells = tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+"""An arc's origin and cells as the compiled dense output reads them: ``(origin_m, origin_state, ends_m,
+starts_m, widths_m, start_states, step_ends, rates, end_states)``, :func:`~optivelo.ride.dopri_kernel.cell_states`'s
+arguments after ``forward``."""
 
 QUARTIC_POINTS = np.linspace(0.0, 1.0, 5)
 """The fractions of a bracket at which :func:`level_bracket` samples the speed [-]."""
@@ -49,12 +54,9 @@ def _cell_index(s: float, forward: bool, ends_m: FloatArray) -> int:
 
 
 @compile_inlined
-def _speed(
-    s: float, cell: int, origin_m: float, origin_state: FloatArray, ends_m: FloatArray, starts_m: FloatArray,
-    widths_m: FloatArray, start_states: FloatArray, step_ends: FloatArray, rates: FloatArray,
-    end_states: FloatArray,
-) -> float:
+def _speed(s: float, cell: int, cells: Cells) -> float:
     """The speed [m/s] at ``s`` [m] in the cell ``cell`` (its search's index) as :func:`cell_states` gives it."""
+    origin_m, origin_state, ends_m, starts_m, widths_m, start_states, step_ends, rates, end_states = cells
     count = ends_m.size
     if count == 0 or s == origin_m:
         return origin_state[0]
@@ -62,6 +64,14 @@ def _speed(
     if ends_m[i] == s:
         return end_states[i, 0]
     return dense_value(s, i, 0, starts_m, widths_m, start_states, step_ends, rates)
+
+
+@compile_inlined
+def _speed_within(x: float, reach_m: tuple[float, float], forward: bool, cells: Cells) -> float:
+    """The speed [m/s] at ``x`` [m] clipped to the arc's reach ``(lo, hi)`` [m] (:func:`_speed`)."""
+    lowest, highest = reach_m
+    s = min(max(x, lowest), highest)
+    return _speed(s, _cell_index(s, forward, cells[2]), cells)
 
 
 @compile_kernel
@@ -87,8 +97,10 @@ def first_crossing(
     order from the origin (from the last down when not ``forward``); the first whose
     gap between the speed and the reference differs in sign (``numpy.sign``) from the
     gap at the origin's node is returned (-1: none), with that gap [m/s]. The cells as
-    for :func:`~optivelo.ride.dopri_kernel.cell_states`.
+    for :func:`~optivelo.ride.dopri_kernel.cell_states` (separate arguments: a tuple of arrays costs
+    more to pass into a compiled call).
     """
+    cells = (origin_m, origin_state, ends_m, starts_m, widths_m, start_states, step_ends, rates, end_states)
     count = ends_m.size
     step = 1 if forward else -1
     origin_node = first_node if forward else last_node
@@ -104,8 +116,7 @@ def first_crossing(
         else:
             while i < count and ends_m[i] > s:
                 i += 1
-        gap = _speed(s, i, origin_m, origin_state, ends_m, starts_m, widths_m, start_states, step_ends, rates,
-                     end_states) - reference_mps[j]  # fmt: skip
+        gap = _speed(s, i, cells) - reference_mps[j]
         sign = _sign(gap)
         if j == origin_node:
             origin_gap, origin_sign = gap, sign
@@ -141,25 +152,20 @@ def level_bracket(
     the level changes, if it changes once (else ``[a, b]`` as given); then, where no step
     lies strictly inside the result and it is not empty, the speed at its
     :data:`QUARTIC_POINTS` into ``samples_mps`` (the third value ``True``). Distances
-    are clipped to the arc's reach ``(lo, hi)`` [m]; the cells as for
-    :func:`~optivelo.ride.dopri_kernel.cell_states`.
+    are clipped to the arc's reach ``(lo, hi)`` [m]; the cells as for :func:`first_crossing`.
     """
-    lowest, highest = reach_m
+    cells = (origin_m, origin_state, ends_m, starts_m, widths_m, start_states, step_ends, rates, end_states)
     lo, hi = min(a, b), max(a, b)
     first = np.searchsorted(steps_m, lo, side="right")
     past = np.searchsorted(steps_m, hi, side="left")
     if past > first:
-        s = min(max(lo, lowest), highest)
         point = lo
-        gap = _speed(s, _cell_index(s, forward, ends_m), origin_m, origin_state, ends_m, starts_m, widths_m,
-                     start_states, step_ends, rates, end_states) - level_mps  # fmt: skip
+        gap = _speed_within(lo, reach_m, forward, cells) - level_mps
         changes = 0
         left = right = 0.0
         for k in range(first, past + 1):
             following = steps_m[k] if k < past else hi
-            s = min(max(following, lowest), highest)
-            following_gap = _speed(s, _cell_index(s, forward, ends_m), origin_m, origin_state, ends_m, starts_m,
-                                   widths_m, start_states, step_ends, rates, end_states) - level_mps  # fmt: skip
+            following_gap = _speed_within(following, reach_m, forward, cells) - level_mps
             if _sign(following_gap) != _sign(gap):
                 changes += 1
                 left, right = point, following
@@ -173,7 +179,5 @@ def level_bracket(
         return a, b, False
     width = b - a
     for q in range(QUARTIC_POINTS.size):
-        s = min(max(a + width * QUARTIC_POINTS[q], lowest), highest)
-        samples_mps[q] = _speed(s, _cell_index(s, forward, ends_m), origin_m, origin_state, ends_m, starts_m,
-                                widths_m, start_states, step_ends, rates, end_states)  # fmt: skip
+        samples_mps[q] = _speed_within(a + width * QUARTIC_POINTS[q], reach_m, forward, cells)
     return a, b, True
