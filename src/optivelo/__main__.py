@@ -1,6 +1,6 @@
 """``python -m optivelo``: the command line of :mod:`optivelo.cli`."""
 
-from optivelo.cli import main
+from optivelo.cli import run
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    run()

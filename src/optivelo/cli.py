@@ -15,15 +15,22 @@ processor time). Only :func:`main` sets them: a program using optivelo as a libr
 keeps its own.
 Outputs are written only after a successful solve, so a failed run leaves no JSON
 and no plot behind.
+
+The program itself (the ``optivelo`` script and ``python -m optivelo``) is
+:func:`run`: :func:`main`, then the process ends without the interpreter's
+teardown (:func:`end_process`).
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
 import os
 import sys
 import textwrap
+import threading
 from collections.abc import MutableMapping, Sequence
+from typing import NoReturn
 
 from optivelo import __version__
 from optivelo.budget import add_max_seconds, time_budget
@@ -34,12 +41,15 @@ from optivelo.commands import serve as serve_command
 from optivelo.commands import sweep as sweep_command
 from optivelo.errors import InputError, OptiveloError
 
-__all__ = ["THREAD_VARIABLES", "cap_threads", "main"]
+__all__ = ["THREAD_VARIABLES", "cap_threads", "end_process", "main", "run"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
+EXIT_OUTPUT_LOST = 120
+"""The exit code when standard output or error cannot be flushed at the end (closed by its reader:
+``| head``), as Python's own exit gives."""
 
 ISSUES_URL = "https://github.com/optivelo/optivelo/issues"
 """Where bugs are reported."""
@@ -79,6 +89,41 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as error:  # the last resort: a bug, reported without a traceback
         return _internal_error(error, args)
     return EXIT_OK
+
+
+def run() -> NoReturn:
+    """The program ``optivelo`` (its script and ``python -m optivelo``): :func:`main`, then :func:`end_process`."""
+    end_process(main())
+
+
+def end_process(code: int) -> NoReturn:
+    """End the process with exit code ``code``, without the interpreter's teardown.
+
+    The exit handlers (:mod:`atexit`) run and standard output and error are flushed,
+    as at a normal exit; then the process ends (:func:`os._exit`) without freeing,
+    module by module, the objects numba, CasADi and scipy leave behind. After the
+    41 km plan of the README that teardown took 0.34-0.52 s, a sixth of the
+    command's wall time, once everything had been printed and written. Nothing is
+    lost by skipping it: the commands write their files whole and close them before
+    they return. Where another thread still runs, the process exits as Python does
+    (which waits for it).
+
+    Parameters
+    ----------
+    code : int
+        The exit code; :data:`EXIT_OUTPUT_LOST` instead of 0 when a stream cannot be
+        flushed.
+    """
+    if threading.active_count() > 1:
+        raise SystemExit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):  # closed by its reader (| head) or by the program
+            code = code or EXIT_OUTPUT_LOST
+    os._exit(code)
 
 
 def cap_threads(environment: MutableMapping[str, str]) -> None:

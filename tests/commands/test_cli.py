@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import importlib.metadata
 import io
 import json
 import os
@@ -152,6 +153,61 @@ def test_python_m_optivelo() -> None:
     )
     assert result.returncode == 0
     assert optivelo.__version__ in result.stdout
+
+
+def _ended(code: str) -> subprocess.CompletedProcess[str]:
+    """Run ``code`` in a fresh interpreter that ends by :func:`optivelo.cli.end_process`, its output buffered."""
+    environment = {key: value for key, value in os.environ.items() if key != "PYTHONUNBUFFERED"}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False, timeout=60,
+                          env=environment)  # fmt: skip
+
+
+def test_end_process_flushes_runs_exit_handlers_and_keeps_the_code() -> None:
+    """Block-buffered output (a pipe) and the exit handlers survive the skipped teardown; the code is the one given."""
+    result = _ended(
+        "import atexit, sys\n"
+        "from optivelo.cli import end_process\n"
+        "atexit.register(lambda: print('handler ran'))\n"
+        "sys.stdout.write('x' * 100000)\n"
+        "sys.stderr.write('said')\n"
+        "end_process(3)\n"
+    )
+    assert result.returncode == 3
+    assert result.stdout == "x" * 100000 + "handler ran\n"
+    assert result.stderr == "said"
+
+
+def test_end_process_waits_for_a_running_thread() -> None:
+    """Where another thread still runs, the process exits as Python does: after that thread's work."""
+    result = _ended(
+        "import threading, time\n"
+        "from optivelo.cli import end_process\n"
+        "threading.Thread(target=lambda: (time.sleep(0.3), print('thread done', flush=True))).start()\n"
+        "end_process(0)\n"
+    )
+    assert (result.returncode, result.stdout) == (0, "thread done\n")
+
+
+def test_end_process_with_its_output_gone_says_so_in_the_code() -> None:
+    """Output that cannot be flushed at the end: exit code 120, as Python's own exit gives; a failure keeps its code."""
+    for given, expected in ((0, cli.EXIT_OUTPUT_LOST), (2, 2)):
+        result = _ended(
+            "import os, sys\n"
+            "from optivelo.cli import end_process\n"
+            "sys.stdout.write('x' * 100)\n"
+            "os.close(sys.stdout.fileno())\n"
+            f"end_process({given})\n"
+        )
+        assert (result.returncode, result.stdout) == (expected, "")
+
+
+def test_the_program_ends_through_end_process() -> None:
+    """``python -m optivelo`` and the ``optivelo`` script both run :func:`optivelo.cli.run`."""
+    import optivelo.__main__ as program
+
+    assert program.run is cli.run
+    entry = importlib.metadata.entry_points(group="console_scripts", name="optivelo")
+    assert [point.value for point in entry] == ["optivelo.cli:run"]
 
 
 def test_cap_threads_sets_only_what_the_user_left_unset() -> None:
