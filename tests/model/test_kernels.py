@@ -7,7 +7,7 @@ import pytest
 from scipy.interpolate import PchipInterpolator
 
 import optivelo as ov
-from optivelo.model.kernels import max_power, max_power_slope, power_table
+from optivelo.model.kernels import load_compiler, max_power, max_power_slope, power_table
 from optivelo.model.rider import PowerTable
 
 SPEEDS = np.array([2.0, 6.0, 10.0, 15.0, 22.0])
@@ -52,3 +52,11 @@ def test_the_compiled_grid_positions_are_numpys_searchsorted_clipped_to_the_last
             x[int(rng.integers(0, x.size))] = np.nan
         expected = np.minimum(np.searchsorted(grid, x), grid.size - 1)
         np.testing.assert_array_equal(sorted_positions(grid, x), expected)
+
+
+def test_loading_the_compiler_first_leaves_the_kernels_as_they_were() -> None:
+    load_compiler()
+    load_compiler()  # a second call finds it loaded
+    table = power_table(ov.Rider(75.0, PowerTable.from_samples(SPEEDS, POWERS)))
+    assert table is not None
+    assert max_power(6.0, *table) == 1100.0

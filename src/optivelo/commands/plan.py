@@ -55,7 +55,9 @@ loads the engines (:class:`~optivelo.commands.overlap.ForkedCall`): on the 41 km
 Edge 810 ride the reading took 0.43 s of processor time, the engines' loading as
 long, one after the other on one core before. The child hands back the course's
 samples (the same numbers); where it fails, the command reads the file itself, and
-says what is wrong with it as before.
+says what is wrong with it as before. The wait also sets numba's compiler up
+(:func:`~optivelo.model.kernels.load_compiler`, 0.17 s of processor time that the
+first compiled ride would otherwise spend after the course is read).
 """
 
 from __future__ import annotations
@@ -242,8 +244,11 @@ def _run(args: argparse.Namespace) -> None:
         # the engines and the readers only now, not at the top: a mistake above is said without loading them
         from optivelo.engines.dispatch import solve
         from optivelo.engines.fastest import fastest_summary, solve_fastest
+        from optivelo.model.kernels import load_compiler
         from optivelo.ride.baselines import pacing_summary, with_baselines
 
+        if reading is not None:
+            load_compiler()  # numba's set-up while the child reads, not on the way after it
         imported = _imported_course(args, reading)
     finally:
         if reading is not None:  # a child still running after a failure here (the time budget spent, ^C)
@@ -320,8 +325,6 @@ def _imported_course(args: argparse.Namespace, reading: ForkedCall[CourseSamples
         from optivelo.io.courses import import_course
 
         return import_course(args.course, args.resolution, laps=args.laps, part=args.part)
-    import scipy.interpolate  # noqa: F401 - the fields' PCHIP, loaded while the child still reads
-
     return reading.result().imported()
 
 

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from optivelo.arrays import FloatArray
+from optivelo.model.pchip import PiecewiseCubic, pchip_coefficients
 
 __all__ = ["Field", "as_field"]
 
@@ -81,22 +82,19 @@ class Field:
         y = np.asarray(values, dtype=float)
         if np.all(y == y[0]):
             return cls.constant(float(y[0]))
-        from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate takes a while to load
-
-        interpolant = PchipInterpolator(x, y, extrapolate=False)
-        slope = interpolant.derivative()
-        lo, hi = float(x[0]), float(x[-1])
         knots = x.copy()
-        coefficients = np.ascontiguousarray(interpolant.c.T, dtype=float)
+        coefficients = pchip_coefficients(knots, y)
+        cubic = PiecewiseCubic(knots, coefficients)
         scalar = _ScalarCubic(knots, coefficients)
+        lo, hi = float(x[0]), float(x[-1])
 
         def function(s: FloatArray) -> FloatArray:
-            return np.asarray(interpolant(np.clip(s, lo, hi)), dtype=float)
+            return cubic.value(np.clip(s, lo, hi))
 
         def derivative(s: FloatArray) -> FloatArray:
             s = np.asarray(s, dtype=float)
             inside = (s >= lo) & (s <= hi)
-            return np.where(inside, slope(np.clip(s, lo, hi)), 0.0)
+            return np.where(inside, cubic.slope(np.clip(s, lo, hi)), 0.0)
 
         return cls(
             function=function,

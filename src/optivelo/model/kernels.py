@@ -32,6 +32,7 @@ __all__ = [
     "compile_kernel",
     "input_rows",
     "input_tables",
+    "load_compiler",
     "max_power",
     "max_power_slope",
     "power_table",
@@ -99,6 +100,25 @@ def _held_dispatcher() -> type:
                 raise budget from None
 
     return HeldDispatcher
+
+
+def load_compiler() -> None:
+    """Set numba's compiler up now, as loading the first compiled kernel from the cache would.
+
+    The first kernel a process loads from numba's cache sets up numba's target
+    context (its typing and lowering registries, and scipy.linalg for its BLAS):
+    0.17 s of processor time on the 41 km Edge 810 plan, where each later kernel
+    loads in 3-20 ms. Called where the process would otherwise wait (``optivelo
+    plan`` while its child reads the course file), that time is spent in the
+    wait, off the command's path. Loads one trivial kernel; nothing without numba.
+    """
+    _identity(0.0)
+
+
+@compile_kernel
+def _identity(value: float) -> float:
+    """``value``: a kernel of no work, for :func:`load_compiler`."""
+    return value
 
 
 def _budget_error(error: SystemError) -> BudgetExceededError | None:
@@ -262,10 +282,7 @@ def power_table(rider: Rider) -> tuple[FloatArray, FloatArray] | None:
     """
     most = rider.max_power_w
     if isinstance(most, PowerTable):
-        from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate takes a while to load
-
-        interpolant = PchipInterpolator(most.speed_mps, most.power_w)
-        return np.asarray(most.speed_mps, dtype=float), np.ascontiguousarray(interpolant.c.T, dtype=float)
+        return np.asarray(most.speed_mps, dtype=float), most.cubic.coefficients
     if callable(most):
         return None
     return np.array([0.0, 1.0]), np.array([[0.0, 0.0, 0.0, float(most)]])

@@ -11,7 +11,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -19,9 +18,7 @@ from numpy.typing import ArrayLike
 from optivelo.arrays import FloatArray
 from optivelo.bounds import MASS_KG, POWER_W, SPEED_MPS, WEIGHT_N, WORK_J
 from optivelo.errors import InputError
-
-if TYPE_CHECKING:
-    from scipy.interpolate import PchipInterpolator
+from optivelo.model.pchip import PiecewiseCubic, pchip_coefficients
 
 __all__ = ["PowerTable", "Rider"]
 
@@ -71,15 +68,14 @@ class PowerTable:
         return cls(v, p)
 
     @cached_property
-    def _interpolant(self) -> PchipInterpolator:
-        from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate takes a while to load
-
-        return PchipInterpolator(self.speed_mps, self.power_w)
+    def cubic(self) -> PiecewiseCubic:
+        """The PCHIP through the table (:func:`~optivelo.model.pchip.pchip_coefficients`), ``v`` [m/s] to ``N`` [W]."""
+        return PiecewiseCubic(self.speed_mps, pchip_coefficients(self.speed_mps, self.power_w))
 
     def __call__(self, speed_mps: FloatArray) -> FloatArray:
         """``N(v)`` [W] at the speeds [m/s]."""
         v = np.clip(np.asarray(speed_mps, dtype=float), self.speed_mps[0], self.speed_mps[-1])
-        return np.asarray(self._interpolant(v), dtype=float)
+        return self.cubic.value(v)
 
 
 @dataclass(frozen=True)

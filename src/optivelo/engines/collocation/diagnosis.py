@@ -6,7 +6,6 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
-from scipy.integrate import trapezoid
 
 from optivelo.engines.collocation.options import SPEED_TOLERANCE_MPS
 from optivelo.engines.collocation.transcription import critical_power
@@ -148,7 +147,7 @@ def _fastest_within_limit_s(problem: Problem) -> float:
     x = problem.course.distance_m
     full = boundary_arc(problem, forward=True, power_setting=1.0).speed(x)
     speed = np.minimum(limit(x), np.where(np.isnan(full), np.inf, full))
-    return float(trapezoid(1.0 / speed, x))
+    return float(np.trapezoid(1.0 / speed, x))
 
 
 def ipopt_failure(

@@ -12,7 +12,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.integrate import trapezoid
 from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
@@ -746,7 +745,7 @@ def _guess_speed(problem: Problem) -> float:
     def surplus(v: float) -> float:
         drag, rolling, _ = problem.forces(inputs, np.full(grid.shape, v))
         budget = min(objective.target, sustainable_energy_j(problem, course.length_m / v))
-        return float(trapezoid(drag + rolling, grid)) + fixed - budget
+        return float(np.trapezoid(drag + rolling, grid)) + fixed - budget
 
     if surplus(floor) >= 0.0:
         return floor
