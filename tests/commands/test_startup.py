@@ -124,3 +124,31 @@ def test_a_bad_rider_file_is_told_before_the_engines_or_the_readers_load(
         f"assert {told!r} in err.getvalue(), err.getvalue()\n"
     )
     assert [name for name in heavy_modules_after(code) if name not in ("numpy", "optivelo.model")] == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", [["--time", "1:30:00"], ["--energy", "611.608kJ"]])
+def test_a_plan_of_a_recorded_course_loads_no_scipy_optimize_integrate_or_interpolate(
+    tmp_path: Path, target: list[str]
+) -> None:
+    """Problems 1 and 2 of a 41 km recording from standing plan without scipy.optimize, .integrate or .interpolate.
+
+    Those took some 0.2 s to load (scipy.optimize above all, which scipy.integrate and scipy.interpolate
+    bring): the fields' PCHIP is :mod:`optivelo.model.pchip`, the launch from standing compiled, and the
+    roots of the first guess and the constant-power baseline :mod:`optivelo.brent`'s.
+    """
+    rider = tmp_path / "rider.toml"
+    rider.write_text("[rider]\nmass_kg = 80\nmax_power_w = 900\n[resistance]\ncda_m2 = 0.3\ncrr = 0.004\n")
+    course = Path(__file__).parent.parent / "data" / "corpus" / "Edge810-Vector-2013-08-16-15-35-10.fit"
+    arguments = ["plan", str(course), "--rider", str(rider), *target, "--json", str(tmp_path / "plan.json")]
+    code = (
+        "import contextlib, io, json, sys\n"
+        "from optivelo.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        f"    assert main({arguments!r}) == 0\n"
+        "names = ('scipy.optimize', 'scipy.integrate', 'scipy.interpolate')\n"
+        "print(json.dumps([name for name in names if name in sys.modules]))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    assert json.loads(result.stdout.splitlines()[-1]) == []
+    assert json.loads((tmp_path / "plan.json").read_text())["time_s"] > 0.0

@@ -166,3 +166,32 @@ def test_a_joined_plan_whose_balance_of_w_prime_fails_is_not_returned(monkeypatc
     problem = _short_climb_from_standing()
     with pytest.raises(VerificationError, match="forced by the test"):
         ov.solve(problem, "collocation")
+
+
+@pytest.mark.parametrize("slope", [0.0, 0.06, -0.04])
+def test_the_compiled_launch_to_the_floor_is_the_python_launch(slope: float) -> None:
+    """``standing_launch`` of a rider without W' (compiled, within the first cell) against the Python launch in time.
+
+    The Python launch (:func:`~optivelo.ride.simulate.integrate_state` from 0 m/s, in time, then in distance) is
+    what it replaced: the point and the state where the speed reaches the floor agree to within its tolerances.
+    """
+    from optivelo.engines.launch import standing_launch
+    from optivelo.ride.fixed_laws import prepared_course
+    from optivelo.ride.simulate import STALL_SPEED_MPS, integrate_state
+
+    x = np.linspace(0.0, 2000.0, 201)
+    course = ov.Course.from_samples(x, slope * x + 3.0 * np.sin(x / 150.0), resolution_m=10.0)
+    problem = paper_problem(course=course, boundary=ov.Boundary(0.0, 8.0, 2.0),
+                            objective=ov.Objective.min_energy(400.0, free_end_speed=True))  # fmt: skip
+    stop_m, state, rest = standing_launch(problem)
+    assert prepared_course(problem).launch(2.0) == (stop_m, pytest.approx(state, rel=0.0))  # the compiled one ran
+    solution, python_stop_m, reason, _, _ = integrate_state(
+        problem, 0.0, 2000.0, np.zeros(5), lambda x, v: problem.rider.max_power_at(v), floor_mps=STALL_SPEED_MPS,
+        cap_mps=2.0,
+    )  # fmt: skip
+    assert reason == "cap"
+    assert stop_m == pytest.approx(python_stop_m, rel=1e-8)
+    assert state == pytest.approx(np.asarray(solution(python_stop_m)), rel=1e-8, abs=1e-8)
+    assert state[0] == pytest.approx(2.0, rel=1e-12)
+    assert rest.course.start_m == stop_m
+    assert rest.objective.target == pytest.approx(400.0 - state[1], rel=1e-12)

@@ -295,7 +295,7 @@ def _course_reading(args: argparse.Namespace) -> ForkedCall[CourseSamples] | Non
     """
     if Path(args.course).suffix.lower() == ".csv":
         return None
-    # needed on both sides (the elevation's banded solves; numba's BLAS, scipy.optimize): loaded once, before the fork
+    # needed on both sides (the elevation's banded solves; numba's BLAS): loaded once, before the fork
     import scipy.linalg  # noqa: F401
 
     from optivelo.commands.overlap import ForkedCall

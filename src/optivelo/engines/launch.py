@@ -4,7 +4,10 @@ From standing (``v_A = 0``) every optimal ride sets off at full power: below the
 cruise speed the switching function calls for ``eta = 1`` (paper, Appendix), and
 below the floor ``v_min`` no other control is admissible anyway. So the first
 stretch is known before any solve: full power from 0 m/s until the speed reaches
-the floor (a few centimetres; integrated in time, :func:`~optivelo.ride.simulate.integrate_state`).
+the floor (a few centimetres; integrated in time by the compiled launch of
+:meth:`~optivelo.ride.fixed_laws.FixedLawCourse.launch` within the first cell, else --
+a critical-power rider, whose launch spends W', or ``N(v)`` given as a function -- by
+:func:`~optivelo.ride.simulate.integrate_state`).
 :func:`solve_from_standing` solves the rest of the course from there with the
 engine given -- from the floor at the point reached, with the time or energy left
 (and for a critical-power rider the W' left) -- and joins the two into one plan
@@ -24,6 +27,7 @@ from optivelo.arrays import FloatArray
 from optivelo.errors import InfeasibleError, NotAdmissibleError
 from optivelo.model.problem import Objective, Problem
 from optivelo.ride.domain import check_slowest_time
+from optivelo.ride.fixed_laws import prepared_course
 from optivelo.ride.plan import Phase, Plan, profile_from_table
 from optivelo.ride.simulate import (
     LAUNCH_SPEED_MPS,
@@ -134,6 +138,10 @@ def standing_launch(problem: Problem) -> tuple[float, FloatArray, Problem]:
         return rider.max_power_at(speed_mps)
 
     target = max(floor, _ABOVE_LAUNCH * LAUNCH_SPEED_MPS)  # the integration in distance takes over above 1 m/s
+    launched = None if rider.has_w_prime else prepared_course(problem).launch(target)
+    if launched is not None:  # the compiled launch, within the first cell
+        stop, launch = launched
+        return stop, launch, _rest_problem(problem, stop, launch, 0.0)
     solution, stop, reason, _, _ = integrate_state(
         problem, course.start_m, course.end_m, [0.0, 0.0, 0.0, 0.0, 0.0], power,
         floor_mps=STALL_SPEED_MPS, cap_mps=target,

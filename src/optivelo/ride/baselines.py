@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from optivelo.arrays import FloatArray
+from optivelo.brent import brentq
 from optivelo.errors import InfeasibleError
 from optivelo.model.problem import Problem
 from optivelo.ride.arcs import SPEED_CAP_MPS
@@ -153,8 +154,6 @@ def constant_power_for_energy(problem: Problem, energy_j: float, guess_w: float)
         halves the power at most, and the rides from :data:`_BRACKET_STEPS` steps
         still spend more, or the ride stalls on a climb).
     """
-    from scipy.optimize import brentq
-
     rides: dict[float, Baseline] = {}
 
     def ride(power_w: float) -> Baseline:
@@ -176,7 +175,7 @@ def constant_power_for_energy(problem: Problem, energy_j: float, guess_w: float)
     low, high = bracket
     if low == high or excess(high) == 0.0:
         return ride(high)
-    return ride(float(brentq(excess, low, high, rtol=_POWER_RTOL)))
+    return ride(brentq(excess, low, high, rtol=_POWER_RTOL))
 
 
 def _newton_bracket(

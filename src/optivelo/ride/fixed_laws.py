@@ -249,7 +249,7 @@ class FixedLawCourse:
         x = problem.course.distance_m
         state = np.array([speed, 0.0, 0.0, 0.0, 0.0])
         if self._table is not None and speed == 0.0 and law != HOLD_SPEED:
-            launched = self._launch(law, power_w)
+            launched = self.launch(LAUNCH_SPEED_MPS, law, power_w)
             if launched is not None:
                 start_m, state = launched
                 return _frozen(self._ride_cells(law, power_w, state, start_m, floor_mps, cap_mps, np.zeros((5, 1))))
@@ -270,22 +270,30 @@ class FixedLawCourse:
             early, start_m = state[:, None], float(x[0])
         return _frozen(self._ride_cells(law, power_w, state, start_m, floor_mps, cap_mps, early))
 
-    def _launch(self, law: str, power_w: float) -> tuple[float, FloatArray] | None:
-        """From standing to :data:`~optivelo.ride.simulate.LAUNCH_SPEED_MPS`, compiled: where [m] and the state.
+    def launch(self, speed_mps: float, law: str = FULL_POWER, power_w: float = 0.0) -> tuple[float, FloatArray] | None:
+        """From standing to ``speed_mps`` [m/s] in the first cell, compiled: where [m] and the state there.
 
-        ``None`` where the compiled launch does not reach that speed within the
-        first cell (the Python launch then decides).
+        The kernel's launch in time (:func:`~optivelo.ride.dopri_kernel.launch`), under
+        :data:`FULL_POWER` or :data:`CONSTANT_POWER` at ``power_w`` [W].
+
+        Returns
+        -------
+        tuple or None
+            Where the speed is reached [m] and ``(v, t, E, W_D, W_F)`` there; ``None``
+            where ``N(v)`` is not a number or a table (:attr:`compiled`), or the rider does
+            not reach the speed within the first cell (the Python launch then decides).
         """
         from optivelo.ride import dopri_kernel
 
-        assert self._table is not None
+        if self._table is None:
+            return None
         start, width, _ = self._grid
         if self._first_rows is None:
             self._first_rows = self._stage_inputs(start[:1], width[:1])[0]
         code = dopri_kernel.LAW_SETTING if law == FULL_POWER else dopri_kernel.LAW_CONSTANT_POWER
         handover, reached = dopri_kernel.launch(
             self._first_rows, float(width[0]), self.problem.rider.mass_kg, *self._table, code, float(power_w),
-            LAUNCH_SPEED_MPS, dopri_kernel.LAUNCH_STEPS,
+            float(speed_mps), dopri_kernel.LAUNCH_STEPS,
         )  # fmt: skip
         if not reached:
             return None

@@ -12,9 +12,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from optivelo.arrays import FloatArray
+from optivelo.brent import brentq
 from optivelo.budget import raise_if_spent, remaining_s
 from optivelo.engines.bounds import full_power_sweep
 from optivelo.engines.collocation.options import CollocationOptions
@@ -751,7 +751,7 @@ def _guess_speed(problem: Problem) -> float:
         return floor
     if surplus(SPEED_CAP_MPS) <= 0.0:
         return SPEED_CAP_MPS
-    return float(brentq(surplus, floor, SPEED_CAP_MPS, xtol=1e-6))
+    return brentq(surplus, floor, SPEED_CAP_MPS, xtol=1e-6)
 
 
 def limit_bound_mps(problem: Problem, mesh: FloatArray) -> FloatArray | None:
