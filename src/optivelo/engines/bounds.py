@@ -151,8 +151,9 @@ def full_power_sweep(problem: Problem, power_w: float | None = None) -> FullPowe
         k1 = rate(k, u)
         k2 = rate(k + 1, u + 0.5 * h * k1)
         k3 = rate(k + 1, u + 0.5 * h * k2)
-        u_next = u + h * (k1 + 2.0 * (k2 + k3) + rate(k + 2, u + h * k3)) / 6.0
-        middle = max(u + h * (5.0 * k1 + 4.0 * k2 - k3 + rate(k + 2, u + h * k3)) / 24.0, 0.0) ** (1.0 / 3.0)
+        k4 = rate(k + 2, u + h * k3)
+        u_next = u + h * (k1 + 2.0 * (k2 + k3) + k4) / 6.0
+        middle = max(u + h * (5.0 * k1 + 4.0 * k2 - k3 + k4) / 24.0, 0.0) ** (1.0 / 3.0)
         ahead = max(u_next, 0.0) ** (1.0 / 3.0)
         behind = max(u, 0.0) ** (1.0 / 3.0)
         # a fall through the floor stops the ride; a standing start rises through it; a stop within the step too
