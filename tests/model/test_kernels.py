@@ -33,6 +33,16 @@ def test_a_constant_power_has_no_slope() -> None:
     assert max_power_slope(12.0, *table) == 0.0
 
 
+def test_a_constant_power_is_the_cubics_value_to_the_bit_and_nan_where_the_speed_is() -> None:
+    """The constant's shortcut returns what the piecewise cubic evaluates to (Horner's rule, clamped)."""
+    knots, coefficients = power_table(ov.Rider(75.0, 906.0)) or (np.empty(0), np.empty((0, 4)))
+    c0, c1, c2, c3 = coefficients[0].tolist()
+    for speed in (-3.0, -0.0, 0.0, 0.5, 1.0, 12.0, 50.0, float("inf"), -float("inf")):
+        t = min(max(speed, knots[0]), knots[-1]) - knots[0]
+        assert max_power(speed, knots, coefficients).hex() == (((c0 * t + c1) * t + c2) * t + c3).hex()
+    assert np.isnan(max_power(float("nan"), knots, coefficients))
+
+
 def approx(value: float) -> object:
     return pytest.approx(value, rel=1e-12, abs=1e-9)
 

@@ -11,7 +11,9 @@ speed; :func:`dopri_steps` takes independent steps (the state between the cells'
 ends). :func:`law_cells` rides cells under a fixed law other than ``eta N(v)``: a
 constant power, or the speed held with the brakes (:mod:`~optivelo.ride.fixed_laws`);
 :func:`launch` starts such a ride from standing, in time.
-This is not the verification's integrator (:mod:`~optivelo.ride.rk4_kernel`).
+This is not the verification's integrator (:mod:`~optivelo.ride.rk4_kernel`). A stage's ``N(v)`` is
+:func:`~optivelo.model.kernels.max_power`'s, taken into this module's compiled code: its on-disk
+cache is this file's, so a change there is seen here once this file changes too.
 """
 
 from __future__ import annotations

@@ -24,7 +24,9 @@ there and rides again until the positions it evaluated are the positions ridden.
 Compiled by numba as :mod:`optivelo.model.kernels` is; :data:`python_ride_cells`
 and :data:`python_launch` are the plain loops, the references the compiled ones
 are tested against. Import this module only where it is used: numba takes a
-while to load.
+while to load. A stage's ``N(v)`` is :func:`~optivelo.model.kernels.max_power`'s (a constant
+one off the chain of dependent stages), taken into this module's compiled code: its on-disk
+cache is this file's, so a change there is seen here once this file changes too.
 """
 
 from __future__ import annotations

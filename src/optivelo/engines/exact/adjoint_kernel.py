@@ -13,6 +13,8 @@ brakes, the adjoint ``p``) and the exit onto the cruise arc ``v - V(x)`` with it
 A brake force in the inputs' last column brakes the arc (:mod:`~optivelo.engines.exact.brakes`).
 The caller splits the cells whose error exceeds the tolerance and finds the event
 inside its cell on the dense output. Import this module only where it is used: numba takes a while to load.
+A stage's ``N(v)`` is :func:`~optivelo.model.kernels.max_power`'s, taken into this module's compiled code:
+its on-disk cache is this file's, so a change there is seen here once this file changes too.
 """
 
 from __future__ import annotations

@@ -289,17 +289,24 @@ class MieleFamily:
     ) -> tuple[FloatArray, FloatArray]:
         """Power [W] and power setting [-] that hold the cruise arc (eq. 8 solved for eta), at sorted ``x`` [m]."""
         problem = self.problem
-        if problem.is_uniform:  # V, D and F constant: R varies with the grade alone
-            speed = float(v[0])
-            drag, rolling = self.uniform_forces(speed)
-            grade = self.column_at(x, "grade") if inputs is None else inputs.grade
-            weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, grade)
-            power = v * (drag + rolling + weight)
-            return power, power / self.uniform_max_power(speed)
+        if problem.is_uniform:
+            return self.uniform_setting(v, self.column_at(x, "grade") if inputs is None else inputs.grade)
         inputs = self.inputs_at(x) if inputs is None else inputs
         slope = self.cruise_law(multiplier).slope(x)
         power = v * (problem.resistance_n(inputs, v) + problem.rider.mass_kg * v * slope)
         return power, power / problem.rider.max_power(v)
+
+    def uniform_setting(self, v: FloatArray, grade: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`setting_on_cruise` on a uniform problem, from the cruise speeds [m/s] and the grades [-] at the nodes.
+
+        ``V``, ``D`` and ``F`` are constant: ``R`` varies with the grade alone, the one input it needs.
+        """
+        problem = self.problem
+        speed = float(v[0])
+        drag, rolling = self.uniform_forces(speed)
+        weight = dynamics.weight_component_n(problem.rider.mass_kg, problem.gravity_mps2, grade)
+        power = v * (drag + rolling + weight)
+        return power, power / self.uniform_max_power(speed)
 
     def holds_on_grid(self, speed_mps: float) -> bool:
         """On a uniform problem, whether the cruise at ``speed_mps`` needs ``eta`` in [0, 1] at every grid node.

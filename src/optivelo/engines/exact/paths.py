@@ -182,6 +182,10 @@ class CruiseFamily(Protocol):
         """Power [W] and power setting [-] that hold the cruise arc."""
         ...
 
+    def uniform_setting(self, v: FloatArray, grade: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Power [W] and power setting [-] that hold the cruise on a uniform problem, from ``V`` [m/s] and the grade."""
+        ...
+
     def holds_on_grid(self, speed_mps: float) -> bool:
         """On a uniform problem, whether a cruise at this speed [m/s] needs ``eta`` in [0, 1] at every grid node."""
         ...
@@ -412,13 +416,15 @@ class PathBuilder:
         dips = self._braked_dips(multiplier, a, b)
         x = self.nodes(a, b, np.concatenate((knots, dips)))  # the law's knots resolve V where it changes fast
         v = self._cruise_nodes(x, multiplier)
-        inputs = self.family.inputs_at(x)
-        _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
-        if problem.is_uniform:  # the grade and the elevation alone vary
+        if problem.is_uniform:  # the grade and the elevation alone vary: those columns, not all the inputs
+            grade, elevation = self.family.columns_at(x, ("grade", "elevation_m"))
+            _, setting = self.family.uniform_setting(v, grade)
             elapsed, drag_work, rolling_work = self._uniform_cruise_integrals(x, float(v[0]))
         else:
+            inputs = self.family.inputs_at(x)
+            _, setting = self.family.setting_on_cruise(x, v, multiplier, inputs)
             elapsed, drag_work, rolling_work = self._cruise_integrals(x, multiplier)
-        elevation = inputs.elevation_m
+            elevation = inputs.elevation_m
         self._check_setting(x, setting if dips.size == 0 else np.maximum(setting, 0.0))
         m = problem.rider.mass_kg
         climb = m * problem.gravity_mps2 * (elevation - elevation[0])
