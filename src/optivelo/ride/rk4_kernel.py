@@ -531,17 +531,33 @@ def split_cells(
 
 
 @compile_inlined
-def counted(sorted_values: FloatArray, x: float, equal: bool, guess: int) -> int:
-    """How many of ``sorted_values`` are below ``x`` (or equal to it, if ``equal``): ``numpy.searchsorted``.
+def counted_at_or_below(sorted_values: FloatArray, x: float, guess: int) -> int:
+    """How many of ``sorted_values`` are at or below ``x``: ``numpy.searchsorted(..., side="right")``.
 
-    ``side="right"`` if ``equal``, else ``"left"``; the search walks on from ``guess``
-    (for increasing ``x``), from the first value where ``guess`` is past the answer.
+    The search walks on from ``guess`` (for increasing ``x``), from the first value where
+    ``guess`` is past the answer. One helper per side: a side given as an argument costs the
+    walk a third of :func:`program_cells`' time.
     """
     k = guess
-    if k > 0 and (sorted_values[k - 1] >= x if not equal else sorted_values[k - 1] > x):
+    if k > 0 and sorted_values[k - 1] > x:
         k = 0
     n = sorted_values.size
-    while k < n and (sorted_values[k] <= x if equal else sorted_values[k] < x):
+    while k < n and sorted_values[k] <= x:
+        k += 1
+    return k
+
+
+@compile_inlined
+def counted_below(sorted_values: FloatArray, x: float, guess: int) -> int:
+    """How many of ``sorted_values`` are below ``x``: ``numpy.searchsorted(..., side="left")``.
+
+    The search walks on from ``guess`` as :func:`counted_at_or_below`'s does.
+    """
+    k = guess
+    if k > 0 and sorted_values[k - 1] >= x:
+        k = 0
+    n = sorted_values.size
+    while k < n and sorted_values[k] < x:
         k += 1
     return k
 
@@ -601,8 +617,8 @@ def program_cells(
     count = total = guess = first = past = 0
     vb = 0.0
     for i in range(start_m.size):  # the cells split at the knots inside, each part's number of equal parts
-        first = counted(knots_m, start_m[i] + knot_margin_m, True, first)
-        past = counted(knots_m, end_m[i] - knot_margin_m, False, max(past, first - 1))
+        first = counted_at_or_below(knots_m, start_m[i] + knot_margin_m, first)
+        past = counted_below(knots_m, end_m[i] - knot_margin_m, max(past, first - 1))
         pieces = max(past - first, 0) + 1
         a = start_m[i]
         for k in range(pieces):
