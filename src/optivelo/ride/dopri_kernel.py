@@ -417,16 +417,19 @@ def cell_states(
     count = ends_m.size
     if count == 0:
         for k in range(n):
-            result[:, k] = origin_state
+            for c in range(5):
+                result[c, k] = origin_state[c]
         return result
     index = np.searchsorted(ends_m, x) if forward else np.searchsorted(-ends_m, -x)
-    for k in range(n):
+    for k in range(n):  # element by element: a column's slice assignment per point takes several times as long
         s = x[k]
         i = min(index[k], count - 1)
         if s == origin_m:
-            result[:, k] = origin_state
+            for c in range(5):
+                result[c, k] = origin_state[c]
         elif ends_m[i] == s:
-            result[:, k] = end_states[i]
+            for c in range(5):
+                result[c, k] = end_states[i, c]
         else:
             for c in range(5):
                 result[c, k] = dense_value(s, i, c, starts_m, widths_m, start_states, step_ends, rates)
