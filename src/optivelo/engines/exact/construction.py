@@ -186,22 +186,21 @@ def _check_speed_limit(problem: Problem, path: CandidatePath) -> None:
 def _plan(problem: Problem, family: MieleFamily, path: CandidatePath, seconds: float) -> Plan:
     """Assemble the profile, phases and program of a path."""
     pieces = path.pieces
-    table = np.zeros((9, 1 + sum(piece.distance_m.size - 1 for piece in pieces)))  # x, state, P, eta, B
+    table = np.empty((9, 1 + sum(piece.distance_m.size - 1 for piece in pieces)))  # x, state, P, eta, B
+    table[8] = 0.0  # the brake force where no piece brakes; the pieces write the other rows in full
     offset = np.zeros((5, 1))  # what the pieces before add to t, E, W_D, W_F (not to v)
     end = 0
     for k, piece in enumerate(pieces):
-        state = piece.state + offset
         first = 0 if k == 0 else 1  # a piece's first node is the last one's end
-        power = piece.power_setting * problem.rider.max_power(state[0])
         columns = table[:, end : end + piece.distance_m.size - first]
         columns[0] = piece.distance_m[first:]
-        columns[1:6] = state[:, first:]
-        columns[6] = power[first:]
+        np.add(piece.state[:, first:], offset, out=columns[1:6])  # the state from A, written where it is kept
+        np.multiply(piece.power_setting[first:], problem.rider.max_power(columns[1]), out=columns[6])
         columns[7] = piece.power_setting[first:]
         if piece.brake_force_n is not None:
             columns[8] = piece.brake_force_n[first:]
         end += columns.shape[1]
-        offset = state[:, -1:].copy()
+        offset = piece.state[:, -1:] + offset
         offset[0] = 0.0
     phases = tuple(Phase(p.kind, p.start_m, p.end_m) for p in pieces)
     segments = tuple(_segment(p) for p in pieces)
