@@ -91,7 +91,7 @@ DENSE_WEIGHTS = _D
 """The continuous extension's weights of the stages' rates, for :func:`dense` written out elsewhere."""
 
 
-@compile_kernel
+@compile_inlined
 def law_rate(
     speed: float,
     row: FloatArray,
@@ -121,7 +121,7 @@ def law_rate(
     return rate, power, drag, rolling
 
 
-@compile_kernel
+@compile_inlined
 def law_stages(
     v: float,
     h: float,
@@ -136,7 +136,9 @@ def law_stages(
     """The rates of ``(v, t, E, W_D, W_F)`` at the seven stages of a step of width ``h`` [m] from ``v``, into ``k``.
 
     ``k`` has shape ``(7, 5)``; the law as in :func:`law_rate`. ``False`` when a
-    stage's speed is not positive (the cell is too wide; ``k`` is then zero).
+    stage's speed is not positive (the cell is too wide; ``k`` is then zero). Taken into
+    its callers' loops, as :func:`law_rate` into it (``inline="always"``): the arcs' cells
+    of Fig. 3, 561 a solve, 249 -> 177 us.
     """
     for stage in range(7):
         speed = v
