@@ -7,7 +7,7 @@ import pytest
 from scipy.interpolate import PchipInterpolator
 
 import optivelo as ov
-from optivelo.model.kernels import max_power, max_power_slope, merged_nodes, power_table
+from optivelo.model.kernels import max_power, max_power_slope, power_table
 from optivelo.model.rider import PowerTable
 
 SPEEDS = np.array([2.0, 6.0, 10.0, 15.0, 22.0])
@@ -62,19 +62,3 @@ def test_the_compiled_grid_positions_are_numpys_searchsorted_clipped_to_the_last
             x[int(rng.integers(0, x.size))] = np.nan
         expected = np.minimum(np.searchsorted(grid, x), grid.size - 1)
         np.testing.assert_array_equal(sorted_positions(grid, x), expected)
-
-
-def test_the_merged_nodes_are_numpys_sort_of_the_points_inside_less_those_too_close() -> None:
-    """The compiled merge against the numpy it replaced: points inside, sorted, a gap's neighbours dropped."""
-    rng = np.random.default_rng(7)
-    grid = np.linspace(0.0, 1000.0, 101)
-    gap = 1e-6
-    for _ in range(200):
-        a, b = np.sort(rng.uniform(-50.0, 1050.0, 2))
-        steps = rng.uniform(a - 20.0, b + 20.0, int(rng.integers(0, 40)))
-        steps = np.concatenate((steps, grid[rng.integers(0, grid.size, 3)], [a, b, a + 0.5 * gap]))[::-1]
-        candidates = np.concatenate((grid, steps))
-        inner = candidates[(candidates > a + gap) & (candidates < b - gap)]
-        nodes = np.sort(np.concatenate(([a], inner, [b])))
-        expected = nodes[np.concatenate(([True], np.diff(nodes) > gap))]
-        assert np.array_equal(merged_nodes(grid, steps, float(a), float(b), gap), expected)

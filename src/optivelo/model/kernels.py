@@ -34,7 +34,6 @@ __all__ = [
     "input_tables",
     "max_power",
     "max_power_slope",
-    "merged_nodes",
     "power_table",
     "sorted_positions",
     "speed_rate",
@@ -348,37 +347,3 @@ def sorted_positions(grid: FloatArray, x: FloatArray) -> NDArray[np.int64]:
             j += np.searchsorted(grid[j:], value)
         out[i] = min(j, last)
     return out
-
-
-@compile_kernel
-def merged_nodes(grid: FloatArray, steps: FloatArray, a: float, b: float, gap_m: float) -> FloatArray:
-    """``a``, the nodes of ``grid`` and the ``steps`` strictly between ``a + gap_m`` and ``b - gap_m``, and ``b`` [m].
-
-    Sorted, each within ``gap_m`` [m] of the one before it dropped (the differences taken
-    along the sorted points, as ``numpy.diff`` of them), in one compiled pass rather than a
-    dozen numpy calls. ``grid`` is sorted; ``steps`` in any order.
-    """
-    low, high = a + gap_m, b - gap_m
-    first = np.searchsorted(grid, low, side="right")
-    last = max(first, np.searchsorted(grid, high, side="left"))
-    points = np.empty(2 + last - first + steps.size)
-    points[0] = a
-    count = 1
-    for i in range(first, last):
-        if grid[i] > low and grid[i] < high:
-            points[count] = grid[i]
-            count += 1
-    for i in range(steps.size):
-        if steps[i] > low and steps[i] < high:
-            points[count] = steps[i]
-            count += 1
-    points[count] = b
-    ordered = np.sort(points[: count + 1])
-    kept = np.empty(ordered.size)
-    kept[0] = ordered[0]
-    size = 1
-    for i in range(1, ordered.size):
-        if ordered[i] - ordered[i - 1] > gap_m:
-            kept[size] = ordered[i]
-            size += 1
-    return kept[:size]

@@ -367,13 +367,14 @@ class PathBuilder:
 
     def nodes(self, a: float, b: float, steps: FloatArray) -> FloatArray:
         """Grid nodes and integrator steps strictly between ``a`` and ``b``, with both ends [m]."""
+        first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
+        last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
         if steps.size == 0 and b - a > 2.0 * _NODE_GAP_M:  # the grid's nodes alone, sorted already
-            first = int(np.searchsorted(self.grid, a + _NODE_GAP_M, side="right"))
-            last = int(np.searchsorted(self.grid, b - _NODE_GAP_M, side="left"))
             return np.concatenate(([a], self.grid[first:max(first, last)], [b]))
-        from optivelo.model.kernels import merged_nodes
-
-        return merged_nodes(self.grid, np.ascontiguousarray(steps, dtype=float), a, b, _NODE_GAP_M)
+        candidates = np.concatenate((self.grid[first:max(first, last)], steps))
+        inner = candidates[(candidates > a + _NODE_GAP_M) & (candidates < b - _NODE_GAP_M)]
+        nodes = np.sort(np.concatenate(([a], inner, [b])))
+        return nodes[np.concatenate(([True], np.diff(nodes) > _NODE_GAP_M))]  # a repeated node too: its gap is 0
 
     def arc_piece(self, arc: BoundaryArc, a: float, b: float) -> Piece:
         """A boundary arc between ``a`` and ``b`` [m] as a piece."""
