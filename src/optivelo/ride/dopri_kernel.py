@@ -11,7 +11,9 @@ speed; :func:`dopri_steps` takes independent steps (the state between the cells'
 ends). :func:`law_cells` rides cells under a fixed law other than ``eta N(v)``: a
 constant power, or the speed held with the brakes (:mod:`~optivelo.ride.fixed_laws`);
 :func:`launch` starts such a ride from standing, in time.
-This is not the verification's integrator (:mod:`~optivelo.ride.rk4_kernel`).
+This is not the verification's integrator (:mod:`~optivelo.ride.rk4_kernel`). A stage's ``N(v)`` is
+:func:`~optivelo.model.kernels.max_power`'s, taken into this module's compiled code: its on-disk
+cache is this file's, so a change there is seen here once this file changes too.
 """
 
 from __future__ import annotations
@@ -89,7 +91,7 @@ DENSE_WEIGHTS = _D
 """The continuous extension's weights of the stages' rates, for :func:`dense` written out elsewhere."""
 
 
-@compile_kernel
+@compile_inlined
 def law_rate(
     speed: float,
     row: FloatArray,
@@ -119,7 +121,7 @@ def law_rate(
     return rate, power, drag, rolling
 
 
-@compile_kernel
+@compile_inlined
 def law_stages(
     v: float,
     h: float,
@@ -134,7 +136,9 @@ def law_stages(
     """The rates of ``(v, t, E, W_D, W_F)`` at the seven stages of a step of width ``h`` [m] from ``v``, into ``k``.
 
     ``k`` has shape ``(7, 5)``; the law as in :func:`law_rate`. ``False`` when a
-    stage's speed is not positive (the cell is too wide; ``k`` is then zero).
+    stage's speed is not positive (the cell is too wide; ``k`` is then zero). Taken into
+    its callers' loops, as :func:`law_rate` into it (``inline="always"``): the arcs' cells
+    of Fig. 3, 561 a solve, 249 -> 177 us.
     """
     for stage in range(7):
         speed = v
@@ -415,16 +419,19 @@ def cell_states(
     count = ends_m.size
     if count == 0:
         for k in range(n):
-            result[:, k] = origin_state
+            for c in range(5):
+                result[c, k] = origin_state[c]
         return result
     index = np.searchsorted(ends_m, x) if forward else np.searchsorted(-ends_m, -x)
-    for k in range(n):
+    for k in range(n):  # element by element: a column's slice assignment per point takes several times as long
         s = x[k]
         i = min(index[k], count - 1)
         if s == origin_m:
-            result[:, k] = origin_state
+            for c in range(5):
+                result[c, k] = origin_state[c]
         elif ends_m[i] == s:
-            result[:, k] = end_states[i]
+            for c in range(5):
+                result[c, k] = end_states[i, c]
         else:
             for c in range(5):
                 result[c, k] = dense_value(s, i, c, starts_m, widths_m, start_states, step_ends, rates)
