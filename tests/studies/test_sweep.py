@@ -132,6 +132,16 @@ def test_forked_workers_give_the_same_table(sequential: pd.DataFrame, monkeypatc
     assert_same_table(parallel, sequential)
 
 
+@pytest.mark.usefixtures("forks")
+def test_forked_workers_keep_their_freed_memory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sweep_module, "_Joblib", _Refused)
+    monkeypatch.setattr(sweep_module, "keep_freed_memory", lambda: (tmp_path / str(os.getpid())).touch())
+    sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
+    started = sorted(int(path.name) for path in tmp_path.iterdir())
+    assert len(started) == 2, started  # each worker at its start
+    assert os.getpid() not in started  # not the sweeping process
+
+
 def _dying(*args: Any, **kwargs: Any) -> None:
     """A worker killed mid-batch (out of memory, a crash); at module level, so that a task of it pickles."""
     os._exit(1)
@@ -147,7 +157,7 @@ def test_a_forked_worker_that_dies_fails_the_sweep(monkeypatch: pytest.MonkeyPat
 def test_the_fork_tests_run_in_a_fresh_process_where_threads_run_here() -> None:
     """In the whole suite other tests leave threads running and the fork tests skip: they run in a child pytest."""
     output = fork_tests_in_a_child(__file__, "forked_worker", can_fork())
-    assert "2 passed" in output, output
+    assert "3 passed" in output, output
 
 
 def test_joblib_gives_the_same_table_while_another_thread_runs(

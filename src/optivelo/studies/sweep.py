@@ -60,7 +60,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.text import Text
 
 from optivelo.errors import InputError, OptiveloError
-from optivelo.forking import can_fork
+from optivelo.forking import can_fork, keep_freed_memory
 from optivelo.scenario.loader import (
     SCHEMA,
     EarlierObjects,
@@ -523,6 +523,8 @@ class _Forked:
     :mod:`~optivelo.engines.exact.shared` tables with them. A worker that dies
     (killed, out of memory) fails the sweep with
     :class:`~concurrent.futures.process.BrokenProcessPool`, as joblib's would.
+    Each worker keeps the memory its solves free for the next
+    (:func:`~optivelo.forking.keep_freed_memory`): it lives for the sweep alone.
     """
 
     def __init__(self, workers: int) -> None:
@@ -540,7 +542,7 @@ class _Forked:
         if not batches:
             return
         context = multiprocessing.get_context("fork")
-        pool = ProcessPoolExecutor(min(self.workers, len(batches)), mp_context=context)
+        pool = ProcessPoolExecutor(min(self.workers, len(batches)), mp_context=context, initializer=keep_freed_memory)
         try:
             yield from pool.map(functools.partial(_solve_batch, scenario, method=method), batches)
         finally:  # on an error or ^C, the batches not started are dropped
