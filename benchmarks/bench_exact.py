@@ -19,7 +19,9 @@ Tables:
 * a steep course (:func:`steep`: 6 % grades, a coasting excursion around the descent);
 * a sweep of Fig. 3 variants (target times from 55 to 65 min, on one course: the exact engine
   shares its inputs and boundary arcs) on two worker processes forked after the kernels are
-  loaded (``--sweep``: this table alone).
+  loaded: the engine's own loop (400 variants), and the public sweep
+  ``optivelo.studies.sweep(..., n_jobs=2)`` of 1,000 variants after a warm-up sweep, with its
+  workers' CPU and minor page faults a variant (``--sweep``: this table alone).
 
 Each time is a median of ``--repeats`` solves, as wall time and as the process's CPU
 time (the closer measure of the work on a machine loaded by other jobs). Not a test:
@@ -43,6 +45,7 @@ one process, 54-61 -> 71-78 a second on the two forked workers (the cores shared
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -65,6 +68,7 @@ from bench_engines import hilly, machine
 
 GROWTH_POINTS = (1_000, 4_000, 16_000, 64_000, 256_000, 1_000_000)
 SWEEP_VARIANTS = 400
+PUBLIC_SWEEP_VARIANTS = 1_000
 
 
 def fig3(points: int) -> Problem:
@@ -222,11 +226,40 @@ def _solve_batch(times_s: list[float]) -> list[float]:
     return [solve_exact(replace(base, objective=replace(base.objective, time_s=t))).energy_j for t in times_s]
 
 
-def sweep_table() -> None:
-    """Fig. 3 variants on two worker processes forked after the kernels are loaded, and in this process alone."""
+PUBLIC_SWEEP = """
+import json, resource, sys, time
+import numpy as np
+from optivelo.studies.sweep import sweep
+scenario = {
+    "course": {"builtin": "maronski1994-fig2"},
+    "rider": {"weight_n": 750.0, "max_power_w": 906.0},
+    "resistance": {"drag_coefficient_kg_per_m": 0.189, "rolling_force_n": 5.0},
+    "boundary": {"start_speed_mps": 5.0 / 3.6, "end_speed_mps": 55.0 / 3.6},
+    "objective": {"kind": "min-energy", "time_s": 3600.0},
+}
+times = np.linspace(3300.0, 3900.0, int(sys.argv[1])).tolist()
+sweep(scenario, {"objective.time_s": times[:40]}, n_jobs=2)
+before = resource.getrusage(resource.RUSAGE_CHILDREN)
+start = time.perf_counter()
+frame = sweep(scenario, {"objective.time_s": times}, n_jobs=2)
+seconds = time.perf_counter() - start
+after = resource.getrusage(resource.RUSAGE_CHILDREN)
+assert (frame["status"] == "ok").all(), frame["status"].value_counts()
+cpu_s = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+print(json.dumps([len(times) / seconds, cpu_s / len(times), (after.ru_minflt - before.ru_minflt) / len(times)]))
+"""
+"""The public sweep of Fig. 3 (40 km at 10 m: 4,001 points) in a fresh interpreter, after a warm-up sweep:
+variants/s, and per variant its workers' CPU [s] and minor page faults (the workers end with the sweep, so
+their usage is the process's children's). Fresh, and importing the sweep alone, as a user's script would: the
+workers inherit the heap of the process that sweeps, and with it whether glibc's allocator hands the memory of
+each solve back to the system (``optivelo.forking.keep_freed_memory``); importing CasADi first, as this
+benchmark does, happens to set its thresholds high enough."""
+
+
+def engine_sweep(times: list[float]) -> float:
+    """The engine's own loop on two workers forked after the kernels are loaded [variants/s]."""
     import multiprocessing
 
-    times = np.linspace(3300.0, 3900.0, SWEEP_VARIANTS).tolist()
     batches = [times[i::8] for i in range(8)]
     _solve_batch(times[:2])  # load the kernels here: the workers are forked with them
     with multiprocessing.get_context("fork").Pool(2) as pool:
@@ -234,14 +267,33 @@ def sweep_table() -> None:
         start = time.perf_counter()
         results = pool.map(_solve_batch, batches, chunksize=1)
         seconds = time.perf_counter() - start
-    solved = sum(len(r) for r in results)
+    return sum(len(r) for r in results) / seconds
+
+
+def public_sweep(variants: int) -> tuple[float, float, float]:
+    """``optivelo.studies.sweep(..., n_jobs=2)`` of ``variants`` Fig. 3 variants (:data:`PUBLIC_SWEEP`)."""
+    done = subprocess.run(
+        [sys.executable, "-c", PUBLIC_SWEEP, str(variants)], capture_output=True, text=True, check=True
+    )
+    rate, cpu_s, faults = json.loads(done.stdout)
+    return rate, cpu_s, faults
+
+
+def sweep_table() -> None:
+    """Fig. 3 variants on two forked workers: the engine's own loop, and the public sweep; one process alone."""
+    rate, cpu_s, faults = public_sweep(PUBLIC_SWEEP_VARIANTS)
+    times = np.linspace(3300.0, 3900.0, SWEEP_VARIANTS).tolist()
+    engine = engine_sweep(times)
     start = time.process_time()
     _solve_batch(times[:40])
     sequential = 40 / (time.process_time() - start)
-    print("| sweep | variants | wall [s] | variants per second (wall) | one process, per CPU second |")
+    print("| Fig. 3, t_B from 55 to 65 min | variants | variants per second (wall) | workers' CPU a variant [ms] "
+          "| minor page faults a variant |")
     print("|---|---|---|---|---|")
-    print(f"| Fig. 3, t_B from 55 to 65 min, 2 forked workers | {solved} | {seconds:.2f} | {solved / seconds:.0f} | "
-          f"{sequential:.0f} |", flush=True)
+    print(f"| the engine's loop, 2 forked workers | {SWEEP_VARIANTS} | {engine:.0f} | | |")
+    print(f"| `optivelo.studies.sweep(..., n_jobs=2)`, after a warm-up sweep | {PUBLIC_SWEEP_VARIANTS} | {rate:.0f} | "
+          f"{1e3 * cpu_s:.2f} | {faults:.0f} |")
+    print(f"| the engine's loop in one process, per CPU second | 40 | {sequential:.0f} | | |", flush=True)
 
 
 def main() -> None:
