@@ -12,6 +12,7 @@ from numpy.testing import assert_allclose
 
 import optivelo as ov
 from optivelo import InputError, load_scenario, solve_scenario
+from optivelo.scenario import loader
 from optivelo.scenario.loader import EarlierObjects
 
 # The data of the paper's Fig. 3 (Maroński 1994): 40 km cosine route in 1 h, still air.
@@ -242,6 +243,32 @@ def test_earlier_objects_are_taken_again_for_the_same_sections_only() -> None:
     assert cornering.course is not first.course
     with pytest.raises(InputError, match=r"rider\.weight_n"):
         load_scenario(paper({"rider.weight_n": -1.0}), earlier)
+
+
+def test_earlier_objects_hold_the_ones_used_last(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(loader, "MAX_EARLIER_OBJECTS", 4)  # one scenario's course, rider, resistance and wind
+    earlier = EarlierObjects()
+    first = load_scenario(paper(), earlier)
+    heavier = load_scenario(paper({"rider.weight_n": 800}), earlier)  # a rider and a resistance more: two dropped
+    assert heavier.course is first.course
+    assert heavier.wind is first.wind
+    again = load_scenario(paper(), earlier)
+    assert again.course is first.course  # used by the second scenario: kept
+    assert again.rider is not first.rider  # the least recently used: dropped, built again
+    assert again.rider.mass_kg == first.rider.mass_kg
+    assert again.resistance is not first.resistance
+
+
+def test_a_resistance_is_taken_again_only_on_a_course_of_the_same_sections(tmp_path: Path) -> None:
+    earlier = EarlierObjects()
+    light = flat_csv(tmp_path / "light.csv", drag_coefficient_kg_per_m=0.2)
+    heavy = flat_csv(tmp_path / "heavy.csv", drag_coefficient_kg_per_m=0.3)
+    on_light = load_scenario(flat_scenario(light, resistance={"rolling_force_n": 5.0}), earlier)
+    on_heavy = load_scenario(flat_scenario(heavy, resistance={"rolling_force_n": 5.0}), earlier)
+    assert on_heavy.resistance.drag_coefficient_kg_per_m.constant_value == 0.3  # its own course's column
+    assert load_scenario(flat_scenario(light, resistance={"rolling_force_n": 5.0}), earlier).resistance is (
+        on_light.resistance
+    )
 
 
 def test_cda_with_standard_air(tmp_path: Path) -> None:

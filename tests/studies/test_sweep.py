@@ -27,6 +27,7 @@ from optivelo.commands import sweep as command
 from optivelo.forking import can_fork
 from optivelo.io import bundled_course_path, read_course
 from optivelo.outputs.plotting import plot_sweep
+from optivelo.scenario import loader
 from optivelo.studies.sweep import OUTPUT_COLUMNS, TIMING_COLUMNS, default_batch_size, sweep, variants
 from tests.helpers import fork_tests_in_a_child
 
@@ -142,6 +143,25 @@ def test_forked_workers_keep_their_freed_memory(tmp_path: Path, monkeypatch: pyt
     assert os.getpid() not in started  # not the sweeping process
 
 
+@pytest.mark.usefixtures("forks")
+def test_forked_workers_build_the_course_once_for_all_their_batches(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sweep_module, "_Joblib", _Refused)
+    build = loader._limited_course
+
+    def counted(*args: Any) -> Any:
+        with (tmp_path / str(os.getpid())).open("a") as builds:
+            builds.write("course\n")
+        return build(*args)
+
+    monkeypatch.setattr(loader, "_limited_course", counted)
+    sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)  # the first variant here, three batches on two workers
+    builds = {int(path.name): path.read_text().count("course") for path in tmp_path.iterdir()}
+    assert builds.pop(os.getpid()) == 1
+    assert list(builds.values()) == [1] * len(builds), builds  # each worker once, whatever its batches
+
+
 def _dying(*args: Any, **kwargs: Any) -> None:
     """A worker killed mid-batch (out of memory, a crash); at module level, so that a task of it pickles."""
     os._exit(1)
@@ -157,7 +177,7 @@ def test_a_forked_worker_that_dies_fails_the_sweep(monkeypatch: pytest.MonkeyPat
 def test_the_fork_tests_run_in_a_fresh_process_where_threads_run_here() -> None:
     """In the whole suite other tests leave threads running and the fork tests skip: they run in a child pytest."""
     output = fork_tests_in_a_child(__file__, "forked_worker", can_fork())
-    assert "3 passed" in output, output
+    assert "4 passed" in output, output
 
 
 def test_joblib_gives_the_same_table_while_another_thread_runs(

@@ -29,6 +29,7 @@ import math
 import numbers
 import os
 import tomllib
+from collections import OrderedDict
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -67,6 +68,7 @@ if TYPE_CHECKING:
 __all__ = [
     "BUILTIN_COURSES",
     "DEFAULT_RESOLUTION_M",
+    "MAX_EARLIER_OBJECTS",
     "SCHEMA",
     "EarlierObjects",
     "check_keys",
@@ -83,6 +85,10 @@ _T = TypeVar("_T")
 
 DEFAULT_RESOLUTION_M = 10.0
 """Grid step of a built-in course unless ``course.resolution_m`` is given [m]."""
+
+MAX_EARLIER_OBJECTS = 64
+"""Objects an :class:`EarlierObjects` holds [-]: the course, rider, resistance and wind of 16 scenarios that share
+none of them (a sweep's batch), more where they share some."""
 
 MAX_WIND_SPEED_MPS = 40.0
 """Largest wind speed a scenario may give [m/s] (a hurricane)."""
@@ -187,7 +193,7 @@ def load_scenario(source: ScenarioSource, earlier: EarlierObjects | None = None)
     boundary, free_end_speed = _boundary(sections["boundary"], rider)
     objective = _objective(sections["objective"], free_end_speed)
     objective.check_rider(rider)
-    resistance_key = ("resistance", _key(data, "resistance"), id(course), rider.mass_kg)
+    resistance_key = ("resistance", _key(data, "resistance"), course_key, rider.mass_kg)
     problem = Problem(
         course=course,
         rider=rider,
@@ -210,19 +216,25 @@ class EarlierObjects:
     checks) and lets the exact engine find the inputs and boundary arcs it made for
     them (:mod:`~optivelo.engines.exact.shared`, which finds them by identity). An
     object is taken again only for the same sections (equal ``repr``) and, for the
-    course and the resistance, the same objects they depend on: the problem is the
-    same as read afresh. Every object built is held, so keep one for a batch of
-    scenarios, not for ever.
+    course and the resistance, the same sections of the objects they depend on: the
+    problem is the same as read afresh. The :data:`MAX_EARLIER_OBJECTS` objects used
+    last are held, the least recently used dropped first, so one may serve scenario
+    after scenario (a sweep's worker keeps one for all its variants).
     """
 
     def __init__(self) -> None:
-        self._objects: dict[tuple[Any, ...], Any] = {}
+        self._objects: OrderedDict[tuple[Any, ...], Any] = OrderedDict()
 
     def take(self, key: tuple[Any, ...], build: Callable[[], _T]) -> _T:
-        """The object built for ``key``, built by ``build`` the first time."""
-        if key not in self._objects:
-            self._objects[key] = build()
-        kept: _T = self._objects[key]
+        """The object built for ``key``, built by ``build`` the first time (or again once dropped)."""
+        objects = self._objects
+        if key in objects:
+            objects.move_to_end(key)
+        else:
+            objects[key] = build()
+            while len(objects) > MAX_EARLIER_OBJECTS:
+                objects.popitem(last=False)
+        kept: _T = objects[key]
         return kept
 
 

@@ -274,8 +274,28 @@ def _solve_batch(scenario_dict: Mapping[str, Any], rows: Sequence[Row], method: 
     list of dict
         Per variant, the values of :data:`OUTPUT_COLUMNS`.
     """
-    earlier = EarlierObjects()
+    earlier = EarlierObjects() if _WORKER_OBJECTS is None else _WORKER_OBJECTS
     return [_solve_variant(scenario_dict, row, method, earlier=earlier) for row in rows]
+
+
+_WORKER_OBJECTS: EarlierObjects | None = None
+"""In a forked worker, the objects of the variants of its earlier batches (:func:`_start_worker`); elsewhere
+``None``, and each batch builds its own (joblib's and Dask's workers outlive the sweep)."""
+
+
+def _start_worker() -> None:
+    """Start a forked worker, which lives for the sweep alone: it keeps freed memory and its variants' objects.
+
+    The memory its solves free, for the next (:func:`~optivelo.forking.keep_freed_memory`); the objects of its
+    variants, for its next batches (an :class:`~optivelo.scenario.loader.EarlierObjects` for the sweep).
+
+    Measured 2026-12-18 on 1,000 Fig. 3 variants (t_B from 55 to 65 min) on 2 workers: the memory, 405-509 minor
+    page faults a variant down to 9, 5.1-6.5 ms of CPU a variant down to 3.8-4.2; the objects, the first variant
+    of each batch of 16 (a new course, its inputs and boundary arcs made again) 5.2 ms against 3.8 ms.
+    """
+    global _WORKER_OBJECTS
+    keep_freed_memory()
+    _WORKER_OBJECTS = EarlierObjects()
 
 
 def _solve_variant(
@@ -523,8 +543,8 @@ class _Forked:
     :mod:`~optivelo.engines.exact.shared` tables with them. A worker that dies
     (killed, out of memory) fails the sweep with
     :class:`~concurrent.futures.process.BrokenProcessPool`, as joblib's would.
-    Each worker keeps the memory its solves free for the next
-    (:func:`~optivelo.forking.keep_freed_memory`): it lives for the sweep alone.
+    Each worker keeps the memory its solves free and the objects of its
+    variants for its next batches (:func:`_start_worker`): it lives for the sweep alone.
     """
 
     def __init__(self, workers: int) -> None:
@@ -542,7 +562,7 @@ class _Forked:
         if not batches:
             return
         context = multiprocessing.get_context("fork")
-        pool = ProcessPoolExecutor(min(self.workers, len(batches)), mp_context=context, initializer=keep_freed_memory)
+        pool = ProcessPoolExecutor(min(self.workers, len(batches)), mp_context=context, initializer=_start_worker)
         try:
             yield from pool.map(functools.partial(_solve_batch, scenario, method=method), batches)
         finally:  # on an error or ^C, the batches not started are dropped
