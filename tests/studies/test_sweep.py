@@ -144,7 +144,7 @@ def test_forked_workers_keep_their_freed_memory(tmp_path: Path, monkeypatch: pyt
 
 
 @pytest.mark.usefixtures("forks")
-def test_forked_workers_build_the_course_once_for_all_their_batches(
+def test_forked_workers_take_the_course_of_the_first_variant_for_all_their_batches(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(sweep_module, "_Joblib", _Refused)
@@ -158,8 +158,16 @@ def test_forked_workers_build_the_course_once_for_all_their_batches(
     monkeypatch.setattr(loader, "_limited_course", counted)
     sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)  # the first variant here, three batches on two workers
     builds = {int(path.name): path.read_text().count("course") for path in tmp_path.iterdir()}
-    assert builds.pop(os.getpid()) == 1
-    assert list(builds.values()) == [1] * len(builds), builds  # each worker once, whatever its batches
+    assert builds == {os.getpid(): 1}  # built here for the first variant, and the workers forked with it
+
+
+def test_a_sweep_in_this_process_builds_the_course_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    build = loader._limited_course
+    builds: list[object] = []
+    monkeypatch.setattr(loader, "_limited_course", lambda *args: builds.append(build(*args)) or builds[-1])
+    frame = sweep(SCENARIO, GRID, n_jobs=1, batch_size=1)  # four variants, three batches after the first
+    assert len(builds) == 1
+    assert frame["status"].tolist() == ["ok" if feasible else "InfeasibleError" for feasible in FEASIBLE]
 
 
 def _dying(*args: Any, **kwargs: Any) -> None:

@@ -195,10 +195,11 @@ def sweep(
     if not rows:
         return _table(inputs, rows, [])
     shipped = [_anchored_row(row, directory) for row in rows]
+    earlier = EarlierObjects()  # the sweep's objects, in this process and the forked workers
     with _progress_bar(len(rows), progress) as advance:
-        outcomes = [_solve_variant(base, shipped[0], method, fail_fast=True)]
+        outcomes = [_solve_variant(base, shipped[0], method, fail_fast=True, earlier=earlier)]
         advance(outcomes)
-        with _backend(n_jobs, client) as backend:
+        with _backend(n_jobs, client, earlier) as backend:
             size = batch_size or default_batch_size(len(rows) - 1, backend.workers)
             for batch_outcomes in backend.map(base, _batches(shipped[1:], size), method):
                 outcomes.extend(batch_outcomes)
@@ -257,7 +258,9 @@ def default_batch_size(variant_count: int, workers: int) -> int:
     return max(1, min(MAX_BATCH_SIZE, math.ceil(variant_count / (BATCHES_PER_WORKER * max(workers, 1)))))
 
 
-def _solve_batch(scenario_dict: Mapping[str, Any], rows: Sequence[Row], method: str) -> list[Row]:
+def _solve_batch(
+    scenario_dict: Mapping[str, Any], rows: Sequence[Row], method: str, earlier: EarlierObjects | None = None
+) -> list[Row]:
     """Solve the variants ``rows`` of a scenario: the task every back end maps over.
 
     Parameters
@@ -268,26 +271,32 @@ def _solve_batch(scenario_dict: Mapping[str, Any], rows: Sequence[Row], method: 
         The variants, dotted key to value.
     method : str
         The engine.
+    earlier : EarlierObjects, optional
+        The objects of the sweep's earlier variants; by default a forked worker's
+        (:func:`_start_worker`), or elsewhere the batch's own.
 
     Returns
     -------
     list of dict
         Per variant, the values of :data:`OUTPUT_COLUMNS`.
     """
-    earlier = EarlierObjects() if _WORKER_OBJECTS is None else _WORKER_OBJECTS
+    if earlier is None:
+        earlier = EarlierObjects() if _WORKER_OBJECTS is None else _WORKER_OBJECTS
     return [_solve_variant(scenario_dict, row, method, earlier=earlier) for row in rows]
 
 
 _WORKER_OBJECTS: EarlierObjects | None = None
-"""In a forked worker, the objects of the variants of its earlier batches (:func:`_start_worker`); elsewhere
-``None``, and each batch builds its own (joblib's and Dask's workers outlive the sweep)."""
+"""In a forked worker, the objects of the sweep's first variant and of its own earlier batches
+(:func:`_start_worker`); elsewhere ``None``, and each batch builds its own (joblib's and Dask's workers outlive
+the sweep)."""
 
 
-def _start_worker() -> None:
+def _start_worker(earlier: EarlierObjects) -> None:
     """Start a forked worker, which lives for the sweep alone: it keeps freed memory and its variants' objects.
 
     The memory its solves free, for the next (:func:`~optivelo.forking.keep_freed_memory`); the objects of its
-    variants, for its next batches (an :class:`~optivelo.scenario.loader.EarlierObjects` for the sweep).
+    variants, for its next batches: ``earlier``, the sweep's :class:`~optivelo.scenario.loader.EarlierObjects`
+    as the fork copied it, with the first variant's course (and so the engine's inputs and boundary arcs for it).
 
     Measured 2026-12-18 on 1,000 Fig. 3 variants (t_B from 55 to 65 min) on 2 workers: the memory, 405-509 minor
     page faults a variant down to 9, 5.1-6.5 ms of CPU a variant down to 3.8-4.2; the objects, the first variant
@@ -295,7 +304,7 @@ def _start_worker() -> None:
     """
     global _WORKER_OBJECTS
     keep_freed_memory()
-    _WORKER_OBJECTS = EarlierObjects()
+    _WORKER_OBJECTS = earlier
 
 
 def _solve_variant(
@@ -491,13 +500,16 @@ class _Backend(Protocol):
 
 
 class _Sequential:
-    """Solve in this process, one batch after the other."""
+    """Solve in this process, one batch after the other, taking the objects of the sweep's earlier variants again."""
 
     workers = 1
 
+    def __init__(self, earlier: EarlierObjects) -> None:
+        self.earlier = earlier
+
     def map(self, scenario: Mapping[str, Any], batches: Sequence[list[Row]], method: str) -> Iterator[list[Row]]:
         """Solve the batches by :func:`_solve_batch`, in order."""
-        return (_solve_batch(scenario, batch, method) for batch in batches)
+        return (_solve_batch(scenario, batch, method, self.earlier) for batch in batches)
 
 
 class _Joblib:
@@ -547,8 +559,9 @@ class _Forked:
     variants for its next batches (:func:`_start_worker`): it lives for the sweep alone.
     """
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, earlier: EarlierObjects) -> None:
         self.workers = workers
+        self.earlier = earlier
 
     def map(self, scenario: Mapping[str, Any], batches: Sequence[list[Row]], method: str) -> Iterator[list[Row]]:
         """Solve the batches by :func:`_solve_batch`, one task each, yielding in order; the workers end with the map.
@@ -562,7 +575,8 @@ class _Forked:
         if not batches:
             return
         context = multiprocessing.get_context("fork")
-        pool = ProcessPoolExecutor(min(self.workers, len(batches)), mp_context=context, initializer=_start_worker)
+        start = functools.partial(_start_worker, self.earlier)
+        pool = ProcessPoolExecutor(min(self.workers, len(batches)), mp_context=context, initializer=start)
         try:
             yield from pool.map(functools.partial(_solve_batch, scenario, method=method), batches)
         finally:  # on an error or ^C, the batches not started are dropped
@@ -570,17 +584,20 @@ class _Forked:
 
 
 @contextlib.contextmanager
-def _backend(n_jobs: int | None, client: Client | str | None) -> Iterator[_Backend]:
-    """Choose the back end; connect to a scheduler given by its address for the time of the sweep."""
+def _backend(n_jobs: int | None, client: Client | str | None, earlier: EarlierObjects) -> Iterator[_Backend]:
+    """Choose the back end; connect to a scheduler given by its address for the time of the sweep.
+
+    ``earlier``: the sweep's objects, for the back ends that solve in this process or in its forks.
+    """
     if client is None:
         import joblib
 
         n_jobs = -1 if n_jobs is None else n_jobs
         workers = joblib.effective_n_jobs(n_jobs)
         if workers == 1:
-            yield _Sequential()
+            yield _Sequential(earlier)
         else:
-            yield _Forked(workers) if can_fork() else _Joblib(n_jobs, workers)
+            yield _Forked(workers, earlier) if can_fork() else _Joblib(n_jobs, workers)
         return
     if not isinstance(client, str):
         yield _Dask(client)
