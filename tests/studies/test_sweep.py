@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.projections.polar import PolarAxes
 
 import optivelo.studies.sweep as sweep_module
-from optivelo import InputError, Objective, load_scenario
+from optivelo import InputError, Objective, forking, load_scenario
 from optivelo.commands import sweep as command
 from optivelo.forking import can_fork
 from optivelo.io import bundled_course_path, read_course
@@ -428,6 +428,15 @@ def test_cli_writes_csv_parquet_and_plot(scenario_file: Path, tmp_path: Path) ->
     pd.testing.assert_series_equal(from_parquet["energy_j"], from_csv["energy_j"], check_exact=False)
     assert (out / "sweep.png").read_bytes().startswith(b"\x89PNG")
     assert sorted(p.name for p in out.iterdir()) == ["sweep.csv", "sweep.parquet", "sweep.png"]  # no temporary left
+
+
+def test_cli_keeps_the_memory_its_solves_free(
+    scenario_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calls: list[int] = []
+    monkeypatch.setattr(forking, "keep_freed_memory", lambda: calls.append(os.getpid()) or True)
+    run_cli(str(scenario_file), "--vary", "rider.mass_kg=70,80", "--jobs", "1", "--csv", str(tmp_path / "out.csv"))
+    assert calls == [os.getpid()]  # the command's process, which solves with --jobs 1 and ends with the sweep
 
 
 def test_cli_rows_crossed_with_vary(scenario_file: Path, tmp_path: Path) -> None:

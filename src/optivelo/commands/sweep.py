@@ -138,10 +138,12 @@ def run(args: argparse.Namespace) -> None:
 
     from rich.console import Console
 
+    from optivelo.forking import keep_freed_memory
     from optivelo.ride.plan import write_atomically
     from optivelo.studies.sweep import sweep, variants
 
     _check_arguments(args)
+    keep_freed_memory()  # the command's process solves too (--jobs 1, the first variant) and ends with the sweep
     table = _variants(args.vary, args.rows)
     plot_inputs = _plot_inputs(variants(table)) if args.plot is not None else ()
     console = Console()
