@@ -40,6 +40,13 @@ machine loaded by other jobs (load average 5-7): Fig. 3 solved again on its cour
 5.3-5.5 ms of CPU (tenth percentile of 300 solves), on a new course object each solve
 6.9-7.1 ms both (within the noise); the sweep 114-123 -> 178-185 variants per CPU second in
 one process, 54-61 -> 71-78 a second on the two forked workers (the cores shared).
+
+Issue 14's sweep pass (the public sweep's workers keep their freed memory and the sweep's
+objects), ``--sweep`` paired with 4edc783, five pairs at a load of 3.0-5.5 (other jobs had the
+cores, so the wall rates are doubtful): the public sweep's workers 5.1-5.8 ms of CPU a variant
+(median 5.6) with 383-483 minor page faults, against 3.8-4.3 ms (median 4.1) with 7; the
+engine's loop 3.6-3.8 ms a variant in one process. In-process, a batch of the sweep costs what
+the engine's loop does (3.74 against 3.72 ms a variant, median of 7 x 400).
 """
 
 from __future__ import annotations
