@@ -42,10 +42,10 @@ machine loaded by other jobs (load average 5-7): Fig. 3 solved again on its cour
 one process, 54-61 -> 71-78 a second on the two forked workers (the cores shared).
 
 Issue 14's sweep pass (the public sweep's workers keep their freed memory and the sweep's
-objects), ``--sweep`` paired with 4edc783, five pairs at a load of 3.0-5.5 (other jobs had the
-cores, so the wall rates are doubtful): the public sweep's workers 5.1-5.8 ms of CPU a variant
-(median 5.6) with 383-483 minor page faults, against 3.8-4.3 ms (median 4.1) with 7; the
-engine's loop 3.6-3.8 ms a variant in one process. In-process, a batch of the sweep costs what
+objects), ``--sweep`` paired with 4edc783, six pairs in a quiet spell (load 1.0-1.7, the
+benchmark's own workers): the public sweep 345-407 (median 381) -> 493-536 (median 511) variants
+a second, the engine's loop 512-569; its workers 4.8-5.7 ms of CPU a variant (median 5.1) with
+366-485 minor page faults, against 3.6-3.9 ms (median 3.8) with 7. In-process, a batch of the sweep costs what
 the engine's loop does (3.74 against 3.72 ms a variant, median of 7 x 400).
 """
 
