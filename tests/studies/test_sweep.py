@@ -22,11 +22,12 @@ from matplotlib.figure import Figure
 from matplotlib.projections.polar import PolarAxes
 
 import optivelo.studies.sweep as sweep_module
-from optivelo import InputError, Objective, load_scenario
+from optivelo import InputError, Objective, forking, load_scenario
 from optivelo.commands import sweep as command
 from optivelo.forking import can_fork
 from optivelo.io import bundled_course_path, read_course
 from optivelo.outputs.plotting import plot_sweep
+from optivelo.scenario import loader
 from optivelo.studies.sweep import OUTPUT_COLUMNS, TIMING_COLUMNS, default_batch_size, sweep, variants
 from tests.helpers import fork_tests_in_a_child
 
@@ -132,6 +133,43 @@ def test_forked_workers_give_the_same_table(sequential: pd.DataFrame, monkeypatc
     assert_same_table(parallel, sequential)
 
 
+@pytest.mark.usefixtures("forks")
+def test_forked_workers_keep_their_freed_memory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sweep_module, "_Joblib", _Refused)
+    monkeypatch.setattr(sweep_module, "keep_freed_memory", lambda: (tmp_path / str(os.getpid())).touch())
+    sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)
+    started = sorted(int(path.name) for path in tmp_path.iterdir())
+    assert len(started) == 2, started  # each worker at its start
+    assert os.getpid() not in started  # not the sweeping process
+
+
+@pytest.mark.usefixtures("forks")
+def test_forked_workers_take_the_course_of_the_first_variant_for_all_their_batches(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sweep_module, "_Joblib", _Refused)
+    build = loader._limited_course
+
+    def counted(*args: Any) -> Any:
+        with (tmp_path / str(os.getpid())).open("a") as builds:
+            builds.write("course\n")
+        return build(*args)
+
+    monkeypatch.setattr(loader, "_limited_course", counted)
+    sweep(SCENARIO, GRID, n_jobs=2, batch_size=1)  # the first variant here, three batches on two workers
+    builds = {int(path.name): path.read_text().count("course") for path in tmp_path.iterdir()}
+    assert builds == {os.getpid(): 1}  # built here for the first variant, and the workers forked with it
+
+
+def test_a_sweep_in_this_process_builds_the_course_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    build = loader._limited_course
+    builds: list[object] = []
+    monkeypatch.setattr(loader, "_limited_course", lambda *args: builds.append(build(*args)) or builds[-1])
+    frame = sweep(SCENARIO, GRID, n_jobs=1, batch_size=1)  # four variants, three batches after the first
+    assert len(builds) == 1
+    assert frame["status"].tolist() == ["ok" if feasible else "InfeasibleError" for feasible in FEASIBLE]
+
+
 def _dying(*args: Any, **kwargs: Any) -> None:
     """A worker killed mid-batch (out of memory, a crash); at module level, so that a task of it pickles."""
     os._exit(1)
@@ -147,7 +185,7 @@ def test_a_forked_worker_that_dies_fails_the_sweep(monkeypatch: pytest.MonkeyPat
 def test_the_fork_tests_run_in_a_fresh_process_where_threads_run_here() -> None:
     """In the whole suite other tests leave threads running and the fork tests skip: they run in a child pytest."""
     output = fork_tests_in_a_child(__file__, "forked_worker", can_fork())
-    assert "2 passed" in output, output
+    assert "4 passed" in output, output
 
 
 def test_joblib_gives_the_same_table_while_another_thread_runs(
@@ -390,6 +428,15 @@ def test_cli_writes_csv_parquet_and_plot(scenario_file: Path, tmp_path: Path) ->
     pd.testing.assert_series_equal(from_parquet["energy_j"], from_csv["energy_j"], check_exact=False)
     assert (out / "sweep.png").read_bytes().startswith(b"\x89PNG")
     assert sorted(p.name for p in out.iterdir()) == ["sweep.csv", "sweep.parquet", "sweep.png"]  # no temporary left
+
+
+def test_cli_keeps_the_memory_its_solves_free(
+    scenario_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calls: list[int] = []
+    monkeypatch.setattr(forking, "keep_freed_memory", lambda: calls.append(os.getpid()) or True)
+    run_cli(str(scenario_file), "--vary", "rider.mass_kg=70,80", "--jobs", "1", "--csv", str(tmp_path / "out.csv"))
+    assert calls == [os.getpid()]  # the command's process, which solves with --jobs 1 and ends with the sweep
 
 
 def test_cli_rows_crossed_with_vary(scenario_file: Path, tmp_path: Path) -> None:
