@@ -219,7 +219,13 @@ def _collector_paused() -> Iterator[None]:
 
 def _run(args: argparse.Namespace) -> None:
     """:func:`run`'s work."""
-    from optivelo.scenario.planning import build_problem, check_rider_file, parse_wind, read_rider_file
+    from optivelo.scenario.planning import (
+        build_problem,
+        check_rider_file,
+        parse_wind,
+        read_rider_file,
+        solve_planned,
+    )
 
     speeds = {
         key: parse_speed(text, option)
@@ -242,8 +248,7 @@ def _run(args: argparse.Namespace) -> None:
     reading = _course_reading(args)  # in a child process, while the engines load here
     try:
         # the engines and the readers only now, not at the top: a mistake above is said without loading them
-        from optivelo.engines.dispatch import solve
-        from optivelo.engines.fastest import fastest_summary, solve_fastest
+        from optivelo.engines.fastest import fastest_summary  # with it the engines (engines.dispatch)
         from optivelo.model.kernels import load_compiler
         from optivelo.ride.baselines import pacing_summary, with_baselines
 
@@ -257,7 +262,7 @@ def _run(args: argparse.Namespace) -> None:
     method = args.method or "auto"
 
     def solve_problem(problem: Problem) -> Plan:
-        return solve_fastest(problem, method) if args.fastest else solve(problem, method)
+        return solve_planned(problem, method, fastest=args.fastest)
 
     if args.weather is not None:
         from optivelo.scenario.weather import plan_course_in_weather  # with its HTTP client: only for --weather

@@ -241,7 +241,7 @@ class BoundaryArc:
         if not self.compiled_cells_only:
             return None
         assert self._cells is not None
-        lo, hi = (self.origin_m, self.stop_m) if self.origin_m <= self.stop_m else (self.stop_m, self.origin_m)
+        lo, hi = self._reach_m
         first = int(grid.searchsorted(lo, side="left"))
         last = int(grid.searchsorted(hi, side="right")) - 1
         node, origin_gap = self._cells.first_crossing(grid, first, last, self.forward, reference_mps)
@@ -259,8 +259,12 @@ class BoundaryArc:
         """
         assert self._cells is not None
         assert self._launch is None
-        reach = (self.origin_m, self.stop_m) if self.origin_m <= self.stop_m else (self.stop_m, self.origin_m)
-        return self._cells.level_bracket(a, b, steps_m, level_mps, reach, self.forward)
+        return self._cells.level_bracket(a, b, steps_m, level_mps, self._reach_m, self.forward)
+
+    @property
+    def _reach_m(self) -> tuple[float, float]:
+        """The stretch the arc has been integrated over, ``(lo, hi)`` [m]."""
+        return (self.origin_m, self.stop_m) if self.origin_m <= self.stop_m else (self.stop_m, self.origin_m)
 
     @property
     def compiled_cells_only(self) -> bool:

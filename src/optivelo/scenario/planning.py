@@ -80,6 +80,7 @@ __all__ = [
     "parse_wind",
     "plan_course",
     "read_rider_file",
+    "solve_planned",
     "time_objective",
 ]
 
@@ -408,8 +409,7 @@ def plan_course(
     Plan
         The verified plan, with its :mod:`~optivelo.ride.baselines` (constant power, constant speed).
     """
-    from optivelo.engines.dispatch import solve, solve_warm
-    from optivelo.engines.fastest import solve_fastest
+    from optivelo.engines.dispatch import solve_warm
     from optivelo.io.courses import ImportedCourse, import_course
     from optivelo.ride.baselines import with_baselines
 
@@ -421,11 +421,23 @@ def plan_course(
         problem = build_problem(
             imported, sections, objective, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps
         )
-        if objective is None:
-            plan = solve_fastest(problem, method)
+        if objective is None or warm is None:
+            plan = solve_planned(problem, method, fastest=objective is None)
         else:
-            plan = solve(problem, method) if warm is None else solve_warm(problem, method, warm, preview)
+            plan = solve_warm(problem, method, warm, preview)
         return plan if preview else with_baselines(plan)
+
+
+def solve_planned(problem: Problem, method: str, fastest: bool) -> Plan:
+    """The verified plan of a problem of :func:`build_problem` by ``method``.
+
+    The fastest ride (:func:`~optivelo.engines.fastest.solve_fastest`) where ``fastest``
+    (a problem built without an objective), else :func:`~optivelo.engines.dispatch.solve`.
+    """
+    from optivelo.engines.dispatch import solve
+    from optivelo.engines.fastest import solve_fastest
+
+    return solve_fastest(problem, method) if fastest else solve(problem, method)
 
 
 def _objective_table(objective: Objective) -> dict[str, Any]:

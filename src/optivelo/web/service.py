@@ -302,13 +302,11 @@ def plan_in_weather(
         Keyed ``weather`` or ``start`` (the command line's ``--weather`` and ``--start``), the file named as
         "the weather file", not by the server's path.
     """
-    from optivelo.engines.dispatch import solve
-    from optivelo.engines.fastest import solve_fastest
     from optivelo.ride.baselines import with_baselines
     from optivelo.scenario.weather import plan_course_in_weather
 
     def solve_problem(problem: Problem) -> Plan:
-        return solve_fastest(problem, method) if objective is None else solve(problem, method)
+        return planning.solve_planned(problem, method, fastest=objective is None)
 
     if start is None:
         raise InputError("start", "a weather file needs the start of the ride, e.g. 2026-06-01T09:00 (its local time)")
