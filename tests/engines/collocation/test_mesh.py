@@ -65,7 +65,7 @@ def test_first_mesh_grades_many_corners_by_the_search_corner_growth() -> None:
 
     Thirty corners of 12 m/s on a flat 6 km course of 10 m steps (the limit steps over one grid interval):
     each of the 60 ramp ends is a node with steps of about :data:`SEARCH_CORNER_FIRST_STEP_M` either side;
-    growing by :data:`SEARCH_CORNER_GROWTH` (1.5) the steps reach the grid's some 19 m from a ramp, so that
+    growing by :data:`SEARCH_CORNER_GROWTH` (1.5) the steps reach the grid's some 21 m from a ramp, so that
     farther than 25 m from the ramps (both ends of an interval) and from A and B the mesh is the grid (by
     1.1, A's and B's growth, only some 90 m away).
     """
@@ -91,3 +91,40 @@ def test_first_mesh_grades_many_corners_by_the_search_corner_growth() -> None:
     nearest = np.min(np.minimum(np.abs(mesh[:-1, None] - ends), np.abs(mesh[1:, None] - ends)), axis=1)
     far = (nearest > 25.0) & (mesh[:-1] > 200.0) & (mesh[1:] < 5800.0)
     np.testing.assert_allclose(np.diff(mesh)[far], 10.0)
+
+
+def _cornered_problem(rider: object) -> object:
+    """Thirty corners of 12 m/s on a flat 6 km course of 10 m steps (the limit steps over one grid interval)."""
+    import optivelo as ov
+
+    grid = np.linspace(0.0, 6000.0, 601)
+    corners = 500.0 + 170.0 * np.arange(30)
+    limit = np.where(np.any(np.abs(grid[:, None] - corners[None, :]) < 15.0, axis=1), 12.0, 25.0)
+    course = ov.Course(grid, ov.Field.constant(0.0), speed_limit_mps=ov.Field.from_samples(grid, limit))
+    return ov.Problem(course, rider, ov.Resistance.constant(0.2, 4.0), ov.Boundary(5.0, 5.0),
+                      ov.Objective.min_energy(600.0))
+
+
+def test_refined_mesh_is_graded_again_at_many_corners_from_the_finer_step() -> None:
+    """Without W', beyond CORNER_RAMPS ramps: the refined mesh steps about REFINED_CORNER_FIRST_STEP_M from each end.
+
+    The search's mesh (:func:`initial_mesh`) steps some 1 m from a ramp's end; :func:`corners_regraded`
+    keeps every node of it and adds nodes from 0.25 m by 1.5 either side of each end. A critical-power
+    rider's mesh (whose first plan is the plan where it passes) is left as it is.
+    """
+    import optivelo as ov
+    from optivelo.engines.collocation.mesh import limit_ramp_ends
+    from optivelo.engines.collocation.solve import REFINED_CORNER_FIRST_STEP_M, corners_regraded, initial_mesh
+
+    problem = _cornered_problem(ov.Rider(80.0, 600.0, brake_deceleration_mps2=3.0))
+    search = initial_mesh(problem)
+    refined = corners_regraded(problem, search)
+    assert np.all(np.isin(search, refined))
+    for end in limit_ramp_ends(problem).tolist():
+        at = int(np.searchsorted(refined, end))
+        assert refined[at] == end
+        assert refined[at + 1] - end == pytest.approx(REFINED_CORNER_FIRST_STEP_M, rel=0.3)
+        assert end - refined[at - 1] == pytest.approx(REFINED_CORNER_FIRST_STEP_M, rel=0.3)
+    w_prime = _cornered_problem(ov.Rider(80.0, 600.0, brake_deceleration_mps2=3.0, critical_power_w=250.0,
+                                         w_prime_j=20000.0))
+    np.testing.assert_array_equal(corners_regraded(w_prime, search), search)

@@ -213,6 +213,7 @@ def solve_collocation(
     if refined is None and searching > options.tolerance:  # nothing to refine: converged on the same mesh
         refined = solution.distance_m
     if refined is not None:
+        refined = corners_regraded(problem, refined)
         solution = _timed_solve(transcription, refined, solution.on(refined), solves, refined=True)
     objective = problem.objective
     spent = float(solution.energy_j[-1])
@@ -414,20 +415,39 @@ by 1.2 7,535, 64, 3.3 s, +1.9e-5; from 1 m by 1.5 5,607, 57, 2.1 s, +8.1e-5. The
 3,548 intervals, +9.3e-5 -> from 0.5 m by 1.5 2,326, +1.9e-4; by 1.2 +1.5e-4; by 1.15 3,707, +9.8e-5;
 from 1 m by 1.15 3,088, +1.3e-4; from 2 m by 1.1 +1.4e-4. Against the 2.5 m mesh's plan, from 0.5 m by 1.5:
 garmin-edge-500 +5.4e-5 (before -1.2e-5), korita part 1 +7.3e-5 (+2.8e-5; a refined solve either way)."""
-SEARCH_CORNER_FIRST_STEP_M = 0.5
+SEARCH_CORNER_FIRST_STEP_M = 1.0
 """First step of the mesh at the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them [m], without W'
-(the search solve, which a refined solve follows; see :data:`SEARCH_CORNER_GROWTH`)."""
+(the search solve, which a refined solve follows; see :data:`SEARCH_CORNER_GROWTH` and
+:data:`REFINED_CORNER_FIRST_STEP_M`)."""
+REFINED_CORNER_FIRST_STEP_M = 0.25
+"""First step at the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them on the refined mesh [m],
+without W' (growing by :data:`SEARCH_CORNER_GROWTH`; :func:`corners_regraded`).
+
+The search solve only finds where the rider brakes onto a corner and leaves it, so its mesh is graded
+towards the ramps from :data:`SEARCH_CORNER_FIRST_STEP_M` = 1 m; the refined mesh, made from the search's,
+is graded towards them again from this finer step, where the rider leaves a corner along the limit's ramp
+at full power. Measured 2026-12-18 (Problem 1 at 20, 28 and 36 km/h on the eight recorded courses of
+the corpus and the package: Edge 810, the same four times over, garmin-edge-500, 2015-10-13, fenix-5,
+4078723797, korita parts 1 and 2; in-process, two such runs side by side; before, from 0.5 m and no
+second grading -> now): 59.4 s -> 51.9 s for the 24 plans, 53 -> 52 IPOPT solves (the mesh repairs of
+garmin-edge-500 and 4078723797 at 20 km/h gone, one of 4078723797 at 36 km/h new), Edge 810 at 28 km/h
+0.97 -> 0.93 s (5,607 + 7,801 intervals, 23 + 24 iterations, against 6,159 + 7,617, 25 + 26); the
+energies within 2.5e-5 of before, Edge 810's at 1:30:00 closer to a 1.25 m mesh's (2.6e-5 above it
+before). From 1 m by 1.5 without the second grading, the 166 km and garmin-edge-500 plans needed mesh
+repairs at corners' exits (the re-simulated rider behind the plan by 0.0101-0.017 m/s, where holding the
+limit's ramp inside a 0.5 m interval asks for more than full power)."""
 SEARCH_CORNER_GROWTH = 1.5
 """Ratio of neighbouring steps away from the ends of a speed limit's ramps beyond :data:`CORNER_RAMPS` of them,
 without W' [-].
 
-From :data:`SEARCH_CORNER_FIRST_STEP_M` by 1.5 the steps reach the grid's 10 m some 19 m either side of a
-corner's ramp, by A's and B's growth of 1.1 from 1 m (as before, and still for a critical-power rider) some
-90 m away. Without W' the search solve only finds where the rider brakes onto a corner's limit and leaves
-it: the refined mesh, made from the search's, grades those switches from ``switch_first_step_m``
-(:func:`refined_mesh`). Measured 2026-12-18 (Problem 1, in-process,
-IPOPT's CPU of the solves, load 6-13, so single runs; before -> now): the 41 km Edge 810 recording at
-1:30:00 8,350 + 9,955 intervals, 28 + 29 iterations, 1.73 s -> 6,159 + 7,664, 26 + 27, 1.09 s; at
+From :data:`SEARCH_CORNER_FIRST_STEP_M` by 1.5 the steps reach the grid's 10 m some 21 m either side of a
+corner's ramp (some 25 m from 0.5 m, before :data:`REFINED_CORNER_FIRST_STEP_M`), by A's and B's growth of
+1.1 from 1 m (as before, and still for a critical-power rider) some 90 m away. Without W' the search
+solve only finds where the rider brakes onto a corner's limit and leaves it: the refined mesh, made from
+the search's, grades those switches from ``switch_first_step_m`` (:func:`refined_mesh`), and
+:func:`corners_regraded` grades the ramps again. Measured 2026-12-18 with the search's grading from 0.5 m
+(Problem 1, in-process, IPOPT's CPU of the solves, load 6-13, so single runs; before -> then): the 41 km
+Edge 810 recording at 1:30:00 8,350 + 9,955 intervals, 28 + 29 iterations, 1.73 s -> 6,159 + 7,664, 26 + 27, 1.09 s; at
 28 km/h 1.58 -> 1.14 s; the ride four times over (166 km, 28 km/h) 7.72 -> 5.14 s (two solves each);
 garmin-edge-500 5.32 -> 3.42 s; 4078723797 6.36 -> 3.54 s; 2015-10-13 0.60 -> 0.36 s; korita part 1
 3.60 s (one mesh repair) -> 2.83 s (two), part 2 1.60 s -> 1.59 s (one repair, none before). The energy
@@ -467,6 +487,19 @@ def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray)
         graded = [graded_around(mesh, end, first_m, growth) for end in ramps.tolist()]
         return np.unique(np.concatenate([mesh, *graded]))
     return graded_mesh(course.start_m, course.end_m, clusters_m, options.first_step_m, options.growth, max_step)
+
+
+def corners_regraded(problem: Problem, mesh_m: FloatArray) -> FloatArray:
+    """The refined ``mesh_m`` [m] graded again at a speed limit's ramp ends (:data:`REFINED_CORNER_FIRST_STEP_M`).
+
+    Only beyond :data:`CORNER_RAMPS` ramp ends and without W' (where the search's mesh was graded
+    towards them from the coarser :data:`SEARCH_CORNER_FIRST_STEP_M`); else ``mesh_m`` itself.
+    """
+    ramps = limit_ramp_ends(problem)
+    if problem.rider.has_w_prime or ramps.size <= CORNER_RAMPS:
+        return mesh_m
+    graded = [graded_around(mesh_m, end, REFINED_CORNER_FIRST_STEP_M, SEARCH_CORNER_GROWTH) for end in ramps.tolist()]
+    return np.unique(np.concatenate([mesh_m, *graded]))
 
 
 def initial_mesh(problem: Problem, options: CollocationOptions | None = None) -> FloatArray:
