@@ -57,7 +57,9 @@ long, one after the other on one core before. The child hands back the course's
 samples (the same numbers); where it fails, the command reads the file itself, and
 says what is wrong with it as before. The wait also sets numba's compiler up
 (:func:`~optivelo.model.kernels.load_compiler`, 0.17 s of processor time that the
-first compiled ride would otherwise spend after the course is read).
+first compiled ride would otherwise spend after the course is read) and imports the
+collocation engine with CasADi and the course modules (0.02-0.03 s, which the child's
+reading usually outlasts).
 """
 
 from __future__ import annotations
@@ -252,8 +254,10 @@ def _run(args: argparse.Namespace) -> None:
         from optivelo.model.kernels import load_compiler
         from optivelo.ride.baselines import pacing_summary, with_baselines
 
-        if reading is not None:
-            load_compiler()  # numba's set-up while the child reads, not on the way after it
+        if reading is not None:  # while the child reads, not on the way after it:
+            load_compiler()  # numba's set-up,
+            import optivelo.engines.collocation  # and CasADi: auto's engine on a recorded course,
+            import optivelo.io.courses  # noqa: F401  (what makes the child's samples a course)
         imported = _imported_course(args, reading)
     finally:
         if reading is not None:  # a child still running after a failure here (the time budget spent, ^C)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -93,7 +95,7 @@ def test_first_mesh_grades_many_corners_by_the_search_corner_growth() -> None:
     np.testing.assert_allclose(np.diff(mesh)[far], 10.0)
 
 
-def _cornered_problem(rider: object) -> object:
+def _cornered_problem(rider: Any) -> Any:
     """Thirty corners of 12 m/s on a flat 6 km course of 10 m steps (the limit steps over one grid interval)."""
     import optivelo as ov
 
@@ -128,3 +130,32 @@ def test_refined_mesh_is_graded_again_at_many_corners_from_the_finer_step() -> N
     w_prime = _cornered_problem(ov.Rider(80.0, 600.0, brake_deceleration_mps2=3.0, critical_power_w=250.0,
                                          w_prime_j=20000.0))
     np.testing.assert_array_equal(corners_regraded(w_prime, search), search)
+
+
+def test_search_solve_of_a_cornered_course_stops_at_the_corner_tolerance(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The first solve's IPOPT ``tol``: CORNER_SEARCH_TOLERANCE beyond CORNER_RAMPS ramps, else SEARCH_TOLERANCE.
+
+    The refined solve after it keeps the engine's own tolerance (``None``: the options' 1e-10).
+    """
+    import optivelo as ov
+    import optivelo.engines.collocation.solve as engine
+    from optivelo.engines.collocation.options import CORNER_SEARCH_TOLERANCE, SEARCH_TOLERANCE
+
+    asked: list[float | None] = []
+    timed = engine._timed_solve
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        asked.append(kwargs.get("tolerance"))
+        return timed(*args, **kwargs)
+
+    monkeypatch.setattr(engine, "_timed_solve", spy)
+    rider = ov.Rider(80.0, 600.0, brake_deceleration_mps2=3.0)
+    engine.solve_collocation(_cornered_problem(rider))
+    assert asked[0] == CORNER_SEARCH_TOLERANCE
+    assert asked[-1] is None
+    asked.clear()
+    grid = np.linspace(0.0, 6000.0, 601)
+    plain = ov.Problem(ov.Course(grid, ov.Field.constant(0.0)), rider, ov.Resistance.constant(0.2, 4.0),
+                       ov.Boundary(5.0, 5.0), ov.Objective.min_energy(600.0))
+    engine.solve_collocation(plain)
+    assert asked[0] == SEARCH_TOLERANCE

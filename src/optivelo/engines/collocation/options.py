@@ -122,6 +122,19 @@ than 1e-10 the plans' re-simulations drift near their tolerances, and plans that
 needed mesh repairs: at 1e-9 garmin-edge-500 two (4 solves, 64,803 intervals, some 5x the
 time), at 1e-8 korita-zbevnica part 1 four instead of one.
 """
+CORNER_SEARCH_TOLERANCE = 1e-4
+"""IPOPT's ``tol`` for the search solve of a recorded course with corners (beyond
+:data:`~optivelo.engines.collocation.solve.CORNER_RAMPS` ends of the speed limit's ramps), without W' [-].
+
+There the refined mesh is graded towards the corners again whatever the search finds
+(:func:`~optivelo.engines.collocation.solve.corners_regraded`), and the search's switches
+place only the refined mesh's grading at the other switches. Measured 2026-12-18 on the 24
+plans of :data:`~optivelo.engines.collocation.solve.REFINED_CORNER_FIRST_STEP_M` (in-process, side
+by side with :data:`SEARCH_TOLERANCE`): 1-3 search iterations fewer on every cornered course (Edge
+810 at 28 km/h 21 instead of 23, garmin-edge-500 at 28 km/h 26 instead of 29), the same solves
+(no mesh repair more or less), the energies within 6.4e-6 of those at 1e-5 (Edge 810's at 28 km/h
+4.0e-6 lower). Elsewhere (a course without corners, as the cross-engine cases) 1e-4 misplaces the
+switches, as :data:`SEARCH_TOLERANCE` says."""
 MESH_REPAIRS = 6
 """How many times a plan that fails its re-simulation is solved again on a mesh refined where it failed [-].
 

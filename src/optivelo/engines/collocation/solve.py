@@ -23,6 +23,7 @@ from optivelo.engines.collocation.mesh import (
     split_parts,
 )
 from optivelo.engines.collocation.options import (
+    CORNER_SEARCH_TOLERANCE,
     ENERGY_RTOL,
     FASTEST_COARSE_SHARE,
     FASTEST_COARSE_STEP_M,
@@ -186,7 +187,8 @@ def solve_collocation(
     options = options or CollocationOptions()
     check_before_solving(problem)
     course = problem.course
-    ends = np.concatenate([[course.start_m, course.end_m], limit_ramp_ends(problem)])
+    ramps = limit_ramp_ends(problem)
+    ends = np.concatenate([[course.start_m, course.end_m], ramps])
     transcription = Transcription(problem, options)
     fastest = problem.rider.has_w_prime and problem.objective.kind == "min-time" and not np.isfinite(
         problem.objective.target)
@@ -194,8 +196,9 @@ def solve_collocation(
         transcription.ipopt_settings = dict(FASTEST_IPOPT)
     solution: Solution | None = None
     solves: list[dict[str, Any]] = []
-    # without W' a refined solve always follows: the first solves only search (SEARCH_TOLERANCE)
-    searching = options.tolerance if problem.rider.has_w_prime else max(options.tolerance, SEARCH_TOLERANCE)
+    # without W' a refined solve always follows: the first solves only search (SEARCH_TOLERANCE; looser at corners)
+    search_tolerance = CORNER_SEARCH_TOLERANCE if ramps.size > CORNER_RAMPS else SEARCH_TOLERANCE
+    searching = options.tolerance if problem.rider.has_w_prime else max(options.tolerance, search_tolerance)
     for _ in range(options.refinements + 1):
         clusters = ends if solution is None else np.concatenate([ends, switching_points(solution)])
         mesh = _mesh(problem, options, clusters)
