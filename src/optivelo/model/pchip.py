@@ -52,9 +52,10 @@ def pchip_coefficients(distance: ArrayLike, values: ArrayLike) -> FloatArray:
     step = x[1:] - x[:-1]
     secant = (y[1:] - y[:-1]) / step
     slopes = _slopes(step, secant)
-    dy = np.diff(y) / step  # the Hermite cubic's own secant (the same numbers)
-    bend = (slopes[:-1] + slopes[1:] - 2 * dy) / step
-    return np.ascontiguousarray(np.stack((bend / step, (dy - slopes[:-1]) / step - bend, slopes[:-1], y[:-1]), axis=1))
+    bend = (slopes[:-1] + slopes[1:] - 2 * secant) / step
+    return np.ascontiguousarray(
+        np.stack((bend / step, (secant - slopes[:-1]) / step - bend, slopes[:-1], y[:-1]), axis=1)
+    )
 
 
 def _check(x: FloatArray, y: FloatArray) -> None:

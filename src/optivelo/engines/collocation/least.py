@@ -41,10 +41,14 @@ from typing import Any
 
 from optivelo.arrays import FloatArray
 from optivelo.engines.collocation import options as settings
-from optivelo.engines.collocation.mesh import refined_mesh, split_parts
 from optivelo.engines.collocation.options import SEARCH_TOLERANCE, TOLERANCES, CollocationOptions
-from optivelo.engines.collocation.program import fixed_intervals, switch_estimates
-from optivelo.engines.collocation.solve import check_before_solving, initial_mesh, solve_collocation, verified_plan
+from optivelo.engines.collocation.solve import (
+    check_before_solving,
+    initial_mesh,
+    refined_search_mesh,
+    solve_collocation,
+    verified_plan,
+)
 from optivelo.engines.collocation.transcription import IpoptStopError, Solution, Transcription
 from optivelo.engines.collocation.warm import recording
 from optivelo.engines.launch import JoinedCheck, solve_from_standing, standing_launch
@@ -128,11 +132,9 @@ class _Priced:
     def refine(self, solution: Solution, options: CollocationOptions) -> None:
         """Grade the mesh towards the switches of ``solution``, split where its fixed controls lie, as the engine does.
 
-        The engine's refined solve (:func:`~optivelo.engines.collocation.mesh.refined_mesh`).
+        The engine's refined solve's mesh (:func:`~optivelo.engines.collocation.solve.refined_search_mesh`).
         """
-        parts = split_parts(self.transcription.problem, solution, fixed_intervals(solution))
-        refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
-                               options.switch_growth)  # fmt: skip
+        refined = refined_search_mesh(self.transcription.problem, solution, options)
         if refined is not None:
             self.mesh = refined
 

@@ -210,13 +210,10 @@ def solve_collocation(
         first = _accepted_first(transcription, solution, solves, started, acceptance(problem, finish))
         if first is not None:
             return first
-    parts = split_parts(problem, solution, fixed_intervals(solution))
-    refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
-                           options.switch_growth)
+    refined = refined_search_mesh(problem, solution, options)
     if refined is None and searching > options.tolerance:  # nothing to refine: converged on the same mesh
-        refined = solution.distance_m
+        refined = corners_regraded(problem, solution.distance_m)
     if refined is not None:
-        refined = corners_regraded(problem, refined)
         solution = _timed_solve(transcription, refined, solution.on(refined), solves, refined=True)
     objective = problem.objective
     spent = float(solution.energy_j[-1])
@@ -487,8 +484,7 @@ def _mesh(problem: Problem, options: CollocationOptions, clusters_m: FloatArray)
         mesh = aligned_mesh(grid, rest, options.first_step_m, options.growth, max_step)
         first_m, growth = ((CORNER_FIRST_STEP_M, options.growth) if problem.rider.has_w_prime
                            else (SEARCH_CORNER_FIRST_STEP_M, SEARCH_CORNER_GROWTH))
-        graded = [graded_around(mesh, end, first_m, growth) for end in ramps.tolist()]
-        return np.unique(np.concatenate([mesh, *graded]))
+        return _graded_towards(mesh, ramps, first_m, growth)
     return graded_mesh(course.start_m, course.end_m, clusters_m, options.first_step_m, options.growth, max_step)
 
 
@@ -501,7 +497,26 @@ def corners_regraded(problem: Problem, mesh_m: FloatArray) -> FloatArray:
     ramps = limit_ramp_ends(problem)
     if problem.rider.has_w_prime or ramps.size <= CORNER_RAMPS:
         return mesh_m
-    graded = [graded_around(mesh_m, end, REFINED_CORNER_FIRST_STEP_M, SEARCH_CORNER_GROWTH) for end in ramps.tolist()]
+    return _graded_towards(mesh_m, ramps, REFINED_CORNER_FIRST_STEP_M, SEARCH_CORNER_GROWTH)
+
+
+def refined_search_mesh(problem: Problem, solution: Solution, options: CollocationOptions) -> FloatArray | None:
+    """The mesh of the refined solve after a search solve ``solution`` [m]; ``None`` where nothing needs refining.
+
+    The search's mesh split where the trapezoidal rule misses the ride of the fixed controls
+    (:func:`split_parts`), graded at the estimated switches (:func:`refined_mesh`) and at a
+    recorded course's corners (:func:`corners_regraded`): the refined mesh of :func:`solve_collocation`
+    and of :mod:`~optivelo.engines.collocation.least`'s priced solves.
+    """
+    parts = split_parts(problem, solution, fixed_intervals(solution))
+    refined = refined_mesh(solution, parts, switch_estimates(solution), options.switch_first_step_m,
+                           options.switch_growth)  # fmt: skip
+    return None if refined is None else corners_regraded(problem, refined)
+
+
+def _graded_towards(mesh_m: FloatArray, ends_m: FloatArray, first_m: float, growth: float) -> FloatArray:
+    """``mesh_m`` [m] with nodes graded towards each of ``ends_m`` [m] from ``first_m`` [m] by ``growth`` [-]."""
+    graded = [graded_around(mesh_m, end, first_m, growth) for end in ends_m.tolist()]
     return np.unique(np.concatenate([mesh_m, *graded]))
 
 
